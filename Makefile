@@ -1,0 +1,38 @@
+# Two commands a fresh machine needs: `make demo` and `make test` (see README.md).
+# Everything else here is what they are built from.
+
+PYTHON ?= python3.11
+VENV := .venv
+VENV42 := .venv-bpy42
+# The pins Blender 4.2-5.0 can load (opencv 4.12+ needs numpy 2, which Blender 4.x lacks).
+PINS := numpy==1.26.4 scipy==1.15.3 opencv-python-headless==4.11.0.86 pytest
+BPY_50 := bpy==5.0.1
+BPY_42 := bpy==4.2.23
+DEMO_OUT ?= out/demo.blend
+
+.PHONY: venv demo test test-core test-bpy50 test-bpy42 clean
+
+# The main environment: Python 3.11, the pins, and Blender 5.0.1 as a module.
+$(VENV)/.installed: Makefile
+	$(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/pip install --upgrade --quiet pip
+	$(VENV)/bin/pip install --quiet $(PINS) $(BPY_50)
+	touch $@
+
+# A second environment with Blender 4.2 LTS, for the Blender tests only.
+$(VENV42)/.installed: Makefile
+	$(PYTHON) -m venv $(VENV42)
+	$(VENV42)/bin/pip install --upgrade --quiet pip
+	$(VENV42)/bin/pip install --quiet $(PINS) $(BPY_42)
+	touch $@
+
+venv: $(VENV)/.installed $(VENV42)/.installed
+
+# Calibrate the bundled sample photos and write a .blend with the cameras and the distortion set-up.
+demo: $(VENV)/.installed
+	$(VENV)/bin/python -m zhang_calib calibrate tests/data/opencv-left --pattern chessboard \
+		--cols 9 --rows 6 --square 25mm -o out/demo-calibration.json
+
+# The whole suite: core and detection, then the Blender tests in 5.0.1 and in 4.2 LTS.
+test: venv
+	scripts/run-tests

@@ -1,0 +1,125 @@
+"""Lens distortion models, all acting on ideal normalised coordinates.
+
+The model *distorts*: given the ideal pinhole point (x, y) = (X/Z, Y/Z) it returns where the lens really
+puts it, (x_d, y_d), and the pixel is then u = fx x_d + skew y_d + cx, v = fy y_d + cy. This is OpenCV's
+direction and formula. Every model is the same formula with some coefficients pinned to zero:
+
+    r2 = x^2 + y^2
+    radial = 1 + k1 r2 + k2 r2^2 + k3 r2^3 + k4 r2^4
+    x_d = x radial + 2 p1 x y + p2 (r2 + 2 x^2)
+    y_d = y radial + p1 (r2 + 2 y^2) + 2 p2 x y
+
+k4 is an r^8 term (Blender's BROWN), not OpenCV's rational k4. Internally coefficients are a full
+vector in FULL_ORDER; a model names the subset it estimates, in its own (OpenCV) order.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import InputError
+
+#: The order of the internal full coefficient vector.
+FULL_ORDER = ("k1", "k2", "p1", "p2", "k3", "k4")
+
+#: The coefficients each model estimates, in the order they are written to files.
+MODELS: dict[str, tuple[str, ...]] = {
+    "none": (),
+    "radial2": ("k1", "k2"),
+    "radial3": ("k1", "k2", "k3"),
+    "brown": ("k1", "k2", "p1", "p2", "k3"),
+    "brown4": ("k1", "k2", "p1", "p2", "k3", "k4"),
+}
+
+
+def model_names(model: str) -> tuple[str, ...]:
+    """The coefficient names of `model`, or an InputError naming the models we know."""
+    try:
+        return MODELS[model]
+    except KeyError:
+        raise InputError(
+            f"unknown distortion model {model!r}; choose one of {', '.join(MODELS)}"
+        ) from None
+
+
+def full_vector(model: str, coefficients: dict[str, float] | None) -> np.ndarray:
+    """The (6,) FULL_ORDER vector for `model` from a {name: value} dict (missing names are 0)."""
+    names = model_names(model)
+    coefficients = coefficients or {}
+    unknown = set(coefficients) - set(names)
+    if unknown:
+        raise InputError(
+            f"model {model!r} has no coefficient(s) {', '.join(sorted(unknown))}; "
+            f"it has {', '.join(names) or 'none'}"
+        )
+    return np.array([float(coefficients.get(n, 0.0)) for n in FULL_ORDER])
+
+
+def as_dict(model: str, full: np.ndarray) -> dict[str, float]:
+    """The {name: value} dict of `model`'s coefficients taken from a FULL_ORDER vector."""
+    return {n: float(full[FULL_ORDER.index(n)]) for n in model_names(model)}
+
+
+def distort(xy: np.ndarray, full: np.ndarray) -> np.ndarray:
+    """Distort ideal normalised points.
+
+    Args:
+        xy: (..., 2) ideal normalised coordinates (X/Z, Y/Z).
+        full: (6,) coefficients in FULL_ORDER.
+    Returns:
+        (..., 2) distorted normalised coordinates.
+    """
+    k1, k2, p1, p2, k3, k4 = full
+    x = xy[..., 0]
+    y = xy[..., 1]
+    r2 = x * x + y * y
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * (k3 + r2 * k4)))
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+    return np.stack([xd, yd], axis=-1)
+
+
+def distort_jacobians(xy: np.ndarray, full: np.ndarray):
+    """Distortion and its derivatives.
+
+    Args:
+        xy: (N, 2) ideal normalised points.
+        full: (6,) FULL_ORDER coefficients.
+    Returns:
+        xd: (N, 2) distorted points;
+        d_xy: (N, 2, 2) derivative of xd with respect to (x, y);
+        d_coef: (N, 2, 6) derivative of xd with respect to the FULL_ORDER coefficients.
+    """
+    k1, k2, p1, p2, k3, k4 = full
+    x = xy[:, 0]
+    y = xy[:, 1]
+    r2 = x * x + y * y
+    r4 = r2 * r2
+    r6 = r4 * r2
+    r8 = r4 * r4
+    radial = 1.0 + k1 * r2 + k2 * r4 + k3 * r6 + k4 * r8
+    d_radial_d_r2 = k1 + 2.0 * k2 * r2 + 3.0 * k3 * r4 + 4.0 * k4 * r6
+    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
+
+    n = len(x)
+    d_xy = np.empty((n, 2, 2))
+    # d r2/dx = 2x, d r2/dy = 2y
+    d_xy[:, 0, 0] = radial + x * d_radial_d_r2 * 2 * x + 2 * p1 * y + p2 * 6 * x
+    d_xy[:, 0, 1] = x * d_radial_d_r2 * 2 * y + 2 * p1 * x + p2 * 2 * y
+    d_xy[:, 1, 0] = y * d_radial_d_r2 * 2 * x + p1 * 2 * x + 2 * p2 * y
+    d_xy[:, 1, 1] = radial + y * d_radial_d_r2 * 2 * y + p1 * 6 * y + 2 * p2 * x
+
+    d_coef = np.zeros((n, 2, 6))
+    d_coef[:, 0, 0] = x * r2
+    d_coef[:, 1, 0] = y * r2
+    d_coef[:, 0, 1] = x * r4
+    d_coef[:, 1, 1] = y * r4
+    d_coef[:, 0, 2] = 2 * x * y
+    d_coef[:, 1, 2] = r2 + 2 * y * y
+    d_coef[:, 0, 3] = r2 + 2 * x * x
+    d_coef[:, 1, 3] = 2 * x * y
+    d_coef[:, 0, 4] = x * r6
+    d_coef[:, 1, 4] = y * r6
+    d_coef[:, 0, 5] = x * r8
+    d_coef[:, 1, 5] = y * r8
+    return np.stack([xd, yd], axis=-1), d_xy, d_coef

@@ -1,0 +1,25 @@
+"""The one family of errors the calibration core raises.
+
+Every message is a sentence a user can act on. The CLI prints it and exits non-zero; the Blender
+operators turn it into ``self.report({'ERROR'}, ...)``.
+"""
+
+
+class CalibrationError(Exception):
+    """Base class: anything the user can fix by changing the input or the options."""
+
+
+class InputError(CalibrationError):
+    """The observations are malformed: NaN, mismatched counts, unknown names, bad files."""
+
+
+class NotEnoughDataError(CalibrationError):
+    """Too few views, or too few (or collinear) points in a view, for the chosen options."""
+
+
+class DegenerateGeometryError(CalibrationError):
+    """The views do not constrain the parameters: parallel boards, pure translation, a flat Jacobian."""
+
+
+class ConvergenceError(CalibrationError):
+    """The nonlinear refinement did not converge to a usable minimum."""
