@@ -1,0 +1,112 @@
+"""The pattern options every command shares, and the one function that turns them into a BoardSpec.
+
+- chessboard and circle grids: ``--cols N --rows N --square L`` (chessboard counts inner corners);
+- charuco: ``--squares-x N --squares-y N --square L --marker L --dictionary NAME [--legacy]``;
+- or ``--board board.json``, the file ``python -m zhang_calib pattern`` writes beside the printed sheet,
+  so the settings detection uses are the ones that were printed.
+
+Lengths are written ``25mm``, ``2.5cm`` or ``0.025`` (metres).
+"""
+from __future__ import annotations
+
+import argparse
+
+from ..core.errors import InputError
+from ..core.patterns import PATTERN_TYPES, BoardSpec, load_board_json, parse_length
+
+#: attribute name on args -> the option users type, for messages.
+_OPTION_NAMES = {
+    "cols": "--cols",
+    "rows": "--rows",
+    "squares_x": "--squares-x",
+    "squares_y": "--squares-y",
+    "square": "--square",
+    "marker": "--marker",
+    "dictionary": "--dictionary",
+}
+
+
+def add_pattern_arguments(parser: argparse.ArgumentParser, *, type_positional: bool = False) -> None:
+    """Add the pattern options to ``parser``.
+
+    Args:
+        type_positional: the pattern type is a positional argument (``pattern chessboard ...``) rather
+            than ``--pattern chessboard``.
+    """
+    group = parser.add_argument_group("pattern")
+    if type_positional:
+        group.add_argument("pattern", choices=PATTERN_TYPES, help="the kind of pattern")
+    else:
+        group.add_argument("--pattern", choices=PATTERN_TYPES, help="the kind of pattern (or use --board)")
+    group.add_argument("--board", metavar="board.json", help="read the pattern settings from this file")
+    group.add_argument("--cols", type=int, help="chessboard: inner corners across; circle grids: circles per row")
+    group.add_argument("--rows", type=int, help="chessboard: inner corners down; circle grids: rows of circles")
+    group.add_argument("--squares-x", type=int, help="charuco: squares across")
+    group.add_argument("--squares-y", type=int, help="charuco: squares down")
+    group.add_argument("--square", help="square side (circle grids: spacing), e.g. 25mm, 2.5cm, 0.025")
+    group.add_argument("--marker", help="charuco: marker side; circle grids: circle diameter (e.g. 18mm)")
+    group.add_argument("--dictionary", help="charuco: ArUco dictionary, e.g. DICT_5X5_100")
+    group.add_argument("--legacy", action="store_true", default=None,
+                       help="charuco: OpenCV's pre-4.6 layout (boards with an even number of rows)")
+
+
+def _given(args: argparse.Namespace) -> dict:
+    return {k: getattr(args, k, None) for k in (*_OPTION_NAMES, "legacy") if getattr(args, k, None) is not None}
+
+
+def spec_from_args(args: argparse.Namespace, *, default_square: float | None = None) -> BoardSpec:
+    """The BoardSpec the options describe.
+
+    Args:
+        default_square: the square to use when ``--square`` is absent (metres); None makes it required.
+    Raises:
+        InputError: missing options, options of another pattern type, or ``--board`` contradicted by an
+            option given alongside it.
+    """
+    given = _given(args)
+    if getattr(args, "board", None):
+        spec = load_board_json(args.board)
+        _check_agrees(spec, given, args.board, getattr(args, "pattern", None))
+        return spec
+    kind = getattr(args, "pattern", None)
+    if kind is None:
+        raise InputError("say which pattern: --pattern chessboard|charuco|circles|acircles, or --board board.json")
+    if kind == "charuco":
+        wrong = [_OPTION_NAMES[k] for k in ("cols", "rows") if k in given]
+        needed = ["squares_x", "squares_y", "square", "marker"]
+    else:
+        wrong = [_OPTION_NAMES[k] for k in ("squares_x", "squares_y", "dictionary") if k in given]
+        wrong += ["--legacy"] if "legacy" in given else []
+        wrong += ["--marker"] if kind == "chessboard" and "marker" in given else []
+        needed = ["cols", "rows", "square"]
+    if wrong:
+        hint = "--squares-x/--squares-y" if kind == "charuco" else "--cols/--rows"
+        raise InputError(f"{' '.join(wrong)} do(es) not apply to a {kind} pattern; it takes {hint}")
+    if "square" not in given and default_square is not None:
+        given["square"] = default_square
+    missing = [_OPTION_NAMES[k] for k in needed if k not in given]
+    if missing:
+        raise InputError(f"a {kind} pattern needs {', '.join(missing)}")
+    if kind == "charuco":
+        return BoardSpec(kind, given["squares_x"], given["squares_y"], given["square"], given["marker"],
+                         given.get("dictionary"), bool(given.get("legacy", False)))
+    return BoardSpec(kind, given["cols"], given["rows"], given["square"], given.get("marker"))
+
+
+def _check_agrees(spec: BoardSpec, given: dict, where: str, kind: str | None) -> None:
+    """An option typed beside --board must say the same as the file: a user cannot type 8 where 9 was printed."""
+    if kind is not None and kind != spec.type:
+        raise InputError(f"--pattern {kind} contradicts {where}, which describes a {spec.type}")
+    file_values = {
+        "cols": spec.cols, "rows": spec.rows, "squares_x": spec.cols, "squares_y": spec.rows,
+        "square": spec.square, "marker": spec.marker, "dictionary": spec.dictionary, "legacy": spec.legacy,
+    }
+    for key, value in given.items():
+        if key in ("square", "marker"):
+            value = parse_length(value)
+            same = file_values[key] is not None and abs(value - file_values[key]) <= 1e-9
+        else:
+            same = value == file_values[key]
+        if not same:
+            option = _OPTION_NAMES.get(key, "--" + key)
+            raise InputError(f"{option} {given[key]} contradicts {where}, which says {file_values[key]}")
