@@ -10,7 +10,7 @@ BPY_50 := bpy==5.0.1
 BPY_42 := bpy==4.2.23
 DEMO_OUT ?= out/demo.blend
 
-.PHONY: venv demo test test-core test-bpy50 test-bpy42 clean
+.PHONY: venv demo test test-core test-bpy50 test-bpy42 clean build
 
 # The main environment: Python 3.11, the pins, and Blender 5.0.1 as a module.
 $(VENV)/.installed: Makefile
@@ -36,3 +36,7 @@ demo: $(VENV)/.installed
 # The whole suite: core and detection, then the Blender tests in 5.0.1 and in 4.2 LTS.
 test: venv
 	scripts/run-tests
+
+# The installable extension zips, one per platform, in dist/ (wheels cached in wheels/).
+build: $(VENV)/.installed
+	$(VENV)/bin/python scripts/build-extension
