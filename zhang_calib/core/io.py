@@ -133,6 +133,7 @@ def calibration_to_json(cal: Calibration) -> dict[str, Any]:
                 "point_ids": np.asarray(v.point_ids).tolist(),
                 "residuals": np.asarray(v.residuals).tolist(),
                 "inlier": np.asarray(v.inlier).tolist(),
+                **({"pose_std": np.asarray(v.pose_std).tolist()} if v.pose_std is not None else {}),
             }
             for v in cal.views
         ],
@@ -181,6 +182,7 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
                 point_ids=ids,
                 residuals=residuals,
                 inlier=inlier,
+                pose_std=np.asarray(raw["pose_std"], dtype=float) if "pose_std" in raw else None,
             )
         )
     closed = data.get("closed_form") or {}

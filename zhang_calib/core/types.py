@@ -74,6 +74,7 @@ class ViewResult:
         point_ids: (M,) ids of the points this view observed.
         residuals: (M, 2) observed minus projected, pixels (outliers included).
         inlier: (M,) bool, False for points rejected as outliers.
+        pose_std: (6,) one standard deviation of (rvec [rad], tvec [m]), or None when unknown.
     """
 
     name: str
@@ -83,6 +84,7 @@ class ViewResult:
     point_ids: np.ndarray
     residuals: np.ndarray
     inlier: np.ndarray
+    pose_std: np.ndarray | None = None
 
 
 @dataclass

@@ -1,0 +1,138 @@
+"""Step 2 of Zhang's method: intrinsics in closed form from V b = 0, then the extrinsics.
+
+Zhang 2000, section 3.1 and Appendix B. B = K^-T K^-1 is symmetric, b = (B11, B12, B22, B13, B23, B33),
+and each homography H = [h1 h2 h3] gives two rows of V: v12^T and (v11 - v22)^T, eq. (8).
+
+The solve runs in pixel coordinates normalised by the image size (centre to 0, scale 1/max(W, H)), so
+that the columns of V are of comparable size and the SVD's conditioning means something.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .errors import DegenerateGeometryError, NotEnoughDataError
+from .rotation import matrix_to_rodrigues, nearest_rotation
+
+#: Below this ratio of V's second-smallest to largest singular value the views do not fix b.
+DEGENERATE_V = 1e-7
+
+_B_NAMES = ("B11", "B12", "B22", "B13", "B23", "B33")
+
+
+def _v(H: np.ndarray, i: int, j: int) -> np.ndarray:
+    hi, hj = H[:, i], H[:, j]
+    return np.array(
+        [
+            hi[0] * hj[0],
+            hi[0] * hj[1] + hi[1] * hj[0],
+            hi[1] * hj[1],
+            hi[2] * hj[0] + hi[0] * hj[2],
+            hi[2] * hj[1] + hi[1] * hj[2],
+            hi[2] * hj[2],
+        ]
+    )
+
+
+def _pixel_normaliser(image_size: tuple[int, int], centre: np.ndarray | None = None) -> np.ndarray:
+    W, H = image_size
+    c = np.array([(W - 1) / 2.0, (H - 1) / 2.0]) if centre is None else centre
+    s = 1.0 / max(W, H)
+    return np.array([[s, 0.0, -s * c[0]], [0.0, s, -s * c[1]], [0.0, 0.0, 1.0]])
+
+
+def intrinsics(
+    homographies: list[np.ndarray],
+    image_size: tuple[int, int],
+    zero_skew: bool = False,
+    principal_point: np.ndarray | None = None,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Solve V b = 0 by SVD of V (not eigenvalues of V^T V, which would square its condition number).
+
+    Args:
+        homographies: one (3, 3) board-to-pixel homography per view.
+        image_size: (W, H) pixels.
+        zero_skew: add Zhang's zero-skew constraint (B12 = 0). Needed with 2 views.
+        principal_point: (2,) pixels when known; then B13 = B23 = 0 in the frame centred on it. With
+            zero_skew too, one view is enough (the two focal lengths).
+    Returns:
+        K: (3, 3) camera matrix in pixels;
+        singular_values: of V restricted to the unknowns, largest first.
+    Raises:
+        NotEnoughDataError: fewer views than the unknowns need.
+        DegenerateGeometryError: V does not fix b (parallel boards, pure translation), or B is not a
+            valid (positive definite) image of the absolute conic.
+    """
+    free = np.ones(6, dtype=bool)
+    if zero_skew:
+        free[1] = False
+    if principal_point is not None:
+        free[3] = free[4] = False
+    unknowns = int(free.sum()) - 1  # b is defined up to scale
+    n = len(homographies)
+    if 2 * n < unknowns:
+        needs = (unknowns + 1) // 2
+        raise NotEnoughDataError(
+            f"{n} view(s) give {2 * n} equations, but the closed form needs {unknowns}: use at least "
+            f"{needs} views, or fix the skew and the principal point"
+        )
+    N = _pixel_normaliser(image_size, principal_point)
+    rows = []
+    for H in homographies:
+        Hn = N @ H
+        Hn = Hn / np.linalg.norm(Hn)
+        rows.append(_v(Hn, 0, 1))
+        rows.append(_v(Hn, 0, 0) - _v(Hn, 1, 1))
+    V = np.array(rows)[:, free]
+    _, s, Vt = np.linalg.svd(V, full_matrices=False)
+    if len(s) >= 2 and s[-2] < DEGENERATE_V * s[0]:
+        raise DegenerateGeometryError(
+            "the views do not constrain the intrinsics: the boards look parallel to each other or the "
+            "camera only translated; tilt the board differently (by 20 degrees or more) between photos"
+        )
+    b = np.zeros(6)
+    b[free] = Vt[-1]
+    K_normalised = _k_from_b(b)
+    return np.linalg.solve(N, K_normalised), s
+
+
+def _k_from_b(b: np.ndarray) -> np.ndarray:
+    """Zhang's Appendix B: the intrinsics from b, up to the sign of b."""
+    if b[0] < 0:
+        b = -b
+    B11, B12, B22, B13, B23, B33 = b
+    denominator = B11 * B22 - B12 * B12
+    if B11 <= 0 or denominator <= 0:
+        raise DegenerateGeometryError(
+            "the homographies give no valid camera (B is not positive definite); the views are too "
+            "similar or too noisy: add photos with the board tilted in different directions"
+        )
+    v0 = (B12 * B13 - B11 * B23) / denominator
+    lam = B33 - (B13 * B13 + v0 * (B12 * B13 - B11 * B23)) / B11
+    if lam / B11 <= 0:
+        raise DegenerateGeometryError(
+            "the homographies give no valid camera (negative focal length squared); the views are too "
+            "similar or too noisy: add photos with the board tilted in different directions"
+        )
+    alpha = np.sqrt(lam / B11)
+    beta = np.sqrt(lam * B11 / denominator)
+    gamma = -B12 * alpha * alpha * beta / lam
+    u0 = gamma * v0 / beta - B13 * alpha * alpha / lam
+    return np.array([[alpha, gamma, u0], [0.0, beta, v0], [0.0, 0.0, 1.0]])
+
+
+def extrinsics(K: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """T_cam_board from K and one homography (Zhang section 3.1), R made a rotation by SVD (Appendix C).
+
+    Returns:
+        rvec: (3,) Rodrigues vector; tvec: (3,) in the board's unit. The board is put in front of the
+        camera (tvec z > 0).
+    """
+    A = np.linalg.solve(K, H)
+    scale = 1.0 / np.linalg.norm(A[:, 0])
+    if A[2, 2] * scale < 0:  # t_z must be positive: the board is in front of the camera
+        scale = -scale
+    r1 = scale * A[:, 0]
+    r2 = scale * A[:, 1]
+    t = scale * A[:, 2]
+    R = nearest_rotation(np.column_stack([r1, r2, np.cross(r1, r2)]))
+    return matrix_to_rodrigues(R), t

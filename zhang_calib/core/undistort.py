@@ -1,0 +1,202 @@
+"""The inverse of the distortion model: distorted normalised (or pixel) coordinates back to ideal ones.
+
+`distortion.distort` maps ideal normalised points to distorted ones (docs/conventions.md). Going back
+has no closed form, so this module solves distort(xy) = xd per point with Newton's method on the
+analytic Jacobian (`distortion.distort_jacobians`), with a backtracking line search, and reports for
+every point whether it converged.
+
+A polynomial model is only a lens inside the radius where it stops being monotonic: past that radius
+(strong k3, or k1 < 0 with nothing to hold it), r_d = r * radial(r) turns round and two ideal radii map
+to one distorted radius. Such points are marked invalid rather than solved to a meaningless root. The
+fold-free region is what mrcal calls the valid-intrinsics region; `valid_ideal` tests it.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .distortion import distort, distort_jacobians
+from .projection import normalised_from_pixels, pixels_from_normalised
+
+#: Convergence threshold on |distort(xy) - xd|, normalised units. 1e-12 is about 1e-8 px at f = 5000.
+DEFAULT_TOL = 1e-12
+#: Newton iterations allowed per point. Well inside the valid region it needs 3 to 6.
+DEFAULT_MAX_ITER = 60
+#: Points are solved in chunks of this many, to bound memory on 24-megapixel maps.
+CHUNK = 1 << 18
+
+
+def fold_radius_squared(full: np.ndarray) -> float:
+    """Where the radial part of the model folds back.
+
+    Args:
+        full: (6,) FULL_ORDER coefficients (k1, k2, p1, p2, k3, k4).
+    Returns:
+        The smallest s = r^2 > 0 with d(r radial(r))/dr = 1 + 3 k1 s + 5 k2 s^2 + 7 k3 s^3 + 9 k4 s^4 = 0
+        (normalised units squared), or inf if the radial model is monotonic everywhere.
+    """
+    k1, k2, _p1, _p2, k3, k4 = (float(c) for c in full)
+    # numpy.roots wants the highest power first; trailing zero leading coefficients are dropped by it.
+    coefficients = np.trim_zeros([9 * k4, 7 * k3, 5 * k2, 3 * k1, 1.0], "f")
+    if len(coefficients) < 2:
+        return float("inf")
+    roots = np.roots(coefficients)
+    real = roots[(np.abs(roots.imag) <= 1e-9 * np.maximum(1.0, np.abs(roots.real))) & (roots.real > 0)]
+    return float(real.real.min()) if len(real) else float("inf")
+
+
+def valid_ideal(xy: np.ndarray, full: np.ndarray, fold_r2: float | None = None) -> np.ndarray:
+    """Whether ideal normalised points lie where the model is one-to-one.
+
+    Args:
+        xy: (..., 2) ideal normalised coordinates.
+        full: (6,) FULL_ORDER coefficients.
+        fold_r2: `fold_radius_squared(full)`, if already known.
+    Returns:
+        (...) bool: inside the radial fold radius and with a positive Jacobian determinant (the
+        tangential terms can fold the plane too, which the radial check alone would miss).
+    """
+    if fold_r2 is None:
+        fold_r2 = fold_radius_squared(full)
+    flat = np.asarray(xy, dtype=float).reshape(-1, 2)
+    r2 = np.einsum("ij,ij->i", flat, flat)
+    ok = np.isfinite(r2) & (r2 < fold_r2)
+    _, d_xy, _ = distort_jacobians(np.where(ok[:, None], flat, 0.0), full)
+    det = d_xy[:, 0, 0] * d_xy[:, 1, 1] - d_xy[:, 0, 1] * d_xy[:, 1, 0]
+    return (ok & (det > 0)).reshape(np.shape(xy)[:-1])
+
+
+def _solve_chunk(xd, full, fold_r2, tol, max_iter):
+    """Newton with backtracking for one (N, 2) chunk of distorted points; see undistort_normalised."""
+    n = len(xd)
+    xy = xd.copy()  # the distorted point is the usual start: exact for no distortion, close for mild
+    # Starting outside the fold radius would converge to the wrong branch; start at its edge instead.
+    if np.isfinite(fold_r2):
+        r2 = np.einsum("ij,ij->i", xy, xy)
+        too_far = r2 >= fold_r2
+        xy[too_far] *= np.sqrt(0.9 * fold_r2 / r2[too_far])[:, None]
+    residual = distort(xy, full) - xd
+    err = np.hypot(residual[:, 0], residual[:, 1])
+    converged = err <= tol
+    active = ~converged & np.isfinite(err)
+    for _ in range(max_iter):
+        idx = np.flatnonzero(active)
+        if len(idx) == 0:
+            break
+        p = xy[idx]
+        _, J, _ = distort_jacobians(p, full)
+        det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+        singular = ~(np.abs(det) > 1e-300)
+        det = np.where(singular, 1.0, det)
+        r = residual[idx]
+        step = np.empty_like(p)
+        step[:, 0] = (J[:, 1, 1] * r[:, 0] - J[:, 0, 1] * r[:, 1]) / det
+        step[:, 1] = (-J[:, 1, 0] * r[:, 0] + J[:, 0, 0] * r[:, 1]) / det
+        # Backtrack: halve the step until the residual shrinks and the point stays unfolded.
+        scale = np.ones(len(idx))
+        accepted = np.zeros(len(idx), bool)
+        new_p = p.copy()
+        new_res = r.copy()
+        new_err = err[idx].copy()
+        for _halving in range(30):
+            todo = ~accepted
+            if not todo.any():
+                break
+            cand = p[todo] - scale[todo, None] * step[todo]
+            cand_res = distort(cand, full) - xd[idx[todo]]
+            cand_err = np.hypot(cand_res[:, 0], cand_res[:, 1])
+            inside = np.einsum("ij,ij->i", cand, cand) < fold_r2
+            good = (cand_err < err[idx[todo]]) & inside & np.isfinite(cand_err)
+            where = np.flatnonzero(todo)[good]
+            new_p[where] = cand[good]
+            new_res[where] = cand_res[good]
+            new_err[where] = cand_err[good]
+            accepted[where] = True
+            scale[todo] *= 0.5
+        xy[idx] = new_p
+        residual[idx] = new_res
+        err[idx] = new_err
+        done = new_err <= tol
+        converged[idx[done]] = True
+        # A point that cannot improve (no descent step, singular Jacobian) stops unconverged.
+        stuck = (~accepted | singular) & ~done
+        active[idx[done | stuck]] = False
+    return xy, converged, err
+
+
+def undistort_normalised(
+    xd: np.ndarray, full: np.ndarray, tol: float = DEFAULT_TOL, max_iter: int = DEFAULT_MAX_ITER
+):
+    """Invert the distortion model point by point.
+
+    Args:
+        xd: (..., 2) distorted normalised coordinates.
+        full: (6,) FULL_ORDER coefficients.
+        tol: convergence threshold on |distort(xy) - xd|, normalised units.
+        max_iter: Newton iterations per point.
+    Returns:
+        xy: (..., 2) ideal normalised coordinates (meaningless where `ok` is False);
+        ok: (...) bool, True where Newton converged to within `tol` *and* the solution lies in the
+            fold-free region (`valid_ideal`). False means no trustworthy preimage exists: the point is
+            beyond what the lens model can produce, or the iteration failed.
+    """
+    full = np.asarray(full, dtype=float)
+    xd = np.asarray(xd, dtype=float)
+    shape = xd.shape[:-1]
+    flat = xd.reshape(-1, 2)
+    fold_r2 = fold_radius_squared(full)
+    xy = np.empty_like(flat)
+    ok = np.zeros(len(flat), bool)
+    if not np.any(full):
+        finite = np.all(np.isfinite(flat), axis=1)
+        return flat.reshape(xd.shape).copy(), finite.reshape(shape)
+    for start in range(0, len(flat), CHUNK):
+        part = flat[start : start + CHUNK]
+        finite = np.all(np.isfinite(part), axis=1)
+        sol = np.full_like(part, np.nan)
+        conv = np.zeros(len(part), bool)
+        if finite.any():
+            s, c, _ = _solve_chunk(part[finite], full, fold_r2, tol, max_iter)
+            sol[finite] = s
+            conv[finite] = c
+        valid = conv & valid_ideal(np.where(conv[:, None], sol, 0.0), full, fold_r2)
+        xy[start : start + CHUNK] = sol
+        ok[start : start + CHUNK] = valid
+    return xy.reshape(xd.shape), ok.reshape(shape)
+
+
+def undistort_pixels(
+    K: np.ndarray,
+    full: np.ndarray,
+    uv: np.ndarray,
+    K_ideal: np.ndarray | None = None,
+    tol: float = DEFAULT_TOL,
+    max_iter: int = DEFAULT_MAX_ITER,
+):
+    """Distorted pixels to ideal pinhole pixels.
+
+    Args:
+        K: (3, 3) camera matrix of the distorted image.
+        full: (6,) FULL_ORDER coefficients.
+        uv: (..., 2) distorted pixels, OpenCV's integer-centre convention.
+        K_ideal: (3, 3) camera matrix of the ideal image (e.g. an overscanned one); defaults to K.
+        tol, max_iter: as in `undistort_normalised`.
+    Returns:
+        uv_ideal: (..., 2) pixels in the ideal image; ok: (...) bool as in `undistort_normalised`.
+    """
+    xy, ok = undistort_normalised(normalised_from_pixels(K, np.asarray(uv, float)), full, tol, max_iter)
+    return pixels_from_normalised(K if K_ideal is None else K_ideal, xy), ok
+
+
+def distort_pixels(K: np.ndarray, full: np.ndarray, uv_ideal: np.ndarray, K_ideal: np.ndarray | None = None):
+    """Ideal pinhole pixels to distorted pixels (the forward model), with the validity of each.
+
+    Args:
+        K: (3, 3) camera matrix of the distorted image.
+        full: (6,) FULL_ORDER coefficients.
+        uv_ideal: (..., 2) pixels of the ideal image.
+        K_ideal: (3, 3) camera matrix of the ideal image; defaults to K.
+    Returns:
+        uv: (..., 2) distorted pixels; ok: (...) bool, False where the ideal point is past the fold.
+    """
+    xy = normalised_from_pixels(K if K_ideal is None else K_ideal, np.asarray(uv_ideal, float))
+    return pixels_from_normalised(K, distort(xy, np.asarray(full, float))), valid_ideal(xy, full)
