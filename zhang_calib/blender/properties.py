@@ -1,0 +1,116 @@
+"""The panel's settings, stored on the scene as ``scene.zhang_calib`` (so they save with the .blend).
+
+Lengths use Blender's LENGTH unit (metres at the default unit scale), so the panel shows them in the
+scene's units; core values are metres too. `settings_bridge.py` turns these into core values once.
+"""
+from __future__ import annotations
+
+import bpy
+from bpy.props import (
+    BoolProperty,
+    CollectionProperty,
+    EnumProperty,
+    FloatProperty,
+    IntProperty,
+    PointerProperty,
+    StringProperty,
+)
+
+from ..core.patterns import ARUCO_DICTIONARIES, DEFAULT_DICTIONARY
+
+PATTERN_ITEMS = [
+    ("chessboard", "Chessboard", "Chessboard; counts are inner corners (OpenCV's patternSize)"),
+    ("charuco", "ChArUco", "Chessboard with ArUco markers; counts are squares"),
+    ("circles", "Circles", "Symmetric circle grid; counts are circles"),
+    ("acircles", "Asymmetric circles", "OpenCV's asymmetric circle grid"),
+]
+
+MODEL_ITEMS = [
+    ("brown", "Brown (k1 k2 p1 p2 k3)", "OpenCV's 5-coefficient model; Blender's BROWN with k4 = 0"),
+    ("brown4", "Brown + k4", "Blender's full BROWN model (k4 is an r^8 term)"),
+    ("radial3", "Radial k1 k2 k3", "Blender's POLYNOMIAL model"),
+    ("radial2", "Radial k1 k2", "Zhang's paper; Blender's POLYNOMIAL with k3 = 0"),
+    ("none", "None", "Pinhole, no distortion"),
+]
+
+ROBUST_ITEMS = [
+    ("NONE", "Least squares", "Plain least squares"),
+    ("huber", "Huber", "Huber loss: down-weights large residuals"),
+    ("cauchy", "Cauchy", "Cauchy loss: strongly down-weights large residuals"),
+]
+
+FIT_ITEMS = [
+    ("AUTO", "Auto", "The sensor width applies to the longer side of the photo (Blender's default)"),
+    ("HORIZONTAL", "Horizontal", "The sensor width applies to the photo's width"),
+    ("VERTICAL", "Vertical", "The sensor size applies to the photo's height"),
+]
+
+STATUS_ITEMS = [
+    ("NEW", "Not detected yet", ""),
+    ("DETECTED", "Detected", ""),
+    ("FAILED", "Not detected", ""),
+]
+
+DICTIONARY_ITEMS = [(name, name, f"{count} markers") for name, count in ARUCO_DICTIONARIES.items()]
+
+
+class ZHANGCALIB_PG_photo(bpy.types.PropertyGroup):
+    """One photo of the pattern, its detection status and, once calibrated, its RMS."""
+
+    filepath: StringProperty(name="File", subtype="FILE_PATH")
+    include: BoolProperty(name="Use", default=True, description="Use this photo in the calibration")
+    status: EnumProperty(name="Status", items=STATUS_ITEMS, default="NEW")
+    message: StringProperty(name="Message", description="Why detection failed, or a note")
+    point_count: IntProperty(name="Points", default=0)
+    rms_px: FloatProperty(name="RMS (px)", default=-1.0, description="Per-view RMS after calibration; -1 if none")
+
+
+class ZHANGCALIB_PG_settings(bpy.types.PropertyGroup):
+    """Everything the panel edits. One calibration per scene."""
+
+    name: StringProperty(
+        name="Name", default="Calibration",
+        description="Names the collection Build Scene fills and the stored result",
+    )
+    photos: CollectionProperty(type=ZHANGCALIB_PG_photo)
+    photos_index: IntProperty(name="Active photo", default=0)
+
+    pattern: EnumProperty(name="Pattern", items=PATTERN_ITEMS, default="chessboard")
+    cols: IntProperty(name="Columns", default=9, min=2, description="Inner corners (chessboard), circles, or squares (ChArUco) across")
+    rows: IntProperty(name="Rows", default=6, min=2, description="Inner corners (chessboard), circles, or squares (ChArUco) down")
+    square: FloatProperty(name="Square", default=0.025, min=1e-5, subtype="DISTANCE", unit="LENGTH",
+                          precision=4, description="Square side (circle grids: centre spacing)")
+    marker: FloatProperty(name="Marker", default=0.018, min=0.0, subtype="DISTANCE", unit="LENGTH",
+                          precision=4, description="ChArUco marker side, or circle diameter (0 = unknown)")
+    dictionary: EnumProperty(name="Dictionary", items=DICTIONARY_ITEMS, default=DEFAULT_DICTIONARY)
+    legacy: BoolProperty(name="Legacy layout", default=False,
+                         description="OpenCV's pre-4.6 ChArUco layout (boards with an even number of rows)")
+
+    model: EnumProperty(name="Distortion", items=MODEL_ITEMS, default="brown")
+    free_skew: BoolProperty(name="Free skew", default=False,
+                            description="Estimate skew too. Blender cameras cannot show skew: it is reported, not built")
+    fix_aspect: BoolProperty(name="Fix aspect", default=False, description="Force fx = fy")
+    fix_principal_point: BoolProperty(name="Fix principal point", default=False,
+                                      description="Keep the principal point at the image centre")
+    robust: EnumProperty(name="Robust", items=ROBUST_ITEMS, default="NONE")
+    outlier_sigma: FloatProperty(name="Outlier sigma", default=0.0, min=0.0,
+                                 description="Drop points beyond this many standard deviations (0 = keep all)")
+
+    sensor_width: FloatProperty(name="Sensor width", default=36.0, min=0.1, unit="CAMERA", precision=2,
+                                description="Sensor size in mm along the fitted side; the focal length in mm follows from it")
+    sensor_fit: EnumProperty(name="Sensor fit", items=FIT_ITEMS, default="AUTO")
+
+    # Long work reports here, so the panel can show it while a modal operator runs.
+    busy: BoolProperty(default=False, options={"SKIP_SAVE"})
+    status_text: StringProperty(default="", options={"SKIP_SAVE"})
+
+
+CLASSES = (ZHANGCALIB_PG_photo, ZHANGCALIB_PG_settings)
+
+
+def register_extra():
+    bpy.types.Scene.zhang_calib = PointerProperty(type=ZHANGCALIB_PG_settings)
+
+
+def unregister_extra():
+    del bpy.types.Scene.zhang_calib

@@ -1,0 +1,90 @@
+"""The board: a plane mesh of the pattern's exact printed size at the world origin, textured with it.
+
+World = board coordinates (metres, the board's Z = 0 plane is the world's XY plane), the convention
+the camera poses use, so looking through a view camera lines the photo up with this plane.
+"""
+from __future__ import annotations
+
+import bpy
+import numpy as np
+
+from ...core.patterns import BoardSpec
+from ...core.types import Board
+from . import ownership
+from .board_texture import board_extent, board_image
+
+ROLE = "board"
+
+
+def board_spec_of(board: Board) -> BoardSpec | None:
+    """The BoardSpec stored with the board's points, or None for bare point lists."""
+    if not board.spec:
+        return None
+    return BoardSpec.from_json(board.spec, "the calibration's board")
+
+
+def _pattern_image(owner: str, spec: BoardSpec | None, points: np.ndarray) -> bpy.types.Image:
+    picture = board_image(spec, points)
+    height, width = picture.shape
+    name = f"{owner} pattern"
+    image = ownership.find(bpy.data.images, owner, ROLE)
+    if image is not None and tuple(image.size) != (width, height):
+        bpy.data.images.remove(image)
+        image = None
+    if image is None:
+        image = bpy.data.images.new(name, width, height, alpha=False)
+        ownership.tag(image, owner, ROLE)
+    # Blender stores rows bottom-up; our picture's row 0 is the board's y_min edge.
+    rgba = np.empty((height, width, 4), dtype=np.float32)
+    rgba[..., :3] = np.flipud(picture)[..., None]
+    rgba[..., 3] = 1.0
+    image.pixels.foreach_set(rgba.ravel())
+    image.update()
+    image.pack()  # so the .blend carries it
+    return image
+
+
+def _material(owner: str, image: bpy.types.Image) -> bpy.types.Material:
+    """Emission, so the pattern reads the same under any lighting (and renders without lights)."""
+    material = ownership.find(bpy.data.materials, owner, ROLE)
+    if material is None:
+        material = bpy.data.materials.new(f"{owner} pattern")
+        ownership.tag(material, owner, ROLE)
+    if not material.node_tree:
+        material.use_nodes = True
+    nodes = material.node_tree.nodes
+    nodes.clear()
+    texture = nodes.new("ShaderNodeTexImage")
+    texture.image = image
+    texture.interpolation = "Linear"
+    texture.extension = "EXTEND"
+    emission = nodes.new("ShaderNodeEmission")
+    output = nodes.new("ShaderNodeOutputMaterial")
+    texture.location, emission.location, output.location = (-500, 0), (-200, 0), (100, 0)
+    links = material.node_tree.links
+    links.new(texture.outputs["Color"], emission.inputs["Color"])
+    links.new(emission.outputs["Emission"], output.inputs["Surface"])
+    return material
+
+
+def build_board(collection, owner: str, board: Board) -> bpy.types.Object:
+    """The textured board plane, `<owner> board`, covering board_extent exactly."""
+    spec = board_spec_of(board)
+    x0, y0, x1, y1 = board_extent(spec, board.object_points)
+    mesh = ownership.find(bpy.data.meshes, owner, ROLE)
+    if mesh is None:
+        mesh = bpy.data.meshes.new(f"{owner} board")
+        ownership.tag(mesh, owner, ROLE)
+    mesh.clear_geometry()
+    mesh.from_pydata([(x0, y0, 0.0), (x1, y0, 0.0), (x1, y1, 0.0), (x0, y1, 0.0)], [], [(0, 1, 2, 3)])
+    uv = mesh.uv_layers.new(name="UVMap")
+    # u along +x; v = 1 at y_min, because the picture's row 0 (the top of the print) is y_min.
+    for loop, (u, v) in zip(uv.data, [(0, 1), (1, 1), (1, 0), (0, 0)]):
+        loop.uv = (u, v)
+    mesh.materials.clear()
+    mesh.materials.append(_material(owner, _pattern_image(owner, spec, board.object_points)))
+    mesh.update()
+    obj = ownership.ensure_object(collection, owner, ROLE, f"{owner} board", mesh)
+    obj.matrix_world = ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))
+    obj["zhang_calib_board"] = spec.describe() if spec else "points only"
+    return obj

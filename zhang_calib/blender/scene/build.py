@@ -1,0 +1,120 @@
+"""Build Scene: a calibration turned into one collection of cameras, an animated camera, the board,
+a movie clip and the compositor set-up, and the result stored in the .blend.
+
+Running it again with the same name updates the same datablocks (found by their ownership tags) and
+removes only our objects that no longer have a view; the user's own objects are never touched.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field, replace
+
+import bpy
+import numpy as np
+
+from ...core.types import Calibration
+from .. import result_store
+from . import ownership
+from .animated_camera import ROLE as ANIMATED_ROLE
+from .animated_camera import build_animated_camera
+from .board_plane import ROLE as BOARD_ROLE
+from .board_plane import build_board
+from .cameras import apply_render_settings, build_view_camera, camera_settings
+from .compositor import build_compositor
+from .movie_clip import build_clip, sequence_frames
+
+
+@dataclass
+class BuildReport:
+    """What a build made, for the operator's report and the batch summary."""
+
+    collection: bpy.types.Collection
+    cameras: list = field(default_factory=list)
+    animated: object = None
+    board: object = None
+    clip: object = None
+    compositor: object = None
+    frames: dict = field(default_factory=dict)
+    warnings: list = field(default_factory=list)
+
+
+def _without_skew(cal: Calibration, warnings: list[str]) -> Calibration:
+    if abs(cal.skew) <= 1e-9 * cal.fx:
+        return cal
+    warnings.append(
+        f"the calibration has skew {cal.skew:.3g} px (axes at {cal.theta_deg or 90:.4f} deg); Blender cameras "
+        "cannot show skew, so the cameras are built with skew 0"
+    )
+    K = np.array(cal.K, dtype=float)
+    K[0, 1] = 0.0
+    return replace(cal, K=K)
+
+
+def view_frames(cal: Calibration, photos: dict[str, str]) -> dict[str, int]:
+    """{view name: frame}: the photo's frame in the clip when the photos form a numbered sequence
+    (so the clip background matches), else the view's position in photo order, from 1."""
+    paths = [photos.get(v.name) for v in cal.views]
+    if all(paths):
+        by_path = sequence_frames(paths)
+        if by_path is not None:
+            return {v.name: by_path[p] for v, p in zip(cal.views, paths)}
+    return {v.name: i + 1 for i, v in enumerate(cal.views)}
+
+
+def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sensor_mm: float = 36.0,
+                fit: str = "AUTO", store: bool = True) -> BuildReport:
+    """Build (or update) the collection `name` in `scene` from `cal`.
+
+    Args:
+        scene: the bpy Scene to build in.
+        name: the calibration's name; names the collection and tags every datablock.
+        cal: the calibration (views with poses, K, distortion).
+        photos: {view name: absolute photo path}; missing or absent photos only lose the backgrounds
+            and the clip.
+        sensor_mm: sensor size along the fitted side, millimetres; fit: Blender's sensor_fit.
+        store: also keep the result in the .blend (text `<name>.calibration.json`).
+    """
+    warnings: list[str] = []
+    cal_blender = _without_skew(cal, warnings)
+    collection = ownership.ensure_collection(scene, name)
+    report = BuildReport(collection=collection, warnings=warnings)
+    settings = camera_settings(cal_blender, sensor_mm, fit)
+    apply_render_settings(scene, settings)
+
+    keep = {BOARD_ROLE, ANIMATED_ROLE}
+    missing = []
+    for view in cal_blender.views:
+        path = photos.get(view.name)
+        if not path or not os.path.isfile(path):
+            missing.append(view.name)
+        report.cameras.append(build_view_camera(collection, name, cal_blender, view, path, settings))
+        keep.add(f"view:{view.name}")
+    if missing:
+        warnings.append(f"{len(missing)} photo(s) not found ({', '.join(missing[:3])}"
+                        f"{' ...' if len(missing) > 3 else ''}); their cameras have no background")
+    ownership.remove_stale_objects(collection, name, keep)
+
+    report.frames = view_frames(cal_blender, photos)
+    report.clip = build_clip(name, cal_blender, _first_in_sequence(cal_blender, photos, report.frames), sensor_mm)
+    if report.clip is None:
+        warnings.append("no movie clip: the photos are not on disk")
+    report.animated = build_animated_camera(collection, name, cal_blender, report.frames, settings, report.clip)
+    report.board = build_board(collection, name, cal_blender.board)
+    report.compositor = build_compositor(scene, name, report.clip)
+
+    frames = sorted(report.frames.values())
+    if frames:
+        scene.frame_start, scene.frame_end = frames[0], frames[-1]
+    scene.camera = report.cameras[0] if report.cameras else report.animated
+    if store:
+        result_store.store_result(name, cal, photos)
+    collection["zhang_calib_rms_px"] = float(cal.rms_px)
+    return report
+
+
+def _first_in_sequence(cal: Calibration, photos: dict[str, str], frames: dict[str, int]) -> str | None:
+    """The photo shown at frame 1 (the clip's first file), or None."""
+    for view in cal.views:
+        if frames.get(view.name) == 1 and photos.get(view.name):
+            return photos[view.name]
+    return None
