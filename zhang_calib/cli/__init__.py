@@ -10,6 +10,8 @@ from ..core.errors import CalibrationError
 #: command name -> module in this package. Each module defines add_parser(subparsers) and run(args).
 COMMANDS = {
     "calibrate": "calibrate",
+    "stmap": "stmap",
+    "export": "export",
 }
 
 

@@ -60,10 +60,14 @@ class OverscanCamera:
 
 
 def frame_edge_pixels(size: tuple[int, int], per_edge: int = 512) -> np.ndarray:
-    """(4 per_edge, 2) points along the frame's outer edge, pixels (extents -0.5 .. W - 0.5)."""
+    """(4 per_edge, 2) points along the centres of the frame's outermost pixels (0 .. W-1, 0 .. H-1).
+
+    The outermost pixel centres, not the frame's outer extent (-0.5 .. W-0.5): a bilinear sampler
+    needs its sample between pixel centres of the render, so that is what the overscan must cover.
+    """
     w, h = size
     t = np.linspace(0.0, 1.0, per_edge, endpoint=False)
-    x0, x1, y0, y1 = -0.5, w - 0.5, -0.5, h - 0.5
+    x0, x1, y0, y1 = 0.0, w - 1.0, 0.0, h - 1.0
     return np.concatenate(
         [
             np.column_stack([x0 + t * (x1 - x0), np.full_like(t, y0)]),
@@ -75,13 +79,13 @@ def frame_edge_pixels(size: tuple[int, int], per_edge: int = 512) -> np.ndarray:
 
 
 def undistorted_frame_bounds(cal: Calibration, per_edge: int = 512) -> tuple[float, float, float, float]:
-    """The bounding box of the undistorted plate, in the plate's ideal pixel coordinates.
+    """The bounding box of the undistorted plate's outermost pixel centres, in ideal pixels.
 
     The plate's edges are undistorted point by point. Where the model folds inside the frame, the
     edge samples past the fold have no preimage; the fold circle's own image bounds the region then.
 
     Returns:
-        (u_min, u_max, v_min, v_max), pixels.
+        (u_min, u_max, v_min, v_max), pixels of the plate-sized ideal image.
     Raises:
         CalibrationError: no point of the frame edge can be undistorted.
     """
@@ -94,11 +98,12 @@ def undistorted_frame_bounds(cal: Calibration, per_edge: int = 512) -> tuple[flo
     if not ok.all() and math.isfinite(fold_r2):
         angle = np.linspace(0, 2 * np.pi, 4 * per_edge, endpoint=False)
         r = math.sqrt(fold_r2) * (1 - 1e-9)
-        circle_px = pixels_from_normalised(K, np.column_stack([r * np.cos(angle), r * np.sin(angle)]))
+        circle = np.column_stack([r * np.cos(angle), r * np.sin(angle)])
+        circle_px = pixels_from_normalised(K, circle)
         distorted, valid = distort_pixels(K, full, circle_px)
         w, h = cal.image_size
-        inside = valid & (distorted[:, 0] >= -0.5) & (distorted[:, 0] <= w - 0.5)
-        inside &= (distorted[:, 1] >= -0.5) & (distorted[:, 1] <= h - 0.5)
+        inside = valid & (distorted[:, 0] >= 0) & (distorted[:, 0] <= w - 1)
+        inside &= (distorted[:, 1] >= 0) & (distorted[:, 1] <= h - 1)
         points.append(circle_px[inside])
     points = np.concatenate(points)
     if len(points) == 0:
@@ -115,13 +120,18 @@ def undistorted_frame_bounds(cal: Calibration, per_edge: int = 512) -> tuple[flo
 
 
 def required_overscan(cal: Calibration, per_edge: int = 512) -> float:
-    """The overscan factor s >= 1 the calibration needs: the undistorted frame fits a frame s times the
-    plate's, centred on the plate's centre ((W-1)/2, (H-1)/2)."""
+    """The overscan factor s >= 1 the calibration needs.
+
+    A render s times the plate's size, centred on the plate's centre ((W-1)/2, (H-1)/2), has pixel
+    centres out to (s W - 1)/2 from it; s is the smallest factor for which they reach the undistorted
+    plate edges (`undistorted_frame_bounds`) on both axes. No distortion gives exactly 1.
+    """
     u_min, u_max, v_min, v_max = undistorted_frame_bounds(cal, per_edge)
     w, h = cal.image_size
     cu, cv = (w - 1) / 2, (h - 1) / 2
-    s = max(2 * max(cu - u_min, u_max - cu) / w, 2 * max(cv - v_min, v_max - cv) / h, 1.0)
-    return float(s)
+    s_x = (2 * max(cu - u_min, u_max - cu) + 1) / w
+    s_y = (2 * max(cv - v_min, v_max - cv) + 1) / h
+    return float(max(s_x, s_y, 1.0))
 
 
 def overscan_camera(cal: Calibration, factor: float | str = "auto") -> OverscanCamera:

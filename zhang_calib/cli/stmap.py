@@ -1,0 +1,48 @@
+"""`python -m zhang_calib stmap RESULT --direction undistort|redistort [--overscan auto|1.1] -o map.exr`."""
+from __future__ import annotations
+
+import argparse
+
+from ..core.stmap import DIRECTIONS, build_stmap
+
+
+def add_parser(sub) -> None:
+    parser = sub.add_parser(
+        "stmap",
+        help="write an undistort or redistort ST map (32-bit float EXR, Nuke/Fusion STMap convention)",
+        description="Write an ST map from a calibration: R = x/W, G = y/H with y from the bottom, at pixel "
+        "centres (docs/stmaps.md). 'undistort' straightens the plate; 'redistort' distorts an undistorted "
+        "(overscanned) CG render back onto the plate.",
+    )
+    parser.add_argument("calibration", help="our calibration .json, or an OpenCV .yaml/.yml/.json/.xml")
+    parser.add_argument("--direction", required=True, choices=DIRECTIONS)
+    parser.add_argument(
+        "--overscan",
+        default="1",
+        help="'auto' (what the distortion needs to keep the whole plate) or a factor >= 1 (default 1: none)",
+    )
+    parser.add_argument("-o", "--output", required=True, help="the .exr to write")
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    # Imported here so `python -m zhang_calib --help` does not load OpenCV.
+    from ..exchange.exr import write_exr
+    from ..exchange.load import load_any
+
+    cal = load_any(args.calibration)
+    stmap = build_stmap(cal, args.direction, args.overscan)
+    write_exr(args.output, stmap.rgba())
+    cam = stmap.camera
+    print(
+        f"wrote {args.output}: {args.direction} map {stmap.output_size[0]}x{stmap.output_size[1]}, "
+        f"source {stmap.source_size[0]}x{stmap.source_size[1]}, valid {100 * stmap.valid_fraction:.2f}% "
+        f"of pixels"
+    )
+    if cam.size != cam.plate_size:
+        print(
+            f"overscan {cam.factor:.4f}: render at {cam.size[0]}x{cam.size[1]}, sensor scaled by "
+            f"{cam.scale_x:.6f} (horizontal fit) or {cam.scale_y:.6f} (vertical fit), lens kept, shift "
+            f"divided by the same factor"
+        )
+    return 0
