@@ -13,13 +13,21 @@ from ..core.patterns import BoardSpec
 PHOTO_EXTENSIONS = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp", ".exr", ".webp")
 
 
+def _metres(value: float) -> float:
+    # Blender stores float32: 25 mm reads back as 0.02500000037. Round to 0.1 um, far below any print.
+    return round(float(value), 7)
+
+
 def board_spec(settings) -> BoardSpec:
     """The BoardSpec the panel describes (InputError with a sentence when it is not a valid pattern)."""
+    square = _metres(settings.square)
+    marker = _metres(settings.marker) if settings.marker > 0 else None
     if settings.pattern == "charuco":
-        return BoardSpec("charuco", settings.cols, settings.rows, settings.square, settings.marker or None,
+        return BoardSpec("charuco", settings.cols, settings.rows, square, marker,
                          settings.dictionary, settings.legacy)
-    marker = settings.marker if settings.pattern in ("circles", "acircles") and settings.marker > 0 else None
-    return BoardSpec(settings.pattern, settings.cols, settings.rows, settings.square, marker)
+    if settings.pattern == "chessboard":
+        marker = None
+    return BoardSpec(settings.pattern, settings.cols, settings.rows, square, marker)
 
 
 def apply_board_spec(settings, spec: BoardSpec) -> None:

@@ -1,0 +1,60 @@
+"""Build Scene (from the result stored in the .blend) and Do All (detect, calibrate, build)."""
+from __future__ import annotations
+
+import bpy
+from bpy.types import Operator
+
+from ..core.errors import CalibrationError
+from . import result_store
+from .scene.build import build_scene
+
+
+class ZHANGCALIB_OT_build_scene(Operator):
+    """Build or update the calibration's collection: cameras, animated camera, board, clip, compositor"""
+
+    bl_idname = "zhangcalib.build_scene"
+    bl_label = "Build Scene"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and not context.scene.zhang_calib.busy
+
+    def execute(self, context):
+        settings = context.scene.zhang_calib
+        try:
+            cal, photos = result_store.load_result(settings.name)
+            report = build_scene(context.scene, settings.name, cal, photos,
+                                 settings.sensor_width, settings.sensor_fit)
+        except CalibrationError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        for warning in report.warnings:
+            self.report({"WARNING"}, warning)
+        self.report({"INFO"}, f"built {len(report.cameras)} cameras in collection {report.collection.name!r}")
+        return {"FINISHED"}
+
+
+class ZHANGCALIB_OT_do_all(Operator):
+    """Detect, calibrate and build the scene in one go"""
+
+    bl_idname = "zhangcalib.do_all"
+    bl_label = "Do All"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and not context.scene.zhang_calib.busy
+
+    def invoke(self, context, event):
+        # Detection runs modal in the background and chains the other two when it finishes.
+        return bpy.ops.zhangcalib.detect("INVOKE_DEFAULT", and_build=True)
+
+    def execute(self, context):
+        for step in (bpy.ops.zhangcalib.detect, bpy.ops.zhangcalib.calibrate, bpy.ops.zhangcalib.build_scene):
+            if "FINISHED" not in step():
+                return {"CANCELLED"}
+        return {"FINISHED"}
+
+
+CLASSES = (ZHANGCALIB_OT_build_scene, ZHANGCALIB_OT_do_all)

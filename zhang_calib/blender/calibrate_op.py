@@ -1,0 +1,58 @@
+"""Calibrate: Zhang's method on the stored detections, the result kept in the .blend.
+
+Calibration of a few dozen photos takes well under a second, so it runs on the main thread.
+"""
+from __future__ import annotations
+
+import os
+
+from bpy.types import Operator
+
+from ..core.errors import CalibrationError
+from . import pipeline, result_store, settings_bridge
+
+
+def included_observations(settings):
+    """The stored detections limited to the photos ticked now, and {view name: path} for them."""
+    obs, _failures, photos = result_store.load_observations(settings.name)
+    wanted = {os.path.basename(settings_bridge.photo_path(p)) for p in settings.photos if p.include}
+    obs.views = [v for v in obs.views if v.name in wanted]
+    return obs, {name: path for name, path in photos.items() if name in wanted}
+
+
+def record_calibration(settings, cal) -> None:
+    """Per-view RMS into the photo list (the panel's table)."""
+    rms = {v.name: v.rms_px for v in cal.views}
+    for photo in settings.photos:
+        photo.rms_px = float(rms.get(os.path.basename(settings_bridge.photo_path(photo)), -1.0))
+
+
+class ZHANGCALIB_OT_calibrate(Operator):
+    """Calibrate the camera from the detected photos (Zhang's method)"""
+
+    bl_idname = "zhangcalib.calibrate"
+    bl_label = "Calibrate"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and not context.scene.zhang_calib.busy
+
+    def execute(self, context):
+        settings = context.scene.zhang_calib
+        try:
+            obs, photos = included_observations(settings)
+            cal = pipeline.run_calibration(obs, settings_bridge.calibration_options(settings))
+        except CalibrationError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        result_store.store_result(settings.name, cal, photos)
+        record_calibration(settings, cal)
+        for warning in cal.warnings:
+            self.report({"WARNING"}, warning)
+        self.report({"INFO"}, f"RMS {cal.rms_px:.4f} px over {len(cal.views)} photos; "
+                              f"fx {cal.fx:.2f}, fy {cal.fy:.2f} px")
+        return {"FINISHED"}
+
+
+CLASSES = (ZHANGCALIB_OT_calibrate,)

@@ -1,0 +1,169 @@
+"""Detect: find the pattern in every included photo, in a worker thread so Blender never freezes.
+
+`invoke` (the button) runs modal: a worker thread detects photo after photo while a 0.1 s timer moves
+the progress bar (`window_manager.progress_*`) and the status line; Esc cancels between photos and
+keeps what was found. `execute` (scripts, background mode, `bpy.ops.zhangcalib.detect()`) runs the
+same work synchronously. The worker only computes; Blender data is written on the main thread.
+"""
+from __future__ import annotations
+
+import queue
+import threading
+
+import bpy
+from bpy.props import BoolProperty
+from bpy.types import Operator
+
+from ..core.errors import CalibrationError
+from . import pipeline, result_store, settings_bridge
+
+
+def record_detection(settings, photos, run: pipeline.DetectionRun) -> str:
+    """Write a run's outcomes into the photo list and store the observations; returns a summary."""
+    by_path = {o.path: o for o in run.outcomes}
+    for photo in photos:
+        outcome = by_path.get(settings_bridge.photo_path(photo))
+        if outcome is None:
+            continue
+        photo.status = "DETECTED" if outcome.point_count else "FAILED"
+        photo.point_count = outcome.point_count
+        photo.message = outcome.reason
+        photo.rms_px = -1.0
+    if run.observations is not None:
+        result_store.store_observations(settings.name, run.observations, run.failures, run.photos)
+    found = sum(1 for o in run.outcomes if o.point_count)
+    text = f"pattern found in {found} of {len(run.outcomes)} photo(s)"
+    return text + (" (cancelled)" if run.cancelled else "")
+
+
+def _prepare(context):
+    """(settings, included photos, their paths, BoardSpec); CalibrationError with a sentence if unusable."""
+    settings = context.scene.zhang_calib
+    spec = settings_bridge.board_spec(settings)
+    photos = settings_bridge.included_photos(settings)
+    return settings, photos, [settings_bridge.photo_path(p) for p in photos], spec
+
+
+class ZHANGCALIB_OT_detect(Operator):
+    """Find the pattern in the included photos (runs in the background; Esc cancels)"""
+
+    bl_idname = "zhangcalib.detect"
+    bl_label = "Detect"
+    bl_options = {"REGISTER"}
+
+    and_build: BoolProperty(
+        name="Then calibrate and build", default=False, options={"SKIP_SAVE"},
+        description="When detection finishes, calibrate and build the scene (the Do All button)",
+    )
+
+    _timer = None
+    _thread = None
+    _queue = None
+    _cancel = None
+    _result = None
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and not context.scene.zhang_calib.busy
+
+    # -- synchronous ----------------------------------------------------------------------------------
+    def execute(self, context):
+        try:
+            settings, photos, paths, spec = _prepare(context)
+            run = pipeline.run_detection(paths, spec)
+        except CalibrationError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        summary = record_detection(settings, photos, run)
+        if run.observations is None:
+            self.report({"ERROR"}, summary + "; check the pattern settings")
+            return {"CANCELLED"}
+        self.report({"INFO"}, summary)
+        return {"FINISHED"}
+
+    # -- modal ----------------------------------------------------------------------------------------
+    def invoke(self, context, event):
+        try:
+            settings, photos, paths, spec = _prepare(context)
+        except CalibrationError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        self._paths, self._spec = paths, spec
+        self._queue, self._cancel = queue.Queue(), threading.Event()
+        self._done = 0
+        self._thread = threading.Thread(target=self._work, daemon=True, name="zhang_calib detection")
+        self._thread.start()
+        wm = context.window_manager
+        wm.progress_begin(0, len(paths))
+        self._timer = wm.event_timer_add(0.1, window=context.window)
+        wm.modal_handler_add(self)
+        settings.busy = True
+        self._status(context, f"Detecting 0/{len(paths)}... (Esc cancels)")
+        return {"RUNNING_MODAL"}
+
+    def _work(self):
+        # Worker thread: no bpy here. Every outcome and the final run go through the queue.
+        try:
+            run = pipeline.run_detection(self._paths, self._spec,
+                                         on_photo=lambda i, o: self._queue.put(("photo", i, o)),
+                                         should_cancel=self._cancel.is_set)
+            self._queue.put(("done", run, None))
+        except Exception as error:  # report anything, never die silently in a thread
+            self._queue.put(("error", error, None))
+
+    def _status(self, context, text):
+        context.scene.zhang_calib.status_text = text
+        if context.workspace is not None:
+            context.workspace.status_text_set(text or None)
+        for area in context.screen.areas if context.screen else ():
+            area.tag_redraw()
+
+    def modal(self, context, event):
+        if event.type == "ESC" and event.value == "PRESS":
+            self._cancel.set()
+            self._status(context, "Cancelling after the current photo...")
+        if event.type != "TIMER":
+            return {"PASS_THROUGH"}
+        while True:
+            try:
+                kind, a, b = self._queue.get_nowait()
+            except queue.Empty:
+                break
+            if kind == "photo":
+                self._done = a + 1
+                context.window_manager.progress_update(self._done)
+                self._status(context, f"Detecting {self._done}/{len(self._paths)}... (Esc cancels)")
+            elif kind == "done":
+                return self._finish(context, a, None)
+            else:
+                return self._finish(context, None, a)
+        return {"PASS_THROUGH"}
+
+    def _finish(self, context, run, error):
+        wm = context.window_manager
+        wm.event_timer_remove(self._timer)
+        wm.progress_end()
+        settings = context.scene.zhang_calib
+        settings.busy = False
+        self._status(context, "")
+        if error is not None:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        summary = record_detection(settings, settings_bridge.included_photos(settings), run)
+        self.report({"WARNING" if run.cancelled or run.observations is None else "INFO"}, summary)
+        if self.and_build and not run.cancelled and run.observations is not None:
+            if "FINISHED" in bpy.ops.zhangcalib.calibrate():
+                bpy.ops.zhangcalib.build_scene()
+        return {"CANCELLED"} if run.cancelled else {"FINISHED"}
+
+    def cancel(self, context):
+        # Blender is closing the window or file: stop the worker and tidy up.
+        if self._cancel is not None:
+            self._cancel.set()
+        if self._timer is not None:
+            context.window_manager.event_timer_remove(self._timer)
+            context.window_manager.progress_end()
+        context.scene.zhang_calib.busy = False
+
+
+CLASSES = (ZHANGCALIB_OT_detect,)

@@ -1,0 +1,116 @@
+"""Look at the detection: the active photo with its detected corners (green) and, once calibrated, the
+reprojected corners (red), shown in an Image Editor.
+
+Drawn into a new image datablock `<name> check: <photo>`; the photo itself is not changed.
+"""
+from __future__ import annotations
+
+import os
+
+import bpy
+import numpy as np
+from bpy.types import Operator
+
+from ..core.distortion import full_vector
+from ..core.errors import CalibrationError, InputError
+from ..core.projection import project
+from . import result_store, settings_bridge
+
+DETECTED = (0.1, 1.0, 0.1, 1.0)
+REPROJECTED = (1.0, 0.15, 0.1, 1.0)
+
+
+def draw_crosses(rgba: np.ndarray, points_yup: np.ndarray, colour, arm: int) -> None:
+    """Draw '+' marks in place. rgba: (H, W, 4) rows bottom-up (Blender's order); points (N, 2) in
+    (x, row) of that order."""
+    height, width = rgba.shape[:2]
+    for x, y in np.rint(points_yup).astype(int):
+        if 0 <= x < width and 0 <= y < height:
+            rgba[y, max(0, x - arm):x + arm + 1] = colour
+            rgba[max(0, y - arm):y + arm + 1, x] = colour
+
+
+def overlay_points(photo_path: str, detected: np.ndarray, reprojected: np.ndarray | None, name: str):
+    """A new (or reused) image: the photo with the marks. Points are OpenCV pixels (y down)."""
+    source = bpy.data.images.load(photo_path, check_existing=True)
+    width, height = source.size
+    if width == 0 or height == 0:
+        raise InputError(f"Blender cannot read {photo_path}")
+    rgba = np.empty(width * height * 4, dtype=np.float32)
+    source.pixels.foreach_get(rgba)
+    rgba = rgba.reshape(height, width, 4)
+    arm = max(2, round(max(width, height) / 250))
+
+    def to_rows(points):  # OpenCV's y-down integer centres -> Blender's bottom-up rows
+        return np.column_stack([points[:, 0], height - 1 - points[:, 1]])
+
+    draw_crosses(rgba, to_rows(detected), DETECTED, arm)
+    if reprojected is not None:
+        draw_crosses(rgba, to_rows(reprojected), REPROJECTED, max(1, arm // 2))
+    image = bpy.data.images.get(name)
+    if image is not None and tuple(image.size) != (width, height):
+        bpy.data.images.remove(image)
+        image = None
+    if image is None:
+        image = bpy.data.images.new(name, width, height, alpha=True)
+    image.pixels.foreach_set(rgba.ravel())
+    image.update()
+    return image
+
+
+def show_in_image_editor(context, image) -> bool:
+    """Show `image` in an Image Editor of the current screen (or turn the largest other area into one)."""
+    screen = context.screen
+    if screen is None:
+        return False
+    areas = [a for a in screen.areas if a.type == "IMAGE_EDITOR"]
+    if not areas:
+        candidates = [a for a in screen.areas if a.type not in ("VIEW_3D", "PROPERTIES", "OUTLINER")]
+        if not candidates:
+            return False
+        area = max(candidates, key=lambda a: a.width * a.height)
+        area.type = "IMAGE_EDITOR"
+        areas = [area]
+    areas[0].spaces.active.image = image
+    return True
+
+
+class ZHANGCALIB_OT_show_detection(Operator):
+    """Show the active photo with its detected (green) and reprojected (red) corners"""
+
+    bl_idname = "zhangcalib.show_detection"
+    bl_label = "Show Detection"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        settings = context.scene.zhang_calib
+        return 0 <= settings.photos_index < len(settings.photos)
+
+    def execute(self, context):
+        settings = context.scene.zhang_calib
+        photo = settings.photos[settings.photos_index]
+        path = settings_bridge.photo_path(photo)
+        view_name = os.path.basename(path)
+        try:
+            obs, failures, _ = result_store.load_observations(settings.name)
+            view = next((v for v in obs.views if v.name == view_name), None)
+            if view is None:
+                raise InputError(f"{view_name}: {failures.get(view_name, 'not detected yet; press Detect')}")
+            reprojected = None
+            if result_store.has_result(settings.name):
+                cal, _ = result_store.load_result(settings.name)
+                result = next((v for v in cal.views if v.name == view_name), None)
+                if result is not None:
+                    reprojected = project(cal.K, full_vector(cal.model, cal.distortion), result.rvec,
+                                          result.tvec, cal.board.object_points[view.point_ids])
+            image = overlay_points(path, view.image_points, reprojected, f"{settings.name} check: {view_name}")
+        except CalibrationError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        if not show_in_image_editor(context, image):
+            self.report({"INFO"}, f"open the image {image.name!r} in an Image Editor")
+        return {"FINISHED"}
+
+
+CLASSES = (ZHANGCALIB_OT_show_detection,)

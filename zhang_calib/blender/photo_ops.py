@@ -1,0 +1,169 @@
+"""Adding, removing and sorting photos, and loading a board.json into the pattern settings."""
+from __future__ import annotations
+
+import os
+import statistics
+
+import bpy
+from bpy.props import BoolProperty, CollectionProperty, StringProperty
+from bpy.types import Operator, OperatorFileListElement
+
+from ..core.errors import CalibrationError
+from ..core.patterns import load_board_json
+from . import settings_bridge
+
+
+class ZHANGCALIB_OT_add_photos(Operator):
+    """Add photos of the pattern (select several, or tick "Whole folder")"""
+
+    bl_idname = "zhangcalib.add_photos"
+    bl_label = "Add Photos"
+    bl_options = {"REGISTER", "UNDO"}
+
+    directory: StringProperty(subtype="DIR_PATH")
+    files: CollectionProperty(type=OperatorFileListElement)
+    filepath: StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
+    whole_folder: BoolProperty(name="Whole folder", default=False,
+                               description="Add every photo in the folder, not only the selected ones")
+    filter_image: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
+    filter_folder: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        settings = context.scene.zhang_calib
+        try:
+            directory = bpy.path.abspath(self.directory) if self.directory else ""
+            if self.whole_folder or (directory and not any(f.name for f in self.files) and not self.filepath):
+                paths = settings_bridge.photos_in_folder(directory)
+            else:
+                names = [f.name for f in self.files if f.name]
+                paths = [os.path.join(directory, n) for n in names] or [bpy.path.abspath(self.filepath)]
+                missing = [p for p in paths if not os.path.isfile(p)]
+                if missing:
+                    raise CalibrationError(f"{missing[0]} is not a file")
+        except CalibrationError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        added = settings_bridge.add_photos(settings, paths)
+        self.report({"INFO"}, f"added {added} photo(s); {len(settings.photos)} in the list")
+        return {"FINISHED"}
+
+
+class ZHANGCALIB_OT_remove_photo(Operator):
+    """Remove the active photo from the list (the file stays on disk)"""
+
+    bl_idname = "zhangcalib.remove_photo"
+    bl_label = "Remove Photo"
+    bl_options = {"REGISTER", "UNDO"}
+
+    @classmethod
+    def poll(cls, context):
+        settings = context.scene.zhang_calib
+        return 0 <= settings.photos_index < len(settings.photos)
+
+    def execute(self, context):
+        settings = context.scene.zhang_calib
+        settings.photos.remove(settings.photos_index)
+        settings.photos_index = min(settings.photos_index, len(settings.photos) - 1)
+        return {"FINISHED"}
+
+
+class ZHANGCALIB_OT_clear_photos(Operator):
+    """Empty the photo list (the files stay on disk)"""
+
+    bl_idname = "zhangcalib.clear_photos"
+    bl_label = "Clear Photos"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        context.scene.zhang_calib.photos.clear()
+        return {"FINISHED"}
+
+
+class ZHANGCALIB_OT_sort_photos(Operator):
+    """Sort the photos, worst per-view RMS first (photos without one go last)"""
+
+    bl_idname = "zhangcalib.sort_photos"
+    bl_label = "Sort by RMS"
+    bl_options = {"REGISTER", "UNDO"}
+
+    by_name: BoolProperty(name="By name", default=False, description="Sort by file name instead")
+
+    def execute(self, context):
+        photos = context.scene.zhang_calib.photos
+        if self.by_name:
+            keys = [os.path.basename(p.filepath) for p in photos]
+        else:
+            keys = [-p.rms_px if p.rms_px >= 0 else float("inf") for p in photos]
+        order = sorted(range(len(photos)), key=lambda i: keys[i])
+        # CollectionProperty has only move(): place each photo in turn at its sorted position.
+        current = list(range(len(photos)))
+        for target, original in enumerate(order):
+            source = current.index(original)
+            photos.move(source, target)
+            current.insert(target, current.pop(source))
+        return {"FINISHED"}
+
+
+def worst_threshold(photos) -> float | None:
+    """Per-view RMS above which a view is flagged: twice the median of the calibrated views."""
+    values = [p.rms_px for p in photos if p.rms_px >= 0 and p.include]
+    return 2.0 * statistics.median(values) if len(values) >= 3 else None
+
+
+class ZHANGCALIB_OT_exclude_worst(Operator):
+    """Untick the photos whose RMS is more than twice the median, then calibrate again"""
+
+    bl_idname = "zhangcalib.exclude_worst"
+    bl_label = "Exclude Worst"
+    bl_options = {"REGISTER", "UNDO"}
+
+    def execute(self, context):
+        photos = context.scene.zhang_calib.photos
+        limit = worst_threshold(photos)
+        if limit is None:
+            self.report({"WARNING"}, "calibrate at least 3 photos first")
+            return {"CANCELLED"}
+        flagged = [p for p in photos if p.include and p.rms_px > limit]
+        for photo in flagged:
+            photo.include = False
+        self.report({"INFO"}, f"excluded {len(flagged)} photo(s) above {limit:.3f} px")
+        return {"FINISHED"}
+
+
+class ZHANGCALIB_OT_load_board(Operator):
+    """Read the pattern settings from a board.json written by the pattern generator"""
+
+    bl_idname = "zhangcalib.load_board"
+    bl_label = "Load board.json"
+    bl_options = {"REGISTER", "UNDO"}
+
+    filepath: StringProperty(subtype="FILE_PATH")
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    def execute(self, context):
+        try:
+            spec = load_board_json(bpy.path.abspath(self.filepath))
+        except CalibrationError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        settings_bridge.apply_board_spec(context.scene.zhang_calib, spec)
+        self.report({"INFO"}, f"pattern: {spec.describe()}")
+        return {"FINISHED"}
+
+
+CLASSES = (
+    ZHANGCALIB_OT_add_photos,
+    ZHANGCALIB_OT_remove_photo,
+    ZHANGCALIB_OT_clear_photos,
+    ZHANGCALIB_OT_sort_photos,
+    ZHANGCALIB_OT_exclude_worst,
+    ZHANGCALIB_OT_load_board,
+)
