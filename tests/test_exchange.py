@@ -179,3 +179,15 @@ def test_cli_stmap_and_export(tmp_path, capsys, monkeypatch):
                  str(tmp_path / "bad.exr")]) == 2
     assert "overscan must be at least 1" in capsys.readouterr().err
     assert not (tmp_path / "bad.exr").exists()
+
+
+def test_opencv_json_is_strict_json_and_commented_json_still_loads(tmp_path):
+    write_opencv(full_calibration(), tmp_path / "a.json")
+    assert json.loads((tmp_path / "a.json").read_text())["image_width"] == 640
+    fs = cv2.FileStorage(str(tmp_path / "b.json"), cv2.FILE_STORAGE_WRITE)
+    fs.writeComment("another tool")
+    for key, value in (("image_width", 640), ("image_height", 480), ("camera_matrix", K)):
+        fs.write(key, value)
+    fs.release()
+    assert "//" in (tmp_path / "b.json").read_text()
+    assert np.array_equal(load_any(tmp_path / "b.json").K, K)

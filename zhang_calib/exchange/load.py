@@ -36,7 +36,11 @@ def load_any(path: str | os.PathLike) -> Calibration:
         except OSError as error:
             raise InputError(f"cannot read {path}: {error.strerror or error}") from None
         except json.JSONDecodeError as error:
-            raise InputError(f"{path} is not valid JSON (line {error.lineno}: {error.msg})") from None
+            # FileStorage's own JSON may carry // comments; let OpenCV have a go before giving up.
+            try:
+                return read_opencv(path)
+            except InputError:
+                raise InputError(f"{path} is not valid JSON (line {error.lineno}: {error.msg})") from None
         if isinstance(head, dict) and "format" in head:
             if head["format"] != CALIBRATION_FORMAT:
                 raise InputError(

@@ -100,14 +100,15 @@ def write_opencv(cal: Calibration, path: str | os.PathLike) -> None:
         InputError: the model has a term OpenCV cannot hold, or the suffix is not one OpenCV knows.
     """
     path = Path(path)
-    _format_for(path)
+    fmt = _format_for(path)
     vector = _opencv_vector(cal)
     tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
     fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
     if not fs.isOpened():
         raise InputError(f"cannot write {path}: the folder is missing or not writable")
     try:
-        fs.writeComment("Written by zhang_calib (Zhang 2000 planar calibration); OpenCV pinhole model.")
+        if fmt != "json":  # FileStorage would write a // comment, which strict JSON readers refuse
+            fs.writeComment("Written by zhang_calib (Zhang 2000 planar calibration); OpenCV pinhole model.")
         fs.write("image_width", int(cal.image_size[0]))
         fs.write("image_height", int(cal.image_size[1]))
         fs.write("camera_matrix", np.asarray(cal.K, dtype=np.float64))
