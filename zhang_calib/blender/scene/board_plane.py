@@ -1,4 +1,4 @@
-"""The board: a plane mesh of the pattern's exact printed size at the world origin, textured with it.
+"""The board: a plane mesh of the pattern's exact printed size (plus one square of white paper) at the world origin, textured with it.
 
 World = board coordinates (metres, the board's Z = 0 plane is the world's XY plane), the convention
 the camera poses use, so looking through a view camera lines the photo up with this plane.
@@ -11,7 +11,7 @@ import numpy as np
 from ...core.patterns import BoardSpec
 from ...core.types import Board
 from . import ownership
-from .board_texture import board_extent, board_image
+from .board_texture import board_picture
 
 ROLE = "board"
 
@@ -23,8 +23,7 @@ def board_spec_of(board: Board) -> BoardSpec | None:
     return BoardSpec.from_json(board.spec, "the calibration's board")
 
 
-def _pattern_image(owner: str, spec: BoardSpec | None, points: np.ndarray) -> bpy.types.Image:
-    picture = board_image(spec, points)
+def _pattern_image(owner: str, picture: np.ndarray) -> bpy.types.Image:
     height, width = picture.shape
     name = f"{owner} pattern"
     image = ownership.find(bpy.data.images, owner, ROLE)
@@ -68,9 +67,9 @@ def _material(owner: str, image: bpy.types.Image) -> bpy.types.Material:
 
 
 def build_board(collection, owner: str, board: Board) -> bpy.types.Object:
-    """The textured board plane, `<owner> board`, covering board_extent exactly."""
+    """The textured board plane, `<owner> board`, covering the picture's extent exactly."""
     spec = board_spec_of(board)
-    x0, y0, x1, y1 = board_extent(spec, board.object_points)
+    picture, (x0, y0, x1, y1) = board_picture(spec, board.object_points)
     mesh = ownership.find(bpy.data.meshes, owner, ROLE)
     if mesh is None:
         mesh = bpy.data.meshes.new(f"{owner} board")
@@ -82,7 +81,7 @@ def build_board(collection, owner: str, board: Board) -> bpy.types.Object:
     for loop, (u, v) in zip(uv.data, [(0, 1), (1, 1), (1, 0), (0, 0)]):
         loop.uv = (u, v)
     mesh.materials.clear()
-    mesh.materials.append(_material(owner, _pattern_image(owner, spec, board.object_points)))
+    mesh.materials.append(_material(owner, _pattern_image(owner, picture)))
     mesh.update()
     obj = ownership.ensure_object(collection, owner, ROLE, f"{owner} board", mesh)
     obj.matrix_world = ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))
