@@ -22,6 +22,7 @@ MODULES = (
     "build_op",
     "inspect_op",
     "panels",
+    "cli_command",
 )
 
 
