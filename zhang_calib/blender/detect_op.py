@@ -7,6 +7,7 @@ same work synchronously. The worker only computes; Blender data is written on th
 """
 from __future__ import annotations
 
+import os
 import queue
 import threading
 
@@ -20,7 +21,7 @@ from . import pipeline, result_store, settings_bridge
 
 def record_detection(settings, photos, run: pipeline.DetectionRun) -> str:
     """Write a run's outcomes into the photo list and store the observations; returns a summary."""
-    by_path = {o.path: o for o in run.outcomes}
+    by_path = {os.path.normpath(o.path): o for o in run.outcomes}
     for photo in photos:
         outcome = by_path.get(settings_bridge.photo_path(photo))
         if outcome is None:
@@ -31,9 +32,7 @@ def record_detection(settings, photos, run: pipeline.DetectionRun) -> str:
         photo.rms_px = -1.0
     if run.observations is not None:
         result_store.store_observations(settings.name, run.observations, run.failures, run.photos)
-    found = sum(1 for o in run.outcomes if o.point_count)
-    text = f"pattern found in {found} of {len(run.outcomes)} photo(s)"
-    return text + (" (cancelled)" if run.cancelled else "")
+    return run.summary()
 
 
 def _prepare(context):
@@ -75,8 +74,10 @@ class ZHANGCALIB_OT_detect(Operator):
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         summary = record_detection(settings, photos, run)
+        for warning in run.warnings:
+            self.report({"WARNING"}, warning)
         if run.observations is None:
-            self.report({"ERROR"}, summary + "; check the pattern settings")
+            self.report({"ERROR"}, summary)
             return {"CANCELLED"}
         self.report({"INFO"}, summary)
         return {"FINISHED"}
@@ -105,8 +106,8 @@ class ZHANGCALIB_OT_detect(Operator):
         # Worker thread: no bpy here. Every outcome and the final run go through the queue.
         try:
             run = pipeline.run_detection(self._paths, self._spec,
-                                         on_photo=lambda i, o: self._queue.put(("photo", i, o)),
-                                         should_cancel=self._cancel.is_set)
+                                         progress=lambda done, total, name: self._queue.put(("photo", done, name)),
+                                         cancel=self._cancel)
             self._queue.put(("done", run, None))
         except Exception as error:  # report anything, never die silently in a thread
             self._queue.put(("error", error, None))
@@ -130,7 +131,7 @@ class ZHANGCALIB_OT_detect(Operator):
             except queue.Empty:
                 break
             if kind == "photo":
-                self._done = a + 1
+                self._done = a
                 context.window_manager.progress_update(self._done)
                 self._status(context, f"Detecting {self._done}/{len(self._paths)}... (Esc cancels)")
             elif kind == "done":
@@ -150,6 +151,8 @@ class ZHANGCALIB_OT_detect(Operator):
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         summary = record_detection(settings, settings_bridge.included_photos(settings), run)
+        for warning in run.warnings:
+            self.report({"WARNING"}, warning)
         self.report({"WARNING" if run.cancelled or run.observations is None else "INFO"}, summary)
         if self.and_build and not run.cancelled and run.observations is not None:
             if "FINISHED" in bpy.ops.zhangcalib.calibrate():

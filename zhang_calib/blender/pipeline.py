@@ -1,7 +1,7 @@
 """Detect and calibrate, without bpy: the work the operators, `batch.py` and `cli/blend.py` share.
 
 `run_detection` may run in a worker thread (it touches no Blender data); it reports each photo through
-`on_photo` and stops between photos when `should_cancel()` turns true.
+`progress` and stops between photos when `cancel` is set.
 """
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import os
 from dataclasses import dataclass, field
 from typing import Callable
 
-from ..core.errors import CalibrationError, NotEnoughDataError
+from ..core.errors import NotEnoughDataError
 from ..core.patterns import BoardSpec
 from ..core.types import Calibration, Observations
 
@@ -19,60 +19,67 @@ class PhotoOutcome:
     """One photo's detection: `point_count` > 0 when found, else `reason` says why not."""
 
     path: str
+    name: str
     point_count: int = 0
     reason: str = ""
 
 
 @dataclass
 class DetectionRun:
-    """Detections of a list of photos: the observations (found photos only) and every outcome."""
+    """Detections of a list of photos: the observations (usable photos only) and every outcome."""
 
     observations: Observations | None
     outcomes: list[PhotoOutcome] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)
     cancelled: bool = False
+    #: detection's own sentence when no photo was usable
+    nothing_found: str = ""
 
     @property
     def failures(self) -> dict[str, str]:
-        return {os.path.basename(o.path): o.reason for o in self.outcomes if not o.point_count}
+        return {o.name: o.reason for o in self.outcomes if not o.point_count}
 
     @property
     def photos(self) -> dict[str, str]:
-        """{view name: path} of the photos that gave a view."""
-        return {os.path.basename(o.path): o.path for o in self.outcomes if o.point_count}
+        """{view name: absolute path} of the photos that gave a view."""
+        return {o.name: o.path for o in self.outcomes if o.point_count}
+
+    def summary(self) -> str:
+        if self.nothing_found:
+            return self.nothing_found
+        found = sum(1 for o in self.outcomes if o.point_count)
+        text = f"pattern found in {found} of {len(self.outcomes)} photo(s)"
+        return text + (" (cancelled)" if self.cancelled else "")
 
 
 def run_detection(paths: list[str], spec: BoardSpec,
-                  on_photo: Callable[[int, PhotoOutcome], None] | None = None,
-                  should_cancel: Callable[[], bool] | None = None) -> DetectionRun:
-    """Detect the pattern in each photo, one at a time (so progress and cancelling are per photo)."""
-    from ..detect import detect_photos  # OpenCV: imported only when detection runs
+                  progress: Callable[[int, int, str], None] | None = None,
+                  cancel=None) -> DetectionRun:
+    """Detect the pattern in photos (files or folders) with zhang_calib.detect, in this process.
 
-    views, outcomes, image_size, board = [], [], None, spec.board()
-    cancelled = False
-    for index, path in enumerate(paths):
-        if should_cancel is not None and should_cancel():
-            cancelled = True
-            break
-        outcome = PhotoOutcome(path)
-        try:
-            obs = detect_photos([path], spec)
-            view = obs.views[0]
-            if image_size is not None and tuple(obs.image_size) != tuple(image_size):
-                raise CalibrationError(
-                    f"is {obs.image_size[0]}x{obs.image_size[1]}, but the first photo is "
-                    f"{image_size[0]}x{image_size[1]}; all photos must come from one camera set-up"
-                )
-            image_size = tuple(obs.image_size)
-            board = obs.board
-            views.append(view)
-            outcome.point_count = len(view.point_ids)
-        except CalibrationError as error:
-            outcome.reason = str(error)
-        outcomes.append(outcome)
-        if on_photo is not None:
-            on_photo(index, outcome)
-    observations = Observations(image_size, board, views) if views else None
-    return DetectionRun(observations, outcomes, cancelled)
+    Args:
+        progress: progress(done, total, photo name) after each photo.
+        cancel: a threading.Event (or callable) checked between photos.
+    Returns:
+        the run; `observations` is None when no photo was usable (each outcome says why).
+    Raises:
+        InputError: a path that does not exist, or no files at all.
+    """
+    from ..detect import DetectionCancelledError, NoUsablePhotosError, detect_photos
+
+    cancelled, nothing_found = False, ""
+    try:
+        # One worker: inside Blender a process pool would have to spawn Blender's own interpreter.
+        report = detect_photos(paths, spec, progress=progress, cancel=cancel, workers=1)
+    except DetectionCancelledError as error:
+        report, cancelled = error.report, True
+    except NoUsablePhotosError as error:
+        report, nothing_found = error.report, str(error)
+    outcomes = [PhotoOutcome(os.path.abspath(p.path), p.name, p.points if p.status == "detected" else 0,
+                             "" if p.status == "detected" else p.reason)
+                for p in report.photos]
+    observations = None if cancelled else report.observations
+    return DetectionRun(observations, outcomes, list(report.warnings), cancelled, nothing_found)
 
 
 def run_calibration(obs: Observations | None, options: dict,

@@ -1,0 +1,106 @@
+"""The operators in background mode through bpy.ops, on the sample photos (OpenCV's left01..13, 9x6).
+
+Detect, Calibrate and Build Scene make the collection; running them again updates it (one collection,
+the same objects); the user's own objects are untouched; Ctrl-Z-able operators are flagged UNDO.
+The calibrated values are checked against OpenCV's calibrateCamera on the same photos
+(tests/data/opencv-left/SOURCE.md: fx 532.784, fy 532.907, cx 342.363, cy 234.479, RMS 0.198).
+"""
+import bpy
+import numpy as np
+import pytest
+
+from conftest import SAMPLES
+from projection_helpers import pixels_through_blender
+
+
+def _setup(name="opencv-left"):
+    settings = bpy.context.scene.zhang_calib
+    settings.name = name
+    settings.pattern = "chessboard"
+    settings.cols, settings.rows, settings.square = 9, 6, 0.025
+    assert bpy.ops.zhangcalib.add_photos(directory=str(SAMPLES), whole_folder=True) == {"FINISHED"}
+    return settings
+
+
+def _our_collections(name):
+    return [c for c in bpy.data.collections if c.get("zhang_calib") == name]
+
+
+def test_detect_calibrate_build_twice_gives_one_collection(addon):
+    scene = bpy.context.scene
+    user_cube = bpy.data.objects.new("my own empty", None)
+    scene.collection.objects.link(user_cube)
+    settings = _setup()
+    assert len(settings.photos) == 12
+
+    assert bpy.ops.zhangcalib.detect() == {"FINISHED"}
+    assert all(p.status == "DETECTED" and p.point_count == 54 for p in settings.photos)
+    assert bpy.ops.zhangcalib.calibrate() == {"FINISHED"}
+    assert all(p.rms_px > 0 for p in settings.photos)
+    assert bpy.ops.zhangcalib.build_scene() == {"FINISHED"}
+
+    (collection,) = _our_collections("opencv-left")
+    names = sorted(o.name for o in collection.objects)
+    assert names[:12] == sorted(f"left{n:02d}" for n in (1, 2, 3, 4, 5, 6, 7, 8, 9, 11, 12, 13))
+    first_ids = {o.name: o.as_pointer() for o in collection.objects}
+    objects_before = len(bpy.data.objects)
+
+    assert bpy.ops.zhangcalib.build_scene() == {"FINISHED"}
+    assert bpy.ops.zhangcalib.do_all() == {"FINISHED"}
+    (again,) = _our_collections("opencv-left")
+    assert again == collection
+    assert {o.name: o.as_pointer() for o in again.objects} == first_ids  # updated in place
+    assert len(bpy.data.objects) == objects_before
+    assert "my own empty" in bpy.data.objects and user_cube.users_collection == (scene.collection,)
+
+    # The result is stored in the .blend as JSON and matches OpenCV on the same photos.
+    from zhang_calib.blender import result_store
+
+    cal, photos = result_store.load_result("opencv-left")
+    assert len(photos) == 12
+    assert cal.rms_px == pytest.approx(0.198, abs=0.01)
+    np.testing.assert_allclose([cal.fx, cal.fy, cal.cx, cal.cy], [532.784, 532.907, 342.363, 234.479], atol=1.0)
+
+    # Every view camera projects the board where the calibrated pinhole does.
+    from zhang_calib.core.projection import project
+
+    corners = np.column_stack([cal.board.object_points, np.zeros(54)])
+    for view in cal.views:
+        obj = next(o for o in collection.objects if o.get("zhang_calib_view") == view.name)
+        got = pixels_through_blender(scene, obj, corners)
+        assert np.abs(got - project(cal.K, np.zeros(6), view.rvec, view.tvec, corners)).max() < 0.01
+
+
+def test_build_scene_from_the_stored_result_after_save_and_reload(addon, tmp_path):
+    settings = _setup("reload")
+    assert bpy.ops.zhangcalib.do_all() == {"FINISHED"}
+    path = tmp_path / "shot.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(path))
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    assert "reload.calibration.json" in bpy.data.texts
+    for obj in list(_our_collections("reload")[0].objects):
+        bpy.data.objects.remove(obj)
+    assert bpy.context.scene.zhang_calib.name == "reload"
+    assert bpy.ops.zhangcalib.build_scene() == {"FINISHED"}
+    assert len([o for o in _our_collections("reload")[0].objects if o.type == "CAMERA"]) == 13
+
+
+def test_operators_refuse_bad_input_with_a_sentence(addon, tmp_path):
+    settings = bpy.context.scene.zhang_calib
+    settings.name = "bad"
+    with pytest.raises(RuntimeError, match="no photos to use"):
+        bpy.ops.zhangcalib.detect()
+    with pytest.raises(RuntimeError, match="no calibration named"):
+        bpy.ops.zhangcalib.build_scene()
+    with pytest.raises(RuntimeError, match="holds no photos"):
+        bpy.ops.zhangcalib.add_photos(directory=str(tmp_path), whole_folder=True)
+    _setup("bad")
+    settings.cols, settings.rows = 11, 8  # the photos show 9 x 6
+    with pytest.raises(RuntimeError, match="found in none"):
+        bpy.ops.zhangcalib.detect()
+    assert all(p.status == "FAILED" and p.message for p in settings.photos)
+
+
+def test_scene_operators_are_undoable(addon):
+    for op in (bpy.types.ZHANGCALIB_OT_build_scene, bpy.types.ZHANGCALIB_OT_calibrate, bpy.types.ZHANGCALIB_OT_do_all):
+        assert {"REGISTER", "UNDO"} <= set(op.bl_options)
