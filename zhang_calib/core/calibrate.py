@@ -56,7 +56,7 @@ class CalibrationOptions:
     robust: str | None = None
     robust_scale_px: float | None = None
     outlier_sigma: float | None = None
-    alternations: int = 3
+    alternations: int = 2
 
     def check(self) -> None:
         names = model_names(self.model)
@@ -85,15 +85,9 @@ class CalibrationOptions:
 
 
 def stack(obs: Observations) -> StackedPoints:
-    """All views' points in one StackedPoints, view by view."""
-    board3 = board_to_3d(obs.board.object_points)
-    counts = np.array([len(v.point_ids) for v in obs.views])
-    return StackedPoints(
-        board=np.concatenate([board3[v.point_ids] for v in obs.views]),
-        image=np.concatenate([v.image_points for v in obs.views]),
-        view=np.repeat(np.arange(len(obs.views)), counts),
-        starts=np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(int),
-    )
+    """All views' points in one (padded) StackedPoints, view by view."""
+    board = obs.board.object_points
+    return StackedPoints.from_views([board[v.point_ids] for v in obs.views], [v.image_points for v in obs.views])
 
 
 def _report(progress: Progress | None, stage: str, fraction: float) -> None:
@@ -170,20 +164,18 @@ def calibrate(
     board = obs.board.object_points
 
     _report(progress, "homographies", 0.0)
-    homographies = []
-    for view in obs.views:
-        try:
-            homographies.append(homography.estimate(board[view.point_ids], view.image_points))
-        except CalibrationError as error:
-            raise type(error)(f"view {view.name!r}: {error}") from None
+    pts = stack(obs)
+    n, m = pts.n_views, pts.per_view
+    homographies = homography.estimate_batch(
+        pts.board.reshape(n, m, 2), pts.image.reshape(n, m, 2), pts.valid.reshape(n, m), [v.name for v in obs.views]
+    )
 
     _report(progress, "closed form", 0.2)
     K0, pp_fixed = _closed_form_intrinsics(obs, homographies, options, warnings)
     for name in INTRINSIC_NAMES:
         if name in options.fixed:
             K0 = split_global(_set(global_vector(K0, np.zeros(6)), name, options.fixed[name]))[0]
-    poses = np.array([np.concatenate(closed_form.extrinsics(K0, H)) for H in homographies])
-    pts = stack(obs)
+    poses = closed_form.extrinsics(K0, homographies)
 
     coefficient_names = model_names(options.model)
     free_coefficients = [n for n in coefficient_names if n not in options.fixed]
@@ -204,7 +196,10 @@ def calibrate(
                 closed = {"K": K0.copy(), "distortion": as_dict(options.model, full)}
             g = global_vector(K, full)
             held.g_fixed[5:] = full
-            step = levenberg_marquardt(g, poses, pts, held, max_iterations=30, raise_on_limit=False)
+            # Only a better start for the full refinement: a loose tolerance is enough.
+            step = levenberg_marquardt(
+                g, poses, pts, held, max_iterations=10, relative_tolerance=1e-6, raise_on_limit=False
+            )
             g, poses = step.g, step.poses
         K, full = split_global(g)
         g = global_vector(K, estimate_linear(K, poses, pts, free_coefficients, full))
@@ -215,19 +210,22 @@ def calibrate(
     g0 = g
     param = make_parametrisation(g0, free_names, tie_aspect=options.fix_aspect)
     n_params = len(param.names) + 6 * n_views
-    if 2 * len(pts.image) <= n_params:
+    n_points = int(pts.valid.sum())
+    if 2 * n_points <= n_params:
         raise NotEnoughDataError(
-            f"{len(pts.image)} points give {2 * len(pts.image)} equations for {n_params} unknowns; "
+            f"{n_points} points give {2 * n_points} equations for {n_params} unknowns; "
             "add views or points, or fix parameters"
         )
-    weights = np.ones(len(pts.image))
+    weights = pts.valid.astype(float)
     result = levenberg_marquardt(g0, poses, pts, param)
 
     if options.robust:
-        norms = np.linalg.norm(result.residuals, axis=1)
+        norms = np.linalg.norm(result.residuals[pts.valid], axis=1)
         scale = options.robust_scale_px or 2.0 * np.median(norms) / RAYLEIGH_MEDIAN
         for _ in range(20):
-            new_weights = _robust_weights(np.linalg.norm(result.residuals, axis=1), options.robust, scale)
+            new_weights = pts.valid * _robust_weights(
+                np.linalg.norm(result.residuals, axis=1), options.robust, scale
+            )
             converged = np.max(np.abs(new_weights - weights)) < 1e-6
             weights = new_weights
             if converged:
@@ -238,8 +236,8 @@ def calibrate(
     if options.outlier_sigma:
         for _ in range(10):
             norms = np.linalg.norm(result.residuals, axis=1)
-            sigma = np.median(norms[~rejected_mask]) / RAYLEIGH_MEDIAN
-            newly = (~rejected_mask) & (norms > options.outlier_sigma * sigma)
+            sigma = np.median(norms[pts.valid & ~rejected_mask]) / RAYLEIGH_MEDIAN
+            newly = pts.valid & ~rejected_mask & (norms > options.outlier_sigma * sigma)
             if not newly.any():
                 break
             rejected_mask |= newly
@@ -248,7 +246,7 @@ def calibrate(
             result = levenberg_marquardt(result.g, result.poses, pts, param, weights=weights)
 
     _report(progress, "uncertainty", 0.9)
-    inlier = ~rejected_mask
+    inlier = pts.valid & ~rejected_mask
     stats = uncertainty.estimate(result, param, weights, inlier, n_views)
     warnings.extend(stats.warnings)
 
@@ -256,7 +254,7 @@ def calibrate(
     errors2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
     views = []
     for i, view in enumerate(obs.views):
-        sl = slice(pts.starts[i], pts.starts[i] + len(view.point_ids))
+        sl = pts.view_slice(i)
         keep = inlier[sl]
         views.append(
             ViewResult(
@@ -271,7 +269,7 @@ def calibrate(
             )
         )
     rejected = [
-        (obs.views[pts.view[j]].name, int(obs.views[pts.view[j]].point_ids[j - pts.starts[pts.view[j]]]))
+        (obs.views[pts.view[j]].name, int(obs.views[pts.view[j]].point_ids[j - pts.view[j] * pts.per_view]))
         for j in np.flatnonzero(rejected_mask)
     ]
     if rejected:
@@ -315,9 +313,9 @@ def _set(g: np.ndarray, name: str, value: float) -> np.ndarray:
 
 def _check_enough_inliers(obs: Observations, pts: StackedPoints, rejected: np.ndarray) -> None:
     for i, view in enumerate(obs.views):
-        sl = slice(pts.starts[i], pts.starts[i] + len(view.point_ids))
+        sl = pts.view_slice(i)
         keep = ~rejected[sl]
-        if keep.sum() < MIN_POINTS_PER_VIEW or collinear(pts.board[sl][keep][:, :2]):
+        if keep.sum() < MIN_POINTS_PER_VIEW or collinear(pts.board[sl][keep]):
             raise NotEnoughDataError(
                 f"outlier rejection left view {view.name!r} with {int(keep.sum())} usable points; "
                 "drop that view or raise the outlier threshold"

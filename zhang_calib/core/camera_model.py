@@ -4,8 +4,9 @@ The parameters are split in two:
 - the *global* vector g = (fx, fy, skew, cx, cy, k1, k2, p1, p2, k3, k4): GLOBAL_NAMES;
 - one pose per view, (rvec, tvec): Rodrigues vector and translation of T_cam_board.
 
-Points of all views are stacked in one array, grouped by view, so that every operation is a numpy
-expression over all points: the cost is linear in the number of points and views.
+Points are stored padded, `per_view` slots for every view, so that per-view sums are batched matrix
+products (one BLAS call per view) rather than scatter-adds; a padding slot repeats a real point of its
+view and carries weight 0. Every operation is a numpy expression over all slots: linear in the views.
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .distortion import FULL_ORDER, distort_jacobians
+from .distortion import FULL_ORDER, distort_parts, distort_parts_derivatives
 
 GLOBAL_NAMES = ("fx", "fy", "skew", "cx", "cy") + FULL_ORDER
 N_GLOBAL = len(GLOBAL_NAMES)
@@ -32,46 +33,54 @@ def split_global(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 @dataclass
 class StackedPoints:
-    """All observed points of all views, grouped by view.
+    """All observed points of all views, padded to `per_view` slots a view.
 
     Attributes:
-        board: (N, 3) board points, metres, Z = 0.
-        image: (N, 2) observed pixels.
-        view: (N,) index of each point's view, non-decreasing.
-        starts: (n_views,) index of each view's first point.
+        board: (S, 2) board points, metres, on Z = 0; S = n_views * per_view slots.
+        image: (S, 2) observed pixels.
+        view: (S,) index of each slot's view.
+        valid: (S,) False for padding slots.
+        counts: (n_views,) real points per view; view i owns slots i*per_view .. i*per_view + counts[i].
+        per_view: slots per view.
     """
 
     board: np.ndarray
     image: np.ndarray
     view: np.ndarray
-    starts: np.ndarray
+    valid: np.ndarray
+    counts: np.ndarray
+    per_view: int
+
+    @classmethod
+    def from_views(cls, board_points: list[np.ndarray], image_points: list[np.ndarray]) -> "StackedPoints":
+        """Pad per-view (m_i, 2) board and image arrays into one StackedPoints."""
+        counts = np.array([len(b) for b in board_points])
+        m = int(counts.max())
+        n = len(counts)
+        board = np.empty((n, m, 2))
+        image = np.empty((n, m, 2))
+        valid = np.zeros((n, m), dtype=bool)
+        for i, (b, u) in enumerate(zip(board_points, image_points)):
+            k = len(b)
+            board[i, :k], image[i, :k], valid[i, :k] = b, u, True
+            board[i, k:], image[i, k:] = b[0], u[0]
+        return cls(
+            board=board.reshape(-1, 2),
+            image=image.reshape(-1, 2),
+            view=np.repeat(np.arange(n), m),
+            valid=valid.reshape(-1),
+            counts=counts,
+            per_view=m,
+        )
 
     @property
     def n_views(self) -> int:
-        return len(self.starts)
+        return len(self.counts)
 
-
-def rodrigues_batch(rvecs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rotation matrices and the Gallego-Yezzi factor M for (n, 3) Rodrigues vectors.
-
-    d(R X)/d(rvec) = -R [X]x M, with M = (v v^T + (R^T - I)[v]x) / |v|^2 (M = I at v = 0).
-    Returns R: (n, 3, 3), M: (n, 3, 3).
-    """
-    theta2 = np.einsum("ni,ni->n", rvecs, rvecs)
-    theta = np.sqrt(theta2)
-    small = theta < 1e-8
-    safe = np.where(small, 1.0, theta)
-    k = rvecs / safe[:, None]
-    Kx = _cross_matrices(k)
-    Vx = _cross_matrices(rvecs)
-    s = np.sin(theta)[:, None, None]
-    c = (1.0 - np.cos(theta))[:, None, None]
-    R = np.eye(3) + s * Kx + c * (Kx @ Kx)
-    R[small] = np.eye(3) + Vx[small]
-    M = (np.einsum("ni,nj->nij", rvecs, rvecs) + (np.transpose(R, (0, 2, 1)) - np.eye(3)) @ Vx)
-    M = M / np.where(small, 1.0, theta2)[:, None, None]
-    M[small] = np.eye(3)
-    return R, M
+    def view_slice(self, i: int) -> slice:
+        """The slots of view i's real points."""
+        start = i * self.per_view
+        return slice(start, start + int(self.counts[i]))
 
 
 def _cross_matrices(v: np.ndarray) -> np.ndarray:
@@ -85,53 +94,114 @@ def _cross_matrices(v: np.ndarray) -> np.ndarray:
     return out
 
 
-def project_all(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, jacobians: bool = True):
-    """Project every point; optionally differentiate.
+def rodrigues_batch(rvecs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation matrices and the Gallego-Yezzi factor M for (n, 3) Rodrigues vectors.
+
+    d(R X)/d(rvec) = -R [X]x M, with M = (v v^T + (R^T - I)[v]x) / |v|^2 (M = I at v = 0).
+    Returns R: (n, 3, 3), M: (n, 3, 3).
+    """
+    theta2 = np.einsum("ni,ni->n", rvecs, rvecs)
+    theta = np.sqrt(theta2)
+    small = theta < 1e-8
+    k = rvecs / np.where(small, 1.0, theta)[:, None]
+    Kx = _cross_matrices(k)
+    Vx = _cross_matrices(rvecs)
+    s = np.sin(theta)[:, None, None]
+    c = (1.0 - np.cos(theta))[:, None, None]
+    R = np.eye(3) + s * Kx + c * (Kx @ Kx)
+    R[small] = np.eye(3) + Vx[small]
+    M = rvecs[:, :, None] * rvecs[:, None, :] + (np.transpose(R, (0, 2, 1)) - np.eye(3)) @ Vx
+    M = M / np.where(small, 1.0, theta2)[:, None, None]
+    M[small] = np.eye(3)
+    return R, M
+
+
+# [e_x]x and [e_y]x: the board points have Z = 0, so [X]x = X [e_x]x + Y [e_y]x.
+_EX = _cross_matrices(np.array([[1.0, 0.0, 0.0]]))[0]
+_EY = _cross_matrices(np.array([[0.0, 1.0, 0.0]]))[0]
+
+
+def _camera_frame(poses: np.ndarray, pts: StackedPoints):
+    """Board points in each view's camera frame as (n, m) arrays Xc, Yc, Zc, with R and M per view."""
+    R, M = rodrigues_batch(poses[:, :3])
+    n, m = pts.n_views, pts.per_view
+    X = pts.board[:, 0].reshape(n, m)
+    Y = pts.board[:, 1].reshape(n, m)
+    cam = [R[:, k, 0, None] * X + R[:, k, 1, None] * Y + poses[:, 3 + k, None] for k in range(3)]
+    return cam, X, Y, R, M
+
+
+def camera_points(poses: np.ndarray, pts: StackedPoints) -> np.ndarray:
+    """(S, 3) board points in their view's camera frame, metres."""
+    cam, _, _, _, _ = _camera_frame(poses, pts)
+    return np.stack([c.reshape(-1) for c in cam], axis=-1)
+
+
+def project_points(g: np.ndarray, poses: np.ndarray, pts: StackedPoints) -> np.ndarray:
+    """(S, 2) projected pixels of every slot."""
+    (Xc, Yc, Zc), _, _, _, _ = _camera_frame(poses, pts)
+    iz = 1.0 / Zc
+    xd, yd = distort_parts(Xc * iz, Yc * iz, g[5:])
+    fx, fy, skew, cx, cy = g[:5]
+    return np.stack([(fx * xd + skew * yd + cx).reshape(-1), (fy * yd + cy).reshape(-1)], axis=-1)
+
+
+def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, rows=None):
+    """Projected minus observed, and its derivatives, parameter-major for batched products.
 
     Args:
         g: (11,) global parameters (GLOBAL_NAMES).
-        poses: (n_views, 6) rows (rvec, tvec).
-        pts: the stacked observations.
+        poses: (n, 6) rows (rvec, tvec).
+        pts: the stacked observations, m = pts.per_view slots a view.
+        rows: indices (GLOBAL_NAMES) of the global parameters to differentiate; None for all.
     Returns:
-        uv: (N, 2) projected pixels;
-        J_global: (N, 2, 11) d uv / d g (None when jacobians is False);
-        J_pose: (N, 2, 6) d uv / d (rvec, tvec) of the point's own view (None when jacobians is False).
+        r: (n, 2, m) residuals (u row, then v row), pixels;
+        J_global: (n, len(rows), 2, m) d r / d g[rows];
+        J_pose: (n, 6, 2, m) d r / d (rvec, tvec) of the view.
     """
-    R, M = rodrigues_batch(poses[:, :3])
-    Rp = R[pts.view]  # (N, 3, 3)
-    Xc = np.einsum("nij,nj->ni", Rp, pts.board) + poses[pts.view, 3:]
-    z = Xc[:, 2]
-    xy = Xc[:, :2] / z[:, None]
-    xd, d_xy, d_coef = distort_jacobians(xy, g[5:])
+    (Xc, Yc, Zc), X, Y, R, M = _camera_frame(poses, pts)
+    n, m = X.shape
+    iz = 1.0 / Zc
+    x = Xc * iz
+    y = Yc * iz
+    (xd, yd), ((d00, d01), (d10, d11)), d_coef = distort_parts_derivatives(x, y, g[5:])
     fx, fy, skew, cx, cy = g[:5]
-    uv = np.column_stack([fx * xd[:, 0] + skew * xd[:, 1] + cx, fy * xd[:, 1] + cy])
-    if not jacobians:
-        return uv, None, None
+    observed = pts.image.reshape(n, m, 2)
+    r = np.empty((n, 2, m))
+    r[:, 0] = fx * xd + skew * yd + cx - observed[:, :, 0]
+    r[:, 1] = fy * yd + cy - observed[:, :, 1]
 
-    n = len(z)
-    J_global = np.zeros((n, 2, N_GLOBAL))
-    J_global[:, 0, 0] = xd[:, 0]
-    J_global[:, 1, 1] = xd[:, 1]
-    J_global[:, 0, 2] = xd[:, 1]
-    J_global[:, 0, 3] = 1.0
-    J_global[:, 1, 4] = 1.0
-    J_global[:, 0, 5:] = fx * d_coef[:, 0] + skew * d_coef[:, 1]
-    J_global[:, 1, 5:] = fy * d_coef[:, 1]
+    rows = range(N_GLOBAL) if rows is None else rows
+    J_global = np.zeros((n, len(rows), 2, m))
+    for out, row in enumerate(rows):
+        if row == 0:  # fx
+            J_global[:, out, 0] = xd
+        elif row == 1:  # fy
+            J_global[:, out, 1] = yd
+        elif row == 2:  # skew
+            J_global[:, out, 0] = yd
+        elif row == 3:  # cx
+            J_global[:, out, 0] = 1.0
+        elif row == 4:  # cy
+            J_global[:, out, 1] = 1.0
+        else:
+            dxc, dyc = d_coef[row - 5]
+            J_global[:, out, 0] = fx * dxc + skew * dyc
+            J_global[:, out, 1] = fy * dyc
 
-    # Chain: uv <- A xd <- D xy <- P Xc <- [dR | I] pose
-    A = np.array([[fx, skew], [0.0, fy]])
-    AD = np.einsum("ij,njk->nik", A, d_xy)  # (N, 2, 2)
-    inv_z = 1.0 / z
-    P = np.zeros((n, 2, 3))
-    P[:, 0, 0] = inv_z
-    P[:, 1, 1] = inv_z
-    P[:, :, 2] = -xy * inv_z[:, None]
-    ADP = np.einsum("nij,njk->nik", AD, P)  # (N, 2, 3) d uv / d Xc
-    # d Xc / d rvec = -R [X]x M; [X]x M column j is X x M[:, j]
-    Mp = M[pts.view]
-    X_cross_M = np.cross(pts.board[:, None, :], np.transpose(Mp, (0, 2, 1)))  # (N, 3 cols, 3)
-    dXc_drvec = -np.einsum("nab,njb->naj", Rp, X_cross_M)
-    J_pose = np.empty((n, 2, 6))
-    J_pose[:, :, :3] = np.einsum("nij,njk->nik", ADP, dXc_drvec)
-    J_pose[:, :, 3:] = ADP
-    return uv, J_global, J_pose
+    # Chain rule: r <- A (xd, yd) <- D (x, y) <- P Xc <- [dXc/drvec | I], A = [[fx, skew], [0, fy]],
+    # P = [[1/z, 0, -x/z], [0, 1/z, -y/z]].
+    AD = ((fx * d00 + skew * d10, fx * d01 + skew * d11), (fy * d10, fy * d11))
+    ADP = [(a0 * iz, a1 * iz, -(a0 * x + a1 * y) * iz) for a0, a1 in AD]
+    # dXc/drvec = -R [X]x M = X (-R [e_x]x M) + Y (-R [e_y]x M)
+    Ax = -(R @ _EX @ M)
+    Ay = -(R @ _EY @ M)
+    J_pose = np.empty((n, 6, 2, m))
+    for k in range(3):
+        for i in range(2):
+            J_pose[:, 3 + k, i] = ADP[i][k]
+    for j in range(3):
+        dX = [Ax[:, k, j, None] * X + Ay[:, k, j, None] * Y for k in range(3)]
+        for i in range(2):
+            J_pose[:, j, i] = ADP[i][0] * dX[0] + ADP[i][1] * dX[1] + ADP[i][2] * dX[2]
+    return r, J_global, J_pose

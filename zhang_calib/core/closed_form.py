@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from .errors import DegenerateGeometryError, NotEnoughDataError
-from .rotation import matrix_to_rodrigues, nearest_rotation
+from .rotation import matrix_to_rodrigues
 
 #: Below this ratio of V's second-smallest to largest singular value the views do not fix b.
 DEGENERATE_V = 1e-7
@@ -120,19 +120,26 @@ def _k_from_b(b: np.ndarray) -> np.ndarray:
     return np.array([[alpha, gamma, u0], [0.0, beta, v0], [0.0, 0.0, 1.0]])
 
 
-def extrinsics(K: np.ndarray, H: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """T_cam_board from K and one homography (Zhang section 3.1), R made a rotation by SVD (Appendix C).
+def extrinsics(K: np.ndarray, homographies: np.ndarray) -> np.ndarray:
+    """T_cam_board of every view from K and its homography (Zhang section 3.1).
 
+    R = [r1 r2 r1 x r2] is made a rotation by SVD (Appendix C); the board is put in front of the camera
+    (t_z > 0).
+    Args:
+        K: (3, 3); homographies: (n, 3, 3).
     Returns:
-        rvec: (3,) Rodrigues vector; tvec: (3,) in the board's unit. The board is put in front of the
-        camera (tvec z > 0).
+        (n, 6) rows (rvec, tvec), tvec in the board's unit.
     """
-    A = np.linalg.solve(K, H)
-    scale = 1.0 / np.linalg.norm(A[:, 0])
-    if A[2, 2] * scale < 0:  # t_z must be positive: the board is in front of the camera
-        scale = -scale
-    r1 = scale * A[:, 0]
-    r2 = scale * A[:, 1]
-    t = scale * A[:, 2]
-    R = nearest_rotation(np.column_stack([r1, r2, np.cross(r1, r2)]))
-    return matrix_to_rodrigues(R), t
+    A = np.linalg.solve(K, homographies)  # (n, 3, 3) = lambda [r1 r2 t]
+    scale = 1.0 / np.linalg.norm(A[:, :, 0], axis=1)
+    scale = np.where(A[:, 2, 2] * scale < 0, -scale, scale)
+    r1 = scale[:, None] * A[:, :, 0]
+    r2 = scale[:, None] * A[:, :, 1]
+    t = scale[:, None] * A[:, :, 2]
+    M = np.stack([r1, r2, np.cross(r1, r2)], axis=2)
+    U, _, Vt = np.linalg.svd(M)
+    flip = np.linalg.det(U @ Vt) < 0
+    U[flip, :, 2] *= -1.0
+    R = U @ Vt
+    rvecs = np.array([matrix_to_rodrigues(r) for r in R])
+    return np.concatenate([rvecs, t], axis=1)

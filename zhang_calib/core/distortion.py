@@ -68,14 +68,53 @@ def distort(xy: np.ndarray, full: np.ndarray) -> np.ndarray:
     Returns:
         (..., 2) distorted normalised coordinates.
     """
+    xd, yd = distort_parts(xy[..., 0], xy[..., 1], full)
+    return np.stack([xd, yd], axis=-1)
+
+
+def distort_parts(x: np.ndarray, y: np.ndarray, full: np.ndarray):
+    """The distortion on separate x and y arrays of any (equal) shape: (x_d, y_d)."""
     k1, k2, p1, p2, k3, k4 = full
-    x = xy[..., 0]
-    y = xy[..., 1]
     r2 = x * x + y * y
     radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * (k3 + r2 * k4)))
-    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-    return np.stack([xd, yd], axis=-1)
+    two_xy = 2.0 * x * y
+    xd = x * radial + p1 * two_xy + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + p2 * two_xy
+    return xd, yd
+
+
+def distort_parts_derivatives(x: np.ndarray, y: np.ndarray, full: np.ndarray):
+    """The distortion and its derivatives on separate arrays of any (equal) shape.
+
+    Returns:
+        (x_d, y_d), the 2 x 2 derivative ((dxd/dx, dxd/dy), (dyd/dx, dyd/dy)), and for each FULL_ORDER
+        coefficient the pair (dxd/dc, dyd/dc); the last does not depend on `full` (the model is linear
+        in its coefficients).
+    """
+    k1, k2, p1, p2, k3, k4 = full
+    r2 = x * x + y * y
+    r4 = r2 * r2
+    r6 = r4 * r2
+    r8 = r4 * r4
+    radial = 1.0 + k1 * r2 + k2 * r4 + k3 * r6 + k4 * r8
+    d_radial = 2.0 * (k1 + 2.0 * k2 * r2 + 3.0 * k3 * r4 + 4.0 * k4 * r6)  # d radial / d r2, times 2
+    two_xy = 2.0 * x * y
+    xd = x * radial + p1 * two_xy + p2 * (r2 + 2.0 * x * x)
+    yd = y * radial + p1 * (r2 + 2.0 * y * y) + p2 * two_xy
+    cross = x * y * d_radial + 2.0 * (p1 * x + p2 * y)  # dxd/dy = dyd/dx
+    d_xy = (
+        (radial + x * x * d_radial + 2.0 * p1 * y + 6.0 * p2 * x, cross),
+        (cross, radial + y * y * d_radial + 6.0 * p1 * y + 2.0 * p2 * x),
+    )
+    d_coef = (
+        (x * r2, y * r2),
+        (x * r4, y * r4),
+        (two_xy, r2 + 2.0 * y * y),
+        (r2 + 2.0 * x * x, two_xy),
+        (x * r6, y * r6),
+        (x * r8, y * r8),
+    )
+    return (xd, yd), d_xy, d_coef
 
 
 def distort_jacobians(xy: np.ndarray, full: np.ndarray):
@@ -89,37 +128,7 @@ def distort_jacobians(xy: np.ndarray, full: np.ndarray):
         d_xy: (N, 2, 2) derivative of xd with respect to (x, y);
         d_coef: (N, 2, 6) derivative of xd with respect to the FULL_ORDER coefficients.
     """
-    k1, k2, p1, p2, k3, k4 = full
-    x = xy[:, 0]
-    y = xy[:, 1]
-    r2 = x * x + y * y
-    r4 = r2 * r2
-    r6 = r4 * r2
-    r8 = r4 * r4
-    radial = 1.0 + k1 * r2 + k2 * r4 + k3 * r6 + k4 * r8
-    d_radial_d_r2 = k1 + 2.0 * k2 * r2 + 3.0 * k3 * r4 + 4.0 * k4 * r6
-    xd = x * radial + 2.0 * p1 * x * y + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + 2.0 * p2 * x * y
-
-    n = len(x)
-    d_xy = np.empty((n, 2, 2))
-    # d r2/dx = 2x, d r2/dy = 2y
-    d_xy[:, 0, 0] = radial + x * d_radial_d_r2 * 2 * x + 2 * p1 * y + p2 * 6 * x
-    d_xy[:, 0, 1] = x * d_radial_d_r2 * 2 * y + 2 * p1 * x + p2 * 2 * y
-    d_xy[:, 1, 0] = y * d_radial_d_r2 * 2 * x + p1 * 2 * x + 2 * p2 * y
-    d_xy[:, 1, 1] = radial + y * d_radial_d_r2 * 2 * y + p1 * 6 * y + 2 * p2 * x
-
-    d_coef = np.zeros((n, 2, 6))
-    d_coef[:, 0, 0] = x * r2
-    d_coef[:, 1, 0] = y * r2
-    d_coef[:, 0, 1] = x * r4
-    d_coef[:, 1, 1] = y * r4
-    d_coef[:, 0, 2] = 2 * x * y
-    d_coef[:, 1, 2] = r2 + 2 * y * y
-    d_coef[:, 0, 3] = r2 + 2 * x * x
-    d_coef[:, 1, 3] = 2 * x * y
-    d_coef[:, 0, 4] = x * r6
-    d_coef[:, 1, 4] = y * r6
-    d_coef[:, 0, 5] = x * r8
-    d_coef[:, 1, 5] = y * r8
-    return np.stack([xd, yd], axis=-1), d_xy, d_coef
+    (xd, yd), d_xy, d_coef = distort_parts_derivatives(xy[:, 0], xy[:, 1], full)
+    jac_xy = np.stack([np.stack(row, axis=-1) for row in d_xy], axis=-2)
+    jac_coef = np.stack([np.stack(pair, axis=-1) for pair in d_coef], axis=-1)
+    return np.stack([xd, yd], axis=-1), jac_xy, jac_coef

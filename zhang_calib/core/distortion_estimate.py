@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .camera_model import StackedPoints, rodrigues_batch
+from .camera_model import StackedPoints, camera_points
 from .distortion import FULL_ORDER, distort, distort_jacobians
 
 
@@ -34,9 +34,8 @@ def estimate_linear(
     full = full_fixed.copy()
     if not free:
         return full
-    R, _ = rodrigues_batch(poses[:, :3])
-    Xc = np.einsum("nij,nj->ni", R[pts.view], pts.board) + poses[pts.view, 3:]
-    xy = Xc[:, :2] / Xc[:, 2:3]
+    Xc = camera_points(poses, pts)
+    xy = (Xc[:, :2] / Xc[:, 2:3])[pts.valid]
     idx = [FULL_ORDER.index(n) for n in free]
     held = full_fixed.copy()
     held[idx] = 0.0
@@ -45,6 +44,6 @@ def estimate_linear(
     A2 = np.array([[K[0, 0], K[0, 1]], [0.0, K[1, 1]]])
     design = np.einsum("ij,njk->nik", A2, d_coef[:, :, idx]).reshape(-1, len(idx))
     ideal_px = predicted @ A2.T + K[:2, 2]
-    rhs = (pts.image - ideal_px).reshape(-1)
+    rhs = (pts.image[pts.valid] - ideal_px).reshape(-1)
     full[idx] = np.linalg.lstsq(design, rhs, rcond=None)[0]
     return full

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .camera_model import GLOBAL_NAMES, N_GLOBAL, StackedPoints, project_all
+from .camera_model import GLOBAL_NAMES, N_GLOBAL, StackedPoints, project_points, residuals_and_jacobians
 from .errors import ConvergenceError
 
 MAX_ITERATIONS = 200
@@ -39,6 +39,17 @@ class Parametrisation:
     g_fixed: np.ndarray
     columns: np.ndarray
     names: list[str]
+
+    @property
+    def touched_rows(self) -> np.ndarray:
+        """Indices of the global parameters that some free parameter moves."""
+        return np.flatnonzero(self.columns.any(axis=1)) if self.columns.size else np.zeros(0, dtype=int)
+
+    @property
+    def one_to_one(self) -> bool:
+        """True when each free parameter is one global parameter, in GLOBAL_NAMES order (no ties)."""
+        rows = self.touched_rows
+        return len(rows) == self.columns.shape[1] and np.array_equal(self.columns[rows], np.eye(len(rows)))
 
     def free_values(self, g: np.ndarray) -> np.ndarray:
         """The c whose g matches `g` on the free directions (least squares on the tied ones)."""
@@ -72,29 +83,31 @@ class RefineResult:
 
 
 def _normal_equations(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w):
-    uv, Jg, Jp = project_all(g, poses, pts)
-    r = uv - pts.image
-    if sqrt_w is not None:
-        r = r * sqrt_w[:, None]
-        Jg = Jg * sqrt_w[:, None, None]
-        Jp = Jp * sqrt_w[:, None, None]
-    Jc = Jg @ param.columns  # (N, 2, p)
-    Jc_flat = Jc.reshape(2 * len(r), Jc.shape[2])
-    U = Jc_flat.T @ Jc_flat
-    e_c = Jc_flat.T @ r.reshape(-1)
-    Jc_t = np.transpose(Jc, (0, 2, 1))
-    Jp_t = np.transpose(Jp, (0, 2, 1))
-    W = np.add.reduceat(Jc_t @ Jp, pts.starts, axis=0)  # (n, p, 6)
-    V = np.add.reduceat(Jp_t @ Jp, pts.starts, axis=0)  # (n, 6, 6)
-    e_v = np.add.reduceat(np.einsum("nki,nk->ni", Jp, r), pts.starts, axis=0)  # (n, 6)
-    return r, U, e_c, W, V, e_v
+    """The blocks of J^T J and J^T r; per-view sums are batched matrix products, one per view."""
+    rows = param.touched_rows
+    r, Jg, Jp = residuals_and_jacobians(g, poses, pts, rows)
+    n, m = pts.n_views, pts.per_view
+    rr = r.reshape(n, 2 * m, 1)
+    G = Jg.reshape(n, len(rows), 2 * m)  # (n, p, 2m)
+    if not param.one_to_one:
+        G = param.columns[rows].T @ G
+    P = Jp.reshape(n, 6, 2 * m)
+    if not np.all(sqrt_w == 1.0):
+        w_rows = np.tile(sqrt_w.reshape(n, m), (1, 2))  # (n, 2m), the u row then the v row
+        rr = rr * w_rows[:, :, None]
+        G = G * w_rows[:, None, :]
+        P = P * w_rows[:, None, :]
+    Pt = np.transpose(P, (0, 2, 1))
+    U = (G @ np.transpose(G, (0, 2, 1))).sum(axis=0)
+    e_c = (G @ rr).sum(axis=0)[:, 0]
+    W = G @ Pt  # (n, p, 6)
+    V = P @ Pt  # (n, 6, 6)
+    e_v = (P @ rr)[:, :, 0]
+    return U, e_c, W, V, e_v
 
 
 def _cost(g, poses, pts, sqrt_w) -> float:
-    uv, _, _ = project_all(g, poses, pts, jacobians=False)
-    r = uv - pts.image
-    if sqrt_w is not None:
-        r = r * sqrt_w[:, None]
+    r = (project_points(g, poses, pts) - pts.image) * sqrt_w[:, None]
     cost = float(np.einsum("ni,ni->", r, r))
     return cost if np.isfinite(cost) else np.inf
 
@@ -112,7 +125,7 @@ def levenberg_marquardt(
     param: Parametrisation,
     weights: np.ndarray | None = None,
     max_iterations: int = MAX_ITERATIONS,
-    relative_tolerance: float = 1e-15,
+    relative_tolerance: float = 1e-12,
     raise_on_limit: bool = True,
 ) -> RefineResult:
     """Minimise sum_i w_i ||projected_i - observed_i||^2 by Levenberg-Marquardt with a Schur solve.
@@ -122,14 +135,15 @@ def levenberg_marquardt(
         poses0: (n, 6) starting poses.
         pts: the stacked observations.
         param: which global parameters are free.
-        weights: (N,) per-point weights (robust loss, outliers at 0), or None for all ones.
+        weights: (S,) per-slot weights (robust loss, outliers at 0), or None for all ones; padding
+            slots always weigh 0.
     Returns:
         a RefineResult.
     Raises:
         ConvergenceError: when no step reduces a finite cost, or the iteration limit is reached far
             from a minimum.
     """
-    sqrt_w = None if weights is None else np.sqrt(weights)
+    sqrt_w = np.sqrt(pts.valid * (1.0 if weights is None else weights))
     c = param.free_values(g0)
     g = param.globals(c)
     poses = poses0.copy()
@@ -144,7 +158,7 @@ def levenberg_marquardt(
     termination = f"iteration limit ({max_iterations}) reached"
     iterations = 0
     last_decrease = np.inf
-    r, U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
+    U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
     for iterations in range(1, max_iterations + 1):
         diag_U = np.maximum(np.diag(U), 1e-30)
         diag_V = np.maximum(np.diagonal(V, axis1=1, axis2=2), 1e-30)
@@ -179,11 +193,11 @@ def levenberg_marquardt(
         if not accepted:
             termination = "converged: no step reduces the cost further"
             break
-        r, U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
+        U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
         step = np.concatenate([dc, dv.reshape(-1)])
         scale = np.concatenate([c, poses.reshape(-1)])
         if last_decrease < relative_tolerance:
-            termination = "converged: relative cost decrease below 1e-15"
+            termination = f"converged: relative cost decrease below {relative_tolerance:g}"
             break
         if np.linalg.norm(step) <= 1e-14 * (np.linalg.norm(scale) + 1e-14):
             termination = "converged: step below 1e-14 of the parameters"
@@ -197,11 +211,10 @@ def levenberg_marquardt(
             )
     if iterations == 1 and not history[-1] < history[0] and not np.isfinite(history[0]):
         raise ConvergenceError("the refinement could not reduce the reprojection error at all")
-    uv, _, _ = project_all(g, poses, pts, jacobians=False)
     return RefineResult(
         g=g,
         poses=poses,
-        residuals=uv - pts.image,
+        residuals=project_points(g, poses, pts) - pts.image,
         iterations=iterations,
         termination=termination,
         schur=schur_complement(U, W, V),

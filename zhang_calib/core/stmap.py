@@ -145,3 +145,35 @@ def build_stmap(cal: Calibration, direction: str, overscan: float | str | Oversc
         st[r0 : r0 + len(rows)] = block
         valid[r0 : r0 + len(rows)] = ok
     return StMap(direction, st, valid, out_size, src_size, camera)
+
+
+def bilinear_taps(stmap: StMap) -> list[np.ndarray]:
+    """The map split into four nearest-neighbour lookups whose weighted sum is bilinear interpolation.
+
+    Blender 4.2's Map UV node offers only nearest and EWA ("anisotropic") filtering, and EWA shifts a
+    sub-pixel lookup by up to a tenth of a pixel. But it multiplies its result by the UV input's third
+    channel, so four nearest lookups of the neighbouring pixel centres, each carrying its bilinear weight
+    in that channel, add up to exact bilinear interpolation (blender/stmap_nodes.py adds them).
+
+    Returns:
+        4 arrays (H_out, W_out, 4) float32: R, G = (s, t) of the k-th neighbour's pixel centre,
+        B = A = its weight (0 where the map is invalid). Order: (x0, y0), (x0+1, y0), (x0, y0+1),
+        (x0+1, y0+1), with (x0, y0) the source pixel at or above-left of the sample, y down.
+    """
+    src = pixels_from_st(stmap.st, stmap.source_size)
+    x0 = np.floor(src[..., 0])
+    y0 = np.floor(src[..., 1])
+    fx = src[..., 0] - x0
+    fy = src[..., 1] - y0
+    taps = []
+    for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        weight = (fx if dx else 1 - fx) * (fy if dy else 1 - fy)
+        weight = np.where(stmap.valid, weight, 0.0)
+        centre = st_from_pixels(np.stack([x0 + dx, y0 + dy], axis=-1), stmap.source_size)
+        centre[~stmap.valid] = INVALID_ST
+        tap = np.empty(stmap.st.shape[:2] + (4,), np.float32)
+        tap[..., :2] = centre
+        tap[..., 2] = weight
+        tap[..., 3] = weight
+        taps.append(tap)
+    return taps
