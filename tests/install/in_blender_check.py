@@ -9,7 +9,8 @@ ARGS:
   --photos DIR       then detect + calibrate the photos in DIR through the add-on's operators
                      (a 9x6 chessboard with 25 mm squares: tests/data/opencv-left)
   --open BLEND       open a .blend first (e.g. the batch output), then:
-  --check NAME       read the calibration NAME stored in it and project its board through its cameras
+  --check NAME       read the calibration NAME stored in it (* = the only one) and project its board
+                     through its cameras
 
 The last line of stdout is `ZHANG_CALIB_RESULT <json>`; the test reads the facts from it rather than
 trusting an exit code alone. Any failure is reported in that JSON as "error" (and exits 1).
@@ -95,6 +96,11 @@ def calibrate_through_operators(bpy, photos: str) -> dict:
 
 def stored_result_facts(bpy, name: str) -> dict:
     """The stored calibration and, per view, its camera checked by projecting the board through it."""
+    if name == "*":  # the only stored calibration, whatever it is called
+        names = [t.name[:-len(".calibration.json")] for t in bpy.data.texts if t.name.endswith(".calibration.json")]
+        if len(names) != 1:
+            raise RuntimeError(f"expected one stored calibration, found {names}")
+        name = names[0]
     text = bpy.data.texts.get(f"{name}.calibration.json")
     if text is None:
         raise RuntimeError(f"no text {name}.calibration.json in the .blend (have {[t.name for t in bpy.data.texts]})")
