@@ -100,3 +100,27 @@ def test_strong_k3_folds_back_and_is_marked_invalid():
 def test_bad_direction_is_refused():
     with pytest.raises(InputError, match="'undistort' or 'redistort'"):
         build_stmap(CAL, "sideways")
+
+
+def test_four_nearest_taps_add_up_to_bilinear_interpolation():
+    """What Blender 4.2 gets (blender/stmap_nodes.py), against scipy's independent bilinear sampler."""
+    from scipy.ndimage import map_coordinates
+
+    from zhang_calib.core.stmap import bilinear_taps
+
+    m = build_stmap(CAL, "redistort", overscan="auto")
+    w, h = m.source_size
+    source = np.random.default_rng(3).random((h, w))
+    total = np.zeros(m.st.shape[:2])
+    weights = np.zeros(m.st.shape[:2])
+    for tap in bilinear_taps(m):
+        px = pixels_from_st(tap[..., :2], (w, h))
+        col, row = np.rint(px[..., 0]).astype(int), np.rint(px[..., 1]).astype(int)
+        assert np.abs(px[..., 0] - col).max() < 1e-3  # each tap sits on a pixel centre
+        inside = (col >= 0) & (col < w) & (row >= 0) & (row < h)
+        total += np.where(inside, source[row.clip(0, h - 1), col.clip(0, w - 1)], 0.0) * tap[..., 2]
+        weights += tap[..., 2]
+    src = pixels_from_st(m.st, (w, h))
+    expected = map_coordinates(source, [src[..., 1], src[..., 0]], order=1, mode="constant")
+    np.testing.assert_allclose(weights, 1.0, atol=1e-6)
+    assert np.abs(total - expected).max() < 1e-5
