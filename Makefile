@@ -30,8 +30,9 @@ venv: $(VENV)/.installed $(VENV42)/.installed
 
 # Calibrate the bundled sample photos and write a .blend with the cameras and the distortion set-up.
 demo: $(VENV)/.installed
-	$(VENV)/bin/python -m zhang_calib calibrate tests/data/opencv-left --pattern chessboard \
-		--cols 9 --rows 6 --square 25mm -o out/demo-calibration.json
+	mkdir -p $(dir $(DEMO_OUT))
+	$(VENV)/bin/python -m zhang_calib blend tests/data/opencv-left --pattern chessboard \
+		--cols 9 --rows 6 --square 25mm --out $(DEMO_OUT)
 
 # The whole suite: core and detection, then the Blender tests in 5.0.1 and in 4.2 LTS.
 test: venv

@@ -12,6 +12,8 @@ COMMANDS = {
     "calibrate": "calibrate",
     "stmap": "stmap",
     "export": "export",
+    "blend": "blend",
+    "build-scene": "build_scene",
 }
 
 

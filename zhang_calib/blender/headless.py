@@ -1,0 +1,159 @@
+"""Detect, calibrate, build and save a .blend without a user interface.
+
+Shared by `python -m zhang_calib blend` (the bpy module), `blender -b --python zhang_calib/batch.py`
+(a real Blender) and `python -m zhang_calib build-scene`. The scene's panel settings are filled in
+too, so opening the .blend in Blender with the extension shows the photos and the result.
+"""
+from __future__ import annotations
+
+import os
+from typing import Callable
+
+import bpy
+
+from ..core.blender_camera import camera_from_intrinsics
+from ..core.errors import InputError
+from ..core.patterns import BoardSpec
+from ..core.types import Calibration
+from . import pipeline, result_store, settings_bridge
+from .scene.build import BuildReport, build_scene
+
+
+def _ensure_registered() -> None:
+    if not hasattr(bpy.types.Scene, "zhang_calib"):
+        from . import register
+
+        register()
+
+
+def check_output(path: str) -> str:
+    """The absolute .blend path, its folder existing (InputError otherwise)."""
+    path = os.path.abspath(path)
+    if not path.lower().endswith(".blend"):
+        raise InputError(f"the output must be a .blend file, not {path}")
+    folder = os.path.dirname(path)
+    if not os.path.isdir(folder):
+        raise InputError(f"the folder {folder} does not exist; create it first")
+    return path
+
+
+def save_blend(path: str) -> None:
+    """Save; an existing file is kept as `<name>.blend1` (Blender's save versions), never lost."""
+    bpy.context.preferences.filepaths.save_version = max(1, bpy.context.preferences.filepaths.save_version)
+    bpy.ops.wm.save_as_mainfile(filepath=path, check_existing=False)
+
+
+def _fill_settings(scene, name: str, spec: BoardSpec, options: dict, sensor_mm: float, fit: str,
+                   run: pipeline.DetectionRun | None, cal: Calibration | None) -> None:
+    settings = scene.zhang_calib
+    settings.name = name
+    settings_bridge.apply_board_spec(settings, spec)
+    for key in ("model", "free_skew", "fix_aspect", "fix_principal_point"):
+        setattr(settings, key, options.get(key, getattr(settings, key)))
+    settings.robust = options.get("robust") or "NONE"
+    settings.outlier_sigma = options.get("outlier_sigma") or 0.0
+    settings.sensor_width, settings.sensor_fit = sensor_mm, fit
+    if run is not None:
+        settings.photos.clear()
+        rms = {v.name: v.rms_px for v in cal.views} if cal else {}
+        for outcome in run.outcomes:
+            photo = settings.photos.add()
+            photo.filepath = outcome.path
+            photo.status = "DETECTED" if outcome.point_count else "FAILED"
+            photo.point_count = outcome.point_count
+            photo.message = outcome.reason
+            photo.rms_px = float(rms.get(outcome.name, -1.0))
+
+
+def summary_lines(cal: Calibration, report: BuildReport, sensor_mm: float, fit: str) -> list[str]:
+    """The lines printed after a run: the camera, the lens in mm, per-view RMS, what was built."""
+    K = [[cal.fx, 0, cal.cx], [0, cal.fy, cal.cy], [0, 0, 1]]
+    lens = camera_from_intrinsics(K, cal.image_size, sensor_mm, fit).lens
+    lines = [
+        f"RMS {cal.rms_px:.4f} px over {len(cal.views)} photos ({cal.image_size[0]}x{cal.image_size[1]}, "
+        f"model {cal.model})",
+        "fx {:.3f}  fy {:.3f}  cx {:.3f}  cy {:.3f} px".format(cal.fx, cal.fy, cal.cx, cal.cy),
+        "distortion " + "  ".join(f"{k} {v:.6g}" for k, v in cal.distortion.items()),
+        f"lens {lens:.3f} mm at a {sensor_mm:g} mm sensor ({fit} fit)",
+        "per view: " + ", ".join(f"{v.name} {v.rms_px:.3f}" for v in cal.views),
+        f"built collection {report.collection.name!r}: {len(report.cameras)} cameras, "
+        f"animated camera {report.animated.name!r}, board {report.board.name!r}"
+        + (f", clip {report.clip.name!r}" if report.clip else ""),
+    ]
+    return lines + [f"warning: {w}" for w in list(cal.warnings) + list(report.warnings)]
+
+
+def blend_from_photos(paths: list[str], spec: BoardSpec, options: dict, out: str, name: str | None = None,
+                      sensor_mm: float = 36.0, fit: str = "AUTO", json_out: str | None = None,
+                      echo: Callable[[str], None] = print) -> Calibration:
+    """Photos to a saved .blend. Raises CalibrationError (with a sentence) on any failure."""
+    out = check_output(out)
+    name = name or _default_name(paths)
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    _ensure_registered()
+    scene = bpy.context.scene
+
+    def progress(done, total, photo):
+        echo(f"detected {done}/{total}: {photo}")
+
+    run = pipeline.run_detection(paths, spec, progress=progress)
+    for warning in run.warnings:
+        echo(f"warning: {warning}")
+    for photo, reason in run.failures.items():
+        echo(f"not used: {photo}: {reason}")
+    if run.observations is None:
+        raise InputError(run.summary())
+    result_store.store_observations(name, run.observations, run.failures, run.photos)
+    cal = pipeline.run_calibration(run.observations, options)
+    if json_out:
+        from ..core.io import save_calibration
+
+        save_calibration(cal, json_out)
+    report = build_scene(scene, name, cal, run.photos, sensor_mm, fit)
+    _fill_settings(scene, name, spec, options, sensor_mm, fit, run, cal)
+    save_blend(out)
+    for line in summary_lines(cal, report, sensor_mm, fit):
+        echo(line)
+    echo(f"saved {out}")
+    return cal
+
+
+def blend_from_result(result_path: str, out: str, photos_dir: str | None = None, name: str | None = None,
+                      sensor_mm: float = 36.0, fit: str = "AUTO",
+                      echo: Callable[[str], None] = print) -> Calibration:
+    """A calibration JSON (core/io.py's format, or a stored Blender result) to a saved .blend."""
+    import json
+
+    out = check_output(out)
+    try:
+        with open(result_path, encoding="utf-8") as handle:
+            data = json.load(handle)
+    except OSError as error:
+        raise InputError(f"cannot read {result_path}: {error.strerror or error}") from None
+    except json.JSONDecodeError as error:
+        raise InputError(f"{result_path} is not valid JSON (line {error.lineno}: {error.msg})") from None
+    if not isinstance(data, dict):
+        raise InputError(f"{result_path} is not a calibration result")
+    cal, photos = result_store.result_from_dict(data, result_path)
+    if photos_dir:
+        if not os.path.isdir(photos_dir):
+            raise InputError(f"{photos_dir} is not a folder")
+        photos = {v.name: os.path.join(photos_dir, v.name) for v in cal.views}
+    name = name or os.path.splitext(os.path.basename(result_path))[0]
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    _ensure_registered()
+    scene = bpy.context.scene
+    report = build_scene(scene, name, cal, photos, sensor_mm, fit)
+    scene.zhang_calib.name = name
+    scene.zhang_calib.sensor_width, scene.zhang_calib.sensor_fit = sensor_mm, fit
+    save_blend(out)
+    for line in summary_lines(cal, report, sensor_mm, fit):
+        echo(line)
+    echo(f"saved {out}")
+    return cal
+
+
+def _default_name(paths: list[str]) -> str:
+    first = os.path.abspath(paths[0]) if paths else "calibration"
+    base = first if os.path.isdir(first) else os.path.dirname(first)
+    return os.path.basename(base.rstrip(os.sep)) or "calibration"

@@ -1,0 +1,82 @@
+"""`python -m zhang_calib blend PHOTOS... --pattern ... --out shot.blend`: photos to a Blender scene.
+
+Detects, calibrates, builds the scene (a camera per photo, the animated camera, the board, the movie
+clip and the compositor set-up) and saves the .blend, with the bpy module (pip install bpy==5.0.1).
+Inside a real Blender the same command line is `blender -b --python zhang_calib/batch.py -- ...`.
+"""
+from __future__ import annotations
+
+import argparse
+
+from ..core.errors import InputError
+from .pattern_options import add_pattern_arguments, spec_from_args
+
+MODELS = ("brown", "brown4", "radial3", "radial2", "none")
+FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
+
+
+def add_model_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("model")
+    group.add_argument("--model", choices=MODELS, default="brown", help="distortion model (default brown)")
+    group.add_argument("--free-skew", action="store_true", help="estimate skew (Blender builds it as 0)")
+    group.add_argument("--fix-aspect", action="store_true", help="force fx = fy")
+    group.add_argument("--fix-principal-point", action="store_true", help="hold cx, cy at the image centre")
+    group.add_argument("--robust", choices=("huber", "cauchy"), help="robust loss")
+    group.add_argument("--outlier-sigma", type=float, help="drop points beyond this many sigma and refit")
+
+
+def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
+    group = parser.add_argument_group("scene")
+    group.add_argument("--out", "-o", required=True, metavar="shot.blend", help="the .blend to write")
+    group.add_argument("--name", help="the calibration's name (collection, texts); default: the folder's name")
+    group.add_argument("--sensor-width", type=float, default=36.0, metavar="MM",
+                       help="sensor size along the fitted side, mm (default 36)")
+    group.add_argument("--fit", choices=FITS, default="AUTO", help="Blender's sensor fit (default AUTO)")
+
+
+def options_from_args(args: argparse.Namespace) -> dict:
+    return {
+        "model": args.model,
+        "free_skew": bool(args.free_skew),
+        "fix_aspect": bool(args.fix_aspect),
+        "fix_principal_point": bool(args.fix_principal_point),
+        "robust": args.robust,
+        "outlier_sigma": args.outlier_sigma,
+    }
+
+
+def import_bpy():
+    try:
+        import bpy  # noqa: F401
+    except ImportError:
+        raise InputError(
+            "this command needs Blender: install the bpy module (pip install bpy==5.0.1, Python 3.11) or run "
+            "blender -b --python zhang_calib/batch.py -- ARGUMENTS"
+        ) from None
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("photos", nargs="+", metavar="PHOTOS_OR_FOLDERS", help="photos, or folders of photos")
+    add_pattern_arguments(parser)
+    add_model_arguments(parser)
+    add_scene_arguments(parser)
+    parser.add_argument("--json", metavar="calibration.json", help="also write the calibration as JSON")
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser("blend", help="photos to a .blend with the calibrated cameras",
+                                   description=__doc__.split("\n\n")[0])
+    add_arguments(parser)
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.sensor_width > 0:
+        raise InputError("--sensor-width must be a positive number of millimetres")
+    spec = spec_from_args(args)
+    import_bpy()
+    from ..blender.headless import blend_from_photos
+
+    blend_from_photos(args.photos, spec, options_from_args(args), args.out, args.name, args.sensor_width,
+                      args.fit, args.json)
+    return 0

@@ -1,0 +1,31 @@
+"""`python -m zhang_calib build-scene RESULT.json --out shot.blend`: a saved calibration to a scene.
+
+No detection and no photos needed: cameras, board, animated camera (and, with --photos, the photos
+as backgrounds and the movie clip with the compositor set-up). Uses the bpy module, or a real Blender.
+"""
+from __future__ import annotations
+
+import argparse
+
+from ..core.errors import InputError
+from .blend import add_scene_arguments, import_bpy
+
+
+def add_parser(subparsers) -> None:
+    parser = subparsers.add_parser("build-scene", help="a calibration JSON to a .blend",
+                                   description=__doc__.split("\n\n")[0])
+    parser.add_argument("result", metavar="RESULT.json", help="a calibration JSON (calibrate -o ...)")
+    parser.add_argument("--photos", metavar="FOLDER",
+                        help="the folder holding the photos (by view name), for backgrounds and the clip")
+    add_scene_arguments(parser)
+    parser.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not args.sensor_width > 0:
+        raise InputError("--sensor-width must be a positive number of millimetres")
+    import_bpy()
+    from ..blender.headless import blend_from_result
+
+    blend_from_result(args.result, args.out, args.photos, args.name, args.sensor_width, args.fit)
+    return 0
