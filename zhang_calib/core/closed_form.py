@@ -83,8 +83,10 @@ def intrinsics(
         rows.append(_v(Hn, 0, 1))
         rows.append(_v(Hn, 0, 0) - _v(Hn, 1, 1))
     V = np.array(rows)[:, free]
-    _, s, Vt = np.linalg.svd(V, full_matrices=False)
-    if len(s) >= 2 and s[-2] < DEGENERATE_V * s[0]:
+    # full_matrices: with 2n = unknowns rows, V is short and its null vector is the last row of Vt.
+    _, s, Vt = np.linalg.svd(V, full_matrices=True)
+    s = np.concatenate([s, np.zeros(V.shape[1] - len(s))])
+    if s[-2] < DEGENERATE_V * s[0]:
         raise DegenerateGeometryError(
             "the views do not constrain the intrinsics: the boards look parallel to each other or the "
             "camera only translated; tilt the board differently (by 20 degrees or more) between photos"

@@ -29,8 +29,9 @@ def matrix_to_rodrigues(R: np.ndarray) -> np.ndarray:
         return axis_sin
     if np.pi - theta > 1e-4:
         return axis_sin * (theta / np.sin(theta))
-    # Near pi, sin(theta) is tiny: read the axis off the symmetric part, R + I = 2 a a^T (1 - cos).
-    B = (R + np.eye(3)) / 2.0
+    # Near pi, sin(theta) is tiny: read the axis off the symmetric part,
+    # (R + R^T)/2 - cos(theta) I = (1 - cos(theta)) a a^T.
+    B = ((R + R.T) / 2.0 - cos_theta * np.eye(3)) / (1.0 - cos_theta)
     i = int(np.argmax(np.diag(B)))
     axis = B[:, i] / np.sqrt(B[i, i])
     if axis @ axis_sin < 0:

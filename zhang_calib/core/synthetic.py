@@ -41,7 +41,9 @@ def zhang_simulation(noise_px: float, rng: np.random.Generator, n_views: int = 3
         base = rotations[len(rotations) % 3]
         turn = rodrigues_to_matrix(np.array([0.0, 0.0, 0.3 * len(rotations)]))
         rotations.append(matrix_to_rodrigues(turn @ rodrigues_to_matrix(base)))
-    tvec = np.array([-0.09, -0.125, 5.0])
+    # The paper gives t = [-9, -12.5, 500]: the x, y parts centre the 18 x 25 cm board on the axis; at
+    # 5 m the board would span 45 px of the 512 px frame, so it stands at 0.5 m here and fills it.
+    tvec = np.array([-0.09, -0.125, 0.5])
     views = []
     poses = []
     for i, rvec in enumerate(rotations[:n_views]):

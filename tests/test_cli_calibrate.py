@@ -1,0 +1,50 @@
+"""`python -m zhang_calib calibrate` on an observations file and on the sample photos."""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from zhang_calib.cli import main
+from zhang_calib.core.io import load_calibration, save_observations
+from zhang_calib.core.synthetic import random_scene
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_help_works_as_a_module():
+    out = subprocess.run([sys.executable, "-m", "zhang_calib", "--help"], cwd=ROOT, capture_output=True, text=True)
+    assert out.returncode == 0 and "calibrate" in out.stdout
+
+
+def test_calibrate_observations_file(tmp_path, capsys):
+    obs, K, _ = random_scene(6, 9, 6, np.random.default_rng(8))
+    save_observations(obs, tmp_path / "obs.json")
+    assert main(["calibrate", str(tmp_path / "obs.json"), "--model", "radial3", "--fix-aspect", "-o", str(tmp_path / "r.json")]) == 0
+    printed = capsys.readouterr().out
+    cal = load_calibration(tmp_path / "r.json")
+    assert cal.model == "radial3" and cal.fx == cal.fy
+    assert f"fx              {cal.fx:.4f} px +/- {cal.std['fx']:.3g}" in printed
+    assert "closed form -> refined" in printed
+
+
+def test_calibrate_photos_in_one_go(tmp_path, capsys):
+    photos = ROOT / "tests" / "data" / "opencv-left"
+    code = main(["calibrate", str(photos), "--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm",
+                 "--robust", "-o", str(tmp_path / "r.json"), "--observations-out", str(tmp_path / "obs.json")])
+    assert code == 0
+    printed = capsys.readouterr().out
+    assert "left01.jpg  detected" in printed
+    cal = load_calibration(tmp_path / "r.json")
+    assert len(cal.views) == 12 and cal.views[0].name == "left01.jpg"
+    assert cal.rms_px < 0.3 and 520 < cal.fx < 545
+    assert json.loads((tmp_path / "obs.json").read_text())["format"] == "zhang_calib.observations/1"
+
+
+def test_bad_fix_option(tmp_path, capsys):
+    obs, _, _ = random_scene(3, 9, 6, np.random.default_rng(8))
+    save_observations(obs, tmp_path / "obs.json")
+    assert main(["calibrate", str(tmp_path / "obs.json"), "--fix", "k3", "-o", str(tmp_path / "r.json")]) == 2
+    assert "--fix takes NAME=VALUE" in capsys.readouterr().err

@@ -1,0 +1,80 @@
+"""Observations and result files: round trips, and clear messages for bad files."""
+import json
+
+import numpy as np
+import pytest
+
+from zhang_calib.core.calibrate import CalibrationOptions, calibrate
+from zhang_calib.core.errors import InputError
+from zhang_calib.core.io import (
+    CALIBRATION_FORMAT,
+    OBSERVATIONS_FORMAT,
+    load_calibration,
+    load_observations,
+    observations_from_json,
+    save_calibration,
+    save_observations,
+)
+from zhang_calib.core.synthetic import random_scene
+
+
+@pytest.fixture(scope="module")
+def scene():
+    obs, _, _ = random_scene(4, 9, 6, np.random.default_rng(5))
+    return obs, calibrate(obs, CalibrationOptions(model="brown", free_skew=True))
+
+
+def test_observations_round_trip(tmp_path, scene):
+    obs, _ = scene
+    save_observations(obs, tmp_path / "obs.json")
+    data = json.loads((tmp_path / "obs.json").read_text())
+    assert data["format"] == OBSERVATIONS_FORMAT and data["image_size"] == [1280, 960]
+    back = load_observations(tmp_path / "obs.json")
+    assert np.array_equal(back.board.object_points, obs.board.object_points)
+    for a, b in zip(back.views, obs.views):
+        assert a.name == b.name and np.array_equal(a.image_points, b.image_points)
+        assert np.array_equal(a.point_ids, b.point_ids)
+
+
+def test_calibration_round_trip_keeps_every_number(tmp_path, scene):
+    _, cal = scene
+    save_calibration(cal, tmp_path / "r.json")
+    data = json.loads((tmp_path / "r.json").read_text())
+    assert data["format"] == CALIBRATION_FORMAT
+    assert set(data) >= {"image_size", "model", "K", "distortion", "board", "rms_px", "std", "views", "closed_form", "theta_deg"}
+    assert set(data["std"]) == {"fx", "fy", "skew", "cx", "cy", "k1", "k2", "p1", "p2", "k3"}
+    back = load_calibration(tmp_path / "r.json")
+    assert np.array_equal(back.K, cal.K) and back.distortion == cal.distortion and back.std == cal.std
+    assert back.rms_px == cal.rms_px and back.theta_deg == cal.theta_deg
+    for a, b in zip(back.views, cal.views):
+        assert np.array_equal(a.rvec, b.rvec) and np.array_equal(a.tvec, b.tvec) and a.rms_px == b.rms_px
+        assert np.array_equal(a.residuals, b.residuals) and np.array_equal(a.pose_std, b.pose_std)
+    assert np.array_equal(back.closed_form["K"], cal.closed_form["K"])
+
+
+def test_views_without_point_ids_take_the_whole_board():
+    data = {"format": OBSERVATIONS_FORMAT, "image_size": [4, 4], "board": {"object_points": [[0, 0], [1, 0], [0, 1]]},
+            "views": [{"name": "a", "image_points": [[0, 0], [1, 0], [0, 1]]}]}
+    assert list(observations_from_json(data).views[0].point_ids) == [0, 1, 2]
+    data["views"][0]["image_points"].pop()
+    with pytest.raises(InputError, match="has 2 points and no point_ids, but the board has 3"):
+        observations_from_json(data)
+
+
+def test_wrong_format_and_missing_file(tmp_path):
+    path = tmp_path / "x.json"
+    path.write_text(json.dumps({"format": "something/else"}))
+    with pytest.raises(InputError, match="is not a zhang_calib.observations/1 file"):
+        load_observations(path)
+    with pytest.raises(InputError, match="cannot read"):
+        load_calibration(tmp_path / "missing.json")
+
+
+def test_saving_never_leaves_half_a_file(tmp_path, scene):
+    _, cal = scene
+    target = tmp_path / "r.json"
+    target.write_text("previous result")
+    cal.rms_px = float("nan")  # not representable in strict JSON: the save must fail and keep the old file
+    with pytest.raises(ValueError):
+        save_calibration(cal, target)
+    assert target.read_text() == "previous result"

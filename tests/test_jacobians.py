@@ -1,0 +1,73 @@
+"""Analytic derivatives against central finite differences."""
+import numpy as np
+import pytest
+
+from zhang_calib.core.camera_model import N_GLOBAL, StackedPoints, project_points, residuals_and_jacobians
+from zhang_calib.core.rotation import matrix_to_rodrigues, rodrigues_to_matrix, rotate_with_jacobian
+
+RNG = np.random.default_rng(7)
+
+
+def scene(n_views=3, m=20):
+    board = [RNG.uniform(-0.1, 0.1, (m - i, 2)) for i in range(n_views)]  # unequal counts: padding too
+    image = [RNG.uniform(0, 640, (m - i, 2)) for i in range(n_views)]
+    pts = StackedPoints.from_views(board, image)
+    poses = np.column_stack([RNG.normal(0, 0.4, (n_views, 3)), RNG.normal(0, 0.05, (n_views, 2)), RNG.uniform(0.4, 0.8, n_views)])
+    g = np.array([800.0, 790.0, 0.7, 320.0, 240.0, -0.2, 0.05, 1e-3, -2e-3, 0.02, -0.01])
+    return g, poses, pts
+
+
+def numeric(f, x, h):
+    cols = []
+    for i in range(len(x)):
+        e = np.zeros_like(x)
+        e[i] = h
+        cols.append((f(x + e) - f(x - e)) / (2 * h))
+    return np.stack(cols, axis=-1)
+
+
+def test_global_jacobian_matches_finite_differences():
+    g, poses, pts = scene()
+    _, Jg, _ = residuals_and_jacobians(g, poses, pts)
+    n, m = pts.n_views, pts.per_view
+    analytic = np.transpose(Jg, (0, 3, 2, 1)).reshape(n * m, 2, N_GLOBAL)
+    scale = np.maximum(np.abs(g), 1e-2)
+    num = numeric(lambda x: project_points(x * scale, poses, pts), g / scale, 1e-6) / scale
+    assert np.abs(analytic - num).max() < 1e-5 * np.abs(num).max()
+
+
+def test_pose_jacobian_matches_finite_differences():
+    g, poses, pts = scene()
+    _, _, Jp = residuals_and_jacobians(g, poses, pts)
+    n, m = pts.n_views, pts.per_view
+    for i in range(n):
+        def f(p):
+            q = poses.copy()
+            q[i] = p
+            return project_points(g, q, pts)[i * m:(i + 1) * m]
+        num = numeric(f, poses[i].copy(), 1e-7)
+        analytic = np.transpose(Jp[i], (2, 1, 0))
+        assert np.abs(analytic - num).max() < 1e-5 * np.abs(num).max()
+
+
+def test_jacobian_subset_rows_are_the_same_rows():
+    g, poses, pts = scene()
+    _, full, _ = residuals_and_jacobians(g, poses, pts)
+    _, part, _ = residuals_and_jacobians(g, poses, pts, rows=[0, 3, 9])
+    assert np.array_equal(part, full[:, [0, 3, 9]])
+
+
+@pytest.mark.parametrize("rvec", [[0.0, 0.0, 0.0], [1e-10, 0.0, 0.0], [0.3, -0.2, 0.1], [0.0, 3.1, 0.0]])
+def test_rotation_jacobian(rvec):
+    rvec = np.array(rvec)
+    X = RNG.normal(size=(5, 3))
+    _, d = rotate_with_jacobian(rvec, X)
+    num = numeric(lambda v: X @ rodrigues_to_matrix(v).T, rvec, 1e-7)
+    assert np.abs(d - num).max() < 1e-6
+
+
+@pytest.mark.parametrize("angle", [0.0, 1e-9, 0.5, 2.0, np.pi - 1e-6, np.pi])
+def test_rodrigues_round_trip(angle):
+    axis = np.array([0.36, -0.48, 0.8])
+    R = rodrigues_to_matrix(axis * angle)
+    assert np.abs(rodrigues_to_matrix(matrix_to_rodrigues(R)) - R).max() < 1e-9

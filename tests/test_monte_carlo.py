@@ -1,0 +1,55 @@
+"""Honest uncertainty: over Zhang's simulation (section 5.1), the reported standard deviations must
+match the spread of the estimates, and the estimates must be unbiased.
+
+300 trials at 0.5 px noise, 3 planes, skew free, no distortion. The sample standard deviation of 300
+draws is itself uncertain by about 1/sqrt(2 * 300) = 4%, so a 20% tolerance has room for that; the
+mean of 300 draws is uncertain by std / sqrt(300) = 0.06 std.
+"""
+import numpy as np
+import pytest
+
+from zhang_calib.core.calibrate import CalibrationOptions, calibrate
+from zhang_calib.core.synthetic import zhang_simulation
+
+TRIALS = 300
+NAMES = ("fx", "fy", "skew", "cx", "cy")
+
+
+@pytest.fixture(scope="module")
+def trials():
+    rng = np.random.default_rng(2000)
+    estimates, reported = [], []
+    for _ in range(TRIALS):
+        obs, K, _ = zhang_simulation(0.5, rng)
+        cal = calibrate(obs, CalibrationOptions(model="none", free_skew=True))
+        estimates.append([cal.fx, cal.fy, cal.skew, cal.cx, cal.cy])
+        reported.append([cal.std[n] for n in NAMES])
+    truth = np.array([K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2]])
+    return np.array(estimates), np.array(reported), truth
+
+
+def test_reported_std_matches_the_spread_within_20_percent(trials):
+    estimates, reported, _ = trials
+    spread = estimates.std(axis=0, ddof=1)
+    mean_reported = reported.mean(axis=0)
+    for name, s, r in zip(NAMES, spread, mean_reported):
+        assert r == pytest.approx(s, rel=0.2), f"{name}: reported {r:.3f}, spread {s:.3f}"
+
+
+def test_estimates_are_unbiased_within_their_std(trials):
+    estimates, reported, truth = trials
+    bias = estimates.mean(axis=0) - truth
+    spread = estimates.std(axis=0, ddof=1)
+    # Unbiased within the std of one estimate, as asked; and in fact within 4 standard errors of the mean.
+    assert np.all(np.abs(bias) < spread), dict(zip(NAMES, bias))
+    assert np.all(np.abs(bias) < 4 * spread / np.sqrt(TRIALS)), dict(zip(NAMES, bias / spread))
+
+
+def test_noise_level_is_recovered(trials):
+    # The residual RMS per coordinate estimates the injected 0.5 px (within the dof correction).
+    rng = np.random.default_rng(1)
+    obs, _, _ = zhang_simulation(0.5, rng)
+    cal = calibrate(obs, CalibrationOptions(model="none", free_skew=True))
+    n_obs = 2 * sum(len(v.point_ids) for v in obs.views)
+    sigma = cal.rms_px / np.sqrt(2) * np.sqrt(n_obs / (n_obs - 5 - 18))
+    assert sigma == pytest.approx(0.5, rel=0.1)
