@@ -191,3 +191,12 @@ def test_opencv_json_is_strict_json_and_commented_json_still_loads(tmp_path):
     fs.release()
     assert "//" in (tmp_path / "b.json").read_text()
     assert np.array_equal(load_any(tmp_path / "b.json").K, K)
+
+
+def test_an_imported_calibration_without_rms_or_board_saves_as_ours(tmp_path):
+    write_foreign(tmp_path / "c.yaml", [-0.1, 0.02, 0.001, 0.002, 0.05])
+    cal = load_any(tmp_path / "c.yaml")
+    assert np.isnan(cal.rms_px) and len(cal.board.object_points) == 0
+    save_as(cal, tmp_path / "ours.json")
+    back = load_any(tmp_path / "ours.json")
+    assert np.isnan(back.rms_px) and np.array_equal(back.K, cal.K) and back.distortion == cal.distortion

@@ -53,6 +53,8 @@ def _board_from_json(data: Any, where: str) -> Board:
         points = np.asarray(data["object_points"], dtype=float)
     except (KeyError, TypeError, ValueError):
         raise InputError(f"{where}: board.object_points must be a list of [X, Y] pairs") from None
+    if points.size == 0:  # a calibration imported from another tool has no board
+        points = points.reshape(0, 2)
     if points.ndim != 2 or points.shape[1] != 2:
         raise InputError(f"{where}: board.object_points must be a list of [X, Y] pairs")
     return Board(points, data.get("spec"))
@@ -122,7 +124,7 @@ def calibration_to_json(cal: Calibration) -> dict[str, Any]:
         "K": np.asarray(cal.K).tolist(),
         "distortion": {k: float(v) for k, v in cal.distortion.items()},
         "board": _board_to_json(cal.board),
-        "rms_px": float(cal.rms_px),
+        "rms_px": _finite(cal.rms_px),  # null when unknown (an imported OpenCV file may not say)
         "std": {k: _finite(v) for k, v in cal.std.items()},
         "views": [
             {
@@ -192,7 +194,7 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
         K=K,
         distortion={n: distortion.get(n, 0.0) for n in MODELS[model]},
         board=board,
-        rms_px=float(data.get("rms_px", float("nan"))),
+        rms_px=float("nan") if data.get("rms_px") is None else float(data["rms_px"]),
         std={k: (float("nan") if v is None else float(v)) for k, v in (data.get("std") or {}).items()},
         views=views,
         closed_form={

@@ -5,14 +5,12 @@ Formats: "json" (ours, zhang_calib.calibration/1), "opencv-yaml", "opencv-json",
 """
 from __future__ import annotations
 
-import dataclasses
 import json
-import math
 import os
 from pathlib import Path
 
 from ..core.errors import InputError
-from ..core.io import CALIBRATION_FORMAT, calibration_to_json, load_calibration
+from ..core.io import CALIBRATION_FORMAT, load_calibration, save_calibration
 from ..core.types import Calibration
 from .opencv_files import read_opencv, write_opencv
 from .summary import write_summary
@@ -57,20 +55,6 @@ def load_any(path: str | os.PathLike) -> Calibration:
     )
 
 
-def _save_ours(cal: Calibration, path: Path) -> None:
-    """Our JSON, leaving out what an imported calibration does not have (no board, unknown RMS), which
-    core/io.py reads back as absent; writing them would put [] and NaN where it expects numbers."""
-    data = calibration_to_json(cal) if math.isfinite(cal.rms_px) else calibration_to_json(
-        dataclasses.replace(cal, rms_px=0.0))
-    if not math.isfinite(cal.rms_px):
-        del data["rms_px"]
-    if len(cal.board.object_points) == 0:
-        del data["board"]
-    tmp = path.with_name(f".{path.name}.partial")
-    tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
-
-
 def format_from_name(path: str | os.PathLike) -> str:
     """The format a file name implies: .yaml/.yml/.xml -> OpenCV, .txt -> text, .json -> ours."""
     suffix = Path(path).suffix.lower()
@@ -92,7 +76,7 @@ def save_as(cal: Calibration, path: str | os.PathLike, fmt: str | None = None) -
         raise InputError(f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}")
     path = Path(path)
     if fmt == "json":
-        _save_ours(cal, path)
+        save_calibration(cal, path)
     elif fmt == "text":
         write_summary(cal, path)
     else:
