@@ -23,6 +23,9 @@ MODULES = (
     "inspect_op",
     "panels",
     "cli_command",
+    "deliver_properties",
+    "clip_ops",
+    "exchange_ops",
 )
 
 

@@ -235,3 +235,31 @@ def build_stmap_compositor(scene, owner: str, stmap: StMap, source=None, connect
         if uses_node_groups() or free or out.links[0].from_node.name.startswith(base):
             tree.links.new(result, out)
     return tree, result
+
+
+def save_exr(path: str, rgba: np.ndarray) -> None:
+    """Write (H, W, 4) float32 as a 32-bit float RGBA EXR with Blender's own image API (no OpenCV).
+
+    Written to a temporary name and moved into place, so a failure leaves any old file intact.
+    """
+    if not path.lower().endswith(".exr"):
+        raise InputError(f"{path}: an ST map is written as OpenEXR; give a file name ending in .exr")
+    folder = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(folder):
+        raise InputError(f"cannot write {path}: the folder {folder} does not exist")
+    tmp = os.path.join(folder, f".{os.path.basename(path)[:-4]}.partial.exr")
+    h, w = rgba.shape[:2]
+    image = bpy.data.images.new("zhang_calib EXR writer", w, h, alpha=True, float_buffer=True)
+    try:
+        _as_data_image(image)
+        image.pixels.foreach_set(np.ascontiguousarray(rgba[::-1], dtype=np.float32).ravel())
+        image.filepath_raw = tmp
+        image.file_format = "OPEN_EXR"
+        if hasattr(image, "use_half_precision"):
+            image.use_half_precision = False
+        image.save()
+    except RuntimeError as error:
+        raise InputError(f"could not write {path}: {error}") from None
+    finally:
+        bpy.data.images.remove(image)
+    os.replace(tmp, path)

@@ -1,0 +1,146 @@
+"""Set any movie clip's tracking camera from a calibration, so a shot is tracked and solved with the
+lens fixed (match-movers calibrate once, then solve with refinement off).
+
+The intrinsics are carried to the clip's resolution by core/resolution.py (a proxy is scaled; a
+different shape needs the crop the video mode uses) and written with issue 4's clip mapping
+(core/blender_camera.py, blender/scene/movie_clip.py).
+"""
+from __future__ import annotations
+
+import bpy
+from bpy.props import StringProperty
+from bpy.types import Operator, Panel
+
+from ..core.blender_camera import clip_camera_from_calibration
+from ..core.errors import CalibrationError, InputError
+from ..core.resolution import calibration_for_resolution
+from . import result_store
+from .scene.movie_clip import apply_clip_camera
+
+#: Solver refinement switches (4.2-5.0 names); all turned off so the solve keeps our intrinsics.
+REFINE_FLAGS = (
+    "refine_intrinsics_focal_length",
+    "refine_intrinsics_principal_point",
+    "refine_intrinsics_radial_distortion",
+    "refine_intrinsics_tangential_distortion",
+)
+
+
+def set_clip_camera(clip, cal, sensor_mm: float, crop=None) -> str:
+    """Write `cal` into `clip.tracking.camera`, at the clip's resolution; returns a one-line report.
+
+    Raises:
+        InputError: the clip has no frames on disk, its shape differs without a crop, or the
+            calibration has skew (Blender's clip cannot show it).
+    """
+    size = tuple(int(v) for v in clip.size)
+    if size[0] < 1 or size[1] < 1:
+        raise InputError(f"the clip {clip.name!r} has no readable frames (size {size[0]}x{size[1]}); check its file path")
+    scaled = calibration_for_resolution(cal, size, crop)
+    apply_clip_camera(clip, clip_camera_from_calibration(scaled.K, size, scaled.model, scaled.distortion, sensor_mm))
+    settings = clip.tracking.settings
+    for flag in REFINE_FLAGS:
+        if hasattr(settings, flag):
+            setattr(settings, flag, False)
+    if hasattr(settings, "refine_intrinsics"):  # older API: one enum
+        settings.refine_intrinsics = "NONE"
+    note = "" if size == tuple(cal.image_size) else (
+        f" (scaled from {cal.image_size[0]}x{cal.image_size[1]}{' with the crop' if crop else ''})")
+    return f"{clip.name}: fx {scaled.fx:.2f} px at {size[0]}x{size[1]}{note}; solver refinement off"
+
+
+def _target_clip(context, name: str):
+    if name:
+        clip = bpy.data.movieclips.get(name)
+        if clip is None:
+            raise InputError(f"there is no movie clip named {name!r}")
+        return clip
+    clip = getattr(context, "edit_movieclip", None) or getattr(getattr(context, "space_data", None), "clip", None)
+    clip = clip or context.scene.zhang_calib_deliver.clip
+    if clip is None:
+        raise InputError("choose a movie clip first (in the Movie Clip Editor, or the Clip field in the panel)")
+    return clip
+
+
+class ZHANGCALIB_OT_set_clip_camera(Operator):
+    """Set the movie clip's tracking camera (focal length, principal point, pixel aspect, distortion)
+    from the calibration, scaled to the clip's resolution, and turn solver refinement off"""
+
+    bl_idname = "zhangcalib.set_clip_camera"
+    bl_label = "Set Clip Camera"
+    bl_options = {"REGISTER", "UNDO"}
+
+    clip: StringProperty(name="Clip", description="The clip's name; empty means the clip being edited")
+
+    @classmethod
+    def poll(cls, context):
+        scene = context.scene
+        return scene is not None and hasattr(scene, "zhang_calib") and result_store.has_result(scene.zhang_calib.name)
+
+    def execute(self, context):
+        scene = context.scene
+        deliver = scene.zhang_calib_deliver
+        try:
+            clip = _target_clip(context, self.clip)
+            cal, _ = result_store.load_result(scene.zhang_calib.name)
+            message = set_clip_camera(clip, cal, scene.zhang_calib.sensor_width, deliver.crop())
+        except CalibrationError as error:
+            self.report({"ERROR"}, str(error))
+            return {"CANCELLED"}
+        self.report({"INFO"}, message)
+        return {"FINISHED"}
+
+
+def draw_clip_settings(layout, context) -> None:
+    """The clip-camera controls, shared by the Movie Clip Editor and the 3D view panels."""
+    deliver = context.scene.zhang_calib_deliver
+    if context.space_data is None or context.space_data.type != "CLIP_EDITOR":
+        layout.prop(deliver, "clip")
+    layout.prop(deliver, "use_crop")
+    if deliver.use_crop:
+        column = layout.column(align=True)
+        column.prop(deliver, "crop_x")
+        column.prop(deliver, "crop_y")
+        column.prop(deliver, "crop_width")
+        column.prop(deliver, "crop_height")
+    layout.operator(ZHANGCALIB_OT_set_clip_camera.bl_idname, icon="TRACKING")
+    if not result_store.has_result(context.scene.zhang_calib.name):
+        layout.label(text="Calibrate or import a calibration first", icon="INFO")
+
+
+class ZHANGCALIB_PT_clip_camera(Panel):
+    """In the Movie Clip Editor's sidebar."""
+
+    bl_label = "Lens from Calibration"
+    bl_space_type = "CLIP_EDITOR"
+    bl_region_type = "UI"
+    bl_category = "Track"
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and hasattr(context.scene, "zhang_calib_deliver")
+
+    def draw(self, context):
+        self.layout.prop(context.scene.zhang_calib, "name", text="Calibration")
+        draw_clip_settings(self.layout, context)
+
+
+class ZHANGCALIB_PT_clip_camera_3d(Panel):
+    """The same controls under the 3D view's Camera Calibration panel."""
+
+    bl_label = "Movie Clip Camera"
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Calibrate"
+    bl_parent_id = "ZHANGCALIB_PT_main"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and hasattr(context.scene, "zhang_calib_deliver")
+
+    def draw(self, context):
+        draw_clip_settings(self.layout, context)
+
+
+CLASSES = (ZHANGCALIB_OT_set_clip_camera, ZHANGCALIB_PT_clip_camera, ZHANGCALIB_PT_clip_camera_3d)
