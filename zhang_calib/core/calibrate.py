@@ -198,7 +198,7 @@ def calibrate(
             held.g_fixed[5:] = full
             # Only a better start for the full refinement: a loose tolerance is enough.
             step = levenberg_marquardt(
-                g, poses, pts, held, max_iterations=10, relative_tolerance=1e-6, raise_on_limit=False
+                g, poses, pts, held, max_iterations=4, relative_tolerance=1e-6, raise_on_limit=False
             )
             g, poses = step.g, step.poses
         K, full = split_global(g)

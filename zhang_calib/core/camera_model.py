@@ -164,14 +164,16 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
     iz = 1.0 / Zc
     x = Xc * iz
     y = Yc * iz
-    (xd, yd), ((d00, d01), (d10, d11)), d_coef = distort_parts_derivatives(x, y, g[5:])
+    rows = range(N_GLOBAL) if rows is None else rows
+    (xd, yd), ((d00, d01), (d10, d11)), d_coef = distort_parts_derivatives(
+        x, y, g[5:], [row - 5 for row in rows if row >= 5]
+    )
     fx, fy, skew, cx, cy = g[:5]
     observed = pts.image.reshape(n, m, 2)
     r = np.empty((n, 2, m))
     r[:, 0] = fx * xd + skew * yd + cx - observed[:, :, 0]
     r[:, 1] = fy * yd + cy - observed[:, :, 1]
 
-    rows = range(N_GLOBAL) if rows is None else rows
     J_global = np.zeros((n, len(rows), 2, m))
     for out, row in enumerate(rows):
         if row == 0:  # fx

@@ -83,21 +83,22 @@ def distort_parts(x: np.ndarray, y: np.ndarray, full: np.ndarray):
     return xd, yd
 
 
-def distort_parts_derivatives(x: np.ndarray, y: np.ndarray, full: np.ndarray):
+def distort_parts_derivatives(x: np.ndarray, y: np.ndarray, full: np.ndarray, coefficients=range(6)):
     """The distortion and its derivatives on separate arrays of any (equal) shape.
 
+    Args:
+        x, y: ideal normalised coordinates.
+        full: (6,) FULL_ORDER coefficients.
+        coefficients: FULL_ORDER indices whose derivatives are wanted (the others come back as None).
     Returns:
         (x_d, y_d), the 2 x 2 derivative ((dxd/dx, dxd/dy), (dyd/dx, dyd/dy)), and for each FULL_ORDER
-        coefficient the pair (dxd/dc, dyd/dc); the last does not depend on `full` (the model is linear
-        in its coefficients).
+        coefficient the pair (dxd/dc, dyd/dc) or None; the pairs do not depend on `full` (the model is
+        linear in its coefficients).
     """
     k1, k2, p1, p2, k3, k4 = full
     r2 = x * x + y * y
-    r4 = r2 * r2
-    r6 = r4 * r2
-    r8 = r4 * r4
-    radial = 1.0 + k1 * r2 + k2 * r4 + k3 * r6 + k4 * r8
-    d_radial = 2.0 * (k1 + 2.0 * k2 * r2 + 3.0 * k3 * r4 + 4.0 * k4 * r6)  # d radial / d r2, times 2
+    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * (k3 + r2 * k4)))
+    d_radial = 2.0 * (k1 + r2 * (2.0 * k2 + r2 * (3.0 * k3 + r2 * 4.0 * k4)))  # 2 d radial / d r2
     two_xy = 2.0 * x * y
     xd = x * radial + p1 * two_xy + p2 * (r2 + 2.0 * x * x)
     yd = y * radial + p1 * (r2 + 2.0 * y * y) + p2 * two_xy
@@ -106,15 +107,18 @@ def distort_parts_derivatives(x: np.ndarray, y: np.ndarray, full: np.ndarray):
         (radial + x * x * d_radial + 2.0 * p1 * y + 6.0 * p2 * x, cross),
         (cross, radial + y * y * d_radial + 6.0 * p1 * y + 2.0 * p2 * x),
     )
-    d_coef = (
-        (x * r2, y * r2),
-        (x * r4, y * r4),
-        (two_xy, r2 + 2.0 * y * y),
-        (r2 + 2.0 * x * x, two_xy),
-        (x * r6, y * r6),
-        (x * r8, y * r8),
-    )
-    return (xd, yd), d_xy, d_coef
+    d_coef: list = [None] * 6
+    wanted = set(coefficients)
+    if wanted & {0, 1, 4, 5}:
+        r4 = r2 * r2
+        for index, power in ((0, r2), (1, r4), (4, r4 * r2), (5, r4 * r4) if 5 in wanted else (5, None)):
+            if index in wanted:
+                d_coef[index] = (x * power, y * power)
+    if 2 in wanted:  # p1
+        d_coef[2] = (two_xy, r2 + 2.0 * y * y)
+    if 3 in wanted:  # p2
+        d_coef[3] = (r2 + 2.0 * x * x, two_xy)
+    return (xd, yd), d_xy, tuple(d_coef)
 
 
 def distort_jacobians(xy: np.ndarray, full: np.ndarray):

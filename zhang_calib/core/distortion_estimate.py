@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from .camera_model import StackedPoints, camera_points
-from .distortion import FULL_ORDER, distort, distort_jacobians
+from .distortion import FULL_ORDER, distort_parts_derivatives
 
 
 def estimate_linear(
@@ -34,16 +34,20 @@ def estimate_linear(
     full = full_fixed.copy()
     if not free:
         return full
-    Xc = camera_points(poses, pts)
-    xy = (Xc[:, :2] / Xc[:, 2:3])[pts.valid]
+    Xc = camera_points(poses, pts)[pts.valid]
+    x = Xc[:, 0] / Xc[:, 2]
+    y = Xc[:, 1] / Xc[:, 2]
     idx = [FULL_ORDER.index(n) for n in free]
     held = full_fixed.copy()
-    held[idx] = 0.0
-    predicted = distort(xy, held)  # the part of the distortion that is not being estimated
-    _, _, d_coef = distort_jacobians(xy, np.zeros(6))  # linear in the coefficients: no dependence on them
-    A2 = np.array([[K[0, 0], K[0, 1]], [0.0, K[1, 1]]])
-    design = np.einsum("ij,njk->nik", A2, d_coef[:, :, idx]).reshape(-1, len(idx))
-    ideal_px = predicted @ A2.T + K[:2, 2]
-    rhs = (pts.image[pts.valid] - ideal_px).reshape(-1)
-    full[idx] = np.linalg.lstsq(design, rhs, rcond=None)[0]
+    held[idx] = 0.0  # the part of the distortion that is not being estimated stays in the prediction
+    (xd, yd), _, d_coef = distort_parts_derivatives(x, y, held, idx)
+    fx, skew, cx, fy, cy = K[0, 0], K[0, 1], K[0, 2], K[1, 1], K[1, 2]
+    design = np.empty((2, len(x), len(idx)))
+    for column, i in enumerate(idx):
+        dx, dy = d_coef[i]
+        design[0, :, column] = fx * dx + skew * dy
+        design[1, :, column] = fy * dy
+    observed = pts.image[pts.valid]
+    rhs = np.concatenate([observed[:, 0] - (fx * xd + skew * yd + cx), observed[:, 1] - (fy * yd + cy)])
+    full[idx] = np.linalg.lstsq(design.reshape(-1, len(idx)), rhs, rcond=None)[0]
     return full

@@ -188,6 +188,8 @@ def levenberg_marquardt(
                 lam = max(lam / 10, 1e-12)
                 accepted = True
                 break
+            if cost_new - cost <= relative_tolerance * cost:
+                break  # flat to rounding: more damping cannot find a better point
             lam *= 10
         history.append(cost)
         if not accepted:
