@@ -147,7 +147,8 @@ def projection_errors(bpy, cal: dict) -> dict[str, float]:
     points = cal["board"]["object_points"]
     errors = {}
     for view in cal["views"]:
-        camera = bpy.data.objects.get(view["name"])
+        # Cameras are named after the photo's stem (left01), views after the file (left01.jpg).
+        camera = bpy.data.objects.get(view["name"]) or bpy.data.objects.get(os.path.splitext(view["name"])[0])
         if camera is None or camera.type != "CAMERA":
             raise RuntimeError(f"no camera object named {view['name']!r}")
         R, t = rodrigues(view["rvec"]), view["tvec"]

@@ -90,7 +90,7 @@ def test_calibrates_the_sample_photos_through_the_operators(bpy_name, extension_
     photos = sorted(p.stem for p in SAMPLE_PHOTOS.glob("*.jpg"))
     assert calibration["photos_in_list"] == len(photos)
     # OpenCV finds the board in all 12 sample photos; so must we, with one camera each, named after it.
-    assert sorted(calibration["views"]) == photos
+    assert sorted(Path(v).stem for v in calibration["views"]) == photos
     assert set(photos) <= set(calibration["cameras"]), calibration["cameras"]
     # Blender's cameras reproduce the calibration's pinhole projection (see projection_errors).
     worst = max(calibration["projection_error_px"].values())

@@ -60,7 +60,7 @@ def test_batch_blend_cameras_project_the_board_like_the_calibration(blender, bat
                        "--open", str(batch_blend), "--check", "*")
     calibration = check_result(proc)["calibration"]
     photos = sorted(p.stem for p in SAMPLE_PHOTOS.glob("*.jpg"))
-    assert sorted(calibration["views"]) == photos
+    assert sorted(Path(v).stem for v in calibration["views"]) == photos
     assert set(photos) <= set(calibration["cameras"])
     # Each photo's Blender camera (pose, lens, shift, sensor fit, pixel aspect) sends the board's
     # corners where the calibration's pinhole does: 0.01 px is float32 matrices at 640 px.
