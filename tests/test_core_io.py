@@ -74,7 +74,8 @@ def test_saving_never_leaves_half_a_file(tmp_path, scene):
     _, cal = scene
     target = tmp_path / "r.json"
     target.write_text("previous result")
-    cal.rms_px = float("nan")  # not representable in strict JSON: the save must fail and keep the old file
+    cal.K = cal.K.copy()
+    cal.K[0, 0] = float("nan")  # not representable in strict JSON: the save must fail and keep the old file
     with pytest.raises(ValueError):
         save_calibration(cal, target)
     assert target.read_text() == "previous result"
