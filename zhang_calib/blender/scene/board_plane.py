@@ -66,10 +66,14 @@ def _material(owner: str, image: bpy.types.Image) -> bpy.types.Material:
     return material
 
 
-def build_board(collection, owner: str, board: Board) -> bpy.types.Object:
-    """The textured board plane, `<owner> board`, covering the picture's extent exactly."""
+def build_board(collection, owner: str, board: Board, pixels_per_square: int = 96) -> bpy.types.Object:
+    """The textured board plane, `<owner> board`, covering the picture's extent exactly.
+
+    Args:
+        pixels_per_square: texture resolution; 96 keeps edges sharp in close-ups.
+    """
     spec = board_spec_of(board)
-    picture, (x0, y0, x1, y1) = board_picture(spec, board.object_points)
+    picture, (x0, y0, x1, y1) = board_picture(spec, board.object_points, pixels_per_square)
     mesh = ownership.find(bpy.data.meshes, owner, ROLE)
     if mesh is None:
         mesh = bpy.data.meshes.new(f"{owner} board")
