@@ -170,3 +170,22 @@ def test_movie_distortion_node_error_is_recorded(tmp_path, mode):
     record(f"movie_distortion_{mode.lower()}", figures)
     low, high = MOVIE_DISTORTION_MEDIAN[VERSION]
     assert low <= figures["median_px"] <= high, figures
+
+
+def test_exact_paths_join_the_build_scene_compositor(tmp_path):
+    """The call Build Scene makes: our Map UV paths next to its Movie Distortion set-up, which stays."""
+    from zhang_calib.blender.scene.compositor import build_compositor, find_distortion_nodes
+    from zhang_calib.blender.stmap_nodes import add_exact_paths
+
+    clip = bpy.data.movieclips.load(ramp_image(tmp_path, (W, H), "clip"))
+    scene = bpy.context.scene
+    tree = build_compositor(scene, "shot", clip)
+    paths = add_exact_paths(tree, "shot", CAL, clip, scene)
+    assert set(find_distortion_nodes(tree, "shot")) == {"UNDISTORT", "DISTORT"}
+    assert paths["render_size"] == build_stmap(CAL, "redistort", "auto").camera.size
+    mapuv = [n for n in tree.nodes if n.bl_idname == "CompositorNodeMapUV"]
+    assert len(mapuv) == (2 if uses_node_groups() else 8)  # one per path in 5.0, four taps each in 4.x
+    assert paths["redistort"].node.name.startswith("ZhangCalib shot stmap-redistort")
+    # Running it again replaces our nodes and keeps the count.
+    add_exact_paths(tree, "shot", CAL, clip, scene)
+    assert len([n for n in tree.nodes if n.bl_idname == "CompositorNodeMapUV"]) == len(mapuv)

@@ -263,3 +263,38 @@ def save_exr(path: str, rgba: np.ndarray) -> None:
     finally:
         bpy.data.images.remove(image)
     os.replace(tmp, path)
+
+
+def add_exact_paths(tree, owner: str, cal, clip, scene, overscan="auto") -> dict:
+    """Build Scene's second compositor path: the ST-map versions of "Undistort plate" and "Distort
+    render", added next to the Movie Distortion nodes in `tree` and left unconnected to the output, so
+    the user picks (docs/stmaps.md says why they are the exact ones).
+
+    Args:
+        tree: the compositor tree Build Scene made (blender/scene/compositor.py).
+        owner: the calibration's name.
+        cal: the calibration (skew 0).
+        clip: the plate's movie clip, or None (then only the render path is made).
+        scene: the scene whose render the redistort path takes.
+        overscan: as core/overscan.py takes it; the redistort map expects the render at that size.
+    Returns:
+        {"redistort": socket, "undistort": socket or None, "render_size": (W_o, H_o)}.
+    """
+    from ..core.stmap import build_stmap
+
+    redistort = build_stmap(cal, "redistort", overscan)
+    base = f"{PREFIX} {owner} stmap-redistort"
+    remove_stmap_nodes(tree, base)
+    w, h = redistort.camera.size
+    render = _node(tree, f"{base} source", "CompositorNodeRLayers", f"CG render at {w}x{h} (overscan)", (-560, -300))
+    render.scene = scene
+    out = {"redistort": add_stmap_nodes(tree, render.outputs["Image"], redistort, base, (-300, -300)),
+           "undistort": None, "render_size": (w, h)}
+    if clip is not None:
+        undistort = build_stmap(cal, "undistort", redistort.camera)
+        base = f"{PREFIX} {owner} stmap-undistort"
+        remove_stmap_nodes(tree, base)
+        plate = _node(tree, f"{base} source", "CompositorNodeMovieClip", "Plate", (-560, -1500))
+        plate.clip = clip
+        out["undistort"] = add_stmap_nodes(tree, plate.outputs["Image"], undistort, base, (-300, -1500))
+    return out
