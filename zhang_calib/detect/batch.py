@@ -1,0 +1,190 @@
+"""Many photos: list them, detect in a process pool, report progress, honour cancellation, check sizes."""
+from __future__ import annotations
+
+import collections
+import concurrent.futures as futures
+import multiprocessing
+import os
+from pathlib import Path
+from typing import Any, Callable
+
+from ..core.errors import InputError
+from ..core.patterns import BoardSpec
+from ..core.types import Observations, View
+from .errors import DetectionCancelledError, NoUsablePhotosError
+from .ordering import ambiguity
+from .photo import DETECTED, WRONG_SIZE, detect_photo, worker_init
+from .report import DetectionReport, PhotoStatus
+
+Progress = Callable[[int, int, str], Any]
+
+
+def list_photos(paths: list[str | os.PathLike]) -> list[Path]:
+    """Files given, and every regular, non-hidden file directly inside the folders given, sorted by name.
+
+    A folder's non-images are kept: they are reported as unreadable, not silently passed over.
+    Raises:
+        InputError: a path that does not exist, or nothing to read at all.
+    """
+    found: list[Path] = []
+    for raw in paths:
+        path = Path(raw)
+        if path.is_dir():
+            found += sorted((p for p in path.iterdir() if p.is_file() and not p.name.startswith(".")),
+                            key=lambda p: p.name)
+        elif path.is_file():
+            found.append(path)
+        else:
+            raise InputError(f"{path} does not exist")
+    seen, unique = set(), []
+    for path in found:
+        key = os.path.normcase(os.path.abspath(path))
+        if key not in seen:
+            seen.add(key)
+            unique.append(path)
+    if not unique:
+        raise InputError(f"no photos in {', '.join(str(p) for p in paths)}")
+    return unique
+
+
+def view_names(paths: list[Path]) -> list[str]:
+    """Each photo's file name; ``folder/name`` for names that occur in two folders, so names stay unique."""
+    counts = collections.Counter(p.name for p in paths)
+    return [p.name if counts[p.name] == 1 else f"{p.parent.name}/{p.name}" for p in paths]
+
+
+def _is_cancelled(cancel) -> bool:
+    if cancel is None:
+        return False
+    is_set = getattr(cancel, "is_set", None)
+    return bool(is_set() if is_set else cancel())
+
+
+def _pool_context():
+    """forkserver on Linux, spawn elsewhere; never plain fork.
+
+    Forking a process whose OpenCV thread pool has run copies its locked mutexes, and the child's first
+    OpenCV call then hangs (measured: it does). A forkserver is a fresh process, started once per
+    session with this module preloaded, so later pools start in milliseconds.
+    """
+    if "forkserver" in multiprocessing.get_all_start_methods():
+        context = multiprocessing.get_context("forkserver")
+        context.set_forkserver_preload([detect_photo.__module__])
+        return context
+    return multiprocessing.get_context("spawn")
+
+
+def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> list[dict | None]:
+    results: list[dict | None] = [None] * len(jobs)
+    done = 0
+
+    def finished(index: int, result: dict) -> None:
+        nonlocal done
+        results[index] = result
+        done += 1
+        if progress is not None:
+            progress(done, len(jobs), result["name"])
+
+    if workers <= 1 or len(jobs) <= 1:
+        for index, job in enumerate(jobs):
+            if _is_cancelled(cancel):
+                return results
+            finished(index, detect_photo(*job))
+        return results
+    executor = futures.ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(),
+                                           initializer=worker_init)
+    try:
+        pending = {executor.submit(detect_photo, *job): index for index, job in enumerate(jobs)}
+        while pending:
+            # Short waits, so a cancel is seen within 0.1 s even while a 24 MP photo is being searched.
+            ready, _ = futures.wait(pending, timeout=0.1, return_when=futures.FIRST_COMPLETED)
+            for future in ready:
+                finished(pending.pop(future), future.result())
+            if _is_cancelled(cancel):
+                return results
+    finally:
+        # Queued photos are dropped; a photo already in a worker finishes there, unseen.
+        executor.shutdown(wait=False, cancel_futures=True)
+    return results
+
+
+def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: Progress | None = None,
+                  cancel=None, workers: int | None = None, cache_dir: str | os.PathLike | None = None,
+                  debug_dir: str | os.PathLike | None = None) -> DetectionReport:
+    """Detect the pattern in photos and build the observations of the usable ones.
+
+    Args:
+        paths: photo files and/or folders (every file directly inside a folder is tried).
+        spec: the pattern.
+        progress: called as progress(done, total, name) after each photo.
+        cancel: a threading.Event (or any callable returning True) that stops the run.
+        workers: processes; None = one per core, 1 = in this process (what Blender should use).
+        cache_dir: where to cache detections (see cache.py); None = no cache.
+        debug_dir: write each photo with its points drawn and numbered there.
+    Returns:
+        DetectionReport; its observations hold only the detected photos of the common size, with
+        view names from file names and point_ids into ``spec.object_points()``.
+    Raises:
+        InputError: a path does not exist, or there are no files.
+        NoUsablePhotosError: no photo is usable (``error.report`` has the table).
+        DetectionCancelledError: ``cancel`` was set (``error.report`` has what was done).
+    """
+    photos = list_photos(paths)
+    names = view_names(photos)
+    workers = os.cpu_count() or 1 if workers is None else int(workers)
+    spec_json = spec.to_json()
+    jobs = [(str(p), n, spec_json, None if cache_dir is None else str(cache_dir),
+             None if debug_dir is None else str(debug_dir)) for p, n in zip(photos, names)]
+    results = _run(jobs, workers, progress, cancel)
+    report = _build_report(results, spec)
+    if any(r is None for r in results):
+        done = sum(r is not None for r in results)
+        raise DetectionCancelledError(f"detection cancelled after {done} of {len(results)} photos", report)
+    if report.observations is None:
+        raise NoUsablePhotosError(_nothing_found_message(report, spec), report)
+    return report
+
+
+def _common_size(results: list[dict]) -> tuple[int, int] | None:
+    """The size most detected photos share (ties: the first photo's). None if nothing was detected."""
+    sizes = [tuple(r["image_size"]) for r in results if r["status"] == DETECTED]
+    if not sizes:
+        return None
+    counts = collections.Counter(sizes)
+    best = max(counts.values())
+    return next(s for s in sizes if counts[s] == best)
+
+
+def _build_report(results: list[dict | None], spec: BoardSpec) -> DetectionReport:
+    done = [r for r in results if r is not None]
+    size = _common_size(done)
+    statuses, views = [], []
+    for r in done:
+        status, reason = r["status"], r["reason"]
+        image_size = tuple(r["image_size"]) if r["image_size"] else None
+        if image_size and size and image_size != size:
+            status = WRONG_SIZE
+            reason = (f"{image_size[0]} x {image_size[1]} px, but the other photos are {size[0]} x {size[1]}; "
+                      "all photos of one calibration must share one size")
+        count = len(r["ids"]) if status == DETECTED else 0
+        statuses.append(PhotoStatus(r["name"], r["path"], status, count, reason, image_size, r["cached"]))
+        if status == DETECTED:
+            views.append(View(r["name"], r["points"], r["ids"]))
+    observations = Observations(size, spec.board(), views) if views else None
+    report = DetectionReport(observations, statuses)
+    note = ambiguity(spec.type, spec.cols, spec.rows)
+    if note:
+        report.warnings.append(note)
+    left_out = len(statuses) - len(views)
+    if views and left_out:
+        report.warnings.append(f"{left_out} of {len(statuses)} photos left out (see the table)")
+    return report
+
+
+def _nothing_found_message(report: DetectionReport, spec: BoardSpec) -> str:
+    total = len(report.photos)
+    unreadable = report.count("unreadable")
+    if unreadable == total:
+        return f"none of the {total} file(s) is an image we can read"
+    return (f"the {spec.describe()} was found in none of the {total - unreadable} readable photo(s); check the "
+            "pattern options (or --board), and look at the photos with --debug-dir")
