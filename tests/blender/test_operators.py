@@ -61,6 +61,23 @@ def test_detect_calibrate_build_twice_gives_one_collection(addon):
     assert cal.rms_px == pytest.approx(0.198, abs=0.01)
     np.testing.assert_allclose([cal.fx, cal.fy, cal.cx, cal.cy], [532.784, 532.907, 342.363, 234.479], atol=1.0)
 
+    # The Results panel shows the stored values (drawn with a recording stand-in layout).
+    class Recorder:
+        def __init__(self):
+            self.texts = []
+
+        def __getattr__(self, name):
+            def call(*args, **kwargs):
+                if "text" in kwargs:
+                    self.texts.append(kwargs["text"])
+                return self
+            return call
+
+    layout = Recorder()
+    bpy.types.ZHANGCALIB_PT_results.draw(type("P", (), {"layout": layout})(), bpy.context)
+    assert any(t.startswith("RMS 0.1") for t in layout.texts), layout.texts
+    assert any("mm at a 36 mm sensor" in t for t in layout.texts)
+
     # Every view camera projects the board where the calibrated pinhole does.
     from zhang_calib.core.projection import project
 

@@ -6,6 +6,7 @@ too, so opening the .blend in Blender with the extension shows the photos and th
 """
 from __future__ import annotations
 
+import contextlib
 import os
 from typing import Callable
 
@@ -19,11 +20,20 @@ from . import pipeline, result_store, settings_bridge
 from .scene.build import BuildReport, build_scene
 
 
-def _ensure_registered() -> None:
-    if not hasattr(bpy.types.Scene, "zhang_calib"):
-        from . import register
+@contextlib.contextmanager
+def _registered():
+    """Our classes registered for the run (the panel settings are saved with the .blend); unregistered
+    afterwards only if this run registered them, so a caller's own registration is left alone."""
+    from . import register, unregister
 
+    mine = not hasattr(bpy.types.Scene, "zhang_calib")
+    if mine:
         register()
+    try:
+        yield
+    finally:
+        if mine:
+            unregister()
 
 
 def check_output(path: str) -> str:
@@ -90,7 +100,11 @@ def blend_from_photos(paths: list[str], spec: BoardSpec, options: dict, out: str
     out = check_output(out)
     name = name or _default_name(paths)
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    _ensure_registered()
+    with _registered():
+        return _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, echo)
+
+
+def _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, echo) -> Calibration:
     scene = bpy.context.scene
 
     def progress(done, total, photo):
@@ -141,12 +155,12 @@ def blend_from_result(result_path: str, out: str, photos_dir: str | None = None,
         photos = {v.name: os.path.join(photos_dir, v.name) for v in cal.views}
     name = name or os.path.splitext(os.path.basename(result_path))[0]
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    _ensure_registered()
-    scene = bpy.context.scene
-    report = build_scene(scene, name, cal, photos, sensor_mm, fit)
-    scene.zhang_calib.name = name
-    scene.zhang_calib.sensor_width, scene.zhang_calib.sensor_fit = sensor_mm, fit
-    save_blend(out)
+    with _registered():
+        scene = bpy.context.scene
+        report = build_scene(scene, name, cal, photos, sensor_mm, fit)
+        scene.zhang_calib.name = name
+        scene.zhang_calib.sensor_width, scene.zhang_calib.sensor_fit = sensor_mm, fit
+        save_blend(out)
     for line in summary_lines(cal, report, sensor_mm, fit):
         echo(line)
     echo(f"saved {out}")

@@ -36,6 +36,7 @@ class ZHANGCALIB_UL_photos(UIList):
         row = layout.row(align=True)
         row.prop(item, "include", text="")
         name = bpy.path.basename(item.filepath)
+        row = row.split(factor=0.55, align=True)  # the name gets the room; the status is short
         limit = worst_threshold(data.photos)
         if item.rms_px >= 0:
             flagged = limit is not None and item.rms_px > limit
@@ -112,8 +113,9 @@ class ZHANGCALIB_PT_pattern(_SidebarPanel, Panel):
         layout.prop(settings, "pattern")
         charuco = settings.pattern == "charuco"
         counts = "squares" if charuco else ("inner corners" if settings.pattern == "chessboard" else "circles")
-        layout.prop(settings, "cols", text=f"Columns ({counts})")
-        layout.prop(settings, "rows", text=f"Rows ({counts})")
+        layout.prop(settings, "cols", text="Columns")
+        layout.prop(settings, "rows", text="Rows")
+        layout.label(text=f"Counts are {counts}", icon="INFO")
         layout.prop(settings, "square", text="Spacing" if "circles" in settings.pattern else "Square")
         if settings.pattern != "chessboard":
             layout.prop(settings, "marker", text="Marker" if charuco else "Diameter")
@@ -145,11 +147,12 @@ class ZHANGCALIB_PT_model(_SidebarPanel, Panel):
 
 
 def _value_row(layout, label: str, value: float, std: float | None, digits: int):
-    row = layout.row()
+    """`label  value  ± std`: the std with 2 significant digits, so small coefficients stay readable."""
+    row = layout.row().split(factor=0.2)
     row.label(text=label)
-    text = f"{value:.{digits}f}"
+    text = f"{value:.{digits}f}" if abs(value) >= 1 else f"{value:.{digits}g}"
     if std is not None and math.isfinite(std):
-        text += f"  \u00b1 {std:.{digits}f}"
+        text += f" \u00b1 {std:.2g}"
     row.label(text=text)
 
 
@@ -172,7 +175,7 @@ class ZHANGCALIB_PT_results(_SidebarPanel, Panel):
         if cal.theta_deg is not None:
             _value_row(column, "skew", cal.skew, cal.std.get("skew"), 4)
         for name, value in cal.distortion.items():
-            _value_row(column, name, value, cal.std.get(name), 6)
+            _value_row(column, name, value, cal.std.get(name), 4)
         try:
             cam = camera_from_intrinsics(
                 [[cal.fx, 0, cal.cx], [0, cal.fy, cal.cy], [0, 0, 1]], cal.image_size,

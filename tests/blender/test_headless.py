@@ -1,0 +1,58 @@
+"""The headless commands with the bpy module: `blend` (photos to .blend) and `build-scene` (a saved
+calibration to .blend). Each .blend is opened again and checked: one collection, a camera per photo,
+the stored result; failures exit non-zero with one sentence."""
+import bpy
+import pytest
+
+from conftest import SAMPLES
+from zhang_calib.cli import main
+
+BOARD = ["--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm"]
+
+
+def _open(path):
+    bpy.ops.wm.open_mainfile(filepath=str(path))
+    return [c for c in bpy.data.collections if c.get("zhang_calib")]
+
+
+def test_blend_writes_a_scene_that_reopens(addon, tmp_path, capsys):
+    out, result = tmp_path / "shot.blend", tmp_path / "cal.json"
+    assert main(["blend", str(SAMPLES), *BOARD, "--out", str(out), "--json", str(result)]) == 0
+    printed = capsys.readouterr().out
+    assert "RMS 0.1" in printed and "saved" in printed and "lens 29.9" in printed
+    (collection,) = _open(out)
+    assert collection.name == "opencv-left"
+    cameras = [o for o in collection.objects if o.type == "CAMERA"]
+    assert len(cameras) == 13  # 12 photos and the animated camera
+    assert "opencv-left.calibration.json" in bpy.data.texts
+    assert len(bpy.context.scene.zhang_calib.photos) == 13  # SOURCE.md is listed, as not detected
+    assert bpy.context.scene.render.resolution_x == 640
+
+    # build-scene from the JSON, without photos: cameras and board, no clip.
+    out2 = tmp_path / "from-json.blend"
+    assert main(["build-scene", str(result), "--out", str(out2), "--name", "again"]) == 0
+    (collection,) = _open(out2)
+    assert collection.name == "again" and len([o for o in collection.objects if o.type == "CAMERA"]) == 13
+    assert len(bpy.data.movieclips) == 0
+
+
+def test_blend_keeps_the_previous_file(tmp_path):
+    out = tmp_path / "shot.blend"
+    args = ["blend", str(SAMPLES / "left01.jpg"), str(SAMPLES / "left02.jpg"), str(SAMPLES / "left03.jpg"),
+            *BOARD, "--out", str(out)]
+    assert main(args) == 0
+    assert main(args) == 0
+    assert (tmp_path / "shot.blend1").exists()  # Blender's save versions: nothing lost
+
+
+@pytest.mark.parametrize("args,message", [
+    (["blend", str(SAMPLES), *BOARD, "--out", "/nonexistent/folder/x.blend"], "does not exist"),
+    (["blend", str(SAMPLES), *BOARD, "--out", "x.txt"], "must be a .blend"),
+    (["blend", str(SAMPLES), "--pattern", "chessboard", "--cols", "14", "--rows", "6", "--square", "25mm",
+      "--out", "OUT"], "found in none"),
+    (["build-scene", "/nonexistent.json", "--out", "OUT"], "cannot read"),
+])
+def test_failures_exit_non_zero_with_a_sentence(tmp_path, capsys, args, message):
+    args = [str(tmp_path / "x.blend") if a == "OUT" else a for a in args]
+    assert main(args) == 2
+    assert message in capsys.readouterr().err
