@@ -121,3 +121,24 @@ def test_operators_refuse_bad_input_with_a_sentence(addon, tmp_path):
 def test_scene_operators_are_undoable(addon):
     for op in (bpy.types.ZHANGCALIB_OT_build_scene, bpy.types.ZHANGCALIB_OT_calibrate, bpy.types.ZHANGCALIB_OT_do_all):
         assert {"REGISTER", "UNDO"} <= set(op.bl_options)
+
+
+def test_show_detection_draws_detected_and_reprojected_corners(addon):
+    settings = _setup("check")
+    assert bpy.ops.zhangcalib.do_all() == {"FINISHED"}
+    settings.photos_index = 0
+    assert bpy.ops.zhangcalib.show_detection() == {"FINISHED"}
+    image = bpy.data.images["check check: left01.jpg"]
+    width, height = image.size
+    rgba = np.empty(width * height * 4, np.float32)
+    image.pixels.foreach_get(rgba)
+    rgba = rgba.reshape(height, width, 4)
+    from zhang_calib.blender import result_store
+
+    obs, _, _ = result_store.load_observations("check")
+    u, v = obs.views[0].image_points[0]
+    row, col = height - 1 - int(round(v)), int(round(u))
+    # The reprojected mark (red) is drawn last, at the corner (RMS 0.2 px); the detected arm (green)
+    # shows a few pixels away along the cross.
+    np.testing.assert_allclose(rgba[row, col, :3], (1.0, 0.15, 0.1), atol=0.01)  # an 8-bit image
+    np.testing.assert_allclose(rgba[row, col + 3, :3], (0.1, 1.0, 0.1), atol=0.01)  # an 8-bit image
