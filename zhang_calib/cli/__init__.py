@@ -14,6 +14,8 @@ COMMANDS = {
     "export": "export",
     "blend": "blend",
     "build-scene": "build_scene",
+    "detect": "detect",
+    "pattern": "pattern",
 }
 
 

@@ -10,12 +10,12 @@ EXIF-orientation rule (image_io.py, docs/detection.md).
 from .batch import detect_photos, list_photos
 from .cache import default_cache_dir
 from .errors import BoardNotFoundError, DetectionCancelledError, NoUsablePhotosError
-from .image_io import UnreadableImageError, exif_orientation, needs_reorientation, read_image
+from .image_io import UnreadableImageError, displayed_photo_path, exif_orientation, needs_reorientation, read_image
 from .photo import detect_in_gray, detect_photo
 from .report import DetectionReport, PhotoStatus
 
 __all__ = [
     "detect_photos", "list_photos", "default_cache_dir", "BoardNotFoundError", "DetectionCancelledError",
-    "NoUsablePhotosError", "UnreadableImageError", "exif_orientation", "needs_reorientation", "read_image",
+    "NoUsablePhotosError", "UnreadableImageError", "displayed_photo_path", "exif_orientation", "needs_reorientation", "read_image",
     "detect_in_gray", "detect_photo", "DetectionReport", "PhotoStatus",
 ]

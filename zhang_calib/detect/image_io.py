@@ -182,3 +182,28 @@ def to_gray8(image: np.ndarray) -> np.ndarray:
     if not np.isfinite(hi - lo) or hi <= lo:
         return np.zeros(image.shape[:2], np.uint8)
     return np.clip((values - lo) * (255.0 / (hi - lo)) + 0.5, 0, 255).astype(np.uint8)
+
+
+def displayed_photo_path(path: str | os.PathLike, out_dir: str | os.PathLike) -> Path:
+    """A file whose *stored* pixels are the displayed picture, for loaders that ignore EXIF (Blender's).
+
+    Returns ``path`` itself when its orientation is 1 (nothing to do); otherwise writes (once) an
+    upright PNG copy in ``out_dir``, named by the photo's name and a hash of its bytes, and returns it.
+    """
+    path = Path(path)
+    data = read_bytes(path)
+    if exif_orientation(data) == 1:
+        return path
+    import hashlib
+
+    digest = hashlib.sha256(data).hexdigest()[:16]
+    target = Path(out_dir) / f"{path.stem}.upright-{digest}.png"
+    if not target.exists():
+        target.parent.mkdir(parents=True, exist_ok=True)
+        ok, encoded = cv2.imencode(".png", decode_image(data, path.name))
+        if not ok:
+            raise UnreadableImageError(f"cannot write an upright copy of {path.name}")
+        tmp = target.with_name(target.name + ".tmp")
+        encoded.tofile(str(tmp))
+        os.replace(tmp, target)
+    return target

@@ -1,0 +1,58 @@
+"""`python -m zhang_calib detect PHOTOS_OR_FOLDERS... --pattern ... -o observations.json`."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from ..core.io import OBSERVATIONS_FORMAT, save_observations
+from .pattern_options import add_pattern_arguments, spec_from_args
+from .progress import ProgressBar
+
+
+def add_parser(sub) -> None:
+    p = sub.add_parser(
+        "detect",
+        help="find the pattern in photos and write the observations",
+        description=f"Detect the pattern in photos and folders of photos; write the detections as "
+        f"{OBSERVATIONS_FORMAT} JSON. Prints one line per photo: detected (how many points), not detected, "
+        "unreadable or wrong size, with the reason.",
+    )
+    p.add_argument("inputs", nargs="+", metavar="PHOTOS_OR_FOLDERS")
+    p.add_argument("-o", "--output", required=True, metavar="OBS.json", help="where to write the observations")
+    add_pattern_arguments(p)
+    p.add_argument("--debug-dir", help="write each photo with its detected points drawn and numbered here")
+    p.add_argument("--cache-dir", help="cache detections here (default: the user cache folder)")
+    p.add_argument("--no-cache", action="store_true", help="detect every photo again")
+    p.add_argument("--workers", type=int, help="processes (default: one per core; 1 = no pool)")
+    p.set_defaults(run=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    from ..detect import NoUsablePhotosError, default_cache_dir, detect_photos  # OpenCV only here
+
+    spec = spec_from_args(args, default_square=None if args.board else _square_or_unit(args))
+    cache_dir = None if args.no_cache else (args.cache_dir or default_cache_dir())
+    try:
+        report = detect_photos(args.inputs, spec, progress=ProgressBar("detecting"), workers=args.workers,
+                               cache_dir=cache_dir, debug_dir=args.debug_dir)
+    except NoUsablePhotosError as error:
+        if error.report is not None:
+            print(error.report.table())
+        raise
+    print(report.table())
+    print(report.summary())
+    for warning in report.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
+    save_observations(report.observations, args.output)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _square_or_unit(args: argparse.Namespace) -> float | None:
+    """Without --square, chessboards and circle grids are measured in squares (1.0): the intrinsics do
+    not depend on the board's scale, only the poses do. ChArUco needs its lengths, so no default."""
+    if args.square is None and args.pattern != "charuco":
+        print("note: no --square given; board lengths are in squares, so the poses will be too",
+              file=sys.stderr)
+        return 1.0
+    return None
