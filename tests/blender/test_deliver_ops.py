@@ -110,8 +110,6 @@ def test_stmap_compositor_operator_builds_the_map_uv_path(imported):
     assert "CompositorNodeRLayers" in kinds and kinds.count("CompositorNodeMapUV") in (1, 4)
 
 
-@pytest.mark.xfail(strict=True, reason="issue 4: blender/scene/board_texture.py fails on a calibration with no "
-                   "board (ValueError in _dots_picture); remove this mark when Build Scene skips the board")
 def test_build_scene_from_an_imported_file(imported):
     """Import enables Build Scene without photos: the scene gets the lens as render settings."""
     assert bpy.ops.zhangcalib.build_scene() == {"FINISHED"}

@@ -142,3 +142,15 @@ def test_show_detection_draws_detected_and_reprojected_corners(addon):
     # shows a few pixels away along the cross.
     np.testing.assert_allclose(rgba[row, col, :3], (1.0, 0.15, 0.1), atol=0.01)  # an 8-bit image
     np.testing.assert_allclose(rgba[row, col + 3, :3], (0.1, 1.0, 0.1), atol=0.01)  # an 8-bit image
+
+
+def test_build_scene_without_board_points_skips_the_board(addon, opencv_calibration):
+    from dataclasses import replace
+
+    from zhang_calib.blender.scene.build import build_scene
+    from zhang_calib.core.types import Board
+
+    cal = replace(opencv_calibration, board=Board(np.zeros((0, 2))))
+    report = build_scene(bpy.context.scene, "boardless", cal, {})
+    assert report.board is None and len(report.cameras) == 12
+    assert any("no board points" in w for w in report.warnings)

@@ -87,7 +87,8 @@ def summary_lines(cal: Calibration, report: BuildReport, sensor_mm: float, fit: 
         f"lens {lens:.3f} mm at a {sensor_mm:g} mm sensor ({fit} fit)",
         "per view: " + ", ".join(f"{v.name} {v.rms_px:.3f}" for v in cal.views),
         f"built collection {report.collection.name!r}: {len(report.cameras)} cameras, "
-        f"animated camera {report.animated.name!r}, board {report.board.name!r}"
+        f"animated camera {report.animated.name!r}"
+        + (f", board {report.board.name!r}" if report.board else "")
         + (f", clip {report.clip.name!r}" if report.clip else ""),
     ]
     return lines + [f"warning: {w}" for w in list(cal.warnings) + list(report.warnings)]

@@ -81,7 +81,8 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
     settings = camera_settings(cal_blender, sensor_mm, fit)
     apply_render_settings(scene, settings)
 
-    keep = {BOARD_ROLE, ANIMATED_ROLE}
+    has_board = len(cal_blender.board.object_points) > 0
+    keep = {BOARD_ROLE, ANIMATED_ROLE} if has_board else {ANIMATED_ROLE}
     missing = []
     for view in cal_blender.views:
         path = photos.get(view.name)
@@ -99,7 +100,10 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
     if report.clip is None:
         warnings.append("no movie clip: the photos are not on disk")
     report.animated = build_animated_camera(collection, name, cal_blender, report.frames, settings, report.clip)
-    report.board = build_board(collection, name, cal_blender.board)
+    if has_board:
+        report.board = build_board(collection, name, cal_blender.board)
+    else:  # e.g. imported from an OpenCV file: the intrinsics without the board they came from
+        warnings.append("the calibration has no board points, so no board plane was built")
     report.compositor = build_compositor(scene, name, report.clip)
 
     frames = sorted(report.frames.values())
