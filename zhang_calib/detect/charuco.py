@@ -29,6 +29,8 @@ def make_board(spec: BoardSpec) -> "cv2.aruco.CharucoBoard":
 
 @lru_cache(maxsize=4)
 def _detector(spec: BoardSpec) -> "cv2.aruco.CharucoDetector":
+    # OpenCV's default minMarkers = 2 stays: with 1, corners under an occluding patch and just outside
+    # the frame were reported too (measured), extrapolated from one marker.
     return cv2.aruco.CharucoDetector(make_board(spec))
 
 

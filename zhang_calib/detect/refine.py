@@ -59,21 +59,42 @@ def square_size_px(object_points: np.ndarray, image_points: np.ndarray, square: 
     return float(np.min(sides))
 
 
+#: Gaussian pre-blur (px) of the picture cornerSubPix reads. Edges a single pixel wide bias
+#: cornerSubPix towards pixel centres ("pixel locking"); half a pixel of blur halved the error on
+#: synthetic views (median 0.049 -> 0.038 px) and moves corners of real photos, which are never
+#: that sharp, by 0.02 px (docs/detection.md, "Refinement").
+PRE_BLUR_SIGMA = 0.5
+
+
 def refine_corners(gray: np.ndarray, points: np.ndarray, half_window: int) -> np.ndarray:
-    """``cornerSubPix`` on the full picture. points: (N, 2) pixels; returns (N, 2) float64 pixels."""
+    """``cornerSubPix`` on the full picture. points: (N, 2) pixels; returns (N, 2) float64 pixels.
+
+    Only the rectangle around the points (plus the window) is blurred and searched, which keeps a
+    24 MP photo cheap.
+    """
     half = int(max(2, half_window))
-    corners = np.asarray(points, dtype=np.float32).reshape(-1, 1, 2).copy()
-    cv2.cornerSubPix(gray, corners, (half, half), (-1, -1), SUBPIX_CRITERIA)
-    return corners.reshape(-1, 2).astype(np.float64)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    height, width = gray.shape[:2]
+    pad = half + 4
+    x0, y0 = (max(int(np.floor(v)) - pad, 0) for v in pts.min(axis=0))
+    x1 = min(int(np.ceil(pts[:, 0].max())) + pad + 1, width)
+    y1 = min(int(np.ceil(pts[:, 1].max())) + pad + 1, height)
+    crop = cv2.GaussianBlur(gray[y0:y1, x0:x1].astype(np.float32), (0, 0), PRE_BLUR_SIGMA)
+    corners = (pts - [x0, y0]).astype(np.float32).reshape(-1, 1, 2)
+    cv2.cornerSubPix(crop, corners, (half, half), (-1, -1), SUBPIX_CRITERIA)
+    return corners.reshape(-1, 2).astype(np.float64) + [x0, y0]
 
 
 def chessboard_half_window(square_px: float, clear_fraction: float = 0.5) -> int:
     """cornerSubPix's half window for corners ``square_px`` apart.
 
-    A fifth of the square: wide enough to average the two edges over many pixels, and far from the
-    neighbouring corners. ``clear_fraction`` caps it where something else (a ChArUco marker) starts
-    closer than half a square from the corner.
+    A sixth of the square, far from the neighbouring corners. Larger windows were more precise on
+    synthetic views but drifted on real, distorted photos (their edges bend inside the window): a
+    quarter of the square moved corners up to 0.26 px from OpenCV's classic (5, 5) refinement, a sixth
+    0.13 px (docs/detection.md). ``clear_fraction`` caps it where something else (a ChArUco marker)
+    starts closer than half a square from the corner: the window stays within 70 % of that gap,
+    since a window that reached the marker's corner pulled corners 0.2 px off.
     """
     if not np.isfinite(square_px):
         return 5
-    return int(np.clip(round(min(0.2, 0.9 * clear_fraction) * square_px), 2, 40))
+    return int(np.clip(round(min(1 / 6, 0.7 * clear_fraction) * square_px), 2, 40))
