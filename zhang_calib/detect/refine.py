@@ -88,13 +88,13 @@ def refine_corners(gray: np.ndarray, points: np.ndarray, half_window: int) -> np
 def chessboard_half_window(square_px: float, clear_fraction: float = 0.5) -> int:
     """cornerSubPix's half window for corners ``square_px`` apart.
 
-    A sixth of the square, far from the neighbouring corners. Larger windows were more precise on
-    synthetic views but drifted on real, distorted photos (their edges bend inside the window): a
-    quarter of the square moved corners up to 0.26 px from OpenCV's classic (5, 5) refinement, a sixth
-    0.13 px (docs/detection.md). ``clear_fraction`` caps it where something else (a ChArUco marker)
+    A sixth and a half of the square (5 px for OpenCV's 9 x 6 samples, whose squares are 23-39 px),
+    far from the neighbouring corners. Larger windows were more precise on synthetic views but drift
+    on real, blurred and distorted photos: there a quarter of the square moved corners up to 0.26 px
+    from OpenCV's classic (5, 5) refinement, this rule 0.13 px (docs/detection.md). ``clear_fraction`` caps it where something else (a ChArUco marker)
     starts closer than half a square from the corner: the window stays within 70 % of that gap,
     since a window that reached the marker's corner pulled corners 0.2 px off.
     """
     if not np.isfinite(square_px):
         return 5
-    return int(np.clip(round(min(1 / 6, 0.7 * clear_fraction) * square_px), 2, 40))
+    return int(np.clip(round(min(1 / 6.5, 0.7 * clear_fraction) * square_px), 2, 40))

@@ -1,0 +1,171 @@
+"""Detection on real photos as users have them (OpenCV's left01..13, 9 x 6 inner corners).
+
+Reference: OpenCV's classic findChessboardCorners + cornerSubPix((5, 5), 30 iterations, eps 0.1), the
+refinement tests/data/opencv-left/SOURCE.md's figures come from. Ours must agree within 0.15 px.
+"""
+import shutil
+import threading
+from pathlib import Path
+
+import cv2
+import numpy as np
+import pytest
+
+from test_detect_image_io import jpeg_with_orientation
+from zhang_calib.core.calibrate import calibrate
+from zhang_calib.core.patterns import BoardSpec
+from zhang_calib.detect import DetectionCancelledError, NoUsablePhotosError, detect_photos
+
+LEFT = Path(__file__).parent / "data" / "opencv-left"
+SPEC = BoardSpec("chessboard", 9, 6, "25mm")
+
+
+def classic_corners(path):
+    gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    found, corners = cv2.findChessboardCorners(gray, (9, 6), flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+    assert found
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.1)
+    return cv2.cornerSubPix(gray, corners, (5, 5), (-1, -1), criteria).reshape(-1, 2)
+
+
+@pytest.fixture(scope="module")
+def left_report():
+    return detect_photos([LEFT], SPEC, workers=1)
+
+
+def test_every_sample_photo_detected(left_report):
+    photos = {p.name: p for p in left_report.photos}
+    jpgs = sorted(p.name for p in LEFT.glob("*.jpg"))
+    assert [v.name for v in left_report.observations.views] == jpgs  # names are file names, photo order
+    assert all(photos[n].status == "detected" and photos[n].points == 54 for n in jpgs)
+    assert photos["SOURCE.md"].status == "unreadable" and "not an image" in photos["SOURCE.md"].reason
+    assert left_report.observations.image_size == (640, 480)
+
+
+def test_corners_agree_with_opencv_classic(left_report):
+    worst = []
+    for view in left_report.observations.views:
+        ref = classic_corners(LEFT / view.name)
+        # OpenCV's own order may start at either end; ours is fixed by the colour rule (tested below).
+        d = min((np.linalg.norm(view.image_points - r, axis=1) for r in (ref, ref[::-1])), key=np.max)
+        worst.append(d.max())
+    assert max(worst) < 0.15, worst
+
+
+def test_point_zero_is_at_the_black_corner_square(left_report):
+    """The canonical order: the first inner square (points 0, 1, 9, 10) is black, the last one white."""
+    for view in left_report.observations.views:
+        gray = cv2.imread(str(LEFT / view.name), cv2.IMREAD_GRAYSCALE)
+        g = view.image_points.reshape(6, 9, 2)
+        first = g[:2, :2].reshape(-1, 2).mean(axis=0)
+        last = g[-2:, -2:].reshape(-1, 2).mean(axis=0)
+        assert gray[int(first[1]), int(first[0])] + 60 < gray[int(last[1]), int(last[0])], view.name
+        row, col = g[0, -1] - g[0, 0], g[-1, 0] - g[0, 0]
+        assert row[0] * col[1] - row[1] * col[0] > 0  # seen from the front
+
+
+@pytest.fixture(scope="module")
+def messy_folder(tmp_path_factory):
+    """Photos as users have them: a non-ASCII folder, an EXIF-rotated JPEG, a corrupt file, a text
+    file, a photo of another size and a photo without the board, among good ones."""
+    folder = tmp_path_factory.mktemp("photos") / "Aufnahmen äöü 写真"
+    folder.mkdir()
+    for n in ("01", "02", "03", "04", "05", "06", "09", "11"):
+        shutil.copy(LEFT / f"left{n}.jpg", folder / f"left{n}.jpg")
+    upright = cv2.imread(str(LEFT / "left12.jpg"), cv2.IMREAD_GRAYSCALE)
+    stored = cv2.rotate(upright, cv2.ROTATE_90_COUNTERCLOCKWISE)  # a phone stores it sideways ...
+    ok, encoded = cv2.imencode(".jpg", stored, [cv2.IMWRITE_JPEG_QUALITY, 100])
+    (folder / "rotated by phone.jpg").write_bytes(jpeg_with_orientation(encoded.tobytes(), 6))  # ... and says so
+    (folder / "corrupt.jpg").write_bytes(b"\xff\xd8\xff\xe0" + bytes(range(256)) * 20)
+    (folder / "notes.txt").write_text("shot on tuesday")
+    big = cv2.resize(cv2.imread(str(LEFT / "left13.jpg")), (800, 600), interpolation=cv2.INTER_CUBIC)
+    cv2.imencode(".png", big)[1].tofile(str(folder / "left13 big.png"))
+    empty = cv2.imread(str(LEFT / "left07.jpg"), cv2.IMREAD_GRAYSCALE)
+    empty[:, 120:] = 128  # the board is in the right part of the frame
+    cv2.imencode(".png", empty)[1].tofile(str(folder / "no board.png"))
+    return folder
+
+
+def test_messy_folder_reported_and_the_rest_calibrated(messy_folder, tmp_path):
+    report = detect_photos([messy_folder], SPEC, workers=1, cache_dir=tmp_path / "cache")
+    status = {p.name: (p.status, p.reason) for p in report.photos}
+    assert status["corrupt.jpg"][0] == "unreadable"
+    assert status["notes.txt"] == ("unreadable", "notes.txt is not an image OpenCV can decode (corrupt, or another format)")
+    assert status["left13 big.png"][0] == "wrong size" and "800 x 600 px, but the other photos are 640 x 480" in status["left13 big.png"][1]
+    assert status["no board.png"][0] == "not detected" and "no 9 x 6 chessboard found" in status["no board.png"][1]
+    assert status["rotated by phone.jpg"][0] == "detected"
+    names = [v.name for v in report.observations.views]
+    assert len(names) == 9 and "rotated by phone.jpg" in names and report.observations.image_size == (640, 480)
+    # The EXIF-rotated photo gives the corners of the upright original.
+    rotated = report.observations.views[names.index("rotated by phone.jpg")]
+    original = detect_photos([LEFT / "left12.jpg"], SPEC, workers=1).observations.views[0]
+    assert np.abs(rotated.image_points - original.image_points).max() < 0.05
+    cal = calibrate(report.observations)
+    assert cal.rms_px < 0.3
+    assert cal.fx == pytest.approx(532.8, rel=0.01) and cal.cy == pytest.approx(234.5, abs=5)  # SOURCE.md's figures
+
+
+def test_cache_detects_only_new_photos(tmp_path):
+    folder = tmp_path / "shots"
+    folder.mkdir()
+    for n in ("01", "02", "03"):
+        shutil.copy(LEFT / f"left{n}.jpg", folder)
+    first = detect_photos([folder], SPEC, workers=1, cache_dir=tmp_path / "cache")
+    assert not any(p.cached for p in first.photos)
+    for n in ("04", "05"):
+        shutil.copy(LEFT / f"left{n}.jpg", folder)
+    again = detect_photos([folder], SPEC, workers=1, cache_dir=tmp_path / "cache")
+    assert [p.name for p in again.photos if not p.cached] == ["left04.jpg", "left05.jpg"]
+    assert np.array_equal(again.observations.views[0].image_points, first.observations.views[0].image_points)
+    other = detect_photos([folder], BoardSpec("chessboard", 9, 6, "30mm"), workers=1, cache_dir=tmp_path / "cache")
+    assert not any(p.cached for p in other.photos)  # other settings, other keys
+
+
+def test_pool_gives_the_same_result_and_progress(tmp_path):
+    calls = []
+    pooled = detect_photos([LEFT], SPEC, workers=2, progress=lambda d, t, n: calls.append((d, t, n)))
+    alone = detect_photos([LEFT], SPEC, workers=1)
+    for a, b in zip(pooled.observations.views, alone.observations.views):
+        assert a.name == b.name and np.array_equal(a.image_points, b.image_points)
+    assert [c[0] for c in calls] == list(range(1, 14)) and all(c[1] == 13 for c in calls)
+    assert {c[2] for c in calls} == {p.name for p in alone.photos}
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_cancel_stops_promptly(workers):
+    stop = threading.Event()
+    seen = []
+
+    def progress(done, total, name):
+        seen.append(done)
+        if done == 2:
+            stop.set()
+
+    with pytest.raises(DetectionCancelledError, match=r"cancelled after \d+ of 13 photos") as caught:
+        detect_photos([LEFT], SPEC, workers=workers, progress=progress, cancel=stop)
+    assert len(caught.value.report.photos) < 13 and max(seen) < 13
+
+
+def test_debug_pictures(tmp_path):
+    detect_photos([LEFT / "left01.jpg", LEFT / "left02.jpg"], SPEC, workers=1, debug_dir=tmp_path / "debug")
+    written = sorted(p.name for p in (tmp_path / "debug").iterdir())
+    assert written == ["left01.jpg.debug.jpg", "left02.jpg.debug.jpg"]
+    picture = cv2.imread(str(tmp_path / "debug" / written[0]))
+    assert picture.shape == (480, 640, 3)
+
+
+def test_nothing_usable_is_an_error_with_the_table(tmp_path, messy_folder):
+    with pytest.raises(NoUsablePhotosError, match="none of the 2 file\\(s\\) is an image") as caught:
+        detect_photos([messy_folder / "notes.txt", messy_folder / "corrupt.jpg"], SPEC, workers=1)
+    assert [p.status for p in caught.value.report.photos] == ["unreadable", "unreadable"]
+    with pytest.raises(NoUsablePhotosError, match="was found in none of the 1 readable photo"):
+        detect_photos([LEFT / "left01.jpg"], BoardSpec("chessboard", 8, 6, "25mm"), workers=1)
+
+
+def test_missing_path_is_an_input_error(tmp_path):
+    from zhang_calib.core.errors import InputError
+
+    with pytest.raises(InputError, match="does not exist"):
+        detect_photos([tmp_path / "nope"], SPEC)
+    with pytest.raises(InputError, match="no photos in"):
+        detect_photos([tmp_path], SPEC)
