@@ -50,12 +50,13 @@ def test_png_has_its_dpi_and_is_detected_with_its_own_board_json(tmp_path):
     png, board_json = write_pattern(spec, tmp_path / "charuco.png", paper="A4", dpi=150)
     assert png_dpi(png.read_bytes()) == pytest.approx(150, abs=0.02)  # PNG stores whole px per metre
     image = cv2.imread(str(png), cv2.IMREAD_GRAYSCALE)
-    assert image.shape == (round(297 / 25.4 * 150), round(210 / 25.4 * 150))
+    sheet = layout_sheet(spec, "A4")
+    assert image.shape == (round(sheet.height / 25.4 * 150), round(sheet.width / 25.4 * 150))
+    assert {sheet.width, sheet.height} == {210, 297}
     report = detect_photos([png], load_board_json(board_json), workers=1)
     view = report.observations.views[0]
     assert len(view.point_ids) == spec.point_count
     # Where the sheet says the corners are: board origin + object points, in px at 150 dpi.
-    sheet = layout_sheet(spec, "A4")
     truth = (np.asarray(sheet.board_origin) + spec.object_points()[view.point_ids] * 1000) * 150 / 25.4 - 0.5
     assert np.abs(view.image_points - truth).max() < 0.1
 
