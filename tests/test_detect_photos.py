@@ -3,6 +3,7 @@
 Reference: OpenCV's classic findChessboardCorners + cornerSubPix((5, 5), 30 iterations, eps 0.1), the
 refinement tests/data/opencv-left/SOURCE.md's figures come from. Ours must agree within 0.15 px.
 """
+import re
 import shutil
 import threading
 from pathlib import Path
@@ -169,3 +170,15 @@ def test_missing_path_is_an_input_error(tmp_path):
         detect_photos([tmp_path / "nope"], SPEC)
     with pytest.raises(InputError, match="no photos in"):
         detect_photos([tmp_path], SPEC)
+
+
+@pytest.mark.parametrize("cols, rows", [(7, 6), (8, 6), (9, 4)])
+def test_wrong_counts_are_refused_not_half_found(cols, rows):
+    """A user who types 7 x 6 for a 9 x 6 board must hear so: OpenCV's detectors report pieces of a
+    larger board (classic) or grids of every other corner (SB), which would calibrate the wrong board."""
+    with pytest.raises(NoUsablePhotosError) as caught:
+        detect_photos([LEFT / "left01.jpg", LEFT / "left07.jpg", LEFT / "left12.jpg"],
+                      BoardSpec("chessboard", cols, rows, "25mm"), workers=1)
+    for photo in caught.value.report.photos:
+        assert photo.status == "not detected"
+        assert re.search(r"part of a larger chessboard|do not form a|no \d x \d chessboard found", photo.reason)

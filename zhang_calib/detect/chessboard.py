@@ -37,6 +37,109 @@ def find_chessboard(gray: np.ndarray, spec: BoardSpec) -> np.ndarray:
             "--cols/--rows count inner corners (squares minus one)"
         )
     points = to_full_resolution(corners.reshape(-1, 2), factors)
+    problem = board_continues(gray, points, spec.cols, spec.rows)
+    if problem == "the squares do not alternate":
+        raise BoardNotFoundError(
+            f"the corners found do not form a {spec.cols} x {spec.rows} chessboard (its squares are not "
+            "alternately dark and light); check --cols/--rows, which count inner corners"
+        )
+    if problem:
+        raise BoardNotFoundError(
+            f"only a {spec.cols} x {spec.rows} part of a larger chessboard was found (its squares go on past "
+            f"the {problem}); --cols/--rows must count all the inner corners of the board"
+        )
     points = canonical_order(points, "chessboard", spec.cols, spec.rows, gray)
     half = chessboard_half_window(square_size_px(spec.object_points(), points, spec.square))
     return refine_corners(gray, points, half)
+
+
+def _patch_means(gray: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
+    """Mean grey in a small box around each (N, 2) pixel position; NaN where the box leaves the image."""
+    height, width = gray.shape
+    r = max(1, int(radius))
+    out = np.full(len(centres), np.nan)
+    for k, (x, y) in enumerate(centres):
+        x, y = int(round(x)), int(round(y))
+        if r <= x < width - r and r <= y < height - r:
+            out[k] = gray[y - r:y + r + 1, x - r:x + r + 1].mean()
+    return out
+
+
+#: Lagrange weights of a parabola through a row's first three corners (t = 0, 1, 2), evaluated at
+#: t = -1.25: a quarter of a square into the cell two squares out. Not its centre, because many
+#: boards (OpenCV's sample among them) print their border squares only half a square wide.
+_OUT_WEIGHTS = (3.65625, -4.0625, 1.40625)
+
+
+def _outer_cells(grid: np.ndarray) -> np.ndarray:
+    """Pixel positions in the cells two squares out past the grid's first column, one per pair of rows.
+
+    grid: (rows, cols, 2) pixels. Extrapolated along each row by a parabola, so lens distortion
+    (which bends the rows) is followed. Returns (rows - 1, 2) pixels.
+    """
+    w0, w1, w2 = _OUT_WEIGHTS
+    out = w0 * grid[:, 0] + w1 * grid[:, 1] + w2 * grid[:, 2]
+    return (out[:-1] + out[1:]) / 2
+
+
+def _square_tones(gray: np.ndarray, grid: np.ndarray, radius: float):
+    """The grey of every inner square and the board's dark/light middle and contrast.
+
+    Returns (values (rows-1, cols-1), middle, contrast), or None when the squares are not alternately
+    dark and light (then the corners found are not this chessboard: SB can return a grid of every
+    other corner for wrong counts).
+    """
+    rows, cols = grid.shape[:2]
+    centres = (grid[:-1, :-1] + grid[1:, 1:] + grid[:-1, 1:] + grid[1:, :-1]) / 4
+    values = _patch_means(gray, centres.reshape(-1, 2), radius).reshape(rows - 1, cols - 1)
+    parity = np.add.outer(np.arange(rows - 1), np.arange(cols - 1)) % 2
+    with np.errstate(all="ignore"):
+        a, b = np.nanmedian(values[parity == 0]), np.nanmedian(values[parity == 1])
+    contrast, middle = abs(a - b), (a + b) / 2
+    if not np.isfinite(contrast) or contrast < 10:
+        return None
+    dark_expected = (parity == 0) if a < b else (parity == 1)
+    offset = values - middle
+    right = np.where(dark_expected, offset < -0.25 * contrast, offset > 0.25 * contrast)
+    if right[np.isfinite(values)].mean() < 0.8:
+        return None
+    return values, middle, contrast
+
+
+def board_continues(gray: np.ndarray, points: np.ndarray, cols: int, rows: int) -> str | None:
+    """Why these corners are not the whole board, or None when they are.
+
+    Both detectors can report a piece of a larger board (the classic one a 7 x 6 piece of a 9 x 6
+    board) or, for wrong counts, a grid of every other corner (SB). Returns "the squares do not
+    alternate" for the latter, or the grid side ("first column", "last row" ...) past which the board
+    goes on: past a real board's last corners there is a border square, then paper; past a piece there
+    are more squares, each as dark or light as the board's own square in that row (a chessboard
+    repeats every two squares). A side is flagged when at least 3 such cells are visible and every one
+    is clearly dark or light as predicted.
+    """
+    grid = np.asarray(points, np.float64).reshape(rows, cols, 2)
+    if cols < 3 or rows < 3:
+        return None
+    step = float(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)))
+    radius = 0.1 * step
+    tones = _square_tones(gray, grid, radius)
+    if tones is None:
+        return "the squares do not alternate"
+    values, middle, contrast = tones
+    sides = {
+        "first column": (grid, values[:, 0]),
+        "last column": (grid[:, ::-1], values[:, -1]),
+        "first row": (grid.transpose(1, 0, 2), values[0, :]),
+        "last row": (grid[::-1].transpose(1, 0, 2), values[-1, :]),
+    }
+    for side, (g, first_cells) in sides.items():
+        ring = _patch_means(gray, _outer_cells(g), radius)
+        seen = np.isfinite(ring) & np.isfinite(first_cells)
+        if seen.sum() < 3:
+            continue
+        offset = ring[seen] - middle
+        predicted_dark = first_cells[seen] < middle
+        matches = np.where(predicted_dark, offset < -0.15 * contrast, offset > 0.15 * contrast)
+        if matches.all():
+            return side
+    return None
