@@ -182,3 +182,14 @@ def test_wrong_counts_are_refused_not_half_found(cols, rows):
     for photo in caught.value.report.photos:
         assert photo.status == "not detected"
         assert re.search(r"part of a larger chessboard|do not form a|no \d x \d chessboard found", photo.reason)
+
+
+def test_sixteen_bit_and_colour_photos(tmp_path):
+    """The same photo as 16-bit PNG and as colour TIFF gives the same corners as the 8-bit JPEG."""
+    gray = cv2.imread(str(LEFT / "left03.jpg"), cv2.IMREAD_GRAYSCALE)
+    cv2.imencode(".png", gray.astype(np.uint16) * 257)[1].tofile(str(tmp_path / "deep.png"))
+    cv2.imencode(".tif", cv2.cvtColor(gray, cv2.COLOR_GRAY2BGR))[1].tofile(str(tmp_path / "colour.tif"))
+    report = detect_photos([tmp_path / "deep.png", tmp_path / "colour.tif", LEFT / "left03.jpg"], SPEC, workers=1)
+    ref = report.observations.views[2].image_points
+    for view in report.observations.views[:2]:
+        assert np.abs(view.image_points - ref).max() < 0.01, view.name

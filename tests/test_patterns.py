@@ -129,3 +129,13 @@ def test_board_json_cannot_be_contradicted(tmp_path):
         spec_from_args(_parse(f"--board {board} --cols 8"))
     with pytest.raises(InputError, match="--pattern charuco contradicts"):
         spec_from_args(_parse(f"--board {board} --pattern charuco"))
+
+
+def test_patterns_module_needs_no_opencv():
+    """core/ stays free of cv2 (and bpy): the Blender panel and the lead's CLI import it anywhere."""
+    import subprocess
+    import sys
+
+    code = "import sys, zhang_calib.core.patterns, zhang_calib.cli.pattern_options; " \
+           "assert 'cv2' not in sys.modules and 'bpy' not in sys.modules"
+    subprocess.run([sys.executable, "-c", code], check=True)
