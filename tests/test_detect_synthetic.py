@@ -151,3 +151,20 @@ def test_symmetric_circles_front_side():
     half_turn = truth.reshape(5, 7, 2)[::-1, ::-1].reshape(-1, 2)
     err = np.minimum(np.linalg.norm(points - truth, axis=1).max(), np.linalg.norm(points - half_turn, axis=1).max())
     assert err < 0.2
+
+
+def test_charuco_legacy_layout():
+    """OpenCV's pre-4.6 layout (even rows start with a marker): found with --legacy, at the true corners."""
+    legacy = BoardSpec("charuco", 6, 6, "30mm", "22mm", "DICT_4X4_50", legacy=True)
+    H = view_of(legacy, 25)
+    photo = render_view(*charuco_raster(legacy, 64), H, SIZE)
+    points, ids = detect_in_gray(photo, legacy)
+    assert len(ids) == legacy.point_count
+    err = errors(legacy, H, points, ids)
+    assert np.median(err) < 0.06 and err.max() < 0.1
+    modern = BoardSpec("charuco", 6, 6, "30mm", "22mm", "DICT_4X4_50", legacy=False)
+    try:
+        points, ids = detect_in_gray(photo, modern)
+    except BoardNotFoundError:
+        return
+    assert errors(modern, H, points, ids).max() > 1  # read without --legacy, the corners are wrong
