@@ -193,3 +193,23 @@ def test_sixteen_bit_and_colour_photos(tmp_path):
     ref = report.observations.views[2].image_points
     for view in report.observations.views[:2]:
         assert np.abs(view.image_points - ref).max() < 0.01, view.name
+
+
+def test_a_detector_crash_is_reported_not_raised(monkeypatch):
+    """An exception inside the detector on one photo becomes that photo's reason; the rest go on."""
+    from zhang_calib.detect import photo as photo_module
+
+    real = photo_module.find_chessboard
+
+    def flaky(gray, spec):
+        if gray.shape == (480, 640) and gray[0, 0] == cv2.imread(str(LEFT / "left02.jpg"), 0)[0, 0] and \
+                np.array_equal(gray, cv2.imread(str(LEFT / "left02.jpg"), 0)):
+            raise cv2.error("OpenCV(4.11.0) something.cpp:42: error: (-215:Assertion failed) in function 'x'")
+        return real(gray, spec)
+
+    monkeypatch.setattr(photo_module, "find_chessboard", flaky)
+    report = detect_photos([LEFT / "left01.jpg", LEFT / "left02.jpg", LEFT / "left03.jpg"], SPEC, workers=1)
+    status = {p.name: p for p in report.photos}
+    assert status["left02.jpg"].status == "not detected"
+    assert status["left02.jpg"].reason.startswith("detection failed: OpenCV(4.11.0) something.cpp:42")
+    assert [v.name for v in report.observations.views] == ["left01.jpg", "left03.jpg"]

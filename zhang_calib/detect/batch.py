@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import collections
 import concurrent.futures as futures
+import concurrent.futures.process  # noqa: F401  (futures.process.BrokenProcessPool)
 import multiprocessing
 import os
 from pathlib import Path
@@ -99,7 +100,13 @@ def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> 
             # Short waits, so a cancel is seen within 0.1 s even while a 24 MP photo is being searched.
             ready, _ = futures.wait(pending, timeout=0.1, return_when=futures.FIRST_COMPLETED)
             for future in ready:
-                finished(pending.pop(future), future.result())
+                index = pending.pop(future)
+                try:
+                    result = future.result()
+                except futures.process.BrokenProcessPool:
+                    # A worker died (out of memory, killed): finish here, one photo at a time.
+                    result = detect_photo(*jobs[index])
+                finished(index, result)
             if _is_cancelled(cancel):
                 return results
     finally:

@@ -11,7 +11,6 @@ from typing import Any
 import cv2
 import numpy as np
 
-from ..core.errors import CalibrationError
 from ..core.patterns import BoardSpec
 from .cache import cache_key, load_entry, store_entry
 from .charuco import find_charuco
@@ -76,9 +75,11 @@ def detect_photo(path: str, name: str, spec_json: dict[str, Any], cache_dir: str
                           reason=f"{len(ids)} of {spec.point_count} points")
         except BoardNotFoundError as error:
             result.update(status=NOT_DETECTED, reason=str(error))
-        except (cv2.error, CalibrationError, ValueError, MemoryError) as error:
-            # A detector crash on one odd photo must not end the run; the photo is reported instead.
-            result.update(status=NOT_DETECTED, reason=f"detection failed: {str(error).strip().splitlines()[-1]}")
+        except Exception as error:  # noqa: BLE001
+            # A detector crash on one odd photo (an OpenCV assertion, a degenerate grid) must not end
+            # the run or lose the other photos: the photo is reported instead, with OpenCV's last line.
+            lines = str(error).strip().splitlines() or [type(error).__name__]
+            result.update(status=NOT_DETECTED, reason=f"detection failed: {lines[-1]}")
         if key:
             store_entry(cache_dir, key, {k: result[k] for k in ("status", "points", "ids", "image_size", "reason")})
     if debug_dir:
