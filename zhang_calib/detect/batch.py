@@ -6,6 +6,7 @@ import concurrent.futures as futures
 import concurrent.futures.process  # noqa: F401  (futures.process.BrokenProcessPool)
 import multiprocessing
 import os
+import sys
 from pathlib import Path
 from typing import Any, Callable
 
@@ -125,7 +126,8 @@ def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: 
         spec: the pattern.
         progress: called as progress(done, total, name) after each photo.
         cancel: a threading.Event (or any callable returning True) that stops the run.
-        workers: processes; None = one per core, 1 = in this process (what Blender should use).
+        workers: processes; None = one per core (one, in this process, inside Blender, whose
+            sys.executable may be a Python that cannot see the extension's OpenCV), 1 = in this process.
         cache_dir: where to cache detections (see cache.py); None = no cache.
         debug_dir: write each photo with its points drawn and numbered there.
     Returns:
@@ -138,7 +140,9 @@ def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: 
     """
     photos = list_photos(paths)
     names = view_names(photos)
-    workers = os.cpu_count() or 1 if workers is None else int(workers)
+    if workers is None:
+        workers = 1 if "bpy" in sys.modules else (os.cpu_count() or 1)
+    workers = int(workers)
     spec_json = spec.to_json()
     jobs = [(str(p), n, spec_json, None if cache_dir is None else str(cache_dir),
              None if debug_dir is None else str(debug_dir)) for p, n in zip(photos, names)]

@@ -1,0 +1,34 @@
+"""How many processes detection uses: one when asked, and one inside Blender by default.
+
+Inside a real Blender, `sys.executable` can be a system Python that cannot see the extension's
+OpenCV (Debian's Blender 4.3 runs /usr/bin/python3.13), so a process pool must not be started there.
+"""
+import sys
+from pathlib import Path
+
+import pytest
+
+from zhang_calib.core.patterns import BoardSpec
+from zhang_calib.detect import batch, detect_photos
+
+PHOTOS = sorted((Path(__file__).parent / "data" / "opencv-left").glob("left0[1-3].jpg"))
+SPEC = BoardSpec("chessboard", 9, 6, 0.025)
+
+
+@pytest.fixture
+def no_pool(monkeypatch):
+    def refuse(*args, **kwargs):
+        raise AssertionError("a process pool was started")
+
+    monkeypatch.setattr(batch.futures, "ProcessPoolExecutor", refuse)
+
+
+def test_one_worker_runs_in_this_process(no_pool):
+    report = detect_photos(PHOTOS, SPEC, workers=1)
+    assert [p.status for p in report.photos] == ["detected"] * 3
+
+
+def test_inside_blender_the_default_is_one_worker(no_pool, monkeypatch):
+    monkeypatch.setitem(sys.modules, "bpy", object())
+    report = detect_photos(PHOTOS, SPEC)
+    assert len(report.observations.views) == 3
