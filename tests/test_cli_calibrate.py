@@ -47,4 +47,14 @@ def test_bad_fix_option(tmp_path, capsys):
     obs, _, _ = random_scene(3, 9, 6, np.random.default_rng(8))
     save_observations(obs, tmp_path / "obs.json")
     assert main(["calibrate", str(tmp_path / "obs.json"), "--fix", "k3", "-o", str(tmp_path / "r.json")]) == 2
-    assert "--fix takes NAME=VALUE" in capsys.readouterr().err
+    assert "fix parameters as NAME=VALUE, e.g. k3=0; got 'k3'" in capsys.readouterr().err
+
+
+def test_parse_fixed_reads_the_cli_and_panel_forms():
+    from zhang_calib.core.calibrate import parse_fixed
+    from zhang_calib.core.errors import InputError
+
+    assert parse_fixed(["k3=0", "p1=0.5"]) == parse_fixed("k3=0, p1=0.5") == {"k3": 0.0, "p1": 0.5}
+    assert parse_fixed("") == {}
+    with pytest.raises(InputError, match="got 'k3=zero'"):
+        parse_fixed("k3=zero")

@@ -60,6 +60,7 @@ def _fill_settings(scene, name: str, spec: BoardSpec, options: dict, sensor_mm: 
     settings_bridge.apply_board_spec(settings, spec)
     for key in ("model", "free_skew", "fix_aspect", "fix_principal_point"):
         setattr(settings, key, options.get(key, getattr(settings, key)))
+    settings.fixed = ", ".join(f"{k}={v:g}" for k, v in (options.get("fixed") or {}).items())
     settings.robust = options.get("robust") or "NONE"
     settings.outlier_sigma = options.get("outlier_sigma") or 0.0
     settings.sensor_width, settings.sensor_fit = sensor_mm, fit

@@ -139,6 +139,7 @@ class ZHANGCALIB_PT_model(_SidebarPanel, Panel):
             layout.label(text="Blender cameras cannot show skew: built with 0", icon="INFO")
         layout.prop(settings, "fix_aspect")
         layout.prop(settings, "fix_principal_point")
+        layout.prop(settings, "fixed")
         layout.prop(settings, "robust")
         layout.prop(settings, "outlier_sigma")
         layout.separator()

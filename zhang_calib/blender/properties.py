@@ -92,6 +92,9 @@ class ZHANGCALIB_PG_settings(bpy.types.PropertyGroup):
     fix_aspect: BoolProperty(name="Fix aspect", default=False, description="Force fx = fy")
     fix_principal_point: BoolProperty(name="Fix principal point", default=False,
                                       description="Keep the principal point at the image centre")
+    fixed: StringProperty(name="Fix", default="",
+                          description="Hold parameters at values, e.g. k3=0, p1=0 (any of fx fy cx cy skew and the "
+                          "model's coefficients)")
     robust: EnumProperty(name="Robust", items=ROBUST_ITEMS, default="NONE")
     outlier_sigma: FloatProperty(name="Outlier sigma", default=0.0, min=0.0,
                                  description="Drop points beyond this many standard deviations (0 = keep all)")

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import os
 
+from ..core.calibrate import parse_fixed
 from ..core.errors import InputError
 from ..core.patterns import BoardSpec
 
@@ -48,6 +49,7 @@ def calibration_options(settings) -> dict:
         "free_skew": bool(settings.free_skew),
         "fix_aspect": bool(settings.fix_aspect),
         "fix_principal_point": bool(settings.fix_principal_point),
+        "fixed": parse_fixed(settings.fixed),
         "robust": None if settings.robust == "NONE" else settings.robust,
         "outlier_sigma": settings.outlier_sigma if settings.outlier_sigma > 0 else None,
     }

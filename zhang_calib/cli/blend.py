@@ -7,22 +7,13 @@ Inside a real Blender the same command line is `blender -b --python zhang_calib/
 from __future__ import annotations
 
 import argparse
+from dataclasses import asdict
 
 from ..core.errors import InputError
+from .calibrate import add_calibration_arguments, options_from_args
 from .pattern_options import add_pattern_arguments, spec_from_args
 
-MODELS = ("brown", "brown4", "radial3", "radial2", "none")
 FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
-
-
-def add_model_arguments(parser: argparse.ArgumentParser) -> None:
-    group = parser.add_argument_group("model")
-    group.add_argument("--model", choices=MODELS, default="brown", help="distortion model (default brown)")
-    group.add_argument("--free-skew", action="store_true", help="estimate skew (Blender builds it as 0)")
-    group.add_argument("--fix-aspect", action="store_true", help="force fx = fy")
-    group.add_argument("--fix-principal-point", action="store_true", help="hold cx, cy at the image centre")
-    group.add_argument("--robust", choices=("huber", "cauchy"), help="robust loss")
-    group.add_argument("--outlier-sigma", type=float, help="drop points beyond this many sigma and refit")
 
 
 def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
@@ -32,17 +23,6 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--sensor-width", type=float, default=36.0, metavar="MM",
                        help="sensor size along the fitted side, mm (default 36)")
     group.add_argument("--fit", choices=FITS, default="AUTO", help="Blender's sensor fit (default AUTO)")
-
-
-def options_from_args(args: argparse.Namespace) -> dict:
-    return {
-        "model": args.model,
-        "free_skew": bool(args.free_skew),
-        "fix_aspect": bool(args.fix_aspect),
-        "fix_principal_point": bool(args.fix_principal_point),
-        "robust": args.robust,
-        "outlier_sigma": args.outlier_sigma,
-    }
 
 
 def import_bpy():
@@ -58,7 +38,7 @@ def import_bpy():
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("photos", nargs="+", metavar="PHOTOS_OR_FOLDERS", help="photos, or folders of photos")
     add_pattern_arguments(parser)
-    add_model_arguments(parser)
+    add_calibration_arguments(parser)
     add_scene_arguments(parser)
     parser.add_argument("--json", metavar="calibration.json", help="also write the calibration as JSON")
 
@@ -77,6 +57,6 @@ def run(args: argparse.Namespace) -> int:
     import_bpy()
     from ..blender.headless import blend_from_photos
 
-    blend_from_photos(args.photos, spec, options_from_args(args), args.out, args.name, args.sensor_width,
+    blend_from_photos(args.photos, spec, asdict(options_from_args(args)), args.out, args.name, args.sensor_width,
                       args.fit, args.json)
     return 0

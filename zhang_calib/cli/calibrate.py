@@ -4,9 +4,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..core.calibrate import ROBUST_LOSSES, CalibrationOptions, calibrate
+from ..core.calibrate import ROBUST_LOSSES, CalibrationOptions, calibrate, parse_fixed
 from ..core.distortion import MODELS
-from ..core.errors import InputError
 from ..core.io import OBSERVATIONS_FORMAT, load_observations, save_calibration, save_observations
 from .pattern_options import add_pattern_arguments, spec_from_args
 from .progress import ProgressBar
@@ -49,15 +48,7 @@ def add_calibration_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
-    fixed = {}
-    for item in args.fix:
-        name, sep, value = item.partition("=")
-        try:
-            fixed[name.strip()] = float(value)
-        except ValueError:
-            raise InputError(f"--fix takes NAME=VALUE, e.g. --fix k3=0; got {item!r}") from None
-        if not sep:
-            raise InputError(f"--fix takes NAME=VALUE, e.g. --fix k3=0; got {item!r}")
+    fixed = parse_fixed(args.fix)
     outlier_sigma = args.outlier_sigma if args.outlier_sigma is not None else (4.0 if args.robust else None)
     return CalibrationOptions(
         model=args.model,

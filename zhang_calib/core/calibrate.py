@@ -84,6 +84,24 @@ class CalibrationOptions:
             raise InputError("outlier rejection needs a threshold above 1 sigma (3 to 5 is usual)")
 
 
+def parse_fixed(items) -> dict[str, float]:
+    """{name: value} from "k3=0, p1=0" or ["k3=0", "p1=0"]: how the CLI and the panel fix parameters."""
+    if isinstance(items, str):
+        items = items.replace(";", ",").split(",")
+    fixed = {}
+    for item in items:
+        if not item.strip():
+            continue
+        name, sep, value = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            fixed[name.strip()] = float(value)
+        except ValueError:
+            raise InputError(f"fix parameters as NAME=VALUE, e.g. k3=0; got {item.strip()!r}") from None
+    return fixed
+
+
 def stack(obs: Observations) -> StackedPoints:
     """All views' points in one (padded) StackedPoints, view by view."""
     board = obs.board.object_points
