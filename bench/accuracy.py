@@ -23,7 +23,7 @@ sys.path.insert(0, str(ROOT / "tests"))
 import cv2  # noqa: E402
 
 from zhang_calib.core.calibrate import CalibrationOptions, calibrate  # noqa: E402
-from zhang_calib.core.synthetic import zhang_simulation  # noqa: E402
+from zhang_calib.core.synthetic import zhang_monte_carlo  # noqa: E402
 from zhang_calib.core.types import Board, Observations, View  # noqa: E402
 from zhang_data import observations, published  # noqa: E402
 
@@ -72,15 +72,7 @@ def opencv_table() -> None:
 
 
 def monte_carlo_table(trials: int = 300) -> None:
-    rng = np.random.default_rng(2000)
-    est, rep = [], []
-    for _ in range(trials):
-        obs, K, _ = zhang_simulation(0.5, rng)
-        cal = calibrate(obs, CalibrationOptions(model="none", free_skew=True))
-        est.append([cal.fx, cal.fy, cal.skew, cal.cx, cal.cy])
-        rep.append([cal.std[n] for n in ("fx", "fy", "skew", "cx", "cy")])
-    est, rep = np.array(est), np.array(rep)
-    truth = np.array([K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2]])
+    est, rep, truth = zhang_monte_carlo(trials, 0.5, seed=2000)
     print(f"Zhang's simulation, {trials} trials, 3 planes, 0.5 px noise, skew free")
     print("| | alpha | beta | gamma | u0 | v0 |")
     print("|---|---|---|---|---|---|")

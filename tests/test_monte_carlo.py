@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from zhang_calib.core.calibrate import CalibrationOptions, calibrate
-from zhang_calib.core.synthetic import zhang_simulation
+from zhang_calib.core.synthetic import zhang_monte_carlo, zhang_simulation
 
 TRIALS = 300
 NAMES = ("fx", "fy", "skew", "cx", "cy")
@@ -17,15 +17,7 @@ NAMES = ("fx", "fy", "skew", "cx", "cy")
 
 @pytest.fixture(scope="module")
 def trials():
-    rng = np.random.default_rng(2000)
-    estimates, reported = [], []
-    for _ in range(TRIALS):
-        obs, K, _ = zhang_simulation(0.5, rng)
-        cal = calibrate(obs, CalibrationOptions(model="none", free_skew=True))
-        estimates.append([cal.fx, cal.fy, cal.skew, cal.cx, cal.cy])
-        reported.append([cal.std[n] for n in NAMES])
-    truth = np.array([K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2]])
-    return np.array(estimates), np.array(reported), truth
+    return zhang_monte_carlo(TRIALS, 0.5, seed=2000)
 
 
 def test_reported_std_matches_the_spread_within_20_percent(trials):

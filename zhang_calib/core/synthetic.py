@@ -96,3 +96,23 @@ def random_scene(
         uv = uv + rng.normal(0.0, noise_px, uv.shape)
         views.append(View(f"view{len(views):04d}", uv, np.arange(len(board))))
     return Observations(image_size, Board(board), views), K, full
+
+
+def zhang_monte_carlo(trials: int, noise_px: float, seed: int):
+    """Calibrate `trials` noisy draws of Zhang's simulation (model none, skew free).
+
+    Returns:
+        estimates (trials, 5) and reported std (trials, 5) of (fx, fy, skew, cx, cy), and the truth (5,).
+    """
+    from .calibrate import CalibrationOptions, calibrate  # calibrate imports nothing from here
+
+    names = ("fx", "fy", "skew", "cx", "cy")
+    rng = np.random.default_rng(seed)
+    estimates, reported = [], []
+    for _ in range(trials):
+        obs, K, _ = zhang_simulation(noise_px, rng)
+        cal = calibrate(obs, CalibrationOptions(model="none", free_skew=True))
+        estimates.append([cal.fx, cal.fy, cal.skew, cal.cx, cal.cy])
+        reported.append([cal.std[n] for n in names])
+    truth = np.array([K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2]])
+    return np.array(estimates), np.array(reported), truth
