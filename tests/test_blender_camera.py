@@ -9,6 +9,7 @@ import pytest
 
 from zhang_calib.core.blender_camera import (
     BlenderCameraSettings,
+    board_to_world,
     calibration_from_clip_camera,
     camera_from_intrinsics,
     clip_camera_from_calibration,
@@ -126,17 +127,43 @@ def test_pose_round_trip_is_exact(rvec, tvec):
     np.testing.assert_allclose(t2, tvec, atol=1e-9)
 
 
+#: The board turned over onto the ground, written out independently of the module: a half turn about X.
+HALF_TURN_X = np.array([[1.0, 0, 0], [0, np.cos(np.pi), -np.sin(np.pi)], [0, np.sin(np.pi), np.cos(np.pi)]])
+
+
 @pytest.mark.parametrize("rvec,tvec", POSES)
 def test_matrix_world_puts_the_camera_at_its_centre_looking_at_the_board(rvec, tvec):
-    # Independent of the formula: the camera centre is C = -R^T t, and Blender cameras look down local
-    # -Z with local +Y up, i.e. OpenCV's +z and -y in world coordinates.
+    # Independent of the formula: the camera centre is C = -R^T t in board coordinates, the world is the
+    # board turned over about X, and Blender cameras look down local -Z with local +Y up, i.e. OpenCV's
+    # +z and -y.
     R = rodrigues_to_matrix(rvec)
     M = matrix_world_from_pose(rvec, tvec)
-    np.testing.assert_allclose(M[:3, 3], -R.T @ tvec, atol=1e-12)
-    np.testing.assert_allclose(-M[:3, 2], R.T @ [0, 0, 1], atol=1e-12)
-    np.testing.assert_allclose(M[:3, 1], R.T @ [0, -1, 0], atol=1e-12)
+    np.testing.assert_allclose(M[:3, 3], HALF_TURN_X @ (-R.T @ tvec), atol=1e-12)
+    np.testing.assert_allclose(-M[:3, 2], HALF_TURN_X @ R.T @ [0, 0, 1], atol=1e-12)
+    np.testing.assert_allclose(M[:3, 1], HALF_TURN_X @ R.T @ [0, -1, 0], atol=1e-12)
     np.testing.assert_allclose(M[3], [0, 0, 0, 1])
     assert np.linalg.det(M[:3, :3]) == pytest.approx(1.0)
+
+
+def test_board_to_world_is_a_half_turn_about_x():
+    points = np.array([[0.1, 0.2], [-0.3, 0.05], [0.0, 0.0]])
+    np.testing.assert_allclose(board_to_world(points), [[0.1, -0.2, 0], [-0.3, -0.05, 0], [0, 0, 0]], atol=1e-15)
+    xyz = np.array([[0.1, 0.2, 0.3]])
+    np.testing.assert_allclose(board_to_world(xyz), (HALF_TURN_X @ xyz.T).T, atol=1e-15)
+    with pytest.raises(InputError, match=r"\(N, 2\) or \(N, 3\)"):
+        board_to_world(np.zeros(3))
+
+
+def test_a_camera_facing_the_board_is_above_it_looking_down():
+    # The board seen head-on from 1 m (the board's front faces OpenCV's -z, the camera's side):
+    # in Blender's Z-up world the camera is 1 m above the origin, looking straight down.
+    M = matrix_world_from_pose(np.zeros(3), np.array([0.0, 0.0, 1.0]))
+    np.testing.assert_allclose(M[:3, 3], [0, 0, 1], atol=1e-15)
+    np.testing.assert_allclose(-M[:3, 2], [0, 0, -1], atol=1e-15)
+    # The image's x (right) is the board's +X and the image's up is the board's -Y (= world +Y):
+    # the top of the print is at the top of the photo and of the viewport's top view.
+    np.testing.assert_allclose(M[:3, 0], [1, 0, 0], atol=1e-15)
+    np.testing.assert_allclose(M[:3, 1], [0, 1, 0], atol=1e-15)
 
 
 def test_pose_from_a_scaled_camera_is_refused():

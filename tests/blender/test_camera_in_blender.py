@@ -10,6 +10,7 @@ import pytest
 
 from zhang_calib.core.blender_camera import (
     BlenderCameraSettings,
+    board_to_world,
     camera_from_intrinsics,
     intrinsics_from_camera,
     matrix_world_from_pose,
@@ -74,9 +75,9 @@ def test_projection_through_blender_matches_the_pinhole(K, size, fit):
     obj.matrix_world = Matrix(matrix_world_from_pose(rvec, tvec).tolist())
     X = _board_grid()
     expected = project(K, np.zeros(6), rvec, tvec, X)
-    got = pixels_through_blender(scene, obj, X)
+    got = pixels_through_blender(scene, obj, board_to_world(X))
     assert np.abs(got - expected).max() < 0.01
-    got2 = pixels_through_world_to_camera_view(scene, obj, X)
+    got2 = pixels_through_world_to_camera_view(scene, obj, board_to_world(X))
     if scene.render.pixel_aspect_x == scene.render.pixel_aspect_y:
         # world_to_camera_view ignores the pixel aspect (it frames by the resolution only), so it
         # matches only for square pixels; calc_matrix_camera is the model the renderer uses.
@@ -90,21 +91,24 @@ def test_built_view_cameras_project_the_board_like_the_calibration(addon, opencv
     scene = bpy.context.scene
     report = build_scene(scene, "opencv-left", cal, sample_photos)
     corners = np.column_stack([cal.board.object_points, np.zeros(len(cal.board.object_points))])
+    corners_world = board_to_world(corners)
+    # The board plane covers every corner, on the world's XY plane: its mesh is where the cameras look.
+    plane = np.array([report.board.matrix_world @ v.co for v in report.board.data.vertices])
+    assert np.all(plane[:, 2] == 0)
+    for axis in (0, 1):
+        assert plane[:, axis].min() < corners_world[:, axis].min() < corners_world[:, axis].max() < plane[:, axis].max()
     worst = 0.0
     for view, cam_obj in zip(cal.views, report.cameras):
         assert cam_obj.name == view.name.rsplit(".", 1)[0]
         expected = project(cal.K, np.zeros(6), view.rvec, view.tvec, corners)
-        got = pixels_through_blender(scene, cam_obj, corners)
+        got = pixels_through_blender(scene, cam_obj, corners_world)
         worst = max(worst, np.abs(got - expected).max())
-        # The board plane covers every corner: its mesh is where the cameras look.
-        bounds = np.array([v.co[:] for v in report.board.data.vertices])
-        assert bounds[:, 0].min() < corners[:, 0].min() and bounds[:, 0].max() > corners[:, 0].max()
     assert worst < 0.01, worst
     # The animated camera holds each view's pose at its frame.
     for view in cal.views:
         scene.frame_set(report.frames[view.name])
         expected = project(cal.K, np.zeros(6), view.rvec, view.tvec, corners)
-        got = pixels_through_blender(scene, report.animated, corners)
+        got = pixels_through_blender(scene, report.animated, corners_world)
         assert np.abs(got - expected).max() < 0.01, view.name
 
 
@@ -114,4 +118,30 @@ def test_camera_centre_is_where_opencv_puts_it(opencv_calibration, sample_photos
     report = build_scene(bpy.context.scene, "c", opencv_calibration, sample_photos)
     for view, obj in zip(opencv_calibration.views, report.cameras):
         R = rodrigues_to_matrix(view.rvec)
-        np.testing.assert_allclose(np.array(obj.matrix_world.translation), -R.T @ view.tvec, atol=1e-6)
+        centre_board = -R.T @ view.tvec
+        np.testing.assert_allclose(np.array(obj.matrix_world.translation), board_to_world(centre_board[None])[0],
+                                   atol=1e-6)
+
+
+def _assert_above_looking_down(obj):
+    M = np.array(obj.matrix_world)
+    assert M[2, 3] > 0.1, (obj.name, M[:3, 3])  # the sample photos are taken from 0.3-0.6 m
+    assert -M[2, 2] < 0, (obj.name, -M[:3, 2])   # its viewing direction, local -Z, points down
+
+
+def test_cameras_are_above_the_board_looking_down(opencv_calibration, sample_photos, addon):
+    # Match-movers expect the board on the ground and the cameras above it (world z > 0), each looking
+    # down: Blender cameras look along their local -Z, so that axis must have a negative world z.
+    from zhang_calib.blender.scene.build import build_scene
+
+    scene = bpy.context.scene
+    report = build_scene(scene, "above", opencv_calibration, sample_photos)
+    assert len(report.cameras) == len(opencv_calibration.views)
+    for obj in report.cameras:
+        _assert_above_looking_down(obj)
+    for view in opencv_calibration.views:
+        scene.frame_set(report.frames[view.name])
+        _assert_above_looking_down(report.animated)
+    # The board's printed face (its polygon normal) faces up, at the cameras.
+    normal = np.array(report.board.matrix_world.to_3x3() @ report.board.data.polygons[0].normal)
+    np.testing.assert_allclose(normal, [0, 0, 1], atol=1e-6)

@@ -79,12 +79,13 @@ def test_detect_calibrate_build_twice_gives_one_collection(addon):
     assert any("mm at a 36 mm sensor" in t for t in layout.texts)
 
     # Every view camera projects the board where the calibrated pinhole does.
+    from zhang_calib.core.blender_camera import board_to_world
     from zhang_calib.core.projection import project
 
     corners = np.column_stack([cal.board.object_points, np.zeros(54)])
     for view in cal.views:
         obj = next(o for o in collection.objects if o.get("zhang_calib_view") == view.name)
-        got = pixels_through_blender(scene, obj, corners)
+        got = pixels_through_blender(scene, obj, board_to_world(corners))
         assert np.abs(got - project(cal.K, np.zeros(6), view.rvec, view.tvec, corners)).max() < 0.01
 
 

@@ -23,8 +23,12 @@ from zhang_calib.core.patterns import BoardSpec
 W, H = 640, 480
 LENS, SHIFT_X, SHIFT_Y = 30.0, 0.035, -0.025  # millimetres, frame units: clearly off centre
 SPEC = BoardSpec("chessboard", 9, 6, 0.025)    # odd cols + rows: no half-turn ambiguity
-CENTRE = Vector((0.1, 0.0625, 0.0))            # the middle of the inner corners
-# (tilt from the board normal, azimuth, roll), degrees; the camera looks from the board's -Z side.
+CENTRE = Vector((0.1, 0.0625, 0.0))            # the middle of the inner corners, board coordinates
+# The board lies face up on the world's XY plane: board coordinates turned over, a half turn about X
+# (written here with mathutils, not through our T_world_board, so the convention itself is checked).
+WORLD_FROM_BOARD = Matrix.Rotation(math.pi, 4, "X")
+# (tilt from the board normal, azimuth, roll), degrees; the camera looks from the board's -Z side,
+# which is above the board in the world.
 VIEWS = [(0, 0, 0), (45, 0, 10), (45, 90, -15), (45, 180, 5), (45, 270, 20), (40, 45, -30), (40, 135, 0),
          (40, 225, 15), (40, 315, -10)]
 
@@ -38,12 +42,13 @@ def _true_camera(scene, index, tilt, azimuth, roll, distance=0.5):
     scene.collection.objects.link(obj)
     t, a = math.radians(tilt), math.radians(azimuth)
     direction = Vector((math.sin(t) * math.cos(a), math.sin(t) * math.sin(a), -math.cos(t)))
-    obj.location = CENTRE + distance * direction
-    look = (CENTRE - obj.location).normalized()
+    location = CENTRE + distance * direction  # board coordinates
+    look = (CENTRE - location).normalized()
     # Blender cameras look down -Z; keep the board's +y (down the rows) pointing down in the image.
     rotation = look.to_track_quat("-Z", "Y").to_matrix()
     rotation = rotation @ Euler((0, 0, math.radians(roll))).to_matrix()
-    obj.matrix_world = Matrix.Translation(obj.location) @ rotation.to_4x4()
+    obj.matrix_world = WORLD_FROM_BOARD @ Matrix.Translation(location) @ rotation.to_4x4()
+    assert obj.matrix_world.translation.z > 0.3  # above the board, as a user would place it
     return obj
 
 

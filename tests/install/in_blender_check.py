@@ -131,11 +131,16 @@ def projection_errors(bpy, cal: dict) -> dict[str, float]:
     (world_to_camera_view: its pose, lens, shift, sensor fit and the scene's pixel aspect) and the
     calibration's own pinhole projection K [R|t] X (distortion aside: Blender cameras have none).
 
-    The board sits on the world XY plane at the origin (docs/conventions.md); pixel centres are at
-    integers, so Blender's normalised frame coordinate f maps to u = f*W - 0.5, v = (1 - f_y)*H - 0.5.
+    The board sits on the world XY plane at the origin, face up (docs/conventions.md): its points go
+    into the world through the installed add-on's own board_to_world (T_world_board). Pixel centres are
+    at integers, so Blender's normalised frame coordinate f maps to u = f*W - 0.5, v = (1 - f_y)*H - 0.5.
     """
+    import importlib
+
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
+
+    board_to_world = importlib.import_module(ADDON + ".zhang_calib.core.blender_camera").board_to_world
 
     scene = bpy.context.scene
     width, height = cal["image_size"]
@@ -153,11 +158,11 @@ def projection_errors(bpy, cal: dict) -> dict[str, float]:
             raise RuntimeError(f"no camera object named {view['name']!r}")
         R, t = rodrigues(view["rvec"]), view["tvec"]
         worst = 0.0
-        for X, Y in points:
+        for (X, Y), world in zip(points, board_to_world(points).tolist()):
             xc = [R[i][0] * X + R[i][1] * Y + t[i] for i in range(3)]
             u_ref = fx * xc[0] / xc[2] + skew * xc[1] / xc[2] + cx
             v_ref = fy * xc[1] / xc[2] + cy
-            f = world_to_camera_view(scene, camera, Vector((X, Y, 0.0)))
+            f = world_to_camera_view(scene, camera, Vector(world))
             u, v = f.x * width - 0.5, (1.0 - f.y) * height - 0.5
             worst = max(worst, ((u - u_ref) ** 2 + (v - v_ref) ** 2) ** 0.5)
         errors[view["name"]] = worst

@@ -6,6 +6,8 @@ docs/conventions.md:
 
 - OpenCV pixels: centres at integer coordinates, y down; the image centre is ((W-1)/2, (H-1)/2).
 - Blender's shift is measured from the frame centre in units of the fitted frame side.
+- The board lies on the world's XY plane face up, the cameras above it: T_WORLD_BOARD turns board
+  coordinates into world coordinates (board_to_world).
 - The movie clip counts pixels from the bottom-left corner, y up, and libmv's Brown model writes the
   tangential terms in the other order and in that y-up frame, hence the p1/p2 swap and sign.
 """
@@ -20,6 +22,13 @@ from .rotation import matrix_to_rodrigues, rodrigues_to_matrix
 
 #: OpenCV's camera axes (x right, y down, z forward) to Blender's (x right, y up, looking down -z).
 CV_TO_BLENDER_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])
+
+#: T_world_board: board coordinates into Blender's world, a half turn about X, (X, Y, Z) -> (X, -Y, -Z).
+#: OpenCV's board +Z points away from the cameras, so in board coordinates every camera is at Z < 0,
+#: under the ground of Blender's Z-up viewport. Turned over, the board lies on the world XY plane at the
+#: origin, its printed face up and readable from above (board +X = world +X, the rows run towards
+#: world -Y), and the cameras are above it. Same numbers as CV_TO_BLENDER_CAMERA, a different meaning.
+T_WORLD_BOARD = np.diag([1.0, -1.0, -1.0, 1.0])
 
 SENSOR_FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
 
@@ -158,11 +167,26 @@ def intrinsics_from_camera(cam: BlenderCameraSettings) -> np.ndarray:
     return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
 
 
-def matrix_world_from_pose(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
-    """The camera object's (4, 4) matrix_world for a view's T_cam_board (board at the world origin).
+def board_to_world(points: np.ndarray) -> np.ndarray:
+    """(N, 3) Blender world coordinates, metres, of board points: T_world_board applied.
 
-    matrix_world = [R^T | -R^T t] diag(1, -1, -1, 1): the camera's centre and OpenCV axes in board
-    (= world) coordinates, then OpenCV's camera axes turned into Blender's (y up, looking down -z).
+    Args:
+        points: (N, 2) points on the board's Z = 0 plane or (N, 3) board coordinates, metres.
+    """
+    p = np.asarray(points, dtype=float)
+    if p.ndim != 2 or p.shape[1] not in (2, 3):
+        raise InputError(f"board points must be an (N, 2) or (N, 3) array in metres, not shape {p.shape}")
+    if p.shape[1] == 2:
+        p = np.column_stack([p, np.zeros(len(p))])
+    return p @ T_WORLD_BOARD[:3, :3].T + T_WORLD_BOARD[:3, 3]
+
+
+def matrix_world_from_pose(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
+    """The camera object's (4, 4) matrix_world for a view's T_cam_board.
+
+    matrix_world = T_world_board [R^T | -R^T t] diag(1, -1, -1, 1): the camera's centre and OpenCV
+    axes in board coordinates, carried into the world (board on the ground, cameras above it), then
+    OpenCV's camera axes turned into Blender's (y up, looking down -z).
 
     Args:
         rvec: (3,) Rodrigues vector of R, radians.
@@ -173,16 +197,16 @@ def matrix_world_from_pose(rvec: np.ndarray, tvec: np.ndarray) -> np.ndarray:
     T_board_cam = np.eye(4)
     T_board_cam[:3, :3] = R.T
     T_board_cam[:3, 3] = -R.T @ t
-    return T_board_cam @ CV_TO_BLENDER_CAMERA
+    return T_WORLD_BOARD @ T_board_cam @ CV_TO_BLENDER_CAMERA
 
 
 def pose_from_matrix_world(matrix_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(rvec (3,), tvec (3,) metres) of T_cam_board from a camera's (4, 4) matrix_world.
 
-    The inverse of matrix_world_from_pose. The rotation part must be orthonormal (no scale on the
-    camera object).
+    The inverse of matrix_world_from_pose (both T_WORLD_BOARD and CV_TO_BLENDER_CAMERA are their own
+    inverses). The rotation part must be orthonormal (no scale on the camera object).
     """
-    M = np.asarray(matrix_world, dtype=float).reshape(4, 4) @ CV_TO_BLENDER_CAMERA
+    M = T_WORLD_BOARD @ np.asarray(matrix_world, dtype=float).reshape(4, 4) @ CV_TO_BLENDER_CAMERA
     R_board_cam = M[:3, :3]
     if not np.allclose(R_board_cam.T @ R_board_cam, np.eye(3), atol=1e-6):
         raise InputError("the camera's matrix_world is scaled or sheared; apply or clear its scale first")

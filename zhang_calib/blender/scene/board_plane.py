@@ -1,13 +1,16 @@
 """The board: a plane mesh of the pattern's exact printed size (plus one square of white paper) at the world origin, textured with it.
 
-World = board coordinates (metres, the board's Z = 0 plane is the world's XY plane), the convention
-the camera poses use, so looking through a view camera lines the photo up with this plane.
+The mesh's vertices are board coordinates carried into the world by T_world_board (core/blender_camera.py,
+the same transform the camera poses use): the board lies on the world XY plane, printed face up and
+readable from above, so looking through a view camera lines the photo up with this plane. The object
+itself has an identity transform.
 """
 from __future__ import annotations
 
 import bpy
 import numpy as np
 
+from ...core.blender_camera import board_to_world
 from ...core.patterns import BoardSpec
 from ...core.types import Board
 from . import ownership
@@ -79,10 +82,14 @@ def build_board(collection, owner: str, board: Board, pixels_per_square: int = 9
         mesh = bpy.data.meshes.new(f"{owner} board")
         ownership.tag(mesh, owner, ROLE)
     mesh.clear_geometry()
-    mesh.from_pydata([(x0, y0, 0.0), (x1, y0, 0.0), (x1, y1, 0.0), (x0, y1, 0.0)], [], [(0, 1, 2, 3)])
+    # The picture's corners in board coordinates: top-left (x0, y0) (row 0, the top of the print, is
+    # y_min), bottom-left, bottom-right, top-right; in the world that order runs counter-clockwise seen
+    # from above, so the face's normal points up, at the cameras.
+    corners = board_to_world(np.array([(x0, y0), (x0, y1), (x1, y1), (x1, y0)]))
+    mesh.from_pydata([tuple(map(float, c)) for c in corners], [], [(0, 1, 2, 3)])
     uv = mesh.uv_layers.new(name="UVMap")
-    # u along +x; v = 1 at y_min, because the picture's row 0 (the top of the print) is y_min.
-    for loop, (u, v) in zip(uv.data, [(0, 1), (1, 1), (1, 0), (0, 0)]):
+    # u along board +x; v = 1 on the print's top edge (y_min).
+    for loop, (u, v) in zip(uv.data, [(0, 1), (0, 0), (1, 0), (1, 1)]):
         loop.uv = (u, v)
     mesh.materials.clear()
     mesh.materials.append(_material(owner, _pattern_image(owner, picture)))
