@@ -21,7 +21,7 @@ def linux_zip(out_dir: Path) -> Path:
     """Path to a zhang_calib-*-linux_x64.zip: $ZHANG_CALIB_ZIP, or one built into out_dir."""
     given = os.environ.get("ZHANG_CALIB_ZIP")
     if given:
-        path = Path(given)
+        path = Path(given).resolve()  # the tests run Blender in other folders
         if not path.is_file():
             raise FileNotFoundError(f"ZHANG_CALIB_ZIP={given} is not a file: run `make build` first")
         return path

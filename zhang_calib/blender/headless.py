@@ -101,7 +101,9 @@ def blend_from_photos(paths: list[str], spec: BoardSpec, options: dict, out: str
     """Photos to a saved .blend. Raises CalibrationError (with a sentence) on any failure."""
     out = check_output(out)
     name = name or _default_name(paths)
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    # An empty scene, but the user's preferences kept: factory settings would also disable the
+    # extension, and take its bundled OpenCV and SciPy off sys.path.
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     with _registered():
         return _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, echo)
 
@@ -156,7 +158,9 @@ def blend_from_result(result_path: str, out: str, photos_dir: str | None = None,
             raise InputError(f"{photos_dir} is not a folder")
         photos = {v.name: os.path.join(photos_dir, v.name) for v in cal.views}
     name = name or os.path.splitext(os.path.basename(result_path))[0]
-    bpy.ops.wm.read_factory_settings(use_empty=True)
+    # An empty scene, but the user's preferences kept: factory settings would also disable the
+    # extension, and take its bundled OpenCV and SciPy off sys.path.
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     with _registered():
         scene = bpy.context.scene
         report = build_scene(scene, name, cal, photos, sensor_mm, fit)
