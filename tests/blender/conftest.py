@@ -17,6 +17,19 @@ REPO = Path(__file__).resolve().parents[2]
 SAMPLES = REPO / "tests" / "data" / "opencv-left"
 
 
+@pytest.fixture(autouse=True, scope="session")
+def private_cache(tmp_path_factory):
+    """Build Scene writes upright copies and clip sequences into the per-user cache
+    (scene/plates.py): point it at a temporary folder, never the real user's."""
+    old = os.environ.get("XDG_CACHE_HOME")
+    os.environ["XDG_CACHE_HOME"] = str(tmp_path_factory.mktemp("xdg-cache"))
+    yield
+    if old is None:
+        os.environ.pop("XDG_CACHE_HOME", None)
+    else:
+        os.environ["XDG_CACHE_HOME"] = old
+
+
 @pytest.fixture(autouse=True)
 def factory_scene():
     bpy.ops.wm.read_factory_settings(use_empty=True)

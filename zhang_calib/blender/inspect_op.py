@@ -1,7 +1,8 @@
 """Look at the detection: the active photo with its detected corners (green) and, once calibrated, the
 reprojected corners (red), shown in an Image Editor.
 
-Drawn into a new image datablock `<name> check: <photo>`; the photo itself is not changed.
+Drawn into a new image datablock `<name> check: <photo>`; the photo itself is not changed. The photo is
+read as displayed (its EXIF orientation applied), the picture detection measured the points in.
 """
 from __future__ import annotations
 
@@ -30,15 +31,34 @@ def draw_crosses(rgba: np.ndarray, points_yup: np.ndarray, colour, arm: int) -> 
             rgba[max(0, y - arm):y + arm + 1, x] = colour
 
 
+def displayed_rgba(photo_path: str) -> np.ndarray:
+    """(H, W, 4) float32 in [0, 1], rows bottom-up (Blender's order): the photo as displayed.
+
+    Read with detection's own reader (EXIF orientation applied), not bpy.data.images.load, which shows
+    the stored pixels: a sideways-stored phone photo would otherwise not match its detected points.
+    Values are the file's (sRGB-encoded) levels, as Blender's byte images hold them.
+    """
+    from ..detect import read_image
+
+    picture = read_image(photo_path)
+    scale = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}.get(picture.dtype, 1.0)
+    picture = picture.astype(np.float32) / scale
+    height, width = picture.shape[:2]
+    rgba = np.ones((height, width, 4), np.float32)
+    if picture.ndim == 2 or picture.shape[2] < 3:  # grey
+        rgba[..., :3] = picture.reshape(height, width, -1)[..., :1]
+    else:  # OpenCV's BGR[A]
+        rgba[..., :3] = picture[..., 2::-1]
+        if picture.shape[2] == 4:
+            rgba[..., 3] = picture[..., 3]
+    return np.ascontiguousarray(rgba[::-1])
+
+
 def overlay_points(photo_path: str, detected: np.ndarray, reprojected: np.ndarray | None, name: str):
-    """A new (or reused) image: the photo with the marks. Points are OpenCV pixels (y down)."""
-    source = bpy.data.images.load(photo_path, check_existing=True)
-    width, height = source.size
-    if width == 0 or height == 0:
-        raise InputError(f"Blender cannot read {photo_path}")
-    rgba = np.empty(width * height * 4, dtype=np.float32)
-    source.pixels.foreach_get(rgba)
-    rgba = rgba.reshape(height, width, 4)
+    """A new (or reused) image: the photo as displayed, with the marks. Points are OpenCV pixels (y down)
+    in the displayed picture, as detection measured them."""
+    rgba = displayed_rgba(photo_path)
+    height, width = rgba.shape[:2]
     arm = max(2, round(max(width, height) / 250))
 
     def to_rows(points):  # OpenCV's y-down integer centres -> Blender's bottom-up rows

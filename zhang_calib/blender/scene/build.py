@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 import bpy
 import numpy as np
 
+from ...core.errors import CalibrationError
 from ...core.types import Calibration
 from .. import result_store
 from . import ownership
@@ -22,6 +23,11 @@ from .board_plane import build_board
 from .cameras import apply_render_settings, build_view_camera, camera_settings
 from .compositor import build_compositor
 from .movie_clip import build_clip, sequence_frames
+from .plates import clip_first_file, default_plate_dir, displayed_path
+
+#: A numbered sequence keeps its file numbers as frames unless that would make more than half of the
+#: clip's frames holds of a previous photo (IMG_0001 and IMG_0500 would give a 500-frame clip).
+MAX_FRAMES_PER_VIEW = 2
 
 
 @dataclass
@@ -51,18 +57,35 @@ def _without_skew(cal: Calibration, warnings: list[str]) -> Calibration:
 
 
 def view_frames(cal: Calibration, photos: dict[str, str]) -> dict[str, int]:
-    """{view name: frame}: the photo's frame in the clip when the photos form a numbered sequence
-    (so the clip background matches), else the view's position in photo order, from 1."""
+    """{view name: frame}: the photo's file number minus the first one, plus 1, when the photos form a
+    numbered sequence (left01.jpg ... left13.jpg; a missing number is a frame that holds the previous
+    photo), else the view's position in photo order, from 1. The clip shows the same photo at each
+    view's frame (plates.py)."""
     paths = [photos.get(v.name) for v in cal.views]
     if all(paths):
         by_path = sequence_frames(paths)
-        if by_path is not None:
+        if by_path is not None and max(by_path.values()) <= MAX_FRAMES_PER_VIEW * len(paths):
             return {v.name: by_path[p] for v, p in zip(cal.views, paths)}
     return {v.name: i + 1 for i, v in enumerate(cal.views)}
 
 
+def _displayed_photos(cal: Calibration, photos: dict[str, str], plate_dir, warnings: list[str]) -> dict[str, str]:
+    """{view name: the file Blender shows for it} (an upright copy for an EXIF-rotated photo), for the
+    views whose photo is on disk."""
+    shown = {}
+    for view in cal.views:
+        path = photos.get(view.name)
+        if not path or not os.path.isfile(path):
+            continue
+        try:
+            shown[view.name] = displayed_path(path, plate_dir)
+        except CalibrationError as error:  # unreadable now, or the cache cannot be written
+            warnings.append(f"{view.name}: {error}; its camera has no background")
+    return shown
+
+
 def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sensor_mm: float = 36.0,
-                fit: str = "AUTO", store: bool = True) -> BuildReport:
+                fit: str = "AUTO", store: bool = True, plate_dir=None) -> BuildReport:
     """Build (or update) the collection `name` in `scene` from `cal`.
 
     Args:
@@ -73,6 +96,8 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
             and the clip.
         sensor_mm: sensor size along the fitted side, millimetres; fit: Blender's sensor_fit.
         store: also keep the result in the .blend (text `<name>.calibration.json`).
+        plate_dir: where upright copies and the clip's own sequence go (plates.py); None = the
+            per-user cache, `plates.default_plate_dir()`. The photos themselves are never written.
     """
     warnings: list[str] = []
     cal_blender = _without_skew(cal, warnings)
@@ -83,12 +108,14 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
 
     has_board = len(cal_blender.board.object_points) > 0
     keep = {BOARD_ROLE, ANIMATED_ROLE} if has_board else {ANIMATED_ROLE}
+    plate_dir = default_plate_dir() if plate_dir is None else plate_dir
+    shown = _displayed_photos(cal_blender, photos, plate_dir, warnings)
     missing = []
     for view in cal_blender.views:
         path = photos.get(view.name)
         if not path or not os.path.isfile(path):
             missing.append(view.name)
-        report.cameras.append(build_view_camera(collection, name, cal_blender, view, path, settings))
+        report.cameras.append(build_view_camera(collection, name, cal_blender, view, shown.get(view.name), settings))
         keep.add(f"view:{view.name}")
     if missing:
         warnings.append(f"{len(missing)} photo(s) not found ({', '.join(missing[:3])}"
@@ -96,9 +123,16 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
     ownership.remove_stale_objects(collection, name, keep)
 
     report.frames = view_frames(cal_blender, photos)
-    report.clip = build_clip(name, cal_blender, _first_in_sequence(cal_blender, photos, report.frames), sensor_mm)
-    if report.clip is None:
+    by_frame = {report.frames[v]: f for v, f in shown.items()}
+    first = None
+    if not by_frame:
         warnings.append("no movie clip: the photos are not on disk")
+    else:
+        try:
+            first = clip_first_file(name, by_frame, plate_dir)
+        except (CalibrationError, OSError) as error:
+            warnings.append(f"no movie clip: {error}")
+    report.clip = build_clip(name, cal_blender, first, sensor_mm)
     report.animated = build_animated_camera(collection, name, cal_blender, report.frames, settings, report.clip)
     if has_board:
         report.board = build_board(collection, name, cal_blender.board)
@@ -115,10 +149,3 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
     collection["zhang_calib_rms_px"] = float(cal.rms_px)
     return report
 
-
-def _first_in_sequence(cal: Calibration, photos: dict[str, str], frames: dict[str, int]) -> str | None:
-    """The photo shown at frame 1 (the clip's first file), or None."""
-    for view in cal.views:
-        if frames.get(view.name) == 1 and photos.get(view.name):
-            return photos[view.name]
-    return None

@@ -1,5 +1,8 @@
 """The photos as a movie clip (an image sequence) whose tracking camera is the calibration.
 
+The sequence it reads is gap-free and upright (plates.py), so every frame shows a photo as detection
+saw it.
+
 The clip is what Blender's Movie Distortion node and the camera's undistorted background read their
 lens from, so its settings come straight from core.blender_camera.clip_camera_from_calibration.
 """
@@ -57,7 +60,11 @@ def apply_clip_camera(clip: bpy.types.MovieClip, settings: ClipCameraSettings) -
 
 
 def build_clip(owner: str, cal: Calibration, first_photo: str | None, sensor_mm: float):
-    """The clip `<owner> photos` starting at frame 1, or None when the first photo is not on disk."""
+    """The clip `<owner> photos` starting at frame 1, or None when the first photo is not on disk.
+
+    `first_photo` is the first file of a consecutive sequence (plates.clip_first_file: the photos
+    themselves, or upright links in the plate folder), so clip frame N is the view keyed at frame N.
+    """
     if not first_photo or not os.path.isfile(first_photo):
         return None
     clip = ownership.find(bpy.data.movieclips, owner, ROLE)
