@@ -8,6 +8,10 @@ VENV42 := .venv-bpy42
 PINS := numpy==1.26.4 scipy==1.15.3 opencv-python-headless==4.11.0.86 pytest
 BPY_50 := bpy==5.0.1
 BPY_42 := bpy==4.2.23
+# Python 3.13 with numpy 2 (Blender 5.1+, distro builds): the code must run there too. Empty if absent.
+PYTHON313 ?= $(shell scripts/find-python 3.13)
+VENV313 := .venv-py313
+PINS_313 := "numpy>=2,<3" "scipy>=1.15,<1.16" opencv-python-headless==4.11.0.86 pytest
 DEMO_OUT ?= out/demo.blend
 
 .PHONY: venv demo test test-core test-bpy50 test-bpy42 clean build
@@ -26,7 +30,14 @@ $(VENV42)/.installed: Makefile
 	$(VENV42)/bin/pip install --quiet $(PINS) $(BPY_42)
 	touch $@
 
-venv: $(VENV)/.installed $(VENV42)/.installed
+# Python 3.13 and numpy 2, for the tests that need no Blender; skipped (and said so) without Python 3.13.
+$(VENV313)/.installed: Makefile
+	@if [ -z "$(PYTHON313)" ]; then echo "no python3.13 found: the numpy 2 tests will be reported as skipped"; else \
+		$(PYTHON313) -m venv $(VENV313) && \
+		$(VENV313)/bin/pip install --upgrade --quiet pip && \
+		$(VENV313)/bin/pip install --quiet $(PINS_313) && touch $@; fi
+
+venv: $(VENV)/.installed $(VENV42)/.installed $(VENV313)/.installed
 
 # Calibrate the bundled sample photos and write a .blend with the cameras and the distortion set-up.
 demo: $(VENV)/.installed
