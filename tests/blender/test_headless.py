@@ -23,7 +23,7 @@ def test_blend_writes_a_scene_that_reopens(addon, tmp_path, capsys):
     (collection,) = _open(out)
     assert collection.name == "opencv-left"
     cameras = [o for o in collection.objects if o.type == "CAMERA"]
-    assert len(cameras) == 13  # 12 photos and the animated camera
+    assert len(cameras) == 14  # 12 photos, the animated camera and the overscan render camera
     assert "opencv-left.calibration.json" in bpy.data.texts
     assert len(bpy.context.scene.zhang_calib.photos) == 13  # SOURCE.md is listed, as not detected
     assert bpy.context.scene.render.resolution_x == 640
@@ -32,7 +32,7 @@ def test_blend_writes_a_scene_that_reopens(addon, tmp_path, capsys):
     out2 = tmp_path / "from-json.blend"
     assert main(["build-scene", str(result), "--out", str(out2), "--name", "again"]) == 0
     (collection,) = _open(out2)
-    assert collection.name == "again" and len([o for o in collection.objects if o.type == "CAMERA"]) == 13
+    assert collection.name == "again" and len([o for o in collection.objects if o.type == "CAMERA"]) == 14
     assert len(bpy.data.movieclips) == 0
 
 

@@ -100,7 +100,8 @@ def test_build_scene_from_the_stored_result_after_save_and_reload(addon, tmp_pat
         bpy.data.objects.remove(obj)
     assert bpy.context.scene.zhang_calib.name == "reload"
     assert bpy.ops.zhangcalib.build_scene() == {"FINISHED"}
-    assert len([o for o in _our_collections("reload")[0].objects if o.type == "CAMERA"]) == 13
+    # 12 views, the animated camera and the overscan render camera
+    assert len([o for o in _our_collections("reload")[0].objects if o.type == "CAMERA"]) == 14
 
 
 def test_operators_refuse_bad_input_with_a_sentence(addon, tmp_path):

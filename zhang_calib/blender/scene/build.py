@@ -21,8 +21,10 @@ from .animated_camera import build_animated_camera
 from .board_plane import ROLE as BOARD_ROLE
 from .board_plane import build_board
 from .cameras import apply_render_settings, build_view_camera, camera_settings
-from .compositor import build_compositor
+from .compositor import build_compositor, label_exact_paths
 from .movie_clip import build_clip, sequence_frames
+from .overscan_render import ROLE as OVERSCAN_ROLE
+from .overscan_render import build_overscan_render, overscan_camera_settings, overscan_render_image
 from .plates import clip_first_file, default_plate_dir, displayed_path
 
 #: A numbered sequence keeps its file numbers as frames unless that would make more than half of the
@@ -40,6 +42,9 @@ class BuildReport:
     board: object = None
     clip: object = None
     compositor: object = None
+    overscan: object = None
+    overscan_scene: object = None
+    exact_paths: dict = field(default_factory=dict)
     frames: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
 
@@ -107,7 +112,7 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
     apply_render_settings(scene, settings)
 
     has_board = len(cal_blender.board.object_points) > 0
-    keep = {BOARD_ROLE, ANIMATED_ROLE} if has_board else {ANIMATED_ROLE}
+    keep = {BOARD_ROLE, ANIMATED_ROLE, OVERSCAN_ROLE} if has_board else {ANIMATED_ROLE, OVERSCAN_ROLE}
     plate_dir = default_plate_dir() if plate_dir is None else plate_dir
     shown = _displayed_photos(cal_blender, photos, plate_dir, warnings)
     missing = []
@@ -143,9 +148,30 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
     frames = sorted(report.frames.values())
     if frames:
         scene.frame_start, scene.frame_end = frames[0], frames[-1]
+    _overscan_and_exact_paths(report, scene, name, cal_blender, settings, sensor_mm, fit)
     scene.camera = report.cameras[0] if report.cameras else report.animated
     if store:
         result_store.store_result(name, cal, photos)
     collection["zhang_calib_rms_px"] = float(cal.rms_px)
     return report
 
+
+def _overscan_and_exact_paths(report: BuildReport, scene, name: str, cal: Calibration, settings, sensor_mm: float,
+                              fit: str) -> None:
+    """The overscan render camera and scene, and (with a clip, so with the compositor set-up) the exact
+    ST-map paths next to the Movie Distortion nodes (docs/stmaps.md). A lens that needs more than
+    MAX_AUTO_OVERSCAN loses these, with a warning."""
+    from ...core.overscan import overscan_camera
+    from ..stmap_nodes import add_exact_paths
+
+    try:
+        oc = overscan_camera(cal, "auto")
+    except CalibrationError as error:
+        report.warnings.append(f"no overscan camera and no exact (ST map) distortion paths: {error}")
+        return
+    report.overscan, report.overscan_scene = build_overscan_render(
+        report.collection, name, scene, oc, overscan_camera_settings(oc, settings, sensor_mm, fit), report.animated)
+    if report.compositor is not None:
+        report.exact_paths = add_exact_paths(report.compositor, name, cal, report.clip, scene, overscan=oc)
+        label_exact_paths(report.compositor, name, report.exact_paths, report.overscan_scene,
+                          overscan_render_image(name, report.overscan_scene), scene.frame_end)

@@ -21,6 +21,10 @@ PREFIX = "ZhangCalib"
 
 UNDISTORT_LABEL = "Undistort plate (lens removed)"
 DISTORT_LABEL = "Distort render (lens applied, matches the plate)"
+# Blender cuts labels at 63 bytes: the frames name the path, the nodes in them say the rest.
+MOVIE_DISTORTION_FRAME = "{owner}: Movie Distortion node (Blender's lens model)"
+EXACT_REDISTORT_FRAME = "{owner}: EXACT distort render (ST map), {w}x{h} overscan"
+EXACT_UNDISTORT_FRAME = "{owner}: EXACT undistort plate (ST map), ideal {w}x{h}"
 
 
 def uses_node_groups() -> bool:
@@ -62,7 +66,7 @@ def _our_nodes(tree, owner: str):
 
 def _fill(tree, owner: str, clip, scene):
     """The shared part of both APIs; returns (distort node, its output socket)."""
-    frame = _node(tree, owner, "frame", "NodeFrame", f"{owner}: lens distortion (zhang_calib)", (-600, 500))
+    frame = _node(tree, owner, "frame", "NodeFrame", MOVIE_DISTORTION_FRAME.format(owner=owner), (-600, 500))
     plate = _node(tree, owner, "plate", "CompositorNodeMovieClip", "Plate (photos)", (-560, 400))
     plate.clip = clip
     undistort = _node(tree, owner, "undistort", "CompositorNodeMovieDistortion", UNDISTORT_LABEL, (-300, 400))
@@ -129,3 +133,40 @@ def find_distortion_nodes(tree, owner: str) -> dict[str, object]:
         if node.bl_idname == "CompositorNodeMovieDistortion":
             nodes[distortion_type(node)] = node
     return nodes
+
+
+def label_exact_paths(tree, owner: str, paths: dict, render_scene, render_image, last_frame: int) -> None:
+    """Frame and label the ST-map paths `stmap_nodes.add_exact_paths` made, next to the Movie Distortion
+    set-up, so the two are told apart, and feed the redistort path the overscan scene's rendered frames.
+
+    add_exact_paths reads a Render Layers node; Blender would resample another scene's render to this
+    scene's size (scene/overscan_render.py), so that node is replaced by an Image node reading
+    `render_image`, the overscan render's EXR sequence, frame for frame.
+    """
+    w, h = paths["render_size"]
+    source = tree.nodes.get(f"{PREFIX} {owner} stmap-redistort source")
+    if source is not None and source.bl_idname != "CompositorNodeImage":
+        targets = [link.to_socket for link in source.outputs["Image"].links]
+        name = source.name
+        tree.nodes.remove(source)
+        source = tree.nodes.new("CompositorNodeImage")
+        source.name = name
+        for socket in targets:
+            tree.links.new(source.outputs["Image"], socket)
+    if source is not None:
+        source.image = render_image
+        source.frame_start, source.frame_offset, source.frame_duration = 1, 0, max(1, last_frame)
+        source.label = f"Frames of '{render_scene.name}' (render it first)"
+        source.location = (-560, -300)
+        paths["redistort_source"] = source
+    for direction, label, location in (
+        ("redistort", EXACT_REDISTORT_FRAME.format(owner=owner, w=w, h=h), (-600, -200)),
+        ("undistort", EXACT_UNDISTORT_FRAME.format(owner=owner, w=w, h=h), (-600, -1400)),
+    ):
+        base = f"{PREFIX} {owner} stmap-{direction}"
+        members = [n for n in tree.nodes if n.name.startswith(base + " ")]
+        if not members:
+            continue
+        frame = _node(tree, owner, f"exact-{direction}", "NodeFrame", label, location)
+        for node in members:
+            node.parent = frame
