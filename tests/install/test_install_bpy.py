@@ -29,7 +29,8 @@ def run_in_bpy(python: Path, user_dir: Path, *args: str, timeout: float = 600) -
     """Run in_blender_check.py under `python` (a venv with bpy), return its result JSON."""
     if not python.exists():
         pytest.fail(f"{python} is missing: run `make venv` (it builds .venv and .venv-bpy42)")
-    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user_dir))
+    # Build Scene's plate cache (upright copies, clip sequences) goes into the user folder too.
+    env = dict(os.environ, BLENDER_USER_RESOURCES=str(user_dir), XDG_CACHE_HOME=str(user_dir / "cache"))
     env.pop("ZHANG_CALIB_ZIP", None)
     proc = subprocess.run([str(python), str(CHECK_SCRIPT), *args], capture_output=True, text=True,
                           env=env, timeout=timeout, cwd=user_dir)

@@ -45,7 +45,8 @@ class Blender:
     def __init__(self, binary: str, user_dir: Path):
         self.binary = binary
         self.user_dir = user_dir
-        self.env = dict(os.environ, BLENDER_USER_RESOURCES=str(user_dir))
+        # Build Scene's plate cache (upright copies, clip sequences) goes into the user folder too.
+        self.env = dict(os.environ, BLENDER_USER_RESOURCES=str(user_dir), XDG_CACHE_HOME=str(user_dir / "cache"))
         for name in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV", "ZHANG_CALIB_ZIP"):
             self.env.pop(name, None)
 
