@@ -118,7 +118,10 @@ def _point_sampling_cycles(scene):
 def test_exact_redistort_of_the_overscanned_render_reproduces_the_model(built, opencv_calibration, tmp_path):
     scene, report = built
     cal = opencv_calibration
-    view = cal.views[0]
+    # Not the first view: the main scene stays at frame 1 while the overscan scene renders this view's
+    # frame, so the overscan camera must follow the animated camera in its own scene's frame.
+    view = cal.views[5]
+    assert report.frames[view.name] == 6 and scene.frame_current == 1
     report.board.hide_render = True  # the plane below takes its place
     _position_plane(scene.collection)
     for s in (scene, report.overscan_scene):
