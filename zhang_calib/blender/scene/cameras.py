@@ -57,7 +57,9 @@ def ensure_camera_data(owner: str, role: str, name: str) -> bpy.types.Camera:
 def set_background_photo(cam: bpy.types.Camera, photo_path: str | None) -> bool:
     """The photo behind the camera (stretched to the frame, which also honours the pixel aspect).
 
-    Returns False when the photo is not on disk (the camera is still built).
+    `photo_path` must be a file whose stored pixels are the photo as displayed (Blender ignores EXIF):
+    Build Scene passes `plates.displayed_path(photo)`. Returns False when it is not on disk (the camera
+    is still built).
     """
     cam.background_images.clear()
     if not photo_path or not os.path.isfile(photo_path):
