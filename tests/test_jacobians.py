@@ -71,3 +71,20 @@ def test_rodrigues_round_trip(angle):
     axis = np.array([0.36, -0.48, 0.8])
     R = rodrigues_to_matrix(axis * angle)
     assert np.abs(rodrigues_to_matrix(matrix_to_rodrigues(R)) - R).max() < 1e-9
+
+
+@pytest.mark.parametrize(
+    "full",
+    [[0.1, -0.2, 0.0, 0.0, 0.0, 0.0], [0.1, 0.0, 0.0, 0.0, 0.3, 0.0], [0.0] * 6, [-0.1, 0.05, 1e-3, -2e-3, 0.01, 0.003]],
+    ids=["radial2", "k3-without-k2", "none", "brown4"],
+)
+def test_distortion_derivatives_for_every_shortcut(full):
+    # The derivatives skip zero terms (trailing radial coefficients, tangential p1 = p2 = 0): check each path.
+    from zhang_calib.core.distortion import distort, distort_jacobians
+
+    full = np.array(full)
+    xy = RNG.normal(size=(40, 2)) * 0.4
+    _, d_xy, d_coef = distort_jacobians(xy, full)
+    assert np.abs(numeric(lambda p: distort(p.reshape(-1, 2), full).reshape(-1), xy.reshape(-1), 1e-7)
+                  .reshape(40, 2, 40, 2)[np.arange(40), :, np.arange(40), :] - d_xy).max() < 1e-7
+    assert np.abs(numeric(lambda c: distort(xy, c), full, 1e-7) - d_coef).max() < 1e-7

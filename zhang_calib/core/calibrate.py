@@ -216,7 +216,7 @@ def calibrate(
             held.g_fixed[5:] = full
             # Only a better start for the full refinement: a loose tolerance is enough.
             step = levenberg_marquardt(
-                g, poses, pts, held, max_iterations=4, relative_tolerance=1e-6, raise_on_limit=False
+                g, poses, pts, held, max_iterations=3, relative_tolerance=1e-6, raise_on_limit=False
             )
             g, poses = step.g, step.poses
         K, full = split_global(g)
@@ -293,9 +293,9 @@ def calibrate(
     if rejected:
         warnings.append(f"{len(rejected)} point(s) beyond {options.outlier_sigma:g} sigma were dropped as outliers")
     rms_all = float(np.sqrt(errors2[inlier].mean()))
-    view_rms = np.array([v.rms_px for v in views])
+    median_view_rms = float(np.median([v.rms_px for v in views]))
     for v in views:
-        if n_views >= 3 and v.rms_px > 3.0 * np.median(view_rms) and v.rms_px > 0.5:
+        if n_views >= 3 and v.rms_px > 3.0 * median_view_rms and v.rms_px > 0.5:
             warnings.append(
                 f"view {v.name!r} has an RMS of {v.rms_px:.2f} px, over 3 times the median: check it "
                 "(motion blur, a mis-detected corner, a moving board) or drop it"

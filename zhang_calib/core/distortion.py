@@ -96,29 +96,50 @@ def distort_parts_derivatives(x: np.ndarray, y: np.ndarray, full: np.ndarray, co
         linear in its coefficients).
     """
     k1, k2, p1, p2, k3, k4 = full
-    r2 = x * x + y * y
-    radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * (k3 + r2 * k4)))
-    d_radial = 2.0 * (k1 + r2 * (2.0 * k2 + r2 * (3.0 * k3 + r2 * 4.0 * k4)))  # 2 d radial / d r2
-    two_xy = 2.0 * x * y
-    xd = x * radial + p1 * two_xy + p2 * (r2 + 2.0 * x * x)
-    yd = y * radial + p1 * (r2 + 2.0 * y * y) + p2 * two_xy
-    cross = x * y * d_radial + 2.0 * (p1 * x + p2 * y)  # dxd/dy = dyd/dx
-    d_xy = (
-        (radial + x * x * d_radial + 2.0 * p1 * y + 6.0 * p2 * x, cross),
-        (cross, radial + y * y * d_radial + 6.0 * p1 * y + 2.0 * p2 * x),
-    )
+    xx, yy, xy = x * x, y * y, x * y
+    r2 = xx + yy
+    # radial = 1 + k1 r2 + k2 r2^2 + k3 r2^3 + k4 r2^4 by Horner, without the trailing zero terms
+    # (this runs on every point at every iteration), and twice its derivative in r2.
+    radial_coefficients = [k1, k2, k3, k4]
+    while len(radial_coefficients) > 1 and radial_coefficients[-1] == 0.0:
+        radial_coefficients.pop()
+    poly = radial_coefficients[-1]
+    d_poly = len(radial_coefficients) * radial_coefficients[-1]
+    for power in range(len(radial_coefficients) - 2, -1, -1):
+        poly = radial_coefficients[power] + r2 * poly
+        d_poly = (power + 1) * radial_coefficients[power] + r2 * d_poly
+    radial = 1.0 + r2 * poly
+    d_radial = 2.0 * d_poly  # 2 d radial / d r2, since d r2 / dx = 2 x
+    two_xy = 2.0 * xy
+    tx = r2 + 2.0 * xx
+    ty = r2 + 2.0 * yy
+    xd = x * radial
+    yd = y * radial
+    cross = xy * d_radial  # dxd/dy = dyd/dx
+    d00 = radial + xx * d_radial
+    d11 = radial + yy * d_radial
+    if p1 != 0.0 or p2 != 0.0:
+        xd = xd + p1 * two_xy + p2 * tx
+        yd = yd + p1 * ty + p2 * two_xy
+        cross = cross + 2.0 * (p1 * x + p2 * y)
+        d00 = d00 + 2.0 * p1 * y + 6.0 * p2 * x
+        d11 = d11 + 6.0 * p1 * y + 2.0 * p2 * x
     d_coef: list = [None] * 6
     wanted = set(coefficients)
-    if wanted & {0, 1, 4, 5}:
-        r4 = r2 * r2
-        for index, power in ((0, r2), (1, r4), (4, r4 * r2), (5, r4 * r4) if 5 in wanted else (5, None)):
-            if index in wanted:
-                d_coef[index] = (x * power, y * power)
+    powers = {0: r2}  # the radial terms' d x_d / d k = x r2^n
+    if wanted & {1, 4, 5}:
+        r4 = powers[1] = r2 * r2
+        if 4 in wanted:
+            powers[4] = r4 * r2
+        if 5 in wanted:
+            powers[5] = r4 * r4
+    for index in wanted & {0, 1, 4, 5}:
+        d_coef[index] = (x * powers[index], y * powers[index])
     if 2 in wanted:  # p1
-        d_coef[2] = (two_xy, r2 + 2.0 * y * y)
+        d_coef[2] = (two_xy, ty)
     if 3 in wanted:  # p2
-        d_coef[3] = (r2 + 2.0 * x * x, two_xy)
-    return (xd, yd), d_xy, tuple(d_coef)
+        d_coef[3] = (tx, two_xy)
+    return (xd, yd), ((d00, cross), (cross, d11)), tuple(d_coef)
 
 
 def distort_jacobians(xy: np.ndarray, full: np.ndarray):

@@ -42,7 +42,7 @@ def _project(H: np.ndarray, board: np.ndarray):
 
 
 def estimate_batch(
-    board: np.ndarray, image: np.ndarray, valid: np.ndarray, names: list[str], iterations: int = 8
+    board: np.ndarray, image: np.ndarray, valid: np.ndarray, names: list[str], iterations: int = 5
 ) -> np.ndarray:
     """Normalised DLT, then the ML refinement, for every view at once.
 

@@ -125,7 +125,7 @@ def levenberg_marquardt(
     param: Parametrisation,
     weights: np.ndarray | None = None,
     max_iterations: int = MAX_ITERATIONS,
-    relative_tolerance: float = 1e-12,
+    relative_tolerance: float = 1e-10,
     raise_on_limit: bool = True,
 ) -> RefineResult:
     """Minimise sum_i w_i ||projected_i - observed_i||^2 by Levenberg-Marquardt with a Schur solve.
@@ -153,7 +153,7 @@ def levenberg_marquardt(
             "the starting estimate puts the board behind the camera or at infinity; check the "
             "point order of the board and the image points"
         )
-    lam = 1e-3
+    lam = 1e-4
     history = [cost]
     termination = f"iteration limit ({max_iterations}) reached"
     iterations = 0

@@ -13,8 +13,9 @@ MIN_POINTS_PER_VIEW = 4
 def collinear(points: np.ndarray, tolerance: float = 1e-6) -> bool:
     """True if (N, 2) points lie on one line, relative to their spread."""
     centred = points - points.mean(axis=0)
-    s = np.linalg.svd(centred, compute_uv=False)
-    return s[0] == 0 or s[1] / s[0] < tolerance
+    # The singular values of the centred points are the square roots of the 2 x 2 scatter's eigenvalues.
+    eigenvalues = np.linalg.eigvalsh(centred.T @ centred)
+    return eigenvalues[1] <= 0 or np.sqrt(max(eigenvalues[0], 0.0) / eigenvalues[1]) < tolerance
 
 
 def check_observations(obs: Observations) -> None:
