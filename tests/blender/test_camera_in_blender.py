@@ -145,3 +145,6 @@ def test_cameras_are_above_the_board_looking_down(opencv_calibration, sample_pho
     # The board's printed face (its polygon normal) faces up, at the cameras.
     normal = np.array(report.board.matrix_world.to_3x3() @ report.board.data.polygons[0].normal)
     np.testing.assert_allclose(normal, [0, 0, 1], atol=1e-6)
+    # Frustums at the board's scale (half its 0.2 m side), not Blender's 1 m, so the board stays visible.
+    for obj in [*report.cameras, report.animated, report.overscan]:
+        assert obj.data.display_size == pytest.approx(0.1, rel=1e-6)

@@ -149,11 +149,24 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
     if frames:
         scene.frame_start, scene.frame_end = frames[0], frames[-1]
     _overscan_and_exact_paths(report, scene, name, cal_blender, settings, sensor_mm, fit)
+    _scale_frustums(report, cal_blender)
     scene.camera = report.cameras[0] if report.cameras else report.animated
     if store:
         result_store.store_result(name, cal, photos)
     collection["zhang_calib_rms_px"] = float(cal.rms_px)
     return report
+
+
+def _scale_frustums(report: BuildReport, cal: Calibration) -> None:
+    """Draw the cameras at the board's scale: Blender's default 1 m frustums would dwarf a 20 cm board
+    photographed from 40 cm, and hide it in the viewport."""
+    points = cal.board.object_points
+    if len(points) < 2:
+        return
+    size = 0.5 * float(np.ptp(points, axis=0).max())
+    for obj in [*report.cameras, report.animated, report.overscan]:
+        if obj is not None:
+            obj.data.display_size = size
 
 
 def _overscan_and_exact_paths(report: BuildReport, scene, name: str, cal: Calibration, settings, sensor_mm: float,
