@@ -32,11 +32,15 @@ def test_calibrate_observations_file(tmp_path, capsys):
 
 def test_calibrate_photos_in_one_go(tmp_path, capsys):
     photos = ROOT / "tests" / "data" / "opencv-left"
-    code = main(["calibrate", str(photos), "--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm",
-                 "--robust", "-o", str(tmp_path / "r.json"), "--observations-out", str(tmp_path / "obs.json")])
-    assert code == 0
+    args = ["calibrate", str(photos), "--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm",
+            "--robust", "-o", str(tmp_path / "r.json"), "--observations-out", str(tmp_path / "obs.json"),
+            "--cache-dir", str(tmp_path / "cache")]
+    assert main(args) == 0
     printed = capsys.readouterr().out
-    assert "left01.jpg  detected" in printed
+    assert "left01.jpg  detected  " in printed
+    # A rerun detects nothing again: every photo comes from the cache.
+    assert main(args) == 0
+    assert capsys.readouterr().out.count("detected (cached)") == 12
     cal = load_calibration(tmp_path / "r.json")
     assert len(cal.views) == 12 and cal.views[0].name == "left01.jpg"
     assert cal.rms_px < 0.3 and 520 < cal.fx < 545

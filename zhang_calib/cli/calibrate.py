@@ -7,8 +7,8 @@ from pathlib import Path
 from ..core.calibrate import ROBUST_LOSSES, CalibrationOptions, calibrate, parse_fixed
 from ..core.distortion import MODELS
 from ..core.io import OBSERVATIONS_FORMAT, load_observations, save_calibration, save_observations
-from .pattern_options import add_pattern_arguments, spec_from_args
-from .progress import ProgressBar
+from .detect import add_detection_arguments, detect_from_args
+from .pattern_options import add_pattern_arguments
 
 
 def add_parser(sub) -> None:
@@ -23,9 +23,8 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", required=True, metavar="RESULT.json", help="where to write the result")
     add_calibration_arguments(p)
     add_pattern_arguments(p)
+    add_detection_arguments(p)
     p.add_argument("--observations-out", metavar="OBS.json", help="with photos: also save the detections")
-    p.add_argument("--cache-dir", help="with photos: cache detections here (default: no cache)")
-    p.add_argument("--debug-dir", help="with photos: write each photo with its detected points drawn")
     p.set_defaults(run=run)
 
 
@@ -66,16 +65,7 @@ def observations_from_inputs(args: argparse.Namespace):
     inputs = [Path(i) for i in args.inputs]
     if len(inputs) == 1 and inputs[0].suffix.lower() == ".json":
         return load_observations(inputs[0])
-    from ..detect import detect_photos  # OpenCV: only needed for photos
-
-    spec = spec_from_args(args)
-    report = detect_photos(
-        inputs, spec, progress=ProgressBar("detecting"), cache_dir=args.cache_dir, debug_dir=args.debug_dir
-    )
-    print(report.table())
-    print(report.summary())
-    for warning in report.warnings:
-        print(f"warning: {warning}")
+    report = detect_from_args(args, inputs)
     if getattr(args, "observations_out", None):
         save_observations(report.observations, args.observations_out)
     return report.observations

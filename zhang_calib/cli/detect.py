@@ -20,20 +20,31 @@ def add_parser(sub) -> None:
     p.add_argument("inputs", nargs="+", metavar="PHOTOS_OR_FOLDERS")
     p.add_argument("-o", "--output", required=True, metavar="OBS.json", help="where to write the observations")
     add_pattern_arguments(p)
-    p.add_argument("--debug-dir", help="write each photo with its detected points drawn and numbered here")
-    p.add_argument("--cache-dir", help="cache detections here (default: the user cache folder)")
-    p.add_argument("--no-cache", action="store_true", help="detect every photo again")
-    p.add_argument("--workers", type=int, help="processes (default: one per core; 1 = no pool)")
+    add_detection_arguments(p)
     p.set_defaults(run=run)
 
 
-def run(args: argparse.Namespace) -> int:
+def add_detection_arguments(p: argparse.ArgumentParser) -> None:
+    """How to detect: shared by `detect` and by `calibrate` given photos."""
+    g = p.add_argument_group("detection")
+    g.add_argument("--debug-dir", help="write each photo with its detected points drawn and numbered here")
+    g.add_argument("--cache-dir", help="cache detections here (default: the user cache folder)")
+    g.add_argument("--no-cache", action="store_true", help="detect every photo again")
+    g.add_argument("--workers", type=int, help="processes (default: one per core; 1 = no pool)")
+
+
+def detect_from_args(args: argparse.Namespace, photos: list):
+    """Detect on `photos` with the pattern and detection options; print the per-photo table.
+
+    Returns the DetectionReport; raises NoUsablePhotosError (after printing the table) when nothing
+    is usable.
+    """
     from ..detect import NoUsablePhotosError, default_cache_dir, detect_photos  # OpenCV only here
 
     spec = spec_from_args(args, default_square=None if args.board else _square_or_unit(args))
     cache_dir = None if args.no_cache else (args.cache_dir or default_cache_dir())
     try:
-        report = detect_photos(args.inputs, spec, progress=ProgressBar("detecting"), workers=args.workers,
+        report = detect_photos(photos, spec, progress=ProgressBar("detecting"), workers=args.workers,
                                cache_dir=cache_dir, debug_dir=args.debug_dir)
     except NoUsablePhotosError as error:
         if error.report is not None:
@@ -43,6 +54,11 @@ def run(args: argparse.Namespace) -> int:
     print(report.summary())
     for warning in report.warnings:
         print(f"warning: {warning}", file=sys.stderr)
+    return report
+
+
+def run(args: argparse.Namespace) -> int:
+    report = detect_from_args(args, args.inputs)
     save_observations(report.observations, args.output)
     print(f"wrote {args.output}")
     return 0
