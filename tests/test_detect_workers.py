@@ -32,3 +32,16 @@ def test_inside_blender_the_default_is_one_worker(no_pool, monkeypatch):
     monkeypatch.setitem(sys.modules, "bpy", object())
     report = detect_photos(PHOTOS, SPEC)
     assert len(report.observations.views) == 3
+
+
+def test_blenders_detect_uses_the_user_detection_cache(tmp_path, monkeypatch):
+    # The panel's Detect (blender/pipeline.py, no bpy needed) shares the command line's cache, so
+    # detecting again after adding photos only looks at the new ones.
+    from zhang_calib.blender import pipeline
+
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
+    pipeline.run_detection([str(p) for p in PHOTOS[:2]], SPEC)
+    assert len(list((tmp_path / "zhang_calib" / "detections").glob("*.json"))) == 2
+    run = pipeline.run_detection([str(p) for p in PHOTOS], SPEC)
+    assert len(list((tmp_path / "zhang_calib" / "detections").glob("*.json"))) == 3
+    assert run.observations is not None and len(run.observations.views) == 3

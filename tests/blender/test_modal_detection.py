@@ -75,7 +75,9 @@ def test_worker_and_timer_detect_all_photos(addon):
     assert [p.point_count for p in settings.photos if p.include] == [54, 54, 54]
 
 
-def test_esc_cancels_between_photos_and_keeps_blender_data_untouched(addon):
+def test_esc_cancels_between_photos_and_keeps_blender_data_untouched(addon, tmp_path, monkeypatch):
+    # An empty detection cache: cached photos would all be "detected" before Esc arrives.
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))
     settings = bpy.context.scene.zhang_calib
     assert bpy.ops.zhangcalib.add_photos(directory=str(SAMPLES), whole_folder=True) == {"FINISHED"}
     paths = [str(p) for p in sorted(SAMPLES.glob("*.jpg"))]

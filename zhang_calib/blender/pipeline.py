@@ -65,12 +65,15 @@ def run_detection(paths: list[str], spec: BoardSpec,
     Raises:
         InputError: a path that does not exist, or no files at all.
     """
-    from ..detect import DetectionCancelledError, NoUsablePhotosError, detect_photos
+    from ..detect import DetectionCancelledError, NoUsablePhotosError, default_cache_dir, detect_photos
 
     cancelled, nothing_found = False, ""
     try:
         # One worker: inside Blender a process pool would have to spawn Blender's own interpreter.
-        report = detect_photos(paths, spec, progress=progress, cancel=cancel, workers=1)
+        # The user's detection cache, shared with the command line: after adding photos, Detect
+        # only looks at the new ones.
+        report = detect_photos(paths, spec, progress=progress, cancel=cancel, workers=1,
+                               cache_dir=default_cache_dir())
     except DetectionCancelledError as error:
         report, cancelled = error.report, True
     except NoUsablePhotosError as error:
