@@ -25,8 +25,7 @@ import numpy as np
 
 from ..core.errors import InputError
 from ..core.stmap import StMap, bilinear_taps
-
-PREFIX = "ZhangCalib"
+from .scene.compositor import PREFIX, ensure_node
 
 
 def uses_node_groups() -> bool:
@@ -88,19 +87,6 @@ def array_from_image(image: bpy.types.Image) -> np.ndarray:
     return buffer.reshape(h, w, 4)[::-1]
 
 
-def _node(tree, name: str, bl_idname: str, label: str, location):
-    node = tree.nodes.get(name)
-    if node is not None and node.bl_idname != bl_idname:
-        tree.nodes.remove(node)
-        node = None
-    if node is None:
-        node = tree.nodes.new(bl_idname)
-        node.name = name
-    node.label = label
-    node.location = location
-    return node
-
-
 def _set_menu(node, socket: str, value: str) -> None:
     if socket in node.inputs:
         node.inputs[socket].default_value = value
@@ -117,10 +103,10 @@ def add_stmap_nodes(tree, source_socket, stmap: StMap, base: str, location=(0.0,
         location: where the first node goes in the editor.
     """
     x, y = location
-    probe = _node(tree, f"{base} map", "CompositorNodeMapUV", f"ST map ({stmap.direction})", (x + 200, y))
+    probe = ensure_node(tree, f"{base} map", "CompositorNodeMapUV", f"ST map ({stmap.direction})", (x + 200, y))
     if has_bilinear_mapuv(probe):
         image = image_from_array(f"{base} map", stmap.rgba())
-        uv = _node(tree, f"{base} uv", "CompositorNodeImage", "ST map", (x, y - 200))
+        uv = ensure_node(tree, f"{base} uv", "CompositorNodeImage", "ST map", (x, y - 200))
         uv.image = image
         _set_menu(probe, "Interpolation", "Bilinear")
         _set_menu(probe, "Extension X", "Clip")
@@ -135,20 +121,20 @@ def add_stmap_nodes(tree, source_socket, stmap: StMap, base: str, location=(0.0,
     for k, tap in enumerate(bilinear_taps(stmap)):
         ty = y - 260 * k
         image = image_from_array(f"{base} tap{k}", tap)
-        uv = _node(tree, f"{base} uv{k}", "CompositorNodeImage", f"ST map tap {k}", (x, ty))
+        uv = ensure_node(tree, f"{base} uv{k}", "CompositorNodeImage", f"ST map tap {k}", (x, ty))
         uv.image = image
-        mapuv = _node(tree, f"{base} map{k}", "CompositorNodeMapUV", f"ST map tap {k}", (x + 200, ty))
+        mapuv = ensure_node(tree, f"{base} map{k}", "CompositorNodeMapUV", f"ST map tap {k}", (x + 200, ty))
         mapuv.filter_type = "NEAREST"
         if hasattr(mapuv, "alpha"):
             mapuv.alpha = 0  # no EWA-derivative fade: the weight alone scales the lookup
         tree.links.new(source_socket, mapuv.inputs["Image"])
         tree.links.new(uv.outputs["Image"], mapuv.inputs["UV"])
-        split = _node(tree, f"{base} alpha{k}", "CompositorNodeSepRGBA", "alpha", (x + 400, ty - 120))
+        split = ensure_node(tree, f"{base} alpha{k}", "CompositorNodeSepRGBA", "alpha", (x + 400, ty - 120))
         tree.links.new(mapuv.outputs["Image"], split.inputs["Image"])
         if colour_sum is None:
             colour_sum, alpha_sum = mapuv.outputs["Image"], split.outputs["A"]
             continue
-        add = _node(tree, f"{base} add{k}", "CompositorNodeMixRGB", "add", (x + 600, ty))
+        add = ensure_node(tree, f"{base} add{k}", "CompositorNodeMixRGB", "add", (x + 600, ty))
         add.blend_type = "ADD"
         add.use_clamp = False
         add.use_alpha = False
@@ -156,14 +142,14 @@ def add_stmap_nodes(tree, source_socket, stmap: StMap, base: str, location=(0.0,
         tree.links.new(colour_sum, add.inputs[1])
         tree.links.new(mapuv.outputs["Image"], add.inputs[2])
         colour_sum = add.outputs["Image"]
-        add_alpha = _node(tree, f"{base} addalpha{k}", "CompositorNodeMath", "add alpha", (x + 600, ty - 120))
+        add_alpha = ensure_node(tree, f"{base} addalpha{k}", "CompositorNodeMath", "add alpha", (x + 600, ty - 120))
         add_alpha.operation = "ADD"
         add_alpha.use_clamp = False
         tree.links.new(alpha_sum, add_alpha.inputs[0])
         tree.links.new(split.outputs["A"], add_alpha.inputs[1])
         alpha_sum = add_alpha.outputs["Value"]
     # Mix keeps its first input's alpha; the true alpha is the sum of the weighted alphas.
-    set_alpha = _node(tree, f"{base} setalpha", "CompositorNodeSetAlpha", "alpha = sum of weights", (x + 800, y))
+    set_alpha = ensure_node(tree, f"{base} setalpha", "CompositorNodeSetAlpha", "alpha = sum of weights", (x + 800, y))
     set_alpha.mode = "REPLACE_ALPHA"
     tree.links.new(colour_sum, set_alpha.inputs["Image"])
     tree.links.new(alpha_sum, set_alpha.inputs["Alpha"])
@@ -189,7 +175,7 @@ def output_socket(scene, owner: str):
             group = bpy.data.node_groups.new(name, "CompositorNodeTree")
         if not any(i.in_out == "OUTPUT" for i in group.interface.items_tree if i.item_type == "SOCKET"):
             group.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
-        out = _node(group, f"{PREFIX} {owner} output", "NodeGroupOutput", "Output", (1400, 0))
+        out = ensure_node(group, f"{PREFIX} {owner} output", "NodeGroupOutput", "Output", (1400, 0))
         if scene.compositing_node_group is None or scene.compositing_node_group == group:
             scene.compositing_node_group = group
         return group, out.inputs[0]
@@ -197,7 +183,7 @@ def output_socket(scene, owner: str):
     tree = scene.node_tree
     composite = next((n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite"), None)
     if composite is None:
-        composite = _node(tree, f"{PREFIX} {owner} output", "CompositorNodeComposite", "Output", (1400, 0))
+        composite = ensure_node(tree, f"{PREFIX} {owner} output", "CompositorNodeComposite", "Output", (1400, 0))
     return tree, composite.inputs["Image"]
 
 
@@ -219,13 +205,13 @@ def build_stmap_compositor(scene, owner: str, stmap: StMap, source=None, connect
     base = f"{PREFIX} {owner} stmap-{stmap.direction}"
     remove_stmap_nodes(tree, base)
     if source is None:
-        node = _node(tree, f"{base} source", "CompositorNodeRLayers", "CG render", (-300, 0))
+        node = ensure_node(tree, f"{base} source", "CompositorNodeRLayers", "CG render", (-300, 0))
         node.scene = scene
     elif isinstance(source, bpy.types.MovieClip):
-        node = _node(tree, f"{base} source", "CompositorNodeMovieClip", "Plate", (-300, 0))
+        node = ensure_node(tree, f"{base} source", "CompositorNodeMovieClip", "Plate", (-300, 0))
         node.clip = source
     elif isinstance(source, bpy.types.Image):
-        node = _node(tree, f"{base} source", "CompositorNodeImage", "Plate", (-300, 0))
+        node = ensure_node(tree, f"{base} source", "CompositorNodeImage", "Plate", (-300, 0))
         node.image = source
     else:
         raise InputError("the ST map source must be an image, a movie clip, or None for the render")
@@ -286,7 +272,7 @@ def add_exact_paths(tree, owner: str, cal, clip, scene, overscan="auto") -> dict
     base = f"{PREFIX} {owner} stmap-redistort"
     remove_stmap_nodes(tree, base)
     w, h = redistort.camera.size
-    render = _node(tree, f"{base} source", "CompositorNodeRLayers", f"CG render at {w}x{h} (overscan)", (-560, -300))
+    render = ensure_node(tree, f"{base} source", "CompositorNodeRLayers", f"CG render at {w}x{h} (overscan)", (-560, -300))
     render.scene = scene
     out = {"redistort": add_stmap_nodes(tree, render.outputs["Image"], redistort, base, (-300, -300)),
            "undistort": None, "render_size": (w, h)}
@@ -294,7 +280,7 @@ def add_exact_paths(tree, owner: str, cal, clip, scene, overscan="auto") -> dict
         undistort = build_stmap(cal, "undistort", redistort.camera)
         base = f"{PREFIX} {owner} stmap-undistort"
         remove_stmap_nodes(tree, base)
-        plate = _node(tree, f"{base} source", "CompositorNodeMovieClip", "Plate", (-560, -1500))
+        plate = ensure_node(tree, f"{base} source", "CompositorNodeMovieClip", "Plate", (-560, -1500))
         plate.clip = clip
         out["undistort"] = add_stmap_nodes(tree, plate.outputs["Image"], undistort, base, (-300, -1500))
     return out

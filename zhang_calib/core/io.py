@@ -17,16 +17,21 @@ OBSERVATIONS_FORMAT = "zhang_calib.observations/1"
 CALIBRATION_FORMAT = "zhang_calib.calibration/1"
 
 
-def _read_json(path: str | os.PathLike, expected_format: str) -> dict[str, Any]:
+def read_json_file(path: str | os.PathLike, what: str = "") -> Any:
+    """The JSON in `path`, or an InputError saying why it cannot be read (`what` names the file's role)."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
     except OSError as error:
-        raise InputError(f"cannot read {path}: {error.strerror or error}") from None
+        raise InputError(f"cannot read {what + ' ' if what else ''}{path}: {error.strerror or error}") from None
     try:
-        data = json.loads(text)
+        return json.loads(text)
     except json.JSONDecodeError as error:
         raise InputError(f"{path} is not valid JSON (line {error.lineno}: {error.msg})") from None
+
+
+def _read_json(path: str | os.PathLike, expected_format: str) -> dict[str, Any]:
+    data = read_json_file(path)
     if not isinstance(data, dict) or data.get("format") != expected_format:
         found = data.get("format") if isinstance(data, dict) else type(data).__name__
         raise InputError(f"{path} is not a {expected_format} file (its format is {found!r})")

@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 
 from .errors import InputError
+from .io import read_json_file
 from .types import Board
 
 BOARD_FORMAT = "zhang_calib.board/1"
@@ -294,13 +295,4 @@ def load_board_json(path: str | os.PathLike) -> BoardSpec:
     Raises:
         InputError: unreadable, not JSON, or not a valid board.
     """
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise InputError(f"cannot read the board file {path}: {error.strerror or error}") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as error:
-        raise InputError(f"{path} is not valid JSON (line {error.lineno}: {error.msg})") from None
-    return BoardSpec.from_json(data, str(path))
+    return BoardSpec.from_json(read_json_file(path, "the board file"), str(path))

@@ -47,7 +47,11 @@ def distortion_type(node) -> str:
 
 
 def _node(tree, owner: str, key: str, bl_idname: str, label: str, location):
-    name = f"{PREFIX} {owner} {key}"
+    return ensure_node(tree, f"{PREFIX} {owner} {key}", bl_idname, label, location)
+
+
+def ensure_node(tree, name: str, bl_idname: str, label: str, location):
+    """The node `name` of type `bl_idname` in `tree`, made (or remade, if its type changed) and placed."""
     node = tree.nodes.get(name)
     if node is not None and node.bl_idname != bl_idname:
         tree.nodes.remove(node)
