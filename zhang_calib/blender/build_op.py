@@ -7,6 +7,7 @@ from bpy.types import Operator
 from ..core.errors import CalibrationError
 from . import result_store
 from .scene.build import build_scene
+from .polls import scene_idle
 
 
 class ZHANGCALIB_OT_build_scene(Operator):
@@ -18,7 +19,7 @@ class ZHANGCALIB_OT_build_scene(Operator):
 
     @classmethod
     def poll(cls, context):
-        return context.scene is not None and not context.scene.zhang_calib.busy
+        return scene_idle(context)
 
     def execute(self, context):
         settings = context.scene.zhang_calib
@@ -44,7 +45,7 @@ class ZHANGCALIB_OT_do_all(Operator):
 
     @classmethod
     def poll(cls, context):
-        return context.scene is not None and not context.scene.zhang_calib.busy
+        return scene_idle(context)
 
     def invoke(self, context, event):
         # Detection runs modal in the background and chains the other two when it finishes.

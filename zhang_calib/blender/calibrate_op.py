@@ -10,6 +10,7 @@ from bpy.types import Operator
 
 from ..core.errors import CalibrationError
 from . import pipeline, result_store, settings_bridge
+from .polls import scene_idle
 
 
 def included_observations(settings):
@@ -36,7 +37,7 @@ class ZHANGCALIB_OT_calibrate(Operator):
 
     @classmethod
     def poll(cls, context):
-        return context.scene is not None and not context.scene.zhang_calib.busy
+        return scene_idle(context)
 
     def execute(self, context):
         settings = context.scene.zhang_calib

@@ -17,6 +17,7 @@ from bpy.types import Operator
 
 from ..core.errors import CalibrationError
 from . import pipeline, result_store, settings_bridge
+from .polls import scene_idle
 
 
 def record_detection(settings, photos, run: pipeline.DetectionRun) -> str:
@@ -63,7 +64,7 @@ class ZHANGCALIB_OT_detect(Operator):
 
     @classmethod
     def poll(cls, context):
-        return context.scene is not None and not context.scene.zhang_calib.busy
+        return scene_idle(context)
 
     # -- synchronous ----------------------------------------------------------------------------------
     def execute(self, context):

@@ -16,6 +16,7 @@ from ..core.distortion import full_vector
 from ..core.errors import CalibrationError, InputError
 from ..core.projection import project
 from . import result_store, settings_bridge
+from .polls import has_active_photo
 
 DETECTED = (0.1, 1.0, 0.1, 1.0)
 REPROJECTED = (1.0, 0.15, 0.1, 1.0)
@@ -104,8 +105,7 @@ class ZHANGCALIB_OT_show_detection(Operator):
 
     @classmethod
     def poll(cls, context):
-        settings = context.scene.zhang_calib
-        return 0 <= settings.photos_index < len(settings.photos)
+        return has_active_photo(context)
 
     def execute(self, context):
         settings = context.scene.zhang_calib

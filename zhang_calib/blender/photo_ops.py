@@ -11,6 +11,7 @@ from bpy.types import Operator, OperatorFileListElement
 from ..core.errors import CalibrationError
 from ..core.patterns import load_board_json
 from . import settings_bridge
+from .polls import has_active_photo
 
 
 class ZHANGCALIB_OT_add_photos(Operator):
@@ -61,8 +62,7 @@ class ZHANGCALIB_OT_remove_photo(Operator):
 
     @classmethod
     def poll(cls, context):
-        settings = context.scene.zhang_calib
-        return 0 <= settings.photos_index < len(settings.photos)
+        return has_active_photo(context)
 
     def execute(self, context):
         settings = context.scene.zhang_calib
