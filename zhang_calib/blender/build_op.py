@@ -6,8 +6,8 @@ from bpy.types import Operator
 
 from ..core.errors import CalibrationError
 from . import result_store
-from .scene.build import build_scene
 from .polls import scene_idle
+from .scene.build import build_scene
 
 
 class ZHANGCALIB_OT_build_scene(Operator):
