@@ -19,7 +19,8 @@ def test_blend_writes_a_scene_that_reopens(addon, tmp_path, capsys):
     out, result = tmp_path / "shot.blend", tmp_path / "cal.json"
     assert main(["blend", str(SAMPLES), *BOARD, "--out", str(out), "--json", str(result)]) == 0
     printed = capsys.readouterr().out
-    assert "RMS 0.1" in printed and "saved" in printed and "lens 29.9" in printed
+    assert "RMS reprojection 0.1" in printed and "saved" in printed and "lens 29.9" in printed
+    assert any(line.startswith("fx ") and " px +/- " in line for line in printed.splitlines())  # with its std
     (collection,) = _open(out)
     assert collection.name == "opencv-left"
     cameras = [o for o in collection.objects if o.type == "CAMERA"]

@@ -16,6 +16,7 @@ from ..core.blender_camera import camera_from_intrinsics
 from ..core.errors import InputError
 from ..core.patterns import BoardSpec
 from ..core.types import Calibration
+from ..exchange.summary import summary_text
 from . import pipeline, result_store, settings_bridge
 from .scene.build import BuildReport, build_scene
 
@@ -77,22 +78,18 @@ def _fill_settings(scene, name: str, spec: BoardSpec, options: dict, sensor_mm: 
 
 
 def summary_lines(cal: Calibration, report: BuildReport, sensor_mm: float, fit: str) -> list[str]:
-    """The lines printed after a run: the camera, the lens in mm, per-view RMS, what was built."""
+    """The lines printed after a run: the calibration summary with its standard deviations (the same
+    as `python -m zhang_calib calibrate` prints), the lens in mm, and what was built."""
     K = [[cal.fx, 0, cal.cx], [0, cal.fy, cal.cy], [0, 0, 1]]
     lens = camera_from_intrinsics(K, cal.image_size, sensor_mm, fit).lens
-    lines = [
-        f"RMS {cal.rms_px:.4f} px over {len(cal.views)} photos ({cal.image_size[0]}x{cal.image_size[1]}, "
-        f"model {cal.model})",
-        "fx {:.3f}  fy {:.3f}  cx {:.3f}  cy {:.3f} px".format(cal.fx, cal.fy, cal.cx, cal.cy),
-        "distortion " + "  ".join(f"{k} {v:.6g}" for k, v in cal.distortion.items()),
+    lines = summary_text(cal).rstrip("\n").split("\n") + [
         f"lens {lens:.3f} mm at a {sensor_mm:g} mm sensor ({fit} fit)",
-        "per view: " + ", ".join(f"{v.name} {v.rms_px:.3f}" for v in cal.views),
         f"built collection {report.collection.name!r}: {len(report.cameras)} cameras, "
         f"animated camera {report.animated.name!r}"
         + (f", board {report.board.name!r}" if report.board else "")
         + (f", clip {report.clip.name!r}" if report.clip else ""),
     ]
-    return lines + [f"warning: {w}" for w in list(cal.warnings) + list(report.warnings)]
+    return lines + [f"warning: {w}" for w in report.warnings]  # the calibration's are in the summary
 
 
 def blend_from_photos(paths: list[str], spec: BoardSpec, options: dict, out: str, name: str | None = None,
