@@ -90,6 +90,26 @@ def test_esc_cancels_between_photos_and_keeps_blender_data_untouched(addon, tmp_
     assert "Calibration.observations.json" not in bpy.data.texts  # a cancelled run stores nothing
 
 
+def test_the_panels_cancel_button_stops_detection(addon, tmp_path, monkeypatch):
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path))  # nothing cached: Cancel lands between photos
+    settings = bpy.context.scene.zhang_calib
+    assert bpy.ops.zhangcalib.add_photos(directory=str(SAMPLES), whole_folder=True) == {"FINISHED"}
+    assert bpy.ops.zhangcalib.cancel_detection.poll() is False  # nothing to cancel yet
+    paths = [str(p) for p in sorted(SAMPLES.glob("*.jpg"))]
+    op, context = _operator(paths), _context()
+    settings.busy = True
+    worker = threading.Thread(target=op._work)
+    worker.start()
+    while op._done < 2:
+        op.modal(context, SimpleNamespace(type="TIMER", value="NOTHING"))
+        time.sleep(0.02)
+    assert bpy.ops.zhangcalib.cancel_detection() == {"FINISHED"}  # what the panel's button runs
+    assert _pump(op, context) == {"CANCELLED"}
+    worker.join(5)
+    assert not settings.busy and not settings.cancel_requested
+    assert sum(p.point_count > 0 for p in settings.photos) < len(paths)
+
+
 def test_run_detection_honours_a_cancel_event():
     cancel = threading.Event()
     paths = [str(p) for p in sorted(SAMPLES.glob("*.jpg"))]

@@ -100,6 +100,7 @@ class ZHANGCALIB_OT_detect(Operator):
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.modal_handler_add(self)
         settings.busy = True
+        settings.cancel_requested = False
         self._status(context, f"Detecting 0/{len(paths)}... (Esc cancels)")
         return {"RUNNING_MODAL"}
 
@@ -121,7 +122,9 @@ class ZHANGCALIB_OT_detect(Operator):
             area.tag_redraw()
 
     def modal(self, context, event):
-        if event.type == "ESC" and event.value == "PRESS":
+        settings = context.scene.zhang_calib
+        if (event.type == "ESC" and event.value == "PRESS") or settings.cancel_requested:
+            settings.cancel_requested = False
             self._cancel.set()
             self._status(context, "Cancelling after the current photo...")
         if event.type != "TIMER":
@@ -170,4 +173,20 @@ class ZHANGCALIB_OT_detect(Operator):
         context.scene.zhang_calib.busy = False
 
 
-CLASSES = (ZHANGCALIB_OT_detect,)
+class ZHANGCALIB_OT_cancel_detection(Operator):
+    """Stop the running detection after the current photo (as Esc does)"""
+
+    bl_idname = "zhangcalib.cancel_detection"
+    bl_label = "Cancel"
+    bl_options = {"REGISTER"}
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and context.scene.zhang_calib.busy
+
+    def execute(self, context):
+        context.scene.zhang_calib.cancel_requested = True
+        return {"FINISHED"}
+
+
+CLASSES = (ZHANGCALIB_OT_detect, ZHANGCALIB_OT_cancel_detection)

@@ -79,6 +79,8 @@ class ZHANGCALIB_PT_main(_SidebarPanel, Panel):
         column.operator("zhangcalib.do_all", icon="PLAY")
         if settings.status_text:
             layout.label(text=settings.status_text, icon="TIME")
+        if settings.busy:
+            layout.operator("zhangcalib.cancel_detection", icon="CANCEL")
 
 
 class ZHANGCALIB_PT_photos(_SidebarPanel, Panel):

@@ -105,6 +105,8 @@ class ZHANGCALIB_PG_settings(bpy.types.PropertyGroup):
 
     # Long work reports here, so the panel can show it while a modal operator runs.
     busy: BoolProperty(default=False, options={"SKIP_SAVE"})
+    #: set by the panel's Cancel button; the running detection polls it on its timer, as it does Esc
+    cancel_requested: BoolProperty(default=False, options={"SKIP_SAVE"})
     status_text: StringProperty(default="", options={"SKIP_SAVE"})
 
 
