@@ -45,3 +45,24 @@ def test_noise_level_is_recovered(trials):
     n_obs = 2 * sum(len(v.point_ids) for v in obs.views)
     sigma = cal.rms_px / np.sqrt(2) * np.sqrt(n_obs / (n_obs - 5 - 18))
     assert sigma == pytest.approx(0.5, rel=0.1)
+
+
+def test_std_of_the_brown_model_matches_its_spread():
+    # The same for OpenCV's 5-coefficient model on a 10-view scene, distortion included: 200 noisy
+    # copies (0.3 px) of one noise-free scene. Sample std of 200 draws: about 5% uncertain.
+    from zhang_calib.core.synthetic import random_scene
+    from zhang_calib.core.types import Observations, View
+
+    names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+    scene, _, _ = random_scene(10, 9, 6, np.random.default_rng(42), noise_px=0.0)
+    rng = np.random.default_rng(7)
+    estimates, reported = [], []
+    for _ in range(200):
+        views = [View(v.name, v.image_points + rng.normal(0.0, 0.3, v.image_points.shape), v.point_ids)
+                 for v in scene.views]
+        cal = calibrate(Observations(scene.image_size, scene.board, views))
+        values = {"fx": cal.fx, "fy": cal.fy, "cx": cal.cx, "cy": cal.cy, **cal.distortion}
+        estimates.append([values[n] for n in names])
+        reported.append([cal.std[n] for n in names])
+    ratio = np.array(reported).mean(axis=0) / np.array(estimates).std(axis=0, ddof=1)
+    assert np.all(np.abs(ratio - 1.0) < 0.2), dict(zip(names, ratio.round(3)))
