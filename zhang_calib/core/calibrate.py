@@ -22,6 +22,8 @@ from .types import Calibration, Observations, ViewResult
 from .validation import MIN_POINTS_PER_VIEW, check_observations, collinear
 
 INTRINSIC_NAMES = ("fx", "fy", "skew", "cx", "cy")
+#: where each intrinsic sits in K
+K_ENTRY = {"fx": (0, 0), "fy": (1, 1), "skew": (0, 1), "cx": (0, 2), "cy": (1, 2)}
 ROBUST_LOSSES = ("huber", "cauchy")
 #: Median of the norm of a 2-D Gaussian error with unit standard deviation per axis (Rayleigh median).
 RAYLEIGH_MEDIAN = float(np.sqrt(2.0 * np.log(2.0)))
@@ -179,20 +181,20 @@ def calibrate(
     check_observations(obs)
     warnings: list[str] = []
     n_views = len(obs.views)
-    board = obs.board.object_points
 
     _report(progress, "homographies", 0.0)
     pts = stack(obs)
-    n, m = pts.n_views, pts.per_view
+    shape = (pts.n_views, pts.per_view)
     homographies = homography.estimate_batch(
-        pts.board.reshape(n, m, 2), pts.image.reshape(n, m, 2), pts.valid.reshape(n, m), [v.name for v in obs.views]
+        pts.board.reshape(*shape, 2), pts.image.reshape(*shape, 2), pts.valid.reshape(shape),
+        [v.name for v in obs.views],
     )
 
     _report(progress, "closed form", 0.2)
     K0, pp_fixed = _closed_form_intrinsics(obs, homographies, options, warnings)
-    for name in INTRINSIC_NAMES:
-        if name in options.fixed:
-            K0 = split_global(_set(global_vector(K0, np.zeros(6)), name, options.fixed[name]))[0]
+    for name, value in options.fixed.items():
+        if name in INTRINSIC_NAMES:
+            K0[K_ENTRY[name]] = value
     poses = closed_form.extrinsics(K0, homographies)
 
     coefficient_names = model_names(options.model)
@@ -207,7 +209,7 @@ def calibrate(
         # Zhang's technical report, section 3.3: estimate the distortion linearly, then refine the other
         # parameters with it held (eq. (10)), and alternate.
         held = make_parametrisation(g, [n for n in free_names if n not in FULL_ORDER], options.fix_aspect)
-        for round_ in range(options.alternations):
+        for _ in range(options.alternations):
             K, full = split_global(g)
             full = estimate_linear(K, poses, pts, free_coefficients, full)
             if closed is None:
@@ -225,8 +227,7 @@ def calibrate(
         closed = {"K": K0.copy(), "distortion": as_dict(options.model, full)}
 
     _report(progress, "refinement", 0.4)
-    g0 = g
-    param = make_parametrisation(g0, free_names, tie_aspect=options.fix_aspect)
+    param = make_parametrisation(g, free_names, tie_aspect=options.fix_aspect)
     n_params = len(param.names) + 6 * n_views
     n_points = int(pts.valid.sum())
     if 2 * n_points <= n_params:
@@ -235,7 +236,7 @@ def calibrate(
             "add views or points, or fix parameters"
         )
     weights = pts.valid.astype(float)
-    result = levenberg_marquardt(g0, poses, pts, param)
+    result = levenberg_marquardt(g, poses, pts, param)
 
     if options.robust:
         norms = np.linalg.norm(result.residuals[pts.valid], axis=1)
@@ -321,12 +322,6 @@ def calibrate(
         warnings=warnings,
         options=asdict(options),
     )
-
-
-def _set(g: np.ndarray, name: str, value: float) -> np.ndarray:
-    g = g.copy()
-    g[GLOBAL_NAMES.index(name)] = value
-    return g
 
 
 def _check_enough_inliers(obs: Observations, pts: StackedPoints, rejected: np.ndarray) -> None:
