@@ -19,6 +19,7 @@ import numpy as np
 
 from .errors import InputError
 from .rotation import matrix_to_rodrigues, rodrigues_to_matrix
+from .validation import pixel_size
 
 #: OpenCV's camera axes (x right, y down, z forward) to Blender's (x right, y up, looking down -z).
 CV_TO_BLENDER_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -63,16 +64,6 @@ class BlenderCameraSettings:
         return asdict(self)
 
 
-def _check_size(image_size) -> tuple[int, int]:
-    try:
-        width, height = (int(v) for v in image_size)
-    except (TypeError, ValueError):
-        raise InputError(f"image size must be (W, H) in pixels, not {image_size!r}") from None
-    if width < 1 or height < 1:
-        raise InputError(f"image size must be positive, not {width}x{height}")
-    return width, height
-
-
 def resolved_fit(fit: str, width: int, height: int, pixel_aspect_x: float, pixel_aspect_y: float) -> str:
     """'HORIZONTAL' or 'VERTICAL': what Blender does with `fit`, AUTO resolved as Blender resolves it."""
     if fit not in SENSOR_FITS:
@@ -105,7 +96,7 @@ def camera_from_intrinsics(
         InputError: skew, non-positive focal lengths or sensor, an unknown fit.
     """
     K = np.asarray(K, dtype=float)
-    width, height = _check_size(image_size)
+    width, height = pixel_size(image_size)
     if K.shape != (3, 3) or not np.all(np.isfinite(K)):
         raise InputError("K must be a finite 3x3 matrix")
     fx, fy, cx, cy, skew = K[0, 0], K[1, 1], K[0, 2], K[1, 2], K[0, 1]
@@ -155,7 +146,7 @@ def intrinsics_from_camera(cam: BlenderCameraSettings) -> np.ndarray:
 
     Works for any Blender camera (either pixel aspect may differ from 1), at resolution_percentage 100.
     """
-    width, height = _check_size((cam.resolution_x, cam.resolution_y))
+    width, height = pixel_size((cam.resolution_x, cam.resolution_y))
     par = cam.pixel_aspect_y / cam.pixel_aspect_x
     side = resolved_fit(cam.sensor_fit, width, height, cam.pixel_aspect_x, cam.pixel_aspect_y)
     sensor = cam.sensor_height if cam.sensor_fit == "VERTICAL" else cam.sensor_width
@@ -262,7 +253,7 @@ def clip_camera_from_calibration(
         sensor_mm: the clip's sensor width, millimetres.
     """
     K = np.asarray(K, dtype=float)
-    width, height = _check_size(image_size)
+    width, height = pixel_size(image_size)
     if model not in CLIP_MODELS:
         raise InputError(f"unknown distortion model {model!r}; choose one of {', '.join(CLIP_MODELS)}")
     if abs(K[0, 1]) > 1e-9 * K[0, 0]:
@@ -300,7 +291,7 @@ def calibration_from_clip_camera(
 
     POLYNOMIAL comes back as radial3 and BROWN as brown4 (the models that hold every coefficient).
     """
-    width, height = _check_size(image_size)
+    width, height = pixel_size(image_size)
     fx = clip.focal_length_pixels
     fy = fx * clip.pixel_aspect
     cx = clip.principal_point_pixels[0] - 0.5

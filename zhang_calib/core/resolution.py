@@ -17,6 +17,7 @@ import numpy as np
 
 from .errors import InputError
 from .types import Calibration
+from .validation import pixel_size
 
 
 def _ratio(w: float, h: float) -> str:
@@ -40,12 +41,7 @@ def calibration_for_resolution(
         InputError: the shapes differ and no crop explains it, or the crop leaves the frame.
     """
     W, H = (int(v) for v in cal.image_size)
-    try:
-        w2, h2 = (int(v) for v in size)
-    except (TypeError, ValueError):
-        raise InputError(f"the clip size must be (W, H) in pixels, not {size!r}") from None
-    if w2 < 1 or h2 < 1:
-        raise InputError(f"the clip size must be positive, not {w2}x{h2}")
+    w2, h2 = pixel_size(size, "the clip size")
     x, y, cw, ch = (0.0, 0.0, float(W), float(H)) if crop is None else (float(c) for c in crop)
     if crop is not None:
         if cw <= 0 or ch <= 0 or x < 0 or y < 0 or x + cw > W + 1e-9 or y + ch > H + 1e-9:

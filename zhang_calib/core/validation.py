@@ -18,6 +18,17 @@ def collinear(points: np.ndarray, tolerance: float = 1e-6) -> bool:
     return eigenvalues[1] <= 0 or np.sqrt(max(eigenvalues[0], 0.0) / eigenvalues[1]) < tolerance
 
 
+def pixel_size(size, what: str = "image size") -> tuple[int, int]:
+    """(W, H) as positive ints, or an InputError naming `what` (e.g. "the clip size")."""
+    try:
+        width, height = (int(v) for v in size)
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be (W, H) in pixels, not {size!r}") from None
+    if width < 1 or height < 1:
+        raise InputError(f"{what} must be positive, not {width}x{height}")
+    return width, height
+
+
 def check_observations(obs: Observations) -> None:
     """Raise a CalibrationError naming the first problem in `obs`, or return None."""
     width, height = obs.image_size
