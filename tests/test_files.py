@@ -1,0 +1,116 @@
+"""core/files.py: atomic writes leave the target whole or untouched, outputs that would lose data are
+refused, JSON reading fails with one sentence, sequence names parse one way."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import pytest
+
+from zhang_calib.core import files
+from zhang_calib.core.errors import InputError
+
+
+def leftovers(folder):
+    return sorted(p.name for p in folder.iterdir() if files.PARTIAL_MARK in p.name)
+
+
+def test_write_text_replaces_whole_and_leaves_no_partial(tmp_path):
+    target = tmp_path / "a.json"
+    files.write_json(target, {"x": 1})
+    files.write_json(target, {"x": 2})
+    assert json.loads(target.read_text()) == {"x": 2}
+    assert leftovers(tmp_path) == []
+
+
+def test_an_exception_inside_the_block_keeps_the_old_file(tmp_path):
+    target = tmp_path / "map.exr"
+    target.write_bytes(b"old")
+    with pytest.raises(KeyboardInterrupt):
+        with files.atomic_path(target) as tmp:
+            assert tmp.parent == tmp_path and tmp.suffix == ".exr" and tmp.name.startswith(".map")
+            tmp.write_bytes(b"half")
+            raise KeyboardInterrupt
+    assert target.read_bytes() == b"old"
+    assert leftovers(tmp_path) == []
+
+
+def test_a_block_that_writes_nothing_is_an_error(tmp_path):
+    with pytest.raises(InputError, match="nothing was written"):
+        with files.atomic_path(tmp_path / "x.txt"):
+            pass
+    assert not (tmp_path / "x.txt").exists()
+
+
+def test_partials_of_a_killed_process_are_removed_by_the_next_write(tmp_path):
+    # A process that started a write and was killed: its pid no longer runs.
+    proc = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    dead_pid = int(proc.stdout)
+    stale = tmp_path / f".big{files.PARTIAL_MARK}{dead_pid}-0a1b2c3d.exr"
+    stale.write_bytes(b"truncated")
+    mine = tmp_path / f".other{files.PARTIAL_MARK}{os.getpid()}-00ff00ff.json"
+    mine.write_bytes(b"being written by a live process")
+    unrelated = tmp_path / ".big.partial.exr"
+    unrelated.write_bytes(b"not ours")
+    files.write_text(tmp_path / "new.txt", "hello")
+    assert not stale.exists()
+    assert mine.exists() and unrelated.exists()
+
+
+def test_missing_and_read_only_folders_are_refused_before_writing(tmp_path):
+    with pytest.raises(InputError, match=r"the folder .*missing.* does not exist; create it first"):
+        files.write_text(tmp_path / "missing" / "x.txt", "x")
+    if os.geteuid() != 0:  # root writes anywhere; the access check is then exercised by the message only
+        read_only = tmp_path / "ro"
+        read_only.mkdir(mode=0o500)
+        with pytest.raises(InputError, match="is not writable"):
+            files.write_text(read_only / "x.txt", "x")
+
+
+def test_read_json_names_each_failure(tmp_path):
+    with pytest.raises(InputError, match=r"cannot read the board file .*nope.json: No such file"):
+        files.read_json(tmp_path / "nope.json", "the board file")
+    bad = tmp_path / "bad.json"
+    bad.write_bytes(b'{"a": "\xff\xfe"}')
+    with pytest.raises(InputError, match=r"bad.json is not a UTF-8 text file \(byte 7 is not text\)"):
+        files.read_json(bad)
+    bad.write_text("{nope")
+    with pytest.raises(InputError, match=r"bad.json is not valid JSON \(line 1: "):
+        files.read_json(bad)
+    with pytest.raises(InputError, match="is a folder, not a file"):
+        files.read_json(tmp_path)
+    bad.write_text("[" * 100000)
+    with pytest.raises(InputError, match="nested too deeply"):
+        files.read_json(bad)
+
+
+def test_check_output_refuses_what_would_lose_data(tmp_path):
+    photo = tmp_path / "a.jpg"
+    photo.write_bytes(b"\xff\xd8\xff\xe0rest of a jpeg")
+    obs = tmp_path / "obs.json"
+    obs.write_text(json.dumps({"format": "zhang_calib.observations/1"}))
+    calibration = "a zhang_calib.calibration/1 file"
+    with pytest.raises(InputError, match=r"obs.json is also an input; refusing to overwrite it"):
+        files.check_output(tmp_path / "." / "obs.json", calibration, inputs=[obs])
+    with pytest.raises(InputError, match=r"a.jpg holds a JPEG photo; refusing to replace it with a zhang_calib"):
+        files.check_output(photo, calibration)
+    with pytest.raises(InputError, match=r"obs.json holds a zhang_calib.observations/1 file; refusing"):
+        files.check_output(obs, calibration)
+    with pytest.raises(InputError, match="is also another output of this command"):
+        files.check_output(tmp_path / "s.json", calibration, other_outputs=[tmp_path / "s.json"])
+    with pytest.raises(InputError, match="is a folder; give a file name"):
+        files.check_output(tmp_path, calibration)
+    # The same kind, or a file we do not recognise, is replaced (atomically, when written).
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps({"format": "zhang_calib.calibration/1"}))
+    assert files.check_output(old, calibration) == old
+    assert files.check_output(tmp_path / "new.json", calibration) == tmp_path / "new.json"
+
+
+def test_sequence_parts():
+    assert files.sequence_parts("left07.jpg") == ("left", 7, 2, ".jpg")
+    assert files.sequence_parts("/x/frame_0012.PNG") == ("frame_", 12, 4, ".PNG")
+    assert files.sequence_parts("shot2_v003.exr") == ("shot2_v", 3, 3, ".exr")
+    assert files.sequence_parts("left.jpg") is None
