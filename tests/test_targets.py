@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from zhang_calib.cli import main
+from zhang_calib.core.errors import InputError
 from zhang_calib.core.patterns import BoardSpec, load_board_json
 from zhang_calib.detect import detect_photos
 from zhang_calib.detect.charuco import make_board
@@ -92,8 +93,16 @@ def test_too_large_is_refused_with_the_largest_square(tmp_path):
 
 def test_existing_files_are_not_overwritten(tmp_path):
     write_pattern(BoardSpec("circles", 5, 4, "20mm"), tmp_path / "c.svg")
-    with pytest.raises(Exception, match="exist.*--force"):
+    with pytest.raises(InputError, match=r"c.svg exist\(s\) already; pass --force to overwrite"):
         write_pattern(BoardSpec("circles", 5, 4, "20mm"), tmp_path / "c.svg")
+    # The PNG and PDF of the same board share its board.json (c.json): an identical one is no conflict ...
+    write_pattern(BoardSpec("circles", 5, 4, "20mm"), tmp_path / "c.png")
+    write_pattern(BoardSpec("circles", 5, 4, "20mm"), tmp_path / "c.pdf")
+    # ... but a board.json of another board is.
+    with pytest.raises(InputError, match=r"c.json exist\(s\) already; pass --force to overwrite"):
+        write_pattern(BoardSpec("circles", 6, 4, "20mm"), tmp_path / "c.png")
+    assert json.loads((tmp_path / "c.json").read_text())["cols"] == 5
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.json", "c.pdf", "c.png", "c.svg"]
 
 
 def test_pattern_cli(tmp_path, capsys):

@@ -14,6 +14,7 @@ import bpy
 
 from ..core.blender_camera import camera_from_intrinsics
 from ..core.errors import InputError
+from ..core.files import read_json
 from ..core.patterns import BoardSpec
 from ..core.types import Calibration
 from ..exchange.summary import summary_text
@@ -137,16 +138,8 @@ def blend_from_result(result_path: str, out: str, photos_dir: str | None = None,
                       sensor_mm: float = 36.0, fit: str = "AUTO",
                       echo: Callable[[str], None] = print) -> Calibration:
     """A calibration JSON (core/io.py's format, or a stored Blender result) to a saved .blend."""
-    import json
-
     out = check_output(out)
-    try:
-        with open(result_path, encoding="utf-8") as handle:
-            data = json.load(handle)
-    except OSError as error:
-        raise InputError(f"cannot read {result_path}: {error.strerror or error}") from None
-    except json.JSONDecodeError as error:
-        raise InputError(f"{result_path} is not valid JSON (line {error.lineno}: {error.msg})") from None
+    data = read_json(result_path, "the calibration")
     if not isinstance(data, dict):
         raise InputError(f"{result_path} is not a calibration result")
     cal, photos = result_store.result_from_dict(data, result_path)

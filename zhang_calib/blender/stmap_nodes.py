@@ -24,6 +24,7 @@ import bpy
 import numpy as np
 
 from ..core.errors import InputError
+from ..core.files import atomic_path
 from ..core.stmap import StMap, bilinear_taps
 from .scene.compositor import PREFIX, ensure_node
 
@@ -230,25 +231,21 @@ def save_exr(path: str, rgba: np.ndarray) -> None:
     """
     if not path.lower().endswith(".exr"):
         raise InputError(f"{path}: an ST map is written as OpenEXR; give a file name ending in .exr")
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise InputError(f"cannot write {path}: the folder {folder} does not exist")
-    tmp = os.path.join(folder, f".{os.path.basename(path)[:-4]}.partial.exr")
     h, w = rgba.shape[:2]
     image = bpy.data.images.new("zhang_calib EXR writer", w, h, alpha=True, float_buffer=True)
     try:
         _as_data_image(image)
         image.pixels.foreach_set(np.ascontiguousarray(rgba[::-1], dtype=np.float32).ravel())
-        image.filepath_raw = tmp
-        image.file_format = "OPEN_EXR"
-        if hasattr(image, "use_half_precision"):
-            image.use_half_precision = False
-        image.save()
+        with atomic_path(path) as tmp:
+            image.filepath_raw = str(tmp)
+            image.file_format = "OPEN_EXR"
+            if hasattr(image, "use_half_precision"):
+                image.use_half_precision = False
+            image.save()
     except RuntimeError as error:
         raise InputError(f"could not write {path}: {error}") from None
     finally:
         bpy.data.images.remove(image)
-    os.replace(tmp, path)
 
 
 def add_exact_paths(tree, owner: str, cal, clip, scene, overscan="auto") -> dict:

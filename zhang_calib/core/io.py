@@ -1,49 +1,27 @@
 """Reading and writing observations and calibration results as JSON (docs/formats.md)."""
 from __future__ import annotations
 
-import json
 import math
 import os
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .distortion import MODELS
 from .errors import InputError
+from .files import read_json, write_json
 from .types import Board, Calibration, Observations, View, ViewResult
 
 OBSERVATIONS_FORMAT = "zhang_calib.observations/1"
 CALIBRATION_FORMAT = "zhang_calib.calibration/1"
 
 
-def read_json_file(path: str | os.PathLike, what: str = "") -> Any:
-    """The JSON in `path`, or an InputError saying why it cannot be read (`what` names the file's role)."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise InputError(f"cannot read {what + ' ' if what else ''}{path}: {error.strerror or error}") from None
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError as error:
-        raise InputError(f"{path} is not valid JSON (line {error.lineno}: {error.msg})") from None
-
-
 def _read_json(path: str | os.PathLike, expected_format: str) -> dict[str, Any]:
-    data = read_json_file(path)
+    data = read_json(path)
     if not isinstance(data, dict) or data.get("format") != expected_format:
         found = data.get("format") if isinstance(data, dict) else type(data).__name__
         raise InputError(f"{path} is not a {expected_format} file (its format is {found!r})")
     return data
-
-
-def _write_json(path: str | os.PathLike, data: dict[str, Any]) -> None:
-    """Write atomically, so a crash never leaves half a file where a good one was."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=1, allow_nan=False) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
 
 
 def _board_to_json(board: Board) -> dict[str, Any]:
@@ -110,7 +88,7 @@ def observations_from_json(data: dict[str, Any], where: str = "observations") ->
 
 
 def save_observations(obs: Observations, path: str | os.PathLike) -> None:
-    _write_json(path, observations_to_json(obs))
+    write_json(path, observations_to_json(obs))
 
 
 def load_observations(path: str | os.PathLike) -> Observations:
@@ -216,7 +194,7 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
 
 
 def save_calibration(cal: Calibration, path: str | os.PathLike) -> None:
-    _write_json(path, calibration_to_json(cal))
+    write_json(path, calibration_to_json(cal))
 
 
 def load_calibration(path: str | os.PathLike) -> Calibration:

@@ -19,18 +19,16 @@ Counting follows OpenCV (docs/detection.md):
 """
 from __future__ import annotations
 
-import json
 import math
 import os
 import re
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from .errors import InputError
-from .io import read_json_file
+from .files import read_json, write_json
 from .types import Board
 
 BOARD_FORMAT = "zhang_calib.board/1"
@@ -283,10 +281,7 @@ class BoardSpec:
 
 def save_board_json(spec: BoardSpec, path: str | os.PathLike) -> None:
     """Write ``spec`` to ``path`` (``board.json``) atomically."""
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(spec.to_json(), indent=1) + "\n", encoding="utf-8")
-    os.replace(tmp, path)
+    write_json(path, spec.to_json())
 
 
 def load_board_json(path: str | os.PathLike) -> BoardSpec:
@@ -295,4 +290,4 @@ def load_board_json(path: str | os.PathLike) -> BoardSpec:
     Raises:
         InputError: unreadable, not JSON, or not a valid board.
     """
-    return BoardSpec.from_json(read_json_file(path, "the board file"), str(path))
+    return BoardSpec.from_json(read_json(path, "the board file"), str(path))

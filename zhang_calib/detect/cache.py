@@ -14,6 +14,8 @@ from typing import Any
 
 import cv2
 
+from ..core.errors import InputError
+from ..core.files import write_text
 from ..core.patterns import BoardSpec
 
 #: part of every key: change it when a detector change would make old entries wrong.
@@ -47,8 +49,6 @@ def store_entry(cache_dir: str | os.PathLike, key: str, entry: dict[str, Any]) -
     folder = Path(cache_dir)
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        tmp = folder / f"{key}.{os.getpid()}.tmp"
-        tmp.write_text(json.dumps(entry), encoding="utf-8")
-        os.replace(tmp, folder / f"{key}.json")
-    except OSError:
+        write_text(folder / f"{key}.json", json.dumps(entry))
+    except (OSError, InputError):
         pass

@@ -7,6 +7,8 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ..core.files import atomic_path
+
 #: debug pictures are shrunk to this long side: numbers stay legible and the files small.
 DEBUG_LONG_SIDE = 2000
 
@@ -45,5 +47,6 @@ def write_debug_image(debug_dir: str | os.PathLike, name: str, picture: np.ndarr
     path = folder / (name.replace("/", "_").replace("\\", "_") + ".debug.jpg")
     ok, encoded = cv2.imencode(".jpg", picture, [cv2.IMWRITE_JPEG_QUALITY, 90])
     if ok:
-        encoded.tofile(str(path))
+        with atomic_path(path) as tmp:
+            encoded.tofile(str(tmp))
     return path

@@ -24,6 +24,7 @@ import cv2
 import numpy as np
 
 from ..core.errors import InputError
+from ..core.files import atomic_path
 
 #: EXIF orientation value -> what it means, for messages and docs.
 ORIENTATIONS = {
@@ -203,7 +204,6 @@ def displayed_photo_path(path: str | os.PathLike, out_dir: str | os.PathLike) ->
         ok, encoded = cv2.imencode(".png", decode_image(data, path.name))
         if not ok:
             raise UnreadableImageError(f"cannot write an upright copy of {path.name}")
-        tmp = target.with_name(target.name + ".tmp")
-        encoded.tofile(str(tmp))
-        os.replace(tmp, target)
+        with atomic_path(target) as tmp:
+            encoded.tofile(str(tmp))
     return target

@@ -10,7 +10,8 @@ import os
 from pathlib import Path
 
 from ..core.errors import InputError
-from ..core.patterns import BoardSpec, save_board_json
+from ..core.files import write_bytes
+from ..core.patterns import BoardSpec, load_board_json, save_board_json
 from .layout import PatternTooLargeError, Sheet, layout_sheet, paper_size
 from .pdf import sheet_to_pdf
 from .raster import png_with_dpi, render_pattern, render_sheet
@@ -27,10 +28,12 @@ def board_json_path(sheet_path: str | os.PathLike) -> Path:
     return Path(sheet_path).with_suffix(".json")
 
 
-def _write_atomic(path: Path, data: bytes) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+def _same_board(json_path: Path, spec: BoardSpec) -> bool:
+    """True when `json_path` already describes exactly `spec`."""
+    try:
+        return load_board_json(json_path) == spec
+    except InputError:
+        return False
 
 
 def write_pattern(spec: BoardSpec, path: str | os.PathLike, *, paper: str = "A4", dpi: float = 300.0,
@@ -49,7 +52,8 @@ def write_pattern(spec: BoardSpec, path: str | os.PathLike, *, paper: str = "A4"
         raise InputError(f"--dpi {dpi:g} is out of range; printers use 150 to 1200")
     json_path = board_json_path(path)
     if not overwrite:
-        existing = [str(p) for p in (path, json_path) if p.exists()]
+        # The SVG, PNG and PDF of one board share their board.json: an identical one is no conflict.
+        existing = [str(p) for p in (path, json_path) if p.exists() and not (p == json_path and _same_board(p, spec))]
         if existing:
             raise InputError(f"{' and '.join(existing)} exist(s) already; pass --force to overwrite")
     sheet = layout_sheet(spec, paper)
@@ -59,6 +63,6 @@ def write_pattern(spec: BoardSpec, path: str | os.PathLike, *, paper: str = "A4"
         data = sheet_to_pdf(sheet)
     else:
         data = png_with_dpi(render_sheet(sheet, dpi), dpi)
-    _write_atomic(path, data)
+    write_bytes(path, data)
     save_board_json(spec, json_path)
     return path, json_path

@@ -27,6 +27,7 @@ import shutil
 from pathlib import Path
 
 from ...core.errors import InputError
+from ...core.files import atomic_path
 
 _NUMBERED = re.compile(r"^(.*?)(\d+)(\.[^.]+)$")
 
@@ -75,9 +76,8 @@ def _png_copy(path: str, folder: Path) -> str:
         ok, encoded = cv2.imencode(".png", read_image(path))
         if not ok:
             raise InputError(f"cannot write a PNG copy of {Path(path).name} for the movie clip")
-        tmp = target.with_name(target.name + ".tmp")
-        encoded.tofile(str(tmp))
-        os.replace(tmp, target)
+        with atomic_path(target) as tmp:
+            encoded.tofile(str(tmp))
     return str(target)
 
 
