@@ -16,8 +16,8 @@ def test_detect_writes_observations_and_prints_the_table(tmp_path, capsys):
     assert code == 0
     printed = capsys.readouterr().out
     assert printed.splitlines()[0].split() == ["name", "status", "points", "reason"]
-    assert "left01.jpg  detected        54  54 of 54 points" in printed
-    assert "SOURCE.md   unreadable" in printed and "12 of 13 photos usable" in printed
+    assert "left01.jpg  detected      54  54 of 54 points" in printed
+    assert "SOURCE.md" not in printed and "pattern found in 12 of 12 photo(s)" in printed
     obs = load_observations(out)
     assert [v.name for v in obs.views][:2] == ["left01.jpg", "left02.jpg"] and len(obs.views) == 12
     assert obs.board.spec == BoardSpec("chessboard", 9, 6, 0.025).to_json()

@@ -15,6 +15,7 @@ import pytest
 from test_detect_image_io import jpeg_with_orientation
 from zhang_calib.core.calibrate import calibrate
 from zhang_calib.core.patterns import BoardSpec
+from zhang_calib.core.views import DETECTED, NOT_DETECTED, UNREADABLE, WRONG_SIZE
 from zhang_calib.detect import DetectionCancelledError, NoUsablePhotosError, detect_photos
 
 LEFT = Path(__file__).parent / "data" / "opencv-left"
@@ -35,11 +36,12 @@ def left_report():
 
 
 def test_every_sample_photo_detected(left_report):
-    photos = {p.name: p for p in left_report.photos}
+    photos = {p.view_name: p for p in left_report.photos}
     jpgs = sorted(p.name for p in LEFT.glob("*.jpg"))
     assert [v.name for v in left_report.observations.views] == jpgs  # names are file names, photo order
-    assert all(photos[n].status == "detected" and photos[n].points == 54 for n in jpgs)
-    assert photos["SOURCE.md"].status == "unreadable" and "not an image" in photos["SOURCE.md"].reason
+    assert all(photos[n].status == DETECTED and photos[n].point_count == 54 for n in jpgs)
+    # The folder's SOURCE.md is not an image by its suffix: passed over, not reported as a bad photo.
+    assert sorted(photos) == jpgs and left_report.warnings == []
     assert left_report.observations.image_size == (640, 480)
 
 
@@ -89,12 +91,12 @@ def messy_folder(tmp_path_factory):
 
 def test_messy_folder_reported_and_the_rest_calibrated(messy_folder, tmp_path):
     report = detect_photos([messy_folder], SPEC, workers=1, cache_dir=tmp_path / "cache")
-    status = {p.name: (p.status, p.reason) for p in report.photos}
-    assert status["corrupt.jpg"][0] == "unreadable"
-    assert status["notes.txt"] == ("unreadable", "notes.txt is not an image OpenCV can decode (corrupt, or another format)")
-    assert status["left13 big.png"][0] == "wrong size" and "800 x 600 px, but the other photos are 640 x 480" in status["left13 big.png"][1]
-    assert status["no board.png"][0] == "not detected" and "no 9 x 6 chessboard found" in status["no board.png"][1]
-    assert status["rotated by phone.jpg"][0] == "detected"
+    status = {p.view_name: (p.status, p.reason) for p in report.photos}
+    assert status["corrupt.jpg"] == (UNREADABLE, "corrupt.jpg is not an image OpenCV can decode (corrupt, or another format)")
+    assert "notes.txt" not in status  # not an image by its suffix: passed over
+    assert status["left13 big.png"][0] == WRONG_SIZE and "800 x 600 px, but the other photos are 640 x 480" in status["left13 big.png"][1]
+    assert status["no board.png"][0] == NOT_DETECTED and "no 9 x 6 chessboard found" in status["no board.png"][1]
+    assert status["rotated by phone.jpg"][0] == DETECTED
     names = [v.name for v in report.observations.views]
     assert len(names) == 9 and "rotated by phone.jpg" in names and report.observations.image_size == (640, 480)
     # The EXIF-rotated photo gives the corners of the upright original.
@@ -116,7 +118,7 @@ def test_cache_detects_only_new_photos(tmp_path):
     for n in ("04", "05"):
         shutil.copy(LEFT / f"left{n}.jpg", folder)
     again = detect_photos([folder], SPEC, workers=1, cache_dir=tmp_path / "cache")
-    assert [p.name for p in again.photos if not p.cached] == ["left04.jpg", "left05.jpg"]
+    assert [p.view_name for p in again.photos if not p.cached] == ["left04.jpg", "left05.jpg"]
     assert np.array_equal(again.observations.views[0].image_points, first.observations.views[0].image_points)
     other = detect_photos([folder], BoardSpec("chessboard", 9, 6, "30mm"), workers=1, cache_dir=tmp_path / "cache")
     assert not any(p.cached for p in other.photos)  # other settings, other keys
@@ -128,8 +130,8 @@ def test_pool_gives_the_same_result_and_progress(tmp_path):
     alone = detect_photos([LEFT], SPEC, workers=1)
     for a, b in zip(pooled.observations.views, alone.observations.views):
         assert a.name == b.name and np.array_equal(a.image_points, b.image_points)
-    assert [c[0] for c in calls] == list(range(1, 14)) and all(c[1] == 13 for c in calls)
-    assert {c[2] for c in calls} == {p.name for p in alone.photos}
+    assert [c[0] for c in calls] == list(range(1, 13)) and all(c[1] == 12 for c in calls)
+    assert {c[2] for c in calls} == {p.view_name for p in alone.photos}
 
 
 @pytest.mark.parametrize("workers", [1, 2])
@@ -142,9 +144,9 @@ def test_cancel_stops_promptly(workers):
         if done == 2:
             stop.set()
 
-    with pytest.raises(DetectionCancelledError, match=r"cancelled after \d+ of 13 photos") as caught:
+    with pytest.raises(DetectionCancelledError, match=r"cancelled after \d+ of 12 photos") as caught:
         detect_photos([LEFT], SPEC, workers=workers, progress=progress, cancel=stop)
-    assert len(caught.value.report.photos) < 13 and max(seen) < 13
+    assert len(caught.value.report.photos) < 12 and max(seen) < 12
 
 
 def test_debug_pictures(tmp_path):
@@ -156,9 +158,11 @@ def test_debug_pictures(tmp_path):
 
 
 def test_nothing_usable_is_an_error_with_the_table(tmp_path, messy_folder):
+    no_suffix = tmp_path / "notes"  # a file given by name, whatever its suffix, is tried as a photo
+    no_suffix.write_text("shot on tuesday")
     with pytest.raises(NoUsablePhotosError, match="none of the 2 file\\(s\\) is an image") as caught:
-        detect_photos([messy_folder / "notes.txt", messy_folder / "corrupt.jpg"], SPEC, workers=1)
-    assert [p.status for p in caught.value.report.photos] == ["unreadable", "unreadable"]
+        detect_photos([messy_folder / "corrupt.jpg", no_suffix], SPEC, workers=1)
+    assert [p.status for p in caught.value.report.photos] == [UNREADABLE, UNREADABLE]
     with pytest.raises(NoUsablePhotosError, match="was found in none of the 1 readable photo"):
         detect_photos([LEFT / "left01.jpg"], BoardSpec("chessboard", 8, 6, "25mm"), workers=1)
 
@@ -170,6 +174,15 @@ def test_missing_path_is_an_input_error(tmp_path):
         detect_photos([tmp_path / "nope"], SPEC)
     with pytest.raises(InputError, match="no photos in"):
         detect_photos([tmp_path], SPEC)
+    (tmp_path / "README.md").write_text("not a photo")
+    with pytest.raises(InputError, match=r"no photos in .* \(looked for \.jpg, \.jpeg"):
+        detect_photos([tmp_path], SPEC)
+    # A file given by name that is clearly not a photo is refused by name, not called a bad photo.
+    (tmp_path / "obs.json").write_text("{}")
+    with pytest.raises(InputError, match=r"obs.json is a JSON file \(observations or a calibration: give it alone"):
+        detect_photos([LEFT / "left01.jpg", tmp_path / "obs.json"], SPEC)
+    with pytest.raises(InputError, match=r"README.md is a text file, not a photo"):
+        detect_photos([tmp_path / "README.md"], SPEC)
 
 
 @pytest.mark.parametrize("cols, rows", [(7, 6), (8, 6), (9, 4)])
@@ -180,7 +193,7 @@ def test_wrong_counts_are_refused_not_half_found(cols, rows):
         detect_photos([LEFT / "left01.jpg", LEFT / "left07.jpg", LEFT / "left12.jpg"],
                       BoardSpec("chessboard", cols, rows, "25mm"), workers=1)
     for photo in caught.value.report.photos:
-        assert photo.status == "not detected"
+        assert photo.status == NOT_DETECTED
         assert re.search(r"part of a larger chessboard|do not form a|no \d x \d chessboard found", photo.reason)
 
 
@@ -209,7 +222,7 @@ def test_a_detector_crash_is_reported_not_raised(monkeypatch):
 
     monkeypatch.setattr(photo_module, "find_chessboard", flaky)
     report = detect_photos([LEFT / "left01.jpg", LEFT / "left02.jpg", LEFT / "left03.jpg"], SPEC, workers=1)
-    status = {p.name: p for p in report.photos}
-    assert status["left02.jpg"].status == "not detected"
+    status = {p.view_name: p for p in report.photos}
+    assert status["left02.jpg"].status == NOT_DETECTED
     assert status["left02.jpg"].reason.startswith("detection failed: OpenCV(4.11.0) something.cpp:42")
     assert [v.name for v in report.observations.views] == ["left01.jpg", "left03.jpg"]

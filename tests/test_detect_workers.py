@@ -1,9 +1,9 @@
 """How many processes detection uses: one when asked, and one inside Blender by default.
 
 Inside a real Blender, `sys.executable` can be a system Python that cannot see the extension's
-OpenCV (Debian's Blender 4.3 runs /usr/bin/python3.13), so a process pool must not be started there.
+OpenCV (Debian's Blender 4.3 runs /usr/bin/python3.13), so a process pool must not be started there:
+the panel asks for one worker, and so does `blender --command zhang_calib` (blender/cli_command.py).
 """
-import sys
 from pathlib import Path
 
 import pytest
@@ -25,13 +25,24 @@ def no_pool(monkeypatch):
 
 def test_one_worker_runs_in_this_process(no_pool):
     report = detect_photos(PHOTOS, SPEC, workers=1)
-    assert [p.status for p in report.photos] == ["detected"] * 3
+    assert [p.status for p in report.photos] == ["DETECTED"] * 3
 
 
-def test_inside_blender_the_default_is_one_worker(no_pool, monkeypatch):
-    monkeypatch.setitem(sys.modules, "bpy", object())
-    report = detect_photos(PHOTOS, SPEC)
-    assert len(report.observations.views) == 3
+def test_inside_blender_the_command_line_defaults_to_one_worker(no_pool, tmp_path):
+    from zhang_calib.blender.cli_command import execute
+
+    out = tmp_path / "obs.json"
+    assert execute(["detect", *map(str, PHOTOS), "--pattern", "chessboard", "--cols", "9", "--rows", "6",
+                    "--square", "25mm", "--no-cache", "-o", str(out)]) == 0
+    assert out.is_file()
+
+
+@pytest.mark.parametrize("workers", [0, -3, 1.5, True])
+def test_a_worker_count_below_one_is_refused(workers):
+    from zhang_calib.core.errors import InputError
+
+    with pytest.raises(InputError, match=r"workers must be a whole number of processes, 1 or more, not"):
+        detect_photos(PHOTOS, SPEC, workers=workers)
 
 
 def test_blenders_detect_uses_the_user_detection_cache(tmp_path, monkeypatch):

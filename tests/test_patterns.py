@@ -10,15 +10,28 @@ from zhang_calib.core.errors import InputError
 from zhang_calib.core.patterns import BoardSpec, load_board_json, parse_length, save_board_json
 
 
-@pytest.mark.parametrize("text, metres", [("25mm", 0.025), ("2.5cm", 0.025), ("0.025", 0.025), ("0.025m", 0.025),
-                                          (" 25 mm ", 0.025), ("1in", 0.0254), (0.03, 0.03), ("1e-2", 0.01)])
+@pytest.mark.parametrize("text, metres", [("25mm", 0.025), ("2.5cm", 0.025), ("0.025m", 0.025),
+                                          (" 25 mm ", 0.025), ("1in", 0.0254), (0.03, 0.03), ("1e-2m", 0.01)])
 def test_parse_length(text, metres):
     assert parse_length(text) == pytest.approx(metres, rel=1e-12)
 
 
-@pytest.mark.parametrize("text", ["25 furlongs", "mm", "", "-3mm", "0", "abc"])
-def test_parse_length_refuses(text):
-    with pytest.raises(InputError, match="length"):
+@pytest.mark.parametrize("text, message", [
+    ("25 furlongs", r"cannot read the length '25 furlongs'; write it with a unit, like 25mm"),
+    ("mm", r"cannot read the length 'mm'"),
+    ("", r"cannot read the length ''"),
+    ("abc", r"cannot read the length 'abc'"),
+    ("-3mm", r"the length '-3mm' must be positive"),
+    ("0mm", r"the length '0mm' must be positive"),
+    ("25", r"the length '25' has no unit: say 25mm, 2.5cm, 0.025m or 1in"),
+    ("0.025", r"the length '0.025' has no unit"),
+    ("1e-12m", r"the length '1e-12m' is 0 mm; a printed pattern's squares are 0.1 mm to 10 m"),
+    ("1e9m", r"the length '1e9m' is 1000000000000 mm; a printed pattern's squares are 0.1 mm to 10 m"),
+    (1e-9, r"the length 1e-09 is 0 mm"),
+    (float("inf"), r"the length inf must be positive"),
+])
+def test_parse_length_refuses(text, message):
+    with pytest.raises(InputError, match=message):
         parse_length(text)
 
 

@@ -3,7 +3,6 @@
 The maps are stored as float32, whose spacing at s = 1 is 6e-8; times a 640-px side that is 4e-5 px,
 far inside the 0.01 px the issue asks for, so the tests hold every map to 1e-3 px.
 """
-import math
 
 import cv2
 import numpy as np

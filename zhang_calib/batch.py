@@ -2,7 +2,7 @@
 
 The same options as `python -m zhang_calib blend` (see zhang_calib/cli/blend.py). Detects, calibrates,
 builds the scene, saves the .blend, prints the summary, and exits non-zero with one clear line on
-failure (2 for a problem with the input, 1 for anything unexpected).
+failure, with the exit codes of `python -m zhang_calib` (zhang_calib/cli/entry.py).
 
 Run as a script path, so it puts the repository root on sys.path and imports `zhang_calib` as a package
 (the package's own imports are relative). Add `build-scene` as the first argument to build from a saved
@@ -24,35 +24,24 @@ def main() -> int:
     import argparse
 
     from zhang_calib.cli import blend, build_scene
-    from zhang_calib.core.errors import CalibrationError
+    from zhang_calib.cli.entry import run_command
 
     argv = _arguments()
-    parser = argparse.ArgumentParser(prog="blender -b --python zhang_calib/batch.py --")
-    if argv[:1] == ["build-scene"]:
-        sub = parser.add_subparsers(dest="command")
-        build_scene.add_parser(sub)
-    else:
-        blend.add_arguments(parser)
-        parser.set_defaults(run=blend.run)
-    try:
-        args = parser.parse_args(argv)
-    except SystemExit as stop:  # argparse already printed the usage line
-        return int(stop.code or 0)
-    try:
-        return int(args.run(args) or 0)
-    except CalibrationError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    except ModuleNotFoundError as error:
-        print(f"error: this Blender's Python lacks {error.name!r}; install the zhang_calib extension "
-              "(its zip bundles OpenCV and SciPy) and run again", file=sys.stderr)
-        return 1
-    except Exception as error:  # a real Blender would otherwise print a traceback and exit 0
-        import traceback
 
-        traceback.print_exc()
-        print(f"error: unexpected failure: {error}", file=sys.stderr)
-        return 1
+    def work() -> int:
+        parser = argparse.ArgumentParser(prog="blender -b --python zhang_calib/batch.py --")
+        if argv[:1] == ["build-scene"]:
+            sub = parser.add_subparsers(dest="command")
+            build_scene.add_parser(sub)
+        else:
+            blend.add_arguments(parser)
+            parser.set_defaults(run=blend.run)
+        args = parser.parse_args(argv)
+        return args.run(args)
+
+    # The exit codes of `python -m zhang_calib` (cli/entry.py); a real Blender would otherwise print a
+    # traceback and exit 0.
+    return run_command(work)
 
 
 if __name__ == "__main__":

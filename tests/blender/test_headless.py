@@ -26,7 +26,7 @@ def test_blend_writes_a_scene_that_reopens(addon, tmp_path, capsys):
     cameras = [o for o in collection.objects if o.type == "CAMERA"]
     assert len(cameras) == 14  # 12 photos, the animated camera and the overscan render camera
     assert "opencv-left.calibration.json" in bpy.data.texts
-    assert len(bpy.context.scene.zhang_calib.photos) == 13  # SOURCE.md is listed, as not detected
+    assert len(bpy.context.scene.zhang_calib.photos) == 12  # SOURCE.md is not a photo: passed over
     assert bpy.context.scene.render.resolution_x == 640
 
     # build-scene from the JSON, without photos: cameras and board, no clip.

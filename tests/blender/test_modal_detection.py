@@ -116,4 +116,4 @@ def test_run_detection_honours_a_cancel_event():
     run = pipeline.run_detection(paths, BoardSpec("chessboard", 9, 6, 0.025),
                                  progress=lambda done, total, name: done >= 2 and cancel.set(), cancel=cancel)
     assert run.cancelled and run.observations is None
-    assert 2 <= len(run.outcomes) < len(paths)
+    assert 2 <= len(run.photos) < len(paths)

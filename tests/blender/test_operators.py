@@ -5,6 +5,9 @@ the same objects); the user's own objects are untouched; Ctrl-Z-able operators a
 The calibrated values are checked against OpenCV's calibrateCamera on the same photos
 (tests/data/opencv-left/SOURCE.md: fx 532.784, fy 532.907, cx 342.363, cy 234.479, RMS 0.198).
 """
+import shutil
+from pathlib import Path
+
 import bpy
 import numpy as np
 import pytest
@@ -35,6 +38,7 @@ def test_detect_calibrate_build_twice_gives_one_collection(addon):
 
     assert bpy.ops.zhangcalib.detect() == {"FINISHED"}
     assert all(p.status == "DETECTED" and p.point_count == 54 for p in settings.photos)
+    assert [p.view_name for p in settings.photos] == [Path(p.filepath).name for p in settings.photos]
     assert bpy.ops.zhangcalib.calibrate() == {"FINISHED"}
     assert all(p.rms_px > 0 for p in settings.photos)
     assert bpy.ops.zhangcalib.build_scene() == {"FINISHED"}
@@ -104,6 +108,42 @@ def test_build_scene_from_the_stored_result_after_save_and_reload(addon, tmp_pat
     assert len([o for o in _our_collections("reload")[0].objects if o.type == "CAMERA"]) == 14
 
 
+def test_photos_of_one_name_in_two_folders_are_two_views(addon, tmp_path, monkeypatch):
+    """Two folders of six photos, three file names in both: twelve views, each found again by its one
+    name in the calibration, the photo list, Show Detection and the built cameras."""
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    photos = sorted(SAMPLES.glob("*.jpg"))
+    for folder, chosen, names in (("a", photos[:6], [p.name for p in photos[:6]]),
+                                  ("b", photos[6:], ["left01.jpg", "left02.jpg", "left03.jpg", "x1.jpg", "x2.jpg",
+                                                     "x3.jpg"])):
+        (tmp_path / folder).mkdir()
+        for source, name in zip(chosen, names):
+            shutil.copy(source, tmp_path / folder / name)
+    settings = bpy.context.scene.zhang_calib
+    settings.name = "two folders"
+    settings.cols, settings.rows, settings.square = 9, 6, 0.025
+    for folder in ("a", "b"):
+        assert bpy.ops.zhangcalib.add_photos(directory=str(tmp_path / folder), whole_folder=True) == {"FINISHED"}
+    assert bpy.ops.zhangcalib.detect() == {"FINISHED"}
+    names = [p.view_name for p in settings.photos]
+    assert len(set(names)) == 12 and {"a/left01.jpg", "b/left01.jpg", "left04.jpg", "x1.jpg"} <= set(names)
+    assert bpy.ops.zhangcalib.calibrate() == {"FINISHED"}
+    from zhang_calib.blender import result_store
+
+    cal, paths = result_store.load_result("two folders")
+    assert len(cal.views) == 12 and sorted(v.name for v in cal.views) == sorted(names)
+    assert all(p.rms_px > 0 for p in settings.photos)
+    assert paths["b/left01.jpg"] == str(tmp_path / "b" / "left01.jpg")
+    settings.photos_index = names.index("b/left01.jpg")
+    assert bpy.ops.zhangcalib.show_detection() == {"FINISHED"}
+    assert "two folders check: b/left01.jpg" in bpy.data.images
+    assert bpy.ops.zhangcalib.build_scene() == {"FINISHED"}
+    cameras = {o["zhang_calib_view"]: o.name for o in _our_collections("two folders")[0].objects
+               if "zhang_calib_view" in o}
+    assert set(cameras) == set(names)
+    assert cameras["a/left01.jpg"] == "a/left01" and cameras["b/left01.jpg"] == "b/left01" and cameras["x1.jpg"] == "x1"
+
+
 def test_operators_refuse_bad_input_with_a_sentence(addon, tmp_path):
     settings = bpy.context.scene.zhang_calib
     settings.name = "bad"
@@ -117,7 +157,7 @@ def test_operators_refuse_bad_input_with_a_sentence(addon, tmp_path):
     settings.cols, settings.rows = 11, 8  # the photos show 9 x 6
     with pytest.raises(RuntimeError, match="found in none"):
         bpy.ops.zhangcalib.detect()
-    assert all(p.status == "FAILED" and p.message for p in settings.photos)
+    assert all(p.status == "NOT_DETECTED" and p.message for p in settings.photos)
 
 
 def test_scene_operators_are_undoable(addon):

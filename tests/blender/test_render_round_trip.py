@@ -11,11 +11,11 @@ from __future__ import annotations
 import math
 
 import bpy
-import numpy as np
 import pytest
 from mathutils import Euler, Matrix, Vector
 
 from zhang_calib.blender.pipeline import run_calibration, run_detection
+from zhang_calib.core.options import CalibrationOptions
 from zhang_calib.blender.scene.board_plane import build_board
 from zhang_calib.blender.scene.build import build_scene
 from zhang_calib.core.patterns import BoardSpec
@@ -88,13 +88,13 @@ def renders(tmp_path_factory):
 def test_rebuilt_cameras_match_the_rendered_ones(renders):
     folder, truths = renders
     run = run_detection([str(folder)], SPEC)
-    assert run.observations is not None and len(run.observations.views) == len(VIEWS), run.failures
-    cal = run_calibration(run.observations, {"model": "none"})
+    assert run.observations is not None and len(run.observations.views) == len(VIEWS), run.failures()
+    cal = run_calibration(run.observations, CalibrationOptions(model="none"))
     print("K", cal.K.round(3).tolist(), cal.distortion, cal.rms_px, cal.std)
     assert cal.rms_px < 0.25  # clean renders: detection noise only
 
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    report = build_scene(bpy.context.scene, "rebuilt", cal, run.photos, sensor_mm=36.0, fit="AUTO")
+    report = build_scene(bpy.context.scene, "rebuilt", cal, run.detected_paths(), sensor_mm=36.0, fit="AUTO")
     worst = {"lens_rel": 0.0, "shift": 0.0, "position_mm": 0.0, "rotation_deg": 0.0}
     for obj in report.cameras:
         matrix, lens, shift_x, shift_y = truths[obj["zhang_calib_view"]]

@@ -13,7 +13,6 @@ out/stmap-compositor-<version>.json as well as asserted.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import bpy

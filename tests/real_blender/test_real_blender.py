@@ -6,7 +6,6 @@ or OpenCV: whatever the add-on imports must come from the wheels inside the zip.
 from __future__ import annotations
 
 import json
-import os
 import shutil
 from pathlib import Path
 

@@ -4,8 +4,6 @@ Calibration of a few dozen photos takes well under a second, so it runs on the m
 """
 from __future__ import annotations
 
-import os
-
 from bpy.types import Operator
 
 from ..core.errors import CalibrationError
@@ -16,16 +14,10 @@ from .polls import scene_idle
 def included_observations(settings):
     """The stored detections limited to the photos ticked now, and {view name: path} for them."""
     obs, _failures, photos = result_store.load_observations(settings.name)
-    wanted = {os.path.basename(settings_bridge.photo_path(p)) for p in settings.photos if p.include}
+    wanted = settings_bridge.included_view_names(settings)
     obs.views = [v for v in obs.views if v.name in wanted]
     return obs, {name: path for name, path in photos.items() if name in wanted}
 
-
-def record_calibration(settings, cal) -> None:
-    """Per-view RMS into the photo list (the panel's table)."""
-    rms = {v.name: v.rms_px for v in cal.views}
-    for photo in settings.photos:
-        photo.rms_px = float(rms.get(os.path.basename(settings_bridge.photo_path(photo)), -1.0))
 
 
 class ZHANGCALIB_OT_calibrate(Operator):
@@ -48,7 +40,7 @@ class ZHANGCALIB_OT_calibrate(Operator):
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         result_store.store_result(settings.name, cal, photos)
-        record_calibration(settings, cal)
+        settings_bridge.record_calibration(settings, cal)
         for warning in cal.warnings:
             self.report({"WARNING"}, warning)
         self.report({"INFO"}, f"RMS {cal.rms_px:.4f} px over {len(cal.views)} photos; "

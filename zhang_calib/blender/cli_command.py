@@ -16,18 +16,11 @@ _handle = None
 
 
 def execute(argv: list[str]) -> int:
-    """Run the CLI on `argv` (the words after `--command zhang_calib`); return its exit status.
-
-    argparse ends `--help` and usage errors with SystemExit; Blender wants an int back, not an
-    exception, so that is turned into its status here.
-    """
+    """Run the CLI on `argv` (the words after `--command zhang_calib`); return its exit status, with the
+    same exit codes as `python -m zhang_calib` (cli/entry.py)."""
     from ..cli import main
 
-    try:
-        return int(main(list(argv)) or 0)
-    except SystemExit as stop:
-        code = stop.code
-        return code if isinstance(code, int) else (0 if code is None else 1)
+    return main(list(argv), inside_blender=True)
 
 
 def register_extra() -> None:

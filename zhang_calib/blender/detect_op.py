@@ -7,7 +7,6 @@ same work synchronously. The worker only computes; Blender data is written on th
 """
 from __future__ import annotations
 
-import os
 import queue
 import threading
 
@@ -20,20 +19,13 @@ from . import pipeline, result_store, settings_bridge
 from .polls import scene_idle
 
 
-def record_detection(settings, photos, run: pipeline.DetectionRun) -> str:
-    """Write a run's outcomes into the photo list and store the observations; returns a summary."""
-    by_path = {os.path.normpath(o.path): o for o in run.outcomes}
-    for photo in photos:
-        outcome = by_path.get(settings_bridge.photo_path(photo))
-        if outcome is None:
-            continue
-        photo.status = "DETECTED" if outcome.point_count else "FAILED"
-        photo.point_count = outcome.point_count
-        photo.message = outcome.reason
-        photo.rms_px = -1.0
-    if run.observations is not None:
-        result_store.store_observations(settings.name, run.observations, run.failures, run.photos)
-    return run.summary()
+def record_detection(settings, photos, report) -> str:
+    """Write a DetectionReport's records into the photo rows and store the observations; returns a summary."""
+    settings_bridge.record_photos(photos, report.photos)
+    if report.observations is not None:
+        result_store.store_observations(settings.name, report.observations, report.failures(),
+                                        report.detected_paths())
+    return report.summary()
 
 
 def _prepare(context):

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import os
 
-import bpy
 from bpy.props import StringProperty
 from bpy.types import Operator, Panel
 from bpy_extras.io_utils import ExportHelper, ImportHelper
@@ -16,7 +15,6 @@ from bpy_extras.io_utils import ExportHelper, ImportHelper
 from ..core.errors import CalibrationError, InputError
 from ..core.stmap import build_stmap
 from . import result_store
-from .deliver_properties import EXPORT_ITEMS
 from .stmap_nodes import build_stmap_compositor, save_exr
 
 _SUFFIX = {"opencv-yaml": ".yaml", "opencv-json": ".json", "json": ".json", "text": ".txt"}

@@ -15,6 +15,7 @@ import bpy
 from ..core.blender_camera import camera_from_intrinsics
 from ..core.errors import InputError
 from ..core.files import read_json
+from ..core.options import CalibrationOptions
 from ..core.patterns import BoardSpec
 from ..core.types import Calibration
 from ..exchange.summary import summary_text
@@ -55,27 +56,18 @@ def save_blend(path: str) -> None:
     bpy.ops.wm.save_as_mainfile(filepath=path, check_existing=False)
 
 
-def _fill_settings(scene, name: str, spec: BoardSpec, options: dict, sensor_mm: float, fit: str,
-                   run: pipeline.DetectionRun | None, cal: Calibration | None) -> None:
+def _fill_settings(scene, name: str, spec: BoardSpec, options: CalibrationOptions, sensor_mm: float, fit: str,
+                   report, cal: Calibration) -> None:
+    """The panel shows what the run did: its pattern, options, photos and their per-view RMS."""
     settings = scene.zhang_calib
     settings.name = name
     settings_bridge.apply_board_spec(settings, spec)
-    for key in ("model", "free_skew", "fix_aspect", "fix_principal_point"):
-        setattr(settings, key, options.get(key, getattr(settings, key)))
-    settings.fixed = ", ".join(f"{k}={v:g}" for k, v in (options.get("fixed") or {}).items())
-    settings.robust = options.get("robust") or "NONE"
-    settings.outlier_sigma = options.get("outlier_sigma") or 0.0
+    settings_bridge.apply_calibration_options(settings, options)
     settings.sensor_width, settings.sensor_fit = sensor_mm, fit
-    if run is not None:
-        settings.photos.clear()
-        rms = {v.name: v.rms_px for v in cal.views} if cal else {}
-        for outcome in run.outcomes:
-            photo = settings.photos.add()
-            photo.filepath = outcome.path
-            photo.status = "DETECTED" if outcome.point_count else "FAILED"
-            photo.point_count = outcome.point_count
-            photo.message = outcome.reason
-            photo.rms_px = float(rms.get(outcome.name, -1.0))
+    settings.photos.clear()
+    settings_bridge.add_photos(settings, [os.path.abspath(r.path) for r in report.photos])
+    settings_bridge.record_photos(settings.photos, report.photos)
+    settings_bridge.record_calibration(settings, cal)
 
 
 def summary_lines(cal: Calibration, report: BuildReport, sensor_mm: float, fit: str) -> list[str]:
@@ -93,7 +85,7 @@ def summary_lines(cal: Calibration, report: BuildReport, sensor_mm: float, fit: 
     return lines + [f"warning: {w}" for w in report.warnings]  # the calibration's are in the summary
 
 
-def blend_from_photos(paths: list[str], spec: BoardSpec, options: dict, out: str, name: str | None = None,
+def blend_from_photos(paths: list[str], spec: BoardSpec, options: CalibrationOptions, out: str, name: str | None = None,
                       sensor_mm: float = 36.0, fit: str = "AUTO", json_out: str | None = None,
                       echo: Callable[[str], None] = print) -> Calibration:
     """Photos to a saved .blend. Raises CalibrationError (with a sentence) on any failure."""
@@ -112,21 +104,22 @@ def _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, 
     def progress(done, total, photo):
         echo(f"detected {done}/{total}: {photo}")
 
-    run = pipeline.run_detection(paths, spec, progress=progress)
-    for warning in run.warnings:
+    detection = pipeline.run_detection(paths, spec, progress=progress)
+    for warning in detection.warnings:
         echo(f"warning: {warning}")
-    for photo, reason in run.failures.items():
+    for photo, reason in detection.failures().items():
         echo(f"not used: {photo}: {reason}")
-    if run.observations is None:
-        raise InputError(run.summary())
-    result_store.store_observations(name, run.observations, run.failures, run.photos)
-    cal = pipeline.run_calibration(run.observations, options)
+    if detection.observations is None:
+        raise InputError(detection.summary())
+    photos = detection.detected_paths()
+    result_store.store_observations(name, detection.observations, detection.failures(), photos)
+    cal = pipeline.run_calibration(detection.observations, options)
     if json_out:
         from ..core.io import save_calibration
 
         save_calibration(cal, json_out)
-    report = build_scene(scene, name, cal, run.photos, sensor_mm, fit)
-    _fill_settings(scene, name, spec, options, sensor_mm, fit, run, cal)
+    report = build_scene(scene, name, cal, photos, sensor_mm, fit)
+    _fill_settings(scene, name, spec, options, sensor_mm, fit, detection, cal)
     save_blend(out)
     for line in summary_lines(cal, report, sensor_mm, fit):
         echo(line)

@@ -6,7 +6,6 @@ read as displayed (its EXIF orientation applied), the picture detection measured
 """
 from __future__ import annotations
 
-import os
 
 import bpy
 import numpy as np
@@ -111,12 +110,14 @@ class ZHANGCALIB_OT_show_detection(Operator):
         settings = context.scene.zhang_calib
         photo = settings.photos[settings.photos_index]
         path = settings_bridge.photo_path(photo)
-        view_name = os.path.basename(path)
+        view_name = photo.view_name
         try:
+            if not view_name:
+                raise InputError(f"{bpy.path.basename(path)}: not detected yet; press Detect")
             obs, failures, _ = result_store.load_observations(settings.name)
             view = next((v for v in obs.views if v.name == view_name), None)
             if view is None:
-                raise InputError(f"{view_name}: {failures.get(view_name, 'not detected yet; press Detect')}")
+                raise InputError(f"{view_name}: {failures.get(view_name) or photo.message or 'not detected'}")
             reprojected = None
             if result_store.has_result(settings.name):
                 cal, _ = result_store.load_result(settings.name)

@@ -8,18 +8,24 @@ from bpy.types import Panel, UIList
 
 from ..core.blender_camera import camera_from_intrinsics
 from ..core.errors import CalibrationError
+from ..core.views import DETECTED, STATUS_LABELS
 from . import result_store
+from .properties import NOT_YET
 from .photo_ops import worst_threshold
 
 _cache: dict = {"key": None, "value": None}
 
 
 def stored_result(name: str):
-    """The stored calibration for the panel, parsed once per change of the text (draw runs often)."""
+    """The stored calibration for the panel, parsed again only when the text changes (draw runs often).
+
+    Keyed on the whole text, so any edit, by Calibrate or by hand, is seen.
+    """
     text = bpy.data.texts.get(result_store.result_text_name(name))
     if text is None:
         return None
-    key = (name, text.name, len(text.as_string()), hash(text.as_string()[:4096]))
+    content = text.as_string()
+    key = (name, text.as_pointer(), hash(content))
     if _cache["key"] != key:
         try:
             _cache["value"] = result_store.load_result(name)[0]
@@ -35,22 +41,22 @@ class ZHANGCALIB_UL_photos(UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
         row = layout.row(align=True)
         row.prop(item, "include", text="")
-        name = bpy.path.basename(item.filepath)
+        name = item.view_name or bpy.path.basename(item.filepath)
         row = row.split(factor=0.55, align=True)  # the name gets the room; the status is short
         limit = worst_threshold(data.photos)
         if item.rms_px >= 0:
             flagged = limit is not None and item.rms_px > limit
             row.label(text=name, icon="ERROR" if flagged else "CHECKMARK")
             row.label(text=f"{item.rms_px:.3f} px")
-        elif item.status == "DETECTED":
+        elif item.status == DETECTED:
             row.label(text=name, icon="CHECKMARK")
             row.label(text=f"{item.point_count} pts")
-        elif item.status == "FAILED":
-            row.label(text=name, icon="CANCEL")
-            row.label(text=item.message[:40] or "not detected")
-        else:
+        elif item.status == NOT_YET:
             row.label(text=name, icon="IMAGE_DATA")
             row.label(text="")
+        else:
+            row.label(text=name, icon="CANCEL")
+            row.label(text=item.message[:40] or STATUS_LABELS[item.status])
 
 
 class _SidebarPanel:

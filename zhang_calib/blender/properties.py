@@ -16,7 +16,9 @@ from bpy.props import (
     StringProperty,
 )
 
+from ..core.options import DEFAULT_OUTLIER_SIGMA, DEFAULTS
 from ..core.patterns import ARUCO_DICTIONARIES, DEFAULT_DICTIONARY
+from ..core.views import STATUS_LABELS
 
 PATTERN_ITEMS = [
     ("chessboard", "Chessboard", "Chessboard; counts are inner corners (OpenCV's patternSize)"),
@@ -45,10 +47,10 @@ FIT_ITEMS = [
     ("VERTICAL", "Vertical", "The sensor size applies to the photo's height"),
 ]
 
-STATUS_ITEMS = [
-    ("NEW", "Not detected yet", ""),
-    ("DETECTED", "Detected", ""),
-    ("FAILED", "Not detected", ""),
+#: Not looked at yet, then core's detection statuses (core/views.py), with their labels.
+NOT_YET = "NEW"
+STATUS_ITEMS = [(NOT_YET, "Not detected yet", "")] + [
+    (status, label.capitalize(), "") for status, label in STATUS_LABELS.items()
 ]
 
 DICTIONARY_ITEMS = [(name, name, f"{count} markers") for name, count in ARUCO_DICTIONARIES.items()]
@@ -58,8 +60,10 @@ class ZHANGCALIB_PG_photo(bpy.types.PropertyGroup):
     """One photo of the pattern, its detection status and, once calibrated, its RMS."""
 
     filepath: StringProperty(name="File", subtype="FILE_PATH")
+    view_name: StringProperty(name="View", description="The view's name in the detections and the calibration, "
+                              "set by Detect (core/views.py)")
     include: BoolProperty(name="Use", default=True, description="Use this photo in the calibration")
-    status: EnumProperty(name="Status", items=STATUS_ITEMS, default="NEW")
+    status: EnumProperty(name="Status", items=STATUS_ITEMS, default=NOT_YET)
     message: StringProperty(name="Message", description="Why detection failed, or a note")
     point_count: IntProperty(name="Points", default=0)
     rms_px: FloatProperty(name="RMS (px)", default=-1.0, description="Per-view RMS after calibration; -1 if none")
@@ -86,18 +90,19 @@ class ZHANGCALIB_PG_settings(bpy.types.PropertyGroup):
     legacy: BoolProperty(name="Legacy layout", default=False,
                          description="OpenCV's pre-4.6 ChArUco layout (boards with an even number of rows)")
 
-    model: EnumProperty(name="Distortion", items=MODEL_ITEMS, default="brown")
-    free_skew: BoolProperty(name="Free skew", default=False,
+    model: EnumProperty(name="Distortion", items=MODEL_ITEMS, default=DEFAULTS.model)
+    free_skew: BoolProperty(name="Free skew", default=DEFAULTS.free_skew,
                             description="Estimate skew too. Blender cameras cannot show skew: it is reported, not built")
-    fix_aspect: BoolProperty(name="Fix aspect", default=False, description="Force fx = fy")
-    fix_principal_point: BoolProperty(name="Fix principal point", default=False,
+    fix_aspect: BoolProperty(name="Fix aspect", default=DEFAULTS.fix_aspect, description="Force fx = fy")
+    fix_principal_point: BoolProperty(name="Fix principal point", default=DEFAULTS.fix_principal_point,
                                       description="Keep the principal point at the image centre")
     fixed: StringProperty(name="Fix", default="",
                           description="Hold parameters at values, e.g. k3=0, p1=0 (any of fx fy cx cy skew and the "
                           "model's coefficients)")
     robust: EnumProperty(name="Robust", items=ROBUST_ITEMS, default="NONE")
     outlier_sigma: FloatProperty(name="Outlier sigma", default=0.0, min=0.0,
-                                 description="Drop points beyond this many standard deviations (0 = keep all)")
+                                 description="Drop points beyond this many standard deviations (0 = the default: "
+                                 f"{DEFAULT_OUTLIER_SIGMA:g} with a robust loss, none without)")
 
     sensor_width: FloatProperty(name="Sensor width", default=36.0, min=0.1, unit="CAMERA", precision=2,
                                 description="Sensor size in mm along the fitted side; the focal length in mm follows from it")

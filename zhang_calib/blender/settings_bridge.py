@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import os
 
-from ..core.calibrate import parse_fixed
+from ..core.options import CalibrationOptions, parse_fixed
 from ..core.errors import InputError
 from ..core.patterns import BoardSpec
 
@@ -20,15 +20,24 @@ def _metres(value: float) -> float:
 
 
 def board_spec(settings) -> BoardSpec:
-    """The BoardSpec the panel describes (InputError with a sentence when it is not a valid pattern)."""
-    square = _metres(settings.square)
-    marker = _metres(settings.marker) if settings.marker > 0 else None
-    if settings.pattern == "charuco":
-        return BoardSpec("charuco", settings.cols, settings.rows, square, marker,
-                         settings.dictionary, settings.legacy)
-    if settings.pattern == "chessboard":
-        marker = None
-    return BoardSpec(settings.pattern, settings.cols, settings.rows, square, marker)
+    """The BoardSpec the panel describes (InputError with a sentence when it is not a valid pattern).
+
+    The panel holds every setting at once; only those of the chosen pattern are passed on (a chessboard
+    has no marker), and a marker of 0 means none given.
+    """
+    kind = settings.pattern
+    counts = ("squares_x", "squares_y") if kind == "charuco" else ("cols", "rows")
+    fields = {counts[0]: settings.cols, counts[1]: settings.rows, "square": _metres(settings.square)}
+    if kind != "chessboard" and settings.marker > 0:
+        fields["marker"] = _metres(settings.marker)
+    if kind == "charuco":
+        fields.update(dictionary=settings.dictionary, legacy=settings.legacy)
+    return BoardSpec.from_fields(kind, fields, PANEL_NAMES)
+
+
+#: Board settings as the panel labels them, for messages.
+PANEL_NAMES = {"cols": "Columns", "rows": "Rows", "squares_x": "Columns", "squares_y": "Rows", "square": "Square",
+               "marker": "Marker"}
 
 
 def apply_board_spec(settings, spec: BoardSpec) -> None:
@@ -42,17 +51,34 @@ def apply_board_spec(settings, spec: BoardSpec) -> None:
     settings.legacy = bool(spec.legacy)
 
 
-def calibration_options(settings) -> dict:
-    """Keyword arguments for core.calibrate.CalibrationOptions."""
-    return {
-        "model": settings.model,
-        "free_skew": bool(settings.free_skew),
-        "fix_aspect": bool(settings.fix_aspect),
-        "fix_principal_point": bool(settings.fix_principal_point),
-        "fixed": parse_fixed(settings.fixed),
-        "robust": None if settings.robust == "NONE" else settings.robust,
-        "outlier_sigma": settings.outlier_sigma if settings.outlier_sigma > 0 else None,
-    }
+#: What the panel shows for "no robust loss" (core's None); an outlier threshold of 0 is core's None too.
+NO_ROBUST_LOSS = "NONE"
+
+
+def calibration_options(settings) -> CalibrationOptions:
+    """The CalibrationOptions the panel describes (checked): the panel's only options path."""
+    options = CalibrationOptions(
+        model=settings.model,
+        free_skew=bool(settings.free_skew),
+        fix_aspect=bool(settings.fix_aspect),
+        fix_principal_point=bool(settings.fix_principal_point),
+        fixed=parse_fixed(settings.fixed),
+        robust=None if settings.robust == NO_ROBUST_LOSS else settings.robust,
+        outlier_sigma=float(settings.outlier_sigma) if settings.outlier_sigma > 0 else None,
+    )
+    options.check()
+    return options
+
+
+def apply_calibration_options(settings, options: CalibrationOptions) -> None:
+    """Show CalibrationOptions in the panel: the inverse of `calibration_options`."""
+    settings.model = options.model
+    settings.free_skew = options.free_skew
+    settings.fix_aspect = options.fix_aspect
+    settings.fix_principal_point = options.fix_principal_point
+    settings.fixed = ", ".join(f"{k}={v:g}" for k, v in options.fixed.items())
+    settings.robust = options.robust or NO_ROBUST_LOSS
+    settings.outlier_sigma = options.outlier_sigma or 0.0
 
 
 def photo_path(photo) -> str:
@@ -78,6 +104,33 @@ def photos_in_folder(folder: str) -> list[str]:
     if not names:
         raise InputError(f"{folder} holds no photos ({', '.join(PHOTO_EXTENSIONS)})")
     return [os.path.join(folder, n) for n in names]
+
+
+def record_photos(rows, records) -> None:
+    """Each detected PhotoRecord into its photo row (matched by path): status, points, reason and the
+    view name every later step looks the photo up by. A new detection clears the row's old RMS."""
+    by_path = {os.path.normpath(os.path.abspath(r.path)): r for r in records}
+    for row in rows:
+        record = by_path.get(photo_path(row))
+        if record is None:
+            continue
+        row.view_name = record.view_name
+        row.status = record.status
+        row.point_count = record.point_count
+        row.message = "" if record.detected else record.reason
+        row.rms_px = -1.0
+
+
+def record_calibration(settings, cal) -> None:
+    """Each view's RMS into its photo row (the panel's table); -1 for rows the calibration did not use."""
+    rms = {v.name: v.rms_px for v in cal.views}
+    for photo in settings.photos:
+        photo.rms_px = float(rms.get(photo.view_name, -1.0)) if photo.view_name else -1.0
+
+
+def included_view_names(settings) -> set[str]:
+    """The view names of the ticked photos that have been detected."""
+    return {p.view_name for p in settings.photos if p.include and p.view_name}
 
 
 def add_photos(settings, paths) -> int:

@@ -3,9 +3,8 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import sys
 
-from ..core.errors import CalibrationError
+from .entry import run_command
 
 #: command name -> module in this package. Each module defines add_parser(subparsers) and run(args).
 COMMANDS = {
@@ -32,13 +31,18 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    try:
-        return int(args.run(args) or 0)
-    except CalibrationError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("cancelled", file=sys.stderr)
-        return 130
+def main(argv: list[str] | None = None, *, inside_blender: bool = False) -> int:
+    """Parse `argv` (default: sys.argv[1:]) and run the command; returns the exit code (cli/entry.py).
+
+    Args:
+        inside_blender: run by `blender --command zhang_calib`: detection then defaults to one
+            worker, because Blender's sys.executable may be a Python that cannot see the extension's
+            OpenCV, so a process pool must not be started there.
+    """
+    def work() -> int:
+        args = build_parser().parse_args(argv)
+        if inside_blender and getattr(args, "workers", 0) is None:
+            args.workers = 1
+        return args.run(args)
+
+    return run_command(work)

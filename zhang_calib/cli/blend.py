@@ -7,7 +7,6 @@ Inside a real Blender the same command line is `blender -b --python zhang_calib/
 from __future__ import annotations
 
 import argparse
-from dataclasses import asdict
 
 from ..core.errors import InputError
 from .calibrate import add_calibration_arguments, options_from_args
@@ -57,6 +56,6 @@ def run(args: argparse.Namespace) -> int:
     import_bpy()
     from ..blender.headless import blend_from_photos
 
-    blend_from_photos(args.photos, spec, asdict(options_from_args(args)), args.out, args.name, args.sensor_width,
+    blend_from_photos(args.photos, spec, options_from_args(args), args.out, args.name, args.sensor_width,
                       args.fit, args.json)
     return 0

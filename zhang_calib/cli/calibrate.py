@@ -4,9 +4,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..core.calibrate import ROBUST_LOSSES, CalibrationOptions, calibrate, parse_fixed
+from ..core.calibrate import calibrate
 from ..core.distortion import MODELS
 from ..core.io import OBSERVATIONS_FORMAT, load_observations, save_calibration, save_observations
+from ..core.options import DEFAULT_OUTLIER_SIGMA, DEFAULTS, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from .detect import add_detection_arguments, detect_from_args
 from .pattern_options import add_pattern_arguments
 
@@ -31,7 +32,8 @@ def add_parser(sub) -> None:
 def add_calibration_arguments(p: argparse.ArgumentParser) -> None:
     """The model options, shared by every command that calibrates (calibrate, blend, Blender batch)."""
     g = p.add_argument_group("model")
-    g.add_argument("--model", default="brown", choices=list(MODELS), help="distortion model (default: brown)")
+    g.add_argument("--model", default=DEFAULTS.model, choices=list(MODELS),
+                   help=f"distortion model (default: {DEFAULTS.model})")
     g.add_argument("--free-skew", action="store_true", help="estimate the skew (Blender cannot show it)")
     g.add_argument("--fix-aspect", action="store_true", help="hold fx = fy")
     g.add_argument("--fix-principal-point", action="store_true", help="hold (cx, cy) at the image centre")
@@ -43,21 +45,23 @@ def add_calibration_arguments(p: argparse.ArgumentParser) -> None:
         "--robust", nargs="?", const="huber", choices=ROBUST_LOSSES,
         help="robust loss (default huber) and outlier rejection at --outlier-sigma",
     )
-    g.add_argument("--outlier-sigma", type=float, help="drop points beyond this many sigma (default 4 with --robust)")
+    g.add_argument("--outlier-sigma", type=float,
+                   help=f"drop points beyond this many sigma (default {DEFAULT_OUTLIER_SIGMA:g} with --robust)")
 
 
 def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
-    fixed = parse_fixed(args.fix)
-    outlier_sigma = args.outlier_sigma if args.outlier_sigma is not None else (4.0 if args.robust else None)
-    return CalibrationOptions(
+    """The CalibrationOptions the model options describe (checked), the only options path of the CLI."""
+    options = CalibrationOptions(
         model=args.model,
         free_skew=args.free_skew,
         fix_aspect=args.fix_aspect,
         fix_principal_point=args.fix_principal_point,
-        fixed=fixed,
+        fixed=parse_fixed(args.fix),
         robust=args.robust,
-        outlier_sigma=outlier_sigma,
+        outlier_sigma=args.outlier_sigma,
     )
+    options.check()
+    return options
 
 
 def observations_from_inputs(args: argparse.Namespace):

@@ -23,6 +23,7 @@ _OPTION_NAMES = {
     "square": "--square",
     "marker": "--marker",
     "dictionary": "--dictionary",
+    "legacy": "--legacy",
 }
 
 
@@ -51,7 +52,7 @@ def add_pattern_arguments(parser: argparse.ArgumentParser, *, type_positional: b
 
 
 def _given(args: argparse.Namespace) -> dict:
-    return {k: getattr(args, k, None) for k in (*_OPTION_NAMES, "legacy") if getattr(args, k, None) is not None}
+    return {k: getattr(args, k, None) for k in _OPTION_NAMES if getattr(args, k, None) is not None}
 
 
 def spec_from_args(args: argparse.Namespace, *, default_square: float | None = None) -> BoardSpec:
@@ -71,26 +72,9 @@ def spec_from_args(args: argparse.Namespace, *, default_square: float | None = N
     kind = getattr(args, "pattern", None)
     if kind is None:
         raise InputError("say which pattern: --pattern chessboard|charuco|circles|acircles, or --board board.json")
-    if kind == "charuco":
-        wrong = [_OPTION_NAMES[k] for k in ("cols", "rows") if k in given]
-        needed = ["squares_x", "squares_y", "square", "marker"]
-    else:
-        wrong = [_OPTION_NAMES[k] for k in ("squares_x", "squares_y", "dictionary") if k in given]
-        wrong += ["--legacy"] if "legacy" in given else []
-        wrong += ["--marker"] if kind == "chessboard" and "marker" in given else []
-        needed = ["cols", "rows", "square"]
-    if wrong:
-        hint = "--squares-x/--squares-y" if kind == "charuco" else "--cols/--rows"
-        raise InputError(f"{' '.join(wrong)} do(es) not apply to a {kind} pattern; it takes {hint}")
     if "square" not in given and default_square is not None:
         given["square"] = default_square
-    missing = [_OPTION_NAMES[k] for k in needed if k not in given]
-    if missing:
-        raise InputError(f"a {kind} pattern needs {', '.join(missing)}")
-    if kind == "charuco":
-        return BoardSpec(kind, given["squares_x"], given["squares_y"], given["square"], given["marker"],
-                         given.get("dictionary"), bool(given.get("legacy", False)))
-    return BoardSpec(kind, given["cols"], given["rows"], given["square"], given.get("marker"))
+    return BoardSpec.from_fields(kind, given, _OPTION_NAMES)
 
 
 def _check_agrees(spec: BoardSpec, given: dict, where: str, kind: str | None) -> None:

@@ -45,28 +45,40 @@ ARUCO_DICTIONARIES = {
     "DICT_ARUCO_MIP_36h12": 250,
 }
 DEFAULT_DICTIONARY = "DICT_5X5_100"
+#: Every setting a board can have (board.json's keys, the command line's options without the dashes).
+BOARD_SETTINGS = frozenset({"cols", "rows", "squares_x", "squares_y", "square", "marker", "dictionary", "legacy"})
 
-_UNITS = {"": 1.0, "m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
-_LENGTH = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(mm|cm|m|in)?\s*$")
+_UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
+_LENGTH = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(mm|cm|m|in)?\s*$")
+#: The lengths a printed pattern's square or marker can have, metres: a tenth of a millimetre (a
+#: microscope target) to 10 m (a stage backdrop). Outside, the number is a typo or a unit mix-up.
+SMALLEST_LENGTH, LARGEST_LENGTH = 1e-4, 10.0
 
 
 def parse_length(text: str | float | int) -> float:
-    """A length as users write it, in metres: ``"25mm"``, ``"2.5cm"``, ``"0.025"`` (metres), ``"1in"``.
+    """A length as users write it, in metres: ``"25mm"``, ``"2.5cm"``, ``"0.025m"``, ``"1in"``.
 
+    Text must say its unit: ``"25"`` could be millimetres or metres, so it is refused. A number (from
+    a board.json or the Blender panel) is metres.
     Raises:
-        InputError: not a positive length in a known unit.
+        InputError: no unit, an unknown unit, or a length no printed pattern has.
     """
     if isinstance(text, (int, float)) and not isinstance(text, bool):
         value = float(text)
     else:
         match = _LENGTH.match(str(text))
         if not match:
-            raise InputError(
-                f"cannot read the length {text!r}; write it like 25mm, 2.5cm or 0.025 (metres)"
-            )
-        value = float(match.group(1)) * _UNITS[match.group(2) or ""]
+            raise InputError(f"cannot read the length {text!r}; write it with a unit, like 25mm, 2.5cm or 0.025m")
+        if match.group(2) is None:
+            raise InputError(f"the length {text!r} has no unit: say 25mm, 2.5cm, 0.025m or 1in")
+        value = float(match.group(1)) * _UNITS[match.group(2)]
     if not math.isfinite(value) or value <= 0:
         raise InputError(f"the length {text!r} must be positive")
+    if not SMALLEST_LENGTH <= value <= LARGEST_LENGTH:
+        raise InputError(
+            f"the length {text!r} is {format_length(value)}; a printed pattern's squares are "
+            f"{format_length(SMALLEST_LENGTH)} to {LARGEST_LENGTH:g} m: check the number and its unit"
+        )
     return value
 
 
@@ -244,6 +256,46 @@ class BoardSpec:
         return out
 
     @classmethod
+    def from_fields(cls, kind: str | None, fields: dict[str, Any], names: dict[str, str] | None = None) -> "BoardSpec":
+        """The one builder: a spec from settings named as board.json and the command line name them.
+
+        Args:
+            kind: the pattern type.
+            fields: {setting: value} of the settings given: ``cols``/``rows`` (``squares_x``/``squares_y``
+                for charuco), ``square``, ``marker``, ``dictionary``, ``legacy``. Lengths are numbers
+                (metres) or text with a unit.
+            names: how to call each setting in messages (e.g. {"cols": "--cols"}); default its own name.
+        Raises:
+            InputError: an unknown type, a setting of another pattern type, a missing one, or values that
+                make no pattern.
+        """
+        names = names or {}
+
+        def called(key):
+            return names.get(key, key)
+
+        if kind not in PATTERN_TYPES:
+            raise InputError(f"type must be one of {', '.join(PATTERN_TYPES)}, not {kind!r}")
+        counts = ("squares_x", "squares_y") if kind == "charuco" else ("cols", "rows")
+        applies = set(counts) | {"square", "marker", "dictionary", "legacy"}
+        if kind != "charuco":
+            applies -= {"dictionary", "legacy"} | ({"marker"} if kind == "chessboard" else set())
+        unknown = sorted(set(fields) - BOARD_SETTINGS)
+        if unknown:
+            raise InputError(f"unknown setting(s) {', '.join(unknown)} for a {kind} board")
+        wrong = [called(k) for k in fields if k not in applies]
+        if wrong:
+            other = {"squares_x", "squares_y", "cols", "rows"} & set(fields) - set(counts)
+            hint = f"; it takes {called(counts[0])}/{called(counts[1])}" if other else ""
+            raise InputError(f"{' '.join(wrong)} do(es) not apply to a {kind} pattern{hint}")
+        needed = list(counts) + ["square"] + (["marker"] if kind == "charuco" else [])
+        missing = [called(k) for k in needed if fields.get(k) is None]
+        if missing:
+            raise InputError(f"a {kind} pattern needs {', '.join(missing)}")
+        return cls(kind, fields[counts[0]], fields[counts[1]], fields["square"], fields.get("marker"),
+                   fields.get("dictionary"), bool(fields.get("legacy", False)))
+
+    @classmethod
     def from_json(cls, data: Any, where: str = "board") -> "BoardSpec":
         """Read ``to_json()``'s dict back. Lengths may be numbers (metres) or strings like ``"25mm"``.
 
@@ -254,27 +306,9 @@ class BoardSpec:
             raise InputError(f"{where}: a board must be a JSON object, not {type(data).__name__}")
         if data.get("format", BOARD_FORMAT) != BOARD_FORMAT:
             raise InputError(f"{where} is not a {BOARD_FORMAT} file (its format is {data.get('format')!r})")
-        kind = data.get("type")
-        if kind not in PATTERN_TYPES:
-            raise InputError(f"{where}: type must be one of {', '.join(PATTERN_TYPES)}, not {kind!r}")
-        cols_key, rows_key = ("squares_x", "squares_y") if kind == "charuco" else ("cols", "rows")
-        missing = [k for k in (cols_key, rows_key, "square") if data.get(k) is None]
-        if missing:
-            raise InputError(f"{where}: a {kind} board needs {', '.join(missing)}")
-        known = {"format", "type", cols_key, rows_key, "square", "marker", "dictionary", "legacy"}
-        unknown = sorted(set(data) - known)
-        if unknown:
-            raise InputError(f"{where}: unknown setting(s) {', '.join(unknown)} for a {kind} board")
+        fields = {k: v for k, v in data.items() if k not in ("format", "type")}
         try:
-            return cls(
-                type=kind,
-                cols=data[cols_key],
-                rows=data[rows_key],
-                square=data["square"],
-                marker=data.get("marker"),
-                dictionary=data.get("dictionary"),
-                legacy=bool(data.get("legacy", False)),
-            )
+            return cls.from_fields(data.get("type"), fields)
         except InputError as error:
             raise InputError(f"{where}: {error}") from None
 

@@ -67,7 +67,6 @@ def valid_ideal(xy: np.ndarray, full: np.ndarray, fold_r2: float | None = None) 
 
 def _solve_chunk(xd, full, fold_r2, tol, max_iter):
     """Newton with backtracking for one (N, 2) chunk of distorted points; see undistort_normalised."""
-    n = len(xd)
     xy = xd.copy()  # the distorted point is the usual start: exact for no distortion, close for mild
     # Starting outside the fold radius would converge to the wrong branch; start at its edge instead.
     if np.isfinite(fold_r2):

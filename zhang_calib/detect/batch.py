@@ -6,35 +6,49 @@ import concurrent.futures as futures
 import concurrent.futures.process  # noqa: F401  (futures.process.BrokenProcessPool)
 import multiprocessing
 import os
-import sys
 from pathlib import Path
 from typing import Any, Callable
 
 from ..core.errors import InputError
 from ..core.patterns import BoardSpec
-from ..core.types import Observations, View
+from ..core.types import Observations
+from ..core.views import UNREADABLE, WRONG_SIZE, PhotoRecord, view_names
 from .errors import DetectionCancelledError, NoUsablePhotosError
 from .ordering import ambiguity
-from .photo import DETECTED, WRONG_SIZE, detect_photo, worker_init
-from .report import DetectionReport, PhotoStatus
+from .photo import detect_photo, worker_init
+from .report import DetectionReport
 
 Progress = Callable[[int, int, str], Any]
 
 
-def list_photos(paths: list[str | os.PathLike]) -> list[Path]:
-    """Files given, and every regular, non-hidden file directly inside the folders given, sorted by name.
+#: What a folder's files must end in to be tried as photos; anything else in a folder (a README, a
+#: SOURCE.md, a .blend) is passed over without a word.
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".jpe", ".png", ".tif", ".tiff", ".bmp", ".dib", ".webp", ".exr", ".hdr",
+                  ".pic", ".pbm", ".pgm", ".ppm", ".pnm", ".pxm", ".sr", ".ras", ".jp2")
+#: Files that are ours or another tool's, not photos: given among the photos, each is refused by name.
+NOT_PHOTOS = {".json": "a JSON file (observations or a calibration: give it alone, without photos)",
+              ".yaml": "a YAML file", ".yml": "a YAML file", ".xml": "an XML file", ".txt": "a text file",
+              ".md": "a text file", ".blend": "a .blend file", ".py": "a Python script", ".nk": "a Nuke script"}
 
-    A folder's non-images are kept: they are reported as unreadable, not silently passed over.
+
+def list_photos(paths: list[str | os.PathLike]) -> list[Path]:
+    """Files given, and the image files directly inside the folders given (sorted by name).
+
+    A folder's files that are not images by their suffix are passed over; hidden files too.
     Raises:
-        InputError: a path that does not exist, or nothing to read at all.
+        InputError: a path that does not exist, a file given that is clearly not a photo (a JSON, a
+            .blend ...), or nothing to read at all.
     """
     found: list[Path] = []
     for raw in paths:
         path = Path(raw)
         if path.is_dir():
-            found += sorted((p for p in path.iterdir() if p.is_file() and not p.name.startswith(".")),
-                            key=lambda p: p.name)
+            found += sorted((p for p in path.iterdir() if p.is_file() and not p.name.startswith(".")
+                             and p.suffix.lower() in IMAGE_SUFFIXES), key=lambda p: p.name)
         elif path.is_file():
+            kind = NOT_PHOTOS.get(path.suffix.lower())
+            if kind:
+                raise InputError(f"{path} is {kind}, not a photo")
             found.append(path)
         else:
             raise InputError(f"{path} does not exist")
@@ -45,14 +59,8 @@ def list_photos(paths: list[str | os.PathLike]) -> list[Path]:
             seen.add(key)
             unique.append(path)
     if not unique:
-        raise InputError(f"no photos in {', '.join(str(p) for p in paths)}")
+        raise InputError(f"no photos in {', '.join(str(p) for p in paths)} (looked for {', '.join(IMAGE_SUFFIXES[:5])} ...)")
     return unique
-
-
-def view_names(paths: list[Path]) -> list[str]:
-    """Each photo's file name; ``folder/name`` for names that occur in two folders, so names stay unique."""
-    counts = collections.Counter(p.name for p in paths)
-    return [p.name if counts[p.name] == 1 else f"{p.parent.name}/{p.name}" for p in paths]
 
 
 def _is_cancelled(cancel) -> bool:
@@ -76,16 +84,16 @@ def _pool_context():
     return multiprocessing.get_context("spawn")
 
 
-def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> list[dict | None]:
-    results: list[dict | None] = [None] * len(jobs)
+def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> list[PhotoRecord | None]:
+    results: list[PhotoRecord | None] = [None] * len(jobs)
     done = 0
 
-    def finished(index: int, result: dict) -> None:
+    def finished(index: int, result: PhotoRecord) -> None:
         nonlocal done
         results[index] = result
         done += 1
         if progress is not None:
-            progress(done, len(jobs), result["name"])
+            progress(done, len(jobs), result.view_name)
 
     if workers <= 1 or len(jobs) <= 1:
         for index, job in enumerate(jobs):
@@ -126,8 +134,8 @@ def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: 
         spec: the pattern.
         progress: called as progress(done, total, name) after each photo.
         cancel: a threading.Event (or any callable returning True) that stops the run.
-        workers: processes; None = one per core (one, in this process, inside Blender, whose
-            sys.executable may be a Python that cannot see the extension's OpenCV), 1 = in this process.
+        workers: processes; None = one per core, 1 = in this process (what Blender must use: its
+            sys.executable may be a Python that cannot see the extension's OpenCV).
         cache_dir: where to cache detections (see cache.py); None = no cache.
         debug_dir: write each photo with its points drawn and numbered there.
     Returns:
@@ -140,25 +148,33 @@ def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: 
     """
     photos = list_photos(paths)
     names = view_names(photos)
-    if workers is None:
-        workers = 1 if "bpy" in sys.modules else (os.cpu_count() or 1)
-    workers = int(workers)
+    workers = check_workers(workers)
     spec_json = spec.to_json()
     jobs = [(str(p), n, spec_json, None if cache_dir is None else str(cache_dir),
              None if debug_dir is None else str(debug_dir)) for p, n in zip(photos, names)]
     results = _run(jobs, workers, progress, cancel)
     report = _build_report(results, spec)
-    if any(r is None for r in results):
-        done = sum(r is not None for r in results)
+    if report.cancelled:
+        done = len(report.photos)
         raise DetectionCancelledError(f"detection cancelled after {done} of {len(results)} photos", report)
     if report.observations is None:
-        raise NoUsablePhotosError(_nothing_found_message(report, spec), report)
+        report.message = _nothing_found_message(report, spec)
+        raise NoUsablePhotosError(report.message, report)
     return report
 
 
-def _common_size(results: list[dict]) -> tuple[int, int] | None:
+def check_workers(workers) -> int:
+    """The worker count to use: None = one per core; anything else must be a whole number >= 1."""
+    if workers is None:
+        return os.cpu_count() or 1
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise InputError(f"workers must be a whole number of processes, 1 or more, not {workers!r}")
+    return workers
+
+
+def _common_size(records: list[PhotoRecord]) -> tuple[int, int] | None:
     """The size most detected photos share (ties: the first photo's). None if nothing was detected."""
-    sizes = [tuple(r["image_size"]) for r in results if r["status"] == DETECTED]
+    sizes = [r.image_size for r in records if r.detected]
     if not sizes:
         return None
     counts = collections.Counter(sizes)
@@ -166,35 +182,30 @@ def _common_size(results: list[dict]) -> tuple[int, int] | None:
     return next(s for s in sizes if counts[s] == best)
 
 
-def _build_report(results: list[dict | None], spec: BoardSpec) -> DetectionReport:
-    done = [r for r in results if r is not None]
-    size = _common_size(done)
-    statuses, views = [], []
-    for r in done:
-        status, reason = r["status"], r["reason"]
-        image_size = tuple(r["image_size"]) if r["image_size"] else None
-        if image_size and size and image_size != size:
-            status = WRONG_SIZE
-            reason = (f"{image_size[0]} x {image_size[1]} px, but the other photos are {size[0]} x {size[1]}; "
-                      "all photos of one calibration must share one size")
-        count = len(r["ids"]) if status == DETECTED else 0
-        statuses.append(PhotoStatus(r["name"], r["path"], status, count, reason, image_size, r["cached"]))
-        if status == DETECTED:
-            views.append(View(r["name"], r["points"], r["ids"]))
-    observations = Observations(size, spec.board(), views) if views else None
-    report = DetectionReport(observations, statuses)
+def _build_report(results: list[PhotoRecord | None], spec: BoardSpec) -> DetectionReport:
+    records = [r for r in results if r is not None]
+    size = _common_size(records)
+    for r in records:
+        if r.detected and size and r.image_size != size:
+            r.status = WRONG_SIZE
+            r.reason = (f"{r.image_size[0]} x {r.image_size[1]} px, but the other photos are {size[0]} x {size[1]}; "
+                        "all photos of one calibration must share one size")
+    cancelled = len(records) < len(results)
+    views = [r.view() for r in records if r.detected]
+    observations = Observations(size, spec.board(), views) if views and not cancelled else None
+    report = DetectionReport(observations, records, cancelled=cancelled)
     note = ambiguity(spec.type, spec.cols, spec.rows)
     if note:
         report.warnings.append(note)
-    left_out = len(statuses) - len(views)
+    left_out = len(records) - len(views)
     if views and left_out:
-        report.warnings.append(f"{left_out} of {len(statuses)} photos left out (see the table)")
+        report.warnings.append(f"{left_out} of {len(records)} photos left out (see the table)")
     return report
 
 
 def _nothing_found_message(report: DetectionReport, spec: BoardSpec) -> str:
     total = len(report.photos)
-    unreadable = report.count("unreadable")
+    unreadable = report.count(UNREADABLE)
     if unreadable == total:
         return f"none of the {total} file(s) is an image we can read"
     return (f"the {spec.describe()} was found in none of the {total - unreadable} readable photo(s); check the "

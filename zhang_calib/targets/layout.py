@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.patterns import BoardSpec, format_length
+from ..core.patterns import BoardSpec
 
 #: paper name -> (width, height) in mm, portrait.
 PAPER_SIZES = {

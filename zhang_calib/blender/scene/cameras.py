@@ -12,8 +12,9 @@ from . import ownership
 
 
 def view_stem(view_name: str) -> str:
-    """`left01.jpg` -> `left01`: what a photo's camera is called."""
-    return os.path.splitext(os.path.basename(view_name))[0]
+    """What a view's camera is called: its view name without the extension (`left01.jpg` -> `left01`,
+    `b/left01.jpg` -> `b/left01`), so cameras of photos with one file name in two folders differ too."""
+    return os.path.splitext(view_name)[0]
 
 
 def camera_settings(cal: Calibration, sensor_mm: float, fit: str) -> BlenderCameraSettings:

@@ -1,0 +1,108 @@
+"""Each stage of core/calibrate.py on its own, on a seeded synthetic scene (noise 0.2 px).
+
+Tolerances come from the scene: the closed form is within a few percent of the truth, the refinement
+within 4 sigma, a 40 px outlier is one point in 1400.
+"""
+import numpy as np
+import pytest
+
+from zhang_calib.core import calibrate as stages
+from zhang_calib.core.errors import InputError, NotEnoughDataError
+from zhang_calib.core.options import DEFAULT_OUTLIER_SIGMA, CalibrationOptions, parse_fixed
+from zhang_calib.core.synthetic import random_scene
+from zhang_calib.core.types import Observations, View
+
+
+@pytest.fixture(scope="module")
+def scene():
+    return random_scene(12, 10, 7, np.random.default_rng(21))
+
+
+def test_prepare_decides_what_is_free(scene):
+    obs, _, _ = scene
+    problem = stages.prepare(obs, CalibrationOptions(model="radial2", fixed={"k2": 0.0}))
+    assert problem.free_names == ["fx", "fy", "cx", "cy", "k1"]
+    assert not problem.principal_point_held and problem.warnings == []
+    one = Observations(obs.image_size, obs.board, obs.views[:1])
+    problem = stages.prepare(one, CalibrationOptions(model="none"))
+    assert problem.principal_point_held and problem.free_names == ["fx", "fy"]
+    assert problem.warnings == ["one view cannot fix the principal point: it was held at the image centre; add photos"]
+    with pytest.raises(NotEnoughDataError, match="a free skew needs at least 3 views, and there is 1"):
+        stages.prepare(one, CalibrationOptions(free_skew=True))
+
+
+def test_seed_is_close_and_refine_is_within_noise(scene):
+    obs, K, full = scene
+    problem = stages.prepare(obs, CalibrationOptions())
+    start = stages.seed(problem)
+    # The closed form ignores the distortion (k1 = -0.12 here), so it starts a few percent off.
+    assert abs(start.g[0] - K[0, 0]) / K[0, 0] < 0.05 and abs(start.g[3] - K[0, 2]) < 40
+    assert start.closed["K"].shape == (3, 3) and set(start.closed["distortion"]) == {"k1", "k2", "p1", "p2", "k3"}
+    fit = stages.refine(problem, start)
+    stats = stages.measure_uncertainty(problem, fit)
+    truth = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]}
+    for index, name in ((0, "fx"), (1, "fy"), (3, "cx"), (4, "cy")):  # GLOBAL_NAMES order
+        assert abs(fit.result.g[index] - truth[name]) < 4 * stats.std[name], name
+    assert not fit.rejected.any() and np.array_equal(fit.inlier, problem.pts.valid)
+
+
+def test_robust_and_outlier_passes_do_nothing_unless_asked(scene):
+    obs, _, _ = scene
+    problem = stages.prepare(obs, CalibrationOptions())
+    fit = stages.refine(problem, stages.seed(problem))
+    assert stages.robust_pass(problem, fit) is fit and stages.outlier_pass(problem, fit) is fit
+
+
+def test_outlier_pass_drops_the_corner_that_is_40_px_off(scene):
+    obs, _, _ = scene
+    views = [View(v.name, v.image_points.copy(), v.point_ids) for v in obs.views]
+    views[3].image_points[17] += (40.0, -25.0)
+    bad = Observations(obs.image_size, obs.board, views)
+    problem = stages.prepare(bad, CalibrationOptions(robust="huber"))
+    fit = stages.outlier_pass(problem, stages.robust_pass(problem, stages.refine(problem, stages.seed(problem))))
+    assert np.flatnonzero(fit.rejected).tolist() == [3 * problem.pts.per_view + 17]
+    cal = stages.pack(problem, fit, stages.measure_uncertainty(problem, fit), stages.seed(problem))
+    assert cal.rejected == [(views[3].name, 17)]
+    assert f"1 point(s) beyond {DEFAULT_OUTLIER_SIGMA:g} sigma were dropped as outliers" in cal.warnings
+
+
+def test_the_stages_are_what_calibrate_runs(scene):
+    obs, _, _ = scene
+    options = CalibrationOptions(model="radial3")
+    problem = stages.prepare(obs, options)
+    start = stages.seed(problem)
+    fit = stages.outlier_pass(problem, stages.robust_pass(problem, stages.refine(problem, start)))
+    packed = stages.pack(problem, fit, stages.measure_uncertainty(problem, fit), start)
+    whole = stages.calibrate(obs, options)
+    np.testing.assert_array_equal(packed.K, whole.K)
+    assert packed.distortion == whole.distortion and packed.rms_px == whole.rms_px
+    assert packed.options == options.to_json() == whole.options
+
+
+def test_robust_implies_rejection_at_the_default_threshold_in_one_place():
+    assert CalibrationOptions().rejection_sigma is None
+    assert CalibrationOptions(robust="cauchy").rejection_sigma == DEFAULT_OUTLIER_SIGMA
+    assert CalibrationOptions(robust="huber", outlier_sigma=3.0).rejection_sigma == 3.0
+    assert CalibrationOptions(outlier_sigma=5.0).rejection_sigma == 5.0
+
+
+@pytest.mark.parametrize("fixed, message", [
+    ({"fx": -500.0}, r"a focal length is a positive number of pixels: cannot fix fx=-500"),
+    ({"fy": 0.0}, r"a focal length is a positive number of pixels: cannot fix fy=0"),
+    ({"k1": float("nan")}, r"the value fixed for k1 must be a finite number, not nan"),
+    ({"k1": "0.1"}, r"the value fixed for k1 must be a finite number, not '0.1'"),
+])
+def test_impossible_fixed_values_are_refused(fixed, message):
+    with pytest.raises(InputError, match=message):
+        CalibrationOptions(fixed=fixed).check()
+
+
+def test_parse_fixed():
+    assert parse_fixed("k3=0, p1=0; fx = 1000") == {"k3": 0.0, "p1": 0.0, "fx": 1000.0}
+    assert parse_fixed(["k3=0"]) == {"k3": 0.0}
+    with pytest.raises(InputError, match=r"k1 is fixed twice \(k1=0 and k1=0.5\); give it once"):
+        parse_fixed(["k1=0", "k1=0.5"])
+    with pytest.raises(InputError, match=r"fix parameters as NAME=VALUE, e.g. k3=0; got 'k3'"):
+        parse_fixed("k3")
+    with pytest.raises(InputError, match=r"got '=3'"):
+        parse_fixed("=3")

@@ -1,0 +1,128 @@
+"""How to calibrate: the one options type, with every default beside its definition.
+
+The command line (`cli/calibrate.py: options_from_args`) and the Blender panel
+(`blender/settings_bridge.py: calibration_options`) both build a `CalibrationOptions` and nothing
+else; neither keeps defaults or rules of its own. "Off" is None here, whatever the panel shows.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
+
+from .distortion import model_names
+from .errors import InputError
+
+INTRINSIC_NAMES = ("fx", "fy", "skew", "cx", "cy")
+ROBUST_LOSSES = ("huber", "cauchy")
+#: With a robust loss and no threshold of the user's, points beyond this many sigma are dropped.
+DEFAULT_OUTLIER_SIGMA = 4.0
+
+
+@dataclass
+class CalibrationOptions:
+    """How to calibrate.
+
+    Attributes:
+        model: distortion model, one of distortion.MODELS.
+        free_skew: estimate the skew (Blender cameras cannot show it); fixed at 0 otherwise.
+        fix_aspect: fx = fy.
+        fix_principal_point: hold (cx, cy) at the image centre ((W-1)/2, (H-1)/2).
+        fixed: {name: value} for any parameter held at a value (fx, fy, skew, cx, cy, or a coefficient
+            of the model, e.g. {"k3": 0.0}).
+        robust: None, "huber" or "cauchy": a robust loss on each point's error norm.
+        robust_scale_px: where the robust loss bends, pixels; None takes 2 sigma, sigma estimated from the
+            median error of a plain fit.
+        outlier_sigma: drop points whose error exceeds this many sigma and refit, until none is dropped;
+            None means DEFAULT_OUTLIER_SIGMA with a robust loss and no rejection without one
+            (`rejection_sigma`).
+        alternations: rounds of distortion estimate / pose refinement in the closed form (Zhang's
+            technical report, section 3.3).
+    """
+
+    model: str = "brown"
+    free_skew: bool = False
+    fix_aspect: bool = False
+    fix_principal_point: bool = False
+    fixed: dict[str, float] = field(default_factory=dict)
+    robust: str | None = None
+    robust_scale_px: float | None = None
+    outlier_sigma: float | None = None
+    alternations: int = 2
+
+    @property
+    def rejection_sigma(self) -> float | None:
+        """The outlier threshold in sigma that applies, or None for no rejection."""
+        if self.outlier_sigma is not None:
+            return self.outlier_sigma
+        return DEFAULT_OUTLIER_SIGMA if self.robust else None
+
+    def check(self) -> None:
+        """Raise an InputError naming the first option that makes no sense, or return None."""
+        names = model_names(self.model)
+        allowed = set(INTRINSIC_NAMES) | set(names)
+        unknown = set(self.fixed) - allowed
+        if unknown:
+            raise InputError(
+                f"cannot fix {', '.join(sorted(unknown))}: model {self.model!r} has "
+                f"{', '.join(INTRINSIC_NAMES + names)}"
+            )
+        for name, value in self.fixed.items():
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                raise InputError(f"the value fixed for {name} must be a finite number, not {value!r}")
+            if name in ("fx", "fy") and not value > 0:
+                raise InputError(f"a focal length is a positive number of pixels: cannot fix {name}={value:g}")
+        if "skew" in self.fixed and self.free_skew:
+            raise InputError("the skew cannot be both free (--free-skew) and fixed at a value")
+        if self.fix_aspect and ({"fx", "fy"} & set(self.fixed)):
+            raise InputError("with a fixed aspect (fx = fy), fix neither fx nor fy on its own")
+        if self.fix_principal_point and ({"cx", "cy"} & set(self.fixed)):
+            raise InputError("--fix-principal-point holds cx, cy at the image centre; do not also fix them")
+        if self.robust is not None and self.robust not in ROBUST_LOSSES:
+            raise InputError(f"unknown robust loss {self.robust!r}; choose {' or '.join(ROBUST_LOSSES)}")
+        if self.robust_scale_px is not None and not self.robust_scale_px > 0:
+            raise InputError("the robust scale must be a positive number of pixels")
+        if self.outlier_sigma is not None and not self.outlier_sigma > 1.0:
+            raise InputError("outlier rejection needs a threshold above 1 sigma (3 to 5 is usual)")
+        if isinstance(self.alternations, bool) or not isinstance(self.alternations, int) or self.alternations < 0:
+            raise InputError(f"alternations must be a whole number, 0 or more, not {self.alternations!r}")
+
+    def to_json(self) -> dict[str, Any]:
+        """The options as a calibration file records them."""
+        return asdict(self)
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> "CalibrationOptions":
+        """Read `to_json()` back; unknown keys (e.g. an imported file's notes) are left out."""
+        known = {f.name for f in fields(cls)}
+        return cls(**{k: v for k, v in data.items() if k in known})
+
+
+#: The defaults, for the command line's help and the panel's properties to read.
+DEFAULTS = CalibrationOptions()
+
+
+def parse_fixed(items) -> dict[str, float]:
+    """{name: value} from "k3=0, p1=0" or ["k3=0", "p1=0"]: how the CLI and the panel fix parameters.
+
+    Raises:
+        InputError: an item that is not NAME=VALUE with a number, or one name given twice.
+    """
+    if isinstance(items, str):
+        items = items.replace(";", ",").split(",")
+    fixed: dict[str, float] = {}
+    for item in items:
+        if not item.strip():
+            continue
+        name, sep, value = item.partition("=")
+        name = name.strip()
+        try:
+            if not sep or not name:
+                raise ValueError
+            number = float(value)
+        except ValueError:
+            raise InputError(f"fix parameters as NAME=VALUE, e.g. k3=0; got {item.strip()!r}") from None
+        if name in fixed:
+            raise InputError(f"{name} is fixed twice ({name}={fixed[name]:g} and {name}={number:g}); give it once")
+        fixed[name] = number
+    return fixed
