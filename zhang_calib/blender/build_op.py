@@ -4,9 +4,9 @@ from __future__ import annotations
 import bpy
 from bpy.types import Operator
 
-from ..core.errors import CalibrationError
 from . import result_store
 from .polls import scene_idle
+from .reporting import reports_errors
 from .scene.build import build_scene
 
 
@@ -21,15 +21,12 @@ class ZHANGCALIB_OT_build_scene(Operator):
     def poll(cls, context):
         return scene_idle(context)
 
+    @reports_errors
     def execute(self, context):
         settings = context.scene.zhang_calib
-        try:
-            cal, photos = result_store.load_result(settings.name)
-            report = build_scene(context.scene, settings.name, cal, photos,
-                                 settings.sensor_width, settings.sensor_fit)
-        except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        cal, photos = result_store.load_result(settings.name)
+        report = build_scene(context.scene, settings.name, cal, photos,
+                             settings.sensor_width, settings.sensor_fit)
         for warning in report.warnings:
             self.report({"WARNING"}, warning)
         self.report({"INFO"}, f"built {len(report.cameras)} cameras in collection {report.collection.name!r}")

@@ -6,9 +6,9 @@ from __future__ import annotations
 
 from bpy.types import Operator
 
-from ..core.errors import CalibrationError
 from . import pipeline, result_store, settings_bridge
 from .polls import scene_idle
+from .reporting import reports_errors
 
 
 def included_observations(settings):
@@ -31,14 +31,11 @@ class ZHANGCALIB_OT_calibrate(Operator):
     def poll(cls, context):
         return scene_idle(context)
 
+    @reports_errors
     def execute(self, context):
         settings = context.scene.zhang_calib
-        try:
-            obs, photos = included_observations(settings)
-            cal = pipeline.run_calibration(obs, settings_bridge.calibration_options(settings))
-        except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        obs, photos = included_observations(settings)
+        cal = pipeline.run_calibration(obs, settings_bridge.calibration_options(settings))
         result_store.store_result(settings.name, cal, photos)
         settings_bridge.record_calibration(settings, cal)
         for warning in cal.warnings:

@@ -12,10 +12,11 @@ from bpy.props import StringProperty
 from bpy.types import Operator, Panel
 
 from ..core.blender_camera import clip_camera_from_calibration
-from ..core.errors import CalibrationError, InputError
+from ..core.errors import InputError
 from ..core.resolution import calibration_for_resolution
 from . import result_store
 from .scene.movie_clip import apply_clip_camera
+from .reporting import reports_errors
 
 #: Solver refinement switches (4.2-5.0 names); all turned off so the solve keeps our intrinsics.
 REFINE_FLAGS = (
@@ -77,16 +78,13 @@ class ZHANGCALIB_OT_set_clip_camera(Operator):
         scene = context.scene
         return scene is not None and hasattr(scene, "zhang_calib") and result_store.has_result(scene.zhang_calib.name)
 
+    @reports_errors
     def execute(self, context):
         scene = context.scene
         deliver = scene.zhang_calib_deliver
-        try:
-            clip = _target_clip(context, self.clip)
-            cal, _ = result_store.load_result(scene.zhang_calib.name)
-            message = set_clip_camera(clip, cal, scene.zhang_calib.sensor_width, deliver.crop())
-        except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        clip = _target_clip(context, self.clip)
+        cal, _ = result_store.load_result(scene.zhang_calib.name)
+        message = set_clip_camera(clip, cal, scene.zhang_calib.sensor_width, deliver.crop())
         self.report({"INFO"}, message)
         return {"FINISHED"}
 

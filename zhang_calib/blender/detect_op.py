@@ -14,9 +14,9 @@ import bpy
 from bpy.props import BoolProperty
 from bpy.types import Operator
 
-from ..core.errors import CalibrationError
 from . import pipeline, result_store, settings_bridge
 from .polls import scene_idle
+from .reporting import reports_errors
 
 
 def record_detection(settings, photos, report) -> str:
@@ -59,13 +59,10 @@ class ZHANGCALIB_OT_detect(Operator):
         return scene_idle(context)
 
     # -- synchronous ----------------------------------------------------------------------------------
+    @reports_errors
     def execute(self, context):
-        try:
-            settings, photos, paths, spec = _prepare(context)
-            run = pipeline.run_detection(paths, spec)
-        except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        settings, photos, paths, spec = _prepare(context)
+        run = pipeline.run_detection(paths, spec)
         summary = record_detection(settings, photos, run)
         for warning in run.warnings:
             self.report({"WARNING"}, warning)
@@ -76,12 +73,9 @@ class ZHANGCALIB_OT_detect(Operator):
         return {"FINISHED"}
 
     # -- modal ----------------------------------------------------------------------------------------
+    @reports_errors
     def invoke(self, context, event):
-        try:
-            settings, photos, paths, spec = _prepare(context)
-        except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        settings, photos, paths, spec = _prepare(context)
         self._paths, self._spec = paths, spec
         self._queue, self._cancel = queue.Queue(), threading.Event()
         self._done = 0

@@ -16,6 +16,7 @@ from ..core.errors import CalibrationError, InputError
 from ..core.stmap import build_stmap
 from . import result_store
 from .stmap_nodes import build_stmap_compositor, save_exr
+from .reporting import reports_errors
 
 _SUFFIX = {"opencv-yaml": ".yaml", "opencv-json": ".json", "json": ".json", "text": ".txt"}
 
@@ -39,15 +40,12 @@ class ZHANGCALIB_OT_import_calibration(Operator, ImportHelper):
 
     filter_glob: StringProperty(default="*.json;*.yaml;*.yml;*.xml", options={"HIDDEN"})
 
+    @reports_errors
     def execute(self, context):
         from ..exchange.load import load_any
 
         settings = context.scene.zhang_calib
-        try:
-            cal = load_any(self.filepath)
-        except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        cal = load_any(self.filepath)
         # Keep the photo paths of an earlier result of the same name only if its views match.
         photos = {}
         if result_store.has_result(settings.name):
@@ -79,6 +77,7 @@ class ZHANGCALIB_OT_export_calibration(Operator, ExportHelper):
         self.filename_ext = _SUFFIX[context.scene.zhang_calib_deliver.export_format]
         return ExportHelper.invoke(self, context, event)
 
+    @reports_errors
     def execute(self, context):
         from ..exchange.load import save_as
 
@@ -86,12 +85,8 @@ class ZHANGCALIB_OT_export_calibration(Operator, ExportHelper):
         path = self.filepath
         if not path.lower().endswith(_SUFFIX[fmt]) and not (fmt == "opencv-yaml" and path.lower().endswith(".yml")):
             path = os.path.splitext(path)[0] + _SUFFIX[fmt]
-        try:
-            cal, _ = _stored(context)
-            save_as(cal, path, fmt)
-        except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        cal, _ = _stored(context)
+        save_as(cal, path, fmt)
         self.report({"INFO"}, f"wrote {path}")
         return {"FINISHED"}
 
@@ -109,15 +104,12 @@ class ZHANGCALIB_OT_export_stmap(Operator, ExportHelper):
     def poll(cls, context):
         return _has_result(context)
 
+    @reports_errors
     def execute(self, context):
         deliver = context.scene.zhang_calib_deliver
-        try:
-            cal, _ = _stored(context)
-            stmap = build_stmap(cal, deliver.direction, deliver.overscan_value())
-            save_exr(self.filepath, stmap.rgba())
-        except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        cal, _ = _stored(context)
+        stmap = build_stmap(cal, deliver.direction, deliver.overscan_value())
+        save_exr(self.filepath, stmap.rgba())
         cam = stmap.camera
         self.report({"INFO"}, f"wrote {self.filepath}: {deliver.direction}, {stmap.output_size[0]}x"
                               f"{stmap.output_size[1]}, render {cam.size[0]}x{cam.size[1]} "
@@ -136,21 +128,18 @@ class ZHANGCALIB_OT_stmap_compositor(Operator):
     def poll(cls, context):
         return _has_result(context)
 
+    @reports_errors
     def execute(self, context):
         scene = context.scene
         deliver = scene.zhang_calib_deliver
-        try:
-            cal, _ = _stored(context)
-            stmap = build_stmap(cal, deliver.direction, deliver.overscan_value())
-            source = None
-            if deliver.direction == "undistort":
-                source = deliver.clip
-                if source is None:
-                    raise InputError("undistorting needs the plate: choose its movie clip in the panel")
-            build_stmap_compositor(scene, scene.zhang_calib.name, stmap, source)
-        except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        cal, _ = _stored(context)
+        stmap = build_stmap(cal, deliver.direction, deliver.overscan_value())
+        source = None
+        if deliver.direction == "undistort":
+            source = deliver.clip
+            if source is None:
+                raise InputError("undistorting needs the plate: choose its movie clip in the panel")
+        build_stmap_compositor(scene, scene.zhang_calib.name, stmap, source)
         cam = stmap.camera
         if deliver.direction == "redistort":
             self.report({"INFO"}, f"render the CG at {cam.size[0]}x{cam.size[1]} (overscan "

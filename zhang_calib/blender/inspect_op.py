@@ -12,10 +12,11 @@ import numpy as np
 from bpy.types import Operator
 
 from ..core.distortion import full_vector
-from ..core.errors import CalibrationError, InputError
+from ..core.errors import InputError
 from ..core.projection import project
 from . import result_store, settings_bridge
 from .polls import has_active_photo
+from .reporting import reports_errors
 
 DETECTED = (0.1, 1.0, 0.1, 1.0)
 REPROJECTED = (1.0, 0.15, 0.1, 1.0)
@@ -106,29 +107,26 @@ class ZHANGCALIB_OT_show_detection(Operator):
     def poll(cls, context):
         return has_active_photo(context)
 
+    @reports_errors
     def execute(self, context):
         settings = context.scene.zhang_calib
         photo = settings.photos[settings.photos_index]
         path = settings_bridge.photo_path(photo)
         view_name = photo.view_name
-        try:
-            if not view_name:
-                raise InputError(f"{bpy.path.basename(path)}: not detected yet; press Detect")
-            obs, failures, _ = result_store.load_observations(settings.name)
-            view = next((v for v in obs.views if v.name == view_name), None)
-            if view is None:
-                raise InputError(f"{view_name}: {failures.get(view_name) or photo.message or 'not detected'}")
-            reprojected = None
-            if result_store.has_result(settings.name):
-                cal, _ = result_store.load_result(settings.name)
-                result = next((v for v in cal.views if v.name == view_name), None)
-                if result is not None:
-                    reprojected = project(cal.K, full_vector(cal.model, cal.distortion), result.rvec,
-                                          result.tvec, cal.board.object_points[view.point_ids])
-            image = overlay_points(path, view.image_points, reprojected, f"{settings.name} check: {view_name}")
-        except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        if not view_name:
+            raise InputError(f"{bpy.path.basename(path)}: not detected yet; press Detect")
+        obs, failures, _ = result_store.load_observations(settings.name)
+        view = next((v for v in obs.views if v.name == view_name), None)
+        if view is None:
+            raise InputError(f"{view_name}: {failures.get(view_name) or photo.message or 'not detected'}")
+        reprojected = None
+        if result_store.has_result(settings.name):
+            cal, _ = result_store.load_result(settings.name)
+            result = next((v for v in cal.views if v.name == view_name), None)
+            if result is not None:
+                reprojected = project(cal.K, full_vector(cal.model, cal.distortion), result.rvec,
+                                      result.tvec, cal.board.object_points[view.point_ids])
+        image = overlay_points(path, view.image_points, reprojected, f"{settings.name} check: {view_name}")
         if not show_in_image_editor(context, image):
             self.report({"INFO"}, f"open the image {image.name!r} in an Image Editor")
         return {"FINISHED"}

@@ -8,10 +8,11 @@ import bpy
 from bpy.props import BoolProperty, CollectionProperty, StringProperty
 from bpy.types import Operator, OperatorFileListElement
 
-from ..core.errors import CalibrationError
+from ..core.errors import InputError
 from ..core.patterns import load_board_json
 from . import settings_bridge
 from .polls import has_active_photo
+from .reporting import reports_errors
 
 
 class ZHANGCALIB_OT_add_photos(Operator):
@@ -33,21 +34,18 @@ class ZHANGCALIB_OT_add_photos(Operator):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
+    @reports_errors
     def execute(self, context):
         settings = context.scene.zhang_calib
-        try:
-            directory = bpy.path.abspath(self.directory) if self.directory else ""
-            if self.whole_folder or (directory and not any(f.name for f in self.files) and not self.filepath):
-                paths = settings_bridge.photos_in_folder(directory)
-            else:
-                names = [f.name for f in self.files if f.name]
-                paths = [os.path.join(directory, n) for n in names] or [bpy.path.abspath(self.filepath)]
-                missing = [p for p in paths if not os.path.isfile(p)]
-                if missing:
-                    raise CalibrationError(f"{missing[0]} is not a file")
-        except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        directory = bpy.path.abspath(self.directory) if self.directory else ""
+        if self.whole_folder or (directory and not any(f.name for f in self.files) and not self.filepath):
+            paths = settings_bridge.photos_in_folder(directory)
+        else:
+            names = [f.name for f in self.files if f.name]
+            paths = [os.path.join(directory, n) for n in names] or [bpy.path.abspath(self.filepath)]
+            missing = [p for p in paths if not os.path.isfile(p)]
+            if missing:
+                raise InputError(f"{missing[0]} is not a file")
         added = settings_bridge.add_photos(settings, paths)
         self.report({"INFO"}, f"added {added} photo(s); {len(settings.photos)} in the list")
         return {"FINISHED"}
@@ -148,12 +146,9 @@ class ZHANGCALIB_OT_load_board(Operator):
         context.window_manager.fileselect_add(self)
         return {"RUNNING_MODAL"}
 
+    @reports_errors
     def execute(self, context):
-        try:
-            spec = load_board_json(bpy.path.abspath(self.filepath))
-        except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
-            return {"CANCELLED"}
+        spec = load_board_json(bpy.path.abspath(self.filepath))
         settings_bridge.apply_board_spec(context.scene.zhang_calib, spec)
         self.report({"INFO"}, f"pattern: {spec.describe()}")
         return {"FINISHED"}
