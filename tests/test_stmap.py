@@ -102,7 +102,7 @@ def test_bad_direction_is_refused():
 
 
 def test_four_nearest_taps_add_up_to_bilinear_interpolation():
-    """What Blender 4.2 gets (blender/stmap_nodes.py), against scipy's independent bilinear sampler."""
+    """What Blender 4.2 gets (blender/scene/stmap_nodes.py), against scipy's independent bilinear sampler."""
     from scipy.ndimage import map_coordinates
 
     from zhang_calib.core.stmap import bilinear_taps

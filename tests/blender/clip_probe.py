@@ -13,7 +13,7 @@ def clip_frame(clip, frame: int, out_path) -> np.ndarray:
     A scene of its own (so the built scene is untouched) whose compositor is Movie Clip -> output and
     renders no layers; the clip is read Non-Color, so the values are the file's levels / 255.
     """
-    from zhang_calib.blender.stmap_nodes import output_socket
+    from zhang_calib.blender.scene.node_tree import scene_compositor
     from zhang_calib.exchange.exr import read_exr
 
     scene = bpy.data.scenes.get("clip probe") or bpy.data.scenes.new("clip probe")
@@ -22,7 +22,7 @@ def clip_frame(clip, frame: int, out_path) -> np.ndarray:
         scene.collection.objects.link(cam)
         scene.camera = cam
     clip.colorspace_settings.name = "Non-Color"
-    tree, out = output_socket(scene, "probe")
+    tree, out = scene_compositor(scene, "probe")
     for layers in [n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers"]:
         tree.nodes.remove(layers)  # 4.x's default tree has one; without it nothing is rendered
     node = tree.nodes.get("probe clip") or tree.nodes.new("CompositorNodeMovieClip")

@@ -18,7 +18,7 @@ import pytest
 from projection_helpers import pixels_through_blender
 from zhang_calib.blender.scene.build import build_scene
 from zhang_calib.blender.scene.compositor import find_distortion_nodes
-from zhang_calib.blender.stmap_nodes import uses_node_groups
+from zhang_calib.blender.scene.node_tree import uses_node_groups
 from zhang_calib.core.blender_camera import board_to_world
 from zhang_calib.core.distortion import full_vector
 from zhang_calib.core.overscan import overscan_camera
@@ -62,16 +62,20 @@ def test_the_overscan_camera_is_the_overscanned_pinhole(built, opencv_calibratio
 def test_build_scene_labels_the_exact_paths_next_to_movie_distortion(built, opencv_calibration, sample_photos,
                                                                    tmp_path):
     scene, report = built
-    tree = report.compositor
+    tree = report.compositor.tree
     assert set(find_distortion_nodes(tree, "exact")) == {"UNDISTORT", "DISTORT"}  # still there
     frames = {n.label for n in tree.nodes if n.bl_idname == "NodeFrame"}
     assert any("Movie Distortion" in label for label in frames), frames
-    w, h = report.exact_paths["render_size"]
+    w, h = report.compositor.render_size
     assert f"exact: EXACT distort render (ST map), {w}x{h} overscan" in frames, frames
     assert f"exact: EXACT undistort plate (ST map), ideal {w}x{h}" in frames, frames
-    mapuv = [n for n in tree.nodes if n.bl_idname == "CompositorNodeMapUV"]
-    assert len(mapuv) == (2 if uses_node_groups() else 8)
-    assert all(n.parent is not None and "EXACT" in n.parent.label for n in mapuv)
+    groups = [n for n in tree.nodes if n.bl_idname == "CompositorNodeGroup"]
+    assert len(groups) == 2 and all(n.parent is not None and "EXACT" in n.parent.label for n in groups)
+    # The exact redistort path drives the output by default; Movie Distortion is the approximate one.
+    out_kind = "NodeGroupOutput" if uses_node_groups() else "CompositorNodeComposite"
+    output = next(n for n in tree.nodes if n.bl_idname == out_kind)
+    assert output.inputs[0].links[0].from_node.name == "ZhangCalib exact stmap-redistort"
+    assert report.compositor.output_from == "exact"
     source = tree.nodes["ZhangCalib exact stmap-redistort source"]
     assert source.bl_idname == "CompositorNodeImage" and source.image.source == "SEQUENCE"
     assert source.image.filepath == "//exact overscan/0001.exr"
@@ -135,12 +139,12 @@ def test_exact_redistort_of_the_overscanned_render_reproduces_the_model(built, o
     bpy.ops.render.render(animation=True, scene=overscan.name)
     assert (tmp_path / "exact overscan" / f"{frame:04d}.exr").is_file()
     # 2. The main scene's compositor: only the redistort path to the output, no layers of its own.
-    tree = report.compositor
+    tree = report.compositor.tree
     for node in [n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers"]:
         tree.nodes.remove(node)
     out_kind = "NodeGroupOutput" if uses_node_groups() else "CompositorNodeComposite"
     output = next(n for n in tree.nodes if n.bl_idname == out_kind)
-    tree.links.new(report.exact_paths["redistort"], output.inputs[0])
+    assert output.inputs[0].links[0].from_socket == report.compositor.redistort  # wired so by Build Scene
     scene.frame_set(frame)
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"

@@ -16,6 +16,7 @@ import pytest
 
 from conftest import REPO
 from zhang_calib.blender.scene import compositor
+from zhang_calib.blender.scene.node_tree import uses_node_groups
 from zhang_calib.blender.scene.build import build_scene
 from zhang_calib.core.distortion import full_vector
 from zhang_calib.core.patterns import BoardSpec
@@ -55,18 +56,19 @@ def ramp_scene(tmp_path):
 
 def test_build_makes_labelled_undistort_and_distort_nodes(ramp_scene):
     scene, report, _ = ramp_scene
-    tree = report.compositor
+    tree = report.compositor.tree
     nodes = compositor.find_distortion_nodes(tree, "ramp")
     assert set(nodes) == {"UNDISTORT", "DISTORT"}
     assert nodes["UNDISTORT"].label == compositor.UNDISTORT_LABEL
     assert nodes["DISTORT"].label == compositor.DISTORT_LABEL
     assert nodes["UNDISTORT"].clip == report.clip and nodes["DISTORT"].clip == report.clip
-    # The plate feeds Undistort; the render feeds Distort, which feeds the output.
+    # The plate feeds Undistort; the render feeds Distort; the exact path, not Distort, feeds the output.
     assert nodes["UNDISTORT"].inputs["Image"].links[0].from_node.bl_idname == "CompositorNodeMovieClip"
     assert nodes["DISTORT"].inputs["Image"].links[0].from_node.bl_idname == "CompositorNodeRLayers"
-    out_kind = "NodeGroupOutput" if compositor.uses_node_groups() else "CompositorNodeComposite"
-    assert any(link.to_node.bl_idname == out_kind for link in nodes["DISTORT"].outputs["Image"].links)
-    if compositor.uses_node_groups():
+    out_kind = "NodeGroupOutput" if uses_node_groups() else "CompositorNodeComposite"
+    assert not any(link.to_node.bl_idname == out_kind for link in nodes["DISTORT"].outputs["Image"].links)
+    assert report.compositor.output_from == "exact"
+    if uses_node_groups():
         assert scene.compositing_node_group == tree
     else:
         assert scene.node_tree == tree and scene.use_nodes
@@ -74,13 +76,13 @@ def test_build_makes_labelled_undistort_and_distort_nodes(ramp_scene):
 
 def test_rebuilding_keeps_one_set_of_nodes_and_the_users_nodes(ramp_scene):
     scene, report, tmp_path = ramp_scene
-    tree = report.compositor
+    tree = report.compositor.tree
     mine = tree.nodes.new("CompositorNodeBlur")
     mine.name = "users blur"
     count = len(tree.nodes)
     cal = _calibration(BoardSpec("chessboard", 9, 6, 0.025).board())
     again = build_scene(scene, "ramp", cal, {"plate01.exr": str(tmp_path / "plate01.exr")})
-    assert again.compositor == tree
+    assert again.compositor.tree == tree
     assert len(tree.nodes) == count and "users blur" in tree.nodes
 
 
@@ -88,7 +90,7 @@ def _render_through(scene, report, mode, tmp_path):
     """Feed the ramp clip through our node `mode` into the output and run the compositor."""
     from zhang_calib.exchange.exr import read_exr
 
-    tree = report.compositor
+    tree = report.compositor.tree
     nodes = compositor.find_distortion_nodes(tree, "ramp")
     plate = next(n for n in tree.nodes if n.bl_idname == "CompositorNodeMovieClip")
     render_layers = [n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers"]
@@ -96,7 +98,7 @@ def _render_through(scene, report, mode, tmp_path):
         tree.nodes.remove(node)
     node = nodes[mode]
     tree.links.new(plate.outputs["Image"], node.inputs["Image"])
-    out_kind = "NodeGroupOutput" if compositor.uses_node_groups() else "CompositorNodeComposite"
+    out_kind = "NodeGroupOutput" if uses_node_groups() else "CompositorNodeComposite"
     output = next(n for n in tree.nodes if n.bl_idname == out_kind)
     tree.links.new(node.outputs["Image"], output.inputs[0])
     render = scene.render

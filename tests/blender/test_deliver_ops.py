@@ -107,7 +107,10 @@ def test_stmap_compositor_operator_builds_the_map_uv_path(imported):
     scene = bpy.context.scene
     tree = scene.compositing_node_group if hasattr(scene, "compositing_node_group") else scene.node_tree
     kinds = [n.bl_idname for n in tree.nodes]
-    assert "CompositorNodeRLayers" in kinds and kinds.count("CompositorNodeMapUV") in (1, 4)
+    (group,) = [n for n in tree.nodes if n.bl_idname == "CompositorNodeGroup"]
+    inside = [n.bl_idname for n in group.node_tree.nodes]
+    assert "CompositorNodeRLayers" in kinds and inside.count("CompositorNodeMapUV") in (1, 4)
+    assert group.node_tree.name == "Calibration: exact redistort (ST map)"
 
 
 def test_build_scene_from_an_imported_file(imported):

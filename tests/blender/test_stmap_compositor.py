@@ -20,7 +20,9 @@ import numpy as np
 import pytest
 
 from zhang_calib.blender.scene.movie_clip import apply_clip_camera
-from zhang_calib.blender.stmap_nodes import build_stmap_compositor, load_stmap_image, uses_node_groups
+from zhang_calib.blender.scene.node_tree import uses_node_groups
+from zhang_calib.blender.scene.stmap_images import load_stmap_image
+from zhang_calib.blender.scene.stmap_nodes import build_stmap_compositor
 from zhang_calib.core.blender_camera import clip_camera_from_calibration
 from zhang_calib.core.distortion import full_vector
 from zhang_calib.core.stmap import build_stmap
@@ -171,20 +173,41 @@ def test_movie_distortion_node_error_is_recorded(tmp_path, mode):
     assert low <= figures["median_px"] <= high, figures
 
 
-def test_exact_paths_join_the_build_scene_compositor(tmp_path):
-    """The call Build Scene makes: our Map UV paths next to its Movie Distortion set-up, which stays."""
+def map_uv_nodes(tree):
+    """The Map UV nodes of `tree` and of the node groups it uses."""
+    found = [n for n in tree.nodes if n.bl_idname == "CompositorNodeMapUV"]
+    for node in tree.nodes:
+        if node.bl_idname == "CompositorNodeGroup" and node.node_tree is not None:
+            found += map_uv_nodes(node.node_tree)
+    return found
+
+
+def test_build_scene_compositor_wires_the_exact_path_and_keeps_movie_distortion(tmp_path):
+    """The call Build Scene makes: our Map UV paths, one node group each, drive the output; the Movie
+    Distortion set-up stays beside them as the approximate alternative."""
     from zhang_calib.blender.scene.compositor import build_compositor, find_distortion_nodes
-    from zhang_calib.blender.stmap_nodes import add_exact_paths
+    from zhang_calib.core.overscan import overscan_camera
 
     clip = bpy.data.movieclips.load(ramp_image(tmp_path, (W, H), "clip"))
     scene = bpy.context.scene
-    tree = build_compositor(scene, "shot", clip)
-    paths = add_exact_paths(tree, "shot", CAL, clip, scene)
+    oc = overscan_camera(CAL, "auto")
+    render_scene = bpy.data.scenes.new("shot overscan render")
+    image = bpy.data.images.new("frames", *oc.size, float_buffer=True)
+    built = build_compositor(scene, "shot", CAL, clip, oc, render_scene, image, 12)
+    tree = built.tree
     assert set(find_distortion_nodes(tree, "shot")) == {"UNDISTORT", "DISTORT"}
-    assert paths["render_size"] == build_stmap(CAL, "redistort", "auto").camera.size
-    mapuv = [n for n in tree.nodes if n.bl_idname == "CompositorNodeMapUV"]
-    assert len(mapuv) == (2 if uses_node_groups() else 8)  # one per path in 5.0, four taps each in 4.x
-    assert paths["redistort"].node.name.startswith("ZhangCalib shot stmap-redistort")
+    assert built.render_size == build_stmap(CAL, "redistort", "auto").camera.size
+    groups = [n for n in tree.nodes if n.bl_idname == "CompositorNodeGroup"]
+    assert sorted(n.node_tree.name for n in groups) == ["shot: exact redistort (ST map)", "shot: exact undistort (ST map)"]
+    assert all(len(n.inputs) == 1 and len(n.outputs) == 1 for n in groups)
+    assert len(map_uv_nodes(tree)) == (2 if uses_node_groups() else 8)  # one per path in 5.0, four taps each in 4.x
+    assert built.redistort.node.name == "ZhangCalib shot stmap-redistort"
+    assert built.output_from == "exact"
+    out_kind = "NodeGroupOutput" if uses_node_groups() else "CompositorNodeComposite"
+    output = next(n for n in tree.nodes if n.bl_idname == out_kind)
+    assert output.inputs[0].links[0].from_node == built.redistort.node
+    assert not any(n.select for n in tree.nodes)
     # Running it again replaces our nodes and keeps the count.
-    add_exact_paths(tree, "shot", CAL, clip, scene)
-    assert len([n for n in tree.nodes if n.bl_idname == "CompositorNodeMapUV"]) == len(mapuv)
+    count = len(tree.nodes)
+    build_compositor(scene, "shot", CAL, clip, oc, render_scene, image, 12)
+    assert len(tree.nodes) == count and len(map_uv_nodes(tree)) == (2 if uses_node_groups() else 8)

@@ -6,8 +6,8 @@ in ``core/blender_camera.py``. Imports stay relative, because Blender loads this
 
 Adding a module: give it a ``CLASSES`` tuple (and, if it needs them, ``register_extra()`` /
 ``unregister_extra()`` for properties it hangs on Blender types), then append its name to MODULES.
-Issue 5 appends ``stmap_nodes`` and ``clip_ops`` here. Order matters: a PropertyGroup must be registered
-before a class that points at it, so ``properties`` comes first; unregistering runs in reverse.
+Order matters: a PropertyGroup must be registered before a class that points at it, so
+``properties`` comes first; unregistering runs in reverse.
 """
 from __future__ import annotations
 

@@ -15,7 +15,8 @@ from bpy_extras.io_utils import ExportHelper, ImportHelper
 from ..core.errors import CalibrationError, InputError
 from ..core.stmap import build_stmap
 from . import result_store
-from .stmap_nodes import build_stmap_compositor, save_exr
+from .scene.stmap_images import save_exr
+from .scene.stmap_nodes import build_stmap_compositor
 from .reporting import reports_errors
 
 _SUFFIX = {"opencv-yaml": ".yaml", "opencv-json": ".json", "json": ".json", "text": ".txt"}

@@ -153,7 +153,7 @@ def bilinear_taps(stmap: StMap) -> list[np.ndarray]:
     Blender 4.2's Map UV node offers only nearest and EWA ("anisotropic") filtering, and EWA shifts a
     sub-pixel lookup by up to a tenth of a pixel. But it multiplies its result by the UV input's third
     channel, so four nearest lookups of the neighbouring pixel centres, each carrying its bilinear weight
-    in that channel, add up to exact bilinear interpolation (blender/stmap_nodes.py adds them).
+    in that channel, add up to exact bilinear interpolation (blender/scene/stmap_nodes.py adds them).
 
     Returns:
         4 arrays (H_out, W_out, 4) float32: R, G = (s, t) of the k-th neighbour's pixel centre,

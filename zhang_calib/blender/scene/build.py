@@ -21,7 +21,7 @@ from .animated_camera import build_animated_camera
 from .board_plane import ROLE as BOARD_ROLE
 from .board_plane import build_board
 from .cameras import apply_render_settings, build_view_camera, camera_settings
-from .compositor import build_compositor, label_exact_paths
+from .compositor import Compositor, build_compositor
 from .movie_clip import build_clip, sequence_frames
 from .overscan_render import ROLE as OVERSCAN_ROLE
 from .overscan_render import build_overscan_render, overscan_camera_settings, overscan_render_image
@@ -41,10 +41,9 @@ class BuildReport:
     animated: object = None
     board: object = None
     clip: object = None
-    compositor: object = None
+    compositor: Compositor | None = None
     overscan: object = None
     overscan_scene: object = None
-    exact_paths: dict = field(default_factory=dict)
     frames: dict = field(default_factory=dict)
     warnings: list = field(default_factory=list)
 
@@ -143,12 +142,13 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
         report.board = build_board(collection, name, cal_blender.board)
     else:  # e.g. imported from an OpenCV file: the intrinsics without the board they came from
         warnings.append("the calibration has no board points, so no board plane was built")
-    report.compositor = build_compositor(scene, name, report.clip)
-
     frames = sorted(report.frames.values())
     if frames:
         scene.frame_start, scene.frame_end = frames[0], frames[-1]
-    _overscan_and_exact_paths(report, scene, name, cal_blender, settings, sensor_mm, fit)
+    oc = _overscan_render(report, scene, name, cal_blender, settings, sensor_mm, fit)
+    report.compositor = build_compositor(
+        scene, name, cal_blender, report.clip, oc, report.overscan_scene,
+        overscan_render_image(name, report.overscan_scene) if oc else None, scene.frame_end)
     _scale_frustums(report, cal_blender)
     scene.camera = report.cameras[0] if report.cameras else report.animated
     if store:
@@ -169,22 +169,17 @@ def _scale_frustums(report: BuildReport, cal: Calibration) -> None:
             obj.data.display_size = size
 
 
-def _overscan_and_exact_paths(report: BuildReport, scene, name: str, cal: Calibration, settings, sensor_mm: float,
-                              fit: str) -> None:
-    """The overscan render camera and scene, and (with a clip, so with the compositor set-up) the exact
-    ST-map paths next to the Movie Distortion nodes (docs/stmaps.md). A lens that needs more than
-    MAX_AUTO_OVERSCAN loses these, with a warning."""
+def _overscan_render(report: BuildReport, scene, name: str, cal: Calibration, settings, sensor_mm: float,
+                     fit: str):
+    """The overscan render camera and scene (docs/stmaps.md); returns the OverscanCamera, or None for a
+    lens that needs more than MAX_AUTO_OVERSCAN, which then has no exact paths (with a warning)."""
     from ...core.overscan import overscan_camera
-    from ..stmap_nodes import add_exact_paths
 
     try:
         oc = overscan_camera(cal, "auto")
     except CalibrationError as error:
         report.warnings.append(f"no overscan camera and no exact (ST map) distortion paths: {error}")
-        return
+        return None
     report.overscan, report.overscan_scene = build_overscan_render(
         report.collection, name, scene, oc, overscan_camera_settings(oc, settings, sensor_mm, fit), report.animated)
-    if report.compositor is not None:
-        report.exact_paths = add_exact_paths(report.compositor, name, cal, report.clip, scene, overscan=oc)
-        label_exact_paths(report.compositor, name, report.exact_paths, report.overscan_scene,
-                          overscan_render_image(name, report.overscan_scene), scene.frame_end)
+    return oc

@@ -1,35 +1,61 @@
-"""Compositor set-ups with Blender's Movie Distortion node: undistort the plate, distort the render.
+"""Build Scene's compositor: the exact ST-map paths, wired to the output, and Blender's Movie
+Distortion nodes beside them as the approximate alternative.
 
-Two APIs (blender-facts.md): 4.2-4.5 edit ``scene.node_tree`` (``scene.use_nodes``, a Composite
-node, ``node.distortion_type``); 5.0 builds a ``CompositorNodeTree`` node group assigned to
-``scene.compositing_node_group``, with a Group Output and the type as a menu socket. `build_compositor`
-picks by feature, not version number.
-
-The set-up, labelled in the editor:
-- "Undistort plate": Movie Clip -> Movie Distortion (Undistort) -> Viewer; straight photos.
-- "Distort render": Render Layers -> Movie Distortion (Distort) -> the output; the CG then bends like
-  the lens. In 4.4 and later the node shifts its result by a pixel or more (docs/blender.md).
-Nodes are found again by name (PREFIX + owner), so rebuilding replaces only ours.
+Laid out in the scene's compositor (node_tree.py picks the API), below the user's own nodes:
+- "EXACT distort render": the overscan scene's rendered frames -> our redistort map (one node group)
+  -> the compositor's output. The CG comes out bent like the lens, at the plate's size, exact to
+  0.01 px in every Blender version (docs/stmaps.md).
+- "EXACT undistort plate": the movie clip -> our undistort map (a node group) -> a Viewer.
+- "Movie Distortion (approximate)": Blender's own node, both ways, reading the clip's lens. It is off
+  by pixels in 4.4 and later and cannot take an overscanned render, so nothing uses it by default.
+Nodes are named ZhangCalib <owner> ..., so rebuilding replaces only ours; nothing is left selected.
 """
 from __future__ import annotations
 
-import bpy
+from dataclasses import dataclass
 
-from . import ownership
+from ...core.overscan import OverscanCamera
+from ...core.stmap import build_stmap
+from .node_tree import (
+    connect_result,
+    deselect,
+    ensure_node,
+    is_our_node,
+    node_name,
+    origin_clear_of_users_nodes,
+    scene_compositor,
+)
+from .stmap_nodes import add_stmap_path
 
-PREFIX = "ZhangCalib"
-
-UNDISTORT_LABEL = "Undistort plate (lens removed)"
-DISTORT_LABEL = "Distort render (lens applied, matches the plate)"
+UNDISTORT_LABEL = "Undistort plate (approximate)"
+DISTORT_LABEL = "Distort render (approximate)"
 # Blender cuts labels at 63 bytes: the frames name the path, the nodes in them say the rest.
-MOVIE_DISTORTION_FRAME = "{owner}: Movie Distortion node (Blender's lens model)"
+MOVIE_DISTORTION_FRAME = "{owner}: Movie Distortion node (approximate)"
 EXACT_REDISTORT_FRAME = "{owner}: EXACT distort render (ST map), {w}x{h} overscan"
 EXACT_UNDISTORT_FRAME = "{owner}: EXACT undistort plate (ST map), ideal {w}x{h}"
+#: Vertical room each path's frame takes, node-editor units.
+ROW = 420.0
 
 
-def uses_node_groups() -> bool:
-    """True for the 5.0 compositor (scene.compositing_node_group), False for 4.2-4.5 (scene.node_tree)."""
-    return "compositing_node_group" in bpy.types.Scene.bl_rna.properties
+@dataclass
+class Compositor:
+    """What Build Scene's compositor holds.
+
+    Attributes:
+        tree: the node tree (scene.node_tree in 4.x, our CompositorNodeTree group in 5.0).
+        redistort: the exact redistort path's result socket, or None without an overscan camera.
+        undistort: the exact undistort path's result socket, or None.
+        redistort_source: the Image node reading the overscan scene's frames, or None.
+        render_size: (W_o, H_o) the redistort path expects the CG at, or None.
+        output_from: "exact", "approximate" or "" (the user's own nodes drive the output).
+    """
+
+    tree: object
+    redistort: object = None
+    undistort: object = None
+    redistort_source: object = None
+    render_size: tuple[int, int] | None = None
+    output_from: str = ""
 
 
 def set_distortion_type(node, mode: str) -> None:
@@ -46,131 +72,91 @@ def distortion_type(node) -> str:
     return node.distortion_type
 
 
-def _node(tree, owner: str, key: str, bl_idname: str, label: str, location):
-    return ensure_node(tree, f"{PREFIX} {owner} {key}", bl_idname, label, location)
+def find_distortion_nodes(tree, owner: str) -> dict[str, object]:
+    """{'UNDISTORT': node, 'DISTORT': node} of our Movie Distortion set-up in `tree`."""
+    return {distortion_type(n): n for n in tree.nodes
+            if is_our_node(n, owner) and n.bl_idname == "CompositorNodeMovieDistortion"}
 
 
-def ensure_node(tree, name: str, bl_idname: str, label: str, location):
-    """The node `name` of type `bl_idname` in `tree`, made (or remade, if its type changed) and placed."""
-    node = tree.nodes.get(name)
-    if node is not None and node.bl_idname != bl_idname:
-        tree.nodes.remove(node)
-        node = None
-    if node is None:
-        node = tree.nodes.new(bl_idname)
-        node.name = name
-    node.label = label
-    node.location = location
-    return node
+def _frame(tree, owner: str, key: str, label: str, location):
+    return ensure_node(tree, node_name(owner, key), "NodeFrame", label, location)
 
 
-def _our_nodes(tree, owner: str):
-    return [n for n in tree.nodes if n.name.startswith(f"{PREFIX} {owner} ")]
-
-
-def _fill(tree, owner: str, clip, scene):
-    """The shared part of both APIs; returns (distort node, its output socket)."""
-    frame = _node(tree, owner, "frame", "NodeFrame", MOVIE_DISTORTION_FRAME.format(owner=owner), (-600, 500))
-    plate = _node(tree, owner, "plate", "CompositorNodeMovieClip", "Plate (photos)", (-560, 400))
+def _movie_distortion(tree, owner: str, clip, scene, x: float, y: float):
+    """Blender's Movie Distortion nodes, both ways; returns the Distort node's output."""
+    frame = _frame(tree, owner, "frame", MOVIE_DISTORTION_FRAME.format(owner=owner), (x - 40, y + 100))
+    plate = ensure_node(tree, node_name(owner, "plate"), "CompositorNodeMovieClip", "Plate (photos)", (x, y), frame)
     plate.clip = clip
-    undistort = _node(tree, owner, "undistort", "CompositorNodeMovieDistortion", UNDISTORT_LABEL, (-300, 400))
+    undistort = ensure_node(tree, node_name(owner, "undistort"), "CompositorNodeMovieDistortion", UNDISTORT_LABEL,
+                            (x + 260, y), frame)
     undistort.clip = clip
     set_distortion_type(undistort, "UNDISTORT")
-    viewer = _node(tree, owner, "viewer", "CompositorNodeViewer", "Undistorted plate", (0, 400))
-    render = _node(tree, owner, "render", "CompositorNodeRLayers", "CG render", (-560, 100))
+    render = ensure_node(tree, node_name(owner, "render"), "CompositorNodeRLayers", "CG render (plate size)",
+                         (x, y - 200), frame)
     render.scene = scene
-    distort = _node(tree, owner, "distort", "CompositorNodeMovieDistortion", DISTORT_LABEL, (-300, 100))
+    distort = ensure_node(tree, node_name(owner, "distort"), "CompositorNodeMovieDistortion", DISTORT_LABEL,
+                          (x + 260, y - 200), frame)
     distort.clip = clip
     set_distortion_type(distort, "DISTORT")
-    for node in (plate, undistort, viewer, render, distort):
-        node.parent = frame
-    links = tree.links
-    links.new(plate.outputs["Image"], undistort.inputs["Image"])
-    links.new(undistort.outputs["Image"], viewer.inputs["Image"])
-    links.new(render.outputs["Image"], distort.inputs["Image"])
-    return distort
+    tree.links.new(plate.outputs["Image"], undistort.inputs["Image"])
+    tree.links.new(render.outputs["Image"], distort.inputs["Image"])
+    return distort.outputs["Image"]
 
 
-def _build_legacy(scene, owner: str, clip):
-    """4.2-4.5: our nodes in scene.node_tree; the render goes through Distort into the Composite
-    only when the Composite is free or fed straight from a Render Layers node (Blender's default)."""
-    scene.use_nodes = True
-    tree = scene.node_tree
-    distort = _fill(tree, owner, clip, scene)
-    composite = next((n for n in tree.nodes if n.bl_idname == "CompositorNodeComposite"), None)
-    if composite is None:
-        composite = _node(tree, owner, "output", "CompositorNodeComposite", "Output", (0, 100))
-    socket = composite.inputs["Image"]
-    if not socket.is_linked or socket.links[0].from_node.bl_idname == "CompositorNodeRLayers":
-        tree.links.new(distort.outputs["Image"], socket)
-    return tree
+def _exact_paths(tree, owner: str, cal, clip, oc: OverscanCamera, render_scene, render_image, last_frame: int,
+                 x: float, y: float, result: Compositor) -> None:
+    """The two ST-map paths, each in its labelled frame; fills `result`."""
+    w, h = oc.size
+    redistort = build_stmap(cal, "redistort", oc)
+    frame = _frame(tree, owner, "exact-redistort", EXACT_REDISTORT_FRAME.format(owner=owner, w=w, h=h),
+                   (x - 40, y + 100))
+    # An Image node on the overscan scene's EXR frames, not a Render Layers node: Blender would resample
+    # another scene's render to this scene's size (overscan_render.py).
+    source = ensure_node(tree, node_name(owner, "stmap-redistort source"), "CompositorNodeImage",
+                         f"Frames of '{render_scene.name}' (render it first)", (x, y), frame)
+    source.image = render_image
+    source.frame_start, source.frame_offset, source.frame_duration = 1, 0, max(1, last_frame)
+    result.redistort = add_stmap_path(tree, owner, source.outputs["Image"], redistort, (x + 300, y), frame)
+    result.redistort_source, result.render_size = source, (w, h)
+    if clip is None:
+        return
+    undistort = build_stmap(cal, "undistort", oc)
+    y -= ROW
+    frame = _frame(tree, owner, "exact-undistort", EXACT_UNDISTORT_FRAME.format(owner=owner, w=w, h=h),
+                   (x - 40, y + 100))
+    plate = ensure_node(tree, node_name(owner, "stmap-undistort source"), "CompositorNodeMovieClip", "Plate",
+                        (x, y), frame)
+    plate.clip = clip
+    result.undistort = add_stmap_path(tree, owner, plate.outputs["Image"], undistort, (x + 300, y), frame)
+    viewer = ensure_node(tree, node_name(owner, "viewer"), "CompositorNodeViewer", "Undistorted plate (exact)",
+                         (x + 600, y), frame)
+    tree.links.new(result.undistort, viewer.inputs["Image"])
 
 
-def _build_group(scene, owner: str, clip):
-    """5.0: a node group of our own; made the scene's compositor only if the scene has none (or ours)."""
-    group = ownership.find(bpy.data.node_groups, owner, "compositor")
-    if group is None:
-        group = bpy.data.node_groups.new(f"{owner} lens distortion", "CompositorNodeTree")
-        ownership.tag(group, owner, "compositor")
-    if not any(item.in_out == "OUTPUT" for item in group.interface.items_tree if item.item_type == "SOCKET"):
-        group.interface.new_socket("Image", in_out="OUTPUT", socket_type="NodeSocketColor")
-    distort = _fill(group, owner, clip, scene)
-    output = _node(group, owner, "output", "NodeGroupOutput", "Output", (0, 100))
-    group.links.new(distort.outputs["Image"], output.inputs[0])
-    current = scene.compositing_node_group
-    if current is None or ownership.is_ours(current, owner):
-        scene.compositing_node_group = group
-    return group
+def build_compositor(scene, owner: str, cal, clip, oc: OverscanCamera | None = None, render_scene=None,
+                     render_image=None, last_frame: int = 1) -> Compositor | None:
+    """Build Scene's compositor set-up for `cal` (skew 0), or None without a clip (no plate to show).
 
-
-def build_compositor(scene, owner: str, clip):
-    """Our Movie Distortion set-up for `clip`; returns the node tree it lives in."""
+    Args:
+        clip: the plate's movie clip (its tracking camera holds the lens for the Movie Distortion nodes).
+        oc: the overscan render camera; None (a lens too extreme for an overscan) leaves out the exact
+            paths, and the output then takes the approximate Distort node.
+        render_scene, render_image: the overscan scene and the image of its rendered EXR frames.
+        last_frame: the last frame of the views (the image sequence's length).
+    """
     if clip is None:
         return None
-    return _build_group(scene, owner, clip) if uses_node_groups() else _build_legacy(scene, owner, clip)
-
-
-def find_distortion_nodes(tree, owner: str) -> dict[str, object]:
-    """{'UNDISTORT': node, 'DISTORT': node} of our set-up in `tree`."""
-    nodes = {}
-    for node in _our_nodes(tree, owner):
-        if node.bl_idname == "CompositorNodeMovieDistortion":
-            nodes[distortion_type(node)] = node
-    return nodes
-
-
-def label_exact_paths(tree, owner: str, paths: dict, render_scene, render_image, last_frame: int) -> None:
-    """Frame and label the ST-map paths `stmap_nodes.add_exact_paths` made, next to the Movie Distortion
-    set-up, so the two are told apart, and feed the redistort path the overscan scene's rendered frames.
-
-    add_exact_paths reads a Render Layers node; Blender would resample another scene's render to this
-    scene's size (scene/overscan_render.py), so that node is replaced by an Image node reading
-    `render_image`, the overscan render's EXR sequence, frame for frame.
-    """
-    w, h = paths["render_size"]
-    source = tree.nodes.get(f"{PREFIX} {owner} stmap-redistort source")
-    if source is not None and source.bl_idname != "CompositorNodeImage":
-        targets = [link.to_socket for link in source.outputs["Image"].links]
-        name = source.name
-        tree.nodes.remove(source)
-        source = tree.nodes.new("CompositorNodeImage")
-        source.name = name
-        for socket in targets:
-            tree.links.new(source.outputs["Image"], socket)
-    if source is not None:
-        source.image = render_image
-        source.frame_start, source.frame_offset, source.frame_duration = 1, 0, max(1, last_frame)
-        source.label = f"Frames of '{render_scene.name}' (render it first)"
-        source.location = (-560, -300)
-        paths["redistort_source"] = source
-    for direction, label, location in (
-        ("redistort", EXACT_REDISTORT_FRAME.format(owner=owner, w=w, h=h), (-600, -200)),
-        ("undistort", EXACT_UNDISTORT_FRAME.format(owner=owner, w=w, h=h), (-600, -1400)),
-    ):
-        base = f"{PREFIX} {owner} stmap-{direction}"
-        members = [n for n in tree.nodes if n.name.startswith(base + " ")]
-        if not members:
-            continue
-        frame = _node(tree, owner, f"exact-{direction}", "NodeFrame", label, location)
-        for node in members:
-            node.parent = frame
+    tree, output = scene_compositor(scene, owner)
+    x, y = origin_clear_of_users_nodes(tree, owner, 3 * ROW)
+    result = Compositor(tree)
+    if oc is not None:
+        _exact_paths(tree, owner, cal, clip, oc, render_scene, render_image, last_frame, x, y, result)
+        y -= 2 * ROW
+    distorted = _movie_distortion(tree, owner, clip, scene, x, y)
+    best, kind = (result.redistort, "exact") if result.redistort is not None else (distorted, "approximate")
+    if is_our_node(output.node, owner):
+        output.node.location = (x + 900, y + 2 * ROW if oc is not None else y)
+    if connect_result(tree, best, output, owner):
+        result.output_from = kind
+    deselect(tree)
+    return result
