@@ -457,3 +457,33 @@ def best_clip_model(cal: Calibration, allowed=CLIP_MODELS, region: np.ndarray | 
         summary = (f"{model} is the closest allowed model; it is off by up to {_px(best.frame.worst)} px over "
                    f"the frame (RMS {_px(best.frame.rms)} px){trusted}; use the ST map for exact distortion")
     return ClipChoice(model, best, settings, rows, summary)
+
+
+# ---- import: another tool's lens back into ours ---------------------------------------------------
+
+def lens_from_foreign(model: LensModel, values, scale: float, K: np.ndarray, image_size,
+                      samples: int = GRID_SAMPLES) -> tuple[dict[str, float], float]:
+    """Our brown lens (k1 k2 p1 p2 k3) fitted to a foreign lens over the whole frame.
+
+    Args:
+        model, values, scale: the foreign lens (core/lens_models.py).
+        K: (3, 3) pixels; image_size: (W, H).
+    Returns:
+        ({name: value} of our brown model, the worst error of the fit over the frame, pixels, in the
+        foreign lens's closed direction). A pinhole foreign lens gives zeros exactly.
+    """
+    names = ("k1", "k2", "p1", "p2", "k3")
+    if not np.any(np.asarray(values, dtype=float)):
+        return dict.fromkeys(names, 0.0), 0.0
+    w, h = (int(s) for s in image_size)
+    step = max(1, int(round(math.sqrt(w * h / samples))))
+    u, v = np.meshgrid(np.arange(0, w, step, dtype=float), np.arange(0, h, step, dtype=float))
+    pixels = np.concatenate([np.stack([u.ravel(), v.ravel()], axis=-1), frame_edge_pixels((w, h))])
+    K = np.asarray(K, dtype=float)
+    distorted = normalised_from_pixels(K, pixels)
+    ideal, ok = model.undistort(distorted, values, scale)
+    s = Samples(pixels[ok], distorted[ok], ideal[ok], None, np.array([K[0, 0], K[1, 1]]))
+    ours = lens_model("opencv")
+    fitted = fit(ours, np.zeros(5), 1.0, s, np.ones(len(s.pixels), bool))
+    residual = (ours.closed_form(s.ideal, fitted) - s.distorted) * s.scale_px
+    return dict(zip(names, fitted)), float(np.hypot(*residual.T).max())
