@@ -1,32 +1,59 @@
-"""`python -m zhang_calib export CALIBRATION -o OUT [--format ...]`: convert between calibration files.
+"""`python -m zhang_calib export CALIBRATION -o OUT [--format ...]`: hand the lens to another tool.
 
-Reads ours or OpenCV's (YAML/JSON/XML) and writes ours, OpenCV's, or a text summary; so it also imports.
+Reads any calibration we understand (exchange/load.py) and writes one of the formats of
+exchange/formats.py. `--fidelity` prints, for every target lens model, how many pixels the conversion
+costs (exchange/fidelity.py).
 """
 from __future__ import annotations
 
 import argparse
 
-from ..exchange.load import FORMATS
+from ..exchange.fidelity import FIT_OVER
+from ..exchange.formats import FORMATS
+
+
+def _format_help() -> str:
+    rows = [f"{f.name} ({'folder' if f.is_folder else '/'.join(f.suffixes)}): {f.description}" for f in FORMATS.values()]
+    return "; ".join(rows)
 
 
 def add_parser(sub) -> None:
     parser = sub.add_parser(
         "export",
-        help="convert a calibration to OpenCV YAML/JSON, our JSON, or a text summary (and back)",
-        description="Read our calibration JSON or an OpenCV FileStorage file and write it in another "
-        "format. The format follows the output's suffix (.yaml/.yml/.xml OpenCV, .json ours, .txt "
-        "summary) unless --format says otherwise (needed for OpenCV JSON).",
+        help="hand the calibration to another tool (Nuke, 3DEqualizer, COLMAP, OpenCV), or show what each "
+        "lens conversion loses",
+        description="Read a calibration (our .json, OpenCV .yaml/.yml/.json/.xml, our Nuke .nk, a 3DE lens "
+        ".txt, a COLMAP folder) and write it in another format. The format follows the output's suffix "
+        "where that is unambiguous (.json ours, .yaml/.yml/.xml OpenCV, .nk Nuke, .chan Nuke poses, .txt "
+        "summary); otherwise give --format. With --fidelity, print every target lens model with its error "
+        "in pixels (RMS / max, over the region the board covered and over the whole frame) and a badge.",
     )
-    parser.add_argument("calibration", help="our calibration .json, or an OpenCV .yaml/.yml/.json/.xml")
-    parser.add_argument("-o", "--output", required=True)
-    parser.add_argument("--format", choices=FORMATS, help="the output format (default: from -o's suffix)")
+    parser.add_argument("calibration", help="the calibration to read")
+    parser.add_argument("-o", "--output", help="the file (or, for colmap, the folder) to write")
+    parser.add_argument("--format", choices=list(FORMATS), metavar="FORMAT",
+                        help="the output format (default: from -o's suffix). " + _format_help())
+    parser.add_argument("--fidelity", action="store_true",
+                        help="print the fidelity table of every lens conversion (needs no -o)")
+    parser.add_argument("--sensor-mm", type=float, default=36.0,
+                        help="sensor / filmback / aperture width for Nuke and 3DE, millimetres (default 36)")
+    parser.add_argument("--fit-over", choices=FIT_OVER, default="trusted",
+                        help="fit lossy lens models over the region the board covered (default) or the whole frame")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..exchange.load import load_any, save_as
+    from ..core.errors import InputError
+    from ..exchange.fidelity import fidelity_table, format_table
+    from ..exchange.formats import ExportOptions, save
+    from ..exchange.load import load_any
 
+    if not args.output and not args.fidelity:
+        raise InputError("give -o OUTPUT to export, or --fidelity to see what each lens conversion loses")
     cal = load_any(args.calibration)
-    fmt = save_as(cal, args.output, args.format)
-    print(f"wrote {args.output} ({fmt})")
+    if args.fidelity:
+        print(format_table(fidelity_table(cal, fit_over=args.fit_over)), end="")
+    if args.output:
+        options = ExportOptions(sensor_mm=args.sensor_mm, fit_over=args.fit_over)
+        fmt, written = save(cal, args.output, args.format, options)
+        print(f"wrote {', '.join(str(p) for p in written)} ({fmt})")
     return 0

@@ -1,7 +1,8 @@
 """Open or save a calibration in any format we understand, chosen by content and file name.
 
-Formats: "json" (ours, zhang_calib.calibration/1), "opencv-yaml", "opencv-json", "opencv-xml"
-(cv2.FileStorage) and "text" (a summary; write only).
+Reads ours (zhang_calib.calibration/1), OpenCV's FileStorage (YAML, JSON, XML), our Nuke scripts (.nk),
+3DE lens files (.txt) and COLMAP text models (a folder or its cameras.txt). The export formats and their
+writers are one table, exchange/formats.py.
 """
 from __future__ import annotations
 
@@ -12,22 +13,37 @@ from pathlib import Path
 from ..core.errors import InputError
 from ..core.io import CALIBRATION_FORMAT, load_calibration, save_calibration
 from ..core.types import Calibration
-from .opencv_files import read_opencv, write_opencv
-from .summary import write_summary
-
-FORMATS = ("json", "opencv-yaml", "opencv-json", "opencv-xml", "text")
-_SUFFIX = {"json": ".json", "opencv-yaml": ".yaml", "opencv-json": ".json", "opencv-xml": ".xml", "text": ".txt"}
+from .opencv_files import read_opencv
 
 
 def load_any(path: str | os.PathLike) -> Calibration:
-    """Read our JSON, or an OpenCV YAML/JSON/XML calibration.
+    """Read our JSON, an OpenCV YAML/JSON/XML calibration, a Nuke script, a 3DE lens or a COLMAP model.
 
     A .json file is ours if its "format" says zhang_calib.calibration/1, else it is read as OpenCV's.
+    A .txt file is read as a 3DE lens file; a folder (or a file called cameras.txt) as a COLMAP model.
     Raises:
         InputError: unreadable, unknown suffix, or a model we cannot represent.
     """
     path = Path(path)
     suffix = path.suffix.lower()
+    if path.is_dir() or path.name == "cameras.txt":
+        from .colmap import read_colmap
+
+        return read_colmap(path)
+    if suffix == ".nk":
+        from .nuke import read_nuke
+
+        return read_nuke(path)
+    if suffix == ".txt":
+        from .tde_lens import looks_like_tde_lens, read_tde_lens
+
+        if not path.is_file():
+            raise InputError(f"{path}: cannot tell what it is: no such file")
+        if path.read_bytes().startswith(b"zhang_calib calibration summary"):
+            raise InputError(f"{path} is a text summary, for people; read the calibration .json it was made from")
+        if not looks_like_tde_lens(path):
+            raise InputError(f"{path}: cannot tell what this .txt is; the .txt we read is a 3DE lens file")
+        return read_tde_lens(path)
     if suffix == ".json":
         try:
             head = json.loads(path.read_text(encoding="utf-8"))
@@ -50,19 +66,16 @@ def load_any(path: str | os.PathLike) -> Calibration:
     if suffix in (".yaml", ".yml", ".xml"):
         return read_opencv(path)
     raise InputError(
-        f"{path}: a calibration file is our .json, or OpenCV's .yaml/.yml/.json/.xml; cannot tell what "
-        f"{suffix or 'a file without a suffix'} is"
+        f"{path}: a calibration file is our .json, OpenCV's .yaml/.yml/.json/.xml, a Nuke .nk, a 3DE lens .txt "
+        f"or a COLMAP folder; cannot tell what {suffix or 'a file without a suffix'} is"
     )
 
 
 def format_from_name(path: str | os.PathLike) -> str:
-    """The format a file name implies: .yaml/.yml/.xml -> OpenCV, .txt -> text, .json -> ours."""
-    suffix = Path(path).suffix.lower()
-    for fmt, known in (("opencv-yaml", (".yaml", ".yml")), ("opencv-xml", (".xml",)), ("text", (".txt",)),
-                       ("json", (".json",))):
-        if suffix in known:
-            return fmt
-    raise InputError(f"{path}: cannot tell the format from {suffix or 'no suffix'}; give --format")
+    """The format a file name implies by its suffix alone (exchange/formats.py)."""
+    from .formats import format_from_name as from_table
+
+    return from_table(path)
 
 
 def save_as(cal: Calibration, path: str | os.PathLike, fmt: str | None = None) -> str:
@@ -71,17 +84,6 @@ def save_as(cal: Calibration, path: str | os.PathLike, fmt: str | None = None) -
     Raises:
         InputError: an unknown format, a suffix that does not fit it, or a model the format cannot hold.
     """
-    fmt = fmt or format_from_name(path)
-    if fmt not in FORMATS:
-        raise InputError(f"unknown format {fmt!r}; choose one of {', '.join(FORMATS)}")
-    path = Path(path)
-    if fmt == "json":
-        save_calibration(cal, path)
-    elif fmt == "text":
-        write_summary(cal, path)
-    else:
-        wanted = ".yml" if fmt == "opencv-yaml" and path.suffix.lower() == ".yml" else _SUFFIX[fmt]
-        if path.suffix.lower() != wanted:
-            raise InputError(f"{path}: the {fmt} format needs a file name ending in {_SUFFIX[fmt]}")
-        write_opencv(cal, path)
-    return fmt
+    from .formats import save
+
+    return save(cal, path, fmt)[0]

@@ -129,6 +129,15 @@ def parse_tde_lens(text: str, where: str = "the 3DE lens file", image_size=None)
     return cam, model_name, params
 
 
+def looks_like_tde_lens(path: str | os.PathLike) -> bool:
+    """True when the file's fourth line names one of the 3DE models we read."""
+    try:
+        lines = Path(path).read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError):
+        return False
+    return len(lines) >= 4 and lines[3].strip() in (lens_model("tde-radial4").label, lens_model("tde-classic").label)
+
+
 def read_tde_lens(path: str | os.PathLike, image_size=None) -> Calibration:
     """Read a 3DE lens file into a calibration: K exactly, the distortion as our brown model fitted to
     the 3DE lens over the whole frame (exact for a lens without distortion).

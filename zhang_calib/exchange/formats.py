@@ -1,0 +1,200 @@
+"""The one table of calibration export formats, read by the CLI, its --help and the Blender panel.
+
+Each row says: the format's name (what --format takes), the file suffixes it writes, a label and a
+one-line description for menus, whether the suffix alone names it, the writer and the reader. A writer
+takes (calibration, path, ExportOptions) and returns the files it wrote; a reader takes a path and
+returns a Calibration (None: the format is not read back).
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from ..core.errors import InputError
+from ..core.types import Calibration
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """Settings some writers take.
+
+    Attributes:
+        sensor_mm: the sensor (filmback, aperture) width, millimetres, for Nuke and 3DE.
+        region: (H, W) bool trusted mask for fitted lenses, or None (the observed corners' hull).
+        fit_over: "trusted" or "frame" (exchange/fidelity.convert).
+        overscan: the ST maps' overscan for the Nuke script: "auto" or a factor >= 1.
+    """
+
+    sensor_mm: float = 36.0
+    region: object = None
+    fit_over: str = "trusted"
+    overscan: object = "auto"
+
+
+@dataclass(frozen=True)
+class ExportFormat:
+    """One row of the table (module docstring).
+
+    Attributes:
+        name: e.g. "nuke".
+        suffixes: the accepted suffixes, the first the default; () for a folder.
+        label: for menus, e.g. "Nuke script (.nk)".
+        description: one line.
+        by_suffix: True when the suffix alone names this format (.nk, .chan, ...).
+        writer: (cal, path, ExportOptions) -> [written paths].
+        reader: path -> Calibration, or None.
+    """
+
+    name: str
+    suffixes: tuple[str, ...]
+    label: str
+    description: str
+    by_suffix: bool
+    writer: Callable[[Calibration, Path, ExportOptions], list[Path]]
+    reader: Callable[[Path], Calibration] | None
+
+    @property
+    def is_folder(self) -> bool:
+        return not self.suffixes
+
+
+def _json(cal, path, options):
+    from ..core.io import save_calibration
+    save_calibration(cal, path)
+    return [path]
+
+
+def _text(cal, path, options):
+    from ..core.files import write_text
+    from .summary import summary_text
+    write_text(path, summary_text(cal))
+    return [path]
+
+
+def _opencv(cal, path, options):
+    from .opencv_files import write_opencv
+    write_opencv(cal, path)
+    return [path]
+
+
+def _nuke(cal, path, options):
+    from .nuke import write_nuke
+    return write_nuke(cal, path, options.region, options.sensor_mm, options.overscan, options.fit_over)
+
+
+def _chan(cal, path, options):
+    from .nuke import write_chan
+    return write_chan(cal, path)
+
+
+def _tde(fmt):
+    def writer(cal, path, options):
+        from .tde_lens import write_tde_lens
+        write_tde_lens(cal, path, fmt, options.region, options.sensor_mm, options.fit_over)
+        return [path]
+    return writer
+
+
+def _colmap(cal, path, options):
+    from .colmap import write_colmap
+    return write_colmap(cal, path, options.region)
+
+
+def _read_json(path):
+    from .load import load_any
+    return load_any(path)
+
+
+def _read_opencv(path):
+    from .opencv_files import read_opencv
+    return read_opencv(path)
+
+
+def _read_nuke(path):
+    from .nuke import read_nuke
+    return read_nuke(path)
+
+
+def _read_tde(path):
+    from .tde_lens import read_tde_lens
+    return read_tde_lens(path)
+
+
+def _read_colmap(path):
+    from .colmap import read_colmap
+    return read_colmap(path)
+
+
+FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
+    ExportFormat("json", (".json",), "zhang_calib JSON",
+                 "our zhang_calib.calibration/1 file, with the views and the uncertainties", True, _json, _read_json),
+    ExportFormat("opencv-yaml", (".yaml", ".yml"), "OpenCV YAML",
+                 "cv2.FileStorage YAML: camera_matrix, distortion_coefficients, image size", True, _opencv, _read_opencv),
+    ExportFormat("opencv-json", (".json",), "OpenCV JSON", "cv2.FileStorage JSON, the same keys", False, _opencv,
+                 _read_opencv),
+    ExportFormat("opencv-xml", (".xml",), "OpenCV XML", "cv2.FileStorage XML, the same keys", True, _opencv,
+                 _read_opencv),
+    ExportFormat("nuke", (".nk",), "Nuke script (.nk)",
+                 "Camera node with the views keyed, ST maps through STMap nodes, a NukeX LensDistortion node",
+                 True, _nuke, _read_nuke),
+    ExportFormat("chan", (".chan",), "Nuke .chan", "the views' camera poses, one per frame (ZXY, degrees, Y up)",
+                 True, _chan, None),
+    ExportFormat("3de-radial4", (".txt",), "3DE lens: Radial - Standard, Degree 4",
+                 "3DEqualizer lens file, 3DE4 Radial - Standard, Degree 4, coefficients fitted", False, _tde("3de-radial4"),
+                 _read_tde),
+    ExportFormat("3de-classic", (".txt",), "3DE lens: Classic LD Model",
+                 "3DEqualizer lens file, 3DE Classic LD Model, coefficients fitted", False, _tde("3de-classic"), _read_tde),
+    ExportFormat("colmap", (), "COLMAP text model (folder)",
+                 "a folder with cameras.txt, images.txt and an empty points3D.txt", False, _colmap, _read_colmap),
+    ExportFormat("text", (".txt",), "Text summary", "a plain text summary for people", True, _text, None),
+)}
+
+
+def export_format(name: str) -> ExportFormat:
+    """The row called `name`, or an InputError naming them all."""
+    try:
+        return FORMATS[name]
+    except KeyError:
+        raise InputError(f"unknown format {name!r}; choose one of {', '.join(FORMATS)}") from None
+
+
+def format_from_name(path: str | os.PathLike) -> str:
+    """The format a file name names by its suffix alone (.json ours, .yaml/.yml, .xml, .nk, .chan, .txt).
+
+    Raises:
+        InputError: a suffix no format claims alone; the message says which formats take it.
+    """
+    suffix = Path(path).suffix.lower()
+    for fmt in FORMATS.values():
+        if fmt.by_suffix and suffix in fmt.suffixes:
+            return fmt.name
+    takers = [f.name for f in FORMATS.values() if suffix and suffix in f.suffixes]
+    hint = f" (it may be {' or '.join(takers)})" if takers else ""
+    raise InputError(f"{path}: cannot tell the format from {suffix or 'no suffix'}{hint}; give --format")
+
+
+def check_path(fmt: ExportFormat, path: str | os.PathLike) -> Path:
+    """`path` if it fits the format's suffixes (a folder format takes a name without a suffix, or an
+    existing folder), else an InputError."""
+    path = Path(path)
+    if fmt.is_folder:
+        if path.exists() and not path.is_dir():
+            raise InputError(f"{path}: the {fmt.name} format writes a folder, and this is a file")
+        return path
+    if path.suffix.lower() not in fmt.suffixes:
+        raise InputError(f"{path}: the {fmt.name} format needs a file name ending in {' or '.join(fmt.suffixes)}")
+    return path
+
+
+def save(cal: Calibration, path: str | os.PathLike, fmt: str | None = None,
+         options: ExportOptions | None = None) -> tuple[str, list[Path]]:
+    """Write `cal` in `fmt` (default: from the file name). Returns (the format, the files written).
+
+    Raises:
+        InputError: an unknown format, a suffix that does not fit it, or a lens the format cannot hold.
+    """
+    row = export_format(fmt or format_from_name(path))
+    written = row.writer(cal, check_path(row, path), options or ExportOptions())
+    return row.name, [Path(p) for p in written]
