@@ -8,7 +8,7 @@ inside it the calibration was measured, outside it only extrapolated.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import Delaunay, QhullError
+from scipy.spatial import ConvexHull, QhullError
 
 from .distortion import full_vector
 from .projection import project
@@ -48,10 +48,15 @@ def inside_hull(hull_points: np.ndarray, query: np.ndarray) -> np.ndarray:
     if len(hull_points) < 3:
         return np.zeros(query.shape[:-1], bool)
     try:
-        triangulation = Delaunay(hull_points)
+        hull = ConvexHull(hull_points)
     except QhullError:
         return np.zeros(query.shape[:-1], bool)
-    return (triangulation.find_simplex(query.reshape(-1, 2)) >= 0).reshape(query.shape[:-1])
+    # Each facet is a line n . p + c = 0 with its normal n pointing out: inside means every n . p + c <= 0.
+    flat = query.reshape(-1, 2)
+    inside = np.ones(len(flat), bool)
+    for nx, ny, c in hull.equations:
+        inside &= nx * flat[:, 0] + ny * flat[:, 1] + c <= 1e-9
+    return inside.reshape(query.shape[:-1])
 
 
 def observed_hull_mask(cal: Calibration) -> np.ndarray:

@@ -231,6 +231,9 @@ class Samples:
         distorted: (N, 2) their normalised (distorted) coordinates.
         ideal: (N, 2) their ideal normalised coordinates through our lens.
         trusted: (N,) bool, inside the trusted region; None when it is unknown.
+        scale_px: (2,) pixels per normalised unit, (fx, fy).
+        on_grid: (N,) bool, True for the regular grid's samples; the others are the frame's outermost
+            pixels, added for the maximum and left out of the RMS (which would be biased to the edges).
     """
 
     pixels: np.ndarray
@@ -238,6 +241,7 @@ class Samples:
     ideal: np.ndarray
     trusted: np.ndarray | None
     scale_px: np.ndarray = field(default_factory=lambda: np.ones(2))
+    on_grid: np.ndarray | None = None
 
 
 def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: int = GRID_SAMPLES) -> Samples:
@@ -255,13 +259,15 @@ def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: i
     step = max(1, int(round(math.sqrt(w * h / samples))))
     u, v = np.meshgrid(np.arange(0, w, step, dtype=float), np.arange(0, h, step, dtype=float))
     grid = np.stack([u.ravel(), v.ravel()], axis=-1)
-    pixels = np.concatenate([grid, frame_edge_pixels((w, h), per_edge=max(64, max(w, h) // step))])
+    edge = frame_edge_pixels((w, h), per_edge=max(64, max(w, h) // step))
+    pixels = np.concatenate([grid, edge])
+    on_grid = np.arange(len(pixels)) < len(grid)
     K = np.asarray(cal.K, dtype=float)
     distorted = normalised_from_pixels(K, pixels)
     ideal, ok = undistort_normalised(distorted, full_vector(cal.model, cal.distortion))
     if not ok.any():
         raise InputError("this lens cannot be undistorted anywhere in the frame, so it cannot be converted")
-    pixels, distorted, ideal = pixels[ok], distorted[ok], ideal[ok]
+    pixels, distorted, ideal, on_grid = pixels[ok], distorted[ok], ideal[ok], on_grid[ok]
     if region is not None:
         mask = np.asarray(region, dtype=bool)
         if mask.shape != (h, w):
@@ -271,11 +277,12 @@ def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: i
     else:
         corners = observed_pixels(cal)
         trusted = inside_hull(corners, pixels) if len(corners) >= 3 else None
-    return Samples(pixels, distorted, ideal, trusted, np.array([cal.fx, cal.fy]))
+    return Samples(pixels, distorted, ideal, trusted, np.array([cal.fx, cal.fy]), on_grid)
 
 
-def _stats(distort_err: np.ndarray, undistort_err: np.ndarray) -> ErrorStats:
+def _stats(distort_err: np.ndarray, undistort_err: np.ndarray, on_grid: np.ndarray) -> ErrorStats:
     def rms(e):
+        e = e[on_grid] if on_grid.any() else e
         return float(np.sqrt(np.mean(e * e))) if len(e) else float("nan")
 
     def top(e):
@@ -327,7 +334,7 @@ def fit(model: LensModel, start, scale: float, s: Samples, use: np.ndarray | Non
     start = np.asarray(start, dtype=float)
     if len(start) != len(model.parameters):
         start = np.zeros(len(model.parameters))
-    result = least_squares(residuals, start, method="lm", xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+    result = least_squares(residuals, start, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=2000)
     return tuple(float(c) for c in result.x)
 
 
@@ -360,8 +367,9 @@ def convert(cal: Calibration, name: str, region: np.ndarray | None = None, sampl
         use = fit_mask(s, len(model.parameters)) if fit_over == "trusted" else np.ones(len(s.pixels), bool)
         values = fit(model, start, scale, s, use)
     distort_err, undistort_err = measure_errors(model, values, scale, s)
-    frame = _stats(distort_err, undistort_err)
-    trusted = None if s.trusted is None else _stats(distort_err[s.trusted], undistort_err[s.trusted])
+    on_grid = s.on_grid if s.on_grid is not None else np.ones(len(s.pixels), bool)
+    frame = _stats(distort_err, undistort_err, on_grid)
+    trusted = None if s.trusted is None else _stats(distort_err[s.trusted], undistort_err[s.trusted], on_grid[s.trusted])
     if exact and frame.worst <= EXACT_PX:
         badge = EXACT
     elif frame.worst <= LOSSLESS_PX:
