@@ -6,9 +6,10 @@ Nuke's conventions (Foundry's Camera node and .chan documentation, docs/conventi
 - **Projection.** A camera-space point (X, Y, Z), the camera looking down -Z with y up, lands at the
   screen-window coordinate  2 focal / haperture * (X / -Z) + win_translate.u  horizontally, the window
   spanning -1 .. 1 across the format's width; vertically the same scale holds in *width* units, so the
-  window spans -H pa / W .. H pa / W, pa the format's pixel aspect (pixel width over height). So:
+  window spans -H / (W pa) .. H / (W pa), pa the format's pixel aspect (pixel width over height):
+  one window unit is W/2 pixel widths, which is W pa / 2 pixel heights. So:
       fx = focal / haperture * W,   fy = fx * pa,
-      Nuke's principal point = (W/2 (1 + win_translate.u), H/2 + win_translate.v W / (2 pa)).
+      Nuke's principal point = (W/2 (1 + win_translate.u), H/2 + win_translate.v W pa / 2).
   vaperture does not enter the projection; it is written as haperture H / (W pa) so the aperture's
   shape matches the frame.
 - **Poses**: a Y-up world, the camera's local axes x right, y up, looking down -Z; rotations in degrees
@@ -82,7 +83,7 @@ def nuke_camera_from_intrinsics(K: np.ndarray, image_size, haperture_mm: float =
         focal=float(fx * haperture_mm / w),
         haperture=float(haperture_mm),
         vaperture=float(haperture_mm * h / (w * pa)),
-        win_translate=(float(2.0 * px / w - 1.0), float(2.0 * pa * (py - h / 2.0) / w)),
+        win_translate=(float(2.0 * px / w - 1.0), float(2.0 * (py - h / 2.0) / (w * pa))),
         format_size=(w, h),
         pixel_aspect=float(pa),
     )
@@ -96,7 +97,7 @@ def intrinsics_from_nuke_camera(cam: NukeCamera) -> np.ndarray:
     fx = cam.focal / cam.haperture * w
     fy = fx * cam.pixel_aspect
     px = w / 2.0 * (1.0 + cam.win_translate[0])
-    py = h / 2.0 + cam.win_translate[1] * w / (2.0 * cam.pixel_aspect)
+    py = h / 2.0 + cam.win_translate[1] * w * cam.pixel_aspect / 2.0
     return np.array([[fx, 0.0, px - 0.5], [0.0, fy, h - py - 0.5], [0.0, 0.0, 1.0]])
 
 
