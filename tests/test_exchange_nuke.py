@@ -56,7 +56,7 @@ def test_camera_knobs_follow_the_formulas():
     cam = node(text, "Camera2", "zhang_calib_camera")
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     w, h = SIZE
-    pa = fy / fx
+    pa = float(fy / fx)
     assert float(cam["focal"]) == pytest.approx(fx * 36 / w, rel=1e-15)
     assert float(cam["haperture"]) == 36.0
     assert float(cam["vaperture"]) == pytest.approx(36 * h / (w * pa), rel=1e-15)

@@ -1,0 +1,86 @@
+"""The one table of export formats, and `python -m zhang_calib export` built on it."""
+import numpy as np
+import pytest
+
+from test_exchange_colmap import with_views
+from test_exchange_fidelity import BROWN, lens
+from zhang_calib.cli import build_parser, main
+from zhang_calib.core.errors import InputError
+from zhang_calib.core.io import save_calibration
+from zhang_calib.exchange.formats import FORMATS, format_from_name, save
+
+ISSUE_FORMATS = ["nuke", "chan", "3de-radial4", "3de-classic", "colmap", "opencv-yaml", "opencv-json", "json", "text"]
+
+
+def test_the_table_holds_every_format_once():
+    assert set(ISSUE_FORMATS) <= set(FORMATS)
+    for row in FORMATS.values():
+        assert row.label and row.description and callable(row.writer)
+    assert FORMATS["colmap"].is_folder
+    export = next(a for a in build_parser()._subparsers._group_actions[0].choices["export"]._actions
+                  if a.dest == "format")
+    assert export.choices == list(FORMATS)  # the CLI reads the table
+    for name in FORMATS:
+        assert name in export.help
+
+
+@pytest.mark.parametrize("name,fmt", [("a.nk", "nuke"), ("a.chan", "chan"), ("a.yaml", "opencv-yaml"),
+                                      ("a.yml", "opencv-yaml"), ("a.xml", "opencv-xml"), ("a.json", "json"),
+                                      ("a.txt", "text")])
+def test_format_from_an_unambiguous_suffix(name, fmt):
+    assert format_from_name(name) == fmt
+
+
+def test_every_format_writes(tmp_path):
+    cal = with_views(lens())
+    for name in ISSUE_FORMATS:
+        row = FORMATS[name]
+        path = tmp_path / (name if row.is_folder else f"out_{name}{row.suffixes[0]}")
+        fmt, written = save(cal, path, name)
+        assert fmt == name and all(p.exists() for p in written)
+        if row.reader is not None and name != "opencv-json":
+            back = row.reader(path)
+            assert back.image_size == cal.image_size and np.abs(back.K - cal.K).max() < 1e-9
+
+
+def test_bad_inputs_are_refused(tmp_path):
+    cal = lens()
+    with pytest.raises(InputError, match="unknown format 'maya'"):
+        save(cal, tmp_path / "a.ma", "maya")
+    with pytest.raises(InputError, match="cannot tell the format from .foo"):
+        save(cal, tmp_path / "a.foo")
+    with pytest.raises(InputError, match="the nuke format needs a file name ending in .nk"):
+        save(cal, tmp_path / "a.txt", "nuke")
+    with pytest.raises(InputError, match=r"cannot tell the format from .ma; give --format"):
+        save(cal, tmp_path / "a.ma")
+    with pytest.raises(InputError, match="the 3de-radial4 format needs a file name ending in .txt"):
+        save(cal, tmp_path / "a.nk", "3de-radial4")
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(InputError, match="the colmap format writes a folder, and this is a file"):
+        save(cal, tmp_path / "file", "colmap")
+    # A lens the format cannot hold: OpenCV has no r^8 term; nothing but Blender's BROWN has one exactly.
+    brown4 = lens("brown4", dict(BROWN, k4=0.05))
+    with pytest.raises(InputError, match="r\\^8 term .* which OpenCV's pinhole model cannot hold"):
+        save(brown4, tmp_path / "a.yaml")
+    with pytest.raises(InputError, match="no views, so there are no camera poses"):
+        save(cal, tmp_path / "a.chan")
+
+
+def test_cli_export_and_fidelity(tmp_path, capsys):
+    cal = with_views(lens())
+    save_calibration(cal, tmp_path / "r.json")
+    assert main(["export", str(tmp_path / "r.json"), "-o", str(tmp_path / "shot.nk")]) == 0
+    assert "(nuke)" in capsys.readouterr().out and (tmp_path / "shot_redistort.exr").is_file()
+    assert main(["export", str(tmp_path / "r.json"), "-o", str(tmp_path / "lens.txt"), "--format", "3de-classic"]) == 0
+    assert main(["export", str(tmp_path / "r.json"), "-o", str(tmp_path / "sparse"), "--format", "colmap"]) == 0
+    capsys.readouterr()
+    assert main(["export", str(tmp_path / "r.json"), "--fidelity"]) == 0
+    out = capsys.readouterr().out
+    for label in ("Blender clip POLYNOMIAL", "Blender clip DIVISION", "Blender clip NUKE", "Blender clip BROWN",
+                  "COLMAP FULL_OPENCV", "3DE4 Radial - Standard, Degree 4", "3DE Classic LD Model"):
+        assert label in out
+    assert out.count("exact") >= 3 and "lossy" in out
+    assert main(["export", str(tmp_path / "r.json")]) == 2
+    assert "give -o OUTPUT to export, or --fidelity" in capsys.readouterr().err
+    assert main(["export", str(tmp_path / "r.json"), "-o", str(tmp_path / "x.foo")]) == 2
+    assert "cannot tell the format from .foo" in capsys.readouterr().err
