@@ -3,7 +3,8 @@ import numpy as np
 import pytest
 
 from zhang_calib.core.camera_model import N_GLOBAL, StackedPoints, project_points, residuals_and_jacobians
-from zhang_calib.core.rotation import matrix_to_rodrigues, rodrigues_to_matrix, rotate_with_jacobian
+from zhang_calib.core.distortion import distort
+from zhang_calib.core.rotation import cross_matrices, matrix_to_rodrigues, rodrigues_batch, rodrigues_to_matrix
 
 RNG = np.random.default_rng(7)
 
@@ -59,9 +60,12 @@ def test_jacobian_subset_rows_are_the_same_rows():
 
 @pytest.mark.parametrize("rvec", [[0.0, 0.0, 0.0], [1e-10, 0.0, 0.0], [0.3, -0.2, 0.1], [0.0, 3.1, 0.0]])
 def test_rotation_jacobian(rvec):
+    """rodrigues_batch's Gallego-Yezzi factor: d(R X)/d(rvec) = -R [X]x M, for every X."""
     rvec = np.array(rvec)
     X = RNG.normal(size=(5, 3))
-    _, d = rotate_with_jacobian(rvec, X)
+    R, M = rodrigues_batch(rvec[None])
+    np.testing.assert_allclose(R[0], rodrigues_to_matrix(rvec), atol=1e-12)
+    d = -np.einsum("ab,nbc,cd->nad", R[0], cross_matrices(X), M[0])
     num = numeric(lambda v: X @ rodrigues_to_matrix(v).T, rvec, 1e-7)
     assert np.abs(d - num).max() < 1e-6
 
@@ -88,3 +92,29 @@ def test_distortion_derivatives_for_every_shortcut(full):
     assert np.abs(numeric(lambda p: distort(p.reshape(-1, 2), full).reshape(-1), xy.reshape(-1), 1e-7)
                   .reshape(40, 2, 40, 2)[np.arange(40), :, np.arange(40), :] - d_xy).max() < 1e-7
     assert np.abs(numeric(lambda c: distort(xy, c), full, 1e-7) - d_coef).max() < 1e-7
+
+
+def test_project_camera_points_derivatives_match_finite_differences():
+    """The projection of camera-frame points the uncertainty maps use: d uv / d g and d uv / d point."""
+    from zhang_calib.core.camera_model import project_camera_points
+    from zhang_calib.core.projection import pixels_from_normalised
+
+    g = np.array([800.0, 810.0, 0.5, 320.0, 240.0, -0.2, 0.05, 1e-3, -2e-3, 0.01, 0.002])
+    points = np.random.default_rng(5).normal(size=(20, 3)) * [0.3, 0.3, 0.1] + [0.0, 0.0, 1.0]
+
+    def pixels(g, p):
+        K = np.array([[g[0], g[2], g[3]], [0.0, g[1], g[4]], [0.0, 0.0, 1.0]])
+        return pixels_from_normalised(K, distort(p[:, :2] / p[:, 2:], g[5:]))
+
+    uv, d_g, d_point = project_camera_points(g, points)
+    np.testing.assert_allclose(uv, pixels(g, points), atol=1e-9)
+    for i in range(11):
+        step = np.zeros(11)
+        step[i] = 1e-6 * max(1.0, abs(g[i]))
+        numeric = (pixels(g + step, points) - pixels(g - step, points)) / (2 * step[i])
+        np.testing.assert_allclose(d_g[:, :, i], numeric, rtol=1e-6, atol=1e-5)
+    for i in range(3):
+        step = np.zeros(3)
+        step[i] = 1e-7
+        numeric = (pixels(g, points + step) - pixels(g, points - step)) / 2e-7
+        np.testing.assert_allclose(d_point[:, :, i], numeric, rtol=1e-6, atol=1e-3)

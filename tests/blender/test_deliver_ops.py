@@ -1,4 +1,4 @@
-"""Issue 5's operators in Blender: import a calibration file, set a clip's camera at another
+"""The deliverables' operators in Blender: import a calibration file, set a clip's camera at another
 resolution, export calibration files and ST maps, and build the ST-map compositor path.
 
 Clip cameras are checked by projecting rays through the camera read back from Blender's own

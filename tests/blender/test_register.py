@@ -55,7 +55,7 @@ def test_panels_poll_and_draw(addon):
 
     scene = bpy.context.scene
     panels = [getattr(bpy.types, n) for n in dir(bpy.types) if n.startswith("ZHANGCALIB_PT_")]
-    assert len(panels) == 8  # issue 4: 5; issue 5: clip camera (clip editor, 3D view), export/import
+    assert len(panels) == 8  # the sidebar's 5, the clip camera (clip editor, 3D view), export/import
     for panel_type in panels:
         assert panel_type.poll(bpy.context)
         layout = Recorder()

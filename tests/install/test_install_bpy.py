@@ -21,7 +21,7 @@ from opencv_reference import assert_close_to_opencv
 
 CHECK_SCRIPT = Path(__file__).with_name("in_blender_check.py")
 BPY_PYTHONS = {"bpy-5.0.1": REPO / ".venv/bin/python", "bpy-4.2": REPO / ".venv-bpy42/bin/python"}
-# What a user must find after installing: the add-on's buttons (issue 4's operators) and its panel.
+# What a user must find after installing: the add-on's buttons (the panel's operators) and its panel.
 REQUIRED_OPERATORS = {"detect", "calibrate", "build_scene"}
 
 

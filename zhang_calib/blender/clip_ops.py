@@ -2,7 +2,7 @@
 lens fixed (match-movers calibrate once, then solve with refinement off).
 
 The intrinsics are carried to the clip's resolution by core/resolution.py (a proxy is scaled; a
-different shape needs the crop the video mode uses) and written with issue 4's clip mapping
+different shape needs the crop the video mode uses) and written with Build Scene's clip mapping
 (core/blender_camera.py, blender/scene/movie_clip.py).
 """
 from __future__ import annotations

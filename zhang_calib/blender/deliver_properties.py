@@ -1,5 +1,5 @@
 """Settings of the deliverables (ST maps, exports, clip camera), kept on the scene as
-``scene.zhang_calib_deliver`` so the panels remember them. Issue 4's ``scene.zhang_calib`` stays
+``scene.zhang_calib_deliver`` so the panels remember them. The panel's ``scene.zhang_calib`` stays
 the source of the calibration's name, sensor width and fit.
 """
 from __future__ import annotations

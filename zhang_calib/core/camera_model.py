@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .distortion import FULL_ORDER, distort_parts, distort_parts_derivatives
+from .rotation import cross_matrices, rodrigues_batch
 
 GLOBAL_NAMES = ("fx", "fy", "skew", "cx", "cy") + FULL_ORDER
 N_GLOBAL = len(GLOBAL_NAMES)
@@ -83,42 +84,9 @@ class StackedPoints:
         return slice(start, start + int(self.counts[i]))
 
 
-def _cross_matrices(v: np.ndarray) -> np.ndarray:
-    out = np.zeros((len(v), 3, 3))
-    out[:, 0, 1] = -v[:, 2]
-    out[:, 0, 2] = v[:, 1]
-    out[:, 1, 0] = v[:, 2]
-    out[:, 1, 2] = -v[:, 0]
-    out[:, 2, 0] = -v[:, 1]
-    out[:, 2, 1] = v[:, 0]
-    return out
-
-
-def rodrigues_batch(rvecs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Rotation matrices and the Gallego-Yezzi factor M for (n, 3) Rodrigues vectors.
-
-    d(R X)/d(rvec) = -R [X]x M, with M = (v v^T + (R^T - I)[v]x) / |v|^2 (M = I at v = 0).
-    Returns R: (n, 3, 3), M: (n, 3, 3).
-    """
-    theta2 = np.einsum("ni,ni->n", rvecs, rvecs)
-    theta = np.sqrt(theta2)
-    small = theta < 1e-8
-    k = rvecs / np.where(small, 1.0, theta)[:, None]
-    Kx = _cross_matrices(k)
-    Vx = _cross_matrices(rvecs)
-    s = np.sin(theta)[:, None, None]
-    c = (1.0 - np.cos(theta))[:, None, None]
-    R = np.eye(3) + s * Kx + c * (Kx @ Kx)
-    R[small] = np.eye(3) + Vx[small]
-    M = rvecs[:, :, None] * rvecs[:, None, :] + (np.transpose(R, (0, 2, 1)) - np.eye(3)) @ Vx
-    M = M / np.where(small, 1.0, theta2)[:, None, None]
-    M[small] = np.eye(3)
-    return R, M
-
-
 # [e_x]x and [e_y]x: the board points have Z = 0, so [X]x = X [e_x]x + Y [e_y]x.
-_EX = _cross_matrices(np.array([[1.0, 0.0, 0.0]]))[0]
-_EY = _cross_matrices(np.array([[0.0, 1.0, 0.0]]))[0]
+_EX = cross_matrices(np.array([[1.0, 0.0, 0.0]]))[0]
+_EY = cross_matrices(np.array([[0.0, 1.0, 0.0]]))[0]
 
 
 def _camera_frame(poses: np.ndarray, pts: StackedPoints):
@@ -207,3 +175,40 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
         for i in range(2):
             J_pose[:, j, i] = ADP[i][0] * dX[0] + ADP[i][1] * dX[1] + ADP[i][2] * dX[2]
     return r, J_global, J_pose
+
+
+def project_camera_points(g: np.ndarray, points: np.ndarray):
+    """Pixels of points in the camera frame, with the derivatives the uncertainty needs.
+
+    Args:
+        g: (11,) global parameters (GLOBAL_NAMES): K and the distortion coefficients.
+        points: (N, 3) points (or ray directions) in the camera frame, z > 0.
+    Returns:
+        uv: (N, 2) pixels;
+        d_g: (N, 2, 11) d uv / d g;
+        d_point: (N, 2, 3) d uv / d point.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    iz = 1.0 / points[:, 2]
+    x, y = points[:, 0] * iz, points[:, 1] * iz
+    (xd, yd), ((d00, d01), (d10, d11)), d_coef = distort_parts_derivatives(x, y, g[5:])
+    fx, fy, skew, cx, cy = g[:5]
+    n = len(points)
+    uv = np.stack([fx * xd + skew * yd + cx, fy * yd + cy], axis=-1)
+    d_g = np.zeros((n, 2, N_GLOBAL))
+    d_g[:, 0, 0] = xd
+    d_g[:, 1, 1] = yd
+    d_g[:, 0, 2] = yd
+    d_g[:, 0, 3] = 1.0
+    d_g[:, 1, 4] = 1.0
+    for k, (dxc, dyc) in enumerate(d_coef):
+        d_g[:, 0, 5 + k] = fx * dxc + skew * dyc
+        d_g[:, 1, 5 + k] = fy * dyc
+    # uv <- A (xd, yd) <- D (x, y) <- P point, with P = [[1/z, 0, -x/z], [0, 1/z, -y/z]].
+    AD = np.array([[fx * d00 + skew * d10, fx * d01 + skew * d11], [fy * d10, fy * d11]])  # (2, 2, N)
+    P = np.zeros((n, 2, 3))
+    P[:, 0, 0] = P[:, 1, 1] = iz
+    P[:, 0, 2] = -x * iz
+    P[:, 1, 2] = -y * iz
+    d_point = np.einsum("ijn,njk->nik", AD, P)
+    return uv, d_g, d_point

@@ -6,7 +6,7 @@ frame, about the frame centre, that contains the undistorted frame edges.
 
 The overscanned render camera keeps fx, fy and the optical axis, and grows the frame symmetrically:
 W_o = W + 2 a, H_o = H + 2 b (a, b whole pixels), so cx_o = cx + a and cy_o = cy + b. In Blender terms
-(docs/stmaps.md, ../shared/design/blender-facts.md) this is: resolution and sensor size scaled by
+(docs/stmaps.md) this is: resolution and sensor size scaled by
 s = W_o / W (horizontal sensor fit; H_o / H for a vertical fit), lens kept, shift divided by s.
 """
 from __future__ import annotations
@@ -170,9 +170,3 @@ def overscan_camera(cal: Calibration, factor: float | str = "auto") -> OverscanC
     K[0, 2] += grow_x / 2
     K[1, 2] += grow_y / 2
     return OverscanCamera(factor=factor, size=(w + grow_x, h + grow_y), K=K, plate_size=(w, h))
-
-
-def no_overscan(cal: Calibration) -> OverscanCamera:
-    """The plate-sized ideal camera (factor 1)."""
-    return overscan_camera(cal, 1.0)
-

@@ -1,4 +1,4 @@
-"""Rodrigues vectors and rotation matrices, with the derivative the refinement needs."""
+"""Rodrigues vectors and rotation matrices, one at a time and batched with the derivative the refinement needs."""
 from __future__ import annotations
 
 import numpy as np
@@ -6,7 +6,7 @@ import numpy as np
 
 def skew_matrix(w: np.ndarray) -> np.ndarray:
     """The (3, 3) cross-product matrix [w]x of a (3,) vector."""
-    return np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
+    return cross_matrices(np.asarray(w, dtype=float).reshape(1, 3))[0]
 
 
 def rodrigues_to_matrix(rvec: np.ndarray) -> np.ndarray:
@@ -39,38 +39,35 @@ def matrix_to_rodrigues(R: np.ndarray) -> np.ndarray:
     return axis * theta
 
 
-def nearest_rotation(M: np.ndarray) -> np.ndarray:
-    """The rotation closest to `M` in the Frobenius norm (Zhang's Appendix C), via SVD."""
-    U, _, Vt = np.linalg.svd(M)
-    R = U @ Vt
-    if np.linalg.det(R) < 0:
-        R = U @ np.diag([1.0, 1.0, -1.0]) @ Vt
-    return R
+def cross_matrices(v: np.ndarray) -> np.ndarray:
+    """The (n, 3, 3) cross-product matrices [v]x of (n, 3) vectors."""
+    out = np.zeros((len(v), 3, 3))
+    out[:, 0, 1] = -v[:, 2]
+    out[:, 0, 2] = v[:, 1]
+    out[:, 1, 0] = v[:, 2]
+    out[:, 1, 2] = -v[:, 0]
+    out[:, 2, 0] = -v[:, 1]
+    out[:, 2, 1] = v[:, 0]
+    return out
 
 
-def rotate_with_jacobian(rvec: np.ndarray, X: np.ndarray):
-    """Rotate points and differentiate with respect to the Rodrigues vector.
+def rodrigues_batch(rvecs: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Rotation matrices and the Gallego-Yezzi factor M for (n, 3) Rodrigues vectors.
 
-    Args:
-        rvec: (3,) Rodrigues vector.
-        X: (N, 3) points.
-    Returns:
-        RX: (N, 3) rotated points;
-        d_rvec: (N, 3, 3), d(RX)/d(rvec).
-
-    Uses the closed form of Gallego & Yezzi (2015): d(R X)/dv = -R [X]x (v v^T + (R^T - I)[v]x) / |v|^2.
+    d(R X)/d(rvec) = -R [X]x M, with M = (v v^T + (R^T - I)[v]x) / |v|^2 (M = I at v = 0).
+    Returns R: (n, 3, 3), M: (n, 3, 3).
     """
-    R = rodrigues_to_matrix(rvec)
-    RX = X @ R.T
-    theta2 = float(rvec @ rvec)
-    if theta2 < 1e-16:
-        # dR/dv at 0 is [.]x, so d(RX)/dv = -[X]x.
-        d = np.empty((len(X), 3, 3))
-        for i, x in enumerate(X):
-            d[i] = -skew_matrix(x)
-        return RX, d
-    M = (np.outer(rvec, rvec) + (R.T - np.eye(3)) @ skew_matrix(rvec)) / theta2  # (3, 3)
-    # -R [X]x M for every X, vectorised: [X]x M = cross(X, M columns).
-    cross = np.cross(X[:, None, :], M.T[None, :, :])  # (N, 3 cols, 3): row j is X x M[:, j]
-    d = -np.einsum("ab,njb->naj", R, cross)
-    return RX, d
+    theta2 = np.einsum("ni,ni->n", rvecs, rvecs)
+    theta = np.sqrt(theta2)
+    small = theta < 1e-8
+    k = rvecs / np.where(small, 1.0, theta)[:, None]
+    Kx = cross_matrices(k)
+    Vx = cross_matrices(rvecs)
+    s = np.sin(theta)[:, None, None]
+    c = (1.0 - np.cos(theta))[:, None, None]
+    R = np.eye(3) + s * Kx + c * (Kx @ Kx)
+    R[small] = np.eye(3) + Vx[small]
+    M = rvecs[:, :, None] * rvecs[:, None, :] + (np.transpose(R, (0, 2, 1)) - np.eye(3)) @ Vx
+    M = M / np.where(small, 1.0, theta2)[:, None, None]
+    M[small] = np.eye(3)
+    return R, M
