@@ -2,12 +2,12 @@
 from __future__ import annotations
 
 import os
-import statistics
 
 import bpy
 from bpy.props import BoolProperty, CollectionProperty, StringProperty
 from bpy.types import Operator, OperatorFileListElement
 
+from ..core.calibrate import VIEW_RMS_FACTOR, VIEW_RMS_FLOOR_PX, view_rms_limit
 from ..core.errors import InputError
 from ..core.patterns import load_board_json
 from . import settings_bridge
@@ -16,15 +16,16 @@ from .reporting import reports_errors
 
 
 class ZHANGCALIB_OT_add_photos(Operator):
-    """Add photos of the pattern (select several, or tick "Whole folder")"""
+    """Add photos of the pattern: the selected ones, or the whole folder when none is selected"""
 
     bl_idname = "zhangcalib.add_photos"
     bl_label = "Add Photos"
     bl_options = {"REGISTER", "UNDO"}
 
+    # No `filepath` property: Blender pre-fills that with the .blend's own name, which then read as
+    # a selected file.
     directory: StringProperty(subtype="DIR_PATH")
     files: CollectionProperty(type=OperatorFileListElement)
-    filepath: StringProperty(subtype="FILE_PATH", options={"SKIP_SAVE"})
     whole_folder: BoolProperty(name="Whole folder", default=False,
                                description="Add every photo in the folder, not only the selected ones")
     filter_image: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
@@ -38,16 +39,21 @@ class ZHANGCALIB_OT_add_photos(Operator):
     def execute(self, context):
         settings = context.scene.zhang_calib
         directory = bpy.path.abspath(self.directory) if self.directory else ""
-        if self.whole_folder or (directory and not any(f.name for f in self.files) and not self.filepath):
+        names = [f.name for f in self.files if f.name]
+        chosen = [n for n in names if settings_bridge.is_photo_name(n)]
+        skipped = [n for n in names if n not in chosen]
+        if self.whole_folder or not chosen:
+            if not directory:
+                raise InputError("choose a folder of photos, or some photos in it")
             paths = settings_bridge.photos_in_folder(directory)
         else:
-            names = [f.name for f in self.files if f.name]
-            paths = [os.path.join(directory, n) for n in names] or [bpy.path.abspath(self.filepath)]
+            paths = [os.path.join(directory, n) for n in chosen]
             missing = [p for p in paths if not os.path.isfile(p)]
             if missing:
                 raise InputError(f"{missing[0]} is not a file")
         added = settings_bridge.add_photos(settings, paths)
-        self.report({"INFO"}, f"added {added} photo(s); {len(settings.photos)} in the list")
+        note = f" (not photos, skipped: {', '.join(skipped)})" if skipped and not self.whole_folder else ""
+        self.report({"INFO"}, f"added {added} photo(s); {len(settings.photos)} in the list{note}")
         return {"FINISHED"}
 
 
@@ -107,15 +113,17 @@ class ZHANGCALIB_OT_sort_photos(Operator):
 
 
 def worst_threshold(photos) -> float | None:
-    """Per-view RMS above which a view is flagged: twice the median of the calibrated views."""
-    values = [p.rms_px for p in photos if p.rms_px >= 0 and p.include]
-    return 2.0 * statistics.median(values) if len(values) >= 3 else None
+    """Per-view RMS above which a view is flagged: the core's one rule (core/calibrate.view_rms_limit,
+    which the command line's warning reads too), over the included, calibrated photos."""
+    return view_rms_limit([p.rms_px for p in photos if p.rms_px >= 0 and p.include])
 
 
 class ZHANGCALIB_OT_exclude_worst(Operator):
-    """Untick the photos whose RMS is more than twice the median, then calibrate again"""
+    """Untick the photos the calibration flags (core/calibrate.view_rms_limit)."""
 
     bl_idname = "zhangcalib.exclude_worst"
+    bl_description = (f"Untick the photos whose RMS is over {VIEW_RMS_FACTOR:g} times the median and over "
+                      f"{VIEW_RMS_FLOOR_PX:g} px (the views the calibration warns about); then calibrate again")
     bl_label = "Exclude Worst"
     bl_options = {"REGISTER", "UNDO"}
 

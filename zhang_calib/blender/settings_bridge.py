@@ -96,11 +96,16 @@ def included_photos(settings) -> list:
     return photos
 
 
+def is_photo_name(name: str) -> bool:
+    """True for a file name with a photo's suffix (a .blend or a notes file never is one)."""
+    return name.lower().endswith(PHOTO_EXTENSIONS)
+
+
 def photos_in_folder(folder: str) -> list[str]:
     """The image files directly in `folder`, sorted by name."""
     if not os.path.isdir(folder):
         raise InputError(f"{folder} is not a folder")
-    names = sorted(n for n in os.listdir(folder) if n.lower().endswith(PHOTO_EXTENSIONS))
+    names = sorted(n for n in os.listdir(folder) if is_photo_name(n))
     if not names:
         raise InputError(f"{folder} holds no photos ({', '.join(PHOTO_EXTENSIONS)})")
     return [os.path.join(folder, n) for n in names]
