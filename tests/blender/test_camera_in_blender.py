@@ -142,9 +142,13 @@ def test_cameras_are_above_the_board_looking_down(opencv_calibration, sample_pho
     for view in opencv_calibration.views:
         scene.frame_set(report.frames[view.name])
         _assert_above_looking_down(report.animated)
-    # The board's printed face (its polygon normal) faces up, at the cameras.
-    normal = np.array(report.board.matrix_world.to_3x3() @ report.board.data.polygons[0].normal)
-    np.testing.assert_allclose(normal, [0, 0, 1], atol=1e-6)
+    # The board's printed face (every polygon's normal: the plane is cut along the pattern's grid, so its
+    # wireframe draws the squares) faces up, at the cameras.
+    polygons = report.board.data.polygons
+    assert len(polygons) == 12 * 9  # 9 x 6 inner corners: 10 x 7 squares, cut at each, and the paper's edges
+    for polygon in polygons:
+        normal = np.array(report.board.matrix_world.to_3x3() @ polygon.normal)
+        np.testing.assert_allclose(normal, [0, 0, 1], atol=1e-6)
     # Frustums at the board's scale (half its 0.2 m side), not Blender's 1 m, so the board stays visible.
     for obj in [*report.cameras, report.animated, report.overscan]:
         assert obj.data.display_size == pytest.approx(0.1, rel=1e-6)

@@ -68,30 +68,37 @@ def test_a_rotated_photo_is_shown_upright_everywhere(addon, phone_folder, tmp_pa
     upright = displayed_rgb(rotated)
     assert upright.shape == (480, 640, 3)
 
-    # The camera's background is the upright picture, pixel for pixel (a lossless PNG copy).
+    # The camera's background is the upright picture undistorted with the lens, exactly (a lossless PNG
+    # of our remap; tests/blender/test_undistorted_backgrounds.py checks the remap's geometry).
+    from zhang_calib.blender import result_store
+    from zhang_calib.blender.scene.undistorted_photos import undistort_map, undistort_picture
+    from zhang_calib.detect import read_image
+
+    cal, _ = result_store.load_result("phone")
     camera = bpy.data.objects["left04"]
     background = camera.data.background_images[0].image
     assert tuple(background.size) == (640, 480)
-    assert np.abs(image_rgb(background) - upright).max() < 1e-6
+    expected = undistort_picture(read_image(rotated), undistort_map(cal))[..., ::-1] / 255.0
+    assert np.abs(image_rgb(background) - expected).max() < 1e-6
 
     # Show Detection draws on the upright picture, its marks on the detected corners.
     settings.photos_index = [p.filepath.endswith("left04.jpg") for p in settings.photos].index(True)
     assert bpy.ops.zhangcalib.show_detection() == {"FINISHED"}
     check = bpy.data.images["phone check: left04.jpg"]
     assert tuple(check.size) == (640, 480)
-    from zhang_calib.blender import result_store
-
     obs, _, _ = result_store.load_observations("phone")
     view = next(v for v in obs.views if v.name == "left04.jpg")
     rgb = image_rgb(check)
-    for u, v in view.image_points[:5]:
-        row, col = int(round(v)), int(round(u))
-        np.testing.assert_allclose(rgb[row, col], (1.0, 0.15, 0.1), atol=0.01)  # the reprojected mark
-    untouched = np.ones((480, 640), bool)
+    for u, v in view.image_points[:5]:  # the detected cross's arm, 5 px right of the corner: green
+        r, g, b = rgb[int(round(v)), int(round(u)) + 5]
+        assert g > 0.6 and r < 0.5 and b < 0.5, (u, v, rgb[int(round(v)), int(round(u)) + 5])
+    far = np.ones((480, 640), bool)  # away from every mark and arrow, and below the legend
+    rows, cols = np.mgrid[0:480, 0:640]
     for u, v in view.image_points:
-        r, c = int(round(v)), int(round(u))
-        untouched[max(0, r - 3):r + 4, :][:, max(0, c - 3):c + 4] = False
-    assert np.abs(rgb[untouched] - upright[untouched]).max() < 1e-6  # the rest is the upright photo
+        far &= (rows - v) ** 2 + (cols - u) ** 2 > 40 ** 2
+    far[:120, :] = False
+    assert far.sum() > 50_000
+    assert np.abs(rgb[far] - upright[far]).max() < 1e-6  # the rest is the upright photo
 
     # The movie clip shows it upright at its frame (4), the others at theirs.
     clip = bpy.data.movieclips["phone photos"]

@@ -2,19 +2,19 @@
 lens fixed (match-movers calibrate once, then solve with refinement off).
 
 The intrinsics are carried to the clip's resolution by core/resolution.py (a proxy is scaled; a
-different shape needs the crop the video mode uses) and written with Build Scene's clip mapping
-(core/blender_camera.py, blender/scene/movie_clip.py).
+different shape needs the crop the video mode uses) and written in the best of the clip's lens models
+the panel allows, as Build Scene does (blender/scene/clip_lens.py, movie_clip.py).
 """
 from __future__ import annotations
 
 import bpy
 from bpy.props import StringProperty
-from bpy.types import Operator, Panel
+from bpy.types import Operator
 
-from ..core.blender_camera import clip_camera_from_calibration
 from ..core.errors import InputError
 from ..core.resolution import calibration_for_resolution
 from . import result_store
+from .scene.clip_lens import CLIP_MODELS, choose_clip_lens
 from .scene.movie_clip import apply_clip_camera
 from .reporting import reports_errors
 
@@ -27,8 +27,9 @@ REFINE_FLAGS = (
 )
 
 
-def set_clip_camera(clip, cal, sensor_mm: float, crop=None) -> str:
-    """Write `cal` into `clip.tracking.camera`, at the clip's resolution; returns a one-line report.
+def set_clip_camera(clip, cal, sensor_mm: float, crop=None, allowed=CLIP_MODELS) -> str:
+    """Write `cal` into `clip.tracking.camera`, at the clip's resolution, in the best `allowed` lens
+    model; returns a one-line report, which says what that model loses.
 
     Raises:
         InputError: the clip has no frames on disk, its shape differs without a crop, or the
@@ -38,7 +39,10 @@ def set_clip_camera(clip, cal, sensor_mm: float, crop=None) -> str:
     if size[0] < 1 or size[1] < 1:
         raise InputError(f"the clip {clip.name!r} has no readable frames (size {size[0]}x{size[1]}); check its file path")
     scaled = calibration_for_resolution(cal, size, crop)
-    apply_clip_camera(clip, clip_camera_from_calibration(scaled.K, size, scaled.model, scaled.distortion, sensor_mm))
+    if abs(scaled.skew) > 1e-9 * scaled.fx:
+        raise InputError("the calibration has skew, which Blender's movie clip cannot show; calibrate with skew fixed to 0")
+    choice = choose_clip_lens(scaled, allowed, sensor_mm)
+    apply_clip_camera(clip, choice.settings)
     settings = clip.tracking.settings
     for flag in REFINE_FLAGS:
         if hasattr(settings, flag):
@@ -47,7 +51,7 @@ def set_clip_camera(clip, cal, sensor_mm: float, crop=None) -> str:
         settings.refine_intrinsics = "NONE"
     note = "" if size == tuple(cal.image_size) else (
         f" (scaled from {cal.image_size[0]}x{cal.image_size[1]}{' with the crop' if crop else ''})")
-    return f"{clip.name}: fx {scaled.fx:.2f} px at {size[0]}x{size[1]}{note}; solver refinement off"
+    return f"{clip.name}: fx {scaled.fx:.2f} px at {size[0]}x{size[1]}{note}; {choice.summary}; solver refinement off"
 
 
 def _target_clip(context, name: str):
@@ -84,61 +88,10 @@ class ZHANGCALIB_OT_set_clip_camera(Operator):
         deliver = scene.zhang_calib_deliver
         clip = _target_clip(context, self.clip)
         cal, _ = result_store.load_result(scene.zhang_calib.name)
-        message = set_clip_camera(clip, cal, scene.zhang_calib.sensor_width, deliver.crop())
+        message = set_clip_camera(clip, cal, scene.zhang_calib.sensor_width, deliver.crop(),
+                                  scene.zhang_calib.clip_models)
         self.report({"INFO"}, message)
         return {"FINISHED"}
 
 
-def draw_clip_settings(layout, context) -> None:
-    """The clip-camera controls, shared by the Movie Clip Editor and the 3D view panels."""
-    deliver = context.scene.zhang_calib_deliver
-    if context.space_data is None or context.space_data.type != "CLIP_EDITOR":
-        layout.prop(deliver, "clip")
-    layout.prop(deliver, "use_crop")
-    if deliver.use_crop:
-        column = layout.column(align=True)
-        column.prop(deliver, "crop_x")
-        column.prop(deliver, "crop_y")
-        column.prop(deliver, "crop_width")
-        column.prop(deliver, "crop_height")
-    layout.operator(ZHANGCALIB_OT_set_clip_camera.bl_idname, icon="TRACKING")
-    if not result_store.has_result(context.scene.zhang_calib.name):
-        layout.label(text="Calibrate or import a calibration first", icon="INFO")
-
-
-class ZHANGCALIB_PT_clip_camera(Panel):
-    """In the Movie Clip Editor's sidebar."""
-
-    bl_label = "Lens from Calibration"
-    bl_space_type = "CLIP_EDITOR"
-    bl_region_type = "UI"
-    bl_category = "Track"
-
-    @classmethod
-    def poll(cls, context):
-        return context.scene is not None and hasattr(context.scene, "zhang_calib_deliver")
-
-    def draw(self, context):
-        self.layout.prop(context.scene.zhang_calib, "name", text="Calibration")
-        draw_clip_settings(self.layout, context)
-
-
-class ZHANGCALIB_PT_clip_camera_3d(Panel):
-    """The same controls under the 3D view's Camera Calibration panel."""
-
-    bl_label = "Movie Clip Camera"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Calibrate"
-    bl_parent_id = "ZHANGCALIB_PT_main"
-    bl_options = {"DEFAULT_CLOSED"}
-
-    @classmethod
-    def poll(cls, context):
-        return context.scene is not None and hasattr(context.scene, "zhang_calib_deliver")
-
-    def draw(self, context):
-        draw_clip_settings(self.layout, context)
-
-
-CLASSES = (ZHANGCALIB_OT_set_clip_camera, ZHANGCALIB_PT_clip_camera, ZHANGCALIB_PT_clip_camera_3d)
+CLASSES = (ZHANGCALIB_OT_set_clip_camera,)

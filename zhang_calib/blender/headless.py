@@ -20,7 +20,7 @@ from ..core.patterns import BoardSpec
 from ..core.types import Calibration
 from ..exchange.summary import summary_text
 from . import pipeline, result_store, settings_bridge
-from .scene.build import BuildReport, build_scene
+from .scene.build import BuildReport, build_scene, check_buildable
 
 
 @contextlib.contextmanager
@@ -82,7 +82,7 @@ def summary_lines(cal: Calibration, report: BuildReport, sensor_mm: float, fit: 
         + (f", board {report.board.name!r}" if report.board else "")
         + (f", clip {report.clip.name!r}" if report.clip else ""),
     ]
-    return lines + [f"warning: {w}" for w in report.warnings]  # the calibration's are in the summary
+    return lines + report.notes + [f"warning: {w}" for w in report.warnings]  # the calibration's are in the summary
 
 
 def blend_from_photos(paths: list[str], spec: BoardSpec, options: CalibrationOptions, out: str, name: str | None = None,
@@ -91,6 +91,8 @@ def blend_from_photos(paths: list[str], spec: BoardSpec, options: CalibrationOpt
     """Photos to a saved .blend. Raises CalibrationError (with a sentence) on any failure."""
     out = check_output(out)
     name = name or _default_name(paths)
+    if not (isinstance(sensor_mm, (int, float)) and 0 < sensor_mm < float("inf")):
+        raise InputError(f"the sensor width must be a finite, positive number of millimetres, not {sensor_mm!r}")
     # An empty scene, but the user's preferences kept: factory settings would also disable the
     # extension, and take its bundled OpenCV and SciPy off sys.path.
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
@@ -118,7 +120,7 @@ def _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, 
         from ..core.io import save_calibration
 
         save_calibration(cal, json_out)
-    report = build_scene(scene, name, cal, photos, sensor_mm, fit)
+    report = build_scene(scene, name, cal, photos, sensor_mm, fit, own_scene=True)
     _fill_settings(scene, name, spec, options, sensor_mm, fit, detection, cal)
     save_blend(out)
     for line in summary_lines(cal, report, sensor_mm, fit):
@@ -127,26 +129,46 @@ def _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, 
     return cal
 
 
+def find_photos(cal: Calibration, recorded: dict[str, str], photos_dir: str | None, result_path: str) -> dict[str, str]:
+    """{view name: photo path} for a build from a saved result: in `photos_dir` when given; else where
+    the result recorded each photo, or next to the result file when it is not there any more."""
+    if photos_dir:
+        if not os.path.isdir(photos_dir):
+            raise InputError(f"--photos {photos_dir} is not a folder")
+        return {v.name: os.path.join(photos_dir, v.name) for v in cal.views}
+    beside = os.path.dirname(os.path.abspath(result_path))
+    photos = {}
+    for view in cal.views:
+        path = recorded.get(view.name)
+        if not path or not os.path.isfile(path):
+            candidate = os.path.join(beside, view.name)
+            path = candidate if os.path.isfile(candidate) else (path or candidate)
+        photos[view.name] = path
+    return photos
+
+
 def blend_from_result(result_path: str, out: str, photos_dir: str | None = None, name: str | None = None,
                       sensor_mm: float = 36.0, fit: str = "AUTO",
                       echo: Callable[[str], None] = print) -> Calibration:
-    """A calibration JSON (core/io.py's format, or a stored Blender result) to a saved .blend."""
+    """A calibration JSON (core/io.py's format, or a stored Blender result) to a saved .blend.
+
+    The photos are looked for in `photos_dir`, else where the result recorded them, else next to the
+    result file (`find_photos`); a build without them says that --photos FOLDER is the fix.
+    """
     out = check_output(out)
     data = read_json(result_path, "the calibration")
     if not isinstance(data, dict):
         raise InputError(f"{result_path} is not a calibration result")
-    cal, photos = result_store.result_from_dict(data, result_path)
-    if photos_dir:
-        if not os.path.isdir(photos_dir):
-            raise InputError(f"{photos_dir} is not a folder")
-        photos = {v.name: os.path.join(photos_dir, v.name) for v in cal.views}
+    cal, recorded = result_store.result_from_dict(data, result_path)
+    check_buildable(cal, sensor_mm, fit)  # before the file is emptied
+    photos = find_photos(cal, recorded, photos_dir, result_path)
     name = name or os.path.splitext(os.path.basename(result_path))[0]
     # An empty scene, but the user's preferences kept: factory settings would also disable the
     # extension, and take its bundled OpenCV and SciPy off sys.path.
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     with _registered():
         scene = bpy.context.scene
-        report = build_scene(scene, name, cal, photos, sensor_mm, fit)
+        report = build_scene(scene, name, cal, photos, sensor_mm, fit, own_scene=True)
         scene.zhang_calib.name = name
         scene.zhang_calib.sensor_width, scene.zhang_calib.sensor_fit = sensor_mm, fit
         save_blend(out)

@@ -4,6 +4,11 @@ The mesh's vertices are board coordinates carried into the world by T_world_boar
 the same transform the camera poses use): the board lies on the world XY plane, printed face up and
 readable from above, so looking through a view camera lines the photo up with this plane. The object
 itself has an identity transform.
+
+The plane is cut along the pattern's grid lines (through its points, one pitch beyond them, and the
+paper's edges), so its wireframe is the pattern's grid: Look Through draws it over the photo, where
+each line must sit on the photographed one. The texture mapping is affine, so the cuts change nothing
+in the picture.
 """
 from __future__ import annotations
 
@@ -69,6 +74,36 @@ def _material(owner: str, image: bpy.types.Image) -> bpy.types.Material:
     return material
 
 
+def grid_lines(values: np.ndarray, low: float, high: float) -> np.ndarray:
+    """Sorted cut positions along one axis: the points' own coordinates, one pitch beyond the outer
+    ones, and the paper's edges `low`, `high` (all within [low, high])."""
+    values = np.unique(np.round(np.asarray(values, float), 9))
+    if len(values) >= 2:
+        pitch = float(np.diff(values).min())
+        values = np.concatenate([[values[0] - pitch], values, [values[-1] + pitch]])
+    cuts = np.unique(np.concatenate([[low, high], values[(values > low) & (values < high)]]))
+    return cuts
+
+
+def _grid_mesh(mesh, x_cuts: np.ndarray, y_cuts: np.ndarray, extent) -> None:
+    """The plane as a grid of quads between the cuts, UVs spanning the extent (v = 1 at y_min)."""
+    x0, y0, x1, y1 = extent
+    nx, ny = len(x_cuts), len(y_cuts)
+    X, Y = np.meshgrid(x_cuts, y_cuts)  # row j along y, column i along x
+    corners = board_to_world(np.column_stack([X.ravel(), Y.ravel()]))
+    index = np.arange(nx * ny).reshape(ny, nx)
+    # (i, j), (i, j+1), (i+1, j+1), (i+1, j): counter-clockwise seen from above once in the world
+    # (board y runs towards world -y), so every face's normal points up, at the cameras.
+    faces = [(int(index[j, i]), int(index[j + 1, i]), int(index[j + 1, i + 1]), int(index[j, i + 1]))
+             for j in range(ny - 1) for i in range(nx - 1)]
+    mesh.from_pydata([tuple(map(float, c)) for c in corners], [], faces)
+    uv = mesh.uv_layers.new(name="UVMap")
+    u = (X.ravel() - x0) / (x1 - x0)
+    v = 1.0 - (Y.ravel() - y0) / (y1 - y0)
+    loops = np.array([vertex for face in faces for vertex in face])
+    uv.data.foreach_set("uv", np.column_stack([u[loops], v[loops]]).astype(np.float32).ravel())
+
+
 def build_board(collection, owner: str, board: Board, pixels_per_square: int = 96) -> bpy.types.Object:
     """The textured board plane, `<owner> board`, covering the picture's extent exactly.
 
@@ -82,15 +117,9 @@ def build_board(collection, owner: str, board: Board, pixels_per_square: int = 9
         mesh = bpy.data.meshes.new(f"{owner} board")
         ownership.tag(mesh, owner, ROLE)
     mesh.clear_geometry()
-    # The picture's corners in board coordinates: top-left (x0, y0) (row 0, the top of the print, is
-    # y_min), bottom-left, bottom-right, top-right; in the world that order runs counter-clockwise seen
-    # from above, so the face's normal points up, at the cameras.
-    corners = board_to_world(np.array([(x0, y0), (x0, y1), (x1, y1), (x1, y0)]))
-    mesh.from_pydata([tuple(map(float, c)) for c in corners], [], [(0, 1, 2, 3)])
-    uv = mesh.uv_layers.new(name="UVMap")
-    # u along board +x; v = 1 on the print's top edge (y_min).
-    for loop, (u, v) in zip(uv.data, [(0, 1), (0, 0), (1, 0), (1, 1)]):
-        loop.uv = (u, v)
+    # Row 0 of the picture, the top of the print, is y_min; u runs along board +x.
+    points = board.object_points
+    _grid_mesh(mesh, grid_lines(points[:, 0], x0, x1), grid_lines(points[:, 1], y0, y1), (x0, y0, x1, y1))
     mesh.materials.clear()
     mesh.materials.append(_material(owner, _pattern_image(owner, picture)))
     mesh.update()

@@ -3,16 +3,23 @@ a movie clip and the compositor set-up, and the result stored in the .blend.
 
 Running it again with the same name updates the same datablocks (found by their ownership tags) and
 removes only our objects that no longer have a view; the user's own objects are never touched.
+
+Before anything is built, `check_buildable` refuses what Blender would silently get wrong (a value
+it would clamp, a camera that would be NaN). What the build changes in the user's scene (its render
+size) and what it cannot do (a photo of another size, a lens the allowed clip models only
+approximate, colour management that alters the plate) is said in the report, by name.
 """
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field, replace
 
 import bpy
 import numpy as np
 
-from ...core.errors import CalibrationError
+from ...core.blender_camera import matrix_world_from_pose
+from ...core.errors import CalibrationError, InputError
 from ...core.types import Calibration
 from .. import result_store
 from . import ownership
@@ -21,11 +28,15 @@ from .animated_camera import build_animated_camera
 from .board_plane import ROLE as BOARD_ROLE
 from .board_plane import build_board
 from .cameras import apply_render_settings, build_view_camera, camera_settings
+from .clip_lens import CLIP_MODELS, choose_clip_lens
+from .colour import make_plate_safe, plate_warning
 from .compositor import Compositor, build_compositor
+from .limits import check_camera_settings
 from .movie_clip import build_clip, sequence_frames
 from .overscan_render import ROLE as OVERSCAN_ROLE
 from .overscan_render import build_overscan_render, overscan_camera_settings, overscan_render_image
 from .plates import clip_first_file, default_plate_dir, displayed_path
+from .undistorted_photos import undistort_map, undistorted_photo_path
 
 #: A numbered sequence keeps its file numbers as frames unless that would make more than half of the
 #: clip's frames holds of a previous photo (IMG_0001 and IMG_0500 would give a 500-frame clip).
@@ -34,17 +45,25 @@ MAX_FRAMES_PER_VIEW = 2
 
 @dataclass
 class BuildReport:
-    """What a build made, for the operator's report and the batch summary."""
+    """What a build made, for the operator's report and the batch summary.
+
+    Attributes:
+        notes: what the build changed that the user should know (e.g. the scene's render size).
+        warnings: what it could not do, or does only approximately, by name.
+        clip_choice: the clip lens model chosen (exchange.fidelity.ClipChoice), or None without a clip.
+    """
 
     collection: bpy.types.Collection
     cameras: list = field(default_factory=list)
     animated: object = None
     board: object = None
     clip: object = None
+    clip_choice: object = None
     compositor: Compositor | None = None
     overscan: object = None
     overscan_scene: object = None
     frames: dict = field(default_factory=dict)
+    notes: list = field(default_factory=list)
     warnings: list = field(default_factory=list)
 
 
@@ -60,6 +79,35 @@ def _without_skew(cal: Calibration, warnings: list[str]) -> Calibration:
     return replace(cal, K=K)
 
 
+def check_buildable(cal: Calibration, sensor_mm: float, fit: str) -> None:
+    """Refuse, before anything is built, a calibration Blender would show wrong without a word.
+
+    Raises:
+        InputError: a sensor width that is not a finite positive number; a camera or render setting
+            Blender would clamp (a side over 65536 px, a lens under 1 mm ...); a view whose camera
+            matrix would not be finite. Each message names the setting or the view.
+    """
+    if not (isinstance(sensor_mm, (int, float)) and math.isfinite(sensor_mm) and sensor_mm > 0):
+        raise InputError(f"the sensor width must be a finite, positive number of millimetres, not {sensor_mm!r}")
+    K = np.array(cal.K, dtype=float)
+    K[0, 1] = 0.0  # skew is dropped (with a warning) before anything is built
+    settings = camera_settings(replace(cal, K=K), sensor_mm, fit)
+    check_camera_settings(f"a {cal.image_size[0]}x{cal.image_size[1]} px calibration at a {sensor_mm:g} mm sensor",
+                          settings)
+    for view in cal.views:
+        with np.errstate(invalid="ignore", over="ignore"):
+            try:
+                matrix = matrix_world_from_pose(view.rvec, view.tvec)
+            except (ValueError, np.linalg.LinAlgError):
+                matrix = np.full((4, 4), np.nan)
+        if not np.all(np.isfinite(matrix)):
+            raise InputError(f"view {view.name!r}: its pose (rvec {np.asarray(view.rvec).tolist()}) gives a camera "
+                             "that is not a number (NaN); the calibration is broken")
+        if np.abs(matrix).max() > 1e30:
+            raise InputError(f"view {view.name!r}: its pose puts the camera {np.abs(matrix[:3, 3]).max():.3g} m "
+                             "away, more than Blender can hold; the calibration is broken")
+
+
 def view_frames(cal: Calibration, photos: dict[str, str]) -> dict[str, int]:
     """{view name: frame}: the photo's file number minus the first one, plus 1, when the photos form a
     numbered sequence (left01.jpg ... left13.jpg; a missing number is a frame that holds the previous
@@ -73,23 +121,62 @@ def view_frames(cal: Calibration, photos: dict[str, str]) -> dict[str, int]:
     return {v.name: i + 1 for i, v in enumerate(cal.views)}
 
 
-def _displayed_photos(cal: Calibration, photos: dict[str, str], plate_dir, warnings: list[str]) -> dict[str, str]:
-    """{view name: the file Blender shows for it} (an upright copy for an EXIF-rotated photo), for the
-    views whose photo is on disk."""
-    shown = {}
+@dataclass
+class Plates:
+    """The pictures a build shows, for the views whose photo is on disk and of the calibration's size.
+
+    Attributes:
+        displayed: {view name: the photo as displayed (upright)}: the movie clip's frames.
+        undistorted: {view name: that photo undistorted with the lens}: its camera's background.
+        missing: the views whose photo is not on disk.
+    """
+
+    displayed: dict = field(default_factory=dict)
+    undistorted: dict = field(default_factory=dict)
+    missing: list = field(default_factory=list)
+
+
+def _plates(cal: Calibration, photos: dict[str, str], plate_dir, warnings: list[str]) -> Plates:
+    plates = Plates()
+    stmap = None
     for view in cal.views:
         path = photos.get(view.name)
         if not path or not os.path.isfile(path):
+            plates.missing.append(view.name)
             continue
         try:
-            shown[view.name] = displayed_path(path, plate_dir)
-        except CalibrationError as error:  # unreadable now, or the cache cannot be written
-            warnings.append(f"{view.name}: {error}; its camera has no background")
-    return shown
+            stmap = stmap or undistort_map(cal)
+            plates.undistorted[view.name] = undistorted_photo_path(path, cal, stmap, plate_dir)
+            plates.displayed[view.name] = displayed_path(path, plate_dir)
+        except CalibrationError as error:  # unreadable now, another size, or the cache cannot be written
+            warnings.append(f"{view.name}: {error}; its camera has no background and the clip skips it")
+    return plates
+
+
+def _missing_photos_warning(missing: list[str], photos: dict[str, str]) -> str:
+    listed = f"{', '.join(missing[:3])}{' ...' if len(missing) > 3 else ''}"
+    where = {os.path.dirname(photos[m]) for m in missing if photos.get(m)}
+    looked = f" (looked in {', '.join(sorted(where))})" if where else ""
+    return (f"{len(missing)} photo(s) not found{looked}: {listed}; their cameras have no background. Give the "
+            "photos' folder (--photos FOLDER on the command line, or Add Photos in the panel)")
+
+
+def _render_size_note(scene, settings) -> str | None:
+    render = scene.render
+    before = (render.resolution_x, render.resolution_y, render.resolution_percentage,
+              round(render.pixel_aspect_x, 6), round(render.pixel_aspect_y, 6))
+    after = (settings.resolution_x, settings.resolution_y, 100, round(settings.pixel_aspect_x, 6),
+             round(settings.pixel_aspect_y, 6))
+    if before == after:
+        return None
+    aspect = "" if after[3:] == (1.0, 1.0) else f", pixel aspect {after[3]:g}:{after[4]:g}"
+    return (f"the scene now renders at {after[0]} x {after[1]} px{aspect}, the photos' size, for every camera "
+            f"(it was {before[0]} x {before[1]} at {before[2]} %)")
 
 
 def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sensor_mm: float = 36.0,
-                fit: str = "AUTO", store: bool = True, plate_dir=None) -> BuildReport:
+                fit: str = "AUTO", store: bool = True, plate_dir=None, clip_models=CLIP_MODELS,
+                own_scene: bool = False) -> BuildReport:
     """Build (or update) the collection `name` in `scene` from `cal`.
 
     Args:
@@ -100,43 +187,44 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
             and the clip.
         sensor_mm: sensor size along the fitted side, millimetres; fit: Blender's sensor_fit.
         store: also keep the result in the .blend (text `<name>.calibration.json`).
-        plate_dir: where upright copies and the clip's own sequence go (plates.py); None = the
-            per-user cache, `plates.default_plate_dir()`. The photos themselves are never written.
+        plate_dir: where upright copies, undistorted backgrounds and the clip's own sequence go
+            (plates.py); None = the per-user cache, `plates.default_plate_dir()`. The photos
+            themselves are never written.
+        clip_models: the clip lens models the user allows; the best of them is used (clip_lens.py).
+        own_scene: `scene` was made for this build (the headless commands): it gets the colour
+            settings that pass a plate through untouched. A user's scene only gets a warning.
+    Raises:
+        InputError: `check_buildable`'s refusals, before anything is built.
     """
+    check_buildable(cal, sensor_mm, fit)
     warnings: list[str] = []
     cal_blender = _without_skew(cal, warnings)
     collection = ownership.ensure_collection(scene, name)
     report = BuildReport(collection=collection, warnings=warnings)
     settings = camera_settings(cal_blender, sensor_mm, fit)
+    note = _render_size_note(scene, settings)
+    if note:
+        report.notes.append(note)
     apply_render_settings(scene, settings)
+    if own_scene:
+        make_plate_safe(scene)
+    elif plate_warning(scene):
+        warnings.append(plate_warning(scene))
 
     has_board = len(cal_blender.board.object_points) > 0
     keep = {BOARD_ROLE, ANIMATED_ROLE, OVERSCAN_ROLE} if has_board else {ANIMATED_ROLE, OVERSCAN_ROLE}
     plate_dir = default_plate_dir() if plate_dir is None else plate_dir
-    shown = _displayed_photos(cal_blender, photos, plate_dir, warnings)
-    missing = []
+    plates = _plates(cal_blender, photos, plate_dir, warnings)
     for view in cal_blender.views:
-        path = photos.get(view.name)
-        if not path or not os.path.isfile(path):
-            missing.append(view.name)
-        report.cameras.append(build_view_camera(collection, name, cal_blender, view, shown.get(view.name), settings))
+        report.cameras.append(build_view_camera(collection, name, cal_blender, view,
+                                                plates.undistorted.get(view.name), settings))
         keep.add(f"view:{view.name}")
-    if missing:
-        warnings.append(f"{len(missing)} photo(s) not found ({', '.join(missing[:3])}"
-                        f"{' ...' if len(missing) > 3 else ''}); their cameras have no background")
+    if plates.missing:
+        warnings.append(_missing_photos_warning(plates.missing, photos))
     ownership.remove_stale_objects(collection, name, keep)
 
     report.frames = view_frames(cal_blender, photos)
-    by_frame = {report.frames[v]: f for v, f in shown.items()}
-    first = None
-    if not by_frame:
-        warnings.append("no movie clip: the photos are not on disk")
-    else:
-        try:
-            first = clip_first_file(name, by_frame, plate_dir)
-        except (CalibrationError, OSError) as error:
-            warnings.append(f"no movie clip: {error}")
-    report.clip = build_clip(name, cal_blender, first, sensor_mm)
+    _movie_clip(report, name, cal_blender, plates, plate_dir, sensor_mm, clip_models)
     report.animated = build_animated_camera(collection, name, cal_blender, report.frames, settings, report.clip)
     if has_board:
         report.board = build_board(collection, name, cal_blender.board)
@@ -150,11 +238,44 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
         scene, name, cal_blender, report.clip, oc, report.overscan_scene,
         overscan_render_image(name, report.overscan_scene) if oc else None, scene.frame_end)
     _scale_frustums(report, cal_blender)
+    _hidden_by(report, scene)
     scene.camera = report.cameras[0] if report.cameras else report.animated
     if store:
         result_store.store_result(name, cal, photos)
     collection["zhang_calib_rms_px"] = float(cal.rms_px)
     return report
+
+
+def _movie_clip(report: BuildReport, name: str, cal: Calibration, plates: Plates, plate_dir, sensor_mm: float,
+                clip_models) -> None:
+    """The photos as a clip, its tracking camera the best allowed lens model; fills report.clip(_choice)."""
+    by_frame = {report.frames[v]: f for v, f in plates.displayed.items()}
+    if not by_frame:
+        report.warnings.append("no movie clip: no photo is on disk")
+        return
+    try:
+        first = clip_first_file(name, by_frame, plate_dir)
+    except (CalibrationError, OSError) as error:
+        report.warnings.append(f"no movie clip: {error}")
+        return
+    choice = choose_clip_lens(cal, clip_models, sensor_mm)
+    report.clip = build_clip(name, cal.image_size, first, choice.settings)
+    if report.clip is not None:
+        report.clip_choice = choice
+        (report.notes if choice.conversion.badge == "exact" else report.warnings).append(
+            f"movie clip lens: {choice.summary}")
+
+
+def _hidden_by(report: BuildReport, scene) -> None:
+    """Warn of the user's objects that enclose the build (the default cube around a small board)."""
+    from ..viewport import enclosing_objects, world_points
+
+    points = world_points([*report.cameras, report.board])
+    hiding = enclosing_objects(scene, points, report.collection.objects)
+    if hiding:
+        names = ", ".join(repr(o.name) for o in hiding)
+        report.warnings.append(f"{names} (not ours) encloses the board and its cameras and hides them in the "
+                               "viewport: hide it (H) or move it to see them")
 
 
 def _scale_frustums(report: BuildReport, cal: Calibration) -> None:
@@ -163,7 +284,7 @@ def _scale_frustums(report: BuildReport, cal: Calibration) -> None:
     points = cal.board.object_points
     if len(points) < 2:
         return
-    size = 0.5 * float(np.ptp(points, axis=0).max())
+    size = max(0.01, 0.5 * float(np.ptp(points, axis=0).max()))  # Blender's smallest display size
     for obj in [*report.cameras, report.animated, report.overscan]:
         if obj is not None:
             obj.data.display_size = size
@@ -177,9 +298,12 @@ def _overscan_render(report: BuildReport, scene, name: str, cal: Calibration, se
 
     try:
         oc = overscan_camera(cal, "auto")
+        oc_settings = overscan_camera_settings(oc, settings, sensor_mm, fit)
+        check_camera_settings(f"the overscan render camera ({oc.size[0]}x{oc.size[1]} px)", oc_settings)
     except CalibrationError as error:
         report.warnings.append(f"no overscan camera and no exact (ST map) distortion paths: {error}")
         return None
     report.overscan, report.overscan_scene = build_overscan_render(
-        report.collection, name, scene, oc, overscan_camera_settings(oc, settings, sensor_mm, fit), report.animated)
+        report.collection, name, scene, oc, oc_settings, report.animated)
+    make_plate_safe(report.overscan_scene)  # our scene: what it shows and renders is not tone-mapped
     return oc

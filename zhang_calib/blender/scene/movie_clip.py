@@ -3,8 +3,10 @@
 The sequence it reads is gap-free and upright (plates.py), so every frame shows a photo as detection
 saw it.
 
-The clip is what Blender's Movie Distortion node and the camera's undistorted background read their
-lens from, so its settings come straight from core.blender_camera.clip_camera_from_calibration.
+The clip is what Blender's Movie Distortion node and the animated camera's undistorted background read
+their lens from. Its tracking camera holds the calibration in the best of the clip's four lens models
+the user allows (clip_lens.py): BROWN holds our brown models exactly and POLYNOMIAL our radial ones;
+another choice is a fit, whose error the build reports.
 """
 from __future__ import annotations
 
@@ -13,11 +15,13 @@ import re
 
 import bpy
 
-from ...core.blender_camera import ClipCameraSettings, clip_camera_from_calibration
-from ...core.types import Calibration
+from ...core.blender_camera import ClipCameraSettings
 from . import ownership
 
 ROLE = "clip"
+#: MovieTrackingCamera's coefficients of all four lens models (4.2-5.0).
+COEFFICIENTS = ("k1", "k2", "k3", "division_k1", "division_k2", "nuke_k1", "nuke_k2",
+                "brown_k1", "brown_k2", "brown_k3", "brown_k4", "brown_p1", "brown_p2")
 _NUMBERED = re.compile(r"^(.*?)(\d+)(\.[^.]+)$")
 
 
@@ -55,15 +59,20 @@ def apply_clip_camera(clip: bpy.types.MovieClip, settings: ClipCameraSettings) -
     camera.focal_length_pixels = settings.focal_length_pixels
     camera.principal_point_pixels = settings.principal_point_pixels
     camera.distortion_model = settings.distortion_model
-    for name in ("k1", "k2", "k3", "brown_k1", "brown_k2", "brown_k3", "brown_k4", "brown_p1", "brown_p2"):
+    for name in COEFFICIENTS:  # every model's, so no other model's old values linger
         setattr(camera, name, settings.coefficients.get(name, 0.0))
 
 
-def build_clip(owner: str, cal: Calibration, first_photo: str | None, sensor_mm: float):
+def build_clip(owner: str, image_size, first_photo: str | None, settings: ClipCameraSettings):
     """The clip `<owner> photos` starting at frame 1, or None when the first photo is not on disk.
 
-    `first_photo` is the first file of a consecutive sequence (plates.clip_first_file: the photos
-    themselves, or upright links in the plate folder), so clip frame N is the view keyed at frame N.
+    Args:
+        owner: the calibration's name.
+        image_size: the calibration's (W, H).
+        first_photo: the first file of a consecutive sequence (plates.clip_first_file: the photos
+            themselves, or upright links in the plate folder), so clip frame N is the view keyed at
+            frame N.
+        settings: the tracking camera (clip_lens.choose_clip_lens(...).settings).
     """
     if not first_photo or not os.path.isfile(first_photo):
         return None
@@ -76,9 +85,8 @@ def build_clip(owner: str, cal: Calibration, first_photo: str | None, sensor_mm:
         ownership.tag(clip, owner, ROLE)
     clip.name = f"{owner} photos"
     clip.frame_start = 1
-    if tuple(clip.size) != tuple(cal.image_size):
+    if tuple(clip.size) != tuple(image_size):
         # A clip of the wrong size would scale every pixel setting; keep it but say so.
-        clip["zhang_calib_warning"] = f"clip is {tuple(clip.size)}, calibration is {tuple(cal.image_size)}"
-    settings = clip_camera_from_calibration(cal.K, cal.image_size, cal.model, cal.distortion, sensor_mm)
+        clip["zhang_calib_warning"] = f"clip is {tuple(clip.size)}, calibration is {tuple(image_size)}"
     apply_clip_camera(clip, settings)
     return clip
