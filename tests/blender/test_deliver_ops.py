@@ -89,6 +89,55 @@ def test_export_calibration_and_stmap_from_blender(imported, tmp_path):
     assert np.array_equal(read_exr(tmp_path / "map.exr"), build_stmap(CAL, "redistort", "auto").rgba())
 
 
+def test_the_panel_exports_every_format_of_the_command_line_and_reads_them_back(addon, tmp_path):
+    """The panel's format menu is the command line's table, and each format is written by the panel's
+    operator (a file picker, or a folder picker for COLMAP) and read back where it has a reader."""
+    from conftest import SAMPLES
+
+    from zhang_calib.blender import result_store
+    from zhang_calib.blender.deliver_properties import EXPORT_ITEMS
+    from zhang_calib.exchange.formats import FORMATS
+    from zhang_calib.exchange.load import load_any
+
+    assert [item[0] for item in EXPORT_ITEMS] == list(FORMATS)
+    settings = bpy.context.scene.zhang_calib
+    settings.pattern, settings.cols, settings.rows, settings.square = "chessboard", 9, 6, 0.025
+    assert bpy.ops.zhangcalib.add_photos(directory=str(SAMPLES), whole_folder=True) == {"FINISHED"}
+    assert bpy.ops.zhangcalib.detect() == {"FINISHED"} and bpy.ops.zhangcalib.calibrate() == {"FINISHED"}
+    cal, _ = result_store.load_result(settings.name)
+    deliver = bpy.context.scene.zhang_calib_deliver
+    for fmt in FORMATS.values():
+        deliver.export_format = fmt.name
+        if fmt.is_folder:
+            assert not bpy.ops.zhangcalib.export_calibration.poll()
+            folder = tmp_path / fmt.name
+            folder.mkdir()
+            assert bpy.ops.zhangcalib.export_calibration_folder(directory=str(folder) + "/") == {"FINISHED"}
+            written = folder
+            assert {p.name for p in folder.iterdir()} == {"cameras.txt", "images.txt", "points3D.txt"}
+        else:
+            assert not bpy.ops.zhangcalib.export_calibration_folder.poll()
+            # A name without the format's suffix gets it.
+            assert bpy.ops.zhangcalib.export_calibration(filepath=str(tmp_path / f"out-{fmt.name}")) == {"FINISHED"}
+            written = tmp_path / f"out-{fmt.name}{fmt.suffixes[0]}"
+            assert written.is_file(), fmt.name
+        if fmt.reader is not None and fmt.name != "opencv-json":  # load_any reads a .json as ours
+            back = load_any(written)
+            np.testing.assert_allclose(back.K, cal.K, atol=1e-4, err_msg=fmt.name)
+
+
+def test_the_stored_result_carries_the_fidelity_of_every_target(imported):
+    from zhang_calib.blender import result_store
+    from zhang_calib.exchange.fidelity import TARGETS
+
+    rows = result_store.load_fidelity("Calibration")
+    assert [r["target"] for r in rows] == list(TARGETS)
+    by = {r["target"]: r for r in rows}
+    assert by["blender-brown"]["badge"] == "exact" and by["blender-brown"]["frame"][1] < 1e-6
+    assert by["blender-polynomial"]["badge"] == "lossy" and by["blender-polynomial"]["frame"][1] > 0.01
+    assert by["opencv"]["trusted"] is None  # an imported lens: no views, no region the board covered
+
+
 def test_import_refuses_a_fisheye_file(addon, tmp_path):
     fs = cv2.FileStorage(str(tmp_path / "fish.yaml"), cv2.FILE_STORAGE_WRITE)
     fs.write("image_width", 640)

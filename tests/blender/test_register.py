@@ -55,9 +55,15 @@ def test_panels_poll_and_draw(addon):
 
     scene = bpy.context.scene
     panels = [getattr(bpy.types, n) for n in dir(bpy.types) if n.startswith("ZHANGCALIB_PT_")]
-    assert len(panels) == 8  # the sidebar's 5, the clip camera (clip editor, 3D view), export/import
+    # The sidebar's main, results, photos, pattern, model, clip lens models, clip camera, export/import
+    # and lens fidelity; the Movie Clip Editor's clip camera.
+    assert len(panels) == 10
+    result_panels = {"ZHANGCALIB_PT_results", "ZHANGCALIB_PT_fidelity"}
     for panel_type in panels:
-        assert panel_type.poll(bpy.context)
+        # The results and their fidelity table only show once there is a result.
+        assert panel_type.poll(bpy.context) == (panel_type.__name__ not in result_panels), panel_type
+        if panel_type.__name__ in result_panels:
+            continue
         layout = Recorder()
         fake = type("P", (), {"layout": layout})()
         panel_type.draw(fake, bpy.context)

@@ -7,16 +7,14 @@ from __future__ import annotations
 import bpy
 from bpy.props import BoolProperty, EnumProperty, FloatProperty, PointerProperty
 
+from ..exchange.formats import FORMATS
+
 DIRECTION_ITEMS = (
     ("redistort", "Redistort", "Distort an undistorted (overscanned) CG render so it matches the plate"),
     ("undistort", "Undistort", "Straighten the plate to an ideal pinhole image"),
 )
-EXPORT_ITEMS = (
-    ("opencv-yaml", "OpenCV YAML", "cv2.FileStorage YAML: camera_matrix, distortion_coefficients, image size"),
-    ("opencv-json", "OpenCV JSON", "cv2.FileStorage JSON, same keys"),
-    ("json", "zhang_calib JSON", "Our own zhang_calib.calibration/1 file, with views and uncertainties"),
-    ("text", "Text summary", "A plain text summary for people"),
-)
+#: The command line's export formats (exchange/formats.py), in its order.
+EXPORT_ITEMS = tuple((f.name, f.label, f.description[:1].upper() + f.description[1:]) for f in FORMATS.values())
 
 
 class ZHANGCALIB_PG_deliver(bpy.types.PropertyGroup):

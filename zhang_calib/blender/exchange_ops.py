@@ -1,5 +1,6 @@
-"""Import a calibration file (ours or OpenCV's) so Build Scene works without photos, export it for
-other tools, write ST maps, and set up the exact ST-map compositor path.
+"""Import a calibration file so Build Scene works without photos, export it for other tools in every
+format of exchange/formats.py (the command line's one table), write ST maps, and set up the exact
+ST-map compositor path.
 
 All of them work on the calibration stored in the .blend under the panel's name (result_store), which
 Calibrate writes and Import writes too.
@@ -8,18 +9,23 @@ from __future__ import annotations
 
 import os
 
-from bpy.props import StringProperty
-from bpy.types import Operator, Panel
+import bpy
+from bpy.props import BoolProperty, StringProperty
+from bpy.types import Operator
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from ..core.errors import CalibrationError, InputError
 from ..core.stmap import build_stmap
+from ..exchange.formats import FORMATS
 from . import result_store
+from .scene.clip_lens import trusted_region
+from .scene.colour import plate_warning
 from .scene.stmap_images import save_exr
 from .scene.stmap_nodes import build_stmap_compositor
 from .reporting import reports_errors
 
-_SUFFIX = {"opencv-yaml": ".yaml", "opencv-json": ".json", "json": ".json", "text": ".txt"}
+#: Every suffix a format reads back, for the import file browser.
+IMPORT_GLOB = ";".join(sorted({f"*{suffix}" for f in FORMATS.values() if f.reader for suffix in f.suffixes}))
 
 
 def _stored(context):
@@ -32,14 +38,24 @@ def _has_result(context) -> bool:
     return scene is not None and hasattr(scene, "zhang_calib") and result_store.has_result(scene.zhang_calib.name)
 
 
+def export_calibration(context, path: str) -> list:
+    """Write the stored calibration in the panel's export format to `path`; returns the files written."""
+    from ..exchange.formats import ExportOptions, save
+
+    fmt = FORMATS[context.scene.zhang_calib_deliver.export_format]
+    cal, _ = _stored(context)
+    options = ExportOptions(sensor_mm=context.scene.zhang_calib.sensor_width, region=trusted_region(cal))
+    return save(cal, path, fmt.name, options)[1]
+
+
 class ZHANGCALIB_OT_import_calibration(Operator, ImportHelper):
-    """Load a calibration (zhang_calib JSON, or OpenCV YAML/JSON/XML) so Build Scene, the clip camera and the ST maps work without photos"""
+    """Load a calibration (zhang_calib JSON, OpenCV YAML/JSON/XML, a Nuke script, a 3DE lens file, a COLMAP cameras.txt) so Build Scene, the clip camera and the ST maps work without photos"""
 
     bl_idname = "zhangcalib.import_calibration"
     bl_label = "Import Calibration"
     bl_options = {"REGISTER", "UNDO"}
 
-    filter_glob: StringProperty(default="*.json;*.yaml;*.yml;*.xml", options={"HIDDEN"})
+    filter_glob: StringProperty(default=IMPORT_GLOB, options={"HIDDEN"})
 
     @reports_errors
     def execute(self, context):
@@ -62,33 +78,60 @@ class ZHANGCALIB_OT_import_calibration(Operator, ImportHelper):
 
 
 class ZHANGCALIB_OT_export_calibration(Operator, ExportHelper):
-    """Write the calibration for other tools: OpenCV YAML/JSON (cv2.FileStorage), our JSON, or a text summary"""
+    """Write the calibration in the format chosen in the panel (the same formats as the command line's export)"""
 
     bl_idname = "zhangcalib.export_calibration"
     bl_label = "Export Calibration"
 
-    filename_ext = ".yaml"
-    filter_glob: StringProperty(default="*.yaml;*.yml;*.json;*.txt", options={"HIDDEN"})
+    filename_ext = ".json"
+    filter_glob: StringProperty(default="*.json", options={"HIDDEN"})
 
     @classmethod
     def poll(cls, context):
-        return _has_result(context)
+        return _has_result(context) and not FORMATS[context.scene.zhang_calib_deliver.export_format].is_folder
 
     def invoke(self, context, event):
-        self.filename_ext = _SUFFIX[context.scene.zhang_calib_deliver.export_format]
+        fmt = FORMATS[context.scene.zhang_calib_deliver.export_format]
+        self.filename_ext = fmt.suffixes[0]
+        self.filter_glob = ";".join(f"*{s}" for s in fmt.suffixes)
         return ExportHelper.invoke(self, context, event)
 
     @reports_errors
     def execute(self, context):
-        from ..exchange.load import save_as
-
-        fmt = context.scene.zhang_calib_deliver.export_format
+        fmt = FORMATS[context.scene.zhang_calib_deliver.export_format]
         path = self.filepath
-        if not path.lower().endswith(_SUFFIX[fmt]) and not (fmt == "opencv-yaml" and path.lower().endswith(".yml")):
-            path = os.path.splitext(path)[0] + _SUFFIX[fmt]
-        cal, _ = _stored(context)
-        save_as(cal, path, fmt)
-        self.report({"INFO"}, f"wrote {path}")
+        if os.path.splitext(path)[1].lower() not in fmt.suffixes:
+            path = os.path.splitext(path)[0] + fmt.suffixes[0]
+        written = export_calibration(context, path)
+        self.report({"INFO"}, f"wrote {', '.join(str(p) for p in written)} ({fmt.label})")
+        return {"FINISHED"}
+
+
+class ZHANGCALIB_OT_export_calibration_folder(Operator):
+    """Write the calibration as a folder (COLMAP's text model: cameras.txt, images.txt, points3D.txt); choose or make the folder"""
+
+    bl_idname = "zhangcalib.export_calibration_folder"
+    bl_label = "Export to Folder"
+
+    directory: StringProperty(subtype="DIR_PATH")
+    filter_folder: BoolProperty(default=True, options={"HIDDEN", "SKIP_SAVE"})
+
+    @classmethod
+    def poll(cls, context):
+        return _has_result(context) and FORMATS[context.scene.zhang_calib_deliver.export_format].is_folder
+
+    def invoke(self, context, event):
+        context.window_manager.fileselect_add(self)
+        return {"RUNNING_MODAL"}
+
+    @reports_errors
+    def execute(self, context):
+        if not self.directory:
+            raise InputError("choose the folder to write the model into")
+        written = export_calibration(context, bpy.path.abspath(self.directory).rstrip("/\\") or "/")
+        fmt = FORMATS[context.scene.zhang_calib_deliver.export_format]
+        self.report({"INFO"}, f"wrote {', '.join(os.path.basename(str(p)) for p in written)} into "
+                              f"{self.directory} ({fmt.label})")
         return {"FINISHED"}
 
 
@@ -141,6 +184,9 @@ class ZHANGCALIB_OT_stmap_compositor(Operator):
             if source is None:
                 raise InputError("undistorting needs the plate: choose its movie clip in the panel")
         build_stmap_compositor(scene, scene.zhang_calib.name, stmap, source)
+        warning = plate_warning(scene)
+        if warning:
+            self.report({"WARNING"}, warning)
         cam = stmap.camera
         if deliver.direction == "redistort":
             self.report({"INFO"}, f"render the CG at {cam.size[0]}x{cam.size[1]} (overscan "
@@ -152,45 +198,10 @@ class ZHANGCALIB_OT_stmap_compositor(Operator):
         return {"FINISHED"}
 
 
-class ZHANGCALIB_PT_deliver(Panel):
-    """Export and import under the 3D view's Camera Calibration panel."""
-
-    bl_label = "Export / Import"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Calibrate"
-    bl_parent_id = "ZHANGCALIB_PT_main"
-
-    @classmethod
-    def poll(cls, context):
-        return context.scene is not None and hasattr(context.scene, "zhang_calib_deliver")
-
-    def draw(self, context):
-        deliver = context.scene.zhang_calib_deliver
-        layout = self.layout
-        layout.operator(ZHANGCALIB_OT_import_calibration.bl_idname, icon="IMPORT")
-        box = layout.box()
-        box.label(text="ST maps", icon="IMAGE_DATA")
-        box.prop(deliver, "direction", expand=True)
-        row = box.row(align=True)
-        row.prop(deliver, "overscan_auto", text="Auto overscan")
-        sub = row.row(align=True)
-        sub.enabled = not deliver.overscan_auto
-        sub.prop(deliver, "overscan", text="")
-        if deliver.direction == "undistort":
-            box.prop(deliver, "clip", text="Plate")
-        box.operator(ZHANGCALIB_OT_export_stmap.bl_idname, icon="EXPORT")
-        box.operator(ZHANGCALIB_OT_stmap_compositor.bl_idname, icon="NODE_COMPOSITING")
-        box = layout.box()
-        box.label(text="Calibration file", icon="FILE_TEXT")
-        box.prop(deliver, "export_format", text="")
-        box.operator(ZHANGCALIB_OT_export_calibration.bl_idname, icon="EXPORT")
-
-
 CLASSES = (
     ZHANGCALIB_OT_import_calibration,
     ZHANGCALIB_OT_export_calibration,
+    ZHANGCALIB_OT_export_calibration_folder,
     ZHANGCALIB_OT_export_stmap,
     ZHANGCALIB_OT_stmap_compositor,
-    ZHANGCALIB_PT_deliver,
 )

@@ -27,13 +27,20 @@ PATTERN_ITEMS = [
     ("acircles", "Asymmetric circles", "OpenCV's asymmetric circle grid"),
 ]
 
+#: The menu shows the short label (the sidebar is 291 px wide); the description says the rest.
 MODEL_ITEMS = [
-    ("brown", "Brown (k1 k2 p1 p2 k3)", "OpenCV's 5-coefficient model; Blender's BROWN with k4 = 0"),
-    ("brown4", "Brown + k4", "Blender's full BROWN model (k4 is an r^8 term)"),
-    ("radial3", "Radial k1 k2 k3", "Blender's POLYNOMIAL model"),
-    ("radial2", "Radial k1 k2", "Zhang's paper; Blender's POLYNOMIAL with k3 = 0"),
+    ("brown", "Brown", "k1 k2 p1 p2 k3: OpenCV's 5-coefficient model; Blender's BROWN with k4 = 0"),
+    ("brown4", "Brown + k4", "k1 k2 p1 p2 k3 k4: Blender's full BROWN model (k4 is an r^8 term)"),
+    ("radial3", "Radial k1-k3", "k1 k2 k3: Blender's POLYNOMIAL model"),
+    ("radial2", "Radial k1 k2", "k1 k2: Zhang's paper; Blender's POLYNOMIAL with k3 = 0"),
     ("none", "None", "Pinhole, no distortion"),
 ]
+
+
+def model_label(model: str) -> str:
+    """The name the panel shows for a distortion model id, e.g. "Brown" for "brown"."""
+    return next((label for key, label, _ in MODEL_ITEMS if key == model), model)
+
 
 ROBUST_ITEMS = [
     ("NONE", "Least squares", "Plain least squares"),
@@ -51,6 +58,13 @@ FIT_ITEMS = [
 NOT_YET = "NEW"
 STATUS_ITEMS = [(NOT_YET, "Not detected yet", "")] + [
     (status, label.capitalize(), "") for status, label in STATUS_LABELS.items()
+]
+
+CLIP_MODEL_ITEMS = [
+    ("POLYNOMIAL", "Polynomial", "Radial k1 k2 k3 (exact for the radial models)"),
+    ("DIVISION", "Division", "Division model (a fit: radial only)"),
+    ("NUKE", "Nuke", "Nuke's model (a fit: radial only)"),
+    ("BROWN", "Brown", "Radial k1-k4 and tangential p1 p2 (exact for the brown models)"),
 ]
 
 DICTIONARY_ITEMS = [(name, name, f"{count} markers") for name, count in ARUCO_DICTIONARIES.items()]
@@ -107,6 +121,15 @@ class ZHANGCALIB_PG_settings(bpy.types.PropertyGroup):
     sensor_width: FloatProperty(name="Sensor width", default=36.0, min=0.1, unit="CAMERA", precision=2,
                                 description="Sensor size in mm along the fitted side; the focal length in mm follows from it")
     sensor_fit: EnumProperty(name="Sensor fit", items=FIT_ITEMS, default="AUTO")
+    clip_models: EnumProperty(
+        name="Clip lens models", items=CLIP_MODEL_ITEMS, options={"ENUM_FLAG"},
+        default={item[0] for item in CLIP_MODEL_ITEMS},
+        description="The movie clip's lens models Build Scene and Set Clip Camera may use; the one closest "
+        "to the calibration is chosen, and what it loses is reported",
+    )
+
+    #: the view whose camera Look Through is looking through ("" when none)
+    looking_through: StringProperty(default="")
 
     # Long work reports here, so the panel can show it while a modal operator runs.
     busy: BoolProperty(default=False, options={"SKIP_SAVE"})

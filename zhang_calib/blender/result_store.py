@@ -6,11 +6,16 @@ Scene can run again from it without the photos. Two texts per calibration name:
 - ``<name>.observations.json``: the detections (core/io.py's observations format) plus the photos that
   failed and why;
 - ``<name>.calibration.json``: ``{"format": RESULT_FORMAT, "calibration": <calibration JSON>,
-  "photos": {view name: absolute path}}``.
+  "photos": {view name: absolute path}, "fidelity": [<row>, ...]}``. The fidelity rows are what each
+  export target's lens conversion costs (exchange/fidelity.py), measured once when the result is
+  stored, for the panel: ``{"target", "label", "badge", "trusted": [rms, max] or null, "frame": [rms,
+  max]}`` in pixels, the worse of the two directions.
 """
 from __future__ import annotations
 
 import json
+import math
+from dataclasses import replace
 
 import bpy
 
@@ -62,13 +67,63 @@ def load_observations(name: str) -> tuple[Observations, dict[str, str], dict[str
     return observations_from_json(data, where), dict(data.get("failures", {})), dict(data.get("photos", {}))
 
 
+def fidelity_rows(cal: Calibration) -> list[dict]:
+    """The fidelity table of every export target as plain rows (module docstring); [] when the lens
+    cannot be converted at all."""
+    from ..core.errors import CalibrationError
+    from ..exchange.fidelity import fidelity_table
+    from .scene.clip_lens import trusted_region
+
+    def pair(stats):
+        return None if stats is None else [_finite_or_none(stats.rms), _finite_or_none(stats.worst)]
+
+    if len(cal.board.object_points) == 0 and cal.views:  # nowhere to tell where the board was
+        cal = replace(cal, views=[])
+    try:
+        rows = fidelity_table(cal, trusted_region(cal))
+    except CalibrationError:
+        return []
+    return [{"target": r.target, "label": r.label, "badge": r.badge, "trusted": pair(r.trusted),
+             "frame": pair(r.frame)} for r in rows]
+
+
+def _finite_or_none(x: float):
+    return float(x) if math.isfinite(x) else None  # a target that cannot invert a point: "fails"
+
+
 def store_result(name: str, cal: Calibration, photos: dict[str, str]) -> bpy.types.Text:
-    """Keep a calibration (and where each view's photo is) in the .blend."""
+    """Keep a calibration (and where each view's photo is, and its fidelity table) in the .blend.
+
+    The fidelity table is measured again only when the calibration changed (it takes about a second).
+    """
+    calibration = calibration_to_json(cal)
+    fidelity = None
+    text = bpy.data.texts.get(result_text_name(name))
+    if text is not None:
+        try:
+            old = json.loads(text.as_string())
+            if old.get("calibration") == json.loads(json.dumps(calibration)) and "fidelity" in old:
+                fidelity = old["fidelity"]
+        except (json.JSONDecodeError, AttributeError):
+            pass
     return _write_text(result_text_name(name), {
         "format": RESULT_FORMAT,
-        "calibration": calibration_to_json(cal),
+        "calibration": calibration,
         "photos": dict(photos),
+        "fidelity": fidelity_rows(cal) if fidelity is None else fidelity,
     })
+
+
+def load_fidelity(name: str) -> list[dict]:
+    """The stored fidelity rows of the result `name` ([] when none are stored)."""
+    text = bpy.data.texts.get(result_text_name(name))
+    if text is None:
+        return []
+    try:
+        rows = json.loads(text.as_string()).get("fidelity") or []
+    except (json.JSONDecodeError, AttributeError):
+        return []
+    return [r for r in rows if isinstance(r, dict) and {"label", "badge", "frame"} <= set(r)]
 
 
 def result_from_dict(data: dict, where: str) -> tuple[Calibration, dict[str, str]]:

@@ -1,0 +1,70 @@
+"""What the sidebar's panels share: their place, the stored result they show, the state of the work."""
+from __future__ import annotations
+
+import bpy
+
+from ...core.errors import CalibrationError
+from .. import result_store
+from ..properties import NOT_YET
+from ..scene import ownership
+
+
+class SidebarPanel:
+    """A sub-panel of the 3D Viewport's sidebar tab "Calibrate"."""
+
+    bl_space_type = "VIEW_3D"
+    bl_region_type = "UI"
+    bl_category = "Calibrate"
+
+    @classmethod
+    def poll(cls, context):
+        return context.scene is not None and hasattr(context.scene, "zhang_calib")
+
+
+_cache: dict = {"key": None, "value": None}
+
+
+def stored_result(name: str):
+    """The stored calibration for the panel, parsed again only when the text changes (draw runs often).
+
+    Keyed on the whole text, so any edit, by Calibrate or by hand, is seen.
+    """
+    text = bpy.data.texts.get(result_store.result_text_name(name))
+    if text is None:
+        return None
+    key = (name, text.as_pointer(), hash(text.as_string()))
+    if _cache["key"] != key:
+        try:
+            _cache["value"] = result_store.load_result(name)[0]
+        except CalibrationError:
+            _cache["value"] = None
+        _cache["key"] = key
+    return _cache["value"]
+
+
+def built_collection(name: str):
+    """The collection Build Scene made for `name`, if it has objects."""
+    collection = ownership.find(bpy.data.collections, name, "collection")
+    return collection if collection is not None and len(collection.objects) else None
+
+
+def next_step(context) -> str:
+    """One sentence: what to do next, from the state of the photos, the result and the build."""
+    settings = context.scene.zhang_calib
+    if settings.busy:
+        return "Detecting in the background: Esc or Cancel stops after the current photo"
+    photos = list(settings.photos)
+    if not photos:
+        return "Next: add photos of the board with + beside the photo list (no selection adds the folder)"
+    new = sum(p.status == NOT_YET for p in photos)
+    if new == len(photos):
+        return "Next: check the pattern (counts are inner corners for a chessboard), then press Detect"
+    if new:
+        return f"Next: press Detect again for the {new} photo(s) not looked at yet"
+    if not any(p.point_count for p in photos):
+        return "No photo showed the pattern: check the pattern's counts and square size, then Detect again"
+    if stored_result(settings.name) is None:
+        return "Next: press Calibrate"
+    if built_collection(settings.name) is None:
+        return "Next: press Build Scene for the cameras, the board and the movie clip"
+    return "Next: look through a photo's camera with the eye on its row; the board must sit on the photo"
