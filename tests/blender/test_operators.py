@@ -79,8 +79,10 @@ def test_detect_calibrate_build_twice_gives_one_collection(addon):
 
     layout = Recorder()
     bpy.types.ZHANGCALIB_PT_results.draw(type("P", (), {"layout": layout})(), bpy.context)
-    assert any(t.startswith("RMS 0.1") for t in layout.texts), layout.texts
-    assert any("mm at a 36 mm sensor" in t for t in layout.texts)
+    assert any(t.startswith("RMS 0.19") and t.endswith("12 photos") for t in layout.texts), layout.texts
+    assert "Lens model: Brown" in layout.texts  # the model's name, not its id
+    assert "Focal length 29.97 mm (36 mm sensor)" in " ".join(layout.texts)
+    assert any(t.startswith("532.") and t.endswith(" px") for t in layout.texts)  # units on every number
 
     # Every view camera projects the board where the calibrated pinhole does.
     from zhang_calib.core.blender_camera import board_to_world
@@ -165,25 +167,32 @@ def test_scene_operators_are_undoable(addon):
         assert {"REGISTER", "UNDO"} <= set(op.bl_options)
 
 
-def test_show_detection_draws_detected_and_reprojected_corners(addon):
+def test_show_detection_draws_the_marks_and_steps_through_the_photos(addon):
+    from clip_probe import displayed_rgb, image_rgb
+
+    from zhang_calib.blender import result_store
+
     settings = _setup("check")
     assert bpy.ops.zhangcalib.do_all() == {"FINISHED"}
     settings.photos_index = 0
     assert bpy.ops.zhangcalib.show_detection() == {"FINISHED"}
     image = bpy.data.images["check check: left01.jpg"]
-    width, height = image.size
-    rgba = np.empty(width * height * 4, np.float32)
-    image.pixels.foreach_get(rgba)
-    rgba = rgba.reshape(height, width, 4)
-    from zhang_calib.blender import result_store
-
+    assert image["zhang_calib_check"] == "detection"  # the Image Editor's header then offers Previous/Next
+    rgb = image_rgb(image)
     obs, _, _ = result_store.load_observations("check")
-    u, v = obs.views[0].image_points[0]
-    row, col = height - 1 - int(round(v)), int(round(u))
-    # The reprojected mark (red) is drawn last, at the corner (RMS 0.2 px); the detected arm (green)
-    # shows a few pixels away along the cross.
-    np.testing.assert_allclose(rgba[row, col, :3], (1.0, 0.15, 0.1), atol=0.01)  # an 8-bit image
-    np.testing.assert_allclose(rgba[row, col + 3, :3], (0.1, 1.0, 0.1), atol=0.01)  # an 8-bit image
+    for u, v in obs.views[0].image_points[20:30]:  # the detected cross's arm, 5 px right: green
+        r, g, b = rgb[int(round(v)), int(round(u)) + 5]
+        assert g > 0.6 and r < 0.5 and b < 0.5
+    photo = displayed_rgb(SAMPLES / "left01.jpg")
+    darkened = np.abs(rgb[:40, :200] - 0.35 * photo[:40, :200]).max(axis=2) < 1.5 / 255
+    assert darkened.mean() > 0.7  # the legend's box: the photo at 35 %, under its text
+
+    # Next and Previous step through the detected photos, wrapping at the ends.
+    assert bpy.ops.zhangcalib.show_detection(step=1) == {"FINISHED"}
+    assert settings.photos_index == 1 and "check check: left02.jpg" in bpy.data.images
+    settings.photos_index = 0
+    assert bpy.ops.zhangcalib.show_detection(step=-1) == {"FINISHED"}
+    assert settings.photos_index == len(settings.photos) - 1
 
 
 def test_build_scene_without_board_points_skips_the_board(addon, opencv_calibration):

@@ -1,107 +1,71 @@
-"""Look at the detection: the active photo with its detected corners (green) and, once calibrated, the
-reprojected corners (red), shown in an Image Editor.
+"""Look at the calibration: Show Detection (a photo with its detected and reprojected corners, the
+residuals magnified, the untrusted region shaded) and the quality maps (coverage, uncertainty), each in
+an Image Editor of its own (image_window.py).
 
-Drawn into a new image datablock `<name> check: <photo>`; the photo itself is not changed. The photo is
-read as displayed (its EXIF orientation applied), the picture detection measured the points in.
+Drawn into image datablocks, `<name> check: <photo>` and `<name> coverage` / `<name> uncertainty`; the
+photo itself is not changed. The photo is read as displayed (its EXIF orientation applied), the
+picture detection measured the points in.
 """
 from __future__ import annotations
 
-
 import bpy
-import numpy as np
+from bpy.props import EnumProperty, IntProperty
 from bpy.types import Operator
 
 from ..core.distortion import full_vector
 from ..core.errors import InputError
 from ..core.projection import project
 from . import result_store, settings_bridge
+from .detection_overlay import draw_detection
+from .image_window import check_image, rgba_from_bgr8, show_image
 from .polls import has_active_photo
 from .reporting import reports_errors
-
-DETECTED = (0.1, 1.0, 0.1, 1.0)
-REPROJECTED = (1.0, 0.15, 0.1, 1.0)
-
-
-def draw_crosses(rgba: np.ndarray, points_yup: np.ndarray, colour, arm: int) -> None:
-    """Draw '+' marks in place. rgba: (H, W, 4) rows bottom-up (Blender's order); points (N, 2) in
-    (x, row) of that order."""
-    height, width = rgba.shape[:2]
-    for x, y in np.rint(points_yup).astype(int):
-        if 0 <= x < width and 0 <= y < height:
-            rgba[y, max(0, x - arm):x + arm + 1] = colour
-            rgba[max(0, y - arm):y + arm + 1, x] = colour
+from .scene.clip_lens import trusted_region
+from .viewport import redraw_all
 
 
-def displayed_rgba(photo_path: str) -> np.ndarray:
-    """(H, W, 4) float32 in [0, 1], rows bottom-up (Blender's order): the photo as displayed.
-
-    Read with detection's own reader (EXIF orientation applied), not bpy.data.images.load, which shows
-    the stored pixels: a sideways-stored phone photo would otherwise not match its detected points.
-    Values are the file's (sRGB-encoded) levels, as Blender's byte images hold them.
-    """
+def detection_image(settings, photo) -> tuple[bpy.types.Image, float | None]:
+    """The check image of one photo row, drawn afresh; (image, arrow magnification or None)."""
     from ..detect import read_image
 
-    picture = read_image(photo_path)
-    scale = {np.dtype(np.uint8): 255.0, np.dtype(np.uint16): 65535.0}.get(picture.dtype, 1.0)
-    picture = picture.astype(np.float32) / scale
-    height, width = picture.shape[:2]
-    rgba = np.ones((height, width, 4), np.float32)
-    if picture.ndim == 2 or picture.shape[2] < 3:  # grey
-        rgba[..., :3] = picture.reshape(height, width, -1)[..., :1]
-    else:  # OpenCV's BGR[A]
-        rgba[..., :3] = picture[..., 2::-1]
-        if picture.shape[2] == 4:
-            rgba[..., 3] = picture[..., 3]
-    return np.ascontiguousarray(rgba[::-1])
-
-
-def overlay_points(photo_path: str, detected: np.ndarray, reprojected: np.ndarray | None, name: str):
-    """A new (or reused) image: the photo as displayed, with the marks. Points are OpenCV pixels (y down)
-    in the displayed picture, as detection measured them."""
-    rgba = displayed_rgba(photo_path)
-    height, width = rgba.shape[:2]
-    arm = max(2, round(max(width, height) / 250))
-
-    def to_rows(points):  # OpenCV's y-down integer centres -> Blender's bottom-up rows
-        return np.column_stack([points[:, 0], height - 1 - points[:, 1]])
-
-    draw_crosses(rgba, to_rows(detected), DETECTED, arm)
-    if reprojected is not None:
-        draw_crosses(rgba, to_rows(reprojected), REPROJECTED, max(1, arm // 2))
-    image = bpy.data.images.get(name)
-    if image is not None and tuple(image.size) != (width, height):
-        bpy.data.images.remove(image)
-        image = None
-    if image is None:
-        image = bpy.data.images.new(name, width, height, alpha=True)
-    image.pixels.foreach_set(rgba.ravel())
-    image.update()
-    return image
-
-
-def show_in_image_editor(context, image) -> bool:
-    """Show `image` in an Image Editor of the current screen (or turn the largest other area into one)."""
-    screen = context.screen
-    if screen is None:
-        return False
-    areas = [a for a in screen.areas if a.type == "IMAGE_EDITOR"]
-    if not areas:
-        candidates = [a for a in screen.areas if a.type not in ("VIEW_3D", "PROPERTIES", "OUTLINER")]
-        if not candidates:
-            return False
-        area = max(candidates, key=lambda a: a.width * a.height)
-        area.type = "IMAGE_EDITOR"
-        areas = [area]
-    areas[0].spaces.active.image = image
-    return True
+    path = settings_bridge.photo_path(photo)
+    view_name = photo.view_name
+    if not view_name:
+        raise InputError(f"{bpy.path.basename(path)}: not detected yet; press Detect")
+    obs, failures, _ = result_store.load_observations(settings.name)
+    view = next((v for v in obs.views if v.name == view_name), None)
+    if view is None:
+        raise InputError(f"{view_name}: {failures.get(view_name) or photo.message or 'not detected'}")
+    reprojected = inlier = rms = trusted = None
+    if result_store.has_result(settings.name):
+        cal, _ = result_store.load_result(settings.name)
+        result = next((v for v in cal.views if v.name == view_name), None)
+        if result is not None:
+            reprojected = project(cal.K, full_vector(cal.model, cal.distortion), result.rvec, result.tvec,
+                                  cal.board.object_points[view.point_ids])
+            by_id = dict(zip(result.point_ids.tolist(), result.inlier.tolist()))
+            inlier = [by_id.get(int(i), True) for i in view.point_ids]
+            rms = result.rms_px
+            trusted = trusted_region(cal)
+    try:
+        picture = read_image(path)
+    except Exception as error:  # noqa: BLE001  (unreadable now: say which photo)
+        raise InputError(f"{view_name}: cannot read {path}: {error}") from None
+    drawn, scale = draw_detection(picture, view_name, view.image_points, reprojected, inlier, rms, trusted)
+    height, width = drawn.shape[:2]
+    image = check_image(f"{settings.name} check: {view_name}", "detection", rgba_from_bgr8(drawn), width, height)
+    return image, scale
 
 
 class ZHANGCALIB_OT_show_detection(Operator):
-    """Show the active photo with its detected (green) and reprojected (red) corners"""
+    """Show the active photo with its detected (green) and reprojected (red) corners, the residuals magnified, in an Image Editor of its own"""
 
     bl_idname = "zhangcalib.show_detection"
     bl_label = "Show Detection"
     bl_options = {"REGISTER"}
+
+    step: IntProperty(name="Step", default=0, options={"SKIP_SAVE"},
+                      description="Show the previous (-1) or next (+1) detected photo instead of the active one")
 
     @classmethod
     def poll(cls, context):
@@ -110,26 +74,67 @@ class ZHANGCALIB_OT_show_detection(Operator):
     @reports_errors
     def execute(self, context):
         settings = context.scene.zhang_calib
+        if self.step:
+            detected = [i for i, p in enumerate(settings.photos) if p.view_name and p.point_count]
+            if not detected:
+                raise InputError("no photo has been detected yet; press Detect")
+            later = [i for i in detected if (i - settings.photos_index) * self.step > 0]
+            settings.photos_index = (min(later, key=lambda i: abs(i - settings.photos_index)) if later
+                                     else (detected[0] if self.step > 0 else detected[-1]))
         photo = settings.photos[settings.photos_index]
-        path = settings_bridge.photo_path(photo)
-        view_name = photo.view_name
-        if not view_name:
-            raise InputError(f"{bpy.path.basename(path)}: not detected yet; press Detect")
-        obs, failures, _ = result_store.load_observations(settings.name)
-        view = next((v for v in obs.views if v.name == view_name), None)
-        if view is None:
-            raise InputError(f"{view_name}: {failures.get(view_name) or photo.message or 'not detected'}")
-        reprojected = None
-        if result_store.has_result(settings.name):
-            cal, _ = result_store.load_result(settings.name)
-            result = next((v for v in cal.views if v.name == view_name), None)
-            if result is not None:
-                reprojected = project(cal.K, full_vector(cal.model, cal.distortion), result.rvec,
-                                      result.tvec, cal.board.object_points[view.point_ids])
-        image = overlay_points(path, view.image_points, reprojected, f"{settings.name} check: {view_name}")
-        if not show_in_image_editor(context, image):
+        image, scale = detection_image(settings, photo)
+        if not show_image(context, image):
             self.report({"INFO"}, f"open the image {image.name!r} in an Image Editor")
+        else:
+            note = f"; residuals drawn x{scale:g}" if scale else ""
+            self.report({"INFO"}, f"{photo.view_name}{note}")
+        redraw_all(context)
         return {"FINISHED"}
 
 
-CLASSES = (ZHANGCALIB_OT_show_detection,)
+FIGURES = (
+    ("COVERAGE", "Coverage", "Where the board's corners were, with the trusted region's border"),
+    ("UNCERTAINTY", "Uncertainty", "The projection's standard deviation across the frame, px"),
+)
+
+
+def quality_images(name: str, cal) -> dict[str, bpy.types.Image]:
+    """{"COVERAGE": image, "UNCERTAINTY": image}: the report's figures (exchange/figures.py) as images."""
+    from ..exchange.figures import coverage_figure, uncertainty_figure
+
+    images = {}
+    for key, figure in (("COVERAGE", coverage_figure), ("UNCERTAINTY", uncertainty_figure)):
+        bgr = figure(cal)
+        height, width = bgr.shape[:2]
+        images[key] = check_image(f"{name} {key.lower()}", "quality", rgba_from_bgr8(bgr), width, height)
+    return images
+
+
+class ZHANGCALIB_OT_show_quality(Operator):
+    """Open the coverage and uncertainty maps of the calibration in an Image Editor of their own"""
+
+    bl_idname = "zhangcalib.show_quality"
+    bl_label = "Quality Maps"
+    bl_options = {"REGISTER"}
+
+    figure: EnumProperty(name="Figure", items=FIGURES, default="COVERAGE", options={"SKIP_SAVE"})
+
+    @classmethod
+    def poll(cls, context):
+        scene = context.scene
+        return scene is not None and hasattr(scene, "zhang_calib") and result_store.has_result(scene.zhang_calib.name)
+
+    @reports_errors
+    def execute(self, context):
+        name = context.scene.zhang_calib.name
+        cal, _ = result_store.load_result(name)
+        if getattr(cal, "quality", None) is None:
+            raise InputError("this result has no quality figures (an older or an imported file); calibrate again")
+        images = quality_images(name, cal)
+        if not show_image(context, images[self.figure]):
+            self.report({"INFO"}, f"open the images {images['COVERAGE'].name!r} and "
+                                  f"{images['UNCERTAINTY'].name!r} in an Image Editor")
+        return {"FINISHED"}
+
+
+CLASSES = (ZHANGCALIB_OT_show_detection, ZHANGCALIB_OT_show_quality)
