@@ -29,12 +29,50 @@ def test_blend_writes_a_scene_that_reopens(addon, tmp_path, capsys):
     assert len(bpy.context.scene.zhang_calib.photos) == 12  # SOURCE.md is not a photo: passed over
     assert bpy.context.scene.render.resolution_x == 640
 
-    # build-scene from the JSON, without photos: cameras and board, no clip.
+    # build-scene from the JSON, without photos: cameras and board, no clip, and the fix said.
     out2 = tmp_path / "from-json.blend"
     assert main(["build-scene", str(result), "--out", str(out2), "--name", "again"]) == 0
+    printed = capsys.readouterr().out
+    assert "warning: 12 photo(s) not found" in printed and "--photos FOLDER" in printed
     (collection,) = _open(out2)
     assert collection.name == "again" and len([o for o in collection.objects if o.type == "CAMERA"]) == 14
     assert len(bpy.data.movieclips) == 0
+    # The scene build-scene makes lets plates through untouched.
+    assert bpy.context.scene.view_settings.view_transform == "Standard"
+    assert bpy.context.scene.render.dither_intensity == 0
+
+
+def test_build_scene_finds_the_photos_next_to_the_result_or_in_photos(addon, tmp_path, capsys):
+    import shutil
+
+    result = tmp_path / "cal.json"
+    assert main(["calibrate", str(SAMPLES), *BOARD, "-o", str(result)]) == 0
+    for where, extra in (("given", ["--photos", str(SAMPLES)]), ("beside", [])):
+        if where == "beside":
+            folder = tmp_path / "shoot"
+            shutil.copytree(SAMPLES, folder)
+            result = folder / "cal.json"
+            shutil.copy(tmp_path / "cal.json", result)
+        out = tmp_path / f"{where}.blend"
+        capsys.readouterr()
+        assert main(["build-scene", str(result), "--out", str(out), *extra]) == 0
+        assert "not found" not in capsys.readouterr().out, where
+        _open(out)
+        assert len(bpy.data.movieclips) == 1, where
+
+
+@pytest.mark.parametrize("args,message", [
+    (["--sensor-width", "inf"], "sensor width must be a finite, positive number of millimetres"),
+    (["--sensor-width", "nan"], "--sensor-width must be a positive number of millimetres"),  # the CLI's own check
+])
+def test_build_scene_refuses_what_blender_cannot_show(tmp_path, capsys, args, message):
+    result = tmp_path / "cal.json"
+    assert main(["calibrate", str(SAMPLES / "left01.jpg"), str(SAMPLES / "left02.jpg"), str(SAMPLES / "left03.jpg"),
+                 *BOARD, "-o", str(result)]) == 0
+    capsys.readouterr()
+    assert main(["build-scene", str(result), "--out", str(tmp_path / "x.blend"), *args]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "x.blend").exists()
 
 
 def test_blend_keeps_the_previous_file(tmp_path):

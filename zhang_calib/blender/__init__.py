@@ -21,6 +21,8 @@ MODULES = (
     "calibrate_op",
     "build_op",
     "inspect_op",
+    "look_through_op",
+    "results_ops",
     "panels",
     "cli_command",
     "deliver_properties",

@@ -8,6 +8,7 @@ from . import result_store
 from .polls import scene_idle
 from .reporting import reports_errors
 from .scene.build import build_scene
+from .viewport import frame_points, redraw_all, world_points
 
 
 class ZHANGCALIB_OT_build_scene(Operator):
@@ -25,11 +26,17 @@ class ZHANGCALIB_OT_build_scene(Operator):
     def execute(self, context):
         settings = context.scene.zhang_calib
         cal, photos = result_store.load_result(settings.name)
-        report = build_scene(context.scene, settings.name, cal, photos,
-                             settings.sensor_width, settings.sensor_fit)
+        report = build_scene(context.scene, settings.name, cal, photos, settings.sensor_width,
+                             settings.sensor_fit, clip_models=settings.clip_models)
+        settings.looking_through = ""
+        # Frame what was built in every 3D Viewport: a 25 cm board is a speck in Blender's grid.
+        frame_points(context, world_points([*report.cameras, report.board]))
         for warning in report.warnings:
             self.report({"WARNING"}, warning)
+        for note in report.notes:
+            self.report({"INFO"}, note)
         self.report({"INFO"}, f"built {len(report.cameras)} cameras in collection {report.collection.name!r}")
+        redraw_all(context)
         return {"FINISHED"}
 
 

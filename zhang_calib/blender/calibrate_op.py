@@ -9,6 +9,7 @@ from bpy.types import Operator
 from . import pipeline, result_store, settings_bridge
 from .polls import scene_idle
 from .reporting import reports_errors
+from .viewport import redraw_all
 
 
 def included_observations(settings):
@@ -17,7 +18,6 @@ def included_observations(settings):
     wanted = settings_bridge.included_view_names(settings)
     obs.views = [v for v in obs.views if v.name in wanted]
     return obs, {name: path for name, path in photos.items() if name in wanted}
-
 
 
 class ZHANGCALIB_OT_calibrate(Operator):
@@ -42,6 +42,7 @@ class ZHANGCALIB_OT_calibrate(Operator):
             self.report({"WARNING"}, warning)
         self.report({"INFO"}, f"RMS {cal.rms_px:.4f} px over {len(cal.views)} photos; "
                               f"fx {cal.fx:.2f}, fy {cal.fy:.2f} px")
+        redraw_all(context)
         return {"FINISHED"}
 
 

@@ -17,6 +17,7 @@ from bpy.types import Operator
 from . import pipeline, result_store, settings_bridge
 from .polls import scene_idle
 from .reporting import reports_errors
+from .viewport import redraw_all
 
 
 def record_detection(settings, photos, report) -> str:
@@ -70,6 +71,7 @@ class ZHANGCALIB_OT_detect(Operator):
             self.report({"ERROR"}, summary)
             return {"CANCELLED"}
         self.report({"INFO"}, summary)
+        redraw_all(context)
         return {"FINISHED"}
 
     # -- modal ----------------------------------------------------------------------------------------
@@ -104,8 +106,7 @@ class ZHANGCALIB_OT_detect(Operator):
         context.scene.zhang_calib.status_text = text
         if context.workspace is not None:
             context.workspace.status_text_set(text or None)
-        for area in context.screen.areas if context.screen else ():
-            area.tag_redraw()
+        redraw_all(context)
 
     def modal(self, context, event):
         settings = context.scene.zhang_calib
@@ -147,6 +148,9 @@ class ZHANGCALIB_OT_detect(Operator):
         if self.and_build and not run.cancelled and run.observations is not None:
             if "FINISHED" in bpy.ops.zhangcalib.calibrate():
                 bpy.ops.zhangcalib.build_scene()
+        # The sidebar changed under a timer event, which redraws nothing by itself: without this it keeps
+        # the busy line and greyed buttons, and the grown Results panel overprints the ones below.
+        redraw_all(context)
         return {"CANCELLED"} if run.cancelled else {"FINISHED"}
 
     def cancel(self, context):
@@ -157,6 +161,7 @@ class ZHANGCALIB_OT_detect(Operator):
             context.window_manager.event_timer_remove(self._timer)
             context.window_manager.progress_end()
         context.scene.zhang_calib.busy = False
+        redraw_all(context)
 
 
 class ZHANGCALIB_OT_cancel_detection(Operator):

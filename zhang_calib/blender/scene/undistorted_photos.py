@@ -90,8 +90,6 @@ def _encode(picture: np.ndarray, suffix: str) -> np.ndarray:
     import cv2
 
     if suffix == ".exr":
-        from ...exchange import exr  # noqa: F401  (sets OPENCV_IO_ENABLE_OPENEXR before the codec runs)
-
         ok, encoded = cv2.imencode(".exr", picture.astype(np.float32), [cv2.IMWRITE_EXR_TYPE, cv2.IMWRITE_EXR_TYPE_FLOAT])
     else:
         ok, encoded = cv2.imencode(".png", picture)
@@ -116,6 +114,7 @@ def undistorted_photo_path(photo: str | os.PathLike, cal: Calibration, stmap: St
             written; the message names the photo.
     """
     from ...detect.image_io import UnreadableImageError, decode_image, read_bytes
+    from ...exchange import exr  # noqa: F401  (sets OPENCV_IO_ENABLE_OPENEXR before a codec runs)
 
     photo = Path(photo)
     try:
