@@ -303,36 +303,15 @@ def _view_results(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty) ->
     return views
 
 
-#: The one rule for a view that disagrees with the others, read by the CLI's warning and the Blender
-#: panel's mark and Exclude Worst button: its RMS is over VIEW_RMS_FACTOR times the median view RMS and
-#: over VIEW_RMS_FLOOR_PX (a sub-half-pixel view is good whatever the others do), among at least
-#: MIN_VIEWS_TO_FLAG views (with fewer, the median says nothing).
-VIEW_RMS_FACTOR = 2.0
-VIEW_RMS_FLOOR_PX = 0.5
-MIN_VIEWS_TO_FLAG = 3
-
-
-def view_rms_limit(rms_px) -> float | None:
-    """The per-view RMS, pixels, above which a view is flagged, or None with too few views.
-
-    Args:
-        rms_px: the per-view RMS of every view of the calibration, pixels.
-    """
-    values = [float(v) for v in rms_px]
-    if len(values) < MIN_VIEWS_TO_FLAG:
-        return None
-    return max(VIEW_RMS_FACTOR * float(np.median(values)), VIEW_RMS_FLOOR_PX)
-
-
 def _view_warnings(problem: Problem, views: list[ViewResult]) -> None:
-    """A view far worse than the others (view_rms_limit), and too few views."""
+    """A view far worse than the others, and too few views."""
     n = problem.n_views
-    limit = view_rms_limit([v.rms_px for v in views])
+    median_view_rms = float(np.median([v.rms_px for v in views]))
     for v in views:
-        if limit is not None and v.rms_px > limit:
+        if n >= 3 and v.rms_px > 3.0 * median_view_rms and v.rms_px > 0.5:
             problem.warnings.append(
-                f"view {v.name!r} has an RMS of {v.rms_px:.2f} px, over {VIEW_RMS_FACTOR:g} times the median: "
-                "check it (motion blur, a mis-detected corner, a moving board) or drop it"
+                f"view {v.name!r} has an RMS of {v.rms_px:.2f} px, over 3 times the median: check it "
+                "(motion blur, a mis-detected corner, a moving board) or drop it"
             )
     if n < 3:
         problem.warnings.append(f"only {n} view(s): the estimate is weak; 10 to 20 photos at varied angles are better")
@@ -400,4 +379,4 @@ def calibrate(
     return pack(problem, fit, stats, start)
 
 
-__all__ = ["CalibrationOptions", "calibrate", "view_rms_limit", "parse_fixed", "stack", "ROBUST_LOSSES", "FULL_ORDER"]
+__all__ = ["CalibrationOptions", "calibrate", "parse_fixed", "stack", "ROBUST_LOSSES", "FULL_ORDER"]
