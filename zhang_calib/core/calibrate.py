@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import closed_form, homography, uncertainty
+from . import closed_form, homography, quality, uncertainty
 from .camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
 from .distortion import FULL_ORDER, MODELS, as_dict, full_vector, model_names
 from .distortion_estimate import estimate_linear
@@ -339,6 +339,7 @@ def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed
         distortion=as_dict(options.model, full),
         board=problem.obs.board,
         rms_px=float(np.sqrt(errors2[fit.inlier].mean())),
+        rms_px_all=float(np.sqrt(errors2[pts.valid].mean())),
         std=stats.std,
         views=views,
         closed_form=start.closed,
@@ -375,8 +376,10 @@ def calibrate(
     fit = outlier_pass(problem, robust_pass(problem, refine(problem, start)))
     _report(progress, "uncertainty", 0.9)
     stats = measure_uncertainty(problem, fit)
+    cal = pack(problem, fit, stats, start)
+    cal.quality = quality.assess(cal, stats.covariance)
     _report(progress, "done", 1.0)
-    return pack(problem, fit, stats, start)
+    return cal
 
 
 __all__ = ["CalibrationOptions", "calibrate", "parse_fixed", "stack", "ROBUST_LOSSES", "FULL_ORDER"]

@@ -205,10 +205,10 @@ def project_camera_points(g: np.ndarray, points: np.ndarray):
         d_g[:, 0, 5 + k] = fx * dxc + skew * dyc
         d_g[:, 1, 5 + k] = fy * dyc
     # uv <- A (xd, yd) <- D (x, y) <- P point, with P = [[1/z, 0, -x/z], [0, 1/z, -y/z]].
-    AD = np.array([[fx * d00 + skew * d10, fx * d01 + skew * d11], [fy * d10, fy * d11]])  # (2, 2, N)
-    P = np.zeros((n, 2, 3))
-    P[:, 0, 0] = P[:, 1, 1] = iz
-    P[:, 0, 2] = -x * iz
-    P[:, 1, 2] = -y * iz
-    d_point = np.einsum("ijn,njk->nik", AD, P)
+    AD = ((fx * d00 + skew * d10, fx * d01 + skew * d11), (fy * d10, fy * d11))
+    d_point = np.empty((n, 2, 3))
+    for i, (a0, a1) in enumerate(AD):
+        d_point[:, i, 0] = a0 * iz
+        d_point[:, i, 1] = a1 * iz
+        d_point[:, i, 2] = -(a0 * x + a1 * y) * iz
     return uv, d_g, d_point

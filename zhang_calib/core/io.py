@@ -134,6 +134,10 @@ def calibration_to_json(cal: Calibration) -> dict[str, Any]:
     }
     if cal.theta_deg is not None:
         out["theta_deg"] = float(cal.theta_deg)
+    if cal.rms_px_all is not None:
+        out["rms_px_all"] = _finite(cal.rms_px_all)
+    if cal.quality is not None:
+        out["quality"] = cal.quality
     return out
 
 
@@ -190,6 +194,8 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
         rejected=[(str(n), int(p)) for n, p in data.get("rejected", [])],
         warnings=list(data.get("warnings", [])),
         options=dict(data.get("options", {})),
+        rms_px_all=None if data.get("rms_px_all") is None else float(data["rms_px_all"]),
+        quality=data.get("quality"),
     )
 
 

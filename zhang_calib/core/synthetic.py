@@ -63,9 +63,16 @@ def random_scene(
     image_size: tuple[int, int] = (1280, 960),
     K: np.ndarray | None = None,
     full: np.ndarray | None = None,
+    board_fraction: float = 0.6,
+    spread: float = 0.25,
 ):
     """Many views of a cols x rows board (3 cm pitch) from random poses that keep every corner in frame.
 
+    Args:
+        board_fraction: the board's size in the frame, as a fraction of the frame's short side (before
+            a random 0.9-1.5 times farther).
+        spread: how far from the frame's centre the board's centre may go, as a fraction of the frame
+            (0.25: a quarter of the frame either way; 0 keeps every board in the middle).
     Returns:
         observations, K (3, 3) truth, full (6,) distortion truth (FULL_ORDER).
     """
@@ -85,9 +92,9 @@ def random_scene(
         R_tilt = rodrigues_to_matrix(np.array([tilt_axis[0], tilt_axis[1], 0.0]) * tilt)
         R_spin = rodrigues_to_matrix(np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi)]))
         R = R_tilt @ R_spin
-        distance = size * K[0, 0] / (0.6 * min(W, H)) * rng.uniform(0.9, 1.5)
-        target = np.array([rng.uniform(-0.25, 0.25) * distance * W / K[0, 0],
-                           rng.uniform(-0.25, 0.25) * distance * H / K[1, 1], distance])
+        distance = size * K[0, 0] / (board_fraction * min(W, H)) * rng.uniform(0.9, 1.5)
+        target = np.array([rng.uniform(-spread, spread) * distance * W / K[0, 0],
+                           rng.uniform(-spread, spread) * distance * H / K[1, 1], distance])
         t = target - R @ np.array([centre[0], centre[1], 0.0])
         rvec = matrix_to_rodrigues(R)
         uv = project(K, full, rvec, t, board)
@@ -116,3 +123,73 @@ def zhang_monte_carlo(trials: int, noise_px: float, seed: int):
         reported.append([cal.std[n] for n in names])
     truth = np.array([K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2]])
     return np.array(estimates), np.array(reported), truth
+
+
+def projection_monte_carlo(obs: Observations, K: np.ndarray, full: np.ndarray, model: str, trials: int,
+                           noise_px: float, seed: int, step: int = 64):
+    """The projection uncertainty the quality maps predict, against the spread of repeated calibrations.
+
+    `obs` must be noise-free (random_scene with noise_px=0); each trial adds fresh Gaussian noise to its
+    points and calibrates. At each point of a coarse grid (and the frame corners) the ray the true lens
+    maps there is projected through each trial's lens; its spread is the fixed-ray Monte Carlo. For the
+    aligned variant each trial's lens is first turned by the rotation that best re-aligns it to the
+    truth over the covered region (Gauss-Newton on the rotation), as quality.py linearises it.
+
+    Returns:
+        {"fixed": (predicted (N,), measured (N,)), "aligned": (predicted, measured), "pixels": (N, 2),
+        "covered": (N,) bool, inside the hull of the observed corners}. Predicted is the median over
+        the trials of each trial's own prediction; measured is the worst-direction std over trials.
+    """
+    from .calibrate import CalibrationOptions, measure_uncertainty, pack, prepare, refine, robust_pass, seed as start
+    from .camera_model import global_vector, project_camera_points
+    from .observed_hull import inside_hull
+    from .quality import aligned, aligning_operator, frame_corners, projection_std, rays, rotation_jacobian
+    from .types import Calibration
+
+    rng = np.random.default_rng(seed)
+    W, H = obs.image_size
+    xs, ys = np.arange(step / 2, W, step), np.arange(step / 2, H, step)
+    pixels = np.concatenate([np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2), frame_corners((W, H))])
+    truth = Calibration((W, H), "brown4", K, dict(zip(("k1", "k2", "p1", "p2", "k3", "k4"), full)), obs.board,
+                        0.0, {}, [], {})
+    g_true = global_vector(K, full)
+    points, ok = rays(truth, pixels)
+    assert ok.all(), "the true lens must reach every grid pixel"
+    observed = np.concatenate([v.image_points for v in obs.views])
+    covered = inside_hull(observed, pixels)
+    covered[-4:] = False
+    region = points[covered]
+    predicted = {"fixed": [], "aligned": []}
+    moved = {"fixed": [], "aligned": []}
+    for _ in range(trials):
+        noisy = Observations(obs.image_size, obs.board,
+                             [View(v.name, v.image_points + rng.normal(0, noise_px, v.image_points.shape), v.point_ids)
+                              for v in obs.views])
+        problem = prepare(noisy, CalibrationOptions(model=model))
+        fit = robust_pass(problem, refine(problem, start(problem)))
+        stats = measure_uncertainty(problem, fit)
+        g = fit.result.g
+        _, d_g, d_point = project_camera_points(g, points)
+        d_rotation = rotation_jacobian(d_point, points)
+        predicted["fixed"].append(projection_std(d_g, stats.covariance))
+        align = aligning_operator(d_g[covered], d_rotation[covered])
+        predicted["aligned"].append(projection_std(aligned(d_g, d_rotation, align), stats.covariance))
+        uv = project_camera_points(g, points)[0]
+        moved["fixed"].append(uv)
+        target = project_camera_points(g_true, region)[0]
+        w = np.zeros(3)
+        for _ in range(5):  # the rotation that best re-aligns this trial's lens to the truth
+            turned = region @ rodrigues_to_matrix(w).T
+            uv_r, _, d_p = project_camera_points(g, turned)
+            J = rotation_jacobian(d_p, turned).reshape(-1, 3)
+            w = w - np.linalg.lstsq(J, (uv_r - target).reshape(-1), rcond=None)[0]
+        moved["aligned"].append(project_camera_points(g, points @ rodrigues_to_matrix(w).T)[0])
+    out = {"pixels": pixels, "covered": covered}
+    for key in ("fixed", "aligned"):
+        samples = np.array(moved[key])  # (trials, N, 2)
+        d = samples - samples.mean(axis=0)
+        cov = np.einsum("tni,tnj->nij", d, d) / (trials - 1)
+        a, b, c = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+        measured = np.sqrt((a + c) / 2 + np.sqrt(((a - c) / 2) ** 2 + b * b))
+        out[key] = (np.median(predicted[key], axis=0), measured)
+    return out

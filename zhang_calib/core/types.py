@@ -107,6 +107,10 @@ class Calibration:
         rejected: [(view name, point id)] of points dropped as outliers.
         warnings: sentences about weak geometry and the like, for the user.
         options: the options the calibration ran with.
+        rms_px_all: the RMS over every point, outliers included (None when unknown).
+        quality: where the lens is known (core/quality.py; docs/formats.md): projection uncertainty
+            maps, coverage, the trusted region, model choice, outliers, advice. None when unknown (a
+            file written before it existed, or one imported from another tool).
     """
 
     image_size: tuple[int, int]
@@ -124,6 +128,8 @@ class Calibration:
     rejected: list[tuple[str, int]] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     options: dict[str, Any] = field(default_factory=dict)
+    rms_px_all: float | None = None
+    quality: dict[str, Any] | None = None
 
     @property
     def fx(self) -> float:

@@ -24,12 +24,15 @@ WEAK = 1e-8
 class Uncertainty:
     """Attributes:
         std: {name: one standard deviation} for every free global parameter (GLOBAL_NAMES).
+        covariance: (11, 11) covariance of the global parameters (GLOBAL_NAMES order), with the poses
+            marginalised; rows and columns of fixed parameters are 0.
         pose_std: per view, (6,) standard deviations of (rvec [rad], tvec [m]).
         sigma_px: the estimated noise per coordinate, pixels.
         warnings: sentences about weakly determined parameters.
     """
 
     std: dict[str, float]
+    covariance: np.ndarray
     pose_std: list[np.ndarray]
     sigma_px: float
     warnings: list[str]
@@ -70,7 +73,8 @@ def estimate(result: RefineResult, param: Parametrisation, weights, inlier, n_vi
     Y = np.einsum("nij,npj->nip", V_inv, result.W)  # V^-1 W^T, (n, 6, p)
     cov_pose = V_inv + np.einsum("nip,pq,njq->nij", Y, S_inv, Y)
     pose_std = [np.sqrt(np.maximum(np.diagonal(c), 0.0) * sigma2) for c in cov_pose]
-    return Uncertainty(std=std, pose_std=pose_std, sigma_px=float(np.sqrt(sigma2)), warnings=warnings)
+    return Uncertainty(std=std, covariance=cov_g, pose_std=pose_std, sigma_px=float(np.sqrt(sigma2)),
+                       warnings=warnings)
 
 
 def _describe(vector: np.ndarray, names: list[str]) -> str:
