@@ -28,12 +28,12 @@ def test_prepare_decides_what_is_free(scene):
     assert problem.principal_point_held and problem.free_names == ["fx", "fy"]
     assert problem.warnings == ["one view cannot fix the principal point: it was held at the image centre; add photos"]
     with pytest.raises(NotEnoughDataError, match="a free skew needs at least 3 views, and there is 1"):
-        stages.prepare(one, CalibrationOptions(free_skew=True))
+        stages.prepare(one, CalibrationOptions(model="brown", free_skew=True))
 
 
 def test_seed_is_close_and_refine_is_within_noise(scene):
     obs, K, full = scene
-    problem = stages.prepare(obs, CalibrationOptions())
+    problem = stages.prepare(obs, CalibrationOptions(model="brown"))
     start = stages.seed(problem)
     # The closed form ignores the distortion (k1 = -0.12 here), so it starts a few percent off.
     assert abs(start.g[0] - K[0, 0]) / K[0, 0] < 0.05 and abs(start.g[3] - K[0, 2]) < 40
@@ -48,7 +48,7 @@ def test_seed_is_close_and_refine_is_within_noise(scene):
 
 def test_robust_and_outlier_passes_do_nothing_unless_asked(scene):
     obs, _, _ = scene
-    problem = stages.prepare(obs, CalibrationOptions())
+    problem = stages.prepare(obs, CalibrationOptions(model="brown"))
     fit = stages.refine(problem, stages.seed(problem))
     assert stages.robust_pass(problem, fit) is fit and stages.outlier_pass(problem, fit) is fit
 
@@ -58,7 +58,7 @@ def test_outlier_pass_drops_the_corner_that_is_40_px_off(scene):
     views = [View(v.name, v.image_points.copy(), v.point_ids) for v in obs.views]
     views[3].image_points[17] += (40.0, -25.0)
     bad = Observations(obs.image_size, obs.board, views)
-    problem = stages.prepare(bad, CalibrationOptions(robust="huber"))
+    problem = stages.prepare(bad, CalibrationOptions(model="brown", robust="huber"))
     fit = stages.outlier_pass(problem, stages.robust_pass(problem, stages.refine(problem, stages.seed(problem))))
     assert np.flatnonzero(fit.rejected).tolist() == [3 * problem.pts.per_view + 17]
     cal = stages.pack(problem, fit, stages.measure_uncertainty(problem, fit), stages.seed(problem))

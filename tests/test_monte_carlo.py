@@ -60,7 +60,7 @@ def test_std_of_the_brown_model_matches_its_spread():
     for _ in range(200):
         views = [View(v.name, v.image_points + rng.normal(0.0, 0.3, v.image_points.shape), v.point_ids)
                  for v in scene.views]
-        cal = calibrate(Observations(scene.image_size, scene.board, views))
+        cal = calibrate(Observations(scene.image_size, scene.board, views), CalibrationOptions(model="brown"))
         values = {"fx": cal.fx, "fy": cal.fy, "cx": cal.cx, "cy": cal.cy, **cal.distortion}
         estimates.append([values[n] for n in names])
         reported.append([cal.std[n] for n in names])

@@ -17,7 +17,7 @@ def _open(path):
 
 def test_blend_writes_a_scene_that_reopens(addon, tmp_path, capsys):
     out, result = tmp_path / "shot.blend", tmp_path / "cal.json"
-    assert main(["blend", str(SAMPLES), *BOARD, "--out", str(out), "--json", str(result)]) == 0
+    assert main(["blend", str(SAMPLES), *BOARD, "--model", "brown", "--out", str(out), "--json", str(result)]) == 0
     printed = capsys.readouterr().out
     assert "RMS reprojection 0.1" in printed and "saved" in printed and "lens 29.9" in printed
     assert any(line.startswith("fx ") and " px +/- " in line for line in printed.splitlines())  # with its std

@@ -34,6 +34,7 @@ def test_detect_calibrate_build_twice_gives_one_collection(addon):
     user_cube = bpy.data.objects.new("my own empty", None)
     scene.collection.objects.link(user_cube)
     settings = _setup()
+    settings.model = "brown"  # OpenCV's model, to compare with OpenCV's numbers
     assert len(settings.photos) == 12
 
     assert bpy.ops.zhangcalib.detect() == {"FINISHED"}

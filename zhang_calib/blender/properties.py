@@ -28,6 +28,7 @@ PATTERN_ITEMS = [
 ]
 
 MODEL_ITEMS = [
+    ("auto", "Auto (chosen by the photos)", "The simplest model the photos support, by cross-validation over the photos"),
     ("brown", "Brown (k1 k2 p1 p2 k3)", "OpenCV's 5-coefficient model; Blender's BROWN with k4 = 0"),
     ("brown4", "Brown + k4", "Blender's full BROWN model (k4 is an r^8 term)"),
     ("radial3", "Radial k1 k2 k3", "Blender's POLYNOMIAL model"),

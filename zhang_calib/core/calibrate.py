@@ -20,7 +20,7 @@ from .camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_glob
 from .distortion import FULL_ORDER, MODELS, as_dict, full_vector, model_names
 from .distortion_estimate import estimate_linear
 from .errors import NotEnoughDataError
-from .options import INTRINSIC_NAMES, ROBUST_LOSSES, CalibrationOptions, parse_fixed
+from .options import AUTO, INTRINSIC_NAMES, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from .refine import Parametrisation, RefineResult, levenberg_marquardt, make_parametrisation
 from .types import Calibration, Observations, ViewResult
 from .validation import MIN_POINTS_PER_VIEW, check_observations, collinear
@@ -117,6 +117,8 @@ def prepare(obs: Observations, options: CalibrationOptions) -> Problem:
     One view cannot fix the principal point: it is then held at the image centre, with a warning.
     """
     options.check()
+    if options.model == AUTO:
+        raise ValueError("prepare() takes one model; calibrate() chooses among them for 'auto'")
     check_observations(obs)
     warnings: list[str] = []
     n = len(obs.views)
@@ -369,7 +371,13 @@ def calibrate(
         CalibrationError (InputError, NotEnoughDataError, DegenerateGeometryError, ConvergenceError)
         with a sentence for the user.
     """
-    problem = prepare(obs, options or CalibrationOptions())
+    options = options or CalibrationOptions()
+    if options.model == AUTO:
+        from .model_choice import calibrate_auto  # it calls back into this module for each candidate
+
+        options.check()
+        return calibrate_auto(obs, options, progress)
+    problem = prepare(obs, options)
     _report(progress, "closed form", 0.0)
     start = seed(problem)
     _report(progress, "refinement", 0.4)

@@ -14,6 +14,10 @@ from .distortion import model_names
 from .errors import InputError
 
 INTRINSIC_NAMES = ("fx", "fy", "skew", "cx", "cy")
+#: The model name that lets the photos choose (core/model_choice.py).
+AUTO = "auto"
+#: The models `auto` chooses from, simplest first.
+AUTO_CANDIDATES = ("none", "radial2", "radial3", "brown", "brown4")
 ROBUST_LOSSES = ("huber", "cauchy")
 #: With a robust loss and no threshold of the user's, points beyond this many sigma are dropped.
 DEFAULT_OUTLIER_SIGMA = 4.0
@@ -24,7 +28,8 @@ class CalibrationOptions:
     """How to calibrate.
 
     Attributes:
-        model: distortion model, one of distortion.MODELS.
+        model: distortion model, one of distortion.MODELS, or "auto": the simplest model the photos
+            support, chosen by cross-validation over views (core/model_choice.py).
         free_skew: estimate the skew (Blender cameras cannot show it); fixed at 0 otherwise.
         fix_aspect: fx = fy.
         fix_principal_point: hold (cx, cy) at the image centre ((W-1)/2, (H-1)/2).
@@ -40,7 +45,7 @@ class CalibrationOptions:
             technical report, section 3.3).
     """
 
-    model: str = "brown"
+    model: str = AUTO
     free_skew: bool = False
     fix_aspect: bool = False
     fix_principal_point: bool = False
@@ -59,7 +64,10 @@ class CalibrationOptions:
 
     def check(self) -> None:
         """Raise an InputError naming the first option that makes no sense, or return None."""
-        names = model_names(self.model)
+        if self.model == AUTO:  # a coefficient is fixed in each candidate that has it
+            names = tuple(dict.fromkeys(n for model in AUTO_CANDIDATES for n in model_names(model)))
+        else:
+            names = model_names(self.model)
         allowed = set(INTRINSIC_NAMES) | set(names)
         unknown = set(self.fixed) - allowed
         if unknown:

@@ -1,0 +1,139 @@
+"""`--model auto`: the simplest distortion model the photos support, chosen by cross-validation over views.
+
+Every candidate (CANDIDATES, simplest first) is fitted to all views. Then the views (at most
+CV_VIEWS of them, a fixed subsample for many-view sets) are split into CV_FOLDS folds; each fold's
+views are held out in turn, the lens is refitted on the others (starting from the full solution, so
+a few iterations suffice), and each held-out view is predicted: its pose alone is fitted with that
+lens held, and its mean squared error is what the model did not learn from it.
+
+The best model has the lowest cross-validated error. A simpler model is as good "within noise" when
+its per-view excess over the best, d_v = log(mse(v) / mse_best(v)), has a mean no larger than
+NOISE_SIGMAS standard errors of that mean: a paired test over the same held-out views, on the log
+so that views with larger errors (blur, a steep angle) do not drown the others. The simplest model
+within noise of the best is chosen, and the table is kept in the result.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .calibrate import (
+    CalibrationOptions,
+    Problem,
+    calibrate,
+    prepare,
+    stack,
+)
+from .distortion import MODELS
+from .errors import CalibrationError
+from .refine import levenberg_marquardt, make_parametrisation
+from .options import AUTO, AUTO_CANDIDATES
+from .types import Calibration, Observations
+from .validation import check_observations
+
+CANDIDATES = AUTO_CANDIDATES
+CV_FOLDS = 5
+#: For many-view sets the cross-validation runs on a fixed subsample of this many views.
+CV_VIEWS = 40
+#: How many standard errors of the paired difference still count as "within noise".
+NOISE_SIGMAS = 2.0
+#: Refinement iterations of a fold, started from the full solution.
+FOLD_ITERATIONS = 30
+
+
+def candidate_options(options: CalibrationOptions, model: str) -> CalibrationOptions:
+    """`options` for one candidate: its model, and only the fixed coefficients that model has."""
+    fixed = {k: v for k, v in options.fixed.items() if k in ("fx", "fy", "skew", "cx", "cy") or k in MODELS[model]}
+    values = options.to_json()
+    values.update(model=model, fixed=fixed)
+    return CalibrationOptions.from_json(values)
+
+
+def _held_out_mse(problem: Problem, cal: Calibration, train: np.ndarray, test: np.ndarray) -> np.ndarray:
+    """(len(test),) mean squared error of each held-out view, predicted by the lens refitted without it."""
+    from .camera_model import global_vector
+    from .distortion import full_vector
+
+    obs = problem.obs
+    g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
+    poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in cal.views])
+    inlier = [v.inlier for v in cal.views]
+
+    def subset(indices):
+        views = [obs.views[i] for i in indices]
+        kept = [type(v)(v.name, v.image_points[inlier[i]], v.point_ids[inlier[i]]) for v, i in zip(views, indices)]
+        return stack(Observations(obs.image_size, obs.board, kept))
+
+    train_pts = subset(train)
+    param = make_parametrisation(g, problem.free_names, tie_aspect=problem.options.fix_aspect)
+    lens = levenberg_marquardt(g, poses[train], train_pts, param, max_iterations=FOLD_ITERATIONS,
+                               relative_tolerance=1e-8, raise_on_limit=False).g
+    test_pts = subset(test)
+    held = make_parametrisation(lens, [], tie_aspect=False)
+    result = levenberg_marquardt(lens, poses[test], test_pts, held, max_iterations=FOLD_ITERATIONS,
+                                 relative_tolerance=1e-10, raise_on_limit=False)
+    errors2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
+    return np.array([errors2[test_pts.view_slice(i)].mean() for i in range(len(test))])
+
+
+def cross_validate(obs: Observations, options: CalibrationOptions, cal: Calibration, views: np.ndarray) -> np.ndarray:
+    """(len(views),) each view's held-out mean squared error (px^2) for the model of `cal`."""
+    problem = prepare(obs, options)
+    folds = np.array_split(views, min(CV_FOLDS, len(views)))
+    mse = np.empty(len(views))
+    start = 0
+    for fold in folds:
+        train = np.setdiff1d(np.arange(len(obs.views)), fold)
+        mse[start:start + len(fold)] = _held_out_mse(problem, cal, train, fold)
+        start += len(fold)
+    return mse
+
+
+def choose(table: list[dict], mse: dict[str, np.ndarray]) -> str:
+    """The simplest model whose held-out error is within noise of the best's (module docstring)."""
+    best = min(mse, key=lambda m: mse[m].mean())
+    for row in table:  # simplest first
+        model = row["model"]
+        d = np.log(mse[model]) - np.log(mse[best])
+        se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else 0.0
+        if d.mean() <= NOISE_SIGMAS * se:
+            return model
+    return best
+
+
+def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None) -> Calibration:
+    """Calibrate with every candidate model, cross-validate, and return the chosen model's calibration
+    with the table in its quality object (`model_selection`) and its options saying `auto`."""
+    check_observations(obs)  # bad input is the input's fault, not a candidate's
+    n = len(obs.views)
+    if n < 3:  # too few views to hold any out: the simplest model that cannot mislead far
+        cal = calibrate(obs, candidate_options(options, "radial2"), progress)
+        cal.warnings.append(f"with {n} view(s), auto cannot cross-validate: it used radial2; give more photos")
+        cal.options["model"] = AUTO
+        return cal
+    rng = np.random.default_rng(0)  # a fixed subsample, so the same photos always choose the same way
+    views = np.sort(rng.choice(n, CV_VIEWS, replace=False)) if n > CV_VIEWS else np.arange(n)
+    fits, mse, table, failures = {}, {}, [], []
+    for k, model in enumerate(CANDIDATES):
+        if progress is not None:
+            progress(f"model {model}", k / len(CANDIDATES))
+        try:
+            cal = calibrate(obs, candidate_options(options, model))
+        except CalibrationError as error:  # e.g. too few points for brown4's extra unknowns
+            failures.append(error)
+            table.append({"model": model, "cv_rms_px": None, "rms_px": None, "chosen": False, "note": str(error)})
+            continue
+        fits[model] = cal
+        mse[model] = cross_validate(obs, candidate_options(options, model), cal, views)
+        corner = [c for c in cal.quality["corner_std_aligned_px"] if c is not None]
+        table.append({"model": model, "cv_rms_px": float(np.sqrt(mse[model].mean())), "rms_px": cal.rms_px,
+                      "corner_std_px": max(corner) if len(corner) == 4 else None, "chosen": False})
+    if not fits:
+        raise failures[0]  # the simplest model's reason: every richer one failed too
+    chosen = choose([row for row in table if row["model"] in fits], mse)
+    for row in table:
+        row["chosen"] = row["model"] == chosen
+    cal = fits[chosen]
+    cal.quality["model_selection"] = table
+    cal.options["model"] = AUTO
+    cal.options["chosen_model"] = chosen
+    return cal
