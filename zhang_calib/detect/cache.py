@@ -17,7 +17,7 @@ import cv2
 from ..core.patterns import BoardSpec
 
 #: part of every key: change it when a detector change would make old entries wrong.
-DETECTOR_VERSION = "1"
+DETECTOR_VERSION = "2"
 
 
 def default_cache_dir() -> Path:
