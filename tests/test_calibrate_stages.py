@@ -46,11 +46,14 @@ def test_seed_is_close_and_refine_is_within_noise(scene):
     assert not fit.rejected.any() and np.array_equal(fit.inlier, problem.pts.valid)
 
 
-def test_robust_and_outlier_passes_do_nothing_unless_asked(scene):
+def test_robust_and_outlier_passes_drop_nothing_unless_asked(scene):
     obs, _, _ = scene
     problem = stages.prepare(obs, CalibrationOptions(model="brown"))
     fit = stages.refine(problem, stages.seed(problem))
-    assert stages.robust_pass(problem, fit) is fit and stages.outlier_pass(problem, fit) is fit
+    assert stages.robust_pass(problem, fit) is fit
+    checked = stages.outlier_pass(problem, fit)  # only looks: a clean scene has no wrong corner
+    assert checked.result is fit.result and not checked.rejected.any() and not checked.suspects.any()
+    assert checked.sigma_px == pytest.approx(0.2, rel=0.1)  # the scene's noise, per coordinate
 
 
 def test_outlier_pass_drops_the_corner_that_is_40_px_off(scene):
@@ -63,7 +66,8 @@ def test_outlier_pass_drops_the_corner_that_is_40_px_off(scene):
     assert np.flatnonzero(fit.rejected).tolist() == [3 * problem.pts.per_view + 17]
     cal = stages.pack(problem, fit, stages.measure_uncertainty(problem, fit), stages.seed(problem))
     assert cal.rejected == [(views[3].name, 17)]
-    assert f"1 point(s) beyond {DEFAULT_OUTLIER_SIGMA:g} sigma were dropped as outliers" in cal.warnings
+    assert (f"1 point(s) unlike their neighbours and beyond {DEFAULT_OUTLIER_SIGMA:g} sigma were dropped as wrong "
+            f"corners: {views[3].name} (1)") in cal.warnings
 
 
 def test_the_stages_are_what_calibrate_runs(scene):

@@ -88,7 +88,14 @@ def test_outliers_are_rejected_and_reported_by_view_and_point_id(loss):
     view = robust.views[2]
     assert not view.inlier[list(view.point_ids).index(7)]
     assert np.linalg.norm(view.residuals[list(view.point_ids).index(7)]) > 5.0
-    assert any("outliers" in w for w in robust.warnings)
+    assert any(w.startswith("3 point(s) unlike their neighbours and beyond 4 sigma were dropped as wrong corners")
+               for w in robust.warnings), robust.warnings
+    assert robust.quality["outliers"]["dropped"] == 3 and robust.rms_px_all > robust.rms_px
+    # Without rejection the same corners are only named, with the option that drops them.
+    assert any(" point(s) look like wrong corners" in w and w.endswith("calibrate with --robust to drop them")
+               for w in plain.warnings), plain.warnings
+    suspected = {(name, pid) for name, ids in plain.quality["outliers"]["suspected"].items() for pid in ids}
+    assert plain.rejected == [] and {(obs.views[v].name, p) for v, p in bad} <= suspected
 
 
 def test_partial_views_with_point_ids():

@@ -15,20 +15,20 @@ from typing import Callable
 
 import numpy as np
 
-from . import closed_form, homography, quality, uncertainty
+from . import closed_form, homography, outliers, quality, uncertainty
 from .camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
 from .distortion import FULL_ORDER, MODELS, as_dict, full_vector, model_names
 from .distortion_estimate import estimate_linear
 from .errors import NotEnoughDataError
-from .options import AUTO, INTRINSIC_NAMES, ROBUST_LOSSES, CalibrationOptions, parse_fixed
+from .options import AUTO, DEFAULT_OUTLIER_SIGMA, INTRINSIC_NAMES, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from .refine import Parametrisation, RefineResult, levenberg_marquardt, make_parametrisation
 from .types import Calibration, Observations, ViewResult
 from .validation import MIN_POINTS_PER_VIEW, check_observations, collinear
 
 #: where each intrinsic sits in K
 K_ENTRY = {"fx": (0, 0), "fy": (1, 1), "skew": (0, 1), "cx": (0, 2), "cy": (1, 2)}
-#: Median of the norm of a 2-D Gaussian error with unit standard deviation per axis (Rayleigh median).
-RAYLEIGH_MEDIAN = float(np.sqrt(2.0 * np.log(2.0)))
+#: Dropping more than this share of the points is said out loud, with the views it came from.
+NOTABLE_DROP_SHARE = 0.01
 #: Rounds of reweighting (robust loss) and of rejection (outliers) before giving up on a fixed point.
 ROBUST_ROUNDS = 20
 OUTLIER_ROUNDS = 10
@@ -86,12 +86,18 @@ class Fit:
         param: which global parameters moved.
         weights: (S,) per-slot weights (0 for padding and rejected points).
         rejected: (S,) True for points dropped as outliers.
+        suspects: (S,) True for points that look like wrong corners but were kept (no rejection asked).
+        systematic: (S,) True for points beyond the threshold that move with their neighbours (misfit).
+        sigma_px: the robust noise scale of the last outlier check (0 before one).
     """
 
     result: RefineResult
     param: Parametrisation
     weights: np.ndarray
     rejected: np.ndarray
+    suspects: np.ndarray | None = None
+    systematic: np.ndarray | None = None
+    sigma_px: float = 0.0
 
     @property
     def inlier(self) -> np.ndarray:
@@ -226,14 +232,14 @@ def robust_weights(norms: np.ndarray, loss: str, scale: float) -> np.ndarray:
 def robust_pass(problem: Problem, fit: Fit) -> Fit:
     """With a robust loss: refit with iteratively reweighted least squares until the weights settle.
 
-    The loss bends at `robust_scale_px`, or at 2 sigma with sigma from the median error of the plain fit.
+    The loss bends at `robust_scale_px`, or at 2 sigma with sigma the robust scale of the plain fit's
+    residuals (outliers.robust_sigma).
     """
     options, pts = problem.options, problem.pts
     if not options.robust:
         return fit
     result, weights = fit.result, fit.weights
-    norms = np.linalg.norm(result.residuals[pts.valid], axis=1)
-    scale = options.robust_scale_px or 2.0 * np.median(norms) / RAYLEIGH_MEDIAN
+    scale = options.robust_scale_px or 2.0 * outliers.robust_sigma(result.residuals[pts.valid])
     for _ in range(ROBUST_ROUNDS):
         new_weights = pts.valid * robust_weights(np.linalg.norm(result.residuals, axis=1), options.robust, scale)
         settled = np.max(np.abs(new_weights - weights)) < WEIGHT_TOLERANCE
@@ -245,23 +251,26 @@ def robust_pass(problem: Problem, fit: Fit) -> Fit:
 
 
 def outlier_pass(problem: Problem, fit: Fit) -> Fit:
-    """Drop points beyond `options.rejection_sigma` and refit, until none is dropped."""
+    """Find the wrong corners (core/outliers.py); with rejection asked, drop them and refit until none
+    is left. Points beyond the threshold that move with their neighbours are systematic: always kept.
+
+    Without rejection the wrong corners are only marked (`suspects`), for a warning.
+    """
     threshold = problem.options.rejection_sigma
-    if not threshold:
-        return fit
     pts = problem.pts
     result, weights, rejected = fit.result, fit.weights, fit.rejected.copy()
     for _ in range(OUTLIER_ROUNDS):
-        norms = np.linalg.norm(result.residuals, axis=1)
-        sigma = np.median(norms[pts.valid & ~rejected]) / RAYLEIGH_MEDIAN
-        newly = pts.valid & ~rejected & (norms > threshold * sigma)
-        if not newly.any():
+        gross, systematic, sigma = outliers.classify(pts, result.residuals, pts.valid & ~rejected,
+                                                     threshold or DEFAULT_OUTLIER_SIGMA)
+        if not threshold:
+            return Fit(result, fit.param, weights, rejected, gross, systematic, sigma)
+        if not gross.any():
             break
-        rejected |= newly
+        rejected |= gross
         _check_enough_inliers(problem, rejected)
         weights = np.where(rejected, 0.0, weights)
         result = levenberg_marquardt(result.g, result.poses, pts, fit.param, weights=weights)
-    return Fit(result, fit.param, weights, rejected)
+    return Fit(result, fit.param, weights, rejected, np.zeros_like(rejected), systematic, sigma)
 
 
 def _check_enough_inliers(problem: Problem, rejected: np.ndarray) -> None:
@@ -319,18 +328,55 @@ def _view_warnings(problem: Problem, views: list[ViewResult]) -> None:
         problem.warnings.append(f"only {n} view(s): the estimate is weak; 10 to 20 photos at varied angles are better")
 
 
+def _points_by_view(problem: Problem, mask: np.ndarray) -> dict[str, list[int]]:
+    """{view name: [point ids]} of the slots set in `mask`."""
+    pts, out = problem.pts, {}
+    for j in np.flatnonzero(mask):
+        view = problem.obs.views[pts.view[j]]
+        out.setdefault(view.name, []).append(int(view.point_ids[j - pts.view[j] * pts.per_view]))
+    return out
+
+
+def _views_phrase(by_view: dict[str, list[int]], most: int = 4) -> str:
+    ranked = sorted(by_view.items(), key=lambda item: -len(item[1]))
+    text = ", ".join(f"{name} ({len(ids)})" for name, ids in ranked[:most])
+    return text + (f" and {len(ranked) - most} more" if len(ranked) > most else "")
+
+
+def outlier_report(problem: Problem, fit: Fit) -> dict:
+    """The quality object's `outliers`, and the warnings that say what was dropped, kept or suspected."""
+    sigmas = problem.options.rejection_sigma or DEFAULT_OUTLIER_SIGMA
+    dropped = _points_by_view(problem, fit.rejected)
+    systematic = _points_by_view(problem, fit.systematic if fit.systematic is not None else fit.rejected & False)
+    suspects = _points_by_view(problem, fit.suspects if fit.suspects is not None else fit.rejected & False)
+    n_points = int(problem.pts.valid.sum())
+    n_dropped = int(fit.rejected.sum())
+    if n_dropped:
+        text = (f"{n_dropped} point(s) unlike their neighbours and beyond {sigmas:g} sigma were dropped as wrong "
+                f"corners: {_views_phrase(dropped)}")
+        if n_dropped > NOTABLE_DROP_SHARE * n_points:
+            text += f"; that is {100 * n_dropped / n_points:.1f}% of the points: look at those photos"
+        problem.warnings.append(text)
+    if suspects:
+        count = sum(len(ids) for ids in suspects.values())
+        problem.warnings.append(f"{count} point(s) look like wrong corners (beyond {sigmas:g} sigma and unlike their "
+                                f"neighbours): {_views_phrase(suspects)}; calibrate with --robust to drop them")
+    if systematic:
+        count = sum(len(ids) for ids in systematic.values())
+        problem.warnings.append(
+            f"{count} point(s) beyond {sigmas:g} sigma move together with their neighbours, so the residuals look "
+            f"systematic (a lens model too simple, a bent or moving board), not like wrong corners; they were kept: "
+            f"{_views_phrase(systematic)}")
+    return {"dropped": n_dropped, "by_view": dropped, "suspected": suspects, "systematic": systematic,
+            "sigma_px": fit.sigma_px, "threshold_sigma": float(sigmas)}
+
+
 def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed) -> Calibration:
     """The Calibration: parameters, per-view results, what was dropped, and every warning."""
     pts, options, result = problem.pts, problem.options, fit.result
     views = _view_results(problem, fit, stats)
-    rejected = [
-        (problem.obs.views[pts.view[j]].name,
-         int(problem.obs.views[pts.view[j]].point_ids[j - pts.view[j] * pts.per_view]))
-        for j in np.flatnonzero(fit.rejected)
-    ]
-    if rejected:
-        problem.warnings.append(
-            f"{len(rejected)} point(s) beyond {options.rejection_sigma:g} sigma were dropped as outliers")
+    rejected = [(name, pid) for name, ids in _points_by_view(problem, fit.rejected).items() for pid in ids]
+    outliers_found = outlier_report(problem, fit)
     errors2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
     _view_warnings(problem, views)
     K, full = split_global(result.g)
@@ -351,6 +397,7 @@ def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed
         rejected=rejected,
         warnings=problem.warnings,
         options=options.to_json(),
+        quality={"outliers": outliers_found},
     )
 
 
@@ -385,7 +432,7 @@ def calibrate(
     _report(progress, "uncertainty", 0.9)
     stats = measure_uncertainty(problem, fit)
     cal = pack(problem, fit, stats, start)
-    cal.quality = quality.assess(cal, stats.covariance)
+    cal.quality = {**quality.assess(cal, stats.covariance), **cal.quality}
     _report(progress, "done", 1.0)
     return cal
 
