@@ -90,8 +90,9 @@ def test_pure_translation_is_degenerate():
         View(f"shift{i}", project(K, np.zeros(6), rvec, tvec + [0.02 * i, -0.01 * i, 0.05 * i], board), np.arange(len(board)))
         for i in range(3)
     ]
+    # The shifted boards run past the 512 px frame's right edge: a larger frame holds them.
     with pytest.raises(DegenerateGeometryError, match="parallel to each other or the camera only translated"):
-        calibrate(Observations(obs.image_size, obs.board, shifted), CalibrationOptions(model="none"))
+        calibrate(Observations((600, 600), obs.board, shifted), CalibrationOptions(model="none"))
 
 
 def test_unknown_model_and_bad_fixed_names(obs):

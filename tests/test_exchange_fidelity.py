@@ -14,7 +14,6 @@ import pytest
 from zhang_calib.core.calibrate import CalibrationOptions, calibrate
 from zhang_calib.core.errors import InputError
 from zhang_calib.core.patterns import BoardSpec
-from zhang_calib.core.types import Board, Calibration, ViewResult
 from zhang_calib.exchange.fidelity import (EXACT, LOSSY, best_clip_model, convert, fidelity_table, format_table,
                                            plate_samples)
 from zhang_calib.exchange.opencv_files import calibration_from_intrinsics

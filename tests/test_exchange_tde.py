@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from test_exchange_fidelity import BROWN, K, SIZE, every_pixel, lens, opencv_ideal
+from test_exchange_fidelity import K, SIZE, every_pixel, lens, opencv_ideal
 from zhang_calib.core.errors import InputError
 from zhang_calib.exchange.fidelity import convert
 from zhang_calib.exchange.load import load_any

@@ -15,7 +15,7 @@ from typing import Callable
 
 import numpy as np
 
-from . import closed_form, homography, outliers, quality, uncertainty
+from . import advice, closed_form, homography, outliers, quality, uncertainty
 from .camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
 from .distortion import FULL_ORDER, MODELS, as_dict, full_vector, model_names
 from .distortion_estimate import estimate_linear
@@ -23,12 +23,15 @@ from .errors import NotEnoughDataError
 from .options import AUTO, DEFAULT_OUTLIER_SIGMA, INTRINSIC_NAMES, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from .refine import Parametrisation, RefineResult, levenberg_marquardt, make_parametrisation
 from .types import Calibration, Observations, ViewResult
-from .validation import MIN_POINTS_PER_VIEW, check_observations, collinear
+from .validation import MIN_POINTS_PER_VIEW, check_observations, check_solution, collinear
 
 #: where each intrinsic sits in K
 K_ENTRY = {"fx": (0, 0), "fy": (1, 1), "skew": (0, 1), "cx": (0, 2), "cy": (1, 2)}
 #: Dropping more than this share of the points is said out loud, with the views it came from.
 NOTABLE_DROP_SHARE = 0.01
+#: Fewer systematic points than this (beyond the threshold, but moving with their neighbours) are not
+#: worth a warning: they are in the quality object.
+NOTABLE_SYSTEMATIC = 3
 #: Rounds of reweighting (robust loss) and of rejection (outliers) before giving up on a fixed point.
 ROBUST_ROUNDS = 20
 OUTLIER_ROUNDS = 10
@@ -285,6 +288,13 @@ def _check_enough_inliers(problem: Problem, rejected: np.ndarray) -> None:
             )
 
 
+def check_fit(problem: Problem, fit: Fit) -> None:
+    """A solve that converged to a camera that cannot be is an error naming the probable cause."""
+    K, _ = split_global(fit.result.g)
+    errors2 = np.einsum("ni,ni->n", fit.result.residuals, fit.result.residuals)
+    check_solution(K, problem.obs.image_size, float(np.sqrt(errors2[fit.inlier].mean())))
+
+
 def measure_uncertainty(problem: Problem, fit: Fit) -> uncertainty.Uncertainty:
     """Standard deviations of every free parameter and pose; raises on undetermined parameters."""
     inlier = problem.pts.valid & ~fit.rejected
@@ -315,15 +325,8 @@ def _view_results(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty) ->
 
 
 def _view_warnings(problem: Problem, views: list[ViewResult]) -> None:
-    """A view far worse than the others, and too few views."""
+    """Too few views (a view far worse than the others is in the advice: core/advice.py)."""
     n = problem.n_views
-    median_view_rms = float(np.median([v.rms_px for v in views]))
-    for v in views:
-        if n >= 3 and v.rms_px > 3.0 * median_view_rms and v.rms_px > 0.5:
-            problem.warnings.append(
-                f"view {v.name!r} has an RMS of {v.rms_px:.2f} px, over 3 times the median: check it "
-                "(motion blur, a mis-detected corner, a moving board) or drop it"
-            )
     if n < 3:
         problem.warnings.append(f"only {n} view(s): the estimate is weak; 10 to 20 photos at varied angles are better")
 
@@ -361,7 +364,7 @@ def outlier_report(problem: Problem, fit: Fit) -> dict:
         count = sum(len(ids) for ids in suspects.values())
         problem.warnings.append(f"{count} point(s) look like wrong corners (beyond {sigmas:g} sigma and unlike their "
                                 f"neighbours): {_views_phrase(suspects)}; calibrate with --robust to drop them")
-    if systematic:
+    if sum(len(ids) for ids in systematic.values()) >= NOTABLE_SYSTEMATIC:
         count = sum(len(ids) for ids in systematic.values())
         problem.warnings.append(
             f"{count} point(s) beyond {sigmas:g} sigma move together with their neighbours, so the residuals look "
@@ -429,10 +432,13 @@ def calibrate(
     start = seed(problem)
     _report(progress, "refinement", 0.4)
     fit = outlier_pass(problem, robust_pass(problem, refine(problem, start)))
+    check_fit(problem, fit)
     _report(progress, "uncertainty", 0.9)
     stats = measure_uncertainty(problem, fit)
     cal = pack(problem, fit, stats, start)
     cal.quality = {**quality.assess(cal, stats.covariance), **cal.quality}
+    cal.quality["advice"] = advice.advise(cal)
+    cal.warnings.extend(advice.undetermined_coefficients(cal))
     _report(progress, "done", 1.0)
     return cal
 

@@ -11,6 +11,7 @@ from .distortion import MODELS
 from .errors import InputError
 from .files import read_json, write_json
 from .types import Board, Calibration, Observations, View, ViewResult
+from .validation import check_calibration, check_image_size
 
 OBSERVATIONS_FORMAT = "zhang_calib.observations/1"
 CALIBRATION_FORMAT = "zhang_calib.calibration/1"
@@ -31,16 +32,71 @@ def _board_to_json(board: Board) -> dict[str, Any]:
     return out
 
 
+def _numbers(value: Any, where: str, field: str, columns: int | None = None) -> np.ndarray:
+    """A JSON list (of lists) of numbers as a float array: no strings, booleans or nulls.
+
+    Args:
+        columns: each row must hold this many numbers ((N, columns) result); None for a flat list.
+    """
+    shape = f"a list of [{', '.join('x' * columns)}] pairs" if columns == 2 else (
+        f"a list of rows of {columns} numbers" if columns else "a list of numbers")
+    if not isinstance(value, list) or (columns and not all(isinstance(row, list) for row in value)):
+        raise InputError(f"{where}: {field} must be {shape}, not {type(value).__name__}")
+    flat = [x for row in value for x in row] if columns else value
+    for x in flat:
+        if isinstance(x, bool) or not isinstance(x, (int, float)):
+            raise InputError(f"{where}: {field} must hold numbers only, not {x!r}")
+    array = np.asarray(value, dtype=float)
+    if columns and len(value) == 0:
+        return array.reshape(0, columns)
+    if columns and (array.ndim != 2 or array.shape[1] != columns):
+        raise InputError(f"{where}: {field} must be {shape}")
+    if not np.all(np.isfinite(array)):
+        raise InputError(f"{where}: {field} must hold finite numbers (no NaN or infinity)")
+    return array
+
+
+def _whole_numbers(value: Any, where: str, field: str) -> np.ndarray:
+    """A JSON list of whole numbers (ids) as an int array: 0.9 is not an id."""
+    if not isinstance(value, list):
+        raise InputError(f"{where}: {field} must be a list of whole numbers, not {type(value).__name__}")
+    for x in value:
+        if isinstance(x, bool) or not isinstance(x, int):
+            raise InputError(f"{where}: {field} must hold whole numbers only, not {x!r}")
+    return np.asarray(value, dtype=int).reshape(-1)
+
+
+def _image_size(data: dict, where: str) -> tuple[int, int]:
+    if "image_size" not in data:
+        raise InputError(f"{where}: image_size [W, H] is missing")
+    return check_image_size(tuple(data["image_size"]) if isinstance(data["image_size"], list) else data["image_size"],
+                            f"{where}: image_size")
+
+
+def _views(data: dict, where: str) -> list[dict]:
+    views = data.get("views") or []
+    if not isinstance(views, list) or not all(isinstance(v, dict) for v in views):
+        raise InputError(f"{where}: views must be a list of objects, one per view")
+    return views
+
+
+def _view_name(raw: dict, i: int, where: str) -> str:
+    name = raw.get("name", f"view{i}")
+    if not isinstance(name, str) or not name:
+        raise InputError(f"{where}: view {i}'s name must be text, not {name!r}")
+    return name
+
+
 def _board_from_json(data: Any, where: str) -> Board:
-    try:
-        points = np.asarray(data["object_points"], dtype=float)
-    except (KeyError, TypeError, ValueError):
-        raise InputError(f"{where}: board.object_points must be a list of [X, Y] pairs") from None
-    if points.size == 0:  # a calibration imported from another tool has no board
-        points = points.reshape(0, 2)
-    if points.ndim != 2 or points.shape[1] != 2:
+    if not isinstance(data, dict) or "object_points" not in data:
         raise InputError(f"{where}: board.object_points must be a list of [X, Y] pairs")
-    return Board(points, data.get("spec"))
+    points = _numbers(data["object_points"], where, "board.object_points", 2)
+    spec = data.get("spec")
+    if spec is not None:  # checked now, not when a scene is built from it much later
+        from .patterns import BoardSpec
+
+        BoardSpec.from_json(spec, f"{where}: board.spec")
+    return Board(points, spec)
 
 
 def observations_to_json(obs: Observations) -> dict[str, Any]:
@@ -60,22 +116,17 @@ def observations_to_json(obs: Observations) -> dict[str, Any]:
 
 
 def observations_from_json(data: dict[str, Any], where: str = "observations") -> Observations:
-    try:
-        width, height = (int(x) for x in data["image_size"])
-    except (KeyError, TypeError, ValueError):
-        raise InputError(f"{where}: image_size must be [W, H]") from None
+    """Observations from their JSON, every field checked for its type (InputError naming the field)."""
+    width, height = _image_size(data, where)
     board = _board_from_json(data.get("board"), where)
     views = []
-    for i, raw in enumerate(data.get("views") or []):
-        name = str(raw.get("name", f"view{i}"))
-        try:
-            points = np.asarray(raw["image_points"], dtype=float)
-        except (KeyError, TypeError, ValueError):
-            raise InputError(f"{where}: view {name!r} has no list of [u, v] image_points") from None
-        if points.ndim != 2 or points.shape[1] != 2:
-            raise InputError(f"{where}: view {name!r} image_points must be [u, v] pairs")
-        if "point_ids" in raw and raw["point_ids"] is not None:
-            ids = np.asarray(raw["point_ids"], dtype=int)
+    for i, raw in enumerate(_views(data, where)):
+        name = _view_name(raw, i, where)
+        if "image_points" not in raw:
+            raise InputError(f"{where}: view {name!r} has no list of [u, v] image_points")
+        points = _numbers(raw["image_points"], where, f"view {name!r} image_points", 2)
+        if raw.get("point_ids") is not None:
+            ids = _whole_numbers(raw["point_ids"], where, f"view {name!r} point_ids")
         else:
             if len(points) != len(board.object_points):
                 raise InputError(
@@ -141,41 +192,55 @@ def calibration_to_json(cal: Calibration) -> dict[str, Any]:
     return out
 
 
+def _view_result(raw: dict, i: int, where: str) -> ViewResult:
+    name = _view_name(raw, i, where)
+    for key in ("rvec", "tvec"):
+        if key not in raw:
+            raise InputError(f"{where}: view {name!r} has no {key} (3 numbers)")
+    rvec = _numbers(raw["rvec"], where, f"view {name!r} rvec")
+    tvec = _numbers(raw["tvec"], where, f"view {name!r} tvec")
+    if rvec.shape != (3,) or tvec.shape != (3,):
+        raise InputError(f"{where}: view {name!r} rvec and tvec must hold 3 numbers each")
+    ids = _whole_numbers(raw.get("point_ids", []), where, f"view {name!r} point_ids")
+    residuals = (_numbers(raw["residuals"], where, f"view {name!r} residuals", 2) if "residuals" in raw
+                 else np.zeros((len(ids), 2)))
+    inlier = raw.get("inlier", [True] * len(ids))
+    if not isinstance(inlier, list) or not all(isinstance(x, bool) for x in inlier):
+        raise InputError(f"{where}: view {name!r} inlier must be a list of true/false")
+    if len(residuals) != len(ids) or len(inlier) != len(ids):
+        raise InputError(f"{where}: view {name!r} needs one residual and one inlier flag per point id")
+    rms = raw.get("rms_px")
+    return ViewResult(
+        name=name, rvec=rvec, tvec=tvec,
+        rms_px=float("nan") if rms is None else float(_numbers([rms], where, f"view {name!r} rms_px")[0]),
+        point_ids=ids, residuals=residuals, inlier=np.asarray(inlier, dtype=bool),
+        pose_std=_numbers(raw["pose_std"], where, f"view {name!r} pose_std") if "pose_std" in raw else None,
+    )
+
+
 def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> Calibration:
-    try:
-        width, height = (int(x) for x in data["image_size"])
-        model = str(data["model"])
-        K = np.asarray(data["K"], dtype=float)
-        distortion = {str(k): float(v) for k, v in (data.get("distortion") or {}).items()}
-    except (KeyError, TypeError, ValueError):
-        raise InputError(f"{where}: needs image_size [W, H], model, K (3x3) and distortion") from None
-    if model not in MODELS:
+    """A calibration from its JSON, every field checked (InputError naming it), and the camera it
+    describes checked too (validation.check_calibration)."""
+    width, height = _image_size(data, where)
+    model = data.get("model")
+    if not isinstance(model, str) or model not in MODELS:
         raise InputError(f"{where}: unknown distortion model {model!r}; we know {', '.join(MODELS)}")
-    if K.shape != (3, 3) or not np.all(np.isfinite(K)):
-        raise InputError(f"{where}: K must be a finite 3x3 matrix")
+    if "K" not in data:
+        raise InputError(f"{where}: K (3x3) is missing")
+    K = _numbers(data["K"], where, "K", 3)
+    if K.shape != (3, 3):
+        raise InputError(f"{where}: K must be a 3x3 matrix")
+    raw_distortion = data.get("distortion") or {}
+    if not isinstance(raw_distortion, dict):
+        raise InputError(f"{where}: distortion must be an object of name: value")
+    distortion = {str(k): float(_numbers([v], where, f"distortion {k}")[0]) for k, v in raw_distortion.items()}
     unknown = set(distortion) - set(MODELS[model])
     if unknown:
         raise InputError(f"{where}: model {model!r} has no coefficient(s) {', '.join(sorted(unknown))}")
     board = _board_from_json(data["board"], where) if data.get("board") else Board(np.zeros((0, 2)))
-    views = []
-    for raw in data.get("views") or []:
-        ids = np.asarray(raw.get("point_ids", []), dtype=int)
-        residuals = np.asarray(raw.get("residuals", np.zeros((len(ids), 2))), dtype=float).reshape(-1, 2)
-        inlier = np.asarray(raw.get("inlier", np.ones(len(ids), bool)), dtype=bool)
-        views.append(
-            ViewResult(
-                name=str(raw["name"]),
-                rvec=np.asarray(raw["rvec"], dtype=float),
-                tvec=np.asarray(raw["tvec"], dtype=float),
-                rms_px=float(raw.get("rms_px", float("nan"))),
-                point_ids=ids,
-                residuals=residuals,
-                inlier=inlier,
-                pose_std=np.asarray(raw["pose_std"], dtype=float) if "pose_std" in raw else None,
-            )
-        )
+    views = [_view_result(raw, i, where) for i, raw in enumerate(_views(data, where))]
     closed = data.get("closed_form") or {}
-    return Calibration(
+    cal = Calibration(
         image_size=(width, height),
         model=model,
         K=K,
@@ -197,6 +262,8 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
         rms_px_all=None if data.get("rms_px_all") is None else float(data["rms_px_all"]),
         quality=data.get("quality"),
     )
+    check_calibration(cal, where)
+    return cal
 
 
 def save_calibration(cal: Calibration, path: str | os.PathLike) -> None:

@@ -28,7 +28,7 @@ import math
 
 import numpy as np
 
-from .camera_model import global_vector, project_camera_points
+from .camera_model import GLOBAL_NAMES, global_vector, project_camera_points
 from .distortion import full_vector
 from .observed_hull import inside_hull, observed_pixels
 from .projection import normalised_from_pixels
@@ -156,8 +156,9 @@ def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST
         covariance: (11, 11) covariance of the global parameters (uncertainty.Uncertainty.covariance).
         threshold_px: the aligned std above which a pixel is not trusted.
     Returns:
-        {"projection_std_px", "projection_std_aligned_px", "corner_std_px", "corner_std_aligned_px",
-        "coverage", "trusted"}; a grid point the lens cannot reach (past a fold) holds None.
+        {"covariance" (names, matrix of the free parameters), "projection_std_px",
+        "projection_std_aligned_px", "corner_std_px", "corner_std_aligned_px", "coverage", "trusted"};
+        a grid point the lens cannot reach (past a fold) holds None.
     """
     g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
     origin, step, xs, ys = grid(cal.image_size)
@@ -182,7 +183,10 @@ def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST
     cover = coverage(cal, observed)
     trusted = trusted_grid(maps["projection_std_aligned_px"], pixels[:n_grid].reshape(*X.shape, 2), cal,
                            cover["radius_px"] * (1 + RADIUS_MARGIN), threshold_px)
+    free = [i for i in range(len(GLOBAL_NAMES)) if covariance[i, i] > 0]
     return {
+        "covariance": {"names": [GLOBAL_NAMES[i] for i in free],
+                       "matrix": covariance[np.ix_(free, free)].tolist()},
         "projection_std_px": _layout(maps["projection_std_px"], origin, step),
         "projection_std_aligned_px": _layout(maps["projection_std_aligned_px"], origin, step),
         "corner_std_px": [None if not np.isfinite(v) else float(v) for v in at_corners["projection_std_px"]],

@@ -21,7 +21,7 @@ def grid(cols: int, rows: int, pitch: float) -> np.ndarray:
     return np.column_stack([xs.ravel(), ys.ravel()])
 
 
-def zhang_simulation(noise_px: float, rng: np.random.Generator, n_views: int = 3):
+def zhang_simulation(noise_px: float, rng: np.random.Generator):
     """Zhang's simulated camera and planes (section 5.1) with Gaussian pixel noise.
 
     Returns:
@@ -37,16 +37,13 @@ def zhang_simulation(noise_px: float, rng: np.random.Generator, n_views: int = 3
         np.array([0.0, 20.0, 0.0]) * deg,
         np.array([-30.0, -30.0, -15.0]) * deg / np.sqrt(5.0),
     ]
-    while len(rotations) < n_views:  # more views: the paper's orientations, turned about the optical axis
-        base = rotations[len(rotations) % 3]
-        turn = rodrigues_to_matrix(np.array([0.0, 0.0, 0.3 * len(rotations)]))
-        rotations.append(matrix_to_rodrigues(turn @ rodrigues_to_matrix(base)))
     # The paper gives t = [-9, -12.5, 500]: the x, y parts centre the 18 x 25 cm board on the axis; at
-    # 5 m the board would span 45 px of the 512 px frame, so it stands at 0.5 m here and fills it.
-    tvec = np.array([-0.09, -0.125, 0.5])
+    # 5 m the board would span 45 px of the 512 px frame, so it stands at 0.62 m here and fills it, with
+    # every corner of every view inside the frame (at 0.5 m the third view ran 48 px past its edge).
+    tvec = np.array([-0.09, -0.125, 0.62])
     views = []
     poses = []
-    for i, rvec in enumerate(rotations[:n_views]):
+    for i, rvec in enumerate(rotations):
         uv = project(K, np.zeros(6), rvec, tvec, board)
         uv = uv + rng.normal(0.0, noise_px, uv.shape)
         views.append(View(f"plane{i + 1}", uv, np.arange(len(board))))
@@ -140,7 +137,7 @@ def projection_monte_carlo(obs: Observations, K: np.ndarray, full: np.ndarray, m
         "covered": (N,) bool, inside the hull of the observed corners}. Predicted is the median over
         the trials of each trial's own prediction; measured is the worst-direction std over trials.
     """
-    from .calibrate import CalibrationOptions, measure_uncertainty, pack, prepare, refine, robust_pass, seed as start
+    from .calibrate import CalibrationOptions, measure_uncertainty, prepare, refine, robust_pass, seed as start
     from .camera_model import global_vector, project_camera_points
     from .observed_hull import inside_hull
     from .quality import aligned, aligning_operator, frame_corners, projection_std, rays, rotation_jacobian

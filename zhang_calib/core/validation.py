@@ -1,13 +1,34 @@
-"""Input checks that turn malformed observations into sentences, before any numpy maths sees them."""
+"""Checks that turn malformed input into sentences, before any numpy maths sees it, and the sanity
+check every calibration passes, whether we just solved it or read it from a file.
+
+- `check_observations`: what detection (or a hand-written file) hands to calibration.
+- `check_solution`: a solve that converged to something meaningless (a far outlier can drag the
+  refinement to fx < 0 with an RMS of thousands of pixels) is an error naming the probable cause.
+- `check_calibration`: every reader of a calibration file (ours, OpenCV's, another tool's, the .blend's
+  stored result) checks it once, here, so a camera that cannot exist never reaches a map or a scene.
+"""
 from __future__ import annotations
+
+import math
 
 import numpy as np
 
-from .errors import InputError, NotEnoughDataError
-from .types import Observations
+from .errors import ConvergenceError, InputError, NotEnoughDataError
+from .types import Calibration, Observations
 
 #: A homography has 8 degrees of freedom: 4 points is the minimum, and only just.
 MIN_POINTS_PER_VIEW = 4
+#: The largest image side we take, pixels (a 600-megapixel photo; beyond it a size is a typo).
+MAX_IMAGE_SIDE = 30000
+#: How far outside the image an image point may lie, pixels (a sub-pixel refinement at the border).
+IMAGE_MARGIN_PX = 2.0
+#: The principal point may lie this far outside the frame, as a share of its size (strong shift lenses).
+PRINCIPAL_POINT_MARGIN = 0.5
+#: Focal lengths outside this range, in multiples of the image's long side, describe no camera: a
+#: 200-degree fisheye has about 0.3, a 2000 mm lens on a phone sensor about 100.
+FOCAL_RANGE = (0.02, 1000.0)
+#: A solved RMS beyond this share of the image's long side means the solve found nothing real.
+ABSURD_RMS_SHARE = 0.02
 
 
 def collinear(points: np.ndarray, tolerance: float = 1e-6) -> bool:
@@ -29,11 +50,25 @@ def pixel_size(size, what: str = "image size") -> tuple[int, int]:
     return width, height
 
 
+def check_image_size(size, what: str = "image_size") -> tuple[int, int]:
+    """(W, H) as whole positive pixels no larger than MAX_IMAGE_SIDE, or an InputError naming `what`."""
+    try:
+        width, height = size
+    except (TypeError, ValueError):
+        raise InputError(f"{what} must be [W, H] in pixels, not {size!r}") from None
+    for value in (width, height):
+        if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+            raise InputError(f"{what} must be whole pixels, not {size!r}")
+    if width < 1 or height < 1:
+        raise InputError(f"{what} must be positive, not {width} x {height}")
+    if max(width, height) > MAX_IMAGE_SIDE:
+        raise InputError(f"{what} {width} x {height} is larger than any photo ({MAX_IMAGE_SIDE} px a side at most)")
+    return int(width), int(height)
+
+
 def check_observations(obs: Observations) -> None:
     """Raise a CalibrationError naming the first problem in `obs`, or return None."""
-    width, height = obs.image_size
-    if width <= 0 or height <= 0:
-        raise InputError(f"image_size must be positive, got {width} x {height}")
+    width, height = check_image_size(obs.image_size)
     board = obs.board.object_points
     if len(board) < MIN_POINTS_PER_VIEW:
         raise NotEnoughDataError(f"the board has {len(board)} points; at least {MIN_POINTS_PER_VIEW} are needed")
@@ -55,9 +90,19 @@ def check_observations(obs: Observations) -> None:
         if not np.all(np.isfinite(view.image_points)):
             raise InputError(f"view {view.name!r} has NaN or infinite image points")
         if n and (view.point_ids.min() < 0 or view.point_ids.max() >= len(board)):
+            bad = int(view.point_ids.min() if view.point_ids.min() < 0 else view.point_ids.max())
             raise InputError(
-                f"view {view.name!r} refers to point id {int(view.point_ids.max())}, but the board has "
+                f"view {view.name!r} refers to point id {bad}, but the board has "
                 f"only {len(board)} points (ids 0 to {len(board) - 1})"
+            )
+        outside = ~((view.image_points[:, 0] >= -0.5 - IMAGE_MARGIN_PX) & (view.image_points[:, 0] <= width - 0.5 + IMAGE_MARGIN_PX)
+                    & (view.image_points[:, 1] >= -0.5 - IMAGE_MARGIN_PX) & (view.image_points[:, 1] <= height - 0.5 + IMAGE_MARGIN_PX))
+        if outside.any():
+            k = int(np.flatnonzero(outside)[0])
+            u, v = view.image_points[k]
+            raise InputError(
+                f"view {view.name!r}: point {int(view.point_ids[k])} at ({u:.6g}, {v:.6g}) px lies outside the "
+                f"{width} x {height} image ({int(outside.sum())} point(s) do); the points or the image size are wrong"
             )
         if len(np.unique(view.point_ids)) != n:
             raise InputError(f"view {view.name!r} lists the same point id twice")
@@ -71,3 +116,72 @@ def check_observations(obs: Observations) -> None:
                 f"view {view.name!r}: its {n} points lie on one line of the board, which fixes no "
                 "homography; drop the view or detect more of the board"
             )
+        if collinear(view.image_points):
+            raise InputError(
+                f"view {view.name!r}: its {n} image points lie on one line (or on one spot) although the board's "
+                "do not: the detections are wrong; drop the view or detect again"
+            )
+
+
+def check_solution(K: np.ndarray, image_size: tuple[int, int], rms_px: float) -> None:
+    """Raise a ConvergenceError when a solve converged to a camera that cannot be (module docstring)."""
+    width, height = image_size
+    side = max(width, height)
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
+    problems = []
+    if not np.all(np.isfinite(K)) or not math.isfinite(rms_px):
+        problems.append("its numbers are not finite")
+    else:
+        if not (fx > 0 and fy > 0):
+            problems.append(f"fx = {fx:.4g} px and fy = {fy:.4g} px must be positive")
+        elif not (FOCAL_RANGE[0] * side <= min(fx, fy) and max(fx, fy) <= FOCAL_RANGE[1] * side):
+            problems.append(f"fx = {fx:.4g} px and fy = {fy:.4g} px are no lens for a {width} x {height} image")
+        if not (-PRINCIPAL_POINT_MARGIN * width <= cx <= (1 + PRINCIPAL_POINT_MARGIN) * width
+                and -PRINCIPAL_POINT_MARGIN * height <= cy <= (1 + PRINCIPAL_POINT_MARGIN) * height):
+            problems.append(f"the principal point ({cx:.4g}, {cy:.4g}) px lies far outside the image")
+        if rms_px > ABSURD_RMS_SHARE * side:
+            problems.append(f"the RMS is {rms_px:.4g} px")
+    if problems:
+        raise ConvergenceError(
+            f"the calibration came out meaningless ({'; '.join(problems)}): probably an outlier among the points "
+            "(a corner of another object, a misordered board); try --robust, and look at the views with --debug-dir"
+        )
+
+
+def check_calibration(cal: Calibration, where: str = "the calibration") -> None:
+    """Raise an InputError when a calibration read from somewhere describes no camera (module docstring)."""
+    width, height = check_image_size(tuple(cal.image_size), f"{where}: image_size")
+    K = np.asarray(cal.K, dtype=float)
+    if K.shape != (3, 3) or not np.all(np.isfinite(K)):
+        raise InputError(f"{where}: K must be a finite 3x3 matrix")
+    if K[1, 0] != 0 or K[2, 0] != 0 or K[2, 1] != 0 or K[2, 2] != 1:
+        raise InputError(f"{where}: K must be [[fx, skew, cx], [0, fy, cy], [0, 0, 1]], not {K.tolist()}")
+    side = max(width, height)
+    fx, fy = K[0, 0], K[1, 1]
+    if not (fx > 0 and fy > 0):
+        raise InputError(f"{where}: the focal lengths must be positive, not fx = {fx:g}, fy = {fy:g} px")
+    if not (FOCAL_RANGE[0] * side <= min(fx, fy) and max(fx, fy) <= FOCAL_RANGE[1] * side):
+        raise InputError(f"{where}: fx = {fx:g}, fy = {fy:g} px is no lens for a {width} x {height} image "
+                         f"({FOCAL_RANGE[0]:g} to {FOCAL_RANGE[1]:g} times its long side)")
+    cx, cy = K[0, 2], K[1, 2]
+    if not (-PRINCIPAL_POINT_MARGIN * width <= cx <= (1 + PRINCIPAL_POINT_MARGIN) * width
+            and -PRINCIPAL_POINT_MARGIN * height <= cy <= (1 + PRINCIPAL_POINT_MARGIN) * height):
+        raise InputError(f"{where}: the principal point ({cx:g}, {cy:g}) px lies far outside the {width} x {height} image")
+    for name, value in cal.distortion.items():
+        if not math.isfinite(value):
+            raise InputError(f"{where}: the distortion coefficient {name} must be a finite number, not {value}")
+    for view in cal.views:
+        pose = np.concatenate([np.asarray(view.rvec, float).reshape(-1), np.asarray(view.tvec, float).reshape(-1)])
+        if pose.shape != (6,) or not np.all(np.isfinite(pose)):
+            raise InputError(f"{where}: view {view.name!r} needs a finite rvec and tvec of 3 numbers each")
+        if np.linalg.norm(pose[:3]) > 4 * math.pi:
+            raise InputError(f"{where}: view {view.name!r} has a rotation of {np.linalg.norm(pose[:3]):.3g} rad; "
+                             "a Rodrigues vector's length is an angle, at most pi")
+        if len(cal.board.object_points):
+            from .rotation import rodrigues_to_matrix
+
+            board = np.column_stack([cal.board.object_points, np.zeros(len(cal.board.object_points))])
+            depth = (board @ rodrigues_to_matrix(pose[:3]).T + pose[3:])[:, 2]
+            if not np.all(depth > 0):
+                raise InputError(f"{where}: in view {view.name!r} the board is behind the camera "
+                                 f"({int((depth <= 0).sum())} of its points)")

@@ -11,7 +11,7 @@ import os
 from pathlib import Path
 
 from ..core.errors import InputError
-from ..core.io import CALIBRATION_FORMAT, load_calibration, save_calibration
+from ..core.io import CALIBRATION_FORMAT, load_calibration
 from ..core.types import Calibration
 from .opencv_files import read_opencv
 

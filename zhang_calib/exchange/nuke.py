@@ -132,12 +132,12 @@ def _stmap_nodes(undistort_map: str, redistort_map: str, plate_size, render_size
     wo, ho = render_size
     return [
         "Read {", " inputs 0", f" file {_beside_script(undistort_map)}", " raw true",
-        f" name zhang_calib_undistort_map", f" label {_quote(f'undistort ST map: plate {w}x{h} in, ideal {wo}x{ho} out')}", "}",
+        " name zhang_calib_undistort_map", f" label {_quote(f'undistort ST map: plate {w}x{h} in, ideal {wo}x{ho} out')}", "}",
         "NoOp {", " inputs 0", " name zhang_calib_plate_in", f" label {_quote('connect the plate here')}", "}",
         "STMap {", " inputs 2", " channels rgba", " uv rgb", " name zhang_calib_undistort",
         f" label {_quote('exact undistort (ST map)')}", "}",
         "Read {", " inputs 0", f" file {_beside_script(redistort_map)}", " raw true",
-        f" name zhang_calib_redistort_map", f" label {_quote(f'redistort ST map: render {wo}x{ho} in, plate {w}x{h} out')}", "}",
+        " name zhang_calib_redistort_map", f" label {_quote(f'redistort ST map: render {wo}x{ho} in, plate {w}x{h} out')}", "}",
         "NoOp {", " inputs 0", " name zhang_calib_cg_in", f" label {_quote(f'connect the {wo}x{ho} overscanned CG render here')}", "}",
         "STMap {", " inputs 2", " channels rgba", " uv rgb", " name zhang_calib_redistort",
         f" label {_quote('exact redistort (ST map)')}", "}",

@@ -25,6 +25,7 @@ import numpy as np
 from ..core.distortion import FULL_ORDER, MODELS, as_dict, full_vector
 from ..core.errors import InputError
 from ..core.types import Board, Calibration
+from ..core.validation import check_calibration
 
 #: The OpenCV coefficient names, in its vector order, for the lengths it uses.
 OPENCV_NAMES = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tauX", "tauY")
@@ -54,7 +55,7 @@ def calibration_from_intrinsics(
     """
     full = full_vector(model, distortion)
     K = np.asarray(K, dtype=float)
-    return Calibration(
+    cal = Calibration(
         image_size=(int(image_size[0]), int(image_size[1])),
         model=model,
         K=K,
@@ -67,6 +68,8 @@ def calibration_from_intrinsics(
         warnings=[],
         options={"imported": True},
     )
+    check_calibration(cal)
+    return cal
 
 
 def _opencv_vector(cal: Calibration) -> np.ndarray:
