@@ -20,12 +20,17 @@ def _nothing_built():
 
 
 @pytest.mark.parametrize("change, match", [
+    # The core's checks of every calibration (core/validation.check_calibration) come first ...
     (lambda c: replace(c, image_size=(100_000, 100_000), K=c.K * [[156.25], [208.33], [1]]),
-     r"100000x100000 px calibration .* Resolution X = 100000, outside what Blender keeps \(4 to 65536\)"),
-    (lambda c: replace(c, K=c.K * [[0.001], [0.001], [1]]),  # fx 0.5 px: a lens under Blender's 1 mm
-     r"Focal Length = 0.0299.*outside what Blender keeps \(1 to"),
+     r"image_size 100000 x 100000 is larger than any photo"),
     (lambda c: replace(c, views=[replace(c.views[0], rvec=np.array([1e200, 0.0, 0.0]))] + c.views[1:]),
-     r"view 'left01.jpg': its pose .* gives a camera that is not a number"),
+     r"view 'left01.jpg' has a rotation of (inf|1e\+200) rad"),
+    (lambda c: replace(c, views=c.views[:2] + [replace(c.views[2], tvec=-c.views[2].tvec)] + c.views[3:]),
+     r"in view 'left03.jpg' the board is behind the camera"),
+    # ... then what Blender itself would change: a lens under 1 mm, a camera beyond float32.
+    (lambda c: replace(c, K=np.array([[15.0, 0, 320], [0, 15.0, 240], [0, 0, 1]])),
+     r"640x480 px calibration at a 36 mm sensor would need Focal Length = 0.84375, outside what Blender keeps "
+     r"\(1 to"),
     (lambda c: replace(c, views=c.views[:3] + [replace(c.views[3], tvec=np.array([0.0, 0.0, 1e300]))]),
      r"view 'left04.jpg': its pose puts the camera [0-9.]+e\+299 m away, more than Blender can hold"),
 ])
@@ -36,11 +41,27 @@ def test_what_blender_would_clamp_or_cannot_hold_is_refused_before_anything_is_b
     assert _nothing_built()
 
 
-@pytest.mark.parametrize("sensor", [float("inf"), float("nan"), 0.0, -36.0])
-def test_a_sensor_width_that_is_not_a_finite_positive_number_is_refused(addon, opencv_calibration, sensor):
-    with pytest.raises(InputError, match="sensor width must be a finite, positive number of millimetres"):
+@pytest.mark.parametrize("sensor, match", [
+    (float("inf"), "sensor width must be a finite, positive number of millimetres"),
+    (float("nan"), "sensor width must be a finite, positive number of millimetres"),
+    (0.0, "sensor width must be a finite, positive number of millimetres"),
+    (-36.0, "sensor width must be a finite, positive number of millimetres"),
+    (0.5, r"at a 0.5 mm sensor would need Focal Length = 0.416238, outside what Blender keeps \(1 to"),
+])
+def test_a_sensor_width_blender_cannot_hold_is_refused(addon, opencv_calibration, sensor, match):
+    with pytest.raises(InputError, match=match):
         build_scene(bpy.context.scene, "bad", opencv_calibration, {}, sensor_mm=sensor)
     assert _nothing_built()
+
+
+def test_a_render_size_blender_would_clamp_is_named(addon):
+    from zhang_calib.blender.scene.limits import check_camera_settings
+    from zhang_calib.core.blender_camera import camera_from_intrinsics
+
+    settings = camera_from_intrinsics([[5e4, 0, 35e3], [0, 5e4, 1e3], [0, 0, 1]], (70_000, 2_000))
+    with pytest.raises(InputError, match=r"the overscan camera would need Resolution X = 70000, outside what "
+                                         r"Blender keeps \(4 to 65536\)"):
+        check_camera_settings("the overscan camera", settings)
 
 
 def test_photos_of_another_size_and_photos_not_found_are_named(addon, opencv_calibration, sample_photos, tmp_path):

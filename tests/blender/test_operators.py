@@ -169,7 +169,7 @@ def test_scene_operators_are_undoable(addon):
 
 
 def test_show_detection_draws_the_marks_and_steps_through_the_photos(addon):
-    from clip_probe import displayed_rgb, image_rgb
+    from clip_probe import image_rgb
 
     from zhang_calib.blender import result_store
 
@@ -184,9 +184,7 @@ def test_show_detection_draws_the_marks_and_steps_through_the_photos(addon):
     for u, v in obs.views[0].image_points[20:30]:  # the detected cross's arm, 5 px right: green
         r, g, b = rgb[int(round(v)), int(round(u)) + 5]
         assert g > 0.6 and r < 0.5 and b < 0.5
-    photo = displayed_rgb(SAMPLES / "left01.jpg")
-    darkened = np.abs(rgb[:40, :200] - 0.35 * photo[:40, :200]).max(axis=2) < 1.5 / 255
-    assert darkened.mean() > 0.7  # the legend's box: the photo at 35 %, under its text
+    # (the legend and the shading are checked on a drawing of known content: test_detection_overlay.py)
 
     # Next and Previous step through the detected photos, wrapping at the ends.
     assert bpy.ops.zhangcalib.show_detection(step=1) == {"FINISHED"}

@@ -7,6 +7,8 @@ the default 291 px sidebar gives them. The real-Blender UI test checks the same 
 """
 from __future__ import annotations
 
+import re
+
 import bpy
 import pytest
 
@@ -85,14 +87,22 @@ def test_the_results_show_units_the_models_name_and_the_quality_box_and_everythi
               "ZHANGCALIB_PT_model", "ZHANGCALIB_PT_clip_lens", "ZHANGCALIB_PT_deliver", "ZHANGCALIB_PT_fidelity"]
     drawn = {name: draw(name) for name in panels}
     shown = drawn["ZHANGCALIB_PT_results"].texts
-    assert "Lens model: Brown" in shown
+    assert "Lens model: Radial k1 k2 (auto)" in shown  # the name, not the id; the default chose it
     assert sum(t.endswith(" px") and t[0].isdigit() for t in shown) >= 4  # fx fy cx cy, each in px
-    assert "Focal length 29.97 mm (36 mm sensor)" in " ".join(shown)
+    assert re.search(r"Focal length 29\.9\d mm \(36 mm sensor\)", " ".join(shown))
     assert {"zhangcalib.copy_summary", "zhangcalib.show_quality"} <= set(drawn["ZHANGCALIB_PT_results"].operators)
-    # The clip lens models with their fidelity, and every export target's.
+    # The clip lens models with their fidelity, and every export target's, as stored with the result.
+    from zhang_calib.blender import result_store
+
+    rows = {r["target"]: r for r in result_store.load_fidelity(bpy.context.scene.zhang_calib.name)}
+    clip_rows = [rows[t] for t in ("blender-polynomial", "blender-division", "blender-nuke", "blender-brown")]
     lens = drawn["ZHANGCALIB_PT_clip_lens"].texts
-    assert "The built clip uses Brown" in lens and lens.count("exact") == 1 and lens.count("lossy") == 3
-    assert drawn["ZHANGCALIB_PT_fidelity"].texts.count("exact") == 3
+    for badge in ("exact", "lossy"):
+        assert lens.count(badge) == sum(r["badge"] == badge for r in clip_rows) > 0, (badge, lens)
+    assert "The built clip uses Polynomial" in lens  # radial2 is exactly POLYNOMIAL, the first allowed
+    fidelity = drawn["ZHANGCALIB_PT_fidelity"].texts
+    assert fidelity.count("exact") == sum(r["badge"] == "exact" for r in rows.values())
+    assert len(rows) == 8
     # A quality box drawn from a hand-made quality dict (the result file's `quality` object).
     box = Recorder()
     results.draw_quality(box, bpy.context, QUALITY)

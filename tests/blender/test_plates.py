@@ -92,7 +92,10 @@ def test_a_rotated_photo_is_shown_upright_everywhere(addon, phone_folder, tmp_pa
     for u, v in view.image_points[:5]:  # the detected cross's arm, 5 px right of the corner: green
         r, g, b = rgb[int(round(v)), int(round(u)) + 5]
         assert g > 0.6 and r < 0.5 and b < 0.5, (u, v, rgb[int(round(v)), int(round(u)) + 5])
-    far = np.ones((480, 640), bool)  # away from every mark and arrow, and below the legend
+    from zhang_calib.blender.scene.clip_lens import trusted_region
+
+    # Away from every mark and arrow, below the legend, and inside the trusted region (the rest is shaded).
+    far = cv2.erode(trusted_region(cal).astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
     rows, cols = np.mgrid[0:480, 0:640]
     for u, v in view.image_points:
         far &= (rows - v) ** 2 + (cols - u) ** 2 > 40 ** 2

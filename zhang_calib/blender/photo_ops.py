@@ -7,10 +7,10 @@ import bpy
 from bpy.props import BoolProperty, CollectionProperty, StringProperty
 from bpy.types import Operator, OperatorFileListElement
 
-from ..core.calibrate import VIEW_RMS_FACTOR, VIEW_RMS_FLOOR_PX, view_rms_limit
+from ..core.advice import VIEW_RMS_FACTOR, flagged_views
 from ..core.errors import InputError
 from ..core.patterns import load_board_json
-from . import settings_bridge
+from . import result_store, settings_bridge
 from .polls import has_active_photo
 from .reporting import reports_errors
 
@@ -112,31 +112,31 @@ class ZHANGCALIB_OT_sort_photos(Operator):
         return {"FINISHED"}
 
 
-def worst_threshold(photos) -> float | None:
-    """Per-view RMS above which a view is flagged: the core's one rule (core/calibrate.view_rms_limit,
-    which the command line's warning reads too), over the included, calibrated photos."""
-    return view_rms_limit([p.rms_px for p in photos if p.rms_px >= 0 and p.include])
-
-
 class ZHANGCALIB_OT_exclude_worst(Operator):
-    """Untick the photos the calibration flags (core/calibrate.view_rms_limit)."""
+    """Untick the photos the calibration flags (core/advice.flagged_views, the command line's rule too)."""
 
     bl_idname = "zhangcalib.exclude_worst"
-    bl_description = (f"Untick the photos whose RMS is over {VIEW_RMS_FACTOR:g} times the median and over "
-                      f"{VIEW_RMS_FLOOR_PX:g} px (the views the calibration warns about); then calibrate again")
+    bl_description = (f"Untick the photos whose RMS is over {VIEW_RMS_FACTOR:g} times the median (the views the "
+                      "calibration flags); then calibrate again")
     bl_label = "Exclude Worst"
     bl_options = {"REGISTER", "UNDO"}
 
+    @reports_errors
     def execute(self, context):
-        photos = context.scene.zhang_calib.photos
-        limit = worst_threshold(photos)
-        if limit is None:
+        settings = context.scene.zhang_calib
+        if not result_store.has_result(settings.name):
+            self.report({"WARNING"}, "calibrate first")
+            return {"CANCELLED"}
+        cal, _ = result_store.load_result(settings.name)
+        if len(cal.views) < 3:
             self.report({"WARNING"}, "calibrate at least 3 photos first")
             return {"CANCELLED"}
-        flagged = [p for p in photos if p.include and p.rms_px > limit]
+        names = {v.name for v in flagged_views(cal)}
+        flagged = [p for p in settings.photos if p.include and p.view_name in names]
         for photo in flagged:
             photo.include = False
-        self.report({"INFO"}, f"excluded {len(flagged)} photo(s) above {limit:.3f} px")
+        self.report({"INFO"}, f"excluded {len(flagged)} photo(s) over {VIEW_RMS_FACTOR:g} times the median RMS"
+                              + (f": {', '.join(p.view_name for p in flagged)}" if flagged else ""))
         return {"FINISHED"}
 
 

@@ -6,10 +6,10 @@ import bpy
 from bpy.types import Panel, UIList
 
 from ...core.views import DETECTED, STATUS_LABELS
-from ..photo_ops import worst_threshold
+from ...core.advice import flagged_views
 from ..properties import NOT_YET
 from . import text
-from .common import SidebarPanel, built_collection
+from .common import SidebarPanel, built_collection, stored_result
 
 #: Widths in a list row besides the name, px at UI scale 1: the side buttons' column, the checkbox, the
 #: status icon, the status column and the Look Through button.
@@ -17,11 +17,16 @@ SIDE_COLUMN_PX, CHECKBOX_PX, STATUS_PX, EYE_PX = 30, 22, 54, 22
 STATUS_UNITS = 2.6  # STATUS_PX in Blender's 20 px UI units
 
 
-def photo_status(item, limit) -> tuple[str, str]:
+def flagged_names(settings) -> set[str]:
+    """The view names the stored calibration flags (core/advice.flagged_views)."""
+    cal = stored_result(settings.name)
+    return set() if cal is None else {v.name for v in flagged_views(cal)}
+
+
+def photo_status(item, flagged: set[str]) -> tuple[str, str]:
     """(icon, short status) of a photo row: its RMS, its point count, or why it was not used."""
     if item.rms_px >= 0:
-        flagged = limit is not None and item.rms_px > limit
-        return ("ERROR" if flagged else "CHECKMARK"), f"{item.rms_px:.3f} px"
+        return ("ERROR" if item.view_name in flagged else "CHECKMARK"), f"{item.rms_px:.3f} px"
     if item.status == DETECTED:
         return "CHECKMARK", f"{item.point_count} pts"
     if item.status == NOT_YET:
@@ -45,7 +50,7 @@ class ZHANGCALIB_UL_photos(UIList):
         row = layout.row(align=True)
         row.prop(item, "include", text="")
         name = item.view_name or bpy.path.basename(item.filepath)
-        status_icon, status = photo_status(item, worst_threshold(data.photos))
+        status_icon, status = photo_status(item, flagged_names(data))
         cameras = view_cameras(data.name)
         scale = text.ui_scale(context)
         room = text.content_px(context) - (SIDE_COLUMN_PX + CHECKBOX_PX + STATUS_PX + EYE_PX) * scale
@@ -81,7 +86,7 @@ class ZHANGCALIB_PT_photos(SidebarPanel, Panel):
         side.operator("zhangcalib.clear_photos", icon="TRASH", text="")
         if 0 <= settings.photos_index < len(settings.photos):
             photo = settings.photos[settings.photos_index]
-            _, status = photo_status(photo, worst_threshold(settings.photos))
+            _, status = photo_status(photo, flagged_names(settings))
             detail = photo.message if photo.message and photo.rms_px < 0 else status
             name = photo.view_name or bpy.path.basename(photo.filepath)
             text.wrap(layout, context, f"{name}: {detail}" if detail else name, icon="IMAGE_DATA")

@@ -91,7 +91,8 @@ def draw_quality(box, context, quality) -> None:
             text.label(split, context, name, icon="CHECKMARK" if chosen else "BLANK1", fraction=0.6, indent_px=8)
             text.label(split, context, cv, fraction=0.4, indent_px=8)
     for sentence in quality.get("advice") or []:
-        text.wrap(column, context, str(sentence), icon="LIGHT", indent_px=8)
+        sentence = str(sentence)
+        text.wrap(column, context, sentence[:1].upper() + sentence[1:], icon="LIGHT", indent_px=8)
 
 
 class ZHANGCALIB_PT_results(SidebarPanel, Panel):
@@ -115,7 +116,8 @@ class ZHANGCALIB_PT_results(SidebarPanel, Panel):
         rms_all = getattr(cal, "rms_px_all", None)
         if _finite(rms_all) and _finite(cal.rms_px) and abs(rms_all - cal.rms_px) > 5e-4:
             text.label(column, context, f"RMS over all points {rms_all:.3f} px", icon="BLANK1", indent_px=8)
-        text.label(column, context, f"Lens model: {model_label(cal.model)}", icon="BLANK1", indent_px=8)
+        chosen = " (auto)" if cal.options.get("model") == "auto" else ""
+        text.label(column, context, f"Lens model: {model_label(cal.model)}{chosen}", icon="BLANK1", indent_px=8)
         grid = box.column(align=True)
         for name, value in (("fx", cal.fx), ("fy", cal.fy), ("cx", cal.cx), ("cy", cal.cy)):
             value_row(grid, context, name, value, cal.std.get(name), "px", 3)

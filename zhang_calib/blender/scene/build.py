@@ -21,6 +21,7 @@ import numpy as np
 from ...core.blender_camera import matrix_world_from_pose
 from ...core.errors import CalibrationError, InputError
 from ...core.types import Calibration
+from ...core.validation import check_calibration
 from .. import result_store
 from . import ownership
 from .animated_camera import ROLE as ANIMATED_ROLE
@@ -82,11 +83,17 @@ def _without_skew(cal: Calibration, warnings: list[str]) -> Calibration:
 def check_buildable(cal: Calibration, sensor_mm: float, fit: str) -> None:
     """Refuse, before anything is built, a calibration Blender would show wrong without a word.
 
+    First the core's checks of any calibration (core/validation.check_calibration: a finite K with
+    positive focal lengths, the principal point near the image, finite poses, the board in front of
+    every camera), then Blender's own limits.
+
     Raises:
-        InputError: a sensor width that is not a finite positive number; a camera or render setting
-            Blender would clamp (a side over 65536 px, a lens under 1 mm ...); a view whose camera
-            matrix would not be finite. Each message names the setting or the view.
+        InputError: what check_calibration refuses; a sensor width that is not a finite positive
+            number; a camera or render setting Blender would clamp (a side over 65536 px, a lens under
+            1 mm ...); a view whose camera matrix would not be finite. Each message names the setting or
+            the view.
     """
+    check_calibration(cal)
     if not (isinstance(sensor_mm, (int, float)) and math.isfinite(sensor_mm) and sensor_mm > 0):
         raise InputError(f"the sensor width must be a finite, positive number of millimetres, not {sensor_mm!r}")
     K = np.array(cal.K, dtype=float)

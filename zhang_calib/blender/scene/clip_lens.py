@@ -16,8 +16,6 @@ CLIP_MODELS = ("POLYNOMIAL", "DIVISION", "NUKE", "BROWN")
 def trusted_region(cal: Calibration):
     """(H, W) bool, True where the lens is trusted (core/quality.py), or None when the calibration has
     no quality figures (an older file, an import): the fidelity engine then uses the observed hull."""
-    if getattr(cal, "quality", None) is None:
-        return None
     from ...core.quality import trusted_mask
 
     return trusted_mask(cal)
