@@ -65,20 +65,25 @@ def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
 
 
 def observations_from_inputs(args: argparse.Namespace):
-    """One observations JSON, or detect on photos and folders. Prints the per-photo table."""
+    """One observations JSON, or detect on photos and folders. Prints the per-photo table.
+
+    Returns:
+        (observations, {view name: absolute photo path} of the photos that gave a view; {} for a JSON).
+    """
     inputs = [Path(i) for i in args.inputs]
     if len(inputs) == 1 and inputs[0].suffix.lower() == ".json":
-        return load_observations(inputs[0])
+        return load_observations(inputs[0]), {}
     report = detect_from_args(args, inputs)
     if getattr(args, "observations_out", None):
         save_observations(report.observations, args.observations_out)
-    return report.observations
+    return report.observations, {name: str(Path(path).resolve()) for name, path in report.detected_paths().items()}
 
 
 def run(args: argparse.Namespace) -> int:
     options = options_from_args(args)
-    obs = observations_from_inputs(args)
+    obs, photos = observations_from_inputs(args)
     cal = calibrate(obs, options)
+    cal.photos = photos  # so build-scene finds them without --photos
     save_calibration(cal, args.output)
     print_result(cal)
     print(f"wrote {args.output}")

@@ -189,6 +189,8 @@ def calibration_to_json(cal: Calibration) -> dict[str, Any]:
         out["rms_px_all"] = _finite(cal.rms_px_all)
     if cal.quality is not None:
         out["quality"] = cal.quality
+    if cal.photos:
+        out["photos"] = {str(k): str(v) for k, v in cal.photos.items()}
     return out
 
 
@@ -261,9 +263,18 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
         options=dict(data.get("options", {})),
         rms_px_all=None if data.get("rms_px_all") is None else float(data["rms_px_all"]),
         quality=data.get("quality"),
+        photos=_photos_from_json(data.get("photos"), where),
     )
     check_calibration(cal, where)
     return cal
+
+
+def _photos_from_json(photos: Any, where: str) -> dict[str, str]:
+    if photos is None:
+        return {}
+    if not isinstance(photos, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in photos.items()):
+        raise InputError(f"{where}: photos must map each view name to a file path")
+    return dict(photos)
 
 
 def save_calibration(cal: Calibration, path: str | os.PathLike) -> None:

@@ -111,6 +111,8 @@ class Calibration:
         quality: where the lens is known (core/quality.py; docs/formats.md): projection uncertainty
             maps, coverage, the trusted region, model choice, outliers, advice. None when unknown (a
             file written before it existed, or one imported from another tool).
+        photos: {view name: the photo file, absolute} when calibrated from photos, so a scene can be
+            built from the result alone; empty when unknown (calibrated from an observations file).
     """
 
     image_size: tuple[int, int]
@@ -130,6 +132,7 @@ class Calibration:
     options: dict[str, Any] = field(default_factory=dict)
     rms_px_all: float | None = None
     quality: dict[str, Any] | None = None
+    photos: dict[str, str] = field(default_factory=dict)
 
     @property
     def fx(self) -> float:
