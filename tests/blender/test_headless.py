@@ -29,7 +29,13 @@ def test_blend_writes_a_scene_that_reopens(addon, tmp_path, capsys):
     assert len(bpy.context.scene.zhang_calib.photos) == 12  # SOURCE.md is not a photo: passed over
     assert bpy.context.scene.render.resolution_x == 640
 
-    # build-scene from the JSON, without photos: cameras and board, no clip, and the fix said.
+    # build-scene from the JSON, its photos gone: cameras and board, no clip, and the fix said.
+    import json
+
+    data = json.loads(result.read_text())
+    assert sorted(data["photos"]) == sorted(p.name for p in SAMPLES.glob("*.jpg"))  # --json records them
+    data["photos"] = {name: str(tmp_path / "gone" / name) for name in data["photos"]}
+    result.write_text(json.dumps(data))
     out2 = tmp_path / "from-json.blend"
     assert main(["build-scene", str(result), "--out", str(out2), "--name", "again"]) == 0
     printed = capsys.readouterr().out
@@ -42,17 +48,20 @@ def test_blend_writes_a_scene_that_reopens(addon, tmp_path, capsys):
     assert bpy.context.scene.render.dither_intensity == 0
 
 
-def test_build_scene_finds_the_photos_next_to_the_result_or_in_photos(addon, tmp_path, capsys):
+def test_build_scene_finds_the_photos_where_they_were_next_to_the_result_or_in_photos(addon, tmp_path, capsys):
+    import json
     import shutil
 
     result = tmp_path / "cal.json"
-    assert main(["calibrate", str(SAMPLES), *BOARD, "-o", str(result)]) == 0
-    for where, extra in (("given", ["--photos", str(SAMPLES)]), ("beside", [])):
-        if where == "beside":
+    assert main(["calibrate", str(SAMPLES), *BOARD, "-o", str(result)]) == 0  # it records the photos
+    for where, extra in (("recorded", []), ("given", ["--photos", str(SAMPLES)]), ("beside", [])):
+        if where == "beside":  # moved with its photos: the recorded paths are gone, the folder is next to it
             folder = tmp_path / "shoot"
             shutil.copytree(SAMPLES, folder)
+            data = json.loads((tmp_path / "cal.json").read_text())
+            data["photos"] = {name: f"/gone/{name}" for name in data["photos"]}
             result = folder / "cal.json"
-            shutil.copy(tmp_path / "cal.json", result)
+            result.write_text(json.dumps(data))
         out = tmp_path / f"{where}.blend"
         capsys.readouterr()
         assert main(["build-scene", str(result), "--out", str(out), *extra]) == 0

@@ -116,6 +116,7 @@ def _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, 
     photos = detection.detected_paths()
     result_store.store_observations(name, detection.observations, detection.failures(), photos)
     cal = pipeline.run_calibration(detection.observations, options)
+    cal.photos = {name: os.path.abspath(path) for name, path in photos.items()}  # for build-scene later
     if json_out:
         from ..core.io import save_calibration
 

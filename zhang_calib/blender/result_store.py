@@ -127,11 +127,13 @@ def load_fidelity(name: str) -> list[dict]:
 
 
 def result_from_dict(data: dict, where: str) -> tuple[Calibration, dict[str, str]]:
-    """(calibration, photos) from a stored result dict, or from a bare calibration JSON file's dict."""
+    """(calibration, photos) from a stored result dict, or from a bare calibration JSON file's dict
+    (whose photos are the ones it recorded when it was calibrated from photos)."""
     if data.get("format") == RESULT_FORMAT:
         return calibration_from_json(data["calibration"], where), dict(data.get("photos", {}))
     if data.get("format", "").startswith("zhang_calib.calibration/"):
-        return calibration_from_json(data, where), {}
+        cal = calibration_from_json(data, where)
+        return cal, dict(cal.photos)
     raise InputError(f"{where} is neither a calibration result nor a stored Blender result")
 
 
