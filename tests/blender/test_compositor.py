@@ -61,6 +61,7 @@ def test_build_makes_labelled_undistort_and_distort_nodes(ramp_scene):
     assert set(nodes) == {"UNDISTORT", "DISTORT"}
     assert nodes["UNDISTORT"].label == compositor.UNDISTORT_LABEL
     assert nodes["DISTORT"].label == compositor.DISTORT_LABEL
+    assert nodes["DISTORT"].mute and not nodes["UNDISTORT"].mute  # the noisy solver stays off by default
     assert nodes["UNDISTORT"].clip == report.clip and nodes["DISTORT"].clip == report.clip
     # The plate feeds Undistort; the render feeds Distort; the exact path, not Distort, feeds the output.
     assert nodes["UNDISTORT"].inputs["Image"].links[0].from_node.bl_idname == "CompositorNodeMovieClip"
@@ -72,6 +73,27 @@ def test_build_makes_labelled_undistort_and_distort_nodes(ramp_scene):
         assert scene.compositing_node_group == tree
     else:
         assert scene.node_tree == tree and scene.use_nodes
+
+
+def test_without_an_exact_path_the_distort_node_drives_the_output_unmuted(addon, tmp_path, monkeypatch):
+    """A lens too strong to overscan has no exact paths: Blender's Distort node is then the output."""
+    from zhang_calib.core import overscan
+    from zhang_calib.core.errors import InputError
+    from zhang_calib.exchange.exr import write_exr
+
+    def refuse(*args, **kwargs):
+        raise InputError("this lens needs more overscan than 4")
+
+    monkeypatch.setattr(overscan, "overscan_camera", refuse)
+    path = tmp_path / "plate01.exr"
+    write_exr(path, np.ones((H, W, 4), np.float32))
+    report = build_scene(bpy.context.scene, "strong", _calibration(BoardSpec("chessboard", 9, 6, 0.025).board()),
+                         {"plate01.exr": str(path)})
+    assert any("no exact (ST map) distortion paths" in w for w in report.warnings)
+    distort = compositor.find_distortion_nodes(report.compositor.tree, "strong")["DISTORT"]
+    assert not distort.mute and report.compositor.output_from == "approximate"
+    out_kind = "NodeGroupOutput" if uses_node_groups() else "CompositorNodeComposite"
+    assert any(link.to_node.bl_idname == out_kind for link in distort.outputs["Image"].links)
 
 
 def test_rebuilding_keeps_one_set_of_nodes_and_the_users_nodes(ramp_scene):
@@ -97,6 +119,7 @@ def _render_through(scene, report, mode, tmp_path):
     for node in render_layers:  # no scene render needed: only the plate is measured
         tree.nodes.remove(node)
     node = nodes[mode]
+    node.mute = False  # Build Scene mutes the Distort node; using it is the user's choice
     tree.links.new(plate.outputs["Image"], node.inputs["Image"])
     out_kind = "NodeGroupOutput" if uses_node_groups() else "CompositorNodeComposite"
     output = next(n for n in tree.nodes if n.bl_idname == out_kind)

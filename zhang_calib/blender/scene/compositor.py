@@ -7,7 +7,10 @@ Laid out in the scene's compositor (node_tree.py picks the API), below the user'
   0.01 px in every Blender version (docs/stmaps.md).
 - "EXACT undistort plate": the movie clip -> our undistort map (a node group) -> a Viewer.
 - "Movie Distortion (approximate)": Blender's own node, both ways, reading the clip's lens. It is off
-  by pixels in 4.4 and later and cannot take an overscanned render, so nothing uses it by default.
+  by pixels in 4.4 and later and cannot take an overscanned render, so nothing uses it by default. The
+  Distort node is muted (M unmutes it): active, it runs libmv's inverse solve on every pixel, which
+  fails at a strong lens's frame corners and prints about a hundred "levenberg_marquardt.h:144 Failed
+  to solve" lines whenever the compositor is shown (measured in Blender 4.3.2).
 Nodes are named ZhangCalib <owner> ..., so rebuilding replaces only ours; nothing is left selected.
 """
 from __future__ import annotations
@@ -28,7 +31,7 @@ from .node_tree import (
 from .stmap_nodes import add_stmap_path
 
 UNDISTORT_LABEL = "Undistort plate (approximate)"
-DISTORT_LABEL = "Distort render (approximate)"
+DISTORT_LABEL = "Distort render (approximate, muted)"
 # Blender cuts labels at 63 bytes: the frames name the path, the nodes in them say the rest.
 MOVIE_DISTORTION_FRAME = "{owner}: Movie Distortion node (approximate)"
 EXACT_REDISTORT_FRAME = "{owner}: EXACT distort render (ST map), {w}x{h} overscan"
@@ -98,6 +101,7 @@ def _movie_distortion(tree, owner: str, clip, scene, x: float, y: float):
                           (x + 260, y - 200), frame)
     distort.clip = clip
     set_distortion_type(distort, "DISTORT")
+    distort.mute = True
     tree.links.new(plate.outputs["Image"], undistort.inputs["Image"])
     tree.links.new(render.outputs["Image"], distort.inputs["Image"])
     return distort.outputs["Image"]
@@ -154,6 +158,9 @@ def build_compositor(scene, owner: str, cal, clip, oc: OverscanCamera | None = N
         y -= 2 * ROW
     distorted = _movie_distortion(tree, owner, clip, scene, x, y)
     best, kind = (result.redistort, "exact") if result.redistort is not None else (distorted, "approximate")
+    if kind == "approximate":  # no exact path (a lens too strong to overscan): the Distort node is the output
+        distorted.node.mute = False
+        distorted.node.label = DISTORT_LABEL.replace(", muted", "")
     if is_our_node(output.node, owner):
         output.node.location = (x + 900, y + 2 * ROW if oc is not None else y)
     if connect_result(tree, best, output, owner):
