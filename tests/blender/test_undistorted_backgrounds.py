@@ -86,9 +86,10 @@ def test_on_the_sample_photos_the_board_sits_on_the_photographed_one(addon, open
         shown.append(corner_errors(bpy, scene, camera, world, (9, 6)))
         raw.append(corner_errors(bpy, scene, camera, world, (9, 6), to_gray8(read_image(sample_photos[view.name]))))
     shown, raw = np.concatenate(shown), np.concatenate(raw)
-    print(f"board vs photo through the view cameras: undistorted background median {np.median(shown):.3f} px, "
-          f"max {shown.max():.3f} px; raw photo median {np.median(raw):.3f} px, max {raw.max():.3f} px")
+    figures = {name: (np.median(e), np.percentile(e, 95), e.max()) for name, e in (("undistorted", shown), ("raw", raw))}
+    print("board vs photo through the view cameras, median / 95th percentile / max px: "
+          + "; ".join(f"{name} background {m:.3f} / {p:.3f} / {x:.3f}" for name, (m, p, x) in figures.items()))
     # The undistorted photo leaves only the calibration's own residuals (RMS 0.2 px) and corner-finding
     # noise; the raw photo was off by the distortion itself.
-    assert np.median(shown) < 0.2 and shown.max() < 1.0
-    assert np.median(raw) > 1.0 and raw.max() > 10.0
+    assert np.median(shown) < 0.2 and np.percentile(shown, 95) < 0.6
+    assert np.median(raw) > 1.0 and np.percentile(raw, 95) > 5.0

@@ -11,6 +11,10 @@ ARGS:
   --open BLEND       open a .blend first (e.g. the batch output), then:
   --check NAME       read the calibration NAME stored in it (* = the only one) and project its board
                      through its cameras
+  --lineup DIR       then measure the per-photo camera line-up (lineup_check.py) from what this Blender
+                     shows: the chessboard found in each camera's background against the board through
+                     the camera, and, on a position-coded EXR photo written into DIR, the display's own
+                     error
 
 The last line of stdout is `ZHANG_CALIB_RESULT <json>`; the test reads the facts from it rather than
 trusting an exit code alone. Any failure is reported in that JSON as "error" (and exits 1).
@@ -169,6 +173,46 @@ def projection_errors(bpy, cal: dict) -> dict[str, float]:
     return errors
 
 
+def lineup_facts(bpy, name: str, folder: str) -> dict:
+    """The line-up of every view camera of the stored calibration `name` (* = the only one), measured on
+    what this Blender shows (lineup_check.py); figures in px."""
+    import importlib
+
+    import numpy as np
+
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    import lineup_check
+
+    addon = ADDON + ".zhang_calib"
+    store = importlib.import_module(addon + ".blender.result_store")
+    build = importlib.import_module(addon + ".blender.scene.build")
+    board_to_world = importlib.import_module(addon + ".core.blender_camera").board_to_world
+    project = importlib.import_module(addon + ".core.projection").project
+    full_vector = importlib.import_module(addon + ".core.distortion").full_vector
+    importlib.import_module(addon + ".exchange.exr")  # OpenCV writes EXR only once this has run
+    import cv2
+
+    if name == "*":
+        name = next(t.name[:-len(".calibration.json")] for t in bpy.data.texts if t.name.endswith(".calibration.json"))
+    cal, _ = store.load_result(name)
+    scene = bpy.context.scene
+    corners = np.column_stack([cal.board.object_points, np.zeros(len(cal.board.object_points))])
+    world = board_to_world(corners)
+    cameras = {o["zhang_calib_view"]: o for o in bpy.data.objects if o.get("zhang_calib_view")}
+    shown = np.concatenate([lineup_check.corner_errors(bpy, scene, cameras[v.name], world, (9, 6)) for v in cal.views])
+    code_path = os.path.join(folder, "code.exr")
+    if not cv2.imwrite(code_path, lineup_check.coded_photo(*cal.image_size), [cv2.IMWRITE_EXR_TYPE, cv2.IMWRITE_EXR_TYPE_FLOAT]):
+        raise RuntimeError(f"could not write {code_path}")
+    report = build.build_scene(scene, "coded", cal, {v.name: code_path for v in cal.views},
+                               plate_dir=os.path.join(folder, "plates"), store=False)
+    full = full_vector(cal.model, cal.distortion)
+    coded = {v.name: float(lineup_check.coded_errors(bpy, scene, camera, world,
+                                                     project(cal.K, full, v.rvec, v.tvec, corners)).max())
+             for v, camera in zip(cal.views, report.cameras)}
+    return {"corner_median_px": float(np.median(shown)), "corner_p95_px": float(np.percentile(shown, 95)),
+            "corner_max_px": float(shown.max()), "coded_max_px": coded}
+
+
 def main() -> int:
     args = parse(script_args())
     report: dict = {}
@@ -184,6 +228,8 @@ def main() -> int:
             report["calibration"] = calibrate_through_operators(bpy, args["photos"])
         if "check" in args:
             report["calibration"] = stored_result_facts(bpy, args["check"])
+        if "lineup" in args:
+            report["lineup"] = lineup_facts(bpy, args.get("check", "*"), args["lineup"])
     except Exception as error:  # the test prints it; a traceback here is the useful part
         report["error"] = f"{type(error).__name__}: {error}"
         report["traceback"] = traceback.format_exc()

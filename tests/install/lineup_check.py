@@ -94,6 +94,9 @@ def corner_errors(bpy, scene, camera, points_world: np.ndarray, pattern: tuple[i
     if picture is None:
         rgba = background_rgba(camera)
         picture = np.clip(rgba[..., :3].mean(axis=2) * 255 + 0.5, 0, 255).astype(np.uint8)
+    # OpenCV's classic detector and cornerSubPix, as detection uses them. On a corner of a half-cut
+    # square it can stay at its integer guess (7 px off once on an undistorted sample photo), so callers
+    # judge the median and the 95th percentile; the sector-based detector is no better (1.5 px max).
     found, corners = cv2.findChessboardCorners(picture, pattern)
     if not found:
         raise AssertionError(f"camera {camera.name!r}: no {pattern} chessboard in the picture")

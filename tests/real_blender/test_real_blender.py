@@ -69,6 +69,19 @@ def test_batch_blend_cameras_project_the_board_like_the_calibration(blender, bat
     assert_close_to_opencv(calibration["K"], SAMPLE_PHOTOS)
 
 
+def test_batch_blend_view_cameras_line_their_photos_up_with_the_board(blender, batch_blend, tmp_path):
+    """Looking through a photo's camera in a real Blender: read from the background image this Blender
+    loaded (tests/install/lineup_check.py), as the bpy-module test does in 4.2 and 5.0."""
+    proc = blender.run("-b", "--python", str(CHECK_SCRIPT), "--", "--open", str(batch_blend), "--check", "*",
+                       "--lineup", str(tmp_path))
+    lineup = check_result(proc)["lineup"]
+    print(f"real Blender line-up: display {max(lineup['coded_max_px'].values()):.5f} px at worst; chessboard "
+          f"in the background vs the board, median {lineup['corner_median_px']:.3f} px, 95th percentile "
+          f"{lineup['corner_p95_px']:.3f} px, max {lineup['corner_max_px']:.3f} px")
+    assert max(lineup["coded_max_px"].values()) < 0.01, lineup["coded_max_px"]
+    assert lineup["corner_median_px"] < 0.2 and lineup["corner_p95_px"] < 0.6, lineup
+
+
 def test_command_zhang_calib_calibrates_and_reports_errors(blender, tmp_path):
     out = tmp_path / "calibration.json"
     blender.run("--command", "zhang_calib", "calibrate", str(SAMPLE_PHOTOS), *BOARD_ARGS, "-o", str(out))

@@ -27,7 +27,7 @@ class ZHANGCALIB_PT_deliver(Panel):
         layout = self.layout
         layout.operator("zhangcalib.import_calibration", icon="IMPORT")
         box = layout.box()
-        text.label(box, context, "ST maps", icon="IMAGE_DATA", indent_px=8)
+        text.label(box, context, "ST maps", icon="IMAGE_DATA", indent_px=text.BOX_INDENT_PX)
         box.prop(deliver, "direction", expand=True)
         row = box.row(align=True)
         row.prop(deliver, "overscan_auto", text="Auto overscan")
@@ -39,13 +39,13 @@ class ZHANGCALIB_PT_deliver(Panel):
         box.operator("zhangcalib.export_stmap", icon="EXPORT")
         box.operator("zhangcalib.stmap_compositor", icon="NODE_COMPOSITING")
         if plate_altering(context.scene):
-            text.wrap(box, context, "This scene's colour management alters plates", icon="ERROR", indent_px=8)
+            text.wrap(box, context, "This scene's colour management alters plates", icon="ERROR", indent_px=text.BOX_INDENT_PX)
             box.operator("zhangcalib.use_standard_view", icon="COLOR")
         box = layout.box()
-        text.label(box, context, "Calibration file", icon="FILE_TEXT", indent_px=8)
+        text.label(box, context, "Calibration file", icon="FILE_TEXT", indent_px=text.BOX_INDENT_PX)
         box.prop(deliver, "export_format", text="")
         fmt = FORMATS[deliver.export_format]
-        text.wrap(box, context, fmt.description, indent_px=8)
+        text.wrap(box, context, fmt.description, indent_px=text.BOX_INDENT_PX)
         if fmt.is_folder:
             box.operator("zhangcalib.export_calibration_folder", icon="FILE_FOLDER")
         else:

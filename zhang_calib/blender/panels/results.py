@@ -78,21 +78,21 @@ def draw_quality(box, context, quality) -> None:
     """The quality figures, the automatic model choice and the advice, or why there are none."""
     if not quality:
         text.wrap(box, context, "No coverage or uncertainty figures in this result (an older or an "
-                  "imported file): calibrate again to see them", icon="INFO", indent_px=8)
+                  "imported file): calibrate again to see them", icon="INFO", indent_px=text.BOX_INDENT_PX)
         return
     column = box.column(align=True)
     for icon, line in quality_lines(quality):
-        text.wrap(column, context, line, icon=icon, indent_px=8)
+        text.wrap(column, context, line, icon=icon, indent_px=text.BOX_INDENT_PX)
     rows = model_table(quality)
     if rows:
-        text.label(column, context, "Model choice (cross-validated RMS):", icon="PRESET", indent_px=8)
+        text.label(column, context, "Model choice (held-out RMS):", icon="PRESET", indent_px=text.BOX_INDENT_PX)
         for name, cv, chosen in rows:
             split = column.split(factor=0.6, align=True)
-            text.label(split, context, name, icon="CHECKMARK" if chosen else "BLANK1", fraction=0.6, indent_px=8)
-            text.label(split, context, cv, fraction=0.4, indent_px=8)
+            text.label(split, context, name, icon="CHECKMARK" if chosen else "BLANK1", fraction=0.6, indent_px=text.BOX_INDENT_PX)
+            text.label(split, context, cv, fraction=0.4, indent_px=text.BOX_INDENT_PX)
     for sentence in quality.get("advice") or []:
         sentence = str(sentence)
-        text.wrap(column, context, sentence[:1].upper() + sentence[1:], icon="LIGHT", indent_px=8)
+        text.wrap(column, context, sentence[:1].upper() + sentence[1:], icon="LIGHT", indent_px=text.BOX_INDENT_PX)
 
 
 class ZHANGCALIB_PT_results(SidebarPanel, Panel):
@@ -112,12 +112,12 @@ class ZHANGCALIB_PT_results(SidebarPanel, Panel):
         box = layout.box()
         column = box.column(align=True)
         rms = f"RMS {cal.rms_px:.3f} px" if _finite(cal.rms_px) else "RMS unknown"
-        text.label(column, context, f"{rms}, {len(cal.views)} photos", icon="CHECKMARK", indent_px=8)
+        text.label(column, context, f"{rms}, {len(cal.views)} photos", icon="CHECKMARK", indent_px=text.BOX_INDENT_PX)
         rms_all = getattr(cal, "rms_px_all", None)
         if _finite(rms_all) and _finite(cal.rms_px) and abs(rms_all - cal.rms_px) > 5e-4:
-            text.label(column, context, f"RMS over all points {rms_all:.3f} px", icon="BLANK1", indent_px=8)
+            text.label(column, context, f"RMS over all points {rms_all:.3f} px", icon="BLANK1", indent_px=text.BOX_INDENT_PX)
         chosen = " (auto)" if cal.options.get("model") == "auto" else ""
-        text.label(column, context, f"Lens model: {model_label(cal.model)}{chosen}", icon="BLANK1", indent_px=8)
+        text.label(column, context, f"Lens model: {model_label(cal.model)}{chosen}", icon="BLANK1", indent_px=text.BOX_INDENT_PX)
         grid = box.column(align=True)
         for name, value in (("fx", cal.fx), ("fy", cal.fy), ("cx", cal.cx), ("cy", cal.cy)):
             value_row(grid, context, name, value, cal.std.get(name), "px", 3)
@@ -129,9 +129,9 @@ class ZHANGCALIB_PT_results(SidebarPanel, Panel):
             K = [[cal.fx, 0, cal.cx], [0, cal.fy, cal.cy], [0, 0, 1]]
             cam = camera_from_intrinsics(K, cal.image_size, settings.sensor_width, settings.sensor_fit)
             text.wrap(box, context, f"Focal length {cam.lens:.2f} mm ({settings.sensor_width:g} mm sensor)",
-                      icon="CAMERA_DATA", indent_px=8)
+                      icon="CAMERA_DATA", indent_px=text.BOX_INDENT_PX)
         except CalibrationError as error:
-            text.wrap(box, context, str(error), icon="ERROR", indent_px=8)
+            text.wrap(box, context, str(error), icon="ERROR", indent_px=text.BOX_INDENT_PX)
         draw_quality(box, context, getattr(cal, "quality", None))
         for warning in cal.warnings:
             text.wrap(layout, context, warning, icon="ERROR")

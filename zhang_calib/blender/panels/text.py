@@ -13,8 +13,11 @@ from __future__ import annotations
 import blf
 
 #: Width a panel's content loses to the region's margins, the panel's own margins and the category
-#: tabs, px at UI scale 1 (measured on Blender 4.3's sidebar: 291 px region, text from 14 px to 262 px).
-PANEL_CHROME_PX = 44
+#: tabs, px at UI scale 1 (measured in Blender 4.3.2's sidebar at UI scale 1.04: a 291 px region gives
+#: its buttons 235 px).
+PANEL_CHROME_PX = 54
+#: What a box takes from its content's width (its padding on both sides), px at UI scale 1.
+BOX_INDENT_PX = 12
 #: Padding Blender puts on each side of a label's text, px at UI scale 1.
 LABEL_PAD_PX = 5
 #: An icon with its gap, px at UI scale 1.
