@@ -127,7 +127,7 @@ def test_colour_management_that_alters_the_plate_is_said_and_our_scenes_pass_it_
     assert scene.view_settings.view_transform != "Standard"  # Blender's default (AgX, Filmic before 4.0)
     report = build_scene(scene, "colour", opencv_calibration, sample_photos, plate_dir=tmp_path / "plates")
     warning = next(w for w in report.warnings if w.startswith("the scene's colour management"))
-    assert f"view transform {scene.view_settings.view_transform}" in warning and "Standard" in warning
+    assert f"view transform {scene.view_settings.view_transform}" in warning and "Standard View button" in warning
     assert scene.view_settings.view_transform != "Standard"  # the user's scene is theirs
     overscan = report.overscan_scene
     assert (overscan.view_settings.view_transform, overscan.view_settings.look) == ("Standard", "None")

@@ -83,7 +83,8 @@ def test_the_results_show_units_the_models_name_and_the_quality_box_and_everythi
     assert bpy.ops.zhangcalib.add_photos(directory=str(SAMPLES), whole_folder=True) == {"FINISHED"}
     assert bpy.ops.zhangcalib.do_all() == {"FINISHED"}
     text.begin_redraw()
-    panels = ["ZHANGCALIB_PT_main", "ZHANGCALIB_PT_results", "ZHANGCALIB_PT_photos", "ZHANGCALIB_PT_pattern",
+    panels = ["ZHANGCALIB_PT_main", "ZHANGCALIB_PT_results", "ZHANGCALIB_PT_quality", "ZHANGCALIB_PT_model_choice",
+              "ZHANGCALIB_PT_photos", "ZHANGCALIB_PT_pattern",
               "ZHANGCALIB_PT_model", "ZHANGCALIB_PT_clip_lens", "ZHANGCALIB_PT_deliver", "ZHANGCALIB_PT_fidelity"]
     drawn = {name: draw(name) for name in panels}
     shown = drawn["ZHANGCALIB_PT_results"].texts
@@ -91,6 +92,12 @@ def test_the_results_show_units_the_models_name_and_the_quality_box_and_everythi
     assert sum(t.endswith(" px") and t[0].isdigit() for t in shown) >= 4  # fx fy cx cy, each in px
     assert re.search(r"Focal length 29\.9\d mm \(36 mm sensor\)", " ".join(shown))
     assert {"zhangcalib.copy_summary", "zhangcalib.show_quality"} <= set(drawn["ZHANGCALIB_PT_results"].operators)
+    # The real quality figures of the calibration, and its model choice (auto chose radial2).
+    assert any(t.startswith("Coverage: ") for t in drawn["ZHANGCALIB_PT_quality"].texts)
+    assert "Radial k1 k2" in drawn["ZHANGCALIB_PT_model_choice"].texts
+    # What Build Scene said stays in the main panel: the render size it set, the clip's lens model.
+    main_texts = " ".join(drawn["ZHANGCALIB_PT_main"].texts)
+    assert "The scene now renders at 640 x 480 px" in main_texts and "Movie clip lens: POLYNOMIAL" in main_texts
     # The clip lens models with their fidelity, and every export target's, as stored with the result.
     from zhang_calib.blender import result_store
 
@@ -106,6 +113,7 @@ def test_the_results_show_units_the_models_name_and_the_quality_box_and_everythi
     # A quality box drawn from a hand-made quality dict (the result file's `quality` object).
     box = Recorder()
     results.draw_quality(box, bpy.context, QUALITY)
+    results.draw_model_table(box, bpy.context, QUALITY)
     joined = " ".join(box.texts)  # wrapped sentences read whole again
     for expected in ("Coverage: 43 % of the frame (10 x 10 cells)", "Trusted: 97 % of the frame (\u00b1 1 px)",
                      "Board tilt 9\u00b0 to 41\u00b0, median 28\u00b0", "0.91, 1.2, 0.8, 1.5", "2 outlier point(s)",

@@ -207,6 +207,7 @@ def test_build_scene_compositor_wires_the_exact_path_and_keeps_movie_distortion(
     output = next(n for n in tree.nodes if n.bl_idname == out_kind)
     assert output.inputs[0].links[0].from_node == built.redistort.node
     assert not any(n.select for n in tree.nodes)
+    assert not any(n.select for g in groups for n in g.node_tree.nodes)  # inside the groups neither
     # Running it again replaces our nodes and keeps the count.
     count = len(tree.nodes)
     build_compositor(scene, "shot", CAL, clip, oc, render_scene, image, 12)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import time
 from pathlib import Path
 
 import numpy as np
@@ -16,7 +17,7 @@ from extension_zip import REPO, SAMPLE_PHOTOS
 from opencv_reference import assert_close_to_opencv
 
 CHECK_SCRIPT = REPO / "tests/install/in_blender_check.py"
-UI_DRIVER = Path(__file__).with_name("ui_screenshot_driver.py")
+UI_DRIVER = Path(__file__).with_name("ui_driver.py")
 BOARD_ARGS = ["--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm"]
 DOCS_IMG = REPO / "docs/img"
 
@@ -105,40 +106,107 @@ def xvfb_run(blender) -> str:
     return found
 
 
-def sidebar_crop(png: Path, report: dict) -> np.ndarray:
-    """The sidebar region of the screenshot (Blender's region y counts up from the window bottom)."""
-    import cv2
-
-    image = cv2.imread(str(png))
-    assert image is not None, f"{png} is not an image"
-    height = report["window"]["height"]
-    assert image.shape[:2] == (height, report["window"]["width"]), image.shape
+def sidebar_crop(image: np.ndarray, report: dict) -> np.ndarray:
+    """The sidebar region of a screenshot (the report gives it in screen pixels, y down)."""
     box = report["sidebar"]
-    top = height - (box["y"] + box["height"])
-    return image[top:top + box["height"], box["x"]:box["x"] + box["width"]]
+    return image[box["top"]:box["bottom"], box["left"]:box["right"]]
 
 
-@pytest.mark.parametrize("stage", ["photos-added", "calibrated"])
-def test_ui_sidebar_tab_draws(blender, tmp_path, stage):
-    # Open a saved empty scene rather than the start-up file, which would put the splash on top.
-    empty = tmp_path / "empty.blend"
+#: The screenshots the session saves into docs/img, by step: the sidebar alone where only the panel
+#: changed, the whole window where the rest of Blender shows the result.
+SHOTS = {"01-default-scene": "sidebar", "02-photos-added": "sidebar", "03-detected": "sidebar",
+         "04-calibrated": "sidebar", "05-built": "window", "06-look-through": "window",
+         "07-show-detection": "window", "08-compositing": "window", "09-movie-clip-editor": "window",
+         "10-undone": "sidebar", "11-do-all": "sidebar"}
+
+
+@pytest.fixture(scope="session")
+def ui_session(blender, tmp_path_factory) -> tuple[dict, Path, str]:
+    """An artist's session in the real Blender's UI, driven by real events (ui_driver.py): the report,
+    the screenshots' folder and Blender's console output."""
+    shoot = tmp_path_factory.mktemp("shoot")
+    for photo in SAMPLE_PHOTOS.iterdir():
+        shutil.copy(photo, shoot)
+    session = shoot / "session.blend"  # Blender's default scene, saved among the photos
     blender.run("-b", "--factory-startup", "--python-expr",
-                "import bpy; bpy.ops.wm.read_homefile(use_empty=True); "
-                f"bpy.ops.wm.save_as_mainfile(filepath={str(empty)!r})")
-    shot, report_path = tmp_path / "shot.png", tmp_path / "report.json"
-    args = ["--out", str(shot), "--report", str(report_path), "--tab", "Calibrate",
-            "--photos", str(SAMPLE_PHOTOS), "--stage", stage]
-    proc = blender.run(str(empty), "--python", str(UI_DRIVER), "--", *args, check=False,
-                       prefix=(xvfb_run(blender), "-a", "-s", "-screen 0 1600x1200x24"), timeout=300)
+                f"import bpy; bpy.ops.wm.save_as_mainfile(filepath={str(session)!r})")
+    out, report_path = tmp_path_factory.mktemp("ui-shots"), shoot.parent / "ui-report.json"
+    started = time.time()
+    proc = blender.run(str(session), "--python", str(UI_DRIVER), "--", "--out-dir", str(out), "--report",
+                       str(report_path), check=False, prefix=(xvfb_run(blender), "-a", "-s", "-screen 0 1600x1200x24"),
+                       timeout=300)
     assert report_path.exists(), f"exit {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
     report = json.loads(report_path.read_text())
+    report["wall_seconds"] = round(time.time() - started, 1)
     assert "error" not in report, report["error"]
-    assert report["exit"] == 0, report
-    assert report["addon_enabled"]
-    assert "Calibrate" in report["panel_categories"] and report["active_tab"] == "Calibrate", report
-    crop = sidebar_crop(shot, report)
-    # Not blank: a drawn panel has text and widgets, so many grey levels and real contrast.
-    gray = crop.mean(axis=2)
-    assert gray.std() > 10 and len(np.unique(gray.astype(np.uint8))) > 40, (gray.std(), report)
+    return report, out, proc.stdout + proc.stderr
+
+
+def _step(report: dict, name: str) -> dict:
+    return next(s for s in report["steps"] if s["name"] == name)
+
+
+def test_ui_session_every_step_does_what_the_artist_asked(ui_session):
+    report, out, console = ui_session
+    print("UI session, seconds per step:", report["timings"], "total", report["wall_seconds"])
+    assert report["exit"] == 0 and report["addon_enabled"]
+    assert report["wall_seconds"] < 110
+    # Add Photos with nothing selected took the folder, and never the .blend.
+    photos = _step(report, "add photos")["photos"]
+    assert len(photos) == 12 and not any(p.endswith(".blend") for p in photos)
+    assert _step(report, "detect")["points"] == [54] * 12
+    built = _step(report, "build scene")
+    assert built["cube_kept"] and built["render"] == [640, 480]
+    assert built["view_distance"] < 3.0, built  # framed on the 25 cm board, not Blender's 10 m grid
+    looked = _step(report, "look through")
+    assert looked["scene_camera"] == "left05" and looked["perspective"] == "CAMERA"
+    assert len(looked["hidden"]) == 11 and "left05.jpg" not in looked["hidden"]
+    assert looked["board_hidden"] and looked["grid_shown"] and looked["cube_hidden"]  # the photo can be seen
+    shown = _step(report, "show detection")
+    width, height = shown["screen"]
+    assert shown["areas"][0][0] == "IMAGE_EDITOR" and shown["image"].endswith("check: left05.jpg")
+    assert shown["areas"][0][1] > 0.6 * width and shown["areas"][0][2] > 0.6 * height, shown  # never a thumbnail
+    composited = _step(report, "compositing")
+    assert composited["selected"] == [] and composited["selected_in_groups"] == []
+    assert "levenberg_marquardt" not in console and "Failed to solve" not in console
+    clip = _step(report, "movie clip editor")
+    assert clip["clip"].endswith(" photos") and clip["model"] in ("POLYNOMIAL", "BROWN")
+    # One Ctrl-Z per step: Look Through, the click on the photo's row (Blender's own undo step for a
+    # property), then the whole build, the user's cube kept.
+    undone = _step(report, "ctrl-z")
+    assert undone["presses"] == 3 and undone["objects"] == 0 and undone["cube"], undone
+    assert report["after_first_undo"]["looking_through"] == ""
+    assert _step(report, "do all")["objects"] == built["objects"]
+
+
+def test_ui_session_labels_fit_the_default_sidebar(ui_session):
+    report, _, _ = ui_session
+    assert report["sidebar_width"] == 291, report["sidebar_width"]
+    assert report["labels_checked"] > 200
+    assert report["too_wide"] == [], report["too_wide"]
+
+
+def test_ui_session_sidebar_is_up_to_date_when_do_all_finishes(ui_session):
+    """Four seconds after Do All, with no event to redraw it, the sidebar shows what a forced redraw shows."""
+    import cv2
+
+    report, out, _ = ui_session
+    before = sidebar_crop(cv2.imread(str(out / "11-do-all.png")), report).astype(int)
+    after = sidebar_crop(cv2.imread(str(out / "_after_redraw.png")), report).astype(int)
+    changed = np.abs(before - after).max(axis=2) > 8
+    print(f"sidebar pixels changed by a forced redraw 4 s after Do All: {int(changed.sum())} of {changed.size}")
+    assert changed.sum() == 0
+
+
+def test_ui_session_screenshots_go_in_the_docs(ui_session):
+    import cv2
+
+    report, out, _ = ui_session
     DOCS_IMG.mkdir(exist_ok=True)
-    shutil.copyfile(shot, DOCS_IMG / f"panel-{stage}.png")
+    for name, kind in SHOTS.items():
+        image = cv2.imread(str(out / f"{name}.png"))
+        assert image is not None and image.shape[:2] == (1200, 1600), name
+        sidebar = sidebar_crop(image, report)
+        assert sidebar.mean(axis=2).std() > 10, name  # a drawn panel, not a blank region
+        kept = sidebar if kind == "sidebar" else image
+        assert cv2.imwrite(str(DOCS_IMG / f"ui-{name}.png"), kept, [cv2.IMWRITE_PNG_COMPRESSION, 9])

@@ -31,11 +31,15 @@ class ZHANGCALIB_OT_build_scene(Operator):
         settings.looking_through = ""
         # Frame what was built in every 3D Viewport: a 25 cm board is a speck in Blender's grid.
         frame_points(context, world_points([*report.cameras, report.board]))
-        for warning in report.warnings:
-            self.report({"WARNING"}, warning)
+        # The status bar shows the last report only: the summary first, the warnings last; and the
+        # main panel keeps them all (build_messages).
+        self.report({"INFO"}, f"built {len(report.cameras)} cameras in collection {report.collection.name!r}")
         for note in report.notes:
             self.report({"INFO"}, note)
-        self.report({"INFO"}, f"built {len(report.cameras)} cameras in collection {report.collection.name!r}")
+        for warning in report.warnings:
+            self.report({"WARNING"}, warning)
+        settings.build_messages = "\n".join([f"INFO: {n}" for n in report.notes]
+                                             + [f"WARNING: {w}" for w in report.warnings])
         redraw_all(context)
         return {"FINISHED"}
 

@@ -50,16 +50,21 @@ def _check_editors(context):
 def _fit_later(window, area) -> None:
     """Zoom the image to the area once Blender has laid the new area out (a timer, a moment later)."""
 
+    tries = {"left": 5}
+
     def fit():
         try:
             region = next(r for r in area.regions if r.type == "WINDOW")
-            with bpy.context.temp_override(window=window, area=area, region=region):
+            if region.width <= 1:  # not laid out yet
+                raise RuntimeError("not laid out")
+            with bpy.context.temp_override(window=window, screen=window.screen, area=area, region=region):
                 bpy.ops.image.view_all(fit_view=True)
         except (ReferenceError, RuntimeError, StopIteration):
-            pass  # the window was closed meanwhile
+            tries["left"] -= 1
+            return 0.3 if tries["left"] > 0 else None  # closed meanwhile, or still not laid out
         return None
 
-    bpy.app.timers.register(fit, first_interval=0.2)
+    bpy.app.timers.register(fit, first_interval=0.3)
 
 
 def show_image(context, image) -> bool:

@@ -2,9 +2,10 @@
 
 It makes the photo's camera the scene camera, turns every 3D Viewport to it and frames the camera
 view, and shows what has to line up: the photo undistorted with the lens (the camera's background,
-scene/undistorted_photos.py) behind the board drawn as its grid of squares in wireframe, the board
-selected so the wire is drawn bright. The other view cameras are hidden, so their frustums do not
-clutter the view. Stop Looking Through shows them again and the board textured.
+scene/undistorted_photos.py) behind the board's grid lines (scene/board_plane.py's board grid, in
+place of the opaque board), selected so they are drawn bright. The other view cameras are hidden, so their frustums do not
+clutter the view, and so is a user's object that encloses them (Blender's default cube would fill the
+camera view). Stop Looking Through shows them all again, and the board instead of its grid.
 """
 from __future__ import annotations
 
@@ -15,9 +16,10 @@ from bpy.types import Operator
 from ..core.errors import InputError
 from .reporting import reports_errors
 from .scene import ownership
+from .scene.board_plane import GRID_ROLE
 from .scene.board_plane import ROLE as BOARD_ROLE
 from .scene.cameras import view_stem
-from .viewport import redraw_all, view3d_areas
+from .viewport import enclosing_objects, redraw_all, view3d_areas, world_points
 
 
 def _built(context):
@@ -32,23 +34,37 @@ def _view_cameras(collection) -> dict:
     return {o["zhang_calib_view"]: o for o in collection.objects if o.get("zhang_calib_view")}
 
 
-def _board(collection, owner: str):
-    return next((o for o in collection.objects if ownership.is_ours(o, owner, BOARD_ROLE)), None)
+def _board(collection, owner: str, role: str = BOARD_ROLE):
+    return next((o for o in collection.objects if ownership.is_ours(o, owner, role)), None)
 
 
 def look_through_camera(context, camera) -> int:
-    """Every 3D Viewport of the screen looks through `camera` (the scene camera), framed; returns how many."""
+    """Every 3D Viewport of the screen looks through `camera` (the scene camera), its frame fitted to
+    the viewport once Blender has drawn the camera view; returns how many viewports."""
     context.scene.camera = camera
-    turned = 0
+    turned = []
     for area in view3d_areas(context):
-        area.spaces.active.region_3d.view_perspective = "CAMERA"
-        region = next((r for r in area.regions if r.type == "WINDOW"), None)
-        if region is not None:
-            with context.temp_override(area=area, region=region):
-                bpy.ops.view3d.view_center_camera()
+        r3d = area.spaces.active.region_3d
+        r3d.view_perspective = "CAMERA"
+        r3d.view_camera_offset = (0.0, 0.0)
+        r3d.view_camera_zoom = 0.0
         area.tag_redraw()
-        turned += 1
-    return turned
+        turned.append(area)
+    window, screen = context.window, context.screen
+
+    def fit():
+        for area in turned:
+            region = next((r for r in area.regions if r.type == "WINDOW"), None)
+            try:
+                with bpy.context.temp_override(window=window, screen=screen, area=area, region=region):
+                    bpy.ops.view3d.view_center_camera()
+            except (ReferenceError, RuntimeError):
+                pass  # the area is gone, or is no longer looking through the camera
+        return None
+
+    if turned:
+        bpy.app.timers.register(fit, first_interval=0.2)
+    return len(turned)
 
 
 class ZHANGCALIB_OT_look_through(Operator):
@@ -81,13 +97,23 @@ class ZHANGCALIB_OT_look_through(Operator):
         for name, other in cameras.items():
             other.hide_set(name != view_name)
         camera.hide_set(False)
-        board = _board(collection, settings.name)
+        # The opaque board would cover the photo: its grid of loose edges instead, selected so it is
+        # drawn bright.
+        board, grid = _board(collection, settings.name), _board(collection, settings.name, GRID_ROLE)
+        for obj in context.view_layer.objects.selected:
+            obj.select_set(False)
         if board is not None:
-            board.display_type = "WIRE"
-            board.hide_set(False)
-            for obj in context.view_layer.objects.selected:
-                obj.select_set(False)
-            board.select_set(True)
+            board.hide_set(grid is not None)
+        if grid is not None:
+            grid.hide_viewport = False
+            grid.hide_set(False)
+            grid.select_set(True)
+        # A user's object around the cameras (Blender's default cube) would fill the camera view: hidden
+        # (the eye in the outliner) while looking through, and shown again by Stop Looking Through.
+        hidden = [o for o in enclosing_objects(context.scene, world_points([camera, board]), collection.objects)]
+        for obj in hidden:
+            obj.hide_set(True)
+        settings.hidden_for_look = ",".join(set(filter(None, settings.hidden_for_look.split(","))) | {o.name for o in hidden})
         rows = [i for i, p in enumerate(settings.photos) if p.view_name == view_name]
         if rows:
             settings.photos_index = rows[0]
@@ -96,6 +122,8 @@ class ZHANGCALIB_OT_look_through(Operator):
         has_photo = bool(camera.data.background_images) and camera.data.background_images[0].image is not None
         what = ("its photo, undistorted, behind the board's grid" if has_photo
                 else "no photo behind it (not on disk when the scene was built)")
+        if hidden:
+            what += f"; {', '.join(repr(o.name) for o in hidden)} hidden until Stop Looking Through"
         self.report({"INFO"} if has_photo else {"WARNING"},
                     f"looking through {view_stem(view_name)}: {what}" + ("" if turned else "; press Numpad 0"))
         redraw_all(context)
@@ -119,9 +147,16 @@ class ZHANGCALIB_OT_stop_look_through(Operator):
         settings, collection = _built(context)
         for camera in _view_cameras(collection).values():
             camera.hide_set(False)
-        board = _board(collection, settings.name)
+        board, grid = _board(collection, settings.name), _board(collection, settings.name, GRID_ROLE)
         if board is not None:
-            board.display_type = "TEXTURED"
+            board.hide_set(False)
+        if grid is not None:
+            grid.hide_set(True)
+        for name in filter(None, settings.hidden_for_look.split(",")):
+            obj = context.view_layer.objects.get(name)
+            if obj is not None:
+                obj.hide_set(False)
+        settings.hidden_for_look = ""
         settings.looking_through = ""
         for area in view3d_areas(context):
             area.spaces.active.region_3d.view_perspective = "PERSP"

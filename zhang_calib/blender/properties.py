@@ -129,8 +129,12 @@ class ZHANGCALIB_PG_settings(bpy.types.PropertyGroup):
         "to the calibration is chosen, and what it loses is reported",
     )
 
+    #: what the last Build Scene said, one "WARNING: ..." or "INFO: ..." per line, for the main panel
+    build_messages: StringProperty(default="")
     #: the view whose camera Look Through is looking through ("" when none)
     looking_through: StringProperty(default="")
+    #: the user's objects Look Through hid (comma-separated names), shown again by Stop Looking Through
+    hidden_for_look: StringProperty(default="")
 
     # Long work reports here, so the panel can show it while a modal operator runs.
     busy: BoolProperty(default=False, options={"SKIP_SAVE"})

@@ -11,10 +11,10 @@ from ..properties import NOT_YET
 from . import text
 from .common import SidebarPanel, built_collection, stored_result
 
-#: Widths in a list row besides the name, px at UI scale 1: the side buttons' column, the checkbox, the
-#: status icon, the status column and the Look Through button.
-SIDE_COLUMN_PX, CHECKBOX_PX, STATUS_PX, EYE_PX = 30, 22, 54, 22
-STATUS_UNITS = 2.6  # STATUS_PX in Blender's 20 px UI units
+#: Widths in the list besides a row's name, px at UI scale 1: the side buttons' column with the list's
+#: scroll bar (measured on Blender 4.3.2: a 235 px panel gives its rows 177 px), the checkbox and the
+#: Look Through button.
+SIDE_COLUMN_PX, CHECKBOX_PX, EYE_PX = 56, 21, 21
 
 
 def flagged_names(settings) -> set[str]:
@@ -24,13 +24,14 @@ def flagged_names(settings) -> set[str]:
 
 
 def photo_status(item, flagged: set[str]) -> tuple[str, str]:
-    """(icon, short status) of a photo row: its RMS, its point count, or why it was not used."""
+    """(icon, short status) of a photo row: its RMS, its point count, or why it was not used. Only a
+    problem has an icon (the names need the room): a flagged view, a photo not detected."""
     if item.rms_px >= 0:
-        return ("ERROR" if item.view_name in flagged else "CHECKMARK"), f"{item.rms_px:.3f} px"
+        return ("ERROR" if item.view_name in flagged else "NONE"), f"{item.rms_px:.3f} px"
     if item.status == DETECTED:
-        return "CHECKMARK", f"{item.point_count} pts"
+        return "NONE", f"{item.point_count} pts"
     if item.status == NOT_YET:
-        return "IMAGE_DATA", ""
+        return "NONE", ""
     return "CANCEL", STATUS_LABELS[item.status]
 
 
@@ -51,21 +52,23 @@ class ZHANGCALIB_UL_photos(UIList):
         row.prop(item, "include", text="")
         name = item.view_name or bpy.path.basename(item.filepath)
         status_icon, status = photo_status(item, flagged_names(data))
-        cameras = view_cameras(data.name)
+        has_camera = item.view_name in view_cameras(data.name)
         scale = text.ui_scale(context)
-        room = text.content_px(context) - (SIDE_COLUMN_PX + CHECKBOX_PX + STATUS_PX + EYE_PX) * scale
-        text.FIT_LOG.append((name, text.text_px(context, name),
-                             room - text.ICON_PX * scale - 2 * text.LABEL_PAD_PX * scale))
-        row.label(text=name, icon=status_icon)
-        sub = row.row(align=True)
-        sub.alignment = "RIGHT"
-        sub.ui_units_x = STATUS_UNITS
-        sub.label(text=status)
-        if item.view_name in cameras:
-            op = row.operator("zhangcalib.look_through", text="", icon="HIDE_OFF", emboss=False)
+        pad = 2 * text.LABEL_PAD_PX * scale
+        row_px = text.content_px(context) - (SIDE_COLUMN_PX + CHECKBOX_PX) * scale
+        right_px = (text.text_px(context, status) + pad if status else 0) + (EYE_PX * scale if has_camera else 0)
+        # The name gets what the status and the eye leave: a row shares its width out evenly otherwise.
+        share = min(0.9, max(0.45, 1 - right_px / row_px))
+        icon_px = text.ICON_PX * scale if status_icon != "NONE" else 0
+        text.FIT_LOG.append((name, text.text_px(context, name), share * row_px - icon_px - pad))
+        split = row.split(factor=share, align=True)
+        split.label(text=name, icon=status_icon)
+        right = split.row(align=True)
+        right.alignment = "RIGHT"
+        right.label(text=status)
+        if has_camera:
+            op = right.operator("zhangcalib.look_through", text="", icon="HIDE_OFF", emboss=False)
             op.view_name = item.view_name
-        else:
-            row.label(text="", icon="BLANK1")
 
 
 class ZHANGCALIB_PT_photos(SidebarPanel, Panel):
@@ -86,10 +89,11 @@ class ZHANGCALIB_PT_photos(SidebarPanel, Panel):
         side.operator("zhangcalib.clear_photos", icon="TRASH", text="")
         if 0 <= settings.photos_index < len(settings.photos):
             photo = settings.photos[settings.photos_index]
-            _, status = photo_status(photo, flagged_names(settings))
+            status_icon, status = photo_status(photo, flagged_names(settings))
             detail = photo.message if photo.message and photo.rms_px < 0 else status
             name = photo.view_name or bpy.path.basename(photo.filepath)
-            text.wrap(layout, context, f"{name}: {detail}" if detail else name, icon="IMAGE_DATA")
+            text.wrap(layout, context, f"{name}: {detail}" if detail else name,
+                      icon=status_icon if status_icon != "NONE" else "IMAGE_DATA")
         row = layout.row(align=True)
         row.operator("zhangcalib.look_through", icon="HIDE_OFF").view_name = ""
         row.operator("zhangcalib.show_detection", icon="IMAGE_ZDEPTH")

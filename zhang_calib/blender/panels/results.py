@@ -74,34 +74,42 @@ def model_table(quality: dict) -> list[tuple[str, str, bool]]:
     return rows
 
 
-def draw_quality(box, context, quality) -> None:
-    """The quality figures, the automatic model choice and the advice, or why there are none."""
+def draw_quality(layout, context, quality) -> None:
+    """The quality figures and the advice, or why there are none."""
     if not quality:
-        text.wrap(box, context, "No coverage or uncertainty figures in this result (an older or an "
-                  "imported file): calibrate again to see them", icon="INFO", indent_px=text.BOX_INDENT_PX)
+        text.wrap(layout, context, "No coverage or uncertainty figures in this result (an older or an "
+                  "imported file): calibrate again to see them", icon="INFO")
         return
-    column = box.column(align=True)
+    column = layout.column(align=True)
     for icon, line in quality_lines(quality):
-        text.wrap(column, context, line, icon=icon, indent_px=text.BOX_INDENT_PX)
-    rows = model_table(quality)
-    if rows:
-        text.label(column, context, "Model choice (held-out RMS):", icon="PRESET", indent_px=text.BOX_INDENT_PX)
-        for name, cv, chosen in rows:
-            split = column.split(factor=0.6, align=True)
-            text.label(split, context, name, icon="CHECKMARK" if chosen else "BLANK1", fraction=0.6, indent_px=text.BOX_INDENT_PX)
-            text.label(split, context, cv, fraction=0.4, indent_px=text.BOX_INDENT_PX)
+        text.wrap(column, context, line, icon=icon)
     for sentence in quality.get("advice") or []:
         sentence = str(sentence)
-        text.wrap(column, context, sentence[:1].upper() + sentence[1:], icon="LIGHT", indent_px=text.BOX_INDENT_PX)
+        text.wrap(column, context, sentence[:1].upper() + sentence[1:], icon="LIGHT")
 
 
-class ZHANGCALIB_PT_results(SidebarPanel, Panel):
-    bl_label = "Results"
-    bl_parent_id = "ZHANGCALIB_PT_main"
+def draw_model_table(layout, context, quality) -> None:
+    rows = model_table(quality or {})
+    if not rows:
+        text.wrap(layout, context, "The model was given, not chosen (Distortion: Auto chooses it)", icon="INFO")
+        return
+    text.label(layout, context, "Held-out RMS of each model:", icon="PRESET")
+    column = layout.column(align=True)
+    for name, cv, chosen in rows:
+        split = column.split(factor=0.6, align=True)
+        text.label(split, context, name, icon="CHECKMARK" if chosen else "BLANK1", fraction=0.6)
+        text.label(split, context, cv, fraction=0.4)
 
+
+class _ResultPanel(SidebarPanel):
     @classmethod
     def poll(cls, context):
         return SidebarPanel.poll(context) and stored_result(context.scene.zhang_calib.name) is not None
+
+
+class ZHANGCALIB_PT_results(_ResultPanel, Panel):
+    bl_label = "Results"
+    bl_parent_id = "ZHANGCALIB_PT_main"
 
     def draw(self, context):
         settings = context.scene.zhang_calib
@@ -111,13 +119,14 @@ class ZHANGCALIB_PT_results(SidebarPanel, Panel):
             return
         box = layout.box()
         column = box.column(align=True)
+        indent = text.BOX_INDENT_PX
         rms = f"RMS {cal.rms_px:.3f} px" if _finite(cal.rms_px) else "RMS unknown"
-        text.label(column, context, f"{rms}, {len(cal.views)} photos", icon="CHECKMARK", indent_px=text.BOX_INDENT_PX)
+        text.label(column, context, f"{rms}, {len(cal.views)} photos", icon="CHECKMARK", indent_px=indent)
         rms_all = getattr(cal, "rms_px_all", None)
         if _finite(rms_all) and _finite(cal.rms_px) and abs(rms_all - cal.rms_px) > 5e-4:
-            text.label(column, context, f"RMS over all points {rms_all:.3f} px", icon="BLANK1", indent_px=text.BOX_INDENT_PX)
+            text.label(column, context, f"RMS over all points {rms_all:.3f} px", icon="BLANK1", indent_px=indent)
         chosen = " (auto)" if cal.options.get("model") == "auto" else ""
-        text.label(column, context, f"Lens model: {model_label(cal.model)}{chosen}", icon="BLANK1", indent_px=text.BOX_INDENT_PX)
+        text.label(column, context, f"Lens model: {model_label(cal.model)}{chosen}", icon="BLANK1", indent_px=indent)
         grid = box.column(align=True)
         for name, value in (("fx", cal.fx), ("fy", cal.fy), ("cx", cal.cx), ("cy", cal.cy)):
             value_row(grid, context, name, value, cal.std.get(name), "px", 3)
@@ -129,10 +138,9 @@ class ZHANGCALIB_PT_results(SidebarPanel, Panel):
             K = [[cal.fx, 0, cal.cx], [0, cal.fy, cal.cy], [0, 0, 1]]
             cam = camera_from_intrinsics(K, cal.image_size, settings.sensor_width, settings.sensor_fit)
             text.wrap(box, context, f"Focal length {cam.lens:.2f} mm ({settings.sensor_width:g} mm sensor)",
-                      icon="CAMERA_DATA", indent_px=text.BOX_INDENT_PX)
+                      icon="CAMERA_DATA", indent_px=indent)
         except CalibrationError as error:
-            text.wrap(box, context, str(error), icon="ERROR", indent_px=text.BOX_INDENT_PX)
-        draw_quality(box, context, getattr(cal, "quality", None))
+            text.wrap(box, context, str(error), icon="ERROR", indent_px=indent)
         for warning in cal.warnings:
             text.wrap(layout, context, warning, icon="ERROR")
         if cal.rejected and not (getattr(cal, "quality", None) or {}).get("outliers"):
@@ -143,4 +151,26 @@ class ZHANGCALIB_PT_results(SidebarPanel, Panel):
         sub.enabled = getattr(cal, "quality", None) is not None
         sub.operator("zhangcalib.show_quality", icon="IMAGE_DATA")
 
-CLASSES = (ZHANGCALIB_PT_results,)
+
+class ZHANGCALIB_PT_quality(_ResultPanel, Panel):
+    """Where the lens is known: coverage, the frame corners' uncertainty, the trusted share, the advice."""
+
+    bl_label = "Quality"
+    bl_parent_id = "ZHANGCALIB_PT_results"
+
+    def draw(self, context):
+        draw_quality(self.layout, context, getattr(stored_result(context.scene.zhang_calib.name), "quality", None))
+
+
+class ZHANGCALIB_PT_model_choice(_ResultPanel, Panel):
+    """The automatic model choice's table."""
+
+    bl_label = "Model Choice"
+    bl_parent_id = "ZHANGCALIB_PT_results"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        draw_model_table(self.layout, context, getattr(stored_result(context.scene.zhang_calib.name), "quality", None))
+
+
+CLASSES = (ZHANGCALIB_PT_results, ZHANGCALIB_PT_quality, ZHANGCALIB_PT_model_choice)

@@ -6,9 +6,10 @@ readable from above, so looking through a view camera lines the photo up with th
 itself has an identity transform.
 
 The plane is cut along the pattern's grid lines (through its points, one pitch beyond them, and the
-paper's edges), so its wireframe is the pattern's grid: Look Through draws it over the photo, where
-each line must sit on the photographed one. The texture mapping is affine, so the cuts change nothing
-in the picture.
+paper's edges); the texture mapping is affine, so the cuts change nothing in the picture. The same
+lines make `<owner> board grid`, a mesh of loose edges only (Blender's wire display leaves out the edges
+between flat faces, loose edges it always draws): Look Through shows it over the photo instead of the
+opaque board, and each of its lines must sit on the photographed one. It never renders.
 """
 from __future__ import annotations
 
@@ -22,6 +23,7 @@ from . import ownership
 from .board_texture import board_picture
 
 ROLE = "board"
+GRID_ROLE = "board grid"
 
 
 def board_spec_of(board: Board) -> BoardSpec | None:
@@ -126,4 +128,29 @@ def build_board(collection, owner: str, board: Board, pixels_per_square: int = 9
     obj = ownership.ensure_object(collection, owner, ROLE, f"{owner} board", mesh)
     obj.matrix_world = ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))
     obj["zhang_calib_board"] = spec.describe() if spec else "points only"
+    return obj
+
+
+def build_board_grid(collection, owner: str, board: Board) -> bpy.types.Object:
+    """`<owner> board grid`: the board's grid lines as loose edges, hidden until Look Through shows it."""
+    spec = board_spec_of(board)
+    _, (x0, y0, x1, y1) = board_picture(spec, board.object_points, 1)
+    xs = grid_lines(board.object_points[:, 0], x0, x1)
+    ys = grid_lines(board.object_points[:, 1], y0, y1)
+    X, Y = np.meshgrid(xs, ys)
+    corners = board_to_world(np.column_stack([X.ravel(), Y.ravel()]))
+    index = np.arange(len(xs) * len(ys)).reshape(len(ys), len(xs))
+    edges = [(int(index[j, i]), int(index[j, i + 1])) for j in range(len(ys)) for i in range(len(xs) - 1)]
+    edges += [(int(index[j, i]), int(index[j + 1, i])) for j in range(len(ys) - 1) for i in range(len(xs))]
+    mesh = ownership.find(bpy.data.meshes, owner, GRID_ROLE)
+    if mesh is None:
+        mesh = bpy.data.meshes.new(f"{owner} board grid")
+        ownership.tag(mesh, owner, GRID_ROLE)
+    mesh.clear_geometry()
+    mesh.from_pydata([tuple(map(float, c)) for c in corners], edges, [])
+    mesh.update()
+    obj = ownership.ensure_object(collection, owner, GRID_ROLE, f"{owner} board grid", mesh)
+    obj.matrix_world = ((1, 0, 0, 0), (0, 1, 0, 0), (0, 0, 1, 0), (0, 0, 0, 1))
+    obj.hide_render = True
+    obj.display_type = "WIRE"
     return obj

@@ -26,8 +26,9 @@ from .. import result_store
 from . import ownership
 from .animated_camera import ROLE as ANIMATED_ROLE
 from .animated_camera import build_animated_camera
+from .board_plane import GRID_ROLE
 from .board_plane import ROLE as BOARD_ROLE
-from .board_plane import build_board
+from .board_plane import build_board, build_board_grid
 from .cameras import apply_render_settings, build_view_camera, camera_settings
 from .clip_lens import CLIP_MODELS, choose_clip_lens
 from .colour import make_plate_safe, plate_warning
@@ -58,6 +59,7 @@ class BuildReport:
     cameras: list = field(default_factory=list)
     animated: object = None
     board: object = None
+    grid: object = None
     clip: object = None
     clip_choice: object = None
     compositor: Compositor | None = None
@@ -219,7 +221,7 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
         warnings.append(plate_warning(scene))
 
     has_board = len(cal_blender.board.object_points) > 0
-    keep = {BOARD_ROLE, ANIMATED_ROLE, OVERSCAN_ROLE} if has_board else {ANIMATED_ROLE, OVERSCAN_ROLE}
+    keep = {BOARD_ROLE, GRID_ROLE, ANIMATED_ROLE, OVERSCAN_ROLE} if has_board else {ANIMATED_ROLE, OVERSCAN_ROLE}
     plate_dir = default_plate_dir() if plate_dir is None else plate_dir
     plates = _plates(cal_blender, photos, plate_dir, warnings)
     for view in cal_blender.views:
@@ -235,6 +237,7 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
     report.animated = build_animated_camera(collection, name, cal_blender, report.frames, settings, report.clip)
     if has_board:
         report.board = build_board(collection, name, cal_blender.board)
+        report.grid = build_board_grid(collection, name, cal_blender.board)
     else:  # e.g. imported from an OpenCV file: the intrinsics without the board they came from
         warnings.append("the calibration has no board points, so no board plane was built")
     frames = sorted(report.frames.values())
@@ -246,6 +249,11 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
         overscan_render_image(name, report.overscan_scene) if oc else None, scene.frame_end)
     _scale_frustums(report, cal_blender)
     _hidden_by(report, scene)
+    if report.grid is not None:
+        try:
+            report.grid.hide_set(True)  # Look Through shows it
+        except RuntimeError:  # not in the active view layer (a build into a scene not being viewed)
+            report.grid.hide_viewport = True
     scene.camera = report.cameras[0] if report.cameras else report.animated
     if store:
         result_store.store_result(name, cal, photos)

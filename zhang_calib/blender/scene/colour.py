@@ -44,9 +44,8 @@ def plate_warning(scene) -> str | None:
     reasons = plate_altering(scene)
     if not reasons:
         return None
-    return (f"the scene's colour management ({', '.join(reasons)}) alters the plate: the photos and the "
-            "compositor's output do not come out as they went in; for plate work use the Standard view "
-            "transform and no dither (the panel's Standard View button sets them)")
+    return (f"the scene's colour management ({', '.join(reasons)}) alters plates: they do not come out as "
+            "they went in; the Standard View button sets what plate work needs")
 
 
 def make_plate_safe(scene) -> None:

@@ -23,7 +23,7 @@ import bpy
 
 from ...core.errors import InputError
 from ...core.stmap import StMap, bilinear_taps
-from .node_tree import connect_result, ensure_group, ensure_node, node_name, scene_compositor
+from .node_tree import connect_result, deselect, ensure_group, ensure_node, node_name, scene_compositor
 from .stmap_images import image_from_array
 
 GROUP_NAME = "{owner}: exact {direction} (ST map)"
@@ -48,6 +48,7 @@ def _fill(group, owner: str, stmap: StMap) -> None:
     source = group_input.outputs[0]
     output = group.nodes.new("NodeGroupOutput")
     output.location = (1100, 0)
+    group_input.select = output.select = False  # new nodes arrive selected
     probe = ensure_node(group, "map", "CompositorNodeMapUV", f"ST map ({stmap.direction})", (200, 0))
     if has_bilinear_mapuv(probe):
         uv = ensure_node(group, "uv", "CompositorNodeImage", "ST map", (0, -200))
