@@ -172,9 +172,10 @@ def test_ui_session_every_step_does_what_the_artist_asked(ui_session):
     clip = _step(report, "movie clip editor")
     assert clip["clip"].endswith(" photos") and clip["model"] in ("POLYNOMIAL", "BROWN")
     # One Ctrl-Z per step: Look Through, the click on the photo's row (Blender's own undo step for a
-    # property), then the whole build, the user's cube kept.
+    # property), then the whole build, the user's cube kept; then Calibrate.
     undone = _step(report, "ctrl-z")
-    assert undone["presses"] == 3 and undone["objects"] == 0 and undone["cube"], undone
+    assert undone["presses_to_unbuild"] == 3 and undone["objects"] == 0 and undone["cube"], undone
+    assert undone["presses"] == 4 and undone["result_gone"], undone
     assert report["after_first_undo"]["looking_through"] == ""
     assert _step(report, "do all")["objects"] == built["objects"]
 

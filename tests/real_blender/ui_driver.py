@@ -619,18 +619,21 @@ def s_clip_shot():
 
 
 def s_undo():
-    """Ctrl-Z, one press per tick, until the build is gone: Look Through, the click on left05's row (a
-    property change, so an undo step of Blender's own), then Build Scene."""
+    """Ctrl-Z, one press per tick, until the build and the calibration are gone: Look Through, the
+    click on left05's row (a property change, so an undo step of Blender's own), Build Scene, then
+    Calibrate (so that Do All grows the Results panel again, as on a first run)."""
     if area_of(main_window(), "VIEW_3D") is None:
         raise RuntimeError("Shift-F5 did not bring the 3D Viewport back")
     if collection() is None or len(collection().objects) == 0:
-        return 0.5
+        state.setdefault("undos to unbuild", state.get("undos", 0))
+        if f"{settings().name}.calibration.json" not in bpy.data.texts:
+            return 0.5
     last = state.get("undo at")
     if last is not None and time.time() - last < 1.5:
         return None
     state["undos"] = state.get("undos", 0) + 1
-    if state["undos"] > 5:
-        raise RuntimeError("five Ctrl-Z did not undo Build Scene")
+    if state["undos"] > 6:
+        raise RuntimeError("six Ctrl-Z did not undo Build Scene and Calibrate")
     if state["undos"] == 2:
         report["after_first_undo"] = {"looking_through": settings().looking_through,
                                       "scene_camera": getattr(bpy.context.scene.camera, "name", None)}
@@ -644,7 +647,9 @@ def s_undo():
 def s_undone():
     redraw()
     grab("10-undone")
-    step_done("ctrl-z", presses=state["undos"], collection=collection().name if collection() else None,
+    step_done("ctrl-z", presses=state["undos"], presses_to_unbuild=state["undos to unbuild"],
+              result_gone=f"{settings().name}.calibration.json" not in bpy.data.texts,
+              collection=collection().name if collection() else None,
               objects=len(collection().objects) if collection() else 0, cube="Cube" in bpy.data.objects)
     return 0.2
 

@@ -28,8 +28,8 @@ class ZHANGCALIB_PG_deliver(bpy.types.PropertyGroup):
     export_format: EnumProperty(name="Format", items=EXPORT_ITEMS, default="opencv-yaml")
     clip: PointerProperty(name="Clip", type=bpy.types.MovieClip,
                           description="The movie clip whose tracking camera gets the calibration")
-    use_crop: BoolProperty(name="Video crops the sensor", default=False,
-                           description="The clip shows only part of the calibrated frame (many video modes)")
+    use_crop: BoolProperty(name="Video crop", default=False,
+                           description="The video crops the calibrated sensor: the clip shows only part of the calibrated frame (many video modes)")
     crop_x: FloatProperty(name="X", default=0.0, min=0.0, description="Crop left edge, calibration pixels")
     crop_y: FloatProperty(name="Y", default=0.0, min=0.0, description="Crop top edge, calibration pixels")
     crop_width: FloatProperty(name="Width", default=0.0, min=0.0, description="Crop width, calibration pixels")
