@@ -95,8 +95,8 @@ def test_pure_translation_is_degenerate():
 
 
 def test_unknown_model_and_bad_fixed_names(obs):
-    with pytest.raises(InputError, match="unknown distortion model 'fisheye'"):
-        calibrate(obs, CalibrationOptions(model="fisheye"))
+    with pytest.raises(InputError, match="unknown distortion model 'omnidirectional'"):
+        calibrate(obs, CalibrationOptions(model="omnidirectional"))
     with pytest.raises(InputError, match="cannot fix k3: model 'radial2'"):
         calibrate(obs, CalibrationOptions(model="radial2", fixed={"k3": 0.0}))
     with pytest.raises(InputError, match="both free"):

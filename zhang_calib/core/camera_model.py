@@ -7,6 +7,12 @@ The parameters are split in two:
 Points are stored padded, `per_view` slots for every view, so that per-view sums are batched matrix
 products (one BLAS call per view) rather than scatter-adds; a padding slot repeats a real point of its
 view and carries weight 0. Every operation is a numpy expression over all slots: linear in the views.
+
+The model (core/distortion.py: MODELS, FAMILIES) says how g's coefficients map a camera-frame point to
+the distorted normalised point (x_d, y_d): the polynomial and division models through X/Z, Y/Z, the
+fisheye through the ray's angle (so a point at or behind 90 degrees still has an image). `lens` is the
+one place that dispatches on it; every function here takes the model's name, default "brown" (the
+formula every polynomial model shares).
 """
 from __future__ import annotations
 
@@ -14,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .distortion import FULL_ORDER, distort_parts, distort_parts_derivatives
+from . import fisheye
+from .distortion import FISHEYE, FISHEYE_SLOTS, FULL_ORDER, distort_xy, distort_xy_derivatives, family, fisheye_k
 from .rotation import cross_matrices, rodrigues_batch
 
 GLOBAL_NAMES = ("fx", "fy", "skew", "cx", "cy") + FULL_ORDER
@@ -105,16 +112,51 @@ def camera_points(poses: np.ndarray, pts: StackedPoints) -> np.ndarray:
     return np.stack([c.reshape(-1) for c in cam], axis=-1)
 
 
-def project_points(g: np.ndarray, poses: np.ndarray, pts: StackedPoints) -> np.ndarray:
-    """(S, 2) projected pixels of every slot."""
-    (Xc, Yc, Zc), _, _, _, _ = _camera_frame(poses, pts)
+def lens(model: str, Xc: np.ndarray, Yc: np.ndarray, Zc: np.ndarray, full: np.ndarray):
+    """(x_d, y_d): camera-frame points (arrays of any equal shape) to distorted normalised points."""
+    if family(model) == FISHEYE:
+        return fisheye.distort_rays(Xc, Yc, Zc, fisheye_k(full))
     iz = 1.0 / Zc
-    xd, yd = distort_parts(Xc * iz, Yc * iz, g[5:])
+    return distort_xy(model, Xc * iz, Yc * iz, full)
+
+
+def lens_derivatives(model: str, Xc: np.ndarray, Yc: np.ndarray, Zc: np.ndarray, full: np.ndarray,
+                     coefficients=range(6)):
+    """`lens` with its derivatives.
+
+    Args:
+        model: the model name; Xc, Yc, Zc: camera-frame points; full: (6,) FULL_ORDER coefficients.
+        coefficients: FULL_ORDER indices whose derivatives are wanted.
+    Returns:
+        (x_d, y_d); d_point ((dxd/dXc, dxd/dYc, dxd/dZc), (dyd/dXc, dyd/dYc, dyd/dZc)); and for each
+        FULL_ORDER slot the pair (dxd/dc, dyd/dc), or None where not wanted or not used by the model.
+    """
+    if family(model) == FISHEYE:
+        (xd, yd), d_point, d_k = fisheye.distort_rays_derivatives(Xc, Yc, Zc, fisheye_k(full))
+        wanted = set(coefficients)
+        d_coef: list = [None] * 6
+        for slot, pair in zip(FISHEYE_SLOTS, d_k):
+            if slot in wanted:
+                d_coef[slot] = pair
+        return (xd, yd), d_point, tuple(d_coef)
+    iz = 1.0 / Zc
+    x, y = Xc * iz, Yc * iz
+    (xd, yd), ((d00, d01), (d10, d11)), d_coef = distort_xy_derivatives(model, x, y, full, coefficients)
+    # Chain rule through (x, y) = (X/Z, Y/Z): d(x, y)/d(X, Y, Z) = [[1/z, 0, -x/z], [0, 1/z, -y/z]].
+    d_point = tuple((a * iz, b * iz, -(a * x + b * y) * iz) for a, b in ((d00, d01), (d10, d11)))
+    return (xd, yd), d_point, d_coef
+
+
+def project_points(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, model: str = "brown") -> np.ndarray:
+    """(S, 2) projected pixels of every slot, through `model` (module docstring)."""
+    (Xc, Yc, Zc), _, _, _, _ = _camera_frame(poses, pts)
+    xd, yd = lens(model, Xc, Yc, Zc, g[5:])
     fx, fy, skew, cx, cy = g[:5]
     return np.stack([(fx * xd + skew * yd + cx).reshape(-1), (fy * yd + cy).reshape(-1)], axis=-1)
 
 
-def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, rows=None):
+def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, rows=None,
+                            model: str = "brown"):
     """Projected minus observed, and its derivatives, parameter-major for batched products.
 
     Args:
@@ -122,6 +164,7 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
         poses: (n, 6) rows (rvec, tvec).
         pts: the stacked observations, m = pts.per_view slots a view.
         rows: indices (GLOBAL_NAMES) of the global parameters to differentiate; None for all.
+        model: the lens model (module docstring).
     Returns:
         r: (n, 2, m) residuals (u row, then v row), pixels;
         J_global: (n, len(rows), 2, m) d r / d g[rows];
@@ -129,13 +172,8 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
     """
     (Xc, Yc, Zc), X, Y, R, M = _camera_frame(poses, pts)
     n, m = X.shape
-    iz = 1.0 / Zc
-    x = Xc * iz
-    y = Yc * iz
     rows = range(N_GLOBAL) if rows is None else rows
-    (xd, yd), ((d00, d01), (d10, d11)), d_coef = distort_parts_derivatives(
-        x, y, g[5:], [row - 5 for row in rows if row >= 5]
-    )
+    (xd, yd), d_cam, d_coef = lens_derivatives(model, Xc, Yc, Zc, g[5:], [row - 5 for row in rows if row >= 5])
     fx, fy, skew, cx, cy = g[:5]
     observed = pts.image.reshape(n, m, 2)
     r = np.empty((n, 2, m))
@@ -154,15 +192,13 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
             J_global[:, out, 0] = 1.0
         elif row == 4:  # cy
             J_global[:, out, 1] = 1.0
-        else:
+        elif d_coef[row - 5] is not None:  # a slot the model does not use has no effect: 0
             dxc, dyc = d_coef[row - 5]
             J_global[:, out, 0] = fx * dxc + skew * dyc
             J_global[:, out, 1] = fy * dyc
 
-    # Chain rule: r <- A (xd, yd) <- D (x, y) <- P Xc <- [dXc/drvec | I], A = [[fx, skew], [0, fy]],
-    # P = [[1/z, 0, -x/z], [0, 1/z, -y/z]].
-    AD = ((fx * d00 + skew * d10, fx * d01 + skew * d11), (fy * d10, fy * d11))
-    ADP = [(a0 * iz, a1 * iz, -(a0 * x + a1 * y) * iz) for a0, a1 in AD]
+    # Chain rule: r <- A (xd, yd) <- d_cam Xc <- [dXc/drvec | I], A = [[fx, skew], [0, fy]].
+    ADP = [tuple(fx * a + skew * b for a, b in zip(d_cam[0], d_cam[1])), tuple(fy * b for b in d_cam[1])]
     # dXc/drvec = -R [X]x M = X (-R [e_x]x M) + Y (-R [e_y]x M)
     Ax = -(R @ _EX @ M)
     Ay = -(R @ _EY @ M)
@@ -177,21 +213,21 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
     return r, J_global, J_pose
 
 
-def project_camera_points(g: np.ndarray, points: np.ndarray):
+def project_camera_points(g: np.ndarray, points: np.ndarray, model: str = "brown"):
     """Pixels of points in the camera frame, with the derivatives the uncertainty needs.
 
     Args:
         g: (11,) global parameters (GLOBAL_NAMES): K and the distortion coefficients.
-        points: (N, 3) points (or ray directions) in the camera frame, z > 0.
+        points: (N, 3) points (or ray directions) in the camera frame: z > 0 for the polynomial and
+            division models; any direction but straight backwards for the fisheye.
+        model: the lens model (module docstring).
     Returns:
         uv: (N, 2) pixels;
-        d_g: (N, 2, 11) d uv / d g;
+        d_g: (N, 2, 11) d uv / d g (zero in the coefficient slots the model does not use);
         d_point: (N, 2, 3) d uv / d point.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
-    iz = 1.0 / points[:, 2]
-    x, y = points[:, 0] * iz, points[:, 1] * iz
-    (xd, yd), ((d00, d01), (d10, d11)), d_coef = distort_parts_derivatives(x, y, g[5:])
+    (xd, yd), d_cam, d_coef = lens_derivatives(model, points[:, 0], points[:, 1], points[:, 2], g[5:])
     fx, fy, skew, cx, cy = g[:5]
     n = len(points)
     uv = np.stack([fx * xd + skew * yd + cx, fy * yd + cy], axis=-1)
@@ -201,14 +237,13 @@ def project_camera_points(g: np.ndarray, points: np.ndarray):
     d_g[:, 0, 2] = yd
     d_g[:, 0, 3] = 1.0
     d_g[:, 1, 4] = 1.0
-    for k, (dxc, dyc) in enumerate(d_coef):
-        d_g[:, 0, 5 + k] = fx * dxc + skew * dyc
-        d_g[:, 1, 5 + k] = fy * dyc
-    # uv <- A (xd, yd) <- D (x, y) <- P point, with P = [[1/z, 0, -x/z], [0, 1/z, -y/z]].
-    AD = np.array([[fx * d00 + skew * d10, fx * d01 + skew * d11], [fy * d10, fy * d11]])  # (2, 2, N)
-    P = np.zeros((n, 2, 3))
-    P[:, 0, 0] = P[:, 1, 1] = iz
-    P[:, 0, 2] = -x * iz
-    P[:, 1, 2] = -y * iz
-    d_point = np.einsum("ijn,njk->nik", AD, P)
+    for k, pair in enumerate(d_coef):
+        if pair is not None:
+            dxc, dyc = pair
+            d_g[:, 0, 5 + k] = fx * dxc + skew * dyc
+            d_g[:, 1, 5 + k] = fy * dyc
+    # uv <- A (xd, yd) <- d_cam point, A = [[fx, skew], [0, fy]].
+    D = np.array([[np.broadcast_to(c, (n,)) for c in row] for row in d_cam])  # (2, 3, N)
+    A = np.array([[fx, skew], [0.0, fy]])
+    d_point = np.einsum("ij,jkn->nik", A, D)
     return uv, d_g, d_point

@@ -11,11 +11,18 @@ direction and formula. Every model is the same formula with some coefficients pi
 
 k4 is an r^8 term (Blender's BROWN), not OpenCV's rational k4. Internally coefficients are a full
 vector in FULL_ORDER; a model names the subset it estimates, in its own (OpenCV) order.
+
+Two more families of models share that vector (FAMILIES), each with its own formula:
+- `fisheye`: Kannala-Brandt (OpenCV's cv::fisheye) on the ray's angle from the axis, k1..k4 in the slots
+  of those names (core/fisheye.py). It holds rays beyond 90 degrees, which no X/Z model can.
+- `division1`, `division2`: Blender's DIVISION, x_d = x / (1 + k1 r^2 + k2 r^4) (core/division.py).
+Every function here that distorts takes the model's name, so that the vector is read by its formula.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from . import division, fisheye
 from .errors import InputError
 
 #: The order of the internal full coefficient vector.
@@ -28,7 +35,27 @@ MODELS: dict[str, tuple[str, ...]] = {
     "radial3": ("k1", "k2", "k3"),
     "brown": ("k1", "k2", "p1", "p2", "k3"),
     "brown4": ("k1", "k2", "p1", "p2", "k3", "k4"),
+    "fisheye": fisheye.COEFFICIENTS,
+    "division1": ("k1",),
+    "division2": ("k1", "k2"),
 }
+
+#: The formula each model's coefficients go through (module docstring).
+POLYNOMIAL = "polynomial"
+FISHEYE = "fisheye"
+DIVISION = "division"
+FAMILIES: dict[str, str] = {
+    "none": POLYNOMIAL,
+    "radial2": POLYNOMIAL,
+    "radial3": POLYNOMIAL,
+    "brown": POLYNOMIAL,
+    "brown4": POLYNOMIAL,
+    "fisheye": FISHEYE,
+    "division1": DIVISION,
+    "division2": DIVISION,
+}
+#: Where the fisheye's k1..k4 sit in the FULL_ORDER vector.
+FISHEYE_SLOTS = (0, 1, 4, 5)
 
 
 def model_names(model: str) -> tuple[str, ...]:
@@ -39,6 +66,17 @@ def model_names(model: str) -> tuple[str, ...]:
         raise InputError(
             f"unknown distortion model {model!r}; choose one of {', '.join(MODELS)}"
         ) from None
+
+
+def family(model: str) -> str:
+    """POLYNOMIAL, FISHEYE or DIVISION: the formula of `model`, or an InputError for an unknown model."""
+    model_names(model)
+    return FAMILIES[model]
+
+
+def fisheye_k(full: np.ndarray) -> np.ndarray:
+    """(4,) fisheye coefficients (k1, k2, k3, k4) from a (6,) FULL_ORDER vector."""
+    return np.asarray(full, dtype=float)[list(FISHEYE_SLOTS)]
 
 
 def full_vector(model: str, coefficients: dict[str, float] | None) -> np.ndarray:
@@ -59,17 +97,53 @@ def as_dict(model: str, full: np.ndarray) -> dict[str, float]:
     return {n: float(full[FULL_ORDER.index(n)]) for n in model_names(model)}
 
 
-def distort(xy: np.ndarray, full: np.ndarray) -> np.ndarray:
+def distort(xy: np.ndarray, full: np.ndarray, model: str = "brown") -> np.ndarray:
     """Distort ideal normalised points.
 
     Args:
-        xy: (..., 2) ideal normalised coordinates (X/Z, Y/Z).
+        xy: (..., 2) ideal normalised coordinates (X/Z, Y/Z): rays in front of the camera.
         full: (6,) coefficients in FULL_ORDER.
+        model: the model whose formula reads `full` (FAMILIES); every polynomial model is one formula.
     Returns:
         (..., 2) distorted normalised coordinates.
     """
-    xd, yd = distort_parts(xy[..., 0], xy[..., 1], full)
+    xy = np.asarray(xy, dtype=float)
+    xd, yd = distort_xy(model, xy[..., 0], xy[..., 1], full)
     return np.stack([xd, yd], axis=-1)
+
+
+def distort_xy(model: str, x: np.ndarray, y: np.ndarray, full: np.ndarray):
+    """(x_d, y_d) of ideal normalised x, y arrays of any (equal) shape, through `model`'s formula."""
+    kind = family(model)
+    if kind == FISHEYE:
+        return fisheye.distort_rays(x, y, np.ones_like(x), fisheye_k(full))
+    if kind == DIVISION:
+        return division.distort_parts(x, y, full[0], full[1])
+    return distort_parts(x, y, full)
+
+
+def distort_xy_derivatives(model: str, x: np.ndarray, y: np.ndarray, full: np.ndarray, coefficients=range(6)):
+    """`distort_parts_derivatives` for any model (same arguments and returns, `model` first).
+
+    The returned coefficient pairs are None for the FULL_ORDER slots a model does not use.
+    """
+    kind = family(model)
+    if kind == POLYNOMIAL:
+        return distort_parts_derivatives(x, y, full, coefficients)
+    d_coef: list = [None] * 6
+    wanted = set(coefficients)
+    if kind == FISHEYE:
+        (xd, yd), ((a, b, _), (c, d, _)), d_k = fisheye.distort_rays_derivatives(x, y, np.ones_like(x),
+                                                                                  fisheye_k(full))
+        for slot, pair in zip(FISHEYE_SLOTS, d_k):
+            if slot in wanted:
+                d_coef[slot] = pair
+        return (xd, yd), ((a, b), (c, d)), tuple(d_coef)
+    (xd, yd), d_xy, (d_k1, d_k2) = division.distort_parts_derivatives(x, y, full[0], full[1])
+    for slot, pair in ((0, d_k1), (1, d_k2)):
+        if slot in wanted:
+            d_coef[slot] = pair
+    return (xd, yd), d_xy, tuple(d_coef)
 
 
 def distort_parts(x: np.ndarray, y: np.ndarray, full: np.ndarray):
@@ -142,18 +216,22 @@ def distort_parts_derivatives(x: np.ndarray, y: np.ndarray, full: np.ndarray, co
     return (xd, yd), ((d00, cross), (cross, d11)), tuple(d_coef)
 
 
-def distort_jacobians(xy: np.ndarray, full: np.ndarray):
+def distort_jacobians(xy: np.ndarray, full: np.ndarray, model: str = "brown"):
     """Distortion and its derivatives.
 
     Args:
         xy: (N, 2) ideal normalised points.
         full: (6,) FULL_ORDER coefficients.
+        model: as in `distort`.
     Returns:
         xd: (N, 2) distorted points;
         d_xy: (N, 2, 2) derivative of xd with respect to (x, y);
-        d_coef: (N, 2, 6) derivative of xd with respect to the FULL_ORDER coefficients.
+        d_coef: (N, 2, 6) derivative of xd with respect to the FULL_ORDER coefficients (0 for the slots
+            the model does not use).
     """
-    (xd, yd), d_xy, d_coef = distort_parts_derivatives(xy[:, 0], xy[:, 1], full)
+    (xd, yd), d_xy, d_coef = distort_xy_derivatives(model, xy[:, 0], xy[:, 1], full)
     jac_xy = np.stack([np.stack(row, axis=-1) for row in d_xy], axis=-2)
-    jac_coef = np.stack([np.stack(pair, axis=-1) for pair in d_coef], axis=-1)
+    zero = np.zeros_like(xd)
+    jac_coef = np.stack([np.stack(pair if pair is not None else (zero, zero), axis=-1) for pair in d_coef],
+                        axis=-1)
     return np.stack([xd, yd], axis=-1), jac_xy, jac_coef

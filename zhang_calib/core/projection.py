@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .distortion import distort
+from .camera_model import lens
 from .rotation import rodrigues_to_matrix
 
 
@@ -12,7 +12,8 @@ def board_to_3d(object_points: np.ndarray) -> np.ndarray:
     return np.column_stack([object_points, np.zeros(len(object_points))])
 
 
-def project(K: np.ndarray, full: np.ndarray, rvec: np.ndarray, tvec: np.ndarray, X: np.ndarray):
+def project(K: np.ndarray, full: np.ndarray, rvec: np.ndarray, tvec: np.ndarray, X: np.ndarray,
+            model: str = "brown"):
     """Project points to pixels.
 
     Args:
@@ -20,14 +21,15 @@ def project(K: np.ndarray, full: np.ndarray, rvec: np.ndarray, tvec: np.ndarray,
         full: (6,) distortion coefficients in distortion.FULL_ORDER.
         rvec, tvec: (3,) each, T_cam_board.
         X: (N, 3) points in board coordinates (metres), or (N, 2) on the Z = 0 plane.
+        model: the lens model `full` belongs to (core/distortion.py); "brown" for every polynomial one.
     Returns:
         (N, 2) pixels, OpenCV's integer-centre convention.
     """
     if X.shape[1] == 2:
         X = board_to_3d(X)
     Xc = X @ rodrigues_to_matrix(rvec).T + tvec
-    xy = Xc[:, :2] / Xc[:, 2:3]
-    return pixels_from_normalised(K, distort(xy, full))
+    xd, yd = lens(model, Xc[:, 0], Xc[:, 1], Xc[:, 2], np.asarray(full, dtype=float))
+    return pixels_from_normalised(K, np.stack([xd, yd], axis=-1))
 
 
 def pixels_from_normalised(K: np.ndarray, xy: np.ndarray) -> np.ndarray:

@@ -34,11 +34,14 @@ class Parametrisation:
         columns: (11, p) map from the p free parameters c to g. A unit column frees one name; a column
             with ones at fx and fy ties them (fixed aspect, fx = fy).
         names: (p,) a label per free parameter, e.g. "fx" or "fx=fy".
+        model: the lens model g's coefficients belong to (core/distortion.py), which says how they
+            project (core/camera_model.py); "brown" stands for every polynomial model.
     """
 
     g_fixed: np.ndarray
     columns: np.ndarray
     names: list[str]
+    model: str = "brown"
 
     @property
     def touched_rows(self) -> np.ndarray:
@@ -85,7 +88,7 @@ class RefineResult:
 def _normal_equations(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w):
     """The blocks of J^T J and J^T r; per-view sums are batched matrix products, one per view."""
     rows = param.touched_rows
-    r, Jg, Jp = residuals_and_jacobians(g, poses, pts, rows)
+    r, Jg, Jp = residuals_and_jacobians(g, poses, pts, rows, model=param.model)
     n, m = pts.n_views, pts.per_view
     rr = r.reshape(n, 2 * m, 1)
     G = Jg.reshape(n, len(rows), 2 * m)  # (n, p, 2m)
@@ -106,8 +109,8 @@ def _normal_equations(g, poses, pts: StackedPoints, param: Parametrisation, sqrt
     return U, e_c, W, V, e_v
 
 
-def _cost(g, poses, pts, sqrt_w) -> float:
-    r = (project_points(g, poses, pts) - pts.image) * sqrt_w[:, None]
+def _cost(g, poses, pts, sqrt_w, model) -> float:
+    r = (project_points(g, poses, pts, model) - pts.image) * sqrt_w[:, None]
     cost = float(np.einsum("ni,ni->", r, r))
     return cost if np.isfinite(cost) else np.inf
 
@@ -147,7 +150,7 @@ def levenberg_marquardt(
     c = param.free_values(g0)
     g = param.globals(c)
     poses = poses0.copy()
-    cost = _cost(g, poses, pts, sqrt_w)
+    cost = _cost(g, poses, pts, sqrt_w, param.model)
     if not np.isfinite(cost):
         raise ConvergenceError(
             "the starting estimate puts the board behind the camera or at infinity; check the "
@@ -181,7 +184,7 @@ def levenberg_marquardt(
             c_new = c + dc
             g_new = param.globals(c_new)
             poses_new = poses + dv
-            cost_new = _cost(g_new, poses_new, pts, sqrt_w)
+            cost_new = _cost(g_new, poses_new, pts, sqrt_w, param.model)
             if cost_new < cost:
                 last_decrease = (cost - cost_new) / max(cost, 1e-300)
                 c, g, poses, cost = c_new, g_new, poses_new, cost_new
@@ -216,7 +219,7 @@ def levenberg_marquardt(
     return RefineResult(
         g=g,
         poses=poses,
-        residuals=project_points(g, poses, pts) - pts.image,
+        residuals=project_points(g, poses, pts, param.model) - pts.image,
         iterations=iterations,
         termination=termination,
         schur=schur_complement(U, W, V),
@@ -230,8 +233,9 @@ def make_parametrisation(
     g0: np.ndarray,
     free_names: list[str],
     tie_aspect: bool,
+    model: str = "brown",
 ) -> Parametrisation:
-    """Build the map for the free names (GLOBAL_NAMES); with tie_aspect, fx and fy move as one."""
+    """Build the map for the free names (GLOBAL_NAMES) of `model`; with tie_aspect, fx and fy move as one."""
     columns = []
     names = []
     for name in free_names:
@@ -247,4 +251,4 @@ def make_parametrisation(
     columns = np.array(columns).T if columns else np.zeros((N_GLOBAL, 0))
     touched = columns.any(axis=1) if columns.size else np.zeros(N_GLOBAL, dtype=bool)
     g_fixed = np.where(touched, 0.0, g0)
-    return Parametrisation(g_fixed=g_fixed, columns=columns, names=names)
+    return Parametrisation(g_fixed=g_fixed, columns=columns, names=names, model=model)
