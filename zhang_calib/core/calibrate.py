@@ -6,7 +6,8 @@
 
 Each stage is a function of its own below; the paper's steps live in their own modules:
 homography.py (step 1), closed_form.py (step 2), distortion_estimate.py (step 3), refine.py (step 4),
-uncertainty.py (standard deviations and the conditioning check).
+uncertainty.py (standard deviations and the conditioning check). The fisheye model has no pinhole
+closed form: its seed is an equidistant lens fitted to the views' rays instead (fisheye_init.py).
 """
 from __future__ import annotations
 
@@ -15,9 +16,9 @@ from typing import Callable
 
 import numpy as np
 
-from . import closed_form, homography, uncertainty
+from . import closed_form, fisheye_init, homography, uncertainty
 from .camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
-from .distortion import FULL_ORDER, MODELS, as_dict, full_vector, model_names
+from .distortion import FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector, model_names
 from .distortion_estimate import estimate_linear
 from .errors import NotEnoughDataError
 from .options import INTRINSIC_NAMES, ROBUST_LOSSES, CalibrationOptions, parse_fixed
@@ -147,32 +148,59 @@ def _closed_form_intrinsics(problem: Problem, homographies) -> np.ndarray:
     zero_skew = not options.free_skew and (len(homographies) <= 2 or held)
     K, _ = closed_form.intrinsics(homographies, obs.image_size, zero_skew=zero_skew,
                                   principal_point=centre if held else None)
+    return _fixed_intrinsics(problem, K)
+
+
+def _fixed_intrinsics(problem: Problem, K: np.ndarray) -> np.ndarray:
+    """K with the options' constraints applied: zero skew, fx = fy, the held centre, fixed values."""
+    options = problem.options
+    K = K.copy()
     if not options.free_skew:
         K[0, 1] = 0.0
     if options.fix_aspect:
         K[0, 0] = K[1, 1] = np.sqrt(K[0, 0] * K[1, 1])
-    if held:
-        K[:2, 2] = centre
+    if problem.principal_point_held:
+        W, H = problem.obs.image_size
+        K[:2, 2] = [(W - 1) / 2.0, (H - 1) / 2.0]
     for name, value in options.fixed.items():
         if name in INTRINSIC_NAMES:
             K[K_ENTRY[name]] = value
     return K
 
 
-def seed(problem: Problem) -> Seed:
-    """Steps 1-3: homographies, the closed form, and the distortion estimate alternated with the poses.
-
-    Zhang's technical report, section 3.3: estimate the distortion linearly, refine the other parameters
-    with it held (eq. (10)), and alternate `options.alternations` times.
-    """
-    pts, options = problem.pts, problem.options
+def _pinhole_start(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """Steps 1-2: per-view homographies, K from V b = 0, each view's pose (Zhang section 3.1)."""
+    pts = problem.pts
     shape = (pts.n_views, pts.per_view)
     homographies = homography.estimate_batch(
         pts.board.reshape(*shape, 2), pts.image.reshape(*shape, 2), pts.valid.reshape(shape),
         [v.name for v in problem.obs.views],
     )
     K0 = _closed_form_intrinsics(problem, homographies)
-    poses = closed_form.extrinsics(K0, homographies)
+    return K0, closed_form.extrinsics(K0, homographies)
+
+
+def _fisheye_start(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """The equidistant lens that best explains the views' rays, and their poses (fisheye_init.py)."""
+    fixed = problem.options.fixed
+    W, H = problem.obs.image_size
+    centre = np.array([fixed.get("cx", (W - 1) / 2.0), fixed.get("cy", (H - 1) / 2.0)])
+    aspect = fixed["fx"] / fixed["fy"] if {"fx", "fy"} <= set(fixed) else 1.0
+    f = fixed.get("fx", fixed["fy"] * aspect if "fy" in fixed else None)
+    K0, poses, _ = fisheye_init.equidistant_start(problem.pts, (W, H), centre, f, aspect)
+    return _fixed_intrinsics(problem, K0), poses
+
+
+def seed(problem: Problem) -> Seed:
+    """Steps 1-3: homographies, the closed form, and the distortion estimate alternated with the poses.
+
+    Zhang's technical report, section 3.3: estimate the distortion linearly, refine the other parameters
+    with it held (eq. (10)), and alternate `options.alternations` times. The fisheye model starts from
+    an equidistant lens instead of the closed form (`_fisheye_start`); the alternation is the same.
+    """
+    pts, options = problem.pts, problem.options
+    model = options.model
+    K0, poses = _fisheye_start(problem) if family(model) == FISHEYE else _pinhole_start(problem)
     coefficient_names = model_names(options.model)
     free_coefficients = [n for n in coefficient_names if n not in options.fixed]
     full = full_vector(options.model, {n: options.fixed[n] for n in coefficient_names if n in options.fixed})
@@ -182,18 +210,18 @@ def seed(problem: Problem) -> Seed:
         non_distortion = [n for n in problem.free_names if n not in FULL_ORDER]
         for _ in range(options.alternations):
             K, full = split_global(g)
-            full = estimate_linear(K, poses, pts, free_coefficients, full)
+            full = estimate_linear(K, poses, pts, free_coefficients, full, model)
             if closed is None:
                 closed = {"K": K0.copy(), "distortion": as_dict(options.model, full)}
             g = global_vector(K, full)
             # The distortion just estimated is held: only the intrinsics and poses move.
-            held = make_parametrisation(g, non_distortion, options.fix_aspect)
+            held = make_parametrisation(g, non_distortion, options.fix_aspect, model)
             # Only a better start for the full refinement: a loose tolerance is enough.
             step = levenberg_marquardt(g, poses, pts, held, max_iterations=3, relative_tolerance=1e-6,
                                        raise_on_limit=False)
             g, poses = step.g, step.poses
         K, full = split_global(g)
-        g = global_vector(K, estimate_linear(K, poses, pts, free_coefficients, full))
+        g = global_vector(K, estimate_linear(K, poses, pts, free_coefficients, full, model))
     if closed is None:
         closed = {"K": K0.copy(), "distortion": as_dict(options.model, full)}
     return Seed(g, poses, closed)
@@ -201,7 +229,8 @@ def seed(problem: Problem) -> Seed:
 
 def refine(problem: Problem, start: Seed) -> Fit:
     """Step 4: the maximum-likelihood refinement of every free parameter and pose (eq. (14))."""
-    param = make_parametrisation(start.g, problem.free_names, tie_aspect=problem.options.fix_aspect)
+    param = make_parametrisation(start.g, problem.free_names, tie_aspect=problem.options.fix_aspect,
+                                 model=problem.options.model)
     n_params = len(param.names) + 6 * problem.n_views
     n_points = int(problem.pts.valid.sum())
     if 2 * n_points <= n_params:

@@ -63,8 +63,11 @@ def random_scene(
     image_size: tuple[int, int] = (1280, 960),
     K: np.ndarray | None = None,
     full: np.ndarray | None = None,
+    model: str = "brown",
 ):
     """Many views of a cols x rows board (3 cm pitch) from random poses that keep every corner in frame.
+
+    `full` holds the coefficients of `model` (core/distortion.py), default brown's.
 
     Returns:
         observations, K (3, 3) truth, full (6,) distortion truth (FULL_ORDER).
@@ -90,7 +93,7 @@ def random_scene(
                            rng.uniform(-0.25, 0.25) * distance * H / K[1, 1], distance])
         t = target - R @ np.array([centre[0], centre[1], 0.0])
         rvec = matrix_to_rodrigues(R)
-        uv = project(K, full, rvec, t, board)
+        uv = project(K, full, rvec, t, board, model=model)
         if uv.min() < 5 or uv[:, 0].max() > W - 6 or uv[:, 1].max() > H - 6:
             continue
         uv = uv + rng.normal(0.0, noise_px, uv.shape)
@@ -116,3 +119,82 @@ def zhang_monte_carlo(trials: int, noise_px: float, seed: int):
         reported.append([cal.std[n] for n in names])
     truth = np.array([K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2]])
     return np.array(estimates), np.array(reported), truth
+
+
+def fisheye_focal(fov_deg: float, image_size: tuple[int, int], k=(0.0, 0.0, 0.0, 0.0)) -> float:
+    """fx (pixels per unit of theta_d) of a fisheye that sees `fov_deg` across the frame diagonal."""
+    from .fisheye import theta_d
+
+    half_diagonal = 0.5 * np.hypot(*image_size)
+    return float(half_diagonal / theta_d(np.radians(fov_deg) / 2.0, np.asarray(k, float)))
+
+
+def fisheye_scene(
+    n_views: int,
+    cols: int,
+    rows: int,
+    rng: np.random.Generator,
+    fov_deg: float = 180.0,
+    noise_px: float = 0.3,
+    image_size: tuple[int, int] = (1280, 960),
+    k=(0.02, -0.004, 0.0006, -0.00005),
+    pitch: float = 0.03,
+    edge_share: float = 0.5,
+):
+    """Views of a cols x rows board through a fisheye of `fov_deg` across the frame diagonal.
+
+    The boards face the camera, tilted up to 50 degrees from the ray to their centre, and span 25 to 60
+    degrees of the view. About `edge_share` of them lie far out in the field (past 70% of the half
+    field of view, where the frame's corners are and where fisheye users shoot least), the others
+    anywhere. Every corner is inside the frame, 5 px from its edge.
+
+    Returns:
+        observations, K (3, 3) truth (square pixels, the principal point off centre), k (4,) truth.
+    """
+    W, H = image_size
+    k = np.asarray(k, dtype=float)
+    f = fisheye_focal(fov_deg, image_size, k)
+    K = np.array([[f, 0.0, (W - 1) / 2 + 6.2], [0.0, f * 1.001, (H - 1) / 2 - 3.7], [0.0, 0.0, 1.0]])
+    board = grid(cols, rows, pitch)
+    centre = board.mean(axis=0)
+    size = np.ptp(board, axis=0).max()
+    half_fov = np.radians(fov_deg) / 2
+    views = []
+    while len(views) < n_views:
+        far = rng.uniform() < edge_share
+        theta = rng.uniform(0.7, 0.98) * half_fov if far else rng.uniform(0.0, 0.98) * half_fov
+        phi = rng.uniform(-np.pi, np.pi)
+        direction = np.array([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)])
+        span = np.radians(rng.uniform(25, 60))
+        distance = 0.5 * size / np.tan(span / 2)
+        # The board faces back along the ray, then tilts and spins about its own centre.
+        z_axis = direction  # board +Z points away from the camera
+        x_axis = np.cross([0.0, 1.0, 0.0] if abs(direction[1]) < 0.9 else [1.0, 0.0, 0.0], z_axis)
+        x_axis /= np.linalg.norm(x_axis)
+        R_face = np.column_stack([x_axis, np.cross(z_axis, x_axis), z_axis])
+        tilt_axis = rng.normal(size=2)
+        tilt_axis /= np.linalg.norm(tilt_axis)
+        R_tilt = rodrigues_to_matrix(np.array([tilt_axis[0], tilt_axis[1], 0.0]) * np.radians(rng.uniform(0, 50)))
+        R_spin = rodrigues_to_matrix(np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi)]))
+        R = R_face @ R_tilt @ R_spin
+        t = distance * direction - R @ np.array([centre[0], centre[1], 0.0])
+        rvec = matrix_to_rodrigues(R)
+        uv = project(K, _fisheye_full(k), rvec, t, board, model="fisheye")
+        camera = board @ R[:, :2].T + t
+        angles = np.arctan2(np.hypot(camera[:, 0], camera[:, 1]), camera[:, 2])
+        if angles.max() > half_fov or not np.all(np.isfinite(uv)):
+            continue
+        if uv.min() < 5 or uv[:, 0].max() > W - 6 or uv[:, 1].max() > H - 6:
+            continue
+        uv = uv + rng.normal(0.0, noise_px, uv.shape)
+        views.append(View(f"view{len(views):04d}", uv, np.arange(len(board))))
+    return Observations(image_size, Board(board), views), K, k
+
+
+def _fisheye_full(k: np.ndarray) -> np.ndarray:
+    """The (6,) FULL_ORDER vector holding fisheye coefficients k (4,)."""
+    from .distortion import FISHEYE_SLOTS
+
+    full = np.zeros(6)
+    full[list(FISHEYE_SLOTS)] = k
+    return full
