@@ -100,8 +100,8 @@ def test_refusals(tmp_path):
         (folder / "cameras.txt").write_text("# a camera\n" + line + "\n")
         return folder
 
-    with pytest.raises(InputError, match="OPENCV_FISHEYE model, which our lens"):
-        read_colmap(camera("1 OPENCV_FISHEYE 640 480 500 500 320 240 0.1 0 0 0"))
+    with pytest.raises(InputError, match="FOV model, which our lens"):  # OPENCV_FISHEYE is our fisheye now
+        read_colmap(camera("1 FOV 640 480 500 500 320 240 0.1"))
     with pytest.raises(InputError, match="rational terms k4-k6 are not zero"):
         read_colmap(camera("1 FULL_OPENCV 640 480 500 500 320 240 0 0 0 0 0 0.1 0 0"))
     with pytest.raises(InputError, match="has 8 parameters, not 3"):

@@ -30,7 +30,7 @@ def observed_pixels(cal: Calibration, inliers_only: bool = True) -> np.ndarray:
         if len(ids) == 0:
             continue
         projected = project(K, full, np.asarray(view.rvec, float), np.asarray(view.tvec, float),
-                            cal.board.object_points[ids])
+                            cal.board.object_points[ids], model=cal.model)
         observed = projected + np.asarray(view.residuals, dtype=float).reshape(-1, 2)
         if inliers_only:
             observed = observed[np.asarray(view.inlier, dtype=bool)]

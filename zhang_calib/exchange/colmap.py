@@ -27,7 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.distortion import MODELS
+from ..core.distortion import FAMILIES, MODELS
 from ..core.errors import InputError
 from ..core.files import check_folder_writable, write_text
 from ..core.quaternion import matrix_from_quaternion, quaternion_from_matrix
@@ -42,6 +42,7 @@ COLMAP_NAMES = {
     "colmap-radial": "RADIAL",
     "colmap-opencv": "OPENCV",
     "colmap-full-opencv": "FULL_OPENCV",
+    "colmap-opencv-fisheye": "OPENCV_FISHEYE",
 }
 _FILES = ("cameras.txt", "images.txt", "points3D.txt")
 
@@ -124,7 +125,8 @@ def write_colmap(cal: Calibration, folder: str | os.PathLike, region=None) -> li
 
 # ---- import --------------------------------------------------------------------------------------
 
-_PARAMS = {"SIMPLE_PINHOLE": 3, "PINHOLE": 4, "SIMPLE_RADIAL": 4, "RADIAL": 5, "OPENCV": 8, "FULL_OPENCV": 12}
+_PARAMS = {"SIMPLE_PINHOLE": 3, "PINHOLE": 4, "SIMPLE_RADIAL": 4, "RADIAL": 5, "OPENCV": 8, "FULL_OPENCV": 12,
+           "OPENCV_FISHEYE": 8}
 
 
 def _data_lines(path: Path) -> list[str]:
@@ -178,14 +180,16 @@ def read_colmap(path: str | os.PathLike) -> Calibration:
     rest = p[3:] if single else p[4:]
     cx, cy = (p[1], p[2]) if single else (p[2], p[3])
     names = {"SIMPLE_PINHOLE": (), "PINHOLE": (), "SIMPLE_RADIAL": ("k1",), "RADIAL": ("k1", "k2"),
-             "OPENCV": ("k1", "k2", "p1", "p2"), "FULL_OPENCV": ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")}[model]
+             "OPENCV": ("k1", "k2", "p1", "p2"), "FULL_OPENCV": ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6"),
+             "OPENCV_FISHEYE": ("k1", "k2", "k3", "k4")}[model]
     coefficients = dict(zip(names, rest))
-    if any(coefficients.pop(n, 0.0) != 0.0 for n in ("k4", "k5", "k6")):
+    if model != "OPENCV_FISHEYE" and any(coefficients.pop(n, 0.0) != 0.0 for n in ("k4", "k5", "k6")):
         raise InputError(f"{cameras}: FULL_OPENCV's rational terms k4-k6 are not zero; our lens (and Blender's) "
                          "has no rational model")
     ours = {"SIMPLE_PINHOLE": "none", "PINHOLE": "none", "SIMPLE_RADIAL": "radial2", "RADIAL": "radial2",
-            "OPENCV": "brown", "FULL_OPENCV": "brown"}[model]
-    if declared in MODELS and set(k for k, v in coefficients.items() if v != 0.0) <= set(MODELS[declared]):
+            "OPENCV": "brown", "FULL_OPENCV": "brown", "OPENCV_FISHEYE": "fisheye"}[model]
+    if (declared in MODELS and FAMILIES[declared] == FAMILIES[ours]
+            and set(k for k, v in coefficients.items() if v != 0.0) <= set(MODELS[declared])):
         ours = declared
     distortion = {n: coefficients.get(n, 0.0) for n in MODELS[ours]}
     K = np.array([[fx, 0.0, cx - 0.5], [0.0, fy, cy - 0.5], [0.0, 0.0, 1.0]])

@@ -35,7 +35,7 @@ from scipy.optimize import least_squares
 
 from ..core.blender_camera import ClipCameraSettings
 from ..core.clip_models import CLIP_LENS_MODELS, clip_settings
-from ..core.distortion import full_vector
+from ..core.distortion import DIVISION, FISHEYE, POLYNOMIAL, family, fisheye_k, full_vector
 from ..core.errors import InputError
 from ..core.lens_models import LensModel, lens_model, nuke_scale
 from ..core.observed_hull import inside_hull, observed_pixels
@@ -153,8 +153,13 @@ def _take(full: np.ndarray, names: tuple[str, ...]) -> tuple:
 def colmap_model_name(cal: Calibration) -> str:
     """The simplest COLMAP model that holds the lens exactly, or FULL_OPENCV to be fitted (r^8 term).
 
-    SIMPLE_RADIAL and RADIAL have one focal length, so they are chosen only when fx == fy exactly.
+    SIMPLE_RADIAL and RADIAL have one focal length, so they are chosen only when fx == fy exactly. A
+    fisheye is COLMAP's OPENCV_FISHEYE, the same formula; a division lens is fitted with FULL_OPENCV.
     """
+    if family(cal.model) == FISHEYE:
+        return "colmap-opencv-fisheye"
+    if family(cal.model) == DIVISION:
+        return "colmap-full-opencv"
     full = full_vector(cal.model, cal.distortion)
     square = cal.fx == cal.fy
     if square and _only(full, ("k1",)):
@@ -190,6 +195,16 @@ def _tde_scale(cal: Calibration, sensor_mm: float = 36.0) -> float:
 
 def _zeros_if_pinhole(n: int):
     return lambda cal, full: (0.0,) * n if not np.any(full) else None
+
+
+def _wide_exact(cal: Calibration, name: str, full: np.ndarray) -> tuple | None:
+    """The exact copy of a fisheye or division lens in target `name`, or None: Blender's DIVISION holds
+    our division models, COLMAP's OPENCV_FISHEYE our fisheye; nothing else holds either."""
+    if name == "blender-division" and family(cal.model) == DIVISION:
+        return _take(full, ("k1", "k2"))
+    if name == "colmap" and family(cal.model) == FISHEYE:
+        return tuple(float(c) for c in fisheye_k(full))
+    return None
 
 
 TARGETS: dict[str, Target] = {t.name: t for t in (
@@ -234,6 +249,8 @@ class Samples:
         scale_px: (2,) pixels per normalised unit, (fx, fy).
         on_grid: (N,) bool, True for the regular grid's samples; the others are the frame's outermost
             pixels, added for the maximum and left out of the RMS (which would be biased to the edges).
+        reach: the share of the frame's grid pixels that have an ideal (pinhole) point and so are here:
+            1 for every pinhole lens, less for a fisheye that sees 90 degrees or more from its axis.
     """
 
     pixels: np.ndarray
@@ -242,6 +259,7 @@ class Samples:
     trusted: np.ndarray | None
     scale_px: np.ndarray = field(default_factory=lambda: np.ones(2))
     on_grid: np.ndarray | None = None
+    reach: float = 1.0
 
 
 def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: int = GRID_SAMPLES) -> Samples:
@@ -264,9 +282,12 @@ def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: i
     on_grid = np.arange(len(pixels)) < len(grid)
     K = np.asarray(cal.K, dtype=float)
     distorted = normalised_from_pixels(K, pixels)
-    ideal, ok = undistort_normalised(distorted, full_vector(cal.model, cal.distortion))
+    # A fisheye pixel whose ray is 90 degrees or more from the axis has no ideal point: no target here,
+    # all written on X/Z, can reach it, and it is left out (`Samples.reach` says how much of the frame).
+    ideal, ok = undistort_normalised(distorted, full_vector(cal.model, cal.distortion), model=cal.model)
     if not ok.any():
         raise InputError("this lens cannot be undistorted anywhere in the frame, so it cannot be converted")
+    reach = float(ok[on_grid].mean())
     pixels, distorted, ideal, on_grid = pixels[ok], distorted[ok], ideal[ok], on_grid[ok]
     if region is not None:
         mask = np.asarray(region, dtype=bool)
@@ -277,7 +298,7 @@ def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: i
     else:
         corners = observed_pixels(cal)
         trusted = inside_hull(corners, pixels) if len(corners) >= 3 else None
-    return Samples(pixels, distorted, ideal, trusted, np.array([cal.fx, cal.fy]), on_grid)
+    return Samples(pixels, distorted, ideal, trusted, np.array([cal.fx, cal.fy]), on_grid, reach)
 
 
 def _stats(distort_err: np.ndarray, undistort_err: np.ndarray, on_grid: np.ndarray) -> ErrorStats:
@@ -360,10 +381,12 @@ def convert(cal: Calibration, name: str, region: np.ndarray | None = None, sampl
     s = samples if samples is not None else plate_samples(cal, region)
     full = full_vector(cal.model, cal.distortion)
     scale = float(spec.scale(cal))
-    values = spec.exact(cal, full)
+    polynomial = family(cal.model) == POLYNOMIAL
+    values = spec.exact(cal, full) if polynomial else _wide_exact(cal, name, full)
     exact = values is not None
     if not exact:
-        start = spec.start(cal, full, scale) if spec.start else (0.0,) * len(model.parameters)
+        # The starts read our polynomial's coefficients; a wide lens's mean something else: start at 0.
+        start = spec.start(cal, full, scale) if spec.start and polynomial else (0.0,) * len(model.parameters)
         use = fit_mask(s, len(model.parameters)) if fit_over == "trusted" else np.ones(len(s.pixels), bool)
         values = fit(model, start, scale, s, use)
     distort_err, undistort_err = measure_errors(model, values, scale, s)
@@ -388,7 +411,9 @@ def fidelity_table(cal: Calibration, region: np.ndarray | None = None, names=Non
 
 
 def _px(x: float) -> str:
-    return "fails" if not math.isfinite(x) else f"{x:.4f}"
+    if not math.isfinite(x):
+        return "fails"
+    return f"{x:.4f}" if x < 1e4 else f"{x:.3g}"  # a wide lens in a pinhole model can be millions off
 
 
 def format_table(rows: list[Conversion]) -> str:
@@ -464,6 +489,9 @@ def best_clip_model(cal: Calibration, allowed=CLIP_MODELS, region: np.ndarray | 
             f", {_px(best.trusted.worst)} px within the region the board covered")
         summary = (f"{model} is the closest allowed model; it is off by up to {_px(best.frame.worst)} px over "
                    f"the frame (RMS {_px(best.frame.rms)} px){trusted}; use the ST map for exact distortion")
+    if s.reach < 1.0:
+        summary += (f"; {100 * (1 - s.reach):.1f}% of the frame sees 90 degrees or more from the axis, which no "
+                    "clip model reaches (Cycles' fisheye camera does)")
     return ClipChoice(model, best, settings, rows, summary)
 
 

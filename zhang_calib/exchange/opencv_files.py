@@ -22,7 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..core.distortion import FULL_ORDER, MODELS, as_dict, full_vector
+from ..core.distortion import FAMILIES, FULL_ORDER, MODELS, POLYNOMIAL, as_dict, full_vector
 from ..core.errors import InputError
 from ..core.types import Board, Calibration
 
@@ -70,6 +70,10 @@ def calibration_from_intrinsics(
 
 
 def _opencv_vector(cal: Calibration) -> np.ndarray:
+    if FAMILIES[cal.model] != POLYNOMIAL:
+        raise InputError(
+            f"OpenCV's calibration file holds the pinhole model, not this {cal.model!r} lens; export a fisheye "
+            "as COLMAP's OPENCV_FISHEYE (export --format colmap), which cv2.fisheye reads the same")
     full = full_vector(cal.model, cal.distortion)
     k4 = full[FULL_ORDER.index("k4")]
     if k4 != 0.0:
