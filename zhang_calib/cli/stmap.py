@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from ..core.distortion import FISHEYE, family
+from ..core.errors import InputError
 from ..core.stmap import DIRECTIONS, build_stmap
 
 
@@ -21,6 +23,12 @@ def add_parser(sub) -> None:
         default="1",
         help="'auto' (what the distortion needs to keep the whole plate) or a factor >= 1 (default 1: none)",
     )
+    parser.add_argument(
+        "--fov", type=float, metavar="DEGREES",
+        help="for lenses a rectilinear image cannot hold (fisheyes near or past 180 degrees): the "
+        "undistorted image holds the plate out to this field of view (DEGREES/2 from the axis), overscanned "
+        "to keep the plate's focal length; plate pixels beyond it are left out. Replaces --overscan",
+    )
     parser.add_argument("-o", "--output", required=True, help="the .exr to write")
     parser.set_defaults(run=run)
 
@@ -30,10 +38,21 @@ def run(args: argparse.Namespace) -> int:
     from ..exchange.exr import write_exr
     from ..exchange.load import load_any
 
+    from ..core.overscan import fov_camera, frame_field_of_view
+
     cal = load_any(args.calibration)
-    stmap = build_stmap(cal, args.direction, args.overscan)
+    if args.fov is not None and args.overscan != "1":
+        raise InputError("give --fov or --overscan, not both: --fov chooses the overscan for that field of view")
+    stmap = build_stmap(cal, args.direction, fov_camera(cal, args.fov) if args.fov is not None else args.overscan)
     write_exr(args.output, stmap.rgba())
     cam = stmap.camera
+    if cam.fov_deg is not None or family(cal.model) == FISHEYE:
+        seen = frame_field_of_view(cal)
+        held = f"holds {cam.fov_deg:g} degrees of it" if cam.fov_deg is not None else "holds part of it"
+        print(f"the lens sees {seen['horizontal']:.1f} x {seen['vertical']:.1f} degrees ({seen['diagonal']:.1f} "
+              f"across the diagonal); the rectilinear image {held}, so {100 * (1 - stmap.valid_fraction):.1f}% "
+              f"of the {args.direction} map is left out" + ("" if cam.fov_deg is not None else
+                                                             "; choose what it holds with --fov"))
     print(
         f"wrote {args.output}: {args.direction} map {stmap.output_size[0]}x{stmap.output_size[1]}, "
         f"source {stmap.source_size[0]}x{stmap.source_size[1]}, valid {100 * stmap.valid_fraction:.2f}% "

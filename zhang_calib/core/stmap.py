@@ -20,6 +20,11 @@ and the redistort map samples a render that is larger than the plate.
 
 Where the model cannot be trusted (it folds back, or the inverse does not converge) `valid` is False,
 the map holds (-1, -1) (outside the source, so samplers return black) and B = A = 0 in the RGBA image.
+
+Every model works here, the fisheye too. A fisheye plate that reaches 90 degrees from its axis has no
+whole rectilinear image: its maps are made for a chosen field of view (`overscan.fov_camera`). For a
+fisheye, and for any map made for a field of view, a pixel whose source lies outside the source image (a
+plate pixel beyond what the render holds, or an ideal pixel beyond the plate) is invalid as well.
 """
 from __future__ import annotations
 
@@ -27,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .distortion import full_vector
+from .distortion import FISHEYE, family, full_vector
 from .errors import InputError
 from .overscan import OverscanCamera, overscan_camera
 from .types import Calibration
@@ -128,6 +133,7 @@ def build_stmap(cal: Calibration, direction: str, overscan: float | str | Oversc
         out_size, src_size = camera.size, plate_size
     else:
         out_size, src_size = plate_size, camera.size
+    clipped = camera.fov_deg is not None or family(cal.model) == FISHEYE
     w, h = out_size
     st = np.empty((h, w, 2), np.float32)
     valid = np.empty((h, w), bool)
@@ -137,9 +143,12 @@ def build_stmap(cal: Calibration, direction: str, overscan: float | str | Oversc
         rows = np.arange(r0, min(h, r0 + rows_per_block), dtype=float)
         grid = np.stack(np.meshgrid(u, rows), axis=-1)  # (rows, W, 2): (u, v) of each output pixel
         if direction == "undistort":
-            src, ok = distort_pixels(K_plate, full, grid, K_ideal=camera.K)
+            src, ok = distort_pixels(K_plate, full, grid, K_ideal=camera.K, model=cal.model)
         else:
-            src, ok = undistort_pixels(K_plate, full, grid, K_ideal=camera.K)
+            src, ok = undistort_pixels(K_plate, full, grid, K_ideal=camera.K, model=cal.model)
+        if clipped:  # the render holds part of the plate: nothing outside the source is valid
+            ok &= (src[..., 0] >= -0.5) & (src[..., 0] <= src_size[0] - 0.5)
+            ok &= (src[..., 1] >= -0.5) & (src[..., 1] <= src_size[1] - 0.5)
         block = st_from_pixels(src, src_size)
         block[~ok] = INVALID_ST
         st[r0 : r0 + len(rows)] = block
