@@ -4,7 +4,10 @@ The sequence it reads is gap-free and upright (plates.py), so every frame shows 
 saw it.
 
 The clip is what Blender's Movie Distortion node and the camera's undistorted background read their
-lens from, so its settings come straight from core.blender_camera.clip_camera_from_calibration.
+lens from, so its settings come straight from core.blender_camera.clip_camera_from_calibration for our
+polynomial models. A fisheye or division lens has no such copy (only a division lens is Blender's
+DIVISION exactly): it gets the clip model that reproduces it best (exchange/fidelity.best_clip_model),
+and the clip keeps the sentence saying what that costs (`LENS_NOTE`).
 """
 from __future__ import annotations
 
@@ -14,10 +17,13 @@ import re
 import bpy
 
 from ...core.blender_camera import ClipCameraSettings, clip_camera_from_calibration
+from ...core.distortion import POLYNOMIAL, family
 from ...core.types import Calibration
 from . import ownership
 
 ROLE = "clip"
+#: The clip's custom property holding what its lens model loses, for a lens it cannot copy.
+LENS_NOTE = "zhang_calib_lens"
 _NUMBERED = re.compile(r"^(.*?)(\d+)(\.[^.]+)$")
 
 
@@ -55,8 +61,20 @@ def apply_clip_camera(clip: bpy.types.MovieClip, settings: ClipCameraSettings) -
     camera.focal_length_pixels = settings.focal_length_pixels
     camera.principal_point_pixels = settings.principal_point_pixels
     camera.distortion_model = settings.distortion_model
-    for name in ("k1", "k2", "k3", "brown_k1", "brown_k2", "brown_k3", "brown_k4", "brown_p1", "brown_p2"):
+    for name in ("k1", "k2", "k3", "division_k1", "division_k2", "nuke_k1", "nuke_k2", "brown_k1", "brown_k2",
+                 "brown_k3", "brown_k4", "brown_p1", "brown_p2"):
         setattr(camera, name, settings.coefficients.get(name, 0.0))
+
+
+def clip_settings_for(cal: Calibration, sensor_mm: float) -> tuple[ClipCameraSettings, str | None]:
+    """(the clip's tracking camera, None) for our polynomial models, copied exactly; for a fisheye or
+    division lens, (the best of Blender's clip models, the sentence saying what it loses)."""
+    if family(cal.model) == POLYNOMIAL:
+        return clip_camera_from_calibration(cal.K, cal.image_size, cal.model, cal.distortion, sensor_mm), None
+    from ...exchange.fidelity import best_clip_model  # scipy's fits, only for the lenses that need them
+
+    choice = best_clip_model(cal, sensor_mm=sensor_mm)
+    return choice.settings, f"movie clip: {choice.summary}"
 
 
 def build_clip(owner: str, cal: Calibration, first_photo: str | None, sensor_mm: float):
@@ -79,6 +97,10 @@ def build_clip(owner: str, cal: Calibration, first_photo: str | None, sensor_mm:
     if tuple(clip.size) != tuple(cal.image_size):
         # A clip of the wrong size would scale every pixel setting; keep it but say so.
         clip["zhang_calib_warning"] = f"clip is {tuple(clip.size)}, calibration is {tuple(cal.image_size)}"
-    settings = clip_camera_from_calibration(cal.K, cal.image_size, cal.model, cal.distortion, sensor_mm)
+    settings, note = clip_settings_for(cal, sensor_mm)
     apply_clip_camera(clip, settings)
+    if note:
+        clip[LENS_NOTE] = note
+    elif LENS_NOTE in clip:
+        del clip[LENS_NOTE]
     return clip
