@@ -12,6 +12,7 @@ from dataclasses import dataclass, field, replace
 import bpy
 import numpy as np
 
+from ...core.distortion import FISHEYE, family
 from ...core.errors import CalibrationError
 from ...core.types import Calibration
 from .. import result_store
@@ -22,6 +23,7 @@ from .board_plane import ROLE as BOARD_ROLE
 from .board_plane import build_board
 from .cameras import apply_render_settings, build_view_camera, camera_settings
 from .compositor import Compositor, build_compositor
+from .fisheye_camera import make_fisheye_cameras
 from .movie_clip import build_clip, sequence_frames
 from .overscan_render import ROLE as OVERSCAN_ROLE
 from .overscan_render import build_overscan_render, overscan_camera_settings, overscan_render_image
@@ -150,6 +152,9 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
         scene, name, cal_blender, report.clip, oc, report.overscan_scene,
         overscan_render_image(name, report.overscan_scene) if oc else None, scene.frame_end)
     _scale_frustums(report, cal_blender)
+    if family(cal_blender.model) == FISHEYE:  # Cycles' own fisheye camera holds the lens (fisheye_camera.py)
+        warnings += make_fisheye_cameras(scene, cal_blender, [*report.cameras, report.animated], sensor_mm,
+                                         clip=report.clip)[1]
     scene.camera = report.cameras[0] if report.cameras else report.animated
     if store:
         result_store.store_result(name, cal, photos)
