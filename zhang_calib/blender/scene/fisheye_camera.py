@@ -7,8 +7,10 @@ panoramic camera). Measured on Blender 4.2 and 5.0 by rendering each pixel's ray
 places rays where that module says to 0.004 px (tests/blender/test_fisheye_camera_model.py).
 
 Only Cycles renders panoramic cameras; EEVEE and Workbench render them as pinholes. Build Scene
-therefore switches the scene to Cycles and says so; the ST-map paths (scene/compositor.py) remain the
-way to distort an EEVEE render, within the field of view a pinhole render holds.
+therefore switches the scene to Cycles, and turns compositing off: the render is distorted like the plate
+already, and the compositor's set-ups (scene/compositor.py) distort a pinhole render, so they would bend
+it a second time (measured: 48 px at a 190 degree lens's edge). They stay built, as the way to distort
+an EEVEE render of the overscan scene, within the field of view a pinhole render holds.
 """
 from __future__ import annotations
 
@@ -37,12 +39,14 @@ def fill_fisheye_camera_data(cam: bpy.types.Camera, settings: CyclesFisheyeSetti
 
 
 def apply_fisheye_render_settings(scene, settings: CyclesFisheyeSettings) -> None:
-    """Resolution and pixel aspect, which the polynomial's sensor depends on, and Cycles to render it."""
+    """Resolution and pixel aspect, which the polynomial's sensor depends on, Cycles to render it, and
+    no compositing (module docstring)."""
     render = scene.render
     render.resolution_x, render.resolution_y = settings.resolution_x, settings.resolution_y
     render.resolution_percentage = 100
     render.pixel_aspect_x, render.pixel_aspect_y = settings.pixel_aspect_x, settings.pixel_aspect_y
     render.engine = "CYCLES"
+    render.use_compositing = False
 
 
 def fit_summary(fit: PolynomialFit) -> str:
