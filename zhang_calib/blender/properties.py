@@ -33,6 +33,10 @@ MODEL_ITEMS = [
     ("radial3", "Radial k1 k2 k3", "Blender's POLYNOMIAL model"),
     ("radial2", "Radial k1 k2", "Zhang's paper; Blender's POLYNOMIAL with k3 = 0"),
     ("none", "None", "Pinhole, no distortion"),
+    ("fisheye", "Fisheye (k1-k4)", "Kannala-Brandt, OpenCV's cv::fisheye: wide and fisheye lenses, past 180 degrees; "
+     "builds Cycles' fisheye camera"),
+    ("division2", "Division k1 k2", "Blender's DIVISION model, two coefficients"),
+    ("division1", "Division k1", "Blender's DIVISION model, one coefficient"),
 ]
 
 ROBUST_ITEMS = [
