@@ -13,6 +13,7 @@ import pytest
 
 from zhang_calib.core.calibrate import CalibrationOptions, calibrate
 from zhang_calib.core.errors import InputError
+from zhang_calib.core.observed_hull import observed_hull_mask
 from zhang_calib.core.patterns import BoardSpec
 from zhang_calib.exchange.fidelity import (EXACT, LOSSY, best_clip_model, convert, fidelity_table, format_table,
                                            plate_samples)
@@ -200,15 +201,22 @@ def test_unknown_targets_and_fit_regions_are_refused():
         convert(lens(), "blender-nuke", fit_over="everywhere")
 
 
-def test_sample_calibration_3de_radial4_within_five_hundredths_over_the_trusted_region(sample):
-    """Recorded figures (docs/stmaps.md): 3DE4 Radial - Standard, Degree 4 on the sample's brown lens."""
+def test_sample_calibration_3de_radial4_over_the_trusted_region_and_the_hull(sample):
+    """Recorded figures (docs/stmaps.md): 3DE4 Radial - Standard, Degree 4 on the sample's brown lens.
+
+    Over the calibration's trusted region (89% of the frame: core/quality.py) the fit is 0.16 px RMS,
+    1.3 px at worst: the degree-4 inverse cannot follow brown's k3 = 0.14 towards the frame's edge.
+    Over the corners' hull (45%), where the board was, it is within 0.05 px.
+    """
     s = plate_samples(sample)
-    assert s.trusted is not None and 0.40 < s.trusted.mean() < 0.50  # the corners' hull: about 45% of the frame
+    assert s.trusted is not None and 0.85 < s.trusted.mean() < 0.93  # the calibration's trusted region
     radial4 = convert(sample, "3de-radial4", samples=s)
+    hull = convert(sample, "3de-radial4", region=observed_hull_mask(sample))
     print(f"3de-radial4 trusted rms {radial4.trusted.rms:.4f} max {radial4.trusted.worst:.4f} px; "
+          f"hull rms {hull.trusted.rms:.4f} max {hull.trusted.worst:.4f} px; "
           f"frame rms {radial4.frame.rms:.4f} max {radial4.frame.worst:.4f} px")
-    assert radial4.trusted.rms < 0.05
-    assert radial4.trusted.worst < 0.3  # the degree-4 inverse cannot follow k3 = 0.14 to the hull's edge
+    assert 0.1 < radial4.trusted.rms < 0.2 and radial4.trusted.worst < 1.5
+    assert hull.trusted.rms < 0.05 and hull.trusted.worst < 0.3
     table = fidelity_table(sample)
     text = format_table(table)
     for row in table:

@@ -14,6 +14,7 @@ import bpy
 
 from ..core.blender_camera import camera_from_intrinsics
 from ..core.errors import InputError
+from ..core import files
 from ..core.files import read_json
 from ..core.options import CalibrationOptions
 from ..core.patterns import BoardSpec
@@ -39,14 +40,13 @@ def _registered():
             unregister()
 
 
-def check_output(path: str) -> str:
-    """The absolute .blend path, its folder existing (InputError otherwise)."""
+def check_output(path: str, inputs=()) -> str:
+    """The absolute .blend path, in a writable folder, neither an input nor a file of another kind
+    (InputError otherwise), checked before any work."""
     path = os.path.abspath(path)
     if not path.lower().endswith(".blend"):
         raise InputError(f"the output must be a .blend file, not {path}")
-    folder = os.path.dirname(path)
-    if not os.path.isdir(folder):
-        raise InputError(f"the folder {folder} does not exist; create it first")
+    files.check_output(path, "a .blend file", inputs, [], "the .blend")
     return path
 
 
@@ -89,7 +89,7 @@ def blend_from_photos(paths: list[str], spec: BoardSpec, options: CalibrationOpt
                       sensor_mm: float = 36.0, fit: str = "AUTO", json_out: str | None = None,
                       echo: Callable[[str], None] = print) -> Calibration:
     """Photos to a saved .blend. Raises CalibrationError (with a sentence) on any failure."""
-    out = check_output(out)
+    out = check_output(out, paths)
     name = name or _default_name(paths)
     # An empty scene, but the user's preferences kept: factory settings would also disable the
     # extension, and take its bundled OpenCV and SciPy off sys.path.
@@ -131,7 +131,7 @@ def blend_from_result(result_path: str, out: str, photos_dir: str | None = None,
                       sensor_mm: float = 36.0, fit: str = "AUTO",
                       echo: Callable[[str], None] = print) -> Calibration:
     """A calibration JSON (core/io.py's format, or a stored Blender result) to a saved .blend."""
-    out = check_output(out)
+    out = check_output(out, [result_path])
     data = read_json(result_path, "the calibration")
     if not isinstance(data, dict):
         raise InputError(f"{result_path} is not a calibration result")

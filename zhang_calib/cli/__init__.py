@@ -41,8 +41,7 @@ def main(argv: list[str] | None = None, *, inside_blender: bool = False) -> int:
     """
     def work() -> int:
         args = build_parser().parse_args(argv)
-        if inside_blender and getattr(args, "workers", 0) is None:
-            args.workers = 1
+        args.default_workers = 1 if inside_blender else None
         return args.run(args)
 
     return run_command(work)

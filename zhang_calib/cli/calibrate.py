@@ -6,8 +6,10 @@ from pathlib import Path
 
 from ..core.calibrate import calibrate
 from ..core.distortion import MODELS
+from ..core.errors import InputError
 from ..core.io import OBSERVATIONS_FORMAT, load_observations, save_calibration, save_observations
-from ..core.options import DEFAULT_OUTLIER_SIGMA, DEFAULTS, ROBUST_LOSSES, CalibrationOptions, parse_fixed
+from ..core.files import check_output
+from ..core.options import AUTO, DEFAULT_OUTLIER_SIGMA, DEFAULTS, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from .detect import add_detection_arguments, detect_from_args
 from .pattern_options import add_pattern_arguments
 
@@ -32,8 +34,9 @@ def add_parser(sub) -> None:
 def add_calibration_arguments(p: argparse.ArgumentParser) -> None:
     """The model options, shared by every command that calibrates (calibrate, blend, Blender batch)."""
     g = p.add_argument_group("model")
-    g.add_argument("--model", default=DEFAULTS.model, choices=list(MODELS),
-                   help=f"distortion model (default: {DEFAULTS.model})")
+    g.add_argument("--model", default=DEFAULTS.model, choices=[AUTO, *MODELS],
+                   help=f"distortion model (default: {DEFAULTS.model}, the simplest the photos support, by "
+                   "cross-validation over the photos; the summary prints the table)")
     g.add_argument("--free-skew", action="store_true", help="estimate the skew (Blender cannot show it)")
     g.add_argument("--fix-aspect", action="store_true", help="hold fx = fy")
     g.add_argument("--fix-principal-point", action="store_true", help="hold (cx, cy) at the image centre")
@@ -64,10 +67,29 @@ def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
     return options
 
 
+CALIBRATION_KIND = "a zhang_calib.calibration/1 file"
+OBSERVATIONS_KIND = f"a {OBSERVATIONS_FORMAT} file"
+#: Options that only mean something when photos are detected.
+DETECTION_OPTIONS = ("pattern", "board", "cols", "rows", "squares_x", "squares_y", "square", "marker",
+                     "dictionary", "legacy", "debug_dir", "cache_dir", "workers", "observations_out")
+
+
 def observations_from_inputs(args: argparse.Namespace):
-    """One observations JSON, or detect on photos and folders. Prints the per-photo table."""
+    """One observations JSON, or detect on photos and folders. Prints the per-photo table.
+
+    Raises:
+        InputError: several observations files, or detection options given with an observations file
+            (they would be ignored).
+    """
     inputs = [Path(i) for i in args.inputs]
-    if len(inputs) == 1 and inputs[0].suffix.lower() == ".json":
+    files = [p for p in inputs if p.suffix.lower() == ".json"]
+    if files:
+        if len(inputs) > 1:
+            raise InputError(f"give one observations file alone (or photos): got {len(inputs)} inputs, "
+                             f"{len(files)} of them .json")
+        given = [f"--{name.replace('_', '-')}" for name in DETECTION_OPTIONS if getattr(args, name, None) not in (None, False)]
+        if given:
+            raise InputError(f"{' '.join(given)} apply to detecting photos; {inputs[0]} holds detections already")
         return load_observations(inputs[0])
     report = detect_from_args(args, inputs)
     if getattr(args, "observations_out", None):
@@ -77,6 +99,10 @@ def observations_from_inputs(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     options = options_from_args(args)
+    # Checked before any work: an output may not be an input, another output, or a file of another kind.
+    check_output(args.output, CALIBRATION_KIND, args.inputs, [args.observations_out], "the calibration")
+    if args.observations_out:
+        check_output(args.observations_out, OBSERVATIONS_KIND, args.inputs, [], "--observations-out")
     obs = observations_from_inputs(args)
     cal = calibrate(obs, options)
     save_calibration(cal, args.output)
@@ -86,10 +112,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def print_result(cal) -> None:
-    """The summary with std devs, and what the nonlinear refinement changed from the closed form."""
+    """The summary with std devs, and what the nonlinear refinement changed from the closed form; the
+    warnings go to stderr too, where scripts and logs look for them."""
+    import sys
+
     from ..exchange.summary import summary_text
 
     print(summary_text(cal), end="")
+    for warning in cal.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     K0 = cal.closed_form["K"]
     print("closed form -> refined:")
     for name, before, after in (

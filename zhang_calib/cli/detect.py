@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..core.files import check_output
 from ..core.io import OBSERVATIONS_FORMAT, save_observations
 from .pattern_options import add_pattern_arguments, spec_from_args
 from .progress import ProgressBar
@@ -44,7 +45,8 @@ def detect_from_args(args: argparse.Namespace, photos: list):
     spec = spec_from_args(args, default_square=None if args.board else _square_or_unit(args))
     cache_dir = None if args.no_cache else (args.cache_dir or default_cache_dir())
     try:
-        report = detect_photos(photos, spec, progress=ProgressBar("detecting"), workers=args.workers,
+        workers = args.workers if args.workers is not None else getattr(args, "default_workers", None)
+        report = detect_photos(photos, spec, progress=ProgressBar("detecting"), workers=workers,
                                cache_dir=cache_dir, debug_dir=args.debug_dir)
     except NoUsablePhotosError as error:
         if error.report is not None:
@@ -58,6 +60,7 @@ def detect_from_args(args: argparse.Namespace, photos: list):
 
 
 def run(args: argparse.Namespace) -> int:
+    check_output(args.output, f"a {OBSERVATIONS_FORMAT} file", args.inputs, [], "the observations")
     report = detect_from_args(args, args.inputs)
     save_observations(report.observations, args.output)
     print(f"wrote {args.output}")

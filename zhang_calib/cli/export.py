@@ -43,8 +43,9 @@ def add_parser(sub) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from ..core.errors import InputError
+    from ..core.files import check_output, same_file
     from ..exchange.fidelity import fidelity_table, format_table
-    from ..exchange.formats import ExportOptions, save
+    from ..exchange.formats import ExportOptions, export_format, format_from_name, save
     from ..exchange.load import load_any
 
     if not args.output and not args.fidelity:
@@ -53,7 +54,12 @@ def run(args: argparse.Namespace) -> int:
     if args.fidelity:
         print(format_table(fidelity_table(cal, fit_over=args.fit_over)), end="")
     if args.output:
+        row = export_format(args.format or format_from_name(args.output))
+        if row.kind is not None:
+            check_output(args.output, row.kind, [args.calibration], [], "the export")
+        elif same_file(args.output, args.calibration):
+            raise InputError(f"the export {args.output} is also the input; write the {row.name} folder elsewhere")
         options = ExportOptions(sensor_mm=args.sensor_mm, fit_over=args.fit_over)
-        fmt, written = save(cal, args.output, args.format, options)
+        fmt, written = save(cal, args.output, row.name, options)
         print(f"wrote {', '.join(str(p) for p in written)} ({fmt})")
     return 0

@@ -2,7 +2,11 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
+from ..core.files import check_output
+from ..core.map_limits import MAX_MAP_MEGAPIXELS, check_map_size
+from ..core.quality import map_trust, untrusted_corners_sentence
 from ..core.stmap import DIRECTIONS, build_stmap
 
 
@@ -22,6 +26,8 @@ def add_parser(sub) -> None:
         help="'auto' (what the distortion needs to keep the whole plate) or a factor >= 1 (default 1: none)",
     )
     parser.add_argument("-o", "--output", required=True, help="the .exr to write")
+    parser.add_argument("--max-megapixels", type=float, default=MAX_MAP_MEGAPIXELS,
+                        help=f"refuse a map larger than this (default {MAX_MAP_MEGAPIXELS:g}), before computing it")
     parser.set_defaults(run=run)
 
 
@@ -30,15 +36,27 @@ def run(args: argparse.Namespace) -> int:
     from ..exchange.exr import write_exr
     from ..exchange.load import load_any
 
+    check_output(args.output, "an OpenEXR image", [args.calibration], [], "the ST map")
     cal = load_any(args.calibration)
+    check_map_size(cal, args.overscan, args.max_megapixels)
     stmap = build_stmap(cal, args.direction, args.overscan)
     write_exr(args.output, stmap.rgba())
     cam = stmap.camera
+    trusted = map_trust(cal, stmap)
+    trust = "" if trusted is None else f"; trusted {100 * trusted.mean():.1f}% (the lens known to " \
+        f"{cal.quality['trusted']['threshold_px']:g} px, within what the board covered)"
     print(
         f"wrote {args.output}: {args.direction} map {stmap.output_size[0]}x{stmap.output_size[1]}, "
-        f"source {stmap.source_size[0]}x{stmap.source_size[1]}, valid {100 * stmap.valid_fraction:.2f}% "
-        f"of pixels"
+        f"source {stmap.source_size[0]}x{stmap.source_size[1]}; the model is one-to-one on "
+        f"{100 * stmap.valid_fraction:.2f}% of pixels{trust}"
     )
+    corners = untrusted_corners_sentence(cal)
+    if corners:
+        print(f"warning: {corners}", file=sys.stderr)
+        print(f"  untrusted: {corners}")
+    if trusted is None:
+        print("  (no quality figures in this calibration: nothing says where the lens is known; calibrate "
+              "again with this version to get them)")
     if cam.size != cam.plate_size:
         print(
             f"overscan {cam.factor:.4f}: render at {cam.size[0]}x{cam.size[1]}, sensor scaled by "

@@ -237,3 +237,41 @@ def trusted_mask(cal: Calibration, size: tuple[int, int] | None = None) -> np.nd
     trusted = quality["trusted"]
     distance = np.hypot(u - cal.cx, v - cal.cy)
     return np.isfinite(std) & (std <= trusted["threshold_px"]) & (distance <= trusted["radius_px"])
+
+
+def map_trust(cal: Calibration, stmap) -> np.ndarray | None:
+    """(H_out, W_out) bool: the output pixels of an ST map whose plate pixel is trusted; None without a
+    quality object. Redistort maps output plate pixels; undistort maps read them (the source)."""
+    mask = trusted_mask(cal)
+    if mask is None:
+        return None
+    if stmap.direction == "redistort":
+        return mask & stmap.valid
+    from .stmap import pixels_from_st
+
+    source = np.rint(pixels_from_st(stmap.st, stmap.source_size)).astype(int)
+    w, h = stmap.source_size
+    inside = stmap.valid & (source[..., 0] >= 0) & (source[..., 0] < w) & (source[..., 1] >= 0) & (source[..., 1] < h)
+    trusted = np.zeros(stmap.valid.shape, bool)
+    trusted[inside] = mask[source[..., 1][inside], source[..., 0][inside]]
+    return trusted
+
+
+def untrusted_corners_sentence(cal: Calibration) -> str | None:
+    """'frame corners +/- 35 px: the board never reached them; shoot it there', or None when every frame
+    corner is trusted (or nothing is known)."""
+    quality = cal.quality
+    if not quality or "corner_std_aligned_px" not in quality:
+        return None
+    threshold = quality["trusted"]["threshold_px"]
+    mask = trusted_mask(cal)
+    w, h = cal.image_size
+    names = ("top-left", "top-right", "bottom-left", "bottom-right")
+    bad = [(name, std) for (x, y), name, std in zip(frame_corners((w, h)).astype(int), names,
+                                                   quality["corner_std_aligned_px"])
+           if std is None or std > threshold or not mask[y, x]]
+    if not bad:
+        return None
+    known = " / ".join("folds" if std is None else f"{std:.2g}" for _, std in bad)
+    which = ", ".join(name for name, _ in bad)
+    return f"frame corners ({which}) +/- {known} px: the board never reached them; shoot it there"

@@ -16,6 +16,7 @@ os.environ.setdefault("OPENCV_IO_ENABLE_OPENEXR", "1")
 import cv2  # noqa: E402  (must come after the environment variable)
 
 from ..core.errors import InputError  # noqa: E402
+from ..core.files import atomic_path  # noqa: E402
 
 
 def write_exr(path: str | os.PathLike, image: np.ndarray) -> None:
@@ -34,22 +35,18 @@ def write_exr(path: str | os.PathLike, image: np.ndarray) -> None:
     if image.ndim != 3 or image.shape[2] not in (3, 4):
         raise InputError(f"an EXR image must be (H, W, 3) or (H, W, 4), not {image.shape}")
     bgr = image[..., [2, 1, 0, 3]] if image.shape[2] == 4 else image[..., ::-1]
-    tmp = path.with_name(f".{path.stem}.partial.exr")
-    try:
-        ok = cv2.imwrite(str(tmp), np.ascontiguousarray(bgr), [cv2.IMWRITE_EXR_TYPE, cv2.IMWRITE_EXR_TYPE_FLOAT])
-    except cv2.error as error:
-        ok = False
-        detail = str(error).strip().splitlines()[-1]
-    else:
-        detail = "OpenCV returned False"
-    if not ok:
-        tmp.unlink(missing_ok=True)
-        raise InputError(
-            f"could not write {path}: {detail}. OpenCV writes EXR only with OPENCV_IO_ENABLE_OPENEXR=1 "
-            f"set before cv2 is first used (it is {os.environ.get('OPENCV_IO_ENABLE_OPENEXR')!r}), and "
-            "the folder must be writable"
-        )
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:  # the folder is checked first; a failed or interrupted write leaves nothing
+        try:
+            ok = cv2.imwrite(str(tmp), np.ascontiguousarray(bgr), [cv2.IMWRITE_EXR_TYPE, cv2.IMWRITE_EXR_TYPE_FLOAT])
+        except cv2.error as error:
+            ok, detail = False, str(error).strip().splitlines()[-1]
+        else:
+            detail = "OpenCV returned False"
+        if not ok:
+            raise InputError(
+                f"could not write {path}: {detail}. OpenCV writes EXR only with OPENCV_IO_ENABLE_OPENEXR=1 "
+                f"set before cv2 is first used (it is {os.environ.get('OPENCV_IO_ENABLE_OPENEXR')!r})"
+            )
 
 
 def read_exr(path: str | os.PathLike) -> np.ndarray:

@@ -39,6 +39,7 @@ from ..core.distortion import full_vector
 from ..core.errors import InputError
 from ..core.lens_models import LensModel, lens_model, nuke_scale
 from ..core.observed_hull import inside_hull, observed_pixels
+from ..core.quality import trusted_mask
 from ..core.overscan import frame_edge_pixels
 from ..core.projection import normalised_from_pixels
 from ..core.tde_camera import tde_camera_from_intrinsics
@@ -249,8 +250,9 @@ def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: i
 
     Args:
         cal: the calibration.
-        region: (H, W) bool mask of trusted plate pixels, or None for the convex hull of the observed
-            corners (no trusted region for a calibration without views).
+        region: (H, W) bool mask of trusted plate pixels, or None for the calibration's own trusted
+            region (core/quality.trusted_mask), or, without one, the convex hull of the observed corners
+            (no trusted region for a calibration without views).
         samples: about how many grid samples.
     Raises:
         InputError: a mask of the wrong shape; a lens that cannot be undistorted anywhere.
@@ -268,6 +270,8 @@ def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: i
     if not ok.any():
         raise InputError("this lens cannot be undistorted anywhere in the frame, so it cannot be converted")
     pixels, distorted, ideal, on_grid = pixels[ok], distorted[ok], ideal[ok], on_grid[ok]
+    if region is None:
+        region = trusted_mask(cal)  # None for a calibration without a quality object: then the hull
     if region is not None:
         mask = np.asarray(region, dtype=bool)
         if mask.shape != (h, w):

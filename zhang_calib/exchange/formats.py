@@ -45,6 +45,8 @@ class ExportFormat:
         by_suffix: True when the suffix alone names this format (.nk, .chan, ...).
         writer: (cal, path, ExportOptions) -> [written paths].
         reader: path -> Calibration, or None.
+        kind: what a written file holds, as core/files.file_kind words it, so an existing file of
+            another kind is never replaced by it; None for a folder.
     """
 
     name: str
@@ -54,6 +56,7 @@ class ExportFormat:
     by_suffix: bool
     writer: Callable[[Calibration, Path, ExportOptions], list[Path]]
     reader: Callable[[Path], Calibration] | None
+    kind: str | None = None
 
     @property
     def is_folder(self) -> bool:
@@ -127,28 +130,34 @@ def _read_colmap(path):
     return read_colmap(path)
 
 
+OPENCV_KIND = "an OpenCV calibration file"
+
 FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
     ExportFormat("json", (".json",), "zhang_calib JSON",
-                 "our zhang_calib.calibration/1 file, with the views and the uncertainties", True, _json, _read_json),
+                 "our zhang_calib.calibration/1 file, with the views and the uncertainties", True, _json, _read_json,
+                 "a zhang_calib.calibration/1 file"),
     ExportFormat("opencv-yaml", (".yaml", ".yml"), "OpenCV YAML",
-                 "cv2.FileStorage YAML: camera_matrix, distortion_coefficients, image size", True, _opencv, _read_opencv),
+                 "cv2.FileStorage YAML: camera_matrix, distortion_coefficients, image size", True, _opencv, _read_opencv,
+                 OPENCV_KIND),
     ExportFormat("opencv-json", (".json",), "OpenCV JSON", "cv2.FileStorage JSON, the same keys", False, _opencv,
-                 _read_opencv),
+                 _read_opencv, OPENCV_KIND),
     ExportFormat("opencv-xml", (".xml",), "OpenCV XML", "cv2.FileStorage XML, the same keys", True, _opencv,
-                 _read_opencv),
+                 _read_opencv, OPENCV_KIND),
     ExportFormat("nuke", (".nk",), "Nuke script (.nk)",
                  "Camera node with the views keyed, ST maps through STMap nodes, a NukeX LensDistortion node",
-                 True, _nuke, _read_nuke),
+                 True, _nuke, _read_nuke, "a Nuke script"),
     ExportFormat("chan", (".chan",), "Nuke .chan", "the views' camera poses, one per frame (ZXY, degrees, Y up)",
-                 True, _chan, None),
+                 True, _chan, None, "a Nuke .chan file"),
     ExportFormat("3de-radial4", (".txt",), "3DE lens: Radial - Standard, Degree 4",
                  "3DEqualizer lens file, 3DE4 Radial - Standard, Degree 4, coefficients fitted", False, _tde("3de-radial4"),
-                 _read_tde),
+                 _read_tde, "a 3DEqualizer lens file"),
     ExportFormat("3de-classic", (".txt",), "3DE lens: Classic LD Model",
-                 "3DEqualizer lens file, 3DE Classic LD Model, coefficients fitted", False, _tde("3de-classic"), _read_tde),
+                 "3DEqualizer lens file, 3DE Classic LD Model, coefficients fitted", False, _tde("3de-classic"), _read_tde,
+                 "a 3DEqualizer lens file"),
     ExportFormat("colmap", (), "COLMAP text model (folder)",
                  "a folder with cameras.txt, images.txt and an empty points3D.txt", False, _colmap, _read_colmap),
-    ExportFormat("text", (".txt",), "Text summary", "a plain text summary for people", True, _text, None),
+    ExportFormat("text", (".txt",), "Text summary", "a plain text summary for people", True, _text, None,
+                 "a calibration summary"),
 )}
 
 

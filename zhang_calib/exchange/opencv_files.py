@@ -24,6 +24,7 @@ import numpy as np
 
 from ..core.distortion import FULL_ORDER, MODELS, as_dict, full_vector
 from ..core.errors import InputError
+from ..core.files import atomic_path
 from ..core.types import Board, Calibration
 from ..core.validation import check_calibration
 
@@ -105,23 +106,22 @@ def write_opencv(cal: Calibration, path: str | os.PathLike) -> None:
     path = Path(path)
     fmt = _format_for(path)
     vector = _opencv_vector(cal)
-    tmp = path.with_name(f".{path.stem}.partial{path.suffix}")
-    fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
-    if not fs.isOpened():
-        raise InputError(f"cannot write {path}: the folder is missing or not writable")
-    try:
-        if fmt != "json":  # FileStorage would write a // comment, which strict JSON readers refuse
-            fs.writeComment("Written by zhang_calib (Zhang 2000 planar calibration); OpenCV pinhole model.")
-        fs.write("image_width", int(cal.image_size[0]))
-        fs.write("image_height", int(cal.image_size[1]))
-        fs.write("camera_matrix", np.asarray(cal.K, dtype=np.float64))
-        fs.write("distortion_coefficients", vector.astype(np.float64))
-        if math.isfinite(cal.rms_px):
-            fs.write("avg_reprojection_error", float(cal.rms_px))
-        fs.write("zhang_calib_model", cal.model)
-    finally:
-        fs.release()
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
+        if not fs.isOpened():
+            raise InputError(f"cannot write {path}: OpenCV could not open the file")
+        try:
+            if fmt != "json":  # FileStorage would write a // comment, which strict JSON readers refuse
+                fs.writeComment("Written by zhang_calib (Zhang 2000 planar calibration); OpenCV pinhole model.")
+            fs.write("image_width", int(cal.image_size[0]))
+            fs.write("image_height", int(cal.image_size[1]))
+            fs.write("camera_matrix", np.asarray(cal.K, dtype=np.float64))
+            fs.write("distortion_coefficients", vector.astype(np.float64))
+            if math.isfinite(cal.rms_px):
+                fs.write("avg_reprojection_error", float(cal.rms_px))
+            fs.write("zhang_calib_model", cal.model)
+        finally:
+            fs.release()
 
 
 def _node(fs, keys):

@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import math
 import os
-from pathlib import Path
 
 from ..core.distortion import model_names
+from ..core.files import write_text
 from ..core.overscan import required_overscan
 from ..core.types import Calibration
 
@@ -15,13 +15,58 @@ def _pm(cal: Calibration, name: str) -> str:
     return f" +/- {std:.3g}" if std is not None and math.isfinite(std) else ""
 
 
+def _corner_phrase(values) -> str:
+    return " / ".join("folds" if v is None else f"{v:.2g}" for v in values)
+
+
+def quality_lines(cal: Calibration) -> list[str]:
+    """Where the lens is known: the corners' uncertainty, the trusted share, the coverage, the model
+    table (auto) and the advice. Empty without a quality object (an imported or older file)."""
+    quality = cal.quality
+    if not quality or "coverage" not in quality:
+        return []
+    cover, trusted = quality["coverage"], quality["trusted"]
+    lines = [
+        "where the lens is known:",
+        f"  frame corners   +/- {_corner_phrase(quality['corner_std_aligned_px'])} px (top-left / top-right / "
+        "bottom-left / bottom-right, the rotation re-aligned)",
+        f"                  +/- {_corner_phrase(quality['corner_std_px'])} px for a fixed camera ray",
+        f"  trusted         {100 * trusted['fraction']:.0f}% of the frame (std at most {trusted['threshold_px']:g} px, "
+        f"within {trusted['radius_px']:.0f} px of the principal point)",
+        f"  coverage        corners in {100 * cover['covered_fraction']:.0f}% of a {cover['cells'][0]} x "
+        f"{cover['cells'][1]} grid; {100 * cover['radius_fraction']:.0f}% of the way to the farthest frame corner",
+        f"  board tilts     {cover['tilt_deg'][0]:.0f} / {cover['tilt_deg'][1]:.0f} / {cover['tilt_deg'][2]:.0f} deg "
+        "(least / median / most)",
+    ]
+    table = quality.get("model_selection")
+    if table:
+        lines.append("model choice (auto): held-out RMS by cross-validation over views")
+        for row in table:
+            if row["cv_rms_px"] is None:
+                lines.append(f"  {row['model']:<8} failed: {row.get('note', '')}")
+                continue
+            corner = "folds" if row.get("corner_std_px") is None else f"+/- {row['corner_std_px']:.2g} px"
+            mark = "  <- chosen" if row["chosen"] else ""
+            lines.append(f"  {row['model']:<8} held out {row['cv_rms_px']:.4f} px, fit {row['rms_px']:.4f} px, "
+                         f"worst corner {corner}{mark}")
+    advice = quality.get("advice") or []
+    if advice:
+        lines.append("what to shoot next:")
+        lines += [f"  {i}. {text}" for i, text in enumerate(advice, 1)]
+    return lines
+
+
 def summary_text(cal: Calibration) -> str:
-    """The summary as a string: image size, K, distortion (with 1-sigma where known), RMS, views."""
+    """The summary as a string: image size, K, distortion (with 1-sigma where known), RMS, views,
+    where the lens is known, and every warning."""
+    from ..core.advice import flagged_views
+
     w, h = cal.image_size
+    chosen = " (chosen by --model auto)" if cal.options.get("model") == "auto" else ""
     lines = [
         "zhang_calib calibration summary",
         f"image size      {w} x {h} px",
-        f"model           {cal.model}",
+        f"model           {cal.model}{chosen}",
         f"fx              {cal.fx:.4f} px{_pm(cal, 'fx')}",
         f"fy              {cal.fy:.4f} px{_pm(cal, 'fy')}",
         f"cx              {cal.cx:.4f} px{_pm(cal, 'cx')}",
@@ -40,11 +85,15 @@ def summary_text(cal: Calibration) -> str:
     except Exception as error:  # a summary must never fail on a pathological model
         lines.append(f"overscan needed unknown ({error})")
     if math.isfinite(cal.rms_px):
-        lines.append(f"RMS reprojection {cal.rms_px:.4f} px over {len(cal.views)} views")
+        every = ""
+        if cal.rms_px_all is not None and cal.rejected:
+            every = f"; {cal.rms_px_all:.4f} px over every point, the {len(cal.rejected)} dropped included"
+        lines.append(f"RMS reprojection {cal.rms_px:.4f} px over {len(cal.views)} views{every}")
+    flagged = {v.name for v in flagged_views(cal)}
     for view in cal.views:
-        lines.append(f"  {view.name:<24} {view.rms_px:.4f} px  ({int(view.inlier.sum())} points)")
-    if cal.rejected:
-        lines.append(f"outliers rejected: {len(cal.rejected)}")
+        mark = "  <- over twice the median" if view.name in flagged else ""
+        lines.append(f"  {view.name:<24} {view.rms_px:.4f} px  ({int(view.inlier.sum())} points){mark}")
+    lines += quality_lines(cal)
     for warning in cal.warnings:
         lines.append(f"warning: {warning}")
     return "\n".join(lines) + "\n"
@@ -52,7 +101,4 @@ def summary_text(cal: Calibration) -> str:
 
 def write_summary(cal: Calibration, path: str | os.PathLike) -> None:
     """Write `summary_text(cal)` to `path` atomically."""
-    path = Path(path)
-    tmp = path.with_name(f".{path.name}.partial")
-    tmp.write_text(summary_text(cal), encoding="utf-8")
-    os.replace(tmp, path)
+    write_text(path, summary_text(cal))
