@@ -210,6 +210,25 @@ def seed(problem: Problem) -> Seed:
     return Seed(g, poses, closed)
 
 
+def seed_from(problem: Problem, earlier: Calibration) -> Seed:
+    """Start from an earlier calibration of the same views instead of the closed form: its K, poses and
+    the coefficients the model shares with it (the others start at 0, the fixed ones at their values).
+
+    `auto` fits a chain of models, each holding the previous one: starting each from the one before
+    skips the closed form and most of the iterations.
+    """
+    options = problem.options
+    names = model_names(options.model)
+    shared = {n: v for n, v in earlier.distortion.items() if n in names}
+    shared.update({n: options.fixed[n] for n in names if n in options.fixed})
+    K = np.array(earlier.K, dtype=float)
+    for name, value in options.fixed.items():
+        if name in INTRINSIC_NAMES:
+            K[K_ENTRY[name]] = value
+    poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in earlier.views])
+    return Seed(global_vector(K, full_vector(options.model, shared)), poses, earlier.closed_form)
+
+
 def refine(problem: Problem, start: Seed) -> Fit:
     """Step 4: the maximum-likelihood refinement of every free parameter and pose (eq. (14))."""
     param = make_parametrisation(start.g, problem.free_names, tie_aspect=problem.options.fix_aspect)
@@ -408,6 +427,7 @@ def calibrate(
     obs: Observations,
     options: CalibrationOptions | None = None,
     progress: Progress | None = None,
+    start: Calibration | None = None,
 ) -> Calibration:
     """Calibrate a camera from the observations of a planar board (Zhang 2000).
 
@@ -415,6 +435,8 @@ def calibrate(
         obs: image size, board and per-view image points.
         options: model and constraints; CalibrationOptions() when None.
         progress: called as progress(stage, fraction in 0..1) between stages.
+        start: an earlier calibration of the same views to start from (`seed_from`) instead of the
+            closed form.
     Returns:
         the Calibration, with the closed-form values, standard deviations and per-point residuals.
     Raises:
@@ -429,13 +451,13 @@ def calibrate(
         return calibrate_auto(obs, options, progress)
     problem = prepare(obs, options)
     _report(progress, "closed form", 0.0)
-    start = seed(problem)
+    initial = seed(problem) if start is None else seed_from(problem, start)
     _report(progress, "refinement", 0.4)
-    fit = outlier_pass(problem, robust_pass(problem, refine(problem, start)))
+    fit = outlier_pass(problem, robust_pass(problem, refine(problem, initial)))
     check_fit(problem, fit)
     _report(progress, "uncertainty", 0.9)
     stats = measure_uncertainty(problem, fit)
-    cal = pack(problem, fit, stats, start)
+    cal = pack(problem, fit, stats, initial)
     cal.quality = {**quality.assess(cal, stats.covariance), **cal.quality}
     cal.quality["advice"] = advice.advise(cal)
     cal.warnings.extend(advice.undetermined_coefficients(cal))

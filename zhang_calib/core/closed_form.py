@@ -83,8 +83,9 @@ def intrinsics(
         rows.append(_v(Hn, 0, 1))
         rows.append(_v(Hn, 0, 0) - _v(Hn, 1, 1))
     V = np.array(rows)[:, free]
-    # full_matrices: with 2n = unknowns rows, V is short and its null vector is the last row of Vt.
-    _, s, Vt = np.linalg.svd(V, full_matrices=True)
+    # Vt is all we need. A V with fewer rows than columns (2n = unknowns) needs full_matrices to get
+    # its null vector as Vt's last row; a tall one must not, or U is 2n x 2n (13 GB for 20,000 views).
+    _, s, Vt = np.linalg.svd(V, full_matrices=V.shape[0] < V.shape[1])
     s = np.concatenate([s, np.zeros(V.shape[1] - len(s))])
     if s[-2] < DEGENERATE_V * s[0]:
         raise DegenerateGeometryError(

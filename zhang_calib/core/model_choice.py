@@ -1,7 +1,8 @@
 """`--model auto`: the simplest distortion model the photos support, chosen by cross-validation over views.
 
-Every candidate (CANDIDATES, simplest first) is fitted to all views. Then the views (at most
-CV_VIEWS of them, a fixed subsample for many-view sets) are split into CV_FOLDS folds; each fold's
+Every candidate (CANDIDATES, simplest first) is fitted to all views (at most CHOICE_VIEWS of them, a
+fixed subsample for many-view sets; the chosen model is then fitted to them all). The views (at most
+CV_VIEWS of them) are split into CV_FOLDS folds; each fold's
 views are held out in turn, the lens is refitted on the others (starting from the full solution, so
 a few iterations suffice), and each held-out view is predicted: its pose alone is fitted with that
 lens held, and its mean squared error is what the model did not learn from it.
@@ -32,8 +33,11 @@ from .validation import check_observations
 
 CANDIDATES = AUTO_CANDIDATES
 CV_FOLDS = 5
-#: For many-view sets the cross-validation runs on a fixed subsample of this many views.
+#: For many-view sets the cross-validation runs on a fixed subsample of this many views ...
 CV_VIEWS = 40
+#: ... and the candidates are fitted on at most this many (a fixed subsample); the chosen model is then
+#: fitted to every view. Choosing among five models does not need 20,000 views.
+CHOICE_VIEWS = 150
 #: How many standard errors of the paired difference still count as "within noise".
 NOISE_SIGMAS = 2.0
 #: Refinement iterations of a fold, started from the full solution.
@@ -110,14 +114,22 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
         cal.warnings.append(f"with {n} view(s), auto cannot cross-validate: it used radial2; give more photos")
         cal.options["model"] = AUTO
         return cal
-    rng = np.random.default_rng(0)  # a fixed subsample, so the same photos always choose the same way
+    rng = np.random.default_rng(0)  # fixed subsamples, so the same photos always choose the same way
+    everything = obs
+    if n > CHOICE_VIEWS:
+        keep = np.sort(rng.choice(n, CHOICE_VIEWS, replace=False))
+        obs = Observations(obs.image_size, obs.board, [obs.views[i] for i in keep])
+        n = CHOICE_VIEWS
     views = np.sort(rng.choice(n, CV_VIEWS, replace=False)) if n > CV_VIEWS else np.arange(n)
     fits, mse, table, failures = {}, {}, [], []
+    previous = None
     for k, model in enumerate(CANDIDATES):
         if progress is not None:
             progress(f"model {model}", k / len(CANDIDATES))
         try:
-            cal = calibrate(obs, candidate_options(options, model))
+            # Each candidate holds the one before it: starting from its solution skips the closed form.
+            cal = calibrate(obs, candidate_options(options, model), start=previous)
+            previous = cal
         except CalibrationError as error:  # e.g. too few points for brown4's extra unknowns
             failures.append(error)
             table.append({"model": model, "cv_rms_px": None, "rms_px": None, "chosen": False, "note": str(error)})
@@ -132,7 +144,7 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
     chosen = choose([row for row in table if row["model"] in fits], mse)
     for row in table:
         row["chosen"] = row["model"] == chosen
-    cal = fits[chosen]
+    cal = fits[chosen] if everything is obs else calibrate(everything, candidate_options(options, chosen))
     cal.quality["model_selection"] = table
     cal.options["model"] = AUTO
     cal.options["chosen_model"] = chosen

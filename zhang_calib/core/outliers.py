@@ -28,8 +28,10 @@ from .camera_model import StackedPoints
 MAD_TO_SIGMA = 1.4826
 #: How many board neighbours predict a point's residual (with a quadratic surface: 6 unknowns).
 NEIGHBOURS = 12
-#: Views are processed in blocks of this many, to bound the memory of the neighbour search.
-BLOCK_VIEWS = 512
+#: Points are judged in blocks of this many, to bound the memory of the neighbour search.
+BLOCK_SLOTS = 4096
+#: The innovations' own scale is estimated on at most this many points (a fixed subsample).
+SCALE_SAMPLE = 4000
 
 
 def robust_sigma(residuals: np.ndarray) -> float:
@@ -45,42 +47,44 @@ def norm_threshold(sigmas: float) -> float:
     return float(chi2.isf(math.erfc(sigmas / math.sqrt(2.0)), 2))
 
 
-def innovations(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray) -> np.ndarray:
-    """(S, 2) each point's residual minus the plane fitted to the residuals of its NEIGHBOURS nearest
-    usable board points in the same view, evaluated at the point (0 with too few neighbours)."""
-    n, m = pts.n_views, pts.per_view
-    board = pts.board.reshape(n, m, 2)
-    res = residuals.reshape(n, m, 2)
-    use = usable.reshape(n, m)
-    out = np.zeros((n, m, 2))
-    for start in range(0, n, BLOCK_VIEWS):
-        b = board[start:start + BLOCK_VIEWS]
-        d = np.linalg.norm(b[:, :, None, :] - b[:, None, :, :], axis=-1)  # (v, m, m)
-        d[:, np.arange(m), np.arange(m)] = np.inf  # not its own neighbour
-        d[~use[start:start + BLOCK_VIEWS][:, None, :].repeat(m, axis=1)] = np.inf
-        k = min(NEIGHBOURS, m - 1)
-        if k < 3:
-            continue
-        nearest = np.argpartition(d, k - 1, axis=2)[:, :, :k]  # (v, m, k)
-        found = (np.take_along_axis(d, nearest, axis=2) < np.inf).astype(float)
-        here = res[start:start + BLOCK_VIEWS]
-        gather = np.broadcast_to(np.arange(len(b))[:, None, None], nearest.shape)
-        neighbour_res = here[gather, nearest]  # (v, m, k, 2)
-        offsets = b[gather, nearest] - b[:, :, None, :]  # board position relative to the point
-        # Offsets in units of the neighbourhood's size, so the quadratic terms are of the linear ones' size.
-        spread = np.sqrt(np.sum(found[..., None] * offsets**2, axis=(2, 3)) / np.maximum(found.sum(axis=2), 1))
-        u = offsets / np.maximum(spread, 1e-30)[:, :, None, None]
+def innovations(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, slots: np.ndarray) -> np.ndarray:
+    """(len(slots), 2) each given slot's residual minus the quadratic surface fitted to the residuals
+    of its NEIGHBOURS nearest usable board points in the same view, evaluated at the point (0 with
+    fewer than 6 neighbours).
+
+    Args:
+        slots: (K,) indices of the slots to judge; only they are computed (the others never need it).
+    """
+    m = pts.per_view
+    out = np.zeros((len(slots), 2))
+    k = min(NEIGHBOURS, m - 1)
+    if k < 6 or len(slots) == 0:
+        return out
+    for start in range(0, len(slots), BLOCK_SLOTS):
+        chosen = slots[start:start + BLOCK_SLOTS]
+        first = (chosen // m) * m  # the first slot of each chosen point's view
+        view_slots = first[:, None] + np.arange(m)  # (c, m)
+        board = pts.board[view_slots]  # (c, m, 2)
+        d = np.linalg.norm(board - pts.board[chosen][:, None, :], axis=-1)
+        d[~usable[view_slots] | (view_slots == chosen[:, None])] = np.inf  # itself, and unusable points
+        nearest = np.argpartition(d, k - 1, axis=1)[:, :k]  # (c, k)
+        found = (np.take_along_axis(d, nearest, axis=1) < np.inf).astype(float)
+        neighbour = np.take_along_axis(view_slots, nearest, axis=1)
+        offsets = pts.board[neighbour] - pts.board[chosen][:, None, :]  # (c, k, 2)
+        # In units of the neighbourhood's size, so the quadratic terms are of the linear ones' size.
+        spread = np.sqrt(np.sum(found[..., None] * offsets**2, axis=(1, 2)) / np.maximum(found.sum(axis=1), 1))
+        u = offsets / np.maximum(spread, 1e-30)[:, None, None]
         x, y = u[..., 0], u[..., 1]
         design = np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], axis=-1) * found[..., None]
-        normal = np.swapaxes(design, -1, -2) @ design  # (v, m, 6, 6)
-        rhs = np.swapaxes(design, -1, -2) @ (neighbour_res * found[..., None])  # (v, m, 6, 2)
+        normal = np.swapaxes(design, -1, -2) @ design  # (c, 6, 6)
+        rhs = np.swapaxes(design, -1, -2) @ (residuals[neighbour] * found[..., None])  # (c, 6, 2)
         # A little ridge on the curvature only: neighbours on one line still give a plane (or a line).
         normal = normal + 1e-3 * np.diag([0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
-        normal[..., 0, 0] += 1e-9
-        plane = np.linalg.solve(normal, rhs)  # (v, m, 6, 2); row 0 is the fit at the point
-        enough = found.sum(axis=2) >= 6
-        out[start:start + BLOCK_VIEWS] = np.where(enough[..., None], here - plane[:, :, 0, :], 0.0)
-    return out.reshape(-1, 2)
+        normal[:, 0, 0] += 1e-9
+        surface = np.linalg.solve(normal, rhs)  # (c, 6, 2); row 0 is the fit at the point
+        enough = found.sum(axis=1) >= 6
+        out[start:start + BLOCK_SLOTS] = np.where(enough[:, None], residuals[chosen] - surface[:, 0, :], 0.0)
+    return out
 
 
 def classify(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, sigmas: float):
@@ -99,7 +103,14 @@ def classify(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, sigm
         return nothing, nothing, sigma
     limit = norm_threshold(sigmas)
     beyond = usable & (np.einsum("ni,ni->n", residuals, residuals) / sigma**2 > limit)
-    innovation = innovations(pts, residuals, usable)
-    sigma_innovation = robust_sigma(innovation[usable]) or sigma
-    isolated = np.einsum("ni,ni->n", innovation, innovation) / sigma_innovation**2 > limit
+    candidates = np.flatnonzero(beyond)
+    if len(candidates) == 0:
+        return beyond, beyond.copy(), sigma
+    everyone = np.flatnonzero(usable)
+    if len(everyone) > SCALE_SAMPLE:  # a fixed subsample: the same points always give the same scale
+        everyone = np.random.default_rng(0).choice(everyone, SCALE_SAMPLE, replace=False)
+    sigma_innovation = robust_sigma(innovations(pts, residuals, usable, everyone)) or sigma
+    innovation = innovations(pts, residuals, usable, candidates)
+    isolated = np.zeros(len(residuals), bool)
+    isolated[candidates] = np.einsum("ni,ni->n", innovation, innovation) / sigma_innovation**2 > limit
     return beyond & isolated, beyond & ~isolated, sigma
