@@ -15,10 +15,16 @@ import json
 import bpy
 
 from ..core.errors import InputError
-from ..core.io import calibration_from_json, calibration_to_json, observations_from_json, observations_to_json
+from ..core.io import (
+    BLENDER_RESULT_FORMAT,
+    calibration_and_photos_from_json,
+    calibration_to_json,
+    observations_from_json,
+    observations_to_json,
+)
 from ..core.types import Calibration, Observations
 
-RESULT_FORMAT = "zhang_calib.blender_result/1"
+RESULT_FORMAT = BLENDER_RESULT_FORMAT
 
 
 def result_text_name(name: str) -> str:
@@ -73,11 +79,7 @@ def store_result(name: str, cal: Calibration, photos: dict[str, str]) -> bpy.typ
 
 def result_from_dict(data: dict, where: str) -> tuple[Calibration, dict[str, str]]:
     """(calibration, photos) from a stored result dict, or from a bare calibration JSON file's dict."""
-    if data.get("format") == RESULT_FORMAT:
-        return calibration_from_json(data["calibration"], where), dict(data.get("photos", {}))
-    if data.get("format", "").startswith("zhang_calib.calibration/"):
-        return calibration_from_json(data, where), {}
-    raise InputError(f"{where} is neither a calibration result nor a stored Blender result")
+    return calibration_and_photos_from_json(data, where)
 
 
 def load_result(name: str) -> tuple[Calibration, dict[str, str]]:

@@ -89,7 +89,8 @@ def observations_from_inputs(args: argparse.Namespace):
                              f"{len(files)} of them .json")
         given = [f"--{name.replace('_', '-')}" for name in DETECTION_OPTIONS if getattr(args, name, None) not in (None, False)]
         if given:
-            raise InputError(f"{' '.join(given)} apply to detecting photos; {inputs[0]} holds detections already")
+            verb = "applies" if len(given) == 1 else "apply"
+            raise InputError(f"{' '.join(given)} only {verb} to detecting photos; {inputs[0]} holds detections already")
         return load_observations(inputs[0])
     report = detect_from_args(args, inputs)
     if getattr(args, "observations_out", None):

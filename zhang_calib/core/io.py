@@ -15,6 +15,9 @@ from .validation import check_calibration, check_image_size
 
 OBSERVATIONS_FORMAT = "zhang_calib.observations/1"
 CALIBRATION_FORMAT = "zhang_calib.calibration/1"
+#: What a .blend stores (blender/result_store.py): {"format", "calibration": <calibration JSON>,
+#: "photos": {view name: path}}; every reader of a calibration takes it too.
+BLENDER_RESULT_FORMAT = "zhang_calib.blender_result/1"
 
 
 def _read_json(path: str | os.PathLike, expected_format: str) -> dict[str, Any]:
@@ -38,7 +41,7 @@ def _numbers(value: Any, where: str, field: str, columns: int | None = None) -> 
     Args:
         columns: each row must hold this many numbers ((N, columns) result); None for a flat list.
     """
-    shape = f"a list of [{', '.join('x' * columns)}] pairs" if columns == 2 else (
+    shape = "a list of [x, y] pairs" if columns == 2 else (
         f"a list of rows of {columns} numbers" if columns else "a list of numbers")
     if not isinstance(value, list) or (columns and not all(isinstance(row, list) for row in value)):
         raise InputError(f"{where}: {field} must be {shape}, not {type(value).__name__}")
@@ -272,3 +275,21 @@ def save_calibration(cal: Calibration, path: str | os.PathLike) -> None:
 
 def load_calibration(path: str | os.PathLike) -> Calibration:
     return calibration_from_json(_read_json(path, CALIBRATION_FORMAT), str(path))
+
+
+def calibration_and_photos_from_json(data: Any, where: str = "calibration") -> tuple[Calibration, dict[str, str]]:
+    """(calibration, {view name: photo path}) from our calibration JSON or a .blend's stored result.
+
+    Raises:
+        InputError: another kind of file (an observations file: "calibrate first"), or a bad calibration.
+    """
+    found = data.get("format") if isinstance(data, dict) else type(data).__name__
+    if found == BLENDER_RESULT_FORMAT:
+        photos = data.get("photos") or {}
+        if not isinstance(photos, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in photos.items()):
+            raise InputError(f"{where}: photos must be an object of view name: file path")
+        return calibration_from_json(data.get("calibration") or {}, where), dict(photos)
+    if found == CALIBRATION_FORMAT:
+        return calibration_from_json(data, where), {}
+    hint = "; calibrate first" if found == OBSERVATIONS_FORMAT else ""
+    raise InputError(f"{where} is a {found!r} file, not a calibration ({CALIBRATION_FORMAT}){hint}")

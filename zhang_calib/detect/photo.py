@@ -81,6 +81,11 @@ def detect_photo(path: str, view_name: str, spec_json: dict[str, Any], cache_dir
 
 
 def worker_init() -> None:
-    """Each worker process runs OpenCV on one thread: the pool already keeps every core busy."""
+    """Each worker process runs OpenCV on one thread: the pool already keeps every core busy. Ctrl-C
+    reaches the whole process group: the main process cancels and ends the pool, so a worker ignores
+    it rather than dying with a traceback of its own."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     cv2.setNumThreads(1)
     os.environ.setdefault("OMP_NUM_THREADS", "1")

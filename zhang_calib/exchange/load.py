@@ -6,12 +6,12 @@ writers are one table, exchange/formats.py.
 """
 from __future__ import annotations
 
-import json
 import os
 from pathlib import Path
 
 from ..core.errors import InputError
-from ..core.io import CALIBRATION_FORMAT, load_calibration
+from ..core.files import read_json
+from ..core.io import calibration_and_photos_from_json
 from ..core.types import Calibration
 from .opencv_files import read_opencv
 
@@ -46,22 +46,19 @@ def load_any(path: str | os.PathLike) -> Calibration:
         return read_tde_lens(path)
     if suffix == ".json":
         try:
-            head = json.loads(path.read_text(encoding="utf-8"))
-        except OSError as error:
-            raise InputError(f"cannot read {path}: {error.strerror or error}") from None
-        except json.JSONDecodeError as error:
+            head = read_json(path)
+        except InputError as error:
             # FileStorage's own JSON may carry // comments; let OpenCV have a go before giving up.
+            if not path.is_file():
+                raise
             try:
                 return read_opencv(path)
             except InputError:
-                raise InputError(f"{path} is not valid JSON (line {error.lineno}: {error.msg})") from None
+                raise error from None
         if isinstance(head, dict) and "format" in head:
-            if head["format"] != CALIBRATION_FORMAT:
-                raise InputError(
-                    f"{path} is a {head['format']!r} file, not a calibration ({CALIBRATION_FORMAT}); "
-                    "calibrate first"
-                )
-            return load_calibration(path)
+            return calibration_and_photos_from_json(head, str(path))[0]
+        if not isinstance(head, dict):
+            raise InputError(f"{path} is not a calibration: it holds a JSON {type(head).__name__}, not an object")
         return read_opencv(path)
     if suffix in (".yaml", ".yml", ".xml"):
         return read_opencv(path)

@@ -1,0 +1,115 @@
+"""Ctrl-C, SIGTERM and SIGKILL in the middle of long work, in real subprocesses.
+
+The long write: an undistort ST map of a 2000 x 1500 calibration at overscan 2.2 (about 15
+megapixels, some 230 MB of float32 written by OpenCV; a lens without distortion, so the map itself is
+computed quickly). Python sees a signal when OpenCV's write returns; the partial is then removed. Whenever the signal lands, the target is
+either the old file, intact, or absent, never half-written: after Ctrl-C and SIGTERM no partial file
+remains and the exit is one line; after SIGKILL a partial file may remain, and the next write into
+that folder removes it.
+"""
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from zhang_calib.core.files import PARTIAL_MARK
+
+ROOT = Path(__file__).resolve().parents[1]
+PHOTOS = ROOT / "tests" / "data" / "opencv-left"
+
+
+def big_calibration(folder: Path) -> Path:
+    """A calibration of a 2000 x 1500 camera (no views: an imported one), written as our JSON."""
+    from zhang_calib.core.io import save_calibration
+    from zhang_calib.exchange.opencv_files import calibration_from_intrinsics
+
+    K = np.array([[1650.0, 0.0, 1005.0], [0.0, 1651.0, 745.0], [0.0, 0.0, 1.0]])
+    # No distortion: the map is quick to compute, so the time goes into the write being interrupted.
+    cal = calibration_from_intrinsics(K, (2000, 1500), "none", {})
+    path = folder / "big.json"
+    save_calibration(cal, path)
+    return path
+
+
+def start(args: list[str], cwd: Path) -> subprocess.Popen:
+    """The command in a session of its own, so a signal can go to its whole process group, as a
+    terminal's Ctrl-C does (workers included)."""
+    return subprocess.Popen([sys.executable, "-m", "zhang_calib", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)),
+                            start_new_session=True)
+
+
+def partials(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if PARTIAL_MARK in p.name)
+
+
+def wait_for_partial(folder: Path, proc: subprocess.Popen, timeout: float = 120.0) -> None:
+    """Until the writer has started its partial file (so the signal lands during the write)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        if partials(folder):
+            return
+        time.sleep(0.02)
+    raise AssertionError(f"no partial file appeared (exit {proc.poll()}): {proc.stderr.read() if proc.poll() is not None else ''}")
+
+
+@pytest.fixture(scope="module")
+def big(tmp_path_factory):
+    return big_calibration(tmp_path_factory.mktemp("big"))
+
+
+@pytest.mark.parametrize("signum, code, said", [(signal.SIGINT, 130, "cancelled"), (signal.SIGTERM, 143, "terminated")])
+def test_an_interrupted_map_write_leaves_the_old_file_and_nothing_else(big, tmp_path, signum, code, said):
+    target = tmp_path / "map.exr"
+    target.write_bytes(b"the previous map")
+    proc = start(["stmap", str(big), "--direction", "undistort", "--overscan", "2.2", "-o", str(target)], tmp_path)
+    wait_for_partial(tmp_path, proc)
+    proc.send_signal(signum)
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == code, (proc.returncode, err)
+    assert err.strip().splitlines()[-1] == said and "Traceback" not in err, err
+    assert target.read_bytes() == b"the previous map"
+    assert partials(tmp_path) == []
+
+
+def test_a_killed_write_leaves_no_target_and_the_next_write_sweeps_the_partial(big, tmp_path):
+    target = tmp_path / "map.exr"
+    proc = start(["stmap", str(big), "--direction", "undistort", "--overscan", "2.2", "-o", str(target)], tmp_path)
+    wait_for_partial(tmp_path, proc)
+    proc.kill()
+    proc.communicate(timeout=60)
+    assert not target.exists()  # never half-written: absent until complete
+    left = partials(tmp_path)
+    assert left, "a SIGKILL cannot clean up: the partial stays, for the next run"
+    small = tmp_path / "small.json"
+    small.write_text(json.dumps({"kept": True}))
+    done = start(["stmap", str(big), "--direction", "redistort", "-o", str(tmp_path / "r.exr")], tmp_path)
+    out, err = done.communicate(timeout=300)
+    assert done.returncode == 0, err
+    assert partials(tmp_path) == []  # the dead process's partial was removed by the next write
+    assert small.exists()
+
+
+def test_ctrl_c_during_pooled_detection_is_one_line(tmp_path):
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for k in range(6):  # 72 photos: long enough to be interrupted in the middle
+        for path in sorted(PHOTOS.glob("*.jpg")):
+            (photos / f"{k}_{path.name}").write_bytes(path.read_bytes())
+    proc = start(["detect", str(photos), "--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm",
+                  "--workers", "2", "--no-cache", "-o", str(tmp_path / "obs.json")], tmp_path)
+    time.sleep(2.0)  # the pool is up and detecting
+    assert proc.poll() is None, proc.communicate()
+    os.killpg(proc.pid, signal.SIGINT)  # the whole group: the main process and its workers
+    out, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, (proc.returncode, err)
+    assert "Traceback" not in err and err.strip().splitlines()[-1] == "cancelled", err
+    assert not (tmp_path / "obs.json").exists() and partials(tmp_path) == []
