@@ -62,3 +62,17 @@ def test_parse_fixed_reads_the_cli_and_panel_forms():
     assert parse_fixed("") == {}
     with pytest.raises(InputError, match="got 'k3=zero'"):
         parse_fixed("k3=zero")
+
+
+def test_debug_dir_shows_detections_and_residuals(tmp_path, capsys):
+    photos = ROOT / "tests" / "data" / "opencv-left"
+    debug = tmp_path / "debug"
+    assert main(["calibrate", str(photos / "left01.jpg"), str(photos / "left02.jpg"), str(photos / "left03.jpg"),
+                 "--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm", "--no-cache",
+                 "--model", "radial2", "-o", str(tmp_path / "r.json"), "--debug-dir", str(debug)]) == 0
+    import cv2
+
+    names = sorted(p.name for p in debug.iterdir())
+    assert names == sorted([f"left0{i}.jpg.debug.jpg" for i in (1, 2, 3)] + [f"left0{i}.jpg.residuals.jpg" for i in (1, 2, 3)])
+    picture = cv2.imread(str(debug / "left01.jpg.residuals.jpg"))
+    assert picture.shape[1] == 640 and picture.std() > 20  # the photo under the arrows, not a blank page

@@ -15,6 +15,7 @@ COMMANDS = {
     "build-scene": "build_scene",
     "detect": "detect",
     "pattern": "pattern",
+    "report": "report",
 }
 
 

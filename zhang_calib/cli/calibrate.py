@@ -109,7 +109,29 @@ def run(args: argparse.Namespace) -> int:
     save_calibration(cal, args.output)
     print_result(cal)
     print(f"wrote {args.output}")
+    if args.debug_dir:
+        write_residual_pictures(cal, args.debug_dir)
     return 0
+
+
+def write_residual_pictures(cal, folder) -> None:
+    """Beside detection's debug pictures: each view's reprojection and magnified residual vectors over
+    its photo, `<view>.residuals.jpg`."""
+    import cv2
+
+    from ..core.files import write_bytes
+    from ..detect import read_image
+    from ..exchange.figures import residual_figure
+    from ..exchange.report import find_photo
+
+    folder = Path(folder)
+    for i, view in enumerate(cal.views):
+        path = find_photo(cal, view.name, [])
+        photo = read_image(path) if path is not None else None
+        ok, encoded = cv2.imencode(".jpg", residual_figure(cal, i, photo), [cv2.IMWRITE_JPEG_QUALITY, 90])
+        if ok:
+            write_bytes(folder / (view.name.replace("/", "_") + ".residuals.jpg"), encoded.tobytes())
+    print(f"wrote {len(cal.views)} residual pictures to {folder}")
 
 
 def print_result(cal) -> None:

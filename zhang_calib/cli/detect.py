@@ -28,7 +28,8 @@ def add_parser(sub) -> None:
 def add_detection_arguments(p: argparse.ArgumentParser) -> None:
     """How to detect: shared by `detect` and by `calibrate` given photos."""
     g = p.add_argument_group("detection")
-    g.add_argument("--debug-dir", help="write each photo with its detected points drawn and numbered here")
+    g.add_argument("--debug-dir", help="write each photo with its detected points drawn and numbered here (and, "
+                   "with calibrate, each view's reprojection and residual vectors)")
     g.add_argument("--cache-dir", help="cache detections here (default: the user cache folder)")
     g.add_argument("--no-cache", action="store_true", help="detect every photo again")
     g.add_argument("--workers", type=int, help="processes (default: one per core; 1 = no pool)")

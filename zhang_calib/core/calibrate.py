@@ -420,6 +420,7 @@ def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed
         warnings=problem.warnings,
         options=options.to_json(),
         quality={"outliers": outliers_found},
+        photos={v.name: problem.obs.photos[v.name] for v in problem.obs.views if v.name in problem.obs.photos},
     )
 
 

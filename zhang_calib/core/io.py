@@ -83,6 +83,13 @@ def _views(data: dict, where: str) -> list[dict]:
     return views
 
 
+def _photos(data: dict, where: str) -> dict[str, str]:
+    photos = data.get("photos") or {}
+    if not isinstance(photos, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in photos.items()):
+        raise InputError(f"{where}: photos must be an object of view name: file path")
+    return dict(photos)
+
+
 def _view_name(raw: dict, i: int, where: str) -> str:
     name = raw.get("name", f"view{i}")
     if not isinstance(name, str) or not name:
@@ -115,6 +122,7 @@ def observations_to_json(obs: Observations) -> dict[str, Any]:
             }
             for v in obs.views
         ],
+        **({"photos": dict(obs.photos)} if obs.photos else {}),
     }
 
 
@@ -138,7 +146,7 @@ def observations_from_json(data: dict[str, Any], where: str = "observations") ->
                 )
             ids = np.arange(len(points))
         views.append(View(name, points, ids))
-    return Observations((width, height), board, views)
+    return Observations((width, height), board, views, _photos(data, where))
 
 
 def save_observations(obs: Observations, path: str | os.PathLike) -> None:
@@ -192,6 +200,8 @@ def calibration_to_json(cal: Calibration) -> dict[str, Any]:
         out["rms_px_all"] = _finite(cal.rms_px_all)
     if cal.quality is not None:
         out["quality"] = cal.quality
+    if cal.photos:
+        out["photos"] = dict(cal.photos)
     return out
 
 
@@ -264,6 +274,7 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
         options=dict(data.get("options", {})),
         rms_px_all=None if data.get("rms_px_all") is None else float(data["rms_px_all"]),
         quality=data.get("quality"),
+        photos=_photos(data, where),
     )
     check_calibration(cal, where)
     return cal
@@ -285,11 +296,10 @@ def calibration_and_photos_from_json(data: Any, where: str = "calibration") -> t
     """
     found = data.get("format") if isinstance(data, dict) else type(data).__name__
     if found == BLENDER_RESULT_FORMAT:
-        photos = data.get("photos") or {}
-        if not isinstance(photos, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in photos.items()):
-            raise InputError(f"{where}: photos must be an object of view name: file path")
-        return calibration_from_json(data.get("calibration") or {}, where), dict(photos)
+        cal = calibration_from_json(data.get("calibration") or {}, where)
+        return cal, _photos(data, where) or dict(cal.photos)
     if found == CALIBRATION_FORMAT:
-        return calibration_from_json(data, where), {}
+        cal = calibration_from_json(data, where)
+        return cal, dict(cal.photos)
     hint = "; calibrate first" if found == OBSERVATIONS_FORMAT else ""
     raise InputError(f"{where} is a {found!r} file, not a calibration ({CALIBRATION_FORMAT}){hint}")

@@ -55,11 +55,14 @@ class Observations:
         image_size: (W, H) in pixels, shared by every view.
         board: the target.
         views: the views, in photo order.
+        photos: {view name: photo file} where detection knew it (the report and Build Scene look
+            there first); empty for hand-made observations.
     """
 
     image_size: tuple[int, int]
     board: Board
     views: list[View]
+    photos: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -111,6 +114,7 @@ class Calibration:
         quality: where the lens is known (core/quality.py; docs/formats.md): projection uncertainty
             maps, coverage, the trusted region, model choice, outliers, advice. None when unknown (a
             file written before it existed, or one imported from another tool).
+        photos: {view name: photo file} the views were detected in, when known.
     """
 
     image_size: tuple[int, int]
@@ -130,6 +134,7 @@ class Calibration:
     options: dict[str, Any] = field(default_factory=dict)
     rms_px_all: float | None = None
     quality: dict[str, Any] | None = None
+    photos: dict[str, str] = field(default_factory=dict)
 
     @property
     def fx(self) -> float:

@@ -192,7 +192,8 @@ def _build_report(results: list[PhotoRecord | None], spec: BoardSpec) -> Detecti
                         "all photos of one calibration must share one size")
     cancelled = len(records) < len(results)
     views = [r.view() for r in records if r.detected]
-    observations = Observations(size, spec.board(), views) if views and not cancelled else None
+    photos = {r.view_name: os.path.abspath(r.path) for r in records if r.detected}
+    observations = Observations(size, spec.board(), views, photos) if views and not cancelled else None
     report = DetectionReport(observations, records, cancelled=cancelled)
     note = ambiguity(spec.type, spec.cols, spec.rows)
     if note:
