@@ -125,7 +125,7 @@ class ZHANGCALIB_OT_show_detection(Operator):
             result = next((v for v in cal.views if v.name == view_name), None)
             if result is not None:
                 reprojected = project(cal.K, full_vector(cal.model, cal.distortion), result.rvec,
-                                      result.tvec, cal.board.object_points[view.point_ids])
+                                      result.tvec, cal.board.object_points[view.point_ids], model=cal.model)
         image = overlay_points(path, view.image_points, reprojected, f"{settings.name} check: {view_name}")
         if not show_in_image_editor(context, image):
             self.report({"INFO"}, f"open the image {image.name!r} in an Image Editor")

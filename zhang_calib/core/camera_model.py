@@ -242,8 +242,10 @@ def project_camera_points(g: np.ndarray, points: np.ndarray, model: str = "brown
             dxc, dyc = pair
             d_g[:, 0, 5 + k] = fx * dxc + skew * dyc
             d_g[:, 1, 5 + k] = fy * dyc
-    # uv <- A (xd, yd) <- d_cam point, A = [[fx, skew], [0, fy]].
-    D = np.array([[np.broadcast_to(c, (n,)) for c in row] for row in d_cam])  # (2, 3, N)
-    A = np.array([[fx, skew], [0.0, fy]])
-    d_point = np.einsum("ij,jkn->nik", A, D)
+    # uv <- A (xd, yd) <- d_cam point, A = [[fx, skew], [0, fy]]; filled column by column (no (N, 2, 3)
+    # temporaries: the quality maps call this on every pixel of a grid).
+    d_point = np.empty((n, 2, 3))
+    for k in range(3):
+        d_point[:, 0, k] = fx * d_cam[0][k] + skew * d_cam[1][k]
+        d_point[:, 1, k] = fy * d_cam[1][k]
     return uv, d_g, d_point

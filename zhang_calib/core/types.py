@@ -55,11 +55,14 @@ class Observations:
         image_size: (W, H) in pixels, shared by every view.
         board: the target.
         views: the views, in photo order.
+        photos: {view name: photo file} where detection knew it (the report and Build Scene look
+            there first); empty for hand-made observations.
     """
 
     image_size: tuple[int, int]
     board: Board
     views: list[View]
+    photos: dict[str, str] = field(default_factory=dict)
 
 
 @dataclass
@@ -107,6 +110,11 @@ class Calibration:
         rejected: [(view name, point id)] of points dropped as outliers.
         warnings: sentences about weak geometry and the like, for the user.
         options: the options the calibration ran with.
+        rms_px_all: the RMS over every point, outliers included (None when unknown).
+        quality: where the lens is known (core/quality.py; docs/formats.md): projection uncertainty
+            maps, coverage, the trusted region, model choice, outliers, advice. None when unknown (a
+            file written before it existed, or one imported from another tool).
+        photos: {view name: photo file} the views were detected in, when known.
     """
 
     image_size: tuple[int, int]
@@ -124,6 +132,9 @@ class Calibration:
     rejected: list[tuple[str, int]] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
     options: dict[str, Any] = field(default_factory=dict)
+    rms_px_all: float | None = None
+    quality: dict[str, Any] | None = None
+    photos: dict[str, str] = field(default_factory=dict)
 
     @property
     def fx(self) -> float:
