@@ -153,3 +153,15 @@ def test_division_models_recover_their_lens(model, truth):
         within += max(abs(s) for s in scores) < 3.0
         assert cal.rms_px < 0.5
     assert within >= 9
+
+
+@pytest.mark.parametrize("fov, expected", [(180.0, "fisheye"), (200.0, "fisheye")])
+def test_auto_tries_the_fisheye_for_a_wide_lens_and_chooses_it(fov, expected):
+    """Past 100 degrees auto fits the fisheye after its polynomial candidates; on these lenses the
+    polynomials' held-out errors are pixels (the fisheye's is the noise's 0.42 px), so it wins."""
+    obs, _, _ = fisheye_scene(20, 9, 6, np.random.default_rng(5), fov_deg=fov)
+    cal = calibrate(obs, CalibrationOptions(model="auto"))
+    table = {row["model"]: row for row in cal.quality["model_selection"]}
+    assert cal.model == expected and table["fisheye"]["chosen"]
+    assert table["fisheye"]["cv_rms_px"] < 0.5 < min(table[m]["cv_rms_px"] for m in ("radial2", "brown"))
+    assert cal.quality["trusted"]["fraction"] > 0.5  # the quality figures exist for the fisheye too

@@ -7,9 +7,10 @@ views are held out in turn, the lens is refitted on the others (starting from th
 a few iterations suffice), and each held-out view is predicted: its pose alone is fitted with that
 lens held, and its mean squared error is what the model did not learn from it.
 
-A lens that sees more than WIDE_FOV_DEG across the frame's diagonal (through the widest candidate that
-fitted), or that no candidate fits at all, is where every polynomial model breaks down: WIDE_CANDIDATES
-(the fisheye) are then fitted and scored too, after the others, from their own start.
+A lens that sees more than WIDE_FOV_DEG across the frame's diagonal (through any candidate that fitted
+and holds the frame's corners), or that no candidate fits at all, is where every polynomial model breaks
+down: WIDE_CANDIDATES (the fisheye) are then fitted and scored too, after the others, from their own
+start.
 
 The best model has the lowest cross-validated error. A simpler model is as good "within noise" when
 its per-view excess over the best, d_v = log(mse(v) / mse_best(v)), has a mean no larger than
@@ -113,12 +114,12 @@ def choose(table: list[dict], mse: dict[str, np.ndarray]) -> str:
 
 
 def _wide(fits: dict[str, Calibration]) -> bool:
-    """True when the widest-seeing fitted candidate sees more than WIDE_FOV_DEG across the diagonal
-    (or cannot say: a frame corner past its fold)."""
+    """True when a fitted candidate sees more than WIDE_FOV_DEG across the diagonal (one whose frame
+    corner is past its fold says nothing: a poorly determined k3 or k4 folds on ordinary lenses too)."""
     from .overscan import frame_field_of_view
 
     seen = [frame_field_of_view(cal, per_edge=64)["diagonal"] for cal in fits.values()]
-    return any(not np.isfinite(d) or d > WIDE_FOV_DEG for d in seen)
+    return any(np.isfinite(d) and d > WIDE_FOV_DEG for d in seen)
 
 
 def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None) -> Calibration:
