@@ -75,4 +75,4 @@ def test_opencv_pinhole_file_refuses_wide_lenses(tmp_path, fisheye_cal, division
 def test_the_clip_choice_says_what_no_clip_model_reaches():
     obs, _, _ = fisheye_scene(12, 9, 6, np.random.default_rng(8), fov_deg=200.0)
     choice = best_clip_model(calibrate(obs, CalibrationOptions(model="fisheye")))
-    assert "of the frame sees 90 degrees or more from the axis, which no clip model reaches" in choice.summary
+    assert "of the frame sees more than 75 degrees from the axis, which no clip model is fitted to" in choice.summary

@@ -55,6 +55,8 @@ LOSSLESS_PX = 0.01
 EXACT_PX = 1e-6
 #: About this many grid samples of the plate.
 GRID_SAMPLES = 40_000
+#: A fisheye's rays farther than this from the axis are not converted to any target (plate_samples).
+PINHOLE_REACH_DEG = 75.0
 
 
 @dataclass(frozen=True)
@@ -251,7 +253,8 @@ class Samples:
         on_grid: (N,) bool, True for the regular grid's samples; the others are the frame's outermost
             pixels, added for the maximum and left out of the RMS (which would be biased to the edges).
         reach: the share of the frame's grid pixels that have an ideal (pinhole) point and so are here:
-            1 for every pinhole lens, less for a fisheye that sees 90 degrees or more from its axis.
+            1 for every pinhole lens, less for a fisheye that sees more than PINHOLE_REACH_DEG from its
+            axis.
     """
 
     pixels: np.ndarray
@@ -285,8 +288,12 @@ def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: i
     K = np.asarray(cal.K, dtype=float)
     distorted = normalised_from_pixels(K, pixels)
     # A fisheye pixel whose ray is 90 degrees or more from the axis has no ideal point: no target here,
-    # all written on X/Z, can reach it, and it is left out (`Samples.reach` says how much of the frame).
+    # all written on X/Z, can reach it. Nor, in practice, one past PINHOLE_REACH_DEG, whose ideal point
+    # is over 3.7 focal lengths out: matching it would spend every coefficient of a target on the rim.
+    # Both are left out (`Samples.reach` says how much of the frame that is).
     ideal, ok = undistort_normalised(distorted, full_vector(cal.model, cal.distortion), model=cal.model)
+    if family(cal.model) == FISHEYE:
+        ok &= np.hypot(ideal[:, 0], ideal[:, 1]) <= math.tan(math.radians(PINHOLE_REACH_DEG))
     if not ok.any():
         raise InputError("this lens cannot be undistorted anywhere in the frame, so it cannot be converted")
     reach = float(ok[on_grid].mean())
@@ -494,8 +501,8 @@ def best_clip_model(cal: Calibration, allowed=CLIP_MODELS, region: np.ndarray | 
         summary = (f"{model} is the closest allowed model; it is off by up to {_px(best.frame.worst)} px over "
                    f"the frame (RMS {_px(best.frame.rms)} px){trusted}; use the ST map for exact distortion")
     if s.reach < 1.0:
-        summary += (f"; {100 * (1 - s.reach):.1f}% of the frame sees 90 degrees or more from the axis, which no "
-                    "clip model reaches (Cycles' fisheye camera does)")
+        summary += (f"; {100 * (1 - s.reach):.1f}% of the frame sees more than {PINHOLE_REACH_DEG:g} degrees from "
+                    "the axis, which no clip model is fitted to (Cycles' fisheye camera holds it)")
     return ClipChoice(model, best, settings, rows, summary)
 
 
