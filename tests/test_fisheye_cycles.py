@@ -90,6 +90,9 @@ def test_equidistant_intrinsics_spread_the_field_over_each_side():
 
 def test_fitting_over_the_frame_trades_the_covered_region_for_the_edge(wide):
     trusted, frame = fit_polynomial(wide), fit_polynomial(wide, fit_over="frame")
+    for label, fit in (("trusted", trusted), ("frame", frame)):
+        print(f"fitted over the {label}: {fit.trusted_max_px:.3f} px worst where the board was seen, "
+              f"{fit.frame_max_px:.3f} px at the frame's edge")
     assert frame.theta_max > trusted.theta_max
     assert frame.trusted_max_px >= trusted.trusted_max_px and frame.frame_max_px <= trusted.frame_max_px
 

@@ -500,7 +500,7 @@ def best_clip_model(cal: Calibration, allowed=CLIP_MODELS, region: np.ndarray | 
             f", {_px(best.trusted.worst)} px within the region the board covered")
         summary = (f"{model} is the closest allowed model; it is off by up to {_px(best.frame.worst)} px over "
                    f"the frame (RMS {_px(best.frame.rms)} px){trusted}; use the ST map for exact distortion")
-    if s.reach < 1.0:
+    if s.reach < 0.999:  # more than the outermost pixels
         summary += (f"; {100 * (1 - s.reach):.1f}% of the frame sees more than {PINHOLE_REACH_DEG:g} degrees from "
                     "the axis, which no clip model is fitted to (Cycles' fisheye camera holds it)")
     return ClipChoice(model, best, settings, rows, summary)
