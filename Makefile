@@ -22,6 +22,8 @@ $(VENV)/.installed: Makefile
 	$(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/pip install --upgrade --quiet pip
 	$(VENV)/bin/pip install --quiet $(PINS) $(BPY_50)
+	# The package itself, editable: `python -m zhang_calib` and `zhang-calib` then work from any folder.
+	$(VENV)/bin/pip install --quiet --no-deps -e .
 	touch $@
 
 # A second environment with Blender 4.2 LTS, for the Blender tests only.

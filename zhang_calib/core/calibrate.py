@@ -170,12 +170,9 @@ def _closed_form_intrinsics(problem: Problem, homographies) -> np.ndarray:
     return K
 
 
-def seed(problem: Problem) -> Seed:
-    """Steps 1-3: homographies, the closed form, and the distortion estimate alternated with the poses.
-
-    Zhang's technical report, section 3.3: estimate the distortion linearly, refine the other parameters
-    with it held (eq. (10)), and alternate `options.alternations` times.
-    """
+def _closed_form(problem: Problem):
+    """Steps 1-3 once: (K0, the poses from it, the fixed coefficients (6,), the free coefficient
+    names, and the `closed` record: K0 and the linear distortion with K0 and those poses)."""
     pts, options = problem.pts, problem.options
     shape = (pts.n_views, pts.per_view)
     homographies = homography.estimate_batch(
@@ -187,15 +184,25 @@ def seed(problem: Problem) -> Seed:
     coefficient_names = model_names(options.model)
     free_coefficients = [n for n in coefficient_names if n not in options.fixed]
     full = full_vector(options.model, {n: options.fixed[n] for n in coefficient_names if n in options.fixed})
+    linear = estimate_linear(K0, poses, pts, free_coefficients, full) if free_coefficients else full
+    closed = {"K": K0.copy(), "distortion": as_dict(options.model, linear)}
+    return K0, poses, full, free_coefficients, closed
+
+
+def seed(problem: Problem) -> Seed:
+    """Steps 1-3: homographies, the closed form, and the distortion estimate alternated with the poses.
+
+    Zhang's technical report, section 3.3: estimate the distortion linearly, refine the other parameters
+    with it held (eq. (10)), and alternate `options.alternations` times.
+    """
+    pts, options = problem.pts, problem.options
+    K0, poses, full, free_coefficients, closed = _closed_form(problem)
     g = global_vector(K0, full)
-    closed = None
     if free_coefficients:
         non_distortion = [n for n in problem.free_names if n not in FULL_ORDER]
         for _ in range(options.alternations):
             K, full = split_global(g)
             full = estimate_linear(K, poses, pts, free_coefficients, full)
-            if closed is None:
-                closed = {"K": K0.copy(), "distortion": as_dict(options.model, full)}
             g = global_vector(K, full)
             # The distortion just estimated is held: only the intrinsics and poses move.
             held = make_parametrisation(g, non_distortion, options.fix_aspect)
@@ -205,8 +212,6 @@ def seed(problem: Problem) -> Seed:
             g, poses = step.g, step.poses
         K, full = split_global(g)
         g = global_vector(K, estimate_linear(K, poses, pts, free_coefficients, full))
-    if closed is None:
-        closed = {"K": K0.copy(), "distortion": as_dict(options.model, full)}
     return Seed(g, poses, closed)
 
 
@@ -215,9 +220,11 @@ def seed_from(problem: Problem, earlier: Calibration) -> Seed:
     the coefficients the model shares with it (the others start at 0, the fixed ones at their values).
 
     `auto` fits a chain of models, each holding the previous one: starting each from the one before
-    skips the closed form and most of the iterations.
+    skips the alternation and most of the iterations. The closed form itself (cheap) is still solved,
+    for the result's record of it.
     """
     options = problem.options
+    closed = _closed_form(problem)[-1]
     names = model_names(options.model)
     shared = {n: v for n, v in earlier.distortion.items() if n in names}
     shared.update({n: options.fixed[n] for n in names if n in options.fixed})
@@ -226,7 +233,7 @@ def seed_from(problem: Problem, earlier: Calibration) -> Seed:
         if name in INTRINSIC_NAMES:
             K[K_ENTRY[name]] = value
     poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in earlier.views])
-    return Seed(global_vector(K, full_vector(options.model, shared)), poses, earlier.closed_form)
+    return Seed(global_vector(K, full_vector(options.model, shared)), poses, closed)
 
 
 def refine(problem: Problem, start: Seed) -> Fit:
