@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import argparse
 
+from ..core.blender_camera import SENSOR_FITS
 from ..core.errors import InputError
 from .calibrate import add_calibration_arguments, options_from_args
 from .pattern_options import add_pattern_arguments, spec_from_args
 
-FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
 
 
 def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
@@ -21,7 +21,7 @@ def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
     group.add_argument("--name", help="the calibration's name (collection, texts); default: the folder's name")
     group.add_argument("--sensor-width", type=float, default=36.0, metavar="MM",
                        help="sensor size along the fitted side, mm (default 36)")
-    group.add_argument("--fit", choices=FITS, default="AUTO", help="Blender's sensor fit (default AUTO)")
+    group.add_argument("--fit", choices=SENSOR_FITS, default="AUTO", help="Blender's sensor fit (default AUTO)")
 
 
 def import_bpy():

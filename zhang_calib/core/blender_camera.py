@@ -18,6 +18,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .errors import InputError
+from .projection import has_skew
 from .rotation import matrix_to_rodrigues, rodrigues_to_matrix
 from .validation import pixel_size
 
@@ -102,7 +103,7 @@ def camera_from_intrinsics(
     fx, fy, cx, cy, skew = K[0, 0], K[1, 1], K[0, 2], K[1, 2], K[0, 1]
     if fx <= 0 or fy <= 0:
         raise InputError(f"focal lengths must be positive, not fx={fx:g}, fy={fy:g} px")
-    if abs(skew) > 1e-9 * fx:
+    if has_skew(K):
         raise InputError(
             f"K has skew {skew:g} px, which a Blender camera cannot show; calibrate with skew fixed to 0"
         )
@@ -256,7 +257,7 @@ def clip_camera_from_calibration(
     width, height = pixel_size(image_size)
     if model not in CLIP_MODELS:
         raise InputError(f"unknown distortion model {model!r}; choose one of {', '.join(CLIP_MODELS)}")
-    if abs(K[0, 1]) > 1e-9 * K[0, 0]:
+    if has_skew(K):
         raise InputError("K has skew, which Blender's movie clip cannot show; calibrate with skew fixed to 0")
     c = {name: float(distortion.get(name, 0.0)) for name in ("k1", "k2", "k3", "k4", "p1", "p2")}
     if model in ("none", "radial2", "radial3"):

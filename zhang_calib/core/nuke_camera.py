@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .errors import InputError
+from .projection import has_skew
 from .rotation import matrix_to_rodrigues, rodrigues_to_matrix
 from .validation import pixel_size
 
@@ -73,7 +74,7 @@ def nuke_camera_from_intrinsics(K: np.ndarray, image_size, haperture_mm: float =
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     if not (fx > 0 and fy > 0):
         raise InputError(f"focal lengths must be positive, not fx={fx:g}, fy={fy:g} px")
-    if abs(K[0, 1]) > 1e-9 * fx:
+    if has_skew(K):
         raise InputError("K has skew, which a Nuke camera cannot show; calibrate with skew fixed to 0")
     if not haperture_mm > 0:
         raise InputError(f"the horizontal aperture must be positive millimetres, not {haperture_mm!r}")

@@ -7,6 +7,16 @@ from .distortion import distort
 from .rotation import rodrigues_to_matrix
 
 
+#: A skew below this share of fx is none: Blender, Nuke, 3DE and COLMAP cameras have no skew at all.
+SKEW_TOLERANCE = 1e-9
+
+
+def has_skew(K: np.ndarray) -> bool:
+    """True when the (3, 3) K has a skew that a camera without one (Blender's, Nuke's ...) cannot show."""
+    K = np.asarray(K, dtype=float)
+    return abs(K[0, 1]) > SKEW_TOLERANCE * abs(K[0, 0])
+
+
 def board_to_3d(object_points: np.ndarray) -> np.ndarray:
     """(N, 2) board points in metres to (N, 3) with Z = 0."""
     return np.column_stack([object_points, np.zeros(len(object_points))])

@@ -29,6 +29,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .errors import InputError
+from .projection import has_skew
 from .validation import pixel_size
 
 
@@ -79,7 +80,7 @@ def tde_camera_from_intrinsics(K: np.ndarray, image_size, sensor_mm: float = 36.
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
     if not (fx > 0 and fy > 0):
         raise InputError(f"focal lengths must be positive, not fx={fx:g}, fy={fy:g} px")
-    if abs(K[0, 1]) > 1e-9 * fx:
+    if has_skew(K):
         raise InputError("K has skew, which 3DEqualizer's lens cannot hold; calibrate with skew fixed to 0")
     if not sensor_mm > 0:
         raise InputError(f"the sensor width must be positive millimetres, not {sensor_mm!r}")

@@ -12,6 +12,7 @@ import cv2
 import numpy as np
 
 from ..core.patterns import BoardSpec
+from ..core.validation import collinear
 from .errors import BoardNotFoundError
 from .refine import chessboard_half_window, downscale, refine_corners, square_size_px, to_full_resolution
 
@@ -32,12 +33,6 @@ def _detector(spec: BoardSpec) -> "cv2.aruco.CharucoDetector":
     # OpenCV's default minMarkers = 2 stays: with 1, corners under an occluding patch and just outside
     # the frame were reported too (measured), extrapolated from one marker.
     return cv2.aruco.CharucoDetector(make_board(spec))
-
-
-def _collinear(object_points: np.ndarray) -> bool:
-    centred = object_points - object_points.mean(axis=0)
-    singular = np.linalg.svd(centred, compute_uv=False)
-    return singular[-1] <= 1e-6 * max(singular[0], 1e-12)
 
 
 def find_charuco(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.ndarray]:
@@ -64,7 +59,7 @@ def find_charuco(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.ndar
     ids = ids[order]
     points = to_full_resolution(corners.reshape(-1, 2)[order], factors)
     object_points = spec.object_points()[ids]
-    if _collinear(object_points):
+    if collinear(object_points):
         raise BoardNotFoundError(f"the {count} ChArUco corners found all lie on one line; they fix no pose")
     clear = (spec.square - spec.marker) / (2 * spec.square)  # marker edges start this far from a corner
     half = chessboard_half_window(square_size_px(object_points, points, spec.square), clear)

@@ -38,7 +38,7 @@ def find_chessboard(gray: np.ndarray, spec: BoardSpec) -> np.ndarray:
         )
     points = to_full_resolution(corners.reshape(-1, 2), factors)
     problem = board_continues(gray, points, spec.cols, spec.rows)
-    if problem == "the squares do not alternate":
+    if problem is NOT_ALTERNATING:
         raise BoardNotFoundError(
             f"the corners found do not form a {spec.cols} x {spec.rows} chessboard (its squares are not "
             "alternately dark and light); check --cols/--rows, which count inner corners"
@@ -106,12 +106,16 @@ def _square_tones(gray: np.ndarray, grid: np.ndarray, radius: float):
     return values, middle, contrast
 
 
+#: What `board_continues` returns when the corners' squares are not alternately dark and light.
+NOT_ALTERNATING = "not alternating"
+
+
 def board_continues(gray: np.ndarray, points: np.ndarray, cols: int, rows: int) -> str | None:
     """Why these corners are not the whole board, or None when they are.
 
     Both detectors can report a piece of a larger board (the classic one a 7 x 6 piece of a 9 x 6
-    board) or, for wrong counts, a grid of every other corner (SB). Returns "the squares do not
-    alternate" for the latter, or the grid side ("first column", "last row" ...) past which the board
+    board) or, for wrong counts, a grid of every other corner (SB). Returns NOT_ALTERNATING for the
+    latter, or the grid side ("first column", "last row" ...) past which the board
     goes on: past a real board's last corners there is a border square, then paper; past a piece there
     are more squares, each as dark or light as the board's own square in that row (a chessboard
     repeats every two squares). A side is flagged when at least 3 such cells are visible and every one
@@ -124,7 +128,7 @@ def board_continues(gray: np.ndarray, points: np.ndarray, cols: int, rows: int) 
     radius = 0.1 * step
     tones = _square_tones(gray, grid, radius)
     if tones is None:
-        return "the squares do not alternate"
+        return NOT_ALTERNATING
     values, middle, contrast = tones
     sides = {
         "first column": (grid, values[:, 0]),

@@ -30,6 +30,7 @@ import numpy as np
 from ..core.distortion import MODELS
 from ..core.errors import InputError
 from ..core.files import check_folder_writable, write_text
+from ..core.projection import has_skew
 from ..core.quaternion import matrix_from_quaternion, quaternion_from_matrix
 from ..core.rotation import matrix_to_rodrigues, rodrigues_to_matrix
 from ..core.types import Calibration, ViewResult
@@ -56,7 +57,7 @@ def colmap_camera(cal: Calibration, region=None) -> tuple[str, list[float], obje
     Raises:
         InputError: skew, which COLMAP cannot hold.
     """
-    if abs(cal.skew) > 1e-9 * cal.fx:
+    if has_skew(cal.K):
         raise InputError("K has skew, which COLMAP's camera models cannot hold; calibrate with skew fixed to 0")
     conversion = convert(cal, "colmap", region)
     name = COLMAP_NAMES[conversion.model.name]

@@ -13,6 +13,7 @@ import bpy
 import numpy as np
 
 from ...core.errors import CalibrationError
+from ...core.projection import has_skew
 from ...core.types import Calibration
 from .. import result_store
 from . import ownership
@@ -49,7 +50,7 @@ class BuildReport:
 
 
 def _without_skew(cal: Calibration, warnings: list[str]) -> Calibration:
-    if abs(cal.skew) <= 1e-9 * cal.fx:
+    if not has_skew(cal.K):
         return cal
     warnings.append(
         f"the calibration has skew {cal.skew:.3g} px (axes at {cal.theta_deg or 90:.4f} deg); Blender cameras "

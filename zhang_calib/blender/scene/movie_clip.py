@@ -9,16 +9,15 @@ lens from, so its settings come straight from core.blender_camera.clip_camera_fr
 from __future__ import annotations
 
 import os
-import re
 
 import bpy
 
 from ...core.blender_camera import ClipCameraSettings, clip_camera_from_calibration
+from ...core.files import sequence_parts
 from ...core.types import Calibration
 from . import ownership
 
 ROLE = "clip"
-_NUMBERED = re.compile(r"^(.*?)(\d+)(\.[^.]+)$")
 
 
 def sequence_frames(paths: list[str]) -> dict[str, int] | None:
@@ -32,11 +31,11 @@ def sequence_frames(paths: list[str]) -> dict[str, int] | None:
         return None
     parts = []
     for path in paths:
-        match = _NUMBERED.match(os.path.basename(path))
-        if not match:
+        numbered = sequence_parts(path)
+        if numbered is None:
             return None
-        parts.append((os.path.dirname(os.path.abspath(path)), match.group(1), match.group(3).lower(),
-                      int(match.group(2))))
+        prefix, number, _digits, extension = numbered
+        parts.append((os.path.dirname(os.path.abspath(path)), prefix, extension.lower(), number))
     if len({p[:3] for p in parts}) != 1:
         return None
     numbers = [p[3] for p in parts]

@@ -27,9 +27,8 @@ import shutil
 from pathlib import Path
 
 from ...core.errors import InputError
-from ...core.files import atomic_path
+from ...core.files import atomic_path, sequence_parts
 
-_NUMBERED = re.compile(r"^(.*?)(\d+)(\.[^.]+)$")
 
 
 def default_plate_dir() -> Path:
@@ -52,11 +51,11 @@ def _is_consecutive_sequence(files: list[str]) -> bool:
     one folder, prefix, extension and digit count, and numbers that go up by one."""
     parts = []
     for path in files:
-        match = _NUMBERED.match(os.path.basename(path))
-        if not match:
+        numbered = sequence_parts(path)
+        if numbered is None:
             return False
-        parts.append((os.path.dirname(os.path.abspath(path)), match.group(1), match.group(3), len(match.group(2)),
-                      int(match.group(2))))
+        prefix, number, digits, extension = numbered
+        parts.append((os.path.dirname(os.path.abspath(path)), prefix, extension, digits, number))
     if len({p[:4] for p in parts}) != 1:
         return False
     numbers = [p[4] for p in parts]
