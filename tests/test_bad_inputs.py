@@ -307,6 +307,8 @@ def _cli_cases() -> list[Case]:
                                           "--square", "30mm", "-o", "{dir}/o.json"], r"a charuco pattern needs --marker"),
         Case("detect-cols-with-charuco", ["detect", str(PHOTOS / "left01.jpg"), "--pattern", "charuco", "--cols", "5", "--rows", "7",
                                           "--square", "30mm", "--marker", "20mm", "-o", "{dir}/o.json"], r"--cols --rows do\(es\) not apply to a charuco pattern"),
+        Case("calibrate-trust-zero", [*CALIBRATE, "--trust-px", "0"], r"the trust threshold must be a positive number of pixels, not 0.0", files=_good_obs),
+        Case("stmap-trust-negative", [*STMAP, "--trust-px", "-1"], r"--trust-px must be a positive number of pixels, not -1", files=_good_cal),
         Case("stmap-size-limit", [*STMAP, "--overscan", "1e6"], r"this map would be .* px .* over the limit of 100 megapixels", files=_good_cal),
         Case("stmap-overscan-below-one", [*STMAP, "--overscan", "0.5"], r"overscan must be at least 1 \(1 = none\), not 0.5", files=_good_cal),
         Case("stmap-overscan-words", [*STMAP, "--overscan", "lots"], r"overscan must be 'auto' or a number such as 1.1, not 'lots'", files=_good_cal),

@@ -50,6 +50,9 @@ def add_calibration_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--outlier-sigma", type=float,
                    help=f"drop points beyond this many sigma (default {DEFAULT_OUTLIER_SIGMA:g} with --robust)")
+    g.add_argument("--trust-px", type=float, default=DEFAULTS.trust_px, metavar="PX",
+                   help=f"a pixel whose lens is known worse than this is not trusted (default {DEFAULTS.trust_px:g} px; "
+                   "docs/theory.md)")
 
 
 def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
@@ -62,6 +65,7 @@ def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
         fixed=parse_fixed(args.fix),
         robust=args.robust,
         outlier_sigma=args.outlier_sigma,
+        trust_px=args.trust_px,
     )
     options.check()
     return options

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..core.errors import InputError
 from ..core.files import check_output
 from ..core.map_limits import MAX_MAP_MEGAPIXELS, check_map_size
 from ..core.quality import map_trust, untrusted_corners_sentence
@@ -26,6 +27,8 @@ def add_parser(sub) -> None:
         help="'auto' (what the distortion needs to keep the whole plate) or a factor >= 1 (default 1: none)",
     )
     parser.add_argument("-o", "--output", required=True, help="the .exr to write")
+    parser.add_argument("--trust-px", type=float, metavar="PX",
+                        help="judge the trusted region at this std instead of the calibration's own threshold")
     parser.add_argument("--max-megapixels", type=float, default=MAX_MAP_MEGAPIXELS,
                         help=f"refuse a map larger than this (default {MAX_MAP_MEGAPIXELS:g}), before computing it")
     parser.set_defaults(run=run)
@@ -42,15 +45,18 @@ def run(args: argparse.Namespace) -> int:
     stmap = build_stmap(cal, args.direction, args.overscan)
     write_exr(args.output, stmap.rgba())
     cam = stmap.camera
-    trusted = map_trust(cal, stmap)
+    if args.trust_px is not None and not args.trust_px > 0:
+        raise InputError(f"--trust-px must be a positive number of pixels, not {args.trust_px:g}")
+    trusted = map_trust(cal, stmap, args.trust_px)
+    threshold = args.trust_px if args.trust_px is not None else (cal.quality or {}).get("trusted", {}).get("threshold_px")
     trust = "" if trusted is None else f"; trusted {100 * trusted.mean():.1f}% (the lens known to " \
-        f"{cal.quality['trusted']['threshold_px']:g} px, within what the board covered)"
+        f"{threshold:g} px, within what the board covered)"
     print(
         f"wrote {args.output}: {args.direction} map {stmap.output_size[0]}x{stmap.output_size[1]}, "
         f"source {stmap.source_size[0]}x{stmap.source_size[1]}; the model is one-to-one on "
         f"{100 * stmap.valid_fraction:.2f}% of pixels{trust}"
     )
-    corners = untrusted_corners_sentence(cal)
+    corners = untrusted_corners_sentence(cal, args.trust_px)
     if corners:
         print(f"warning: {corners}", file=sys.stderr)
         print(f"  untrusted: {corners}")

@@ -466,7 +466,7 @@ def calibrate(
     _report(progress, "uncertainty", 0.9)
     stats = measure_uncertainty(problem, fit)
     cal = pack(problem, fit, stats, initial)
-    cal.quality = {**quality.assess(cal, stats.covariance), **cal.quality}
+    cal.quality = {**quality.assess(cal, stats.covariance, options.trust_px), **cal.quality}
     cal.quality["advice"] = advice.advise(cal)
     cal.warnings.extend(advice.undetermined_coefficients(cal))
     _report(progress, "done", 1.0)

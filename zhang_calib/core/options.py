@@ -21,6 +21,8 @@ AUTO_CANDIDATES = ("none", "radial2", "radial3", "brown", "brown4")
 ROBUST_LOSSES = ("huber", "cauchy")
 #: With a robust loss and no threshold of the user's, points beyond this many sigma are dropped.
 DEFAULT_OUTLIER_SIGMA = 4.0
+#: A pixel whose rotation-aligned projection std exceeds this is not trusted (docs/theory.md says why 1).
+TRUST_THRESHOLD_PX = 1.0
 
 
 @dataclass
@@ -43,6 +45,7 @@ class CalibrationOptions:
             (`rejection_sigma`).
         alternations: rounds of distortion estimate / pose refinement in the closed form (Zhang's
             technical report, section 3.3).
+        trust_px: the aligned projection std above which a pixel is not trusted (core/quality.py).
     """
 
     model: str = AUTO
@@ -54,6 +57,7 @@ class CalibrationOptions:
     robust_scale_px: float | None = None
     outlier_sigma: float | None = None
     alternations: int = 2
+    trust_px: float = TRUST_THRESHOLD_PX
 
     @property
     def rejection_sigma(self) -> float | None:
@@ -92,6 +96,9 @@ class CalibrationOptions:
             raise InputError("the robust scale must be a positive number of pixels")
         if self.outlier_sigma is not None and not self.outlier_sigma > 1.0:
             raise InputError("outlier rejection needs a threshold above 1 sigma (3 to 5 is usual)")
+        if isinstance(self.trust_px, bool) or not isinstance(self.trust_px, (int, float)) or not self.trust_px > 0 \
+                or not math.isfinite(self.trust_px):
+            raise InputError(f"the trust threshold must be a positive number of pixels, not {self.trust_px!r}")
         if isinstance(self.alternations, bool) or not isinstance(self.alternations, int) or self.alternations < 0:
             raise InputError(f"alternations must be a whole number, 0 or more, not {self.alternations!r}")
 

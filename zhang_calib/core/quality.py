@@ -31,13 +31,12 @@ import numpy as np
 from .camera_model import GLOBAL_NAMES, global_vector, project_camera_points
 from .distortion import full_vector
 from .observed_hull import inside_hull, observed_pixels
+from .options import TRUST_THRESHOLD_PX
 from .projection import normalised_from_pixels
 from .rotation import cross_matrices, rodrigues_to_matrix
 from .types import Calibration
 from .undistort import undistort_normalised
 
-#: A pixel whose aligned projection std exceeds this is not trusted (module docstring).
-TRUST_THRESHOLD_PX = 1.0
 #: How far past the radius the board reached a pixel may lie and still be trusted, as a fraction of
 #: that radius: a fifth (tests/test_quality.py measures the extrapolation error it allows).
 RADIUS_MARGIN = 0.2
@@ -210,11 +209,12 @@ def _grid_values(layout: dict) -> np.ndarray:
     return np.array([[np.nan if v is None else v for v in row] for row in layout["values"]], dtype=float)
 
 
-def trusted_mask(cal: Calibration, size: tuple[int, int] | None = None) -> np.ndarray | None:
+def trusted_mask(cal: Calibration, size: tuple[int, int] | None = None,
+                 threshold_px: float | None = None) -> np.ndarray | None:
     """(H, W) bool: the pixels of the frame where the lens is trusted; None without a quality object.
 
     The aligned std grid is interpolated to every pixel (bilinearly; nearest at the border), then the
-    threshold and the radius rule of the quality object are applied.
+    threshold (the quality object's, or `threshold_px`) and the radius rule are applied.
     """
     from scipy.interpolate import RegularGridInterpolator  # here: it takes a third of a second to import
 
@@ -235,14 +235,15 @@ def trusted_mask(cal: Calibration, size: tuple[int, int] | None = None) -> np.nd
     with np.errstate(invalid="ignore"):
         std = interpolate(query)
     trusted = quality["trusted"]
+    threshold = trusted["threshold_px"] if threshold_px is None else threshold_px
     distance = np.hypot(u - cal.cx, v - cal.cy)
-    return np.isfinite(std) & (std <= trusted["threshold_px"]) & (distance <= trusted["radius_px"])
+    return np.isfinite(std) & (std <= threshold) & (distance <= trusted["radius_px"])
 
 
-def map_trust(cal: Calibration, stmap) -> np.ndarray | None:
+def map_trust(cal: Calibration, stmap, threshold_px: float | None = None) -> np.ndarray | None:
     """(H_out, W_out) bool: the output pixels of an ST map whose plate pixel is trusted; None without a
     quality object. Redistort maps output plate pixels; undistort maps read them (the source)."""
-    mask = trusted_mask(cal)
+    mask = trusted_mask(cal, threshold_px=threshold_px)
     if mask is None:
         return None
     if stmap.direction == "redistort":
@@ -257,14 +258,14 @@ def map_trust(cal: Calibration, stmap) -> np.ndarray | None:
     return trusted
 
 
-def untrusted_corners_sentence(cal: Calibration) -> str | None:
+def untrusted_corners_sentence(cal: Calibration, threshold_px: float | None = None) -> str | None:
     """'frame corners +/- 35 px: the board never reached them; shoot it there', or None when every frame
     corner is trusted (or nothing is known)."""
     quality = cal.quality
     if not quality or "corner_std_aligned_px" not in quality:
         return None
-    threshold = quality["trusted"]["threshold_px"]
-    mask = trusted_mask(cal)
+    threshold = quality["trusted"]["threshold_px"] if threshold_px is None else threshold_px
+    mask = trusted_mask(cal, threshold_px=threshold)
     w, h = cal.image_size
     names = ("top-left", "top-right", "bottom-left", "bottom-right")
     bad = [(name, std) for (x, y), name, std in zip(frame_corners((w, h)).astype(int), names,
