@@ -78,3 +78,15 @@ def test_the_trusted_shares_on_the_theory_page(sample_observations):
     for threshold in (0.5, 1.0, 2.0):
         share = quality.assess(cal, stats.covariance, threshold)["trusted"]["fraction"]
         assert f"| {threshold:g} px | {100 * share:.1f}% |" in page, (threshold, share)
+
+
+def test_the_reliability_page_counts_the_battery():
+    import test_bad_inputs
+
+    cases = test_bad_inputs.CASES
+    counts = {kind: sum(c.name.startswith(kind) for c in cases) for kind in ("obs-", "cal-")}
+    page = (DOCS / "reliability.md").read_text()
+    expected = (f"| {len(cases)} ({counts['obs-']} observations files, {counts['cal-']} calibration files through "
+                f"`stmap` and `export`, {len(cases) - counts['obs-'] - counts['cal-']} options, paths and photos) |")
+    assert expected in page, expected
+    assert f"a battery of {len(cases)} bad inputs" in " ".join((ROOT / "README.md").read_text().split())
