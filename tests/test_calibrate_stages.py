@@ -110,3 +110,15 @@ def test_parse_fixed():
         parse_fixed("k3")
     with pytest.raises(InputError, match=r"got '=3'"):
         parse_fixed("=3")
+
+
+def test_one_view_records_the_principal_point_as_held(scene):
+    obs, _, _ = scene
+    one = Observations(obs.image_size, obs.board, obs.views[:1])
+    cal = stages.calibrate(one, CalibrationOptions(model="none"))
+    W, H = obs.image_size
+    assert cal.options["fix_principal_point"] is True
+    assert (cal.K[0, 2], cal.K[1, 2]) == ((W - 1) / 2.0, (H - 1) / 2.0)
+    # Solved again from what it records, it solves the same problem.
+    again = stages.calibrate(one, CalibrationOptions.from_json(cal.options))
+    np.testing.assert_allclose(again.K, cal.K, rtol=1e-9)

@@ -10,6 +10,7 @@ import argparse
 
 from ..core.blender_camera import SENSOR_FITS
 from ..core.errors import InputError
+from ..core.validation import check_sensor_mm
 from .calibrate import add_calibration_arguments, options_from_args
 from .pattern_options import add_pattern_arguments, spec_from_args
 
@@ -50,8 +51,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.sensor_width > 0:
-        raise InputError("--sensor-width must be a positive number of millimetres")
+    check_sensor_mm(args.sensor_width, "--sensor-width")
     spec = spec_from_args(args)
     import_bpy()
     from ..blender.headless import blend_from_photos

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..core.errors import InputError
+from ..core.validation import check_sensor_mm
 from .blend import add_scene_arguments, import_bpy
 
 
@@ -22,8 +22,7 @@ def add_parser(subparsers) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    if not args.sensor_width > 0:
-        raise InputError("--sensor-width must be a positive number of millimetres")
+    check_sensor_mm(args.sensor_width, "--sensor-width")
     import_bpy()
     from ..blender.headless import blend_from_result
 

@@ -46,8 +46,10 @@ def run(args: argparse.Namespace) -> int:
     from ..core.files import check_output, same_file
     from ..exchange.fidelity import fidelity_table, format_table
     from ..exchange.formats import ExportOptions, export_format, format_from_name, save
+    from ..core.validation import check_sensor_mm
     from ..exchange.load import load_any
 
+    check_sensor_mm(args.sensor_mm, "--sensor-mm")
     if not args.output and not args.fidelity:
         raise InputError("give -o OUTPUT to export, or --fidelity to see what each lens conversion loses")
     cal = load_any(args.calibration)

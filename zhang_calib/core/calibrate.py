@@ -10,7 +10,7 @@ uncertainty.py (standard deviations and the conditioning check).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -425,7 +425,8 @@ def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed
         termination=result.termination,
         rejected=rejected,
         warnings=problem.warnings,
-        options=options.to_json(),
+        # Record what was solved: a principal point held for want of views is as fixed as one asked for.
+        options=replace(options, fix_principal_point=problem.principal_point_held).to_json(),
         quality={"outliers": outliers_found},
         photos={v.name: problem.obs.photos[v.name] for v in problem.obs.views if v.name in problem.obs.photos},
     )

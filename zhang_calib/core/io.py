@@ -250,6 +250,10 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
     unknown = set(distortion) - set(MODELS[model])
     if unknown:
         raise InputError(f"{where}: model {model!r} has no coefficient(s) {', '.join(sorted(unknown))}")
+    missing = [n for n in MODELS[model] if n not in distortion]
+    if missing:
+        # A zero would be a guess: a truncated or hand-edited file would load as another lens.
+        raise InputError(f"{where}: distortion is missing {', '.join(missing)} of model {model!r}")
     board = _board_from_json(data["board"], where) if data.get("board") else Board(np.zeros((0, 2)))
     views = [_view_result(raw, i, where) for i, raw in enumerate(_views(data, where))]
     closed = data.get("closed_form") or {}
@@ -257,7 +261,7 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
         image_size=(width, height),
         model=model,
         K=K,
-        distortion={n: distortion.get(n, 0.0) for n in MODELS[model]},
+        distortion={n: distortion[n] for n in MODELS[model]},
         board=board,
         rms_px=float("nan") if data.get("rms_px") is None else float(data["rms_px"]),
         std={k: (float("nan") if v is None else float(v)) for k, v in (data.get("std") or {}).items()},

@@ -27,6 +27,9 @@ PRINCIPAL_POINT_MARGIN = 0.5
 #: Focal lengths outside this range, in multiples of the image's long side, describe no camera: a
 #: 200-degree fisheye has about 0.3, a 2000 mm lens on a phone sensor about 100.
 FOCAL_RANGE = (0.02, 1000.0)
+#: Sensor (filmback) widths we accept, mm: Blender clamps its camera's sensor_width to 1 mm and more,
+#: and no film or digital sensor is wider than a metre.
+SENSOR_MM_RANGE = (1.0, 1000.0)
 #: A solved RMS beyond this share of the image's long side means the solve found nothing real.
 ABSURD_RMS_SHARE = 0.02
 
@@ -37,6 +40,14 @@ def collinear(points: np.ndarray, tolerance: float = 1e-6) -> bool:
     # The singular values of the centred points are the square roots of the 2 x 2 scatter's eigenvalues.
     eigenvalues = np.linalg.eigvalsh(centred.T @ centred)
     return eigenvalues[1] <= 0 or np.sqrt(max(eigenvalues[0], 0.0) / eigenvalues[1]) < tolerance
+
+
+def check_sensor_mm(value: float, what: str = "the sensor width") -> float:
+    """A finite sensor width in SENSOR_MM_RANGE, mm, or an InputError naming `what` (e.g. a flag)."""
+    low, high = SENSOR_MM_RANGE
+    if not (math.isfinite(value) and low <= value <= high):
+        raise InputError(f"{what} must be a sensor width of {low:g} to {high:g} mm, not {value:g}")
+    return float(value)
 
 
 def pixel_size(size, what: str = "image size") -> tuple[int, int]:
