@@ -11,7 +11,7 @@ closed form: its seed is an equidistant lens fitted to the views' rays instead (
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
@@ -202,28 +202,37 @@ def _fisheye_start(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     return _fixed_intrinsics(problem, K0), poses
 
 
+def _closed_form(problem: Problem):
+    """Steps 1-3 once: (K0, the poses from it, the fixed coefficients (6,), the free coefficient
+    names, and the `closed` record: K0 and the linear distortion with K0 and those poses). The fisheye
+    model has no pinhole closed form: its K0 and poses are the equidistant start (`_fisheye_start`)."""
+    pts, options = problem.pts, problem.options
+    model = options.model
+    K0, poses = _fisheye_start(problem) if family(model) == FISHEYE else _pinhole_start(problem)
+    coefficient_names = model_names(model)
+    free_coefficients = [n for n in coefficient_names if n not in options.fixed]
+    full = full_vector(model, {n: options.fixed[n] for n in coefficient_names if n in options.fixed})
+    linear = estimate_linear(K0, poses, pts, free_coefficients, full, model) if free_coefficients else full
+    closed = {"K": K0.copy(), "distortion": as_dict(model, linear)}
+    return K0, poses, full, free_coefficients, closed
+
+
 def seed(problem: Problem) -> Seed:
     """Steps 1-3: homographies, the closed form, and the distortion estimate alternated with the poses.
 
     Zhang's technical report, section 3.3: estimate the distortion linearly, refine the other parameters
-    with it held (eq. (10)), and alternate `options.alternations` times. The fisheye model starts from
-    an equidistant lens instead of the closed form (`_fisheye_start`); the alternation is the same.
+    with it held (eq. (10)), and alternate `options.alternations` times. The fisheye starts from an
+    equidistant lens instead of the closed form; the alternation is the same.
     """
     pts, options = problem.pts, problem.options
     model = options.model
-    K0, poses = _fisheye_start(problem) if family(model) == FISHEYE else _pinhole_start(problem)
-    coefficient_names = model_names(options.model)
-    free_coefficients = [n for n in coefficient_names if n not in options.fixed]
-    full = full_vector(options.model, {n: options.fixed[n] for n in coefficient_names if n in options.fixed})
+    K0, poses, full, free_coefficients, closed = _closed_form(problem)
     g = global_vector(K0, full)
-    closed = None
     if free_coefficients:
         non_distortion = [n for n in problem.free_names if n not in FULL_ORDER]
         for _ in range(options.alternations):
             K, full = split_global(g)
             full = estimate_linear(K, poses, pts, free_coefficients, full, model)
-            if closed is None:
-                closed = {"K": K0.copy(), "distortion": as_dict(options.model, full)}
             g = global_vector(K, full)
             # The distortion just estimated is held: only the intrinsics and poses move.
             held = make_parametrisation(g, non_distortion, options.fix_aspect, model)
@@ -233,8 +242,6 @@ def seed(problem: Problem) -> Seed:
             g, poses = step.g, step.poses
         K, full = split_global(g)
         g = global_vector(K, estimate_linear(K, poses, pts, free_coefficients, full, model))
-    if closed is None:
-        closed = {"K": K0.copy(), "distortion": as_dict(options.model, full)}
     return Seed(g, poses, closed)
 
 
@@ -243,9 +250,11 @@ def seed_from(problem: Problem, earlier: Calibration) -> Seed:
     the coefficients the model shares with it (the others start at 0, the fixed ones at their values).
 
     `auto` fits a chain of models, each holding the previous one: starting each from the one before
-    skips the closed form and most of the iterations.
+    skips the alternation and most of the iterations. The closed form itself (cheap) is still solved,
+    for the result's record of it.
     """
     options = problem.options
+    closed = _closed_form(problem)[-1]
     names = model_names(options.model)
     # Coefficients of one name mean one thing only within a family (a fisheye's k1 is not Brown's).
     same_family = family(earlier.model) == family(options.model)
@@ -256,7 +265,7 @@ def seed_from(problem: Problem, earlier: Calibration) -> Seed:
         if name in INTRINSIC_NAMES:
             K[K_ENTRY[name]] = value
     poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in earlier.views])
-    return Seed(global_vector(K, full_vector(options.model, shared)), poses, earlier.closed_form)
+    return Seed(global_vector(K, full_vector(options.model, shared)), poses, closed)
 
 
 def refine(problem: Problem, start: Seed) -> Fit:
@@ -449,7 +458,8 @@ def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed
         termination=result.termination,
         rejected=rejected,
         warnings=problem.warnings,
-        options=options.to_json(),
+        # Record what was solved: a principal point held for want of views is as fixed as one asked for.
+        options=replace(options, fix_principal_point=problem.principal_point_held).to_json(),
         quality={"outliers": outliers_found},
         photos={v.name: problem.obs.photos[v.name] for v in problem.obs.views if v.name in problem.obs.photos},
     )
@@ -490,7 +500,7 @@ def calibrate(
     _report(progress, "uncertainty", 0.9)
     stats = measure_uncertainty(problem, fit)
     cal = pack(problem, fit, stats, initial)
-    cal.quality = {**quality.assess(cal, stats.covariance), **cal.quality}
+    cal.quality = {**quality.assess(cal, stats.covariance, options.trust_px), **cal.quality}
     cal.quality["advice"] = advice.advise(cal)
     cal.warnings.extend(advice.undetermined_coefficients(cal))
     _report(progress, "done", 1.0)
