@@ -76,3 +76,15 @@ def test_debug_dir_shows_detections_and_residuals(tmp_path, capsys):
     assert names == sorted([f"left0{i}.jpg.debug.jpg" for i in (1, 2, 3)] + [f"left0{i}.jpg.residuals.jpg" for i in (1, 2, 3)])
     picture = cv2.imread(str(debug / "left01.jpg.residuals.jpg"))
     assert picture.shape[1] == 640 and picture.std() > 20  # the photo under the arrows, not a blank page
+
+
+def test_warnings_are_printed_once_on_stderr(tmp_path, capsys):
+    obs, _, _ = random_scene(1, 9, 6, np.random.default_rng(8))
+    save_observations(obs, tmp_path / "obs.json")
+    assert main(["calibrate", str(tmp_path / "obs.json"), "--model", "none", "-o", str(tmp_path / "r.json")]) == 0
+    captured = capsys.readouterr()
+    warning = "warning: one view cannot fix the principal point: it was held at the image centre; add photos"
+    assert warning not in captured.out and captured.err.count(warning) == 1
+    # The written summary (export --format text) keeps them.
+    assert main(["export", str(tmp_path / "r.json"), "-o", str(tmp_path / "s.txt")]) == 0
+    assert warning in (tmp_path / "s.txt").read_text()

@@ -140,12 +140,12 @@ def write_residual_pictures(cal, folder) -> None:
 
 def print_result(cal) -> None:
     """The summary with std devs, and what the nonlinear refinement changed from the closed form; the
-    warnings go to stderr too, where scripts and logs look for them."""
+    warnings go to stderr, once, where scripts and logs look for them."""
     import sys
 
     from ..exchange.summary import summary_text
 
-    print(summary_text(cal), end="")
+    print(summary_text(cal, warnings=False), end="")
     for warning in cal.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     K0 = cal.closed_form["K"]

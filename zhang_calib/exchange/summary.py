@@ -56,9 +56,10 @@ def quality_lines(cal: Calibration) -> list[str]:
     return lines
 
 
-def summary_text(cal: Calibration) -> str:
+def summary_text(cal: Calibration, warnings: bool = True) -> str:
     """The summary as a string: image size, K, distortion (with 1-sigma where known), RMS, views,
-    where the lens is known, and every warning."""
+    where the lens is known, and (unless `warnings` is False, for a caller that prints them apart)
+    every warning."""
     from ..core.advice import flagged_views
 
     w, h = cal.image_size
@@ -94,8 +95,8 @@ def summary_text(cal: Calibration) -> str:
         mark = "  <- over twice the median" if view.name in flagged else ""
         lines.append(f"  {view.name:<24} {view.rms_px:.4f} px  ({int(view.inlier.sum())} points){mark}")
     lines += quality_lines(cal)
-    for warning in cal.warnings:
-        lines.append(f"warning: {warning}")
+    if warnings:
+        lines += [f"warning: {warning}" for warning in cal.warnings]
     return "\n".join(lines) + "\n"
 
 
