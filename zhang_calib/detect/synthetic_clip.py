@@ -77,7 +77,7 @@ class ClipCamera:
 
 
 def board_pose(tau: float, camera: ClipCamera, cycles: float, spec: BoardSpec = SPEC) -> tuple[np.ndarray, np.ndarray]:
-    """T_cam_board at clip time tau in [0, 1]: (R (3, 3), t (3,) metres).
+    """T_cam_board at clip time tau (0 to 1 over the clip, defined beyond): (R (3, 3), t (3,) metres).
 
     A Lissajous sweep of the board's centre over the frame (so it visits the corners and edges),
     the distance, two tilts and a roll, all smooth; a time warp makes the speed vary from a quarter
@@ -210,7 +210,8 @@ def _exposure(renderer: ClipRenderer, frame: int, count: int, cycles: float):
     duration = count / camera.fps
 
     def pose(offset: float):
-        return board_pose(min(max((frame + offset) / camera.fps / duration, 0.0), 1.0), camera, cycles, renderer.spec)
+        # Not clamped to [0, 1]: the first and last frames' shutters open before and close after the clip.
+        return board_pose((frame + offset) / camera.fps / duration, camera, cycles, renderer.spec)
 
     first, last = pose(-SHUTTER / 2), pose(SHUTTER / 2)
     smear = float(np.linalg.norm(renderer.points(*last) - renderer.points(*first), axis=1).max())
