@@ -10,7 +10,7 @@ size and contrast. Here the board's own edges are measured, where the points say
   margin);
 - the profile's derivative is the edge's spread function; its standard deviation is the edge's
   spread in pixels: a Gaussian blur of sigma gives sigma, a smear of L pixels across the edge gives
-  L / sqrt(12), a perfectly sharp edge about 0.3-0.5 px (the pixel, the lens, the codec);
+  L / sqrt(12), a sharp edge 0.5-0.7 px (the pixel, the lens, the codec);
 - the edges of the two grid directions give one median each; the larger one is the frame's spread.
 
 Circle grids have no straight edges between their points: ``edge_spread_px`` returns None for them.
@@ -26,8 +26,11 @@ from ..core.patterns import BoardSpec
 PROFILE_STEP_PX = 0.25
 #: how far a profile reaches into the squares on either side of an edge, as a fraction of the square.
 PROFILE_REACH = 0.4
-#: derivative samples under this fraction of the profile's peak are noise, not edge.
-NOISE_FLOOR = 0.1
+#: derivative samples under this many times the median slope far from the edge are noise, not edge;
+NOISE_FLOOR = 3.0
+#: and so are those under this fraction of the peak (the grey levels' rounding in clean pictures).
+#: A Gaussian blur then reads 4-6 % low, a smear 1-3 % low (tests/test_video_tracking.py).
+PEAK_FLOOR = 0.02
 
 
 def _grid_shape(spec: BoardSpec) -> tuple[int, int] | None:
@@ -92,7 +95,11 @@ def edge_spread_px(gray: np.ndarray, points: np.ndarray, ids: np.ndarray, spec: 
                         cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
     slope = np.diff(profile, axis=1)
     slope *= np.sign(profile[:, -1:] - profile[:, :1])  # dark-to-light along the normal, whichever side is dark
-    slope = np.maximum(slope - NOISE_FLOOR * slope.max(axis=1, keepdims=True), 0.0)
+    # Noise is what the slope does far from the edge: the outer quarter of the profile on each side.
+    quarter = max(1, slope.shape[1] // 4)
+    tails = np.abs(np.concatenate([slope[:, :quarter], slope[:, -quarter:]], axis=1))
+    floor = np.maximum(NOISE_FLOOR * np.median(tails, axis=1, keepdims=True), PEAK_FLOOR * slope.max(axis=1, keepdims=True))
+    slope = np.maximum(slope - floor, 0.0)
     weight = slope.sum(axis=1)
     usable = weight > 0
     if usable.sum() < 4:
