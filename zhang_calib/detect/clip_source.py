@@ -153,6 +153,10 @@ class Clip:
             return [n for n in numbers if n in self._files]
         return list(numbers)
 
+    def frame_path(self, number: int) -> str:
+        """The file frame ``number`` is in: the video, or the sequence's own file for that frame."""
+        return str(self._files[number]) if self._files is not None and number in self._files else self.info.path
+
     def frames(self, numbers: list[int]) -> Iterator[Frame]:
         """The frames ``numbers`` (ascending), decoded on a reading thread at most QUEUE_FRAMES ahead.
 

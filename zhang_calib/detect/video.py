@@ -1,0 +1,359 @@
+"""A clip (video or image sequence) to the observations of its best frames, fast and in bounded memory.
+
+    report = detect_clip("shot.mp4", BoardSpec("chessboard", 9, 6, "25mm"), every=1, max_frames=60)
+    report.observations   # the chosen frames, views named shot.mp4#0120 ...
+    report.photos         # one PhotoStatus per frame read: chosen, blurred, near duplicate, ...
+
+How (docs/video.md):
+1. The frames are read in order on a thread of their own (clip_source.py), a few frames ahead.
+2. The board is found once by full detection, then tracked from frame to frame (tracking.py).
+   Full detection runs again where tracking fails, and on every ``KEY_EVERY``-th frame read. While
+   the board is lost, it is looked for on the next frame, then after 2, 4 ... up to
+   ``MAX_SEARCH_GAP`` frames; for a chessboard most looks are a quick look (OpenCV's classic
+   detector with its fast check on the tracking copy), and only the first and every
+   ``FULL_SEARCH_EVERY``-th a full detection, so a stretch without the board costs little.
+3. Each frame with a board gets its edge spread (sharpness.py) and is kept as points only: the
+   pictures are dropped as soon as they are measured.
+4. Frame choice (frame_choice.py) picks the frames to calibrate on and says why the others were
+   left out.
+"""
+from __future__ import annotations
+
+import os
+import re
+import time
+from dataclasses import dataclass, field
+
+import cv2
+import numpy as np
+
+from ..core.calibrate import CalibrationOptions
+from ..core.errors import InputError
+from ..core.patterns import BoardSpec
+from ..core.types import Board, Observations, View
+from .batch import Progress, _is_cancelled
+from .clip_source import Clip, ClipInfo, frame_view_name, open_clip
+from .errors import BoardNotFoundError, DetectionCancelledError, NoUsablePhotosError
+from .frame_choice import CHOSEN, DEFAULT_MAX_FRAMES, Candidate, FrameChoice, choose_frames
+from .ordering import ambiguity
+from .photo import NOT_DETECTED, detect_in_gray
+from .report import DetectionReport, PhotoStatus
+from .sharpness import edge_spread_px
+from .tracking import TrackingCopy, half_window, track_board, trackable
+
+#: full detection on every KEY_EVERY-th frame read, even while tracking holds.
+KEY_EVERY = 120
+#: while the board is lost, it is looked for at least on every MAX_SEARCH_GAP-th frame ...
+MAX_SEARCH_GAP = 8
+#: ... and every FULL_SEARCH_EVERY-th look is a full detection, the others a quick look (chessboards).
+FULL_SEARCH_EVERY = 4
+QUICK_LOOK_FLAGS = cv2.CALIB_CB_FAST_CHECK | cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+DETECTED_BY_SEARCH, TRACKED = "found by full detection", "tracked"
+
+
+@dataclass
+class FrameRecord:
+    """What one frame gave: points (M, 2) pixels and ids (M,), or None with the reason; its edge
+    spread and cornerSubPix half window, pixels.
+
+    ``how`` is DETECTED_BY_SEARCH or TRACKED for frames with points; ``status`` is set for frames
+    that could not be used at all (not detected, unreadable, wrong size).
+    """
+
+    number: int
+    name: str
+    points: np.ndarray | None = None
+    ids: np.ndarray | None = None
+    how: str = ""
+    spread: float | None = None
+    window: int | None = None
+    status: str = ""
+    reason: str = ""
+
+
+@dataclass
+class ScanStats:
+    """Where the time went. ``key_frame_px`` is, per key frame where tracking and full detection
+    both found the board, (frame number, edge spread px, the largest distance between the two, px)."""
+
+    frames: int = 0
+    searches: int = 0
+    quick_looks: int = 0
+    found_by_search: int = 0
+    tracked: int = 0
+    seconds: float = 0.0
+    key_frame_px: list[tuple[int, float | None, float]] = field(default_factory=list)
+
+
+@dataclass
+class ClipDetectionReport(DetectionReport):
+    """``DetectionReport`` for a clip: ``photos`` has one status per frame read, ``observations`` the
+    chosen frames in clip order; also the clip, the frame choice and the scan's figures."""
+
+    clip: ClipInfo | None = None
+    choice: FrameChoice | None = None
+    stats: ScanStats | None = None
+    frames: list[FrameRecord] = field(default_factory=list)
+    board: Board | None = None
+
+    def observations_of(self, names: list[str]) -> Observations:
+        """The observations of any frames with points, by view name (e.g. to compare other choices)."""
+        by_name = {r.name: r for r in self.frames if r.points is not None}
+        missing = [n for n in names if n not in by_name]
+        if missing:
+            raise InputError(f"no points for {', '.join(missing[:3])}" + (" ..." if len(missing) > 3 else ""))
+        views = [View(n, by_name[n].points, by_name[n].ids) for n in names]
+        return Observations(self.clip.image_size, self.board, views)
+
+    def summary(self) -> str:
+        used = len(self.observations.views) if self.observations else 0
+        counts = {s: self.count(s) for s in {p.status for p in self.photos}}
+        parts = ", ".join(f"{n} {s}" for s, n in sorted(counts.items()) if s != CHOSEN)
+        text = f"{used} of {len(self.photos)} frames chosen" + (f" ({parts})" if parts else "")
+        if self.choice is not None and self.choice.corner_std_px is not None:
+            text += f"; corner projection std {self.choice.corner_std_px:.2f} px at the first estimate"
+        return text
+
+    def table(self) -> str:
+        """Chosen frames one per row; runs of consecutive frames left out for one kind of reason, one row each."""
+        rows = [("name", "status", "points", "reason")]
+        run: list[PhotoStatus] = []
+
+        def flush() -> None:
+            if not run:
+                return
+            first, last = run[0], run[-1]
+            name = first.name if len(run) == 1 else f"{first.name}-{last.name.rsplit('#', 1)[1]}"
+            reason = first.reason if len(run) == 1 else f"{len(run)} frames; the first: {first.reason}"
+            rows.append((name, first.status, str(first.points), reason))
+            run.clear()
+
+        for p in self.photos:
+            if p.status == CHOSEN or (run and _kind(run[-1]) != _kind(p)):
+                flush()
+            if p.status == CHOSEN:
+                rows.append((p.name, p.status, str(p.points), p.reason))
+            else:
+                run.append(p)
+        flush()
+        widths = [max(len(r[i]) for r in rows) for i in range(3)]
+        return "\n".join(f"{r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:>{widths[2]}}  {r[3]}" for r in rows)
+
+
+def _kind(status: PhotoStatus) -> tuple[str, str]:
+    """What a frame's row says, without its figures: consecutive frames of one kind share a table row."""
+    verdict = status.reason.rsplit("; ", 1)[-1]
+    return status.status, re.sub(r"[0-9.]+", "", verdict)[:24]
+
+
+def _search(gray: np.ndarray, spec: BoardSpec):
+    """Full detection: (points, ids, "") or (None, None, why)."""
+    try:
+        points, ids = detect_in_gray(gray, spec)
+        return points, ids, ""
+    except BoardNotFoundError as error:
+        return None, None, str(error)
+    except Exception as error:  # noqa: BLE001  (as detect_photo: one odd frame must not end the run)
+        lines = str(error).strip().splitlines() or [type(error).__name__]
+        return None, None, f"detection failed: {lines[-1]}"
+
+
+def _quick_look(copy: TrackingCopy, spec: BoardSpec) -> bool:
+    """Is there a chessboard in the tracking copy? OpenCV's classic detector with its fast check: 6 ms
+    when it finds one, 55 ms when not, against 190 and 320 ms for full detection on a 1080p frame."""
+    found, _ = cv2.findChessboardCorners(copy.small, spec.pattern_size, flags=QUICK_LOOK_FLAGS)
+    return bool(found)
+
+
+class _Scanner:
+    """Tracks or detects the board frame after frame, deciding when full detection runs."""
+
+    def __init__(self, clip: ClipInfo, spec: BoardSpec, key_every: int):
+        self.clip, self.spec, self.key_every = clip, spec, key_every
+        self.track = trackable(spec)
+        self.previous: tuple[TrackingCopy, np.ndarray, np.ndarray] | None = None
+        self.since_search = 0
+        self.wait = 0  # frames left before the next look while the board is lost
+        self.gap = 1
+        self.looks = 0  # looks for the board since it was lost
+        self.lost_at = ""
+        self.stats = ScanStats()
+
+    def frame(self, number: int, gray: np.ndarray) -> FrameRecord:
+        name = frame_view_name(self.clip.name, number, self.clip.digits)
+        copy = TrackingCopy.of(gray) if self.track else None
+        if self.previous is None or copy is None:
+            return self._look(number, name, gray, copy, "")
+        last_copy, last_points, last_ids = self.previous
+        points, why = track_board(last_copy, copy, last_points, last_ids, self.spec)
+        if points is None:
+            self.lost_at, self.looks, self.gap, self.wait = name, 0, 1, 0
+            return self._look(number, name, gray, copy, why)
+        if self.since_search + 1 < self.key_every:
+            self.since_search += 1
+            self.stats.tracked += 1
+            return self._record(number, name, gray, copy, points, last_ids, TRACKED)
+        found, found_ids, _ = self._search(gray)  # a key frame
+        if found is None:  # tracked where full detection fails (tilted, blurred): keep it, look again later
+            self.since_search = 0
+            self.stats.tracked += 1
+            return self._record(number, name, gray, copy, points, last_ids, TRACKED)
+        if np.array_equal(found_ids, last_ids):
+            self.stats.key_frame_px.append((number, edge_spread_px(gray, found, found_ids, self.spec),
+                                            float(np.linalg.norm(found - points, axis=1).max())))
+        return self._record(number, name, gray, copy, found, found_ids, DETECTED_BY_SEARCH)
+
+    def _search(self, gray: np.ndarray):
+        self.stats.searches += 1
+        found, ids, why = _search(gray, self.spec)
+        if found is not None:
+            self.stats.found_by_search += 1
+            self.since_search = 0
+        return found, ids, why
+
+    def _look(self, number: int, name: str, gray: np.ndarray, copy: TrackingCopy | None, why: str) -> FrameRecord:
+        """The board is lost: look for it now, or wait. Looks come after 1, 2, 4 ... up to
+        MAX_SEARCH_GAP frames; each is a quick look, and every FULL_SEARCH_EVERY-th (the first
+        included) a full detection."""
+        self.previous = None
+        if self.wait > 0:
+            self.wait -= 1
+            since = f"no board since {self.lost_at}" if self.lost_at else "no board seen yet"
+            return FrameRecord(number, name, status=NOT_DETECTED,
+                               reason=f"not searched: {since}; the next look is {self.wait + 1} frame(s) on")
+        full = self.looks % FULL_SEARCH_EVERY == 0
+        self.looks += 1
+        if not full and copy is not None and self.spec.type == "chessboard":
+            self.stats.quick_looks += 1
+            if not _quick_look(copy, self.spec):
+                return self._missed(number, name, f"no chessboard in a quick look; a full detection runs on every "
+                                                  f"{FULL_SEARCH_EVERY}th look")
+        found, ids, search_why = self._search(gray)
+        if found is None:
+            return self._missed(number, name, search_why + (f" (tracking: {why})" if why else ""))
+        self.gap, self.looks = 1, 0
+        return self._record(number, name, gray, copy, found, ids, DETECTED_BY_SEARCH)
+
+    def _missed(self, number: int, name: str, reason: str) -> FrameRecord:
+        self.wait = self.gap - 1
+        self.gap = min(2 * self.gap, MAX_SEARCH_GAP)
+        return FrameRecord(number, name, status=NOT_DETECTED, reason=reason)
+
+    def _record(self, number, name, gray, copy, points, ids, how) -> FrameRecord:
+        self.previous = (copy, points, ids) if copy is not None else None
+        ids = np.asarray(ids, int)
+        window = half_window(self.spec, points, ids) if self.track else None
+        return FrameRecord(number, name, points, ids, how, edge_spread_px(gray, points, ids, self.spec), window)
+
+
+def scan_clip(clip: Clip, numbers: list[int], spec: BoardSpec, progress: Progress | None = None, cancel=None,
+              key_every: int = KEY_EVERY) -> tuple[list[FrameRecord], ScanStats]:
+    """Read the frames ``numbers`` of a clip and find the board in each (see the module docstring).
+
+    Returns one FrameRecord per frame read, in clip order, and the scan's figures.
+    Raises:
+        DetectionCancelledError: ``cancel`` was set (its ``report`` holds the frames so far).
+        InputError: the video is truncated or damaged.
+    """
+    scanner = _Scanner(clip.info, spec, key_every)
+    records: list[FrameRecord] = []
+    started = time.perf_counter()
+    frames = clip.frames(numbers)
+    try:
+        for frame in frames:
+            if _is_cancelled(cancel):
+                report = _report(clip, records, None, spec)
+                raise DetectionCancelledError(f"detection cancelled after {len(records)} of {len(numbers)} frames",
+                                              report)
+            if frame.gray is None:
+                scanner.previous = None
+                name = frame_view_name(clip.info.name, frame.number, clip.info.digits)
+                records.append(FrameRecord(frame.number, name, status=frame.status, reason=frame.problem))
+            else:
+                records.append(scanner.frame(frame.number, frame.gray))
+            if progress is not None:
+                progress(len(records), len(numbers), records[-1].name)
+    finally:
+        frames.close()  # stops the reading thread at once, also on cancel or error
+    scanner.stats.frames = len(records)
+    scanner.stats.seconds = time.perf_counter() - started
+    return records, scanner.stats
+
+
+def detect_clip(path: str | os.PathLike, spec: BoardSpec, *, every: int = 1, start: int | None = None,
+                end: int | None = None, max_frames: int = DEFAULT_MAX_FRAMES,
+                options: CalibrationOptions | None = None, progress: Progress | None = None, cancel=None,
+                key_every: int = KEY_EVERY) -> ClipDetectionReport:
+    """Detect the pattern through a clip and choose the frames to calibrate on.
+
+    Args:
+        path: a video file, a sequence pattern (``frames/####.png``) or a folder of numbered frames.
+        spec: the pattern.
+        every, start, end: read frames start..end (inclusive; video frames count from 0, sequence
+            frames are the numbers in their names), every ``every``-th of them.
+        max_frames: choose at most this many frames.
+        options: the calibration's options; frame choice weighs frames by what they tell about the
+            parameters these leave free.
+        progress: called as progress(done, total, view name) after each frame read.
+        cancel: a threading.Event (or a callable returning True) that stops the run.
+        key_every: full detection on every key_every-th frame read, even while tracking holds.
+    Returns:
+        ClipDetectionReport: the chosen frames' observations and one status per frame read.
+    Raises:
+        InputError: an unreadable, truncated or unsupported clip, a frame range outside it, or
+            ``every`` or ``max_frames`` under 1.
+        NoUsablePhotosError: the board is in no frame (``error.report`` has the table).
+        DetectionCancelledError: ``cancel`` was set.
+    """
+    if isinstance(max_frames, bool) or not isinstance(max_frames, (int, np.integer)) or max_frames < 1:
+        raise InputError(f"--max-frames must be a whole number of frames, 1 or more, not {max_frames}")
+    clip = open_clip(path)
+    numbers = clip.frame_numbers(start, end, every)
+    records, stats = scan_clip(clip, numbers, spec, progress, cancel, key_every)
+    usable = [r for r in records if r.points is not None]
+    if not usable:
+        report = _report(clip, records, None, spec, stats)
+        raise NoUsablePhotosError(f"the {spec.describe()} was not found in {clip.info.name} ({stats.searches} full "
+                                  f"detections and {stats.quick_looks} quick looks in the {len(records)} frames "
+                                  "read); check the pattern options (or --board)", report)
+    candidates = [Candidate(r.name, r.points, r.ids, r.spread, r.window) for r in usable]
+    choice = choose_frames(candidates, spec.board(), clip.info.image_size, options, int(max_frames))
+    report = _report(clip, records, choice, spec, stats)
+    if report.observations is None:
+        raise NoUsablePhotosError(f"every frame of {clip.info.name} that shows the board is too blurred to use "
+                                  f"(edges spread over more than {choice.blur_limit_px:.2f} px)", report)
+    return report
+
+
+def _report(clip: Clip, records: list[FrameRecord], choice: FrameChoice | None, spec: BoardSpec,
+            stats: ScanStats | None = None) -> ClipDetectionReport:
+    """The one place frame records become PhotoStatus rows and Views.
+
+    A status's path is the video, or a sequence frame's own file. Without a choice (a cancelled
+    run), every frame with points is reported as detected.
+    """
+    info = clip.info
+    # choose_frames gave one verdict per frame with points, in clip order.
+    verdicts = iter(choice.verdicts) if choice is not None else None
+    statuses, chosen = [], []
+    for r in records:
+        path = clip.frame_path(r.number)
+        if r.points is None:
+            statuses.append(PhotoStatus(r.name, path, r.status, 0, r.reason, info.image_size))
+            continue
+        found = f"{len(r.ids)} of {spec.point_count} points, {r.how}"
+        status, reason = next(verdicts) if verdicts is not None else (CHOSEN, "")
+        used = status == CHOSEN
+        statuses.append(PhotoStatus(r.name, path, status, len(r.ids) if used else 0,
+                                    f"{found}; {reason}" if reason else found, info.image_size))
+        if used:
+            chosen.append(View(r.name, r.points, r.ids))
+    observations = Observations(info.image_size, spec.board(), chosen) if chosen else None
+    report = ClipDetectionReport(observations, statuses, clip=info, choice=choice, stats=stats, frames=records,
+                                 board=spec.board())
+    note = ambiguity(spec.type, spec.cols, spec.rows)
+    if note:
+        report.warnings.append(note)
+    if choice is not None:
+        report.warnings.extend(choice.warnings)
+    return report
