@@ -4,18 +4,25 @@
     report.observations   # zhang_calib.core.types.Observations, views named by file name
     report.photos         # [PhotoStatus(name, path, status, points, reason), ...]
 
+    report = detect_clip("shot.mp4", spec, every=1, max_frames=60)   # a video or image sequence
+    report.observations   # the chosen frames, views named shot.mp4#0120
+
 Never imports bpy. The Blender layer reads photos through ``read_image`` so that it applies the same
 EXIF-orientation rule (image_io.py, docs/detection.md).
 """
 from .batch import detect_photos, list_photos
 from .cache import default_cache_dir
+from .clip_source import ClipInfo, frame_view_name, is_clip_input, open_clip, sequence_pattern_of
 from .errors import BoardNotFoundError, DetectionCancelledError, NoUsablePhotosError
 from .image_io import UnreadableImageError, displayed_photo_path, exif_orientation, needs_reorientation, read_image
 from .photo import detect_in_gray, detect_photo
 from .report import DetectionReport, PhotoStatus
+from .video import ClipDetectionReport, detect_clip
 
 __all__ = [
     "detect_photos", "list_photos", "default_cache_dir", "BoardNotFoundError", "DetectionCancelledError",
     "NoUsablePhotosError", "UnreadableImageError", "displayed_photo_path", "exif_orientation", "needs_reorientation", "read_image",
     "detect_in_gray", "detect_photo", "DetectionReport", "PhotoStatus",
+    "ClipInfo", "frame_view_name", "is_clip_input", "open_clip", "sequence_pattern_of", "ClipDetectionReport",
+    "detect_clip",
 ]

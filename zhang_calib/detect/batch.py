@@ -13,6 +13,7 @@ from typing import Any, Callable
 from ..core.errors import InputError
 from ..core.patterns import BoardSpec
 from ..core.types import Observations, View
+from .clip_source import is_clip_input, is_video_path
 from .errors import DetectionCancelledError, NoUsablePhotosError
 from .ordering import ambiguity
 from .photo import DETECTED, WRONG_SIZE, detect_photo, worker_init
@@ -121,6 +122,9 @@ def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: 
                   debug_dir: str | os.PathLike | None = None) -> DetectionReport:
     """Detect the pattern in photos and build the observations of the usable ones.
 
+    One video file or sequence pattern (``frames/####.png``) alone is read as a clip instead, with
+    ``detect_clip``'s defaults (video.py).
+
     Args:
         paths: photo files and/or folders (every file directly inside a folder is tried).
         spec: the pattern.
@@ -138,6 +142,13 @@ def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: 
         NoUsablePhotosError: no photo is usable (``error.report`` has the table).
         DetectionCancelledError: ``cancel`` was set (``error.report`` has what was done).
     """
+    if is_clip_input(paths):
+        from .video import detect_clip  # video.py imports this module
+
+        return detect_clip(paths[0], spec, progress=progress, cancel=cancel)
+    videos = [str(p) for p in paths if is_video_path(p)]
+    if videos:
+        raise InputError(f"{videos[0]} is a video: give it alone, not with photos or other clips")
     photos = list_photos(paths)
     names = view_names(photos)
     if workers is None:
