@@ -16,10 +16,10 @@ def add_parser(sub) -> None:
         "calibrate",
         help="calibrate from an observations file or from photos",
         description="Calibrate a camera with Zhang's method. Give one observations JSON "
-        f"({OBSERVATIONS_FORMAT}, from `detect`), or photos and folders with the pattern options to "
-        "detect and calibrate in one go.",
+        f"({OBSERVATIONS_FORMAT}, from `detect`), or photos and folders, or a video or image sequence, with "
+        "the pattern options to detect and calibrate in one go.",
     )
-    p.add_argument("inputs", nargs="+", metavar="OBS.json | PHOTOS_OR_FOLDERS")
+    p.add_argument("inputs", nargs="+", metavar="OBS.json | PHOTOS_OR_FOLDERS | CLIP")
     p.add_argument("-o", "--output", required=True, metavar="RESULT.json", help="where to write the result")
     add_calibration_arguments(p)
     add_pattern_arguments(p)
@@ -60,12 +60,13 @@ def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
     )
 
 
-def observations_from_inputs(args: argparse.Namespace):
-    """One observations JSON, or detect on photos and folders. Prints the per-photo table."""
+def observations_from_inputs(args: argparse.Namespace, options: CalibrationOptions | None = None):
+    """One observations JSON, or detect on photos and folders (or a clip, its frames chosen for
+    `options`). Prints the per-photo table."""
     inputs = [Path(i) for i in args.inputs]
     if len(inputs) == 1 and inputs[0].suffix.lower() == ".json":
         return load_observations(inputs[0])
-    report = detect_from_args(args, inputs)
+    report = detect_from_args(args, inputs, options)
     if getattr(args, "observations_out", None):
         save_observations(report.observations, args.observations_out)
     return report.observations
@@ -73,7 +74,7 @@ def observations_from_inputs(args: argparse.Namespace):
 
 def run(args: argparse.Namespace) -> int:
     options = options_from_args(args)
-    obs = observations_from_inputs(args)
+    obs = observations_from_inputs(args, options)
     cal = calibrate(obs, options)
     save_calibration(cal, args.output)
     print_result(cal)

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..core.errors import InputError
 from ..core.io import OBSERVATIONS_FORMAT, save_observations
 from .pattern_options import add_pattern_arguments, spec_from_args
 from .progress import ProgressBar
@@ -13,11 +14,12 @@ def add_parser(sub) -> None:
     p = sub.add_parser(
         "detect",
         help="find the pattern in photos and write the observations",
-        description=f"Detect the pattern in photos and folders of photos; write the detections as "
-        f"{OBSERVATIONS_FORMAT} JSON. Prints one line per photo: detected (how many points), not detected, "
-        "unreadable or wrong size, with the reason.",
+        description=f"Detect the pattern in photos and folders of photos, or in a video or image sequence; "
+        f"write the detections as {OBSERVATIONS_FORMAT} JSON. Prints one line per photo: detected (how many "
+        "points), not detected, unreadable or wrong size, with the reason; for a clip, the frames chosen and "
+        "why the others were left out.",
     )
-    p.add_argument("inputs", nargs="+", metavar="PHOTOS_OR_FOLDERS")
+    p.add_argument("inputs", nargs="+", metavar="PHOTOS_OR_FOLDERS | CLIP")
     p.add_argument("-o", "--output", required=True, metavar="OBS.json", help="where to write the observations")
     add_pattern_arguments(p)
     add_detection_arguments(p)
@@ -31,21 +33,48 @@ def add_detection_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--cache-dir", help="cache detections here (default: the user cache folder)")
     g.add_argument("--no-cache", action="store_true", help="detect every photo again")
     g.add_argument("--workers", type=int, help="processes (default: one per core; 1 = no pool)")
+    v = p.add_argument_group(
+        "clips", "A video file (mp4, mov, avi, mkv ...), a sequence pattern (frames/####.png), or a folder of "
+        "numbered frames given with one of these options. Video frames count from 0; a sequence's frames are the "
+        "numbers in their file names.")
+    v.add_argument("--every", type=int, metavar="N", help="read every N-th frame (default 1: every frame)")
+    v.add_argument("--start", type=int, metavar="FRAME", help="the first frame to read (default: the clip's first)")
+    v.add_argument("--end", type=int, metavar="FRAME", help="the last frame to read, inclusive (default: the clip's last)")
+    v.add_argument("--max-frames", type=int, metavar="M",
+                   help="calibrate on at most M frames, chosen for what they tell about the lens (default 60)")
 
 
-def detect_from_args(args: argparse.Namespace, photos: list):
-    """Detect on `photos` with the pattern and detection options; print the per-photo table.
+#: the clip options, by their attribute names.
+CLIP_OPTIONS = ("every", "start", "end", "max_frames")
 
+
+def detect_from_args(args: argparse.Namespace, photos: list, options=None):
+    """Detect on `photos` (or one clip) with the pattern and detection options; print the table.
+
+    Args:
+        options: the CalibrationOptions the detections are for; a clip's frames are chosen for them.
     Returns the DetectionReport; raises NoUsablePhotosError (after printing the table) when nothing
     is usable.
     """
-    from ..detect import NoUsablePhotosError, default_cache_dir, detect_photos  # OpenCV only here
+    from ..detect import NoUsablePhotosError, default_cache_dir, detect_clip, detect_photos, is_clip_input  # OpenCV only here
 
     spec = spec_from_args(args, default_square=None if args.board else _square_or_unit(args))
+    clip_options = {k: getattr(args, k) for k in CLIP_OPTIONS if getattr(args, k, None) is not None}
+    is_clip = is_clip_input(photos, bool(clip_options))
+    if clip_options and not is_clip:
+        given = ", ".join("--" + k.replace("_", "-") for k in clip_options)
+        raise InputError(f"{given} only work{'s' if len(clip_options) == 1 else ''} on one video or image sequence, "
+                         "not on photos")
+    if is_clip and args.debug_dir:
+        raise InputError("--debug-dir draws photos only, not a clip's frames; leave it out for a clip")
     cache_dir = None if args.no_cache else (args.cache_dir or default_cache_dir())
     try:
-        report = detect_photos(photos, spec, progress=ProgressBar("detecting"), workers=args.workers,
-                               cache_dir=cache_dir, debug_dir=args.debug_dir)
+        if is_clip:
+            report = detect_clip(photos[0], spec, options=options, progress=ProgressBar("reading frames"),
+                                 **clip_options)
+        else:
+            report = detect_photos(photos, spec, progress=ProgressBar("detecting"), workers=args.workers,
+                                   cache_dir=cache_dir, debug_dir=args.debug_dir)
     except NoUsablePhotosError as error:
         if error.report is not None:
             print(error.report.table())
