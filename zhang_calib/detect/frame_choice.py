@@ -16,10 +16,13 @@ motion-blurred frames move corners. So frames are chosen, in this order:
    with the options of the real one, and each sharp frame's pose from it (``cv2.solvePnP``).
 3. **Greedy, for information.** Each frame's information about the intrinsics (view_information.py)
    is known at that estimate, and the information of a set is their sum, so the frame that lowers
-   the corner projection std of the set the most is added, then the next, until ``max_frames`` are
-   chosen or the best remaining frame lowers it by under ``MIN_GAIN``. Frames at the frame's corners
-   and edges and frames at new tilts are what lower it, so this is how coverage and tilt variety are
-   preferred. A weak prior (``PRIOR_STD``) makes the first, underdetermined steps well posed.
+   the set's predicted corner projection std the most is added, then the next, until ``max_frames``
+   are chosen or the best remaining frame lowers it by under ``MIN_GAIN``. The prediction is
+   sigma^2 trace(S^-1 Q), with sigma^2 estimated from the set's own pose-fit residuals at the first
+   estimate, so that of two frames of equal geometry the more accurate one is taken. Frames at the
+   frame's corners and edges and frames at new tilts are what lower it, so this is how coverage and
+   tilt variety are preferred. A weak prior (``PRIOR_STD``) makes the first, underdetermined steps
+   well posed.
 4. **No near duplicates.** Once a frame is chosen, every frame whose points lie within
    ``DUPLICATE_FRACTION`` of the frame's diagonal of it (RMS over their common points) is dropped.
 
@@ -39,7 +42,8 @@ from ..core.errors import CalibrationError
 from ..core.types import Board, Calibration, Observations, View
 from .view_information import Linearisation, corner_weight, view_information
 
-#: the default number of frames to calibrate on; the CLI's --max-frames and the panel read it here.
+#: the default number of frames to calibrate on (detect_clip's max_frames). The CLI's --max-frames help
+#: repeats it without importing OpenCV; tests/test_video_cli.py holds the two together.
 DEFAULT_MAX_FRAMES = 60
 BLUR_FLOOR_PX = 0.75
 BLUR_FACTOR = 2.0
