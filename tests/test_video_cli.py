@@ -86,7 +86,7 @@ def test_an_unsupported_codec_and_a_clip_without_a_board(tmp_path, capsys):
     assert main(["calibrate", str(tmp_path / "noise.avi"), *PATTERN, "-o", str(tmp_path / "cal.json")]) == 2
     captured = capsys.readouterr()
     assert re.fullmatch(r"error: the chessboard 9 x 6 inner corners, square 25 mm was not found in noise.avi "
-                        r"\(\d full detections and \d quick looks in the 12 frames read\); check the pattern options "
+                        r"\(\d full detections? and \d quick looks? in the 12 frames read\); check the pattern options "
                         r"\(or --board\)",
                         captured.err.strip().splitlines()[-1])
     assert captured.out.splitlines()[1].startswith("noise.avi#00")  # the table, printed before the error

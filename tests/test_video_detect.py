@@ -142,10 +142,10 @@ def test_a_clip_without_a_board_is_refused_with_its_table(tmp_path):
     with pytest.raises(NoUsablePhotosError) as caught:
         detect_clip(tmp_path / "noise.avi", SPEC)
     stats = caught.value.report.stats
-    # Looked for on frames 0, 1, 3, 7, 15, 23 (waits of 1, 2, 4, then 8): the first and the fifth are full.
-    assert (stats.searches, stats.quick_looks) == (2, 4)
+    # Looked for on frames 0, 1, 3, 7, 15, 23 (waits of 1, 2, 4, then 8): the fourth look is a full one.
+    assert (stats.searches, stats.quick_looks) == (1, 5)
     assert str(caught.value) == ("the chessboard 9 x 6 inner corners, square 25 mm was not found in noise.avi "
-                                 "(2 full detections and 4 quick looks in the 30 frames read); check the pattern "
+                                 "(1 full detection and 5 quick looks in the 30 frames read); check the pattern "
                                  "options (or --board)")
     assert caught.value.report.count("not detected") == 30
     table = caught.value.report.table()

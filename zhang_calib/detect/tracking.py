@@ -18,7 +18,7 @@ runs full detection:
    the checks full detection makes, so a grid that slipped by a square is not kept.
 
 Lucas-Kanade runs on a copy whose long side is at most ``TRACK_LONG_SIDE``: ``cornerSubPix`` at full
-resolution corrects the rest, and the pyramids of a 1080p frame cost four times as much.
+resolution corrects the rest, and its pyramids, built twice a frame, cost a ninth of a 1080p frame's.
 """
 from __future__ import annotations
 
@@ -32,7 +32,7 @@ from .chessboard import board_continues
 from .ordering import canonical_order
 from .refine import chessboard_half_window, downscale, refine_corners, square_size_px, to_full_resolution
 
-TRACK_LONG_SIDE = 960
+TRACK_LONG_SIDE = 640
 LK_WINDOW = (21, 21)
 LK_LEVELS = 3
 LK_CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 30, 0.01)

@@ -10,8 +10,8 @@ How (docs/video.md):
    Full detection runs again where tracking fails, and on every ``KEY_EVERY``-th frame read. While
    the board is lost, it is looked for on the next frame, then after 2, 4 ... up to
    ``MAX_SEARCH_GAP`` frames; for a chessboard most looks are a quick look (OpenCV's classic
-   detector with its fast check on the tracking copy), and only the first and every
-   ``FULL_SEARCH_EVERY``-th a full detection, so a stretch without the board costs little.
+   detector with its fast check on a 960 px copy), and only every ``FULL_SEARCH_EVERY``-th a full
+   detection, so a stretch without the board costs little.
 3. Each frame with a board gets its edge spread (sharpness.py) and is kept as points only: the
    pictures are dropped as soon as they are measured.
 4. Frame choice (frame_choice.py) picks the frames to calibrate on and says why the others were
@@ -37,6 +37,7 @@ from .errors import BoardNotFoundError, DetectionCancelledError, NoUsablePhotosE
 from .frame_choice import CHOSEN, DEFAULT_MAX_FRAMES, Candidate, FrameChoice, choose_frames
 from .ordering import ambiguity
 from .photo import NOT_DETECTED, detect_in_gray
+from .refine import downscale
 from .report import DetectionReport, PhotoStatus
 from .sharpness import edge_spread_px
 from .tracking import TrackingCopy, half_window, track_board, trackable
@@ -48,6 +49,7 @@ MAX_SEARCH_GAP = 8
 #: ... and every FULL_SEARCH_EVERY-th look is a full detection, the others a quick look (chessboards).
 FULL_SEARCH_EVERY = 4
 QUICK_LOOK_FLAGS = cv2.CALIB_CB_FAST_CHECK | cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+QUICK_LOOK_LONG_SIDE = 960
 DETECTED_BY_SEARCH, TRACKED = "found by full detection", "tracked"
 
 
@@ -140,6 +142,10 @@ class ClipDetectionReport(DetectionReport):
         return "\n".join(f"{r[0]:<{widths[0]}}  {r[1]:<{widths[1]}}  {r[2]:>{widths[2]}}  {r[3]}" for r in rows)
 
 
+def _count(n: int, thing: str) -> str:
+    return f"{n} {thing}{'' if n == 1 else 's'}"
+
+
 def _kind(status: PhotoStatus) -> tuple[str, str]:
     """What a frame's row says, without its figures: consecutive frames of one kind share a table row."""
     verdict = status.reason.rsplit("; ", 1)[-1]
@@ -158,10 +164,12 @@ def _search(gray: np.ndarray, spec: BoardSpec):
         return None, None, f"detection failed: {lines[-1]}"
 
 
-def _quick_look(copy: TrackingCopy, spec: BoardSpec) -> bool:
-    """Is there a chessboard in the tracking copy? OpenCV's classic detector with its fast check: 6 ms
-    when it finds one, 55 ms when not, against 190 and 320 ms for full detection on a 1080p frame."""
-    found, _ = cv2.findChessboardCorners(copy.small, spec.pattern_size, flags=QUICK_LOOK_FLAGS)
+def _quick_look(gray: np.ndarray, spec: BoardSpec) -> bool:
+    """Is there a chessboard? OpenCV's classic detector with its fast check, on a copy of at most
+    QUICK_LOOK_LONG_SIDE: 6 ms when it finds one, 55 ms when not, on a 1080p frame, against 190 and
+    320 ms for full detection."""
+    small, _ = downscale(gray, QUICK_LOOK_LONG_SIDE)
+    found, _ = cv2.findChessboardCorners(small, spec.pattern_size, flags=QUICK_LOOK_FLAGS)
     return bool(found)
 
 
@@ -213,19 +221,20 @@ class _Scanner:
 
     def _look(self, number: int, name: str, gray: np.ndarray, copy: TrackingCopy | None, why: str) -> FrameRecord:
         """The board is lost: look for it now, or wait. Looks come after 1, 2, 4 ... up to
-        MAX_SEARCH_GAP frames; each is a quick look, and every FULL_SEARCH_EVERY-th (the first
-        included) a full detection."""
+        MAX_SEARCH_GAP frames; for a chessboard each is a quick look and every FULL_SEARCH_EVERY-th
+        a full detection (a quick look that sees a board is followed by one at once); other patterns
+        get a full detection every time."""
         self.previous = None
         if self.wait > 0:
             self.wait -= 1
             since = f"no board since {self.lost_at}" if self.lost_at else "no board seen yet"
             return FrameRecord(number, name, status=NOT_DETECTED,
                                reason=f"not searched: {since}; the next look is {self.wait + 1} frame(s) on")
-        full = self.looks % FULL_SEARCH_EVERY == 0
+        full = self.looks % FULL_SEARCH_EVERY == FULL_SEARCH_EVERY - 1 or self.spec.type != "chessboard"
         self.looks += 1
-        if not full and copy is not None and self.spec.type == "chessboard":
+        if not full:
             self.stats.quick_looks += 1
-            if not _quick_look(copy, self.spec):
+            if not _quick_look(gray, self.spec):
                 return self._missed(number, name, f"no chessboard in a quick look; a full detection runs on every "
                                                   f"{FULL_SEARCH_EVERY}th look")
         found, ids, search_why = self._search(gray)
@@ -313,9 +322,9 @@ def detect_clip(path: str | os.PathLike, spec: BoardSpec, *, every: int = 1, sta
     usable = [r for r in records if r.points is not None]
     if not usable:
         report = _report(clip, records, None, spec, stats)
-        raise NoUsablePhotosError(f"the {spec.describe()} was not found in {clip.info.name} ({stats.searches} full "
-                                  f"detections and {stats.quick_looks} quick looks in the {len(records)} frames "
-                                  "read); check the pattern options (or --board)", report)
+        looks = f"{_count(stats.searches, 'full detection')} and {_count(stats.quick_looks, 'quick look')}"
+        raise NoUsablePhotosError(f"the {spec.describe()} was not found in {clip.info.name} ({looks} in the "
+                                  f"{len(records)} frames read); check the pattern options (or --board)", report)
     candidates = [Candidate(r.name, r.points, r.ids, r.spread, r.window) for r in usable]
     choice = choose_frames(candidates, spec.board(), clip.info.image_size, options, int(max_frames))
     report = _report(clip, records, choice, spec, stats)
