@@ -1,0 +1,234 @@
+"""A clip to a calibration: tracking and frame choice against full detection on every frame, side by side.
+
+    .venv/bin/python bench/video.py [--seconds 60] [--size 1920x1080] [--clip DIR] [--scale-views 2000,5000]
+
+1. **The clip.** A synthetic 1080p30 clip of a 9 x 6 chessboard along a smooth camera path with
+   motion blur, noise and MPEG-4 compression (zhang_calib/detect/synthetic_clip.py), made here, at run
+   time, and never committed. ``--clip DIR`` keeps it (and its truth) there and reuses it next time.
+2. **Ours.** ``detect_clip`` (tracking, full detection on key frames and where tracking fails, frame
+   choice) and ``calibrate`` on the chosen frames, timed from the file to the calibration.
+3. **Every frame.** The same sequential decoding, ``detect_in_gray`` (findChessboardCornersSB on a
+   1600 px copy, cornerSubPix at full resolution) on every frame, and ``calibrate`` on every frame
+   that showed the board; timed the same way.
+4. **Figures.** The time ratio (the goal is at most 1/8); each parameter of ours against the
+   every-frame calibration in units of our standard deviation (the goal is within 1), against the
+   same with a robust loss and outlier rejection, and against the calibration of every frame that
+   frame choice did not find blurred; all against the truth; tracking against full detection on the frames both found; the chosen frames' corner
+   projection std against evenly spaced frames at the same count; our peak memory.
+5. ``--scale-views N,...``: the memory and time of ``calibrate`` on N synthetic views of 54 points,
+   each in its own process (peak resident memory).
+
+About 10 minutes on 2 cores for the 1-minute clip (generating it: 3-7 more the first time).
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from zhang_calib.core.calibrate import CalibrationOptions, calibrate  # noqa: E402
+from zhang_calib.core.distortion import FULL_ORDER, full_vector  # noqa: E402
+from zhang_calib.core.projection import project  # noqa: E402
+from zhang_calib.core.types import Observations, View  # noqa: E402
+from zhang_calib.detect import detect_clip, detect_in_gray, open_clip  # noqa: E402
+from zhang_calib.detect.errors import BoardNotFoundError  # noqa: E402
+from zhang_calib.detect.frame_choice import BLURRED, CHOSEN, DUPLICATE, NOT_CHOSEN, evenly_spaced  # noqa: E402
+from zhang_calib.detect.synthetic_clip import SPEC, write_clip, write_truth  # noqa: E402
+from zhang_calib.detect.video import TRACKED  # noqa: E402
+from zhang_calib.detect.view_information import (calibration_corner_std, frame_corners, rms,  # noqa: E402
+                                                 undistort_normalised)
+
+PARAMETERS = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
+
+
+def peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024  # kilobytes on Linux
+
+
+def make_clip(folder: Path, seconds: float, size: tuple[int, int]) -> tuple[Path, dict]:
+    clip, truth_file = folder / f"bench-{int(seconds)}s-{size[1]}p.mp4", folder / f"bench-{int(seconds)}s-{size[1]}p.truth.json"
+    if clip.exists() and truth_file.exists():
+        print(f"clip: {clip} (reused)")
+        return clip, json.loads(truth_file.read_text())
+    started = time.perf_counter()
+    truth = write_clip(clip, seconds, size, cycles=1.5 * seconds / 60, supersample=1)
+    write_truth(truth_file, truth)
+    print(f"clip: {clip}, {len(truth['frames'])} frames, {clip.stat().st_size / 1e6:.1f} MB, made in "
+          f"{time.perf_counter() - started:.0f} s")
+    return clip, truth
+
+
+def every_frame(clip_path: Path):
+    """Full detection on every frame: (observations, {frame: points}, seconds to the detections)."""
+    clip = open_clip(clip_path)
+    started = time.perf_counter()
+    views, points = [], {}
+    for frame in clip.frames(clip.frame_numbers()):
+        try:
+            p, ids = detect_in_gray(frame.gray, SPEC)
+        except BoardNotFoundError:
+            continue
+        points[frame.number] = p
+        views.append(View(f"{clip.info.name}#{frame.number:0{clip.info.digits}d}", p, ids))
+    return Observations(clip.info.image_size, SPEC.board(), views), points, time.perf_counter() - started
+
+
+def values(cal) -> dict[str, float]:
+    return {"fx": cal.fx, "fy": cal.fy, "cx": cal.cx, "cy": cal.cy, **cal.distortion}
+
+
+def truth_values(truth: dict) -> dict[str, float]:
+    K = np.array(truth["K"])
+    return {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2], **truth["distortion"]}
+
+
+def corner_error_px(cal, truth: dict) -> float:
+    """RMS over the frame's four corners of how far the calibration sends the true corner rays, pixels."""
+    K = np.array(truth["K"])
+    full = np.array([truth["distortion"][n] for n in FULL_ORDER])
+    corners = frame_corners(cal.image_size)
+    y = (corners[:, 1] - K[1, 2]) / K[1, 1]
+    x = (corners[:, 0] - K[0, 2]) / K[0, 0]
+    rays = undistort_normalised(np.column_stack([x, y]), full)
+    uv = project(cal.K, full_vector(cal.model, cal.distortion), np.zeros(3), np.array([0.0, 0.0, 1.0]), rays)
+    return rms(np.linalg.norm(uv - corners, axis=1))
+
+
+def compare(ours, references: dict, truth) -> None:
+    """Each parameter of ours against each reference calibration, in units of our std."""
+    exact = truth_values(truth)
+    mine = values(ours)
+    labels = list(references)
+    print("\n| parameter | truth | ours (chosen frames) | std (ours) | "
+          + " | ".join(f"{label} | ours - it, in std" for label in labels) + " | ours - truth, in std |")
+    print("|---" * (5 + 2 * len(labels)) + "|")
+    for name in PARAMETERS:
+        cells = [f"{exact[name]:.6g}", f"{mine[name]:.6g}", f"{ours.std[name]:.3g}"]
+        for label in labels:
+            other = values(references[label])[name]
+            cells += [f"{other:.6g}", f"{(mine[name] - other) / ours.std[name]:+.2f}"]
+        cells.append(f"{(mine[name] - exact[name]) / ours.std[name]:+.2f}")
+        print(f"| {name} | " + " | ".join(cells) + " |")
+    for label in labels:
+        worst = max(abs(values(ours)[n] - values(references[label])[n]) / ours.std[n] for n in PARAMETERS)
+        print(f"largest difference from {label}: {worst:.2f} sigma (goal: within 1)")
+    print("corner error against the truth, RMS of the 4 corners: "
+          + ", ".join(f"{label} {corner_error_px(c, truth):.3f} px" for label, c in
+                      [("ours", ours)] + list(references.items())))
+
+
+def choice_against_even(report, truth) -> None:
+    chosen = report.observations
+    count = len(chosen.views)
+    cal = calibrate(chosen)
+    rows = [("chosen", cal, chosen)]
+    pools = {"evenly spaced, frames with the board": [p.name for p in report.photos if p.status != "not detected"],
+             "evenly spaced, sharp frames": [p.name for p in report.photos
+                                             if p.status in (CHOSEN, DUPLICATE, NOT_CHOSEN)]}
+    for label, pool in pools.items():
+        obs = report.observations_of([pool[i] for i in evenly_spaced(count, len(pool))])
+        rows.append((label, calibrate(obs), obs))
+    print(f"\n| {count} frames | corner projection std (px) | corner error vs truth (px) | RMS (px) |")
+    print("|---|---|---|---|")
+    for label, c, obs in rows:
+        print(f"| {label} | {rms(calibration_corner_std(c, obs)):.3f} | {corner_error_px(c, truth):.3f} | "
+              f"{c.rms_px:.3f} |")
+
+
+def tracking_against_detection(report, points: dict) -> None:
+    status = {p.name: p.status for p in report.photos}
+    groups = {"sharp (may be chosen)": [], "blurred": []}
+    for r in report.frames:
+        if r.how == TRACKED and r.number in points and np.array_equal(r.ids, np.arange(SPEC.point_count)):
+            worst = float(np.abs(r.points - points[r.number]).max())
+            groups["blurred" if status[r.name] == BLURRED else "sharp (may be chosen)"].append(worst)
+    print("\n| tracked frames also found by full detection | frames | median max (px) | 99th percentile | max |")
+    print("|---|---|---|---|---|")
+    for label, d in groups.items():
+        if d:
+            print(f"| {label} | {len(d)} | {np.median(d):.4f} | {np.percentile(d, 99):.3f} | {max(d):.3f} |")
+
+
+def scale(views: list[int]) -> None:
+    print("\n| views x 54 points | calibrate (s) | peak resident memory (MB) |")
+    print("|---|---|---|")
+    code = ("import numpy as np, resource, sys, time; sys.path.insert(0, %r)\n"
+            "from zhang_calib.core.synthetic import random_scene\nfrom zhang_calib.core.calibrate import calibrate\n"
+            "obs = random_scene(%d, 9, 6, np.random.default_rng(0))[0]\nt = time.perf_counter(); calibrate(obs)\n"
+            "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
+    for n in views:
+        out = subprocess.run([sys.executable, "-c", code % (str(ROOT), n)], capture_output=True, text=True)
+        if out.returncode:
+            print(f"| {n} | failed: {out.stderr.strip().splitlines()[-1]} | |")
+            continue
+        seconds, mb = map(float, out.stdout.split())
+        print(f"| {n} | {seconds:.1f} | {mb:.0f} |")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--size", default="1920x1080")
+    parser.add_argument("--clip", type=Path, help="make (or reuse) the clip in this folder")
+    parser.add_argument("--scale-views", default="", help="also time calibrate on these numbers of views, e.g. 2000,5000")
+    args = parser.parse_args()
+    size = tuple(int(v) for v in args.size.lower().split("x"))
+    with tempfile.TemporaryDirectory() as temporary:
+        folder = args.clip or Path(temporary)
+        folder.mkdir(parents=True, exist_ok=True)
+        clip, truth = make_clip(folder, args.seconds, size)
+        print(f"cores: {os.cpu_count()}, load average before: {os.getloadavg()[0]:.2f}")
+
+        started, cpu = time.perf_counter(), os.times()
+        report = detect_clip(clip, SPEC)
+        ours = calibrate(report.observations)
+        ours_s = time.perf_counter() - started
+        cores_used = (sum(os.times()[:2]) - sum(cpu[:2])) / ours_s
+        memory = peak_rss_mb()
+        s = report.stats
+        print(f"\nours: {ours_s:.1f} s from the file to the calibration ({s.seconds:.1f} s reading, tracking and "
+              f"detecting {s.frames} frames: {s.tracked} tracked, {s.searches} full detections of which "
+              f"{s.found_by_search} found the board, {s.quick_looks} quick looks); {cores_used:.2f} cores busy on "
+              f"average; peak memory {memory:.0f} MB")
+        print(report.summary())
+
+        started, cpu = time.perf_counter(), os.times()
+        all_obs, points, detect_s = every_frame(clip)
+        all_cal = calibrate(all_obs)
+        every_s = time.perf_counter() - started
+        every_cpu = sum(os.times()[:2]) - sum(cpu[:2])
+        print(f"every frame: {every_s:.1f} s ({detect_s:.1f} s detecting {len(points)} boards in "
+              f"{s.frames} frames, {every_s - detect_s:.1f} s calibrating them); {every_cpu / every_s:.2f} cores "
+              "busy on average")
+        print(f"load average after: {os.getloadavg()[0]:.2f}")
+        print(f"\n**time ratio: ours / every frame = {ours_s / every_s:.3f} = 1/{every_s / ours_s:.1f}** (goal: 1/8 or "
+              f"less); in processor time {cores_used * ours_s:.0f} s / {every_cpu:.0f} s = "
+              f"1/{every_cpu / (cores_used * ours_s):.1f}")
+
+        status = {p.name: p.status for p in report.photos}
+        sharp_views = [v for v in all_obs.views if status[v.name] in (CHOSEN, DUPLICATE, NOT_CHOSEN)]
+        sharp_cal = calibrate(Observations(all_obs.image_size, all_obs.board, sharp_views))
+        print(f"every sharp frame: {len(sharp_views)} of the {len(all_obs.views)} boards full detection found, "
+              "those frame choice did not find blurred")
+        robust_cal = calibrate(all_obs, CalibrationOptions(robust="huber", outlier_sigma=4.0))
+        compare(ours, {"every frame": all_cal, "every frame, --robust": robust_cal, "every sharp frame": sharp_cal},
+                truth)
+        choice_against_even(report, truth)
+        tracking_against_detection(report, points)
+    if args.scale_views:
+        scale([int(v) for v in args.scale_views.split(",")])
+
+
+if __name__ == "__main__":
+    main()
