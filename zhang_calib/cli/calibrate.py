@@ -19,10 +19,10 @@ def add_parser(sub) -> None:
         "calibrate",
         help="calibrate from an observations file or from photos",
         description="Calibrate a camera with Zhang's method. Give one observations JSON "
-        f"({OBSERVATIONS_FORMAT}, from `detect`), or photos and folders with the pattern options to "
-        "detect and calibrate in one go.",
+        f"({OBSERVATIONS_FORMAT}, from `detect`), or photos and folders, or a video or image sequence, with "
+        "the pattern options to detect and calibrate in one go.",
     )
-    p.add_argument("inputs", nargs="+", metavar="OBS.json | PHOTOS_OR_FOLDERS")
+    p.add_argument("inputs", nargs="+", metavar="OBS.json | PHOTOS_OR_FOLDERS | CLIP")
     p.add_argument("-o", "--output", required=True, metavar="RESULT.json", help="where to write the result")
     add_calibration_arguments(p)
     add_pattern_arguments(p)
@@ -78,8 +78,9 @@ DETECTION_OPTIONS = ("pattern", "board", "cols", "rows", "squares_x", "squares_y
                      "dictionary", "legacy", "debug_dir", "cache_dir", "workers", "observations_out")
 
 
-def observations_from_inputs(args: argparse.Namespace):
-    """One observations JSON, or detect on photos and folders. Prints the per-photo table.
+def observations_from_inputs(args: argparse.Namespace, options: CalibrationOptions | None = None):
+    """One observations JSON, or detect on photos and folders (or a clip, its frames chosen for
+    `options`). Prints the per-photo table.
 
     Raises:
         InputError: several observations files, or detection options given with an observations file
@@ -96,7 +97,7 @@ def observations_from_inputs(args: argparse.Namespace):
             verb = "applies" if len(given) == 1 else "apply"
             raise InputError(f"{' '.join(given)} only {verb} to detecting photos; {inputs[0]} holds detections already")
         return load_observations(inputs[0])
-    report = detect_from_args(args, inputs)
+    report = detect_from_args(args, inputs, options)
     if getattr(args, "observations_out", None):
         save_observations(report.observations, args.observations_out)
     return report.observations
@@ -108,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.output, CALIBRATION_KIND, args.inputs, [args.observations_out], "the calibration")
     if args.observations_out:
         check_output(args.observations_out, OBSERVATIONS_KIND, args.inputs, [], "--observations-out")
-    obs = observations_from_inputs(args)
+    obs = observations_from_inputs(args, options)
     cal = calibrate(obs, options)
     save_calibration(cal, args.output)
     print_result(cal)

@@ -24,7 +24,7 @@ from .errors import NotEnoughDataError
 from .options import AUTO, DEFAULT_OUTLIER_SIGMA, INTRINSIC_NAMES, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from .refine import Parametrisation, RefineResult, levenberg_marquardt, make_parametrisation
 from .types import Calibration, Observations, ViewResult
-from .validation import MIN_POINTS_PER_VIEW, check_observations, check_solution, collinear
+from .validation import MIN_POINTS_PER_VIEW, check_board_normals, check_observations, check_solution, collinear
 
 #: where each intrinsic sits in K
 K_ENTRY = {"fx": (0, 0), "fy": (1, 1), "skew": (0, 1), "cx": (0, 2), "cy": (1, 2)}
@@ -348,10 +348,13 @@ def _check_enough_inliers(problem: Problem, rejected: np.ndarray) -> None:
 
 
 def check_fit(problem: Problem, fit: Fit) -> None:
-    """A solve that converged to a camera that cannot be is an error naming the probable cause."""
+    """A solve that converged to a camera that cannot be, or that views of one orientation cannot fix,
+    is an error naming the probable cause."""
     K, _ = split_global(fit.result.g)
     errors2 = np.einsum("ni,ni->n", fit.result.residuals, fit.result.residuals)
     check_solution(K, problem.obs.image_size, float(np.sqrt(errors2[fit.inlier].mean())))
+    if problem.n_views > 1 and not problem.principal_point_held:
+        check_board_normals(fit.result.poses[:, :3])
 
 
 def measure_uncertainty(problem: Problem, fit: Fit) -> uncertainty.Uncertainty:

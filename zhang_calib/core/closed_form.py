@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import DegenerateGeometryError, NotEnoughDataError
+from .errors import PARALLEL_BOARDS, DegenerateGeometryError, NotEnoughDataError
 from .rotation import matrix_to_rodrigues
 
 #: Below this ratio of V's second-smallest to largest singular value the views do not fix b.
@@ -88,10 +88,7 @@ def intrinsics(
     _, s, Vt = np.linalg.svd(V, full_matrices=V.shape[0] < V.shape[1])
     s = np.concatenate([s, np.zeros(V.shape[1] - len(s))])
     if s[-2] < DEGENERATE_V * s[0]:
-        raise DegenerateGeometryError(
-            "the views do not constrain the intrinsics: the boards look parallel to each other or the "
-            "camera only translated; tilt the board differently (by 20 degrees or more) between photos"
-        )
+        raise DegenerateGeometryError(PARALLEL_BOARDS)
     b = np.zeros(6)
     b[free] = Vt[-1]
     K_normalised = _k_from_b(b)

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from .errors import ConvergenceError, InputError, NotEnoughDataError
+from .errors import PARALLEL_BOARDS, ConvergenceError, DegenerateGeometryError, InputError, NotEnoughDataError
 from .types import Calibration, Observations
 
 #: A homography has 8 degrees of freedom: 4 points is the minimum, and only just.
@@ -30,6 +30,11 @@ FOCAL_RANGE = (0.02, 1000.0)
 #: Sensor (filmback) widths we accept, mm: Blender clamps its camera's sensor_width to 1 mm and more,
 #: and no film or digital sensor is wider than a metre.
 SENSOR_MM_RANGE = (1.0, 1000.0)
+#: With a free principal point, the boards' normals must spread over more than this, degrees: below it
+#: every view says the same (Zhang's degenerate case of parallel planes) whatever the lens model. The
+#: closed form catches it for pinhole models; a fisheye's own start does not, and would fit any focal
+#: length with a distortion to match.
+MIN_NORMAL_SPREAD_DEG = 1.0
 #: A solved RMS beyond this share of the image's long side means the solve found nothing real.
 ABSURD_RMS_SHARE = 0.02
 
@@ -157,6 +162,23 @@ def check_solution(K: np.ndarray, image_size: tuple[int, int], rms_px: float) ->
             f"the calibration came out meaningless ({'; '.join(problems)}): probably an outlier among the points "
             "(a corner of another object, a misordered board); try --robust, and look at the views with --debug-dir"
         )
+
+
+def check_board_normals(rvecs: np.ndarray) -> None:
+    """Raise a DegenerateGeometryError when every board normal lies within MIN_NORMAL_SPREAD_DEG of
+    their mean: the views are one view repeated (or the camera only translated).
+
+    Args:
+        rvecs: (n, 3) Rodrigues vectors of the solved board poses, n >= 2.
+    """
+    from .rotation import rodrigues_batch
+
+    normals = rodrigues_batch(np.asarray(rvecs, dtype=float))[0][:, :, 2]
+    mean = normals.mean(axis=0)
+    mean /= np.linalg.norm(mean)
+    spread = np.degrees(np.arccos(np.clip(normals @ mean, -1.0, 1.0))).max()
+    if spread < MIN_NORMAL_SPREAD_DEG:
+        raise DegenerateGeometryError(PARALLEL_BOARDS)
 
 
 def check_calibration(cal: Calibration, where: str = "the calibration") -> None:
