@@ -94,7 +94,7 @@ def test_skew_and_bad_values_are_refused_with_a_sentence():
         camera_from_intrinsics(K_of(-5, 500, 320, 240), (640, 480))
     with pytest.raises(InputError, match="sensor fit"):
         camera_from_intrinsics(K_of(500, 500, 320, 240), (640, 480), fit="DIAGONAL")
-    with pytest.raises(InputError, match="sensor size must be positive"):
+    with pytest.raises(InputError, match="the sensor width must lie between 1 and 1000 mm, not 0"):
         camera_from_intrinsics(K_of(500, 500, 320, 240), (640, 480), sensor_mm=0)
     with pytest.raises(InputError, match="image size must be positive"):
         camera_from_intrinsics(K_of(500, 500, 320, 240), (0, 480))

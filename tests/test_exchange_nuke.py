@@ -158,7 +158,7 @@ def test_refusals(tmp_path):
     skewed = lens()
     skewed.K = skewed.K.copy()
     skewed.K[0, 1] = 1.0
-    with pytest.raises(InputError, match="skew, which a Nuke camera cannot show"):
+    with pytest.raises(InputError, match="K has skew 1 px, which a Nuke camera cannot show"):
         nuke_script(skewed, "u.exr", "r.exr", (370, 278))
     (tmp_path / "empty.nk").write_text("Root {\n inputs 0\n}\n")
     with pytest.raises(InputError, match="has no Camera node"):

@@ -113,7 +113,7 @@ def test_refusals(tmp_path):
     skewed = lens()
     skewed.K = skewed.K.copy()
     skewed.K[0, 1] = 1.0
-    with pytest.raises(InputError, match="skew, which 3DEqualizer's lens cannot hold"):
+    with pytest.raises(InputError, match="K has skew 1 px, which 3DEqualizer.s camera cannot show"):
         tde_lens_text(skewed)
     (tmp_path / "notes.txt").write_text("hello\n")
     with pytest.raises(InputError, match="cannot tell what this .txt is"):

@@ -108,5 +108,5 @@ def test_refusals(wide):
         fit_polynomial(wide, region=np.ones((10, 10), bool))
     with pytest.raises(InputError, match="over 'trusted' or 'frame'"):
         fit_polynomial(wide, fit_over="everything")
-    with pytest.raises(InputError, match="sensor width must be positive"):
+    with pytest.raises(InputError, match="the sensor width must lie between 1 and 1000 mm, not 0"):
         fit_polynomial(wide, sensor_mm=0.0)

@@ -18,9 +18,9 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .errors import InputError
-from .projection import has_skew
 from .rotation import matrix_to_rodrigues, rodrigues_to_matrix
-from .validation import pixel_size
+from .projection import has_skew
+from .validation import check_camera_without_skew, pixel_size
 
 #: OpenCV's camera axes (x right, y down, z forward) to Blender's (x right, y up, looking down -z).
 CV_TO_BLENDER_CAMERA = np.diag([1.0, -1.0, -1.0, 1.0])
@@ -97,18 +97,8 @@ def camera_from_intrinsics(
         InputError: skew, non-positive focal lengths or sensor, an unknown fit.
     """
     K = np.asarray(K, dtype=float)
-    width, height = pixel_size(image_size)
-    if K.shape != (3, 3) or not np.all(np.isfinite(K)):
-        raise InputError("K must be a finite 3x3 matrix")
-    fx, fy, cx, cy, skew = K[0, 0], K[1, 1], K[0, 2], K[1, 2], K[0, 1]
-    if fx <= 0 or fy <= 0:
-        raise InputError(f"focal lengths must be positive, not fx={fx:g}, fy={fy:g} px")
-    if has_skew(K):
-        raise InputError(
-            f"K has skew {skew:g} px, which a Blender camera cannot show; calibrate with skew fixed to 0"
-        )
-    if not sensor_mm > 0:
-        raise InputError(f"the sensor size must be positive millimetres, not {sensor_mm!r}")
+    width, height = check_camera_without_skew(K, image_size, sensor_mm, "a Blender camera")
+    fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
 
     # Non-square pixels: a pixel is fx/fy times taller than wide, so Blender stretches y (or x).
     pixel_aspect_x, pixel_aspect_y = (1.0, fx / fy) if fx >= fy else (fy / fx, 1.0)

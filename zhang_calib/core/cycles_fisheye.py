@@ -36,7 +36,7 @@ from .distortion import FISHEYE, family, fisheye_k, full_vector
 from .errors import InputError
 from .observed_hull import observed_hull_mask
 from .undistort import rays_from_pixels
-from .validation import pixel_size
+from .validation import check_sensor_mm, pixel_size
 
 #: Rays sampled along the fitted range of angles.
 FIT_SAMPLES = 2000
@@ -224,8 +224,7 @@ def fit_polynomial(cal, region: np.ndarray | None = None, sensor_mm: float = 36.
     if fit_over not in FIT_OVER:
         raise InputError(f"fit the fisheye polynomial over 'trusted' or 'frame', not {fit_over!r}")
     w, h = pixel_size(cal.image_size)
-    if not sensor_mm > 0:
-        raise InputError(f"the sensor width must be positive millimetres, not {sensor_mm!r}")
+    check_sensor_mm(sensor_mm)
     K = np.asarray(cal.K, dtype=float)
     full = full_vector(cal.model, cal.distortion)
     k = fisheye_k(full)

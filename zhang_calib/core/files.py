@@ -143,8 +143,9 @@ def write_json(target: str | os.PathLike, data: Any) -> None:
     write_text(target, json.dumps(data, indent=1, allow_nan=False) + "\n")
 
 
-def read_json(path: str | os.PathLike, what: str = "") -> Any:
-    """The JSON in `path`, or an InputError saying why it cannot be read (`what` names the file's role)."""
+def read_text(path: str | os.PathLike, what: str = "") -> str:
+    """The UTF-8 text in `path`, or an InputError saying why it cannot be read (`what` names the
+    file's role, e.g. "the observations")."""
     path = Path(path)
     label = f"{what} {path}" if what else str(path)
     try:
@@ -154,9 +155,15 @@ def read_json(path: str | os.PathLike, what: str = "") -> Any:
     except OSError as error:
         raise InputError(f"cannot read {label}: {error.strerror or error}") from None
     try:
-        text = data.decode("utf-8")
+        return data.decode("utf-8")
     except UnicodeDecodeError as error:
         raise InputError(f"{label} is not a UTF-8 text file (byte {error.start} is not text)") from None
+
+
+def read_json(path: str | os.PathLike, what: str = "") -> Any:
+    """The JSON in `path`, or an InputError saying why it cannot be read (`what` names the file's role)."""
+    label = f"{what} {path}" if what else str(path)
+    text = read_text(path, what)
     try:
         return json.loads(text)
     except json.JSONDecodeError as error:

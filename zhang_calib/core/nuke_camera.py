@@ -26,9 +26,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .errors import InputError
-from .projection import has_skew
 from .rotation import matrix_to_rodrigues, rodrigues_to_matrix
-from .validation import pixel_size
+from .validation import check_camera_without_skew, pixel_size
 
 #: Board coordinates to Nuke's world: (X, Y, Z) -> (X, -Z, Y).
 R_NUKE_BOARD = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
@@ -70,14 +69,8 @@ def nuke_camera_from_intrinsics(K: np.ndarray, image_size, haperture_mm: float =
         InputError: skew, non-positive focal lengths or aperture.
     """
     K = np.asarray(K, dtype=float)
-    w, h = pixel_size(image_size)
+    w, h = check_camera_without_skew(K, image_size, haperture_mm, "a Nuke camera")
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    if not (fx > 0 and fy > 0):
-        raise InputError(f"focal lengths must be positive, not fx={fx:g}, fy={fy:g} px")
-    if has_skew(K):
-        raise InputError("K has skew, which a Nuke camera cannot show; calibrate with skew fixed to 0")
-    if not haperture_mm > 0:
-        raise InputError(f"the horizontal aperture must be positive millimetres, not {haperture_mm!r}")
     pa = fy / fx
     px, py = cx + 0.5, h - cy - 0.5  # Nuke's pixels: from the bottom-left corner, y up
     return NukeCamera(

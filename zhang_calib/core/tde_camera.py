@@ -29,8 +29,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .errors import InputError
-from .projection import has_skew
-from .validation import pixel_size
+from .validation import check_camera_without_skew, pixel_size
 
 
 @dataclass(frozen=True)
@@ -76,14 +75,8 @@ def tde_camera_from_intrinsics(K: np.ndarray, image_size, sensor_mm: float = 36.
         InputError: skew, non-positive focal lengths or sensor.
     """
     K = np.asarray(K, dtype=float)
-    w, h = pixel_size(image_size)
+    w, h = check_camera_without_skew(K, image_size, sensor_mm, "3DEqualizer's camera")
     fx, fy, cx, cy = K[0, 0], K[1, 1], K[0, 2], K[1, 2]
-    if not (fx > 0 and fy > 0):
-        raise InputError(f"focal lengths must be positive, not fx={fx:g}, fy={fy:g} px")
-    if has_skew(K):
-        raise InputError("K has skew, which 3DEqualizer's lens cannot hold; calibrate with skew fixed to 0")
-    if not sensor_mm > 0:
-        raise InputError(f"the sensor width must be positive millimetres, not {sensor_mm!r}")
     w_fb = sensor_mm / 10.0
     pixel_aspect = fy / fx
     h_fb = w_fb * h / (w * pixel_aspect)

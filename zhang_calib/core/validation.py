@@ -51,8 +51,26 @@ def check_sensor_mm(value: float, what: str = "the sensor width") -> float:
     """A finite sensor width in SENSOR_MM_RANGE, mm, or an InputError naming `what` (e.g. a flag)."""
     low, high = SENSOR_MM_RANGE
     if not (math.isfinite(value) and low <= value <= high):
-        raise InputError(f"{what} must be a sensor width of {low:g} to {high:g} mm, not {value:g}")
+        raise InputError(f"{what} must lie between {low:g} and {high:g} mm, not {value:g}")
     return float(value)
+
+
+def check_camera_without_skew(K, image_size, sensor_mm: float, target: str) -> tuple[int, int]:
+    """The (W, H) of a K that `target` (e.g. "a Nuke camera") can show: finite, positive focal
+    lengths, no skew, and a sensor width in SENSOR_MM_RANGE; else an InputError saying which."""
+    from .projection import has_skew  # projection imports the camera model, which needs no checks
+
+    K = np.asarray(K, dtype=float)
+    size = pixel_size(image_size)
+    if K.shape != (3, 3) or not np.all(np.isfinite(K)):
+        raise InputError("K must be a finite 3x3 matrix")
+    fx, fy = K[0, 0], K[1, 1]
+    if not (fx > 0 and fy > 0):
+        raise InputError(f"focal lengths must be positive, not fx={fx:g}, fy={fy:g} px")
+    if has_skew(K):
+        raise InputError(f"K has skew {K[0, 1]:g} px, which {target} cannot show; calibrate with skew fixed to 0")
+    check_sensor_mm(sensor_mm)
+    return size
 
 
 def pixel_size(size, what: str = "image size") -> tuple[int, int]:

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..core.distortion import FAMILIES, MODELS
 from ..core.errors import InputError
-from ..core.files import check_folder_writable, write_text
+from ..core.files import check_folder_writable, read_text, write_text
 from ..core.projection import has_skew
 from ..core.quaternion import matrix_from_quaternion, quaternion_from_matrix
 from ..core.rotation import matrix_to_rodrigues, rodrigues_to_matrix
@@ -131,12 +131,7 @@ _PARAMS = {"SIMPLE_PINHOLE": 3, "PINHOLE": 4, "SIMPLE_RADIAL": 4, "RADIAL": 5, "
 
 
 def _data_lines(path: Path) -> list[str]:
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise InputError(f"cannot read {path}: {error.strerror or error}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path} is not a text file") from None
+    text = read_text(path)
     return [line.strip() for line in text.splitlines()]
 
 

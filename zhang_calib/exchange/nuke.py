@@ -28,7 +28,7 @@ import numpy as np
 
 from ..core.distortion import MODELS, model_names
 from ..core.errors import InputError
-from ..core.files import write_text
+from ..core.files import read_text, write_text
 from ..core.nuke_camera import NukeCamera, intrinsics_from_nuke_camera, nuke_camera_from_intrinsics, nuke_pose, pose_from_nuke
 from ..core.overscan import overscan_camera
 from ..core.stmap import build_stmap
@@ -245,12 +245,7 @@ def read_nuke(path: str | os.PathLike) -> Calibration:
         InputError: unreadable, no Camera2 node, knobs missing or animated by expressions.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise InputError(f"cannot read {path}: {error.strerror or error}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path} is not a text file") from None
+    text = read_text(path)
     where = str(path)
     body = _node_body(text, "Camera2", CAMERA_NAME) or _node_body(text, "Camera2") or _node_body(text, "Camera")
     if body is None:
@@ -340,10 +335,7 @@ def read_chan(path: str | os.PathLike) -> list[tuple[int, np.ndarray, np.ndarray
         InputError: unreadable, or a line that is not 7 numbers (an 8th, the vertical field of view, is ignored).
     """
     path = Path(path)
-    try:
-        lines = path.read_text(encoding="utf-8").splitlines()
-    except OSError as error:
-        raise InputError(f"cannot read {path}: {error.strerror or error}") from None
+    lines = read_text(path).splitlines()
     out = []
     for number, line in enumerate(lines, start=1):
         if not line.strip():

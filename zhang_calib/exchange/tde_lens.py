@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from ..core.errors import InputError
-from ..core.files import write_text
+from ..core.files import read_text, write_text
 from ..core.lens_models import lens_model
 from ..core.tde_camera import TdeCamera, intrinsics_from_tde_camera, tde_camera_from_intrinsics
 from ..core.types import Calibration
@@ -146,12 +146,7 @@ def read_tde_lens(path: str | os.PathLike, image_size=None) -> Calibration:
         InputError: unreadable or malformed, an unknown model.
     """
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as error:
-        raise InputError(f"cannot read {path}: {error.strerror or error}") from None
-    except UnicodeDecodeError:
-        raise InputError(f"{path} is not a text file") from None
+    text = read_text(path)
     cam, model_name, params = parse_tde_lens(text, str(path), image_size)
     K = intrinsics_from_tde_camera(cam)
     model = lens_model(model_name)
