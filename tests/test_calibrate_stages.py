@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from zhang_calib.core import calibrate as stages
-from zhang_calib.core.errors import InputError, NotEnoughDataError
+from zhang_calib.core.errors import DegenerateGeometryError, InputError, NotEnoughDataError
 from zhang_calib.core.options import DEFAULT_OUTLIER_SIGMA, CalibrationOptions, parse_fixed
 from zhang_calib.core.synthetic import random_scene
 from zhang_calib.core.types import Observations, View
@@ -110,3 +110,28 @@ def test_parse_fixed():
         parse_fixed("k3")
     with pytest.raises(InputError, match=r"got '=3'"):
         parse_fixed("=3")
+
+
+def test_one_view_records_the_principal_point_as_held(scene):
+    obs, _, _ = scene
+    one = Observations(obs.image_size, obs.board, obs.views[:1])
+    cal = stages.calibrate(one, CalibrationOptions(model="none"))
+    W, H = obs.image_size
+    assert cal.options["fix_principal_point"] is True
+    assert (cal.K[0, 2], cal.K[1, 2]) == ((W - 1) / 2.0, (H - 1) / 2.0)
+    # Solved again from what it records, it solves the same problem.
+    again = stages.calibrate(one, CalibrationOptions.from_json(cal.options))
+    np.testing.assert_allclose(again.K, cal.K, rtol=1e-9)
+
+
+@pytest.mark.parametrize("model", ["brown", "fisheye", "auto"])
+def test_one_view_repeated_is_refused_whatever_the_model(scene, model):
+    # Twenty copies of one view say what one view says: no focal length with a free principal point.
+    # The fisheye's own start skips the closed form that catches it for pinhole models; unchecked,
+    # --model auto fell back to it and fitted fx = 93 px at 0.28 px RMS to a frame of a clip shot at 467 px.
+    obs, _, _ = scene
+    view = obs.views[0]
+    same = Observations(obs.image_size, obs.board, [View(f"copy{k}", view.image_points, view.point_ids)
+                                                    for k in range(20)])
+    with pytest.raises(DegenerateGeometryError, match="the views do not constrain the intrinsics: the boards look parallel"):
+        stages.calibrate(same, CalibrationOptions(model=model))

@@ -31,5 +31,5 @@ def test_a_malformed_photos_field_is_refused(tmp_path):
                  "-o", str(out)]) == 0
     data = json.loads(out.read_text())
     data["photos"] = ["left01.jpg"]
-    with pytest.raises(InputError, match="photos must map each view name to a file path"):
+    with pytest.raises(InputError, match="photos must be an object of view name: file path"):
         calibration_from_json(data, "cal.json")

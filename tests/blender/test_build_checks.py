@@ -41,12 +41,12 @@ def test_what_blender_would_clamp_or_cannot_hold_is_refused_before_anything_is_b
     assert _nothing_built()
 
 
-@pytest.mark.parametrize("sensor, match", [
-    (float("inf"), "sensor width must be a finite, positive number of millimetres"),
-    (float("nan"), "sensor width must be a finite, positive number of millimetres"),
-    (0.0, "sensor width must be a finite, positive number of millimetres"),
-    (-36.0, "sensor width must be a finite, positive number of millimetres"),
-    (0.5, r"at a 0.5 mm sensor would need Focal Length = 0.416238, outside what Blender keeps \(1 to"),
+@pytest.mark.parametrize("sensor, match", [  # core/validation.check_sensor_mm, the command line's rule too
+    (float("inf"), "the sensor width must lie between 1 and 1000 mm, not inf"),
+    (float("nan"), "the sensor width must lie between 1 and 1000 mm, not nan"),
+    (0.0, "the sensor width must lie between 1 and 1000 mm, not 0"),
+    (-36.0, "the sensor width must lie between 1 and 1000 mm, not -36"),
+    (0.5, "the sensor width must lie between 1 and 1000 mm, not 0.5"),
 ])
 def test_a_sensor_width_blender_cannot_hold_is_refused(addon, opencv_calibration, sensor, match):
     with pytest.raises(InputError, match=match):

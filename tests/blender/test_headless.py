@@ -71,8 +71,8 @@ def test_build_scene_finds_the_photos_where_they_were_next_to_the_result_or_in_p
 
 
 @pytest.mark.parametrize("args,message", [
-    (["--sensor-width", "inf"], "sensor width must be a finite, positive number of millimetres"),
-    (["--sensor-width", "nan"], "--sensor-width must be a positive number of millimetres"),  # the CLI's own check
+    (["--sensor-width", "inf"], "--sensor-width must lie between 1 and 1000 mm, not inf"),
+    (["--sensor-width", "nan"], "--sensor-width must lie between 1 and 1000 mm, not nan"),
 ])
 def test_build_scene_refuses_what_blender_cannot_show(tmp_path, capsys, args, message):
     result = tmp_path / "cal.json"

@@ -10,7 +10,6 @@ from __future__ import annotations
 import re
 
 import bpy
-import pytest
 
 from conftest import SAMPLES
 
@@ -47,8 +46,6 @@ class Recorder:
 
 
 def draw(panel_name: str) -> Recorder:
-    from zhang_calib.blender.panels import text
-
     layout = Recorder()
     getattr(bpy.types, panel_name).draw(type("P", (), {"layout": layout})(), bpy.context)
     return layout
@@ -63,7 +60,7 @@ def _setup():
 def test_the_hint_says_what_to_do_after_each_step(addon):
     from zhang_calib.blender.panels.common import next_step
 
-    settings = _setup()
+    _setup()
     hints = [next_step(bpy.context)]
     assert bpy.ops.zhangcalib.add_photos(directory=str(SAMPLES), whole_folder=True) == {"FINISHED"}
     hints.append(next_step(bpy.context))

@@ -292,7 +292,6 @@ def wait(condition, what: str, limit: float = 60.0) -> bool:
 
 def s_open():
     window = main_window()
-    area = area_of(window, "VIEW_3D")
     report["window"] = {"width": window.width, "height": window.height}
     report["ui_scale"] = bpy.context.preferences.system.ui_scale
     report["addon_enabled"] = ADDON in bpy.context.preferences.addons

@@ -14,9 +14,11 @@ import bpy
 
 from ..core.blender_camera import camera_from_intrinsics
 from ..core.errors import InputError
+from ..core import files
 from ..core.files import read_json
 from ..core.options import CalibrationOptions
 from ..core.patterns import BoardSpec
+from ..core.validation import check_sensor_mm
 from ..core.types import Calibration
 from ..exchange.summary import summary_text
 from . import pipeline, result_store, settings_bridge
@@ -39,14 +41,13 @@ def _registered():
             unregister()
 
 
-def check_output(path: str) -> str:
-    """The absolute .blend path, its folder existing (InputError otherwise)."""
+def check_output(path: str, inputs=()) -> str:
+    """The absolute .blend path, in a writable folder, neither an input nor a file of another kind
+    (InputError otherwise), checked before any work."""
     path = os.path.abspath(path)
     if not path.lower().endswith(".blend"):
         raise InputError(f"the output must be a .blend file, not {path}")
-    folder = os.path.dirname(path)
-    if not os.path.isdir(folder):
-        raise InputError(f"the folder {folder} does not exist; create it first")
+    files.check_output(path, "a .blend file", inputs, [], "the .blend")
     return path
 
 
@@ -89,10 +90,9 @@ def blend_from_photos(paths: list[str], spec: BoardSpec, options: CalibrationOpt
                       sensor_mm: float = 36.0, fit: str = "AUTO", json_out: str | None = None,
                       echo: Callable[[str], None] = print) -> Calibration:
     """Photos to a saved .blend. Raises CalibrationError (with a sentence) on any failure."""
-    out = check_output(out)
+    out = check_output(out, paths)
     name = name or _default_name(paths)
-    if not (isinstance(sensor_mm, (int, float)) and 0 < sensor_mm < float("inf")):
-        raise InputError(f"the sensor width must be a finite, positive number of millimetres, not {sensor_mm!r}")
+    check_sensor_mm(sensor_mm)
     # An empty scene, but the user's preferences kept: factory settings would also disable the
     # extension, and take its bundled OpenCV and SciPy off sys.path.
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
@@ -156,7 +156,7 @@ def blend_from_result(result_path: str, out: str, photos_dir: str | None = None,
     The photos are looked for in `photos_dir`, else where the result recorded them, else next to the
     result file (`find_photos`); a build without them says that --photos FOLDER is the fix.
     """
-    out = check_output(out)
+    out = check_output(out, [result_path])
     data = read_json(result_path, "the calibration")
     if not isinstance(data, dict):
         raise InputError(f"{result_path} is not a calibration result")

@@ -42,7 +42,7 @@ def detection_image(settings, photo) -> tuple[bpy.types.Image, float | None]:
         result = next((v for v in cal.views if v.name == view_name), None)
         if result is not None:
             reprojected = project(cal.K, full_vector(cal.model, cal.distortion), result.rvec, result.tvec,
-                                  cal.board.object_points[view.point_ids])
+                                  cal.board.object_points[view.point_ids], model=cal.model)
             by_id = dict(zip(result.point_ids.tolist(), result.inlier.tolist()))
             inlier = [by_id.get(int(i), True) for i in view.point_ids]
             rms = result.rms_px

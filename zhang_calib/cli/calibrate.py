@@ -6,8 +6,10 @@ from pathlib import Path
 
 from ..core.calibrate import calibrate
 from ..core.distortion import MODELS
+from ..core.errors import InputError
 from ..core.io import OBSERVATIONS_FORMAT, load_observations, save_calibration, save_observations
-from ..core.options import DEFAULT_OUTLIER_SIGMA, DEFAULTS, ROBUST_LOSSES, CalibrationOptions, parse_fixed
+from ..core.files import check_output
+from ..core.options import AUTO, DEFAULT_OUTLIER_SIGMA, DEFAULTS, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from .detect import add_detection_arguments, detect_from_args
 from .pattern_options import add_pattern_arguments
 
@@ -17,10 +19,10 @@ def add_parser(sub) -> None:
         "calibrate",
         help="calibrate from an observations file or from photos",
         description="Calibrate a camera with Zhang's method. Give one observations JSON "
-        f"({OBSERVATIONS_FORMAT}, from `detect`), or photos and folders with the pattern options to "
-        "detect and calibrate in one go.",
+        f"({OBSERVATIONS_FORMAT}, from `detect`), or photos and folders, or a video or image sequence, with "
+        "the pattern options to detect and calibrate in one go.",
     )
-    p.add_argument("inputs", nargs="+", metavar="OBS.json | PHOTOS_OR_FOLDERS")
+    p.add_argument("inputs", nargs="+", metavar="OBS.json | PHOTOS_OR_FOLDERS | CLIP")
     p.add_argument("-o", "--output", required=True, metavar="RESULT.json", help="where to write the result")
     add_calibration_arguments(p)
     add_pattern_arguments(p)
@@ -32,8 +34,9 @@ def add_parser(sub) -> None:
 def add_calibration_arguments(p: argparse.ArgumentParser) -> None:
     """The model options, shared by every command that calibrates (calibrate, blend, Blender batch)."""
     g = p.add_argument_group("model")
-    g.add_argument("--model", default=DEFAULTS.model, choices=list(MODELS),
-                   help=f"distortion model (default: {DEFAULTS.model})")
+    g.add_argument("--model", default=DEFAULTS.model, choices=[AUTO, *MODELS],
+                   help=f"distortion model (default: {DEFAULTS.model}, the simplest the photos support, by "
+                   "cross-validation over the photos; the summary prints the table)")
     g.add_argument("--free-skew", action="store_true", help="estimate the skew (Blender cannot show it)")
     g.add_argument("--fix-aspect", action="store_true", help="hold fx = fy")
     g.add_argument("--fix-principal-point", action="store_true", help="hold (cx, cy) at the image centre")
@@ -47,6 +50,9 @@ def add_calibration_arguments(p: argparse.ArgumentParser) -> None:
     )
     g.add_argument("--outlier-sigma", type=float,
                    help=f"drop points beyond this many sigma (default {DEFAULT_OUTLIER_SIGMA:g} with --robust)")
+    g.add_argument("--trust-px", type=float, default=DEFAULTS.trust_px, metavar="PX",
+                   help=f"a pixel whose lens is known worse than this is not trusted (default {DEFAULTS.trust_px:g} px; "
+                   "docs/theory.md)")
 
 
 def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
@@ -59,42 +65,90 @@ def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
         fixed=parse_fixed(args.fix),
         robust=args.robust,
         outlier_sigma=args.outlier_sigma,
+        trust_px=args.trust_px,
     )
     options.check()
     return options
 
 
-def observations_from_inputs(args: argparse.Namespace):
-    """One observations JSON, or detect on photos and folders. Prints the per-photo table.
+CALIBRATION_KIND = "a zhang_calib.calibration/1 file"
+OBSERVATIONS_KIND = f"a {OBSERVATIONS_FORMAT} file"
+#: Options that only mean something when photos are detected.
+DETECTION_OPTIONS = ("pattern", "board", "cols", "rows", "squares_x", "squares_y", "square", "marker",
+                     "dictionary", "legacy", "debug_dir", "cache_dir", "workers", "observations_out")
 
-    Returns:
-        (observations, {view name: absolute photo path} of the photos that gave a view; {} for a JSON).
+
+def observations_from_inputs(args: argparse.Namespace, options: CalibrationOptions | None = None):
+    """One observations JSON, or detect on photos and folders (or a clip, its frames chosen for
+    `options`). Prints the per-photo table.
+
+    Raises:
+        InputError: several observations files, or detection options given with an observations file
+            (they would be ignored).
     """
     inputs = [Path(i) for i in args.inputs]
-    if len(inputs) == 1 and inputs[0].suffix.lower() == ".json":
-        return load_observations(inputs[0]), {}
-    report = detect_from_args(args, inputs)
+    files = [p for p in inputs if p.suffix.lower() == ".json"]
+    if files:
+        if len(inputs) > 1:
+            raise InputError(f"give one observations file alone (or photos): got {len(inputs)} inputs, "
+                             f"{len(files)} of them .json")
+        given = [f"--{name.replace('_', '-')}" for name in DETECTION_OPTIONS if getattr(args, name, None) not in (None, False)]
+        if given:
+            verb = "applies" if len(given) == 1 else "apply"
+            raise InputError(f"{' '.join(given)} only {verb} to detecting photos; {inputs[0]} holds detections already")
+        return load_observations(inputs[0])
+    report = detect_from_args(args, inputs, options)
     if getattr(args, "observations_out", None):
         save_observations(report.observations, args.observations_out)
-    return report.observations, {name: str(Path(path).resolve()) for name, path in report.detected_paths().items()}
+    return report.observations
 
 
 def run(args: argparse.Namespace) -> int:
     options = options_from_args(args)
-    obs, photos = observations_from_inputs(args)
+    # Checked before any work: an output may not be an input, another output, or a file of another kind.
+    check_output(args.output, CALIBRATION_KIND, args.inputs, [args.observations_out], "the calibration")
+    if args.observations_out:
+        check_output(args.observations_out, OBSERVATIONS_KIND, args.inputs, [], "--observations-out")
+    obs = observations_from_inputs(args, options)
     cal = calibrate(obs, options)
-    cal.photos = photos  # so build-scene finds them without --photos
     save_calibration(cal, args.output)
     print_result(cal)
     print(f"wrote {args.output}")
+    if args.debug_dir:
+        write_residual_pictures(cal, args.debug_dir)
     return 0
 
 
+def write_residual_pictures(cal, folder) -> None:
+    """Beside detection's debug pictures: each view's reprojection and magnified residual vectors over
+    its photo, `<view>.residuals.jpg`."""
+    import cv2
+
+    from ..core.files import write_bytes
+    from ..detect import read_image
+    from ..exchange.figures import residual_figure
+    from ..exchange.report import find_photo
+
+    folder = Path(folder)
+    for i, view in enumerate(cal.views):
+        path = find_photo(cal, view.name, [])
+        photo = read_image(path) if path is not None else None
+        ok, encoded = cv2.imencode(".jpg", residual_figure(cal, i, photo), [cv2.IMWRITE_JPEG_QUALITY, 90])
+        if ok:
+            write_bytes(folder / (view.name.replace("/", "_") + ".residuals.jpg"), encoded.tobytes())
+    print(f"wrote {len(cal.views)} residual pictures to {folder}")
+
+
 def print_result(cal) -> None:
-    """The summary with std devs, and what the nonlinear refinement changed from the closed form."""
+    """The summary with std devs, and what the nonlinear refinement changed from the closed form; the
+    warnings go to stderr, once, where scripts and logs look for them."""
+    import sys
+
     from ..exchange.summary import summary_text
 
-    print(summary_text(cal), end="")
+    print(summary_text(cal, warnings=False), end="")
+    for warning in cal.warnings:
+        print(f"warning: {warning}", file=sys.stderr)
     K0 = cal.closed_form["K"]
     print("closed form -> refined:")
     for name, before, after in (

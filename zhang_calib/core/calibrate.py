@@ -6,24 +6,25 @@
 
 Each stage is a function of its own below; the paper's steps live in their own modules:
 homography.py (step 1), closed_form.py (step 2), distortion_estimate.py (step 3), refine.py (step 4),
-uncertainty.py (standard deviations and the conditioning check).
+uncertainty.py (standard deviations and the conditioning check). The fisheye model has no pinhole
+closed form: its seed is an equidistant lens fitted to the views' rays instead (fisheye_init.py).
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable
 
 import numpy as np
 
-from . import advice, closed_form, homography, outliers, quality, uncertainty
+from . import advice, closed_form, fisheye_init, homography, outliers, quality, uncertainty
 from .camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
-from .distortion import FULL_ORDER, MODELS, as_dict, full_vector, model_names
+from .distortion import FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector, model_names
 from .distortion_estimate import estimate_linear
 from .errors import NotEnoughDataError
 from .options import AUTO, DEFAULT_OUTLIER_SIGMA, INTRINSIC_NAMES, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from .refine import Parametrisation, RefineResult, levenberg_marquardt, make_parametrisation
 from .types import Calibration, Observations, ViewResult
-from .validation import MIN_POINTS_PER_VIEW, check_observations, check_solution, collinear
+from .validation import MIN_POINTS_PER_VIEW, check_board_normals, check_observations, check_solution, collinear
 
 #: where each intrinsic sits in K
 K_ENTRY = {"fx": (0, 0), "fy": (1, 1), "skew": (0, 1), "cx": (0, 2), "cy": (1, 2)}
@@ -158,61 +159,119 @@ def _closed_form_intrinsics(problem: Problem, homographies) -> np.ndarray:
     zero_skew = not options.free_skew and (len(homographies) <= 2 or held)
     K, _ = closed_form.intrinsics(homographies, obs.image_size, zero_skew=zero_skew,
                                   principal_point=centre if held else None)
+    return _fixed_intrinsics(problem, K)
+
+
+def _fixed_intrinsics(problem: Problem, K: np.ndarray) -> np.ndarray:
+    """K with the options' constraints applied: zero skew, fx = fy, the held centre, fixed values."""
+    options = problem.options
+    K = K.copy()
     if not options.free_skew:
         K[0, 1] = 0.0
     if options.fix_aspect:
         K[0, 0] = K[1, 1] = np.sqrt(K[0, 0] * K[1, 1])
-    if held:
-        K[:2, 2] = centre
+    if problem.principal_point_held:
+        W, H = problem.obs.image_size
+        K[:2, 2] = [(W - 1) / 2.0, (H - 1) / 2.0]
     for name, value in options.fixed.items():
         if name in INTRINSIC_NAMES:
             K[K_ENTRY[name]] = value
     return K
 
 
-def seed(problem: Problem) -> Seed:
-    """Steps 1-3: homographies, the closed form, and the distortion estimate alternated with the poses.
-
-    Zhang's technical report, section 3.3: estimate the distortion linearly, refine the other parameters
-    with it held (eq. (10)), and alternate `options.alternations` times.
-    """
-    pts, options = problem.pts, problem.options
+def _pinhole_start(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """Steps 1-2: per-view homographies, K from V b = 0, each view's pose (Zhang section 3.1)."""
+    pts = problem.pts
     shape = (pts.n_views, pts.per_view)
     homographies = homography.estimate_batch(
         pts.board.reshape(*shape, 2), pts.image.reshape(*shape, 2), pts.valid.reshape(shape),
         [v.name for v in problem.obs.views],
     )
     K0 = _closed_form_intrinsics(problem, homographies)
-    poses = closed_form.extrinsics(K0, homographies)
-    coefficient_names = model_names(options.model)
+    return K0, closed_form.extrinsics(K0, homographies)
+
+
+def _fisheye_start(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """The equidistant lens that best explains the views' rays, and their poses (fisheye_init.py)."""
+    fixed = problem.options.fixed
+    W, H = problem.obs.image_size
+    centre = np.array([fixed.get("cx", (W - 1) / 2.0), fixed.get("cy", (H - 1) / 2.0)])
+    aspect = fixed["fx"] / fixed["fy"] if {"fx", "fy"} <= set(fixed) else 1.0
+    f = fixed.get("fx", fixed["fy"] * aspect if "fy" in fixed else None)
+    K0, poses, _ = fisheye_init.equidistant_start(problem.pts, (W, H), centre, f, aspect)
+    return _fixed_intrinsics(problem, K0), poses
+
+
+def _closed_form(problem: Problem):
+    """Steps 1-3 once: (K0, the poses from it, the fixed coefficients (6,), the free coefficient
+    names, and the `closed` record: K0 and the linear distortion with K0 and those poses). The fisheye
+    model has no pinhole closed form: its K0 and poses are the equidistant start (`_fisheye_start`)."""
+    pts, options = problem.pts, problem.options
+    model = options.model
+    K0, poses = _fisheye_start(problem) if family(model) == FISHEYE else _pinhole_start(problem)
+    coefficient_names = model_names(model)
     free_coefficients = [n for n in coefficient_names if n not in options.fixed]
-    full = full_vector(options.model, {n: options.fixed[n] for n in coefficient_names if n in options.fixed})
+    full = full_vector(model, {n: options.fixed[n] for n in coefficient_names if n in options.fixed})
+    linear = estimate_linear(K0, poses, pts, free_coefficients, full, model) if free_coefficients else full
+    closed = {"K": K0.copy(), "distortion": as_dict(model, linear)}
+    return K0, poses, full, free_coefficients, closed
+
+
+def seed(problem: Problem) -> Seed:
+    """Steps 1-3: homographies, the closed form, and the distortion estimate alternated with the poses.
+
+    Zhang's technical report, section 3.3: estimate the distortion linearly, refine the other parameters
+    with it held (eq. (10)), and alternate `options.alternations` times. The fisheye starts from an
+    equidistant lens instead of the closed form; the alternation is the same.
+    """
+    pts, options = problem.pts, problem.options
+    model = options.model
+    K0, poses, full, free_coefficients, closed = _closed_form(problem)
     g = global_vector(K0, full)
-    closed = None
     if free_coefficients:
         non_distortion = [n for n in problem.free_names if n not in FULL_ORDER]
         for _ in range(options.alternations):
             K, full = split_global(g)
-            full = estimate_linear(K, poses, pts, free_coefficients, full)
-            if closed is None:
-                closed = {"K": K0.copy(), "distortion": as_dict(options.model, full)}
+            full = estimate_linear(K, poses, pts, free_coefficients, full, model)
             g = global_vector(K, full)
             # The distortion just estimated is held: only the intrinsics and poses move.
-            held = make_parametrisation(g, non_distortion, options.fix_aspect)
+            held = make_parametrisation(g, non_distortion, options.fix_aspect, model)
             # Only a better start for the full refinement: a loose tolerance is enough.
             step = levenberg_marquardt(g, poses, pts, held, max_iterations=3, relative_tolerance=1e-6,
                                        raise_on_limit=False)
             g, poses = step.g, step.poses
         K, full = split_global(g)
-        g = global_vector(K, estimate_linear(K, poses, pts, free_coefficients, full))
-    if closed is None:
-        closed = {"K": K0.copy(), "distortion": as_dict(options.model, full)}
+        g = global_vector(K, estimate_linear(K, poses, pts, free_coefficients, full, model))
     return Seed(g, poses, closed)
+
+
+def seed_from(problem: Problem, earlier: Calibration) -> Seed:
+    """Start from an earlier calibration of the same views instead of the closed form: its K, poses and
+    the coefficients the model shares with it (the others start at 0, the fixed ones at their values).
+
+    `auto` fits a chain of models, each holding the previous one: starting each from the one before
+    skips the alternation and most of the iterations. The closed form itself (cheap) is still solved,
+    for the result's record of it.
+    """
+    options = problem.options
+    closed = _closed_form(problem)[-1]
+    names = model_names(options.model)
+    # Coefficients of one name mean one thing only within a family (a fisheye's k1 is not Brown's).
+    same_family = family(earlier.model) == family(options.model)
+    shared = {n: v for n, v in earlier.distortion.items() if n in names and same_family}
+    shared.update({n: options.fixed[n] for n in names if n in options.fixed})
+    K = np.array(earlier.K, dtype=float)
+    for name, value in options.fixed.items():
+        if name in INTRINSIC_NAMES:
+            K[K_ENTRY[name]] = value
+    poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in earlier.views])
+    return Seed(global_vector(K, full_vector(options.model, shared)), poses, closed)
 
 
 def refine(problem: Problem, start: Seed) -> Fit:
     """Step 4: the maximum-likelihood refinement of every free parameter and pose (eq. (14))."""
-    param = make_parametrisation(start.g, problem.free_names, tie_aspect=problem.options.fix_aspect)
+    param = make_parametrisation(start.g, problem.free_names, tie_aspect=problem.options.fix_aspect,
+                                 model=problem.options.model)
     n_params = len(param.names) + 6 * problem.n_views
     n_points = int(problem.pts.valid.sum())
     if 2 * n_points <= n_params:
@@ -289,10 +348,13 @@ def _check_enough_inliers(problem: Problem, rejected: np.ndarray) -> None:
 
 
 def check_fit(problem: Problem, fit: Fit) -> None:
-    """A solve that converged to a camera that cannot be is an error naming the probable cause."""
+    """A solve that converged to a camera that cannot be, or that views of one orientation cannot fix,
+    is an error naming the probable cause."""
     K, _ = split_global(fit.result.g)
     errors2 = np.einsum("ni,ni->n", fit.result.residuals, fit.result.residuals)
     check_solution(K, problem.obs.image_size, float(np.sqrt(errors2[fit.inlier].mean())))
+    if problem.n_views > 1 and not problem.principal_point_held:
+        check_board_normals(fit.result.poses[:, :3])
 
 
 def measure_uncertainty(problem: Problem, fit: Fit) -> uncertainty.Uncertainty:
@@ -399,8 +461,10 @@ def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed
         termination=result.termination,
         rejected=rejected,
         warnings=problem.warnings,
-        options=options.to_json(),
+        # Record what was solved: a principal point held for want of views is as fixed as one asked for.
+        options=replace(options, fix_principal_point=problem.principal_point_held).to_json(),
         quality={"outliers": outliers_found},
+        photos={v.name: problem.obs.photos[v.name] for v in problem.obs.views if v.name in problem.obs.photos},
     )
 
 
@@ -408,6 +472,7 @@ def calibrate(
     obs: Observations,
     options: CalibrationOptions | None = None,
     progress: Progress | None = None,
+    start: Calibration | None = None,
 ) -> Calibration:
     """Calibrate a camera from the observations of a planar board (Zhang 2000).
 
@@ -415,6 +480,8 @@ def calibrate(
         obs: image size, board and per-view image points.
         options: model and constraints; CalibrationOptions() when None.
         progress: called as progress(stage, fraction in 0..1) between stages.
+        start: an earlier calibration of the same views to start from (`seed_from`) instead of the
+            closed form.
     Returns:
         the Calibration, with the closed-form values, standard deviations and per-point residuals.
     Raises:
@@ -429,14 +496,14 @@ def calibrate(
         return calibrate_auto(obs, options, progress)
     problem = prepare(obs, options)
     _report(progress, "closed form", 0.0)
-    start = seed(problem)
+    initial = seed(problem) if start is None else seed_from(problem, start)
     _report(progress, "refinement", 0.4)
-    fit = outlier_pass(problem, robust_pass(problem, refine(problem, start)))
+    fit = outlier_pass(problem, robust_pass(problem, refine(problem, initial)))
     check_fit(problem, fit)
     _report(progress, "uncertainty", 0.9)
     stats = measure_uncertainty(problem, fit)
-    cal = pack(problem, fit, stats, start)
-    cal.quality = {**quality.assess(cal, stats.covariance), **cal.quality}
+    cal = pack(problem, fit, stats, initial)
+    cal.quality = {**quality.assess(cal, stats.covariance, options.trust_px), **cal.quality}
     cal.quality["advice"] = advice.advise(cal)
     cal.warnings.extend(advice.undetermined_coefficients(cal))
     _report(progress, "done", 1.0)

@@ -21,5 +21,10 @@ class DegenerateGeometryError(CalibrationError):
     """The views do not constrain the parameters: parallel boards, pure translation, a flat Jacobian."""
 
 
+#: What a user reads when the boards' orientations do not vary enough to fix the intrinsics.
+PARALLEL_BOARDS = ("the views do not constrain the intrinsics: the boards look parallel to each other or the "
+                   "camera only translated; tilt the board differently (by 20 degrees or more) between photos")
+
+
 class ConvergenceError(CalibrationError):
     """The nonlinear refinement did not converge to a usable minimum."""

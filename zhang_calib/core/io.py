@@ -15,6 +15,9 @@ from .validation import check_calibration, check_image_size
 
 OBSERVATIONS_FORMAT = "zhang_calib.observations/1"
 CALIBRATION_FORMAT = "zhang_calib.calibration/1"
+#: What a .blend stores (blender/result_store.py): {"format", "calibration": <calibration JSON>,
+#: "photos": {view name: path}}; every reader of a calibration takes it too.
+BLENDER_RESULT_FORMAT = "zhang_calib.blender_result/1"
 
 
 def _read_json(path: str | os.PathLike, expected_format: str) -> dict[str, Any]:
@@ -38,7 +41,7 @@ def _numbers(value: Any, where: str, field: str, columns: int | None = None) -> 
     Args:
         columns: each row must hold this many numbers ((N, columns) result); None for a flat list.
     """
-    shape = f"a list of [{', '.join('x' * columns)}] pairs" if columns == 2 else (
+    shape = "a list of [x, y] pairs" if columns == 2 else (
         f"a list of rows of {columns} numbers" if columns else "a list of numbers")
     if not isinstance(value, list) or (columns and not all(isinstance(row, list) for row in value)):
         raise InputError(f"{where}: {field} must be {shape}, not {type(value).__name__}")
@@ -80,6 +83,13 @@ def _views(data: dict, where: str) -> list[dict]:
     return views
 
 
+def _photos(data: dict, where: str) -> dict[str, str]:
+    photos = data.get("photos") or {}
+    if not isinstance(photos, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in photos.items()):
+        raise InputError(f"{where}: photos must be an object of view name: file path")
+    return dict(photos)
+
+
 def _view_name(raw: dict, i: int, where: str) -> str:
     name = raw.get("name", f"view{i}")
     if not isinstance(name, str) or not name:
@@ -112,6 +122,7 @@ def observations_to_json(obs: Observations) -> dict[str, Any]:
             }
             for v in obs.views
         ],
+        **({"photos": dict(obs.photos)} if obs.photos else {}),
     }
 
 
@@ -135,7 +146,7 @@ def observations_from_json(data: dict[str, Any], where: str = "observations") ->
                 )
             ids = np.arange(len(points))
         views.append(View(name, points, ids))
-    return Observations((width, height), board, views)
+    return Observations((width, height), board, views, _photos(data, where))
 
 
 def save_observations(obs: Observations, path: str | os.PathLike) -> None:
@@ -190,7 +201,7 @@ def calibration_to_json(cal: Calibration) -> dict[str, Any]:
     if cal.quality is not None:
         out["quality"] = cal.quality
     if cal.photos:
-        out["photos"] = {str(k): str(v) for k, v in cal.photos.items()}
+        out["photos"] = dict(cal.photos)
     return out
 
 
@@ -239,6 +250,10 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
     unknown = set(distortion) - set(MODELS[model])
     if unknown:
         raise InputError(f"{where}: model {model!r} has no coefficient(s) {', '.join(sorted(unknown))}")
+    missing = [n for n in MODELS[model] if n not in distortion]
+    if missing:
+        # A zero would be a guess: a truncated or hand-edited file would load as another lens.
+        raise InputError(f"{where}: distortion is missing {', '.join(missing)} of model {model!r}")
     board = _board_from_json(data["board"], where) if data.get("board") else Board(np.zeros((0, 2)))
     views = [_view_result(raw, i, where) for i, raw in enumerate(_views(data, where))]
     closed = data.get("closed_form") or {}
@@ -246,7 +261,7 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
         image_size=(width, height),
         model=model,
         K=K,
-        distortion={n: distortion.get(n, 0.0) for n in MODELS[model]},
+        distortion={n: distortion[n] for n in MODELS[model]},
         board=board,
         rms_px=float("nan") if data.get("rms_px") is None else float(data["rms_px"]),
         std={k: (float("nan") if v is None else float(v)) for k, v in (data.get("std") or {}).items()},
@@ -263,18 +278,10 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
         options=dict(data.get("options", {})),
         rms_px_all=None if data.get("rms_px_all") is None else float(data["rms_px_all"]),
         quality=data.get("quality"),
-        photos=_photos_from_json(data.get("photos"), where),
+        photos=_photos(data, where),
     )
     check_calibration(cal, where)
     return cal
-
-
-def _photos_from_json(photos: Any, where: str) -> dict[str, str]:
-    if photos is None:
-        return {}
-    if not isinstance(photos, dict) or not all(isinstance(k, str) and isinstance(v, str) for k, v in photos.items()):
-        raise InputError(f"{where}: photos must map each view name to a file path")
-    return dict(photos)
 
 
 def save_calibration(cal: Calibration, path: str | os.PathLike) -> None:
@@ -283,3 +290,20 @@ def save_calibration(cal: Calibration, path: str | os.PathLike) -> None:
 
 def load_calibration(path: str | os.PathLike) -> Calibration:
     return calibration_from_json(_read_json(path, CALIBRATION_FORMAT), str(path))
+
+
+def calibration_and_photos_from_json(data: Any, where: str = "calibration") -> tuple[Calibration, dict[str, str]]:
+    """(calibration, {view name: photo path}) from our calibration JSON or a .blend's stored result.
+
+    Raises:
+        InputError: another kind of file (an observations file: "calibrate first"), or a bad calibration.
+    """
+    found = data.get("format") if isinstance(data, dict) else type(data).__name__
+    if found == BLENDER_RESULT_FORMAT:
+        cal = calibration_from_json(data.get("calibration") or {}, where)
+        return cal, _photos(data, where) or dict(cal.photos)
+    if found == CALIBRATION_FORMAT:
+        cal = calibration_from_json(data, where)
+        return cal, dict(cal.photos)
+    hint = "; calibrate first" if found == OBSERVATIONS_FORMAT else ""
+    raise InputError(f"{where} is a {found!r} file, not a calibration ({CALIBRATION_FORMAT}){hint}")

@@ -1,10 +1,16 @@
 """`--model auto`: the simplest distortion model the photos support, chosen by cross-validation over views.
 
-Every candidate (CANDIDATES, simplest first) is fitted to all views. Then the views (at most
-CV_VIEWS of them, a fixed subsample for many-view sets) are split into CV_FOLDS folds; each fold's
+Every candidate (CANDIDATES, simplest first) is fitted to all views (at most CHOICE_VIEWS of them, a
+fixed subsample for many-view sets; the chosen model is then fitted to them all). The views (at most
+CV_VIEWS of them) are split into CV_FOLDS folds; each fold's
 views are held out in turn, the lens is refitted on the others (starting from the full solution, so
 a few iterations suffice), and each held-out view is predicted: its pose alone is fitted with that
 lens held, and its mean squared error is what the model did not learn from it.
+
+A lens that sees more than WIDE_FOV_DEG across the frame's diagonal (through any candidate that fitted
+and holds the frame's corners), or that no candidate fits at all, is where every polynomial model breaks
+down: WIDE_CANDIDATES (the fisheye) are then fitted and scored too, after the others, from their own
+start.
 
 The best model has the lowest cross-validated error. A simpler model is as good "within noise" when
 its per-view excess over the best, d_v = log(mse(v) / mse_best(v)), has a mean no larger than
@@ -31,9 +37,16 @@ from .types import Calibration, Observations
 from .validation import check_observations
 
 CANDIDATES = AUTO_CANDIDATES
+#: Tried after CANDIDATES for a wide lens (module docstring), in this order.
+WIDE_CANDIDATES = ("fisheye",)
+#: A diagonal field of view past which the wide candidates are tried, degrees.
+WIDE_FOV_DEG = 100.0
 CV_FOLDS = 5
-#: For many-view sets the cross-validation runs on a fixed subsample of this many views.
+#: For many-view sets the cross-validation runs on a fixed subsample of this many views ...
 CV_VIEWS = 40
+#: ... and the candidates are fitted on at most this many (a fixed subsample); the chosen model is then
+#: fitted to every view. Choosing among five models does not need 20,000 views.
+CHOICE_VIEWS = 150
 #: How many standard errors of the paired difference still count as "within noise".
 NOISE_SIGMAS = 2.0
 #: Refinement iterations of a fold, started from the full solution.
@@ -64,11 +77,11 @@ def _held_out_mse(problem: Problem, cal: Calibration, train: np.ndarray, test: n
         return stack(Observations(obs.image_size, obs.board, kept))
 
     train_pts = subset(train)
-    param = make_parametrisation(g, problem.free_names, tie_aspect=problem.options.fix_aspect)
+    param = make_parametrisation(g, problem.free_names, tie_aspect=problem.options.fix_aspect, model=cal.model)
     lens = levenberg_marquardt(g, poses[train], train_pts, param, max_iterations=FOLD_ITERATIONS,
                                relative_tolerance=1e-8, raise_on_limit=False).g
     test_pts = subset(test)
-    held = make_parametrisation(lens, [], tie_aspect=False)
+    held = make_parametrisation(lens, [], tie_aspect=False, model=cal.model)
     result = levenberg_marquardt(lens, poses[test], test_pts, held, max_iterations=FOLD_ITERATIONS,
                                  relative_tolerance=1e-10, raise_on_limit=False)
     errors2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
@@ -100,6 +113,15 @@ def choose(table: list[dict], mse: dict[str, np.ndarray]) -> str:
     return best
 
 
+def _wide(fits: dict[str, Calibration]) -> bool:
+    """True when a fitted candidate sees more than WIDE_FOV_DEG across the diagonal (one whose frame
+    corner is past its fold says nothing: a poorly determined k3 or k4 folds on ordinary lenses too)."""
+    from .overscan import frame_field_of_view
+
+    seen = [frame_field_of_view(cal, per_edge=64)["diagonal"] for cal in fits.values()]
+    return any(np.isfinite(d) and d > WIDE_FOV_DEG for d in seen)
+
+
 def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None) -> Calibration:
     """Calibrate with every candidate model, cross-validate, and return the chosen model's calibration
     with the table in its quality object (`model_selection`) and its options saying `auto`."""
@@ -110,29 +132,46 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
         cal.warnings.append(f"with {n} view(s), auto cannot cross-validate: it used radial2; give more photos")
         cal.options["model"] = AUTO
         return cal
-    rng = np.random.default_rng(0)  # a fixed subsample, so the same photos always choose the same way
+    rng = np.random.default_rng(0)  # fixed subsamples, so the same photos always choose the same way
+    everything = obs
+    if n > CHOICE_VIEWS:
+        keep = np.sort(rng.choice(n, CHOICE_VIEWS, replace=False))
+        obs = Observations(obs.image_size, obs.board, [obs.views[i] for i in keep])
+        n = CHOICE_VIEWS
     views = np.sort(rng.choice(n, CV_VIEWS, replace=False)) if n > CV_VIEWS else np.arange(n)
     fits, mse, table, failures = {}, {}, [], []
-    for k, model in enumerate(CANDIDATES):
-        if progress is not None:
-            progress(f"model {model}", k / len(CANDIDATES))
+
+    def fit_candidate(model: str, start) -> Calibration | None:
         try:
-            cal = calibrate(obs, candidate_options(options, model))
+            cal = calibrate(obs, candidate_options(options, model), start=start)
         except CalibrationError as error:  # e.g. too few points for brown4's extra unknowns
             failures.append(error)
             table.append({"model": model, "cv_rms_px": None, "rms_px": None, "chosen": False, "note": str(error)})
-            continue
+            return None
         fits[model] = cal
         mse[model] = cross_validate(obs, candidate_options(options, model), cal, views)
         corner = [c for c in cal.quality["corner_std_aligned_px"] if c is not None]
         table.append({"model": model, "cv_rms_px": float(np.sqrt(mse[model].mean())), "rms_px": cal.rms_px,
                       "corner_std_px": max(corner) if len(corner) == 4 else None, "chosen": False})
+        return cal
+
+    previous = None
+    for k, model in enumerate(CANDIDATES):
+        if progress is not None:
+            progress(f"model {model}", k / len(CANDIDATES))
+        # Each candidate holds the one before it: starting from its solution skips the closed form.
+        previous = fit_candidate(model, previous) or previous
+    if not fits or _wide(fits):
+        for model in WIDE_CANDIDATES:  # another family: its own start, not the polynomial's solution
+            if progress is not None:
+                progress(f"model {model}", 1.0)
+            fit_candidate(model, None)
     if not fits:
         raise failures[0]  # the simplest model's reason: every richer one failed too
     chosen = choose([row for row in table if row["model"] in fits], mse)
     for row in table:
         row["chosen"] = row["model"] == chosen
-    cal = fits[chosen]
+    cal = fits[chosen] if everything is obs else calibrate(everything, candidate_options(options, chosen))
     cal.quality["model_selection"] = table
     cal.options["model"] = AUTO
     cal.options["chosen_model"] = chosen

@@ -29,15 +29,14 @@ import math
 import numpy as np
 
 from .camera_model import GLOBAL_NAMES, global_vector, project_camera_points
-from .distortion import full_vector
+from .distortion import FISHEYE, family, full_vector
 from .observed_hull import inside_hull, observed_pixels
+from .options import TRUST_THRESHOLD_PX
 from .projection import normalised_from_pixels
 from .rotation import cross_matrices, rodrigues_to_matrix
 from .types import Calibration
-from .undistort import undistort_normalised
+from .undistort import rays_from_pixels, undistort_normalised
 
-#: A pixel whose aligned projection std exceeds this is not trusted (module docstring).
-TRUST_THRESHOLD_PX = 1.0
 #: How far past the radius the board reached a pixel may lie and still be trusted, as a fraction of
 #: that radius: a fifth (tests/test_quality.py measures the extrapolation error it allows).
 RADIUS_MARGIN = 0.2
@@ -70,9 +69,12 @@ def frame_corners(size: tuple[int, int]) -> np.ndarray:
 
 
 def rays(cal: Calibration, pixels: np.ndarray):
-    """(N, 3) camera-frame rays (z = 1) the lens maps to (N, 2) `pixels`, and (N,) whether each exists."""
+    """(N, 3) camera-frame rays the lens maps to (N, 2) `pixels`, and (N,) whether each exists: z = 1
+    for the pinhole models; unit rays for a fisheye, whose rays reach 90 degrees from the axis and past."""
     full = full_vector(cal.model, cal.distortion)
-    xy, ok = undistort_normalised(normalised_from_pixels(np.asarray(cal.K, float), pixels), full)
+    if family(cal.model) == FISHEYE:
+        return rays_from_pixels(np.asarray(cal.K, float), full, pixels, cal.model)
+    xy, ok = undistort_normalised(normalised_from_pixels(np.asarray(cal.K, float), pixels), full, model=cal.model)
     return np.column_stack([xy, np.ones(len(xy))]), ok
 
 
@@ -167,7 +169,7 @@ def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST
     # The grid's points and the four frame corners, through the lens at once.
     pixels = np.concatenate([np.column_stack([X.ravel(), Y.ravel()]), frame_corners(cal.image_size)])
     all_rays, ok = rays(cal, pixels)
-    _, d_g, d_point = project_camera_points(g, all_rays[ok])
+    _, d_g, d_point = project_camera_points(g, all_rays[ok], model=cal.model)
     d_rotation = rotation_jacobian(d_point, all_rays[ok])
     observed = observed_pixels(cal)
     region = inside_hull(observed, pixels[ok]) & (np.flatnonzero(ok) < n_grid)
@@ -210,11 +212,12 @@ def _grid_values(layout: dict) -> np.ndarray:
     return np.array([[np.nan if v is None else v for v in row] for row in layout["values"]], dtype=float)
 
 
-def trusted_mask(cal: Calibration, size: tuple[int, int] | None = None) -> np.ndarray | None:
+def trusted_mask(cal: Calibration, size: tuple[int, int] | None = None,
+                 threshold_px: float | None = None) -> np.ndarray | None:
     """(H, W) bool: the pixels of the frame where the lens is trusted; None without a quality object.
 
     The aligned std grid is interpolated to every pixel (bilinearly; nearest at the border), then the
-    threshold and the radius rule of the quality object are applied.
+    threshold (the quality object's, or `threshold_px`) and the radius rule are applied.
     """
     from scipy.interpolate import RegularGridInterpolator  # here: it takes a third of a second to import
 
@@ -235,5 +238,44 @@ def trusted_mask(cal: Calibration, size: tuple[int, int] | None = None) -> np.nd
     with np.errstate(invalid="ignore"):
         std = interpolate(query)
     trusted = quality["trusted"]
+    threshold = trusted["threshold_px"] if threshold_px is None else threshold_px
     distance = np.hypot(u - cal.cx, v - cal.cy)
-    return np.isfinite(std) & (std <= trusted["threshold_px"]) & (distance <= trusted["radius_px"])
+    return np.isfinite(std) & (std <= threshold) & (distance <= trusted["radius_px"])
+
+
+def map_trust(cal: Calibration, stmap, threshold_px: float | None = None) -> np.ndarray | None:
+    """(H_out, W_out) bool: the output pixels of an ST map whose plate pixel is trusted; None without a
+    quality object. Redistort maps output plate pixels; undistort maps read them (the source)."""
+    mask = trusted_mask(cal, threshold_px=threshold_px)
+    if mask is None:
+        return None
+    if stmap.direction == "redistort":
+        return mask & stmap.valid
+    from .stmap import pixels_from_st
+
+    source = np.rint(pixels_from_st(stmap.st, stmap.source_size)).astype(int)
+    w, h = stmap.source_size
+    inside = stmap.valid & (source[..., 0] >= 0) & (source[..., 0] < w) & (source[..., 1] >= 0) & (source[..., 1] < h)
+    trusted = np.zeros(stmap.valid.shape, bool)
+    trusted[inside] = mask[source[..., 1][inside], source[..., 0][inside]]
+    return trusted
+
+
+def untrusted_corners_sentence(cal: Calibration, threshold_px: float | None = None) -> str | None:
+    """'frame corners +/- 35 px: the board never reached them; shoot it there', or None when every frame
+    corner is trusted (or nothing is known)."""
+    quality = cal.quality
+    if not quality or "corner_std_aligned_px" not in quality:
+        return None
+    threshold = quality["trusted"]["threshold_px"] if threshold_px is None else threshold_px
+    mask = trusted_mask(cal, threshold_px=threshold)
+    w, h = cal.image_size
+    names = ("top-left", "top-right", "bottom-left", "bottom-right")
+    bad = [(name, std) for (x, y), name, std in zip(frame_corners((w, h)).astype(int), names,
+                                                   quality["corner_std_aligned_px"])
+           if std is None or std > threshold or not mask[y, x]]
+    if not bad:
+        return None
+    known = " / ".join("folds" if std is None else f"{std:.2g}" for _, std in bad)
+    which = ", ".join(name for name, _ in bad)
+    return f"frame corners ({which}) +/- {known} px: the board never reached them; shoot it there"

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from .errors import ConvergenceError, InputError, NotEnoughDataError
+from .errors import PARALLEL_BOARDS, ConvergenceError, DegenerateGeometryError, InputError, NotEnoughDataError
 from .types import Calibration, Observations
 
 #: A homography has 8 degrees of freedom: 4 points is the minimum, and only just.
@@ -27,6 +27,14 @@ PRINCIPAL_POINT_MARGIN = 0.5
 #: Focal lengths outside this range, in multiples of the image's long side, describe no camera: a
 #: 200-degree fisheye has about 0.3, a 2000 mm lens on a phone sensor about 100.
 FOCAL_RANGE = (0.02, 1000.0)
+#: Sensor (filmback) widths we accept, mm: Blender clamps its camera's sensor_width to 1 mm and more,
+#: and no film or digital sensor is wider than a metre.
+SENSOR_MM_RANGE = (1.0, 1000.0)
+#: With a free principal point, the boards' normals must spread over more than this, degrees: below it
+#: every view says the same (Zhang's degenerate case of parallel planes) whatever the lens model. The
+#: closed form catches it for pinhole models; a fisheye's own start does not, and would fit any focal
+#: length with a distortion to match.
+MIN_NORMAL_SPREAD_DEG = 1.0
 #: A solved RMS beyond this share of the image's long side means the solve found nothing real.
 ABSURD_RMS_SHARE = 0.02
 
@@ -37,6 +45,32 @@ def collinear(points: np.ndarray, tolerance: float = 1e-6) -> bool:
     # The singular values of the centred points are the square roots of the 2 x 2 scatter's eigenvalues.
     eigenvalues = np.linalg.eigvalsh(centred.T @ centred)
     return eigenvalues[1] <= 0 or np.sqrt(max(eigenvalues[0], 0.0) / eigenvalues[1]) < tolerance
+
+
+def check_sensor_mm(value: float, what: str = "the sensor width") -> float:
+    """A finite sensor width in SENSOR_MM_RANGE, mm, or an InputError naming `what` (e.g. a flag)."""
+    low, high = SENSOR_MM_RANGE
+    if not (math.isfinite(value) and low <= value <= high):
+        raise InputError(f"{what} must lie between {low:g} and {high:g} mm, not {value:g}")
+    return float(value)
+
+
+def check_camera_without_skew(K, image_size, sensor_mm: float, target: str) -> tuple[int, int]:
+    """The (W, H) of a K that `target` (e.g. "a Nuke camera") can show: finite, positive focal
+    lengths, no skew, and a sensor width in SENSOR_MM_RANGE; else an InputError saying which."""
+    from .projection import has_skew  # projection imports the camera model, which needs no checks
+
+    K = np.asarray(K, dtype=float)
+    size = pixel_size(image_size)
+    if K.shape != (3, 3) or not np.all(np.isfinite(K)):
+        raise InputError("K must be a finite 3x3 matrix")
+    fx, fy = K[0, 0], K[1, 1]
+    if not (fx > 0 and fy > 0):
+        raise InputError(f"focal lengths must be positive, not fx={fx:g}, fy={fy:g} px")
+    if has_skew(K):
+        raise InputError(f"K has skew {K[0, 1]:g} px, which {target} cannot show; calibrate with skew fixed to 0")
+    check_sensor_mm(sensor_mm)
+    return size
 
 
 def pixel_size(size, what: str = "image size") -> tuple[int, int]:
@@ -146,6 +180,23 @@ def check_solution(K: np.ndarray, image_size: tuple[int, int], rms_px: float) ->
             f"the calibration came out meaningless ({'; '.join(problems)}): probably an outlier among the points "
             "(a corner of another object, a misordered board); try --robust, and look at the views with --debug-dir"
         )
+
+
+def check_board_normals(rvecs: np.ndarray) -> None:
+    """Raise a DegenerateGeometryError when every board normal lies within MIN_NORMAL_SPREAD_DEG of
+    their mean: the views are one view repeated (or the camera only translated).
+
+    Args:
+        rvecs: (n, 3) Rodrigues vectors of the solved board poses, n >= 2.
+    """
+    from .rotation import rodrigues_batch
+
+    normals = rodrigues_batch(np.asarray(rvecs, dtype=float))[0][:, :, 2]
+    mean = normals.mean(axis=0)
+    mean /= np.linalg.norm(mean)
+    spread = np.degrees(np.arccos(np.clip(normals @ mean, -1.0, 1.0))).max()
+    if spread < MIN_NORMAL_SPREAD_DEG:
+        raise DegenerateGeometryError(PARALLEL_BOARDS)
 
 
 def check_calibration(cal: Calibration, where: str = "the calibration") -> None:

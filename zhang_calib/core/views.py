@@ -21,12 +21,20 @@ DETECTED = "DETECTED"
 NOT_DETECTED = "NOT_DETECTED"
 UNREADABLE = "UNREADABLE"
 WRONG_SIZE = "WRONG_SIZE"
+#: A clip's frames where the board was found but frame choice left the frame out (detect/frame_choice.py);
+#: a chosen frame is DETECTED.
+BLURRED = "BLURRED"
+NEAR_DUPLICATE = "NEAR_DUPLICATE"
+NOT_CHOSEN = "NOT_CHOSEN"
 #: status id -> how it reads in tables and the panel.
 STATUS_LABELS = {
     DETECTED: "detected",
     NOT_DETECTED: "not detected",
     UNREADABLE: "unreadable",
     WRONG_SIZE: "wrong size",
+    BLURRED: "blurred",
+    NEAR_DUPLICATE: "near duplicate",
+    NOT_CHOSEN: "not chosen",
 }
 
 
@@ -53,7 +61,7 @@ class PhotoRecord:
     Attributes:
         view_name: the view's one name (`view_names`).
         path: the photo file.
-        status: DETECTED, NOT_DETECTED, UNREADABLE or WRONG_SIZE.
+        status: one of STATUS_LABELS.
         reason: why, in a sentence (for a detection: "54 of 54 points").
         image_size: (W, H) pixels as displayed (EXIF orientation applied); None if unreadable.
         points: (M, 2) float pixels, OpenCV's integer-centre convention; empty unless detected.

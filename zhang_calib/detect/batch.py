@@ -13,6 +13,7 @@ from ..core.errors import InputError
 from ..core.patterns import BoardSpec
 from ..core.types import Observations
 from ..core.views import UNREADABLE, WRONG_SIZE, PhotoRecord, view_names
+from .clip_source import is_clip_input, is_video_path
 from .errors import DetectionCancelledError, NoUsablePhotosError
 from .ordering import ambiguity
 from .photo import detect_photo, worker_init
@@ -63,7 +64,7 @@ def list_photos(paths: list[str | os.PathLike]) -> list[Path]:
     return unique
 
 
-def _is_cancelled(cancel) -> bool:
+def is_cancelled(cancel) -> bool:
     if cancel is None:
         return False
     is_set = getattr(cancel, "is_set", None)
@@ -97,7 +98,7 @@ def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> 
 
     if workers <= 1 or len(jobs) <= 1:
         for index, job in enumerate(jobs):
-            if _is_cancelled(cancel):
+            if is_cancelled(cancel):
                 return results
             finished(index, detect_photo(*job))
         return results
@@ -116,7 +117,7 @@ def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> 
                     # A worker died (out of memory, killed): finish here, one photo at a time.
                     result = detect_photo(*jobs[index])
                 finished(index, result)
-            if _is_cancelled(cancel):
+            if is_cancelled(cancel):
                 return results
     finally:
         # Queued photos are dropped; a photo already in a worker finishes there, unseen.
@@ -128,6 +129,9 @@ def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: 
                   cancel=None, workers: int | None = None, cache_dir: str | os.PathLike | None = None,
                   debug_dir: str | os.PathLike | None = None) -> DetectionReport:
     """Detect the pattern in photos and build the observations of the usable ones.
+
+    One video file or sequence pattern (``frames/####.png``) alone is read as a clip instead, with
+    ``detect_clip``'s defaults (video.py).
 
     Args:
         paths: photo files and/or folders (every file directly inside a folder is tried).
@@ -146,6 +150,13 @@ def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: 
         NoUsablePhotosError: no photo is usable (``error.report`` has the table).
         DetectionCancelledError: ``cancel`` was set (``error.report`` has what was done).
     """
+    if is_clip_input(paths):
+        from .video import detect_clip  # video.py imports this module
+
+        return detect_clip(paths[0], spec, progress=progress, cancel=cancel)
+    videos = [str(p) for p in paths if is_video_path(p)]
+    if videos:
+        raise InputError(f"{videos[0]} is a video: give it alone, not with photos or other clips")
     photos = list_photos(paths)
     names = view_names(photos)
     workers = check_workers(workers)
@@ -192,7 +203,8 @@ def _build_report(results: list[PhotoRecord | None], spec: BoardSpec) -> Detecti
                         "all photos of one calibration must share one size")
     cancelled = len(records) < len(results)
     views = [r.view() for r in records if r.detected]
-    observations = Observations(size, spec.board(), views) if views and not cancelled else None
+    photos = {r.view_name: os.path.abspath(r.path) for r in records if r.detected}
+    observations = Observations(size, spec.board(), views, photos) if views and not cancelled else None
     report = DetectionReport(observations, records, cancelled=cancelled)
     note = ambiguity(spec.type, spec.cols, spec.rows)
     if note:

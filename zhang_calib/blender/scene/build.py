@@ -11,7 +11,6 @@ approximate, colour management that alters the plate) is said in the report, by 
 """
 from __future__ import annotations
 
-import math
 import os
 from dataclasses import dataclass, field, replace
 
@@ -19,9 +18,11 @@ import bpy
 import numpy as np
 
 from ...core.blender_camera import matrix_world_from_pose
+from ...core.distortion import FISHEYE, family
 from ...core.errors import CalibrationError, InputError
+from ...core.projection import has_skew
 from ...core.types import Calibration
-from ...core.validation import check_calibration
+from ...core.validation import check_calibration, check_sensor_mm
 from .. import result_store
 from . import ownership
 from .animated_camera import ROLE as ANIMATED_ROLE
@@ -33,6 +34,7 @@ from .cameras import apply_render_settings, build_view_camera, camera_settings
 from .clip_lens import CLIP_MODELS, choose_clip_lens
 from .colour import make_plate_safe, plate_warning
 from .compositor import Compositor, build_compositor
+from .fisheye_camera import make_fisheye_cameras
 from .limits import check_camera_settings
 from .movie_clip import build_clip, sequence_frames
 from .overscan_render import ROLE as OVERSCAN_ROLE
@@ -71,7 +73,7 @@ class BuildReport:
 
 
 def _without_skew(cal: Calibration, warnings: list[str]) -> Calibration:
-    if abs(cal.skew) <= 1e-9 * cal.fx:
+    if not has_skew(cal.K):
         return cal
     warnings.append(
         f"the calibration has skew {cal.skew:.3g} px (axes at {cal.theta_deg or 90:.4f} deg); Blender cameras "
@@ -90,14 +92,13 @@ def check_buildable(cal: Calibration, sensor_mm: float, fit: str) -> None:
     every camera), then Blender's own limits.
 
     Raises:
-        InputError: what check_calibration refuses; a sensor width that is not a finite positive
-            number; a camera or render setting Blender would clamp (a side over 65536 px, a lens under
+        InputError: what check_calibration refuses; a sensor width outside 1 to 1000 mm
+            (check_sensor_mm, the command line's rule too); a camera or render setting Blender would clamp (a side over 65536 px, a lens under
             1 mm ...); a view whose camera matrix would not be finite. Each message names the setting or
             the view.
     """
     check_calibration(cal)
-    if not (isinstance(sensor_mm, (int, float)) and math.isfinite(sensor_mm) and sensor_mm > 0):
-        raise InputError(f"the sensor width must be a finite, positive number of millimetres, not {sensor_mm!r}")
+    check_sensor_mm(sensor_mm)
     K = np.array(cal.K, dtype=float)
     K[0, 1] = 0.0  # skew is dropped (with a warning) before anything is built
     settings = camera_settings(replace(cal, K=K), sensor_mm, fit)
@@ -248,6 +249,9 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
         scene, name, cal_blender, report.clip, oc, report.overscan_scene,
         overscan_render_image(name, report.overscan_scene) if oc else None, scene.frame_end)
     _scale_frustums(report, cal_blender)
+    if family(cal_blender.model) == FISHEYE:  # Cycles' own fisheye camera holds the lens (fisheye_camera.py)
+        warnings += make_fisheye_cameras(scene, cal_blender, [*report.cameras, report.animated], sensor_mm,
+                                         clip=report.clip)[1]
     _hidden_by(report, scene)
     if report.grid is not None:
         try:
@@ -274,11 +278,13 @@ def _movie_clip(report: BuildReport, name: str, cal: Calibration, plates: Plates
         report.warnings.append(f"no movie clip: {error}")
         return
     choice = choose_clip_lens(cal, clip_models, sensor_mm)
-    report.clip = build_clip(name, cal.image_size, first, choice.settings)
+    exact = choice.conversion.badge == "exact"
+    message = f"movie clip lens: {choice.summary}"
+    report.clip = build_clip(name, cal.image_size, first, choice.settings, None if exact else message)
     if report.clip is not None:
         report.clip_choice = choice
-        (report.notes if choice.conversion.badge == "exact" else report.warnings).append(
-            f"movie clip lens: {choice.summary}")
+        if family(cal.model) != FISHEYE:  # a fisheye build reports the clip's note with its cameras
+            (report.notes if exact else report.warnings).append(message)
 
 
 def _hidden_by(report: BuildReport, scene) -> None:

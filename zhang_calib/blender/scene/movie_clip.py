@@ -5,24 +5,26 @@ saw it.
 
 The clip is what Blender's Movie Distortion node and the animated camera's undistorted background read
 their lens from. Its tracking camera holds the calibration in the best of the clip's four lens models
-the user allows (clip_lens.py): BROWN holds our brown models exactly and POLYNOMIAL our radial ones;
-another choice is a fit, whose error the build reports.
+the user allows (clip_lens.py): BROWN holds our brown models exactly, POLYNOMIAL our radial ones and
+DIVISION a division lens; any other choice (a fisheye lens, or a model the user ruled out) is a fit,
+and the clip keeps the sentence saying what it costs (`LENS_NOTE`).
 """
 from __future__ import annotations
 
 import os
-import re
 
 import bpy
 
 from ...core.blender_camera import ClipCameraSettings
+from ...core.files import sequence_parts
 from . import ownership
 
 ROLE = "clip"
 #: MovieTrackingCamera's coefficients of all four lens models (4.2-5.0).
 COEFFICIENTS = ("k1", "k2", "k3", "division_k1", "division_k2", "nuke_k1", "nuke_k2",
                 "brown_k1", "brown_k2", "brown_k3", "brown_k4", "brown_p1", "brown_p2")
-_NUMBERED = re.compile(r"^(.*?)(\d+)(\.[^.]+)$")
+#: The clip's custom property holding what its lens model loses, for a lens it cannot copy.
+LENS_NOTE = "zhang_calib_lens"
 
 
 def sequence_frames(paths: list[str]) -> dict[str, int] | None:
@@ -36,11 +38,11 @@ def sequence_frames(paths: list[str]) -> dict[str, int] | None:
         return None
     parts = []
     for path in paths:
-        match = _NUMBERED.match(os.path.basename(path))
-        if not match:
+        numbered = sequence_parts(path)
+        if numbered is None:
             return None
-        parts.append((os.path.dirname(os.path.abspath(path)), match.group(1), match.group(3).lower(),
-                      int(match.group(2))))
+        prefix, number, _digits, extension = numbered
+        parts.append((os.path.dirname(os.path.abspath(path)), prefix, extension.lower(), number))
     if len({p[:3] for p in parts}) != 1:
         return None
     numbers = [p[3] for p in parts]
@@ -63,7 +65,8 @@ def apply_clip_camera(clip: bpy.types.MovieClip, settings: ClipCameraSettings) -
         setattr(camera, name, settings.coefficients.get(name, 0.0))
 
 
-def build_clip(owner: str, image_size, first_photo: str | None, settings: ClipCameraSettings):
+def build_clip(owner: str, image_size, first_photo: str | None, settings: ClipCameraSettings,
+               note: str | None = None):
     """The clip `<owner> photos` starting at frame 1, or None when the first photo is not on disk.
 
     Args:
@@ -73,6 +76,7 @@ def build_clip(owner: str, image_size, first_photo: str | None, settings: ClipCa
             themselves, or upright links in the plate folder), so clip frame N is the view keyed at
             frame N.
         settings: the tracking camera (clip_lens.choose_clip_lens(...).settings).
+        note: what that lens model loses, kept on the clip (`LENS_NOTE`); None when it is exact.
     """
     if not first_photo or not os.path.isfile(first_photo):
         return None
@@ -89,4 +93,8 @@ def build_clip(owner: str, image_size, first_photo: str | None, settings: ClipCa
         # A clip of the wrong size would scale every pixel setting; keep it but say so.
         clip["zhang_calib_warning"] = f"clip is {tuple(clip.size)}, calibration is {tuple(image_size)}"
     apply_clip_camera(clip, settings)
+    if note:
+        clip[LENS_NOTE] = note
+    elif LENS_NOTE in clip:
+        del clip[LENS_NOTE]
     return clip

@@ -23,7 +23,7 @@ import bpy
 
 from ...core.errors import InputError
 from ...core.stmap import StMap, bilinear_taps
-from .node_tree import connect_result, deselect, ensure_group, ensure_node, node_name, scene_compositor
+from .node_tree import connect_result, ensure_group, ensure_node, node_name, scene_compositor
 from .stmap_images import image_from_array
 
 GROUP_NAME = "{owner}: exact {direction} (ST map)"
