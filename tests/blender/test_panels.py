@@ -141,3 +141,22 @@ def test_copy_summary_copies_the_summary_and_the_quality_lines(addon):
     cal.quality = QUALITY  # as the quality core will fill it
     copied = summary_for_clipboard(cal)
     assert "Coverage: 43 % of the frame" in copied and "advice: Tilt the board more" in copied
+
+
+def test_quality_maps_are_the_reports_figures_as_images(addon):
+    import numpy as np
+
+    from clip_probe import image_rgb
+    from zhang_calib.blender import result_store
+    from zhang_calib.exchange.figures import coverage_figure, uncertainty_figure
+
+    _setup()
+    assert bpy.ops.zhangcalib.add_photos(directory=str(SAMPLES), whole_folder=True) == {"FINISHED"}
+    assert bpy.ops.zhangcalib.detect() == {"FINISHED"} and bpy.ops.zhangcalib.calibrate() == {"FINISHED"}
+    assert bpy.ops.zhangcalib.show_quality() == {"FINISHED"}  # no window here: it names the images
+    cal, _ = result_store.load_result(bpy.context.scene.zhang_calib.name)
+    for key, figure in (("coverage", coverage_figure), ("uncertainty", uncertainty_figure)):
+        image = bpy.data.images[f"Calibration {key}"]
+        assert image["zhang_calib_check"] == "quality"  # the Image Editor's header then switches between them
+        expected = figure(cal)[..., ::-1] / 255.0
+        assert np.abs(image_rgb(image) - expected).max() < 1e-6, key
