@@ -81,12 +81,14 @@ class ClipInfo:
 
 @dataclass
 class Frame:
-    """One frame read from a clip: ``gray`` (H, W) uint8, or None with the ``problem`` in a sentence."""
+    """One frame read from a clip: ``gray`` (H, W) uint8, or None with the ``problem`` in a sentence;
+    ``colour`` the picture as decoded, when the reader was asked for it."""
 
     number: int
     gray: np.ndarray | None
     problem: str = ""
     status: str = ""
+    colour: np.ndarray | None = None
 
 
 def frame_view_name(clip_name: str, number: int, digits: int) -> str:
@@ -158,23 +160,25 @@ class Clip:
         """The file frame ``number`` is in: the video, or the sequence's own file for that frame."""
         return str(self._files[number]) if self._files is not None and number in self._files else self.info.path
 
-    def frames(self, numbers: list[int]) -> Iterator[Frame]:
-        """The frames ``numbers`` (ascending), decoded on a reading thread at most QUEUE_FRAMES ahead.
+    def frames(self, numbers: list[int], colour: bool = False) -> Iterator[Frame]:
+        """The frames ``numbers`` (ascending), decoded on a reading thread at most QUEUE_FRAMES ahead;
+        with ``colour``, each frame keeps its decoded picture too.
 
         Stops early, and frees the decoder, when the caller stops iterating.
         Raises:
             InputError: the video ends before frames it announced (truncated or corrupt).
         """
         produce = self._video_frames if self._files is None else self._sequence_frames
-        return _read_ahead(produce, numbers)
+        return _read_ahead(lambda wanted, stop: produce(wanted, stop, colour), numbers)
 
-    def _sequence_frames(self, numbers: list[int], stop: threading.Event) -> Iterator[Frame]:
+    def _sequence_frames(self, numbers: list[int], stop: threading.Event, colour: bool) -> Iterator[Frame]:
         for number in numbers:
             if stop.is_set():
                 return
             path = self._files[number]
             try:
-                gray = to_gray8(read_image(path))
+                image = read_image(path)
+                gray = to_gray8(image)
             except UnreadableImageError as error:
                 yield Frame(number, None, str(error), UNREADABLE)
                 continue
@@ -184,9 +188,9 @@ class Clip:
                 yield Frame(number, None, f"{size[0]} x {size[1]} px, but the sequence's first frame is "
                             f"{width} x {height}; all frames of one calibration must share one size", WRONG_SIZE)
                 continue
-            yield Frame(number, gray)
+            yield Frame(number, gray, colour=image if colour else None)
 
-    def _video_frames(self, numbers: list[int], stop: threading.Event) -> Iterator[Frame]:
+    def _video_frames(self, numbers: list[int], stop: threading.Event, colour: bool) -> Iterator[Frame]:
         if not numbers:
             return
         capture = _open_capture(self.info.path)
@@ -197,7 +201,7 @@ class Clip:
                 if index in wanted:
                     ok, image = capture.read()
                     if ok:
-                        yield Frame(index, to_gray8(image))
+                        yield Frame(index, to_gray8(image), colour=image if colour else None)
                 else:
                     ok = capture.grab()  # decodes (later frames need it) but skips the picture conversion
                 if not ok:
