@@ -18,6 +18,7 @@ from ..core.errors import CalibrationError, InputError
 from ..core.stmap import build_stmap
 from ..exchange.formats import FORMATS
 from . import result_store
+from .polls import has_result
 from .scene.clip_lens import trusted_region
 from .scene.colour import plate_warning
 from .scene.stmap_images import save_exr
@@ -31,11 +32,6 @@ IMPORT_GLOB = ";".join(sorted({f"*{suffix}" for f in FORMATS.values() if f.reade
 def _stored(context):
     cal, photos = result_store.load_result(context.scene.zhang_calib.name)
     return cal, photos
-
-
-def _has_result(context) -> bool:
-    scene = context.scene
-    return scene is not None and hasattr(scene, "zhang_calib") and result_store.has_result(scene.zhang_calib.name)
 
 
 def export_calibration(context, path: str) -> list:
@@ -88,7 +84,7 @@ class ZHANGCALIB_OT_export_calibration(Operator, ExportHelper):
 
     @classmethod
     def poll(cls, context):
-        return _has_result(context) and not FORMATS[context.scene.zhang_calib_deliver.export_format].is_folder
+        return has_result(context) and not FORMATS[context.scene.zhang_calib_deliver.export_format].is_folder
 
     def invoke(self, context, event):
         fmt = FORMATS[context.scene.zhang_calib_deliver.export_format]
@@ -118,7 +114,7 @@ class ZHANGCALIB_OT_export_calibration_folder(Operator):
 
     @classmethod
     def poll(cls, context):
-        return _has_result(context) and FORMATS[context.scene.zhang_calib_deliver.export_format].is_folder
+        return has_result(context) and FORMATS[context.scene.zhang_calib_deliver.export_format].is_folder
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -146,7 +142,7 @@ class ZHANGCALIB_OT_export_stmap(Operator, ExportHelper):
 
     @classmethod
     def poll(cls, context):
-        return _has_result(context)
+        return has_result(context)
 
     @reports_errors
     def execute(self, context):
@@ -170,7 +166,7 @@ class ZHANGCALIB_OT_stmap_compositor(Operator):
 
     @classmethod
     def poll(cls, context):
-        return _has_result(context)
+        return has_result(context)
 
     @reports_errors
     def execute(self, context):

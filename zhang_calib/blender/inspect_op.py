@@ -18,7 +18,7 @@ from ..core.projection import project
 from . import result_store, settings_bridge
 from .detection_overlay import draw_detection
 from .image_window import check_image, rgba_from_bgr8, show_image
-from .polls import has_active_photo
+from .polls import has_active_photo, has_result
 from .reporting import reports_errors
 from .scene.clip_lens import trusted_region
 from .viewport import redraw_all
@@ -121,8 +121,7 @@ class ZHANGCALIB_OT_show_quality(Operator):
 
     @classmethod
     def poll(cls, context):
-        scene = context.scene
-        return scene is not None and hasattr(scene, "zhang_calib") and result_store.has_result(scene.zhang_calib.name)
+        return has_result(context)
 
     @reports_errors
     def execute(self, context):

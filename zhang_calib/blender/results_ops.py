@@ -5,6 +5,7 @@ from __future__ import annotations
 from bpy.types import Operator
 
 from . import result_store
+from .polls import has_result
 from .reporting import reports_errors
 from .scene.colour import make_plate_safe, plate_altering
 
@@ -30,8 +31,7 @@ class ZHANGCALIB_OT_copy_summary(Operator):
 
     @classmethod
     def poll(cls, context):
-        scene = context.scene
-        return scene is not None and hasattr(scene, "zhang_calib") and result_store.has_result(scene.zhang_calib.name)
+        return has_result(context)
 
     @reports_errors
     def execute(self, context):
