@@ -9,7 +9,7 @@ import pytest
 from video_clips import CLIP, noise_frames, write_video
 from zhang_calib.cli import build_parser, main
 from zhang_calib.core.io import load_calibration, load_observations
-from zhang_calib.detect.frame_choice import DEFAULT_MAX_FRAMES
+from zhang_calib.core.options import DEFAULT_MAX_FRAMES
 
 PATTERN = ["--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm"]
 

@@ -28,13 +28,16 @@ class WindowManager:
         return call
 
 
-def _operator(paths):
+def _operator():
+    """The operator's state as `invoke` leaves it, for the job the panel's settings describe now."""
     import queue
 
-    op = SimpleNamespace(_paths=paths, _spec=BoardSpec("chessboard", 9, 6, 0.025), _queue=queue.Queue(),
+    from zhang_calib.blender.detect_op import _prepare
+
+    op = SimpleNamespace(_job=_prepare(bpy.context), _queue=queue.Queue(),
                          _cancel=threading.Event(), _done=0, _timer="timer", and_build=False, reports=[])
     op.report = lambda kind, text: op.reports.append((kind, text))
-    for name in ("_work", "_status", "_finish", "modal"):
+    for name in ("_work", "_status", "_progress_text", "_finish", "modal"):
         setattr(op, name, getattr(Detect, name).__get__(op))
     return op
 
@@ -62,7 +65,7 @@ def test_worker_and_timer_detect_all_photos(addon):
     paths = [str(SAMPLES / f"left0{i}.jpg") for i in (1, 2, 3)]
     for photo in settings.photos:
         photo.include = photo.filepath in paths
-    op, context = _operator(paths), _context()
+    op, context = _operator(), _context()
     settings.busy = True
     worker = threading.Thread(target=op._work)
     worker.start()
@@ -81,7 +84,7 @@ def test_esc_cancels_between_photos_and_keeps_blender_data_untouched(addon, tmp_
     settings = bpy.context.scene.zhang_calib
     assert bpy.ops.zhangcalib.add_photos(directory=str(SAMPLES), whole_folder=True) == {"FINISHED"}
     paths = [str(p) for p in sorted(SAMPLES.glob("*.jpg"))]
-    op, context = _operator(paths), _context()
+    op, context = _operator(), _context()
     worker = threading.Thread(target=op._work)
     worker.start()
     assert _pump(op, context, esc_after=2) == {"CANCELLED"}
@@ -96,7 +99,7 @@ def test_the_panels_cancel_button_stops_detection(addon, tmp_path, monkeypatch):
     assert bpy.ops.zhangcalib.add_photos(directory=str(SAMPLES), whole_folder=True) == {"FINISHED"}
     assert bpy.ops.zhangcalib.cancel_detection.poll() is False  # nothing to cancel yet
     paths = [str(p) for p in sorted(SAMPLES.glob("*.jpg"))]
-    op, context = _operator(paths), _context()
+    op, context = _operator(), _context()
     settings.busy = True
     worker = threading.Thread(target=op._work)
     worker.start()
@@ -117,3 +120,23 @@ def test_run_detection_honours_a_cancel_event():
                                  progress=lambda done, total, name: done >= 2 and cancel.set(), cancel=cancel)
     assert run.cancelled and run.observations is None
     assert 2 <= len(run.photos) < len(paths)
+
+
+def test_esc_cancels_a_clip_and_keeps_nothing(addon):
+    from test_active_clip import CLIP
+
+    scene = bpy.context.scene
+    scene.active_clip = bpy.data.movieclips.load(str(CLIP))
+    scene.frame_start, scene.frame_end = 1, 90
+    settings = scene.zhang_calib
+    assert bpy.ops.zhangcalib.use_active_clip() == {"FINISHED"}
+    op, context = _operator(), _context()
+    assert (op._job.total, op._job.unit) == (90, "frame")
+    worker = threading.Thread(target=op._work)
+    worker.start()
+    assert _pump(op, context, esc_after=5) == {"CANCELLED"}
+    worker.join(5)
+    assert any("detection cancelled after" in text for _, text in op.reports)
+    statuses = [args[0] for name, args in context.window_manager.calls if name == "progress_update"]
+    assert statuses and max(statuses) < 90
+    assert len(settings.photos) == 0 and "Calibration.observations.json" not in bpy.data.texts

@@ -20,6 +20,7 @@ CHECK_SCRIPT = REPO / "tests/install/in_blender_check.py"
 UI_DRIVER = Path(__file__).with_name("ui_driver.py")
 BOARD_ARGS = ["--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm"]
 DOCS_IMG = REPO / "docs/img"
+CLIP = REPO / "tests" / "data" / "video" / "board-6s.mp4"
 
 
 # Never --factory-startup where the add-on is needed: it ignores the user preferences that enable it.
@@ -83,6 +84,27 @@ def test_batch_blend_view_cameras_line_their_photos_up_with_the_board(blender, b
     assert lineup["corner_median_px"] < 0.2 and lineup["corner_p95_px"] < 0.6, lineup
 
 
+def test_batch_blend_takes_a_clip(blender, tmp_path):
+    """`blender -b --python zhang_calib/batch.py -- clip.mp4 ...`: the clip in the scene from frame 1,
+    its tracking camera set, and the animated camera keyed at the chosen frames' scene frames."""
+    out = tmp_path / "clip.blend"
+    proc = blender.run("-b", "--python", str(REPO / "zhang_calib/batch.py"), "--", str(CLIP), *BOARD_ARGS,
+                       "--start", "10", "--end", "89", "--max-frames", "6", "--out", str(out), cwd=REPO)
+    assert out.is_file() and "frames chosen" in proc.stdout, f"{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    expr = ("import bpy, json; s = bpy.context.scene; (c,) = bpy.data.movieclips; "
+            "a = next(o for o in bpy.data.objects if o.name.endswith(' views')); "
+            "keys = sorted({int(k.co[0]) for f in a.animation_data.action.fcurves for k in f.keyframe_points}); "
+            "print('ZHANG_CALIB_RESULT ' + json.dumps({'clip': bpy.path.abspath(c.filepath), 'range': [s.frame_start, "
+            "s.frame_end], 'fx': c.tracking.camera.focal_length_pixels, 'keys': keys, "
+            "'views': [o['zhang_calib_view'] for o in bpy.data.objects if o.get('zhang_calib_view')]}))")
+    result = check_result(blender.run("-b", str(out), "--python-expr", expr))
+    numbers = sorted(int(v.rsplit("#", 1)[1]) for v in result["views"])
+    assert Path(result["clip"]).resolve() == CLIP and result["range"] == [11, 90]  # clip frame n at scene frame n + 1
+    assert 3 <= len(numbers) <= 6 and all(10 <= n <= 89 for n in numbers)
+    assert result["keys"] == [n + 1 for n in numbers]
+    assert abs(result["fx"] - 467.2) / 467.2 < 0.01  # the clip's truth
+
+
 def test_command_zhang_calib_calibrates_and_reports_errors(blender, tmp_path):
     out = tmp_path / "calibration.json"
     blender.run("--command", "zhang_calib", "calibrate", str(SAMPLE_PHOTOS), *BOARD_ARGS, "-o", str(out))
@@ -140,6 +162,56 @@ def ui_session(blender, tmp_path_factory) -> tuple[dict, Path, str]:
     report["wall_seconds"] = round(time.time() - started, 1)
     assert "error" not in report, report["error"]
     return report, out, proc.stdout + proc.stderr
+
+
+#: The clip session's screenshots: the sidebar as it chose and detected, the window through the camera.
+CLIP_SHOTS = {"12-clip-chosen": "sidebar", "13-clip-detected": "sidebar", "14-clip-look-through": "window",
+              "15-clip-views-camera": "window"}
+
+
+@pytest.fixture(scope="session")
+def ui_clip_session(blender, tmp_path_factory) -> tuple[dict, Path]:
+    """Use Active Clip in the real Blender's UI (ui_driver.py --session clip): a .blend whose scene
+    holds the test clip from scene frame 101, its range over the clip's frames 10 to 89."""
+    shoot = tmp_path_factory.mktemp("clip-shoot")
+    session = shoot / "session.blend"
+    setup = (f"import bpy; clip = bpy.data.movieclips.load({str(CLIP)!r}); clip.frame_start = 101; "
+             "scene = bpy.context.scene; scene.active_clip = clip; scene.frame_start, scene.frame_end = 111, 190; "
+             f"bpy.ops.wm.save_as_mainfile(filepath={str(session)!r})")
+    blender.run("-b", "--factory-startup", "--python-expr", setup)
+    out, report_path = tmp_path_factory.mktemp("ui-clip-shots"), shoot / "ui-report.json"
+    proc = blender.run(str(session), "--python", str(UI_DRIVER), "--", "--out-dir", str(out), "--report",
+                       str(report_path), "--session", "clip", check=False,
+                       prefix=(xvfb_run(blender), "-a", "-s", "-screen 0 1600x1200x24"), timeout=300)
+    assert report_path.exists(), f"exit {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    report = json.loads(report_path.read_text())
+    assert "error" not in report, report["error"]
+    return report, out
+
+
+def test_ui_use_active_clip_calibrates_the_clip_and_lines_it_up(ui_clip_session):
+    import cv2
+
+    report, out = ui_clip_session
+    print("clip session, seconds per step:", report["timings"])
+    assert report["exit"] == 0 and report["too_wide"] == [], report["too_wide"]
+    assert _step(report, "use active clip")["clip"] == "board-6s.mp4"
+    detected = _step(report, "clip detect")
+    numbers = [int(v.rsplit("#", 1)[1]) for v in detected["views"]]
+    assert len(numbers) >= 3 and all(10 <= n <= 89 for n in numbers) and "frames chosen" in detected["summary"]
+    assert all(0 < rms < 1 for rms in _step(report, "clip calibrate")["rms"])
+    looked = _step(report, "clip look through")
+    # Look Through on a frame's row goes to the scene frame showing it (clip frame_start 101, offset 0).
+    assert looked["camera_view"] == looked["view"] and looked["background"] == ["IMAGE"]
+    assert looked["frame"] == int(looked["view"].rsplit("#", 1)[1]) + 101
+    built = _step(report, "clip build")
+    assert built["range"] == [111, 190] and built["clips"] == ["board-6s.mp4"]  # the user's clip and range
+    assert built["frame"] == looked["frame"] and built["background"] == ["MOVIE_CLIP"]
+    for name, kind in CLIP_SHOTS.items():
+        image = cv2.imread(str(out / f"{name}.png"))
+        assert image is not None and image.shape[:2] == (1200, 1600), name
+        kept = sidebar_crop(image, report) if kind == "sidebar" else image
+        assert cv2.imwrite(str(DOCS_IMG / f"ui-{name}.png"), kept, [cv2.IMWRITE_PNG_COMPRESSION, 9])
 
 
 def _step(report: dict, name: str) -> dict:

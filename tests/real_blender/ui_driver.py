@@ -1,6 +1,6 @@
 """Runs inside a real Blender with a window (under Xvfb): an artist's session, driven by real events.
 
-  blender SHOOT/session.blend --python ui_driver.py -- --out-dir DIR --report report.json
+  blender SHOOT/session.blend --python ui_driver.py -- --out-dir DIR --report report.json [--session clip]
 
 SHOOT is a folder of photos holding session.blend, Blender's default scene (cube, camera, light), so
 Add Photos' file browser opens on the photos. xdotool moves the mouse, clicks and types, as a user
@@ -12,7 +12,9 @@ in the theme's tool colour, aligned buttons one pixel apart (`buttons`).
 The steps: the default scene with the Calibrate tab; Add Photos with nothing selected in the file
 browser; Detect; Calibrate; Build Scene; a photo's row and Look Through; Show Detection; the
 Compositing workspace; the Movie Clip Editor; Ctrl-Z twice; Do All, then a screenshot four seconds
-later against one after a forced redraw. The report (JSON) holds what the test asserts: the scene's
+later against one after a forced redraw. With ``--session clip`` the .blend holds a movie clip of the
+board instead, and the steps are Use Active Clip, Detect, Calibrate, Build Scene, Look Through on a
+frame's row, and the views camera (Ctrl Numpad 0) at that frame. The report (JSON) holds what the test asserts: the scene's
 state after each step, the sidebar's place, the labels' fit (panels/text.py's FIT_LOG), the Show
 Detection window's size, the compositor's selected nodes, and the time each step took.
 """
@@ -696,6 +698,114 @@ STEPS = [s_open, s_sidebar_open, s_default_scene, s_tab_chosen, s_shot_default, 
          s_pick_row, s_click_row, s_look_through, s_looked, s_show_detection, s_detection_shown,
          s_compositing, s_composited, s_back_to_layout, s_clip_editor, s_clip_shown, s_clip_track_tab,
          s_clip_shot, s_undo, s_undone, s_scroll_up, s_do_all, s_do_all_done, s_stale_check]
+
+
+# -- the clip session: Use Active Clip on a clip the .blend already holds ----------------------------------
+
+def s_use_clip():
+    image = grab("_find")
+    below = main_buttons(image)["do_all"]
+    wide = [b for b in buttons(image, sidebar_rect()) if b[1] > below[1] + below[3] and b[2] > 100]
+    if not wide:
+        raise RuntimeError("no Use Active Clip button under the main panel's buttons")
+    click(*centre(wide[0]))
+    return 1.0
+
+
+def s_clip_used():
+    if not wait(lambda: settings().source == "CLIP", "Use Active Clip", 20):
+        return None
+    redraw()
+    record_fit("clip chosen")
+    grab("12-clip-chosen")
+    step_done("use active clip", clip=settings().clip.name)
+    return 0.2
+
+
+def s_clip_detected():
+    if not wait(lambda: not settings().busy and len(settings().photos) > 0, "the clip's detection", 120):
+        return None
+    redraw()
+    record_fit("clip detected")
+    grab("13-clip-detected")
+    step_done("clip detect", views=[p.view_name for p in settings().photos], summary=settings().clip_summary)
+    return 0.2
+
+
+def s_clip_calibrated():
+    name = settings().name
+    if not wait(lambda: f"{name}.calibration.json" in bpy.data.texts, "the clip's calibration"):
+        return None
+    step_done("clip calibrate", rms=[round(p.rms_px, 4) for p in settings().photos])
+    return 0.2
+
+
+def s_clip_built():
+    if not wait(lambda: collection() is not None and len(collection().objects) > 3, "the clip's build"):
+        return None
+    return 0.5
+
+
+def s_clip_look():
+    """Look Through on the active frame's row, clicked (s_pick_row scrolled the list into view)."""
+    state["clip look row"] = settings().photos[settings().photos_index].view_name
+    click(*centre(state["photo_buttons"]["look_through"]))
+    return 1.5
+
+
+def s_clip_looked():
+    scene = bpy.context.scene
+    if not wait(lambda: settings().looking_through == state["clip look row"], "Look Through on the frame's row", 20):
+        return None
+    redraw()
+    record_fit("clip looking through")
+    grab("14-clip-look-through")
+    camera = scene.camera
+    step_done("clip look through", view=state["clip look row"], frame=scene.frame_current,
+              camera_view=camera.get("zhang_calib_view") if camera else None,
+              background=[b.source for b in camera.data.background_images] if camera else [])
+    return 0.2
+
+
+def s_views_camera():
+    """The views camera made the scene camera as a user does: it active, then Ctrl Numpad 0 over the viewport."""
+    animated = next(o for o in collection().objects if o.name.endswith(" views"))
+    for obj in bpy.context.view_layer.objects.selected:
+        obj.select_set(False)
+    animated.select_set(True)
+    bpy.context.view_layer.objects.active = animated
+    x, y = viewport_spot()
+    xdo("mousemove", x, y)
+    xdo("keydown", "Control_L")
+    xdo("key", "KP_0")
+    xdo("keyup", "Control_L")
+    state["animated"] = animated.name
+    return 1.5
+
+
+def s_views_camera_shot():
+    scene = bpy.context.scene
+    if not wait(lambda: scene.camera is not None and scene.camera.name == state["animated"], "Ctrl Numpad 0", 20):
+        return None
+    animated = scene.camera
+    animated.select_set(False)
+    for obj in collection().objects:  # the board's grid selected again, drawn bright as Look Through left it
+        obj.select_set(obj.get("zhang_calib_role") == "board grid")
+    redraw()
+    record_fit("clip views camera")
+    grab("15-clip-views-camera")
+    step_done("clip build", frame=scene.frame_current, range=[scene.frame_start, scene.frame_end],
+              clips=[c.name for c in bpy.data.movieclips],
+              model=settings().clip.tracking.camera.distortion_model,
+              background=[b.source for b in animated.data.background_images])
+    finish(0)
+
+
+CLIP_STEPS = [s_open, s_sidebar_open, s_default_scene, s_tab_chosen, s_use_clip, s_clip_used, s_detect,
+              s_clip_detected, s_calibrate, s_clip_calibrated, s_build, s_clip_built, s_pick_row, s_clip_look,
+              s_clip_looked, s_views_camera, s_views_camera_shot]
+if OPTS.get("--session") == "clip":
+    STEPS = CLIP_STEPS
 
 
 def tick():

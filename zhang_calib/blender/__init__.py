@@ -17,6 +17,7 @@ import importlib
 MODULES = (
     "properties",
     "photo_ops",
+    "source_ops",
     "detect_op",
     "calibrate_op",
     "build_op",

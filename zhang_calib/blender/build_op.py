@@ -7,8 +7,17 @@ from bpy.types import Operator
 from . import result_store
 from .polls import scene_idle
 from .reporting import reports_errors
-from .scene.build import build_scene
+from .active_clip import clip_timing, view_number
+from .scene.build import ClipFrames, build_scene
 from .viewport import frame_points, redraw_all, world_points
+
+
+def clip_frames(settings, cal) -> ClipFrames | None:
+    """The panel's clip and the scene frame of each view, when the panel calibrates from a clip."""
+    if settings.source != "CLIP" or settings.clip is None:
+        return None
+    timing = clip_timing(settings.clip)
+    return ClipFrames(settings.clip, {v.name: timing.scene_frame(view_number(v.name)) for v in cal.views})
 
 
 class ZHANGCALIB_OT_build_scene(Operator):
@@ -27,7 +36,8 @@ class ZHANGCALIB_OT_build_scene(Operator):
         settings = context.scene.zhang_calib
         cal, photos = result_store.load_result(settings.name)
         report = build_scene(context.scene, settings.name, cal, photos, settings.sensor_width,
-                             settings.sensor_fit, clip_models=settings.clip_models)
+                             settings.sensor_fit, clip_models=settings.clip_models,
+                             clip_frames=clip_frames(settings, cal))
         settings.looking_through = ""
         # Frame what was built in every 3D Viewport: a 25 cm board is a speck in Blender's grid.
         frame_points(context, world_points([*report.cameras, report.board]))

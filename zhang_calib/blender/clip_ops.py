@@ -12,8 +12,10 @@ from bpy.props import StringProperty
 from bpy.types import Operator
 
 from ..core.errors import InputError
+from ..core.projection import has_skew
 from ..core.resolution import calibration_for_resolution
 from . import result_store
+from .polls import has_result
 from .scene.clip_lens import CLIP_MODELS, choose_clip_lens
 from .scene.movie_clip import apply_clip_camera
 from .reporting import reports_errors
@@ -39,10 +41,11 @@ def set_clip_camera(clip, cal, sensor_mm: float, crop=None, allowed=CLIP_MODELS)
     if size[0] < 1 or size[1] < 1:
         raise InputError(f"the clip {clip.name!r} has no readable frames (size {size[0]}x{size[1]}); check its file path")
     scaled = calibration_for_resolution(cal, size, crop)
-    if abs(scaled.skew) > 1e-9 * scaled.fx:
+    if has_skew(scaled.K):
         raise InputError("the calibration has skew, which Blender's movie clip cannot show; calibrate with skew fixed to 0")
     choice = choose_clip_lens(scaled, allowed, sensor_mm)
-    apply_clip_camera(clip, choice.settings)
+    exact = choice.conversion.badge == "exact"
+    apply_clip_camera(clip, choice.settings, None if exact else f"movie clip lens: {choice.summary}")
     settings = clip.tracking.settings
     for flag in REFINE_FLAGS:
         if hasattr(settings, flag):
@@ -79,8 +82,7 @@ class ZHANGCALIB_OT_set_clip_camera(Operator):
 
     @classmethod
     def poll(cls, context):
-        scene = context.scene
-        return scene is not None and hasattr(scene, "zhang_calib") and result_store.has_result(scene.zhang_calib.name)
+        return has_result(context)
 
     @reports_errors
     def execute(self, context):

@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import queue
 import threading
+from dataclasses import dataclass
+from typing import Callable
 
 import bpy
 from bpy.props import BoolProperty
 from bpy.types import Operator
 
+from ..core.errors import InputError
 from . import pipeline, result_store, settings_bridge
 from .polls import scene_idle
 from .reporting import reports_errors
@@ -29,16 +32,71 @@ def record_detection(settings, photos, report) -> str:
     return report.summary()
 
 
-def _prepare(context):
-    """(settings, included photos, their paths, BoardSpec); CalibrationError with a sentence if unusable."""
+def record_clip_detection(settings, result) -> str:
+    """Write a clip detection (report, stills) into the photo list and store the chosen frames'
+    observations, each view's photo being its still; returns a summary."""
+    report, stills = result
+    settings_bridge.record_clip_frames(settings, report, stills)
+    if report.observations is not None:
+        result_store.store_observations(settings.name, report.observations, {}, stills)
+    return report.summary()
+
+
+@dataclass
+class DetectionJob:
+    """What Detect runs, from the panel's source: the included photos, or the clip's frames over the
+    scene's frame range. `run(progress, cancel)` touches no Blender data (it may run in a thread);
+    `record(settings, result)` writes the result on the main thread and returns its summary."""
+
+    total: int
+    unit: str
+    run: Callable
+    record: Callable
+
+    @staticmethod
+    def report_of(result):
+        """The DetectionReport of a run's result (a clip's result also holds its stills)."""
+        return result[0] if isinstance(result, tuple) else result
+
+
+def _prepare(context) -> DetectionJob:
+    """The DetectionJob the panel describes; CalibrationError with a sentence if unusable."""
     settings = context.scene.zhang_calib
     spec = settings_bridge.board_spec(settings)
+    if settings.source == "CLIP":
+        return _clip_job(context.scene, settings, spec)
     photos = settings_bridge.included_photos(settings)
-    return settings, photos, [settings_bridge.photo_path(p) for p in photos], spec
+    paths = [settings_bridge.photo_path(p) for p in photos]
+    return DetectionJob(
+        len(paths), "photo",
+        lambda progress, cancel: pipeline.run_detection(paths, spec, progress=progress, cancel=cancel),
+        lambda settings, run: record_detection(settings, settings_bridge.included_photos(settings), run))
+
+
+def _clip_job(scene, settings, spec) -> DetectionJob:
+    from .active_clip import clip_input, clip_timing
+    from .scene.plates import default_plate_dir
+
+    clip = settings.clip
+    if clip is None:
+        raise InputError("no movie clip to calibrate from: open one in the Movie Clip Editor and press Use Active Clip")
+    path, timing = clip_input(clip), clip_timing(clip)
+    numbers = timing.numbers_shown(scene.frame_start, scene.frame_end)
+    if numbers is None:
+        raise InputError(f"the clip {clip.name!r} shows none of its frames in the scene's frame range "
+                         f"{scene.frame_start}-{scene.frame_end}; set the range over the shot of the board")
+    # Frames are chosen for what they tell about the parameters these options leave free.
+    options, max_frames = settings_bridge.calibration_options(settings), int(settings.max_frames)
+    folder = str(default_plate_dir() / "clip-frames")
+
+    def run(progress, cancel):
+        return pipeline.run_clip_detection(path, spec, numbers, options, max_frames, folder, progress, cancel)
+
+    return DetectionJob(numbers[1] - numbers[0] + 1, "frame", run, record_clip_detection)
 
 
 class ZHANGCALIB_OT_detect(Operator):
-    """Find the pattern in the included photos (runs in the background; Esc cancels)"""
+    """Find the pattern in the included photos, or in the clip's frames (runs in the background; Esc cancels)"""
 
     bl_idname = "zhangcalib.detect"
     bl_label = "Detect"
@@ -62,9 +120,11 @@ class ZHANGCALIB_OT_detect(Operator):
     # -- synchronous ----------------------------------------------------------------------------------
     @reports_errors
     def execute(self, context):
-        settings, photos, paths, spec = _prepare(context)
-        run = pipeline.run_detection(paths, spec)
-        summary = record_detection(settings, photos, run)
+        job = _prepare(context)
+        settings = context.scene.zhang_calib
+        result = job.run(None, None)
+        summary = job.record(settings, result)
+        run = job.report_of(result)
         for warning in run.warnings:
             self.report({"WARNING"}, warning)
         if run.observations is None:
@@ -77,30 +137,31 @@ class ZHANGCALIB_OT_detect(Operator):
     # -- modal ----------------------------------------------------------------------------------------
     @reports_errors
     def invoke(self, context, event):
-        settings, photos, paths, spec = _prepare(context)
-        self._paths, self._spec = paths, spec
+        self._job = job = _prepare(context)
+        settings = context.scene.zhang_calib
         self._queue, self._cancel = queue.Queue(), threading.Event()
         self._done = 0
         self._thread = threading.Thread(target=self._work, daemon=True, name="zhang_calib detection")
         self._thread.start()
         wm = context.window_manager
-        wm.progress_begin(0, len(paths))
+        wm.progress_begin(0, job.total)
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.modal_handler_add(self)
         settings.busy = True
         settings.cancel_requested = False
-        self._status(context, f"Detecting 0/{len(paths)}... (Esc cancels)")
+        self._status(context, self._progress_text(0))
         return {"RUNNING_MODAL"}
 
     def _work(self):
         # Worker thread: no bpy here. Every outcome and the final run go through the queue.
         try:
-            run = pipeline.run_detection(self._paths, self._spec,
-                                         progress=lambda done, total, name: self._queue.put(("photo", done, name)),
-                                         cancel=self._cancel)
-            self._queue.put(("done", run, None))
+            result = self._job.run(lambda done, total, name: self._queue.put(("step", done, name)), self._cancel)
+            self._queue.put(("done", result, None))
         except Exception as error:  # report anything, never die silently in a thread
             self._queue.put(("error", error, None))
+
+    def _progress_text(self, done: int) -> str:
+        return f"Detecting {self._job.unit} {done}/{self._job.total}... (Esc cancels)"
 
     def _status(self, context, text):
         context.scene.zhang_calib.status_text = text
@@ -113,7 +174,7 @@ class ZHANGCALIB_OT_detect(Operator):
         if (event.type == "ESC" and event.value == "PRESS") or settings.cancel_requested:
             settings.cancel_requested = False
             self._cancel.set()
-            self._status(context, "Cancelling after the current photo...")
+            self._status(context, f"Cancelling after the current {self._job.unit}...")
         if event.type != "TIMER":
             return {"PASS_THROUGH"}
         while True:
@@ -121,17 +182,17 @@ class ZHANGCALIB_OT_detect(Operator):
                 kind, a, b = self._queue.get_nowait()
             except queue.Empty:
                 break
-            if kind == "photo":
+            if kind == "step":
                 self._done = a
                 context.window_manager.progress_update(self._done)
-                self._status(context, f"Detecting {self._done}/{len(self._paths)}... (Esc cancels)")
+                self._status(context, self._progress_text(self._done))
             elif kind == "done":
                 return self._finish(context, a, None)
             else:
                 return self._finish(context, None, a)
         return {"PASS_THROUGH"}
 
-    def _finish(self, context, run, error):
+    def _finish(self, context, result, error):
         wm = context.window_manager
         wm.event_timer_remove(self._timer)
         wm.progress_end()
@@ -141,7 +202,8 @@ class ZHANGCALIB_OT_detect(Operator):
         if error is not None:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        summary = record_detection(settings, settings_bridge.included_photos(settings), run)
+        summary = self._job.record(settings, result)
+        run = self._job.report_of(result)
         for warning in run.warnings:
             self.report({"WARNING"}, warning)
         self.report({"WARNING" if run.cancelled or run.observations is None else "INFO"}, summary)

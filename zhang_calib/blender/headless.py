@@ -58,16 +58,21 @@ def save_blend(path: str) -> None:
 
 
 def _fill_settings(scene, name: str, spec: BoardSpec, options: CalibrationOptions, sensor_mm: float, fit: str,
-                   report, cal: Calibration) -> None:
-    """The panel shows what the run did: its pattern, options, photos and their per-view RMS."""
+                   report, cal: Calibration, photos: dict[str, str], clip_frames=None) -> None:
+    """The panel shows what the run did: its pattern, options, photos (or clip and chosen frames) and
+    their per-view RMS."""
     settings = scene.zhang_calib
     settings.name = name
     settings_bridge.apply_board_spec(settings, spec)
     settings_bridge.apply_calibration_options(settings, options)
     settings.sensor_width, settings.sensor_fit = sensor_mm, fit
     settings.photos.clear()
-    settings_bridge.add_photos(settings, [os.path.abspath(r.path) for r in report.photos])
-    settings_bridge.record_photos(settings.photos, report.photos)
+    if clip_frames is not None:
+        settings.source, settings.clip = "CLIP", clip_frames.clip
+        settings_bridge.record_clip_frames(settings, report, photos)
+    else:
+        settings_bridge.add_photos(settings, [os.path.abspath(r.path) for r in report.photos])
+        settings_bridge.record_photos(settings.photos, report.photos)
     settings_bridge.record_calibration(settings, cal)
 
 
@@ -88,8 +93,9 @@ def summary_lines(cal: Calibration, report: BuildReport, sensor_mm: float, fit: 
 
 def blend_from_photos(paths: list[str], spec: BoardSpec, options: CalibrationOptions, out: str, name: str | None = None,
                       sensor_mm: float = 36.0, fit: str = "AUTO", json_out: str | None = None,
-                      echo: Callable[[str], None] = print) -> Calibration:
-    """Photos to a saved .blend. Raises CalibrationError (with a sentence) on any failure."""
+                      echo: Callable[[str], None] = print, clip_options: dict | None = None) -> Calibration:
+    """Photos (or one clip) to a saved .blend. `clip_options`: for a clip, any of detect_clip's
+    every, start, end and max_frames. Raises CalibrationError (with a sentence) on any failure."""
     out = check_output(out, paths)
     name = name or _default_name(paths)
     check_sensor_mm(sensor_mm)
@@ -97,37 +103,77 @@ def blend_from_photos(paths: list[str], spec: BoardSpec, options: CalibrationOpt
     # extension, and take its bundled OpenCV and SciPy off sys.path.
     bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
     with _registered():
-        return _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, echo)
+        return _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, echo, clip_options or {})
 
 
-def _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, echo) -> Calibration:
+def _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, echo, clip_options) -> Calibration:
+    from ..detect import is_clip_input
+
     scene = bpy.context.scene
 
     def progress(done, total, photo):
         echo(f"detected {done}/{total}: {photo}")
 
-    detection = pipeline.run_detection(paths, spec, progress=progress)
+    clip_frames = None
+    if is_clip_input(paths, bool(clip_options)):
+        detection, photos, clip_frames = _detect_clip(scene, paths[0], spec, options, progress, **clip_options)
+    else:
+        detection = pipeline.run_detection(paths, spec, progress=progress)
+        photos = detection.detected_paths()
     for warning in detection.warnings:
         echo(f"warning: {warning}")
     for photo, reason in detection.failures().items():
-        echo(f"not used: {photo}: {reason}")
+        if clip_frames is None:  # a clip's frames left out are many: its summary counts them
+            echo(f"not used: {photo}: {reason}")
     if detection.observations is None:
         raise InputError(detection.summary())
-    photos = detection.detected_paths()
-    result_store.store_observations(name, detection.observations, detection.failures(), photos)
+    if clip_frames is not None:
+        echo(detection.summary())
+    result_store.store_observations(name, detection.observations, {} if clip_frames else detection.failures(), photos)
     cal = pipeline.run_calibration(detection.observations, options)
     cal.photos = {name: os.path.abspath(path) for name, path in photos.items()}  # for build-scene later
     if json_out:
         from ..core.io import save_calibration
 
         save_calibration(cal, json_out)
-    report = build_scene(scene, name, cal, photos, sensor_mm, fit, own_scene=True)
-    _fill_settings(scene, name, spec, options, sensor_mm, fit, detection, cal)
+    report = build_scene(scene, name, cal, photos, sensor_mm, fit, own_scene=True, clip_frames=clip_frames)
+    _fill_settings(scene, name, spec, options, sensor_mm, fit, detection, cal, photos, clip_frames)
+    if clip_options.get("max_frames"):
+        scene.zhang_calib.max_frames = clip_options["max_frames"]
     save_blend(out)
     for line in summary_lines(cal, report, sensor_mm, fit):
         echo(line)
     echo(f"saved {out}")
     return cal
+
+
+def _detect_clip(scene, path: str, spec: BoardSpec, options: CalibrationOptions, progress, every: int = 1,
+                 start: int | None = None, end: int | None = None, max_frames: int | None = None):
+    """A clip given to `blend`: its frames `start`..`end` (every `every`-th) read, at most `max_frames`
+    chosen for `options`, the clip loaded into the scene from frame 1, and the scene's range set to
+    it. Returns (report, {view: still}, ClipFrames)."""
+    from ..core.options import DEFAULT_MAX_FRAMES
+    from ..detect import open_clip
+    from .active_clip import clip_timing, view_number
+    from .scene.build import ClipFrames
+    from .scene.plates import default_plate_dir
+
+    info = open_clip(path).info
+    numbers = (info.first if start is None else start, info.last if end is None else end)
+    report, stills = pipeline.run_clip_detection(path, spec, numbers, options,
+                                                 DEFAULT_MAX_FRAMES if max_frames is None else max_frames,
+                                                 str(default_plate_dir() / "clip-frames"), progress, every=every)
+    if report.observations is None:
+        return report, stills, None
+    # Blender loads a sequence from one of its files: the first, so clip frame 0 is frame info.first.
+    first_file = path if info.kind == "video" else open_clip(path).frame_path(info.first)
+    clip = bpy.data.movieclips.load(os.path.abspath(first_file))
+    clip.frame_start, clip.frame_offset = 1, 0
+    timing = clip_timing(clip)
+    # The scene's range over the frames read, so the panel's Detect reads the same ones again.
+    scene.frame_start, scene.frame_end = timing.scene_frame(numbers[0]), timing.scene_frame(numbers[1])
+    frames = {name: timing.scene_frame(view_number(name)) for name in stills}
+    return report, stills, ClipFrames(clip, frames)
 
 
 def find_photos(cal: Calibration, recorded: dict[str, str], photos_dir: str | None, result_path: str) -> dict[str, str]:

@@ -14,6 +14,7 @@ from bpy.props import StringProperty
 from bpy.types import Operator
 
 from ..core.errors import InputError
+from .active_clip import clip_view_frame
 from .reporting import reports_errors
 from .scene import ownership
 from .scene.board_plane import GRID_ROLE
@@ -118,6 +119,9 @@ class ZHANGCALIB_OT_look_through(Operator):
         if rows:
             settings.photos_index = rows[0]
         settings.looking_through = view_name
+        frame = clip_view_frame(settings, view_name)
+        if frame is not None:  # a clip's frame: the timeline (and the Movie Clip Editor) go to it too
+            context.scene.frame_set(frame)
         turned = look_through_camera(context, camera)
         has_photo = bool(camera.data.background_images) and camera.data.background_images[0].image is not None
         what = ("its photo, undistorted, behind the board's grid" if has_photo

@@ -13,6 +13,7 @@ from ..core.patterns import load_board_json
 from . import result_store, settings_bridge
 from .polls import has_active_photo
 from .reporting import reports_errors
+from .source_ops import use_photos
 
 
 class ZHANGCALIB_OT_add_photos(Operator):
@@ -51,6 +52,7 @@ class ZHANGCALIB_OT_add_photos(Operator):
             missing = [p for p in paths if not os.path.isfile(p)]
             if missing:
                 raise InputError(f"{missing[0]} is not a file")
+        use_photos(settings)  # one calibration, one source: photos replace a clip's frames
         added = settings_bridge.add_photos(settings, paths)
         note = f" (not photos, skipped: {', '.join(skipped)})" if skipped and not self.whole_folder else ""
         self.report({"INFO"}, f"added {added} photo(s); {len(settings.photos)} in the list{note}")

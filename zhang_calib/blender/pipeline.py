@@ -38,6 +38,36 @@ def run_detection(paths: list[str], spec: BoardSpec,
         return error.report
 
 
+def run_clip_detection(path: str, spec: BoardSpec, numbers: tuple[int, int], options, max_frames: int,
+                       still_folder: str, progress: Callable[[int, int, str], None] | None = None, cancel=None,
+                       every: int = 1):
+    """Detect the pattern in a clip's frames `numbers` (first, last; detect_clip's numbering; every
+    `every`-th), choose
+    the frames to calibrate on for `options`, and write the chosen frames' stills into `still_folder`.
+
+    Returns:
+        (the ClipDetectionReport, {view name: still path} of the chosen frames); the report's
+        `observations` is None when no frame was usable or the run was cancelled (nothing is kept
+        of a cancelled run), and then there are no stills.
+    """
+    from ..detect import DetectionCancelledError, NoUsablePhotosError, detect_clip
+    from ..detect.clip_stills import still_paths
+    from .active_clip import view_number
+
+    try:
+        report = detect_clip(path, spec, every=every, start=numbers[0], end=numbers[1], max_frames=max_frames,
+                             options=options, progress=progress, cancel=cancel)
+    except NoUsablePhotosError as error:
+        return error.report, {}
+    except DetectionCancelledError as error:
+        # No frames were chosen yet: what was read is not kept (it would be every frame with a board).
+        error.report.cancelled, error.report.observations, error.report.message = True, None, str(error)
+        return error.report, {}
+    names = [v.name for v in report.observations.views]
+    by_number = still_paths(path, [view_number(n) for n in names], still_folder)
+    return report, {n: by_number[view_number(n)] for n in names}
+
+
 def run_calibration(obs: Observations | None, options,
                     progress: Callable[[str, float], None] | None = None) -> Calibration:
     """Calibrate with core.calibrate; `options` is a CalibrationOptions."""

@@ -16,7 +16,7 @@ from bpy.props import (
     StringProperty,
 )
 
-from ..core.options import DEFAULT_OUTLIER_SIGMA, DEFAULTS
+from ..core.options import DEFAULT_MAX_FRAMES, DEFAULT_OUTLIER_SIGMA, DEFAULTS
 from ..core.patterns import ARUCO_DICTIONARIES, DEFAULT_DICTIONARY
 from ..core.views import STATUS_LABELS
 
@@ -72,6 +72,12 @@ CLIP_MODEL_ITEMS = [
     ("BROWN", "Brown", "Radial k1-k4 and tangential p1 p2 (exact for the brown models)"),
 ]
 
+SOURCE_ITEMS = [
+    ("PHOTOS", "Photos", "Calibrate from the photos in the list"),
+    ("CLIP", "Movie Clip", "Calibrate from a movie clip's frames over the scene's frame range, the frames "
+     "chosen for what they add"),
+]
+
 DICTIONARY_ITEMS = [(name, name, f"{count} markers") for name, count in ARUCO_DICTIONARIES.items()]
 
 
@@ -97,6 +103,15 @@ class ZHANGCALIB_PG_settings(bpy.types.PropertyGroup):
     )
     photos: CollectionProperty(type=ZHANGCALIB_PG_photo)
     photos_index: IntProperty(name="Active photo", default=0)
+    #: Photos, or a movie clip whose chosen frames Detect puts in the photo list (as stills).
+    source: EnumProperty(name="Source", items=SOURCE_ITEMS, default="PHOTOS")
+    clip: PointerProperty(name="Clip", type=bpy.types.MovieClip,
+                          description="The movie clip to calibrate from (Use Active Clip sets it)")
+    max_frames: IntProperty(name="Max frames", default=DEFAULT_MAX_FRAMES, min=1, soft_max=200,
+                            description="Calibrate on at most this many of the clip's frames, chosen for coverage "
+                            "and variety of tilt (blurred frames and near duplicates are left out)")
+    #: what the last clip detection said: how many frames were read, chosen and left out
+    clip_summary: StringProperty(default="")
 
     pattern: EnumProperty(name="Pattern", items=PATTERN_ITEMS, default="chessboard")
     cols: IntProperty(name="Columns", default=9, min=2, description="Inner corners (chessboard), circles, or squares (ChArUco) across")

@@ -126,6 +126,23 @@ def record_photos(rows, records) -> None:
         row.rms_px = -1.0
 
 
+def record_clip_frames(settings, report, stills: dict[str, str]) -> None:
+    """A clip detection into the photo list: one row per chosen frame (its still as the photo, so
+    Show Detection, Look Through and the backgrounds treat it as one), and the run's summary. The
+    rows of an earlier clip detection go; photos added by hand are never in a clip's list."""
+    settings.photos.clear()
+    settings.photos_index = 0
+    chosen = {r.view_name: r for r in report.photos if r.view_name in stills}
+    for name, still in stills.items():
+        row = settings.photos.add()
+        row.filepath = still
+        row.view_name = name
+        row.status = chosen[name].status
+        row.point_count = chosen[name].point_count
+        row.message = chosen[name].reason
+    settings.clip_summary = report.summary()
+
+
 def record_calibration(settings, cal) -> None:
     """Each view's RMS into its photo row (the panel's table); -1 for rows the calibration did not use."""
     rms = {v.name: v.rms_px for v in cal.views}

@@ -1,7 +1,10 @@
-"""`python -m zhang_calib blend PHOTOS... --pattern ... --out shot.blend`: photos to a Blender scene.
+"""`python -m zhang_calib blend PHOTOS... --pattern ... --out shot.blend`: photos (or a clip) to a Blender scene.
 
 Detects, calibrates, builds the scene (a camera per photo, the animated camera, the board, the movie
 clip and the compositor set-up) and saves the .blend, with the bpy module (pip install bpy==5.0.1).
+Given one video or image sequence, it chooses the frames to calibrate on, as `calibrate` does, and
+the scene holds that clip from frame 1, its tracking camera set and the animated camera keyed at the
+chosen frames.
 Inside a real Blender the same command line is `blender -b --python zhang_calib/batch.py -- ...`.
 """
 from __future__ import annotations
@@ -12,6 +15,7 @@ from ..core.blender_camera import SENSOR_FITS
 from ..core.errors import InputError
 from ..core.validation import check_sensor_mm
 from .calibrate import add_calibration_arguments, options_from_args
+from .detect import add_clip_arguments, clip_options_from_args
 from .pattern_options import add_pattern_arguments, spec_from_args
 
 
@@ -36,15 +40,17 @@ def import_bpy():
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("photos", nargs="+", metavar="PHOTOS_OR_FOLDERS", help="photos, or folders of photos")
+    parser.add_argument("photos", nargs="+", metavar="PHOTOS_OR_FOLDERS",
+                        help="photos or folders of photos, or one video or image sequence")
     add_pattern_arguments(parser)
     add_calibration_arguments(parser)
+    add_clip_arguments(parser)
     add_scene_arguments(parser)
     parser.add_argument("--json", metavar="calibration.json", help="also write the calibration as JSON")
 
 
 def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser("blend", help="photos to a .blend with the calibrated cameras",
+    parser = subparsers.add_parser("blend", help="photos (or a clip) to a .blend with the calibrated cameras",
                                    description=__doc__.split("\n\n")[0])
     add_arguments(parser)
     parser.set_defaults(run=run)
@@ -53,9 +59,10 @@ def add_parser(subparsers) -> None:
 def run(args: argparse.Namespace) -> int:
     check_sensor_mm(args.sensor_width, "--sensor-width")
     spec = spec_from_args(args)
+    _is_clip, clip_options = clip_options_from_args(args, args.photos)
     import_bpy()
     from ..blender.headless import blend_from_photos
 
     blend_from_photos(args.photos, spec, options_from_args(args), args.out, args.name, args.sensor_width,
-                      args.fit, args.json)
+                      args.fit, args.json, clip_options=clip_options)
     return 0

@@ -7,6 +7,7 @@ import sys
 from ..core.files import check_output
 from ..core.errors import InputError
 from ..core.io import OBSERVATIONS_FORMAT, save_observations
+from ..core.options import DEFAULT_MAX_FRAMES
 from .pattern_options import add_pattern_arguments, spec_from_args
 from .progress import ProgressBar
 
@@ -35,6 +36,11 @@ def add_detection_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--cache-dir", help="cache detections here (default: the user cache folder)")
     g.add_argument("--no-cache", action="store_true", help="detect every photo again")
     g.add_argument("--workers", type=int, help="processes (default: one per core; 1 = no pool)")
+    add_clip_arguments(p)
+
+
+def add_clip_arguments(p: argparse.ArgumentParser) -> None:
+    """Which of a clip's frames to read and how many to calibrate on: detect, calibrate and blend."""
     v = p.add_argument_group(
         "clips", "A video file (mp4, mov, avi, mkv ...), a sequence pattern (frames/####.png), or a folder of "
         "numbered frames given with one of these options. Video frames count from 0; a sequence's frames are the "
@@ -43,11 +49,24 @@ def add_detection_arguments(p: argparse.ArgumentParser) -> None:
     v.add_argument("--start", type=int, metavar="FRAME", help="the first frame to read (default: the clip's first)")
     v.add_argument("--end", type=int, metavar="FRAME", help="the last frame to read, inclusive (default: the clip's last)")
     v.add_argument("--max-frames", type=int, metavar="M",
-                   help="calibrate on at most M frames, chosen for what they tell about the lens (default 60)")
+                   help=f"calibrate on at most M frames, chosen for what they tell about the lens (default {DEFAULT_MAX_FRAMES})")
 
 
 #: the clip options, by their attribute names.
 CLIP_OPTIONS = ("every", "start", "end", "max_frames")
+
+
+def clip_options_from_args(args: argparse.Namespace, photos: list) -> tuple[bool, dict]:
+    """(whether `photos` is one clip, the clip options given); clip options given for photos are refused."""
+    from ..detect import is_clip_input  # OpenCV only here
+
+    clip_options = {k: getattr(args, k) for k in CLIP_OPTIONS if getattr(args, k, None) is not None}
+    is_clip = is_clip_input(photos, bool(clip_options))
+    if clip_options and not is_clip:
+        given = ", ".join("--" + k.replace("_", "-") for k in clip_options)
+        raise InputError(f"{given} only work{'s' if len(clip_options) == 1 else ''} on one video or image sequence, "
+                         "not on photos")
+    return is_clip, clip_options
 
 
 def detect_from_args(args: argparse.Namespace, photos: list, options=None):
@@ -58,15 +77,10 @@ def detect_from_args(args: argparse.Namespace, photos: list, options=None):
     Returns the DetectionReport; raises NoUsablePhotosError (after printing the table) when nothing
     is usable.
     """
-    from ..detect import NoUsablePhotosError, default_cache_dir, detect_clip, detect_photos, is_clip_input  # OpenCV only here
+    from ..detect import NoUsablePhotosError, default_cache_dir, detect_clip, detect_photos  # OpenCV only here
 
     spec = spec_from_args(args, default_square=None if args.board else _square_or_unit(args))
-    clip_options = {k: getattr(args, k) for k in CLIP_OPTIONS if getattr(args, k, None) is not None}
-    is_clip = is_clip_input(photos, bool(clip_options))
-    if clip_options and not is_clip:
-        given = ", ".join("--" + k.replace("_", "-") for k in clip_options)
-        raise InputError(f"{given} only work{'s' if len(clip_options) == 1 else ''} on one video or image sequence, "
-                         "not on photos")
+    is_clip, clip_options = clip_options_from_args(args, photos)
     if is_clip and args.debug_dir:
         raise InputError("--debug-dir draws photos only, not a clip's frames; leave it out for a clip")
     cache_dir = None if args.no_cache else (args.cache_dir or default_cache_dir())

@@ -21,6 +21,8 @@ AUTO_CANDIDATES = ("none", "radial2", "radial3", "brown", "brown4")
 ROBUST_LOSSES = ("huber", "cauchy")
 #: With a robust loss and no threshold of the user's, points beyond this many sigma are dropped.
 DEFAULT_OUTLIER_SIGMA = 4.0
+#: How many of a clip's frames are calibrated on, at most (detect/frame_choice.py chooses them).
+DEFAULT_MAX_FRAMES = 60
 #: A pixel whose rotation-aligned projection std exceeds this is not trusted (docs/theory.md says why 1).
 TRUST_THRESHOLD_PX = 1.0
 

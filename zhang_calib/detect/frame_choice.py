@@ -39,13 +39,11 @@ import numpy as np
 from ..core.calibrate import CalibrationOptions, calibrate
 from ..core.distortion import FULL_ORDER
 from ..core.errors import CalibrationError
+from ..core.options import DEFAULT_MAX_FRAMES
 from ..core.types import Board, Calibration, Observations, View
 from ..core.views import BLURRED, DETECTED, NEAR_DUPLICATE, NOT_CHOSEN
 from .view_information import Linearisation, corner_weight, view_information
 
-#: the default number of frames to calibrate on (detect_clip's max_frames). The CLI's --max-frames help
-#: repeats it without importing OpenCV; tests/test_video_cli.py holds the two together.
-DEFAULT_MAX_FRAMES = 60
 BLUR_FLOOR_PX = 0.75
 BLUR_FACTOR = 2.0
 BLUR_REFERENCE = 10

@@ -109,6 +109,8 @@ class ClipDetectionReport(DetectionReport):
         return Observations(self.clip.image_size, self.board, views)
 
     def summary(self) -> str:
+        if self.message:
+            return self.message
         used = len(self.observations.views) if self.observations else 0
         counts = {s: self.count(s) for s in {p.status for p in self.photos}}
         parts = ", ".join(f"{n} {STATUS_LABELS[s]}" for s, n in sorted(counts.items()) if s != CHOSEN)

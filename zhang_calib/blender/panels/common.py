@@ -49,11 +49,27 @@ def built_collection(name: str):
 
 
 def next_step(context) -> str:
-    """One sentence: what to do next, from the state of the photos, the result and the build."""
+    """One sentence: what to do next, from the source (photos or a clip), the photo list, the result
+    and the build."""
     settings = context.scene.zhang_calib
+    clip = settings.source == "CLIP"
     if settings.busy:
-        return "Detecting in the background: Esc or Cancel stops after the current photo"
-    photos = list(settings.photos)
+        return f"Detecting in the background: Esc or Cancel stops after the current {'frame' if clip else 'photo'}"
+    before = _clip_detection_step(settings) if clip else _photo_detection_step(list(settings.photos))
+    if before:
+        return before
+    if stored_result(settings.name) is None:
+        return "Next: press Calibrate"
+    if built_collection(settings.name) is None:
+        made = "the clip's lens" if clip else "the movie clip"
+        return f"Next: press Build Scene for the cameras, the board and {made}"
+    if clip:
+        return "Next: look through a frame's camera with the eye on its row, or scrub the timeline through the views camera"
+    return "Next: look through a photo's camera with the eye on its row; the board must sit on the photo"
+
+
+def _photo_detection_step(photos) -> str | None:
+    """What to do before photos are detected, or None once they are."""
     if not photos:
         return "Next: add photos of the board with + beside the photo list (no selection adds the folder)"
     new = sum(p.status == NOT_YET for p in photos)
@@ -63,8 +79,13 @@ def next_step(context) -> str:
         return f"Next: press Detect again for the {new} photo(s) not looked at yet"
     if not any(p.point_count for p in photos):
         return "No photo showed the pattern: check the pattern's counts and square size, then Detect again"
-    if stored_result(settings.name) is None:
-        return "Next: press Calibrate"
-    if built_collection(settings.name) is None:
-        return "Next: press Build Scene for the cameras, the board and the movie clip"
-    return "Next: look through a photo's camera with the eye on its row; the board must sit on the photo"
+    return None
+
+
+def _clip_detection_step(settings) -> str | None:
+    """What to do before a clip's frames are chosen (Detect fills the list with them), or None once they are."""
+    if settings.clip is None:
+        return "Next: choose the clip to calibrate (or Use Photos)"
+    if not len(settings.photos):
+        return "Next: set the scene's frame range over the board's shot, then press Detect to choose frames"
+    return None

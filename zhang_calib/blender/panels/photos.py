@@ -7,6 +7,7 @@ from bpy.types import Panel, UIList
 
 from ...core.views import DETECTED, STATUS_LABELS
 from ...core.advice import flagged_views
+from ..active_clip import clip_timing, clip_view_frame
 from ..properties import NOT_YET
 from . import text
 from .common import SidebarPanel, built_collection, stored_result
@@ -35,6 +36,15 @@ def photo_status(item, flagged: set[str]) -> tuple[str, str]:
     return "CANCEL", STATUS_LABELS[item.status]
 
 
+def row_name(settings, item) -> str:
+    """What a row is called: the photo's view name, or for a clip's frame the scene frame showing it
+    (the timeline's number; the whole view name is under the list)."""
+    frame = clip_view_frame(settings, item.view_name)
+    if frame is not None:
+        return f"frame {frame}"
+    return item.view_name or bpy.path.basename(item.filepath)
+
+
 def view_cameras(name: str) -> dict[str, object]:
     """{view name: its camera object} of the built collection `name`."""
     collection = built_collection(name)
@@ -50,7 +60,7 @@ class ZHANGCALIB_UL_photos(UIList):
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
         row = layout.row(align=True)
         row.prop(item, "include", text="")
-        name = item.view_name or bpy.path.basename(item.filepath)
+        name = row_name(data, item)
         status_icon, status = photo_status(item, flagged_names(data))
         has_camera = item.view_name in view_cameras(data.name)
         scale = text.ui_scale(context)
@@ -71,6 +81,25 @@ class ZHANGCALIB_UL_photos(UIList):
             op.view_name = item.view_name
 
 
+def draw_clip_source(layout, context, settings) -> None:
+    """The clip being calibrated: which one, which of its frames Detect reads, and what it chose."""
+    box = layout.column()
+    box.prop(settings, "clip", icon="FILE_MOVIE")
+    box.prop(settings, "max_frames")
+    scene = context.scene
+    if settings.clip is not None:
+        shown = clip_timing(settings.clip).numbers_shown(scene.frame_start, scene.frame_end)
+        if shown is None:
+            text.wrap(box, context, f"The clip shows none of its frames in the scene's frame range "
+                      f"{scene.frame_start}-{scene.frame_end}", icon="ERROR")
+        else:
+            text.wrap(box, context, f"Detect reads frames {shown[0]}-{shown[1]} (scene frames "
+                      f"{scene.frame_start}-{scene.frame_end})")
+    if settings.clip_summary:
+        text.wrap(box, context, settings.clip_summary, icon="INFO")
+    box.operator("zhangcalib.use_photos", icon="IMAGE_DATA")
+
+
 class ZHANGCALIB_PT_photos(SidebarPanel, Panel):
     bl_label = "Photos"
     bl_parent_id = "ZHANGCALIB_PT_main"
@@ -78,11 +107,17 @@ class ZHANGCALIB_PT_photos(SidebarPanel, Panel):
     def draw(self, context):
         settings = context.scene.zhang_calib
         layout = self.layout
+        clip_mode = settings.source == "CLIP"
+        if clip_mode:
+            draw_clip_source(layout, context, settings)
+        else:
+            layout.operator("zhangcalib.use_active_clip", icon="FILE_MOVIE")
         row = layout.row()
         row.template_list("ZHANGCALIB_UL_photos", "", settings, "photos", settings, "photos_index", rows=5)
         side = row.column(align=True)
         side.operator("zhangcalib.add_photos", icon="ADD", text="")
-        side.operator("zhangcalib.remove_photo", icon="REMOVE", text="")
+        if not clip_mode:  # a clip's frames are chosen by Detect, not added or removed by hand
+            side.operator("zhangcalib.remove_photo", icon="REMOVE", text="")
         side.separator()
         side.operator("zhangcalib.sort_photos", icon="SORTSIZE", text="")
         side.operator("zhangcalib.exclude_worst", icon="ERROR", text="")
@@ -100,7 +135,8 @@ class ZHANGCALIB_PT_photos(SidebarPanel, Panel):
         if settings.looking_through:
             layout.operator("zhangcalib.stop_look_through", icon="HIDE_ON")
         included = sum(p.include for p in settings.photos)
-        text.label(layout, context, f"{included} of {len(settings.photos)} photos included")
+        unit = "frames" if clip_mode else "photos"
+        text.label(layout, context, f"{included} of {len(settings.photos)} {unit} included")
 
 
 CLASSES = (ZHANGCALIB_UL_photos, ZHANGCALIB_PT_photos)

@@ -40,6 +40,7 @@ def build_animated_camera(collection, owner: str, cal: Calibration, frames: dict
         background.clip = clip
         background.clip_user.use_render_undistorted = True
         background.frame_method = "STRETCH"
+        background.alpha = 1.0  # the plate as shot, as the view cameras show their photos
         cam.show_background_images = True
     obj = ownership.ensure_object(collection, owner, ROLE, name, cam)
     obj.animation_data_clear()

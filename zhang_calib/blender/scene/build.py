@@ -36,7 +36,7 @@ from .colour import make_plate_safe, plate_warning
 from .compositor import Compositor, build_compositor
 from .fisheye_camera import make_fisheye_cameras
 from .limits import check_camera_settings
-from .movie_clip import build_clip, sequence_frames
+from .movie_clip import apply_clip_camera, build_clip, sequence_frames
 from .overscan_render import ROLE as OVERSCAN_ROLE
 from .overscan_render import build_overscan_render, overscan_camera_settings, overscan_render_image
 from .plates import clip_first_file, default_plate_dir, displayed_path
@@ -132,6 +132,17 @@ def view_frames(cal: Calibration, photos: dict[str, str]) -> dict[str, int]:
 
 
 @dataclass
+class ClipFrames:
+    """A user's movie clip the calibration's views are frames of: the clip, and the scene frame at
+    which it shows each view's frame (active_clip.ClipTiming). Build Scene then sets that clip's
+    tracking camera and keys the animated camera at those frames, instead of making a clip of the
+    photos; the scene's frame range stays the user's."""
+
+    clip: object
+    frames: dict
+
+
+@dataclass
 class Plates:
     """The pictures a build shows, for the views whose photo is on disk and of the calibration's size.
 
@@ -186,7 +197,7 @@ def _render_size_note(scene, settings) -> str | None:
 
 def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sensor_mm: float = 36.0,
                 fit: str = "AUTO", store: bool = True, plate_dir=None, clip_models=CLIP_MODELS,
-                own_scene: bool = False) -> BuildReport:
+                own_scene: bool = False, clip_frames: ClipFrames | None = None) -> BuildReport:
     """Build (or update) the collection `name` in `scene` from `cal`.
 
     Args:
@@ -203,10 +214,13 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
         clip_models: the clip lens models the user allows; the best of them is used (clip_lens.py).
         own_scene: `scene` was made for this build (the headless commands): it gets the colour
             settings that pass a plate through untouched. A user's scene only gets a warning.
+        clip_frames: the views are frames of this clip (ClipFrames); `photos` are their stills.
     Raises:
         InputError: `check_buildable`'s refusals, before anything is built.
     """
     check_buildable(cal, sensor_mm, fit)
+    if clip_frames is not None:
+        check_clip_frames(cal, clip_frames)
     warnings: list[str] = []
     cal_blender = _without_skew(cal, warnings)
     collection = ownership.ensure_collection(scene, name)
@@ -233,17 +247,20 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
         warnings.append(_missing_photos_warning(plates.missing, photos))
     ownership.remove_stale_objects(collection, name, keep)
 
-    report.frames = view_frames(cal_blender, photos)
-    _movie_clip(report, name, cal_blender, plates, plate_dir, sensor_mm, clip_models)
+    if clip_frames is None:  # a clip of the photos, and the scene's range over their frames
+        report.frames = view_frames(cal_blender, photos)
+        _movie_clip(report, name, cal_blender, plates, plate_dir, sensor_mm, clip_models)
+        if report.frames:
+            scene.frame_start, scene.frame_end = min(report.frames.values()), max(report.frames.values())
+    else:  # the user's clip at its own frames; its range is the user's shot, left as it is
+        report.frames = {v.name: clip_frames.frames[v.name] for v in cal_blender.views}
+        _user_clip(report, cal_blender, clip_frames.clip, sensor_mm, clip_models)
     report.animated = build_animated_camera(collection, name, cal_blender, report.frames, settings, report.clip)
     if has_board:
         report.board = build_board(collection, name, cal_blender.board)
         report.grid = build_board_grid(collection, name, cal_blender.board)
     else:  # e.g. imported from an OpenCV file: the intrinsics without the board they came from
         warnings.append("the calibration has no board points, so no board plane was built")
-    frames = sorted(report.frames.values())
-    if frames:
-        scene.frame_start, scene.frame_end = frames[0], frames[-1]
     oc = _overscan_render(report, scene, name, cal_blender, settings, sensor_mm, fit)
     report.compositor = build_compositor(
         scene, name, cal_blender, report.clip, oc, report.overscan_scene,
@@ -285,6 +302,28 @@ def _movie_clip(report: BuildReport, name: str, cal: Calibration, plates: Plates
         report.clip_choice = choice
         if family(cal.model) != FISHEYE:  # a fisheye build reports the clip's note with its cameras
             (report.notes if exact else report.warnings).append(message)
+
+
+def _user_clip(report: BuildReport, cal: Calibration, clip, sensor_mm: float, clip_models) -> None:
+    """The user's clip gets the best allowed lens model as its tracking camera; fills report.clip(_choice)."""
+    choice = choose_clip_lens(cal, clip_models, sensor_mm)
+    exact = choice.conversion.badge == "exact"
+    message = f"movie clip lens: {choice.summary}"
+    apply_clip_camera(clip, choice.settings, None if exact else message)
+    report.clip, report.clip_choice = clip, choice
+    if family(cal.model) != FISHEYE:  # a fisheye build reports the clip's note with its cameras
+        (report.notes if exact else report.warnings).append(message)
+
+
+def check_clip_frames(cal: Calibration, clip_frames: ClipFrames) -> None:
+    """Refuse a clip of another size, or views it has no frame for, before anything is built."""
+    clip = clip_frames.clip
+    if tuple(clip.size) != tuple(cal.image_size):
+        raise InputError(f"the clip {clip.name!r} is {clip.size[0]} x {clip.size[1]} px, but the calibration is "
+                         f"{cal.image_size[0]} x {cal.image_size[1]} px: it was calibrated from other footage")
+    missing = [v.name for v in cal.views if v.name not in clip_frames.frames]
+    if missing:
+        raise InputError(f"the calibration's view {missing[0]!r} is not a frame of the clip {clip.name!r}")
 
 
 def _hidden_by(report: BuildReport, scene) -> None:

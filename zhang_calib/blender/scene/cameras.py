@@ -13,7 +13,11 @@ from . import ownership
 
 def view_stem(view_name: str) -> str:
     """What a view's camera is called: its view name without the extension (`left01.jpg` -> `left01`,
-    `b/left01.jpg` -> `b/left01`), so cameras of photos with one file name in two folders differ too."""
+    `b/left01.jpg` -> `b/left01`), so cameras of photos with one file name in two folders differ too;
+    a clip's frame keeps its number (`shot.mp4#0120` -> `shot#0120`)."""
+    clip, sep, frame = view_name.rpartition("#")
+    if sep:
+        return f"{os.path.splitext(clip)[0]}#{frame}"
     return os.path.splitext(view_name)[0]
 
 

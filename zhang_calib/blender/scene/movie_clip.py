@@ -52,8 +52,9 @@ def sequence_frames(paths: list[str]) -> dict[str, int] | None:
     return {path: number - first + 1 for path, number in zip(paths, numbers)}
 
 
-def apply_clip_camera(clip: bpy.types.MovieClip, settings: ClipCameraSettings) -> None:
-    """Write the tracking camera. The pixel setters use the clip's size, so the clip must be loaded."""
+def apply_clip_camera(clip: bpy.types.MovieClip, settings: ClipCameraSettings, note: str | None = None) -> None:
+    """Write the tracking camera, and keep on the clip what its lens model loses (`LENS_NOTE`; None
+    when it is exact). The pixel setters use the clip's size, so the clip must be loaded."""
     camera = clip.tracking.camera
     camera.units = "PIXELS"
     camera.sensor_width = settings.sensor_width
@@ -63,6 +64,10 @@ def apply_clip_camera(clip: bpy.types.MovieClip, settings: ClipCameraSettings) -
     camera.distortion_model = settings.distortion_model
     for name in COEFFICIENTS:  # every model's, so no other model's old values linger
         setattr(camera, name, settings.coefficients.get(name, 0.0))
+    if note:
+        clip[LENS_NOTE] = note
+    elif LENS_NOTE in clip:
+        del clip[LENS_NOTE]
 
 
 def build_clip(owner: str, image_size, first_photo: str | None, settings: ClipCameraSettings,
@@ -92,9 +97,5 @@ def build_clip(owner: str, image_size, first_photo: str | None, settings: ClipCa
     if tuple(clip.size) != tuple(image_size):
         # A clip of the wrong size would scale every pixel setting; keep it but say so.
         clip["zhang_calib_warning"] = f"clip is {tuple(clip.size)}, calibration is {tuple(image_size)}"
-    apply_clip_camera(clip, settings)
-    if note:
-        clip[LENS_NOTE] = note
-    elif LENS_NOTE in clip:
-        del clip[LENS_NOTE]
+    apply_clip_camera(clip, settings, note)
     return clip
