@@ -114,3 +114,15 @@ def test_sequence_parts():
     assert files.sequence_parts("/x/frame_0012.PNG") == ("frame_", 12, 4, ".PNG")
     assert files.sequence_parts("shot2_v003.exr") == ("shot2_v", 3, 3, ".exr")
     assert files.sequence_parts("left.jpg") is None
+
+
+def test_a_partial_folder_of_a_killed_process_is_removed_too(tmp_path):
+    # A frame sequence is built as one folder under a partial name, then renamed (blender/scene/plates.py).
+    proc = subprocess.run([sys.executable, "-c", "import os; print(os.getpid())"], capture_output=True, text=True)
+    stale = tmp_path / f".shot-0123456789ab{files.PARTIAL_MARK}{int(proc.stdout)}-0a1b2c3d"
+    stale.mkdir()
+    (stale / "frame_0001.png").write_bytes(b"half a sequence")
+    mine = files.partial_path(tmp_path / "shot-0123456789ab")
+    mine.mkdir()
+    assert files.remove_stale_partials(tmp_path) == 1
+    assert not stale.exists() and mine.is_dir()

@@ -19,6 +19,7 @@ import json
 import os
 import re
 import secrets
+import shutil
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
@@ -56,7 +57,8 @@ def _process_alive(pid: int) -> bool:
 
 
 def remove_stale_partials(folder: str | os.PathLike) -> int:
-    """Delete our temporary files in `folder` whose writing process no longer runs; returns how many."""
+    """Delete our temporary files (and folders: a frame sequence is built as one) in `folder` whose
+    writing process no longer runs; returns how many."""
     removed = 0
     try:
         entries = list(os.scandir(folder))
@@ -64,10 +66,14 @@ def remove_stale_partials(folder: str | os.PathLike) -> int:
         return 0
     for entry in entries:
         match = _PARTIAL.match(entry.name)
-        if match and entry.is_file(follow_symlinks=False) and not _process_alive(int(match.group("pid"))):
-            with contextlib.suppress(OSError):
+        if not match or _process_alive(int(match.group("pid"))):
+            continue
+        with contextlib.suppress(OSError):
+            if entry.is_dir(follow_symlinks=False):
+                shutil.rmtree(entry.path)
+            else:
                 os.unlink(entry.path)
-                removed += 1
+            removed += 1
     return removed
 
 

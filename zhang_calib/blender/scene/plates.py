@@ -27,7 +27,7 @@ import shutil
 from pathlib import Path
 
 from ...core.errors import InputError
-from ...core.files import atomic_path, sequence_parts
+from ...core.files import atomic_path, partial_path, remove_stale_partials, sequence_parts
 
 
 
@@ -137,9 +137,10 @@ def clip_first_file(owner: str, by_frame: dict[int, str], plate_dir: str | os.Pa
     width = max(4, len(str(len(files))))
     names = [f"frame_{frame:0{width}d}{extension}" for frame in range(1, len(files) + 1)]
     if not target.is_dir():
-        # Written under a temporary name and renamed, so a half-made sequence is never used.
-        tmp = folder / f".{target.name}.{os.getpid()}.partial"
-        shutil.rmtree(tmp, ignore_errors=True)
+        # Written under a temporary name and renamed, so a half-made sequence is never used; one
+        # left by a killed build is swept first.
+        remove_stale_partials(folder)
+        tmp = partial_path(target)
         tmp.mkdir(parents=True)
         for source, name in zip(files, names):
             _link(source, tmp / name)
