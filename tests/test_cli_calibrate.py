@@ -30,6 +30,20 @@ def test_calibrate_observations_file(tmp_path, capsys):
     assert "closed form -> refined" in printed
 
 
+def test_calibrate_says_when_it_started_from_the_equidistant_lens(tmp_path, capsys):
+    # A division k1 of 0.5 at fx = 420 px bends the boards beyond Zhang's closed form (test_fisheye_calibrate.py).
+    from zhang_calib.core.distortion import full_vector
+
+    K = np.array([[420.0, 0.0, 647.3], [0.0, 421.0, 475.9], [0.0, 0.0, 1.0]])
+    obs, _, _ = random_scene(20, 9, 6, np.random.default_rng(70), noise_px=0.3, K=K, spread=0.3,
+                             full=full_vector("division1", {"k1": 0.5}), model="division1")
+    save_observations(obs, tmp_path / "obs.json")
+    assert main(["calibrate", str(tmp_path / "obs.json"), "--model", "division1", "-o", str(tmp_path / "r.json")]) == 0
+    printed = capsys.readouterr().out
+    assert ("equidistant lens (the boards are too bent for Zhang's closed form: a strong distortion) -> refined"
+            in printed)
+
+
 def test_calibrate_photos_in_one_go(tmp_path, capsys):
     photos = ROOT / "tests" / "data" / "opencv-left"
     args = ["calibrate", str(photos), "--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm",

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from zhang_calib.core import fisheye_init
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate, prepare, seed
+from zhang_calib.core.calibrate import EQUIDISTANT_START, CalibrationOptions, calibrate, prepare, seed
 from zhang_calib.core.distortion import full_vector
+from zhang_calib.core.errors import NoPinholeCameraError
 from zhang_calib.core.synthetic import fisheye_focal, fisheye_scene, random_scene
 
 NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "k4")
@@ -153,6 +154,24 @@ def test_division_models_recover_their_lens(model, truth):
         within += max(abs(s) for s in scores) < 3.0
         assert cal.rms_px < 0.5
     assert within >= 9
+
+
+def test_a_strong_division_lens_starts_from_the_equidistant_lens_and_auto_chooses_it():
+    """Boards bent this far (division k1 = 0.5 at fx = 420 px) give Zhang's closed form no pinhole camera:
+    the distortion models then start from the equidistant lens and recover the truth, and auto, told so,
+    tries the division models, where every polynomial's held-out error is over twice the noise's."""
+    K = np.array([[420.0, 0.0, 647.3], [0.0, 421.0, 475.9], [0.0, 0.0, 1.0]])
+    obs, _, _ = random_scene(20, 9, 6, np.random.default_rng(70), noise_px=0.3, K=K, spread=0.3,
+                             full=full_vector("division1", {"k1": 0.5}), model="division1")
+    with pytest.raises(NoPinholeCameraError, match="negative focal length squared"):
+        calibrate(obs, CalibrationOptions(model="none"))  # no distortion: nothing to start from the rays
+    cal = calibrate(obs, CalibrationOptions(model="division1"))
+    assert cal.closed_form["start"] == EQUIDISTANT_START
+    assert abs(cal.distortion["k1"] - 0.5) < 3 * cal.std["k1"] and abs(cal.fx - 420.0) < 3 * cal.std["fx"]
+    auto = calibrate(obs, CalibrationOptions(model="auto"))
+    table = {row["model"]: row for row in auto.quality["model_selection"]}
+    assert auto.model == "division1" and table["division1"]["chosen"]
+    assert table["division1"]["cv_rms_px"] < 0.5 and min(table[m]["cv_rms_px"] for m in ("radial3", "brown")) > 0.8
 
 
 @pytest.mark.parametrize("fov, expected", [(180.0, "fisheye"), (200.0, "fisheye")])

@@ -20,7 +20,7 @@ from . import advice, closed_form, fisheye_init, homography, outliers, quality, 
 from .camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
 from .distortion import FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector, model_names
 from .distortion_estimate import estimate_linear
-from .errors import NotEnoughDataError
+from .errors import NoPinholeCameraError, NotEnoughDataError
 from .options import AUTO, DEFAULT_OUTLIER_SIGMA, INTRINSIC_NAMES, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from .refine import Parametrisation, RefineResult, levenberg_marquardt, make_parametrisation
 from .types import Calibration, Observations, ViewResult
@@ -72,8 +72,8 @@ class Seed:
 
     Attributes:
         g: (11,) global parameters (GLOBAL_NAMES); poses: (n, 6) rows (rvec, tvec).
-        closed: {"K": (3, 3), "distortion": {name: value}}: K from V b = 0, the distortion from the
-            first linear estimate.
+        closed: {"K": (3, 3), "distortion": {name: value}, "start": str}: K from V b = 0 (or the
+            equidistant start, EQUIDISTANT_START), the distortion from the first linear estimate.
     """
 
     g: np.ndarray
@@ -202,18 +202,36 @@ def _fisheye_start(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
     return _fixed_intrinsics(problem, K0), poses
 
 
+#: The `closed` record's "start": K0 and the poses from V b = 0, or from an equidistant lens.
+CLOSED_FORM_START, EQUIDISTANT_START = "closed form", "equidistant lens"
+
+
 def _closed_form(problem: Problem):
     """Steps 1-3 once: (K0, the poses from it, the fixed coefficients (6,), the free coefficient
-    names, and the `closed` record: K0 and the linear distortion with K0 and those poses). The fisheye
-    model has no pinhole closed form: its K0 and poses are the equidistant start (`_fisheye_start`)."""
+    names, and the `closed` record: K0, the linear distortion with K0 and those poses, and which start
+    gave them). The fisheye model has no pinhole closed form: its K0 and poses are the equidistant start
+    (`_fisheye_start`); so are those of a polynomial or division model whose closed form finds no camera."""
     pts, options = problem.pts, problem.options
     model = options.model
-    K0, poses = _fisheye_start(problem) if family(model) == FISHEYE else _pinhole_start(problem)
+    start = EQUIDISTANT_START
+    if family(model) == FISHEYE:
+        K0, poses = _fisheye_start(problem)
+    else:
+        try:
+            K0, poses = _pinhole_start(problem)
+            start = CLOSED_FORM_START
+        except NoPinholeCameraError:
+            # A strong distortion bends the boards beyond what a pinhole's homographies explain, so V b
+            # = 0 gives no camera; the rays of an equidistant lens still start the refinement. Without
+            # distortion to fit there is nothing such a start could explain.
+            if not model_names(model):
+                raise
+            K0, poses = _fisheye_start(problem)
     coefficient_names = model_names(model)
     free_coefficients = [n for n in coefficient_names if n not in options.fixed]
     full = full_vector(model, {n: options.fixed[n] for n in coefficient_names if n in options.fixed})
     linear = estimate_linear(K0, poses, pts, free_coefficients, full, model) if free_coefficients else full
-    closed = {"K": K0.copy(), "distortion": as_dict(model, linear)}
+    closed = {"K": K0.copy(), "distortion": as_dict(model, linear), "start": start}
     return K0, poses, full, free_coefficients, closed
 
 

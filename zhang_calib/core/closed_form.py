@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .errors import PARALLEL_BOARDS, DegenerateGeometryError, NotEnoughDataError
+from .errors import PARALLEL_BOARDS, DegenerateGeometryError, NoPinholeCameraError, NotEnoughDataError
 from .rotation import matrix_to_rodrigues
 
 #: Below this ratio of V's second-smallest to largest singular value the views do not fix b.
@@ -102,14 +102,14 @@ def _k_from_b(b: np.ndarray) -> np.ndarray:
     B11, B12, B22, B13, B23, B33 = b
     denominator = B11 * B22 - B12 * B12
     if B11 <= 0 or denominator <= 0:
-        raise DegenerateGeometryError(
+        raise NoPinholeCameraError(
             "the homographies give no valid camera (B is not positive definite); the views are too "
             "similar or too noisy: add photos with the board tilted in different directions"
         )
     v0 = (B12 * B13 - B11 * B23) / denominator
     lam = B33 - (B13 * B13 + v0 * (B12 * B13 - B11 * B23)) / B11
     if lam / B11 <= 0:
-        raise DegenerateGeometryError(
+        raise NoPinholeCameraError(
             "the homographies give no valid camera (negative focal length squared); the views are too "
             "similar or too noisy: add photos with the board tilted in different directions"
         )

@@ -21,6 +21,11 @@ class DegenerateGeometryError(CalibrationError):
     """The views do not constrain the parameters: parallel boards, pure translation, a flat Jacobian."""
 
 
+class NoPinholeCameraError(DegenerateGeometryError):
+    """Zhang's closed form finds no pinhole camera that explains the homographies: views too similar or
+    too noisy, or boards bent by a strong lens distortion (calibrate then starts from an equidistant lens)."""
+
+
 #: What a user reads when the boards' orientations do not vary enough to fix the intrinsics.
 PARALLEL_BOARDS = ("the views do not constrain the intrinsics: the boards look parallel to each other or the "
                    "camera only translated; tilt the board differently (by 20 degrees or more) between photos")

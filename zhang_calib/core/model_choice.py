@@ -8,9 +8,11 @@ a few iterations suffice), and each held-out view is predicted: its pose alone i
 lens held, and its mean squared error is what the model did not learn from it.
 
 A lens that sees more than WIDE_FOV_DEG across the frame's diagonal (through any candidate that fitted
-and holds the frame's corners), or that no candidate fits at all, is where every polynomial model breaks
-down: WIDE_CANDIDATES (the fisheye) are then fitted and scored too, after the others, from their own
-start.
+and holds the frame's corners), that bends the boards so far that Zhang's closed form finds no pinhole
+camera (the candidates then start from an equidistant lens), or that no candidate fits at all, is where
+every polynomial model breaks down: WIDE_CANDIDATES (Blender's division models, then the fisheye) are then fitted and scored too,
+after the others, from their own start. Coming last, they are chosen only when no polynomial model is
+within noise of the best.
 
 The best model has the lowest cross-validated error. A simpler model is as good "within noise" when
 its per-view excess over the best, d_v = log(mse(v) / mse_best(v)), has a mean no larger than
@@ -38,7 +40,7 @@ from .validation import check_observations
 
 CANDIDATES = AUTO_CANDIDATES
 #: Tried after CANDIDATES for a wide lens (module docstring), in this order.
-WIDE_CANDIDATES = ("fisheye",)
+WIDE_CANDIDATES = ("division1", "division2", "fisheye")
 #: A diagonal field of view past which the wide candidates are tried, degrees.
 WIDE_FOV_DEG = 100.0
 CV_FOLDS = 5
@@ -114,10 +116,15 @@ def choose(table: list[dict], mse: dict[str, np.ndarray]) -> str:
 
 
 def _wide(fits: dict[str, Calibration]) -> bool:
-    """True when a fitted candidate sees more than WIDE_FOV_DEG across the diagonal (one whose frame
-    corner is past its fold says nothing: a poorly determined k3 or k4 folds on ordinary lenses too)."""
+    """True when a fitted candidate started from the equidistant lens, or sees more than WIDE_FOV_DEG
+    across the diagonal (one whose frame corner is past its fold says nothing: a poorly determined k3
+    or k4 folds on ordinary lenses too)."""
     from .overscan import frame_field_of_view
 
+    from .calibrate import EQUIDISTANT_START
+
+    if any(cal.closed_form.get("start") == EQUIDISTANT_START for cal in fits.values()):
+        return True  # the boards are too bent for a pinhole's homographies: a strong distortion
     seen = [frame_field_of_view(cal, per_edge=64)["diagonal"] for cal in fits.values()]
     return any(np.isfinite(d) and d > WIDE_FOV_DEG for d in seen)
 

@@ -41,13 +41,14 @@ def quality_lines(cal: Calibration) -> list[str]:
     table = quality.get("model_selection")
     if table:
         lines.append("model choice (auto): held-out RMS by cross-validation over views")
+        width = max(8, *(len(row["model"]) for row in table))
         for row in table:
             if row["cv_rms_px"] is None:
-                lines.append(f"  {row['model']:<8} failed: {row.get('note', '')}")
+                lines.append(f"  {row['model']:<{width}} failed: {row.get('note', '')}")
                 continue
             corner = "folds" if row.get("corner_std_px") is None else f"+/- {row['corner_std_px']:.2g} px"
             mark = "  <- chosen" if row["chosen"] else ""
-            lines.append(f"  {row['model']:<8} held out {row['cv_rms_px']:.4f} px, fit {row['rms_px']:.4f} px, "
+            lines.append(f"  {row['model']:<{width}} held out {row['cv_rms_px']:.4f} px, fit {row['rms_px']:.4f} px, "
                          f"worst corner {corner}{mark}")
     advice = quality.get("advice") or []
     if advice:
