@@ -1,6 +1,6 @@
 """A clip to a calibration: tracking and frame choice against full detection on every frame, side by side.
 
-    .venv/bin/python bench/video.py [--seconds 60] [--size 1920x1080] [--clip DIR] [--scale-views 2000,5000]
+    .venv/bin/python bench/video.py [--seconds 60] [--size 1920x1080] [--clip DIR]
 
 1. **The clip.** A synthetic 1080p30 clip of a 9 x 6 chessboard along a smooth camera path with
    motion blur, noise and MPEG-4 compression (zhang_calib/detect/synthetic_clip.py), made here, at run
@@ -15,8 +15,7 @@
    same with a robust loss and outlier rejection, and against the calibration of every frame that
    frame choice did not find blurred; all against the truth; tracking against full detection on the frames both found; the chosen frames' corner
    projection std against evenly spaced frames at the same count; our peak memory.
-5. ``--scale-views N,...``: the memory and time of ``calibrate`` on N synthetic views of 54 points,
-   each in its own process (peak resident memory).
+How calibration itself scales with many views is bench/quality.py --full's.
 
 About 10 minutes on 2 cores for the 1-minute clip (generating it: 3-7 more the first time).
 """
@@ -26,7 +25,6 @@ import argparse
 import json
 import os
 import resource
-import subprocess
 import sys
 import tempfile
 import time
@@ -160,28 +158,11 @@ def tracking_against_detection(report, points: dict) -> None:
             print(f"| {label} | {len(d)} | {np.median(d):.4f} | {np.percentile(d, 99):.3f} | {max(d):.3f} |")
 
 
-def scale(views: list[int]) -> None:
-    print("\n| views x 54 points | calibrate (s) | peak resident memory (MB) |")
-    print("|---|---|---|")
-    code = ("import numpy as np, resource, sys, time; sys.path.insert(0, %r)\n"
-            "from zhang_calib.core.synthetic import random_scene\nfrom zhang_calib.core.calibrate import calibrate\n"
-            "obs = random_scene(%d, 9, 6, np.random.default_rng(0))[0]\nt = time.perf_counter(); calibrate(obs)\n"
-            "print(time.perf_counter() - t, resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024)")
-    for n in views:
-        out = subprocess.run([sys.executable, "-c", code % (str(ROOT), n)], capture_output=True, text=True)
-        if out.returncode:
-            print(f"| {n} | failed: {out.stderr.strip().splitlines()[-1]} | |")
-            continue
-        seconds, mb = map(float, out.stdout.split())
-        print(f"| {n} | {seconds:.1f} | {mb:.0f} |")
-
-
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--size", default="1920x1080")
     parser.add_argument("--clip", type=Path, help="make (or reuse) the clip in this folder")
-    parser.add_argument("--scale-views", default="", help="also time calibrate on these numbers of views, e.g. 2000,5000")
     args = parser.parse_args()
     size = tuple(int(v) for v in args.size.lower().split("x"))
     with tempfile.TemporaryDirectory() as temporary:
@@ -226,8 +207,6 @@ def main() -> None:
                 truth)
         choice_against_even(report, truth)
         tracking_against_detection(report, points)
-    if args.scale_views:
-        scale([int(v) for v in args.scale_views.split(",")])
 
 
 if __name__ == "__main__":
