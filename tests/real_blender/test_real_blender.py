@@ -164,7 +164,8 @@ def ui_session(blender, tmp_path_factory) -> tuple[dict, Path, str]:
     return report, out, proc.stdout + proc.stderr
 
 
-#: The clip session's screenshots: the sidebar as it chose and detected, then the window through a frame's camera and through the views camera.
+#: The clip session's screenshots: the sidebar as it chose and detected, then the window through a
+#: frame's camera and through the views camera.
 CLIP_SHOTS = {"12-clip-chosen": "sidebar", "13-clip-detected": "sidebar", "14-clip-look-through": "window",
               "15-clip-views-camera": "window"}
 
