@@ -28,4 +28,5 @@ def test_every_relative_link_names_a_file_inside_the_repository():
 
 
 def test_the_link_pattern_finds_links_and_images():
-    assert LINK.findall('see [the page](docs/a.md#part) and ![shot](img/b.png "title")') == ["docs/a.md#part", "img/b.png"]
+    text = 'see [the page](docs/a.md#part) and ![shot](img/b.png "title")'
+    assert LINK.findall(text) == ["docs/a.md#part", "img/b.png"]

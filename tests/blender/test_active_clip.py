@@ -214,6 +214,7 @@ def test_blend_reads_the_clip_frames_it_is_told(addon, tmp_path, capsys):
 
 def test_blend_refuses_clip_options_for_photos(addon, tmp_path, capsys):
     photos = Path(__file__).resolve().parents[1] / "data" / "opencv-left"
-    code = main(["blend", str(photos / "left01.jpg"), str(photos / "left02.jpg"), *PATTERN, "--max-frames", "5", "--out", str(tmp_path / "x.blend")])
+    code = main(["blend", str(photos / "left01.jpg"), str(photos / "left02.jpg"), *PATTERN, "--max-frames", "5",
+                 "--out", str(tmp_path / "x.blend")])
     assert code == 2 and not (tmp_path / "x.blend").exists()
     assert capsys.readouterr().err.strip() == "error: --max-frames only works on one video or image sequence, not on photos"
