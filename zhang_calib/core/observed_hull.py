@@ -10,8 +10,10 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
+from .camera_model import lens
 from .distortion import full_vector
-from .projection import project
+from .projection import board_to_3d, pixels_from_normalised
+from .rotation import rodrigues_batch
 from .types import Calibration
 
 
@@ -22,20 +24,20 @@ def observed_pixels(cal: Calibration, inliers_only: bool = True) -> np.ndarray:
         cal: a calibration with views (an imported one has none, giving (0, 2)).
         inliers_only: leave out points rejected as outliers.
     """
-    full = full_vector(cal.model, cal.distortion)
-    K = np.asarray(cal.K, dtype=float)
-    points = []
-    for view in cal.views:
-        ids = np.asarray(view.point_ids, dtype=int)
-        if len(ids) == 0:
-            continue
-        projected = project(K, full, np.asarray(view.rvec, float), np.asarray(view.tvec, float),
-                            cal.board.object_points[ids], model=cal.model)
-        observed = projected + np.asarray(view.residuals, dtype=float).reshape(-1, 2)
-        if inliers_only:
-            observed = observed[np.asarray(view.inlier, dtype=bool)]
-        points.append(observed)
-    return np.concatenate(points) if points else np.zeros((0, 2))
+    views = [v for v in cal.views if len(v.point_ids)]
+    if not views:
+        return np.zeros((0, 2))
+    # Every view's corners into its camera frame, then through the lens at once.
+    rotations, _ = rodrigues_batch(np.array([np.asarray(v.rvec, float).reshape(3) for v in views]))
+    board = board_to_3d(cal.board.object_points)
+    camera = np.concatenate([board[np.asarray(v.point_ids, int)] @ R.T + np.asarray(v.tvec, float).reshape(3)
+                             for v, R in zip(views, rotations)])
+    xd, yd = lens(cal.model, camera[:, 0], camera[:, 1], camera[:, 2], full_vector(cal.model, cal.distortion))
+    observed = pixels_from_normalised(np.asarray(cal.K, float), np.stack([xd, yd], axis=-1))
+    observed += np.concatenate([np.asarray(v.residuals, float).reshape(-1, 2) for v in views])
+    if inliers_only:
+        observed = observed[np.concatenate([np.asarray(v.inlier, bool) for v in views])]
+    return observed
 
 
 def inside_hull(hull_points: np.ndarray, query: np.ndarray) -> np.ndarray:

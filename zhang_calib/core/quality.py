@@ -33,7 +33,7 @@ from .distortion import FISHEYE, family, full_vector
 from .observed_hull import inside_hull, observed_pixels
 from .options import TRUST_THRESHOLD_PX
 from .projection import normalised_from_pixels
-from .rotation import cross_matrices, rodrigues_to_matrix
+from .rotation import cross_matrices, rodrigues_batch
 from .types import Calibration
 from .undistort import rays_from_pixels, undistort_normalised
 
@@ -47,9 +47,10 @@ GRID_STEP_RANGE = (16, 32)
 
 
 def grid_step(size: tuple[int, int]) -> int:
-    """The uncertainty grid's spacing for a frame of `size`: about 60 points across, 16-32 px apart."""
+    """The uncertainty grid's spacing for a frame of `size`: about 40 points across, 16-32 px apart.
+    The std varies slowly over a frame; each point costs an undistortion and a covariance product."""
     low, high = GRID_STEP_RANGE
-    return int(min(high, max(low, math.ceil(max(size) / 60))))
+    return int(min(high, max(low, math.ceil(max(size) / 40))))
 
 
 def grid(size: tuple[int, int], step: int | None = None):
@@ -107,12 +108,14 @@ def aligning_operator(d_g: np.ndarray, d_rotation: np.ndarray) -> np.ndarray | N
 
 def projection_std(d_g: np.ndarray, covariance: np.ndarray) -> np.ndarray:
     """(N,) worst-direction std, pixels, of pixels whose (N, 2, 11) derivatives by g are `d_g`."""
-    return _worst_std((d_g @ covariance) @ np.transpose(d_g, (0, 2, 1)))
+    # One (2N, 11) x (11, 11) product, then each pixel's 2 x 2: a batch of tiny products is slower.
+    spread = (d_g.reshape(-1, d_g.shape[-1]) @ covariance).reshape(d_g.shape)
+    return _worst_std(np.einsum("nik,njk->nij", spread, d_g))
 
 
 def aligned(d_g: np.ndarray, d_rotation: np.ndarray, align: np.ndarray) -> np.ndarray:
     """(N, 2, 11) the aligned derivatives M = J_g - J_w T (module docstring)."""
-    return d_g - d_rotation @ align
+    return d_g - (d_rotation.reshape(-1, 3) @ align).reshape(d_g.shape)
 
 
 def coverage(cal: Calibration, observed: np.ndarray) -> dict:
@@ -131,8 +134,9 @@ def coverage(cal: Calibration, observed: np.ndarray) -> dict:
     centre = np.array([cal.cx, cal.cy])
     farthest = float(np.max(np.linalg.norm(frame_corners(cal.image_size) - centre, axis=1)))
     reached = float(np.max(np.linalg.norm(observed - centre, axis=1))) if len(observed) else 0.0
-    tilts = [math.degrees(math.acos(min(1.0, abs(rodrigues_to_matrix(np.asarray(v.rvec, float))[2, 2]))))
-             for v in cal.views]
+    # A board's tilt is the angle between its normal (R's third column) and the optical axis: acos |R33|.
+    rotations = rodrigues_batch(np.array([np.asarray(v.rvec, float).reshape(3) for v in cal.views]).reshape(-1, 3))[0]
+    tilts = np.degrees(np.arccos(np.minimum(1.0, np.abs(rotations[:, 2, 2])))).tolist()
     return {
         "cells": [cols, rows],
         "covered": covered.astype(int).tolist(),
