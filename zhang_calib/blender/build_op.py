@@ -7,7 +7,6 @@ from bpy.types import Operator
 from . import result_store
 from .polls import scene_idle
 from .reporting import reports_errors
-from .active_clip import clip_timing, view_number
 from .scene.build import ClipFrames, build_scene
 from .viewport import frame_points, redraw_all, world_points
 
@@ -16,8 +15,7 @@ def clip_frames(settings, cal) -> ClipFrames | None:
     """The panel's clip and the scene frame of each view, when the panel calibrates from a clip."""
     if settings.source != "CLIP" or settings.clip is None:
         return None
-    timing = clip_timing(settings.clip)
-    return ClipFrames(settings.clip, {v.name: timing.scene_frame(view_number(v.name)) for v in cal.views})
+    return ClipFrames.of(settings.clip, [v.name for v in cal.views])
 
 
 class ZHANGCALIB_OT_build_scene(Operator):

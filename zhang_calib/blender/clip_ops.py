@@ -44,8 +44,7 @@ def set_clip_camera(clip, cal, sensor_mm: float, crop=None, allowed=CLIP_MODELS)
     if has_skew(scaled.K):
         raise InputError("the calibration has skew, which Blender's movie clip cannot show; calibrate with skew fixed to 0")
     choice = choose_clip_lens(scaled, allowed, sensor_mm)
-    exact = choice.conversion.badge == "exact"
-    apply_clip_camera(clip, choice.settings, None if exact else f"movie clip lens: {choice.summary}")
+    apply_clip_camera(clip, choice.settings, choice.lens_note)
     settings = clip.tracking.settings
     for flag in REFINE_FLAGS:
         if hasattr(settings, flag):

@@ -23,40 +23,35 @@ from .reporting import reports_errors
 from .viewport import redraw_all
 
 
-def record_detection(settings, photos, report) -> str:
-    """Write a DetectionReport's records into the photo rows and store the observations; returns a summary."""
+def record_detection(settings, photos, report):
+    """Write a DetectionReport's records into the photo rows and store the observations; returns the report."""
     settings_bridge.record_photos(photos, report.photos)
     if report.observations is not None:
         result_store.store_observations(settings.name, report.observations, report.failures(),
                                         report.detected_paths())
-    return report.summary()
+    return report
 
 
-def record_clip_detection(settings, result) -> str:
+def record_clip_detection(settings, result):
     """Write a clip detection (report, stills) into the photo list and store the chosen frames'
-    observations, each view's photo being its still; returns a summary."""
+    observations, each view's photo being its still; returns the report."""
     report, stills = result
     settings_bridge.record_clip_frames(settings, report, stills)
     if report.observations is not None:
         result_store.store_observations(settings.name, report.observations, {}, stills)
-    return report.summary()
+    return report
 
 
 @dataclass
 class DetectionJob:
     """What Detect runs, from the panel's source: the included photos, or the clip's frames over the
     scene's frame range. `run(progress, cancel)` touches no Blender data (it may run in a thread);
-    `record(settings, result)` writes the result on the main thread and returns its summary."""
+    `record(settings, result)` writes the result on the main thread and returns its DetectionReport."""
 
     total: int
     unit: str
     run: Callable
     record: Callable
-
-    @staticmethod
-    def report_of(result):
-        """The DetectionReport of a run's result (a clip's result also holds its stills)."""
-        return result[0] if isinstance(result, tuple) else result
 
 
 def _prepare(context) -> DetectionJob:
@@ -123,8 +118,8 @@ class ZHANGCALIB_OT_detect(Operator):
         job = _prepare(context)
         settings = context.scene.zhang_calib
         result = job.run(None, None)
-        summary = job.record(settings, result)
-        run = job.report_of(result)
+        run = job.record(settings, result)
+        summary = run.summary()
         for warning in run.warnings:
             self.report({"WARNING"}, warning)
         if run.observations is None:
@@ -202,8 +197,8 @@ class ZHANGCALIB_OT_detect(Operator):
         if error is not None:
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
-        summary = self._job.record(settings, result)
-        run = self._job.report_of(result)
+        run = self._job.record(settings, result)
+        summary = run.summary()
         for warning in run.warnings:
             self.report({"WARNING"}, warning)
         self.report({"WARNING" if run.cancelled or run.observations is None else "INFO"}, summary)

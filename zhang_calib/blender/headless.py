@@ -115,21 +115,23 @@ def _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, 
         echo(f"detected {done}/{total}: {photo}")
 
     clip_frames = None
-    if is_clip_input(paths, bool(clip_options)):
+    is_clip = is_clip_input(paths, bool(clip_options))
+    if is_clip:
         detection, photos, clip_frames = _detect_clip(scene, paths[0], spec, options, progress, **clip_options)
     else:
         detection = pipeline.run_detection(paths, spec, progress=progress)
         photos = detection.detected_paths()
     for warning in detection.warnings:
         echo(f"warning: {warning}")
-    for photo, reason in detection.failures().items():
-        if clip_frames is None:  # a clip's frames left out are many: its summary counts them
-            echo(f"not used: {photo}: {reason}")
+    # A clip's frames left out are many: its summary counts them, and they are no photos to keep.
+    failures = {} if is_clip else detection.failures()
+    for photo, reason in failures.items():
+        echo(f"not used: {photo}: {reason}")
     if detection.observations is None:
         raise InputError(detection.summary())
-    if clip_frames is not None:
+    if is_clip:
         echo(detection.summary())
-    result_store.store_observations(name, detection.observations, {} if clip_frames else detection.failures(), photos)
+    result_store.store_observations(name, detection.observations, failures, photos)
     cal = pipeline.run_calibration(detection.observations, options)
     cal.photos = {name: os.path.abspath(path) for name, path in photos.items()}  # for build-scene later
     if json_out:
@@ -154,11 +156,12 @@ def _detect_clip(scene, path: str, spec: BoardSpec, options: CalibrationOptions,
     it. Returns (report, {view: still}, ClipFrames)."""
     from ..core.options import DEFAULT_MAX_FRAMES
     from ..detect import open_clip
-    from .active_clip import clip_timing, view_number
+    from .active_clip import clip_timing
     from .scene.build import ClipFrames
     from .scene.plates import default_plate_dir
 
-    info = open_clip(path).info
+    source = open_clip(path)
+    info = source.info
     numbers = (info.first if start is None else start, info.last if end is None else end)
     report, stills = pipeline.run_clip_detection(path, spec, numbers, options,
                                                  DEFAULT_MAX_FRAMES if max_frames is None else max_frames,
@@ -166,14 +169,13 @@ def _detect_clip(scene, path: str, spec: BoardSpec, options: CalibrationOptions,
     if report.observations is None:
         return report, stills, None
     # Blender loads a sequence from one of its files: the first, so clip frame 0 is frame info.first.
-    first_file = path if info.kind == "video" else open_clip(path).frame_path(info.first)
+    first_file = path if info.kind == "video" else source.frame_path(info.first)
     clip = bpy.data.movieclips.load(os.path.abspath(first_file))
     clip.frame_start, clip.frame_offset = 1, 0
     timing = clip_timing(clip)
     # The scene's range over the frames read, so the panel's Detect reads the same ones again.
     scene.frame_start, scene.frame_end = timing.scene_frame(numbers[0]), timing.scene_frame(numbers[1])
-    frames = {name: timing.scene_frame(view_number(name)) for name in stills}
-    return report, stills, ClipFrames(clip, frames)
+    return report, stills, ClipFrames.of(clip, stills)
 
 
 def find_photos(cal: Calibration, recorded: dict[str, str], photos_dir: str | None, result_path: str) -> dict[str, str]:

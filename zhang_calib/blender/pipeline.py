@@ -42,8 +42,8 @@ def run_clip_detection(path: str, spec: BoardSpec, numbers: tuple[int, int], opt
                        still_folder: str, progress: Callable[[int, int, str], None] | None = None, cancel=None,
                        every: int = 1):
     """Detect the pattern in a clip's frames `numbers` (first, last; detect_clip's numbering; every
-    `every`-th), choose
-    the frames to calibrate on for `options`, and write the chosen frames' stills into `still_folder`.
+    `every`-th), choose the frames to calibrate on for `options`, and write the chosen frames' stills
+    into `still_folder`.
 
     Returns:
         (the ClipDetectionReport, {view name: still path} of the chosen frames); the report's

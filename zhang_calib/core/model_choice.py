@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .calibrate import (
+    EQUIDISTANT_START,
     CalibrationOptions,
     Problem,
     calibrate,
@@ -120,8 +121,6 @@ def _wide(fits: dict[str, Calibration]) -> bool:
     across the diagonal (one whose frame corner is past its fold says nothing: a poorly determined k3
     or k4 folds on ordinary lenses too)."""
     from .overscan import frame_field_of_view
-
-    from .calibrate import EQUIDISTANT_START
 
     if any(cal.closed_form.get("start") == EQUIDISTANT_START for cal in fits.values()):
         return True  # the boards are too bent for a pinhole's homographies: a strong distortion

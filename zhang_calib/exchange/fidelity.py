@@ -464,6 +464,20 @@ class ClipChoice:
     others: list[Conversion]
     summary: str
 
+    @property
+    def exact(self) -> bool:
+        return self.conversion.badge == "exact"
+
+    @property
+    def message(self) -> str:
+        """The line a build reports about the clip's lens."""
+        return f"movie clip lens: {self.summary}"
+
+    @property
+    def lens_note(self) -> str | None:
+        """What the clip keeps of what its lens model loses (movie_clip.LENS_NOTE); None when exact."""
+        return None if self.exact else self.message
+
 
 def best_clip_model(cal: Calibration, allowed=CLIP_MODELS, region: np.ndarray | None = None,
                     sensor_mm: float = 36.0, fit_over: str = "trusted") -> ClipChoice:

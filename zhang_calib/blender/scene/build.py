@@ -141,6 +141,14 @@ class ClipFrames:
     clip: object
     frames: dict
 
+    @classmethod
+    def of(cls, clip, view_names) -> "ClipFrames":
+        """The clip's scene frame of each view named clip#frame, as the clip is timed now."""
+        from ..active_clip import clip_timing, view_number
+
+        timing = clip_timing(clip)
+        return cls(clip, {name: timing.scene_frame(view_number(name)) for name in view_names})
+
 
 @dataclass
 class Plates:
@@ -295,24 +303,23 @@ def _movie_clip(report: BuildReport, name: str, cal: Calibration, plates: Plates
         report.warnings.append(f"no movie clip: {error}")
         return
     choice = choose_clip_lens(cal, clip_models, sensor_mm)
-    exact = choice.conversion.badge == "exact"
-    message = f"movie clip lens: {choice.summary}"
-    report.clip = build_clip(name, cal.image_size, first, choice.settings, None if exact else message)
-    if report.clip is not None:
-        report.clip_choice = choice
-        if family(cal.model) != FISHEYE:  # a fisheye build reports the clip's note with its cameras
-            (report.notes if exact else report.warnings).append(message)
+    clip = build_clip(name, cal.image_size, first, choice.settings, choice.lens_note)
+    if clip is not None:
+        _record_clip(report, cal, clip, choice)
 
 
 def _user_clip(report: BuildReport, cal: Calibration, clip, sensor_mm: float, clip_models) -> None:
     """The user's clip gets the best allowed lens model as its tracking camera; fills report.clip(_choice)."""
     choice = choose_clip_lens(cal, clip_models, sensor_mm)
-    exact = choice.conversion.badge == "exact"
-    message = f"movie clip lens: {choice.summary}"
-    apply_clip_camera(clip, choice.settings, None if exact else message)
+    apply_clip_camera(clip, choice.settings, choice.lens_note)
+    _record_clip(report, cal, clip, choice)
+
+
+def _record_clip(report: BuildReport, cal: Calibration, clip, choice) -> None:
+    """report.clip and its lens choice, and the report's line on what that lens model loses."""
     report.clip, report.clip_choice = clip, choice
     if family(cal.model) != FISHEYE:  # a fisheye build reports the clip's note with its cameras
-        (report.notes if exact else report.warnings).append(message)
+        (report.notes if choice.exact else report.warnings).append(choice.message)
 
 
 def check_clip_frames(cal: Calibration, clip_frames: ClipFrames) -> None:
