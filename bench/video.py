@@ -39,6 +39,7 @@ from zhang_calib.core.calibrate import CalibrationOptions, calibrate  # noqa: E4
 from zhang_calib.core.distortion import FULL_ORDER, full_vector  # noqa: E402
 from zhang_calib.core.projection import project  # noqa: E402
 from zhang_calib.core.types import Observations, View  # noqa: E402
+from zhang_calib.core.views import NOT_DETECTED  # noqa: E402
 from zhang_calib.detect import detect_clip, detect_in_gray, open_clip  # noqa: E402
 from zhang_calib.detect.errors import BoardNotFoundError  # noqa: E402
 from zhang_calib.detect.frame_choice import BLURRED, CHOSEN, DUPLICATE, NOT_CHOSEN, evenly_spaced  # noqa: E402
@@ -131,8 +132,8 @@ def choice_against_even(report, truth) -> None:
     count = len(chosen.views)
     cal = calibrate(chosen)
     rows = [("chosen", cal, chosen)]
-    pools = {"evenly spaced, frames with the board": [p.name for p in report.photos if p.status != "not detected"],
-             "evenly spaced, sharp frames": [p.name for p in report.photos
+    pools = {"evenly spaced, frames with the board": [p.view_name for p in report.photos if p.status != NOT_DETECTED],
+             "evenly spaced, sharp frames": [p.view_name for p in report.photos
                                              if p.status in (CHOSEN, DUPLICATE, NOT_CHOSEN)]}
     for label, pool in pools.items():
         obs = report.observations_of([pool[i] for i in evenly_spaced(count, len(pool))])
@@ -145,7 +146,7 @@ def choice_against_even(report, truth) -> None:
 
 
 def tracking_against_detection(report, points: dict) -> None:
-    status = {p.name: p.status for p in report.photos}
+    status = {p.view_name: p.status for p in report.photos}
     groups = {"sharp (may be chosen)": [], "blurred": []}
     for r in report.frames:
         if r.how == TRACKED and r.number in points and np.array_equal(r.ids, np.arange(SPEC.point_count)):
@@ -197,7 +198,7 @@ def main() -> None:
               f"less); in processor time {cores_used * ours_s:.0f} s / {every_cpu:.0f} s = "
               f"1/{every_cpu / (cores_used * ours_s):.1f}")
 
-        status = {p.name: p.status for p in report.photos}
+        status = {p.view_name: p.status for p in report.photos}
         sharp_views = [v for v in all_obs.views if status[v.name] in (CHOSEN, DUPLICATE, NOT_CHOSEN)]
         sharp_cal = calibrate(Observations(all_obs.image_size, all_obs.board, sharp_views))
         print(f"every sharp frame: {len(sharp_views)} of the {len(all_obs.views)} boards full detection found, "
