@@ -62,12 +62,24 @@ def wait_for_partial(folder: Path, proc: subprocess.Popen, timeout: float = 120.
 
 
 @pytest.fixture(scope="module")
+def busy_cores():
+    """One busy-loop process per core for the whole module (each ends by itself after 10 minutes at
+    most): the signal tests must hold on a loaded machine, where a slow start once broke them."""
+    loop = "import time\nend = time.monotonic() + 600\nwhile time.monotonic() < end: pass"
+    loops = [subprocess.Popen([sys.executable, "-c", loop]) for _ in range(os.cpu_count() or 2)]
+    yield
+    for process in loops:
+        process.kill()
+        process.wait()
+
+
+@pytest.fixture(scope="module")
 def big(tmp_path_factory):
     return big_calibration(tmp_path_factory.mktemp("big"))
 
 
 @pytest.mark.parametrize("signum, code, said", [(signal.SIGINT, 130, "cancelled"), (signal.SIGTERM, 143, "terminated")])
-def test_an_interrupted_map_write_leaves_the_old_file_and_nothing_else(big, tmp_path, signum, code, said):
+def test_an_interrupted_map_write_leaves_the_old_file_and_nothing_else(busy_cores, big, tmp_path, signum, code, said):
     target = tmp_path / "map.exr"
     target.write_bytes(b"the previous map")
     proc = start(["stmap", str(big), "--direction", "undistort", "--overscan", "2.2", "-o", str(target)], tmp_path)
@@ -80,7 +92,7 @@ def test_an_interrupted_map_write_leaves_the_old_file_and_nothing_else(big, tmp_
     assert partials(tmp_path) == []
 
 
-def test_a_killed_write_leaves_no_target_and_the_next_write_sweeps_the_partial(big, tmp_path):
+def test_a_killed_write_leaves_no_target_and_the_next_write_sweeps_the_partial(busy_cores, big, tmp_path):
     target = tmp_path / "map.exr"
     proc = start(["stmap", str(big), "--direction", "undistort", "--overscan", "2.2", "-o", str(target)], tmp_path)
     wait_for_partial(tmp_path, proc)
@@ -98,17 +110,55 @@ def test_a_killed_write_leaves_no_target_and_the_next_write_sweeps_the_partial(b
     assert small.exists()
 
 
-def test_ctrl_c_during_pooled_detection_is_one_line(tmp_path):
-    photos = tmp_path / "photos"
-    photos.mkdir()
-    for k in range(6):  # 72 photos: long enough to be interrupted in the middle
+@pytest.fixture(scope="module")
+def many_photos(tmp_path_factory) -> Path:
+    """72 photos: long enough to be interrupted in the middle."""
+    photos = tmp_path_factory.mktemp("photos")
+    for k in range(6):
         for path in sorted(PHOTOS.glob("*.jpg")):
             (photos / f"{k}_{path.name}").write_bytes(path.read_bytes())
-    proc = start(["detect", str(photos), "--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm",
+    return photos
+
+
+def session_processes(session: int) -> list[tuple[int, int, str]]:
+    """(pid, parent pid, command line) of every live process in `session` (Linux's /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            cmdline = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:  # it ended while we looked
+            continue
+        fields = stat[stat.rindex(")") + 2:].split()  # after "pid (name) "
+        if fields[0] != "Z" and int(fields[3]) == session:
+            found.append((int(entry.name), int(fields[1]), cmdline))
+    return found
+
+
+def wait_for_pool(proc: subprocess.Popen, *, workers: int, timeout: float = 120.0) -> None:
+    """Until the forkserver exists (workers=0: it may still be importing its preloaded modules, the
+    moment a Ctrl-C once printed its traceback), or until it has forked `workers` workers."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline and proc.poll() is None:
+        processes = session_processes(proc.pid)
+        servers = [pid for pid, parent, cmd in processes if parent == proc.pid and "multiprocessing.forkserver" in cmd]
+        if servers and sum(parent == servers[0] for _, parent, _ in processes) >= workers:
+            return
+        time.sleep(0.005)
+    raise AssertionError(f"the pool did not start (exit {proc.poll()}): {proc.communicate()[1] if proc.poll() is not None else ''}")
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the process tree from Linux's /proc")
+@pytest.mark.parametrize("workers_up, attempt", [(0, k) for k in range(10)] + [(2, k) for k in range(3)])
+def test_ctrl_c_during_pooled_detection_is_one_line(busy_cores, many_photos, tmp_path, workers_up, attempt):
+    """Ctrl-C to the whole group (as a terminal sends it) while the forkserver starts, and while the
+    workers detect, with both cores busy: always "cancelled" alone, exit 130, nothing written."""
+    proc = start(["detect", str(many_photos), "--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm",
                   "--workers", "2", "--no-cache", "-o", str(tmp_path / "obs.json")], tmp_path)
-    time.sleep(2.0)  # the pool is up and detecting
-    assert proc.poll() is None, proc.communicate()
-    os.killpg(proc.pid, signal.SIGINT)  # the whole group: the main process and its workers
+    wait_for_pool(proc, workers=workers_up)
+    os.killpg(proc.pid, signal.SIGINT)  # the whole group: the main process, the forkserver, its workers
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, (proc.returncode, err)
     assert "Traceback" not in err and err.strip().splitlines()[-1] == "cancelled", err

@@ -4,13 +4,13 @@ from __future__ import annotations
 import collections
 import concurrent.futures as futures
 import concurrent.futures.process  # noqa: F401  (futures.process.BrokenProcessPool)
-import multiprocessing
 import os
 from pathlib import Path
 from typing import Any, Callable
 
 from ..core.errors import InputError
 from ..core.patterns import BoardSpec
+from ..core.process_pool import pool_context, sigint_held, stop_pool
 from ..core.types import Observations
 from ..core.views import UNREADABLE, WRONG_SIZE, PhotoRecord, view_names
 from .clip_source import is_clip_input, is_video_path
@@ -71,20 +71,6 @@ def is_cancelled(cancel) -> bool:
     return bool(is_set() if is_set else cancel())
 
 
-def _pool_context():
-    """forkserver on Linux, spawn elsewhere; never plain fork.
-
-    Forking a process whose OpenCV thread pool has run copies its locked mutexes, and the child's first
-    OpenCV call then hangs (measured: it does). A forkserver is a fresh process, started once per
-    session with this module preloaded, so later pools start in milliseconds.
-    """
-    if "forkserver" in multiprocessing.get_all_start_methods():
-        context = multiprocessing.get_context("forkserver")
-        context.set_forkserver_preload([detect_photo.__module__])
-        return context
-    return multiprocessing.get_context("spawn")
-
-
 def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> list[PhotoRecord | None]:
     results: list[PhotoRecord | None] = [None] * len(jobs)
     done = 0
@@ -102,10 +88,14 @@ def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> 
                 return results
             finished(index, detect_photo(*job))
         return results
-    executor = futures.ProcessPoolExecutor(max_workers=workers, mp_context=_pool_context(),
-                                           initializer=worker_init)
+    executor, complete = None, False
     try:
-        pending = {executor.submit(detect_photo, *job): index for index, job in enumerate(jobs)}
+        # The pool starts with Ctrl-C held (core/process_pool.py): its processes never see it, and a
+        # Ctrl-C meanwhile arrives once the pool is up, so the `finally` below always ends the pool.
+        with sigint_held():
+            executor = futures.ProcessPoolExecutor(max_workers=workers, initializer=worker_init,
+                                                   mp_context=pool_context([detect_photo.__module__]))
+            pending = {executor.submit(detect_photo, *job): index for index, job in enumerate(jobs)}
         while pending:
             # Short waits, so a cancel is seen within 0.1 s even while a 24 MP photo is being searched.
             ready, _ = futures.wait(pending, timeout=0.1, return_when=futures.FIRST_COMPLETED)
@@ -119,9 +109,11 @@ def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> 
                 finished(index, result)
             if is_cancelled(cancel):
                 return results
+        complete = True
     finally:
-        # Queued photos are dropped; a photo already in a worker finishes there, unseen.
-        executor.shutdown(wait=False, cancel_futures=True)
+        # Cancelled or interrupted: queued photos are dropped and the workers ended at once.
+        if executor is not None:
+            stop_pool(executor, finished=complete)
     return results
 
 
