@@ -22,7 +22,8 @@ sys.path.insert(0, str(ROOT / "tests"))
 
 import cv2  # noqa: E402
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate  # noqa: E402
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate  # noqa: E402
 from zhang_calib.core.synthetic import zhang_monte_carlo  # noqa: E402
 from zhang_calib.core.types import Board, Observations, View  # noqa: E402
 from zhang_data import observations, published  # noqa: E402

@@ -17,7 +17,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate  # noqa: E402
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate  # noqa: E402
 from zhang_calib.core.synthetic import fisheye_scene  # noqa: E402
 from zhang_calib.exchange.fidelity import best_clip_model, fidelity_table, format_table  # noqa: E402
 

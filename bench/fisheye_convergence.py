@@ -24,7 +24,8 @@ sys.path.insert(0, str(ROOT))
 
 import cv2  # noqa: E402
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate  # noqa: E402
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate  # noqa: E402
 from zhang_calib.core.errors import CalibrationError  # noqa: E402
 from zhang_calib.core.synthetic import fisheye_scene  # noqa: E402
 

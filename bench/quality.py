@@ -24,8 +24,9 @@ import numpy as np
 ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
 sys.path.insert(0, ROOT)
 
-from zhang_calib.core import calibrate as stages  # noqa: E402
-from zhang_calib.core import quality  # noqa: E402
+from zhang_calib.core.solve import stages  # noqa: E402
+from zhang_calib.core.solve.calibrate import calibrate  # noqa: E402
+from zhang_calib.core.trust import quality  # noqa: E402
 from zhang_calib.core.options import CalibrationOptions  # noqa: E402
 from zhang_calib.core.synthetic import random_scene  # noqa: E402
 
@@ -59,9 +60,9 @@ def quality_overhead(repeat: int) -> tuple[float, float]:
 
 def auto_against_brown(repeat: int) -> tuple[float, float, str]:
     obs, _, _ = random_scene(400, 16, 12, np.random.default_rng(0), image_size=(1920, 1080))
-    brown = best_of(repeat, lambda: stages.calibrate(obs, CalibrationOptions(model="brown")))
+    brown = best_of(repeat, lambda: calibrate(obs, CalibrationOptions(model="brown")))
     chosen = {}
-    auto = best_of(repeat, lambda: chosen.setdefault("model", stages.calibrate(obs).model))
+    auto = best_of(repeat, lambda: chosen.setdefault("model", calibrate(obs).model))
     return brown, auto, chosen["model"]
 
 
@@ -69,7 +70,7 @@ MANY = """
 import resource, sys, time
 import numpy as np
 sys.path.insert(0, sys.argv[1])
-from zhang_calib.core.calibrate import calibrate
+from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.options import CalibrationOptions
 from zhang_calib.core.synthetic import random_scene
 obs, _, _ = random_scene(int(sys.argv[2]), 9, 6, np.random.default_rng(0))

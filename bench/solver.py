@@ -21,7 +21,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 import cv2  # noqa: E402
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate  # noqa: E402
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate  # noqa: E402
 from zhang_calib.core.synthetic import random_scene  # noqa: E402
 
 SIZES = [(5, (14, 10)), (20, (9, 6)), (100, (14, 10)), (200, (16, 12)), (400, (16, 12))]

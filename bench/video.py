@@ -35,9 +35,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate  # noqa: E402
-from zhang_calib.core.distortion import FULL_ORDER, full_vector  # noqa: E402
-from zhang_calib.core.projection import project  # noqa: E402
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate  # noqa: E402
+from zhang_calib.core.lens.distortion import FULL_ORDER, full_vector  # noqa: E402
+from zhang_calib.core.lens.projection import project  # noqa: E402
 from zhang_calib.core.types import Observations, View  # noqa: E402
 from zhang_calib.core.views import NOT_DETECTED  # noqa: E402
 from zhang_calib.detect import detect_clip, detect_in_gray, open_clip  # noqa: E402

@@ -24,7 +24,8 @@ import numpy as np
 import pytest
 
 from zhang_calib.cli import main
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.files import PARTIAL_MARK
 from zhang_calib.core.io import calibration_to_json, observations_to_json
 from zhang_calib.core.synthetic import random_scene

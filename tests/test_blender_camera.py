@@ -1,4 +1,4 @@
-"""zhang_calib.core.blender_camera without Blender: exact round trips and independent references.
+"""zhang_calib.core.tools.blender_camera without Blender: exact round trips and independent references.
 
 The Blender-side proof (projecting through Blender's own camera model) is tests/blender/; here the
 formulas are held to their inverses (1e-9) and to two formulas written independently of ours:
@@ -7,7 +7,7 @@ Blender's BKE_tracking_camera_to_blender, and libmv's Brown model in its y-up pi
 import numpy as np
 import pytest
 
-from zhang_calib.core.blender_camera import (
+from zhang_calib.core.tools.blender_camera import (
     BlenderCameraSettings,
     board_to_world,
     calibration_from_clip_camera,
@@ -17,7 +17,7 @@ from zhang_calib.core.blender_camera import (
     matrix_world_from_pose,
     pose_from_matrix_world,
 )
-from zhang_calib.core.distortion import full_vector, distort
+from zhang_calib.core.lens.distortion import full_vector, distort
 from zhang_calib.core.errors import InputError
 from zhang_calib.core.rotation import rodrigues_to_matrix
 

@@ -1,4 +1,4 @@
-"""Each stage of core/calibrate.py on its own, on a seeded synthetic scene (noise 0.2 px).
+"""Each stage of core/solve/stages.py on its own, on a seeded synthetic scene (noise 0.2 px).
 
 Tolerances come from the scene: the closed form is within a few percent of the truth, the refinement
 within 4 sigma, a 40 px outlier is one point in 1400.
@@ -6,7 +6,8 @@ within 4 sigma, a 40 px outlier is one point in 1400.
 import numpy as np
 import pytest
 
-from zhang_calib.core import calibrate as stages
+from zhang_calib.core.solve import stages
+from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.errors import DegenerateGeometryError, InputError, NotEnoughDataError
 from zhang_calib.core.options import DEFAULT_OUTLIER_SIGMA, CalibrationOptions, parse_fixed
 from zhang_calib.core.synthetic import random_scene
@@ -77,7 +78,7 @@ def test_the_stages_are_what_calibrate_runs(scene):
     start = stages.seed(problem)
     fit = stages.outlier_pass(problem, stages.robust_pass(problem, stages.refine(problem, start)))
     packed = stages.pack(problem, fit, stages.measure_uncertainty(problem, fit), start)
-    whole = stages.calibrate(obs, options)
+    whole = calibrate(obs, options)
     np.testing.assert_array_equal(packed.K, whole.K)
     assert packed.distortion == whole.distortion and packed.rms_px == whole.rms_px
     assert packed.options == options.to_json() == whole.options
@@ -115,12 +116,12 @@ def test_parse_fixed():
 def test_one_view_records_the_principal_point_as_held(scene):
     obs, _, _ = scene
     one = Observations(obs.image_size, obs.board, obs.views[:1])
-    cal = stages.calibrate(one, CalibrationOptions(model="none"))
+    cal = calibrate(one, CalibrationOptions(model="none"))
     W, H = obs.image_size
     assert cal.options["fix_principal_point"] is True
     assert (cal.K[0, 2], cal.K[1, 2]) == ((W - 1) / 2.0, (H - 1) / 2.0)
     # Solved again from what it records, it solves the same problem.
-    again = stages.calibrate(one, CalibrationOptions.from_json(cal.options))
+    again = calibrate(one, CalibrationOptions.from_json(cal.options))
     np.testing.assert_allclose(again.K, cal.K, rtol=1e-9)
 
 
@@ -134,4 +135,4 @@ def test_one_view_repeated_is_refused_whatever_the_model(scene, model):
     same = Observations(obs.image_size, obs.board, [View(f"copy{k}", view.image_points, view.point_ids)
                                                     for k in range(20)])
     with pytest.raises(DegenerateGeometryError, match="the views do not constrain the intrinsics: the boards look parallel"):
-        stages.calibrate(same, CalibrationOptions(model=model))
+        calibrate(same, CalibrationOptions(model=model))

@@ -5,9 +5,11 @@ import numpy as np
 import pytest
 
 from zhang_calib.cli import main
-from zhang_calib.core import refine
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate, stack
-from zhang_calib.core.camera_model import global_vector
+from zhang_calib.core.solve import refine
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.solve.stages import stack
+from zhang_calib.core.lens.camera_model import global_vector
 from zhang_calib.core.errors import (
     CalibrationError,
     ConvergenceError,
@@ -16,7 +18,7 @@ from zhang_calib.core.errors import (
     NotEnoughDataError,
 )
 from zhang_calib.core.io import observations_to_json
-from zhang_calib.core.projection import project
+from zhang_calib.core.lens.projection import project
 from zhang_calib.core.synthetic import random_scene, zhang_simulation
 from zhang_calib.core.types import Observations, View
 

@@ -2,8 +2,9 @@
 import numpy as np
 import pytest
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
-from zhang_calib.core.distortion import FULL_ORDER, MODELS
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.lens.distortion import FULL_ORDER, MODELS
 from zhang_calib.core.synthetic import random_scene
 
 K_SQUARE = np.array([[1000.0, 0.0, 647.3], [0.0, 1000.0, 475.9], [0.0, 0.0, 1.0]])

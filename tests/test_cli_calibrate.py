@@ -32,7 +32,7 @@ def test_calibrate_observations_file(tmp_path, capsys):
 
 def test_calibrate_says_when_it_started_from_the_equidistant_lens(tmp_path, capsys):
     # A division k1 of 0.5 at fx = 420 px bends the boards beyond Zhang's closed form (test_fisheye_calibrate.py).
-    from zhang_calib.core.distortion import full_vector
+    from zhang_calib.core.lens.distortion import full_vector
 
     K = np.array([[420.0, 0.0, 647.3], [0.0, 421.0, 475.9], [0.0, 0.0, 1.0]])
     obs, _, _ = random_scene(20, 9, 6, np.random.default_rng(70), noise_px=0.3, K=K, spread=0.3,
@@ -69,7 +69,7 @@ def test_bad_fix_option(tmp_path, capsys):
 
 
 def test_parse_fixed_reads_the_cli_and_panel_forms():
-    from zhang_calib.core.calibrate import parse_fixed
+    from zhang_calib.core.options import parse_fixed
     from zhang_calib.core.errors import InputError
 
     assert parse_fixed(["k3=0", "p1=0.5"]) == parse_fixed("k3=0, p1=0.5") == {"k3": 0.0, "p1": 0.5}

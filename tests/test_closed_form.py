@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from zhang_calib.core import closed_form
+from zhang_calib.core.solve import closed_form
 from zhang_calib.core.errors import DegenerateGeometryError, NotEnoughDataError
 from zhang_calib.core.rotation import rodrigues_to_matrix
 

@@ -4,7 +4,8 @@ import json
 import numpy as np
 import pytest
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.errors import InputError
 from zhang_calib.core.io import (
     CALIBRATION_FORMAT,

@@ -10,8 +10,8 @@ import sys
 for name in ("bpy", "mathutils", "cv2"):
     sys.modules[name] = None  # any import of them now raises ImportError
 import numpy as np
-import zhang_calib.core.calibrate as c
-import zhang_calib.core.io, zhang_calib.core.blender_camera, zhang_calib.core.patterns
+import zhang_calib.core.solve.calibrate as c
+import zhang_calib.core.io, zhang_calib.core.tools.blender_camera, zhang_calib.core.patterns
 from zhang_calib.core.synthetic import random_scene
 obs, K, _ = random_scene(3, 9, 6, np.random.default_rng(0))
 cal = c.calibrate(obs)

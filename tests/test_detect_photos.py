@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from test_detect_image_io import jpeg_with_orientation
-from zhang_calib.core.calibrate import calibrate
+from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.patterns import BoardSpec
 from zhang_calib.core.views import DETECTED, NOT_DETECTED, UNREADABLE, WRONG_SIZE
 from zhang_calib.detect import DetectionCancelledError, NoUsablePhotosError, detect_photos

@@ -13,8 +13,9 @@ import numpy as np
 import pytest
 
 from zhang_calib.cli import main
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
-from zhang_calib.core.overscan import overscan_camera
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.tools.overscan import overscan_camera
 from zhang_calib.core.patterns import BoardSpec
 from zhang_calib.exchange.opencv_files import calibration_from_intrinsics
 
@@ -66,8 +67,8 @@ def test_the_overscans_on_the_st_map_page(sample_observations):
 
 
 def test_the_trusted_shares_on_the_theory_page(sample_observations):
-    from zhang_calib.core import calibrate as stages
-    from zhang_calib.core import quality
+    from zhang_calib.core.solve import stages
+    from zhang_calib.core.trust import quality
 
     problem = stages.prepare(sample_observations, CalibrationOptions(model="radial2"))
     start = stages.seed(problem)

@@ -12,10 +12,11 @@ import pytest
 from zhang_calib.cli import main
 from zhang_calib.core.errors import InputError
 from zhang_calib.core.io import load_calibration, save_calibration
-from zhang_calib.core.stmap import build_stmap
+from zhang_calib.core.tools.stmap import build_stmap
 from zhang_calib.core.types import Board, Calibration, ViewResult
 from zhang_calib.exchange.exr import read_exr, write_exr
-from zhang_calib.exchange.load import load_any, save_as
+from zhang_calib.exchange.formats import save
+from zhang_calib.exchange.load import load_any
 from zhang_calib.exchange.opencv_files import read_opencv, write_opencv
 from zhang_calib.exchange.summary import summary_text
 
@@ -61,7 +62,7 @@ def test_round_trip_ours_opencv_filestorage_ours(tmp_path, suffix):
     back = read_opencv(out)
     assert_same_intrinsics(back, cal)
     again = tmp_path / "again.json"
-    save_as(back, again)
+    save(back, again)
     assert_same_intrinsics(load_any(again), cal)
 
 
@@ -197,6 +198,6 @@ def test_an_imported_calibration_without_rms_or_board_saves_as_ours(tmp_path):
     write_foreign(tmp_path / "c.yaml", [-0.1, 0.02, 0.001, 0.002, 0.05])
     cal = load_any(tmp_path / "c.yaml")
     assert np.isnan(cal.rms_px) and len(cal.board.object_points) == 0
-    save_as(cal, tmp_path / "ours.json")
+    save(cal, tmp_path / "ours.json")
     back = load_any(tmp_path / "ours.json")
     assert np.isnan(back.rms_px) and np.array_equal(back.K, cal.K) and back.distortion == cal.distortion

@@ -8,9 +8,9 @@ import pycolmap
 import pytest
 
 from test_exchange_fidelity import BROWN, K, SIZE, lens
-from zhang_calib.core.distortion import full_vector
+from zhang_calib.core.lens.distortion import full_vector
 from zhang_calib.core.errors import InputError
-from zhang_calib.core.projection import project
+from zhang_calib.core.lens.projection import project
 from zhang_calib.core.rotation import rodrigues_to_matrix
 from zhang_calib.core.types import Board, ViewResult
 from zhang_calib.exchange.colmap import read_colmap, write_colmap

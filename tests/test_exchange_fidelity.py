@@ -11,9 +11,10 @@ import cv2
 import numpy as np
 import pytest
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.errors import InputError
-from zhang_calib.core.observed_hull import observed_hull_mask
+from zhang_calib.core.lens.observed_hull import observed_hull_mask
 from zhang_calib.core.patterns import BoardSpec
 from zhang_calib.exchange.fidelity import (EXACT, LOSSY, best_clip_model, convert, fidelity_table, format_table,
                                            plate_samples)
@@ -166,8 +167,8 @@ def test_fitted_fidelity_equals_an_independent_evaluation_on_every_pixel(name):
 def test_fitted_colmap_fidelity_for_an_r8_term():
     """brown4's r^8 term has no COLMAP slot: FULL_OPENCV is fitted, and its reported distort error is what
     COLMAP's formula (written again above) gives against our brown4 lens on every pixel."""
-    from zhang_calib.core.distortion import full_vector
-    from zhang_calib.core.undistort import undistort_pixels
+    from zhang_calib.core.lens.distortion import full_vector
+    from zhang_calib.core.lens.undistort import undistort_pixels
 
     cal = lens("brown4", dict(BROWN, k4=0.08))
     conversion = convert(cal, "colmap")
@@ -204,7 +205,7 @@ def test_unknown_targets_and_fit_regions_are_refused():
 def test_sample_calibration_3de_radial4_over_the_trusted_region_and_the_hull(sample):
     """Recorded figures (docs/stmaps.md): 3DE4 Radial - Standard, Degree 4 on the sample's brown lens.
 
-    Over the calibration's trusted region (89% of the frame: core/quality.py) the fit is 0.16 px RMS,
+    Over the calibration's trusted region (89% of the frame: core/trust/quality.py) the fit is 0.16 px RMS,
     1.3 px at worst: the degree-4 inverse cannot follow brown's k3 = 0.14 towards the frame's edge.
     Over the corners' hull (45%), where the board was, it is within 0.05 px.
     """
@@ -240,7 +241,7 @@ def test_best_clip_model(sample):
 
 
 def test_clip_settings_round_trip():
-    from zhang_calib.core.clip_models import clip_settings, lens_from_clip
+    from zhang_calib.core.tools.blender_clip import clip_settings, lens_from_clip
 
     for model, p in (("POLYNOMIAL", (-0.2, 0.03, 0.1)), ("DIVISION", (0.3, -0.1)), ("NUKE", (-0.1, 0.02)),
                      ("BROWN", (-0.28, 0.03, 0.001, -0.0002, 0.14, 0.01))):

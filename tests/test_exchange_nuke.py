@@ -12,9 +12,9 @@ import pytest
 from test_exchange_colmap import BOARD, with_views
 from test_exchange_fidelity import BROWN, K, SIZE, lens
 from zhang_calib.core.errors import InputError
-from zhang_calib.core.nuke_camera import matrix_from_euler_zxy
+from zhang_calib.core.tools.nuke import matrix_from_euler_zxy
 from zhang_calib.core.rotation import rodrigues_to_matrix
-from zhang_calib.core.tde_camera import tde_camera_from_intrinsics
+from zhang_calib.core.tools.tde import tde_camera_from_intrinsics
 from zhang_calib.exchange.fidelity import convert
 from zhang_calib.exchange.nuke import chan_text, nuke_script, read_chan, read_nuke, write_chan, write_nuke
 

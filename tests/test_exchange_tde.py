@@ -13,7 +13,7 @@ from test_exchange_fidelity import K, SIZE, every_pixel, lens, opencv_ideal
 from zhang_calib.core.errors import InputError
 from zhang_calib.exchange.fidelity import convert
 from zhang_calib.exchange.load import load_any
-from zhang_calib.exchange.tde_lens import parse_tde_lens, read_tde_lens, tde_lens_text, write_tde_lens
+from zhang_calib.exchange.tde import parse_tde_lens, read_tde_lens, tde_lens_text, write_tde_lens
 
 
 def read_file(text):
@@ -58,7 +58,7 @@ def test_lens_file_undistorts_like_ldpk_and_the_reported_fidelity_matches(fmt):
     pixels = every_pixel(SIZE)
     theirs = ldpk_undistort(text, pixels, SIZE)
     # Our reading of the model agrees with LDPK's to float precision ...
-    from zhang_calib.core.projection import normalised_from_pixels
+    from zhang_calib.core.lens.projection import normalised_from_pixels
     ours, _ = conversion.model.undistort(normalised_from_pixels(cal.K, pixels), conversion.values, conversion.scale)
     ours = ours * [cal.fx, cal.fy] + [cal.cx, cal.cy]
     assert np.abs(theirs - ours).max() < 1e-9

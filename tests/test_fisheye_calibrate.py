@@ -11,9 +11,11 @@ import cv2
 import numpy as np
 import pytest
 
-from zhang_calib.core import fisheye_init
-from zhang_calib.core.calibrate import EQUIDISTANT_START, CalibrationOptions, calibrate, prepare, seed
-from zhang_calib.core.distortion import full_vector
+from zhang_calib.core.solve import fisheye_init
+from zhang_calib.core.solve.stages import EQUIDISTANT_START, prepare, seed
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.lens.distortion import full_vector
 from zhang_calib.core.errors import NoPinholeCameraError
 from zhang_calib.core.synthetic import fisheye_focal, fisheye_scene, random_scene
 

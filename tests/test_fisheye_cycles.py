@@ -1,4 +1,4 @@
-"""core/cycles_fisheye.py without Blender: the polynomial fitted to a calibration, its reported pixel
+"""core/tools/cycles_fisheye.py without Blender: the polynomial fitted to a calibration, its reported pixel
 errors against an independent inversion of Cycles' formula (numpy.roots on the polynomial), an exactly
 representable lens reproduced exactly, and every refusal. The same formulas are measured in Blender by
 tests/blender/test_fisheye_camera_model.py."""
@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
-from zhang_calib.core.cycles_fisheye import (equidistant_intrinsics, fit_polynomial, pixels_of_rays,
-                                             rays_of_pixels)
-from zhang_calib.core.distortion import full_vector
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.tools.cycles_fisheye import equidistant_intrinsics, fit_polynomial, pixels_of_rays, rays_of_pixels
+from zhang_calib.core.lens.distortion import full_vector
 from zhang_calib.core.errors import InputError
 from zhang_calib.core.synthetic import fisheye_scene
-from zhang_calib.core.undistort import pixels_from_rays, rays_from_pixels
+from zhang_calib.core.lens.undistort import pixels_from_rays, rays_from_pixels
 from zhang_calib.exchange.opencv_files import calibration_from_intrinsics
 
 

@@ -7,10 +7,11 @@ import numpy as np
 import pycolmap
 import pytest
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
-from zhang_calib.core.distortion import full_vector
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.lens.distortion import full_vector
 from zhang_calib.core.errors import InputError
-from zhang_calib.core.projection import project
+from zhang_calib.core.lens.projection import project
 from zhang_calib.core.synthetic import fisheye_scene, random_scene
 from zhang_calib.exchange.colmap import read_colmap, write_colmap
 from zhang_calib.exchange.fidelity import EXACT, best_clip_model, convert

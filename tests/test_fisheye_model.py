@@ -11,14 +11,24 @@ import cv2
 import numpy as np
 import pytest
 
-from zhang_calib.core import division, fisheye
-from zhang_calib.core.camera_model import (N_GLOBAL, StackedPoints, project_camera_points, project_points,
-                                           residuals_and_jacobians)
-from zhang_calib.core.distortion import FISHEYE_SLOTS, distort, distort_jacobians, family, full_vector
+from zhang_calib.core.lens import division, fisheye
+from zhang_calib.core.lens.camera_model import (
+    N_GLOBAL,
+    StackedPoints,
+    project_camera_points,
+    project_points,
+    residuals_and_jacobians,
+)
+from zhang_calib.core.lens.distortion import FISHEYE_SLOTS, distort, distort_jacobians, family, full_vector
 from zhang_calib.core.errors import InputError
-from zhang_calib.core.lens_models import lens_model
-from zhang_calib.core.undistort import (fold_radius_squared, pixels_from_rays, rays_from_pixels,
-                                        undistort_normalised, undistort_pixels)
+from zhang_calib.core.tools.lens_models import lens_model
+from zhang_calib.core.lens.undistort import (
+    fold_radius_squared,
+    pixels_from_rays,
+    rays_from_pixels,
+    undistort_normalised,
+    undistort_pixels,
+)
 
 RNG = np.random.default_rng(12)
 K4 = np.array([0.031, -0.0062, 0.0011, -0.00009])
@@ -134,7 +144,7 @@ def test_unused_slots_have_no_derivative():
 
 
 def test_division_is_blenders_formula():
-    """Our division model against core/lens_models.py's libmv DIVISION, written separately."""
+    """Our division model against core/tools/lens_models.py's libmv DIVISION, written separately."""
     xy = RNG.uniform(-0.8, 0.8, (200, 2))
     full = np.array([0.18, -0.012, 0, 0, 0, 0])
     theirs = lens_model("blender-division").closed_form(xy, (0.18, -0.012))

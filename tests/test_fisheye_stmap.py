@@ -13,8 +13,8 @@ import pytest
 from zhang_calib.cli import main
 from zhang_calib.core.errors import CalibrationError, InputError
 from zhang_calib.core.io import save_calibration
-from zhang_calib.core.overscan import fov_camera, frame_field_of_view, overscan_camera
-from zhang_calib.core.stmap import build_stmap, pixels_from_st
+from zhang_calib.core.tools.overscan import fov_camera, frame_field_of_view, overscan_camera
+from zhang_calib.core.tools.stmap import build_stmap, pixels_from_st
 from zhang_calib.core.synthetic import fisheye_focal
 from zhang_calib.exchange.exr import read_exr
 from zhang_calib.exchange.opencv_files import calibration_from_intrinsics

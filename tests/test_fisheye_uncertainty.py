@@ -2,7 +2,7 @@
 
 The projection-uncertainty maps (the quality figures) push the intrinsics' covariance through
 d uv / d g of fixed camera-frame rays. For a 200 degree lens the rays of the frame's corners are past
-90 degrees from the axis, where only the ray form of the fisheye (core/fisheye.py) has a projection.
+90 degrees from the axis, where only the ray form of the fisheye (core/lens/fisheye.py) has a projection.
 Here the predicted worst-direction std of each ray's pixel is compared with the spread of that pixel
 over repeated calibrations with fresh noise (same boards, same truth).
 
@@ -11,12 +11,13 @@ within 15% of 1 and 90% of the rays within 35%.
 """
 import numpy as np
 
-from zhang_calib.core.calibrate import CalibrationOptions, measure_uncertainty, prepare, refine, seed
-from zhang_calib.core.camera_model import project_camera_points
-from zhang_calib.core.distortion import full_vector
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.stages import measure_uncertainty, prepare, refine, seed
+from zhang_calib.core.lens.camera_model import project_camera_points
+from zhang_calib.core.lens.distortion import full_vector
 from zhang_calib.core.synthetic import fisheye_scene
 from zhang_calib.core.types import Observations, View
-from zhang_calib.core.undistort import rays_from_pixels
+from zhang_calib.core.lens.undistort import rays_from_pixels
 
 NOISE = 0.3
 

@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from zhang_calib.core.camera_model import N_GLOBAL, StackedPoints, project_points, residuals_and_jacobians
-from zhang_calib.core.distortion import distort
+from zhang_calib.core.lens.camera_model import N_GLOBAL, StackedPoints, project_points, residuals_and_jacobians
+from zhang_calib.core.lens.distortion import distort
 from zhang_calib.core.rotation import cross_matrices, matrix_to_rodrigues, rodrigues_batch, rodrigues_to_matrix
 
 RNG = np.random.default_rng(7)
@@ -84,7 +84,7 @@ def test_rodrigues_round_trip(angle):
 )
 def test_distortion_derivatives_for_every_shortcut(full):
     # The derivatives skip zero terms (trailing radial coefficients, tangential p1 = p2 = 0): check each path.
-    from zhang_calib.core.distortion import distort, distort_jacobians
+    from zhang_calib.core.lens.distortion import distort, distort_jacobians
 
     full = np.array(full)
     xy = RNG.normal(size=(40, 2)) * 0.4
@@ -96,8 +96,8 @@ def test_distortion_derivatives_for_every_shortcut(full):
 
 def test_project_camera_points_derivatives_match_finite_differences():
     """The projection of camera-frame points the uncertainty maps use: d uv / d g and d uv / d point."""
-    from zhang_calib.core.camera_model import project_camera_points
-    from zhang_calib.core.projection import pixels_from_normalised
+    from zhang_calib.core.lens.camera_model import project_camera_points
+    from zhang_calib.core.lens.projection import pixels_from_normalised
 
     g = np.array([800.0, 810.0, 0.5, 320.0, 240.0, -0.2, 0.05, 1e-3, -2e-3, 0.01, 0.002])
     points = np.random.default_rng(5).normal(size=(20, 3)) * [0.3, 0.3, 0.1] + [0.0, 0.0, 1.0]

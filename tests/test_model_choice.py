@@ -1,4 +1,4 @@
-"""`--model auto` (core/model_choice.py) on synthetic lenses whose model is known, and on real photos.
+"""`--model auto` (core/trust/model_choice.py) on synthetic lenses whose model is known, and on real photos.
 
 Ten seeded scenes per truth (15 views of a 9 x 6 board, 0.3 px noise). Tangential terms of 3e-3 and
 2e-3 shift the frame edges by several pixels, far above the noise: auto must find them.
@@ -8,12 +8,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
-from zhang_calib.core.distortion import full_vector
-from zhang_calib.core.model_choice import CANDIDATES, NOISE_SIGMAS
-from zhang_calib.core.quality import frame_corners, trusted_mask
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.lens.distortion import full_vector
+from zhang_calib.core.trust.model_choice import CANDIDATES, NOISE_SIGMAS
+from zhang_calib.core.trust.quality import frame_corners, trusted_mask
 from zhang_calib.core.synthetic import random_scene
-from zhang_calib.core.undistort import undistort_pixels
+from zhang_calib.core.lens.undistort import undistort_pixels
 
 TRUTHS = {
     "none": np.zeros(6),

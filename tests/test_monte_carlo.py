@@ -8,7 +8,8 @@ mean of 300 draws is uncertain by std / sqrt(300) = 0.06 std.
 import numpy as np
 import pytest
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.synthetic import zhang_monte_carlo, zhang_simulation
 
 TRIALS = 300

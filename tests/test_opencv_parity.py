@@ -10,7 +10,8 @@ import cv2
 import numpy as np
 import pytest
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.types import Board, Observations, View
 
 PHOTOS = sorted((Path(__file__).parent / "data" / "opencv-left").glob("left*.jpg"))

@@ -1,12 +1,13 @@
-"""Honest outliers (core/outliers.py): wrong corners found and dropped, good points kept, a model
+"""Honest outliers (core/trust/outliers.py): wrong corners found and dropped, good points kept, a model
 misfit told apart from wrong corners, and both RMS figures reported."""
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
-from zhang_calib.core.outliers import norm_threshold, robust_sigma
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.trust.outliers import norm_threshold, robust_sigma
 from zhang_calib.core.synthetic import random_scene
 
 

@@ -1,13 +1,13 @@
-"""core/overscan.py: the factor is the smallest that keeps every redistorted sample inside the render,
+"""core/tools/overscan.py: the factor is the smallest that keeps every redistorted sample inside the render,
 and the render camera is Blender's "resolution and sensor times s, lens kept, shift divided by s"."""
 import cv2
 import numpy as np
 import pytest
 
-from zhang_calib.core.blender_camera import camera_from_intrinsics, intrinsics_from_camera
+from zhang_calib.core.tools.blender_camera import camera_from_intrinsics, intrinsics_from_camera
 from zhang_calib.core.errors import InputError
-from zhang_calib.core.overscan import frame_edge_pixels, overscan_camera, required_overscan
-from zhang_calib.core.stmap import build_stmap, pixels_from_st
+from zhang_calib.core.tools.overscan import frame_edge_pixels, overscan_camera, required_overscan
+from zhang_calib.core.tools.stmap import build_stmap, pixels_from_st
 from zhang_calib.exchange.opencv_files import calibration_from_intrinsics
 
 W, H = 640, 480
@@ -73,7 +73,7 @@ def test_bad_factors_are_refused(monkeypatch):
     with pytest.raises(InputError, match="'auto' or a number"):
         overscan_camera(BARREL, "wide")
     # A polynomial lens that stays one-to-one cannot compress enough to need 3x, so lower the limit.
-    monkeypatch.setattr("zhang_calib.core.overscan.MAX_AUTO_OVERSCAN", 1.1)
+    monkeypatch.setattr("zhang_calib.core.tools.overscan.MAX_AUTO_OVERSCAN", 1.1)
     with pytest.raises(InputError, match="overscan of 1.24, more than 1.1"):
         overscan_camera(BARREL, "auto")
     assert overscan_camera(BARREL, 1.3).size[0] >= 832  # an explicit factor is the user's choice

@@ -1,4 +1,4 @@
-"""Where the lens is known (core/quality.py): the predicted projection uncertainty against the spread
+"""Where the lens is known (core/trust/quality.py): the predicted projection uncertainty against the spread
 of repeated calibrations, the trusted region on real and synthetic boards, coverage.
 
 The Monte Carlo: 15 noise-free views of a 9 x 6 board, 0.3 px of fresh noise per trial, 100 trials;
@@ -10,9 +10,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.io import calibration_from_json, calibration_to_json
-from zhang_calib.core.quality import TRUST_THRESHOLD_PX, grid, trusted_mask
+from zhang_calib.core.trust.quality import TRUST_THRESHOLD_PX, grid, trusted_mask
 from zhang_calib.core.synthetic import projection_monte_carlo, random_scene
 
 LEFT = Path(__file__).parent / "data" / "opencv-left"

@@ -1,11 +1,11 @@
-"""core/resolution.py: a calibration carried to a proxy or a cropped video mode projects the same rays
+"""core/lens/resolution.py: a calibration carried to a proxy or a cropped video mode projects the same rays
 to the same places in the new image, checked by projecting through OpenCV."""
 import cv2
 import numpy as np
 import pytest
 
 from zhang_calib.core.errors import InputError
-from zhang_calib.core.resolution import calibration_for_resolution
+from zhang_calib.core.lens.resolution import calibration_for_resolution
 from zhang_calib.exchange.opencv_files import calibration_from_intrinsics
 
 K = np.array([[4800.0, 0.0, 3010.0], [0.0, 4803.0, 1985.0], [0.0, 0.0, 1.0]])

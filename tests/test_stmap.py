@@ -1,4 +1,4 @@
-"""core/stmap.py: the STMap convention, and maps checked against OpenCV's own remap tables.
+"""core/tools/stmap.py: the STMap convention, and maps checked against OpenCV's own remap tables.
 
 The maps are stored as float32, whose spacing at s = 1 is 6e-8; times a 640-px side that is 4e-5 px,
 far inside the 0.01 px the issue asks for, so the tests hold every map to 1e-3 px.
@@ -8,9 +8,9 @@ import cv2
 import numpy as np
 import pytest
 
-from zhang_calib.core.distortion import full_vector
+from zhang_calib.core.lens.distortion import full_vector
 from zhang_calib.core.errors import InputError
-from zhang_calib.core.stmap import INVALID_ST, build_stmap, pixels_from_st, st_from_pixels
+from zhang_calib.core.tools.stmap import INVALID_ST, build_stmap, pixels_from_st, st_from_pixels
 from zhang_calib.exchange.opencv_files import calibration_from_intrinsics
 
 W, H = 640, 480
@@ -105,7 +105,7 @@ def test_four_nearest_taps_add_up_to_bilinear_interpolation():
     """What Blender 4.2 gets (blender/scene/stmap_nodes.py), against scipy's independent bilinear sampler."""
     from scipy.ndimage import map_coordinates
 
-    from zhang_calib.core.stmap import bilinear_taps
+    from zhang_calib.core.tools.stmap import bilinear_taps
 
     m = build_stmap(CAL, "redistort", overscan="auto")
     w, h = m.source_size

@@ -1,4 +1,4 @@
-"""core/undistort.py: the Newton inverse against OpenCV's iterative undistortion and closed forms.
+"""core/lens/undistort.py: the Newton inverse against OpenCV's iterative undistortion and closed forms.
 
 Tolerances: inside the valid region Newton converges to |distort(xy) - xd| <= 1e-12 (normalised), so
 1e-10 leaves room for OpenCV's own stopping rule; at f = 1000 px that is 1e-7 px.
@@ -9,8 +9,8 @@ import cv2
 import numpy as np
 import pytest
 
-from zhang_calib.core.distortion import distort, full_vector
-from zhang_calib.core.undistort import (
+from zhang_calib.core.lens.distortion import distort, full_vector
+from zhang_calib.core.lens.undistort import (
     distort_pixels,
     fold_radius_squared,
     undistort_normalised,

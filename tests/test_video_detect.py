@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 from video_clips import CLIP, SPEC, clip_report, decoded_frames, noise_frames, truth, write_video
-from zhang_calib.core.calibrate import calibrate
-from zhang_calib.core.distortion import FULL_ORDER
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.lens.distortion import FULL_ORDER
 from zhang_calib.detect import (ClipDetectionReport, DetectionCancelledError, NoUsablePhotosError, detect_clip,
                                 detect_in_gray, detect_photos)
 from zhang_calib.core.views import BLURRED, NEAR_DUPLICATE, NOT_CHOSEN, NOT_DETECTED

@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 
 from video_clips import SPEC, clip_report
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
-from zhang_calib.core.camera_model import GLOBAL_NAMES, split_global
-from zhang_calib.core.projection import project
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.lens.camera_model import GLOBAL_NAMES, split_global
+from zhang_calib.core.lens.projection import project
 from zhang_calib.core.synthetic import random_scene
 from zhang_calib.core.views import NOT_DETECTED
 from zhang_calib.detect.frame_choice import (BLUR_FLOOR_PX, BLURRED, CHOSEN, DUPLICATE, DUPLICATE_FRACTION,

@@ -2,7 +2,8 @@
 import numpy as np
 import pytest
 
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.rotation import rodrigues_to_matrix
 
 from zhang_data import observations, published

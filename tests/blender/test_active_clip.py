@@ -21,9 +21,9 @@ from zhang_calib.blender.active_clip import clip_timing, view_number
 from zhang_calib.blender.panels.common import next_step
 from zhang_calib.blender.panels.photos import row_name
 from zhang_calib.cli import main
-from zhang_calib.core.blender_camera import board_to_world
-from zhang_calib.core.distortion import FULL_ORDER, full_vector
-from zhang_calib.core.projection import project
+from zhang_calib.core.tools.blender_camera import board_to_world
+from zhang_calib.core.lens.distortion import FULL_ORDER, full_vector
+from zhang_calib.core.lens.projection import project
 
 REPO = Path(__file__).resolve().parents[2]
 CLIP = REPO / "tests" / "data" / "video" / "board-6s.mp4"

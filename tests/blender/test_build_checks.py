@@ -56,7 +56,7 @@ def test_a_sensor_width_blender_cannot_hold_is_refused(addon, opencv_calibration
 
 def test_a_render_size_blender_would_clamp_is_named(addon):
     from zhang_calib.blender.scene.limits import check_camera_settings
-    from zhang_calib.core.blender_camera import camera_from_intrinsics
+    from zhang_calib.core.tools.blender_camera import camera_from_intrinsics
 
     settings = camera_from_intrinsics([[5e4, 0, 35e3], [0, 5e4, 1e3], [0, 0, 1]], (70_000, 2_000))
     with pytest.raises(InputError, match=r"the overscan camera would need Resolution X = 70000, outside what "
@@ -95,9 +95,9 @@ def test_the_render_size_change_and_a_hiding_object_are_said(addon, opencv_calib
 
 def test_the_clip_gets_the_best_allowed_lens_model_and_says_what_it_loses(addon, opencv_calibration, sample_photos,
                                                                           tmp_path):
-    from zhang_calib.core.clip_models import lens_from_clip
-    from zhang_calib.core.blender_camera import ClipCameraSettings
-    from zhang_calib.core.lens_models import lens_model
+    from zhang_calib.core.tools.blender_clip import lens_from_clip
+    from zhang_calib.core.tools.blender_camera import ClipCameraSettings
+    from zhang_calib.core.tools.lens_models import lens_model
     from zhang_calib.blender.scene.movie_clip import COEFFICIENTS
     from zhang_calib.exchange.fidelity import plate_samples, measure_errors
 

@@ -19,11 +19,11 @@ from projection_helpers import pixels_through_blender
 from zhang_calib.blender.scene.build import build_scene
 from zhang_calib.blender.scene.compositor import find_distortion_nodes
 from zhang_calib.blender.scene.node_tree import uses_node_groups
-from zhang_calib.core.blender_camera import board_to_world
-from zhang_calib.core.distortion import full_vector
-from zhang_calib.core.overscan import overscan_camera
-from zhang_calib.core.projection import project
-from zhang_calib.core.stmap import build_stmap, pixels_from_st
+from zhang_calib.core.tools.blender_camera import board_to_world
+from zhang_calib.core.lens.distortion import full_vector
+from zhang_calib.core.tools.overscan import overscan_camera
+from zhang_calib.core.lens.projection import project
+from zhang_calib.core.tools.stmap import build_stmap, pixels_from_st
 from zhang_calib.exchange.exr import read_exr
 
 

@@ -8,14 +8,14 @@ import bpy
 import numpy as np
 import pytest
 
-from zhang_calib.core.blender_camera import (
+from zhang_calib.core.tools.blender_camera import (
     BlenderCameraSettings,
     board_to_world,
     camera_from_intrinsics,
     intrinsics_from_camera,
     matrix_world_from_pose,
 )
-from zhang_calib.core.projection import project
+from zhang_calib.core.lens.projection import project
 from zhang_calib.core.rotation import rodrigues_to_matrix
 from zhang_calib.blender.scene.cameras import apply_render_settings, fill_camera_data
 

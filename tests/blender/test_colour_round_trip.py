@@ -69,8 +69,8 @@ def test_the_plate_comes_out_as_it_went_in_through_both_exact_paths(addon, openc
 
 def test_a_real_photo_round_trip_is_only_the_resampling(addon, opencv_calibration, sample_photos, tmp_path):
     from zhang_calib.blender.scene.undistorted_photos import remap_bilinear
-    from zhang_calib.core.overscan import overscan_camera
-    from zhang_calib.core.stmap import build_stmap, pixels_from_st
+    from zhang_calib.core.tools.overscan import overscan_camera
+    from zhang_calib.core.tools.stmap import build_stmap, pixels_from_st
 
     report = build_scene(bpy.context.scene, "photo", opencv_calibration, sample_photos, plate_dir=tmp_path / "plates")
     got = render_clip_through(report.clip, _exact_groups("photo"), tmp_path / "photo.png")

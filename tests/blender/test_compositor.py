@@ -18,10 +18,10 @@ from conftest import REPO
 from zhang_calib.blender.scene import compositor
 from zhang_calib.blender.scene.node_tree import uses_node_groups
 from zhang_calib.blender.scene.build import build_scene
-from zhang_calib.core.distortion import full_vector
+from zhang_calib.core.lens.distortion import full_vector
 from zhang_calib.core.patterns import BoardSpec
 from zhang_calib.core.types import Calibration, ViewResult
-from zhang_calib.core.undistort import distort_pixels, undistort_pixels
+from zhang_calib.core.lens.undistort import distort_pixels, undistort_pixels
 
 VERSION = ".".join(map(str, bpy.app.version[:2]))
 W, H = 640, 480
@@ -77,7 +77,7 @@ def test_build_makes_labelled_undistort_and_distort_nodes(ramp_scene):
 
 def test_without_an_exact_path_the_distort_node_drives_the_output_unmuted(addon, tmp_path, monkeypatch):
     """A lens too strong to overscan has no exact paths: Blender's Distort node is then the output."""
-    from zhang_calib.core import overscan
+    from zhang_calib.core.tools import overscan
     from zhang_calib.core.errors import InputError
     from zhang_calib.exchange.exr import write_exr
 

@@ -12,8 +12,8 @@ import bpy
 import numpy as np
 import pytest
 
-from zhang_calib.core.blender_camera import ClipCameraSettings, calibration_from_clip_camera
-from zhang_calib.core.stmap import build_stmap
+from zhang_calib.core.tools.blender_camera import ClipCameraSettings, calibration_from_clip_camera
+from zhang_calib.core.tools.stmap import build_stmap
 from zhang_calib.exchange.exr import read_exr
 from zhang_calib.exchange.opencv_files import calibration_from_intrinsics, read_opencv, write_opencv
 

@@ -1,6 +1,6 @@
 """Cycles' fisheye cameras measured by rendering each pixel's ray (fisheye_probe.py), in bpy 4.2 and 5.0:
 
-- FISHEYE_LENS_POLYNOMIAL is core/cycles_fisheye.py's formula, the principal-point shift (in frame
+- FISHEYE_LENS_POLYNOMIAL is core/tools/cycles_fisheye.py's formula, the principal-point shift (in frame
   widths and heights) and a pixel aspect included: the shift does work for panoramic cameras;
 - FISHEYE_EQUIDISTANT is our fisheye model with k = 0 and cycles_fisheye.equidistant_intrinsics;
 - a fisheye calibration's built cameras render every pixel's ray where the calibration puts it, within
@@ -18,13 +18,18 @@ import pytest
 
 from fisheye_probe import angle_px, pixel_grid, render_ray_directions
 from zhang_calib.blender.scene.build import build_scene
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate
-from zhang_calib.core.cycles_fisheye import (CyclesFisheyeSettings, equidistant_intrinsics, fit_polynomial,
-                                             rays_of_pixels)
-from zhang_calib.core.distortion import full_vector
-from zhang_calib.core.observed_hull import observed_hull_mask
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.tools.cycles_fisheye import (
+    CyclesFisheyeSettings,
+    equidistant_intrinsics,
+    fit_polynomial,
+    rays_of_pixels,
+)
+from zhang_calib.core.lens.distortion import full_vector
+from zhang_calib.core.lens.observed_hull import observed_hull_mask
 from zhang_calib.core.synthetic import fisheye_scene
-from zhang_calib.core.undistort import rays_from_pixels
+from zhang_calib.core.lens.undistort import rays_from_pixels
 
 
 def _camera(scene, panorama_type, settings: CyclesFisheyeSettings):

@@ -32,16 +32,22 @@ import pytest
 from mathutils import Matrix
 
 from zhang_calib.blender.scene.build import build_scene
-from zhang_calib.core.calibrate import CalibrationOptions, calibrate, measure_uncertainty, prepare, refine, seed
-from zhang_calib.core.camera_model import StackedPoints, residuals_and_jacobians
-from zhang_calib.core.cycles_fisheye import (CyclesFisheyeSettings, equidistant_intrinsics, fit_polynomial,
-                                             rays_of_pixels)
-from zhang_calib.core.distortion import full_vector
-from zhang_calib.core.observed_hull import observed_hull_mask
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.solve.stages import measure_uncertainty, prepare, refine, seed
+from zhang_calib.core.lens.camera_model import StackedPoints, residuals_and_jacobians
+from zhang_calib.core.tools.cycles_fisheye import (
+    CyclesFisheyeSettings,
+    equidistant_intrinsics,
+    fit_polynomial,
+    rays_of_pixels,
+)
+from zhang_calib.core.lens.distortion import full_vector
+from zhang_calib.core.lens.observed_hull import observed_hull_mask
 from zhang_calib.core.patterns import BoardSpec
-from zhang_calib.core.projection import project
+from zhang_calib.core.lens.projection import project
 from zhang_calib.core.rotation import rodrigues_to_matrix
-from zhang_calib.core.undistort import pixels_from_rays, rays_from_pixels
+from zhang_calib.core.lens.undistort import pixels_from_rays, rays_from_pixels
 from zhang_calib.detect import detect_photos
 from zhang_calib.detect.chessboard import find_chessboard
 

@@ -86,8 +86,8 @@ def test_detect_calibrate_build_twice_gives_one_collection(addon):
     assert any(t.startswith("532.") and t.endswith(" px") for t in layout.texts)  # units on every number
 
     # Every view camera projects the board where the calibrated pinhole does.
-    from zhang_calib.core.blender_camera import board_to_world
-    from zhang_calib.core.projection import project
+    from zhang_calib.core.tools.blender_camera import board_to_world
+    from zhang_calib.core.lens.projection import project
 
     corners = np.column_stack([cal.board.object_points, np.zeros(54)])
     for view in cal.views:

@@ -10,7 +10,7 @@ from conftest import SAMPLES
 from zhang_calib.blender import settings_bridge
 from zhang_calib.cli.calibrate import add_calibration_arguments, options_from_args
 from zhang_calib.cli.pattern_options import add_pattern_arguments, spec_from_args
-from zhang_calib.core.calibrate import calibrate
+from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.options import DEFAULTS, CalibrationOptions
 from zhang_calib.detect import detect_photos
 

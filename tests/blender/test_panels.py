@@ -13,7 +13,7 @@ import bpy
 
 from conftest import SAMPLES
 
-#: A quality dict as core/quality.py writes it (the result file's `quality` object).
+#: A quality dict as core/trust/quality.py writes it (the result file's `quality` object).
 QUALITY = {
     "projection_std_px": {"step_px": 32, "origin": [0, 0], "values": [[1.0, 1.2], [1.1, 1.3]]},
     "projection_std_aligned_px": {"step_px": 32, "origin": [0, 0], "values": [[0.2, 0.3], [0.25, 0.4]]},

@@ -23,10 +23,10 @@ from zhang_calib.blender.scene.movie_clip import apply_clip_camera
 from zhang_calib.blender.scene.node_tree import uses_node_groups
 from zhang_calib.blender.scene.stmap_images import load_stmap_image
 from zhang_calib.blender.scene.stmap_nodes import build_stmap_compositor
-from zhang_calib.core.blender_camera import clip_camera_from_calibration
-from zhang_calib.core.distortion import full_vector
-from zhang_calib.core.stmap import build_stmap
-from zhang_calib.core.undistort import distort_pixels, undistort_pixels
+from zhang_calib.core.tools.blender_camera import clip_camera_from_calibration
+from zhang_calib.core.lens.distortion import full_vector
+from zhang_calib.core.tools.stmap import build_stmap
+from zhang_calib.core.lens.undistort import distort_pixels, undistort_pixels
 from zhang_calib.exchange.exr import read_exr, write_exr
 from zhang_calib.exchange.opencv_files import calibration_from_intrinsics
 
@@ -186,7 +186,7 @@ def test_build_scene_compositor_wires_the_exact_path_and_keeps_movie_distortion(
     """The call Build Scene makes: our Map UV paths, one node group each, drive the output; the Movie
     Distortion set-up stays beside them as the approximate alternative."""
     from zhang_calib.blender.scene.compositor import build_compositor, find_distortion_nodes
-    from zhang_calib.core.overscan import overscan_camera
+    from zhang_calib.core.tools.overscan import overscan_camera
 
     clip = bpy.data.movieclips.load(ramp_image(tmp_path, (W, H), "clip"))
     scene = bpy.context.scene

@@ -23,11 +23,11 @@ from lineup_check import coded_errors, coded_photo, corner_errors  # noqa: E402
 
 from zhang_calib.blender.scene.build import build_scene
 from zhang_calib.blender.scene.undistorted_photos import remap_bilinear, undistort_map, undistort_picture
-from zhang_calib.core.blender_camera import board_to_world
-from zhang_calib.core.distortion import full_vector
-from zhang_calib.core.projection import project
-from zhang_calib.core.stmap import pixels_from_st
-from zhang_calib.core.undistort import distort_pixels
+from zhang_calib.core.tools.blender_camera import board_to_world
+from zhang_calib.core.lens.distortion import full_vector
+from zhang_calib.core.lens.projection import project
+from zhang_calib.core.tools.stmap import pixels_from_st
+from zhang_calib.core.lens.undistort import distort_pixels
 
 
 def test_the_remap_samples_the_photo_where_the_lens_puts_each_ideal_pixel(opencv_calibration):

@@ -144,7 +144,7 @@ def projection_errors(bpy, cal: dict) -> dict[str, float]:
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
 
-    board_to_world = importlib.import_module(ADDON + ".zhang_calib.core.blender_camera").board_to_world
+    board_to_world = importlib.import_module(ADDON + ".zhang_calib.core.tools.blender_camera").board_to_world
 
     scene = bpy.context.scene
     width, height = cal["image_size"]
@@ -186,9 +186,9 @@ def lineup_facts(bpy, name: str, folder: str) -> dict:
     addon = ADDON + ".zhang_calib"
     store = importlib.import_module(addon + ".blender.result_store")
     build = importlib.import_module(addon + ".blender.scene.build")
-    board_to_world = importlib.import_module(addon + ".core.blender_camera").board_to_world
-    project = importlib.import_module(addon + ".core.projection").project
-    full_vector = importlib.import_module(addon + ".core.distortion").full_vector
+    board_to_world = importlib.import_module(addon + ".core.tools.blender_camera").board_to_world
+    project = importlib.import_module(addon + ".core.lens.projection").project
+    full_vector = importlib.import_module(addon + ".core.lens.distortion").full_vector
     importlib.import_module(addon + ".exchange.exr")  # OpenCV writes EXR only once this has run
     import cv2
 

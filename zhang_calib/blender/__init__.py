@@ -1,7 +1,7 @@
 """The Blender layer: properties, operators, the sidebar panel, and the scene a calibration builds.
 
 Everything here reads results from ``zhang_calib.core`` and assigns Blender properties; the math lives
-in ``core/blender_camera.py``. Imports stay relative, because Blender loads this package as
+in ``core/tools/blender_camera.py``. Imports stay relative, because Blender loads this package as
 ``bl_ext.<repo>.zhang_calib.zhang_calib.blender``.
 
 Adding a module: give it a ``CLASSES`` tuple (and, if it needs them, ``register_extra()`` /

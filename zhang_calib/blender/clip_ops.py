@@ -1,7 +1,7 @@
 """Set any movie clip's tracking camera from a calibration, so a shot is tracked and solved with the
 lens fixed (match-movers calibrate once, then solve with refinement off).
 
-The intrinsics are carried to the clip's resolution by core/resolution.py (a proxy is scaled; a
+The intrinsics are carried to the clip's resolution by core/lens/resolution.py (a proxy is scaled; a
 different shape needs the crop the video mode uses) and written in the best of the clip's lens models
 the panel allows, as Build Scene does (blender/scene/clip_lens.py, movie_clip.py).
 """
@@ -12,8 +12,8 @@ from bpy.props import StringProperty
 from bpy.types import Operator
 
 from ..core.errors import InputError
-from ..core.projection import has_skew
-from ..core.resolution import calibration_for_resolution
+from ..core.lens.projection import has_skew
+from ..core.lens.resolution import calibration_for_resolution
 from . import result_store
 from .polls import has_result
 from .scene.clip_lens import CLIP_MODELS, choose_clip_lens

@@ -36,7 +36,7 @@ class ZHANGCALIB_PG_deliver(bpy.types.PropertyGroup):
     crop_height: FloatProperty(name="Height", default=0.0, min=0.0, description="Crop height, calibration pixels")
 
     def overscan_value(self):
-        """"auto" or the factor, as core/overscan.py takes it."""
+        """"auto" or the factor, as core/tools/overscan.py takes it."""
         return "auto" if self.overscan_auto else float(self.overscan)
 
     def crop(self):

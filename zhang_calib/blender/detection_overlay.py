@@ -6,7 +6,7 @@ readable at a glance. numpy and OpenCV only (no bpy), so it is tested anywhere.
   by a round factor (1, 2 or 5 times a power of ten) that makes a typical residual about 2 % of the
   picture's diagonal; the factor is written on the picture;
 - points the calibration dropped as outliers: magenta;
-- where the lens is not trusted (core/quality.py's mask): shaded red, with its border drawn;
+- where the lens is not trusted (core/trust/quality.py's mask): shaded red, with its border drawn;
 - a legend with the photo's name, its RMS and the arrow scale.
 """
 from __future__ import annotations

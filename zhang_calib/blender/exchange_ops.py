@@ -15,7 +15,7 @@ from bpy.types import Operator
 from bpy_extras.io_utils import ExportHelper, ImportHelper
 
 from ..core.errors import CalibrationError, InputError
-from ..core.stmap import build_stmap
+from ..core.tools.stmap import build_stmap
 from ..exchange.formats import FORMATS
 from . import result_store
 from .polls import has_result

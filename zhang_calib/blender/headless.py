@@ -12,7 +12,7 @@ from typing import Callable
 
 import bpy
 
-from ..core.blender_camera import camera_from_intrinsics
+from ..core.tools.blender_camera import camera_from_intrinsics
 from ..core.errors import InputError
 from ..core import files
 from ..core.files import read_json

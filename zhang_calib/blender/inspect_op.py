@@ -12,9 +12,9 @@ import bpy
 from bpy.props import EnumProperty, IntProperty
 from bpy.types import Operator
 
-from ..core.distortion import full_vector
+from ..core.lens.distortion import full_vector
 from ..core.errors import InputError
-from ..core.projection import project
+from ..core.lens.projection import project
 from . import result_store, settings_bridge
 from .detection_overlay import draw_detection
 from .image_window import check_image, rgba_from_bgr8, show_image

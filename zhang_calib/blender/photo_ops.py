@@ -7,7 +7,7 @@ import bpy
 from bpy.props import BoolProperty, CollectionProperty, StringProperty
 from bpy.types import Operator, OperatorFileListElement
 
-from ..core.advice import VIEW_RMS_FACTOR, flagged_views
+from ..core.trust.advice import VIEW_RMS_FACTOR, flagged_views
 from ..core.errors import InputError
 from ..core.patterns import load_board_json
 from . import result_store, settings_bridge

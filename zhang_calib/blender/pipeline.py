@@ -70,8 +70,8 @@ def run_clip_detection(path: str, spec: BoardSpec, numbers: tuple[int, int], opt
 
 def run_calibration(obs: Observations | None, options,
                     progress: Callable[[str, float], None] | None = None) -> Calibration:
-    """Calibrate with core.calibrate; `options` is a CalibrationOptions."""
-    from ..core.calibrate import calibrate
+    """Calibrate with core.solve.calibrate; `options` is a CalibrationOptions."""
+    from ..core.solve.calibrate import calibrate
 
     if obs is None or not obs.views:
         raise NotEnoughDataError("no photo showed the pattern, so there is nothing to calibrate; check the "

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..core.blender_camera import SENSOR_FITS
+from ..core.tools.blender_camera import SENSOR_FITS
 from ..core.errors import InputError
 from ..core.validation import check_sensor_mm
 from .calibrate import add_calibration_arguments, options_from_args

@@ -4,8 +4,9 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..core.calibrate import CLOSED_FORM_START, calibrate
-from ..core.distortion import FISHEYE, MODELS, family
+from ..core.solve.stages import CLOSED_FORM_START
+from ..core.solve.calibrate import calibrate
+from ..core.lens.distortion import FISHEYE, MODELS, family
 from ..core.errors import InputError
 from ..core.io import OBSERVATIONS_FORMAT, load_observations, save_calibration, save_observations
 from ..core.files import check_output
@@ -153,7 +154,7 @@ def print_result(cal) -> None:
     start = cal.closed_form.get("start", CLOSED_FORM_START)
     if start == CLOSED_FORM_START or family(cal.model) == FISHEYE:
         print(f"{start} -> refined:")
-    else:  # the polynomial's own closed form found no camera (core/calibrate.py: _closed_form)
+    else:  # the polynomial's own closed form found no camera (core/solve/stages.py: _closed_form)
         print(f"{start} (the boards are too bent for Zhang's closed form: a strong distortion) -> refined:")
     for name, before, after in (
         ("fx", K0[0, 0], cal.fx), ("fy", K0[1, 1], cal.fy), ("cx", K0[0, 2], cal.cx), ("cy", K0[1, 2], cal.cy)

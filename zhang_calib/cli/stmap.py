@@ -4,12 +4,12 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..core.distortion import FISHEYE, family
+from ..core.lens.distortion import FISHEYE, family
 from ..core.errors import InputError
 from ..core.files import check_output
-from ..core.map_limits import MAX_MAP_MEGAPIXELS, check_map_size
-from ..core.quality import map_trust, untrusted_corners_sentence
-from ..core.stmap import DIRECTIONS, build_stmap
+from ..core.tools.map_limits import MAX_MAP_MEGAPIXELS, check_map_size
+from ..core.trust.quality import map_trust, untrusted_corners_sentence
+from ..core.tools.stmap import DIRECTIONS, build_stmap
 
 
 def add_parser(sub) -> None:
@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from ..exchange.exr import write_exr
     from ..exchange.load import load_any
 
-    from ..core.overscan import fov_camera, frame_field_of_view
+    from ..core.tools.overscan import fov_camera, frame_field_of_view
 
     check_output(args.output, "an OpenEXR image", [args.calibration], [], "the ST map")
     if args.fov is not None and args.overscan != "1":

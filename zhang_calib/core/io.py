@@ -7,7 +7,7 @@ from typing import Any
 
 import numpy as np
 
-from .distortion import MODELS
+from .lens.distortion import MODELS
 from .errors import InputError
 from .files import read_json, write_json
 from .types import Board, Calibration, Observations, View, ViewResult

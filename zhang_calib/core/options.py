@@ -10,11 +10,11 @@ import math
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
-from .distortion import model_names
+from .lens.distortion import model_names
 from .errors import InputError
 
 INTRINSIC_NAMES = ("fx", "fy", "skew", "cx", "cy")
-#: The model name that lets the photos choose (core/model_choice.py).
+#: The model name that lets the photos choose (core/trust/model_choice.py).
 AUTO = "auto"
 #: The models `auto` chooses from, simplest first.
 AUTO_CANDIDATES = ("none", "radial2", "radial3", "brown", "brown4")
@@ -33,7 +33,7 @@ class CalibrationOptions:
 
     Attributes:
         model: distortion model, one of distortion.MODELS, or "auto": the simplest model the photos
-            support, chosen by cross-validation over views (core/model_choice.py).
+            support, chosen by cross-validation over views (core/trust/model_choice.py).
         free_skew: estimate the skew (Blender cameras cannot show it); fixed at 0 otherwise.
         fix_aspect: fx = fy.
         fix_principal_point: hold (cx, cy) at the image centre ((W-1)/2, (H-1)/2).
@@ -47,7 +47,7 @@ class CalibrationOptions:
             (`rejection_sigma`).
         alternations: rounds of distortion estimate / pose refinement in the closed form (Zhang's
             technical report, section 3.3).
-        trust_px: the aligned projection std above which a pixel is not trusted (core/quality.py).
+        trust_px: the aligned projection std above which a pixel is not trusted (core/trust/quality.py).
     """
 
     model: str = AUTO

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .projection import project
+from .lens.projection import project
 from .rotation import matrix_to_rodrigues, rodrigues_to_matrix
 from .types import Board, Observations, View
 
@@ -71,7 +71,7 @@ def random_scene(
             a random 0.9-1.5 times farther).
         spread: how far from the frame's centre the board's centre may go, as a fraction of the frame
             (0.25: a quarter of the frame either way; 0 keeps every board in the middle).
-        model: the lens model `full` holds the coefficients of (core/distortion.py), default brown.
+        model: the lens model `full` holds the coefficients of (core/lens/distortion.py), default brown.
     Returns:
         observations, K (3, 3) truth, full (6,) distortion truth (FULL_ORDER).
     """
@@ -110,7 +110,8 @@ def zhang_monte_carlo(trials: int, noise_px: float, seed: int):
     Returns:
         estimates (trials, 5) and reported std (trials, 5) of (fx, fy, skew, cx, cy), and the truth (5,).
     """
-    from .calibrate import CalibrationOptions, calibrate  # calibrate imports nothing from here
+    from .options import CalibrationOptions
+    from .solve.calibrate import calibrate  # calibrate imports nothing from here
 
     names = ("fx", "fy", "skew", "cx", "cy")
     rng = np.random.default_rng(seed)
@@ -139,10 +140,11 @@ def projection_monte_carlo(obs: Observations, K: np.ndarray, full: np.ndarray, m
         "covered": (N,) bool, inside the hull of the observed corners}. Predicted is the median over
         the trials of each trial's own prediction; measured is the worst-direction std over trials.
     """
-    from .calibrate import CalibrationOptions, measure_uncertainty, prepare, refine, robust_pass, seed as start
-    from .camera_model import global_vector, project_camera_points
-    from .observed_hull import inside_hull
-    from .quality import aligned, aligning_operator, frame_corners, projection_std, rays, rotation_jacobian
+    from .options import CalibrationOptions
+    from .solve.stages import measure_uncertainty, prepare, refine, robust_pass, seed as start
+    from .lens.camera_model import global_vector, project_camera_points
+    from .lens.observed_hull import inside_hull
+    from .trust.quality import aligned, aligning_operator, frame_corners, projection_std, rays, rotation_jacobian
     from .types import Calibration
 
     rng = np.random.default_rng(seed)
@@ -196,7 +198,7 @@ def projection_monte_carlo(obs: Observations, K: np.ndarray, full: np.ndarray, m
 
 def fisheye_focal(fov_deg: float, image_size: tuple[int, int], k=(0.0, 0.0, 0.0, 0.0)) -> float:
     """fx (pixels per unit of theta_d) of a fisheye that sees `fov_deg` across the frame diagonal."""
-    from .fisheye import theta_d
+    from .lens.fisheye import theta_d
 
     half_diagonal = 0.5 * np.hypot(*image_size)
     return float(half_diagonal / theta_d(np.radians(fov_deg) / 2.0, np.asarray(k, float)))
@@ -266,7 +268,7 @@ def fisheye_scene(
 
 def _fisheye_full(k: np.ndarray) -> np.ndarray:
     """The (6,) FULL_ORDER vector holding fisheye coefficients k (4,)."""
-    from .distortion import FISHEYE_SLOTS
+    from .lens.distortion import FISHEYE_SLOTS
 
     full = np.zeros(6)
     full[list(FISHEYE_SLOTS)] = k

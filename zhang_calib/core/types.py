@@ -111,7 +111,7 @@ class Calibration:
         warnings: sentences about weak geometry and the like, for the user.
         options: the options the calibration ran with.
         rms_px_all: the RMS over every point, outliers included (None when unknown).
-        quality: where the lens is known (core/quality.py; docs/formats.md): projection uncertainty
+        quality: where the lens is known (core/trust/quality.py; docs/formats.md): projection uncertainty
             maps, coverage, the trusted region, model choice, outliers, advice. None when unknown (a
             file written before it existed, or one imported from another tool).
         photos: {view name: photo file} the views were detected in, when known.

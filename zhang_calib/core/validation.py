@@ -58,7 +58,7 @@ def check_sensor_mm(value: float, what: str = "the sensor width") -> float:
 def check_camera_without_skew(K, image_size, sensor_mm: float, target: str) -> tuple[int, int]:
     """The (W, H) of a K that `target` (e.g. "a Nuke camera") can show: finite, positive focal
     lengths, no skew, and a sensor width in SENSOR_MM_RANGE; else an InputError saying which."""
-    from .projection import has_skew  # projection imports the camera model, which needs no checks
+    from .lens.projection import has_skew  # projection imports the camera model, which needs no checks
 
     K = np.asarray(K, dtype=float)
     size = pixel_size(image_size)

@@ -6,7 +6,6 @@ import concurrent.futures as futures
 import concurrent.futures.process  # noqa: F401  (futures.process.BrokenProcessPool)
 import os
 from pathlib import Path
-from typing import Any, Callable
 
 from ..core.errors import InputError
 from ..core.patterns import BoardSpec
@@ -17,10 +16,9 @@ from .clip_source import is_clip_input, is_video_path
 from .errors import DetectionCancelledError, NoUsablePhotosError
 from .ordering import ambiguity
 from .photo import detect_photo, worker_init
+from .progress import Progress, is_cancelled
 from .report import DetectionReport
-
-Progress = Callable[[int, int, str], Any]
-
+from .video import detect_clip
 
 #: What a folder's files must end in to be tried as photos; anything else in a folder (a README, a
 #: SOURCE.md, a .blend) is passed over without a word.
@@ -62,13 +60,6 @@ def list_photos(paths: list[str | os.PathLike]) -> list[Path]:
     if not unique:
         raise InputError(f"no photos in {', '.join(str(p) for p in paths)} (looked for {', '.join(IMAGE_SUFFIXES[:5])} ...)")
     return unique
-
-
-def is_cancelled(cancel) -> bool:
-    if cancel is None:
-        return False
-    is_set = getattr(cancel, "is_set", None)
-    return bool(is_set() if is_set else cancel())
 
 
 def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> list[PhotoRecord | None]:
@@ -143,8 +134,6 @@ def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: 
         DetectionCancelledError: ``cancel`` was set (``error.report`` has what was done).
     """
     if is_clip_input(paths):
-        from .video import detect_clip  # video.py imports this module
-
         return detect_clip(paths[0], spec, progress=progress, cancel=cancel)
     videos = [str(p) for p in paths if is_video_path(p)]
     if videos:

@@ -36,8 +36,9 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from ..core.calibrate import CalibrationOptions, calibrate
-from ..core.distortion import FULL_ORDER
+from ..core.options import CalibrationOptions
+from ..core.solve.calibrate import calibrate
+from ..core.lens.distortion import FULL_ORDER
 from ..core.errors import CalibrationError
 from ..core.options import DEFAULT_MAX_FRAMES
 from ..core.types import Board, Calibration, Observations, View

@@ -28,11 +28,11 @@ from typing import Any, Callable
 import cv2
 import numpy as np
 
-from ..core.distortion import FULL_ORDER
+from ..core.lens.distortion import FULL_ORDER
 from ..core.errors import InputError
 from ..core.files import atomic_path, write_json
 from ..core.patterns import BoardSpec
-from ..core.projection import project
+from ..core.lens.projection import project
 from ..core.rotation import matrix_to_rodrigues, rodrigues_to_matrix
 from ..targets import render_pattern
 

@@ -27,17 +27,17 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 
-from ..core.calibrate import CalibrationOptions
+from ..core.options import CalibrationOptions
 from ..core.errors import InputError
 from ..core.patterns import BoardSpec
 from ..core.types import Board, Observations, View
 from ..core.views import NOT_DETECTED, STATUS_LABELS, PhotoRecord
-from .batch import Progress, is_cancelled
 from .clip_source import Clip, ClipInfo, frame_view_name, open_clip
 from .errors import BoardNotFoundError, DetectionCancelledError, NoUsablePhotosError
 from .frame_choice import CHOSEN, DEFAULT_MAX_FRAMES, Candidate, FrameChoice, choose_frames
 from .ordering import ambiguity
 from .photo import detect_in_gray
+from .progress import Progress, is_cancelled
 from .refine import downscale
 from .report import DetectionReport
 from .sharpness import edge_spread_px

@@ -1,14 +1,14 @@
 """How much a view tells about the intrinsics, and how uncertain the frame's corners are: the
 linearised calibration that frame choice optimises and reports.
 
-Around a calibration's estimate g, the maximum-likelihood refinement (core/refine.py) has the
+Around a calibration's estimate g, the maximum-likelihood refinement (core/solve/refine.py) has the
 normal matrix [[U, W], [W^T, V]] with a 6 x 6 pose block per view. Eliminating a view's pose leaves
 its own contribution to the intrinsics' information, the Schur term
 
     S_i = U_i - W_i V_i^-1 W_i^T        (p x p, p free global parameters, unit pixel noise),
 
 and because no two views share a pose, the information of a set of views is the sum of their S_i:
-the covariance of the free parameters is sigma^2 (sum_i S_i)^-1 (core/uncertainty.py).
+the covariance of the free parameters is sigma^2 (sum_i S_i)^-1 (core/trust/uncertainty.py).
 
 **Corner projection std.** Take the camera-frame ray that the estimate sends through a corner pixel
 of the frame, hold the ray fixed, and project it through intrinsics drawn from that covariance: the
@@ -24,9 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..core.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, residuals_and_jacobians, split_global
-from ..core.distortion import distort, full_vector
-from ..core.refine import Parametrisation, make_parametrisation
+from ..core.lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, residuals_and_jacobians, split_global
+from ..core.lens.distortion import distort, full_vector
+from ..core.solve.refine import Parametrisation, make_parametrisation
 from ..core.types import Calibration, Observations
 
 #: views per batch when computing information terms, to bound memory on long clips.
@@ -136,7 +136,7 @@ def corner_projection_std(lin: Linearisation, covariance: np.ndarray) -> np.ndar
 def calibration_covariance(cal: Calibration, obs: Observations) -> tuple[Linearisation, np.ndarray]:
     """The (p, p) covariance of a calibration's free parameters, sigma^2 (sum_i S_i)^-1, at its estimate.
 
-    sigma^2 is estimated from the inlier residuals as core/uncertainty.py does; a robust loss's
+    sigma^2 is estimated from the inlier residuals as core/trust/uncertainty.py does; a robust loss's
     weights are not repeated here (every inlier weighs 1), so with --robust this is approximate.
     """
     lin = Linearisation.of_calibration(cal)

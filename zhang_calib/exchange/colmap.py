@@ -27,10 +27,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.distortion import FAMILIES, MODELS
+from ..core.lens.distortion import FAMILIES, MODELS
 from ..core.errors import InputError
 from ..core.files import check_folder_writable, read_text, write_text
-from ..core.projection import has_skew
+from ..core.lens.projection import has_skew
 from ..core.quaternion import matrix_from_quaternion, quaternion_from_matrix
 from ..core.rotation import matrix_to_rodrigues, rodrigues_to_matrix
 from ..core.types import Calibration, ViewResult

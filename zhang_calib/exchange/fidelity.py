@@ -1,6 +1,6 @@
 """One conversion engine: our calibrated lens in another tool's model, and how many pixels that costs.
 
-Every exported lens is our lens written in someone else's formula (core/lens_models.py). Where the
+Every exported lens is our lens written in someone else's formula (core/tools/lens_models.py). Where the
 formula can hold our coefficients exactly (brown -> OpenCV, COLMAP OPENCV/FULL_OPENCV, Blender BROWN;
 radial models -> POLYNOMIAL, SIMPLE_RADIAL, RADIAL) the coefficients are copied. Elsewhere they are
 fitted with `scipy.optimize.least_squares`, in pixels, in the direction the target's formula is closed
@@ -15,7 +15,7 @@ The fidelity is then *measured*, in both directions, on a set of rays named by p
   in ideal-image pixels (the same K). What undistorting the plate through the target gets wrong.
 over two regions:
 - **trusted**: the plate pixels where the calibration is trusted: a given (H, W) mask, or by default
-  the convex hull of every corner the views observed (core/observed_hull.py); None for a calibration
+  the convex hull of every corner the views observed (core/lens/observed_hull.py); None for a calibration
   without views (an imported one);
 - **frame**: every plate pixel, whose ideal points reach into the overscan a CG render needs.
 The plate is sampled on a regular grid (about 40,000 pixel centres) plus its outermost pixels, where
@@ -33,18 +33,18 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..core.blender_camera import ClipCameraSettings
-from ..core.clip_models import CLIP_LENS_MODELS, clip_settings
-from ..core.distortion import DIVISION, FISHEYE, POLYNOMIAL, family, fisheye_k, full_vector
+from ..core.tools.blender_camera import ClipCameraSettings
+from ..core.tools.blender_clip import CLIP_LENS_MODELS, clip_settings
+from ..core.lens.distortion import DIVISION, FISHEYE, POLYNOMIAL, family, fisheye_k, full_vector
 from ..core.errors import InputError
-from ..core.lens_models import LensModel, lens_model, nuke_scale
-from ..core.observed_hull import inside_hull, observed_pixels
-from ..core.quality import trusted_mask
-from ..core.overscan import frame_edge_pixels
-from ..core.projection import normalised_from_pixels
-from ..core.tde_camera import tde_camera_from_intrinsics
+from ..core.tools.lens_models import LensModel, lens_model, nuke_scale
+from ..core.lens.observed_hull import inside_hull, observed_pixels
+from ..core.trust.quality import trusted_mask
+from ..core.tools.overscan import frame_edge_pixels
+from ..core.lens.projection import normalised_from_pixels
+from ..core.tools.tde import tde_camera_from_intrinsics
 from ..core.types import Calibration
-from ..core.undistort import undistort_normalised
+from ..core.lens.undistort import undistort_normalised
 
 EXACT = "exact"
 LOSSLESS = "lossless within 0.01 px"
@@ -93,7 +93,7 @@ class Conversion:
     Attributes:
         target: the target's name (TARGETS), e.g. "3de-radial4".
         label: what the target is called in its tool.
-        model: the formula (core/lens_models.py).
+        model: the formula (core/tools/lens_models.py).
         parameters: {coefficient name: value}, in the model's own units.
         scale: the model's units per normalised unit (1 except NUKE and 3DE).
         exact: True when the coefficients were copied, not fitted.
@@ -124,7 +124,7 @@ class Target:
     Attributes:
         name: the target's name, e.g. "blender-nuke".
         label: e.g. "Blender clip NUKE".
-        model: a core/lens_models.py name, or a function of the calibration giving one (COLMAP picks its
+        model: a core/tools/lens_models.py name, or a function of the calibration giving one (COLMAP picks its
             model from the lens).
         scale: the model's units per normalised unit, from the calibration.
         exact: the coefficients when the model holds our lens exactly, else None.
@@ -349,7 +349,7 @@ def fit(model: LensModel, start, scale: float, s: Samples, use: np.ndarray | Non
     """Coefficients of `model` closest to our lens, in pixels, in its closed direction.
 
     Args:
-        model, scale: the target formula and its units (core/lens_models.py).
+        model, scale: the target formula and its units (core/tools/lens_models.py).
         start: the coefficients to start from.
         s: the samples.
         use: (N,) bool, the samples to fit over (default `fit_mask`).
@@ -527,7 +527,7 @@ def lens_from_foreign(model: LensModel, values, scale: float, K: np.ndarray, ima
     """Our brown lens (k1 k2 p1 p2 k3) fitted to a foreign lens over the whole frame.
 
     Args:
-        model, values, scale: the foreign lens (core/lens_models.py).
+        model, values, scale: the foreign lens (core/tools/lens_models.py).
         K: (3, 3) pixels; image_size: (W, H).
     Returns:
         ({name: value} of our brown model, the worst error of the fit over the frame, pixels, in the

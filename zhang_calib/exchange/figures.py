@@ -18,11 +18,11 @@ import math
 import cv2
 import numpy as np
 
-from ..core.advice import VIEW_RMS_FACTOR
-from ..core.distortion import full_vector
-from ..core.observed_hull import observed_pixels
-from ..core.projection import project
-from ..core.quality import trusted_mask
+from ..core.trust.advice import VIEW_RMS_FACTOR
+from ..core.lens.distortion import full_vector
+from ..core.lens.observed_hull import observed_pixels
+from ..core.lens.projection import project
+from ..core.trust.quality import trusted_mask
 from ..core.types import Calibration
 
 FIGURE_WIDTH = 800

@@ -94,7 +94,7 @@ def _chan(cal, path, options):
 
 def _tde(fmt):
     def writer(cal, path, options):
-        from .tde_lens import write_tde_lens
+        from .tde import write_tde_lens
         write_tde_lens(cal, path, fmt, options.region, options.sensor_mm, options.fit_over)
         return [path]
     return writer
@@ -121,7 +121,7 @@ def _read_nuke(path):
 
 
 def _read_tde(path):
-    from .tde_lens import read_tde_lens
+    from .tde import read_tde_lens
     return read_tde_lens(path)
 
 

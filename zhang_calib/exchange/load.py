@@ -35,7 +35,7 @@ def load_any(path: str | os.PathLike) -> Calibration:
 
         return read_nuke(path)
     if suffix == ".txt":
-        from .tde_lens import looks_like_tde_lens, read_tde_lens
+        from .tde import looks_like_tde_lens, read_tde_lens
 
         if not path.is_file():
             raise InputError(f"{path}: cannot tell what it is: no such file")
@@ -67,20 +67,3 @@ def load_any(path: str | os.PathLike) -> Calibration:
         f"or a COLMAP folder; cannot tell what {suffix or 'a file without a suffix'} is"
     )
 
-
-def format_from_name(path: str | os.PathLike) -> str:
-    """The format a file name implies by its suffix alone (exchange/formats.py)."""
-    from .formats import format_from_name as from_table
-
-    return from_table(path)
-
-
-def save_as(cal: Calibration, path: str | os.PathLike, fmt: str | None = None) -> str:
-    """Write `cal` in `fmt` (default: from the file name). Returns the format used.
-
-    Raises:
-        InputError: an unknown format, a suffix that does not fit it, or a model the format cannot hold.
-    """
-    from .formats import save
-
-    return save(cal, path, fmt)[0]

@@ -4,7 +4,7 @@ and a .chan file of the views' poses.
 The script (`nuke_script`) holds:
 - **Root** with the plate's format (its pixel aspect fy / fx);
 - **Camera2** `zhang_calib_camera`: focal, haperture, vaperture, win_translate from K
-  (core/nuke_camera.py), rot_order ZXY, and translate/rotate keyed at frames 1..N, one view per frame
+  (core/tools/nuke.py), rot_order ZXY, and translate/rotate keyed at frames 1..N, one view per frame
   (the .chan file's poses). User knobs keep our exact lens (model, coefficients, image size) so that
   reading the script back is exact;
 - **Read** nodes for the undistort and redistort ST maps (32-bit float EXR, raw), written beside the
@@ -12,7 +12,7 @@ The script (`nuke_script`) holds:
   its inputs from the stack, the last node written being input 0). Their inputs are NoOp placeholders:
   `zhang_calib_plate_in` (connect the plate) and `zhang_calib_cg_in` (connect the overscanned CG render);
 - **LensDistortion2** (NukeX 11 and later), preset "3DEqualizer/3DE4 Radial - Standard, Degree 4", with
-  the 3DE fit (exchange/tde_lens.py), set to Undistort; its label says what the fit loses. The ST maps
+  the 3DE fit (exchange/tde.py), set to Undistort; its label says what the fit loses. The ST maps
   are exact; this node is as good as the fit.
 
 The .chan file (`chan_text`) is Nuke's camera import format: one line per frame,
@@ -26,13 +26,19 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.distortion import MODELS, model_names
+from ..core.lens.distortion import MODELS, model_names
 from ..core.errors import InputError
 from ..core.files import read_text, write_text
-from ..core.nuke_camera import NukeCamera, intrinsics_from_nuke_camera, nuke_camera_from_intrinsics, nuke_pose, pose_from_nuke
-from ..core.overscan import overscan_camera
-from ..core.stmap import build_stmap
-from ..core.tde_camera import tde_camera_from_intrinsics
+from ..core.tools.nuke import (
+    NukeCamera,
+    intrinsics_from_nuke_camera,
+    nuke_camera_from_intrinsics,
+    nuke_pose,
+    pose_from_nuke,
+)
+from ..core.tools.overscan import overscan_camera
+from ..core.tools.stmap import build_stmap
+from ..core.tools.tde import tde_camera_from_intrinsics
 from ..core.types import Calibration, ViewResult
 from .fidelity import convert
 from .opencv_files import calibration_from_intrinsics

@@ -22,7 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..core.distortion import FAMILIES, FULL_ORDER, MODELS, POLYNOMIAL, as_dict, full_vector
+from ..core.lens.distortion import FAMILIES, FULL_ORDER, MODELS, POLYNOMIAL, as_dict, full_vector
 from ..core.errors import InputError
 from ..core.files import atomic_path
 from ..core.types import Board, Calibration

@@ -4,9 +4,9 @@ from __future__ import annotations
 import math
 import os
 
-from ..core.distortion import model_names
+from ..core.lens.distortion import model_names
 from ..core.files import write_text
-from ..core.overscan import required_overscan
+from ..core.tools.overscan import required_overscan
 from ..core.types import Calibration
 
 
@@ -61,7 +61,7 @@ def summary_text(cal: Calibration, warnings: bool = True) -> str:
     """The summary as a string: image size, K, distortion (with 1-sigma where known), RMS, views,
     where the lens is known, and (unless `warnings` is False, for a caller that prints them apart)
     every warning."""
-    from ..core.advice import flagged_views
+    from ..core.trust.advice import flagged_views
 
     w, h = cal.image_size
     chosen = " (chosen by --model auto)" if cal.options.get("model") == "auto" else ""

@@ -9,7 +9,7 @@ It writes, next to this file:
 - polynomial/view01.jpg ...: FISHEYE_LENS_POLYNOMIAL fitted to an equisolid lens that sees 200 degrees
   across the diagonal of a 1280 x 960 frame (a full-frame fisheye), with a principal-point shift;
 - truth.json: each camera's Blender settings, every view's pose (matrix_world and T_cam_board) and the
-  true pixel of every board corner, computed from the camera's formula (core/cycles_fisheye.py), which
+  true pixel of every board corner, computed from the camera's formula (core/tools/cycles_fisheye.py), which
   tests/blender/test_fisheye_camera_model.py measures Cycles against to 0.002 px.
 
 "Realistic": 64 samples of Cycles' 1.5 px Blackman-Harris filter, then a Gaussian blur of 0.7 px (a
@@ -34,11 +34,11 @@ import numpy as np  # noqa: E402
 from mathutils import Matrix  # noqa: E402
 
 from zhang_calib.blender.scene.board_plane import build_board  # noqa: E402
-from zhang_calib.core.blender_camera import matrix_world_from_pose  # noqa: E402
-from zhang_calib.core.cycles_fisheye import CyclesFisheyeSettings, equidistant_intrinsics, pixels_of_rays  # noqa: E402
+from zhang_calib.core.tools.blender_camera import matrix_world_from_pose  # noqa: E402
+from zhang_calib.core.tools.cycles_fisheye import CyclesFisheyeSettings, equidistant_intrinsics, pixels_of_rays  # noqa: E402
 from zhang_calib.core.patterns import BoardSpec  # noqa: E402
 from zhang_calib.core.rotation import matrix_to_rodrigues, rodrigues_to_matrix  # noqa: E402
-from zhang_calib.core.undistort import pixels_from_rays  # noqa: E402
+from zhang_calib.core.lens.undistort import pixels_from_rays  # noqa: E402
 
 SPEC = BoardSpec("chessboard", 9, 6, 0.03)
 VIEWS = 14

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from bpy.types import Panel
 
-from ...core.clip_models import CLIP_LENS_MODELS
+from ...core.tools.blender_clip import CLIP_LENS_MODELS
 from ...exchange.fidelity import EXACT, LOSSLESS
 from .. import result_store
 from ..scene import ownership

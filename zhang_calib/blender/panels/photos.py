@@ -6,7 +6,7 @@ import bpy
 from bpy.types import Panel, UIList
 
 from ...core.views import DETECTED, STATUS_LABELS
-from ...core.advice import flagged_views
+from ...core.trust.advice import flagged_views
 from ..active_clip import clip_timing, clip_view_frame
 from ..properties import NOT_YET
 from . import text

@@ -7,7 +7,7 @@ import math
 
 from bpy.types import Panel
 
-from ...core.blender_camera import camera_from_intrinsics
+from ...core.tools.blender_camera import camera_from_intrinsics
 from ...core.errors import CalibrationError
 from ..properties import model_label
 from . import text
@@ -33,7 +33,7 @@ def value_row(layout, context, name: str, value: float, std, unit: str, digits: 
 
 
 def quality_lines(quality: dict) -> list[tuple[str, str]]:
-    """(icon, sentence) lines of a calibration's quality figures (core/quality.py's `quality` dict),
+    """(icon, sentence) lines of a calibration's quality figures (core/trust/quality.py's `quality` dict),
     as the results box shows them; keys that are missing are left out."""
     out = []
     coverage = quality.get("coverage") or {}

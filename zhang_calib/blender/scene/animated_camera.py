@@ -4,7 +4,7 @@ from __future__ import annotations
 import bpy
 from mathutils import Matrix
 
-from ...core.blender_camera import BlenderCameraSettings, matrix_world_from_pose
+from ...core.tools.blender_camera import BlenderCameraSettings, matrix_world_from_pose
 from ...core.types import Calibration
 from . import ownership
 from .cameras import ensure_camera_data, fill_camera_data

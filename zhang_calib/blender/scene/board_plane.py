@@ -1,6 +1,6 @@
 """The board: a plane mesh of the pattern's exact printed size (plus one square of white paper) at the world origin, textured with it.
 
-The mesh's vertices are board coordinates carried into the world by T_world_board (core/blender_camera.py,
+The mesh's vertices are board coordinates carried into the world by T_world_board (core/tools/blender_camera.py,
 the same transform the camera poses use): the board lies on the world XY plane, printed face up and
 readable from above, so looking through a view camera lines the photo up with this plane. The object
 itself has an identity transform.
@@ -16,7 +16,7 @@ from __future__ import annotations
 import bpy
 import numpy as np
 
-from ...core.blender_camera import board_to_world
+from ...core.tools.blender_camera import board_to_world
 from ...core.patterns import BoardSpec
 from ...core.types import Board
 from . import ownership

@@ -17,10 +17,10 @@ from dataclasses import dataclass, field, replace
 import bpy
 import numpy as np
 
-from ...core.blender_camera import matrix_world_from_pose
-from ...core.distortion import FISHEYE, family
+from ...core.tools.blender_camera import matrix_world_from_pose
+from ...core.lens.distortion import FISHEYE, family
 from ...core.errors import CalibrationError, InputError
-from ...core.projection import has_skew
+from ...core.lens.projection import has_skew
 from ...core.types import Calibration
 from ...core.validation import check_calibration, check_sensor_mm
 from .. import result_store
@@ -361,7 +361,7 @@ def _overscan_render(report: BuildReport, scene, name: str, cal: Calibration, se
                      fit: str):
     """The overscan render camera and scene (docs/stmaps.md); returns the OverscanCamera, or None for a
     lens that needs more than MAX_AUTO_OVERSCAN, which then has no exact paths (with a warning)."""
-    from ...core.overscan import overscan_camera
+    from ...core.tools.overscan import overscan_camera
 
     try:
         oc = overscan_camera(cal, "auto")

@@ -6,7 +6,7 @@ import os
 import bpy
 from mathutils import Matrix
 
-from ...core.blender_camera import BlenderCameraSettings, camera_from_intrinsics, matrix_world_from_pose
+from ...core.tools.blender_camera import BlenderCameraSettings, camera_from_intrinsics, matrix_world_from_pose
 from ...core.types import Calibration, ViewResult
 from . import ownership
 

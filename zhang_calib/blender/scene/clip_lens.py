@@ -14,9 +14,9 @@ CLIP_MODELS = ("POLYNOMIAL", "DIVISION", "NUKE", "BROWN")
 
 
 def trusted_region(cal: Calibration):
-    """(H, W) bool, True where the lens is trusted (core/quality.py), or None when the calibration has
+    """(H, W) bool, True where the lens is trusted (core/trust/quality.py), or None when the calibration has
     no quality figures (an older file, an import): the fidelity engine then uses the observed hull."""
-    from ...core.quality import trusted_mask
+    from ...core.trust.quality import trusted_mask
 
     return trusted_mask(cal)
 

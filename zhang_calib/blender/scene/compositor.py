@@ -17,8 +17,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from ...core.overscan import OverscanCamera
-from ...core.stmap import build_stmap
+from ...core.tools.overscan import OverscanCamera
+from ...core.tools.stmap import build_stmap
 from .node_tree import (
     connect_result,
     deselect,

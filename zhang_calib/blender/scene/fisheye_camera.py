@@ -2,7 +2,7 @@
 FISHEYE_LENS_POLYNOMIAL panoramic cameras, so CG renders distorted like the plate, directly.
 
 The polynomial is fitted to the calibrated lens over the region the board covered
-(core/cycles_fisheye.py, which also states Cycles' formula, its units and how the shift works for a
+(core/tools/cycles_fisheye.py, which also states Cycles' formula, its units and how the shift works for a
 panoramic camera). Measured on Blender 4.2 and 5.0 by rendering each pixel's ray direction, Cycles
 places rays where that module says to 0.004 px (tests/blender/test_fisheye_camera_model.py).
 
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import bpy
 
-from ...core.cycles_fisheye import CyclesFisheyeSettings, PolynomialFit, fit_polynomial
+from ...core.tools.cycles_fisheye import CyclesFisheyeSettings, PolynomialFit, fit_polynomial
 from ...core.types import Calibration
 from .movie_clip import LENS_NOTE
 

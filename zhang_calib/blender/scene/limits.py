@@ -11,7 +11,7 @@ import math
 
 import bpy
 
-from ...core.blender_camera import BlenderCameraSettings
+from ...core.tools.blender_camera import BlenderCameraSettings
 from ...core.errors import InputError
 
 #: Blender camera and render settings that BlenderCameraSettings fills.

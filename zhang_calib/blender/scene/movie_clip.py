@@ -15,7 +15,7 @@ import os
 
 import bpy
 
-from ...core.blender_camera import ClipCameraSettings
+from ...core.tools.blender_camera import ClipCameraSettings
 from ...core.files import sequence_parts
 from . import ownership
 

@@ -1,7 +1,7 @@
 """The overscan render camera and the scene that renders through it, for the exact redistort path.
 
 Undistorting barrel distortion pushes the plate's edges outwards, so CG meant to be redistorted onto the
-plate must be rendered wider than the plate (core/overscan.py). Blender has no overscan setting and its
+plate must be rendered wider than the plate (core/tools/overscan.py). Blender has no overscan setting and its
 resolution is per scene, so Build Scene makes:
 
 - the camera `<name> overscan` in the collection: the plate camera's lens, its sensor (along the fitted
@@ -27,8 +27,8 @@ import re
 import bpy
 from mathutils import Matrix
 
-from ...core.blender_camera import BlenderCameraSettings, camera_from_intrinsics, resolved_fit
-from ...core.overscan import OverscanCamera
+from ...core.tools.blender_camera import BlenderCameraSettings, camera_from_intrinsics, resolved_fit
+from ...core.tools.overscan import OverscanCamera
 from . import ownership
 from .cameras import ensure_camera_data, fill_camera_data
 
@@ -47,7 +47,7 @@ def overscan_camera_settings(oc: OverscanCamera, plate: BlenderCameraSettings, s
     """Blender settings of the overscanned render camera K_o at W_o x H_o.
 
     Args:
-        oc: the overscan camera (core/overscan.py).
+        oc: the overscan camera (core/tools/overscan.py).
         plate: the plate cameras' settings (for the pixel aspect and the fit they resolved to).
         sensor_mm: the plate's sensor size along its fitted side, millimetres.
         fit: the plate's sensor_fit. AUTO is kept unless the overscanned frame would resolve to the

@@ -9,7 +9,7 @@ applied with `CompositorNodeMapUV` is exact in every version:
 - 4.2-4.5: Map UV has only Nearest and EWA ("Anisotropic") filtering, and EWA is biased by up to
   0.1 px. Four Nearest lookups of the neighbouring pixel centres, each weighted through the UV input's
   third channel (which Map UV multiplies in as alpha), add up to exact bilinear interpolation
-  (core/stmap.py `bilinear_taps`). The colours are summed with Mix (Add) and the weights' sum
+  (core/tools/stmap.py `bilinear_taps`). The colours are summed with Mix (Add) and the weights' sum
   becomes the alpha.
 
 Each path is one node group, "<owner>: exact undistort (ST map)" or "... redistort ...", with one Image
@@ -22,7 +22,7 @@ from __future__ import annotations
 import bpy
 
 from ...core.errors import InputError
-from ...core.stmap import StMap, bilinear_taps
+from ...core.tools.stmap import StMap, bilinear_taps
 from .node_tree import connect_result, ensure_group, ensure_node, node_name, scene_compositor
 from .stmap_images import image_from_array
 

@@ -7,7 +7,7 @@ view camera shows its photo *undistorted*: the picture an ideal pinhole with the
 taken, same size, computed exactly from our model, so the board lines up with it wherever the lens is
 valid.
 
-The remap is the exact undistort ST map (core/stmap.py, the compositor's exact path uses the same
+The remap is the exact undistort ST map (core/tools/stmap.py, the compositor's exact path uses the same
 numbers) at no overscan: output pixel (u, v) shows the photo at `distort(u, v)`, bilinear, in float64.
 OpenCV's `remap` is not used: it rounds its sample positions to 1/32 px. Pixels past the lens's fold
 or outside the photo are black. The pixels keep their type: 8- and 16-bit pictures become PNG, float
@@ -27,7 +27,7 @@ import numpy as np
 
 from ...core.errors import InputError
 from ...core.files import atomic_path
-from ...core.stmap import StMap, build_stmap, pixels_from_st
+from ...core.tools.stmap import StMap, build_stmap, pixels_from_st
 from ...core.types import Calibration
 
 #: Rows remapped at once, to bound memory on large photos.

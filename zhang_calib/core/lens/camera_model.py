@@ -1,0 +1,251 @@
+"""Projection of every observed point at once, with the Jacobians the refinement needs.
+
+The parameters are split in two:
+- the *global* vector g = (fx, fy, skew, cx, cy, k1, k2, p1, p2, k3, k4): GLOBAL_NAMES;
+- one pose per view, (rvec, tvec): Rodrigues vector and translation of T_cam_board.
+
+Points are stored padded, `per_view` slots for every view, so that per-view sums are batched matrix
+products (one BLAS call per view) rather than scatter-adds; a padding slot repeats a real point of its
+view and carries weight 0. Every operation is a numpy expression over all slots: linear in the views.
+
+The model (core/lens/distortion.py: MODELS, FAMILIES) says how g's coefficients map a camera-frame point to
+the distorted normalised point (x_d, y_d): the polynomial and division models through X/Z, Y/Z, the
+fisheye through the ray's angle (so a point at or behind 90 degrees still has an image). `lens` is the
+one place that dispatches on it; every function here takes the model's name, default "brown" (the
+formula every polynomial model shares).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from . import fisheye
+from .distortion import FISHEYE, FISHEYE_SLOTS, FULL_ORDER, distort_xy, distort_xy_derivatives, family, fisheye_k
+from ..rotation import cross_matrices, rodrigues_batch
+
+GLOBAL_NAMES = ("fx", "fy", "skew", "cx", "cy") + FULL_ORDER
+N_GLOBAL = len(GLOBAL_NAMES)
+
+
+def global_vector(K: np.ndarray, full: np.ndarray) -> np.ndarray:
+    """(11,) g from a (3, 3) K and (6,) FULL_ORDER coefficients."""
+    return np.concatenate([[K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2]], full])
+
+
+def split_global(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(K, full) from an (11,) g."""
+    K = np.array([[g[0], g[2], g[3]], [0.0, g[1], g[4]], [0.0, 0.0, 1.0]])
+    return K, np.array(g[5:], dtype=float)
+
+
+@dataclass
+class StackedPoints:
+    """All observed points of all views, padded to `per_view` slots a view.
+
+    Attributes:
+        board: (S, 2) board points, metres, on Z = 0; S = n_views * per_view slots.
+        image: (S, 2) observed pixels.
+        view: (S,) index of each slot's view.
+        valid: (S,) False for padding slots.
+        counts: (n_views,) real points per view; view i owns slots i*per_view .. i*per_view + counts[i].
+        per_view: slots per view.
+    """
+
+    board: np.ndarray
+    image: np.ndarray
+    view: np.ndarray
+    valid: np.ndarray
+    counts: np.ndarray
+    per_view: int
+
+    @classmethod
+    def from_views(cls, board_points: list[np.ndarray], image_points: list[np.ndarray]) -> "StackedPoints":
+        """Pad per-view (m_i, 2) board and image arrays into one StackedPoints."""
+        counts = np.array([len(b) for b in board_points])
+        m = int(counts.max())
+        n = len(counts)
+        board = np.empty((n, m, 2))
+        image = np.empty((n, m, 2))
+        valid = np.zeros((n, m), dtype=bool)
+        for i, (b, u) in enumerate(zip(board_points, image_points)):
+            k = len(b)
+            board[i, :k], image[i, :k], valid[i, :k] = b, u, True
+            board[i, k:], image[i, k:] = b[0], u[0]
+        return cls(
+            board=board.reshape(-1, 2),
+            image=image.reshape(-1, 2),
+            view=np.repeat(np.arange(n), m),
+            valid=valid.reshape(-1),
+            counts=counts,
+            per_view=m,
+        )
+
+    @property
+    def n_views(self) -> int:
+        return len(self.counts)
+
+    def view_slice(self, i: int) -> slice:
+        """The slots of view i's real points."""
+        start = i * self.per_view
+        return slice(start, start + int(self.counts[i]))
+
+
+# [e_x]x and [e_y]x: the board points have Z = 0, so [X]x = X [e_x]x + Y [e_y]x.
+_EX = cross_matrices(np.array([[1.0, 0.0, 0.0]]))[0]
+_EY = cross_matrices(np.array([[0.0, 1.0, 0.0]]))[0]
+
+
+def _camera_frame(poses: np.ndarray, pts: StackedPoints):
+    """Board points in each view's camera frame as (n, m) arrays Xc, Yc, Zc, with R and M per view."""
+    R, M = rodrigues_batch(poses[:, :3])
+    n, m = pts.n_views, pts.per_view
+    X = pts.board[:, 0].reshape(n, m)
+    Y = pts.board[:, 1].reshape(n, m)
+    cam = [R[:, k, 0, None] * X + R[:, k, 1, None] * Y + poses[:, 3 + k, None] for k in range(3)]
+    return cam, X, Y, R, M
+
+
+def camera_points(poses: np.ndarray, pts: StackedPoints) -> np.ndarray:
+    """(S, 3) board points in their view's camera frame, metres."""
+    cam, _, _, _, _ = _camera_frame(poses, pts)
+    return np.stack([c.reshape(-1) for c in cam], axis=-1)
+
+
+def lens(model: str, Xc: np.ndarray, Yc: np.ndarray, Zc: np.ndarray, full: np.ndarray):
+    """(x_d, y_d): camera-frame points (arrays of any equal shape) to distorted normalised points."""
+    if family(model) == FISHEYE:
+        return fisheye.distort_rays(Xc, Yc, Zc, fisheye_k(full))
+    iz = 1.0 / Zc
+    return distort_xy(model, Xc * iz, Yc * iz, full)
+
+
+def lens_derivatives(model: str, Xc: np.ndarray, Yc: np.ndarray, Zc: np.ndarray, full: np.ndarray,
+                     coefficients=range(6)):
+    """`lens` with its derivatives.
+
+    Args:
+        model: the model name; Xc, Yc, Zc: camera-frame points; full: (6,) FULL_ORDER coefficients.
+        coefficients: FULL_ORDER indices whose derivatives are wanted.
+    Returns:
+        (x_d, y_d); d_point ((dxd/dXc, dxd/dYc, dxd/dZc), (dyd/dXc, dyd/dYc, dyd/dZc)); and for each
+        FULL_ORDER slot the pair (dxd/dc, dyd/dc), or None where not wanted or not used by the model.
+    """
+    if family(model) == FISHEYE:
+        (xd, yd), d_point, d_k = fisheye.distort_rays_derivatives(Xc, Yc, Zc, fisheye_k(full))
+        wanted = set(coefficients)
+        d_coef: list = [None] * 6
+        for slot, pair in zip(FISHEYE_SLOTS, d_k):
+            if slot in wanted:
+                d_coef[slot] = pair
+        return (xd, yd), d_point, tuple(d_coef)
+    iz = 1.0 / Zc
+    x, y = Xc * iz, Yc * iz
+    (xd, yd), ((d00, d01), (d10, d11)), d_coef = distort_xy_derivatives(model, x, y, full, coefficients)
+    # Chain rule through (x, y) = (X/Z, Y/Z): d(x, y)/d(X, Y, Z) = [[1/z, 0, -x/z], [0, 1/z, -y/z]].
+    d_point = tuple((a * iz, b * iz, -(a * x + b * y) * iz) for a, b in ((d00, d01), (d10, d11)))
+    return (xd, yd), d_point, d_coef
+
+
+def project_points(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, model: str = "brown") -> np.ndarray:
+    """(S, 2) projected pixels of every slot, through `model` (module docstring)."""
+    (Xc, Yc, Zc), _, _, _, _ = _camera_frame(poses, pts)
+    xd, yd = lens(model, Xc, Yc, Zc, g[5:])
+    fx, fy, skew, cx, cy = g[:5]
+    return np.stack([(fx * xd + skew * yd + cx).reshape(-1), (fy * yd + cy).reshape(-1)], axis=-1)
+
+
+def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, rows=None,
+                            model: str = "brown"):
+    """Projected minus observed, and its derivatives, parameter-major for batched products.
+
+    Args:
+        g: (11,) global parameters (GLOBAL_NAMES).
+        poses: (n, 6) rows (rvec, tvec).
+        pts: the stacked observations, m = pts.per_view slots a view.
+        rows: indices (GLOBAL_NAMES) of the global parameters to differentiate; None for all.
+        model: the lens model (module docstring).
+    Returns:
+        r: (n, 2, m) residuals (u row, then v row), pixels;
+        J_global: (n, len(rows), 2, m) d r / d g[rows];
+        J_pose: (n, 6, 2, m) d r / d (rvec, tvec) of the view.
+    """
+    (Xc, Yc, Zc), X, Y, R, M = _camera_frame(poses, pts)
+    n, m = X.shape
+    rows = range(N_GLOBAL) if rows is None else rows
+    (xd, yd), d_cam, d_coef = lens_derivatives(model, Xc, Yc, Zc, g[5:], [row - 5 for row in rows if row >= 5])
+    fx, fy, skew, cx, cy = g[:5]
+    observed = pts.image.reshape(n, m, 2)
+    r = np.empty((n, 2, m))
+    r[:, 0] = fx * xd + skew * yd + cx - observed[:, :, 0]
+    r[:, 1] = fy * yd + cy - observed[:, :, 1]
+
+    J_global = np.zeros((n, len(rows), 2, m))
+    for out, row in enumerate(rows):
+        if row == 0:  # fx
+            J_global[:, out, 0] = xd
+        elif row == 1:  # fy
+            J_global[:, out, 1] = yd
+        elif row == 2:  # skew
+            J_global[:, out, 0] = yd
+        elif row == 3:  # cx
+            J_global[:, out, 0] = 1.0
+        elif row == 4:  # cy
+            J_global[:, out, 1] = 1.0
+        elif d_coef[row - 5] is not None:  # a slot the model does not use has no effect: 0
+            dxc, dyc = d_coef[row - 5]
+            J_global[:, out, 0] = fx * dxc + skew * dyc
+            J_global[:, out, 1] = fy * dyc
+
+    # Chain rule: r <- A (xd, yd) <- d_cam Xc <- [dXc/drvec | I], A = [[fx, skew], [0, fy]].
+    ADP = [tuple(fx * a + skew * b for a, b in zip(d_cam[0], d_cam[1])), tuple(fy * b for b in d_cam[1])]
+    # dXc/drvec = -R [X]x M = X (-R [e_x]x M) + Y (-R [e_y]x M)
+    Ax = -(R @ _EX @ M)
+    Ay = -(R @ _EY @ M)
+    J_pose = np.empty((n, 6, 2, m))
+    for k in range(3):
+        for i in range(2):
+            J_pose[:, 3 + k, i] = ADP[i][k]
+    for j in range(3):
+        dX = [Ax[:, k, j, None] * X + Ay[:, k, j, None] * Y for k in range(3)]
+        for i in range(2):
+            J_pose[:, j, i] = ADP[i][0] * dX[0] + ADP[i][1] * dX[1] + ADP[i][2] * dX[2]
+    return r, J_global, J_pose
+
+
+def project_camera_points(g: np.ndarray, points: np.ndarray, model: str = "brown"):
+    """Pixels of points in the camera frame, with the derivatives the uncertainty needs.
+
+    Args:
+        g: (11,) global parameters (GLOBAL_NAMES): K and the distortion coefficients.
+        points: (N, 3) points (or ray directions) in the camera frame: z > 0 for the polynomial and
+            division models; any direction but straight backwards for the fisheye.
+        model: the lens model (module docstring).
+    Returns:
+        uv: (N, 2) pixels;
+        d_g: (N, 2, 11) d uv / d g (zero in the coefficient slots the model does not use);
+        d_point: (N, 2, 3) d uv / d point.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    (xd, yd), d_cam, d_coef = lens_derivatives(model, points[:, 0], points[:, 1], points[:, 2], g[5:])
+    fx, fy, skew, cx, cy = g[:5]
+    n = len(points)
+    uv = np.stack([fx * xd + skew * yd + cx, fy * yd + cy], axis=-1)
+    d_g = np.zeros((n, 2, N_GLOBAL))
+    d_g[:, 0, 0] = xd
+    d_g[:, 1, 1] = yd
+    d_g[:, 0, 2] = yd
+    d_g[:, 0, 3] = 1.0
+    d_g[:, 1, 4] = 1.0
+    for k, pair in enumerate(d_coef):
+        if pair is not None:
+            dxc, dyc = pair
+            d_g[:, 0, 5 + k] = fx * dxc + skew * dyc
+            d_g[:, 1, 5 + k] = fy * dyc
+    # uv <- A (xd, yd) <- d_cam point, A = [[fx, skew], [0, fy]]; filled column by column (no (N, 2, 3)
+    # temporaries: the quality maps call this on every pixel of a grid).
+    d_point = np.empty((n, 2, 3))
+    for k in range(3):
+        d_point[:, 0, k] = fx * d_cam[0][k] + skew * d_cam[1][k]
+        d_point[:, 1, k] = fy * d_cam[1][k]
+    return uv, d_g, d_point

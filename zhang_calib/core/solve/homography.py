@@ -1,0 +1,147 @@
+"""Step 1 of Zhang's method: a homography per view, board plane (X, Y) to pixels (u, v).
+
+Normalised DLT (Hartley 1997), then the maximum-likelihood refinement of Zhang's Appendix A: minimise
+sum ||m_i - H(M_i)||^2 over the image points with Levenberg-Marquardt. All views are solved at once,
+batched over a padded (n_views, m, 2) layout, because a video of a chart can give hundreds of views.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import DegenerateGeometryError
+
+
+def _normalisers(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    """(n, 3, 3) similarities that move each view's points to zero mean and mean distance sqrt(2)."""
+    w = valid[..., None].astype(float)
+    count = w.sum(axis=1)  # (n, 1)
+    centre = (points * w).sum(axis=1) / count  # (n, 2)
+    distance = np.linalg.norm(points - centre[:, None, :], axis=2)
+    mean_distance = (distance * valid).sum(axis=1) / count[:, 0]
+    scale = np.sqrt(2.0) / mean_distance
+    T = np.zeros((len(points), 3, 3))
+    T[:, 0, 0] = T[:, 1, 1] = scale
+    T[:, :2, 2] = -scale[:, None] * centre
+    T[:, 2, 2] = 1.0
+    return T
+
+
+def _apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Apply (n, 3, 3) affine T to (n, m, 2) points."""
+    return points @ np.transpose(T[:, :2, :2], (0, 2, 1)) + T[:, None, :2, 2]
+
+
+def _project(H: np.ndarray, board: np.ndarray):
+    """(n, m) u, v and w of (n, m, 2) board points through (n, 3, 3) H."""
+    X = board[..., 0]
+    Y = board[..., 1]
+    w = H[:, 2, 0, None] * X + H[:, 2, 1, None] * Y + H[:, 2, 2, None]
+    u = (H[:, 0, 0, None] * X + H[:, 0, 1, None] * Y + H[:, 0, 2, None]) / w
+    v = (H[:, 1, 0, None] * X + H[:, 1, 1, None] * Y + H[:, 1, 2, None]) / w
+    return u, v, w
+
+
+def estimate_batch(
+    board: np.ndarray, image: np.ndarray, valid: np.ndarray, names: list[str], iterations: int = 5
+) -> np.ndarray:
+    """Normalised DLT, then the ML refinement, for every view at once.
+
+    Args:
+        board: (n, m, 2) board points (padding slots anywhere, marked by `valid`).
+        image: (n, m, 2) pixels.
+        valid: (n, m) bool, at least 4 non-collinear points a view.
+        names: the views' names, for messages.
+    Returns:
+        (n, 3, 3) homographies, image ~ H [X, Y, 1], H[2, 2] = 1.
+    Raises:
+        DegenerateGeometryError: a view's points fit more than one homography.
+    """
+    Tb = _normalisers(board, valid)
+    Ti = _normalisers(image, valid)
+    b = _apply(Tb, board)
+    m = _apply(Ti, image)
+    n, slots = valid.shape
+    mask = valid[..., None].astype(float)
+    A = np.zeros((n, slots, 2, 9))
+    A[:, :, 0, 0:2] = b
+    A[:, :, 0, 2] = 1.0
+    A[:, :, 0, 6:8] = -m[..., :1] * b
+    A[:, :, 0, 8] = -m[..., 0]
+    A[:, :, 1, 3:5] = b
+    A[:, :, 1, 5] = 1.0
+    A[:, :, 1, 6:8] = -m[..., 1:2] * b
+    A[:, :, 1, 8] = -m[..., 1]
+    A = (A * mask[..., None]).reshape(n, 2 * slots, 9)
+    _, s, Vt = np.linalg.svd(A, full_matrices=False)
+    degenerate = s[:, -2] < 1e-9 * s[:, 0]
+    if degenerate.any():
+        name = names[int(np.flatnonzero(degenerate)[0])]
+        raise DegenerateGeometryError(
+            f"view {name!r}: its points fit more than one homography (are they collinear?)"
+        )
+    Hn = Vt[:, -1].reshape(n, 3, 3)
+    Hn = Hn / Hn[:, 2:3, 2:3]  # h33 ~ centroid to centroid: far from 0 in the normalised frames
+    Hn = _refine(Hn, b, m, valid, iterations)
+    H = np.linalg.solve(Ti, Hn @ Tb)
+    return H / H[:, 2:3, 2:3]
+
+
+def _refine(Hn: np.ndarray, b: np.ndarray, m: np.ndarray, valid: np.ndarray, iterations: int) -> np.ndarray:
+    """Levenberg-Marquardt on the 8 parameters of each normalised homography (h33 = 1), per view λ."""
+    n = len(Hn)
+    mask = valid.astype(float)
+
+    def residuals(H):
+        u, v, _ = _project(H, b)
+        return np.stack([(u - m[..., 0]) * mask, (v - m[..., 1]) * mask], axis=1)  # (n, 2, m)
+
+    def cost(r):
+        return np.einsum("nij,nij->n", r, r)
+
+    r = residuals(Hn)
+    c = cost(r)
+    lam = np.full(n, 1e-3)
+    active = np.ones(n, dtype=bool)
+    X = b[..., 0]
+    Y = b[..., 1]
+    for _ in range(iterations):
+        u, v, w = _project(Hn, b)
+        iw = mask / w
+        J = np.zeros((n, 2, b.shape[1], 8))
+        J[:, 0, :, 0] = X * iw
+        J[:, 0, :, 1] = Y * iw
+        J[:, 0, :, 2] = iw
+        J[:, 1, :, 3] = X * iw
+        J[:, 1, :, 4] = Y * iw
+        J[:, 1, :, 5] = iw
+        J[:, 0, :, 6] = -u * X * iw
+        J[:, 0, :, 7] = -u * Y * iw
+        J[:, 1, :, 6] = -v * X * iw
+        J[:, 1, :, 7] = -v * Y * iw
+        J = J.reshape(n, -1, 8)
+        JtJ = np.transpose(J, (0, 2, 1)) @ J
+        g = (np.transpose(J, (0, 2, 1)) @ r.reshape(n, -1, 1))[:, :, 0]
+        diag = np.diagonal(JtJ, axis1=1, axis2=2)
+        step = -np.linalg.solve(JtJ + (lam[:, None] * diag + 1e-12)[:, :, None] * np.eye(8), g[:, :, None])[:, :, 0]
+        candidate = Hn.reshape(n, 9).copy()
+        candidate[:, :8] += np.where(active[:, None], step, 0.0)
+        candidate = candidate.reshape(n, 3, 3)
+        r_new = residuals(candidate)
+        c_new = cost(r_new)
+        better = active & (c_new < c)
+        gain = np.where(better, (c - c_new) / np.maximum(c, 1e-300), 0.0)
+        Hn = np.where(better[:, None, None], candidate, Hn)
+        r = np.where(better[:, None, None], r_new, r)
+        c = np.where(better, c_new, c)
+        lam = np.where(better, np.maximum(lam / 10, 1e-12), lam * 10)
+        # An ML homography only seeds the closed form: a relative gain of 1e-10 is converged enough.
+        active &= ~(better & (gain < 1e-10)) & (lam < 1e12)
+        if not active.any():
+            break
+    return Hn
+
+
+def estimate(board: np.ndarray, image: np.ndarray) -> np.ndarray:
+    """One view's homography: (N, 2) board points and pixels to (3, 3) H, DLT then ML."""
+    valid = np.ones((1, len(board)), dtype=bool)
+    return estimate_batch(board[None], image[None], valid, ["view"])[0]

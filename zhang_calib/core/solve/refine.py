@@ -1,0 +1,254 @@
+"""Step 4 of Zhang's method: maximum-likelihood refinement of every parameter (section 3.2, eq. (10)).
+
+Levenberg-Marquardt over the free global parameters (intrinsics and distortion) and a 6-vector pose
+(Rodrigues rvec, tvec) per view. The normal equations have the block-arrow structure
+
+    [ U    W_1 ... W_n ] [dc ]     [e_c]
+    [ W_1^T V_1        ] [dv1] = - [e_1]
+    [ ...        ...   ] [...]     [...]
+    [ W_n^T        V_n ] [dvn]     [e_n]
+
+with U p x p (p <= 11) and each V_i 6 x 6, because a pose only touches its own view's points. The
+Schur complement S = U - sum W_i V_i^-1 W_i^T eliminates the poses, so one iteration costs O(points)
+plus n inversions of 6 x 6 matrices: linear in the number of views. OpenCV's calibrateCamera instead
+solves the dense (p + 6n)^2 system, which grows with the cube of n.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..lens.camera_model import GLOBAL_NAMES, N_GLOBAL, StackedPoints, project_points, residuals_and_jacobians
+from ..errors import ConvergenceError
+
+MAX_ITERATIONS = 200
+
+
+@dataclass
+class Parametrisation:
+    """Which global parameters move, and how: g = g_fixed + columns @ c.
+
+    Attributes:
+        g_fixed: (11,) global values, GLOBAL_NAMES order; the fixed ones keep these.
+        columns: (11, p) map from the p free parameters c to g. A unit column frees one name; a column
+            with ones at fx and fy ties them (fixed aspect, fx = fy).
+        names: (p,) a label per free parameter, e.g. "fx" or "fx=fy".
+        model: the lens model g's coefficients belong to (core/lens/distortion.py), which says how they
+            project (core/lens/camera_model.py); "brown" stands for every polynomial model.
+    """
+
+    g_fixed: np.ndarray
+    columns: np.ndarray
+    names: list[str]
+    model: str = "brown"
+
+    @property
+    def touched_rows(self) -> np.ndarray:
+        """Indices of the global parameters that some free parameter moves."""
+        return np.flatnonzero(self.columns.any(axis=1)) if self.columns.size else np.zeros(0, dtype=int)
+
+    @property
+    def one_to_one(self) -> bool:
+        """True when each free parameter is one global parameter, in GLOBAL_NAMES order (no ties)."""
+        rows = self.touched_rows
+        return len(rows) == self.columns.shape[1] and np.array_equal(self.columns[rows], np.eye(len(rows)))
+
+    def free_values(self, g: np.ndarray) -> np.ndarray:
+        """The c whose g matches `g` on the free directions (least squares on the tied ones)."""
+        return np.linalg.lstsq(self.columns, g - self.g_fixed, rcond=None)[0]
+
+    def globals(self, c: np.ndarray) -> np.ndarray:
+        return self.g_fixed + self.columns @ c
+
+
+@dataclass
+class RefineResult:
+    """What the refinement found.
+
+    Attributes:
+        g: (11,) global parameters; poses: (n, 6).
+        residuals: (N, 2) projected minus observed, pixels, unweighted.
+        iterations, termination: how it ended.
+        schur: (p, p) undamped Schur complement at the solution (weighted), for the covariance.
+        pose_blocks: (n, 6, 6) V_i and (n, p, 6) W_i at the solution, for the pose covariance.
+    """
+
+    g: np.ndarray
+    poses: np.ndarray
+    residuals: np.ndarray
+    iterations: int
+    termination: str
+    schur: np.ndarray
+    V: np.ndarray
+    W: np.ndarray
+    history: list[float] = field(default_factory=list)
+
+
+def _normal_equations(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w):
+    """The blocks of J^T J and J^T r; per-view sums are batched matrix products, one per view."""
+    rows = param.touched_rows
+    r, Jg, Jp = residuals_and_jacobians(g, poses, pts, rows, model=param.model)
+    n, m = pts.n_views, pts.per_view
+    rr = r.reshape(n, 2 * m, 1)
+    G = Jg.reshape(n, len(rows), 2 * m)  # (n, p, 2m)
+    if not param.one_to_one:
+        G = param.columns[rows].T @ G
+    P = Jp.reshape(n, 6, 2 * m)
+    if not np.all(sqrt_w == 1.0):
+        w_rows = np.tile(sqrt_w.reshape(n, m), (1, 2))  # (n, 2m), the u row then the v row
+        rr = rr * w_rows[:, :, None]
+        G = G * w_rows[:, None, :]
+        P = P * w_rows[:, None, :]
+    Pt = np.transpose(P, (0, 2, 1))
+    U = (G @ np.transpose(G, (0, 2, 1))).sum(axis=0)
+    e_c = (G @ rr).sum(axis=0)[:, 0]
+    W = G @ Pt  # (n, p, 6)
+    V = P @ Pt  # (n, 6, 6)
+    e_v = (P @ rr)[:, :, 0]
+    return U, e_c, W, V, e_v
+
+
+def _cost(g, poses, pts, sqrt_w, model) -> float:
+    r = (project_points(g, poses, pts, model) - pts.image) * sqrt_w[:, None]
+    cost = float(np.einsum("ni,ni->", r, r))
+    return cost if np.isfinite(cost) else np.inf
+
+
+def schur_complement(U, W, V) -> np.ndarray:
+    """S = U - sum_i W_i V_i^-1 W_i^T."""
+    Y = np.transpose(np.linalg.solve(V, np.transpose(W, (0, 2, 1))), (0, 2, 1))  # W_i V_i^-1
+    return U - np.einsum("npk,nqk->pq", Y, W)
+
+
+def levenberg_marquardt(
+    g0: np.ndarray,
+    poses0: np.ndarray,
+    pts: StackedPoints,
+    param: Parametrisation,
+    weights: np.ndarray | None = None,
+    max_iterations: int = MAX_ITERATIONS,
+    relative_tolerance: float = 1e-10,
+    raise_on_limit: bool = True,
+) -> RefineResult:
+    """Minimise sum_i w_i ||projected_i - observed_i||^2 by Levenberg-Marquardt with a Schur solve.
+
+    Args:
+        g0: (11,) starting global parameters; the fixed ones are taken from `param.g_fixed`.
+        poses0: (n, 6) starting poses.
+        pts: the stacked observations.
+        param: which global parameters are free.
+        weights: (S,) per-slot weights (robust loss, outliers at 0), or None for all ones; padding
+            slots always weigh 0.
+    Returns:
+        a RefineResult.
+    Raises:
+        ConvergenceError: when no step reduces a finite cost, or the iteration limit is reached far
+            from a minimum.
+    """
+    sqrt_w = np.sqrt(pts.valid * (1.0 if weights is None else weights))
+    c = param.free_values(g0)
+    g = param.globals(c)
+    poses = poses0.copy()
+    cost = _cost(g, poses, pts, sqrt_w, param.model)
+    if not np.isfinite(cost):
+        raise ConvergenceError(
+            "the starting estimate puts the board behind the camera or at infinity; check the "
+            "point order of the board and the image points"
+        )
+    lam = 1e-4
+    history = [cost]
+    termination = f"iteration limit ({max_iterations}) reached"
+    iterations = 0
+    last_decrease = np.inf
+    U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
+    for iterations in range(1, max_iterations + 1):
+        diag_U = np.maximum(np.diag(U), 1e-30)
+        diag_V = np.maximum(np.diagonal(V, axis1=1, axis2=2), 1e-30)
+        accepted = False
+        while lam < 1e16:
+            Vd = V.copy()
+            idx = np.arange(6)
+            Vd[:, idx, idx] += lam * diag_V
+            Ud = U + lam * np.diag(diag_U)
+            Vd_inv = np.linalg.inv(Vd)
+            Y = W @ Vd_inv  # (n, p, 6)
+            S = Ud - np.einsum("npk,nqk->pq", Y, W)
+            rhs = -e_c + np.einsum("npk,nk->p", Y, e_v)
+            try:
+                dc = np.linalg.solve(S, rhs)
+            except np.linalg.LinAlgError:
+                lam *= 10
+                continue
+            dv = -np.einsum("nij,nj->ni", Vd_inv, e_v + np.einsum("npk,p->nk", W, dc))
+            c_new = c + dc
+            g_new = param.globals(c_new)
+            poses_new = poses + dv
+            cost_new = _cost(g_new, poses_new, pts, sqrt_w, param.model)
+            if cost_new < cost:
+                last_decrease = (cost - cost_new) / max(cost, 1e-300)
+                c, g, poses, cost = c_new, g_new, poses_new, cost_new
+                lam = max(lam / 10, 1e-12)
+                accepted = True
+                break
+            if cost_new - cost <= relative_tolerance * cost:
+                break  # flat to rounding: more damping cannot find a better point
+            lam *= 10
+        history.append(cost)
+        if not accepted:
+            termination = "converged: no step reduces the cost further"
+            break
+        U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
+        step = np.concatenate([dc, dv.reshape(-1)])
+        scale = np.concatenate([c, poses.reshape(-1)])
+        if last_decrease < relative_tolerance:
+            termination = f"converged: relative cost decrease below {relative_tolerance:g}"
+            break
+        if np.linalg.norm(step) <= 1e-14 * (np.linalg.norm(scale) + 1e-14):
+            termination = "converged: step below 1e-14 of the parameters"
+            break
+    else:
+        if raise_on_limit and last_decrease > 1e-6:
+            raise ConvergenceError(
+                f"the refinement did not converge in {max_iterations} iterations (the cost was still "
+                f"falling by {last_decrease:.1e} per step); the starting estimate is poor: check the "
+                "board settings (square size, counts) and drop bad photos"
+            )
+    if iterations == 1 and not history[-1] < history[0] and not np.isfinite(history[0]):
+        raise ConvergenceError("the refinement could not reduce the reprojection error at all")
+    return RefineResult(
+        g=g,
+        poses=poses,
+        residuals=project_points(g, poses, pts, param.model) - pts.image,
+        iterations=iterations,
+        termination=termination,
+        schur=schur_complement(U, W, V),
+        V=V,
+        W=W,
+        history=history,
+    )
+
+
+def make_parametrisation(
+    g0: np.ndarray,
+    free_names: list[str],
+    tie_aspect: bool,
+    model: str = "brown",
+) -> Parametrisation:
+    """Build the map for the free names (GLOBAL_NAMES) of `model`; with tie_aspect, fx and fy move as one."""
+    columns = []
+    names = []
+    for name in free_names:
+        if tie_aspect and name == "fy":
+            continue
+        column = np.zeros(N_GLOBAL)
+        column[GLOBAL_NAMES.index(name)] = 1.0
+        if tie_aspect and name == "fx":
+            column[GLOBAL_NAMES.index("fy")] = 1.0
+            name = "fx=fy"
+        columns.append(column)
+        names.append(name)
+    columns = np.array(columns).T if columns else np.zeros((N_GLOBAL, 0))
+    touched = columns.any(axis=1) if columns.size else np.zeros(N_GLOBAL, dtype=bool)
+    g_fixed = np.where(touched, 0.0, g0)
+    return Parametrisation(g_fixed=g_fixed, columns=columns, names=names, model=model)

@@ -1,0 +1,516 @@
+"""Zhang's method for one lens model, as a short pipeline of named stages.
+
+`calibrate_model(observations, options)` runs them in order:
+
+    prepare -> seed -> refine -> robust_pass -> outlier_pass -> uncertainty -> pack -> quality
+
+Each stage is a function of its own below; the paper's steps live in their own modules:
+homography.py (step 1), closed_form.py (step 2), distortion_estimate.py (step 3), refine.py (step 4),
+uncertainty.py (standard deviations and the conditioning check). The fisheye model has no pinhole
+closed form: its seed is an equidistant lens fitted to the views' rays instead (fisheye_init.py).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from typing import Callable
+
+import numpy as np
+
+from ..trust import advice, outliers, quality, uncertainty
+from . import closed_form, fisheye_init, homography
+from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
+from ..lens.distortion import FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector, model_names
+from .distortion_estimate import estimate_linear
+from ..errors import NoPinholeCameraError, NotEnoughDataError
+from ..options import AUTO, DEFAULT_OUTLIER_SIGMA, INTRINSIC_NAMES, CalibrationOptions
+from .refine import Parametrisation, RefineResult, levenberg_marquardt, make_parametrisation
+from ..types import Calibration, Observations, ViewResult
+from ..validation import MIN_POINTS_PER_VIEW, check_board_normals, check_observations, check_solution, collinear
+
+#: where each intrinsic sits in K
+K_ENTRY = {"fx": (0, 0), "fy": (1, 1), "skew": (0, 1), "cx": (0, 2), "cy": (1, 2)}
+#: Dropping more than this share of the points is said out loud, with the views it came from.
+NOTABLE_DROP_SHARE = 0.01
+#: Fewer systematic points than this (beyond the threshold, but moving with their neighbours) are not
+#: worth a warning: they are in the quality object.
+NOTABLE_SYSTEMATIC = 3
+#: Rounds of reweighting (robust loss) and of rejection (outliers) before giving up on a fixed point.
+ROBUST_ROUNDS = 20
+OUTLIER_ROUNDS = 10
+#: Where the reweighting has settled: no weight moves by more than this.
+WEIGHT_TOLERANCE = 1e-6
+
+Progress = Callable[[str, float], None]
+
+
+@dataclass
+class Problem:
+    """What every stage reads: the checked input, stacked for the solver, and what is free.
+
+    Attributes:
+        obs: the observations; options: the (checked) options.
+        pts: every view's points, padded (camera_model.StackedPoints).
+        free_names: the global parameters the refinement moves (GLOBAL_NAMES order).
+        principal_point_held: (cx, cy) are held at the image centre (asked, or one view).
+        warnings: sentences for the user, gathered by every stage.
+    """
+
+    obs: Observations
+    options: CalibrationOptions
+    pts: StackedPoints
+    free_names: list[str]
+    principal_point_held: bool
+    warnings: list[str] = field(default_factory=list)
+
+    @property
+    def n_views(self) -> int:
+        return len(self.obs.views)
+
+
+@dataclass
+class Seed:
+    """The closed form's answer: the start of the refinement, and what the result reports of it.
+
+    Attributes:
+        g: (11,) global parameters (GLOBAL_NAMES); poses: (n, 6) rows (rvec, tvec).
+        closed: {"K": (3, 3), "distortion": {name: value}, "start": str}: K from V b = 0 (or the
+            equidistant start, EQUIDISTANT_START), the distortion from the first linear estimate.
+    """
+
+    g: np.ndarray
+    poses: np.ndarray
+    closed: dict
+
+
+@dataclass
+class Fit:
+    """A refinement and how its points were weighed.
+
+    Attributes:
+        result: the Levenberg-Marquardt solution.
+        param: which global parameters moved.
+        weights: (S,) per-slot weights (0 for padding and rejected points).
+        rejected: (S,) True for points dropped as outliers.
+        suspects: (S,) True for points that look like wrong corners but were kept (no rejection asked).
+        systematic: (S,) True for points beyond the threshold that move with their neighbours (misfit).
+        sigma_px: the robust noise scale of the last outlier check (0 before one).
+    """
+
+    result: RefineResult
+    param: Parametrisation
+    weights: np.ndarray
+    rejected: np.ndarray
+    suspects: np.ndarray | None = None
+    systematic: np.ndarray | None = None
+    sigma_px: float = 0.0
+
+    @property
+    def inlier(self) -> np.ndarray:
+        return self.weights.astype(bool) & ~self.rejected
+
+
+def stack(obs: Observations) -> StackedPoints:
+    """All views' points in one (padded) StackedPoints, view by view."""
+    board = obs.board.object_points
+    return StackedPoints.from_views([board[v.point_ids] for v in obs.views], [v.image_points for v in obs.views])
+
+
+def _report(progress: Progress | None, stage: str, fraction: float) -> None:
+    if progress is not None:
+        progress(stage, fraction)
+
+
+# ---- the stages -----------------------------------------------------------------------------------
+
+def prepare(obs: Observations, options: CalibrationOptions) -> Problem:
+    """Check the input and the options, stack the points, and decide which parameters are free.
+
+    One view cannot fix the principal point: it is then held at the image centre, with a warning.
+    """
+    options.check()
+    if options.model == AUTO:
+        raise ValueError("prepare() takes one model; calibrate() chooses among them for 'auto'")
+    check_observations(obs)
+    warnings: list[str] = []
+    n = len(obs.views)
+    if options.free_skew and n < 3:
+        raise NotEnoughDataError(
+            f"a free skew needs at least 3 views, and there {'is' if n == 1 else 'are'} {n}; "
+            "add photos or keep the skew fixed at 0"
+        )
+    held = options.fix_principal_point or n == 1
+    if n == 1 and not options.fix_principal_point:
+        warnings.append("one view cannot fix the principal point: it was held at the image centre; add photos")
+    names = ["fx", "fy", "cx", "cy"]
+    if options.free_skew:
+        names.insert(2, "skew")
+    if held:
+        names = [n for n in names if n not in ("cx", "cy")]
+    names += list(MODELS[options.model])
+    free = [n for n in GLOBAL_NAMES if n in names and n not in options.fixed]
+    return Problem(obs, options, stack(obs), free, held, warnings)
+
+
+def _closed_form_intrinsics(problem: Problem, homographies) -> np.ndarray:
+    """K from V b = 0 with the options' constraints, and the fixed intrinsics set straight into it."""
+    options, obs = problem.options, problem.obs
+    W, H = obs.image_size
+    centre = np.array([(W - 1) / 2.0, (H - 1) / 2.0])
+    held = problem.principal_point_held
+    zero_skew = not options.free_skew and (len(homographies) <= 2 or held)
+    K, _ = closed_form.intrinsics(homographies, obs.image_size, zero_skew=zero_skew,
+                                  principal_point=centre if held else None)
+    return _fixed_intrinsics(problem, K)
+
+
+def _fixed_intrinsics(problem: Problem, K: np.ndarray) -> np.ndarray:
+    """K with the options' constraints applied: zero skew, fx = fy, the held centre, fixed values."""
+    options = problem.options
+    K = K.copy()
+    if not options.free_skew:
+        K[0, 1] = 0.0
+    if options.fix_aspect:
+        K[0, 0] = K[1, 1] = np.sqrt(K[0, 0] * K[1, 1])
+    if problem.principal_point_held:
+        W, H = problem.obs.image_size
+        K[:2, 2] = [(W - 1) / 2.0, (H - 1) / 2.0]
+    for name, value in options.fixed.items():
+        if name in INTRINSIC_NAMES:
+            K[K_ENTRY[name]] = value
+    return K
+
+
+def _pinhole_start(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """Steps 1-2: per-view homographies, K from V b = 0, each view's pose (Zhang section 3.1)."""
+    pts = problem.pts
+    shape = (pts.n_views, pts.per_view)
+    homographies = homography.estimate_batch(
+        pts.board.reshape(*shape, 2), pts.image.reshape(*shape, 2), pts.valid.reshape(shape),
+        [v.name for v in problem.obs.views],
+    )
+    K0 = _closed_form_intrinsics(problem, homographies)
+    return K0, closed_form.extrinsics(K0, homographies)
+
+
+def _fisheye_start(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
+    """The equidistant lens that best explains the views' rays, and their poses (fisheye_init.py)."""
+    fixed = problem.options.fixed
+    W, H = problem.obs.image_size
+    centre = np.array([fixed.get("cx", (W - 1) / 2.0), fixed.get("cy", (H - 1) / 2.0)])
+    aspect = fixed["fx"] / fixed["fy"] if {"fx", "fy"} <= set(fixed) else 1.0
+    f = fixed.get("fx", fixed["fy"] * aspect if "fy" in fixed else None)
+    K0, poses, _ = fisheye_init.equidistant_start(problem.pts, (W, H), centre, f, aspect)
+    return _fixed_intrinsics(problem, K0), poses
+
+
+#: The `closed` record's "start": K0 and the poses from V b = 0, or from an equidistant lens.
+CLOSED_FORM_START, EQUIDISTANT_START = "closed form", "equidistant lens"
+
+
+def _closed_form(problem: Problem):
+    """Steps 1-3 once: (K0, the poses from it, the fixed coefficients (6,), the free coefficient
+    names, and the `closed` record: K0, the linear distortion with K0 and those poses, and which start
+    gave them). The fisheye model has no pinhole closed form: its K0 and poses are the equidistant start
+    (`_fisheye_start`); so are those of a polynomial or division model whose closed form finds no camera."""
+    pts, options = problem.pts, problem.options
+    model = options.model
+    start = EQUIDISTANT_START
+    if family(model) == FISHEYE:
+        K0, poses = _fisheye_start(problem)
+    else:
+        try:
+            K0, poses = _pinhole_start(problem)
+            start = CLOSED_FORM_START
+        except NoPinholeCameraError:
+            # A strong distortion bends the boards beyond what a pinhole's homographies explain, so V b
+            # = 0 gives no camera; the rays of an equidistant lens still start the refinement. Without
+            # distortion to fit there is nothing such a start could explain.
+            if not model_names(model):
+                raise
+            K0, poses = _fisheye_start(problem)
+    coefficient_names = model_names(model)
+    free_coefficients = [n for n in coefficient_names if n not in options.fixed]
+    full = full_vector(model, {n: options.fixed[n] for n in coefficient_names if n in options.fixed})
+    linear = estimate_linear(K0, poses, pts, free_coefficients, full, model) if free_coefficients else full
+    closed = {"K": K0.copy(), "distortion": as_dict(model, linear), "start": start}
+    return K0, poses, full, free_coefficients, closed
+
+
+def seed(problem: Problem) -> Seed:
+    """Steps 1-3: homographies, the closed form, and the distortion estimate alternated with the poses.
+
+    Zhang's technical report, section 3.3: estimate the distortion linearly, refine the other parameters
+    with it held (eq. (10)), and alternate `options.alternations` times. The fisheye starts from an
+    equidistant lens instead of the closed form; the alternation is the same.
+    """
+    pts, options = problem.pts, problem.options
+    model = options.model
+    K0, poses, full, free_coefficients, closed = _closed_form(problem)
+    g = global_vector(K0, full)
+    if free_coefficients:
+        non_distortion = [n for n in problem.free_names if n not in FULL_ORDER]
+        for _ in range(options.alternations):
+            K, full = split_global(g)
+            full = estimate_linear(K, poses, pts, free_coefficients, full, model)
+            g = global_vector(K, full)
+            # The distortion just estimated is held: only the intrinsics and poses move.
+            held = make_parametrisation(g, non_distortion, options.fix_aspect, model)
+            # Only a better start for the full refinement: a loose tolerance is enough.
+            step = levenberg_marquardt(g, poses, pts, held, max_iterations=3, relative_tolerance=1e-6,
+                                       raise_on_limit=False)
+            g, poses = step.g, step.poses
+        K, full = split_global(g)
+        g = global_vector(K, estimate_linear(K, poses, pts, free_coefficients, full, model))
+    return Seed(g, poses, closed)
+
+
+def seed_from(problem: Problem, earlier: Calibration) -> Seed:
+    """Start from an earlier calibration of the same views instead of the closed form: its K, poses and
+    the coefficients the model shares with it (the others start at 0, the fixed ones at their values).
+
+    `auto` fits a chain of models, each holding the previous one: starting each from the one before
+    skips the alternation and most of the iterations. The closed form itself (cheap) is still solved,
+    for the result's record of it.
+    """
+    options = problem.options
+    closed = _closed_form(problem)[-1]
+    names = model_names(options.model)
+    # Coefficients of one name mean one thing only within a family (a fisheye's k1 is not Brown's).
+    same_family = family(earlier.model) == family(options.model)
+    shared = {n: v for n, v in earlier.distortion.items() if n in names and same_family}
+    shared.update({n: options.fixed[n] for n in names if n in options.fixed})
+    K = np.array(earlier.K, dtype=float)
+    for name, value in options.fixed.items():
+        if name in INTRINSIC_NAMES:
+            K[K_ENTRY[name]] = value
+    poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in earlier.views])
+    return Seed(global_vector(K, full_vector(options.model, shared)), poses, closed)
+
+
+def refine(problem: Problem, start: Seed) -> Fit:
+    """Step 4: the maximum-likelihood refinement of every free parameter and pose (eq. (14))."""
+    param = make_parametrisation(start.g, problem.free_names, tie_aspect=problem.options.fix_aspect,
+                                 model=problem.options.model)
+    n_params = len(param.names) + 6 * problem.n_views
+    n_points = int(problem.pts.valid.sum())
+    if 2 * n_points <= n_params:
+        raise NotEnoughDataError(
+            f"{n_points} points give {2 * n_points} equations for {n_params} unknowns; "
+            "add views or points, or fix parameters"
+        )
+    result = levenberg_marquardt(start.g, start.poses, problem.pts, param)
+    weights = problem.pts.valid.astype(float)
+    return Fit(result, param, weights, np.zeros(len(weights), dtype=bool))
+
+
+def robust_weights(norms: np.ndarray, loss: str, scale: float) -> np.ndarray:
+    """IRLS weights of the loss on the error norm: Huber (quadratic to `scale`, then linear) or Cauchy."""
+    if loss == "huber":
+        return np.where(norms <= scale, 1.0, scale / np.maximum(norms, 1e-300))
+    return 1.0 / (1.0 + (norms / scale) ** 2)
+
+
+def robust_pass(problem: Problem, fit: Fit) -> Fit:
+    """With a robust loss: refit with iteratively reweighted least squares until the weights settle.
+
+    The loss bends at `robust_scale_px`, or at 2 sigma with sigma the robust scale of the plain fit's
+    residuals (outliers.robust_sigma).
+    """
+    options, pts = problem.options, problem.pts
+    if not options.robust:
+        return fit
+    result, weights = fit.result, fit.weights
+    scale = options.robust_scale_px or 2.0 * outliers.robust_sigma(result.residuals[pts.valid])
+    for _ in range(ROBUST_ROUNDS):
+        new_weights = pts.valid * robust_weights(np.linalg.norm(result.residuals, axis=1), options.robust, scale)
+        settled = np.max(np.abs(new_weights - weights)) < WEIGHT_TOLERANCE
+        weights = new_weights
+        if settled:
+            break
+        result = levenberg_marquardt(result.g, result.poses, pts, fit.param, weights=weights)
+    return Fit(result, fit.param, weights, fit.rejected)
+
+
+def outlier_pass(problem: Problem, fit: Fit) -> Fit:
+    """Find the wrong corners (core/trust/outliers.py); with rejection asked, drop them and refit until none
+    is left. Points beyond the threshold that move with their neighbours are systematic: always kept.
+
+    Without rejection the wrong corners are only marked (`suspects`), for a warning.
+    """
+    threshold = problem.options.rejection_sigma
+    pts = problem.pts
+    result, weights, rejected = fit.result, fit.weights, fit.rejected.copy()
+    for _ in range(OUTLIER_ROUNDS):
+        gross, systematic, sigma = outliers.classify(pts, result.residuals, pts.valid & ~rejected,
+                                                     threshold or DEFAULT_OUTLIER_SIGMA)
+        if not threshold:
+            return Fit(result, fit.param, weights, rejected, gross, systematic, sigma)
+        if not gross.any():
+            break
+        rejected |= gross
+        _check_enough_inliers(problem, rejected)
+        weights = np.where(rejected, 0.0, weights)
+        result = levenberg_marquardt(result.g, result.poses, pts, fit.param, weights=weights)
+    return Fit(result, fit.param, weights, rejected, np.zeros_like(rejected), systematic, sigma)
+
+
+def _check_enough_inliers(problem: Problem, rejected: np.ndarray) -> None:
+    pts = problem.pts
+    for i, view in enumerate(problem.obs.views):
+        sl = pts.view_slice(i)
+        keep = ~rejected[sl]
+        if keep.sum() < MIN_POINTS_PER_VIEW or collinear(pts.board[sl][keep]):
+            raise NotEnoughDataError(
+                f"outlier rejection left view {view.name!r} with {int(keep.sum())} usable points; "
+                "drop that view or raise the outlier threshold"
+            )
+
+
+def check_fit(problem: Problem, fit: Fit) -> None:
+    """A solve that converged to a camera that cannot be, or that views of one orientation cannot fix,
+    is an error naming the probable cause."""
+    K, _ = split_global(fit.result.g)
+    errors2 = np.einsum("ni,ni->n", fit.result.residuals, fit.result.residuals)
+    check_solution(K, problem.obs.image_size, float(np.sqrt(errors2[fit.inlier].mean())))
+    if problem.n_views > 1 and not problem.principal_point_held:
+        check_board_normals(fit.result.poses[:, :3])
+
+
+def measure_uncertainty(problem: Problem, fit: Fit) -> uncertainty.Uncertainty:
+    """Standard deviations of every free parameter and pose; raises on undetermined parameters."""
+    inlier = problem.pts.valid & ~fit.rejected
+    stats = uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views)
+    problem.warnings.extend(stats.warnings)
+    return stats
+
+
+def _view_results(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty) -> list[ViewResult]:
+    pts, result = problem.pts, fit.result
+    inlier = pts.valid & ~fit.rejected
+    errors2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
+    views = []
+    for i, view in enumerate(problem.obs.views):
+        sl = pts.view_slice(i)
+        keep = inlier[sl]
+        views.append(ViewResult(
+            name=view.name,
+            rvec=result.poses[i, :3].copy(),
+            tvec=result.poses[i, 3:].copy(),
+            rms_px=float(np.sqrt(errors2[sl][keep].mean())),
+            point_ids=view.point_ids.copy(),
+            residuals=-result.residuals[sl],
+            inlier=keep.copy(),
+            pose_std=stats.pose_std[i],
+        ))
+    return views
+
+
+def _view_warnings(problem: Problem, views: list[ViewResult]) -> None:
+    """Too few views (a view far worse than the others is in the advice: core/trust/advice.py)."""
+    n = problem.n_views
+    if n < 3:
+        problem.warnings.append(f"only {n} view(s): the estimate is weak; 10 to 20 photos at varied angles are better")
+
+
+def _points_by_view(problem: Problem, mask: np.ndarray) -> dict[str, list[int]]:
+    """{view name: [point ids]} of the slots set in `mask`."""
+    pts, out = problem.pts, {}
+    for j in np.flatnonzero(mask):
+        view = problem.obs.views[pts.view[j]]
+        out.setdefault(view.name, []).append(int(view.point_ids[j - pts.view[j] * pts.per_view]))
+    return out
+
+
+def _views_phrase(by_view: dict[str, list[int]], most: int = 4) -> str:
+    ranked = sorted(by_view.items(), key=lambda item: -len(item[1]))
+    text = ", ".join(f"{name} ({len(ids)})" for name, ids in ranked[:most])
+    return text + (f" and {len(ranked) - most} more" if len(ranked) > most else "")
+
+
+def outlier_report(problem: Problem, fit: Fit) -> dict:
+    """The quality object's `outliers`, and the warnings that say what was dropped, kept or suspected."""
+    sigmas = problem.options.rejection_sigma or DEFAULT_OUTLIER_SIGMA
+    dropped = _points_by_view(problem, fit.rejected)
+    systematic = _points_by_view(problem, fit.systematic if fit.systematic is not None else fit.rejected & False)
+    suspects = _points_by_view(problem, fit.suspects if fit.suspects is not None else fit.rejected & False)
+    n_points = int(problem.pts.valid.sum())
+    n_dropped = int(fit.rejected.sum())
+    if n_dropped:
+        text = (f"{n_dropped} point(s) unlike their neighbours and beyond {sigmas:g} sigma were dropped as wrong "
+                f"corners: {_views_phrase(dropped)}")
+        if n_dropped > NOTABLE_DROP_SHARE * n_points:
+            text += f"; that is {100 * n_dropped / n_points:.1f}% of the points: look at those photos"
+        problem.warnings.append(text)
+    if suspects:
+        count = sum(len(ids) for ids in suspects.values())
+        problem.warnings.append(f"{count} point(s) look like wrong corners (beyond {sigmas:g} sigma and unlike their "
+                                f"neighbours): {_views_phrase(suspects)}; calibrate with --robust to drop them")
+    if sum(len(ids) for ids in systematic.values()) >= NOTABLE_SYSTEMATIC:
+        count = sum(len(ids) for ids in systematic.values())
+        problem.warnings.append(
+            f"{count} point(s) beyond {sigmas:g} sigma move together with their neighbours, so the residuals look "
+            f"systematic (a lens model too simple, a bent or moving board), not like wrong corners; they were kept: "
+            f"{_views_phrase(systematic)}")
+    return {"dropped": n_dropped, "by_view": dropped, "suspected": suspects, "systematic": systematic,
+            "sigma_px": fit.sigma_px, "threshold_sigma": float(sigmas)}
+
+
+def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed) -> Calibration:
+    """The Calibration: parameters, per-view results, what was dropped, and every warning."""
+    pts, options, result = problem.pts, problem.options, fit.result
+    views = _view_results(problem, fit, stats)
+    rejected = [(name, pid) for name, ids in _points_by_view(problem, fit.rejected).items() for pid in ids]
+    outliers_found = outlier_report(problem, fit)
+    errors2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
+    _view_warnings(problem, views)
+    K, full = split_global(result.g)
+    return Calibration(
+        image_size=tuple(int(x) for x in problem.obs.image_size),
+        model=options.model,
+        K=K,
+        distortion=as_dict(options.model, full),
+        board=problem.obs.board,
+        rms_px=float(np.sqrt(errors2[fit.inlier].mean())),
+        rms_px_all=float(np.sqrt(errors2[pts.valid].mean())),
+        std=stats.std,
+        views=views,
+        closed_form=start.closed,
+        theta_deg=float(np.degrees(np.arctan2(K[0, 0], K[0, 1]))) if options.free_skew else None,
+        iterations=result.iterations,
+        termination=result.termination,
+        rejected=rejected,
+        warnings=problem.warnings,
+        # Record what was solved: a principal point held for want of views is as fixed as one asked for.
+        options=replace(options, fix_principal_point=problem.principal_point_held).to_json(),
+        quality={"outliers": outliers_found},
+        photos={v.name: problem.obs.photos[v.name] for v in problem.obs.views if v.name in problem.obs.photos},
+    )
+
+
+def calibrate_model(
+    obs: Observations,
+    options: CalibrationOptions,
+    progress: Progress | None = None,
+    start: Calibration | None = None,
+) -> Calibration:
+    """Calibrate with the one model `options.model` names (not `auto`: calibrate() chooses for that).
+
+    Args and Returns: as calibrate(); `start` is an earlier calibration of the same views to start
+    from (`seed_from`) instead of the closed form.
+    """
+    problem = prepare(obs, options)
+    _report(progress, "closed form", 0.0)
+    initial = seed(problem) if start is None else seed_from(problem, start)
+    _report(progress, "refinement", 0.4)
+    fit = outlier_pass(problem, robust_pass(problem, refine(problem, initial)))
+    check_fit(problem, fit)
+    _report(progress, "uncertainty", 0.9)
+    stats = measure_uncertainty(problem, fit)
+    cal = pack(problem, fit, stats, initial)
+    cal.quality = {**quality.assess(cal, stats.covariance, options.trust_px), **cal.quality}
+    cal.quality["advice"] = advice.advise(cal)
+    cal.warnings.extend(advice.undetermined_coefficients(cal))
+    _report(progress, "done", 1.0)
+    return cal
+
+

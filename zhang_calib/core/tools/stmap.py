@@ -1,0 +1,188 @@
+"""ST maps: lens distortion as a per-pixel lookup that Nuke, Fusion and Blender apply exactly.
+
+An ST map is an image the size of the *output*. Each pixel holds where to sample the *source* image, in
+the Nuke/Fusion STMap convention (docs/stmaps.md):
+
+    R = s = (u + 0.5) / W_src          u, v: the source position in our pixels (OpenCV's integer
+    G = t = 1 - (v + 0.5) / H_src      centres, y down), so s, t count from the bottom-left corner
+                                       and the centre of the bottom-left pixel is (0.5/W, 0.5/H).
+
+Row 0 of the array is the top row of the image, as images are stored.
+
+Two maps come from one calibration:
+- the *undistort* map outputs the ideal pinhole image and samples the plate. Each output pixel is an
+  ideal point, so it needs only the forward model: plate = K distort(K_ideal^-1 ideal).
+- the *redistort* map outputs the plate-sized distorted image and samples an undistorted (CG) render.
+  Each output pixel is a distorted point, so it needs the model's inverse (core/lens/undistort.py).
+
+The ideal side may be overscanned (core/tools/overscan.py): then the undistort map is larger than the plate,
+and the redistort map samples a render that is larger than the plate.
+
+Where the model cannot be trusted (it folds back, or the inverse does not converge) `valid` is False,
+the map holds (-1, -1) (outside the source, so samplers return black) and B = A = 0 in the RGBA image.
+
+Every model works here, the fisheye too. A fisheye plate that reaches 90 degrees from its axis has no
+whole rectilinear image: its maps are made for a chosen field of view (`overscan.fov_camera`). For a
+fisheye, and for any map made for a field of view, a pixel whose source lies outside the source image (a
+plate pixel beyond what the render holds, or an ideal pixel beyond the plate) is invalid as well.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..lens.distortion import FISHEYE, family, full_vector
+from ..errors import InputError
+from .overscan import OverscanCamera, overscan_camera
+from ..types import Calibration
+from ..lens.undistort import distort_pixels, undistort_pixels
+
+DIRECTIONS = ("undistort", "redistort")
+#: What an invalid pixel holds in s and t: outside [0, 1], so every sampler returns black there.
+INVALID_ST = -1.0
+#: Rows per block when building a map, so a 24-megapixel map does not need gigabytes at once.
+_BLOCK_PIXELS = 1 << 18
+
+
+@dataclass
+class StMap:
+    """An ST map and what it is for.
+
+    Attributes:
+        direction: "undistort" (output: ideal image; source: the plate) or "redistort" (output: the
+            plate-sized distorted image; source: the ideal, possibly overscanned, render).
+        st: (H_out, W_out, 2) float32 (s, t) per output pixel, STMap convention (module docstring);
+            row 0 is the top row.
+        valid: (H_out, W_out) bool, True where the model is one-to-one and (redistort) the inverse
+            converged: the valid-intrinsics region. st holds INVALID_ST elsewhere.
+        output_size: (W_out, H_out) pixels.
+        source_size: (W_src, H_src) pixels.
+        camera: the ideal (render) camera, overscanned or not.
+    """
+
+    direction: str
+    st: np.ndarray
+    valid: np.ndarray
+    output_size: tuple[int, int]
+    source_size: tuple[int, int]
+    camera: OverscanCamera
+
+    @property
+    def valid_fraction(self) -> float:
+        """The share of output pixels inside the valid region, 0..1."""
+        return float(self.valid.mean())
+
+    def rgba(self) -> np.ndarray:
+        """(H_out, W_out, 4) float32 R = s, G = t, B = A = valid (1 or 0).
+
+        B carries validity too because Blender 4.2's Map UV node reads the UV input's third channel as
+        alpha; a zero there blanks the pixel, as it should for an invalid one.
+        """
+        out = np.empty(self.st.shape[:2] + (4,), np.float32)
+        out[..., :2] = self.st
+        out[..., 2] = self.valid
+        out[..., 3] = self.valid
+        return out
+
+
+def st_from_pixels(uv: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(..., 2) pixels (OpenCV centres, y down) of an image of `size` (W, H) to (..., 2) STMap (s, t)."""
+    uv = np.asarray(uv, dtype=float)
+    return np.stack([(uv[..., 0] + 0.5) / size[0], 1.0 - (uv[..., 1] + 0.5) / size[1]], axis=-1)
+
+
+def pixels_from_st(st: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(..., 2) STMap (s, t) to (..., 2) pixels of an image of `size` (W, H): the inverse of st_from_pixels."""
+    st = np.asarray(st, dtype=float)
+    return np.stack([st[..., 0] * size[0] - 0.5, (1.0 - st[..., 1]) * size[1] - 0.5], axis=-1)
+
+
+def _camera(cal: Calibration, overscan) -> OverscanCamera:
+    if isinstance(overscan, OverscanCamera):
+        if tuple(overscan.plate_size) != tuple(cal.image_size):
+            raise InputError(
+                f"the overscan camera was made for a {overscan.plate_size[0]}x{overscan.plate_size[1]} "
+                f"plate, but the calibration is {cal.image_size[0]}x{cal.image_size[1]}"
+            )
+        return overscan
+    return overscan_camera(cal, overscan)
+
+
+def build_stmap(cal: Calibration, direction: str, overscan: float | str | OverscanCamera = 1.0) -> StMap:
+    """Compute an ST map.
+
+    Args:
+        cal: the calibration (K, image_size, model and distortion are used).
+        direction: "undistort" or "redistort" (module docstring).
+        overscan: 1.0 (none), a factor >= 1, "auto" (what the distortion needs, core/tools/overscan.py), or
+            an OverscanCamera from `overscan_camera`.
+    Returns:
+        The StMap. Undistort: output size = the render camera's size, source = the plate.
+        Redistort: output size = the plate, source = the render camera's size.
+    Raises:
+        InputError: an unknown direction or a bad overscan.
+    """
+    if direction not in DIRECTIONS:
+        raise InputError(f"the ST map direction must be 'undistort' or 'redistort', not {direction!r}")
+    camera = _camera(cal, overscan)
+    full = full_vector(cal.model, cal.distortion)
+    K_plate = np.asarray(cal.K, dtype=float)
+    plate_size = (int(cal.image_size[0]), int(cal.image_size[1]))
+    if direction == "undistort":
+        out_size, src_size = camera.size, plate_size
+    else:
+        out_size, src_size = plate_size, camera.size
+    clipped = camera.fov_deg is not None or family(cal.model) == FISHEYE
+    w, h = out_size
+    st = np.empty((h, w, 2), np.float32)
+    valid = np.empty((h, w), bool)
+    rows_per_block = max(1, _BLOCK_PIXELS // w)
+    u = np.arange(w, dtype=float)
+    for r0 in range(0, h, rows_per_block):
+        rows = np.arange(r0, min(h, r0 + rows_per_block), dtype=float)
+        grid = np.stack(np.meshgrid(u, rows), axis=-1)  # (rows, W, 2): (u, v) of each output pixel
+        if direction == "undistort":
+            src, ok = distort_pixels(K_plate, full, grid, K_ideal=camera.K, model=cal.model)
+        else:
+            src, ok = undistort_pixels(K_plate, full, grid, K_ideal=camera.K, model=cal.model)
+        if clipped:  # the render holds part of the plate: nothing outside the source is valid
+            ok &= (src[..., 0] >= -0.5) & (src[..., 0] <= src_size[0] - 0.5)
+            ok &= (src[..., 1] >= -0.5) & (src[..., 1] <= src_size[1] - 0.5)
+        block = st_from_pixels(src, src_size)
+        block[~ok] = INVALID_ST
+        st[r0 : r0 + len(rows)] = block
+        valid[r0 : r0 + len(rows)] = ok
+    return StMap(direction, st, valid, out_size, src_size, camera)
+
+
+def bilinear_taps(stmap: StMap) -> list[np.ndarray]:
+    """The map split into four nearest-neighbour lookups whose weighted sum is bilinear interpolation.
+
+    Blender 4.2's Map UV node offers only nearest and EWA ("anisotropic") filtering, and EWA shifts a
+    sub-pixel lookup by up to a tenth of a pixel. But it multiplies its result by the UV input's third
+    channel, so four nearest lookups of the neighbouring pixel centres, each carrying its bilinear weight
+    in that channel, add up to exact bilinear interpolation (blender/scene/stmap_nodes.py adds them).
+
+    Returns:
+        4 arrays (H_out, W_out, 4) float32: R, G = (s, t) of the k-th neighbour's pixel centre,
+        B = A = its weight (0 where the map is invalid). Order: (x0, y0), (x0+1, y0), (x0, y0+1),
+        (x0+1, y0+1), with (x0, y0) the source pixel at or above-left of the sample, y down.
+    """
+    src = pixels_from_st(stmap.st, stmap.source_size)
+    x0 = np.floor(src[..., 0])
+    y0 = np.floor(src[..., 1])
+    fx = src[..., 0] - x0
+    fy = src[..., 1] - y0
+    taps = []
+    for dx, dy in ((0, 0), (1, 0), (0, 1), (1, 1)):
+        weight = (fx if dx else 1 - fx) * (fy if dy else 1 - fy)
+        weight = np.where(stmap.valid, weight, 0.0)
+        centre = st_from_pixels(np.stack([x0 + dx, y0 + dy], axis=-1), stmap.source_size)
+        centre[~stmap.valid] = INVALID_ST
+        tap = np.empty(stmap.st.shape[:2] + (4,), np.float32)
+        tap[..., :2] = centre
+        tap[..., 2] = weight
+        tap[..., 3] = weight
+        taps.append(tap)
+    return taps

@@ -1,0 +1,116 @@
+"""Honest outliers: a robust noise scale, chi-square thresholds, and wrong corners told apart from misfit.
+
+- **Scale.** sigma is 1.4826 times the median absolute deviation of every residual coordinate: a few
+  wrong corners cannot inflate it, and unlike a median over the points kept so far it does not
+  shrink as points are dropped (which made rejection feed on itself: 17 % of a clean set at 3 sigma).
+- **Threshold.** A residual (e_u, e_v) of Gaussian noise has |e|^2 / sigma^2 ~ chi-square with 2
+  degrees of freedom. "k sigma" means the two-sided tail of k sigma in one dimension, p = erfc(k /
+  sqrt 2), so a point is beyond it when |e|^2 / sigma^2 > chi2.isf(p, 2) (4 sigma: 4.4 sigma in
+  the norm).
+- **Wrong corner or misfit.** A wrong corner is off on its own; a model that is too simple, or a
+  bent board, moves neighbouring corners together, smoothly. So each point's residual is also
+  compared with what its board neighbours predict for it: the innovation e_i - a_i, where a
+  quadratic surface e = a + B (X - X_i) + ... is fitted by least squares to the residuals of its
+  NEIGHBOURS nearest board points in the same view (so a misfit's gradient and curvature, strongest at
+  a board's corners, are followed too), on its own robust scale. A point beyond the threshold in both is a gross outlier;
+  beyond it only in the residual, it is systematic, and is never dropped.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.stats import chi2
+
+from ..lens.camera_model import StackedPoints
+
+#: MAD to standard deviation for Gaussian data.
+MAD_TO_SIGMA = 1.4826
+#: How many board neighbours predict a point's residual (with a quadratic surface: 6 unknowns).
+NEIGHBOURS = 12
+#: Points are judged in blocks of this many, to bound the memory of the neighbour search.
+BLOCK_SLOTS = 4096
+#: The innovations' own scale is estimated on at most this many points (a fixed subsample).
+SCALE_SAMPLE = 4000
+
+
+def robust_sigma(residuals: np.ndarray) -> float:
+    """sigma per coordinate, pixels, from the MAD of (N, 2) residuals (both coordinates pooled)."""
+    values = np.asarray(residuals, dtype=float).reshape(-1)
+    if len(values) == 0:
+        return 0.0
+    return float(MAD_TO_SIGMA * np.median(np.abs(values - np.median(values))))
+
+
+def norm_threshold(sigmas: float) -> float:
+    """The chi-square (2 dof) threshold on |e|^2 / sigma^2 that "k sigma" means (module docstring)."""
+    return float(chi2.isf(math.erfc(sigmas / math.sqrt(2.0)), 2))
+
+
+def innovations(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, slots: np.ndarray) -> np.ndarray:
+    """(len(slots), 2) each given slot's residual minus the quadratic surface fitted to the residuals
+    of its NEIGHBOURS nearest usable board points in the same view, evaluated at the point (0 with
+    fewer than 6 neighbours).
+
+    Args:
+        slots: (K,) indices of the slots to judge; only they are computed (the others never need it).
+    """
+    m = pts.per_view
+    out = np.zeros((len(slots), 2))
+    k = min(NEIGHBOURS, m - 1)
+    if k < 6 or len(slots) == 0:
+        return out
+    for start in range(0, len(slots), BLOCK_SLOTS):
+        chosen = slots[start:start + BLOCK_SLOTS]
+        first = (chosen // m) * m  # the first slot of each chosen point's view
+        view_slots = first[:, None] + np.arange(m)  # (c, m)
+        board = pts.board[view_slots]  # (c, m, 2)
+        d = np.linalg.norm(board - pts.board[chosen][:, None, :], axis=-1)
+        d[~usable[view_slots] | (view_slots == chosen[:, None])] = np.inf  # itself, and unusable points
+        nearest = np.argpartition(d, k - 1, axis=1)[:, :k]  # (c, k)
+        found = (np.take_along_axis(d, nearest, axis=1) < np.inf).astype(float)
+        neighbour = np.take_along_axis(view_slots, nearest, axis=1)
+        offsets = pts.board[neighbour] - pts.board[chosen][:, None, :]  # (c, k, 2)
+        # In units of the neighbourhood's size, so the quadratic terms are of the linear ones' size.
+        spread = np.sqrt(np.sum(found[..., None] * offsets**2, axis=(1, 2)) / np.maximum(found.sum(axis=1), 1))
+        u = offsets / np.maximum(spread, 1e-30)[:, None, None]
+        x, y = u[..., 0], u[..., 1]
+        design = np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], axis=-1) * found[..., None]
+        normal = np.swapaxes(design, -1, -2) @ design  # (c, 6, 6)
+        rhs = np.swapaxes(design, -1, -2) @ (residuals[neighbour] * found[..., None])  # (c, 6, 2)
+        # A little ridge on the curvature only: neighbours on one line still give a plane (or a line).
+        normal = normal + 1e-3 * np.diag([0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
+        normal[:, 0, 0] += 1e-9
+        surface = np.linalg.solve(normal, rhs)  # (c, 6, 2); row 0 is the fit at the point
+        enough = found.sum(axis=1) >= 6
+        out[start:start + BLOCK_SLOTS] = np.where(enough[:, None], residuals[chosen] - surface[:, 0, :], 0.0)
+    return out
+
+
+def classify(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, sigmas: float):
+    """Which usable points are gross outliers, and which are beyond the threshold but systematic.
+
+    Args:
+        pts: the stacked observations; residuals: (S, 2) px; usable: (S,) the points to judge (and to
+            estimate the scales from).
+        sigmas: the threshold, "k sigma" (module docstring).
+    Returns:
+        (gross (S,) bool, systematic (S,) bool, sigma px).
+    """
+    sigma = robust_sigma(residuals[usable])
+    if sigma <= 0:
+        nothing = np.zeros(len(residuals), bool)
+        return nothing, nothing, sigma
+    limit = norm_threshold(sigmas)
+    beyond = usable & (np.einsum("ni,ni->n", residuals, residuals) / sigma**2 > limit)
+    candidates = np.flatnonzero(beyond)
+    if len(candidates) == 0:
+        return beyond, beyond.copy(), sigma
+    everyone = np.flatnonzero(usable)
+    if len(everyone) > SCALE_SAMPLE:  # a fixed subsample: the same points always give the same scale
+        everyone = np.random.default_rng(0).choice(everyone, SCALE_SAMPLE, replace=False)
+    sigma_innovation = robust_sigma(innovations(pts, residuals, usable, everyone)) or sigma
+    innovation = innovations(pts, residuals, usable, candidates)
+    isolated = np.zeros(len(residuals), bool)
+    isolated[candidates] = np.einsum("ni,ni->n", innovation, innovation) / sigma_innovation**2 > limit
+    return beyond & isolated, beyond & ~isolated, sigma

@@ -1,0 +1,285 @@
+"""Where the lens is known: projection uncertainty across the frame, coverage, the trusted region.
+
+Two uncertainties are mapped, on a grid over the whole frame (a point every `grid_step` px) and at the
+four frame corners (docs/theory.md, "Where the lens is known"):
+
+- `projection_std_px`: the standard deviation, in pixels, of the pixel to which the calibrated lens
+  maps a *fixed ray in the camera frame*, in its worst direction (the square root of the largest
+  eigenvalue of that pixel's 2 x 2 covariance, as mrcal reports it). It is J_g Sigma_g J_g^T, with
+  Sigma_g the covariance of K and the distortion with the poses marginalised (the inverse Schur
+  complement) and J_g = d pixel / d (K, distortion) at that ray.
+- `projection_std_aligned_px`: what is left after the best small camera rotation re-aligns the
+  perturbed lens to the nominal one over the covered region (the convex hull of every observed
+  corner). A match-move solves the camera's rotation again, so an error a small rotation absorbs
+  (most of the principal point's own uncertainty) does no harm. Linearised: the rotation fitted by
+  least squares to a perturbation d g is w = -(A^T A)^-1 A^T B d g, with A and B the stacked
+  d pixel / d rotation and d pixel / d g over the region's grid points, so the aligned Jacobian is
+  M = J_g - J_w (A^T A)^-1 A^T B and its covariance M Sigma_g M^T.
+
+A pixel is **trusted** where its aligned std is at most `TRUST_THRESHOLD_PX` and it lies within the
+radius the board reached from the principal point (plus RADIUS_MARGIN of it): beyond that the model
+only extrapolates, whatever its formula and its covariance say. The threshold: on OpenCV's sample photos (their corners' hull covers 43%
+of the frame) 1 px trusts at least 90% of the frame, while on boards that stay in the frame's middle
+the uncovered corners are not trusted (tests/test_quality.py measures both).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..lens.camera_model import GLOBAL_NAMES, global_vector, project_camera_points
+from ..lens.distortion import FISHEYE, family, full_vector
+from ..lens.observed_hull import inside_hull, observed_pixels
+from ..options import TRUST_THRESHOLD_PX
+from ..lens.projection import normalised_from_pixels
+from ..rotation import cross_matrices, rodrigues_batch
+from ..types import Calibration
+from ..lens.undistort import rays_from_pixels, undistort_normalised
+
+#: How far past the radius the board reached a pixel may lie and still be trusted, as a fraction of
+#: that radius: a fifth (tests/test_quality.py measures the extrapolation error it allows).
+RADIUS_MARGIN = 0.2
+#: The coverage grid: the frame cut into this many cells, columns x rows.
+COVERAGE_CELLS = (10, 10)
+#: The uncertainty grid's spacing grows with the frame, within these bounds (pixels).
+GRID_STEP_RANGE = (16, 32)
+
+
+def grid_step(size: tuple[int, int]) -> int:
+    """The uncertainty grid's spacing for a frame of `size`: about 40 points across, 16-32 px apart.
+    The std varies slowly over a frame; each point costs an undistortion and a covariance product."""
+    low, high = GRID_STEP_RANGE
+    return int(min(high, max(low, math.ceil(max(size) / 40))))
+
+
+def grid(size: tuple[int, int], step: int | None = None):
+    """The grid's points: (origin (x0, y0), step, xs (nx,), ys (ny,)); points are cell centres, pixels."""
+    w, h = size
+    step = step or grid_step(size)
+    x0 = y0 = step / 2.0 - 0.5
+    xs = np.arange(x0, w - 0.5, step)
+    ys = np.arange(y0, h - 0.5, step)
+    return (x0, y0), step, xs, ys
+
+
+def frame_corners(size: tuple[int, int]) -> np.ndarray:
+    """(4, 2) the centres of the frame's corner pixels: top-left, top-right, bottom-left, bottom-right."""
+    w, h = size
+    return np.array([[0.0, 0.0], [w - 1.0, 0.0], [0.0, h - 1.0], [w - 1.0, h - 1.0]])
+
+
+def rays(cal: Calibration, pixels: np.ndarray):
+    """(N, 3) camera-frame rays the lens maps to (N, 2) `pixels`, and (N,) whether each exists: z = 1
+    for the pinhole models; unit rays for a fisheye, whose rays reach 90 degrees from the axis and past."""
+    full = full_vector(cal.model, cal.distortion)
+    if family(cal.model) == FISHEYE:
+        return rays_from_pixels(np.asarray(cal.K, float), full, pixels, cal.model)
+    xy, ok = undistort_normalised(normalised_from_pixels(np.asarray(cal.K, float), pixels), full, model=cal.model)
+    return np.column_stack([xy, np.ones(len(xy))]), ok
+
+
+def _worst_std(cov: np.ndarray) -> np.ndarray:
+    """sqrt of the largest eigenvalue of each (N, 2, 2) symmetric covariance."""
+    a, b, c = cov[:, 0, 0], cov[:, 0, 1], cov[:, 1, 1]
+    return np.sqrt(np.maximum((a + c) / 2 + np.sqrt(((a - c) / 2) ** 2 + b * b), 0.0))
+
+
+def rotation_jacobian(d_point: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(N, 2, 3) d pixel / d w for a small camera rotation w (points p -> p + w x p = p - [p]x w)."""
+    return -(d_point @ cross_matrices(points))
+
+
+def aligning_operator(d_g: np.ndarray, d_rotation: np.ndarray) -> np.ndarray | None:
+    """(3, 11) T such that w = -T d g is the rotation that best re-aligns a lens perturbed by d g, by
+    least squares over the region whose Jacobians are given.
+
+    Args:
+        d_g: (M, 2, 11) d pixel / d g at the region's rays; d_rotation: (M, 2, 3) d pixel / d rotation.
+    Returns:
+        T = (A^T A)^-1 A^T B, or None when the region is too small to fix a rotation (under 2 rays).
+    """
+    if len(d_g) < 2:
+        return None
+    A = d_rotation.reshape(-1, 3)
+    B = d_g.reshape(-1, d_g.shape[-1])
+    return np.linalg.solve(A.T @ A, A.T @ B)
+
+
+def projection_std(d_g: np.ndarray, covariance: np.ndarray) -> np.ndarray:
+    """(N,) worst-direction std, pixels, of pixels whose (N, 2, 11) derivatives by g are `d_g`."""
+    # One (2N, 11) x (11, 11) product, then each pixel's 2 x 2: a batch of tiny products is slower.
+    spread = (d_g.reshape(-1, d_g.shape[-1]) @ covariance).reshape(d_g.shape)
+    return _worst_std(np.einsum("nik,njk->nij", spread, d_g))
+
+
+def aligned(d_g: np.ndarray, d_rotation: np.ndarray, align: np.ndarray) -> np.ndarray:
+    """(N, 2, 11) the aligned derivatives M = J_g - J_w T (module docstring)."""
+    return d_g - (d_rotation.reshape(-1, 3) @ align).reshape(d_g.shape)
+
+
+def coverage(cal: Calibration, observed: np.ndarray) -> dict:
+    """The share of COVERAGE_CELLS holding a corner, the radius reached, and the spread of board tilts.
+
+    radius_fraction: the largest distance of an observed corner from the principal point over the
+    distance to the farthest frame corner. tilt_deg: each view's board normal against the optical axis.
+    """
+    w, h = cal.image_size
+    cols, rows = COVERAGE_CELLS
+    covered = np.zeros((rows, cols), bool)
+    if len(observed):
+        cx = np.clip((observed[:, 0] + 0.5) * cols / w, 0, cols - 1).astype(int)
+        cy = np.clip((observed[:, 1] + 0.5) * rows / h, 0, rows - 1).astype(int)
+        covered[cy, cx] = True
+    centre = np.array([cal.cx, cal.cy])
+    farthest = float(np.max(np.linalg.norm(frame_corners(cal.image_size) - centre, axis=1)))
+    reached = float(np.max(np.linalg.norm(observed - centre, axis=1))) if len(observed) else 0.0
+    # A board's tilt is the angle between its normal (R's third column) and the optical axis: acos |R33|.
+    rotations = rodrigues_batch(np.array([np.asarray(v.rvec, float).reshape(3) for v in cal.views]).reshape(-1, 3))[0]
+    tilts = np.degrees(np.arccos(np.minimum(1.0, np.abs(rotations[:, 2, 2])))).tolist()
+    return {
+        "cells": [cols, rows],
+        "covered": covered.astype(int).tolist(),
+        "covered_fraction": float(covered.mean()),
+        "radius_fraction": reached / farthest if farthest > 0 else 0.0,
+        "radius_px": reached,
+        "tilt_deg": [float(min(tilts)), float(np.median(tilts)), float(max(tilts))] if tilts else [0.0, 0.0, 0.0],
+    }
+
+
+def _layout(values: np.ndarray, origin, step) -> dict:
+    """A grid of values as the quality object stores it: rows along y, None where unknown."""
+    rounded = np.round(values, 5).astype(object)
+    rounded[~np.isfinite(values)] = None
+    return {"step_px": int(step), "origin": [float(origin[0]), float(origin[1])], "values": rounded.tolist()}
+
+
+def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST_THRESHOLD_PX) -> dict:
+    """The `quality` object of a calibration (docs/formats.md) but for model choice, outliers and advice.
+
+    Args:
+        cal: the calibration (K, distortion, views with their residuals).
+        covariance: (11, 11) covariance of the global parameters (uncertainty.Uncertainty.covariance).
+        threshold_px: the aligned std above which a pixel is not trusted.
+    Returns:
+        {"covariance" (names, matrix of the free parameters), "projection_std_px",
+        "projection_std_aligned_px", "corner_std_px", "corner_std_aligned_px", "coverage", "trusted"};
+        a grid point the lens cannot reach (past a fold) holds None.
+    """
+    g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
+    origin, step, xs, ys = grid(cal.image_size)
+    X, Y = np.meshgrid(xs, ys)
+    n_grid = X.size
+    # The grid's points and the four frame corners, through the lens at once.
+    pixels = np.concatenate([np.column_stack([X.ravel(), Y.ravel()]), frame_corners(cal.image_size)])
+    all_rays, ok = rays(cal, pixels)
+    _, d_g, d_point = project_camera_points(g, all_rays[ok], model=cal.model)
+    d_rotation = rotation_jacobian(d_point, all_rays[ok])
+    observed = observed_pixels(cal)
+    region = inside_hull(observed, pixels[ok]) & (np.flatnonzero(ok) < n_grid)
+    align = aligning_operator(d_g[region], d_rotation[region])
+    fixed = np.full(len(pixels), np.nan)
+    fixed[ok] = projection_std(d_g, covariance)
+    moved = np.full(len(pixels), np.nan)
+    if align is not None:
+        moved[ok] = projection_std(aligned(d_g, d_rotation, align), covariance)
+    maps = {"projection_std_px": fixed[:n_grid].reshape(X.shape),
+            "projection_std_aligned_px": moved[:n_grid].reshape(X.shape)}
+    at_corners = {"projection_std_px": fixed[n_grid:], "projection_std_aligned_px": moved[n_grid:]}
+    cover = coverage(cal, observed)
+    trusted = trusted_grid(maps["projection_std_aligned_px"], pixels[:n_grid].reshape(*X.shape, 2), cal,
+                           cover["radius_px"] * (1 + RADIUS_MARGIN), threshold_px)
+    free = [i for i in range(len(GLOBAL_NAMES)) if covariance[i, i] > 0]
+    return {
+        "covariance": {"names": [GLOBAL_NAMES[i] for i in free],
+                       "matrix": covariance[np.ix_(free, free)].tolist()},
+        "projection_std_px": _layout(maps["projection_std_px"], origin, step),
+        "projection_std_aligned_px": _layout(maps["projection_std_aligned_px"], origin, step),
+        "corner_std_px": [None if not np.isfinite(v) else float(v) for v in at_corners["projection_std_px"]],
+        "corner_std_aligned_px": [None if not np.isfinite(v) else float(v)
+                                  for v in at_corners["projection_std_aligned_px"]],
+        "coverage": cover,
+        "trusted": {"threshold_px": float(threshold_px), "fraction": float(trusted.mean()),
+                    "radius_px": cover["radius_px"] * (1 + RADIUS_MARGIN)},
+    }
+
+
+def trusted_grid(aligned_std: np.ndarray, pixels: np.ndarray, cal: Calibration, radius_px: float,
+                 threshold_px: float) -> np.ndarray:
+    """Trusted grid points: aligned std known and at most the threshold, within the radius reached."""
+    distance = np.linalg.norm(pixels - [cal.cx, cal.cy], axis=-1)
+    with np.errstate(invalid="ignore"):
+        return np.isfinite(aligned_std) & (aligned_std <= threshold_px) & (distance <= radius_px)
+
+
+def _grid_values(layout: dict) -> np.ndarray:
+    return np.array([[np.nan if v is None else v for v in row] for row in layout["values"]], dtype=float)
+
+
+def trusted_mask(cal: Calibration, size: tuple[int, int] | None = None,
+                 threshold_px: float | None = None) -> np.ndarray | None:
+    """(H, W) bool: the pixels of the frame where the lens is trusted; None without a quality object.
+
+    The aligned std grid is interpolated to every pixel (bilinearly; nearest at the border), then the
+    threshold (the quality object's, or `threshold_px`) and the radius rule are applied.
+    """
+    from scipy.interpolate import RegularGridInterpolator  # here: it takes a third of a second to import
+
+    quality = getattr(cal, "quality", None)
+    if not quality or "projection_std_aligned_px" not in quality:
+        return None
+    w, h = size or cal.image_size
+    layout = quality["projection_std_aligned_px"]
+    values = _grid_values(layout)
+    step, (x0, y0) = layout["step_px"], layout["origin"]
+    xs = x0 + step * np.arange(values.shape[1])
+    ys = y0 + step * np.arange(values.shape[0])
+    unknown = ~np.isfinite(values)
+    filled = np.where(unknown, np.inf, values)  # past a fold: never trusted
+    interpolate = RegularGridInterpolator((ys, xs), filled, bounds_error=False, fill_value=None)
+    u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
+    query = np.stack([np.clip(v, ys[0], ys[-1]), np.clip(u, xs[0], xs[-1])], axis=-1)
+    with np.errstate(invalid="ignore"):
+        std = interpolate(query)
+    trusted = quality["trusted"]
+    threshold = trusted["threshold_px"] if threshold_px is None else threshold_px
+    distance = np.hypot(u - cal.cx, v - cal.cy)
+    return np.isfinite(std) & (std <= threshold) & (distance <= trusted["radius_px"])
+
+
+def map_trust(cal: Calibration, stmap, threshold_px: float | None = None) -> np.ndarray | None:
+    """(H_out, W_out) bool: the output pixels of an ST map whose plate pixel is trusted; None without a
+    quality object. Redistort maps output plate pixels; undistort maps read them (the source)."""
+    mask = trusted_mask(cal, threshold_px=threshold_px)
+    if mask is None:
+        return None
+    if stmap.direction == "redistort":
+        return mask & stmap.valid
+    from ..tools.stmap import pixels_from_st
+
+    source = np.rint(pixels_from_st(stmap.st, stmap.source_size)).astype(int)
+    w, h = stmap.source_size
+    inside = stmap.valid & (source[..., 0] >= 0) & (source[..., 0] < w) & (source[..., 1] >= 0) & (source[..., 1] < h)
+    trusted = np.zeros(stmap.valid.shape, bool)
+    trusted[inside] = mask[source[..., 1][inside], source[..., 0][inside]]
+    return trusted
+
+
+def untrusted_corners_sentence(cal: Calibration, threshold_px: float | None = None) -> str | None:
+    """'frame corners +/- 35 px: the board never reached them; shoot it there', or None when every frame
+    corner is trusted (or nothing is known)."""
+    quality = cal.quality
+    if not quality or "corner_std_aligned_px" not in quality:
+        return None
+    threshold = quality["trusted"]["threshold_px"] if threshold_px is None else threshold_px
+    mask = trusted_mask(cal, threshold_px=threshold)
+    w, h = cal.image_size
+    names = ("top-left", "top-right", "bottom-left", "bottom-right")
+    bad = [(name, std) for (x, y), name, std in zip(frame_corners((w, h)).astype(int), names,
+                                                   quality["corner_std_aligned_px"])
+           if std is None or std > threshold or not mask[y, x]]
+    if not bad:
+        return None
+    known = " / ".join("folds" if std is None else f"{std:.2g}" for _, std in bad)
+    which = ", ".join(name for name, _ in bad)
+    return f"frame corners ({which}) +/- {known} px: the board never reached them; shoot it there"

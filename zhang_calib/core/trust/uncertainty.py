@@ -1,0 +1,85 @@
+"""How well the data pin down each parameter: standard deviations and a conditioning check.
+
+The covariance of the free parameters is sigma^2 (J^T J)^-1 at the optimum, with sigma^2 estimated
+from the residuals, sum ||e||^2 / (2 N - P) (N inlier points, P free parameters). The global block
+of (J^T J)^-1 is S^-1, the inverse Schur complement; a pose block is V^-1 + V^-1 W^T S^-1 W V^-1.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..lens.camera_model import GLOBAL_NAMES
+from ..errors import DegenerateGeometryError
+from ..solve.refine import Parametrisation, RefineResult
+
+#: Below this reciprocal condition number of the scaled S, some parameter combination is not
+#: determined at all; below WEAK it is poorly determined.
+SINGULAR = 1e-13
+WEAK = 1e-8
+
+
+@dataclass
+class Uncertainty:
+    """Attributes:
+        std: {name: one standard deviation} for every free global parameter (GLOBAL_NAMES).
+        covariance: (11, 11) covariance of the global parameters (GLOBAL_NAMES order), with the poses
+            marginalised; rows and columns of fixed parameters are 0.
+        pose_std: per view, (6,) standard deviations of (rvec [rad], tvec [m]).
+        sigma_px: the estimated noise per coordinate, pixels.
+        warnings: sentences about weakly determined parameters.
+    """
+
+    std: dict[str, float]
+    covariance: np.ndarray
+    pose_std: list[np.ndarray]
+    sigma_px: float
+    warnings: list[str]
+
+
+def estimate(result: RefineResult, param: Parametrisation, weights, inlier, n_views: int) -> Uncertainty:
+    """Standard deviations at the optimum; DegenerateGeometryError if the normal matrix is singular."""
+    r2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
+    n_obs = 2 * int(inlier.sum())
+    n_params = len(param.names) + 6 * n_views
+    dof = max(n_obs - n_params, 1)
+    sigma2 = float(np.sum(weights * r2) / dof)
+    S = result.schur
+    warnings: list[str] = []
+    if S.size:
+        d = np.sqrt(np.maximum(np.diag(S), 1e-300))
+        Sn = S / np.outer(d, d)
+        eigenvalues, eigenvectors = np.linalg.eigh(Sn)
+        rcond = eigenvalues[0] / eigenvalues[-1]
+        weakest = _describe(eigenvectors[:, 0], param.names)
+        if rcond < SINGULAR:
+            raise DegenerateGeometryError(
+                f"the views do not determine {weakest}: the boards are too close to parallel or the "
+                "camera only translated; tilt the board differently between photos, or fix those parameters"
+            )
+        if rcond < WEAK:
+            warnings.append(f"weak geometry: {weakest} is poorly determined (condition {1 / rcond:.1e})")
+        S_inv = np.linalg.inv(S)
+        cov_c = sigma2 * S_inv
+    else:
+        S_inv = np.zeros((0, 0))
+        cov_c = S_inv
+    cov_g = param.columns @ cov_c @ param.columns.T
+    touched = param.columns.any(axis=1) if param.columns.size else np.zeros(len(GLOBAL_NAMES), bool)
+    std = {GLOBAL_NAMES[i]: float(np.sqrt(max(cov_g[i, i], 0.0))) for i in np.flatnonzero(touched)}
+
+    V_inv = np.linalg.inv(result.V)
+    Y = np.einsum("nij,npj->nip", V_inv, result.W)  # V^-1 W^T, (n, 6, p)
+    cov_pose = V_inv + np.einsum("nip,pq,njq->nij", Y, S_inv, Y)
+    pose_std = [np.sqrt(np.maximum(np.diagonal(c), 0.0) * sigma2) for c in cov_pose]
+    return Uncertainty(std=std, covariance=cov_g, pose_std=pose_std, sigma_px=float(np.sqrt(sigma2)),
+                       warnings=warnings)
+
+
+def _describe(vector: np.ndarray, names: list[str]) -> str:
+    """The parameters that dominate a (near-)null direction, e.g. 'fx and cy'."""
+    weights = np.abs(vector)
+    order = np.argsort(weights)[::-1]
+    chosen = [names[i] for i in order if weights[i] > 0.3 * weights[order[0]]][:3]
+    return " and ".join(chosen) if len(chosen) <= 2 else ", ".join(chosen[:-1]) + " and " + chosen[-1]
