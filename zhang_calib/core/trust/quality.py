@@ -154,13 +154,16 @@ def _layout(values: np.ndarray, origin, step) -> dict:
     return {"step_px": int(step), "origin": [float(origin[0]), float(origin[1])], "values": rounded.tolist()}
 
 
-def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST_THRESHOLD_PX) -> dict:
+def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST_THRESHOLD_PX,
+           observed: np.ndarray | None = None) -> dict:
     """The `quality` object of a calibration (docs/formats.md) but for model choice, outliers and advice.
 
     Args:
         cal: the calibration (K, distortion, views with their residuals).
         covariance: (11, 11) covariance of the global parameters (uncertainty.Uncertainty.covariance).
         threshold_px: the aligned std above which a pixel is not trusted.
+        observed: (N, 2) pixels where the board was seen, for a lens without views of its own (one
+            interpolated between stations); None: the calibration's own views (observed_hull.py).
     Returns:
         {"covariance" (names, matrix of the free parameters), "projection_std_px",
         "projection_std_aligned_px", "corner_std_px", "corner_std_aligned_px", "coverage", "trusted"};
@@ -175,7 +178,7 @@ def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST
     all_rays, ok = rays(cal, pixels)
     _, d_g, d_point = project_camera_points(g, all_rays[ok], model=cal.model)
     d_rotation = rotation_jacobian(d_point, all_rays[ok])
-    observed = observed_pixels(cal)
+    observed = observed_pixels(cal) if observed is None else np.asarray(observed, float).reshape(-1, 2)
     region = inside_hull(observed, pixels[ok]) & (np.flatnonzero(ok) < n_grid)
     align = aligning_operator(d_g[region], d_rotation[region])
     fixed = np.full(len(pixels), np.nan)
