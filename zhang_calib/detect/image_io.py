@@ -67,7 +67,7 @@ def _orientation_from_tiff(tiff: bytes) -> int:
     return 1
 
 
-def _orientation_from_jpeg(data: bytes) -> int:
+def _exif_from_jpeg(data: bytes) -> bytes | None:
     pos = 2
     while pos + 4 <= len(data) and data[pos] == 0xFF:
         marker = data[pos + 1]
@@ -76,36 +76,42 @@ def _orientation_from_jpeg(data: bytes) -> int:
         length = struct.unpack(">H", data[pos + 2:pos + 4])[0]
         body = data[pos + 4:pos + 2 + length]
         if marker == 0xE1 and body[:6] == b"Exif\x00\x00":
-            return _orientation_from_tiff(body[6:])
+            return body[6:]
         pos += 2 + length
-    return 1
+    return None
 
 
-def _orientation_from_png(data: bytes) -> int:
+def _exif_from_png(data: bytes) -> bytes | None:
     pos = 8
     while pos + 8 <= len(data):
         length = struct.unpack(">I", data[pos:pos + 4])[0]
         kind = data[pos + 4:pos + 8]
         if kind == b"eXIf":
-            return _orientation_from_tiff(data[pos + 8:pos + 8 + length])
+            return data[pos + 8:pos + 8 + length]
         if kind in (b"IDAT", b"IEND"):
             break
         pos += 12 + length
-    return 1
+    return None
+
+
+def exif_tiff(data: bytes) -> bytes | None:
+    """The EXIF block (a TIFF structure) of an encoded JPEG, PNG or TIFF file's bytes, or None."""
+    try:
+        if data[:2] == b"\xff\xd8":
+            return _exif_from_jpeg(data)
+        if data[:8] == b"\x89PNG\r\n\x1a\n":
+            return _exif_from_png(data)
+    except struct.error:  # truncated metadata: no EXIF
+        return None
+    return data if data[:4] in (b"II*\x00", b"MM\x00*") else None
 
 
 def exif_orientation(data: bytes) -> int:
     """The EXIF orientation (1..8) of an encoded JPEG, PNG or TIFF file's bytes; 1 when there is none."""
     try:
-        if data[:2] == b"\xff\xd8":
-            return _orientation_from_jpeg(data)
-        if data[:8] == b"\x89PNG\r\n\x1a\n":
-            return _orientation_from_png(data)
-        if data[:4] in (b"II*\x00", b"MM\x00*"):
-            return _orientation_from_tiff(data)
+        return _orientation_from_tiff(exif_tiff(data) or b"")
     except struct.error:  # truncated metadata: treat as upright, the decoder will judge the pixels
-        pass
-    return 1
+        return 1
 
 
 def apply_orientation(image: np.ndarray, orientation: int) -> np.ndarray:

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import numpy as np
+from scipy.interpolate import PchipInterpolator
 
 from ..lens.camera_model import split_global
 from ..lens.distortion import FULL_ORDER, MODELS, as_dict
@@ -112,15 +113,38 @@ def profiled(library: LensLibrary) -> tuple[Profile, np.ndarray, np.ndarray]:
     return profile, Q, C
 
 
+class LibrarySpline:
+    """The spline through a library's stations, built once: parameters (and their covariance) at any
+    setting inside the grid."""
+
+    def __init__(self, library: LensLibrary):
+        self.grid = library.grid()
+        self.profile, self.Q, self.C = profiled(library)
+        # Each focus row's spline over zoom, built once (interpolate() builds them per call).
+        self._rows = [PchipInterpolator(self.grid.zooms, self.Q[self.grid.index[:, f]], axis=0, extrapolate=False)
+                      if self.grid.varies_zoom else None for f in range(len(self.grid.dioptres))]
+
+    def parameters(self, zoom_mm: float, focus_d: float) -> np.ndarray:
+        """(11,) g at a setting: the spline through the stations' profiles (profile.py), mapped back;
+        the same values as interpolate(), faster for many settings."""
+        rows = np.array([row(zoom_mm) if row is not None else self.Q[self.grid.index[0, f]]
+                         for f, row in enumerate(self._rows)])
+        q = rows[0] if len(rows) == 1 else PchipInterpolator(self.grid.dioptres, rows, axis=0,
+                                                             extrapolate=False)(focus_d)
+        return self.profile.backward(np.asarray(q, float))
+
+    def covariance(self, zoom_mm: float, focus_d: float) -> np.ndarray:
+        """(11, 11) the covariance of `parameters` at a setting, carried through from the stations'."""
+        q = interpolate(self.grid, self.Q, zoom_mm, focus_d)
+        cov_q = covariance(weights(self.grid, self.Q, zoom_mm, focus_d), self.C)
+        J = self.profile.jacobian(q, backward=True)
+        return J @ cov_q @ J.T
+
+
 def lens_at(library: LensLibrary, zoom_mm: float, focus_d: float) -> tuple[np.ndarray, np.ndarray]:
-    """(g (11,), covariance (11, 11)) the interpolated parameters and their covariance at a setting: the
-    spline through the stations' profiles (profile.py), mapped back to coefficients."""
-    grid = library.grid()
-    profile, Q, C = profiled(library)
-    q = interpolate(grid, Q, zoom_mm, focus_d)
-    cov_q = covariance(weights(grid, Q, zoom_mm, focus_d), C)
-    J = profile.jacobian(q, backward=True)
-    return profile.backward(q), J @ cov_q @ J.T
+    """(g (11,), covariance (11, 11)) the interpolated parameters and their covariance at a setting."""
+    spline = LibrarySpline(library)
+    return spline.parameters(zoom_mm, focus_d), spline.covariance(zoom_mm, focus_d)
 
 
 def calibration_at(library: LensLibrary, focal_mm: float, focus_m: float | None = None,
