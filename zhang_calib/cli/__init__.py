@@ -16,6 +16,7 @@ COMMANDS = {
     "detect": "detect",
     "pattern": "pattern",
     "report": "report",
+    "library": "library",
 }
 
 
