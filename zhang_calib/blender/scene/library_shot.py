@@ -1,0 +1,212 @@
+"""A shot through a lens that changes: a camera whose focal length is animated, rebuilt with a lens
+library's intrinsics at every frame, and the per-frame ST maps of the exact compositor path.
+
+The user's camera is read, never changed: its `lens` (and, where the library varies focus, its depth of
+field's focus distance) at each frame is the marked setting of the shot. For each frame the library
+gives the calibrated lens there (core/library/evaluate.py), and our camera `<name> lens`, which follows
+the user's camera (Copy Transforms), gets a key per frame on lens and shift; `<name> overscan` under it
+gets the overscanned render camera's keys (one overscan factor for the shot: the largest any frame
+needs, so the render size is fixed). Blender keeps the pixel aspect in the scene and cannot key it, so
+the shot takes one (the frames' median fy / fx) and the report says what that costs where the library's
+aspect varies; a library built with --fix-aspect has none to lose. The undistort and redistort ST maps of every frame are written as
+EXR sequences (`<plate folder>/<name> stmaps/undistort.####.exr`, `redistort.####.exr`), the frame
+number in the name, for the exact paths (docs/stmaps.md). A clip's tracking camera can hold one lens
+only: it gets the station nearest the shot's median setting, and the report says which.
+"""
+from __future__ import annotations
+
+import os
+import re
+from dataclasses import dataclass, field
+
+import bpy
+
+from ...core.library.evaluate import calibration_at
+from ...core.library.interpolate import dioptres
+from ...core.library.record import LensLibrary
+from ...core.tools.overscan import overscan_camera
+from ...core.tools.stmap import build_stmap
+from . import ownership
+from .cameras import apply_render_settings, camera_settings, ensure_camera_data, fill_camera_data
+from .clip_lens import CLIP_MODELS, choose_clip_lens
+from .movie_clip import apply_clip_camera
+from .overscan_render import build_overscan_render, overscan_camera_settings
+from .stmap_images import save_exr
+
+ROLE = "library lens"
+KEYED = ("lens", "shift_x", "shift_y")
+
+
+@dataclass
+class LibraryShot:
+    """What the build made.
+
+    Attributes:
+        camera: our camera object, keyed per frame.
+        overscan: the overscan render camera under it.
+        settings: {frame: (focal_mm, focus_m)} read from the user's camera.
+        stmap_folder: where the per-frame maps are.
+        station: the station the clip's tracking camera holds, or None without a clip.
+        notes: sentences for the user.
+    """
+
+    camera: object
+    overscan: object
+    settings: dict
+    stmap_folder: str
+    station: str | None = None
+    notes: list = field(default_factory=list)
+
+
+def _fcurve(idblock, path: str):
+    from .animated_camera import _fcurves
+
+    action = idblock.animation_data.action if idblock.animation_data else None
+    return next((c for c in _fcurves(action) if c.data_path == path), None) if action else None
+
+
+def shot_settings(camera_obj, frames, varies_focus: bool) -> dict[int, tuple[float, float | None]]:
+    """{frame: (marked focal length mm, focus distance m or None)} of the user's camera at each frame."""
+    data = camera_obj.data
+    lens_curve = _fcurve(data, "lens")
+    focus_curve = _fcurve(data, "dof.focus_distance") if varies_focus else None
+    out = {}
+    for frame in frames:
+        focal = lens_curve.evaluate(frame) if lens_curve else data.lens
+        focus = None
+        if varies_focus:
+            focus = focus_curve.evaluate(frame) if focus_curve else data.dof.focus_distance
+        out[frame] = (float(focal), None if focus is None else float(focus))
+    return out
+
+
+def _folder_name(owner: str) -> str:
+    return (re.sub(r'[\\/:*?"<>|]+', "_", owner).strip() or "zhang_calib") + " stmaps"
+
+
+def _key(cam, settings, frame: int) -> None:
+    fill_camera_data(cam, settings)
+    for path in KEYED:
+        cam.keyframe_insert(path, frame=frame)
+
+
+def _one_aspect(calibrations: dict, image_size) -> tuple[dict, float, float]:
+    """The calibrations with fy = fx * a for one pixel aspect a (their median fy / fx): Blender keeps
+    the pixel aspect in the scene, not the camera, and cannot key it. Returns (them, a, the largest
+    vertical error that makes at the frame's top and bottom edge, pixels)."""
+    import numpy as np
+    from dataclasses import replace
+
+    aspects = {f: c.fy / c.fx for f, c in calibrations.items()}
+    a = float(np.median(list(aspects.values())))
+    half = 0.5 * image_size[1]
+    worst, out = 0.0, {}
+    for frame, cal in calibrations.items():
+        K = np.array(cal.K, float)
+        worst = max(worst, abs(K[1, 1] - K[0, 0] * a) * half / K[1, 1])
+        K[1, 1] = K[0, 0] * a
+        out[frame] = replace(cal, K=K)
+    return out, a, worst
+
+
+def _constant(idblock, paths=None) -> None:
+    """Our keys hold from frame to frame (a key per frame: nothing between frames to invent)."""
+    from .animated_camera import _fcurves
+
+    if idblock.animation_data and idblock.animation_data.action:
+        for curve in _fcurves(idblock.animation_data.action):
+            if paths is None or curve.data_path in paths:
+                for key in curve.keyframe_points:
+                    key.interpolation = "CONSTANT"
+
+
+def nearest_station(library: LensLibrary, focal_mm: float, focus_m: float | None):
+    """The station closest to a setting (focal length relative to the range, focus in dioptres)."""
+    grid = library.grid()
+    span_z = max(grid.zooms[-1] - grid.zooms[0], 1e-9)
+    span_f = max(grid.dioptres[-1] - grid.dioptres[0], 1e-9)
+
+    def distance(s):
+        dz = (s.settings.focal_mm - focal_mm) / span_z
+        df = 0.0 if focus_m is None else (dioptres(s.settings.focus_m) - dioptres(focus_m)) / span_f
+        return dz * dz + df * df
+    return min(library.stations, key=distance)
+
+
+def build_library_shot(scene, owner: str, library: LensLibrary, camera_obj, sensor_mm: float = 36.0,
+                       fit: str = "AUTO", plate_dir=None, clip=None, library_path: str = "",
+                       clip_models=CLIP_MODELS) -> LibraryShot:
+    """Key our camera with the library's lens at every frame of the scene's range (module docstring).
+
+    Raises:
+        InputError: a frame whose focal length (or focus) lies outside the library's range, by frame.
+    """
+    from ...core.errors import InputError
+    from .plates import default_plate_dir
+
+    grid = library.grid()
+    frames = range(scene.frame_start, scene.frame_end + 1)
+    settings = shot_settings(camera_obj, frames, grid.varies_focus)
+    keys, cache = {}, {}  # one calibration per distinct setting, shared by its frames
+    for frame, (focal, focus) in settings.items():
+        key = (round(focal, 6), None if focus is None else round(focus, 6))
+        if key not in cache:
+            try:
+                cache[key] = calibration_at(library, focal, focus, source=library_path)
+            except InputError as error:
+                raise InputError(f"frame {frame} of {camera_obj.name!r}: {error}") from None
+        keys[frame] = key
+    collection = ownership.ensure_collection(scene, owner)
+    cam = ensure_camera_data(owner, ROLE, f"{owner} lens")
+    cam.animation_data_clear()
+    obj = ownership.ensure_object(collection, owner, ROLE, f"{owner} lens", cam)
+    constraint = obj.constraints.get("zhang_calib follow") or obj.constraints.new("COPY_TRANSFORMS")
+    constraint.name = "zhang_calib follow"
+    constraint.target = camera_obj
+    cache, aspect, aspect_error = _one_aspect(cache, library.image_size)
+    calibrations = {frame: cache[key] for frame, key in keys.items()}
+    first = calibrations[frames[0]]
+    plate = camera_settings(first, sensor_mm, fit)
+    apply_render_settings(scene, plate)
+    factor = max(overscan_camera(c, "auto").factor for c in cache.values())
+    overscans = {frame: overscan_camera(c, factor) for frame, c in calibrations.items()}
+    first_oc = overscans[frames[0]]
+    oc_obj, _ = build_overscan_render(collection, owner, scene, first_oc,
+                                      overscan_camera_settings(first_oc, plate, sensor_mm, fit), obj)
+    oc_obj.data.animation_data_clear()
+    folder = os.path.join(str(plate_dir or default_plate_dir()), _folder_name(owner))
+    os.makedirs(folder, exist_ok=True)
+    maps: dict = {}  # a setting held over several frames is mapped once
+    for frame, cal in calibrations.items():
+        settings_f = camera_settings(cal, sensor_mm, fit)
+        _key(cam, settings_f, frame)
+        _key(oc_obj.data, overscan_camera_settings(overscans[frame], settings_f, sensor_mm, fit), frame)
+        for direction in ("undistort", "redistort"):
+            key = (id(cal), direction)
+            if key not in maps:
+                maps[key] = build_stmap(cal, direction, overscans[frame]).rgba()
+            save_exr(os.path.join(folder, f"{direction}.{frame:04d}.exr"), maps[key])
+    _constant(cam)
+    _constant(oc_obj.data)
+
+    obj["zhang_calib_library"] = library_path or library.name
+    shot = LibraryShot(obj, oc_obj, settings, folder)
+    focals = sorted(f for f, _ in settings.values())
+    shot.notes.append(f"{obj.name!r} follows {camera_obj.name!r} with the library's lens at each of its "
+                      f"{len(settings)} frames ({focals[0]:g}-{focals[-1]:g} mm); per-frame ST maps in {folder}, "
+                      f"overscan {factor:.4f} for the whole shot")
+    if aspect_error > 0.01:
+        shot.notes.append(f"warning: the library's pixel aspect (fy / fx) varies over the shot; Blender holds one per "
+                          f"scene ({aspect:.6f}), which puts frames up to {aspect_error:.2f} px off at the top and bottom "
+                          "edges: build the library with --fix-aspect (square pixels)")
+    if clip is not None:
+        median = focals[len(focals) // 2]
+        focus = next((f for _, f in settings.values() if f is not None), None)
+        station = nearest_station(library, median, focus)
+        choice = choose_clip_lens(station.calibration, clip_models, sensor_mm)
+        apply_clip_camera(clip, choice.settings, choice.lens_note)
+        clip["zhang_calib_station"] = station.name
+        shot.station = station.name
+        shot.notes.append(f"the clip {clip.name!r} holds one lens: station {station.name}, the nearest to the "
+                          f"shot's median {median:g} mm; frames elsewhere use {obj.name!r} and the per-frame maps")
+    return shot
