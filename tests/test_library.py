@@ -176,3 +176,29 @@ def test_focus_pull_library():
     assert min(near, far) < cal.fx < max(near, far)
     with pytest.raises(InputError, match=r"focus 0.5 m is outside the library's focus range \(1 m to inf\)"):
         calibration_at(lib, 35.0, 0.5)
+
+
+def test_parameter_keys_over_focal_length(library):
+    """The per-parameter keys a curve-keyed lens file takes: every station's own values, and between
+    them keys close enough that the straight line between neighbours projects within 0.01 px of the spline."""
+    from zhang_calib.core.lens.camera_model import project_camera_points
+    from zhang_calib.core.library.evaluate import LibrarySpline
+    from zhang_calib.core.library.keys import parameter_keys
+
+    keys = parameter_keys(library)
+    assert set(keys) == {"fx", "fy", "cx", "cy", "k1", "k2", "k3"}
+    focals = np.array([z for z, _, _ in keys["fx"]])
+    assert np.all(np.diff(focals) > 0) and all(f in focals for f in FOCALS)
+    for station in library.stations:
+        i = int(np.flatnonzero(focals == station.settings.focal_mm)[0])
+        assert keys["k1"][i][2] == pytest.approx(station.calibration.distortion["k1"], abs=1e-12)
+        assert keys["fx"][i][1] == 2.0
+    spline = LibrarySpline(library)
+    names = ["fx", "fy", "skew", "cx", "cy", "k1", "k2", "p1", "p2", "k3", "k4"]
+    u, v = np.meshgrid(np.linspace(0, IMAGE_SIZE[0] - 1, 9), np.linspace(0, IMAGE_SIZE[1] - 1, 7))
+    for z in np.linspace(18.3, 54.7, 23):
+        g_keys = np.array([np.interp(z, focals, [v for _, _, v in keys[n]]) if n in keys else 0.0 for n in names])
+        ours = spline.parameters(z, 0.5)
+        rays = np.column_stack([(u.ravel() - ours[3]) / ours[0], (v.ravel() - ours[4]) / ours[1], np.ones(u.size)])
+        assert np.abs(project_camera_points(g_keys, rays, model="radial3")[0]
+                      - project_camera_points(ours, rays, model="radial3")[0]).max() < 0.01

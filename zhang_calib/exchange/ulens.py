@@ -34,8 +34,8 @@ import numpy as np
 from ..core.errors import InputError
 from ..core.files import write_json
 from ..core.library.evaluate import LibrarySpline
+from ..core.library.keys import key_settings
 from ..core.library.record import LensLibrary
-from ..core.lens.camera_model import project_camera_points
 
 FORMAT_TYPE = "LensFile"
 FORMAT_VERSION = "0.0.0"
@@ -45,8 +45,6 @@ INFINITY_CM = 1.0e6
 TABLE_TOLERANCE_PX = 0.002
 #: The models Unreal's spherical model holds exactly (k1, k2, k3, p1, p2).
 SPHERICAL_MODELS = ("none", "radial2", "radial3", "brown")
-#: Bisections of an interval between stations, at most (2**8 rows between two stations).
-MAX_DEPTH = 8
 
 
 def _check(library: LensLibrary) -> None:
@@ -63,54 +61,9 @@ def _focus_cm(focus_d: float, has_focus: bool) -> float:
     return INFINITY_CM if focus_d == 0 else 100.0 / focus_d
 
 
-def _probe_pixels(image_size) -> np.ndarray:
-    """(63, 2) a 9 x 7 grid over the frame, corners included: where the table's density is judged."""
-    w, h = image_size
-    u, v = np.meshgrid(np.linspace(0, w - 1, 9), np.linspace(0, h - 1, 7))
-    return np.column_stack([u.ravel(), v.ravel()])
-
-
-def _pixels(g: np.ndarray, model: str, rays: np.ndarray) -> np.ndarray:
-    return project_camera_points(g, rays, model=model)[0]
-
-
-def _samples(evaluate, low: float, high: float, model: str, probes: np.ndarray) -> list[float]:
-    """Points from low to high so that the straight line between neighbours' parameters projects within
-    TABLE_TOLERANCE_PX of `evaluate` at every midpoint (bisection)."""
-    def fine(a, b, depth):
-        mid = 0.5 * (a + b)
-        g_mid = evaluate(mid)
-        line = 0.5 * (evaluate(a) + evaluate(b))
-        # The rays the lens half-way sends near the probe pixels (its pinhole's: close enough to judge by).
-        rays = np.column_stack([(probes[:, 0] - g_mid[3]) / g_mid[0], (probes[:, 1] - g_mid[4]) / g_mid[1],
-                                np.ones(len(probes))])
-        err = np.abs(_pixels(line, model, rays) - _pixels(g_mid, model, rays)).max()
-        if err <= TABLE_TOLERANCE_PX or depth >= MAX_DEPTH:
-            return [a]
-        return fine(a, mid, depth + 1) + fine(mid, b, depth + 1)
-    return fine(low, high, 0) + [high]
-
-
-def table_settings(library: LensLibrary) -> tuple[list[float], list[float]]:
-    """(zoom samples in mm, focus samples in dioptres): the table's rows are every pair."""
-    grid = library.grid()
-    spline = LibrarySpline(library)
-    probes = _probe_pixels(library.image_size)
-    zooms: set[float] = set()
-    for f in grid.dioptres:
-        for a, b in zip(grid.zooms, grid.zooms[1:]):
-            zooms.update(_samples(lambda z: spline.parameters(z, f), a, b, library.model, probes))
-    zooms.update(grid.zooms.tolist())
-    focus: set[float] = set(grid.dioptres.tolist())
-    if grid.varies_focus:
-        # Unreal blends focus in centimetres; the samples are bisected in that unit.
-        for z in grid.zooms:
-            for a, b in zip(grid.dioptres, grid.dioptres[1:]):
-                cm_a, cm_b = (_focus_cm(d, True) for d in (a, b))
-                picked = _samples(lambda cm: spline.parameters(z, 100.0 / cm if cm < INFINITY_CM else 0.0),
-                                  min(cm_a, cm_b), max(cm_a, cm_b), library.model, probes)
-                focus.update(0.0 if cm >= INFINITY_CM else 100.0 / cm for cm in picked)
-    return sorted(zooms), sorted(focus)
+def _focus_cm_of(focus_d: float) -> float:
+    """The focus column's unit, centimetres, in which Unreal blends between focus rows."""
+    return _focus_cm(focus_d, True)
 
 
 def _row(values) -> str:
@@ -126,7 +79,7 @@ def ulens_json(library: LensLibrary, sensor_mm: float) -> dict:
     _check(library)
     w, h = library.image_size
     grid = library.grid()
-    zooms, focus = table_settings(library)
+    zooms, focus = key_settings(library, TABLE_TOLERANCE_PX, _focus_cm_of)
     spline = LibrarySpline(library)
     focal_rows, centre_rows, distortion_rows, nodal_rows = [], [], [], []
     for d in focus:
