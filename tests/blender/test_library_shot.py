@@ -103,3 +103,26 @@ def test_a_frame_outside_the_range_is_refused_by_frame(library, tmp_path):
     user = zooming_camera(scene, {1: 40.0, 4: 70.0})
     with pytest.raises(InputError, match=r"frame 3 of 'shot cam': focal length 60 mm is outside the library's range"):
         build_library_shot(scene, "kit", library, user, SENSOR_MM, plate_dir=tmp_path)
+
+
+def test_the_panel_takes_a_library(library, addon, tmp_path):
+    """Lens Library in the panel: the lens at a setting becomes the current result; Build Shot keys the
+    shot's camera's lens; both refuse what they cannot do, with a report."""
+    from zhang_calib.blender import result_store
+    from zhang_calib.core.library.record import save_library
+
+    path = tmp_path / "kit.json"
+    save_library(library, path)
+    scene = bpy.context.scene
+    scene.zhang_calib.name = "kit"
+    props = scene.zhang_calib_library
+    props.path = str(path)
+    props.focal_mm = 36.0
+    assert bpy.ops.zhangcalib.library_at() == {"FINISHED"}
+    cal, _ = result_store.load_result("kit")
+    assert cal.K[0, 0] == pytest.approx(calibration_at(library, 36.0).K[0, 0], rel=1e-9)
+    props.focal_mm = 80.0
+    with pytest.raises(RuntimeError, match="focal length 80 mm is outside the library's range"):
+        bpy.ops.zhangcalib.library_at()
+    with pytest.raises(RuntimeError, match="choose the shot's camera"):
+        bpy.ops.zhangcalib.library_shot()

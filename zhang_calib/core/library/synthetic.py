@@ -45,9 +45,11 @@ def truth_calibration(focal_mm: float, focus_m: float = 2.0, image_size=IMAGE_SI
 
 
 def zoom_station(focal_mm: float, rng: np.random.Generator, focus_m: float = 2.0, n_views: int = 20,
-                 noise_px: float = 0.3, image_size=IMAGE_SIZE, board=(9, 6)) -> tuple[LensSettings, Observations]:
-    """(the settings, observations of a cols x rows board) shot at one setting of the lens."""
+                 noise_px: float = 0.3, image_size=IMAGE_SIZE, board=(9, 6), board_fraction: float = 0.7,
+                 spread: float = 0.3) -> tuple[LensSettings, Observations]:
+    """(the settings, observations of a cols x rows board) shot at one setting of the lens; board_fraction
+    and spread as core/synthetic.random_scene takes them."""
     K, full = zoom_truth(focal_mm, focus_m, image_size)
     obs, _, _ = random_scene(n_views, board[0], board[1], rng, noise_px=noise_px, image_size=image_size, K=K, full=full,
-                             board_fraction=0.7, spread=0.3)
+                             board_fraction=board_fraction, spread=spread)
     return LensSettings(focal_mm, focus_m), obs
