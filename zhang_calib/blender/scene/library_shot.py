@@ -9,8 +9,8 @@ gets the overscanned render camera's keys (one overscan factor for the shot: the
 needs, so the render size is fixed). Blender keeps the pixel aspect in the scene and cannot key it, so
 the shot takes one (the frames' median fy / fx) and the report says what that costs where the library's
 aspect varies; a library built with --fix-aspect has none to lose. The undistort and redistort ST maps of every frame are written as
-EXR sequences (`<plate folder>/<name> stmaps/undistort.####.exr`, `redistort.####.exr`), the frame
-number in the name, for the exact paths (docs/stmaps.md). A clip's tracking camera can hold one lens
+EXR sequences (`<name> stmaps/undistort.####.exr`, `redistort.####.exr` beside the saved .blend, or in
+the plate cache for an unsaved one), the frame number in the name, for the exact paths (docs/stmaps.md). A clip's tracking camera can hold one lens
 only: it gets the station nearest the shot's median setting, and the report says which.
 """
 from __future__ import annotations
@@ -174,7 +174,9 @@ def build_library_shot(scene, owner: str, library: LensLibrary, camera_obj, sens
     oc_obj, _ = build_overscan_render(collection, owner, scene, first_oc,
                                       overscan_camera_settings(first_oc, plate, sensor_mm, fit), obj)
     oc_obj.data.animation_data_clear()
-    folder = os.path.join(str(plate_dir or default_plate_dir()), _folder_name(owner))
+    # Beside the saved .blend (the shot's own files, as the overscan render's frames are), else the cache.
+    base = plate_dir or (os.path.dirname(bpy.data.filepath) if bpy.data.filepath else default_plate_dir())
+    folder = os.path.join(str(base), _folder_name(owner))
     os.makedirs(folder, exist_ok=True)
     maps: dict = {}  # a setting held over several frames is mapped once
     for frame, cal in calibrations.items():
