@@ -144,7 +144,14 @@ def run_build(args: argparse.Namespace) -> int:
     check_output(args.output, LIBRARY_KIND, paths, [], "the library")
     inputs = [_station(a, args, options) for a in args.stations]
     name = args.name or Path(args.output).stem
-    library = build_library(inputs, options, name)
+    try:
+        library = build_library(inputs, options, name)
+    except InputError as error:
+        from_exif = [s.name for s in inputs if s.settings_from.get("focus") == "EXIF"]
+        if from_exif and ("grid" in str(error) or "focus distance while others" in str(error)):
+            raise InputError(f"{error} (the focus of {', '.join(from_exif)} came from the photos' EXIF "
+                             "SubjectDistance; give focus=... to set it)") from None
+        raise
     save_library(library, args.output)
     print(library_table(library))
     _warn(library.warnings)
