@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..errors import CalibrationError, InputError, NotEnoughDataError
-from ..lens.distortion import FAMILIES, MODELS
+from ..lens.distortion import FAMILIES
 from ..lens.observed_hull import inside_hull, observed_pixels
 from ..options import AUTO, AUTO_CANDIDATES, CalibrationOptions
 from ..solve.calibrate import calibrate
@@ -256,7 +256,6 @@ def build_library(inputs: list[StationInput], options: CalibrationOptions, name:
     options.check()
     check_stations(inputs)
     model, fits = choose_model(inputs, options, progress)
-    MODELS[model]  # a known model (options.check made sure)
     stations = []
     for i, station in enumerate(inputs):
         if progress is not None:
