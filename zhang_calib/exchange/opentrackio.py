@@ -31,7 +31,7 @@ import uuid
 from pathlib import Path
 
 from ..core.errors import InputError
-from ..core.files import write_json
+from ..core.files import check_output, write_json
 from ..core.library.interpolate import dioptres
 from ..core.library.record import LensLibrary
 from ..core.lens.distortion import POLYNOMIAL, family
@@ -113,9 +113,11 @@ def write_samples(samples: list[tuple[str, dict]], folder: str | os.PathLike) ->
     if folder.exists() and not folder.is_dir():
         raise InputError(f"{folder} is a file; OpenTrackIO samples are written into a folder, one file each")
     folder.mkdir(parents=True, exist_ok=True)
+    paths = [folder / f"{stem}.json" for stem, _ in samples]
+    for path in paths:  # every name checked before the first is written: none of another kind is replaced
+        check_output(path, "an OpenTrackIO sample", [], [], "an OpenTrackIO sample")
     written = []
-    for stem, sample in samples:
-        path = folder / f"{stem}.json"
+    for path, (_, sample) in zip(paths, samples):
         write_json(path, sample)
         written.append(path)
     return written
