@@ -9,6 +9,7 @@ from .entry import run_command
 #: command name -> module in this package. Each module defines add_parser(subparsers) and run(args).
 COMMANDS = {
     "calibrate": "calibrate",
+    "calibrate-rig": "calibrate_rig",
     "stmap": "stmap",
     "export": "export",
     "blend": "blend",
