@@ -10,6 +10,8 @@ import argparse
 
 from ..exchange.fidelity import FIT_OVER
 from ..exchange.formats import FORMATS
+from ..exchange.rig_formats import RIG_FORMATS
+from .rig_options import add_camera_argument
 
 
 def _format_help() -> str:
@@ -30,14 +32,16 @@ def add_parser(sub) -> None:
     )
     parser.add_argument("calibration", help="the calibration to read")
     parser.add_argument("-o", "--output", help="the file (or, for colmap, the folder) to write")
-    parser.add_argument("--format", choices=list(FORMATS), metavar="FORMAT",
-                        help="the output format (default: from -o's suffix). " + _format_help())
+    parser.add_argument("--format", choices=list(dict.fromkeys([*FORMATS, *RIG_FORMATS])), metavar="FORMAT",
+                        help="the output format (default: from -o's suffix). " + _format_help() + ". A rig file "
+                        "(calibrate-rig's) without --camera exports as a rig: " + ", ".join(RIG_FORMATS))
     parser.add_argument("--fidelity", action="store_true",
                         help="print the fidelity table of every lens conversion (needs no -o)")
     parser.add_argument("--sensor-mm", type=float, default=36.0,
                         help="sensor / filmback / aperture width for Nuke and 3DE, millimetres (default 36)")
     parser.add_argument("--fit-over", choices=FIT_OVER, default="trusted",
                         help="fit lossy lens models over the region the board covered (default) or the whole frame")
+    add_camera_argument(parser, pair=True)
     parser.set_defaults(run=run)
 
 
@@ -50,9 +54,14 @@ def run(args: argparse.Namespace) -> int:
     from ..exchange.load import load_any
 
     check_sensor_mm(args.sensor_mm, "--sensor-mm")
+    from ..core.rig.rig_file import is_rig_file
+    from .rig_options import export_rig
+
+    if args.camera is None and is_rig_file(args.calibration):
+        return export_rig(args)
     if not args.output and not args.fidelity:
         raise InputError("give -o OUTPUT to export, or --fidelity to see what each lens conversion loses")
-    cal = load_any(args.calibration)
+    cal = load_any(args.calibration, camera=args.camera)
     if args.fidelity:
         print(format_table(fidelity_table(cal, fit_over=args.fit_over)), end="")
     if args.output:

@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from .rig_options import add_camera_argument
+
 
 def add_parser(sub) -> None:
     parser = sub.add_parser(
@@ -18,6 +20,7 @@ def add_parser(sub) -> None:
                         help="the observations the calibration came from: their photo paths help find the photos")
     parser.add_argument("--photos", action="append", default=[], metavar="FOLDER",
                         help="a folder to look for the views' photos in, by name (repeatable)")
+    add_camera_argument(parser)
     parser.set_defaults(run=run)
 
 
@@ -28,7 +31,7 @@ def run(args: argparse.Namespace) -> int:
     from ..exchange.load import load_any
     from ..exchange.report import write_report
 
-    cal = load_any(args.calibration)
+    cal = load_any(args.calibration, camera=args.camera)
     if args.observations:
         obs = load_observations(args.observations)
         cal.photos = {**obs.photos, **cal.photos}

@@ -10,6 +10,7 @@ from ..core.files import check_output
 from ..core.tools.map_limits import MAX_MAP_MEGAPIXELS, check_map_size
 from ..core.trust.quality import map_trust, untrusted_corners_sentence
 from ..core.tools.stmap import DIRECTIONS, build_stmap
+from .rig_options import add_camera_argument
 
 
 def add_parser(sub) -> None:
@@ -38,6 +39,7 @@ def add_parser(sub) -> None:
                         help="judge the trusted region at this std instead of the calibration's own threshold")
     parser.add_argument("--max-megapixels", type=float, default=MAX_MAP_MEGAPIXELS,
                         help=f"refuse a map larger than this (default {MAX_MAP_MEGAPIXELS:g}), before computing it")
+    add_camera_argument(parser)
     parser.set_defaults(run=run)
 
 
@@ -51,7 +53,7 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.output, "an OpenEXR image", [args.calibration], [], "the ST map")
     if args.fov is not None and args.overscan != "1":
         raise InputError("give --fov or --overscan, not both: --fov chooses the overscan for that field of view")
-    cal = load_any(args.calibration)
+    cal = load_any(args.calibration, camera=args.camera)
     camera = fov_camera(cal, args.fov) if args.fov is not None else args.overscan
     check_map_size(cal, camera, args.max_megapixels)
     stmap = build_stmap(cal, args.direction, camera)

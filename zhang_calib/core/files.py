@@ -210,6 +210,8 @@ def file_kind(path: str | os.PathLike) -> str | None:
     if head.startswith(b"\x1a\x45\xdf\xa3"):
         return "a video (Matroska)"
     stripped = head.lstrip()
+    if b"zhang_calib_pair" in head:  # exchange/stereo.py's FileStorage file, in any of its formats
+        return "an OpenCV stereo calibration file"
     if stripped.startswith(b"{"):
         match = re.search(rb'"format"\s*:\s*"([^"]{1,80})"', head)
         if match:

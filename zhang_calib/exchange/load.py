@@ -12,12 +12,14 @@ from pathlib import Path
 from ..core.errors import InputError
 from ..core.files import read_json
 from ..core.io import calibration_and_photos_from_json
+from ..core.rig.rig_file import camera_calibration, is_rig, is_rig_file
 from ..core.types import Calibration
 from .opencv_files import read_opencv
 
 
-def load_any(path: str | os.PathLike) -> Calibration:
-    """Read our JSON, an OpenCV YAML/JSON/XML calibration, a Nuke script, a 3DE lens or a COLMAP model.
+def load_any(path: str | os.PathLike, camera: str | None = None) -> Calibration:
+    """Read our JSON, an OpenCV YAML/JSON/XML calibration, a Nuke script, a 3DE lens or a COLMAP model;
+    from a rig file (calibrate-rig's), the calibration of the camera called `camera`.
 
     A .json file is ours if its "format" says zhang_calib.calibration/1, else it is read as OpenCV's.
     A .txt file is read as a 3DE lens file; a folder (or a file called cameras.txt) as a COLMAP model.
@@ -26,6 +28,8 @@ def load_any(path: str | os.PathLike) -> Calibration:
     """
     path = Path(path)
     suffix = path.suffix.lower()
+    if camera is not None and not is_rig_file(path):
+        raise InputError(f"--camera {camera} chooses a camera of a rig file (calibrate-rig's); {path} is not one")
     if path.is_dir() or path.name == "cameras.txt":
         from .colmap import read_colmap
 
@@ -55,6 +59,8 @@ def load_any(path: str | os.PathLike) -> Calibration:
                 return read_opencv(path)
             except InputError:
                 raise error from None
+        if is_rig(head):
+            return camera_calibration(head, camera, str(path))
         if isinstance(head, dict) and "format" in head:
             return calibration_and_photos_from_json(head, str(path))[0]
         if not isinstance(head, dict):

@@ -73,7 +73,8 @@ def calibration_from_intrinsics(
     return cal
 
 
-def _opencv_vector(cal: Calibration) -> np.ndarray:
+def opencv_vector(cal: Calibration) -> np.ndarray:
+    """(5, 1) k1 k2 p1 p2 k3 in OpenCV's order, or an InputError for a lens OpenCV's pinhole model cannot hold."""
     if FAMILIES[cal.model] != POLYNOMIAL:
         raise InputError(
             f"OpenCV's calibration file holds the pinhole model, not this {cal.model!r} lens; export a fisheye "
@@ -109,7 +110,7 @@ def write_opencv(cal: Calibration, path: str | os.PathLike) -> None:
     """
     path = Path(path)
     fmt = _format_for(path)
-    vector = _opencv_vector(cal)
+    vector = opencv_vector(cal)
     with atomic_path(path) as tmp:
         fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
         if not fs.isOpened():

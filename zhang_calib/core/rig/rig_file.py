@@ -20,6 +20,7 @@ that reads our calibration reads a camera of the rig, and `--camera NAME` choose
 from __future__ import annotations
 
 import os
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -76,6 +77,17 @@ def rig_to_json(rig: Rig) -> dict[str, Any]:
 
 def is_rig(data: Any) -> bool:
     return isinstance(data, dict) and data.get("format") == RIG_FORMAT
+
+
+def is_rig_file(path: str | os.PathLike) -> bool:
+    """True for a readable .json file holding a rig; False for anything else (whose reader says why)."""
+    path = Path(path)
+    if path.suffix.lower() != ".json" or not path.is_file():
+        return False
+    try:
+        return is_rig(read_json(path))
+    except InputError:
+        return False
 
 
 def _camera_entries(data: dict, where: str) -> list[dict]:
