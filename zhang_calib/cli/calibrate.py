@@ -29,6 +29,9 @@ def add_parser(sub) -> None:
     add_pattern_arguments(p)
     add_detection_arguments(p)
     p.add_argument("--observations-out", metavar="OBS.json", help="with photos: also save the detections")
+    p.add_argument("--one-camera", action="store_true",
+                   help="the photos are of one camera, whatever their folders' names or sizes say (else photos that "
+                   "look like two cameras' are refused: calibrate those with calibrate-rig)")
     p.set_defaults(run=run)
 
 
@@ -110,8 +113,18 @@ def run(args: argparse.Namespace) -> int:
     check_output(args.output, CALIBRATION_KIND, args.inputs, [args.observations_out], "the calibration")
     if args.observations_out:
         check_output(args.observations_out, OBSERVATIONS_KIND, args.inputs, [], "--observations-out")
+    from ..core.rig import two_cameras
+    from ..core.trust.model_choice import candidate_options
+
+    if not args.one_camera:
+        two_cameras.check_names(args.inputs)
     obs = observations_from_inputs(args, options)
     cal = calibrate(obs, options)
+    if not args.one_camera:
+        one_model = candidate_options(options, cal.model)
+        warning = two_cameras.split_warning(obs, cal, lambda subset: calibrate(subset, one_model))
+        if warning:
+            cal.warnings.append(warning)
     save_calibration(cal, args.output)
     print_result(cal)
     print(f"wrote {args.output}")

@@ -98,6 +98,10 @@ def detect_from_args(args: argparse.Namespace, photos: list, options=None):
         raise
     print(report.table())
     print(report.summary())
+    if not is_clip and not getattr(args, "one_camera", False):
+        from ..core.rig.two_cameras import check_sizes
+
+        check_sizes(report.photos)
     for warning in report.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     return report
