@@ -198,17 +198,30 @@ def find_photos(cal: Calibration, recorded: dict[str, str], photos_dir: str | No
 
 def blend_from_result(result_path: str, out: str, photos_dir: str | None = None, name: str | None = None,
                       sensor_mm: float = 36.0, fit: str = "AUTO",
-                      echo: Callable[[str], None] = print) -> Calibration:
+                      echo: Callable[[str], None] = print, camera: str | None = None) -> Calibration:
     """A calibration JSON (core/io.py's format, or a stored Blender result) to a saved .blend.
 
     The photos are looked for in `photos_dir`, else where the result recorded them, else next to the
-    result file (`find_photos`); a build without them says that --photos FOLDER is the fix.
+    result file (`find_photos`); a build without them says that --photos FOLDER is the fix. A rig file
+    (calibrate-rig's) builds the whole rig (`blend_from_rig`), or with `camera` that one camera alone,
+    named `<rig>.<camera>`.
     """
+    from ..core.rig.rig_file import camera_calibration, is_rig
+
     out = check_output(out, [result_path])
     data = read_json(result_path, "the calibration")
     if not isinstance(data, dict):
         raise InputError(f"{result_path} is not a calibration result")
-    cal, recorded = result_store.result_from_dict(data, result_path)
+    if is_rig(data) and camera is None:
+        return blend_from_rig(data, result_path, out, photos_dir, name, sensor_mm, fit, echo)
+    if camera is not None:
+        if not is_rig(data):
+            raise InputError(f"--camera {camera} chooses a camera of a rig file (calibrate-rig's); {result_path} is not one")
+        cal = camera_calibration(data, camera, result_path)
+        recorded = dict(cal.photos)
+        name = name or f"{os.path.splitext(os.path.basename(result_path))[0]}.{camera}"
+    else:
+        cal, recorded = result_store.result_from_dict(data, result_path)
     check_buildable(cal, sensor_mm, fit)  # before the file is emptied
     photos = find_photos(cal, recorded, photos_dir, result_path)
     name = name or os.path.splitext(os.path.basename(result_path))[0]
@@ -225,6 +238,46 @@ def blend_from_result(result_path: str, out: str, photos_dir: str | None = None,
         echo(line)
     echo(f"saved {out}")
     return cal
+
+
+def blend_from_rig(data: dict, rig_path: str, out: str, photos_dir: str | None = None, name: str | None = None,
+                   sensor_mm: float = 36.0, fit: str = "AUTO", echo: Callable[[str], None] = print):
+    """A rig file to a saved .blend (blender/scene/rig.py). Each camera's photos are looked for where its
+    calibration recorded them, else in `photos_dir`/<camera>/ and `photos_dir`, else beside the rig file."""
+    from ..core.rig.rig_file import rig_from_json
+    from ..exchange.rig_summary import rig_summary_text
+    from .scene.rig import build_rig
+
+    rig = rig_from_json(data, rig_path)
+    for camera in rig.cameras:
+        check_buildable(camera.calibration, sensor_mm, fit)  # before the file is emptied
+    photos = {}
+    for camera in rig.cameras:
+        cal = camera.calibration
+        folder = None
+        if photos_dir:
+            if not os.path.isdir(photos_dir):
+                raise InputError(f"--photos {photos_dir} is not a folder")
+            inside = os.path.join(photos_dir, camera.name)
+            folder = inside if os.path.isdir(inside) else photos_dir
+        photos[camera.name] = find_photos(cal, dict(cal.photos), folder, rig_path)
+    name = name or os.path.splitext(os.path.basename(rig_path))[0]
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    with _registered():
+        scene = bpy.context.scene
+        report = build_rig(scene, name, rig, photos, sensor_mm, fit)
+        scene.zhang_calib.name = name
+        scene.zhang_calib.sensor_width, scene.zhang_calib.sensor_fit = sensor_mm, fit
+        save_blend(out)
+    for line in rig_summary_text(rig).rstrip("\n").split("\n"):
+        echo(line)
+    cameras = sum(len(row) for row in report.cameras.values())
+    echo(f"built collection {report.collection.name!r}: {len(report.instants)} instants, {cameras} cameras under them, "
+         f"the animated rig {report.animated.name!r}")
+    for line in report.notes + [f"warning: {w}" for w in report.warnings]:
+        echo(line)
+    echo(f"saved {out}")
+    return rig
 
 
 def _default_name(paths: list[str]) -> str:

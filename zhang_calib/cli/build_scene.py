@@ -9,15 +9,18 @@ import argparse
 
 from ..core.validation import check_sensor_mm
 from .blend import add_scene_arguments, import_bpy
+from .rig_options import add_camera_argument
 
 
 def add_parser(subparsers) -> None:
     parser = subparsers.add_parser("build-scene", help="a calibration JSON to a .blend",
                                    description=__doc__.split("\n\n")[0])
-    parser.add_argument("result", metavar="RESULT.json", help="a calibration JSON (calibrate -o ...)")
+    parser.add_argument("result", metavar="RESULT.json",
+                        help="a calibration JSON (calibrate -o ...), or a rig (calibrate-rig -o ...): the whole rig")
     parser.add_argument("--photos", metavar="FOLDER",
                         help="the folder holding the photos (by view name), for backgrounds and the clip")
     add_scene_arguments(parser)
+    add_camera_argument(parser)
     parser.set_defaults(run=run)
 
 
@@ -26,5 +29,5 @@ def run(args: argparse.Namespace) -> int:
     import_bpy()
     from ..blender.headless import blend_from_result
 
-    blend_from_result(args.result, args.out, args.photos, args.name, args.sensor_width, args.fit)
+    blend_from_result(args.result, args.out, args.photos, args.name, args.sensor_width, args.fit, camera=args.camera)
     return 0
