@@ -10,10 +10,12 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 from ..core.errors import InputError
-from ..core.rig.record import Rig
+
+if TYPE_CHECKING:  # the table is read by export's --help: nothing heavier than the errors at import
+    from ..core.rig.record import Rig
 
 
 @dataclass(frozen=True)
