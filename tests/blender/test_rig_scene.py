@@ -142,3 +142,20 @@ def test_mixed_sizes_and_a_fisheye_member(tmp_path):
     fish = report.cameras[rig.instants[0].name]["right"]
     assert fish.data.type == "PANO" and report.animated_cameras["right"].data.type == "PANO"
     assert report.cameras[rig.instants[0].name]["left"].data.type == "PERSP"
+
+
+def test_build_rig_from_a_file_then_rebuild_it_from_the_blend(addon, rig, tmp_path):
+    from test_panels import draw
+    from zhang_calib.core.rig.rig_file import save_rig
+
+    save_rig(rig, tmp_path / "pair.json")
+    assert bpy.ops.zhangcalib.build_rig(filepath=str(tmp_path / "pair.json")) == {"FINISHED"}
+    assert "pair 01_L" in bpy.data.objects and bpy.context.scene.render.use_multiview
+    bpy.data.objects.remove(bpy.data.objects["pair 01_R"])
+    assert bpy.ops.zhangcalib.build_rig(name="pair") == {"FINISHED"}  # from the text kept in the .blend
+    assert "pair 01_R" in bpy.data.objects
+    shown = draw("ZHANGCALIB_PT_rig")
+    assert "zhangcalib.build_rig" in shown.operators
+    assert any(t.startswith("pair: 2 cameras") for t in shown.texts)
+    assert any(t.startswith("right: brown, 640x480") and " mm, " in t for t in shown.texts)
+    assert any(t.startswith("epipolar left-right: ") for t in shown.texts)

@@ -6,7 +6,7 @@ there are any), the photos, the setup, the lens models, and the deliverables.
 """
 from __future__ import annotations
 
-from . import clip, deliver, image_editor, lens, main, photos, results, setup
+from . import clip, deliver, image_editor, lens, main, photos, results, rig, setup
 
 CLASSES = (
     *main.CLASSES,
@@ -17,6 +17,7 @@ CLASSES = (
     clip.ZHANGCALIB_PT_clip_camera_3d,
     *deliver.CLASSES,
     *lens.FIDELITY_CLASSES,
+    *rig.CLASSES,
     clip.ZHANGCALIB_PT_clip_camera,  # the Movie Clip Editor's
 )
 
