@@ -29,7 +29,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..errors import ConvergenceError, DegenerateGeometryError, InputError, NotEnoughDataError
+from ..errors import CalibrationError, ConvergenceError, DegenerateGeometryError, InputError, NotEnoughDataError
 from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, project_camera_points, split_global
 from ..lens.distortion import as_dict, full_vector
 from ..lens.undistort import rays_from_pixels
@@ -592,9 +592,7 @@ def calibrate_rig(cameras: list[tuple[str, Observations]], options: CalibrationO
                 progress(f"camera {name}", 0.8 * k / len(cameras))
             try:
                 singles.append(calibrate(obs, replace(opts, fixed=dict(opts.fixed))))
-            except InputError:
-                raise
-            except Exception as error:  # a CalibrationError: say which camera
+            except CalibrationError as error:  # the same sentence, saying which camera
                 raise type(error)(f"camera {name}: {error}") from None
     if progress is not None:
         progress("rig", 0.8)
