@@ -19,7 +19,9 @@ def test_the_table_holds_every_format_once():
     assert FORMATS["colmap"].is_folder
     export = next(a for a in build_parser()._subparsers._group_actions[0].choices["export"]._actions
                   if a.dest == "format")
-    assert export.choices == list(FORMATS)  # the CLI reads the table
+    from zhang_calib.exchange.rig_formats import RIG_FORMATS
+
+    assert export.choices == list(dict.fromkeys([*FORMATS, *RIG_FORMATS]))  # the CLI reads the tables
     for name in FORMATS:
         assert name in export.help
 

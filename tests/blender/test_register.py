@@ -56,8 +56,8 @@ def test_panels_poll_and_draw(addon):
     scene = bpy.context.scene
     panels = [getattr(bpy.types, n) for n in dir(bpy.types) if n.startswith("ZHANGCALIB_PT_")]
     # The sidebar's main, results (with quality and model choice), photos, pattern, model, clip lens
-    # models, clip camera, export/import and lens fidelity; the Movie Clip Editor's clip camera.
-    assert len(panels) == 12
+    # models, clip camera, export/import, lens fidelity and rigs; the Movie Clip Editor's clip camera.
+    assert len(panels) == 13
     result_panels = {"ZHANGCALIB_PT_results", "ZHANGCALIB_PT_quality", "ZHANGCALIB_PT_model_choice",
                      "ZHANGCALIB_PT_fidelity"}
     for panel_type in panels:
