@@ -30,6 +30,7 @@ MODULES = (
     "clip_ops",
     "exchange_ops",
     "library_ops",
+    "rig_ops",
 )
 
 
