@@ -1,86 +1,266 @@
-"""3DEqualizer lens files, checked against an independent implementation of LDPK's formulas.
+"""3DEqualizer lens files, read the way 3DE reads them and evaluated by LDPK's own classes.
 
-The independent side reads only the file's numbers and follows LDPK as published: pixel -> unit
-coordinates (y up) -> diagonally normalised (map_unit_to_dn, with filmback and lens centre offset) ->
-the model's undistortion -> back (map_dn_to_unit) -> pixel. Our lens's ideal pixel comes from OpenCV.
+Two other sides:
+- **3DE's import**: `import_lens` below re-enacts the read loop of 3DE4's "Import Lens" script, line
+  by line (name, camera line, dynamic mode, model, then per parameter its value and its curve keys until
+  `<end_of_file>`, then the optional 2-D table), recording what it would set in 3DE;
+- **LDPK 1.9.2**: the plugin class of each model, compiled from the kit (tests/ldpk.py), maps every
+  pixel of the frame both ways with the numbers that import read; the errors against our lens (OpenCV's
+  for the pinhole lens, OpenCV's fisheye module for the fisheye) are what the fidelity table says.
 """
 import math
 
+import cv2
 import numpy as np
 import pytest
 
+import ldpk
 from test_exchange_fidelity import K, SIZE, every_pixel, lens, opencv_ideal
 from zhang_calib.core.errors import InputError
-from zhang_calib.exchange.fidelity import convert
+from zhang_calib.core.tools.tde import TDE_MODELS, TdeCamera, tde_camera_from_intrinsics
+from zhang_calib.core.trust.quality import trusted_mask
+from zhang_calib.core.lens.projection import normalised_from_pixels
+from zhang_calib.exchange.fidelity import PINHOLE_REACH_DEG, Samples, convert, measure_errors
 from zhang_calib.exchange.load import load_any
-from zhang_calib.exchange.tde import parse_tde_lens, read_tde_lens, tde_lens_text, write_tde_lens
+from zhang_calib.exchange.tde import (FOCAL_LENGTH, CurveKey, TdeLensFile, lens_file_text, parse_lens_file,
+                                      parse_tde_lens, read_tde_lens, tde_lens_text, write_tde_lens)
 
 
-def read_file(text):
-    lines = text.splitlines()
-    camera = [float(x) for x in lines[1].split()]
-    params = dict(zip(lines[4::2], (float(v) for v in lines[5::2])))
-    return lines[3], camera, params
+class ImportedLens:
+    """What 3DE's import script sets on a new lens."""
+
+    def __init__(self):
+        self.parameters, self.curves, self.lut = {}, {}, {}
 
 
-def ldpk_undistort(text, pixels, size):
-    """LDPK undistort of our pixels (integer centres, y down), from the file's numbers only."""
-    model, (w_fb, h_fb, focal, _aspect, lco_x, lco_y, _pa), p = read_file(text)
-    w, h = size
-    r_fb = math.sqrt(w_fb**2 + h_fb**2) / 2
-    x_unit = (pixels[:, 0] + 0.5) / w
-    y_unit = 1 - (pixels[:, 1] + 0.5) / h
-    x = ((x_unit - 0.5) * w_fb - lco_x) / r_fb
-    y = ((y_unit - 0.5) * h_fb - lco_y) / r_fb
-    if model == "3DE4 Radial - Standard, Degree 4":
-        c2, u1, v1 = p["Distortion - Degree 2"], p["U - Degree 2"], p["V - Degree 2"]
-        c4, u3, v3 = p["Quartic Distortion - Degree 4"], p["U - Degree 4"], p["V - Degree 4"]
-        x2, y2, xy = x * x, y * y, x * y
-        r2 = x2 + y2
-        r4 = r2 * r2
-        xu = x * (1 + c2 * r2 + c4 * r4) + (r2 + 2 * x2) * (u1 + u3 * r2) + 2 * xy * (v1 + v3 * r2)
-        yu = y * (1 + c2 * r2 + c4 * r4) + (r2 + 2 * y2) * (v1 + v3 * r2) + 2 * xy * (u1 + u3 * r2)
-    else:
-        ld, sq, cx, cy, qu = (p[n] for n in ("Distortion", "Anamorphic Squeeze", "Curvature X", "Curvature Y",
-                                             "Quartic Distortion"))
-        x2, y2 = x * x, y * y
-        xu = x * (1 + ld / sq * x2 + (ld + cx) / sq * y2 + qu / sq * x2 * x2 + 2 * qu / sq * x2 * y2 + qu / sq * y2 * y2)
-        yu = y * (1 + (ld + cy) * x2 + ld * y2 + qu * x2 * x2 + 2 * qu * x2 * y2 + qu * y2 * y2)
-    x_unit = (xu * r_fb + w_fb / 2 + lco_x) / w_fb
-    y_unit = (yu * r_fb + h_fb / 2 + lco_y) / h_fb
-    return np.column_stack([x_unit * w - 0.5, (1 - y_unit) * h - 0.5])
+def import_lens(text: str) -> ImportedLens:
+    """3DE4's "Import Lens" read loop, re-enacted: each readline() and conversion the script makes, in
+    its order. Raises where the script would (a ValueError or IndexError in 3DE's Python)."""
+    lines = iter(text.splitlines(keepends=True))
+
+    def readline():
+        return next(lines, "")
+
+    lens = ImportedLens()
+    lens.name = readline().strip()
+    camera = readline().split()
+    lens.focal = float(camera[2])
+    lens.film_aspect, lens.lco = float(camera[3]), (float(camera[4]), float(camera[5]))
+    lens.filmback = (float(camera[0]), float(camera[1]))
+    lens.pixel_aspect = float(camera[6])
+    mode = readline().strip()
+    lens.dynamic = int(mode) if mode[0] in "01" else mode
+    lens.model = readline().strip()
+    name = ""
+    while name != "<end_of_file>":
+        name = readline().strip()
+        if name != "<end_of_file>":
+            lens.parameters[name] = float(readline().strip())
+            keys = []
+            for _ in range(int(readline())):  # the script's readCurve: a count, then the keys
+                fields = readline().split()
+                keys.append(((float(fields[0]), float(fields[1])), (float(fields[2]), float(fields[3])),
+                             (float(fields[4]), float(fields[5])), fields[6]))
+            lens.curves[name] = keys
+    if readline().strip() == "<begin_2dlut_samples>":
+        name = ""
+        while name != "<end_2dlut_samples>":
+            name = readline().strip()
+            if name != "<end_2dlut_samples>":
+                samples = [tuple(float(v) for v in readline().split()[:3]) for _ in range(int(readline().strip()))]
+                lens.lut[name] = samples
+    return lens
+
+
+def ldpk_parameters(imported: ImportedLens) -> dict:
+    """LDPK's parameters from what 3DE's import read (the focus distance is the script's 100 cm)."""
+    return {"tde4_focal_length_cm": imported.focal, "tde4_filmback_width_cm": imported.filmback[0],
+            "tde4_filmback_height_cm": imported.filmback[1], "tde4_lens_center_offset_x_cm": imported.lco[0],
+            "tde4_lens_center_offset_y_cm": imported.lco[1], "tde4_pixel_aspect": imported.pixel_aspect,
+            "tde4_custom_focus_distance_cm": 100.0, **imported.parameters}
+
+
+def ldpk_errors(text: str, cal, pixels: np.ndarray, ideal: np.ndarray):
+    """(distort errors, undistort errors), pixels, of the file's lens by LDPK against our lens's ideal
+    pixels (same K) of `pixels`: LDPK distorts the ideal point back to the plate and undistorts the plate
+    pixel to the ideal image. A point LDPK refuses counts as an infinite error."""
+    imported = import_lens(text)
+    parameters = ldpk_parameters(imported)
+    size = cal.image_size
+    undistorted, ok_u = ldpk.evaluate(imported.model, "undistort", ldpk.unit_from_pixels(pixels, size), parameters)
+    distorted, ok_d = ldpk.evaluate(imported.model, "distort", ldpk.unit_from_pixels(ideal, size), parameters)
+    undistort_err = np.hypot(*(ldpk.pixels_from_unit(undistorted, size) - ideal).T)
+    distort_err = np.hypot(*(ldpk.pixels_from_unit(distorted, size) - pixels).T)
+    undistort_err[~ok_u | ~np.isfinite(undistort_err)] = np.inf
+    distort_err[~ok_d | ~np.isfinite(distort_err)] = np.inf
+    return distort_err, undistort_err
+
+
+def assert_figures_match(stats, distort_err, undistort_err, rel):
+    """The fidelity table's figures (sampled) are what LDPK measures on every pixel."""
+    assert stats.distort_max == pytest.approx(distort_err.max(), rel=rel)
+    assert stats.undistort_max == pytest.approx(undistort_err.max(), rel=rel)
+    assert stats.distort_rms == pytest.approx(np.sqrt(np.mean(distort_err**2)), rel=rel)
+    assert stats.undistort_rms == pytest.approx(np.sqrt(np.mean(undistort_err**2)), rel=rel)
+
+
+@pytest.fixture(scope="module")
+def sample():
+    """The sample photos' calibration (tests/data/opencv-left, brown), with its trusted region."""
+    from test_exchange_fidelity import LEFT
+    from zhang_calib.core.options import CalibrationOptions
+    from zhang_calib.core.patterns import BoardSpec
+    from zhang_calib.core.solve.calibrate import calibrate
+    from zhang_calib.detect import detect_photos
+
+    report = detect_photos([LEFT], BoardSpec("chessboard", 9, 6, "25mm"), workers=1)
+    return calibrate(report.observations, CalibrationOptions("brown"))
 
 
 @pytest.mark.parametrize("fmt", ["3de-radial4", "3de-classic"])
-def test_lens_file_undistorts_like_ldpk_and_the_reported_fidelity_matches(fmt):
-    cal = lens()
-    text, conversion = tde_lens_text(cal, fmt, fit_over="frame")
-    pixels = every_pixel(SIZE)
-    theirs = ldpk_undistort(text, pixels, SIZE)
-    # Our reading of the model agrees with LDPK's to float precision ...
-    from zhang_calib.core.lens.projection import normalised_from_pixels
-    ours, _ = conversion.model.undistort(normalised_from_pixels(cal.K, pixels), conversion.values, conversion.scale)
-    ours = ours * [cal.fx, cal.fy] + [cal.cx, cal.cy]
-    assert np.abs(theirs - ours).max() < 1e-9
-    # ... and the undistortion error the engine reports is what LDPK's formula measures on every pixel.
-    errors = np.hypot(*(theirs - opencv_ideal(cal, pixels)).T)
-    assert conversion.frame.undistort_max == pytest.approx(errors.max(), rel=0.01)
-    assert conversion.frame.undistort_rms == pytest.approx(np.sqrt(np.mean(errors**2)), rel=0.01)
+def test_every_pixel_of_the_sample_frame_through_ldpk_is_what_the_fidelity_table_says(sample, fmt):
+    cal = sample
+    text, conversion = tde_lens_text(cal, fmt)
+    pixels = every_pixel(cal.image_size)
+    ideal = opencv_ideal(cal, pixels)
+    distort_err, undistort_err = ldpk_errors(text, cal, pixels, ideal)
+    # Over the whole frame and over the trusted region, both directions, maxima and RMS.
+    assert_figures_match(conversion.frame, distort_err, undistort_err, rel=0.04)
+    mask = trusted_mask(cal)
+    trusted = mask[pixels[:, 1].astype(int), pixels[:, 0].astype(int)]
+    assert 0.5 < trusted.mean() < 1.0
+    assert_figures_match(conversion.trusted, distort_err[trusted], undistort_err[trusted], rel=0.04)
+    # The fit is over the trusted region: there it is much better than over the frame.
+    assert conversion.trusted.worst < conversion.frame.worst / 5
+
+
+def test_a_lens_without_distortion_is_ldpk_s_identity_to_float_precision():
+    cal = lens("none", {})
+    for fmt in ("3de-radial4", "3de-classic"):
+        text, conversion = tde_lens_text(cal, fmt)
+        assert conversion.badge == "exact"
+        pixels = every_pixel(SIZE)
+        distort_err, undistort_err = ldpk_errors(text, cal, pixels, pixels)
+        assert distort_err.max() < 1e-9 and undistort_err.max() < 1e-9, fmt
+
+
+@pytest.fixture(scope="module")
+def fisheye_lens():
+    """A 150-degree fisheye calibrated from synthetic views, its board reaching 70% of the half field."""
+    from zhang_calib.core.options import CalibrationOptions
+    from zhang_calib.core.solve.calibrate import calibrate
+    from zhang_calib.core.synthetic import fisheye_scene
+
+    obs, _, _ = fisheye_scene(12, 9, 6, np.random.default_rng(3), fov_deg=150.0, image_size=(640, 480))
+    return calibrate(obs, CalibrationOptions(model="fisheye"))
+
+
+def opencv_fisheye_ideal(cal, pixels):
+    """Our fisheye lens's ideal pixels (same K), by OpenCV's fisheye module (the same Kannala-Brandt
+    formula), and which of them lie within PINHOLE_REACH_DEG of the axis."""
+    D = np.array([cal.distortion[n] for n in ("k1", "k2", "k3", "k4")])
+    criteria = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-14)
+    xy = cv2.fisheye.undistortPoints(pixels.reshape(-1, 1, 2), cal.K, D, criteria=criteria).reshape(-1, 2)
+    reach = np.hypot(*xy.T) <= math.tan(math.radians(PINHOLE_REACH_DEG))
+    return xy * [cal.fx, cal.fy] + [cal.cx, cal.cy], reach
+
+
+def test_a_fisheye_in_3des_fisheye_model_through_ldpk(fisheye_lens):
+    cal = fisheye_lens
+    text, conversion = tde_lens_text(cal, "3de-fisheye8")
+    assert import_lens(text).model == "3DE4 Radial - Fisheye, Degree 8"
+    pixels = every_pixel(cal.image_size)
+    ideal, reach = opencv_fisheye_ideal(cal, pixels)
+    pixels, ideal = pixels[reach], ideal[reach]
+    distort_err, undistort_err = ldpk_errors(text, cal, pixels, ideal)
+    # Where our reading of the model holds the lens, LDPK agrees with it pixel for pixel ...
+    ours_d, ours_u = measure_errors(conversion.model, conversion.values, conversion.scale,
+                                    Samples(pixels, normalised_from_pixels(cal.K, pixels),
+                                            normalised_from_pixels(cal.K, ideal), None, np.array([cal.fx, cal.fy])))
+    held = np.isfinite(ours_d) & np.isfinite(ours_u)
+    assert np.abs(ours_d - distort_err)[held].max() < 1e-6 and np.abs(ours_u - undistort_err)[held].max() < 1e-6
+    # ... and where it does not (past where LDPK clips, in a corner the board never reached), LDPK is
+    # hundreds of pixels off as well: the table's "fails".
+    assert (~held).any()
+    assert (distort_err[~np.isfinite(ours_d)] > 100).all() and (undistort_err[~np.isfinite(ours_u)] > 100).all()
+    assert conversion.frame.undistort_max == np.inf
+    # Over the trusted region the table's figures are LDPK's.
+    mask = trusted_mask(cal)
+    trusted = mask[pixels[:, 1].astype(int), pixels[:, 0].astype(int)]
+    assert held[trusted].all()
+    assert_figures_match(conversion.trusted, distort_err[trusted], undistort_err[trusted], rel=0.04)
+    # Far better than the pinhole 3DE model on the same lens, in the region the board covered.
+    assert conversion.trusted.worst < convert(cal, "3de-radial4").trusted.worst / 10
+
+
+def test_3des_import_reads_every_lens_file_we_write(sample, fisheye_lens):
+    for fmt, model in TDE_MODELS.items():
+        cal = fisheye_lens if fmt == "3de-fisheye8" else sample
+        text, conversion = tde_lens_text(cal, fmt)
+        imported = import_lens(text)
+        assert imported.model == model.label and imported.dynamic == "DISTORTION_STATIC"
+        assert list(imported.parameters) == list(model.parameters)  # all of them, in 3DE's order
+        assert all(keys == [] for keys in imported.curves.values()) and imported.lut == {}
+        assert {n: imported.parameters[n] for n in model.fitted} == conversion.parameters
+        assert {n: imported.parameters[n] for n in model.fixed} == model.fixed
+        assert text.endswith("<end_of_file>\n")
+
+
+def keyed_lens() -> TdeLensFile:
+    """A zoom lens: its distortion keyed at three focal lengths, and a 2-D table over focal and focus."""
+    cam = tde_camera_from_intrinsics(K, SIZE)
+    model = TDE_MODELS["3de-radial4"]
+    values = dict.fromkeys(model.parameters, 0.0) | {"Distortion - Degree 2": -0.05}
+    keys = {"Distortion - Degree 2": (CurveKey(2.4, -0.08), CurveKey(3.5, -0.05, mode="LINEAR"),
+                                      CurveKey(5.0, -0.02, (0.1, 0.0), (0.2, 0.01), "USER")),
+            "Quartic Distortion - Degree 4": (CurveKey(2.4, 0.01), CurveKey(5.0, 0.002))}
+    lut = {"Distortion - Degree 2": ((2.4, 100.0, -0.08), (2.4, 300.0, -0.07), (5.0, 100.0, -0.02))}
+    return TdeLensFile("zhang_calib 320x240 zoom", cam, model, values, FOCAL_LENGTH, keys, lut)
+
+
+def test_a_keyed_lens_file_reads_in_3des_import_and_back():
+    lens_file = keyed_lens()
+    text = lens_file_text(lens_file)
+    imported = import_lens(text)
+    assert imported.dynamic == FOCAL_LENGTH and imported.model == "3DE4 Radial - Standard, Degree 4"
+    assert imported.curves["Distortion - Degree 2"] == [
+        ((2.4, -0.08), (0.0, 0.0), (0.0, 0.0), "SMOOTH"), ((3.5, -0.05), (0.0, 0.0), (0.0, 0.0), "LINEAR"),
+        ((5.0, -0.02), (0.1, 0.0), (0.2, 0.01), "USER")]
+    assert imported.curves["U - Degree 2"] == [] and len(imported.curves["Quartic Distortion - Degree 4"]) == 2
+    assert imported.lut == {"Distortion - Degree 2": [(2.4, 100.0, -0.08), (2.4, 300.0, -0.07), (5.0, 100.0, -0.02)]}
+    back, names = parse_lens_file(text)
+    assert back.keys == lens_file.keys and back.lut == lens_file.lut and back.values == lens_file.values
+    assert back.dynamic == FOCAL_LENGTH and names[1] == "320x240"
+
+
+def test_a_keyed_file_is_read_at_its_own_focal_length_and_says_so(tmp_path):
+    (tmp_path / "zoom.txt").write_text(lens_file_text(keyed_lens()))
+    cal = read_tde_lens(tmp_path / "zoom.txt")
+    assert "the 3DE lens varies (DISTORTION_DYNAMIC_FOCAL_LENGTH)" in cal.warnings[-1]
+
+
+def test_the_older_layout_still_reads():
+    text = ("zhang_calib 320x240 3de-classic\n3.6 2.7 3.0 1.3333 0.0 0.0 1.0\n0\n3DE Classic LD Model\n"
+            "Distortion\n-0.1\nAnamorphic Squeeze\n1.0\nCurvature X\n0.0\nCurvature Y\n0.0\nQuartic Distortion\n0.01\n")
+    cam, model, params = parse_tde_lens(text)
+    assert model == "tde-classic" and params == {"Distortion": -0.1, "Curvature X": 0.0, "Curvature Y": 0.0,
+                                                 "Quartic Distortion": 0.01}
+    assert cam.image_size == (320, 240) and cam.focal_cm == 3.0
 
 
 def test_filmback_focal_and_lens_centre_as_3de_defines_them():
     cal = lens()
     text, _ = tde_lens_text(cal, "3de-radial4", sensor_mm=24.0)
-    name, (w_fb, h_fb, focal, aspect, lco_x, lco_y, pa), params = read_file(text)
-    w, h = SIZE
-    assert name == "3DE4 Radial - Standard, Degree 4"
+    imported = import_lens(text)
+    (w_fb, h_fb), pa, w, h = imported.filmback, imported.pixel_aspect, *SIZE
+    assert imported.model == "3DE4 Radial - Standard, Degree 4"
     assert w_fb == 2.4 and pa == pytest.approx(K[1, 1] / K[0, 0], rel=1e-15)
-    assert h_fb == pytest.approx(w_fb * h / (w * pa), rel=1e-15) and aspect == pytest.approx(w_fb / h_fb)
-    assert focal == pytest.approx(K[0, 0] * w_fb / w, rel=1e-15)
+    assert h_fb == pytest.approx(w_fb * h / (w * pa), rel=1e-15) and imported.film_aspect == pytest.approx(w_fb / h_fb)
+    assert imported.focal == pytest.approx(K[0, 0] * w_fb / w, rel=1e-15)
     # The lens centre offset is the principal point's distance from the frame centre, y up, in cm.
-    assert lco_x == pytest.approx(((K[0, 2] + 0.5) - w / 2) * w_fb / w, rel=1e-13)
-    assert lco_y == pytest.approx((h / 2 - (K[1, 2] + 0.5)) * h_fb / h, rel=1e-13)
-    assert params["Phi - Cylindric Direction"] == 0.0 and params["B - Cylindric Bending"] == 0.0
+    assert imported.lco[0] == pytest.approx(((K[0, 2] + 0.5) - w / 2) * w_fb / w, rel=1e-13)
+    assert imported.lco[1] == pytest.approx((h / 2 - (K[1, 2] + 0.5)) * h_fb / h, rel=1e-13)
+    assert imported.parameters["Phi - Cylindric Direction"] == 0.0 and imported.parameters["B - Cylindric Bending"] == 0.0
 
 
 def test_read_back(tmp_path):
@@ -101,8 +281,14 @@ def test_refusals(tmp_path):
     text, _ = tde_lens_text(lens(), "3de-radial4")
     with pytest.raises(InputError, match="uses 3DE's '3DE4 Anamorphic - Standard, Degree 4' model"):
         parse_tde_lens(text.replace("3DE4 Radial - Standard, Degree 4", "3DE4 Anamorphic - Standard, Degree 4"))
+    with pytest.raises(InputError, match="line 8: a curve key is 'x y t1x t1y t2x t2y MODE'"):
+        parse_tde_lens(text.replace("\n0\nU - Degree 2", "\n1\nU - Degree 2", 1))
+    with pytest.raises(InputError, match="ends where 3DE's import expects a 2-D lookup table sample"):
+        parse_tde_lens(text + "<begin_2dlut_samples>\nDistortion - Degree 2\n2\n3.0 100.0 -0.1\n")
     with pytest.raises(InputError, match="lacks the parameter"):
-        parse_tde_lens("\n".join(text.splitlines()[:6]))
+        parse_tde_lens("\n".join(text.splitlines()[:7] + ["<end_of_file>"]))
+    with pytest.raises(InputError, match="line 7: the number of curve keys of 'Distortion - Degree 2' must be a number"):
+        parse_tde_lens(text.replace("\n0\nU - Degree 2", "\nx\nU - Degree 2"))
     bent = text.replace("B - Cylindric Bending\n0.0", "B - Cylindric Bending\n0.01")
     with pytest.raises(InputError, match="B - Cylindric Bending = 0.01"):
         parse_tde_lens(bent)
@@ -110,6 +296,13 @@ def test_refusals(tmp_path):
         parse_tde_lens(text.replace("zhang_calib 320x240", "my lens"))
     with pytest.raises(InputError, match="unknown 3DE lens format"):
         tde_lens_text(lens(), "3de-anamorphic")
+    with pytest.raises(InputError, match="has no parameter 'Squeeze'"):
+        lens_file_text(TdeLensFile("a", TdeCamera(3.0, (3.6, 2.4), (0, 0), 1.0, SIZE), TDE_MODELS["3de-classic"],
+                                   {"Squeeze": 1.0}))
+    with pytest.raises(InputError, match="mode is one of SMOOTH, LINEAR, CONSTANT, USER"):
+        bad = keyed_lens()
+        lens_file_text(TdeLensFile(bad.name, bad.camera, bad.model, bad.values, bad.dynamic,
+                                   {"Distortion - Degree 2": (CurveKey(1.0, 0.0, mode="BEZIER"),)}))
     skewed = lens()
     skewed.K = skewed.K.copy()
     skewed.K[0, 1] = 1.0

@@ -229,6 +229,8 @@ TARGETS: dict[str, Target] = {t.name: t for t in (
            exact=_zeros_if_pinhole(6), start=lambda cal, full, s: (-full[0] / s**2, 0, 0, 0, 0, 0)),
     Target("3de-classic", "3DE Classic LD Model", "tde-classic", scale=_tde_scale,
            exact=_zeros_if_pinhole(4), start=lambda cal, full, s: (-full[0] / s**2, 0, 0, 0)),
+    # No exact case: with its coefficients 0 it is an equisolid-angle fisheye, never a pinhole.
+    Target("3de-fisheye8", "3DE4 Radial - Fisheye, Degree 8", "tde-fisheye8", scale=_tde_scale),
 )}
 
 
@@ -279,11 +281,20 @@ def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: i
         InputError: a mask of the wrong shape; a lens that cannot be undistorted anywhere.
     """
     w, h = (int(s) for s in cal.image_size)
+    if region is None:
+        region = trusted_mask(cal)  # None for a calibration without a quality object: then the hull
+    mask = None if region is None else np.asarray(region, dtype=bool)
+    if mask is not None and mask.shape != (h, w):
+        raise InputError(f"the trusted region must be an (H, W) = ({h}, {w}) mask, not shape {mask.shape}")
     step = max(1, int(round(math.sqrt(w * h / samples))))
     u, v = np.meshgrid(np.arange(0, w, step, dtype=float), np.arange(0, h, step, dtype=float))
     grid = np.stack([u.ravel(), v.ravel()], axis=-1)
-    edge = frame_edge_pixels((w, h), per_edge=max(64, max(w, h) // step))
-    pixels = np.concatenate([grid, edge])
+    # The largest errors are usually at the edges of the frame and of the trusted region: both are
+    # sampled densely as well, for the maxima (they stay out of the RMS).
+    edges = [frame_edge_pixels((w, h), per_edge=max(64, max(w, h) // step))]
+    if mask is not None:
+        edges.append(region_edge_pixels(mask, 8 * max(w, h)))
+    pixels = np.concatenate([grid, *edges])
     on_grid = np.arange(len(pixels)) < len(grid)
     K = np.asarray(cal.K, dtype=float)
     distorted = normalised_from_pixels(K, pixels)
@@ -298,18 +309,23 @@ def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: i
         raise InputError("this lens cannot be undistorted anywhere in the frame, so it cannot be converted")
     reach = float(ok[on_grid].mean())
     pixels, distorted, ideal, on_grid = pixels[ok], distorted[ok], ideal[ok], on_grid[ok]
-    if region is None:
-        region = trusted_mask(cal)  # None for a calibration without a quality object: then the hull
-    if region is not None:
-        mask = np.asarray(region, dtype=bool)
-        if mask.shape != (h, w):
-            raise InputError(f"the trusted region must be an (H, W) = ({h}, {w}) mask, not shape {mask.shape}")
+    if mask is not None:
         index = np.clip(np.rint(pixels).astype(int), 0, [w - 1, h - 1])
         trusted = mask[index[:, 1], index[:, 0]]
     else:
         corners = observed_pixels(cal)
         trusted = inside_hull(corners, pixels) if len(corners) >= 3 else None
     return Samples(pixels, distorted, ideal, trusted, np.array([cal.fx, cal.fy]), on_grid, reach)
+
+
+def region_edge_pixels(mask: np.ndarray, limit: int) -> np.ndarray:
+    """(N, 2) pixels (u, v) of a mask's edge: True pixels with a False (or outside) 4-neighbour,
+    evenly thinned to at most `limit`."""
+    padded = np.pad(mask, 1, constant_values=False)
+    inner = padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:]
+    v, u = np.nonzero(mask & ~inner)
+    keep = slice(None, None, max(1, -(-len(u) // limit)))
+    return np.column_stack([u[keep], v[keep]]).astype(float)
 
 
 def _stats(distort_err: np.ndarray, undistort_err: np.ndarray, on_grid: np.ndarray) -> ErrorStats:

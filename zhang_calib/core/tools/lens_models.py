@@ -4,7 +4,7 @@ Every function here takes our normalised coordinates (x, y) = ((u - cx)/fx, (v -
 (docs/conventions.md), and returns our normalised coordinates. What differs between tools is:
 
 - **the direction of the closed form.** Blender's POLYNOMIAL and DIVISION, OpenCV and COLMAP *distort*
-  (ideal -> distorted); Blender's NUKE model and both 3DEqualizer models *undistort* (distorted -> ideal).
+  (ideal -> distorted); Blender's NUKE model and the 3DEqualizer models *undistort* (distorted -> ideal).
   The other direction has no closed form in any of them and is solved numerically (`invert`).
 - **the coordinates the coefficients live in.** libmv's NUKE model divides pixels by half the larger
   image side; 3DE divides centimetres on the filmback by half the filmback diagonal. Both are a uniform
@@ -14,7 +14,7 @@ Every function here takes our normalised coordinates (x, y) = ((u - cx)/fx, (v -
 Sources (cited in docs/conventions.md): libmv's distortion_models.h/.cc in Blender's source (POLYNOMIAL,
 DIVISION, NUKE, BROWN), COLMAP's src/colmap/sensor/models.h (SIMPLE_RADIAL, RADIAL, OPENCV, FULL_OPENCV,
 OPENCV_FISHEYE), and 3DEqualizer's Lens Distortion Plugin Kit (ldpk_radial_decentered_distortion.h,
-ldpk_classic_3de_mixed_distortion.h).
+ldpk_classic_3de_mixed_distortion.h, tde4_ldp_radial_deg_8.h).
 """
 from __future__ import annotations
 
@@ -167,6 +167,43 @@ def tde_classic(x, y, p, scale=1.0):
     return a_u / scale, -b_u / scale
 
 
+def tde_fisheye8(x, y, p, scale=1.0):
+    """3DE4 Radial - Fisheye, Degree 8 (LDPK tde4_ldp_radial_deg_8): undistorts, in diagonally
+    normalised coordinates (radially symmetric, so y up or down is the same).
+
+    The distorted point is taken as an equisolid-angle projection and made plain (pinhole) first, then
+    a radial polynomial acts on the plain point. With f = scale (the focal length in diagonally
+    normalised units), (a, b) = (x_d, y_d) * scale, r = |(a, b)| and p = (c2, c4, c6, c8):
+        phi = 2 asin(r / (2 f)),   r_plain = f tan(phi),   (a_p, b_p) = (a, b) r_plain / r
+        (a_u, b_u) = (a_p, b_p) (1 + c2 r_p^2 + c4 r_p^4 + c6 r_p^6 + c8 r_p^8),  r_p = r_plain
+    and ideal = (a_u, b_u) / scale. LDPK clips where the projection ends (r >= 2 f, phi >= 90 degrees)
+    and beyond r_plain = 5 or |(a_u, b_u)| = 50; there it is no lens, so those points come back NaN.
+    """
+    a, b = x * scale, y * scale
+    r = np.hypot(a, b)
+    arg = r / (2.0 * scale)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        phi = 2.0 * np.arcsin(np.minimum(arg, 1.0))
+        r_plain = scale * np.tan(phi)
+        factor = np.where(r > 0.0, r_plain / np.where(r > 0.0, r, 1.0), 1.0)
+    held = (arg < 0.9999) & (phi < np.pi / 2 - 1e-5) & (r_plain <= 5.0)
+    a_p, b_p = a * factor, b * factor
+    r2 = a_p * a_p + b_p * b_p
+    poly = 1.0 + r2 * (p[0] + r2 * (p[1] + r2 * (p[2] + r2 * p[3])))
+    a_u, b_u = a_p * poly, b_p * poly
+    held &= np.hypot(a_u, b_u) <= 50.0
+    return np.where(held, a_u / scale, np.nan), np.where(held, b_u / scale, np.nan)
+
+
+def tde_fisheye8_start(xy_ideal, p, scale=1.0):
+    """Where to start inverting `tde_fisheye8`: the equisolid-angle image of the ideal point, without
+    the polynomial (the pinhole point itself may lie past where the projection ends)."""
+    r = np.hypot(xy_ideal[..., 0], xy_ideal[..., 1])
+    r_esa = 2.0 * np.sin(np.arctan(r) / 2.0)
+    factor = np.where(r > 0.0, r_esa / np.where(r > 0.0, r, 1.0), 1.0)
+    return xy_ideal * factor[..., None]
+
+
 @dataclass(frozen=True)
 class LensModel:
     """A lens distortion formula of another tool.
@@ -177,6 +214,7 @@ class LensModel:
         parameters: the coefficient names, in the order `function` takes them.
         direction: DISTORT or UNDISTORT: which way the closed form goes.
         function: f(x, y, p, scale) -> (x', y'), arrays of any (equal) shape, normalised units.
+        start: g(xy, p, scale) -> (..., 2), where the numerical inverse starts (default: at xy).
     """
 
     name: str
@@ -184,6 +222,11 @@ class LensModel:
     parameters: tuple[str, ...]
     direction: str
     function: Callable
+    start: Callable | None = None
+
+    def _invert(self, xy, p, scale):
+        start = None if self.start is None else self.start(np.asarray(xy, dtype=float), p, scale)
+        return invert(lambda q: self.closed_form(q, p, scale), xy, start=start)
 
     def closed_form(self, xy: np.ndarray, p, scale: float = 1.0) -> np.ndarray:
         """(..., 2) normalised points through the closed form (its own direction)."""
@@ -196,14 +239,14 @@ class LensModel:
         if self.direction == DISTORT:
             out = self.closed_form(xy_ideal, p, scale)
             return out, np.all(np.isfinite(out), axis=-1)
-        return invert(lambda q: self.closed_form(q, p, scale), xy_ideal)
+        return self._invert(xy_ideal, p, scale)
 
     def undistort(self, xy_distorted: np.ndarray, p, scale: float = 1.0):
         """(..., 2) distorted -> ((..., 2) ideal, (...) bool converged), normalised units."""
         if self.direction == UNDISTORT:
             out = self.closed_form(xy_distorted, p, scale)
             return out, np.all(np.isfinite(out), axis=-1)
-        return invert(lambda q: self.closed_form(q, p, scale), xy_distorted)
+        return self._invert(xy_distorted, p, scale)
 
 
 MODELS: dict[str, LensModel] = {m.name: m for m in (
@@ -224,6 +267,9 @@ MODELS: dict[str, LensModel] = {m.name: m for m in (
                "U - Degree 4", "V - Degree 4"), UNDISTORT, tde_radial4),
     LensModel("tde-classic", "3DE Classic LD Model", ("Distortion", "Curvature X", "Curvature Y",
                                                        "Quartic Distortion"), UNDISTORT, tde_classic),
+    LensModel("tde-fisheye8", "3DE4 Radial - Fisheye, Degree 8",
+              ("Distortion - Degree 2", "Quartic Distortion - Degree 4", "Degree 6", "Degree 8"), UNDISTORT,
+              tde_fisheye8, tde_fisheye8_start),
 )}
 
 
@@ -257,19 +303,21 @@ _FD_STEP = 1e-6
 INVERT_TOL = 1e-12
 
 
-def invert(function: Callable[[np.ndarray], np.ndarray], target: np.ndarray, max_iter: int = 50):
+def invert(function: Callable[[np.ndarray], np.ndarray], target: np.ndarray, max_iter: int = 50,
+           start: np.ndarray | None = None):
     """Solve function(q) = target point by point, by Newton's method with a central-difference Jacobian.
 
     Args:
         function: (N, 2) -> (N, 2), normalised units.
         target: (..., 2) normalised points.
         max_iter: Newton iterations.
+        start: (..., 2) where to start (default: at the target).
     Returns:
         q: (..., 2) the solutions; ok: (...) bool, |function(q) - target| <= INVERT_TOL.
     """
     target = np.asarray(target, dtype=float)
     flat = target.reshape(-1, 2)
-    q = flat.copy()
+    q = flat.copy() if start is None else np.array(start, dtype=float).reshape(-1, 2)
     h = _FD_STEP
     active = np.all(np.isfinite(flat), axis=1)
     for _ in range(max_iter):

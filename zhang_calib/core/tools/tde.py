@@ -100,3 +100,58 @@ def intrinsics_from_tde_camera(cam: TdeCamera) -> np.ndarray:
     cx = (cam.lens_center_offset_cm[0] / w_fb + 0.5) * w - 0.5
     cy = (0.5 - cam.lens_center_offset_cm[1] / h_fb) * h - 0.5
     return np.array([[fx, 0.0, cx], [0.0, fy, cy], [0.0, 0.0, 1.0]])
+
+
+@dataclass(frozen=True)
+class TdeModel:
+    """One 3DE lens distortion model as our lens files write it: a row of `TDE_MODELS`.
+
+    Attributes:
+        format: our export format's name, e.g. "3de-radial4".
+        label: 3DE's name of the model (LDPK's getModelName), the line a lens file names it by.
+        lens_model: the core/tools/lens_models.py formula of its fitted parameters.
+        parameters: every parameter of the model, in 3DE's order (LDPK's parameter table), which is the
+            order a lens file lists them in.
+        fixed: the parameters written with a fixed value because our lenses have none of what they
+            describe (cylindric bending, anamorphic squeeze, lens rotation, ...): {name: value}.
+        ldpk_class: the LDPK plugin class that implements it (tests evaluate the files with it).
+    """
+
+    format: str
+    label: str
+    lens_model: str
+    parameters: tuple[str, ...]
+    fixed: dict
+    ldpk_class: str
+
+    @property
+    def fitted(self) -> tuple[str, ...]:
+        """The parameters fitted to our lens, in 3DE's order."""
+        return tuple(p for p in self.parameters if p not in self.fixed)
+
+
+#: Every 3DE model we write, by format name. A new model is one row here, its formula in
+#: core/tools/lens_models.py, a fidelity target (exchange/fidelity.py) and an export format
+#: (exchange/formats.py).
+TDE_MODELS: dict[str, TdeModel] = {m.format: m for m in (
+    TdeModel("3de-radial4", "3DE4 Radial - Standard, Degree 4", "tde-radial4",
+             ("Distortion - Degree 2", "U - Degree 2", "V - Degree 2", "Quartic Distortion - Degree 4",
+              "U - Degree 4", "V - Degree 4", "Phi - Cylindric Direction", "B - Cylindric Bending"),
+             {"Phi - Cylindric Direction": 0.0, "B - Cylindric Bending": 0.0},
+             "tde4_ldp_radial_decentered_deg_4_cylindric"),
+    TdeModel("3de-classic", "3DE Classic LD Model", "tde-classic",
+             ("Distortion", "Anamorphic Squeeze", "Curvature X", "Curvature Y", "Quartic Distortion"),
+             {"Anamorphic Squeeze": 1.0}, "tde4_ldp_classic_3de_mixed"),
+    TdeModel("3de-fisheye8", "3DE4 Radial - Fisheye, Degree 8", "tde-fisheye8",
+             ("Distortion - Degree 2", "Quartic Distortion - Degree 4", "Degree 6", "Degree 8"),
+             {}, "tde4_ldp_radial_deg_8"),
+)}
+
+
+def tde_model(name: str) -> TdeModel:
+    """The row for a format name or a 3DE model label; an InputError naming the ones we know."""
+    for model in TDE_MODELS.values():
+        if name in (model.format, model.label):
+            return model
+    raise InputError(f"unknown 3DE lens model {name!r}; we write {', '.join(TDE_MODELS)} "
+                     f"({', '.join(repr(m.label) for m in TDE_MODELS.values())})")
