@@ -5,14 +5,15 @@ PYTHON ?= python3.11
 VENV := .venv
 VENV42 := .venv-bpy42
 # The pins Blender 4.2-5.0 can load (opencv 4.12+ needs numpy 2, which Blender 4.x lacks).
-# pycolmap is for the tests only (COLMAP reads our export itself); scripts/build-extension never ships it.
-PINS := numpy==1.26.4 scipy==1.15.3 opencv-python-headless==4.11.0.86 pytest pycolmap==4.2.1
+# pycolmap and nkparser are for the tests only (COLMAP reads our export itself; a public .nk parser reads
+# our Nuke scripts); scripts/build-extension never ships them.
+PINS := numpy==1.26.4 scipy==1.15.3 opencv-python-headless==4.11.0.86 pytest pycolmap==4.2.1 nkparser==0.3.0
 BPY_50 := bpy==5.0.1
 BPY_42 := bpy==4.2.23
 # Python 3.13 with numpy 2 (Blender 5.1+, distro builds): the code must run there too. Empty if absent.
 PYTHON313 ?= $(shell scripts/find-python 3.13)
 VENV313 := .venv-py313
-PINS_313 := "numpy>=2,<3" "scipy>=1.15,<1.16" opencv-python-headless==4.11.0.86 pytest pycolmap==4.2.1
+PINS_313 := "numpy>=2,<3" "scipy>=1.15,<1.16" opencv-python-headless==4.11.0.86 pytest pycolmap==4.2.1 nkparser==0.3.0
 DEMO_OUT ?= out/demo.blend
 
 .PHONY: venv demo test test-core test-bpy50 test-bpy42 clean build

@@ -26,9 +26,31 @@ def test_the_table_holds_every_format_once():
 
 @pytest.mark.parametrize("name,fmt", [("a.nk", "nuke"), ("a.chan", "chan"), ("a.yaml", "opencv-yaml"),
                                       ("a.yml", "opencv-yaml"), ("a.xml", "opencv-xml"), ("a.json", "json"),
-                                      ("a.txt", "text")])
+                                      ("cameras/", "colmap")])
 def test_format_from_an_unambiguous_suffix(name, fmt):
     assert format_from_name(name) == fmt
+
+
+def test_a_txt_is_a_3de_lens_or_a_summary_so_the_name_alone_is_refused(tmp_path):
+    with pytest.raises(InputError, match=r"lens.txt: cannot tell the format from .txt: it is the suffix of "
+                                         r"3de-radial4, 3de-classic, 3de-fisheye8, text; give --format 3de-radial4 or "
+                                         r"--format 3de-classic or --format 3de-fisheye8 or --format text"):
+        format_from_name(tmp_path / "lens.txt")
+    with pytest.raises(InputError, match=r"cannot tell the format from no suffix; give --format, one of json, "
+                                         r"opencv-yaml, .* \(a name ending in / is a COLMAP folder\)"):
+        format_from_name(tmp_path / "lens")
+    (tmp_path / "existing").mkdir()
+    assert format_from_name(tmp_path / "existing") == "colmap"
+
+
+def test_colmap_makes_its_folder_and_its_missing_parents(tmp_path):
+    cal = with_views(lens())
+    fmt, written = save(cal, str(tmp_path / "new" / "cameras") + "/")
+    assert fmt == "colmap" and sorted(p.name for p in written) == ["cameras.txt", "images.txt", "points3D.txt"]
+    assert all(p.parent == tmp_path / "new" / "cameras" for p in written)
+    (tmp_path / "plain").write_text("x")
+    with pytest.raises(InputError, match=r"cannot write the COLMAP folder .*plain/sub: .*plain is not a folder"):
+        save(cal, tmp_path / "plain" / "sub" / "cameras", "colmap")
 
 
 def test_every_format_writes(tmp_path):

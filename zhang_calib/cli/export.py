@@ -23,15 +23,15 @@ def add_parser(sub) -> None:
         help="hand the calibration to another tool (Nuke, 3DEqualizer, COLMAP, OpenCV), or show what each "
         "lens conversion loses",
         description="Read a calibration (our .json, OpenCV .yaml/.yml/.json/.xml, our Nuke .nk, a 3DE lens "
-        ".txt, a COLMAP folder) and write it in another format. The format follows the output's suffix "
-        "where that is unambiguous (.json ours, .yaml/.yml/.xml OpenCV, .nk Nuke, .chan Nuke poses, .txt "
-        "summary); otherwise give --format. With --fidelity, print every target lens model with its error "
+        ".txt, a COLMAP folder) and write it in another format. The format follows the output's name "
+        "where that is unambiguous (.json ours, .yaml/.yml/.xml OpenCV, .nk Nuke, .chan Nuke poses, a name "
+        "ending in / a COLMAP folder); a .txt is a 3DE lens or a summary: give --format. With --fidelity, print every target lens model with its error "
         "in pixels (RMS / max, over the region the board covered and over the whole frame) and a badge.",
     )
     parser.add_argument("calibration", help="the calibration to read")
     parser.add_argument("-o", "--output", help="the file (or, for colmap, the folder) to write")
     parser.add_argument("--format", choices=list(FORMATS), metavar="FORMAT",
-                        help="the output format (default: from -o's suffix). " + _format_help())
+                        help="the output format (default: from -o's name). " + _format_help())
     parser.add_argument("--fidelity", action="store_true",
                         help="print the fidelity table of every lens conversion (needs no -o)")
     parser.add_argument("--sensor-mm", type=float, default=36.0,

@@ -106,18 +106,24 @@ POINTS3D_TXT = (
 
 
 def write_colmap(cal: Calibration, folder: str | os.PathLike, region=None) -> list[Path]:
-    """Write the text model into `folder` (made if missing; its parent must exist). Returns the files.
+    """Write the text model into `folder` (made if missing, with any missing parents). Returns the files.
 
     Raises:
-        InputError: `folder` is a file, its parent is missing, skew, or a view name with a space.
+        InputError: `folder` or a parent is a file or not writable, skew, or a view name with a space.
     """
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise InputError(f"COLMAP's export is a folder (cameras.txt, images.txt, points3D.txt); {folder} is a file")
     texts = (cameras_txt(cal, region), images_txt(cal), POINTS3D_TXT)
     if not folder.exists():
-        check_folder_writable(folder, "the COLMAP folder")
-        folder.mkdir()
+        missing = [folder]  # the folders to make, innermost first, up to the first one that exists
+        while not missing[-1].parent.exists() and missing[-1].parent != missing[-1]:
+            missing.append(missing[-1].parent)
+        check_folder_writable(missing[-1], "the COLMAP folder")
+        try:
+            folder.mkdir(parents=True)
+        except OSError as error:
+            raise InputError(f"cannot make the COLMAP folder {folder}: {error.strerror}") from None
     paths = [folder / name for name in _FILES]
     for path, text in zip(paths, texts):
         write_text(path, text)

@@ -159,7 +159,7 @@ FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
                  False, _tde("3de-fisheye8"), _read_tde, "a 3DEqualizer lens file"),
     ExportFormat("colmap", (), "COLMAP text model (folder)",
                  "a folder with cameras.txt, images.txt and an empty points3D.txt", False, _colmap, _read_colmap),
-    ExportFormat("text", (".txt",), "Text summary", "a plain text summary for people", True, _text, None,
+    ExportFormat("text", (".txt",), "Text summary", "a plain text summary for people", False, _text, None,
                  "a calibration summary"),
 )}
 
@@ -173,18 +173,26 @@ def export_format(name: str) -> ExportFormat:
 
 
 def format_from_name(path: str | os.PathLike) -> str:
-    """The format a file name names by its suffix alone (.json ours, .yaml/.yml, .xml, .nk, .chan, .txt).
+    """The format an output name names by itself: a suffix that one format claims alone (.json ours,
+    .yaml/.yml, .xml, .nk, .chan), or a folder (a name ending in a slash, or an existing folder) for
+    the one folder format.
 
     Raises:
-        InputError: a suffix no format claims alone; the message says which formats take it.
+        InputError: a suffix no format claims alone (.txt is a 3DE lens or a summary); the message lists
+            the formats that take it, or every --format choice.
     """
+    if str(path).endswith(("/", os.sep)) or Path(path).is_dir():
+        return next(f.name for f in FORMATS.values() if f.is_folder)
     suffix = Path(path).suffix.lower()
     for fmt in FORMATS.values():
         if fmt.by_suffix and suffix in fmt.suffixes:
             return fmt.name
     takers = [f.name for f in FORMATS.values() if suffix and suffix in f.suffixes]
-    hint = f" (it may be {' or '.join(takers)})" if takers else ""
-    raise InputError(f"{path}: cannot tell the format from {suffix or 'no suffix'}{hint}; give --format")
+    if takers:
+        raise InputError(f"{path}: cannot tell the format from {suffix}: it is the suffix of {', '.join(takers)}; "
+                         f"give --format {' or --format '.join(takers)}")
+    raise InputError(f"{path}: cannot tell the format from {suffix or 'no suffix'}; give --format, one of "
+                     f"{', '.join(FORMATS)} (a name ending in / is a COLMAP folder)")
 
 
 def check_path(fmt: ExportFormat, path: str | os.PathLike) -> Path:
