@@ -1,8 +1,9 @@
 """Ctrl-C, SIGTERM and SIGKILL in the middle of long work, in real subprocesses.
 
-The long write: an undistort ST map of a 2000 x 1500 calibration at overscan 2.2 (about 15
-megapixels, some 230 MB of float32 written by OpenCV; a lens without distortion, so the map itself is
-computed quickly). Python sees a signal when OpenCV's write returns; the partial is then removed. Whenever the signal lands, the target is
+The long write: an undistort ST map of a 2000 x 1500 calibration at overscan 2.2 (4400 x 3300, about
+15 megapixels, some 230 MB of float32 before compression; a lens without distortion, so the map itself
+is computed quickly). The EXR is written 16 rows at a time (exchange/exr.py) and a signal stops it
+between two chunks: the process ends within a second of Ctrl-C, with both cores busy. Whenever the signal lands, the target is
 either the old file, intact, or absent, never half-written: after Ctrl-C and SIGTERM no partial file
 remains and the exit is one line; after SIGKILL a partial file may remain, and the next write into
 that folder removes it.
@@ -84,12 +85,16 @@ def test_an_interrupted_map_write_leaves_the_old_file_and_nothing_else(busy_core
     target.write_bytes(b"the previous map")
     proc = start(["stmap", str(big), "--direction", "undistort", "--overscan", "2.2", "-o", str(target)], tmp_path)
     wait_for_partial(tmp_path, proc)
+    signalled = time.monotonic()
     proc.send_signal(signum)
     out, err = proc.communicate(timeout=120)
+    stopped_after = time.monotonic() - signalled
     assert proc.returncode == code, (proc.returncode, err)
     assert err.strip().splitlines()[-1] == said and "Traceback" not in err, err
     assert target.read_bytes() == b"the previous map"
     assert partials(tmp_path) == []
+    # The map is written in chunks of 16 rows, and the signal is acted on between two of them.
+    assert stopped_after < 1.0, f"the write took {stopped_after:.2f} s to stop"
 
 
 def test_a_killed_write_leaves_no_target_and_the_next_write_sweeps_the_partial(busy_cores, big, tmp_path):

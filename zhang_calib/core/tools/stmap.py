@@ -28,15 +28,18 @@ plate pixel beyond what the render holds, or an ideal pixel beyond the plate) is
 """
 from __future__ import annotations
 
+import os
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
-from ..lens.distortion import FISHEYE, family, full_vector
+from ..lens.distortion import FISHEYE, distort_xy_derivatives, family, full_vector
 from ..errors import InputError
 from .overscan import OverscanCamera, overscan_camera
+from ..lens.projection import normalised_from_pixels
 from ..types import Calibration
-from ..lens.undistort import distort_pixels, undistort_pixels
+from ..lens.undistort import DEFAULT_TOL, fold_radius_squared, undistort_normalised, undistort_pixels
 
 DIRECTIONS = ("undistort", "redistort")
 #: What an invalid pixel holds in s and t: outside [0, 1], so every sampler returns black there.
@@ -109,7 +112,8 @@ def _camera(cal: Calibration, overscan) -> OverscanCamera:
     return overscan_camera(cal, overscan)
 
 
-def build_stmap(cal: Calibration, direction: str, overscan: float | str | OverscanCamera = 1.0) -> StMap:
+def build_stmap(cal: Calibration, direction: str, overscan: float | str | OverscanCamera = 1.0,
+                workers: int | None = None) -> StMap:
     """Compute an ST map.
 
     Args:
@@ -117,6 +121,7 @@ def build_stmap(cal: Calibration, direction: str, overscan: float | str | Oversc
         direction: "undistort" or "redistort" (module docstring).
         overscan: 1.0 (none), a factor >= 1, "auto" (what the distortion needs, core/tools/overscan.py), or
             an OverscanCamera from `overscan_camera`.
+        workers: threads computing blocks of rows at once (numpy releases the GIL); default: one per core.
     Returns:
         The StMap. Undistort: output size = the render camera's size, source = the plate.
         Redistort: output size = the plate, source = the render camera's size.
@@ -126,34 +131,144 @@ def build_stmap(cal: Calibration, direction: str, overscan: float | str | Oversc
     if direction not in DIRECTIONS:
         raise InputError(f"the ST map direction must be 'undistort' or 'redistort', not {direction!r}")
     camera = _camera(cal, overscan)
-    full = full_vector(cal.model, cal.distortion)
-    K_plate = np.asarray(cal.K, dtype=float)
     plate_size = (int(cal.image_size[0]), int(cal.image_size[1]))
     if direction == "undistort":
         out_size, src_size = camera.size, plate_size
     else:
         out_size, src_size = plate_size, camera.size
-    clipped = camera.fov_deg is not None or family(cal.model) == FISHEYE
     w, h = out_size
     st = np.empty((h, w, 2), np.float32)
     valid = np.empty((h, w), bool)
+    compute = _MapBlocks(cal, direction, camera, src_size, st, valid)
     rows_per_block = max(1, _BLOCK_PIXELS // w)
-    u = np.arange(w, dtype=float)
-    for r0 in range(0, h, rows_per_block):
-        rows = np.arange(r0, min(h, r0 + rows_per_block), dtype=float)
-        grid = np.stack(np.meshgrid(u, rows), axis=-1)  # (rows, W, 2): (u, v) of each output pixel
-        if direction == "undistort":
-            src, ok = distort_pixels(K_plate, full, grid, K_ideal=camera.K, model=cal.model)
-        else:
-            src, ok = undistort_pixels(K_plate, full, grid, K_ideal=camera.K, model=cal.model)
-        if clipped:  # the render holds part of the plate: nothing outside the source is valid
-            ok &= (src[..., 0] >= -0.5) & (src[..., 0] <= src_size[0] - 0.5)
-            ok &= (src[..., 1] >= -0.5) & (src[..., 1] <= src_size[1] - 0.5)
-        block = st_from_pixels(src, src_size)
-        block[~ok] = INVALID_ST
-        st[r0 : r0 + len(rows)] = block
-        valid[r0 : r0 + len(rows)] = ok
+    blocks = [(r0, min(h, r0 + rows_per_block)) for r0 in range(0, h, rows_per_block)]
+    workers = max(1, min(len(blocks), workers or os.cpu_count() or 1))
+    if workers == 1:
+        for rows in blocks:
+            compute(rows)
+    else:
+        pool = ThreadPoolExecutor(max_workers=workers)
+        try:
+            for future in [pool.submit(compute, rows) for rows in blocks]:
+                future.result()  # Ctrl-C lands here, between blocks; the queued ones are dropped
+        finally:
+            pool.shutdown(wait=True, cancel_futures=True)
     return StMap(direction, st, valid, out_size, src_size, camera)
+
+
+#: The redistort map's first solve is on a grid of plate pixels this far apart; every pixel then starts
+#: Newton's method from the grid's bilinear interpolation, a few 1e-4 px from its root.
+COARSE_STEP = 8
+#: Newton steps from that start: two take it below 1e-12 (quadratic convergence); a pixel that is not
+#: there yet, or whose solution is not in the valid region, is solved again from scratch.
+POLISH_STEPS = 2
+
+
+class _MapBlocks:
+    """Fills blocks of rows of an ST map (st, valid) in place: `build_stmap`'s work, one block per call.
+
+    Undistort (ideal pixel -> plate pixel): the forward model and its Jacobian in one pass; a pixel is
+    valid inside the fold radius with a positive Jacobian determinant (core/lens/undistort.valid_ideal).
+    Redistort (plate pixel -> ideal pixel): the inverse, solved exactly as core/lens/undistort.py does
+    (converged to DEFAULT_TOL and valid), but from the interpolated solution of a coarse grid, so each
+    pixel needs POLISH_STEPS Newton steps instead of a dozen with line searches. The fisheye is
+    inverted on its ray angle by undistort_pixels directly.
+    """
+
+    def __init__(self, cal, direction, camera, src_size, st, valid):
+        self.direction, self.camera, self.src_size, self.st, self.valid = direction, camera, src_size, st, valid
+        self.model = cal.model
+        self.full = full_vector(cal.model, cal.distortion)
+        self.K_plate = np.asarray(cal.K, dtype=float)
+        self.K_ideal = np.asarray(camera.K, dtype=float)
+        self.fold_r2 = fold_radius_squared(self.full, cal.model)
+        self.clipped = camera.fov_deg is not None or family(cal.model) == FISHEYE
+        self.polish = direction == "redistort" and family(cal.model) != FISHEYE and np.any(self.full)
+        if self.polish:
+            self._coarse(cal.image_size)
+
+    def _coarse(self, size):
+        w, h = size
+        self.grid_u = np.unique(np.append(np.arange(0, w, COARSE_STEP, dtype=float), w - 1.0))
+        self.grid_v = np.unique(np.append(np.arange(0, h, COARSE_STEP, dtype=float), h - 1.0))
+        nodes = np.stack(np.meshgrid(self.grid_u, self.grid_v), axis=-1)
+        xy, ok = undistort_normalised(normalised_from_pixels(self.K_plate, nodes), self.full, model=self.model)
+        self.grid_xy = np.where(ok[..., None], xy, np.nan)
+
+    def __call__(self, rows: tuple[int, int]) -> None:
+        r0, r1 = rows
+        w = self.st.shape[1]
+        u = np.arange(w, dtype=float)[None, :]
+        v = np.arange(r0, r1, dtype=float)[:, None]
+        if self.direction == "undistort":
+            src, ok = self._distort(u, v)
+        elif self.polish:
+            src, ok = self._undistort_polished(u, v)
+        else:
+            grid = np.stack(np.broadcast_arrays(u, v), axis=-1)
+            src, ok = undistort_pixels(self.K_plate, self.full, grid, K_ideal=self.K_ideal, model=self.model)
+            src = (src[..., 0], src[..., 1])
+        su, sv = src
+        if self.clipped:  # the render holds part of the plate: nothing outside the source is valid
+            ok &= (su >= -0.5) & (su <= self.src_size[0] - 0.5) & (sv >= -0.5) & (sv <= self.src_size[1] - 0.5)
+        block = self.st[r0:r1]
+        block[..., 0] = np.where(ok, (su + 0.5) / self.src_size[0], INVALID_ST)
+        block[..., 1] = np.where(ok, 1.0 - (sv + 0.5) / self.src_size[1], INVALID_ST)
+        self.valid[r0:r1] = ok
+
+    def _distort(self, u, v):
+        """Plate pixels (u, v) of the ideal pixels, and where the model is one-to-one."""
+        Ki, Kp = self.K_ideal, self.K_plate
+        y = (v - Ki[1, 2]) / Ki[1, 1]
+        x = (u - Ki[0, 2] - Ki[0, 1] * y) / Ki[0, 0]
+        x, y = np.broadcast_arrays(x, y)
+        (xd, yd), ((a, b), (c, d)), _ = distort_xy_derivatives(self.model, x, y, self.full, ())
+        with np.errstate(invalid="ignore"):
+            ok = (x * x + y * y < self.fold_r2) & (a * d - b * c > 0)
+        return (Kp[0, 0] * xd + Kp[0, 1] * yd + Kp[0, 2], Kp[1, 1] * yd + Kp[1, 2]), ok
+
+    def _undistort_polished(self, u, v):
+        """Ideal pixels (u, v) of the plate pixels, and which are exact (module docstring)."""
+        Kp, Ki = self.K_plate, self.K_ideal
+        target_y = np.broadcast_to((v - Kp[1, 2]) / Kp[1, 1], (v.shape[0], u.shape[1]))
+        target_x = (u - Kp[0, 2] - Kp[0, 1] * target_y) / Kp[0, 0]
+        x, y = self._start(u, v)
+        for step in range(POLISH_STEPS + 1):
+            (xd, yd), ((a, b), (c, d)), _ = distort_xy_derivatives(self.model, x, y, self.full, ())
+            xd -= target_x
+            yd -= target_y
+            det = a * d - b * c
+            if step == POLISH_STEPS:
+                break
+            with np.errstate(divide="ignore", invalid="ignore"):
+                x = x - (d * xd - b * yd) / det
+                y = y - (a * yd - c * xd) / det
+        with np.errstate(invalid="ignore"):
+            ok = (xd * xd + yd * yd <= DEFAULT_TOL**2) & (x * x + y * y < self.fold_r2) & (det > 0)
+        again = ~ok  # not there from the start: solved from scratch, as undistort_normalised does
+        if again.any():
+            xy, ok_again = undistort_normalised(np.stack([target_x[again], target_y[again]], axis=-1), self.full,
+                                                model=self.model)
+            x[again], y[again] = xy[:, 0], xy[:, 1]
+            ok[again] = ok_again
+        return (Ki[0, 0] * x + Ki[0, 1] * y + Ki[0, 2], Ki[1, 1] * y + Ki[1, 2]), ok
+
+    def _start(self, u, v):
+        """Bilinear interpolation of the coarse solution at the plate pixels (NaN next to a node that
+        did not solve: those pixels fall through to the full solve)."""
+        def cell(axis, values):
+            i = np.clip(np.searchsorted(axis, values, side="right") - 1, 0, len(axis) - 2)
+            return i, (values - axis[i]) / (axis[i + 1] - axis[i])
+
+        i, fu = cell(self.grid_u, u[0])
+        j, fv = cell(self.grid_v, v[:, 0])
+        fv = fv[:, None]
+        out = []
+        for k in (0, 1):  # first along v on the coarse columns (small), then along u to every pixel
+            g = self.grid_xy[..., k]
+            rows = g[j] * (1 - fv) + g[j + 1] * fv
+            out.append(rows[:, i] * (1 - fu) + rows[:, i + 1] * fu)
+        return out[0], out[1]
 
 
 def bilinear_taps(stmap: StMap) -> list[np.ndarray]:
