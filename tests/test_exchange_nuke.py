@@ -134,8 +134,13 @@ def test_script_and_maps_written_and_read_back_exactly(tmp_path):
 def test_chan_lines_and_round_trip(tmp_path):
     cal = with_views(lens())
     lines = chan_text(cal).splitlines()
-    assert len(lines) == 3 and all(len(line.split()) == 7 for line in lines)
+    assert len(lines) == 3 and all(len(line.split()) == 8 for line in lines)
     assert [line.split()[0] for line in lines] == ["1", "2", "3"]
+    # The 8th column, the vertical field of view, gives the script's focal length back through the
+    # camera's vertical aperture, as Nuke's Camera import computes it: focal = vaperture / (2 tan(vfov / 2)).
+    cam = node(nuke_script(cal, "u.exr", "r.exr", (370, 278)), "Camera2", "zhang_calib_camera")
+    vfov = float(lines[0].split()[7])
+    assert float(cam["vaperture"]) / (2 * np.tan(np.radians(vfov) / 2)) == pytest.approx(float(cam["focal"]), rel=1e-14)
     write_chan(cal, tmp_path / "cam.chan")
     for (frame, rvec, tvec), view in zip(read_chan(tmp_path / "cam.chan"), cal.views):
         assert np.abs(rodrigues_to_matrix(rvec) - rodrigues_to_matrix(view.rvec)).max() < 1e-12
@@ -145,7 +150,7 @@ def test_chan_lines_and_round_trip(tmp_path):
     top.views = top.views[:1]
     top.views[0].rvec = np.zeros(3)
     top.views[0].tvec = np.array([0.0, 0.0, 0.5])
-    frame, tx, ty, tz, rx, ry, rz = (float(x) for x in chan_text(top).split())
+    frame, tx, ty, tz, rx, ry, rz, _ = (float(x) for x in chan_text(top).split())
     assert (tx, ty, tz) == pytest.approx((0, 0.5, 0), abs=1e-12) and rx == pytest.approx(-90, abs=1e-9)
 
 
@@ -163,3 +168,82 @@ def test_refusals(tmp_path):
     (tmp_path / "empty.nk").write_text("Root {\n inputs 0\n}\n")
     with pytest.raises(InputError, match="has no Camera node"):
         read_nuke(tmp_path / "empty.nk")
+
+
+# ---- every script we write, read by a public .nk parser ----------------------------------------------
+
+def parsed(text):
+    """The script through nkparser (a public .nk parser): no errors, and {name: node}."""
+    import nkparser
+
+    script = nkparser.Script.from_string(text)
+    assert not script.has_errors, script.errors
+    return {n.name: n for n in script.all_nodes() if n.name}
+
+
+def feeds(nodes, name):
+    """The names of the nodes wired into `name`, as a set: nkparser lists a node's inputs in the order
+    they were pushed, while Nuke takes input 0 from the top of the stack, so the order is not compared."""
+    return {i.name for i in nodes[name].inputs if i is not None}
+
+
+@pytest.mark.parametrize("pixel_aspect", [1.0, 1.001, 1.25])
+def test_every_script_parses_and_the_filmback_transform_pair_is_there_exactly_when_the_aspects_differ(pixel_aspect):
+    K_pa = K.copy()
+    K_pa[1, 1] = K[0, 0] * pixel_aspect
+    cal = with_views(lens(K=K_pa))
+    text = nuke_script(cal, "u.exr", "r.exr", (370, 278))
+    nodes = parsed(text)
+    assert feeds(nodes, "zhang_calib_undistort") == {"zhang_calib_undistort_map", "zhang_calib_plate_in"}
+    assert feeds(nodes, "zhang_calib_redistort") == {"zhang_calib_redistort_map", "zhang_calib_cg_in"}
+    tde = tde_camera_from_intrinsics(cal.K, cal.image_size)
+    differs = abs(SIZE[0] / SIZE[1] - tde.filmback_cm[0] / tde.filmback_cm[1]) >= 1e-4
+    assert differs == (pixel_aspect != 1.0)
+    assert ("zhang_calib_filmback_in" in nodes) == differs and ("zhang_calib_filmback_out" in nodes) == differs
+    if differs:
+        assert feeds(nodes, "zhang_calib_lens_distortion") == {"zhang_calib_filmback_in"}
+        assert feeds(nodes, "zhang_calib_filmback_out") == {"zhang_calib_lens_distortion"}
+        s_in = [float(x) for x in nodes["zhang_calib_filmback_in"].get("scale").strip("{}").split()]
+        s_out = [float(x) for x in nodes["zhang_calib_filmback_out"].get("scale").strip("{}").split()]
+        # The plate's rows stretched to the film back's aspect, and back: the scale is 1 / pixel aspect.
+        assert s_in[0] == 1 and s_in[1] == pytest.approx(1 / pixel_aspect, rel=1e-12) and s_in[1] * s_out[1] == pytest.approx(1)
+        assert nodes["zhang_calib_filmback_in"].get("center") == f"{{{SIZE[0] / 2!r} {SIZE[1] / 2!r}}}"
+    else:
+        assert feeds(nodes, "zhang_calib_lens_distortion") == set()
+    # Units said where the numbers are.
+    assert "focal and apertures in mm" in nodes["zhang_calib_camera"].get("label")
+    assert "focal and sensor in cm" in nodes["zhang_calib_lens_distortion"].get("label")
+
+
+def test_the_redistort_path_has_its_overscanned_camera_and_format():
+    cal = with_views(lens())
+    text = nuke_script(cal, "u.exr", "r.exr", (370, 278))
+    nodes = parsed(text)
+    fmt = nodes["zhang_calib_render_format"].get("format").strip('"').split()
+    assert fmt[:6] == ["370", "278", "0", "0", "370", "278"]
+    render = node(text, "Camera2", "zhang_calib_render_camera")
+    plate = node(text, "Camera2", "zhang_calib_camera")
+    assert float(render["focal"]) == pytest.approx(float(plate["focal"]), rel=1e-14)
+    assert float(render["haperture"]) == pytest.approx(36.0 * 370 / SIZE[0], rel=1e-14)
+    assert render["translate"] == plate["translate"] and render["rotate"] == plate["rotate"]
+    # The render camera, projected as Nuke projects into its 370 x 278 format, puts the board where the
+    # plate camera does, moved by the overscan's margin.
+    translate, rotate = np.array(curves(plate["translate"])).T, np.array(curves(plate["rotate"])).T
+    board = np.column_stack([BOARD[:, 0], np.zeros(len(BOARD)), BOARD[:, 1]])
+    pa = cal.fy / cal.fx
+    on_plate = nuke_projection(plate, (SIZE[0], SIZE[1], pa), translate[0], rotate[0], board)
+    on_render = nuke_projection(render, (370, 278, pa), translate[0], rotate[0], board)
+    assert np.abs(on_render - (on_plate + [(370 - SIZE[0]) / 2, (278 - SIZE[1]) / 2])).max() < 1e-9
+
+
+def test_a_lens_distortion_node_that_misses_the_lens_is_written_disabled():
+    from zhang_calib.core.options import CalibrationOptions
+    from zhang_calib.core.solve.calibrate import calibrate
+    from zhang_calib.core.synthetic import fisheye_scene
+
+    obs, _, _ = fisheye_scene(12, 9, 6, np.random.default_rng(3), fov_deg=150.0, image_size=(640, 480))
+    fisheye = calibrate(obs, CalibrationOptions(model="fisheye"))
+    nodes = parsed(nuke_script(fisheye, "u.exr", "r.exr", (900, 700)))
+    ld = nodes["zhang_calib_lens_distortion"]
+    assert ld.get("disable") == "true" and "so disabled: use the ST maps" in ld.get("label")
+    assert parsed(nuke_script(lens("none", {}), "u.exr", "r.exr", SIZE))["zhang_calib_lens_distortion"].get("disable") == ""

@@ -37,6 +37,7 @@ from ..core.tools.blender_camera import ClipCameraSettings
 from ..core.tools.blender_clip import CLIP_LENS_MODELS, clip_settings
 from ..core.lens.distortion import DIVISION, FISHEYE, POLYNOMIAL, family, fisheye_k, full_vector
 from ..core.errors import InputError
+from ..core.options import TRUST_THRESHOLD_PX
 from ..core.tools.lens_models import LensModel, lens_model, nuke_scale
 from ..core.lens.observed_hull import inside_hull, observed_pixels
 from ..core.trust.quality import trusted_mask
@@ -115,6 +116,15 @@ class Conversion:
     @property
     def values(self) -> tuple[float, ...]:
         return tuple(self.parameters[n] for n in self.model.parameters)
+
+    @property
+    def judged(self) -> ErrorStats:
+        """The errors a target is judged by: over the trusted region when it is known, else the frame."""
+        return self.frame if self.trusted is None else self.trusted
+
+    def holds(self, threshold_px: float) -> bool:
+        """True when the target reproduces our lens within `threshold_px`, both ways, where it is judged."""
+        return self.judged.worst <= threshold_px
 
 
 @dataclass(frozen=True)
@@ -232,6 +242,12 @@ TARGETS: dict[str, Target] = {t.name: t for t in (
     # No exact case: with its coefficients 0 it is an equisolid-angle fisheye, never a pinhole.
     Target("3de-fisheye8", "3DE4 Radial - Fisheye, Degree 8", "tde-fisheye8", scale=_tde_scale),
 )}
+
+
+def trust_threshold(cal: Calibration) -> float:
+    """The pixels within which the calibration is trusted: its quality object's threshold, else the
+    default (core/options.py: TRUST_THRESHOLD_PX)."""
+    return float(((cal.quality or {}).get("trusted") or {}).get("threshold_px", TRUST_THRESHOLD_PX))
 
 
 def target(name: str) -> Target:

@@ -6,20 +6,33 @@ The script (`nuke_script`) holds:
 - **Camera2** `zhang_calib_camera`: focal, haperture, vaperture, win_translate from K
   (core/tools/nuke.py), rot_order ZXY, and translate/rotate keyed at frames 1..N, one view per frame
   (the .chan file's poses). User knobs keep our exact lens (model, coefficients, image size) so that
-  reading the script back is exact;
+  reading the script back is exact. Its label says its units (millimetres);
 - **Read** nodes for the undistort and redistort ST maps (32-bit float EXR, raw), written beside the
   script, each feeding an **STMap** node (input 0 the image, input 1 the map: in a .nk file a node takes
   its inputs from the stack, the last node written being input 0). Their inputs are NoOp placeholders:
   `zhang_calib_plate_in` (connect the plate) and `zhang_calib_cg_in` (connect the overscanned CG render);
+- the redistort path's render: **Camera2** `zhang_calib_render_camera`, the same camera overscanned
+  (focal and poses kept, the aperture and frame grown to the render's size), and a **Constant**
+  `zhang_calib_render_format` in the render's format (W_o x H_o), for a ScanlineRender's bg input;
 - **LensDistortion2** (NukeX 11 and later), preset "3DEqualizer/3DE4 Radial - Standard, Degree 4", with
-  the 3DE fit (exchange/tde.py), set to Undistort; its label says what the fit loses. The ST maps
-  are exact; this node is as good as the fit.
+  the 3DE fit (exchange/tde.py), set to Undistort; its label says what the fit loses and its units
+  (centimetres, as 3DE's). The node works in the film back's shape: where the plate's W / H differs from
+  the film back's aspect by FILMBACK_ASPECT_TOLERANCE or more (a pixel aspect other than 1), a
+  **Transform** before it scales the image vertically to the film back's shape and one after it scales
+  back, as Nuke's own LensDistortion exporters do. The ST maps are exact; this node is as good as the fit,
+  so where the fit misses the lens by more than the calibration's trust threshold (a fisheye, always) the
+  node is written disabled, its label saying why: the ST maps are then the script's lens.
+
+For a fisheye the maps are made for a chosen field of view (`write_nuke(..., overscan=fov_camera(...))`,
+`export --fov`): no rectilinear render holds 180 degrees.
 
 The .chan file (`chan_text`) is Nuke's camera import format: one line per frame,
-`frame tx ty tz rx ry rz`, metres and degrees, rot_order ZXY, Y up.
+`frame tx ty tz rx ry rz vfov`, metres and degrees, rot_order ZXY, Y up, with the vertical field of view
+(degrees) that Nuke's Camera import turns into the focal length.
 """
 from __future__ import annotations
 
+import math
 import os
 import re
 from pathlib import Path
@@ -36,14 +49,17 @@ from ..core.tools.nuke import (
     nuke_pose,
     pose_from_nuke,
 )
-from ..core.tools.overscan import overscan_camera
+from ..core.tools.overscan import OverscanCamera, overscan_camera
 from ..core.tools.stmap import build_stmap
 from ..core.tools.tde import tde_camera_from_intrinsics
 from ..core.types import Calibration, ViewResult
-from .fidelity import convert
+from .fidelity import convert, trust_threshold
 from .opencv_files import calibration_from_intrinsics
 
 CAMERA_NAME = "zhang_calib_camera"
+RENDER_CAMERA_NAME = "zhang_calib_render_camera"
+#: The film-back Transform pair is written when the plate's W / H and the film back's aspect differ by this.
+FILMBACK_ASPECT_TOLERANCE = 1e-4
 
 
 def _n(x: float) -> str:
@@ -63,6 +79,17 @@ def map_paths(path: str | os.PathLike) -> tuple[Path, Path]:
     """The undistort and redistort ST map files written beside a script `path`."""
     path = Path(path)
     return path.with_name(f"{path.stem}_undistort.exr"), path.with_name(f"{path.stem}_redistort.exr")
+
+
+def render_camera(cal: Calibration, render_size) -> OverscanCamera:
+    """The overscanned render camera of a render `render_size` (W_o, H_o): the plate's K, its principal
+    point moved by half the growth (core/tools/overscan.py)."""
+    w, h = (int(x) for x in cal.image_size)
+    wo, ho = (int(x) for x in render_size)
+    K = np.array(cal.K, dtype=float)
+    K[0, 2] += (wo - w) / 2
+    K[1, 2] += (ho - h) / 2
+    return OverscanCamera(max(wo / w, ho / h), (wo, ho), K, (w, h))
 
 
 def nuke_script(cal: Calibration, undistort_map: str, redistort_map: str, render_size, region=None,
@@ -90,29 +117,31 @@ def nuke_script(cal: Calibration, undistort_map: str, redistort_map: str, render
     ]
     lines += _camera_node(cal, cam)
     lines += _stmap_nodes(undistort_map, redistort_map, cal.image_size, render_size)
-    lines += _lens_distortion_node(cal, region, haperture_mm, fit_over)
+    lines += _render_nodes(cal, render_size, haperture_mm)
+    lines += _lens_distortion_nodes(cal, region, haperture_mm, fit_over)
     return "\n".join(lines) + "\n"
 
 
+def _poses(cal: Calibration) -> list[str]:
+    if not cal.views:
+        return []
+    poses = [nuke_pose(v.rvec, v.tvec) for v in cal.views]
+    translate = np.array([p[0] for p in poses])
+    rotate = np.array([p[1] for p in poses])
+    return [" translate {" + " ".join("{" + _curve(translate[:, i])[1:] for i in range(3)) + "}",
+            " rotate {" + " ".join("{" + _curve(rotate[:, i])[1:] for i in range(3)) + "}"]
+
+
+def _projection(cam: NukeCamera) -> list[str]:
+    return [f" focal {_n(cam.focal)}", f" haperture {_n(cam.haperture)}", f" vaperture {_n(cam.vaperture)}",
+            f" win_translate {{{_n(cam.win_translate[0])} {_n(cam.win_translate[1])}}}"]
+
+
 def _camera_node(cal: Calibration, cam: NukeCamera) -> list[str]:
-    out = [
-        "Camera2 {",
-        " inputs 0",
-        " rot_order ZXY",
-    ]
-    if cal.views:
-        poses = [nuke_pose(v.rvec, v.tvec) for v in cal.views]
-        translate = np.array([p[0] for p in poses])
-        rotate = np.array([p[1] for p in poses])
-        out.append(" translate {" + " ".join("{" + _curve(translate[:, i])[1:] for i in range(3)) + "}")
-        out.append(" rotate {" + " ".join("{" + _curve(rotate[:, i])[1:] for i in range(3)) + "}")
+    out = ["Camera2 {", " inputs 0", " rot_order ZXY"] + _poses(cal) + _projection(cam)
     out += [
-        f" focal {_n(cam.focal)}",
-        f" haperture {_n(cam.haperture)}",
-        f" vaperture {_n(cam.vaperture)}",
-        f" win_translate {{{_n(cam.win_translate[0])} {_n(cam.win_translate[1])}}}",
         f" name {CAMERA_NAME}",
-        f" label {_quote('calibrated by zhang_calib; frame N = view N')}",
+        f" label {_quote('calibrated by zhang_calib; frame N = view N; focal and apertures in mm')}",
         " addUserKnob {20 zhang_calib}",
         " addUserKnob {1 zhang_calib_model l model}",
         f" zhang_calib_model {cal.model}",
@@ -125,6 +154,21 @@ def _camera_node(cal: Calibration, cam: NukeCamera) -> list[str]:
         "}",
     ]
     return out
+
+
+def _render_nodes(cal: Calibration, render_size, haperture_mm: float) -> list[str]:
+    """The overscanned render camera and the render's format, for the redistort path."""
+    render = render_camera(cal, render_size)
+    wo, ho = render.size
+    cam = nuke_camera_from_intrinsics(render.K, render.size, haperture_mm * render.scale_x)
+    pa = _n(cam.pixel_aspect)
+    label = (f"render CG through this camera at {wo}x{ho} for the redistort ST map: the plate camera "
+             f"overscanned (focal kept, apertures x {render.scale_x:.6f}); focal and apertures in mm")
+    return (["Camera2 {", " inputs 0", " rot_order ZXY"] + _poses(cal) + _projection(cam)
+            + [f" name {RENDER_CAMERA_NAME}", f" label {_quote(label)}", "}",
+               "Constant {", " inputs 0", " channels rgb", f' format "{wo} {ho} 0 0 {wo} {ho} {pa} zhang_calib_render"',
+               " name zhang_calib_render_format",
+               f" label {_quote(f'the {wo}x{ho} render format: connect to the ScanlineRender bg input')}", "}"])
 
 
 def _beside_script(name: str) -> str:
@@ -162,17 +206,43 @@ LENS_DISTORTION_KNOBS = {
 }
 
 
-def _lens_distortion_node(cal: Calibration, region, haperture_mm: float, fit_over: str) -> list[str]:
+def filmback_scale(cal: Calibration, haperture_mm: float = 36.0) -> float | None:
+    """The vertical scale (about the format's centre) that gives the plate the film back's aspect, for
+    the LensDistortion node; None when W / H is the film back's aspect within FILMBACK_ASPECT_TOLERANCE."""
+    tde = tde_camera_from_intrinsics(cal.K, cal.image_size, haperture_mm)
+    w, h = cal.image_size
+    film_aspect = tde.filmback_cm[0] / tde.filmback_cm[1]
+    if abs(w / h - film_aspect) < FILMBACK_ASPECT_TOLERANCE:
+        return None
+    return (w / h) / film_aspect
+
+
+def _transform(name: str, scale_y: float, size, label: str, inputs: int) -> list[str]:
+    w, h = size
+    return ["Transform {", f" inputs {inputs}", f" scale {{1 {_n(scale_y)}}}", f" center {{{_n(w / 2)} {_n(h / 2)}}}",
+            " filter Cubic", f" name {name}", f" label {_quote(label)}", "}"]
+
+
+def _lens_distortion_nodes(cal: Calibration, region, haperture_mm: float, fit_over: str) -> list[str]:
     tde = tde_camera_from_intrinsics(cal.K, cal.image_size, haperture_mm)
     conversion = convert(cal, "3de-radial4", region, fit_over=fit_over)
     w_fb, h_fb = tde.filmback_cm
     r2 = 2.0 * tde.half_diagonal_cm  # the centre knob is the lens centre offset over half the diagonal
+    threshold = trust_threshold(cal)
+    holds = conversion.holds(threshold)
     loss = (f"3DE4 Radial Degree 4 fit: {conversion.badge}; frame max {conversion.frame.worst:.3f} px"
             + ("" if conversion.trusted is None else f", covered region max {conversion.trusted.worst:.3f} px")
-            + "; the ST maps are exact")
-    out = [
+            + ("; the ST maps are exact" if holds else
+               f"; more than the {threshold:g} px the lens is trusted to, so disabled: use the ST maps")
+            + "; focal and sensor in cm, as 3DE's")
+    scale = filmback_scale(cal, haperture_mm)
+    out = []
+    if scale is not None:
+        out += _transform("zhang_calib_filmback_in", scale, cal.image_size,
+                          f"to the film back's aspect ({w_fb / h_fb:.6f}) for LensDistortion", 0)
+    out += [
         "LensDistortion2 {",
-        " inputs 0",
+        f" inputs {0 if scale is None else 1}",
         " output Undistort",
         ' distortionModelPreset "3DEqualizer/3DE4 Radial - Standard, Degree 4"',
         ' lensType "Beam Splitter"',
@@ -186,8 +256,10 @@ def _lens_distortion_node(cal: Calibration, region, haperture_mm: float, fit_ove
     ]
     for name, knob in LENS_DISTORTION_KNOBS.items():
         out.append(f" {knob} {_n(conversion.parameters[name])}")
-    out += [" beamSplitterDirection 0", " beamSplitterBending 0", " name zhang_calib_lens_distortion",
-            f" label {_quote(loss)}", "}"]
+    out += [" beamSplitterDirection 0", " beamSplitterBending 0"] + ([] if holds else [" disable true"])
+    out += [" name zhang_calib_lens_distortion", f" label {_quote(loss)}", "}"]
+    if scale is not None:
+        out += _transform("zhang_calib_filmback_out", 1.0 / scale, cal.image_size, "back to the plate's aspect", 1)
     return out
 
 
@@ -195,13 +267,16 @@ def write_nuke(cal: Calibration, path: str | os.PathLike, region=None, haperture
                overscan="auto", fit_over: str = "trusted") -> list[Path]:
     """Write the script and its two ST maps beside it. Returns the files written.
 
+    Args:
+        overscan: "auto", a factor >= 1, or an OverscanCamera (core/tools/overscan.fov_camera for a fisheye).
+
     Raises:
         InputError: skew, a bad overscan, an unwritable folder.
     """
     from .exr import write_exr  # cv2, only when the maps are written
 
     path = Path(path)
-    render = overscan_camera(cal, overscan)
+    render = overscan if isinstance(overscan, OverscanCamera) else overscan_camera(cal, overscan)
     undistort_path, redistort_path = map_paths(path)
     text = nuke_script(cal, undistort_path.name, redistort_path.name, render.size, region, haperture_mm, fit_over)
     write_exr(undistort_path, build_stmap(cal, "undistort", render).rgba())
@@ -314,17 +389,19 @@ def _keyed_views(body: str, names: list[str], where: str) -> list[ViewResult]:
 # ---- .chan ---------------------------------------------------------------------------------------
 
 def chan_text(cal: Calibration) -> str:
-    """One line per view: `frame tx ty tz rx ry rz` (frames from 1, metres, degrees, ZXY, Y up).
+    """One line per view: `frame tx ty tz rx ry rz vfov` (frames from 1, metres, degrees, ZXY, Y up;
+    vfov the vertical field of view, 2 atan(H / (2 fy)), which Nuke's import turns into the focal length).
 
     Raises:
         InputError: a calibration without views (an imported one) has no poses.
     """
     if not cal.views:
         raise InputError("this calibration has no views, so there are no camera poses for a .chan file")
+    vfov = math.degrees(2.0 * math.atan(cal.image_size[1] / (2.0 * cal.fy)))
     lines = []
     for frame, view in enumerate(cal.views, start=1):
         t, r = nuke_pose(view.rvec, view.tvec)
-        lines.append(f"{frame} " + " ".join(_n(x) for x in (*t, *r)))
+        lines.append(f"{frame} " + " ".join(_n(x) for x in (*t, *r, vfov)))
     return "\n".join(lines) + "\n"
 
 
