@@ -106,3 +106,19 @@ def test_cli_export_and_fidelity(tmp_path, capsys):
     assert "give -o OUTPUT to export, or --fidelity" in capsys.readouterr().err
     assert main(["export", str(tmp_path / "r.json"), "-o", str(tmp_path / "x.foo")]) == 2
     assert "cannot tell the format from .foo" in capsys.readouterr().err
+
+
+def test_the_export_command_refuses_a_txt_at_once_and_writes_colmap_into_a_new_folder(tmp_path, capsys):
+    cal_path = tmp_path / "cal.json"
+    save_calibration(with_views(lens()), cal_path)
+    assert main(["export", str(cal_path), "-o", str(tmp_path / "lens.txt")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"error: {tmp_path / 'lens.txt'}: cannot tell the format from .txt: it is the suffix of 3de-radial4, "
+        "3de-classic, 3de-fisheye8, text; give --format 3de-radial4 or --format 3de-classic or --format "
+        "3de-fisheye8 or --format text")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.json"]
+    assert main(["export", str(cal_path), "-o", str(tmp_path / "new" / "cameras") + "/"]) == 0
+    assert "(colmap)" in capsys.readouterr().out
+    assert sorted(p.name for p in (tmp_path / "new" / "cameras").iterdir()) == ["cameras.txt", "images.txt", "points3D.txt"]
+    assert main(["export", str(cal_path), "-o", str(tmp_path / "lens.txt"), "--format", "3de-radial4"]) == 0
+    assert (tmp_path / "lens.txt").read_text().endswith("<end_of_file>\n")

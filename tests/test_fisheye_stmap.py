@@ -46,7 +46,7 @@ def test_a_frame_past_90_degrees_has_no_whole_rectilinear_image():
     seen = frame_field_of_view(cal)
     assert seen["diagonal"] == pytest.approx(200.0, abs=1.0) and seen["max_from_axis"] > 95
     with pytest.raises(CalibrationError, match="no rectilinear \\(pinhole\\) image holds 90 degrees or more: "
-                                               "undistort to a chosen field of view \\(stmap --fov"):
+                                               "undistort to a chosen field of view \\(--fov, e.g. 120, with stmap"):
         build_stmap(cal, "undistort", "auto")
 
 
@@ -122,7 +122,7 @@ def test_stmap_command_with_a_field_of_view(tmp_path, capsys):
     assert "holds part of it" in capsys.readouterr().out and read_exr(out)[..., 3].mean() < 0.5
     assert main(["stmap", str(tmp_path / "fisheye.json"), "--direction", "redistort", "--overscan", "auto",
                  "-o", str(out)]) != 0
-    assert "stmap --fov" in capsys.readouterr().err
+    assert "(--fov, e.g. 120, with stmap or a Nuke export)" in capsys.readouterr().err
     assert main(["stmap", str(tmp_path / "fisheye.json"), "--direction", "redistort", "--fov", "120",
                  "--overscan", "auto", "-o", str(out)]) != 0
     assert "give --fov or --overscan, not both" in capsys.readouterr().err

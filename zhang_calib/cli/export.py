@@ -38,30 +38,68 @@ def add_parser(sub) -> None:
                         help="sensor / filmback / aperture width for Nuke and 3DE, millimetres (default 36)")
     parser.add_argument("--fit-over", choices=FIT_OVER, default="trusted",
                         help="fit lossy lens models over the region the board covered (default) or the whole frame")
+    parser.add_argument(
+        "--fov", type=float, metavar="DEGREES",
+        help="for the Nuke script (as stmap --fov): its ST maps hold the plate out to this field of view, "
+        "what a fisheye needs (no rectilinear image holds 180 degrees); plate pixels beyond it are left out")
     parser.set_defaults(run=run)
 
 
+def lens_warning(cal, conversion, fmt: str) -> str | None:
+    """The warning for a file whose lens misses ours by more than the trust threshold, or None."""
+    from ..exchange.fidelity import trust_threshold
+
+    threshold = trust_threshold(cal)
+    if conversion.holds(threshold):
+        return None
+    where = "over the frame" if conversion.trusted is None else "where the calibration is trusted"
+    judged = conversion.judged
+    said = (f"the {conversion.label} lens in this {fmt} export is off by up to {judged.worst:.3g} px "
+            f"(RMS {judged.rms:.3g} px) {where}, more than the {threshold:g} px the lens is trusted to")
+    if conversion.judged_reach < 0.999:
+        said += (f"; and {100 * (1 - conversion.judged_reach):.0f}% of that region sees more than 75 degrees from "
+                 "the axis, which it does not hold")
+    return said
+
+
 def run(args: argparse.Namespace) -> int:
+    import sys
+
     from ..core.errors import InputError
     from ..core.files import check_output, same_file
-    from ..exchange.fidelity import fidelity_table, format_table
-    from ..exchange.formats import ExportOptions, export_format, format_from_name, save
     from ..core.validation import check_sensor_mm
+    from ..exchange.fidelity import convert, fidelity_table, format_table
+    from ..exchange.formats import ExportOptions, export_format, format_from_name, save
     from ..exchange.load import load_any
 
     check_sensor_mm(args.sensor_mm, "--sensor-mm")
     if not args.output and not args.fidelity:
         raise InputError("give -o OUTPUT to export, or --fidelity to see what each lens conversion loses")
-    cal = load_any(args.calibration)
-    if args.fidelity:
-        print(format_table(fidelity_table(cal, fit_over=args.fit_over)), end="")
-    if args.output:
+    row = None
+    if args.output:  # the format and the output are checked before any work
         row = export_format(args.format or format_from_name(args.output))
+        if args.fov is not None and row.name != "nuke":
+            raise InputError(f"--fov sets the Nuke script's ST maps; the {row.name} format has none")
         if row.kind is not None:
             check_output(args.output, row.kind, [args.calibration], [], "the export")
         elif same_file(args.output, args.calibration):
             raise InputError(f"the export {args.output} is also the input; write the {row.name} folder elsewhere")
-        options = ExportOptions(sensor_mm=args.sensor_mm, fit_over=args.fit_over)
+    cal = load_any(args.calibration)
+    if args.fidelity:
+        print(format_table(fidelity_table(cal, fit_over=args.fit_over)), end="")
+    if row is not None:
+        options = ExportOptions(sensor_mm=args.sensor_mm, fit_over=args.fit_over, fov=args.fov)
         fmt, written = save(cal, args.output, row.name, options)
         print(f"wrote {', '.join(str(p) for p in written)} ({fmt})")
+        if row.lens is not None:
+            warning = lens_warning(cal, convert(cal, row.lens, options.region, fit_over=args.fit_over), fmt)
+            if warning and fmt == "nuke":
+                warning += "; its LensDistortion node is written disabled: the ST maps are exact"
+            elif warning and fmt.startswith("3de-"):
+                better = [n for n in ("3de-fisheye8", "3de-radial4", "3de-classic") if n != fmt and
+                          lens_warning(cal, convert(cal, n, options.region, fit_over=args.fit_over), n) is None]
+                warning += (f"; --format {better[0]} holds it" if better else
+                            "; no 3DE model here holds it: use the ST maps (stmap, or export to Nuke)")
+            if warning:
+                print(f"warning: {warning}", file=sys.stderr)
     return 0

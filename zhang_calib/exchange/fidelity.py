@@ -101,6 +101,8 @@ class Conversion:
         trusted: errors over the trusted region, or None when it is unknown.
         frame: errors over the whole plate (its ideal side reaching into the overscan).
         badge: EXACT, LOSSLESS or LOSSY.
+        reach, trusted_reach: the share of the frame (of the trusted region) the figures cover
+            (`Samples.reach`): less than 1 for a fisheye that sees past PINHOLE_REACH_DEG.
     """
 
     target: str
@@ -112,6 +114,8 @@ class Conversion:
     trusted: ErrorStats | None
     frame: ErrorStats
     badge: str
+    reach: float = 1.0
+    trusted_reach: float | None = None
 
     @property
     def values(self) -> tuple[float, ...]:
@@ -122,9 +126,15 @@ class Conversion:
         """The errors a target is judged by: over the trusted region when it is known, else the frame."""
         return self.frame if self.trusted is None else self.trusted
 
+    @property
+    def judged_reach(self) -> float:
+        """The share of the judged region the figures cover."""
+        return self.reach if self.trusted is None or self.trusted_reach is None else self.trusted_reach
+
     def holds(self, threshold_px: float) -> bool:
-        """True when the target reproduces our lens within `threshold_px`, both ways, where it is judged."""
-        return self.judged.worst <= threshold_px
+        """True when the target reproduces our lens within `threshold_px`, both ways, where it is judged,
+        and (unless it holds our coefficients exactly) all of that region is within its reach."""
+        return self.judged.worst <= threshold_px and (self.exact or self.judged_reach >= 0.999)
 
 
 @dataclass(frozen=True)
@@ -273,6 +283,7 @@ class Samples:
         reach: the share of the frame's grid pixels that have an ideal (pinhole) point and so are here:
             1 for every pinhole lens, less for a fisheye that sees more than PINHOLE_REACH_DEG from its
             axis.
+        trusted_reach: the same share of the trusted region's grid pixels; None without one.
     """
 
     pixels: np.ndarray
@@ -282,6 +293,7 @@ class Samples:
     scale_px: np.ndarray = field(default_factory=lambda: np.ones(2))
     on_grid: np.ndarray | None = None
     reach: float = 1.0
+    trusted_reach: float | None = None
 
 
 def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: int = GRID_SAMPLES) -> Samples:
@@ -323,15 +335,17 @@ def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: i
         ok &= np.hypot(ideal[:, 0], ideal[:, 1]) <= math.tan(math.radians(PINHOLE_REACH_DEG))
     if not ok.any():
         raise InputError("this lens cannot be undistorted anywhere in the frame, so it cannot be converted")
-    reach = float(ok[on_grid].mean())
-    pixels, distorted, ideal, on_grid = pixels[ok], distorted[ok], ideal[ok], on_grid[ok]
     if mask is not None:
         index = np.clip(np.rint(pixels).astype(int), 0, [w - 1, h - 1])
         trusted = mask[index[:, 1], index[:, 0]]
     else:
         corners = observed_pixels(cal)
         trusted = inside_hull(corners, pixels) if len(corners) >= 3 else None
-    return Samples(pixels, distorted, ideal, trusted, np.array([cal.fx, cal.fy]), on_grid, reach)
+    reach = float(ok[on_grid].mean())
+    trusted_reach = None if trusted is None or not (trusted & on_grid).any() else float(ok[trusted & on_grid].mean())
+    pixels, distorted, ideal, on_grid = pixels[ok], distorted[ok], ideal[ok], on_grid[ok]
+    trusted = None if trusted is None else trusted[ok]
+    return Samples(pixels, distorted, ideal, trusted, np.array([cal.fx, cal.fy]), on_grid, reach, trusted_reach)
 
 
 def region_edge_pixels(mask: np.ndarray, limit: int) -> np.ndarray:
@@ -443,7 +457,8 @@ def convert(cal: Calibration, name: str, region: np.ndarray | None = None, sampl
     else:
         badge = LOSSY
     label = spec.label if name != "colmap" else model.label
-    return Conversion(name, label, model, dict(zip(model.parameters, values)), scale, exact, trusted, frame, badge)
+    return Conversion(name, label, model, dict(zip(model.parameters, values)), scale, exact, trusted, frame, badge,
+                      s.reach, s.trusted_reach)
 
 
 def fidelity_table(cal: Calibration, region: np.ndarray | None = None, names=None, fit_over: str = "trusted"
@@ -468,7 +483,14 @@ def format_table(rows: list[Conversion]) -> str:
         t = "n/a (no views)" if row.trusted is None else f"{_px(row.trusted.rms)} / {_px(row.trusted.worst)}"
         f = f"{_px(row.frame.rms)} / {_px(row.frame.worst)}"
         lines.append(f"{row.label:<34} {t:>20} {f:>20}  {row.badge}")
-    return head + "\n".join(lines) + "\n"
+    notes = []
+    partial = [r for r in rows if r.reach < 0.999]
+    if partial:
+        r = partial[0]
+        trusted = "" if r.trusted_reach is None else f" and {100 * r.trusted_reach:.0f}% of the trusted region"
+        notes.append(f"the figures cover the {100 * r.reach:.0f}% of the frame{trusted} within {PINHOLE_REACH_DEG:g} "
+                     "degrees of the axis; the rest is beyond every pinhole target (an exact target holds it too)")
+    return head + "\n".join(lines) + "\n" + "".join(f"note: {n}\n" for n in notes)
 
 
 # ---- Blender's clip: pick the best model the user allows ------------------------------------------

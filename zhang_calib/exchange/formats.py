@@ -22,15 +22,18 @@ class ExportOptions:
 
     Attributes:
         sensor_mm: the sensor (filmback, aperture) width, millimetres, for Nuke and 3DE.
-        region: (H, W) bool trusted mask for fitted lenses, or None (the observed corners' hull).
+        region: (H, W) bool trusted mask for fitted lenses, or None (the calibration's trusted region).
         fit_over: "trusted" or "frame" (exchange/fidelity.convert).
         overscan: the ST maps' overscan for the Nuke script: "auto" or a factor >= 1.
+        fov: degrees: the Nuke script's ST maps hold the plate out to this field of view instead
+            (core/tools/overscan.fov_camera; what a fisheye needs); None for `overscan`.
     """
 
     sensor_mm: float = 36.0
     region: object = None
     fit_over: str = "trusted"
     overscan: object = "auto"
+    fov: float | None = None
 
 
 @dataclass(frozen=True)
@@ -47,6 +50,9 @@ class ExportFormat:
         reader: path -> Calibration, or None.
         kind: what a written file holds, as core/files.file_kind words it, so an existing file of
             another kind is never replaced by it; None for a folder.
+        lens: the exchange/fidelity.py target whose fit the file holds (the Nuke script: its
+            LensDistortion node's), so the export can say when it misses the lens; None if the file
+            holds our lens as it is (or none).
     """
 
     name: str
@@ -57,6 +63,7 @@ class ExportFormat:
     writer: Callable[[Calibration, Path, ExportOptions], list[Path]]
     reader: Callable[[Path], Calibration] | None
     kind: str | None = None
+    lens: str | None = None
 
     @property
     def is_folder(self) -> bool:
@@ -83,8 +90,10 @@ def _opencv(cal, path, options):
 
 
 def _nuke(cal, path, options):
+    from ..core.tools.overscan import fov_camera
     from .nuke import write_nuke
-    return write_nuke(cal, path, options.region, options.sensor_mm, options.overscan, options.fit_over)
+    overscan = options.overscan if options.fov is None else fov_camera(cal, options.fov)
+    return write_nuke(cal, path, options.region, options.sensor_mm, overscan, options.fit_over)
 
 
 def _chan(cal, path, options):
@@ -145,20 +154,22 @@ FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
                  _read_opencv, OPENCV_KIND),
     ExportFormat("nuke", (".nk",), "Nuke script (.nk)",
                  "Camera node with the views keyed, ST maps through STMap nodes, a NukeX LensDistortion node",
-                 True, _nuke, _read_nuke, "a Nuke script"),
+                 True, _nuke, _read_nuke, "a Nuke script", "3de-radial4"),
     ExportFormat("chan", (".chan",), "Nuke .chan", "the views' camera poses, one per frame (ZXY, degrees, Y up)",
                  True, _chan, None, "a Nuke .chan file"),
     ExportFormat("3de-radial4", (".txt",), "3DE lens: Radial - Standard, Degree 4",
                  "3DEqualizer lens file, 3DE4 Radial - Standard, Degree 4, coefficients fitted", False, _tde("3de-radial4"),
-                 _read_tde, "a 3DEqualizer lens file"),
+                 _read_tde, "a 3DEqualizer lens file", "3de-radial4"),
     ExportFormat("3de-classic", (".txt",), "3DE lens: Classic LD Model",
                  "3DEqualizer lens file, 3DE Classic LD Model, coefficients fitted", False, _tde("3de-classic"), _read_tde,
-                 "a 3DEqualizer lens file"),
+                 "a 3DEqualizer lens file", "3de-classic"),
     ExportFormat("3de-fisheye8", (".txt",), "3DE lens: Radial - Fisheye, Degree 8",
                  "3DEqualizer lens file, 3DE4 Radial - Fisheye, Degree 8 (for fisheye lenses), coefficients fitted",
-                 False, _tde("3de-fisheye8"), _read_tde, "a 3DEqualizer lens file"),
+                 False, _tde("3de-fisheye8"), _read_tde,
+                 "a 3DEqualizer lens file", "3de-fisheye8"),
     ExportFormat("colmap", (), "COLMAP text model (folder)",
-                 "a folder with cameras.txt, images.txt and an empty points3D.txt", False, _colmap, _read_colmap),
+                 "a folder with cameras.txt, images.txt and an empty points3D.txt", False, _colmap, _read_colmap,
+                 None, "colmap"),
     ExportFormat("text", (".txt",), "Text summary", "a plain text summary for people", False, _text, None,
                  "a calibration summary"),
 )}

@@ -158,7 +158,7 @@ def undistorted_frame_bounds(cal: Calibration, per_edge: int = 512,
         raise CalibrationError(
             f"this fisheye sees {seen['max_from_axis']:.0f} degrees from its axis at the frame's edge "
             f"({seen['diagonal']:.0f} degrees across the diagonal); no rectilinear (pinhole) image holds 90 "
-            "degrees or more: undistort to a chosen field of view (stmap --fov, e.g. 120), or render CG "
+            "degrees or more: undistort to a chosen field of view (--fov, e.g. 120, with stmap or a Nuke export), or render CG "
             "through Cycles' fisheye camera")
     else:
         points = [ideal[ok]]
@@ -224,7 +224,7 @@ def overscan_camera(cal: Calibration, factor: float | str = "auto") -> OverscanC
             factor = required_overscan(cal)
             if factor > MAX_AUTO_OVERSCAN:
                 hint = ("a rectilinear image of a fisheye this wide is mostly its edges: undistort to a chosen "
-                        "field of view (stmap --fov, e.g. 120), or render CG through Cycles' fisheye camera"
+                        "field of view (--fov, e.g. 120, with stmap or a Nuke export), or render CG through Cycles' fisheye camera"
                         if family(cal.model) == FISHEYE else
                         "the lens model is extreme near the frame edges; give --overscan explicitly if you "
                         "really want a render that large")
