@@ -49,6 +49,8 @@ def test_zip_ships_only_the_extension_and_its_own_wheels(extension_zip):
     tops = {name.split("/", 1)[0] for name in names}
     assert tops == {"__init__.py", "blender_manifest.toml", "LICENSE", "zhang_calib", "wheels"}
     assert not any(name.startswith("zhang_calib/") and "__pycache__" in name for name in names)
+    # The test kits (LDPK's headers, its evaluator, the .nk parser) are for the tests only.
+    assert not [n for n in names if "ldpk" in n.lower() or n.endswith((".h", ".cpp")) or "nkparser" in n]
     wheels = sorted(n[len("wheels/"):] for n in names if n.startswith("wheels/"))
     # Blender's numpy must stay the only numpy; one opencv (abi3) and scipy for 3.11 and 3.13.
     assert not [w for w in wheels if w.startswith("numpy")]
