@@ -323,7 +323,7 @@ def _cli_cases() -> list[Case]:
              files=_cal(lambda c: {"format": "zhang_calib.blender_result/1", "calibration": c, "photos": {}}, "r.json"),
              check=lambda d: (d / "m.exr").stat().st_size > 1000),
         Case("export-output-is-input", ["export", "{dir}/cal.json", "--format", "text", "-o", "{dir}/cal.json"], r"the export .*cal.json is also an input", files=_good_cal),
-        Case("export-over-a-photo", ["export", "{dir}/cal.json", "-o", "{dir}/a.txt"], r"a.txt holds a JPEG photo; refusing to replace it with a calibration summary",
+        Case("export-over-a-photo", ["export", "{dir}/cal.json", "--format", "text", "-o", "{dir}/a.txt"], r"a.txt holds a JPEG photo; refusing to replace it with a calibration summary",
              files=_both(_good_cal, _copy_photo("a.txt"))),
         Case("export-unknown-suffix", ["export", "{dir}/cal.json", "-o", "{dir}/out.abc"], r"cannot tell the format from .abc; give --format", files=_good_cal),
         Case("export-sensor-zero", ["export", "{dir}/cal.json", "--sensor-mm", "0", "-o", "{dir}/o.nk"], r"--sensor-mm must lie between 1 and 1000 mm, not 0", files=_good_cal),
