@@ -100,5 +100,5 @@ def test_warnings_are_printed_once_on_stderr(tmp_path, capsys):
     warning = "warning: one view cannot fix the principal point: it was held at the image centre; add photos"
     assert warning not in captured.out and captured.err.count(warning) == 1
     # The written summary (export --format text) keeps them.
-    assert main(["export", str(tmp_path / "r.json"), "-o", str(tmp_path / "s.txt")]) == 0
+    assert main(["export", str(tmp_path / "r.json"), "--format", "text", "-o", str(tmp_path / "s.txt")]) == 0
     assert warning in (tmp_path / "s.txt").read_text()

@@ -173,7 +173,7 @@ def test_cli_stmap_and_export(tmp_path, capsys, monkeypatch):
 
     assert main(["export", str(ours), "-o", str(tmp_path / "cv.json"), "--format", "opencv-json"]) == 0
     assert_same_intrinsics(load_any(tmp_path / "cv.json"), load_calibration(ours))
-    assert main(["export", str(tmp_path / "cv.json"), "-o", str(tmp_path / "s.txt")]) == 0
+    assert main(["export", str(tmp_path / "cv.json"), "-o", str(tmp_path / "s.txt"), "--format", "text"]) == 0
     assert "zhang_calib calibration summary" in (tmp_path / "s.txt").read_text()
 
     assert main(["stmap", str(ours), "--direction", "redistort", "--overscan", "0.5", "-o",

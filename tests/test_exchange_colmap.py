@@ -87,8 +87,11 @@ def test_refusals(tmp_path):
     (tmp_path / "afile").write_text("x")
     with pytest.raises(InputError, match="is a file"):
         write_colmap(lens(), tmp_path / "afile")
-    with pytest.raises(InputError, match="the folder .* does not exist"):
-        write_colmap(lens(), tmp_path / "missing" / "deeper")
+    # A new folder is made with its missing parents; a parent that is a file is named.
+    assert {p.name for p in write_colmap(lens(), tmp_path / "missing" / "deeper")} == {"cameras.txt", "images.txt",
+                                                                                     "points3D.txt"}
+    with pytest.raises(InputError, match=r"cannot write the COLMAP folder .*afile/deeper: .*afile is not a folder"):
+        write_colmap(lens(), tmp_path / "afile" / "deeper" / "sparse")
     spaced = with_views(lens())
     spaced.views[0].name = "my photo.jpg"
     with pytest.raises(InputError, match="has a space"):
