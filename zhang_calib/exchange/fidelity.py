@@ -37,6 +37,7 @@ from ..core.tools.blender_camera import ClipCameraSettings
 from ..core.tools.blender_clip import CLIP_LENS_MODELS, clip_settings
 from ..core.lens.distortion import DIVISION, FISHEYE, POLYNOMIAL, family, fisheye_k, full_vector
 from ..core.errors import InputError
+from ..core.options import TRUST_THRESHOLD_PX
 from ..core.tools.lens_models import LensModel, lens_model, nuke_scale
 from ..core.lens.observed_hull import inside_hull, observed_pixels
 from ..core.trust.quality import trusted_mask
@@ -100,6 +101,8 @@ class Conversion:
         trusted: errors over the trusted region, or None when it is unknown.
         frame: errors over the whole plate (its ideal side reaching into the overscan).
         badge: EXACT, LOSSLESS or LOSSY.
+        reach, trusted_reach: the share of the frame (of the trusted region) the figures cover
+            (`Samples.reach`): less than 1 for a fisheye that sees past PINHOLE_REACH_DEG.
     """
 
     target: str
@@ -111,10 +114,27 @@ class Conversion:
     trusted: ErrorStats | None
     frame: ErrorStats
     badge: str
+    reach: float = 1.0
+    trusted_reach: float | None = None
 
     @property
     def values(self) -> tuple[float, ...]:
         return tuple(self.parameters[n] for n in self.model.parameters)
+
+    @property
+    def judged(self) -> ErrorStats:
+        """The errors a target is judged by: over the trusted region when it is known, else the frame."""
+        return self.frame if self.trusted is None else self.trusted
+
+    @property
+    def judged_reach(self) -> float:
+        """The share of the judged region the figures cover."""
+        return self.reach if self.trusted is None or self.trusted_reach is None else self.trusted_reach
+
+    def holds(self, threshold_px: float) -> bool:
+        """True when the target reproduces our lens within `threshold_px`, both ways, where it is judged,
+        and (unless it holds our coefficients exactly) all of that region is within its reach."""
+        return self.judged.worst <= threshold_px and (self.exact or self.judged_reach >= 0.999)
 
 
 @dataclass(frozen=True)
@@ -229,7 +249,15 @@ TARGETS: dict[str, Target] = {t.name: t for t in (
            exact=_zeros_if_pinhole(6), start=lambda cal, full, s: (-full[0] / s**2, 0, 0, 0, 0, 0)),
     Target("3de-classic", "3DE Classic LD Model", "tde-classic", scale=_tde_scale,
            exact=_zeros_if_pinhole(4), start=lambda cal, full, s: (-full[0] / s**2, 0, 0, 0)),
+    # No exact case: with its coefficients 0 it is an equisolid-angle fisheye, never a pinhole.
+    Target("3de-fisheye8", "3DE4 Radial - Fisheye, Degree 8", "tde-fisheye8", scale=_tde_scale),
 )}
+
+
+def trust_threshold(cal: Calibration) -> float:
+    """The pixels within which the calibration is trusted: its quality object's threshold, else the
+    default (core/options.py: TRUST_THRESHOLD_PX)."""
+    return float(((cal.quality or {}).get("trusted") or {}).get("threshold_px", TRUST_THRESHOLD_PX))
 
 
 def target(name: str) -> Target:
@@ -255,6 +283,7 @@ class Samples:
         reach: the share of the frame's grid pixels that have an ideal (pinhole) point and so are here:
             1 for every pinhole lens, less for a fisheye that sees more than PINHOLE_REACH_DEG from its
             axis.
+        trusted_reach: the same share of the trusted region's grid pixels; None without one.
     """
 
     pixels: np.ndarray
@@ -264,6 +293,7 @@ class Samples:
     scale_px: np.ndarray = field(default_factory=lambda: np.ones(2))
     on_grid: np.ndarray | None = None
     reach: float = 1.0
+    trusted_reach: float | None = None
 
 
 def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: int = GRID_SAMPLES) -> Samples:
@@ -279,11 +309,20 @@ def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: i
         InputError: a mask of the wrong shape; a lens that cannot be undistorted anywhere.
     """
     w, h = (int(s) for s in cal.image_size)
+    if region is None:
+        region = trusted_mask(cal)  # None for a calibration without a quality object: then the hull
+    mask = None if region is None else np.asarray(region, dtype=bool)
+    if mask is not None and mask.shape != (h, w):
+        raise InputError(f"the trusted region must be an (H, W) = ({h}, {w}) mask, not shape {mask.shape}")
     step = max(1, int(round(math.sqrt(w * h / samples))))
     u, v = np.meshgrid(np.arange(0, w, step, dtype=float), np.arange(0, h, step, dtype=float))
     grid = np.stack([u.ravel(), v.ravel()], axis=-1)
-    edge = frame_edge_pixels((w, h), per_edge=max(64, max(w, h) // step))
-    pixels = np.concatenate([grid, edge])
+    # The largest errors are usually at the edges of the frame and of the trusted region: both are
+    # sampled densely as well, for the maxima (they stay out of the RMS).
+    edges = [frame_edge_pixels((w, h), per_edge=max(64, max(w, h) // step))]
+    if mask is not None:
+        edges.append(region_edge_pixels(mask, 8 * max(w, h)))
+    pixels = np.concatenate([grid, *edges])
     on_grid = np.arange(len(pixels)) < len(grid)
     K = np.asarray(cal.K, dtype=float)
     distorted = normalised_from_pixels(K, pixels)
@@ -296,20 +335,27 @@ def plate_samples(cal: Calibration, region: np.ndarray | None = None, samples: i
         ok &= np.hypot(ideal[:, 0], ideal[:, 1]) <= math.tan(math.radians(PINHOLE_REACH_DEG))
     if not ok.any():
         raise InputError("this lens cannot be undistorted anywhere in the frame, so it cannot be converted")
-    reach = float(ok[on_grid].mean())
-    pixels, distorted, ideal, on_grid = pixels[ok], distorted[ok], ideal[ok], on_grid[ok]
-    if region is None:
-        region = trusted_mask(cal)  # None for a calibration without a quality object: then the hull
-    if region is not None:
-        mask = np.asarray(region, dtype=bool)
-        if mask.shape != (h, w):
-            raise InputError(f"the trusted region must be an (H, W) = ({h}, {w}) mask, not shape {mask.shape}")
+    if mask is not None:
         index = np.clip(np.rint(pixels).astype(int), 0, [w - 1, h - 1])
         trusted = mask[index[:, 1], index[:, 0]]
     else:
         corners = observed_pixels(cal)
         trusted = inside_hull(corners, pixels) if len(corners) >= 3 else None
-    return Samples(pixels, distorted, ideal, trusted, np.array([cal.fx, cal.fy]), on_grid, reach)
+    reach = float(ok[on_grid].mean())
+    trusted_reach = None if trusted is None or not (trusted & on_grid).any() else float(ok[trusted & on_grid].mean())
+    pixels, distorted, ideal, on_grid = pixels[ok], distorted[ok], ideal[ok], on_grid[ok]
+    trusted = None if trusted is None else trusted[ok]
+    return Samples(pixels, distorted, ideal, trusted, np.array([cal.fx, cal.fy]), on_grid, reach, trusted_reach)
+
+
+def region_edge_pixels(mask: np.ndarray, limit: int) -> np.ndarray:
+    """(N, 2) pixels (u, v) of a mask's edge: True pixels with a False (or outside) 4-neighbour,
+    evenly thinned to at most `limit`."""
+    padded = np.pad(mask, 1, constant_values=False)
+    inner = padded[:-2, 1:-1] & padded[2:, 1:-1] & padded[1:-1, :-2] & padded[1:-1, 2:]
+    v, u = np.nonzero(mask & ~inner)
+    keep = slice(None, None, max(1, -(-len(u) // limit)))
+    return np.column_stack([u[keep], v[keep]]).astype(float)
 
 
 def _stats(distort_err: np.ndarray, undistort_err: np.ndarray, on_grid: np.ndarray) -> ErrorStats:
@@ -411,7 +457,8 @@ def convert(cal: Calibration, name: str, region: np.ndarray | None = None, sampl
     else:
         badge = LOSSY
     label = spec.label if name != "colmap" else model.label
-    return Conversion(name, label, model, dict(zip(model.parameters, values)), scale, exact, trusted, frame, badge)
+    return Conversion(name, label, model, dict(zip(model.parameters, values)), scale, exact, trusted, frame, badge,
+                      s.reach, s.trusted_reach)
 
 
 def fidelity_table(cal: Calibration, region: np.ndarray | None = None, names=None, fit_over: str = "trusted"
@@ -436,7 +483,14 @@ def format_table(rows: list[Conversion]) -> str:
         t = "n/a (no views)" if row.trusted is None else f"{_px(row.trusted.rms)} / {_px(row.trusted.worst)}"
         f = f"{_px(row.frame.rms)} / {_px(row.frame.worst)}"
         lines.append(f"{row.label:<34} {t:>20} {f:>20}  {row.badge}")
-    return head + "\n".join(lines) + "\n"
+    notes = []
+    partial = [r for r in rows if r.reach < 0.999]
+    if partial:
+        r = partial[0]
+        trusted = "" if r.trusted_reach is None else f" and {100 * r.trusted_reach:.0f}% of the trusted region"
+        notes.append(f"the figures cover the {100 * r.reach:.0f}% of the frame{trusted} within {PINHOLE_REACH_DEG:g} "
+                     "degrees of the axis; the rest is beyond every pinhole target (an exact target holds it too)")
+    return head + "\n".join(lines) + "\n" + "".join(f"note: {n}\n" for n in notes)
 
 
 # ---- Blender's clip: pick the best model the user allows ------------------------------------------
