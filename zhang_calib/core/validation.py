@@ -231,8 +231,14 @@ def check_calibration(cal: Calibration, where: str = "the calibration") -> None:
         if len(cal.board.object_points):
             from .rotation import rodrigues_to_matrix
 
+            from .lens.distortion import FISHEYE, family
+
             board = np.column_stack([cal.board.object_points, np.zeros(len(cal.board.object_points))])
-            depth = (board @ rodrigues_to_matrix(pose[:3]).T + pose[3:])[:, 2]
-            if not np.all(depth > 0):
+            camera = board @ rodrigues_to_matrix(pose[:3]).T + pose[3:]
+            # A fisheye sees past 90 degrees from its axis (a board beside it is seen); only straight
+            # behind it is nowhere. Every other model sees in front of the camera only.
+            behind = (np.hypot(camera[:, 0], camera[:, 1]) <= 0) & (camera[:, 2] <= 0) if family(cal.model) == FISHEYE \
+                else camera[:, 2] <= 0
+            if behind.any():
                 raise InputError(f"{where}: in view {view.name!r} the board is behind the camera "
-                                 f"({int((depth <= 0).sum())} of its points)")
+                                 f"({int(behind.sum())} of its points)")

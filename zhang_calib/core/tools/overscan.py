@@ -155,11 +155,12 @@ def undistorted_frame_bounds(cal: Calibration, per_edge: int = 512,
         points = [ideal[ok], _circle_of_rays(cal, max_theta, 4 * per_edge)]
     elif family(cal.model) == FISHEYE and not ok.all():
         seen = frame_field_of_view(cal, per_edge)
+        reach = (f"this fisheye sees {seen['max_from_axis']:.0f} degrees from its axis at the frame's edge"
+                 if math.isfinite(seen["max_from_axis"]) else "this fisheye's frame edge lies past what its model holds")
+        across = (f" ({seen['diagonal']:.0f} degrees across the diagonal)" if math.isfinite(seen["diagonal"]) else "")
         raise CalibrationError(
-            f"this fisheye sees {seen['max_from_axis']:.0f} degrees from its axis at the frame's edge "
-            f"({seen['diagonal']:.0f} degrees across the diagonal); no rectilinear (pinhole) image holds 90 "
-            "degrees or more: undistort to a chosen field of view (stmap --fov, e.g. 120), or render CG "
-            "through Cycles' fisheye camera")
+            f"{reach}{across}; no rectilinear (pinhole) image holds 90 degrees or more: undistort to a chosen field "
+            "of view (stmap --fov, e.g. 120), or render CG through Cycles' fisheye camera")
     else:
         points = [ideal[ok]]
     fold_r2 = fold_radius_squared(full, cal.model)
