@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 
+from .lens import image_circle
 from .lens.distortion import MODELS
 from .errors import InputError
 from .files import read_json, write_json
@@ -90,6 +91,13 @@ def _photos(data: dict, where: str) -> dict[str, str]:
     return dict(photos)
 
 
+def _image_circle(data: dict, where: str) -> dict | None:
+    try:
+        return image_circle.check(data.get("image_circle"), f"{where}: image_circle")
+    except ValueError as error:
+        raise InputError(str(error)) from None
+
+
 def _view_name(raw: dict, i: int, where: str) -> str:
     name = raw.get("name", f"view{i}")
     if not isinstance(name, str) or not name:
@@ -123,6 +131,7 @@ def observations_to_json(obs: Observations) -> dict[str, Any]:
             for v in obs.views
         ],
         **({"photos": dict(obs.photos)} if obs.photos else {}),
+        **({"image_circle": dict(obs.image_circle)} if obs.image_circle else {}),
     }
 
 
@@ -146,7 +155,7 @@ def observations_from_json(data: dict[str, Any], where: str = "observations") ->
                 )
             ids = np.arange(len(points))
         views.append(View(name, points, ids))
-    return Observations((width, height), board, views, _photos(data, where))
+    return Observations((width, height), board, views, _photos(data, where), _image_circle(data, where))
 
 
 def save_observations(obs: Observations, path: str | os.PathLike) -> None:

@@ -57,12 +57,15 @@ class Observations:
         views: the views, in photo order.
         photos: {view name: photo file} where detection knew it (the report and Build Scene look
             there first); empty for hand-made observations.
+        image_circle: the part of the frame the lens lights, {"centre_px": [x, y], "radius_px": r},
+            where the photos show a dark border (core/lens/image_circle.py); None otherwise.
     """
 
     image_size: tuple[int, int]
     board: Board
     views: list[View]
     photos: dict[str, str] = field(default_factory=dict)
+    image_circle: dict[str, Any] | None = None
 
 
 @dataclass

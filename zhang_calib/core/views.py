@@ -7,6 +7,7 @@ the detection (`PhotoRecord.view_name`), the observations (`View.name`), the cal
 """
 from __future__ import annotations
 
+import base64
 import collections
 import os
 from dataclasses import dataclass, field
@@ -67,6 +68,8 @@ class PhotoRecord:
         points: (M, 2) float pixels, OpenCV's integer-centre convention; empty unless detected.
         ids: (M,) int indices into the board's points; empty unless detected.
         cached: the result came from the detection cache.
+        thumbnail: (h, w) uint8 grey thumbnail of the photo (core/lens/image_circle.py: how the image
+            circle is found), or None where the photo could not be read.
     """
 
     view_name: str
@@ -77,6 +80,7 @@ class PhotoRecord:
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     cached: bool = False
+    thumbnail: np.ndarray | None = None
 
     def __post_init__(self):
         if self.status not in STATUS_LABELS:
@@ -105,12 +109,26 @@ class PhotoRecord:
 
     def outcome(self) -> dict:
         """The detection's outcome as a cache entry stores it (no name or path: those are the caller's)."""
-        return {"status": self.status, "reason": self.reason,
-                "image_size": None if self.image_size is None else list(self.image_size),
-                "points": self.points.tolist(), "ids": self.ids.tolist()}
+        out = {"status": self.status, "reason": self.reason,
+               "image_size": None if self.image_size is None else list(self.image_size),
+               "points": self.points.tolist(), "ids": self.ids.tolist()}
+        if self.thumbnail is not None:
+            thumbnail = np.ascontiguousarray(self.thumbnail, dtype=np.uint8)
+            out["thumbnail"] = {"shape": list(thumbnail.shape), "grey": base64.b64encode(thumbnail.tobytes()).decode()}
+        return out
 
     @classmethod
     def from_outcome(cls, view_name: str, path: str, outcome: dict, cached: bool = False) -> "PhotoRecord":
         """The record for a photo whose outcome came from `outcome()` (the detection cache)."""
         return cls(view_name, path, outcome["status"], outcome.get("reason", ""), outcome.get("image_size"),
-                   outcome.get("points") or np.zeros((0, 2)), outcome.get("ids") or [], cached)
+                   outcome.get("points") or np.zeros((0, 2)), outcome.get("ids") or [], cached,
+                   _thumbnail(outcome.get("thumbnail")))
+
+
+def _thumbnail(stored) -> np.ndarray | None:
+    """A thumbnail from its cache entry ({"shape": [h, w], "grey": base64 bytes}); None if absent or damaged."""
+    try:
+        h, w = (int(n) for n in stored["shape"])
+        return np.frombuffer(base64.b64decode(stored["grey"]), np.uint8).reshape(h, w).copy()
+    except (TypeError, KeyError, ValueError):
+        return None

@@ -8,6 +8,7 @@ import os
 from pathlib import Path
 
 from ..core.errors import InputError
+from ..core.lens import image_circle
 from ..core.patterns import BoardSpec
 from ..core.process_pool import pool_context, sigint_held, stop_pool
 from ..core.types import Observations
@@ -185,7 +186,11 @@ def _build_report(results: list[PhotoRecord | None], spec: BoardSpec) -> Detecti
     cancelled = len(records) < len(results)
     views = [r.view() for r in records if r.detected]
     photos = {r.view_name: os.path.abspath(r.path) for r in records if r.detected}
-    observations = Observations(size, spec.board(), views, photos) if views and not cancelled else None
+    observations = None
+    if views and not cancelled:
+        # Every readable photo of the calibration's size shows what the lens lights, board or not.
+        circle = image_circle.estimate([r.thumbnail for r in records if r.image_size == size], size)
+        observations = Observations(size, spec.board(), views, photos, circle)
     report = DetectionReport(observations, records, cancelled=cancelled)
     note = ambiguity(spec.type, spec.cols, spec.rows)
     if note:

@@ -11,6 +11,7 @@ from typing import Any
 import cv2
 import numpy as np
 
+from ..core.lens.image_circle import thumbnail_size
 from ..core.patterns import BoardSpec
 from ..core.views import DETECTED, NOT_DETECTED, PhotoRecord
 from .cache import cache_key, load_entry, store_entry
@@ -36,6 +37,11 @@ def detect_in_gray(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.nd
     return points, np.arange(len(points))
 
 
+def thumbnail(gray: np.ndarray) -> np.ndarray:
+    """The photo's small grey thumbnail, area-averaged, from which the image circle is found."""
+    return cv2.resize(gray, thumbnail_size((gray.shape[1], gray.shape[0])), interpolation=cv2.INTER_AREA)
+
+
 def detect_photo(path: str, view_name: str, spec_json: dict[str, Any], cache_dir: str | None = None,
                  debug_dir: str | None = None) -> PhotoRecord:
     """Detect the pattern in one photo file; never raises: every failure is the record's status and reason."""
@@ -48,7 +54,7 @@ def detect_photo(path: str, view_name: str, spec_json: dict[str, Any], cache_dir
         return record
     key = cache_key(data, spec) if cache_dir else None
     entry = load_entry(cache_dir, key) if key else None
-    if entry is not None and not debug_dir:
+    if entry is not None and not debug_dir and "thumbnail" in entry:
         return PhotoRecord.from_outcome(view_name, path, entry, cached=True)
     try:
         gray = to_gray8(decode_image(data, view_name))
@@ -57,10 +63,14 @@ def detect_photo(path: str, view_name: str, spec_json: dict[str, Any], cache_dir
         if key:
             store_entry(cache_dir, key, record.outcome())
         return record
-    if entry is not None:  # cached points, but the debug picture needs the pixels
+    if entry is not None:  # cached points, but the debug picture (or an older entry's thumbnail) needs the pixels
         record = PhotoRecord.from_outcome(view_name, path, entry, cached=True)
+        if record.thumbnail is None:
+            record.thumbnail = thumbnail(gray)
+            store_entry(cache_dir, key, record.outcome())
     else:
         record.image_size = (int(gray.shape[1]), int(gray.shape[0]))
+        record.thumbnail = thumbnail(gray)
         try:
             points, ids = detect_in_gray(gray, spec)
             record.status, record.points, record.ids = DETECTED, points, np.asarray(ids, dtype=int)

@@ -29,6 +29,7 @@ import numpy as np
 
 from ..core.options import CalibrationOptions
 from ..core.errors import InputError
+from ..core.lens import image_circle
 from ..core.patterns import BoardSpec
 from ..core.types import Board, Observations, View
 from ..core.views import NOT_DETECTED, STATUS_LABELS, PhotoRecord
@@ -36,7 +37,7 @@ from .clip_source import Clip, ClipInfo, frame_view_name, open_clip
 from .errors import BoardNotFoundError, DetectionCancelledError, NoUsablePhotosError
 from .frame_choice import CHOSEN, DEFAULT_MAX_FRAMES, Candidate, FrameChoice, choose_frames
 from .ordering import ambiguity
-from .photo import detect_in_gray
+from .photo import detect_in_gray, thumbnail
 from .progress import Progress, is_cancelled
 from .refine import downscale
 from .report import DetectionReport
@@ -77,7 +78,8 @@ class FrameRecord:
 @dataclass
 class ScanStats:
     """Where the time went. ``key_frame_px`` is, per key frame where tracking and full detection
-    both found the board, (frame number, edge spread px, the largest distance between the two, px)."""
+    both found the board, (frame number, edge spread px, the largest distance between the two, px).
+    ``brightest`` is the per-pixel maximum of every frame's thumbnail (core/lens/image_circle.py)."""
 
     frames: int = 0
     searches: int = 0
@@ -86,6 +88,7 @@ class ScanStats:
     tracked: int = 0
     seconds: float = 0.0
     key_frame_px: list[tuple[int, float | None, float]] = field(default_factory=list)
+    brightest: np.ndarray | None = None
 
 
 @dataclass
@@ -283,6 +286,9 @@ def scan_clip(clip: Clip, numbers: list[int], spec: BoardSpec, progress: Progres
                 records.append(FrameRecord(frame.number, name, status=frame.status, reason=frame.problem))
             else:
                 records.append(scanner.frame(frame.number, frame.gray))
+                small = thumbnail(frame.gray)
+                stats = scanner.stats
+                stats.brightest = small if stats.brightest is None else np.maximum(stats.brightest, small)
             if progress is not None:
                 progress(len(records), len(numbers), records[-1].name)
     finally:
@@ -361,7 +367,10 @@ def _report(clip: Clip, records: list[FrameRecord], choice: FrameChoice | None, 
                                     r.points if used else np.zeros((0, 2)), r.ids if used else ()))
         if used:
             chosen.append(View(r.name, r.points, r.ids))
-    observations = Observations(info.image_size, spec.board(), chosen) if chosen else None
+    circle = None
+    if chosen and stats is not None and stats.brightest is not None:
+        circle = image_circle.estimate([stats.brightest], info.image_size)
+    observations = Observations(info.image_size, spec.board(), chosen, image_circle=circle) if chosen else None
     report = ClipDetectionReport(observations, statuses, clip=info, choice=choice, stats=stats, frames=records,
                                  board=spec.board())
     note = ambiguity(spec.type, spec.cols, spec.rows)
