@@ -25,7 +25,7 @@ import numpy as np
 
 from . import division, fisheye
 from .camera_model import lens
-from .distortion import DIVISION, FISHEYE, distort, distort_jacobians, family, fisheye_k
+from .distortion import DIVISION, FISHEYE, POLYNOMIAL, distort, distort_jacobians, family, fisheye_k
 from .projection import normalised_from_pixels, pixels_from_normalised
 
 #: Convergence threshold on |distort(xy) - xd|, normalised units. 1e-12 is about 1e-8 px at f = 5000.
@@ -62,6 +62,22 @@ def fold_radius_squared(full: np.ndarray, model: str = "brown") -> float:
     roots = np.roots(coefficients)
     real = roots[(np.abs(roots.imag) <= 1e-9 * np.maximum(1.0, np.abs(roots.real))) & (roots.real > 0)]
     return float(real.real.min()) if len(real) else float("inf")
+
+
+def reachable_radius(full: np.ndarray, fold_r2: float, model: str = "brown") -> float:
+    """A distorted radius (normalised) that no point inside the fold radius reaches: a polynomial
+    model's radial part is increasing up to its fold, so r_d <= r_f radial(r_f) there, and the
+    tangential terms add at most 3 (|p1| + |p2|) r_f^2. inf for other families or without a fold.
+
+    Distorted points beyond it have no valid preimage: the inverse marks them at once instead of
+    letting Newton's method search for one until its iteration limit.
+    """
+    if family(model) != POLYNOMIAL or not math.isfinite(fold_r2):
+        return math.inf
+    k1, k2, p1, p2, k3, k4 = (float(c) for c in full)
+    s = fold_r2
+    radial = 1 + k1 * s + k2 * s * s + k3 * s ** 3 + k4 * s ** 4
+    return math.sqrt(s) * abs(radial) + 3 * (abs(p1) + abs(p2)) * s
 
 
 def valid_ideal(xy: np.ndarray, full: np.ndarray, fold_r2: float | None = None, model: str = "brown") -> np.ndarray:
@@ -178,9 +194,12 @@ def undistort_normalised(
     if not np.any(full):
         finite = np.all(np.isfinite(flat), axis=1)
         return flat.reshape(xd.shape).copy(), finite.reshape(shape)
+    reach = reachable_radius(full, fold_r2, model)
     for start in range(0, len(flat), CHUNK):
         part = flat[start : start + CHUNK]
         finite = np.all(np.isfinite(part), axis=1)
+        if math.isfinite(reach):  # past every point the model can produce: nothing to solve
+            finite &= np.einsum("ij,ij->i", part, part) <= reach * reach
         sol = np.full_like(part, np.nan)
         conv = np.zeros(len(part), bool)
         if finite.any():

@@ -20,7 +20,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.stats import chi2
 
 from ..lens.camera_model import StackedPoints
 
@@ -44,7 +43,8 @@ def robust_sigma(residuals: np.ndarray) -> float:
 
 def norm_threshold(sigmas: float) -> float:
     """The chi-square (2 dof) threshold on |e|^2 / sigma^2 that "k sigma" means (module docstring)."""
-    return float(chi2.isf(math.erfc(sigmas / math.sqrt(2.0)), 2))
+    # The chi-square law with 2 degrees of freedom is the exponential of mean 2: isf(p) = -2 ln p.
+    return float(-2.0 * math.log(math.erfc(sigmas / math.sqrt(2.0))))
 
 
 def innovations(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, slots: np.ndarray) -> np.ndarray:
