@@ -205,18 +205,18 @@ def test_unknown_targets_and_fit_regions_are_refused():
 def test_sample_calibration_3de_radial4_over_the_trusted_region_and_the_hull(sample):
     """Recorded figures (docs/stmaps.md): 3DE4 Radial - Standard, Degree 4 on the sample's brown lens.
 
-    Over the calibration's trusted region (89% of the frame: core/trust/quality.py) the fit is 0.16 px RMS,
-    1.3 px at worst: the degree-4 inverse cannot follow brown's k3 = 0.14 towards the frame's edge.
+    Over the calibration's trusted region (72% of the frame: core/trust/trusted_region.py) the fit is 0.12 px RMS,
+    1.5 px at worst: the degree-4 inverse cannot follow brown's k3 = 0.14 towards the frame's edge.
     Over the corners' hull (45%), where the board was, it is within 0.05 px.
     """
     s = plate_samples(sample)
-    assert s.trusted is not None and 0.85 < s.trusted.mean() < 0.93  # the calibration's trusted region
+    assert s.trusted is not None and 0.65 < s.trusted.mean() < 0.8  # the calibration's trusted region
     radial4 = convert(sample, "3de-radial4", samples=s)
     hull = convert(sample, "3de-radial4", region=observed_hull_mask(sample))
     print(f"3de-radial4 trusted rms {radial4.trusted.rms:.4f} max {radial4.trusted.worst:.4f} px; "
           f"hull rms {hull.trusted.rms:.4f} max {hull.trusted.worst:.4f} px; "
           f"frame rms {radial4.frame.rms:.4f} max {radial4.frame.worst:.4f} px")
-    assert 0.1 < radial4.trusted.rms < 0.2 and radial4.trusted.worst < 1.5
+    assert 0.1 < radial4.trusted.rms < 0.2 and radial4.trusted.worst < 2.0
     assert hull.trusted.rms < 0.05 and hull.trusted.worst < 0.3
     table = fidelity_table(sample)
     text = format_table(table)

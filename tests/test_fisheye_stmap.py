@@ -114,12 +114,13 @@ def test_stmap_command_with_a_field_of_view(tmp_path, capsys):
     assert main(["stmap", str(tmp_path / "fisheye.json"), "--direction", "redistort", "--fov", "120",
                  "-o", str(out)]) == 0
     text = capsys.readouterr().out
-    assert "the rectilinear image holds 120 degrees of it" in text and "across the diagonal" in text
+    assert "the rectilinear image holds 120 degrees of the lens" in text and "across the diagonal" in text
+    assert "the trusted region: unknown" in text  # an imported lens: nothing says where it is known
     rgba = read_exr(out)
     assert rgba.shape == (H, W, 4) and 0.2 < rgba[..., 3].mean() < 0.9
     # Without --fov the plate-sized render holds only the middle of the plate, and it says so.
     assert main(["stmap", str(tmp_path / "fisheye.json"), "--direction", "redistort", "-o", str(out)]) == 0
-    assert "holds part of it" in capsys.readouterr().out and read_exr(out)[..., 3].mean() < 0.5
+    assert "holds part of the lens" in capsys.readouterr().out and read_exr(out)[..., 3].mean() < 0.5
     assert main(["stmap", str(tmp_path / "fisheye.json"), "--direction", "redistort", "--overscan", "auto",
                  "-o", str(out)]) != 0
     assert "stmap --fov" in capsys.readouterr().err

@@ -60,15 +60,22 @@ def sample_observations():
     return detect_photos([LEFT], BoardSpec("chessboard", 9, 6, "25mm"), workers=1).observations
 
 
-def test_most_of_the_sample_frame_is_trusted_with_radial2(sample_observations):
-    """OpenCV's 12 sample photos: their corners' hull covers about 43 % of the frame, yet at the 1 px
-    threshold at least 90 % of the frame is trusted (docs/theory.md says why 1 px)."""
+def test_the_sample_frame_is_trusted_where_the_board_was_and_a_little_beyond(sample_observations):
+    """OpenCV's 12 sample photos with radial2: their corners' hull covers about 43 % of the frame. At
+    the 1 px threshold all of it is trusted, and the frame a square and a half beyond it; the rest
+    (the left edge and corners, where no corner was seen) is not, whatever the std says: about three
+    quarters of the frame (docs/theory.md)."""
+    from zhang_calib.core.lens.observed_hull import observed_hull_mask
+
     cal = calibrate(sample_observations, CalibrationOptions(model="radial2"))
     quality = cal.quality
     assert quality["trusted"]["threshold_px"] == TRUST_THRESHOLD_PX
-    assert quality["trusted"]["fraction"] >= 0.90, quality["trusted"]
+    assert 0.70 <= quality["trusted"]["fraction"] <= 0.80, quality["trusted"]["untrusted_by"]
     mask = trusted_mask(cal)
-    assert mask.shape == (480, 640) and abs(mask.mean() - quality["trusted"]["fraction"]) < 0.03
+    hull = observed_hull_mask(cal)
+    assert mask.shape == (480, 640) and abs(mask.mean() - quality["trusted"]["fraction"]) < 0.005
+    assert mask[hull].mean() > 0.99 and mask.sum() > 1.5 * hull.sum()
+    assert quality["trusted"]["untrusted_by"]["no_data"] > 0.2 > quality["trusted"]["untrusted_by"]["std"]
     assert 0.5 < quality["coverage"]["covered_fraction"] < 0.7
     assert quality["coverage"]["cells"] == [10, 10]
     low, median, high = quality["coverage"]["tilt_deg"]

@@ -46,7 +46,8 @@ def run(args: argparse.Namespace) -> int:
     from ..exchange.exr import write_exr
     from ..exchange.load import load_any
 
-    from ..core.tools.overscan import fov_camera, frame_field_of_view
+    from ..core.tools.overscan import fov_camera
+    from ..core.trust.trust_lines import field_of_view_sentences
 
     check_output(args.output, "an OpenEXR image", [args.calibration], [], "the ST map")
     if args.fov is not None and args.overscan != "1":
@@ -62,14 +63,12 @@ def run(args: argparse.Namespace) -> int:
     trusted = map_trust(cal, stmap, args.trust_px)
     threshold = args.trust_px if args.trust_px is not None else (cal.quality or {}).get("trusted", {}).get("threshold_px")
     trust = "" if trusted is None else f"; trusted {100 * trusted.mean():.1f}% (the lens known to " \
-        f"{threshold:g} px, within what the board covered)"
+        f"{threshold:g} px, with data nearby)"
     if cam.fov_deg is not None or family(cal.model) == FISHEYE:
-        seen = frame_field_of_view(cal)
-        held = f"holds {cam.fov_deg:g} degrees of it" if cam.fov_deg is not None else "holds part of it"
-        print(f"the lens sees {seen['horizontal']:.1f} x {seen['vertical']:.1f} degrees ({seen['diagonal']:.1f} "
-              f"across the diagonal); the rectilinear image {held}, so {100 * (1 - stmap.valid_fraction):.1f}% "
-              f"of the {args.direction} map is left out" + ("" if cam.fov_deg is not None else
-                                                             "; choose what it holds with --fov"))
+        held = f"holds {cam.fov_deg:g} degrees of the lens" if cam.fov_deg is not None else "holds part of the lens"
+        print(f"{'; '.join(field_of_view_sentences(cal))}; the rectilinear image {held}, so "
+              f"{100 * (1 - stmap.valid_fraction):.1f}% of the {args.direction} map is left out"
+              + ("" if cam.fov_deg is not None else "; choose what it holds with --fov"))
     print(
         f"wrote {args.output}: {args.direction} map {stmap.output_size[0]}x{stmap.output_size[1]}, "
         f"source {stmap.source_size[0]}x{stmap.source_size[1]}; the model is one-to-one on "

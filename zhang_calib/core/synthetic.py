@@ -215,8 +215,11 @@ def fisheye_scene(
     k=(0.02, -0.004, 0.0006, -0.00005),
     pitch: float = 0.03,
     edge_share: float = 0.5,
+    circle_px: float | None = None,
 ):
-    """Views of a cols x rows board through a fisheye of `fov_deg` across the frame diagonal.
+    """Views of a cols x rows board through a fisheye of `fov_deg` across the frame diagonal, or, with
+    `circle_px`, a circular fisheye whose image circle (that radius about the principal point, pixels)
+    spans `fov_deg`, every corner inside it.
 
     The boards face the camera, tilted up to 50 degrees from the ray to their centre, and span 25 to 60
     degrees of the view. About `edge_share` of them lie far out in the field (past 70% of the half
@@ -228,7 +231,12 @@ def fisheye_scene(
     """
     W, H = image_size
     k = np.asarray(k, dtype=float)
-    f = fisheye_focal(fov_deg, image_size, k)
+    if circle_px is None:
+        f = fisheye_focal(fov_deg, image_size, k)
+    else:
+        from .lens.fisheye import theta_d
+
+        f = float(circle_px / theta_d(np.radians(fov_deg) / 2.0, k))
     K = np.array([[f, 0.0, (W - 1) / 2 + 6.2], [0.0, f * 1.001, (H - 1) / 2 - 3.7], [0.0, 0.0, 1.0]])
     board = grid(cols, rows, pitch)
     centre = board.mean(axis=0)
@@ -260,6 +268,8 @@ def fisheye_scene(
         if angles.max() > half_fov or not np.all(np.isfinite(uv)):
             continue
         if uv.min() < 5 or uv[:, 0].max() > W - 6 or uv[:, 1].max() > H - 6:
+            continue
+        if circle_px is not None and np.hypot(uv[:, 0] - K[0, 2], uv[:, 1] - K[1, 2]).max() > circle_px - 5:
             continue
         uv = uv + rng.normal(0.0, noise_px, uv.shape)
         views.append(View(f"view{len(views):04d}", uv, np.arange(len(board))))

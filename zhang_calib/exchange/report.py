@@ -11,6 +11,7 @@ Plain HTML and inline CSS: it opens from disk in any browser, with nothing to lo
 from __future__ import annotations
 
 import html
+import math
 import os
 import re
 from pathlib import Path
@@ -63,9 +64,26 @@ def _model_table(cal: Calibration) -> str:
             rows.append([html.escape(row["model"]), "failed", "", html.escape(row.get("note", ""))])
             continue
         corner = "folds" if row.get("corner_std_px") is None else f"+/- {row['corner_std_px']:.2g} px"
+        note = ", ".join(([] if row["chosen"] or not row.get("within_noise") else ["within noise of the chosen"])
+                         + (["folds inside the frame"] if row.get("folds") else [])
+                         + (["clearly worse: its other folds were not run"] if row.get("stopped_early") else []))
         rows.append([("<b>" if row["chosen"] else "") + html.escape(row["model"]) + (" (chosen)</b>" if row["chosen"] else ""),
-                     f"{row['cv_rms_px']:.4f} px", f"{row['rms_px']:.4f} px", corner])
-    return _table(rows, ["model", "held-out RMS", "fit RMS", "worst frame corner"])
+                     f"{row['cv_rms_px']:.4f} px", f"{row['rms_px']:.4f} px", corner, note])
+    return _table(rows, ["model", "held-out RMS", "fit RMS", "worst frame corner", "note"])
+
+
+def trust_section(cal: Calibration) -> str:
+    """Where the lens is trusted, and why not elsewhere (core/trust/trust_lines.py), and the notes."""
+    from ..core.trust.advice import notes
+    from ..core.trust.trust_lines import trust_lines
+
+    lines = trust_lines(cal)
+    if not lines:
+        return ""
+    items = "".join(f"<li><b>{html.escape(label)}</b>: {html.escape(text)}</li>" for label, text in lines)
+    said = notes(cal)
+    noted = ("<h3>Notes</h3><ul>" + "".join(f"<li>{html.escape(n)}</li>" for n in said) + "</ul>") if said else ""
+    return f"<h2>Where the lens is trusted</h2><ul id='trust'>{items}</ul>{noted}"
 
 
 STYLE = """body{font-family:sans-serif;max-width:900px;margin:2em auto;color:#222}
@@ -113,19 +131,24 @@ def write_report(cal: Calibration, folder: str | os.PathLike, photo_dirs: list[s
         views.append((view.name, _png(folder, _view_file(view.name), figures.residual_figure(cal, i, photo)),
                       path is not None))
     trusted = quality.get("trusted")
-    verdict = f"RMS {cal.rms_px:.4f} px over {len(cal.views)} views, model {html.escape(cal.model)}"
+    rms = f"RMS {cal.rms_px:.4f} px" if math.isfinite(cal.rms_px) else "RMS unknown"
+    verdict = f"{rms} over {len(cal.views)} views, model {html.escape(cal.model)}"
     if trusted:
         corners = " / ".join("folds" if c is None else f"{c:.2g}" for c in quality["corner_std_aligned_px"])
-        verdict += (f"; the lens is trusted on {100 * trusted['fraction']:.0f}% of the frame (to "
-                    f"{trusted['threshold_px']:g} px); frame corners +/- {corners} px")
+        doubt = " and model doubt" if trusted.get("model_doubt_measured") else ""
+        verdict += (f"; the lens is trusted on {100 * trusted['fraction']:.0f}% of the frame (std{doubt} at most "
+                    f"{trusted['threshold_px']:g} px, with data nearby); frame corners +/- {corners} px")
     advice = quality.get("advice") or []
     parts = [
         "<!doctype html><html><head><meta charset='utf-8'><title>Calibration report</title>",
         f"<style>{STYLE}</style></head><body>",
         "<h1>Calibration report</h1>",
         f"<p class='verdict'>{verdict}</p>",
+        trust_section(cal),
         "<h2>What to shoot next</h2>",
-        ("<ol>" + "".join(f"<li>{html.escape(a)}</li>" for a in advice) + "</ol>") if advice else "<p>Nothing: the photos cover the frame.</p>",
+        ("<ol>" + "".join(f"<li>{html.escape(a)}</li>" for a in advice) + "</ol>") if advice else
+        "<p>Nothing: the photos cover the frame.</p>" if quality.get("coverage") else
+        "<p>Nothing to say: this calibration has no quality figures (an imported or older file).</p>",
         "".join(f"<p>warning: {html.escape(w)}</p>" for w in cal.warnings),
         "<h2>Coverage</h2>", f"<img id='coverage' src='{files['coverage']}' alt='coverage'>",
         "<h2>Projection uncertainty</h2>", f"<img id='uncertainty' src='{files['uncertainty']}' alt='uncertainty'>",

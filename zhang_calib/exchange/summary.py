@@ -15,8 +15,17 @@ def _pm(cal: Calibration, name: str) -> str:
     return f" +/- {std:.3g}" if std is not None and math.isfinite(std) else ""
 
 
-def _corner_phrase(values) -> str:
-    return " / ".join("folds" if v is None else f"{v:.2g}" for v in values)
+def _corner_phrase(values, lit=None) -> str:
+    """The four corners' figures; "black" for a corner outside the image circle, "folds" past a fold."""
+    lit = [True] * len(values) if lit is None else lit
+    return " / ".join("black" if not seen else "folds" if v is None else f"{v:.2g}" for v, seen in zip(values, lit))
+
+
+def _lit_corners(cal: Calibration) -> list[bool]:
+    from ..core.lens.image_circle import inside
+    from ..core.trust.quality import frame_corners
+
+    return inside((cal.quality or {}).get("image_circle"), frame_corners(cal.image_size)).tolist()
 
 
 def quality_lines(cal: Calibration) -> list[str]:
@@ -25,16 +34,21 @@ def quality_lines(cal: Calibration) -> list[str]:
     quality = cal.quality
     if not quality or "coverage" not in quality:
         return []
-    cover, trusted = quality["coverage"], quality["trusted"]
+    from ..core.trust.advice import notes
+    from ..core.trust.trust_lines import trust_lines
+
+    cover = quality["coverage"]
+    lit = _lit_corners(cal)
     lines = [
         "where the lens is known:",
-        f"  frame corners   +/- {_corner_phrase(quality['corner_std_aligned_px'])} px (top-left / top-right / "
+        f"  frame corners   +/- {_corner_phrase(quality['corner_std_aligned_px'], lit)} px (top-left / top-right / "
         "bottom-left / bottom-right, the rotation re-aligned)",
-        f"                  +/- {_corner_phrase(quality['corner_std_px'])} px for a fixed camera ray",
-        f"  trusted         {100 * trusted['fraction']:.0f}% of the frame (std at most {trusted['threshold_px']:g} px, "
-        f"within {trusted['radius_px']:.0f} px of the principal point)",
+        f"                  +/- {_corner_phrase(quality['corner_std_px'], lit)} px for a fixed camera ray",
+        *(f"  {label:<15} {text}" for label, text in trust_lines(cal)),
         f"  coverage        corners in {100 * cover['covered_fraction']:.0f}% of a {cover['cells'][0]} x "
-        f"{cover['cells'][1]} grid; {100 * cover['radius_fraction']:.0f}% of the way to the farthest frame corner",
+        f"{cover['cells'][1]} grid{' (the cells inside the image circle)' if quality.get('image_circle') else ''}; "
+        f"{100 * cover['radius_fraction']:.0f}% of the way to the farthest "
+        f"{'point of the image circle' if quality.get('image_circle') else 'frame corner'}",
         f"  board tilts     {cover['tilt_deg'][0]:.0f} / {cover['tilt_deg'][1]:.0f} / {cover['tilt_deg'][2]:.0f} deg "
         "(least / median / most)",
     ]
@@ -47,13 +61,19 @@ def quality_lines(cal: Calibration) -> list[str]:
                 lines.append(f"  {row['model']:<{width}} failed: {row.get('note', '')}")
                 continue
             corner = "folds" if row.get("corner_std_px") is None else f"+/- {row['corner_std_px']:.2g} px"
-            mark = "  <- chosen" if row["chosen"] else ""
+            mark = "  <- chosen" if row["chosen"] else ("  (within noise)" if row.get("within_noise") else
+                                                        "  (clearly worse: stopped early)" if row.get("stopped_early") else "")
+            folds = "; folds inside the frame" if row.get("folds") else ""
             lines.append(f"  {row['model']:<{width}} held out {row['cv_rms_px']:.4f} px, fit {row['rms_px']:.4f} px, "
-                         f"worst corner {corner}{mark}")
+                         f"worst corner {corner}{folds}{mark}")
     advice = quality.get("advice") or []
     if advice:
         lines.append("what to shoot next:")
         lines += [f"  {i}. {text}" for i, text in enumerate(advice, 1)]
+    said = notes(cal)
+    if said:
+        lines.append("notes:")
+        lines += [f"  {text}" for text in said]
     return lines
 
 

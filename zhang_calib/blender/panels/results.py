@@ -12,6 +12,7 @@ from ...core.errors import CalibrationError
 from ..properties import model_label
 from . import text
 from .common import SidebarPanel, stored_result
+from .trust import draw_trust
 
 #: Frame corners in the order the quality figures list them.
 CORNERS = ("top left", "top right", "bottom left", "bottom right")
@@ -159,7 +160,9 @@ class ZHANGCALIB_PT_quality(_ResultPanel, Panel):
     bl_parent_id = "ZHANGCALIB_PT_results"
 
     def draw(self, context):
-        draw_quality(self.layout, context, getattr(stored_result(context.scene.zhang_calib.name), "quality", None))
+        cal = stored_result(context.scene.zhang_calib.name)
+        draw_quality(self.layout, context, getattr(cal, "quality", None))
+        draw_trust(self.layout, context, cal)
 
 
 class ZHANGCALIB_PT_model_choice(_ResultPanel, Panel):

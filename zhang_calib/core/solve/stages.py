@@ -122,15 +122,17 @@ def _report(progress: Progress | None, stage: str, fraction: float) -> None:
 
 # ---- the stages -----------------------------------------------------------------------------------
 
-def prepare(obs: Observations, options: CalibrationOptions) -> Problem:
+def prepare(obs: Observations, options: CalibrationOptions, checked: bool = False) -> Problem:
     """Check the input and the options, stack the points, and decide which parameters are free.
 
     One view cannot fix the principal point: it is then held at the image centre, with a warning.
+    `checked`: the observations were checked already (auto checks them once for all its fits).
     """
     options.check()
     if options.model == AUTO:
         raise ValueError("prepare() takes one model; calibrate() chooses among them for 'auto'")
-    check_observations(obs)
+    if not checked:
+        check_observations(obs)
     warnings: list[str] = []
     n = len(obs.views)
     if options.free_skew and n < 3:
@@ -492,13 +494,16 @@ def calibrate_model(
     options: CalibrationOptions,
     progress: Progress | None = None,
     start: Calibration | None = None,
+    candidate: bool = False,
 ) -> Calibration:
     """Calibrate with the one model `options.model` names (not `auto`: calibrate() chooses for that).
 
     Args and Returns: as calibrate(); `start` is an earlier calibration of the same views to start
-    from (`seed_from`) instead of the closed form.
+    from (`seed_from`) instead of the closed form. `candidate`: one of auto's candidates, whose
+    observations auto has checked: its quality maps are made, but not its trusted region or advice
+    (auto judges those once, for the model it chooses, with the model doubt).
     """
-    problem = prepare(obs, options)
+    problem = prepare(obs, options, checked=candidate)
     _report(progress, "closed form", 0.0)
     initial = seed(problem) if start is None else seed_from(problem, start)
     _report(progress, "refinement", 0.4)
@@ -507,8 +512,10 @@ def calibrate_model(
     _report(progress, "uncertainty", 0.9)
     stats = measure_uncertainty(problem, fit)
     cal = pack(problem, fit, stats, initial)
-    cal.quality = {**quality.assess(cal, stats.covariance, options.trust_px), **cal.quality}
-    cal.quality["advice"] = advice.advise(cal)
+    cal.quality = {**quality.assess(cal, stats.covariance, options.trust_px, obs.image_circle,
+                                    trusted=not candidate), **cal.quality}
+    if not candidate:
+        cal.quality["advice"] = advice.advise(cal)
     cal.warnings.extend(advice.undetermined_coefficients(cal))
     _report(progress, "done", 1.0)
     return cal

@@ -20,6 +20,8 @@ and the redistort map samples a render that is larger than the plate.
 
 Where the model cannot be trusted (it folds back, or the inverse does not converge) `valid` is False,
 the map holds (-1, -1) (outside the source, so samplers return black) and B = A = 0 in the RGBA image.
+So it is where the plate pixel lies outside the image circle the photos show (core/lens/image_circle.py):
+the frame is black there, and nothing is mapped to or from it.
 
 Every model works here, the fisheye too. A fisheye plate that reaches 90 degrees from its axis has no
 whole rectilinear image: its maps are made for a chosen field of view (`overscan.fov_camera`). For a
@@ -32,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..lens import image_circle
 from ..lens.distortion import FISHEYE, family, full_vector
 from ..errors import InputError
 from .overscan import OverscanCamera, overscan_camera
@@ -134,6 +137,7 @@ def build_stmap(cal: Calibration, direction: str, overscan: float | str | Oversc
     else:
         out_size, src_size = plate_size, camera.size
     clipped = camera.fov_deg is not None or family(cal.model) == FISHEYE
+    circle = (cal.quality or {}).get("image_circle")
     w, h = out_size
     st = np.empty((h, w, 2), np.float32)
     valid = np.empty((h, w), bool)
@@ -149,6 +153,8 @@ def build_stmap(cal: Calibration, direction: str, overscan: float | str | Oversc
         if clipped:  # the render holds part of the plate: nothing outside the source is valid
             ok &= (src[..., 0] >= -0.5) & (src[..., 0] <= src_size[0] - 0.5)
             ok &= (src[..., 1] >= -0.5) & (src[..., 1] <= src_size[1] - 0.5)
+        if circle:  # the plate pixel: the source of an undistort map, the output of a redistort map
+            ok &= image_circle.inside(circle, src if direction == "undistort" else grid)
         block = st_from_pixels(src, src_size)
         block[~ok] = INVALID_ST
         st[r0 : r0 + len(rows)] = block

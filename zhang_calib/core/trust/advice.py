@@ -1,9 +1,11 @@
 """What to shoot next: a short ranked list of sentences from a calibration's quality object.
 
-In order: the frame regions to cover (where the lens is not trusted, worst first), the views to
-retake (worst residuals, a board mostly out of the photo), whether to tilt the board more, whether
-the principal point is poorly determined, and whether the data support --fix-aspect. Also the
-coefficients the photos do not determine, as warnings.
+In order: the frame regions to cover (where the lens is not trusted, worst first; never a region
+outside the image circle, which shows no picture), the views to retake (worst residuals, a board
+mostly out of the photo), whether to tilt the board more, and whether the principal point is poorly
+determined. Only advice: what the data say without asking for photos (fx and fy agree, so
+--fix-aspect is supported) is a note (`notes`). Also the coefficients the photos do not determine,
+as warnings.
 """
 from __future__ import annotations
 
@@ -11,6 +13,7 @@ import math
 
 import numpy as np
 
+from . import trusted_region
 from ..types import Calibration
 
 #: A view whose RMS exceeds this many times the median view RMS is flagged, by the CLI, the summary
@@ -45,41 +48,70 @@ def flagged_views(cal: Calibration) -> list:
     return [v for v in cal.views if v.rms_px > VIEW_RMS_FACTOR * median]
 
 
-def _grid(layout: dict) -> np.ndarray:
-    return np.array([[np.nan if v is None else v for v in row] for row in layout["values"]], dtype=float)
+def _px(value: float) -> str:
+    return f"{value:.0f}" if value >= 10 else f"{value:.2g}"
 
 
-def _region_worst_std(quality: dict, size: tuple[int, int], rows: slice, cols: slice) -> float:
-    """The largest aligned std in a region of the frame (inf where the lens folds before it)."""
-    values = _grid(quality["projection_std_aligned_px"])
+def _region_points(values: np.ndarray, rows: slice, cols: slice) -> tuple[slice, slice]:
+    """The std grid's rows and columns of a region given in 10 x 10 coverage cells."""
     ny, nx = values.shape
-    part = values[rows.start * ny // 10: max(rows.stop * ny // 10, rows.start * ny // 10 + 1),
-                  cols.start * nx // 10: max(cols.stop * nx // 10, cols.start * nx // 10 + 1)]
-    return float(np.inf if np.isnan(part).any() else part.max())
+    return (slice(rows.start * ny // 10, max(rows.stop * ny // 10, rows.start * ny // 10 + 1)),
+            slice(cols.start * nx // 10, max(cols.stop * nx // 10, cols.start * nx // 10 + 1)))
 
 
-def _known(worst: float) -> str:
-    return "the lens folds back there" if not math.isfinite(worst) else f"the lens there is known to +/- {worst:.0f} px"
+def _why_untrusted(cal: Calibration, rows: slice, cols: slice) -> tuple[float, str] | None:
+    """(how bad, what is wrong there) for a region of the frame with untrusted grid points inside the
+    image circle, or None where every such point is trusted (or there is none)."""
+    quality = cal.quality
+    layout = quality["projection_std_aligned_px"]
+    aligned = trusted_region.grid_values(layout)
+    gy, gx = _region_points(aligned, rows, cols)
+    mask = trusted_region.grid_mask(cal)
+    lit = ~np.zeros(aligned.shape, bool)
+    circle = quality.get("image_circle")
+    if circle:
+        from ..lens.image_circle import inside
+
+        lit = inside(circle, trusted_region.grid_points(layout))
+    untrusted = (~mask & lit)[gy, gx]
+    if not untrusted.any():
+        return None
+    std = aligned[gy, gx][untrusted]
+    if np.isnan(std).any():
+        return math.inf, "the lens model folds back there"
+    threshold = quality["trusted"]["threshold_px"]
+    parts, worst = [], float(std.max())
+    if worst > threshold:
+        parts.append(f"the lens there is known to +/- {_px(worst)} px")
+    if "model_doubt_px" in quality:
+        doubt = trusted_region.grid_values(quality["model_doubt_px"])[gy, gx][untrusted]
+        if np.isfinite(doubt).any() and np.nanmax(doubt) > threshold:
+            worst = max(worst, float(np.nanmax(doubt)))
+            parts.append(f"the models the photos cannot tell apart differ there by up to {_px(np.nanmax(doubt))} px")
+    if not parts:
+        parts.append("the lens there is only the model's extrapolation from the board's corners")
+    return worst, " and ".join(parts)
 
 
 def _regions_to_cover(cal: Calibration) -> list[str]:
     """One sentence per frame region the board never reached where the lens is not trusted, worst first;
-    more than MAX_REGIONS of them become one sentence."""
+    more than MAX_REGIONS of them become one sentence. Regions outside the image circle are not named."""
     quality = cal.quality
     covered = np.array(quality["coverage"]["covered"], dtype=bool)
-    threshold = quality["trusted"]["threshold_px"]
+    inside = np.array(quality["coverage"].get("inside", np.ones(covered.shape, int)), dtype=bool)
     found = []
     for name, rows, cols in REGIONS:
-        if covered[rows, cols].mean() >= 0.25:
+        lit = inside[rows, cols]
+        if not lit.any() or covered[rows, cols][lit].mean() >= 0.25:
             continue
-        worst = _region_worst_std(quality, cal.image_size, rows, cols)
-        if worst > threshold:
-            found.append((worst, name))
+        why = _why_untrusted(cal, rows, cols)
+        if why is not None:
+            found.append((why[0], name, why[1]))
     found.sort(key=lambda item: -item[0])
     if len(found) > MAX_REGIONS:
-        names = ", ".join(name for _, name in found)
-        return [f"cover more of the frame: the board never reached the {names}; at worst {_known(found[0][0])}"]
-    return [f"cover the {name} of the frame: the board never reached it, and {_known(worst)}" for worst, name in found]
+        names = ", ".join(name for _, name, _ in found)
+        return [f"cover more of the frame: the board never reached the {names}; at worst {found[0][2]}"]
+    return [f"cover the {name} of the frame: the board never reached it, and {why}" for _, name, why in found]
 
 
 def _covariance(cal: Calibration):
@@ -89,11 +121,25 @@ def _covariance(cal: Calibration):
     return names, matrix
 
 
+def _models_apart(cal: Calibration) -> list[str]:
+    """More photos where the models the photos cannot tell apart differ by more than the threshold even
+    where the board was: only more (or sharper) views can tell them apart there."""
+    doubt = cal.quality.get("model_doubt") or {}
+    worst = {m: v for m, v in (doubt.get("worst_px") or {}).items() if v is not None and math.isfinite(v)}
+    threshold = cal.quality["trusted"]["threshold_px"]
+    if not worst or max(worst.values()) <= threshold:
+        return []
+    model = max(worst, key=worst.get)
+    return [f"add photos: {cal.model} and {model} differ by up to {_px(worst[model])} px even where the board was, "
+            "and the held-out errors cannot tell them apart; more views, sharp, with the board tilted and near the "
+            "frame's edges, let them"]
+
+
 def advise(cal: Calibration) -> list[str]:
     """The ranked advice for `cal` (which must carry its quality object)."""
     if not cal.quality or "coverage" not in cal.quality:
         return []
-    advice = _regions_to_cover(cal)
+    advice = _regions_to_cover(cal) + _models_apart(cal)
     median = float(np.median([v.rms_px for v in cal.views])) if cal.views else 0.0
     for view in sorted(flagged_views(cal), key=lambda v: -v.rms_px):
         advice.append(f"retake or drop {view.name}: its RMS is {view.rms_px:.2f} px, over {VIEW_RMS_FACTOR:g} times "
@@ -114,14 +160,24 @@ def advise(cal: Calibration) -> list[str]:
         spread = ", ".join(f"{n} +/- {s:.1f} px" for n, s in pp)
         advice.append(f"the principal point is poorly determined ({spread}): add views with the board turned about "
                       "the vertical and the horizontal axes, or use --fix-principal-point")
+    return advice
+
+
+def notes(cal: Calibration) -> list[str]:
+    """What the data say that needs no photos: for now, whether fx = fy is supported (--fix-aspect).
+    A difference is given as a difference, with its one-sigma beside it."""
+    if not cal.quality or "covariance" not in cal.quality:
+        return []
+    out = []
     names, matrix = _covariance(cal)
     if "fx" in names and "fy" in names and not cal.options.get("fix_aspect"):
         i, j = names.index("fx"), names.index("fy")
         sd = math.sqrt(max(matrix[i, i] + matrix[j, j] - 2 * matrix[i, j], 0.0))
-        if abs(cal.fx - cal.fy) <= 2 * sd:
-            advice.append(f"fx and fy agree within 2 sigma ({cal.fx:.2f} and {cal.fy:.2f} px, difference +/- "
-                          f"{sd:.2f} px): --fix-aspect is supported by the data")
-    return advice
+        difference = cal.fx - cal.fy
+        if math.isfinite(difference) and math.isfinite(sd) and abs(difference) <= 2 * sd:
+            out.append(f"fx - fy = {difference:+.2f} px +/- {sd:.2f} px (1 sigma), within 2 sigma of 0: the data "
+                       "support --fix-aspect")
+    return out
 
 
 def undetermined_coefficients(cal: Calibration) -> list[str]:

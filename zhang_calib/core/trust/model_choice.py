@@ -18,18 +18,27 @@ The best model has the lowest cross-validated error. A simpler model is as good 
 its per-view excess over the best, d_v = log(mse(v) / mse_best(v)), has a mean no larger than
 NOISE_SIGMAS standard errors of that mean: a paired test over the same held-out views, on the log
 so that views with larger errors (blur, a steep angle) do not drown the others. The simplest model
-within noise of the best is chosen, and the table is kept in the result.
+within noise of the best is chosen, and the table is kept in the result; but never one that folds
+back inside the frame (or inside the image circle: its formula turns round there and maps two rays to
+one pixel) while one that does not is within noise too. Where every candidate within noise folds,
+the simplest is kept, and its fold bounds the trusted region (the summary says so).
+
+The candidates the same test cannot tell from the chosen one (`rivals`: no worse than it beyond
+noise) are the model doubt: the largest aligned projection difference to any of them
+(core/trust/model_doubt.py) joins the std in deciding where the lens is trusted.
 """
 from __future__ import annotations
 
 import numpy as np
 
+from . import advice, model_doubt, trusted_region
 from ..solve.stages import EQUIDISTANT_START, CalibrationOptions, Problem, calibrate_model, prepare, stack
 from ..lens.distortion import MODELS
 from ..errors import CalibrationError
-from ..solve.refine import levenberg_marquardt, make_parametrisation
+from ..lens.camera_model import StackedPoints, project_points
+from ..solve.refine import levenberg_marquardt, make_parametrisation, normal_blocks
 from ..options import AUTO, AUTO_CANDIDATES
-from ..types import Calibration, Observations
+from ..types import Calibration, Observations, View
 from ..validation import check_observations
 
 CANDIDATES = AUTO_CANDIDATES
@@ -45,8 +54,18 @@ CV_VIEWS = 40
 CHOICE_VIEWS = 150
 #: How many standard errors of the paired difference still count as "within noise".
 NOISE_SIGMAS = 2.0
-#: Refinement iterations of a fold, started from the full solution.
-FOLD_ITERATIONS = 30
+#: Refinement iterations of a fold, started from the full solution ...
+FOLD_ITERATIONS = 3
+#: ... until the cost falls by less than this share per step: the held-out error needs three digits,
+#: not ten, and a fold started from the full solution is there in two or three steps.
+FOLD_TOLERANCE = 1e-6
+#: A candidate whose held-out RMS is, beyond noise, more than this many times the best's so far is
+#: clearly worse: its remaining folds are not run (it can be neither chosen nor a rival).
+CLEARLY_WORSE = 1.5
+#: Gauss-Newton steps of a fold's refit from the full solution, and of each left-out view's pose
+#: (`_Folds`).
+FOLD_STEPS = 1
+POSE_STEPS = 2
 
 
 def candidate_options(options: CalibrationOptions, model: str) -> CalibrationOptions:
@@ -57,68 +76,204 @@ def candidate_options(options: CalibrationOptions, model: str) -> CalibrationOpt
     return CalibrationOptions.from_json(values)
 
 
-def _held_out_mse(problem: Problem, cal: Calibration, train: np.ndarray, test: np.ndarray) -> np.ndarray:
-    """(len(test),) mean squared error of each held-out view, predicted by the lens refitted without it."""
-    from ..lens.camera_model import global_vector
-    from ..lens.distortion import full_vector
-
-    obs = problem.obs
-    g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
-    poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in cal.views])
-    inlier = [v.inlier for v in cal.views]
-
-    def subset(indices):
-        views = [obs.views[i] for i in indices]
-        kept = [type(v)(v.name, v.image_points[inlier[i]], v.point_ids[inlier[i]]) for v, i in zip(views, indices)]
-        return stack(Observations(obs.image_size, obs.board, kept))
-
-    train_pts = subset(train)
-    param = make_parametrisation(g, problem.free_names, tie_aspect=problem.options.fix_aspect, model=cal.model)
-    lens = levenberg_marquardt(g, poses[train], train_pts, param, max_iterations=FOLD_ITERATIONS,
-                               relative_tolerance=1e-8, raise_on_limit=False).g
-    test_pts = subset(test)
-    held = make_parametrisation(lens, [], tie_aspect=False, model=cal.model)
-    result = levenberg_marquardt(lens, poses[test], test_pts, held, max_iterations=FOLD_ITERATIONS,
-                                 relative_tolerance=1e-10, raise_on_limit=False)
-    errors2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
-    return np.array([errors2[test_pts.view_slice(i)].mean() for i in range(len(test))])
+def _inlier_points(obs: Observations, cal: Calibration, indices) -> StackedPoints:
+    """The stacked inlier points of the views `indices` (the full fit's outliers left out)."""
+    kept = [View(obs.views[i].name, obs.views[i].image_points[cal.views[i].inlier],
+                 obs.views[i].point_ids[cal.views[i].inlier]) for i in indices]
+    return stack(Observations(obs.image_size, obs.board, kept))
 
 
-def cross_validate(obs: Observations, options: CalibrationOptions, cal: Calibration, views: np.ndarray) -> np.ndarray:
-    """(len(views),) each view's held-out mean squared error (px^2) for the model of `cal`."""
-    problem = prepare(obs, options)
+def _gauss_newton_step(U, e_c, W, V, e_v):
+    """(dc (p,), dv (n, 6)): the Gauss-Newton step of the block-arrow normal equations (core/solve/refine.py)
+    from per-view blocks; LinAlgError where they are singular or badly conditioned."""
+    Y = np.transpose(np.linalg.solve(V, np.transpose(W, (0, 2, 1))), (0, 2, 1))  # W_i V_i^-1
+    S = U.sum(axis=0) - np.einsum("npk,nqk->pq", Y, W)
+    rhs = -e_c.sum(axis=0) + np.einsum("npk,nk->p", Y, e_v)
+    if S.size and np.linalg.cond(S) > 1e12:
+        raise np.linalg.LinAlgError("the fold's normal matrix is singular")
+    dc = np.linalg.solve(S, rhs) if S.size else np.zeros(0)
+    dv = -np.einsum("nij,nj->ni", np.linalg.inv(V), e_v + np.einsum("npk,p->nk", W, dc))
+    return dc, dv
+
+
+class _Folds:
+    """Leave-a-fold-out refits of one candidate, each one Gauss-Newton step from the full solution.
+
+    At the full solution every view's pose gradient is zero and the lens gradients of all views sum to
+    zero, so the views left out pull the lens by exactly their own lens gradient: the training set's
+    optimum is one Newton step away, to second order, with its normal matrix the full one less the
+    left-out views' blocks (U - sum U_i, and the other views' pose blocks as they are). The blocks are
+    computed once, at the full solution, for every view; a fold costs a p x p solve. Where that step
+    is singular (a fold that leaves too little), the training set is refitted by Levenberg-Marquardt.
+    """
+
+    def __init__(self, problem: Problem, cal: Calibration):
+        from ..lens.camera_model import global_vector
+        from ..lens.distortion import full_vector
+
+        self.problem, self.cal = problem, cal
+        self.g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
+        self.poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in cal.views])
+        self.param = make_parametrisation(self.g, problem.free_names, tie_aspect=problem.options.fix_aspect,
+                                          model=cal.model)
+        everything = _inlier_points(problem.obs, cal, range(len(cal.views)))
+        self.blocks = normal_blocks(self.g, self.poses, everything, self.param, np.sqrt(everything.valid * 1.0))
+
+    def lens_without(self, fold: np.ndarray) -> np.ndarray:
+        """(11,) the lens refitted without the views of `fold`."""
+        U, e_c, W, V, e_v = self.blocks
+        train = np.setdiff1d(np.arange(len(V)), fold)
+        c, poses = self.param.free_values(self.g), self.poses[train]
+        pts = _inlier_points(self.problem.obs, self.cal, train)
+        blocks = (U[train], e_c[train], W[train], V[train], e_v[train])
+        try:
+            for step_number in range(FOLD_STEPS):
+                if step_number:
+                    blocks = normal_blocks(self.param.globals(c), poses, pts, self.param, np.sqrt(pts.valid * 1.0))
+                dc, dv = _gauss_newton_step(*blocks)
+                c, poses = c + dc, poses + dv
+            if np.all(np.isfinite(c)):
+                return self.param.globals(c)
+        except np.linalg.LinAlgError:
+            pass
+        return levenberg_marquardt(self.g, self.poses[train], pts, self.param, max_iterations=FOLD_ITERATIONS,
+                                   relative_tolerance=FOLD_TOLERANCE, raise_on_limit=False).g
+
+    def held_out_mse(self, fold: np.ndarray) -> np.ndarray:
+        """(len(fold),) each left-out view's mean squared error, px^2, predicted by the lens refitted
+        without the fold: only its pose is fitted (POSE_STEPS Gauss-Newton steps from the full fit's,
+        each view's 6 x 6 system on its own), and the better of the steps' errors kept."""
+        lens = self.lens_without(fold)
+        pts = _inlier_points(self.problem.obs, self.cal, fold)
+        held = make_parametrisation(lens, [], tie_aspect=False, model=self.cal.model)
+        poses = self.poses[fold].copy()
+        weights = np.sqrt(pts.valid * 1.0)
+        best = None
+        for step in range(POSE_STEPS + 1):
+            errors2 = np.einsum("ni,ni->n", *(2 * [project_points(lens, poses, pts, self.cal.model) - pts.image]))
+            mse = np.array([errors2[pts.view_slice(i)].mean() for i in range(len(fold))])
+            best = mse if best is None else np.fmin(best, mse)
+            if step < POSE_STEPS:
+                _, _, _, V, e_v = normal_blocks(lens, poses, pts, held, weights)
+                try:
+                    poses = poses - np.linalg.solve(V, e_v[:, :, None])[:, :, 0]
+                except np.linalg.LinAlgError:
+                    break
+        return best
+
+
+def clearly_worse(mse: np.ndarray, reference: np.ndarray) -> bool:
+    """True when held-out errors `mse` exceed `reference`'s (the same views, at least 3) by more than
+    CLEARLY_WORSE in RMS even at the low end of the paired test's NOISE_SIGMAS interval."""
+    if len(mse) < 3:
+        return False
+    d = np.log(mse) - np.log(reference)
+    se = d.std(ddof=1) / np.sqrt(len(d))
+    return bool(d.mean() - NOISE_SIGMAS * se > 2 * np.log(CLEARLY_WORSE))
+
+
+def cross_validate(obs: Observations, options: CalibrationOptions, cal: Calibration, views: np.ndarray,
+                   reference: np.ndarray | None = None) -> np.ndarray:
+    """Each view's held-out mean squared error (px^2) for the model of `cal`, (len(views),).
+
+    With `reference` (the best candidate's errors on the same views), the folds stop as soon as this
+    model is `clearly_worse`: the errors of the views done so far come back, fewer than len(views).
+    Each fold's refit is one Gauss-Newton step from the full solution (`cal`): see `_Folds`.
+    """
+    refits = _Folds(prepare(obs, options, checked=True), cal)
     folds = np.array_split(views, min(CV_FOLDS, len(views)))
     mse = np.empty(len(views))
     start = 0
     for fold in folds:
-        train = np.setdiff1d(np.arange(len(obs.views)), fold)
-        mse[start:start + len(fold)] = _held_out_mse(problem, cal, train, fold)
+        mse[start:start + len(fold)] = refits.held_out_mse(fold)
         start += len(fold)
+        if reference is not None and start < len(views) and clearly_worse(mse[:start], reference[:start]):
+            return mse[:start]
     return mse
 
 
-def choose(table: list[dict], mse: dict[str, np.ndarray]) -> str:
-    """The simplest model whose held-out error is within noise of the best's (module docstring)."""
+def within_noise(mse: np.ndarray, reference: np.ndarray) -> bool:
+    """True when held-out errors `mse` are no worse than `reference`'s (same views) beyond noise: the
+    mean of d = log(mse / reference) is at most NOISE_SIGMAS standard errors of it."""
+    d = np.log(mse) - np.log(reference)
+    se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else 0.0
+    return bool(d.mean() <= NOISE_SIGMAS * se)
+
+
+def choose(table: list[dict], mse: dict[str, np.ndarray], folds: dict[str, bool] | None = None) -> str:
+    """The simplest model whose held-out error is within noise of the best's, preferring one that does
+    not fold inside the frame (`folds`: {model: True if it does}) (module docstring)."""
+    folds = folds or {}
     best = min(mse, key=lambda m: mse[m].mean())
-    for row in table:  # simplest first
-        model = row["model"]
-        d = np.log(mse[model]) - np.log(mse[best])
-        se = d.std(ddof=1) / np.sqrt(len(d)) if len(d) > 1 else 0.0
-        if d.mean() <= NOISE_SIGMAS * se:
-            return model
-    return best
+    candidates = [row["model"] for row in table if within_noise(mse[row["model"]], mse[best])]  # simplest first
+    unfolded = [m for m in candidates if not folds.get(m, False)]
+    return (unfolded or candidates or [best])[0]
+
+
+def rivals(chosen: str, mse: dict[str, np.ndarray]) -> list[str]:
+    """The other candidates no worse than `chosen` beyond noise: the photos cannot tell them apart."""
+    return [m for m in mse if m != chosen and within_noise(mse[m], mse[chosen])]
+
+
+def folds_in_frame(cal: Calibration) -> bool:
+    """True when the lens has no ray at some point of the quality grid or at a frame corner, inside its
+    image circle if it has one: its formula folds back there."""
+    from ..lens.image_circle import inside
+    from .quality import frame_corners
+
+    quality = cal.quality or {}
+    circle = quality.get("image_circle")
+    layout = quality.get("projection_std_px")
+    if layout:
+        folded = ~np.isfinite(trusted_region.grid_values(layout)) & inside(circle, trusted_region.grid_points(layout))
+        if folded.any():
+            return True
+    lit = inside(circle, frame_corners(cal.image_size))
+    return any(std is None and seen for std, seen in zip(quality.get("corner_std_px") or [], lit))
 
 
 def _wide(fits: dict[str, Calibration]) -> bool:
     """True when a fitted candidate started from the equidistant lens, or sees more than WIDE_FOV_DEG
-    across the diagonal (one whose frame corner is past its fold says nothing: a poorly determined k3
-    or k4 folds on ordinary lenses too)."""
-    from ..tools.overscan import frame_field_of_view
+    from corner to corner across the diagonal (one whose frame corner is past its fold says nothing: a
+    poorly determined k3 or k4 folds on ordinary lenses too)."""
+    from .field_of_view import angles_deg
+    from .quality import frame_corners
 
     if any(cal.closed_form.get("start") == EQUIDISTANT_START for cal in fits.values()):
         return True  # the boards are too bent for a pinhole's homographies: a strong distortion
-    seen = [frame_field_of_view(cal, per_edge=64)["diagonal"] for cal in fits.values()]
-    return any(np.isfinite(d) and d > WIDE_FOV_DEG for d in seen)
+    for cal in fits.values():
+        diagonal = angles_deg(cal, frame_corners(cal.image_size)[[0, 3]]).sum()
+        if np.isfinite(diagonal) and diagonal > WIDE_FOV_DEG:
+            return True
+    return False
+
+
+def _cross_validate_all(obs: Observations, options: CalibrationOptions, fits: dict[str, Calibration],
+                        views: np.ndarray, rows: dict[str, dict], progress=None) -> dict[str, np.ndarray]:
+    """{model: held-out errors over every CV view} of the candidates that are not clearly worse.
+
+    The best-fitting candidate goes first (the lowest RMS: the richest that fitted, as a rule), so the
+    others are compared with a strong reference from their first folds on and the clearly worse stop
+    early (`cross_validate`); their rows say so and keep the errors of the views they did.
+    """
+    mse: dict[str, np.ndarray] = {}
+    best = None
+    order = sorted(fits, key=lambda m: fits[m].rms_px)
+    for k, model in enumerate(order):
+        if progress is not None:
+            progress(f"cross-validating {model}", 0.5 + 0.5 * k / len(order))
+        errors = cross_validate(obs, candidate_options(options, model), fits[model], views,
+                                None if best is None else mse[best])
+        rows[model]["cv_rms_px"] = float(np.sqrt(errors.mean()))
+        if len(errors) < len(views):
+            rows[model]["stopped_early"] = True
+            rows[model]["note"] = (f"clearly worse than {best} after {len(errors)} of {len(views)} held-out views: "
+                                   "its other folds were not run")
+            continue
+        mse[model] = errors
+        if best is None or errors.mean() < mse[best].mean():
+            best = model
+    return mse
 
 
 def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None) -> Calibration:
@@ -138,40 +293,51 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
         obs = Observations(obs.image_size, obs.board, [obs.views[i] for i in keep])
         n = CHOICE_VIEWS
     views = np.sort(rng.choice(n, CV_VIEWS, replace=False)) if n > CV_VIEWS else np.arange(n)
-    fits, mse, table, failures = {}, {}, [], []
+    fits, failures = {}, []
+    rows = {}
 
     def fit_candidate(model: str, start) -> Calibration | None:
         try:
-            cal = calibrate_model(obs, candidate_options(options, model), start=start)
+            cal = calibrate_model(obs, candidate_options(options, model), start=start, candidate=True)
         except CalibrationError as error:  # e.g. too few points for brown4's extra unknowns
             failures.append(error)
-            table.append({"model": model, "cv_rms_px": None, "rms_px": None, "chosen": False, "note": str(error)})
+            rows[model] = {"model": model, "cv_rms_px": None, "rms_px": None, "chosen": False, "note": str(error)}
             return None
         fits[model] = cal
-        mse[model] = cross_validate(obs, candidate_options(options, model), cal, views)
         corner = [c for c in cal.quality["corner_std_aligned_px"] if c is not None]
-        table.append({"model": model, "cv_rms_px": float(np.sqrt(mse[model].mean())), "rms_px": cal.rms_px,
-                      "corner_std_px": max(corner) if len(corner) == 4 else None, "chosen": False})
+        rows[model] = {"model": model, "rms_px": cal.rms_px, "corner_std_px": max(corner) if len(corner) == 4 else None,
+                       "chosen": False}
         return cal
 
+    steps = len(CANDIDATES) + len(WIDE_CANDIDATES)
     previous = None
     for k, model in enumerate(CANDIDATES):
         if progress is not None:
-            progress(f"model {model}", k / len(CANDIDATES))
+            progress(f"model {model}", 0.5 * k / steps)
         # Each candidate holds the one before it: starting from its solution skips the closed form.
         previous = fit_candidate(model, previous) or previous
     if not fits or _wide(fits):
-        for model in WIDE_CANDIDATES:  # another family: its own start, not the polynomial's solution
+        for k, model in enumerate(WIDE_CANDIDATES):  # another family: its own start, not the polynomial's
             if progress is not None:
-                progress(f"model {model}", 1.0)
+                progress(f"model {model}", 0.5 * (len(CANDIDATES) + k) / steps)
             fit_candidate(model, None)
     if not fits:
         raise failures[0]  # the simplest model's reason: every richer one failed too
-    chosen = choose([row for row in table if row["model"] in fits], mse)
+    mse = _cross_validate_all(obs, options, fits, views, rows, progress)
+    table = [rows[m] for m in (*CANDIDATES, *WIDE_CANDIDATES) if m in rows]
+    folds = {model: folds_in_frame(fit) for model, fit in fits.items()}
+    chosen = choose([row for row in table if row["model"] in mse], mse, folds)
+    doubt = rivals(chosen, mse)
     for row in table:
         row["chosen"] = row["model"] == chosen
+        if row["model"] in fits:
+            row["folds"] = folds[row["model"]]
+            row["within_noise"] = row["model"] == chosen or row["model"] in doubt
     cal = fits[chosen] if everything is obs else calibrate_model(everything, candidate_options(options, chosen))
     cal.quality["model_selection"] = table
+    cal.quality.update(model_doubt.measure(cal, {model: fits[model] for model in doubt}))
+    cal.quality["trusted"] = trusted_region.region(cal, cal.quality, options.trust_px)
+    cal.quality["advice"] = advice.advise(cal)
     cal.options["model"] = AUTO
     cal.options["chosen_model"] = chosen
     return cal

@@ -16,11 +16,9 @@ four frame corners (docs/theory.md, "Where the lens is known"):
   d pixel / d rotation and d pixel / d g over the region's grid points, so the aligned Jacobian is
   M = J_g - J_w (A^T A)^-1 A^T B and its covariance M Sigma_g M^T.
 
-A pixel is **trusted** where its aligned std is at most `TRUST_THRESHOLD_PX` and it lies within the
-radius the board reached from the principal point (plus RADIUS_MARGIN of it): beyond that the model
-only extrapolates, whatever its formula and its covariance say. The threshold: on OpenCV's sample photos (their corners' hull covers 43%
-of the frame) 1 px trusts at least 90% of the frame, while on boards that stay in the frame's middle
-the uncovered corners are not trusted (tests/test_quality.py measures both).
+Where the lens is **trusted** is decided from these maps, the model doubt, the data nearby and the
+image circle by core/trust/trusted_region.py, and stored once in the quality object as a grid of
+booleans (`quality["trusted"]["mask"]`); `trusted_mask` reads it per pixel.
 """
 from __future__ import annotations
 
@@ -28,6 +26,8 @@ import math
 
 import numpy as np
 
+from . import trusted_region
+from ..lens import image_circle
 from ..lens.camera_model import GLOBAL_NAMES, global_vector, project_camera_points
 from ..lens.distortion import FISHEYE, family, full_vector
 from ..lens.observed_hull import inside_hull, observed_pixels
@@ -37,9 +37,6 @@ from ..rotation import cross_matrices, rodrigues_batch
 from ..types import Calibration
 from ..lens.undistort import rays_from_pixels, undistort_normalised
 
-#: How far past the radius the board reached a pixel may lie and still be trusted, as a fraction of
-#: that radius: a fifth (tests/test_quality.py measures the extrapolation error it allows).
-RADIUS_MARGIN = 0.2
 #: The coverage grid: the frame cut into this many cells, columns x rows.
 COVERAGE_CELLS = (10, 10)
 #: The uncertainty grid's spacing grows with the frame, within these bounds (pixels).
@@ -118,11 +115,37 @@ def aligned(d_g: np.ndarray, d_rotation: np.ndarray, align: np.ndarray) -> np.nd
     return d_g - (d_rotation.reshape(-1, 3) @ align).reshape(d_g.shape)
 
 
-def coverage(cal: Calibration, observed: np.ndarray) -> dict:
+def coverage_cell_centres(size: tuple[int, int]) -> np.ndarray:
+    """(rows, cols, 2) the pixel at the centre of each COVERAGE_CELLS cell."""
+    w, h = size
+    cols, rows = COVERAGE_CELLS
+    X, Y = np.meshgrid((np.arange(cols) + 0.5) * w / cols - 0.5, (np.arange(rows) + 0.5) * h / rows - 0.5)
+    return np.stack([X, Y], axis=-1)
+
+
+def _farthest_seen(cal: Calibration, circle) -> float:
+    """The distance from the principal point to the farthest pixel the lens lights in the frame."""
+    centre = np.array([cal.cx, cal.cy])
+    corners = frame_corners(cal.image_size)
+    if not circle:
+        return float(np.max(np.linalg.norm(corners - centre, axis=1)))
+    w, h = cal.image_size
+    angle = np.linspace(0, 2 * np.pi, 720, endpoint=False)
+    rim = np.column_stack([circle["centre_px"][0] + circle["radius_px"] * np.cos(angle),
+                           circle["centre_px"][1] + circle["radius_px"] * np.sin(angle)])
+    rim = np.column_stack([np.clip(rim[:, 0], 0, w - 1), np.clip(rim[:, 1], 0, h - 1)])
+    seen = np.concatenate([rim, corners[image_circle.inside(circle, corners)]])
+    return float(np.max(np.linalg.norm(seen - centre, axis=1)))
+
+
+def coverage(cal: Calibration, observed: np.ndarray, circle: dict | None = None) -> dict:
     """The share of COVERAGE_CELLS holding a corner, the radius reached, and the spread of board tilts.
 
-    radius_fraction: the largest distance of an observed corner from the principal point over the
-    distance to the farthest frame corner. tilt_deg: each view's board normal against the optical axis.
+    Cells whose centre lies outside the image circle (`circle`, when the photos show one) show no
+    picture: they are left out of the share ("inside" says which count). radius_fraction: the largest
+    distance of an observed corner from the principal point over the distance to the farthest pixel
+    the lens lights (a frame corner, or the image circle's rim). tilt_deg: each view's board normal
+    against the optical axis.
     """
     w, h = cal.image_size
     cols, rows = COVERAGE_CELLS
@@ -131,8 +154,9 @@ def coverage(cal: Calibration, observed: np.ndarray) -> dict:
         cx = np.clip((observed[:, 0] + 0.5) * cols / w, 0, cols - 1).astype(int)
         cy = np.clip((observed[:, 1] + 0.5) * rows / h, 0, rows - 1).astype(int)
         covered[cy, cx] = True
+    inside = image_circle.inside(circle, coverage_cell_centres(cal.image_size))
     centre = np.array([cal.cx, cal.cy])
-    farthest = float(np.max(np.linalg.norm(frame_corners(cal.image_size) - centre, axis=1)))
+    farthest = _farthest_seen(cal, circle)
     reached = float(np.max(np.linalg.norm(observed - centre, axis=1))) if len(observed) else 0.0
     # A board's tilt is the angle between its normal (R's third column) and the optical axis: acos |R33|.
     rotations = rodrigues_batch(np.array([np.asarray(v.rvec, float).reshape(3) for v in cal.views]).reshape(-1, 3))[0]
@@ -140,31 +164,37 @@ def coverage(cal: Calibration, observed: np.ndarray) -> dict:
     return {
         "cells": [cols, rows],
         "covered": covered.astype(int).tolist(),
-        "covered_fraction": float(covered.mean()),
+        "inside": inside.astype(int).tolist(),
+        "covered_fraction": float((covered & inside).sum() / max(int(inside.sum()), 1)),
         "radius_fraction": reached / farthest if farthest > 0 else 0.0,
         "radius_px": reached,
         "tilt_deg": [float(min(tilts)), float(np.median(tilts)), float(max(tilts))] if tilts else [0.0, 0.0, 0.0],
     }
 
 
-def _layout(values: np.ndarray, origin, step) -> dict:
+def grid_layout(values: np.ndarray, origin, step) -> dict:
     """A grid of values as the quality object stores it: rows along y, None where unknown."""
     rounded = np.round(values, 5).astype(object)
     rounded[~np.isfinite(values)] = None
     return {"step_px": int(step), "origin": [float(origin[0]), float(origin[1])], "values": rounded.tolist()}
 
 
-def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST_THRESHOLD_PX) -> dict:
+def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST_THRESHOLD_PX,
+           circle: dict | None = None, trusted: bool = True) -> dict:
     """The `quality` object of a calibration (docs/formats.md) but for model choice, outliers and advice.
 
     Args:
         cal: the calibration (K, distortion, views with their residuals).
-        covariance: (11, 11) covariance of the global parameters (uncertainty.Uncertainty.covariance).
+        covariance: (11, 11) covariance of the global parameters (uncertainty.Uncertainty.covariance,
+            or whichever covariance the calibration reports).
         threshold_px: the aligned std above which a pixel is not trusted.
+        circle: the image circle the photos show (core/lens/image_circle.py), or None.
+        trusted: also judge the trusted region (False: the maps only, for a model auto may not choose).
     Returns:
         {"covariance" (names, matrix of the free parameters), "projection_std_px",
-        "projection_std_aligned_px", "corner_std_px", "corner_std_aligned_px", "coverage", "trusted"};
-        a grid point the lens cannot reach (past a fold) holds None.
+        "projection_std_aligned_px", "corner_std_px", "corner_std_aligned_px", "coverage", "trusted"
+        (core/trust/trusted_region.py), and "image_circle" when there is one}; a grid point the lens
+        cannot reach (past a fold) holds None.
     """
     g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
     origin, step, xs, ys = grid(cal.image_size)
@@ -186,65 +216,33 @@ def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST
     maps = {"projection_std_px": fixed[:n_grid].reshape(X.shape),
             "projection_std_aligned_px": moved[:n_grid].reshape(X.shape)}
     at_corners = {"projection_std_px": fixed[n_grid:], "projection_std_aligned_px": moved[n_grid:]}
-    cover = coverage(cal, observed)
-    trusted = trusted_grid(maps["projection_std_aligned_px"], pixels[:n_grid].reshape(*X.shape, 2), cal,
-                           cover["radius_px"] * (1 + RADIUS_MARGIN), threshold_px)
+    cover = coverage(cal, observed, circle)
     free = [i for i in range(len(GLOBAL_NAMES)) if covariance[i, i] > 0]
-    return {
+    out = {
         "covariance": {"names": [GLOBAL_NAMES[i] for i in free],
                        "matrix": covariance[np.ix_(free, free)].tolist()},
-        "projection_std_px": _layout(maps["projection_std_px"], origin, step),
-        "projection_std_aligned_px": _layout(maps["projection_std_aligned_px"], origin, step),
+        "projection_std_px": grid_layout(maps["projection_std_px"], origin, step),
+        "projection_std_aligned_px": grid_layout(maps["projection_std_aligned_px"], origin, step),
         "corner_std_px": [None if not np.isfinite(v) else float(v) for v in at_corners["projection_std_px"]],
         "corner_std_aligned_px": [None if not np.isfinite(v) else float(v)
                                   for v in at_corners["projection_std_aligned_px"]],
         "coverage": cover,
-        "trusted": {"threshold_px": float(threshold_px), "fraction": float(trusted.mean()),
-                    "radius_px": cover["radius_px"] * (1 + RADIUS_MARGIN)},
     }
-
-
-def trusted_grid(aligned_std: np.ndarray, pixels: np.ndarray, cal: Calibration, radius_px: float,
-                 threshold_px: float) -> np.ndarray:
-    """Trusted grid points: aligned std known and at most the threshold, within the radius reached."""
-    distance = np.linalg.norm(pixels - [cal.cx, cal.cy], axis=-1)
-    with np.errstate(invalid="ignore"):
-        return np.isfinite(aligned_std) & (aligned_std <= threshold_px) & (distance <= radius_px)
-
-
-def _grid_values(layout: dict) -> np.ndarray:
-    return np.array([[np.nan if v is None else v for v in row] for row in layout["values"]], dtype=float)
+    if circle:
+        out["image_circle"] = dict(circle)
+    if trusted:
+        out["trusted"] = trusted_region.region(cal, out, threshold_px)
+    return out
 
 
 def trusted_mask(cal: Calibration, size: tuple[int, int] | None = None,
                  threshold_px: float | None = None) -> np.ndarray | None:
     """(H, W) bool: the pixels of the frame where the lens is trusted; None without a quality object.
 
-    The aligned std grid is interpolated to every pixel (bilinearly; nearest at the border), then the
-    threshold (the quality object's, or `threshold_px`) and the radius rule are applied.
+    The one answer every consumer reads: the stored grid `quality["trusted"]["mask"]`, per pixel
+    (core/trust/trusted_region.py: `pixel_mask`), judged again at `threshold_px` if one is given.
     """
-    from scipy.interpolate import RegularGridInterpolator  # here: it takes a third of a second to import
-
-    quality = getattr(cal, "quality", None)
-    if not quality or "projection_std_aligned_px" not in quality:
-        return None
-    w, h = size or cal.image_size
-    layout = quality["projection_std_aligned_px"]
-    values = _grid_values(layout)
-    step, (x0, y0) = layout["step_px"], layout["origin"]
-    xs = x0 + step * np.arange(values.shape[1])
-    ys = y0 + step * np.arange(values.shape[0])
-    unknown = ~np.isfinite(values)
-    filled = np.where(unknown, np.inf, values)  # past a fold: never trusted
-    interpolate = RegularGridInterpolator((ys, xs), filled, bounds_error=False, fill_value=None)
-    u, v = np.meshgrid(np.arange(w, dtype=float), np.arange(h, dtype=float))
-    query = np.stack([np.clip(v, ys[0], ys[-1]), np.clip(u, xs[0], xs[-1])], axis=-1)
-    with np.errstate(invalid="ignore"):
-        std = interpolate(query)
-    trusted = quality["trusted"]
-    threshold = trusted["threshold_px"] if threshold_px is None else threshold_px
-    distance = np.hypot(u - cal.cx, v - cal.cy)
-    return np.isfinite(std) & (std <= threshold) & (distance <= trusted["radius_px"])
+    return trusted_region.pixel_mask(cal, size, threshold_px)
 
 
 def map_trust(cal: Calibration, stmap, threshold_px: float | None = None) -> np.ndarray | None:
@@ -275,11 +273,21 @@ def untrusted_corners_sentence(cal: Calibration, threshold_px: float | None = No
     mask = trusted_mask(cal, threshold_px=threshold)
     w, h = cal.image_size
     names = ("top-left", "top-right", "bottom-left", "bottom-right")
-    bad = [(name, std) for (x, y), name, std in zip(frame_corners((w, h)).astype(int), names,
-                                                   quality["corner_std_aligned_px"])
-           if std is None or std > threshold or not mask[y, x]]
+    corners = frame_corners((w, h))
+    lit = image_circle.inside(quality.get("image_circle"), corners)  # a black corner is nobody's to shoot
+    doubts = quality.get("corner_model_doubt_px") or [None] * 4
+    bad = [(name, std, doubt) for (x, y), name, std, doubt, seen in zip(corners.astype(int), names,
+                                                                       quality["corner_std_aligned_px"], doubts, lit)
+           if seen and (std is None or std > threshold or not mask[y, x])]
     if not bad:
         return None
-    known = " / ".join("folds" if std is None else f"{std:.2g}" for _, std in bad)
-    which = ", ".join(name for name, _ in bad)
-    return f"frame corners ({which}) +/- {known} px: the board never reached them; shoot it there"
+
+    def figure(value):
+        return "folds" if value is None else f"{value:.2g}" if value < 10 else f"{value:.0f}"
+
+    known = " / ".join(figure(std) for _, std, _ in bad)
+    which = ", ".join(name for name, _, _ in bad)
+    doubt = ""
+    if "corner_model_doubt_px" in quality and quality.get("model_doubt", {}).get("models"):
+        doubt = f", the models the photos cannot tell apart {' / '.join(figure(d) for _, _, d in bad)} px apart"
+    return f"frame corners ({which}) +/- {known} px{doubt}: the board never reached them; shoot it there"

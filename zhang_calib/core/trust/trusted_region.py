@@ -1,0 +1,247 @@
+"""The trusted region: where the calibrated lens may be used, stored once as a grid of booleans.
+
+A point of the std maps' grid (core/trust/quality.py: `grid`) is trusted when every one of these holds:
+
+1. **known**: its rotation-aligned projection std (`projection_std_aligned_px`) is at most the
+   threshold (`--trust-px`, 1 px by default);
+2. **no model doubt**: the largest aligned projection difference to a model the cross-validation
+   cannot tell apart from the chosen one (`model_doubt_px`, core/trust/model_doubt.py) is at most the
+   threshold too. The std is conditional on the model being right; this is the doubt about the model
+   itself. Where no other model was compared (a model given with --model) it is not measured;
+3. **the lens reaches it**: the model does not fold back before it (a folded model has no ray there);
+4. **data nearby**: an observed corner lies within DATA_REACH_SQUARES of the board's own squares, as
+   the image shows them at that corner. Past that, whatever the covariance says, the lens is only
+   extrapolated from a formula;
+5. **inside the image circle**, where the photos show one (core/lens/image_circle.py).
+
+The grid is `quality["trusted"]["mask"]`, rows along y on the std maps' grid, and every consumer (the
+ST maps, the report, the panel, the fidelity table, the advice) reads it through `grid_mask` or,
+per pixel, `pixel_mask`: bilinear between the grid's points, at or above one half, and inside the
+image circle. The share of the frame and the radius the summary prints are taken from that same
+per-pixel mask, so the words say where the trusted pixels end.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..lens import image_circle
+from ..lens.observed_hull import observed_pixels
+from ..types import Calibration
+
+#: An observed corner vouches for the lens this many of its board squares around it (as the image
+#: shows the squares at that corner): a square and a half reaches halfway across the next square
+#: past the board's outermost corner row, where the corners' own positions still pin the lens.
+DATA_REACH_SQUARES = 1.5
+#: The per-pixel mask is judged on at most about this many pixels when only its share is wanted.
+SHARE_PIXELS = 1 << 20
+#: Why a grid point is not trusted, in the order the summary names the reasons.
+REASONS = ("outside_circle", "fold", "no_data", "std", "model_doubt")
+
+
+def grid_values(layout: dict) -> np.ndarray:
+    """A stored grid (rows along y, None where unknown) as a float array with NaN for None."""
+    return np.array([[np.nan if v is None else v for v in row] for row in layout["values"]], dtype=float)
+
+
+def grid_points(layout: dict) -> np.ndarray:
+    """(ny, nx, 2) the pixels of a stored grid's points."""
+    values = layout["values"]
+    step, (x0, y0) = layout["step_px"], layout["origin"]
+    xs = x0 + step * np.arange(len(values[0]) if values else 0)
+    ys = y0 + step * np.arange(len(values))
+    X, Y = np.meshgrid(xs, ys)
+    return np.stack([X, Y], axis=-1)
+
+
+def bool_layout(mask: np.ndarray, like: dict) -> dict:
+    """A boolean grid stored like the std maps: the same step and origin, true / false per point."""
+    return {"step_px": like["step_px"], "origin": list(like["origin"]), "values": mask.astype(bool).tolist()}
+
+
+def corner_reach(cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 2) every observed inlier corner and (N,) how far it vouches for the lens, pixels:
+    DATA_REACH_SQUARES times the board's pitch as the image shows it there (the median, over the
+    corner's nearest board neighbours seen in the same view, of image distance per board distance)."""
+    from scipy.spatial import cKDTree  # here: a third of a second to import, and only calibrations need it
+
+    views = [v for v in cal.views if len(v.point_ids)]
+    if not views:
+        return np.zeros((0, 2)), np.zeros(0)
+    board = np.asarray(cal.board.object_points, float)
+    observed = observed_pixels(cal, inliers_only=False)
+    everything = cKDTree(board)
+    pitch = float(np.median(everything.query(board, k=2)[0][:, 1])) if len(board) > 1 else 0.0
+    k = min(5, len(board))
+    full_neighbours = everything.query(board, k=k)[1] if k > 1 else None
+    reach, start = [], 0
+    for view in views:
+        ids = np.asarray(view.point_ids, int)
+        pixels = observed[start:start + len(ids)]
+        start += len(ids)
+        if len(ids) < 2 or pitch <= 0:
+            reach.append(np.zeros(len(ids)))
+            continue
+        if len(ids) == len(board) and np.array_equal(np.sort(ids), np.arange(len(board))):
+            position = np.empty(len(board), int)
+            position[ids] = np.arange(len(ids))
+            neighbours = position[full_neighbours[ids]]  # the whole board: one neighbour table for all
+        else:
+            kk = min(k, len(ids))
+            neighbours = cKDTree(board[ids]).query(board[ids], k=kk)[1]
+        others = neighbours[:, 1:]
+        image = np.linalg.norm(pixels[others] - pixels[:, None, :], axis=-1)
+        on_board = np.linalg.norm(board[ids][others] - board[ids][:, None, :], axis=-1)
+        ratio = np.median(image / np.maximum(on_board, 1e-300), axis=1)
+        reach.append(DATA_REACH_SQUARES * pitch * ratio)
+    reach = np.concatenate(reach)
+    inlier = np.concatenate([np.asarray(v.inlier, bool) for v in views])
+    return observed[inlier], reach[inlier]
+
+
+def near_data(points: np.ndarray, corners: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """(...) bool: whether each (..., 2) point lies within `reach` (N,) of one of the (N, 2) corners."""
+    from scipy.spatial import cKDTree
+
+    flat = np.asarray(points, float).reshape(-1, 2)
+    out = np.zeros(len(flat), bool)
+    if len(corners) and len(flat):
+        hits = cKDTree(flat).query_ball_point(corners, r=reach)
+        found = [h for h in hits if h]
+        if found:
+            out[np.concatenate(found).astype(int)] = True
+    return out.reshape(np.shape(points)[:-1])
+
+
+def region(cal: Calibration, quality: dict, threshold_px: float) -> dict:
+    """The quality object's "trusted" block for `cal`, from the maps already in `quality` (its aligned
+    std map, its model doubt map if any, its image circle if any): the rules of the module docstring.
+
+    Returns:
+        {"threshold_px", "fraction" (of the frame's pixels), "radius_px" (the farthest trusted pixel from
+        the principal point), "mask" (the grid), "supported" (the grid of points with data nearby and
+        inside the image circle, whatever the threshold), "reach_squares", "untrusted_by" ({reason:
+        share of the grid's points failing it}, REASONS), "model_doubt_measured"}.
+    """
+    layout = quality["projection_std_aligned_px"]
+    points = grid_points(layout)
+    aligned = grid_values(layout)
+    fixed = grid_values(quality["projection_std_px"]) if "projection_std_px" in quality else aligned
+    circle = quality.get("image_circle")
+    corners, reach = corner_reach(cal)
+    inside = image_circle.inside(circle, points)
+    supported = near_data(points, corners, reach) & inside
+    doubt = grid_values(quality["model_doubt_px"]) if "model_doubt_px" in quality else None
+    mask = _judge(aligned, doubt, supported, threshold_px)
+    with np.errstate(invalid="ignore"):
+        failing = {
+            "outside_circle": ~inside,
+            "fold": inside & ~np.isfinite(fixed),
+            "no_data": inside & ~supported,
+            "std": inside & ~(aligned <= threshold_px),
+            "model_doubt": inside & (doubt > threshold_px) if doubt is not None else np.zeros(mask.shape, bool),
+        }
+    block = {
+        "threshold_px": float(threshold_px),
+        "mask": bool_layout(mask, layout),
+        "supported": bool_layout(supported, layout),
+        "reach_squares": DATA_REACH_SQUARES,
+        "model_doubt_measured": doubt is not None,
+        "untrusted_by": {name: float(failing[name].mean()) if failing[name].size else 0.0 for name in REASONS},
+    }
+    share, radius = _share_and_radius(cal, block, circle)
+    block["fraction"], block["radius_px"] = share, radius
+    return block
+
+
+def _judge(aligned: np.ndarray, doubt: np.ndarray | None, supported: np.ndarray, threshold: float) -> np.ndarray:
+    with np.errstate(invalid="ignore"):
+        ok = np.isfinite(aligned) & (aligned <= threshold) & supported
+        if doubt is not None:
+            ok &= ~(doubt > threshold)  # unknown (no rival reaches there) is no doubt
+    return ok
+
+
+def grid_mask(cal: Calibration, threshold_px: float | None = None) -> np.ndarray | None:
+    """(ny, nx) bool on the std maps' grid: the trusted points; None without a quality object.
+
+    At the calibration's own threshold this is the stored mask. Another threshold judges the stored
+    maps again with the same data and image-circle rules. A file written before the mask existed is
+    judged the way it was then: the aligned std, and within its stored radius of the principal point.
+    """
+    quality = getattr(cal, "quality", None)
+    if not quality or "projection_std_aligned_px" not in quality or "trusted" not in quality:
+        return None
+    trusted = quality["trusted"]
+    layout = quality["projection_std_aligned_px"]
+    own = threshold_px is None or float(threshold_px) == float(trusted["threshold_px"])
+    if own and "mask" in trusted:
+        return np.array(trusted["mask"]["values"], dtype=bool).reshape(grid_values(layout).shape)
+    threshold = trusted["threshold_px"] if threshold_px is None else float(threshold_px)
+    aligned = grid_values(layout)
+    if "supported" in trusted:
+        supported = np.array(trusted["supported"]["values"], dtype=bool).reshape(aligned.shape)
+        doubt = grid_values(quality["model_doubt_px"]) if "model_doubt_px" in quality else None
+        return _judge(aligned, doubt, supported, threshold)
+    distance = np.linalg.norm(grid_points(layout) - [cal.cx, cal.cy], axis=-1)
+    return _judge(aligned, None, distance <= trusted["radius_px"], threshold)
+
+
+def _interpolated(grid: np.ndarray, layout: dict, xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """(len(ys), len(xs)) the boolean grid bilinearly interpolated at those pixel columns and rows."""
+    step, (x0, y0) = layout["step_px"], layout["origin"]
+    values = grid.astype(np.float32)
+
+    def weights(coords, origin, count):
+        t = np.clip((coords - origin) / step, 0, count - 1)
+        low = np.minimum(np.floor(t).astype(int), max(count - 2, 0))
+        high = np.minimum(low + 1, count - 1)
+        return low, high, (t - low).astype(np.float32)
+
+    ix0, ix1, wx = weights(xs, x0, values.shape[1])
+    iy0, iy1, wy = weights(ys, y0, values.shape[0])
+    rows = values[:, ix0] * (1 - wx) + values[:, ix1] * wx
+    return rows[iy0] * (1 - wy)[:, None] + rows[iy1] * wy[:, None]
+
+
+def pixel_mask(cal: Calibration, size: tuple[int, int] | None = None, threshold_px: float | None = None,
+               stride: int = 1) -> np.ndarray | None:
+    """(H, W) bool: the trusted pixels (module docstring); None without a quality object.
+
+    Args:
+        size: (W, H), the calibration's image size by default.
+        threshold_px: judge at this std instead of the calibration's own threshold.
+        stride: judge every stride-th pixel only (for shares), giving (ceil(H/stride), ceil(W/stride)).
+    """
+    grid = grid_mask(cal, threshold_px)
+    if grid is None:
+        return None
+    w, h = size or cal.image_size
+    xs = np.arange(0, w, stride, dtype=float)
+    ys = np.arange(0, h, stride, dtype=float)
+    mask = _interpolated(grid, cal.quality["projection_std_aligned_px"], xs, ys) >= 0.5
+    circle = cal.quality.get("image_circle")
+    if circle:
+        X, Y = np.meshgrid(xs, ys)
+        mask &= image_circle.inside(circle, np.stack([X, Y], axis=-1))
+    return mask
+
+
+def _share_and_radius(cal: Calibration, block: dict, circle) -> tuple[float, float]:
+    """The share of the frame's pixels the mask trusts, and the farthest trusted pixel from the
+    principal point (0 when none is), judged on every stride-th pixel."""
+    w, h = cal.image_size
+    stride = max(1, int(np.ceil(np.sqrt(w * h / SHARE_PIXELS))))
+    layout = {"step_px": block["mask"]["step_px"], "origin": block["mask"]["origin"]}
+    grid = np.array(block["mask"]["values"], dtype=bool)
+    xs = np.arange(0, w, stride, dtype=float)
+    ys = np.arange(0, h, stride, dtype=float)
+    if grid.size == 0:
+        return 0.0, 0.0
+    mask = _interpolated(grid, layout, xs, ys) >= 0.5
+    X, Y = np.meshgrid(xs, ys)
+    if circle:
+        mask &= image_circle.inside(circle, np.stack([X, Y], axis=-1))
+    if not mask.any():
+        return 0.0, 0.0
+    radius = float(np.hypot(X[mask] - cal.cx, Y[mask] - cal.cy).max())
+    return float(mask.mean()), radius
