@@ -162,3 +162,33 @@ def test_where_every_candidate_folds_the_summary_says_so():
     mask = trusted_region.grid_mask(cal)
     points = trusted_region.grid_points(cal.quality["projection_std_aligned_px"])
     assert not np.any(mask & (np.hypot(points[..., 0] - cal.cx, points[..., 1] - cal.cy) > distance + 32))
+
+
+def test_two_cores_choose_as_one_does(monkeypatch):
+    """The candidates fitted half in a worker process: the same table and choice as in one process."""
+    from zhang_calib.core.trust import candidate_fits
+
+    obs, _, _ = random_scene(12, 9, 6, np.random.default_rng(102), noise_px=0.3, full=TRUTHS["brown"])
+    alone = calibrate(obs)
+    monkeypatch.setattr(candidate_fits, "POOL_MIN_POINTS", 0)
+    started = []
+    real = candidate_fits._in_two
+    monkeypatch.setattr(candidate_fits, "_in_two", lambda *a: started.append(a[2:4]) or real(*a))
+    pooled = calibrate(obs, workers=2)
+    assert started == [(["none", "radial2", "radial3"], ["brown", "brown4"])]
+    assert pooled.model == alone.model
+    for a, b in zip(alone.quality["model_selection"], pooled.quality["model_selection"]):
+        assert a["model"] == b["model"] and a["chosen"] == b["chosen"]
+        assert b["cv_rms_px"] == pytest.approx(a["cv_rms_px"], rel=1e-4)
+
+
+def test_one_worker_starts_no_process(monkeypatch):
+    """Blender's path: calibrate() without workers fits every candidate in this process."""
+    import concurrent.futures
+
+    from zhang_calib.core.trust import candidate_fits
+
+    monkeypatch.setattr(candidate_fits, "POOL_MIN_POINTS", 0)
+    monkeypatch.setattr(concurrent.futures, "ProcessPoolExecutor", lambda *a, **k: pytest.fail("a pool started"))
+    obs, _, _ = random_scene(6, 9, 6, np.random.default_rng(103), noise_px=0.3)
+    assert calibrate(obs).options["model"] == "auto"

@@ -76,7 +76,7 @@ CALIBRATION_KIND = "a zhang_calib.calibration/1 file"
 OBSERVATIONS_KIND = f"a {OBSERVATIONS_FORMAT} file"
 #: Options that only mean something when photos are detected.
 DETECTION_OPTIONS = ("pattern", "board", "cols", "rows", "squares_x", "squares_y", "square", "marker",
-                     "dictionary", "legacy", "debug_dir", "cache_dir", "workers", "observations_out")
+                     "dictionary", "legacy", "debug_dir", "cache_dir", "observations_out")
 
 
 def observations_from_inputs(args: argparse.Namespace, options: CalibrationOptions | None = None):
@@ -111,7 +111,9 @@ def run(args: argparse.Namespace) -> int:
     if args.observations_out:
         check_output(args.observations_out, OBSERVATIONS_KIND, args.inputs, [], "--observations-out")
     obs = observations_from_inputs(args, options)
-    cal = calibrate(obs, options)
+    from ..detect.batch import check_workers
+
+    cal = calibrate(obs, options, workers=check_workers(getattr(args, "workers", None)))
     save_calibration(cal, args.output)
     print_result(cal)
     print(f"wrote {args.output}")

@@ -35,7 +35,8 @@ def add_detection_arguments(p: argparse.ArgumentParser) -> None:
                    "with calibrate, each view's reprojection and residual vectors)")
     g.add_argument("--cache-dir", help="cache detections here (default: the user cache folder)")
     g.add_argument("--no-cache", action="store_true", help="detect every photo again")
-    g.add_argument("--workers", type=int, help="processes (default: one per core; 1 = no pool)")
+    g.add_argument("--workers", type=int,
+                   help="processes for detection and for --model auto's candidates (default: one per core; 1 = no pool)")
     add_clip_arguments(p)
 
 

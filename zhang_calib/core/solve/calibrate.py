@@ -16,6 +16,7 @@ def calibrate(
     options: CalibrationOptions | None = None,
     progress: Progress | None = None,
     start: Calibration | None = None,
+    workers: int = 1,
 ) -> Calibration:
     """Calibrate a camera from the observations of a planar board (Zhang 2000).
 
@@ -25,6 +26,8 @@ def calibrate(
         progress: called as progress(stage, fraction in 0..1) between stages.
         start: an earlier calibration of the same views to start from (`seed_from`) instead of the
             closed form.
+        workers: processes `auto` may fit its candidates on (core/trust/candidate_fits.py); 1, the
+            default (and Blender's: it may start no process), fits them all here.
     Returns:
         the Calibration, with the closed-form values, standard deviations and per-point residuals.
     Raises:
@@ -34,5 +37,5 @@ def calibrate(
     options = options or CalibrationOptions()
     if options.model == AUTO:
         options.check()
-        return calibrate_auto(obs, options, progress)
+        return calibrate_auto(obs, options, progress, workers)
     return calibrate_model(obs, options, progress, start)

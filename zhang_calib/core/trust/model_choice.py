@@ -32,8 +32,8 @@ from __future__ import annotations
 import numpy as np
 
 from . import advice, model_doubt, trusted_region
+from .candidate_fits import candidate_options, fit_candidates
 from ..solve.stages import EQUIDISTANT_START, CalibrationOptions, Problem, calibrate_model, prepare, stack
-from ..lens.distortion import MODELS
 from ..errors import CalibrationError
 from ..lens.camera_model import StackedPoints, project_points
 from ..solve.refine import levenberg_marquardt, make_parametrisation, normal_blocks
@@ -66,14 +66,6 @@ CLEARLY_WORSE = 1.5
 #: (`_Folds`).
 FOLD_STEPS = 1
 POSE_STEPS = 2
-
-
-def candidate_options(options: CalibrationOptions, model: str) -> CalibrationOptions:
-    """`options` for one candidate: its model, and only the fixed coefficients that model has."""
-    fixed = {k: v for k, v in options.fixed.items() if k in ("fx", "fy", "skew", "cx", "cy") or k in MODELS[model]}
-    values = options.to_json()
-    values.update(model=model, fixed=fixed)
-    return CalibrationOptions.from_json(values)
 
 
 def _inlier_points(obs: Observations, cal: Calibration, indices) -> StackedPoints:
@@ -276,9 +268,11 @@ def _cross_validate_all(obs: Observations, options: CalibrationOptions, fits: di
     return mse
 
 
-def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None) -> Calibration:
+def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None, workers: int = 1) -> Calibration:
     """Calibrate with every candidate model, cross-validate, and return the chosen model's calibration
-    with the table in its quality object (`model_selection`) and its options saying `auto`."""
+    with the table in its quality object (`model_selection`) and its options saying `auto`.
+
+    `workers`: processes for the candidates' fits (core/trust/candidate_fits.py); 1 never starts one."""
     check_observations(obs)  # bad input is the input's fault, not a candidate's
     n = len(obs.views)
     if n < 3:  # too few views to hold any out: the simplest model that cannot mislead far
@@ -293,41 +287,30 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
         obs = Observations(obs.image_size, obs.board, [obs.views[i] for i in keep])
         n = CHOICE_VIEWS
     views = np.sort(rng.choice(n, CV_VIEWS, replace=False)) if n > CV_VIEWS else np.arange(n)
-    fits, failures = {}, []
-    rows = {}
+    fits, failures, rows = {}, [], {}
 
-    def fit_candidate(model: str, start) -> Calibration | None:
-        try:
-            cal = calibrate_model(obs, candidate_options(options, model), start=start, candidate=True)
-        except CalibrationError as error:  # e.g. too few points for brown4's extra unknowns
-            failures.append(error)
-            rows[model] = {"model": model, "cv_rms_px": None, "rms_px": None, "chosen": False, "note": str(error)}
-            return None
-        fits[model] = cal
-        corner = [c for c in cal.quality["corner_std_aligned_px"] if c is not None]
-        rows[model] = {"model": model, "rms_px": cal.rms_px, "corner_std_px": max(corner) if len(corner) == 4 else None,
-                       "chosen": False}
-        return cal
+    def record(fitted) -> None:
+        for model, cal, error in fitted:
+            if cal is None:
+                failures.append(error)
+                rows[model] = {"model": model, "cv_rms_px": None, "rms_px": None, "chosen": False, "note": str(error)}
+                continue
+            fits[model] = cal
+            corner = [c for c in cal.quality["corner_std_aligned_px"] if c is not None]
+            rows[model] = {"model": model, "rms_px": cal.rms_px, "chosen": False,
+                           "corner_std_px": max(corner) if len(corner) == 4 else None}
 
-    steps = len(CANDIDATES) + len(WIDE_CANDIDATES)
-    previous = None
-    for k, model in enumerate(CANDIDATES):
-        if progress is not None:
-            progress(f"model {model}", 0.5 * k / steps)
-        # Each candidate holds the one before it: starting from its solution skips the closed form.
-        previous = fit_candidate(model, previous) or previous
-    if not fits or _wide(fits):
-        for k, model in enumerate(WIDE_CANDIDATES):  # another family: its own start, not the polynomial's
-            if progress is not None:
-                progress(f"model {model}", 0.5 * (len(CANDIDATES) + k) / steps)
-            fit_candidate(model, None)
+    # Each polynomial candidate starts from the one before it: that skips the closed form's alternation.
+    record(fit_candidates(obs, options, CANDIDATES, True, workers, progress, (0.0, 0.35)))
+    if not fits or _wide(fits):  # another family: each from its own start, not the polynomial's solution
+        record(fit_candidates(obs, options, WIDE_CANDIDATES, False, workers, progress, (0.35, 0.5)))
     if not fits:
         raise failures[0]  # the simplest model's reason: every richer one failed too
     mse = _cross_validate_all(obs, options, fits, views, rows, progress)
     table = [rows[m] for m in (*CANDIDATES, *WIDE_CANDIDATES) if m in rows]
     folds = {model: folds_in_frame(fit) for model, fit in fits.items()}
     chosen = choose([row for row in table if row["model"] in mse], mse, folds)
-    doubt = rivals(chosen, mse)
+    doubt = [row["model"] for row in table if row["model"] in rivals(chosen, mse)]  # simplest first
     for row in table:
         row["chosen"] = row["model"] == chosen
         if row["model"] in fits:
