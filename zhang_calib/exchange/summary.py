@@ -63,7 +63,7 @@ def quality_lines(cal: Calibration) -> list[str]:
             corner = "folds" if row.get("corner_std_px") is None else f"+/- {row['corner_std_px']:.2g} px"
             mark = "  <- chosen" if row["chosen"] else ("  (within noise)" if row.get("within_noise") else
                                                         "  (clearly worse: stopped early)" if row.get("stopped_early") else "")
-            folds = "; folds inside the frame" if row.get("folds") else ""
+            folds = "; folds inside the frame" if row.get("folds") and row.get("corner_std_px") is not None else ""
             lines.append(f"  {row['model']:<{width}} held out {row['cv_rms_px']:.4f} px, fit {row['rms_px']:.4f} px, "
                          f"worst corner {corner}{folds}{mark}")
     advice = quality.get("advice") or []

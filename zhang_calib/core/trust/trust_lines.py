@@ -112,8 +112,8 @@ def _doubt(cal: Calibration) -> str | None:
     where = [v for v in (measured.get("worst_px") or {}).values() if v is not None and math.isfinite(v)]
     covered = f", at most {_number(max(where))} px where the board was" if where else ""
     return (f"+/- {' / '.join(corners)} px at the frame corners (top-left / top-right / "
-            f"bottom-left / bottom-right){covered}: how far {cal.model} lies from {_names(rivals)}, whose held-out "
-            "errors the photos cannot tell apart from its, once a rotation aligns them")
+            f"bottom-left / bottom-right){covered}: how far {cal.model} lies from {_names(rivals)} (held-out errors "
+            "within noise of its) once a rotation aligns them")
 
 
 def _fold(cal: Calibration) -> str | None:
