@@ -14,7 +14,9 @@ the machine falls on all of them alike; the best of --repeat is kept:
   on every photo in turn, then `cv2.calibrateCamera` (5 coefficients), in `python -c`;
 - ours: `python -m zhang_calib calibrate FOLDER ... --no-cache -o result.json` with `--model brown`
   and with `--model auto` (the default), detection included;
-- ours from the saved observations (`calibrate OBS.json`), brown and auto: the calibration alone.
+- ours from the saved observations (`calibrate OBS.json`), brown and auto: the calibration alone;
+- `--model auto` on 150 synthetic views of a 14 x 10 board (`core.synthetic.random_scene`, 21,000
+  corners: past core/trust/candidate_fits.py's POOL_MIN_POINTS) with `--workers 1` and with both cores.
 
 It prints the seconds and the ratios the docs quote (docs/theory.md, "How fast `auto` is"), and the
 load average while measuring (the machine may be shared: the ratios are what counts).
@@ -111,6 +113,11 @@ def main() -> int:
         obs = work / "obs.json"
         subprocess.run([python, "-m", "zhang_calib", "detect", str(folder), *board, "--no-cache", "-o", str(obs)],
                        cwd=ROOT, check=True, capture_output=True)
+        many = work / "many.json"
+        from zhang_calib.core.io import save_observations
+        from zhang_calib.core.synthetic import random_scene
+
+        save_observations(random_scene(150, 14, 10, np.random.default_rng(1), noise_px=0.3)[0], many)
         runs = {
             "OpenCV: findChessboardCorners + cornerSubPix + calibrateCamera": [python, "-c", OPENCV, str(folder)],
             "ours, photos, --model brown": [python, "-m", "zhang_calib", "calibrate", str(folder), *board,
@@ -121,6 +128,10 @@ def main() -> int:
                                                   "brown", "-o", str(work / "ob.json")],
             "ours, observations, --model auto": [python, "-m", "zhang_calib", "calibrate", str(obs),
                                                  "-o", str(work / "oa.json")],
+            "ours, 150 views, --model auto --workers 1": [python, "-m", "zhang_calib", "calibrate", str(many),
+                                                         "--workers", "1", "-o", str(work / "m1.json")],
+            "ours, 150 views, --model auto (both cores)": [python, "-m", "zhang_calib", "calibrate", str(many),
+                                                          "-o", str(work / "m2.json")],
         }
         best = {label: float("inf") for label in runs}
         loads = []
@@ -138,6 +149,7 @@ def main() -> int:
     print(f"auto / brown: {best['ours, photos, --model auto'] / best['ours, photos, --model brown']:.2f}x with detection, "
           f"{best['ours, observations, --model auto'] / best['ours, observations, --model brown']:.2f}x from the "
           "observations")
+    print(f"150 views, both cores / one: {best['ours, 150 views, --model auto (both cores)'] / best['ours, 150 views, --model auto --workers 1']:.2f}x")
     print(f"load average while measuring: {min(loads):.1f} to {max(loads):.1f} (other work shares the cores)")
     return 0
 
