@@ -191,3 +191,21 @@ def test_model_doubt_joins_the_trusted_region():
     with np.errstate(invalid="ignore"):
         assert not np.any(mask & (doubt > quality["trusted"]["threshold_px"]))
     assert quality["trusted"]["model_doubt_measured"]
+
+
+def test_a_dash_cameras_photos_are_trusted_only_where_the_models_agree():
+    """Udacity's dash camera (tests/data/udacity-camera-cal/SOURCE.md): four models hold out alike, and
+    differ by pixels even where the board was; the trusted region keeps to where they agree."""
+    from pathlib import Path
+
+    from zhang_calib.core.io import load_observations
+
+    obs = load_observations(Path(__file__).parent / "data" / "udacity-camera-cal" / "observations.json")
+    cal = calibrate(obs)
+    quality = cal.quality
+    assert cal.model == "radial2" and {"brown", "brown4"} <= set(quality["model_doubt"]["models"])
+    assert max(quality["model_doubt"]["worst_px"].values()) > 2 * quality["trusted"]["threshold_px"]
+    assert min(quality["corner_model_doubt_px"]) > 50
+    assert 0.3 < quality["trusted"]["fraction"] < 0.5
+    assert quality["trusted"]["untrusted_by"]["model_doubt"] > 0.5
+    assert any(a.startswith("add photos: radial2 and brown4 differ by up to") for a in quality["advice"])
