@@ -79,7 +79,7 @@ CALIBRATION_KIND = "a zhang_calib.calibration/1 file"
 OBSERVATIONS_KIND = f"a {OBSERVATIONS_FORMAT} file"
 #: Options that only mean something when photos are detected.
 DETECTION_OPTIONS = ("pattern", "board", "cols", "rows", "squares_x", "squares_y", "square", "marker",
-                     "dictionary", "legacy", "debug_dir", "cache_dir", "workers", "observations_out")
+                     "dictionary", "legacy", "debug_dir", "cache_dir", "observations_out")
 
 
 def observations_from_inputs(args: argparse.Namespace, options: CalibrationOptions | None = None):
@@ -119,10 +119,12 @@ def run(args: argparse.Namespace) -> int:
     if not args.one_camera:
         two_cameras.check_names(args.inputs)
     obs = observations_from_inputs(args, options)
-    cal = calibrate(obs, options)
+    from ..detect.batch import check_workers
+
+    cal = calibrate(obs, options, workers=check_workers(getattr(args, "workers", None)))
     if not args.one_camera:
         one_model = candidate_options(options, cal.model)
-        warning = two_cameras.split_warning(obs, cal, lambda subset: calibrate(subset, one_model))
+        warning = two_cameras.split_warning(obs, cal, lambda subset: calibrate(subset, one_model, workers=1))
         if warning:
             cal.warnings.append(warning)
     save_calibration(cal, args.output)

@@ -20,6 +20,8 @@ and the redistort map samples a render that is larger than the plate.
 
 Where the model cannot be trusted (it folds back, or the inverse does not converge) `valid` is False,
 the map holds (-1, -1) (outside the source, so samplers return black) and B = A = 0 in the RGBA image.
+So it is where the plate pixel lies outside the image circle the photos show (core/lens/image_circle.py):
+the frame is black there, and nothing is mapped to or from it.
 
 Every model works here, the fisheye too. A fisheye plate that reaches 90 degrees from its axis has no
 whole rectilinear image: its maps are made for a chosen field of view (`overscan.fov_camera`). For a
@@ -34,6 +36,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..lens import image_circle
 from ..lens.distortion import FISHEYE, distort_xy_derivatives, family, full_vector
 from ..errors import InputError
 from .overscan import OverscanCamera, overscan_camera
@@ -183,6 +186,7 @@ class _MapBlocks:
         self.K_ideal = np.asarray(camera.K, dtype=float)
         self.fold_r2 = fold_radius_squared(self.full, cal.model)
         self.clipped = camera.fov_deg is not None or family(cal.model) == FISHEYE
+        self.circle = (cal.quality or {}).get("image_circle")  # the photos' image circle, if they show one
         self.polish = direction == "redistort" and family(cal.model) != FISHEYE and np.any(self.full)
         if self.polish:
             self._coarse(cal.image_size)
@@ -211,6 +215,10 @@ class _MapBlocks:
         su, sv = src
         if self.clipped:  # the render holds part of the plate: nothing outside the source is valid
             ok &= (su >= -0.5) & (su <= self.src_size[0] - 0.5) & (sv >= -0.5) & (sv <= self.src_size[1] - 0.5)
+        if self.circle:  # the plate pixel: the source of an undistort map, the output of a redistort map
+            plate = np.stack(np.broadcast_arrays(su, sv) if self.direction == "undistort"
+                             else np.broadcast_arrays(u, v), axis=-1)
+            ok &= image_circle.inside(self.circle, plate)
         block = self.st[r0:r1]
         block[..., 0] = np.where(ok, (su + 0.5) / self.src_size[0], INVALID_ST)
         block[..., 1] = np.where(ok, 1.0 - (sv + 0.5) / self.src_size[1], INVALID_ST)
