@@ -29,7 +29,7 @@ from ..lens.distortion import FAMILIES
 from ..lens.observed_hull import inside_hull, observed_pixels
 from ..options import AUTO, AUTO_CANDIDATES, CalibrationOptions
 from ..solve.calibrate import calibrate
-from ..trust import quality
+from ..trust import quality, trusted_region
 from ..trust.model_choice import WIDE_CANDIDATES, candidate_options
 from ..types import Calibration, Observations
 from .compare import aligned_difference
@@ -199,14 +199,11 @@ def check_one_lens(stations: list[Station]) -> None:
 
 def _trusted_points(cal: Calibration) -> np.ndarray:
     """(ny, nx) bool: the quality grid's points where a station's own lens is trusted."""
-    q = cal.quality or {}
-    layout = q.get("projection_std_aligned_px")
-    origin, step, xs, ys = quality.grid(cal.image_size)
-    X, Y = np.meshgrid(xs, ys)
-    if not layout:
-        return np.ones(X.shape, bool)
-    std = np.array([[np.nan if v is None else v for v in row] for row in layout["values"]], float)
-    return quality.trusted_grid(std, np.stack([X, Y], -1), cal, q["trusted"]["radius_px"], q["trusted"]["threshold_px"])
+    mask = trusted_region.grid_mask(cal)
+    if mask is None:
+        _, _, xs, ys = quality.grid(cal.image_size)
+        return np.ones((len(ys), len(xs)), bool)
+    return mask
 
 
 def leave_one_out(library: LensLibrary) -> None:

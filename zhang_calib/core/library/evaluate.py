@@ -15,9 +15,8 @@ from scipy.interpolate import PchipInterpolator
 
 from ..lens.camera_model import split_global
 from ..lens.distortion import FULL_ORDER, MODELS, as_dict
-from ..lens.observed_hull import observed_pixels
 from ..options import TRUST_THRESHOLD_PX
-from ..trust import quality
+from ..trust import quality, trusted_region
 from ..types import Calibration
 from .interpolate import bracket, check_inside, covariance, dioptres, interpolate, weights
 from .profile import Profile, profile_for
@@ -79,9 +78,10 @@ def _layout(values: np.ndarray, like: dict) -> dict:
     return {"step_px": like["step_px"], "origin": like["origin"], "values": rounded.tolist()}
 
 
-def _add_error(q: dict, cal: Calibration, error: np.ndarray, threshold_px: float) -> dict:
+def _add_error(q: dict, cal: Calibration, error: np.ndarray, threshold_px: float, data: Calibration) -> dict:
     """The quality object with the interpolation's error map added in quadrature to both projection
-    maps and the corners, and the trusted region judged again on the sum."""
+    maps and the corners, and the trusted region judged again on the sum (`data`: the station whose
+    views vouch for the lens)."""
     for key in ("projection_std_px", "projection_std_aligned_px"):
         q[key] = _layout(np.hypot(_grid_values(q[key]), error), q[key])
     origin, step, xs, ys = quality.grid(cal.image_size)
@@ -91,10 +91,7 @@ def _add_error(q: dict, cal: Calibration, error: np.ndarray, threshold_px: float
     at_corners = error[cy, cx]
     for key in ("corner_std_px", "corner_std_aligned_px"):
         q[key] = [None if v is None else float(math.hypot(v, e)) for v, e in zip(q[key], at_corners)]
-    X, Y = np.meshgrid(xs, ys)
-    trusted = quality.trusted_grid(_grid_values(q["projection_std_aligned_px"]), np.stack([X, Y], -1), cal,
-                                   q["trusted"]["radius_px"], threshold_px)
-    q["trusted"]["fraction"] = float(trusted.mean())
+    q["trusted"] = trusted_region.region(cal, q, threshold_px, data)
     return q
 
 
@@ -176,10 +173,10 @@ def calibration_at(library: LensLibrary, focal_mm: float, focus_m: float | None 
                               "stations": [s.name for s in near], "on_station": on_station}
     threshold = threshold_px if threshold_px is not None else reference.calibration.options.get(
         "trust_px", TRUST_THRESHOLD_PX)
-    q = quality.assess(cal, cov, threshold, observed=observed_pixels(reference.calibration))
+    q = quality.assess(cal, cov, threshold, data=reference.calibration)
     origin, step, xs, ys = quality.grid(cal.image_size)
     error, unmeasured = _interpolation_error(library, spans, (len(ys), len(xs)))
-    cal.quality = _add_error(q, cal, error, threshold)
+    cal.quality = _add_error(q, cal, error, threshold, reference.calibration)
     cal.quality["interpolation"] = {
         "stations": [s.name for s in near],
         "error_px": _layout(error, q["projection_std_px"]),

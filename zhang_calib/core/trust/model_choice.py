@@ -34,7 +34,6 @@ import numpy as np
 from . import advice, model_doubt, trusted_region
 from .candidate_fits import candidate_options, fit_candidates
 from ..solve.stages import EQUIDISTANT_START, CalibrationOptions, Problem, calibrate_model, prepare, stack
-from ..errors import CalibrationError
 from ..lens.camera_model import StackedPoints, project_points
 from ..solve.refine import levenberg_marquardt, make_parametrisation, normal_blocks
 from ..options import AUTO, AUTO_CANDIDATES

@@ -180,7 +180,7 @@ def grid_layout(values: np.ndarray, origin, step) -> dict:
 
 
 def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST_THRESHOLD_PX,
-           circle: dict | None = None, trusted: bool = True, observed: np.ndarray | None = None) -> dict:
+           circle: dict | None = None, trusted: bool = True, data: Calibration | None = None) -> dict:
     """The `quality` object of a calibration (docs/formats.md) but for model choice, outliers and advice.
 
     Args:
@@ -190,8 +190,8 @@ def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST
         threshold_px: the aligned std above which a pixel is not trusted.
         circle: the image circle the photos show (core/lens/image_circle.py), or None.
         trusted: also judge the trusted region (False: the maps only, for a model auto may not choose).
-        observed: (N, 2) pixels where the board was seen, for a lens without views of its own (one
-            interpolated between stations); None: the calibration's own views (observed_hull.py).
+        data: the calibration whose views saw the board, for a lens without views of its own (one
+            interpolated between stations); None: `cal` itself.
     Returns:
         {"covariance" (names, matrix of the free parameters), "projection_std_px",
         "projection_std_aligned_px", "corner_std_px", "corner_std_aligned_px", "coverage", "trusted"
@@ -207,7 +207,8 @@ def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST
     all_rays, ok = rays(cal, pixels)
     _, d_g, d_point = project_camera_points(g, all_rays[ok], model=cal.model)
     d_rotation = rotation_jacobian(d_point, all_rays[ok])
-    observed = observed_pixels(cal) if observed is None else np.asarray(observed, float).reshape(-1, 2)
+    data = cal if data is None else data
+    observed = observed_pixels(data)
     region = inside_hull(observed, pixels[ok]) & (np.flatnonzero(ok) < n_grid)
     align = aligning_operator(d_g[region], d_rotation[region])
     fixed = np.full(len(pixels), np.nan)
@@ -233,7 +234,7 @@ def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST
     if circle:
         out["image_circle"] = dict(circle)
     if trusted:
-        out["trusted"] = trusted_region.region(cal, out, threshold_px)
+        out["trusted"] = trusted_region.region(cal, out, threshold_px, data)
     return out
 
 

@@ -112,9 +112,11 @@ def near_data(points: np.ndarray, corners: np.ndarray, reach: np.ndarray) -> np.
     return out.reshape(np.shape(points)[:-1])
 
 
-def region(cal: Calibration, quality: dict, threshold_px: float) -> dict:
+def region(cal: Calibration, quality: dict, threshold_px: float, data: Calibration | None = None) -> dict:
     """The quality object's "trusted" block for `cal`, from the maps already in `quality` (its aligned
     std map, its model doubt map if any, its image circle if any): the rules of the module docstring.
+    `data` is the calibration whose views saw the board (default `cal`; a lens interpolated between
+    stations has no views of its own).
 
     Returns:
         {"threshold_px", "fraction" (of the frame's pixels), "radius_px" (the farthest trusted pixel from
@@ -127,7 +129,7 @@ def region(cal: Calibration, quality: dict, threshold_px: float) -> dict:
     aligned = grid_values(layout)
     fixed = grid_values(quality["projection_std_px"]) if "projection_std_px" in quality else aligned
     circle = quality.get("image_circle")
-    corners, reach = corner_reach(cal)
+    corners, reach = corner_reach(cal if data is None else data)
     inside = image_circle.inside(circle, points)
     supported = near_data(points, corners, reach) & inside
     doubt = grid_values(quality["model_doubt_px"]) if "model_doubt_px" in quality else None
