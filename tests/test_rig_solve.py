@@ -14,6 +14,7 @@ from zhang_calib.core.rig.record import pose_matrix
 from zhang_calib.core.rig.synthetic import fisheye, pinhole, relative_error, rig_scene
 from zhang_calib.core.rotation import matrix_to_rodrigues
 from zhang_calib.core.solve import rig as rig_solve
+from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.solve.rig import calibrate_rig
 from zhang_calib.core.types import Board, Observations, View
 
@@ -230,3 +231,72 @@ def test_relative_error_helper_measures_angles_and_distances():
     camera = pinhole("x", rvec=(0.0, 0.1, 0.0), tvec=(0.1, 0.0, 0.0))
     angle, distance = relative_error(np.array([0.0, 0.1 + np.radians(0.5), 0.0]), np.array([0.1, 0.002, 0.0]), camera)
     assert angle == pytest.approx(0.5) and distance == pytest.approx(0.002)
+
+
+# ---- wrong corners, judged in the joint solve ----------------------------------------------------
+
+REJECT = CalibrationOptions(model="brown", outlier_sigma=4.0)
+
+
+@pytest.fixture(scope="module")
+def corrupted(stereo):
+    """The stereo views with one corner moved 5 to 20 px in 4 views of each camera, and those corners."""
+    _, cameras, _, _ = stereo
+    rng = np.random.default_rng(7)
+    moved, wrong = [], set()
+    for name, obs in cameras:
+        views = list(obs.views)
+        for j in rng.choice(len(views), 4, replace=False):
+            view, i = views[j], int(rng.integers(len(views[j].point_ids)))
+            angle = rng.uniform(0, 2 * np.pi)
+            image = view.image_points.copy()
+            image[i] += rng.uniform(5, 20) * np.array([np.cos(angle), np.sin(angle)])
+            views[j] = View(view.name, image, view.point_ids)
+            wrong.add((name, view.name, int(view.point_ids[i])))
+        moved.append((name, Observations(obs.image_size, obs.board, views)))
+    return moved, wrong
+
+
+def dropped(rig):
+    return {(camera.name, view, int(i)) for camera in rig.cameras for view, i in camera.calibration.rejected}
+
+
+def test_the_joint_solve_drops_wrong_corners_its_cameras_kept(stereo, corrupted):
+    truth, *_ = stereo
+    cameras, wrong = corrupted
+    # The cameras solved alone without rejection keep every wrong corner: only the rig's pass drops them.
+    singles = [calibrate(obs, BROWN) for _, obs in cameras]
+    assert not any(cal.rejected for cal in singles)
+    rig = calibrate_rig(cameras, REJECT, singles=singles)
+    assert dropped(rig) == wrong
+    for camera in rig.cameras:
+        assert camera.calibration.quality["outliers"]["dropped"] == 4
+        assert any("in the rig's joint solve were dropped as wrong corners" in w for w in camera.calibration.warnings)
+    assert_within_sigma(rig, truth)
+    right = rig.cameras[1]
+    assert abs(right.baseline_m - np.linalg.norm(truth[1].tvec)) < right.baseline_std_m
+    assert rig.rms_px == pytest.approx(np.sqrt(2) * NOISE, rel=0.1)
+
+
+def test_rejection_asked_drops_every_wrong_corner_of_the_rig(stereo, corrupted):
+    truth, *_ = stereo
+    cameras, wrong = corrupted
+    rig = calibrate_rig(cameras, REJECT)
+    assert wrong <= dropped(rig)
+    assert_within_sigma(rig, truth)
+
+
+def test_without_wrong_corners_the_joint_solve_drops_nothing(stereo):
+    truth, cameras, _, _ = stereo
+    rig = calibrate_rig(cameras, REJECT)
+    assert dropped(rig) == set()
+    assert_within_sigma(rig, truth)
+
+
+def test_without_rejection_the_joint_solve_only_names_wrong_corners(corrupted):
+    cameras, wrong = corrupted
+    rig = calibrate_rig(cameras, BROWN)
+    assert dropped(rig) == set()
+    named = {(camera.name, view, i) for camera in rig.cameras
+             for view, ids in camera.calibration.quality["outliers"]["suspected"].items() for i in ids}
+    assert wrong <= named

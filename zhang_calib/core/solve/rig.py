@@ -19,7 +19,12 @@
    shape of the single camera's (core/solve/refine.py) with the cameras' parameters as the global block
    and the instants as the local ones; the Schur complement eliminates the board poses, so one
    iteration costs O(points) plus one 6 x 6 inversion per instant: linear in the instants.
-4. **Uncertainty.** sigma^2 (J^T J)^-1 as for one camera (core/trust/uncertainty.py), with sigma^2
+4. **Wrong corners, judged in the joint solve** (core/trust/outliers.py, as one camera's outlier pass in
+   stages.py): with the board pose shared by the cameras of an instant, a wrong corner can no longer
+   pull its own view's pose along, so it stands out more than in its camera's solve alone (most of all
+   in a view of few corners). With rejection asked (`--robust`, `--outlier-sigma`) every camera's wrong
+   corners are dropped and the rig refitted until none is left; without, they are named in a warning.
+5. **Uncertainty.** sigma^2 (J^T J)^-1 as for one camera (core/trust/uncertainty.py), with sigma^2
    from the joint residuals: each camera's intrinsics, each relative pose, each instant.
 """
 from __future__ import annotations
@@ -33,16 +38,16 @@ from ..errors import CalibrationError, ConvergenceError, DegenerateGeometryError
 from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, project_camera_points, split_global
 from ..lens.distortion import as_dict, full_vector
 from ..lens.undistort import rays_from_pixels
-from ..options import CalibrationOptions
-from ..rig.pairing import DEFAULT_MAX_OFFSET_MS, DEFAULT_RULE, Pairing, pair_views
+from ..options import DEFAULT_OUTLIER_SIGMA, CalibrationOptions
+from ..rig.pairing import DEFAULT_MAX_OFFSET_MS, DEFAULT_RULE, pair_views
 from ..rig.record import Instant, Rig, RigCamera, pose_matrix, pose_vectors
-from ..rotation import cross_matrices, rodrigues_batch, rodrigues_to_matrix
-from ..trust import advice, quality
+from ..rotation import cross_matrices, rodrigues_batch
+from ..trust import advice, outliers, quality
 from ..trust.model_choice import candidate_options
 from ..types import Calibration, Observations, ViewResult
 from .calibrate import calibrate
 from .refine import MAX_ITERATIONS, Parametrisation, make_parametrisation
-from .stages import prepare
+from .stages import OUTLIER_ROUNDS, check_enough_inliers, points_by_view, prepare, views_phrase
 
 Progress = Callable[[str, float], None]
 
@@ -74,6 +79,8 @@ class Member:
         views: indices into single.views of the views in the rig; instant: (n,) their instants.
         sqrt_w: (S,) per-slot weight: 0 for padding and for the points its own solve dropped.
         offset: where its parameters start in the global vector; q: how many (p + 6, or p for the reference).
+        dropped, suspects: (S,) the points the joint solve's outlier pass dropped (rejection asked) or only
+            named (not asked) as wrong corners (step 4).
     """
 
     name: str
@@ -87,6 +94,8 @@ class Member:
     sqrt_w: np.ndarray
     offset: int = 0
     q: int = 0
+    dropped: np.ndarray | None = None
+    suspects: np.ndarray | None = None
 
     @property
     def p(self) -> int:
@@ -411,6 +420,81 @@ def refine_jointly(members: list[Member], state: State, n_inst: int, max_iterati
     return state, iterations, termination, (U, W, V)
 
 
+# ---- wrong corners --------------------------------------------------------------------------------
+
+def _stacked_views(member: Member) -> list[ViewResult]:
+    """The member's views in the order of its stacked points."""
+    return [member.single.views[i] for i in member.views]
+
+
+def _slot_names(member: Member, mask: np.ndarray) -> dict[str, list[int]]:
+    """{view name: [point ids]} of the member's slots set in `mask`."""
+    return points_by_view(member.pts, _stacked_views(member), mask)
+
+
+def outlier_pass(members: list[Member], options: list[CalibrationOptions], refined, n_inst: int):
+    """Step 4 (module docstring): every camera's wrong corners judged on the joint residuals; dropped and
+    the rig refitted until none is left where rejection is asked, only marked where it is not.
+
+    Args:
+        refined: refine_jointly's answer. Returns: refine_jointly's answer after the pass.
+    Raises:
+        NotEnoughDataError: rejection left a view with too few points.
+    """
+    for m in members:
+        m.dropped = np.zeros(len(m.sqrt_w), bool)
+        m.suspects = np.zeros(len(m.sqrt_w), bool)
+    for _ in range(OUTLIER_ROUNDS):
+        state, found = refined[0], False
+        for k, (m, opts) in enumerate(zip(members, options)):
+            threshold = opts.rejection_sigma
+            residuals = _residuals(m, state.g(members, k), state.rig_pose(k), state.inst)
+            gross, _, _ = outliers.classify(m.pts, residuals, m.sqrt_w > 0, threshold or DEFAULT_OUTLIER_SIGMA)
+            if not threshold:
+                m.suspects = gross
+                continue
+            if gross.any():
+                m.sqrt_w = np.where(gross, 0.0, m.sqrt_w)
+                m.dropped |= gross
+                try:
+                    check_enough_inliers(m.pts, m.sqrt_w > 0, _stacked_views(m),
+                                         "outlier rejection in the rig's joint solve")
+                except NotEnoughDataError as error:
+                    raise NotEnoughDataError(f"camera {m.name}: {error}") from None
+                found = True
+        if not found:
+            break
+        refined = refine_jointly(members, state, n_inst)
+    return refined
+
+
+def _outlier_findings(m: Member, threshold: float | None) -> tuple[dict, list[str]]:
+    """The camera's quality `outliers` with the joint solve's findings added, and the sentences that say
+    what the joint solve found that the camera's solve alone had not."""
+    found = dict((m.single.quality or {}).get("outliers") or {})
+    by_view = {name: list(ids) for name, ids in (found.get("by_view") or {}).items()}
+    sigmas = threshold or DEFAULT_OUTLIER_SIGMA
+    sentences = []
+    dropped = _slot_names(m, m.dropped)
+    if dropped:
+        for name, ids in dropped.items():
+            by_view.setdefault(name, []).extend(ids)
+        count = sum(len(ids) for ids in dropped.values())
+        sentences.append(f"{count} point(s) unlike their neighbours and beyond {sigmas:g} sigma in the rig's joint "
+                         f"solve were dropped as wrong corners: {views_phrase(dropped)}")
+    alone = (found.get("suspected") or {})
+    suspected = _slot_names(m, m.suspects)
+    new = {name: [i for i in ids if i not in alone.get(name, [])] for name, ids in suspected.items()}
+    new = {name: ids for name, ids in new.items() if ids}
+    if new:
+        count = sum(len(ids) for ids in new.values())
+        sentences.append(f"{count} point(s) look like wrong corners in the rig's joint solve (beyond {sigmas:g} sigma "
+                         f"and unlike their neighbours): {views_phrase(new)}; calibrate with --robust to drop them")
+    found.update(dropped=sum(len(ids) for ids in by_view.values()), by_view=by_view, suspected=suspected,
+                 threshold_sigma=float(sigmas))
+    return found, sentences
+
+
 # ---- uncertainty ---------------------------------------------------------------------------------
 
 def _labels(members: list[Member]) -> list[str]:
@@ -624,7 +708,9 @@ def calibrate_rig(cameras: list[tuple[str, Observations]], options: CalibrationO
     start = State([m.param.free_values(global_vector(np.asarray(m.single.K, float),
                                                     full_vector(m.model, m.single.distortion))) for m in members],
                   rig0, inst0)
-    state, iterations, termination, (U, W, V) = refine_jointly(members, start, n_inst)
+    refined = outlier_pass(members, options, refine_jointly(members, start, n_inst), n_inst)
+    state, iterations, termination, (U, W, V) = refined
+    n_points = int(sum(m.sqrt_w.astype(bool).sum() for m in members))
 
     # sigma^2 from the joint residuals, then every covariance
     residuals = [_residuals(m, state.g(members, k), state.rig_pose(k), state.inst) for k, m in enumerate(members)]
@@ -636,7 +722,8 @@ def calibrate_rig(cameras: list[tuple[str, Observations]], options: CalibrationO
     for k, (m, r) in enumerate(zip(members, residuals)):
         cov_c = cov_G[m.offset:m.offset + m.p, m.offset:m.offset + m.p]
         rig_cov = cov_G[m.offset + m.p:m.offset + m.q, m.offset + m.p:m.offset + m.q] if k else None
-        cal = _member_calibration(m, state, k, r, cov_c, cross, cov_inst, rig_cov, iterations, termination)
+        cal = _member_calibration(m, state, k, r, cov_c, cross, cov_inst, rig_cov, iterations, termination,
+                                  options[k].rejection_sigma)
         rig_pose = state.rig[k] if k else np.zeros(6)
         rig_cameras.append(RigCamera(m.name, cal, rig_pose[:3], rig_pose[3:],
                                      None if rig_cov is None else np.sqrt(np.maximum(np.diag(rig_cov), 0.0))))
@@ -658,7 +745,7 @@ def calibrate_rig(cameras: list[tuple[str, Observations]], options: CalibrationO
 
 
 def _member_calibration(m: Member, state: State, k: int, residuals: np.ndarray, cov_c, cross, cov_inst,
-                        rig_cov, iterations: int, termination: str) -> Calibration:
+                        rig_cov, iterations: int, termination: str, threshold: float | None) -> Calibration:
     """The camera's calibration refined with the rig: its lens, std and quality from the joint solve, and
     one view per instant it saw, T_cam_board = T_cam_ref T_ref_board."""
     K, full = split_global(m.param.globals(state.c[k]))
@@ -686,16 +773,19 @@ def _member_calibration(m: Member, state: State, k: int, residuals: np.ndarray, 
             name=single.name, rvec=pose[:3].copy(), tvec=pose[3:].copy(),
             rms_px=float(np.sqrt(errors2[sl][keep].mean())) if keep.any() else float("nan"),
             point_ids=single.point_ids.copy(), residuals=-residuals[sl], inlier=keep.copy(), pose_std=pose_std))
+    found, sentences = _outlier_findings(m, threshold)
     cal = replace(
         m.single, K=K, distortion=as_dict(m.model, full), std=std, views=views,
+        rejected=list(m.single.rejected or []) + [(name, i) for name, ids in _slot_names(m, m.dropped).items()
+                                                 for i in ids],
         rms_px=float(np.sqrt(errors2[inlier].mean())), rms_px_all=float(np.sqrt(errors2[pts.valid].mean())),
         iterations=iterations, termination=termination,
         theta_deg=float(np.degrees(np.arctan2(K[0, 0], K[0, 1]))) if m.single.theta_deg is not None else None,
-        quality=dict(m.single.quality or {}),
+        quality={**(m.single.quality or {}), "outliers": found},
     )
     cal.quality.update(quality.assess(cal, cov_g, m.single.options.get("trust_px", quality.TRUST_THRESHOLD_PX)))
     cal.quality["advice"] = advice.advise(cal)
     # The coefficients the camera's views alone left undetermined may be determined with the rig's.
     alone = set(advice.undetermined_coefficients(m.single))
-    cal.warnings = [w for w in m.single.warnings if w not in alone] + advice.undetermined_coefficients(cal)
+    cal.warnings = [w for w in m.single.warnings if w not in alone] + sentences + advice.undetermined_coefficients(cal)
     return cal

@@ -348,20 +348,21 @@ def outlier_pass(problem: Problem, fit: Fit) -> Fit:
         if not gross.any():
             break
         rejected |= gross
-        _check_enough_inliers(problem, rejected)
+        check_enough_inliers(pts, pts.valid & ~rejected, problem.obs.views)
         weights = np.where(rejected, 0.0, weights)
         result = levenberg_marquardt(result.g, result.poses, pts, fit.param, weights=weights)
     return Fit(result, fit.param, weights, rejected, np.zeros_like(rejected), systematic, sigma)
 
 
-def _check_enough_inliers(problem: Problem, rejected: np.ndarray) -> None:
-    pts = problem.pts
-    for i, view in enumerate(problem.obs.views):
+def check_enough_inliers(pts: StackedPoints, usable: np.ndarray, views, what: str = "outlier rejection") -> None:
+    """Raise NotEnoughDataError naming the first view that `usable` (S,) leaves with too few points, or with
+    points on one line; `views` are the stacked views, in order, with their names."""
+    for i, view in enumerate(views):
         sl = pts.view_slice(i)
-        keep = ~rejected[sl]
+        keep = usable[sl]
         if keep.sum() < MIN_POINTS_PER_VIEW or collinear(pts.board[sl][keep]):
             raise NotEnoughDataError(
-                f"outlier rejection left view {view.name!r} with {int(keep.sum())} usable points; "
+                f"{what} left view {view.name!r} with {int(keep.sum())} usable points; "
                 "drop that view or raise the outlier threshold"
             )
 
@@ -412,16 +413,17 @@ def _view_warnings(problem: Problem, views: list[ViewResult]) -> None:
         problem.warnings.append(f"only {n} view(s): the estimate is weak; 10 to 20 photos at varied angles are better")
 
 
-def _points_by_view(problem: Problem, mask: np.ndarray) -> dict[str, list[int]]:
-    """{view name: [point ids]} of the slots set in `mask`."""
-    pts, out = problem.pts, {}
+def points_by_view(pts: StackedPoints, views, mask: np.ndarray) -> dict[str, list[int]]:
+    """{view name: [point ids]} of the slots set in `mask`; `views` are the stacked views, in order, with
+    their names and point ids."""
+    out: dict[str, list[int]] = {}
     for j in np.flatnonzero(mask):
-        view = problem.obs.views[pts.view[j]]
+        view = views[pts.view[j]]
         out.setdefault(view.name, []).append(int(view.point_ids[j - pts.view[j] * pts.per_view]))
     return out
 
 
-def _views_phrase(by_view: dict[str, list[int]], most: int = 4) -> str:
+def views_phrase(by_view: dict[str, list[int]], most: int = 4) -> str:
     ranked = sorted(by_view.items(), key=lambda item: -len(item[1]))
     text = ", ".join(f"{name} ({len(ids)})" for name, ids in ranked[:most])
     return text + (f" and {len(ranked) - most} more" if len(ranked) > most else "")
@@ -430,27 +432,27 @@ def _views_phrase(by_view: dict[str, list[int]], most: int = 4) -> str:
 def outlier_report(problem: Problem, fit: Fit) -> dict:
     """The quality object's `outliers`, and the warnings that say what was dropped, kept or suspected."""
     sigmas = problem.options.rejection_sigma or DEFAULT_OUTLIER_SIGMA
-    dropped = _points_by_view(problem, fit.rejected)
-    systematic = _points_by_view(problem, fit.systematic if fit.systematic is not None else fit.rejected & False)
-    suspects = _points_by_view(problem, fit.suspects if fit.suspects is not None else fit.rejected & False)
+    dropped = points_by_view(problem.pts, problem.obs.views, fit.rejected)
+    systematic = points_by_view(problem.pts, problem.obs.views, fit.systematic if fit.systematic is not None else fit.rejected & False)
+    suspects = points_by_view(problem.pts, problem.obs.views, fit.suspects if fit.suspects is not None else fit.rejected & False)
     n_points = int(problem.pts.valid.sum())
     n_dropped = int(fit.rejected.sum())
     if n_dropped:
         text = (f"{n_dropped} point(s) unlike their neighbours and beyond {sigmas:g} sigma were dropped as wrong "
-                f"corners: {_views_phrase(dropped)}")
+                f"corners: {views_phrase(dropped)}")
         if n_dropped > NOTABLE_DROP_SHARE * n_points:
             text += f"; that is {100 * n_dropped / n_points:.1f}% of the points: look at those photos"
         problem.warnings.append(text)
     if suspects:
         count = sum(len(ids) for ids in suspects.values())
         problem.warnings.append(f"{count} point(s) look like wrong corners (beyond {sigmas:g} sigma and unlike their "
-                                f"neighbours): {_views_phrase(suspects)}; calibrate with --robust to drop them")
+                                f"neighbours): {views_phrase(suspects)}; calibrate with --robust to drop them")
     if sum(len(ids) for ids in systematic.values()) >= NOTABLE_SYSTEMATIC:
         count = sum(len(ids) for ids in systematic.values())
         problem.warnings.append(
             f"{count} point(s) beyond {sigmas:g} sigma move together with their neighbours, so the residuals look "
             f"systematic (a lens model too simple, a bent or moving board), not like wrong corners; they were kept: "
-            f"{_views_phrase(systematic)}")
+            f"{views_phrase(systematic)}")
     return {"dropped": n_dropped, "by_view": dropped, "suspected": suspects, "systematic": systematic,
             "sigma_px": fit.sigma_px, "threshold_sigma": float(sigmas)}
 
@@ -459,7 +461,7 @@ def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed
     """The Calibration: parameters, per-view results, what was dropped, and every warning."""
     pts, options, result = problem.pts, problem.options, fit.result
     views = _view_results(problem, fit, stats)
-    rejected = [(name, pid) for name, ids in _points_by_view(problem, fit.rejected).items() for pid in ids]
+    rejected = [(name, pid) for name, ids in points_by_view(problem.pts, problem.obs.views, fit.rejected).items() for pid in ids]
     outliers_found = outlier_report(problem, fit)
     errors2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
     _view_warnings(problem, views)
