@@ -121,6 +121,53 @@ def schur_complement(U, W, V) -> np.ndarray:
     return U - np.einsum("npk,nqk->pq", Y, W)
 
 
+@dataclass
+class Step:
+    """A damped step's answer: the accepted point (None when no damping reduced the cost), its cost, the
+    damping for the next iteration, and the step itself (dc (p,), dv (n, 6))."""
+
+    point: object
+    cost: float
+    lam: float
+    dc: np.ndarray | None = None
+    dv: np.ndarray | None = None
+
+
+def damped_step(U, e_c, W, V, e_v, lam: float, cost: float, evaluate, relative_tolerance: float) -> Step:
+    """One Levenberg-Marquardt iteration on the block-arrow normal equations (module docstring): the damped
+    system solved through its Schur complement, the damping raised tenfold until a step reduces the cost.
+
+    Args:
+        U, e_c, W, V, e_v: the normal equations; lam: the damping to start from; cost: the current cost.
+        evaluate: evaluate(dc, dv) -> (point, cost) of the step's candidate.
+    Returns:
+        the Step; its point is None when no step reduces the cost, or only by rounding.
+    """
+    diag_U = np.maximum(np.diag(U), 1e-30)
+    diag_V = np.maximum(np.diagonal(V, axis1=1, axis2=2), 1e-30)
+    idx = np.arange(6)
+    while lam < 1e16:
+        Vd = V.copy()
+        Vd[:, idx, idx] += lam * diag_V
+        Vd_inv = np.linalg.inv(Vd)
+        Y = W @ Vd_inv  # (n, p, 6)
+        S = U + lam * np.diag(diag_U) - np.einsum("npk,nqk->pq", Y, W)
+        rhs = -e_c + np.einsum("npk,nk->p", Y, e_v)
+        try:
+            dc = np.linalg.solve(S, rhs)
+        except np.linalg.LinAlgError:
+            lam *= 10
+            continue
+        dv = -np.einsum("nij,nj->ni", Vd_inv, e_v + np.einsum("npk,p->nk", W, dc))
+        point, new_cost = evaluate(dc, dv)
+        if new_cost < cost:
+            return Step(point, new_cost, max(lam / 10, 1e-12), dc, dv)
+        if new_cost - cost <= relative_tolerance * cost:
+            break  # flat to rounding: more damping cannot find a better point
+        lam *= 10
+    return Step(None, cost, lam)
+
+
 def levenberg_marquardt(
     g0: np.ndarray,
     poses0: np.ndarray,
@@ -162,49 +209,28 @@ def levenberg_marquardt(
     iterations = 0
     last_decrease = np.inf
     U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
+
+    def evaluate(dc, dv):
+        return (c + dc, poses + dv), _cost(param.globals(c + dc), poses + dv, pts, sqrt_w, param.model)
+
     for iterations in range(1, max_iterations + 1):
-        diag_U = np.maximum(np.diag(U), 1e-30)
-        diag_V = np.maximum(np.diagonal(V, axis1=1, axis2=2), 1e-30)
-        accepted = False
-        while lam < 1e16:
-            Vd = V.copy()
-            idx = np.arange(6)
-            Vd[:, idx, idx] += lam * diag_V
-            Ud = U + lam * np.diag(diag_U)
-            Vd_inv = np.linalg.inv(Vd)
-            Y = W @ Vd_inv  # (n, p, 6)
-            S = Ud - np.einsum("npk,nqk->pq", Y, W)
-            rhs = -e_c + np.einsum("npk,nk->p", Y, e_v)
-            try:
-                dc = np.linalg.solve(S, rhs)
-            except np.linalg.LinAlgError:
-                lam *= 10
-                continue
-            dv = -np.einsum("nij,nj->ni", Vd_inv, e_v + np.einsum("npk,p->nk", W, dc))
-            c_new = c + dc
-            g_new = param.globals(c_new)
-            poses_new = poses + dv
-            cost_new = _cost(g_new, poses_new, pts, sqrt_w, param.model)
-            if cost_new < cost:
-                last_decrease = (cost - cost_new) / max(cost, 1e-300)
-                c, g, poses, cost = c_new, g_new, poses_new, cost_new
-                lam = max(lam / 10, 1e-12)
-                accepted = True
-                break
-            if cost_new - cost <= relative_tolerance * cost:
-                break  # flat to rounding: more damping cannot find a better point
-            lam *= 10
+        step = damped_step(U, e_c, W, V, e_v, lam, cost, evaluate, relative_tolerance)
+        lam, accepted = step.lam, step.point is not None
+        if accepted:
+            last_decrease = (cost - step.cost) / max(cost, 1e-300)
+            (c, poses), cost = step.point, step.cost
+            g = param.globals(c)
         history.append(cost)
         if not accepted:
             termination = "converged: no step reduces the cost further"
             break
         U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
-        step = np.concatenate([dc, dv.reshape(-1)])
+        moved = np.concatenate([step.dc, step.dv.reshape(-1)])
         scale = np.concatenate([c, poses.reshape(-1)])
         if last_decrease < relative_tolerance:
             termination = f"converged: relative cost decrease below {relative_tolerance:g}"
             break
-        if np.linalg.norm(step) <= 1e-14 * (np.linalg.norm(scale) + 1e-14):
+        if np.linalg.norm(moved) <= 1e-14 * (np.linalg.norm(scale) + 1e-14):
             termination = "converged: step below 1e-14 of the parameters"
             break
     else:

@@ -46,7 +46,7 @@ from ..trust import advice, outliers, quality
 from ..trust.model_choice import candidate_options
 from ..types import Calibration, Observations, ViewResult
 from .calibrate import calibrate
-from .refine import MAX_ITERATIONS, Parametrisation, make_parametrisation
+from .refine import MAX_ITERATIONS, Parametrisation, damped_step, make_parametrisation, schur_complement
 from .stages import OUTLIER_ROUNDS, check_enough_inliers, points_by_view, prepare, views_phrase
 
 Progress = Callable[[str, float], None]
@@ -354,11 +354,6 @@ def _normal_equations(members, state: State, n_inst: int):
     return U, e_G, W, V, e_v
 
 
-def _schur(U, W, V) -> np.ndarray:
-    Y = np.transpose(np.linalg.solve(V, np.transpose(W, (0, 2, 1))), (0, 2, 1))
-    return U - np.einsum("npk,nqk->pq", Y, W)
-
-
 def refine_jointly(members: list[Member], state: State, n_inst: int, max_iterations: int = MAX_ITERATIONS,
                    relative_tolerance: float = 1e-10):
     """Levenberg-Marquardt with the board poses eliminated (module docstring, step 3).
@@ -377,35 +372,17 @@ def refine_jointly(members: list[Member], state: State, n_inst: int, max_iterati
     last_decrease = np.inf
     iterations = 0
     U, e_G, W, V, e_v = _normal_equations(members, state, n_inst)
-    idx = np.arange(6)
+
+    def evaluate(dG, dv):
+        candidate = state.step(members, dG, dv)
+        return candidate, _cost(members, candidate)
+
     for iterations in range(1, max_iterations + 1):
-        diag_U = np.maximum(np.diag(U), 1e-30)
-        diag_V = np.maximum(np.diagonal(V, axis1=1, axis2=2), 1e-30)
-        accepted = False
-        while lam < 1e16:
-            Vd = V.copy()
-            Vd[:, idx, idx] += lam * diag_V
-            Vd_inv = np.linalg.inv(Vd)
-            Y = W @ Vd_inv
-            S = U + lam * np.diag(diag_U) - np.einsum("npk,nqk->pq", Y, W)
-            rhs = -e_G + np.einsum("npk,nk->p", Y, e_v)
-            try:
-                dG = np.linalg.solve(S, rhs)
-            except np.linalg.LinAlgError:
-                lam *= 10
-                continue
-            dv = -np.einsum("nij,nj->ni", Vd_inv, e_v + np.einsum("npk,p->nk", W, dG))
-            candidate = state.step(members, dG, dv)
-            new_cost = _cost(members, candidate)
-            if new_cost < cost:
-                last_decrease = (cost - new_cost) / max(cost, 1e-300)
-                state, cost = candidate, new_cost
-                lam = max(lam / 10, 1e-12)
-                accepted = True
-                break
-            if new_cost - cost <= relative_tolerance * cost:
-                break
-            lam *= 10
+        step = damped_step(U, e_G, W, V, e_v, lam, cost, evaluate, relative_tolerance)
+        lam, accepted = step.lam, step.point is not None
+        if accepted:
+            last_decrease = (cost - step.cost) / max(cost, 1e-300)
+            state, cost = step.point, step.cost
         if not accepted:
             termination = "converged: no step reduces the cost further"
             break
@@ -514,7 +491,7 @@ def _covariance(members, U, W, V, sigma2: float, warnings: list[str]):
     Raises:
         DegenerateGeometryError: a parameter combination the views do not determine.
     """
-    S = _schur(U, W, V)
+    S = schur_complement(U, W, V)
     d = np.sqrt(np.maximum(np.diag(S), 1e-300))
     eigenvalues, eigenvectors = np.linalg.eigh(S / np.outer(d, d))
     rcond = eigenvalues[0] / eigenvalues[-1]
