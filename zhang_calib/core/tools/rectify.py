@@ -13,10 +13,7 @@ import numpy as np
 from ..lens.distortion import full_vector
 from ..lens.undistort import pixels_from_rays
 from ..types import Calibration
-from .stmap import INVALID_ST, StMap, st_from_pixels
-
-#: Rows per block, so a large map does not need gigabytes at once.
-_BLOCK_PIXELS = 1 << 18
+from .stmap import StMap, inside, map_pixels
 
 
 def rectify_pixels(cal: Calibration, R_rect: np.ndarray, P_rect: np.ndarray, uv: np.ndarray):
@@ -31,9 +28,7 @@ def rectify_pixels(cal: Calibration, R_rect: np.ndarray, P_rect: np.ndarray, uv:
     homogeneous = np.concatenate([uv, np.ones(uv.shape[:-1] + (1,))], axis=-1)
     rays = homogeneous @ np.linalg.inv(K_new).T @ np.asarray(R_rect, dtype=float)  # R^T K^-1 x, row vectors
     src, ok = pixels_from_rays(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion), rays, cal.model)
-    w, h = cal.image_size
-    ok &= (src[..., 0] >= -0.5) & (src[..., 0] <= w - 0.5) & (src[..., 1] >= -0.5) & (src[..., 1] <= h - 0.5)
-    return src, ok
+    return src, ok & inside(src, cal.image_size)
 
 
 def rectify_stmap(cal: Calibration, R_rect: np.ndarray, P_rect: np.ndarray, size: tuple[int, int]) -> StMap:
@@ -43,15 +38,5 @@ def rectify_stmap(cal: Calibration, R_rect: np.ndarray, P_rect: np.ndarray, size
     they hold (-1, -1), which every sampler reads as black.
     """
     w, h = int(size[0]), int(size[1])
-    st = np.empty((h, w, 2), np.float32)
-    valid = np.empty((h, w), bool)
-    rows_per_block = max(1, _BLOCK_PIXELS // w)
-    u = np.arange(w, dtype=float)
-    for r0 in range(0, h, rows_per_block):
-        rows = np.arange(r0, min(h, r0 + rows_per_block), dtype=float)
-        src, ok = rectify_pixels(cal, R_rect, P_rect, np.stack(np.meshgrid(u, rows), axis=-1))
-        block = st_from_pixels(src, cal.image_size)
-        block[~ok] = INVALID_ST
-        st[r0:r0 + len(rows)] = block
-        valid[r0:r0 + len(rows)] = ok
+    st, valid = map_pixels(lambda grid: rectify_pixels(cal, R_rect, P_rect, grid), (w, h), cal.image_size)
     return StMap("rectify", st, valid, (w, h), tuple(cal.image_size), None)

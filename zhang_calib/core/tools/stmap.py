@@ -98,6 +98,35 @@ def pixels_from_st(st: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return np.stack([st[..., 0] * size[0] - 0.5, (1.0 - st[..., 1]) * size[1] - 0.5], axis=-1)
 
 
+def inside(uv: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(...,) True where pixels (..., 2) lie on an image of `size` (W, H), edges of the edge pixels included."""
+    return (uv[..., 0] >= -0.5) & (uv[..., 0] <= size[0] - 0.5) & (uv[..., 1] >= -0.5) & (uv[..., 1] <= size[1] - 0.5)
+
+
+def map_pixels(lookup, out_size: tuple[int, int], src_size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The (s, t) and validity of every pixel of an output image of `out_size` (W, H), built in blocks of rows.
+
+    Args:
+        lookup: lookup(grid (rows, W, 2) output pixels (u, v)) -> (source pixels (rows, W, 2), ok (rows, W)).
+        src_size: the source image's (W, H), which s and t are fractions of.
+    Returns:
+        (st (H, W, 2) float32 with INVALID_ST where not ok, valid (H, W) bool).
+    """
+    w, h = int(out_size[0]), int(out_size[1])
+    st = np.empty((h, w, 2), np.float32)
+    valid = np.empty((h, w), bool)
+    rows_per_block = max(1, _BLOCK_PIXELS // w)
+    u = np.arange(w, dtype=float)
+    for r0 in range(0, h, rows_per_block):
+        rows = np.arange(r0, min(h, r0 + rows_per_block), dtype=float)
+        src, ok = lookup(np.stack(np.meshgrid(u, rows), axis=-1))
+        block = st_from_pixels(src, src_size)
+        block[~ok] = INVALID_ST
+        st[r0:r0 + len(rows)] = block
+        valid[r0:r0 + len(rows)] = ok
+    return st, valid
+
+
 def _camera(cal: Calibration, overscan) -> OverscanCamera:
     if isinstance(overscan, OverscanCamera):
         if tuple(overscan.plate_size) != tuple(cal.image_size):
@@ -134,25 +163,17 @@ def build_stmap(cal: Calibration, direction: str, overscan: float | str | Oversc
     else:
         out_size, src_size = plate_size, camera.size
     clipped = camera.fov_deg is not None or family(cal.model) == FISHEYE
-    w, h = out_size
-    st = np.empty((h, w, 2), np.float32)
-    valid = np.empty((h, w), bool)
-    rows_per_block = max(1, _BLOCK_PIXELS // w)
-    u = np.arange(w, dtype=float)
-    for r0 in range(0, h, rows_per_block):
-        rows = np.arange(r0, min(h, r0 + rows_per_block), dtype=float)
-        grid = np.stack(np.meshgrid(u, rows), axis=-1)  # (rows, W, 2): (u, v) of each output pixel
+
+    def lookup(grid):
         if direction == "undistort":
             src, ok = distort_pixels(K_plate, full, grid, K_ideal=camera.K, model=cal.model)
         else:
             src, ok = undistort_pixels(K_plate, full, grid, K_ideal=camera.K, model=cal.model)
         if clipped:  # the render holds part of the plate: nothing outside the source is valid
-            ok &= (src[..., 0] >= -0.5) & (src[..., 0] <= src_size[0] - 0.5)
-            ok &= (src[..., 1] >= -0.5) & (src[..., 1] <= src_size[1] - 0.5)
-        block = st_from_pixels(src, src_size)
-        block[~ok] = INVALID_ST
-        st[r0 : r0 + len(rows)] = block
-        valid[r0 : r0 + len(rows)] = ok
+            ok &= inside(src, src_size)
+        return src, ok
+
+    st, valid = map_pixels(lookup, out_size, src_size)
     return StMap(direction, st, valid, out_size, src_size, camera)
 
 
