@@ -5,6 +5,7 @@ from bpy.types import Panel
 
 from .. import result_store
 from . import text
+from .common import SidebarPanel
 
 
 def draw_clip_settings(layout, context) -> None:
@@ -43,19 +44,16 @@ class ZHANGCALIB_PT_clip_camera(Panel):
         draw_clip_settings(layout, context)
 
 
-class ZHANGCALIB_PT_clip_camera_3d(Panel):
+class ZHANGCALIB_PT_clip_camera_3d(SidebarPanel, Panel):
     """The same controls under the 3D view's Camera Calibration panel."""
 
     bl_label = "Movie Clip Camera"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Calibrate"
     bl_parent_id = "ZHANGCALIB_PT_main"
     bl_options = {"DEFAULT_CLOSED"}
 
     @classmethod
     def poll(cls, context):
-        return context.scene is not None and hasattr(context.scene, "zhang_calib_deliver")
+        return super().poll(context) and hasattr(context.scene, "zhang_calib_deliver")
 
     def draw(self, context):
         draw_clip_settings(self.layout, context)

@@ -7,21 +7,15 @@ from bpy.types import Panel
 
 from ...core.errors import CalibrationError
 from . import text
+from .common import SidebarPanel
 
 
-class ZHANGCALIB_PT_rig(Panel):
+class ZHANGCALIB_PT_rig(SidebarPanel, Panel):
     """Rigs under the 3D view's Camera Calibration panel."""
 
     bl_label = "Rigs"
-    bl_space_type = "VIEW_3D"
-    bl_region_type = "UI"
-    bl_category = "Calibrate"
     bl_parent_id = "ZHANGCALIB_PT_main"
     bl_options = {"DEFAULT_CLOSED"}
-
-    @classmethod
-    def poll(cls, context):
-        return context.scene is not None and hasattr(context.scene, "zhang_calib")
 
     def draw(self, context):
         from ..rig_ops import load_stored_rig, stored_rigs
