@@ -121,7 +121,7 @@ def test_residual_jacobians_of_every_model(model, g, max_deg):
     pts, poses = scene(model, g, max_deg)
     _, Jg, Jp = residuals_and_jacobians(g, poses, pts, model=model)
     n, m = pts.n_views, pts.per_view
-    analytic = np.transpose(Jg, (0, 3, 2, 1)).reshape(n * m, 2, N_GLOBAL)
+    analytic = np.transpose(Jg, (0, 3, 2, 1)).reshape(n * m, 2, len(g))
     step = 1e-6 * np.maximum(1.0, np.abs(g))
     num = numeric(lambda x: project_points(x, poses, pts, model), g, step)
     np.testing.assert_allclose(analytic, num, rtol=1e-6, atol=1e-5)

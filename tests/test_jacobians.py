@@ -31,7 +31,7 @@ def test_global_jacobian_matches_finite_differences():
     g, poses, pts = scene()
     _, Jg, _ = residuals_and_jacobians(g, poses, pts)
     n, m = pts.n_views, pts.per_view
-    analytic = np.transpose(Jg, (0, 3, 2, 1)).reshape(n * m, 2, N_GLOBAL)
+    analytic = np.transpose(Jg, (0, 3, 2, 1)).reshape(n * m, 2, len(g))
     scale = np.maximum(np.abs(g), 1e-2)
     num = numeric(lambda x: project_points(x * scale, poses, pts), g / scale, 1e-6) / scale
     assert np.abs(analytic - num).max() < 1e-5 * np.abs(num).max()

@@ -10,7 +10,7 @@ import math
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
-from .lens.distortion import model_names
+from .lens.distortion import ANAMORPHIC, family, model_names
 from .errors import InputError
 
 INTRINSIC_NAMES = ("fx", "fy", "skew", "cx", "cy")
@@ -92,6 +92,8 @@ class CalibrationOptions:
             raise InputError("with a fixed aspect (fx = fy), fix neither fx nor fy on its own")
         if self.fix_principal_point and ({"cx", "cy"} & set(self.fixed)):
             raise InputError("--fix-principal-point holds cx, cy at the image centre; do not also fix them")
+        if self.model != AUTO and family(self.model) == ANAMORPHIC:
+            self._check_anamorphic()
         if self.robust is not None and self.robust not in ROBUST_LOSSES:
             raise InputError(f"unknown robust loss {self.robust!r}; choose {' or '.join(ROBUST_LOSSES)}")
         if self.robust_scale_px is not None and not self.robust_scale_px > 0:
@@ -103,6 +105,23 @@ class CalibrationOptions:
             raise InputError(f"the trust threshold must be a positive number of pixels, not {self.trust_px!r}")
         if isinstance(self.alternations, bool) or not isinstance(self.alternations, int) or self.alternations < 0:
             raise InputError(f"alternations must be a whole number, 0 or more, not {self.alternations!r}")
+
+    def _check_anamorphic(self) -> None:
+        """An anamorphic lens's fx is fy / squeeze (core/lens/anamorphic.py): fix those, not fx."""
+        if "fx" in self.fixed:
+            raise InputError(f"model {self.model!r} has fx = fy / squeeze: fix fy and squeeze, not fx")
+        if self.fix_aspect:
+            raise InputError(f"model {self.model!r} holds the squeeze as the pixel aspect fy / fx: fix squeeze=1 "
+                             "for a spherical lens rather than --fix-aspect (or use a spherical model)")
+        if self.free_skew:
+            raise InputError(f"model {self.model!r} has no skew (3DE's anamorphic lenses have none)")
+        for name in ("squeeze", "rescale"):
+            if name in self.fixed and not self.fixed[name] > 0:
+                raise InputError(f"the {name} is a positive number: cannot fix {name}={self.fixed[name]:g}")
+        if "rescale" in model_names(self.model) and "rescale" not in self.fixed:
+            raise InputError(f"model {self.model!r} needs the squeeze the plate was desqueezed by: give it with "
+                             "--fix rescale=2 (the lens's own squeeze); a board shows it only through the lens "
+                             "rotation, barely")
 
     def to_json(self) -> dict[str, Any]:
         """The options as a calibration file records them."""

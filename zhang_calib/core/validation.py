@@ -221,6 +221,12 @@ def check_calibration(cal: Calibration, where: str = "the calibration") -> None:
     for name, value in cal.distortion.items():
         if not math.isfinite(value):
             raise InputError(f"{where}: the distortion coefficient {name} must be a finite number, not {value}")
+    from .lens.distortion import ANAMORPHIC, FAMILIES  # the lens models need no checks of their own
+
+    if FAMILIES.get(cal.model) == ANAMORPHIC:
+        from .lens.anamorphic import check_squeeze
+
+        check_squeeze(K, cal.distortion, where)
     for view in cal.views:
         pose = np.concatenate([np.asarray(view.rvec, float).reshape(-1), np.asarray(view.tvec, float).reshape(-1)])
         if pose.shape != (6,) or not np.all(np.isfinite(pose)):

@@ -1,7 +1,7 @@
 """Projection of every observed point at once, with the Jacobians the refinement needs.
 
 The parameters are split in two:
-- the *global* vector g = (fx, fy, skew, cx, cy, k1, k2, p1, p2, k3, k4): GLOBAL_NAMES;
+- the *global* vector g = (fx, fy, skew, cx, cy, then the coefficients in FULL_ORDER): GLOBAL_NAMES;
 - one pose per view, (rvec, tvec): Rodrigues vector and translation of T_cam_board.
 
 Points are stored padded, `per_view` slots for every view, so that per-view sums are batched matrix
@@ -13,6 +13,9 @@ the distorted normalised point (x_d, y_d): the polynomial and division models th
 fisheye through the ray's angle (so a point at or behind 90 degrees still has an image). `lens` is the
 one place that dispatches on it; every function here takes the model's name, default "brown" (the
 formula every polynomial model shares).
+
+An anamorphic model's squeeze is the pixel aspect: its fx is fy / squeeze, never a value of its own
+(`focal_x`), so g's fx slot is not read for it and the squeeze's derivatives carry fx's part.
 """
 from __future__ import annotations
 
@@ -21,22 +24,47 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import fisheye
-from .distortion import FISHEYE, FISHEYE_SLOTS, FULL_ORDER, distort_xy, distort_xy_derivatives, family, fisheye_k
+from .distortion import (ANAMORPHIC, FISHEYE, FISHEYE_SLOTS, FULL_ORDER, distort_xy, distort_xy_derivatives, family,
+                         fisheye_k)
 from ..rotation import cross_matrices, rodrigues_batch
 
 GLOBAL_NAMES = ("fx", "fy", "skew", "cx", "cy") + FULL_ORDER
 N_GLOBAL = len(GLOBAL_NAMES)
 
 
+#: g's row of the anamorphic squeeze (core/lens/anamorphic.py), which sets fx = fy / squeeze.
+SQUEEZE_ROW = 5 + FULL_ORDER.index("squeeze")
+
+
 def global_vector(K: np.ndarray, full: np.ndarray) -> np.ndarray:
-    """(11,) g from a (3, 3) K and (6,) FULL_ORDER coefficients."""
-    return np.concatenate([[K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2]], full])
+    """(N_GLOBAL,) g from a (3, 3) K and FULL_ORDER coefficients (a shorter vector is the first slots,
+    the rest 0: the polynomial models' six)."""
+    full = np.asarray(full, dtype=float)
+    padded = np.zeros(len(FULL_ORDER))
+    padded[:len(full)] = full
+    return np.concatenate([[K[0, 0], K[1, 1], K[0, 1], K[0, 2], K[1, 2]], padded])
 
 
 def split_global(g: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(K, full) from an (11,) g."""
+    """(K, full) from an (N_GLOBAL,) g."""
     K = np.array([[g[0], g[2], g[3]], [0.0, g[1], g[4]], [0.0, 0.0, 1.0]])
     return K, np.array(g[5:], dtype=float)
+
+
+def focal_x(g: np.ndarray, model: str) -> float:
+    """fx as the projection uses it: g's own, or fy / squeeze for an anamorphic model."""
+    if family(model) == ANAMORPHIC:
+        return g[1] / g[SQUEEZE_ROW]
+    return g[0]
+
+
+def tied(g: np.ndarray, model: str) -> np.ndarray:
+    """g with its fx slot set to what the projection uses (`focal_x`): an anamorphic model's fy / squeeze."""
+    if family(model) != ANAMORPHIC:
+        return g
+    g = np.array(g, dtype=float, copy=True)
+    g[0] = focal_x(g, model)
+    return g
 
 
 @dataclass
@@ -121,11 +149,11 @@ def lens(model: str, Xc: np.ndarray, Yc: np.ndarray, Zc: np.ndarray, full: np.nd
 
 
 def lens_derivatives(model: str, Xc: np.ndarray, Yc: np.ndarray, Zc: np.ndarray, full: np.ndarray,
-                     coefficients=range(6)):
+                     coefficients=range(len(FULL_ORDER))):
     """`lens` with its derivatives.
 
     Args:
-        model: the model name; Xc, Yc, Zc: camera-frame points; full: (6,) FULL_ORDER coefficients.
+        model: the model name; Xc, Yc, Zc: camera-frame points; full: FULL_ORDER coefficients.
         coefficients: FULL_ORDER indices whose derivatives are wanted.
     Returns:
         (x_d, y_d); d_point ((dxd/dXc, dxd/dYc, dxd/dZc), (dyd/dXc, dyd/dYc, dyd/dZc)); and for each
@@ -134,7 +162,7 @@ def lens_derivatives(model: str, Xc: np.ndarray, Yc: np.ndarray, Zc: np.ndarray,
     if family(model) == FISHEYE:
         (xd, yd), d_point, d_k = fisheye.distort_rays_derivatives(Xc, Yc, Zc, fisheye_k(full))
         wanted = set(coefficients)
-        d_coef: list = [None] * 6
+        d_coef: list = [None] * len(FULL_ORDER)
         for slot, pair in zip(FISHEYE_SLOTS, d_k):
             if slot in wanted:
                 d_coef[slot] = pair
@@ -152,6 +180,7 @@ def project_points(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, model: 
     (Xc, Yc, Zc), _, _, _, _ = _camera_frame(poses, pts)
     xd, yd = lens(model, Xc, Yc, Zc, g[5:])
     fx, fy, skew, cx, cy = g[:5]
+    fx = focal_x(g, model)
     return np.stack([(fx * xd + skew * yd + cx).reshape(-1), (fy * yd + cy).reshape(-1)], axis=-1)
 
 
@@ -160,7 +189,7 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
     """Projected minus observed, and its derivatives, parameter-major for batched products.
 
     Args:
-        g: (11,) global parameters (GLOBAL_NAMES).
+        g: (N_GLOBAL,) global parameters (GLOBAL_NAMES).
         poses: (n, 6) rows (rvec, tvec).
         pts: the stacked observations, m = pts.per_view slots a view.
         rows: indices (GLOBAL_NAMES) of the global parameters to differentiate; None for all.
@@ -172,9 +201,12 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
     """
     (Xc, Yc, Zc), X, Y, R, M = _camera_frame(poses, pts)
     n, m = X.shape
-    rows = range(N_GLOBAL) if rows is None else rows
-    (xd, yd), d_cam, d_coef = lens_derivatives(model, Xc, Yc, Zc, g[5:], [row - 5 for row in rows if row >= 5])
+    rows = range(len(g)) if rows is None else rows  # a polynomial model's g may stop at its six slots
+    anamorphic = family(model) == ANAMORPHIC
+    wanted = [row - 5 for row in rows if row >= 5]
+    (xd, yd), d_cam, d_coef = lens_derivatives(model, Xc, Yc, Zc, g[5:], wanted)
     fx, fy, skew, cx, cy = g[:5]
+    fx = focal_x(g, model)
     observed = pts.image.reshape(n, m, 2)
     r = np.empty((n, 2, m))
     r[:, 0] = fx * xd + skew * yd + cx - observed[:, :, 0]
@@ -182,10 +214,13 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
 
     J_global = np.zeros((n, len(rows), 2, m))
     for out, row in enumerate(rows):
-        if row == 0:  # fx
-            J_global[:, out, 0] = xd
+        if row == 0:  # fx (an anamorphic model's is fy / squeeze: no parameter of its own)
+            if not anamorphic:
+                J_global[:, out, 0] = xd
         elif row == 1:  # fy
             J_global[:, out, 1] = yd
+            if anamorphic:
+                J_global[:, out, 0] = xd / g[SQUEEZE_ROW]
         elif row == 2:  # skew
             J_global[:, out, 0] = yd
         elif row == 3:  # cx
@@ -196,6 +231,8 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
             dxc, dyc = d_coef[row - 5]
             J_global[:, out, 0] = fx * dxc + skew * dyc
             J_global[:, out, 1] = fy * dyc
+            if anamorphic and row == SQUEEZE_ROW:  # fx = fy / squeeze
+                J_global[:, out, 0] -= fx / g[SQUEEZE_ROW] * xd
 
     # Chain rule: r <- A (xd, yd) <- d_cam Xc <- [dXc/drvec | I], A = [[fx, skew], [0, fy]].
     ADP = [tuple(fx * a + skew * b for a, b in zip(d_cam[0], d_cam[1])), tuple(fy * b for b in d_cam[1])]
@@ -217,22 +254,28 @@ def project_camera_points(g: np.ndarray, points: np.ndarray, model: str = "brown
     """Pixels of points in the camera frame, with the derivatives the uncertainty needs.
 
     Args:
-        g: (11,) global parameters (GLOBAL_NAMES): K and the distortion coefficients.
+        g: (N_GLOBAL,) global parameters (GLOBAL_NAMES): K and the distortion coefficients.
         points: (N, 3) points (or ray directions) in the camera frame: z > 0 for the polynomial and
             division models; any direction but straight backwards for the fisheye.
         model: the lens model (module docstring).
     Returns:
         uv: (N, 2) pixels;
-        d_g: (N, 2, 11) d uv / d g (zero in the coefficient slots the model does not use);
+        d_g: (N, 2, N_GLOBAL) d uv / d g (zero in the coefficient slots the model does not use);
         d_point: (N, 2, 3) d uv / d point.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
     (xd, yd), d_cam, d_coef = lens_derivatives(model, points[:, 0], points[:, 1], points[:, 2], g[5:])
     fx, fy, skew, cx, cy = g[:5]
+    fx = focal_x(g, model)
+    anamorphic = family(model) == ANAMORPHIC
     n = len(points)
     uv = np.stack([fx * xd + skew * yd + cx, fy * yd + cy], axis=-1)
-    d_g = np.zeros((n, 2, N_GLOBAL))
-    d_g[:, 0, 0] = xd
+    d_g = np.zeros((n, 2, len(g)))
+    if anamorphic:  # fx = fy / squeeze
+        d_g[:, 0, 1] = xd / g[SQUEEZE_ROW]
+        d_g[:, 0, SQUEEZE_ROW] = -fx / g[SQUEEZE_ROW] * xd
+    else:
+        d_g[:, 0, 0] = xd
     d_g[:, 1, 1] = yd
     d_g[:, 0, 2] = yd
     d_g[:, 0, 3] = 1.0
@@ -240,7 +283,7 @@ def project_camera_points(g: np.ndarray, points: np.ndarray, model: str = "brown
     for k, pair in enumerate(d_coef):
         if pair is not None:
             dxc, dyc = pair
-            d_g[:, 0, 5 + k] = fx * dxc + skew * dyc
+            d_g[:, 0, 5 + k] += fx * dxc + skew * dyc
             d_g[:, 1, 5 + k] = fy * dyc
     # uv <- A (xd, yd) <- d_cam point, A = [[fx, skew], [0, fy]]; filled column by column (no (N, 2, 3)
     # temporaries: the quality maps call this on every pixel of a grid).

@@ -16,17 +16,24 @@ Two more families of models share that vector (FAMILIES), each with its own form
 - `fisheye`: Kannala-Brandt (OpenCV's cv::fisheye) on the ray's angle from the axis, k1..k4 in the slots
   of those names (core/lens/fisheye.py). It holds rays beyond 90 degrees, which no X/Z model can.
 - `division1`, `division2`: Blender's DIVISION, x_d = x / (1 + k1 r^2 + k2 r^4) (core/lens/division.py).
+- `anamorphic4`, `anamorphic4-rescaled`: 3DE4's Anamorphic Standard, Degree 4 (and Rescaled), with the
+  squeeze as the pixel aspect fy / fx (core/lens/anamorphic.py), in slots of their own. The model
+  undistorts, as 3DE defines it; distorting takes Newton's method there.
 Every function here that distorts takes the model's name, so that the vector is read by its formula.
 """
 from __future__ import annotations
 
 import numpy as np
 
-from . import division, fisheye
+from . import anamorphic, division, fisheye
 from ..errors import InputError
 
-#: The order of the internal full coefficient vector.
-FULL_ORDER = ("k1", "k2", "p1", "p2", "k3", "k4")
+#: The polynomial family's slots, first in the coefficient vector.
+POLYNOMIAL_ORDER = ("k1", "k2", "p1", "p2", "k3", "k4")
+#: The order of the internal full coefficient vector: the polynomial's slots, then the anamorphic's.
+FULL_ORDER = POLYNOMIAL_ORDER + anamorphic.COEFFICIENTS
+#: Where the anamorphic family's values sit in it.
+ANAMORPHIC_SLOTS = slice(len(POLYNOMIAL_ORDER), len(FULL_ORDER))
 
 #: The coefficients each model estimates, in the order they are written to files.
 MODELS: dict[str, tuple[str, ...]] = {
@@ -38,12 +45,15 @@ MODELS: dict[str, tuple[str, ...]] = {
     "fisheye": fisheye.COEFFICIENTS,
     "division1": ("k1",),
     "division2": ("k1", "k2"),
+    "anamorphic4": anamorphic.POLYNOMIAL + ("rotation_deg", "squeeze"),
+    "anamorphic4-rescaled": anamorphic.POLYNOMIAL + ("rotation_deg", "squeeze", "rescale"),
 }
 
 #: The formula each model's coefficients go through (module docstring).
 POLYNOMIAL = "polynomial"
 FISHEYE = "fisheye"
 DIVISION = "division"
+ANAMORPHIC = "anamorphic"
 FAMILIES: dict[str, str] = {
     "none": POLYNOMIAL,
     "radial2": POLYNOMIAL,
@@ -53,6 +63,14 @@ FAMILIES: dict[str, str] = {
     "fisheye": FISHEYE,
     "division1": DIVISION,
     "division2": DIVISION,
+    "anamorphic4": ANAMORPHIC,
+    "anamorphic4-rescaled": ANAMORPHIC,
+}
+#: The coefficients Zhang's linear step (core/solve/distortion_estimate.py) may estimate, where not all:
+#: the anamorphic squeeze and lens rotation move fx and the frame, which that step holds.
+LINEAR_COEFFICIENTS: dict[str, tuple[str, ...]] = {
+    "anamorphic4": anamorphic.POLYNOMIAL,
+    "anamorphic4-rescaled": anamorphic.POLYNOMIAL,
 }
 #: Where the fisheye's k1..k4 sit in the FULL_ORDER vector.
 FISHEYE_SLOTS = (0, 1, 4, 5)
@@ -69,9 +87,25 @@ def model_names(model: str) -> tuple[str, ...]:
 
 
 def family(model: str) -> str:
-    """POLYNOMIAL, FISHEYE or DIVISION: the formula of `model`, or an InputError for an unknown model."""
+    """POLYNOMIAL, FISHEYE, DIVISION or ANAMORPHIC: the formula of `model`, or an InputError for an
+    unknown model."""
     model_names(model)
     return FAMILIES[model]
+
+
+def linear_coefficients(model: str) -> tuple[str, ...]:
+    """The coefficients of `model` that Zhang's linear distortion step estimates (LINEAR_COEFFICIENTS)."""
+    return LINEAR_COEFFICIENTS.get(model, model_names(model))
+
+
+def anamorphic_values(model: str, full: np.ndarray):
+    """(p, rescaled): the anamorphic family's (13,) slice of `full` and whether `model` reads its rescale."""
+    return np.asarray(full, dtype=float)[ANAMORPHIC_SLOTS], "rescale" in model_names(model)
+
+
+def slot(name: str) -> int:
+    """The index of coefficient `name` in FULL_ORDER."""
+    return FULL_ORDER.index(name)
 
 
 def fisheye_k(full: np.ndarray) -> np.ndarray:
@@ -80,7 +114,8 @@ def fisheye_k(full: np.ndarray) -> np.ndarray:
 
 
 def full_vector(model: str, coefficients: dict[str, float] | None) -> np.ndarray:
-    """The (6,) FULL_ORDER vector for `model` from a {name: value} dict (missing names are 0)."""
+    """The FULL_ORDER vector for `model` from a {name: value} dict (missing names are 0, or the identity
+    lens's value: a squeeze of 1)."""
     names = model_names(model)
     coefficients = coefficients or {}
     unknown = set(coefficients) - set(names)
@@ -89,7 +124,12 @@ def full_vector(model: str, coefficients: dict[str, float] | None) -> np.ndarray
             f"model {model!r} has no coefficient(s) {', '.join(sorted(unknown))}; "
             f"it has {', '.join(names) or 'none'}"
         )
-    return np.array([float(coefficients.get(n, 0.0)) for n in FULL_ORDER])
+    full = np.array([float(coefficients.get(n, 0.0)) for n in FULL_ORDER])
+    if family(model) == ANAMORPHIC:  # the slots it reads but does not estimate hold the identity
+        for name, value in anamorphic.IDENTITY.items():
+            if name not in coefficients:
+                full[slot(name)] = value
+    return full
 
 
 def as_dict(model: str, full: np.ndarray) -> dict[str, float]:
@@ -102,7 +142,7 @@ def distort(xy: np.ndarray, full: np.ndarray, model: str = "brown") -> np.ndarra
 
     Args:
         xy: (..., 2) ideal normalised coordinates (X/Z, Y/Z): rays in front of the camera.
-        full: (6,) coefficients in FULL_ORDER.
+        full: coefficients in FULL_ORDER.
         model: the model whose formula reads `full` (FAMILIES); every polynomial model is one formula.
     Returns:
         (..., 2) distorted normalised coordinates.
@@ -119,10 +159,14 @@ def distort_xy(model: str, x: np.ndarray, y: np.ndarray, full: np.ndarray):
         return fisheye.distort_rays(x, y, np.ones_like(x), fisheye_k(full))
     if kind == DIVISION:
         return division.distort_parts(x, y, full[0], full[1])
+    if kind == ANAMORPHIC:
+        xd, yd, _ = anamorphic.distort_parts(*anamorphic_values(model, full), x, y)
+        return xd, yd
     return distort_parts(x, y, full)
 
 
-def distort_xy_derivatives(model: str, x: np.ndarray, y: np.ndarray, full: np.ndarray, coefficients=range(6)):
+def distort_xy_derivatives(model: str, x: np.ndarray, y: np.ndarray, full: np.ndarray,
+                           coefficients=range(len(FULL_ORDER))):
     """`distort_parts_derivatives` for any model (same arguments and returns, `model` first).
 
     The returned coefficient pairs are None for the FULL_ORDER slots a model does not use.
@@ -130,8 +174,15 @@ def distort_xy_derivatives(model: str, x: np.ndarray, y: np.ndarray, full: np.nd
     kind = family(model)
     if kind == POLYNOMIAL:
         return distort_parts_derivatives(x, y, full, coefficients)
-    d_coef: list = [None] * 6
+    d_coef: list = [None] * len(FULL_ORDER)
     wanted = set(coefficients)
+    if kind == ANAMORPHIC:
+        first = ANAMORPHIC_SLOTS.start
+        own = [k - first for k in wanted if k >= first]
+        (xd, yd), d_xy, pairs = anamorphic.distort_parts_derivatives(*anamorphic_values(model, full), x, y, own)
+        for k in own:
+            d_coef[first + k] = pairs[k]
+        return (xd, yd), d_xy, tuple(d_coef)
     if kind == FISHEYE:
         (xd, yd), ((a, b, _), (c, d, _)), d_k = fisheye.distort_rays_derivatives(x, y, np.ones_like(x),
                                                                                   fisheye_k(full))
@@ -148,7 +199,7 @@ def distort_xy_derivatives(model: str, x: np.ndarray, y: np.ndarray, full: np.nd
 
 def distort_parts(x: np.ndarray, y: np.ndarray, full: np.ndarray):
     """The distortion on separate x and y arrays of any (equal) shape: (x_d, y_d)."""
-    k1, k2, p1, p2, k3, k4 = full
+    k1, k2, p1, p2, k3, k4 = full[:6]
     r2 = x * x + y * y
     radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * (k3 + r2 * k4)))
     two_xy = 2.0 * x * y
@@ -157,19 +208,19 @@ def distort_parts(x: np.ndarray, y: np.ndarray, full: np.ndarray):
     return xd, yd
 
 
-def distort_parts_derivatives(x: np.ndarray, y: np.ndarray, full: np.ndarray, coefficients=range(6)):
+def distort_parts_derivatives(x: np.ndarray, y: np.ndarray, full: np.ndarray, coefficients=range(len(FULL_ORDER))):
     """The distortion and its derivatives on separate arrays of any (equal) shape.
 
     Args:
         x, y: ideal normalised coordinates.
-        full: (6,) FULL_ORDER coefficients.
+        full: FULL_ORDER coefficients.
         coefficients: FULL_ORDER indices whose derivatives are wanted (the others come back as None).
     Returns:
         (x_d, y_d), the 2 x 2 derivative ((dxd/dx, dxd/dy), (dyd/dx, dyd/dy)), and for each FULL_ORDER
         coefficient the pair (dxd/dc, dyd/dc) or None; the pairs do not depend on `full` (the model is
         linear in its coefficients).
     """
-    k1, k2, p1, p2, k3, k4 = full
+    k1, k2, p1, p2, k3, k4 = full[:6]
     xx, yy, xy = x * x, y * y, x * y
     r2 = xx + yy
     # radial = 1 + k1 r2 + k2 r2^2 + k3 r2^3 + k4 r2^4 by Horner, without the trailing zero terms
@@ -198,7 +249,7 @@ def distort_parts_derivatives(x: np.ndarray, y: np.ndarray, full: np.ndarray, co
         cross = cross + 2.0 * (p1 * x + p2 * y)
         d00 = d00 + 2.0 * p1 * y + 6.0 * p2 * x
         d11 = d11 + 6.0 * p1 * y + 2.0 * p2 * x
-    d_coef: list = [None] * 6
+    d_coef: list = [None] * len(FULL_ORDER)
     wanted = set(coefficients)
     powers = {0: r2}  # the radial terms' d x_d / d k = x r2^n
     if wanted & {1, 4, 5}:
@@ -221,15 +272,16 @@ def distort_jacobians(xy: np.ndarray, full: np.ndarray, model: str = "brown"):
 
     Args:
         xy: (N, 2) ideal normalised points.
-        full: (6,) FULL_ORDER coefficients.
+        full: FULL_ORDER coefficients.
         model: as in `distort`.
     Returns:
         xd: (N, 2) distorted points;
         d_xy: (N, 2, 2) derivative of xd with respect to (x, y);
-        d_coef: (N, 2, 6) derivative of xd with respect to the FULL_ORDER coefficients (0 for the slots
-            the model does not use).
+        d_coef: (N, 2, len(full)) derivative of xd with respect to the FULL_ORDER coefficients (0 for the
+            slots the model does not use).
     """
     (xd, yd), d_xy, d_coef = distort_xy_derivatives(model, xy[:, 0], xy[:, 1], full)
+    d_coef = d_coef[:len(full)]  # a polynomial model's vector may stop at its six slots
     jac_xy = np.stack([np.stack(row, axis=-1) for row in d_xy], axis=-2)
     zero = np.zeros_like(xd)
     jac_coef = np.stack([np.stack(pair if pair is not None else (zero, zero), axis=-1) for pair in d_coef],

@@ -28,7 +28,7 @@ def project(K: np.ndarray, full: np.ndarray, rvec: np.ndarray, tvec: np.ndarray,
 
     Args:
         K: (3, 3) camera matrix.
-        full: (6,) distortion coefficients in distortion.FULL_ORDER.
+        full: distortion coefficients in distortion.FULL_ORDER.
         rvec, tvec: (3,) each, T_cam_board.
         X: (N, 3) points in board coordinates (metres), or (N, 2) on the Z = 0 plane.
         model: the lens model `full` belongs to (core/lens/distortion.py); "brown" for every polynomial one.

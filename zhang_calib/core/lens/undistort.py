@@ -15,7 +15,9 @@ polynomial model shares. The division models use the same Newton solver on their
 fisheye is inverted on its ray angle (core/lens/fisheye.py), and its *ideal* normalised point (X/Z, Y/Z)
 exists only for rays in front of the camera: a pixel whose ray is at or beyond 90 degrees from the axis
 has no pinhole image and comes back not ok. `rays_from_pixels` and `pixels_from_rays` work on rays
-instead and hold every direction the lens sees.
+instead and hold every direction the lens sees. The anamorphic models are defined undistorting, as 3DE
+defines them: undistorting is their formula, and distorting is their Newton solve
+(core/lens/anamorphic.py), which also says where they fold.
 """
 from __future__ import annotations
 
@@ -23,9 +25,10 @@ import math
 
 import numpy as np
 
-from . import division, fisheye
+from . import anamorphic, division, fisheye
 from .camera_model import lens
-from .distortion import DIVISION, FISHEYE, distort, distort_jacobians, family, fisheye_k
+from .distortion import (ANAMORPHIC, DIVISION, FISHEYE, anamorphic_values, distort, distort_jacobians, family,
+                         fisheye_k)
 from .projection import normalised_from_pixels, pixels_from_normalised
 
 #: Convergence threshold on |distort(xy) - xd|, normalised units. 1e-12 is about 1e-8 px at f = 5000.
@@ -40,7 +43,7 @@ def fold_radius_squared(full: np.ndarray, model: str = "brown") -> float:
     """Where the radial part of the model folds back, as an ideal (pinhole) radius squared.
 
     Args:
-        full: (6,) FULL_ORDER coefficients (k1, k2, p1, p2, k3, k4).
+        full: FULL_ORDER coefficients.
         model: the model `full` belongs to.
     Returns:
         The smallest s = r^2 > 0 with d(r radial(r))/dr = 1 + 3 k1 s + 5 k2 s^2 + 7 k3 s^3 + 9 k4 s^4 = 0
@@ -49,12 +52,14 @@ def fold_radius_squared(full: np.ndarray, model: str = "brown") -> float:
         is 90 degrees or more: every pinhole point is then inside).
     """
     kind = family(model)
+    if kind == ANAMORPHIC:  # not radially symmetric: its fold is found point by point (anamorphic.py)
+        return float("inf")
     if kind == DIVISION:
         return division.fold_radius_squared(float(full[0]), float(full[1]))
     if kind == FISHEYE:
         top = fisheye.max_theta(fisheye_k(full))
         return math.tan(top) ** 2 if top < math.pi / 2 else float("inf")
-    k1, k2, _p1, _p2, k3, k4 = (float(c) for c in full)
+    k1, k2, _p1, _p2, k3, k4 = (float(c) for c in full[:6])
     # numpy.roots wants the highest power first; trailing zero leading coefficients are dropped by it.
     coefficients = np.trim_zeros([9 * k4, 7 * k3, 5 * k2, 3 * k1, 1.0], "f")
     if len(coefficients) < 2:
@@ -69,13 +74,17 @@ def valid_ideal(xy: np.ndarray, full: np.ndarray, fold_r2: float | None = None, 
 
     Args:
         xy: (..., 2) ideal normalised coordinates.
-        full: (6,) FULL_ORDER coefficients.
+        full: FULL_ORDER coefficients.
         fold_r2: `fold_radius_squared(full, model)`, if already known.
         model: the model `full` belongs to.
     Returns:
         (...) bool: inside the radial fold radius and with a positive Jacobian determinant (the
         tangential terms can fold the plane too, which the radial check alone would miss).
     """
+    if family(model) == ANAMORPHIC:
+        flat = np.asarray(xy, dtype=float).reshape(-1, 2)
+        _, _, ok = anamorphic.distort_parts(*anamorphic_values(model, full), flat[:, 0], flat[:, 1])
+        return ok.reshape(np.shape(xy)[:-1])
     if fold_r2 is None:
         fold_r2 = fold_radius_squared(full, model)
     flat = np.asarray(xy, dtype=float).reshape(-1, 2)
@@ -151,7 +160,7 @@ def undistort_normalised(
 
     Args:
         xd: (..., 2) distorted normalised coordinates.
-        full: (6,) FULL_ORDER coefficients.
+        full: FULL_ORDER coefficients.
         tol: convergence threshold on |distort(xy) - xd|, normalised units.
         max_iter: Newton iterations per point.
         model: the model `full` belongs to (module docstring).
@@ -170,6 +179,12 @@ def undistort_normalised(
         with np.errstate(divide="ignore", invalid="ignore"):
             xy = rays[..., :2] / np.where(ok, rays[..., 2], 1.0)[..., None]
         return xy, ok
+    if family(model) == ANAMORPHIC:  # the model's own direction: a formula, no solve
+        p, rescaled = anamorphic_values(model, full)
+        with np.errstate(invalid="ignore", over="ignore"):
+            x, y = anamorphic.undistort_parts(p, rescaled, xd[..., 0], xd[..., 1])
+            ok = anamorphic.undistorted_ok(p, rescaled, xd[..., 0], xd[..., 1])
+        return np.stack([x, y], axis=-1), ok & np.isfinite(x) & np.isfinite(y)
     shape = xd.shape[:-1]
     flat = xd.reshape(-1, 2)
     fold_r2 = fold_radius_squared(full, model)
@@ -206,7 +221,7 @@ def undistort_pixels(
 
     Args:
         K: (3, 3) camera matrix of the distorted image.
-        full: (6,) FULL_ORDER coefficients.
+        full: FULL_ORDER coefficients.
         uv: (..., 2) distorted pixels, OpenCV's integer-centre convention.
         K_ideal: (3, 3) camera matrix of the ideal image (e.g. an overscanned one); defaults to K.
         tol, max_iter, model: as in `undistort_normalised`.
@@ -223,7 +238,7 @@ def distort_pixels(K: np.ndarray, full: np.ndarray, uv_ideal: np.ndarray, K_idea
 
     Args:
         K: (3, 3) camera matrix of the distorted image.
-        full: (6,) FULL_ORDER coefficients.
+        full: FULL_ORDER coefficients.
         uv_ideal: (..., 2) pixels of the ideal image.
         K_ideal: (3, 3) camera matrix of the ideal image; defaults to K.
         model: the model `full` belongs to.
@@ -240,7 +255,7 @@ def rays_from_pixels(K: np.ndarray, full: np.ndarray, uv: np.ndarray, model: str
     """Unit rays in the camera frame of distorted pixels: what the lens sees at each pixel.
 
     Args:
-        K: (3, 3) camera matrix; full: (6,) FULL_ORDER coefficients; model: the model `full` belongs to.
+        K: (3, 3) camera matrix; full: FULL_ORDER coefficients; model: the model `full` belongs to.
         uv: (..., 2) pixels, OpenCV's integer-centre convention.
         tol, max_iter: as in `undistort_normalised` (the fisheye's inverse has its own tolerance).
     Returns:
@@ -262,7 +277,7 @@ def pixels_from_rays(K: np.ndarray, full: np.ndarray, rays: np.ndarray, model: s
     """Distorted pixels of camera-frame rays, with the validity of each: the inverse of `rays_from_pixels`.
 
     Args:
-        K: (3, 3); full: (6,) FULL_ORDER coefficients; model: the model `full` belongs to.
+        K: (3, 3); full: FULL_ORDER coefficients; model: the model `full` belongs to.
         rays: (..., 3) directions in the camera frame (any length).
     Returns:
         uv: (..., 2) pixels; ok: (...) bool, False for a ray the model does not hold: behind the image

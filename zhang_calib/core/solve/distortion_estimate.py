@@ -5,14 +5,15 @@ the ideal (undistorted) projection as linear in k1, k2. The same holds for every
 polynomial model (distortion.py): x_d - x is linear in (k1, k2, p1, p2, k3, k4), so one linear
 least-squares problem in pixels estimates any subset of them. The fisheye is linear in its k1..k4 too
 (x_d = theta_d (X, Y) / rho, theta_d = theta + k1 theta^3 + ...). The division model is not
-(x_d = x / (1 + k1 r^2 + k2 r^4)): it takes a few Gauss-Newton steps of the same linear problem.
+(x_d = x / (1 + k1 r^2 + k2 r^4)), nor is an anamorphic lens (it undistorts, core/lens/anamorphic.py):
+they take a few Gauss-Newton steps of the same linear problem.
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..lens.camera_model import StackedPoints, camera_points, lens_derivatives
-from ..lens.distortion import DIVISION, FULL_ORDER, family
+from ..lens.distortion import ANAMORPHIC, DIVISION, FULL_ORDER, family
 
 #: Gauss-Newton steps for a model that is not linear in its coefficients (the division models).
 NONLINEAR_STEPS = 8
@@ -33,10 +34,10 @@ def estimate_linear(
         poses: (n, 6) rows (rvec, tvec), T_cam_board.
         pts: the stacked observations.
         free: names (FULL_ORDER) to estimate.
-        full_fixed: (6,) values of the others (FULL_ORDER).
+        full_fixed: the values of the others (FULL_ORDER).
         model: the lens model the coefficients belong to (core/lens/distortion.py).
     Returns:
-        (6,) FULL_ORDER coefficients: `full_fixed` with the free entries estimated.
+        FULL_ORDER coefficients: `full_fixed` with the free entries estimated.
     """
     full = full_fixed.copy()
     if not free:
@@ -48,7 +49,7 @@ def estimate_linear(
     # Linear models: one step from the free coefficients at 0 (the rest of the distortion stays in the
     # prediction) is the exact least-squares answer.
     full[idx] = 0.0
-    for _ in range(NONLINEAR_STEPS if family(model) == DIVISION else 1):
+    for _ in range(NONLINEAR_STEPS if family(model) in (DIVISION, ANAMORPHIC) else 1):
         (xd, yd), _, d_coef = lens_derivatives(model, Xc[:, 0], Xc[:, 1], Xc[:, 2], full, idx)
         design = np.empty((2, len(xd), len(idx)))
         for column, i in enumerate(idx):

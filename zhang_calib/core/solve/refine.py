@@ -19,7 +19,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..lens.camera_model import GLOBAL_NAMES, N_GLOBAL, StackedPoints, project_points, residuals_and_jacobians
+from ..lens.camera_model import (GLOBAL_NAMES, N_GLOBAL, StackedPoints, project_points, residuals_and_jacobians,
+                                 tied)
 from ..errors import ConvergenceError
 
 MAX_ITERATIONS = 200
@@ -216,6 +217,7 @@ def levenberg_marquardt(
             )
     if iterations == 1 and not history[-1] < history[0] and not np.isfinite(history[0]):
         raise ConvergenceError("the refinement could not reduce the reprojection error at all")
+    g = tied(g, param.model)  # an anamorphic model's fx slot follows fy / squeeze
     return RefineResult(
         g=g,
         poses=poses,

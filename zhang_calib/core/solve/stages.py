@@ -18,8 +18,9 @@ import numpy as np
 
 from ..trust import advice, outliers, quality, uncertainty
 from . import closed_form, fisheye_init, homography
-from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
-from ..lens.distortion import FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector, model_names
+from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global, tied
+from ..lens.distortion import (ANAMORPHIC, FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector,
+                               linear_coefficients, model_names)
 from .distortion_estimate import estimate_linear
 from ..errors import NoPinholeCameraError, NotEnoughDataError
 from ..options import AUTO, DEFAULT_OUTLIER_SIGMA, INTRINSIC_NAMES, CalibrationOptions
@@ -142,6 +143,8 @@ def prepare(obs: Observations, options: CalibrationOptions) -> Problem:
     if n == 1 and not options.fix_principal_point:
         warnings.append("one view cannot fix the principal point: it was held at the image centre; add photos")
     names = ["fx", "fy", "cx", "cy"]
+    if family(options.model) == ANAMORPHIC:
+        names.remove("fx")  # fx = fy / squeeze (core/lens/anamorphic.py)
     if options.free_skew:
         names.insert(2, "skew")
     if held:
@@ -229,11 +232,25 @@ def _closed_form(problem: Problem):
                 raise
             K0, poses = _fisheye_start(problem)
     coefficient_names = model_names(model)
-    free_coefficients = [n for n in coefficient_names if n not in options.fixed]
+    free_coefficients = [n for n in linear_coefficients(model) if n not in options.fixed]
     full = full_vector(model, {n: options.fixed[n] for n in coefficient_names if n in options.fixed})
+    if family(model) == ANAMORPHIC:
+        K0, full = _anamorphic_start(K0, full, options)
     linear = estimate_linear(K0, poses, pts, free_coefficients, full, model) if free_coefficients else full
     closed = {"K": K0.copy(), "distortion": as_dict(model, linear), "start": start}
     return K0, poses, full, free_coefficients, closed
+
+
+def _anamorphic_start(K0: np.ndarray, full: np.ndarray, options: CalibrationOptions):
+    """K0 and the coefficients with one squeeze: the fixed one (K0's fx made fy / squeeze), or K0's fy / fx."""
+    squeeze = FULL_ORDER.index("squeeze")
+    K0 = K0.copy()
+    if "squeeze" in options.fixed:
+        K0[0, 0] = K0[1, 1] / full[squeeze]
+    else:
+        full = full.copy()
+        full[squeeze] = K0[1, 1] / K0[0, 0]
+    return K0, full
 
 
 def seed(problem: Problem) -> Seed:
@@ -246,7 +263,7 @@ def seed(problem: Problem) -> Seed:
     pts, options = problem.pts, problem.options
     model = options.model
     K0, poses, full, free_coefficients, closed = _closed_form(problem)
-    g = global_vector(K0, full)
+    g = tied(global_vector(K0, full), model)
     if free_coefficients:
         non_distortion = [n for n in problem.free_names if n not in FULL_ORDER]
         for _ in range(options.alternations):
@@ -283,8 +300,11 @@ def seed_from(problem: Problem, earlier: Calibration) -> Seed:
     for name, value in options.fixed.items():
         if name in INTRINSIC_NAMES:
             K[K_ENTRY[name]] = value
+    full = full_vector(options.model, shared)
+    if family(options.model) == ANAMORPHIC and "squeeze" not in shared:
+        K, full = _anamorphic_start(K, full, options)
     poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in earlier.views])
-    return Seed(global_vector(K, full_vector(options.model, shared)), poses, closed)
+    return Seed(tied(global_vector(K, full), options.model), poses, closed)
 
 
 def refine(problem: Problem, start: Seed) -> Fit:
@@ -381,6 +401,13 @@ def measure_uncertainty(problem: Problem, fit: Fit) -> uncertainty.Uncertainty:
     inlier = problem.pts.valid & ~fit.rejected
     stats = uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views)
     problem.warnings.extend(stats.warnings)
+    if family(problem.options.model) == ANAMORPHIC and "fx" not in stats.std:
+        # fx = fy / squeeze is no parameter of its own, but the user reads its std as for any lens.
+        g, rows = fit.result.g, [GLOBAL_NAMES.index("fy"), GLOBAL_NAMES.index("squeeze")]
+        d = np.array([1.0 / g[rows[1]], -g[1] / g[rows[1]] ** 2])
+        variance = float(d @ stats.covariance[np.ix_(rows, rows)] @ d)
+        if variance > 0:
+            stats.std["fx"] = float(np.sqrt(variance))
     return stats
 
 
