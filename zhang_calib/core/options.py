@@ -48,6 +48,12 @@ class CalibrationOptions:
         alternations: rounds of distortion estimate / pose refinement in the closed form (Zhang's
             technical report, section 3.3).
         trust_px: the aligned projection std above which a pixel is not trusted (core/trust/quality.py).
+        grid: the views are a lens grid, straight-on shots of a chart filling the frame (core/solve/grid.py):
+            the focal length is `focal_px`, or measured from a tilted shot among them.
+        focal_px: the focal length fy in pixels (fx too, for a spherical lens) where known from outside the
+            photos: only with `grid`.
+        focal_source: where `focal_px` came from, in words ("--focal-mm 35 with --sensor-mm 36", "EXIF"),
+            for the record and the report.
     """
 
     model: str = AUTO
@@ -60,6 +66,9 @@ class CalibrationOptions:
     outlier_sigma: float | None = None
     alternations: int = 2
     trust_px: float = TRUST_THRESHOLD_PX
+    grid: bool = False
+    focal_px: float | None = None
+    focal_source: str | None = None
 
     @property
     def rejection_sigma(self) -> float | None:
@@ -103,6 +112,17 @@ class CalibrationOptions:
         if isinstance(self.trust_px, bool) or not isinstance(self.trust_px, (int, float)) or not self.trust_px > 0 \
                 or not math.isfinite(self.trust_px):
             raise InputError(f"the trust threshold must be a positive number of pixels, not {self.trust_px!r}")
+        if self.focal_px is not None:
+            if not self.grid:
+                raise InputError("a focal length from outside the photos goes with --grid; for boards, hold it with "
+                                 "--fix fx=F --fix fy=F")
+            if isinstance(self.focal_px, bool) or not isinstance(self.focal_px, (int, float)) \
+                    or not math.isfinite(self.focal_px) or not self.focal_px > 0:
+                raise InputError(f"the focal length must be a positive number of pixels, not {self.focal_px!r}")
+            if {"fx", "fy"} & set(self.fixed):
+                raise InputError("give the focal length once: --focal-px (or --focal-mm) or --fix fx/fy, not both")
+        if self.grid and self.free_skew:
+            raise InputError("a lens grid holds the skew at 0: straight-on shots cannot tell it")
         if isinstance(self.alternations, bool) or not isinstance(self.alternations, int) or self.alternations < 0:
             raise InputError(f"alternations must be a whole number, 0 or more, not {self.alternations!r}")
 

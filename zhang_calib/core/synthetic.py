@@ -273,3 +273,68 @@ def _fisheye_full(k: np.ndarray) -> np.ndarray:
     full = np.zeros(6)
     full[list(FISHEYE_SLOTS)] = k
     return full
+
+
+def lens_grid_scene(rng: np.random.Generator, image_size: tuple[int, int] = (1200, 800), cols: int = 31,
+                    rows: int = 21, noise_px: float = 0.3, K: np.ndarray | None = None,
+                    full: np.ndarray | None = None, model: str = "brown", max_tilt_deg: float = 2.0,
+                    tilted_deg: float | None = None, fill: float = 0.96, tilted_distance: float = 1.2):
+    """A lens grid (core/solve/grid.py): one straight-on shot of a cols x rows chart filling the frame,
+    tilted less than `max_tilt_deg` about a random axis, and with `tilted_deg` a second shot of it
+    tilted that far (the chart's middle in the middle of the frame, at 1.2 times the distance).
+
+    Args:
+        fill: the share of the frame's width the straight-on grid spans.
+    Returns:
+        observations (the points inside the frame only), K (3, 3) truth, full truth (FULL_ORDER).
+    """
+    W, H = image_size
+    if K is None:
+        K = np.array([[1000.0, 0.0, (W - 1) / 2 + 6.3], [0.0, 1000.0, (H - 1) / 2 - 4.2], [0.0, 0.0, 1.0]])
+    if full is None:
+        full = np.array([-0.12, 0.08, 4e-4, -3e-4, -0.02, 0.0])
+    pitch = 0.01
+    board = grid(cols, rows, pitch)
+    centre = np.array([*board.mean(axis=0), 0.0])
+    distance = K[0, 0] * (cols - 1) * pitch / (fill * W)
+
+    def shot(name, tilt_deg, z):
+        axis = rng.normal(size=2)
+        R = rodrigues_to_matrix(np.array([axis[0], axis[1], 0.0]) / np.linalg.norm(axis) * np.radians(tilt_deg))
+        t = np.array([0.0, 0.0, z]) - R @ centre
+        uv = project(K, full, matrix_to_rodrigues(R), t, board, model=model)
+        uv = uv + rng.normal(0.0, noise_px, uv.shape)
+        inside = (uv[:, 0] > 0.5) & (uv[:, 0] < W - 1.5) & (uv[:, 1] > 0.5) & (uv[:, 1] < H - 1.5)
+        return View(name, uv[inside], np.flatnonzero(inside))
+
+    views = [shot("grid", rng.uniform(0.0, max_tilt_deg), distance)]
+    if tilted_deg is not None:
+        views.append(shot("tilted", tilted_deg, tilted_distance * distance))
+    return Observations(image_size, Board(board), views), K, full
+
+
+def aligned_error(K: np.ndarray, full: np.ndarray, model: str, K_true: np.ndarray, full_true: np.ndarray,
+                  model_true: str, image_size: tuple[int, int], step: int = 16) -> np.ndarray:
+    """(N,) how far the lens (K, full, model) puts each ray of a grid over the frame from where the true
+    lens puts it, pixels, after the camera rotation that best re-aligns the two over the whole frame (a
+    match-move solves the rotation again: core/trust/quality.py). NaN where either lens has no image."""
+    from .lens.camera_model import global_vector, project_camera_points
+    from .lens.undistort import rays_from_pixels
+    from .trust.quality import rotation_jacobian
+
+    W, H = image_size
+    xs, ys = np.arange(step / 2 - 0.5, W - 0.5, step), np.arange(step / 2 - 0.5, H - 0.5, step)
+    pixels = np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
+    rays, ok = rays_from_pixels(K_true, full_true, pixels, model_true)
+    g = global_vector(K, full)
+    w = np.zeros(3)
+    for _ in range(6):  # Gauss-Newton on the rotation
+        turned = rays[ok] @ rodrigues_to_matrix(w).T
+        uv, _, d_point = project_camera_points(g, turned, model)
+        good = np.all(np.isfinite(uv), axis=1)
+        J = rotation_jacobian(d_point[good], turned[good]).reshape(-1, 3)
+        w = w - np.linalg.lstsq(J, (uv[good] - pixels[ok][good]).reshape(-1), rcond=None)[0]
+    error = np.full(len(pixels), np.nan)
+    uv = project_camera_points(g, rays[ok] @ rodrigues_to_matrix(w).T, model)[0]
+    error[ok] = np.linalg.norm(uv - pixels[ok], axis=1)
+    return error

@@ -1,11 +1,13 @@
 """Zhang's method end to end: the one entry point, `calibrate(observations, options)`.
 
 A named model is fitted by the stages of core/solve/stages.py; `auto` fits every candidate model that way,
-cross-validates and keeps the simplest one within noise (core/trust/model_choice.py).
+cross-validates and keeps the simplest one within noise (core/trust/model_choice.py). A lens grid (straight-on
+shots of a chart, `options.grid`) is solved by core/solve/grid.py.
 """
 from __future__ import annotations
 
 from ..trust.model_choice import calibrate_auto
+from .grid import calibrate_grid
 from ..options import AUTO, CalibrationOptions
 from .stages import Progress, calibrate_model
 from ..types import Calibration, Observations
@@ -32,6 +34,8 @@ def calibrate(
         with a sentence for the user.
     """
     options = options or CalibrationOptions()
+    if options.grid:  # straight-on shots of a chart: the lens grid (grid.py)
+        return calibrate_grid(obs, options, progress)
     if options.model == AUTO:
         options.check()
         return calibrate_auto(obs, options, progress)

@@ -260,10 +260,16 @@ def seed(problem: Problem) -> Seed:
     with it held (eq. (10)), and alternate `options.alternations` times. The fisheye starts from an
     equidistant lens instead of the closed form; the alternation is the same.
     """
+    K0, poses, full, free_coefficients, closed = _closed_form(problem)
+    g, poses = alternate(problem, tied(global_vector(K0, full), problem.options.model), poses, free_coefficients)
+    return Seed(g, poses, closed)
+
+
+def alternate(problem: Problem, g: np.ndarray, poses: np.ndarray, free_coefficients: list[str]):
+    """(g, poses) after `options.alternations` rounds of the linear distortion estimate and a short
+    refinement of the intrinsics and poses with that distortion held, then one more estimate (`seed`)."""
     pts, options = problem.pts, problem.options
     model = options.model
-    K0, poses, full, free_coefficients, closed = _closed_form(problem)
-    g = tied(global_vector(K0, full), model)
     if free_coefficients:
         non_distortion = [n for n in problem.free_names if n not in FULL_ORDER]
         for _ in range(options.alternations):
@@ -278,7 +284,7 @@ def seed(problem: Problem) -> Seed:
             g, poses = step.g, step.poses
         K, full = split_global(g)
         g = global_vector(K, estimate_linear(K, poses, pts, free_coefficients, full, model))
-    return Seed(g, poses, closed)
+    return g, poses
 
 
 def seed_from(problem: Problem, earlier: Calibration) -> Seed:
@@ -435,7 +441,7 @@ def _view_results(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty) ->
 def _view_warnings(problem: Problem, views: list[ViewResult]) -> None:
     """Too few views (a view far worse than the others is in the advice: core/trust/advice.py)."""
     n = problem.n_views
-    if n < 3:
+    if n < 3 and not problem.options.grid:  # a lens grid is one or a few shots by design (grid.py)
         problem.warnings.append(f"only {n} view(s): the estimate is weak; 10 to 20 photos at varied angles are better")
 
 
