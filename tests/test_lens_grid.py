@@ -88,3 +88,58 @@ def test_auto_on_a_grid_sees_the_squeeze():
     cal = calibrate(obs, CalibrationOptions(model="auto", grid=True, focal_px=1000.0))
     assert cal.options["chosen_model"] == "anamorphic4" and cal.model == "anamorphic4"
     assert abs(cal.distortion["squeeze"] / 1.5 - 1) < 1e-3
+
+
+def _grid_file(tmp_path, **scene):
+    from zhang_calib.core.io import save_observations
+
+    obs, _, _ = lens_grid_scene(np.random.default_rng(2), **scene)
+    save_observations(obs, tmp_path / "grid.json")
+    return str(tmp_path / "grid.json")
+
+
+def test_cli_grid_with_the_focal_length_in_millimetres(tmp_path, capsys):
+    from zhang_calib.cli import main
+    from zhang_calib.core.io import load_calibration
+
+    out = tmp_path / "lens.json"
+    assert main(["calibrate", _grid_file(tmp_path), "--grid", "--model", "brown", "--focal-mm", "30",
+                 "--sensor-mm", "36", "-o", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert "1000.0000 px, given: --focal-mm 30 with --sensor-mm 36" in printed.out
+    assert "lens grid -> refined:" in printed.out and "tilt the board more" not in printed.out
+    cal = load_calibration(out)
+    assert cal.fx == pytest.approx(1000.0) and cal.quality["grid"]["focal_source"].startswith("--focal-mm 30")
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--grid"], "error: a straight-on chart cannot tell the focal length: give it with --focal-mm F"),
+    (["--focal-mm", "30", "--sensor-mm", "36"], "error: --focal-mm and --sensor-mm go with --grid"),
+    (["--grid", "--focal-mm", "30"], "error: --focal-mm needs --sensor-mm"),
+    (["--grid", "--focal-mm", "30", "--sensor-mm", "36", "--focal-px", "900"], "error: give the focal length once"),
+    (["--grid", "--focal-px", "0"], "error: the focal length must be a positive number of pixels"),
+])
+def test_cli_grid_refusals(tmp_path, capsys, flags, message):
+    from zhang_calib.cli import main
+
+    assert main(["calibrate", _grid_file(tmp_path), "--model", "brown", *flags, "-o", str(tmp_path / "r.json")]) == 2
+    assert message in capsys.readouterr().err
+    assert not (tmp_path / "r.json").exists()
+
+
+def test_exif_focal_length_in_35mm_terms():
+    """A JPEG whose Exif IFD holds FocalLengthIn35mmFilm (0xA405) only: f_px = f35 * diagonal / 43.27 mm."""
+    import struct
+
+    from zhang_calib.detect.image_io import exif_focal_px
+
+    # TIFF (little endian): IFD0 with one entry, the Exif IFD pointer; the Exif IFD with FocalLengthIn35mmFilm.
+    ifd0 = struct.pack("<H", 1) + struct.pack("<HHII", 0x8769, 4, 1, 26) + struct.pack("<I", 0)
+    exif = struct.pack("<H", 1) + struct.pack("<HHIHH", 0xA405, 3, 1, 28, 0) + struct.pack("<I", 0)
+    tiff = b"II*\x00" + struct.pack("<I", 8) + ifd0 + exif
+    app1 = b"Exif\x00\x00" + tiff
+    jpeg = b"\xff\xd8" + b"\xff\xe1" + struct.pack(">H", len(app1) + 2) + app1 + b"\xff\xd9"
+    focal, source = exif_focal_px(jpeg, (1200, 800))
+    assert focal == pytest.approx(28 * np.hypot(1200, 800) / np.hypot(36, 24))
+    assert source == "EXIF: 28 mm in 35 mm terms"
+    assert exif_focal_px(b"\xff\xd8\xff\xd9", (1200, 800)) is None

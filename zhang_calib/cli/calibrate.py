@@ -2,8 +2,11 @@
 from __future__ import annotations
 
 import argparse
+import math
+from dataclasses import replace
 from pathlib import Path
 
+from ..core.solve.grid import GRID_START
 from ..core.solve.stages import CLOSED_FORM_START
 from ..core.solve.calibrate import calibrate
 from ..core.lens.distortion import FISHEYE, MODELS, family
@@ -11,6 +14,7 @@ from ..core.errors import InputError
 from ..core.io import OBSERVATIONS_FORMAT, load_observations, save_calibration, save_observations
 from ..core.files import check_output
 from ..core.options import AUTO, DEFAULT_OUTLIER_SIGMA, DEFAULTS, ROBUST_LOSSES, CalibrationOptions, parse_fixed
+from ..core.validation import check_sensor_mm
 from .detect import add_detection_arguments, detect_from_args
 from .pattern_options import add_pattern_arguments
 
@@ -54,6 +58,15 @@ def add_calibration_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--trust-px", type=float, default=DEFAULTS.trust_px, metavar="PX",
                    help=f"a pixel whose lens is known worse than this is not trusted (default {DEFAULTS.trust_px:g} px; "
                    "docs/theory.md)")
+    grid = p.add_argument_group("lens grid (docs/lens-grid.md)")
+    grid.add_argument("--grid", action="store_true",
+                      help="the photos are a lens grid: straight-on shots of a chart filling the frame (and perhaps "
+                      "one tilted shot); the focal length comes from --focal-mm/--focal-px, the photos' EXIF, or "
+                      "the tilted shot")
+    grid.add_argument("--focal-mm", type=float, metavar="F", help="with --grid: the lens's focal length, mm")
+    grid.add_argument("--sensor-mm", type=float, metavar="S",
+                      help="with --focal-mm: the width of the sensor area the image covers, mm")
+    grid.add_argument("--focal-px", type=float, metavar="F", help="with --grid: the focal length in pixels (fy)")
 
 
 def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
@@ -67,9 +80,77 @@ def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
         robust=args.robust,
         outlier_sigma=args.outlier_sigma,
         trust_px=args.trust_px,
+        grid=getattr(args, "grid", False),
+        focal_px=getattr(args, "focal_px", None),
+        focal_source=f"--focal-px {args.focal_px:g}" if getattr(args, "focal_px", None) is not None else None,
     )
+    _check_focal_flags(args)
     options.check()
     return options
+
+
+def _check_focal_flags(args: argparse.Namespace) -> None:
+    focal_mm, sensor_mm = getattr(args, "focal_mm", None), getattr(args, "sensor_mm", None)
+    if focal_mm is not None or sensor_mm is not None:
+        if not getattr(args, "grid", False):
+            raise InputError("--focal-mm and --sensor-mm go with --grid; for boards, hold the focal length with "
+                             "--fix fx=F --fix fy=F (pixels)")
+        if getattr(args, "focal_px", None) is not None:
+            raise InputError("give the focal length once: --focal-mm with --sensor-mm, or --focal-px")
+        if focal_mm is None or sensor_mm is None:
+            raise InputError("--focal-mm needs --sensor-mm (the width of the sensor area the image covers, mm), "
+                             "and the other way round")
+        if not (focal_mm > 0 and math.isfinite(focal_mm)):
+            raise InputError(f"the focal length must be a positive number of millimetres, not {focal_mm:g}")
+        check_sensor_mm(sensor_mm, "--sensor-mm")
+
+
+def focal_for_grid(options: CalibrationOptions, args: argparse.Namespace, obs) -> CalibrationOptions:
+    """With --grid: the focal length of --focal-mm and --sensor-mm in pixels (square photosites: the image's
+    width over the sensor's), or --focal-px as given; else the options unchanged (the photos' EXIF or a
+    tilted shot give it: `calibrate_with_focal`)."""
+    focal_mm = getattr(args, "focal_mm", None)
+    if not options.grid or focal_mm is None:
+        return options
+    sensor_mm = args.sensor_mm
+    return replace(options, focal_px=focal_mm * obs.image_size[0] / sensor_mm,
+                   focal_source=f"--focal-mm {focal_mm:g} with --sensor-mm {sensor_mm:g}")
+
+
+def _exif_focal(obs) -> tuple[float, str] | None:
+    """The first EXIF focal length among the photos the views were detected in, in pixels, and its source."""
+    from ..detect.image_io import exif_focal_px
+
+    for name, photo in obs.photos.items():
+        try:
+            found = exif_focal_px(Path(photo).read_bytes(), obs.image_size)
+        except OSError:
+            continue
+        if found is not None:
+            return found[0], f"{found[1]} ({Path(photo).name})"
+    return None
+
+
+def calibrate_with_focal(obs, options: CalibrationOptions):
+    """calibrate(); for a grid without a focal length given, the photos' EXIF focal length when no tilted
+    shot measures it (one photo, or only straight-on ones)."""
+    from ..core.errors import NotEnoughDataError
+    from ..core.solve.grid import MISSING_FOCAL
+
+    if not options.grid or options.focal_px is not None:
+        return calibrate(obs, options)
+    exif = _exif_focal(obs)
+    if exif is None:
+        return calibrate(obs, options)
+    with_exif = replace(options, focal_px=exif[0], focal_source=exif[1])
+    if len(obs.views) == 1:
+        return calibrate(obs, with_exif)
+    try:
+        return calibrate(obs, options)
+    except NotEnoughDataError as error:
+        if not str(error).startswith(MISSING_FOCAL):
+            raise
+        return calibrate(obs, with_exif)
 
 
 CALIBRATION_KIND = "a zhang_calib.calibration/1 file"
@@ -111,7 +192,7 @@ def run(args: argparse.Namespace) -> int:
     if args.observations_out:
         check_output(args.observations_out, OBSERVATIONS_KIND, args.inputs, [], "--observations-out")
     obs = observations_from_inputs(args, options)
-    cal = calibrate(obs, options)
+    cal = calibrate_with_focal(obs, focal_for_grid(options, args, obs))
     save_calibration(cal, args.output)
     print_result(cal)
     print(f"wrote {args.output}")
@@ -152,7 +233,7 @@ def print_result(cal) -> None:
         print(f"warning: {warning}", file=sys.stderr)
     K0 = cal.closed_form["K"]
     start = cal.closed_form.get("start", CLOSED_FORM_START)
-    if start == CLOSED_FORM_START or family(cal.model) == FISHEYE:
+    if start in (CLOSED_FORM_START, GRID_START) or family(cal.model) == FISHEYE:
         print(f"{start} -> refined:")
     else:  # the polynomial's own closed form found no camera (core/solve/stages.py: _closed_form)
         print(f"{start} (the boards are too bent for Zhang's closed form: a strong distortion) -> refined:")

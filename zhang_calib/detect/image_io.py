@@ -67,6 +67,105 @@ def _orientation_from_tiff(tiff: bytes) -> int:
     return 1
 
 
+def _ifd_entries(tiff: bytes, order: str, offset: int) -> dict:
+    """{tag: (type, count, value field bytes)} of the IFD at `offset` in a TIFF structure."""
+    entries = {}
+    if offset + 2 > len(tiff):
+        return entries
+    count = struct.unpack(order + "H", tiff[offset:offset + 2])[0]
+    for i in range(count):
+        entry = offset + 2 + 12 * i
+        if entry + 12 > len(tiff):
+            break
+        tag, kind, n = struct.unpack(order + "HHI", tiff[entry:entry + 8])
+        entries[tag] = (kind, n, tiff[entry + 8:entry + 12])
+    return entries
+
+
+def _number(tiff: bytes, order: str, entry) -> float | None:
+    """A SHORT, LONG or RATIONAL tag's (first) value, or None."""
+    if entry is None:
+        return None
+    kind, _n, field = entry
+    if kind == 3:
+        return float(struct.unpack(order + "H", field[:2])[0])
+    if kind == 4:
+        return float(struct.unpack(order + "I", field)[0])
+    if kind == 5:
+        offset = struct.unpack(order + "I", field)[0]
+        if offset + 8 > len(tiff):
+            return None
+        numerator, denominator = struct.unpack(order + "II", tiff[offset:offset + 8])
+        return numerator / denominator if denominator else None
+    return None
+
+
+#: FocalPlaneResolutionUnit -> millimetres per unit (2: inch, 3: cm, 4: mm, 5: micrometre).
+_FOCAL_PLANE_UNITS_MM = {2: 25.4, 3: 10.0, 4: 1.0, 5: 0.001}
+
+
+def _focal_from_tiff(tiff: bytes) -> dict:
+    """The Exif IFD's FocalLength (mm), FocalLengthIn35mmFilm (mm), the focal plane's pixels per mm in x
+    and the width it refers to (PixelXDimension), those present."""
+    if len(tiff) < 8 or tiff[:2] not in (b"II", b"MM"):
+        return {}
+    order = "<" if tiff[:2] == b"II" else ">"
+    ifd0 = _ifd_entries(tiff, order, struct.unpack(order + "I", tiff[4:8])[0])
+    pointer = _number(tiff, order, ifd0.get(0x8769))
+    if pointer is None:
+        return {}
+    exif = _ifd_entries(tiff, order, int(pointer))
+    found = {"focal_mm": _number(tiff, order, exif.get(0x920A)),
+             "focal_35mm": _number(tiff, order, exif.get(0xA405)),
+             "width_px": _number(tiff, order, exif.get(0xA002))}
+    resolution = _number(tiff, order, exif.get(0xA20E))
+    unit = _FOCAL_PLANE_UNITS_MM.get(int(_number(tiff, order, exif.get(0xA210)) or 2))
+    if resolution and unit:
+        found["px_per_mm"] = resolution / unit
+    return {k: v for k, v in found.items() if v}
+
+
+def exif_focal_px(data: bytes, image_size: tuple[int, int]) -> tuple[float, str] | None:
+    """(focal length in pixels, how it was had) from a JPEG's or TIFF's EXIF, for a photo of `image_size`
+    as displayed; None when the EXIF does not hold it. The focal plane's resolution is used when it
+    refers to this width; else the 35 mm equivalent (on the diagonal: 43.27 mm for 36 x 24)."""
+    try:
+        if data[:2] == b"\xff\xd8":
+            tiff = _exif_block_from_jpeg(data)
+        elif data[:4] in (b"II*\x00", b"MM\x00*"):
+            tiff = data
+        else:
+            return None
+        tags = _focal_from_tiff(tiff) if tiff else {}
+    except struct.error:
+        return None
+    width, height = image_size
+    long_side = max(width, height)
+    if "focal_mm" in tags and "px_per_mm" in tags and tags.get("width_px") in (width, height):
+        # The resolution counts the sensor's pixels along its long side, which is the EXIF width.
+        scale = long_side / tags["width_px"]
+        return (tags["focal_mm"] * tags["px_per_mm"] * scale,
+                f"EXIF: {tags['focal_mm']:g} mm at {tags['px_per_mm']:.5g} px/mm on the focal plane")
+    if "focal_35mm" in tags:
+        return (tags["focal_35mm"] * np.hypot(width, height) / np.hypot(36.0, 24.0),
+                f"EXIF: {tags['focal_35mm']:g} mm in 35 mm terms")
+    return None
+
+
+def _exif_block_from_jpeg(data: bytes) -> bytes | None:
+    pos = 2
+    while pos + 4 <= len(data) and data[pos] == 0xFF:
+        marker = data[pos + 1]
+        if marker in (0xD9, 0xDA):
+            break
+        length = struct.unpack(">H", data[pos + 2:pos + 4])[0]
+        body = data[pos + 4:pos + 2 + length]
+        if marker == 0xE1 and body[:6] == b"Exif\x00\x00":
+            return body[6:]
+        pos += 2 + length
+    return None
+
+
 def _orientation_from_jpeg(data: bytes) -> int:
     pos = 2
     while pos + 4 <= len(data) and data[pos] == 0xFF:

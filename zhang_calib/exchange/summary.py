@@ -50,10 +50,34 @@ def quality_lines(cal: Calibration) -> list[str]:
             mark = "  <- chosen" if row["chosen"] else ""
             lines.append(f"  {row['model']:<{width}} held out {row['cv_rms_px']:.4f} px, fit {row['rms_px']:.4f} px, "
                          f"worst corner {corner}{mark}")
+    lines += grid_lines(cal)
     advice = quality.get("advice") or []
     if advice:
         lines.append("what to shoot next:")
         lines += [f"  {i}. {text}" for i, text in enumerate(advice, 1)]
+    return lines
+
+
+def grid_lines(cal: Calibration) -> list[str]:
+    """A lens grid's record (core/solve/grid.py): where the focal length came from, the shots, and what they
+    did not determine. Empty for any other calibration."""
+    grid = (cal.quality or {}).get("grid")
+    if not grid:
+        return []
+    how = "measured" if grid["focal_measured"] else "given"
+    std = f" +/- {grid['focal_std_px']:.3g}" if grid.get("focal_std_px") else ""
+    tilts = ", ".join(f"{t:.1f}" for t in grid["tilt_deg"])
+    pp = grid["principal_point_std_px"]
+    lines = [
+        "lens grid:",
+        f"  focal length    {grid['focal_px']:.4f} px{std}, {how}: {grid['focal_source']}",
+        f"  shots           {len(grid['straight_on_views'])} straight-on, {len(grid['tilted_views'])} tilted "
+        f"(tilts {tilts} deg)",
+        "  principal point " + ("held at the frame's centre" if pp is None else
+                                f"+/- {pp[0]:.2g}, {pp[1]:.2g} px (free)"),
+    ]
+    if grid["held"]:
+        lines.append(f"  not measured    {', '.join(grid['held'])} (given or held)")
     return lines
 
 

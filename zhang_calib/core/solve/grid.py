@@ -53,6 +53,10 @@ STRAIGHT_ON_DEG = 5.0
 FOCAL_SHARE = 0.01
 #: A squeeze measured from the squares further than this from 1 makes `auto` fit an anamorphic lens.
 SQUEEZE_SHOWS = 0.01
+#: The seed's homographies use the points this close to the centre (share of the half diagonal) ...
+CENTRAL_SHARE = 0.4
+#: ... when a view has this many there.
+CENTRAL_POINTS = 24
 #: A principal point known worse than this (one std, pixels) is said out loud.
 PRINCIPAL_POINT_PX = 1.0
 #: With `auto`, the models a grid chooses from: spherical, or anamorphic when the squares show a squeeze.
@@ -60,9 +64,18 @@ SPHERICAL_MODEL, ANAMORPHIC_MODEL = "brown", "anamorphic4"
 
 
 def _homographies(obs: Observations, pts) -> np.ndarray:
+    """Each view's homography from its points in the middle of the frame (CENTRAL_SHARE of the half
+    diagonal), where the distortion bends them least, when a view has CENTRAL_POINTS of them: the
+    distortion's r^2 term and the board's distance trade off, and the seed's scale should be the lens's."""
     shape = (pts.n_views, pts.per_view)
-    return homography.estimate_batch(pts.board.reshape(*shape, 2), pts.image.reshape(*shape, 2),
-                                     pts.valid.reshape(shape), [v.name for v in obs.views])
+    W, H = obs.image_size
+    radius = np.hypot(pts.image[:, 0] - (W - 1) / 2.0, pts.image[:, 1] - (H - 1) / 2.0)
+    central = (pts.valid & (radius < CENTRAL_SHARE * 0.5 * np.hypot(W, H))).reshape(shape)
+    valid = pts.valid.reshape(shape).copy()
+    enough = central.sum(axis=1) >= CENTRAL_POINTS
+    valid[enough] = central[enough]
+    return homography.estimate_batch(pts.board.reshape(*shape, 2), pts.image.reshape(*shape, 2), valid,
+                                     [v.name for v in obs.views])
 
 
 def measured_squeeze(homographies: np.ndarray, focal_px: float, centre: np.ndarray) -> float:

@@ -104,7 +104,8 @@ def advise(cal: Calibration) -> list[str]:
             advice.append(f"{view.name} shows {len(view.point_ids)} of the board's {n_board} points: a fuller view "
                           "constrains the lens better")
     tilt = cal.quality["coverage"]["tilt_deg"]
-    if tilt[2] < TILT_WANTED_DEG:
+    focal_given = cal.options.get("focal_px") is not None  # a lens grid's focal length came from outside
+    if tilt[2] < TILT_WANTED_DEG and not focal_given:
         fx = f" (fx +/- {cal.std['fx']:.2g} px now)" if "fx" in cal.std else ""
         advice.append(f"tilt the board more: the steepest view is tilted {tilt[2]:.0f} degrees, and views near 45 "
                       f"degrees fix the focal length best{fx}")
