@@ -131,7 +131,7 @@ def test_exif_focal_length_in_35mm_terms():
     """A JPEG whose Exif IFD holds FocalLengthIn35mmFilm (0xA405) only: f_px = f35 * diagonal / 43.27 mm."""
     import struct
 
-    from zhang_calib.detect.image_io import exif_focal_px
+    from zhang_calib.detect.lens_settings import exif_focal_px
 
     # TIFF (little endian): IFD0 with one entry, the Exif IFD pointer; the Exif IFD with FocalLengthIn35mmFilm.
     ifd0 = struct.pack("<H", 1) + struct.pack("<HHII", 0x8769, 4, 1, 26) + struct.pack("<I", 0)

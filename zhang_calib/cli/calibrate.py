@@ -119,7 +119,7 @@ def focal_for_grid(options: CalibrationOptions, args: argparse.Namespace, obs) -
 
 def _exif_focal(obs) -> tuple[float, str] | None:
     """The first EXIF focal length among the photos the views were detected in, in pixels, and its source."""
-    from ..detect.image_io import exif_focal_px
+    from ..detect.lens_settings import exif_focal_px
 
     for name, photo in obs.photos.items():
         try:

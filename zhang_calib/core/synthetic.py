@@ -303,8 +303,10 @@ def lens_grid_scene(rng: np.random.Generator, image_size: tuple[int, int] = (120
         R = rodrigues_to_matrix(np.array([axis[0], axis[1], 0.0]) / np.linalg.norm(axis) * np.radians(tilt_deg))
         t = np.array([0.0, 0.0, z]) - R @ centre
         uv = project(K, full, matrix_to_rodrigues(R), t, board, model=model)
+        # Which corners are in the frame is decided before the noise: deciding it after would keep the
+        # corners that the noise pushed inwards at the frame's edges, a bias no detector has.
+        inside = (uv[:, 0] > 2.0) & (uv[:, 0] < W - 3.0) & (uv[:, 1] > 2.0) & (uv[:, 1] < H - 3.0)
         uv = uv + rng.normal(0.0, noise_px, uv.shape)
-        inside = (uv[:, 0] > 0.5) & (uv[:, 0] < W - 1.5) & (uv[:, 1] > 0.5) & (uv[:, 1] < H - 1.5)
         return View(name, uv[inside], np.flatnonzero(inside))
 
     views = [shot("grid", rng.uniform(0.0, max_tilt_deg), distance)]

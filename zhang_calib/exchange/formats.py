@@ -100,6 +100,12 @@ def _tde(fmt):
     return writer
 
 
+def _tde_anamorphic(cal, path, options):
+    from .tde import write_tde_anamorphic
+    write_tde_anamorphic(cal, path, options.sensor_mm)
+    return [path]
+
+
 def _colmap(cal, path, options):
     from .colmap import write_colmap
     return write_colmap(cal, path, options.region)
@@ -154,6 +160,9 @@ FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
     ExportFormat("3de-classic", (".txt",), "3DE lens: Classic LD Model",
                  "3DEqualizer lens file, 3DE Classic LD Model, coefficients fitted", False, _tde("3de-classic"), _read_tde,
                  "a 3DEqualizer lens file"),
+    ExportFormat("3de-anamorphic4", (".txt",), "3DE lens: Anamorphic - Standard, Degree 4",
+                 "3DEqualizer lens file, 3DE4 Anamorphic - Standard (or Rescaled), Degree 4: our anamorphic lens, exact",
+                 False, _tde_anamorphic, _read_tde, "a 3DEqualizer lens file"),
     ExportFormat("colmap", (), "COLMAP text model (folder)",
                  "a folder with cameras.txt, images.txt and an empty points3D.txt", False, _colmap, _read_colmap),
     ExportFormat("text", (".txt",), "Text summary", "a plain text summary for people", True, _text, None,

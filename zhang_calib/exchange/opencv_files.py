@@ -22,7 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..core.lens.distortion import FAMILIES, FULL_ORDER, MODELS, POLYNOMIAL, as_dict, full_vector
+from ..core.lens.distortion import ANAMORPHIC, FAMILIES, FULL_ORDER, MODELS, POLYNOMIAL, as_dict, full_vector
 from ..core.errors import InputError
 from ..core.files import atomic_path
 from ..core.types import Board, Calibration
@@ -74,6 +74,11 @@ def calibration_from_intrinsics(
 
 
 def _opencv_vector(cal: Calibration) -> np.ndarray:
+    if FAMILIES[cal.model] == ANAMORPHIC:
+        raise InputError(
+            f"OpenCV's calibration file cannot hold an anamorphic lens ({cal.model!r}): its distortion has one "
+            "centre-symmetric radial term for both axes; export it exactly as 3de-anamorphic4, as ST maps "
+            "(stmap), or to Nuke (nuke)")
     if FAMILIES[cal.model] != POLYNOMIAL:
         raise InputError(
             f"OpenCV's calibration file holds the pinhole model, not this {cal.model!r} lens; export a fisheye "

@@ -1,4 +1,5 @@
-"""3DEqualizer lens files for "3DE4 Radial - Standard, Degree 4" and "3DE Classic LD Model".
+"""3DEqualizer lens files for "3DE4 Radial - Standard, Degree 4" and "3DE Classic LD Model" (fitted), and
+"3DE4 Anamorphic - Standard, Degree 4" and "- Rescaled, Degree 4" (our anamorphic models: exact).
 
 The file is 3DE4's plain-text lens export, line by line:
 
@@ -103,6 +104,8 @@ def parse_tde_lens(text: str, where: str = "the 3DE lens file", image_size=None)
         raise InputError(f"{where}: the second line must hold filmback width and height, focal length, film "
                          "aspect, lens centre offset x and y (cm) and pixel aspect") from None
     by_label = {m.label: m.name for m in (lens_model("tde-radial4"), lens_model("tde-classic"))}
+    if lines[3] in TDE_ANAMORPHIC.values():
+        return _camera(lines, (w_fb, h_fb, focal, lx, ly, pa), where, image_size), lines[3], {}
     if lines[3] not in by_label:
         raise InputError(f"{where} uses 3DE's {lines[3]!r} model; we read {' and '.join(repr(k) for k in by_label)}")
     model_name = by_label[lines[3]]
@@ -119,14 +122,105 @@ def parse_tde_lens(text: str, where: str = "the 3DE lens file", image_size=None)
         if params[name] != fixed:
             raise InputError(f"{where}: {name} = {params[name]:g}; our lens has no {name.split(' - ')[0].lower()} "
                              f"(it must be {fixed:g})")
+    return _camera(lines, (w_fb, h_fb, focal, lx, ly, pa), where, image_size), model_name, params
+
+
+def _camera(lines: list[str], numbers, where: str, image_size) -> TdeCamera:
+    """The file's camera, its image size from the name line (ours carries it) when not given."""
+    w_fb, h_fb, focal, lx, ly, pa = numbers
     if image_size is None:
         match = re.search(r"(\d+)x(\d+)", lines[0])
         if not match:
             raise InputError(f"{where} does not say the image size (3DE keeps it with the camera, not the lens); "
                              "give it")
         image_size = (int(match.group(1)), int(match.group(2)))
-    cam = TdeCamera(focal, (w_fb, h_fb), (lx, ly), pa, (int(image_size[0]), int(image_size[1])))
-    return cam, model_name, params
+    return TdeCamera(focal, (w_fb, h_fb), (lx, ly), pa, (int(image_size[0]), int(image_size[1])))
+
+
+#: Our anamorphic models -> 3DE's model of the same formula (core/lens/anamorphic.py), written exactly.
+TDE_ANAMORPHIC = {"anamorphic4": "3DE4 Anamorphic - Standard, Degree 4",
+                  "anamorphic4-rescaled": "3DE4 Anamorphic - Rescaled, Degree 4"}
+#: 3DE's parameters of those models, in its order, and ours of the same meaning.
+_ANAMORPHIC_ORDER = (("Cx02 - Degree 2", "cx02"), ("Cy02 - Degree 2", "cy02"), ("Cx22 - Degree 2", "cx22"),
+                     ("Cy22 - Degree 2", "cy22"), ("Cx04 - Degree 4", "cx04"), ("Cy04 - Degree 4", "cy04"),
+                     ("Cx24 - Degree 4", "cx24"), ("Cy24 - Degree 4", "cy24"), ("Cx44 - Degree 4", "cx44"),
+                     ("Cy44 - Degree 4", "cy44"), ("Lens Rotation", "rotation_deg"))
+_SQUEEZES = ("Squeeze-X", "Squeeze-Y")
+_RESCALE = "Rescale"
+
+
+def tde_anamorphic_parameters(cal: Calibration, sensor_mm: float = 36.0) -> tuple[TdeCamera, dict[str, float]]:
+    """3DE's camera and its anamorphic model's parameters for an anamorphic calibration: the same formula,
+    so nothing is fitted. The polynomial's coefficients go to 3DE's diagonally normalised coordinates
+    (ours / scale^degree, scale = focal / r_fb); the lens rotation is 3DE's angle as it is; the squeeze is
+    3DE's pixel aspect fy / fx, and Squeeze-X and Squeeze-Y are 1 (core/lens/anamorphic.py)."""
+    from ..core.lens import anamorphic
+    from ..core.lens.distortion import FAMILIES, anamorphic_values, full_vector
+
+    if cal.model not in TDE_ANAMORPHIC:
+        kind = FAMILIES.get(cal.model, "unknown")
+        raise InputError(f"3DE's anamorphic lens file holds our anamorphic models (anamorphic4, anamorphic4-rescaled), "
+                         f"not this {kind} {cal.model!r} lens; export 3de-radial4 or 3de-classic for it")
+    cam = tde_camera_from_intrinsics(cal.K, cal.image_size, sensor_mm)
+    p, rescaled = anamorphic_values(cal.model, full_vector(cal.model, cal.distortion))
+    dn = anamorphic.to_dn(p, cam.scale)
+    values = {theirs: float(dn[anamorphic.COEFFICIENTS.index(ours)]) for theirs, ours in _ANAMORPHIC_ORDER}
+    values.update({name: 1.0 for name in _SQUEEZES})
+    if rescaled:
+        values[_RESCALE] = float(p[anamorphic.RESCALE])
+    return cam, values
+
+
+def tde_anamorphic_text(cal: Calibration, sensor_mm: float = 36.0) -> str:
+    """The lens file of an anamorphic calibration, in the layout of `tde_lens_text` (module docstring)."""
+    cam, values = tde_anamorphic_parameters(cal, sensor_mm)
+    w, h = cal.image_size
+    (w_fb, h_fb), (lx, ly) = cam.filmback_cm, cam.lens_center_offset_cm
+    lines = [
+        f"zhang_calib {int(w)}x{int(h)} 3de-anamorphic4",
+        " ".join(_number(x) for x in (w_fb, h_fb, cam.focal_cm, w_fb / h_fb, lx, ly, cam.pixel_aspect)),
+        "0",
+        TDE_ANAMORPHIC[cal.model],
+    ]
+    for name, value in values.items():
+        lines += [name, _number(value)]
+    return "\n".join(lines) + "\n"
+
+
+def write_tde_anamorphic(cal: Calibration, path: str | os.PathLike, sensor_mm: float = 36.0) -> None:
+    """Write `tde_anamorphic_text(cal)` to `path` atomically."""
+    write_text(path, tde_anamorphic_text(cal, sensor_mm))
+
+
+def _read_anamorphic(lines: list[str], cam: TdeCamera, where: str) -> Calibration:
+    """Our anamorphic calibration of a 3DE anamorphic lens file: the same model, exact."""
+    from ..core.lens import anamorphic
+
+    model = next(ours for ours, theirs in TDE_ANAMORPHIC.items() if theirs == lines[3])
+    params = {}
+    for name, value in zip(lines[4::2], lines[5::2]):
+        try:
+            params[name] = float(value)
+        except ValueError:
+            raise InputError(f"{where}: the value of {name!r} is not a number: {value!r}") from None
+    wanted = [theirs for theirs, _ in _ANAMORPHIC_ORDER] + list(_SQUEEZES) + ([_RESCALE] if model.endswith("rescaled") else [])
+    missing = [n for n in wanted if n not in params]
+    if missing:
+        raise InputError(f"{where} lacks the parameter(s) {', '.join(missing)}")
+    for name in _SQUEEZES:
+        if params[name] != 1.0:
+            raise InputError(f"{where}: {name} = {params[name]:g}; our anamorphic lens holds the squeeze as the pixel "
+                             "aspect, with Squeeze-X and Squeeze-Y 1 (reset them in 3DE and solve the pixel aspect)")
+    K = intrinsics_from_tde_camera(cam)
+    dn = np.zeros(len(anamorphic.COEFFICIENTS))
+    for theirs, ours in _ANAMORPHIC_ORDER:
+        dn[anamorphic.COEFFICIENTS.index(ours)] = params[theirs]
+    p = anamorphic.from_dn(dn, cam.scale)
+    distortion = {ours: float(p[anamorphic.COEFFICIENTS.index(ours)]) for _, ours in _ANAMORPHIC_ORDER}
+    distortion["squeeze"] = float(K[1, 1] / K[0, 0])
+    if model.endswith("rescaled"):
+        distortion["rescale"] = params[_RESCALE]
+    return calibration_from_intrinsics(K, cam.image_size, model, distortion)
 
 
 def looks_like_tde_lens(path: str | os.PathLike) -> bool:
@@ -135,7 +229,8 @@ def looks_like_tde_lens(path: str | os.PathLike) -> bool:
         lines = Path(path).read_text(encoding="utf-8").splitlines()
     except (OSError, UnicodeDecodeError):
         return False
-    return len(lines) >= 4 and lines[3].strip() in (lens_model("tde-radial4").label, lens_model("tde-classic").label)
+    return len(lines) >= 4 and lines[3].strip() in (lens_model("tde-radial4").label, lens_model("tde-classic").label,
+                                                    *TDE_ANAMORPHIC.values())
 
 
 def read_tde_lens(path: str | os.PathLike, image_size=None) -> Calibration:
@@ -148,6 +243,8 @@ def read_tde_lens(path: str | os.PathLike, image_size=None) -> Calibration:
     path = Path(path)
     text = read_text(path)
     cam, model_name, params = parse_tde_lens(text, str(path), image_size)
+    if model_name in TDE_ANAMORPHIC.values():
+        return _read_anamorphic([line.strip() for line in text.splitlines()], cam, str(path))
     K = intrinsics_from_tde_camera(cam)
     model = lens_model(model_name)
     values = [params[n] for n in model.parameters]

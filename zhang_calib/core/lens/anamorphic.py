@@ -78,13 +78,13 @@ def _rotation(p):
 
 
 def _frames(p, rescaled: bool):
-    """M = P R and its inverse, as 2 x 2 arrays (R turns by -rotation_deg in y-down coordinates)."""
+    """(M_d, M_d^-1, M_i, M_i^-1) as 2 x 2 arrays: the distorted side's M_d = P R (a = M_d^-1 x_d) and the
+    ideal side's M_i = R P ((x, y) = M_i b); R turns by -rotation_deg in y-down coordinates."""
     c, s = _rotation(p)
     sq = squeeze_of(p, rescaled)
     R = np.array([[c, s], [-s, c]])
-    P = np.diag([sq, 1.0])
-    M = P @ R
-    return M, R.T @ np.diag([1.0 / sq, 1.0])
+    P, P_inv = np.diag([sq, 1.0]), np.diag([1.0 / sq, 1.0])
+    return P @ R, R.T @ P_inv, R @ P, P_inv @ R.T
 
 
 def polynomial(p, ax, ay):
@@ -127,11 +127,11 @@ def polynomial_coefficient_terms(ax, ay):
 
 def undistort_parts(p, rescaled: bool, xd, yd):
     """The model itself (module docstring): distorted normalised (x_d, y_d) arrays to ideal (x, y)."""
-    M, M_inv = _frames(p, rescaled)
-    ax = M_inv[0, 0] * xd + M_inv[0, 1] * yd
-    ay = M_inv[1, 0] * xd + M_inv[1, 1] * yd
+    _, Md_inv, Mi, _ = _frames(p, rescaled)
+    ax = Md_inv[0, 0] * xd + Md_inv[0, 1] * yd
+    ay = Md_inv[1, 0] * xd + Md_inv[1, 1] * yd
     bx, by = polynomial(p, ax, ay)
-    return M[0, 0] * bx + M[0, 1] * by, M[1, 0] * bx + M[1, 1] * by
+    return Mi[0, 0] * bx + Mi[0, 1] * by, Mi[1, 0] * bx + Mi[1, 1] * by
 
 
 def _det(J):
@@ -149,9 +149,9 @@ def _unfolded(p, ax, ay):
 
 def undistorted_ok(p, rescaled: bool, xd, yd):
     """Where the model holds distorted (x_d, y_d): finite, and A unfolded out to the point."""
-    _, M_inv = _frames(p, rescaled)
-    ax = M_inv[0, 0] * xd + M_inv[0, 1] * yd
-    ay = M_inv[1, 0] * xd + M_inv[1, 1] * yd
+    _, Md_inv, _, _ = _frames(p, rescaled)
+    ax = Md_inv[0, 0] * xd + Md_inv[0, 1] * yd
+    ay = Md_inv[1, 0] * xd + Md_inv[1, 1] * yd
     return np.isfinite(ax) & np.isfinite(ay) & _unfolded(p, ax, ay)
 
 
@@ -191,14 +191,14 @@ def distort_parts(p, rescaled: bool, x, y):
     """Ideal normalised (x, y) arrays to distorted (x_d, y_d), and where that exists (`ok`); NaN elsewhere."""
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
-    M, M_inv = _frames(p, rescaled)
-    wx = M_inv[0, 0] * x + M_inv[0, 1] * y
-    wy = M_inv[1, 0] * x + M_inv[1, 1] * y
+    Md, _, _, Mi_inv = _frames(p, rescaled)
+    wx = Mi_inv[0, 0] * x + Mi_inv[0, 1] * y
+    wy = Mi_inv[1, 0] * x + Mi_inv[1, 1] * y
     with np.errstate(invalid="ignore", over="ignore"):
         ax, ay, converged = _invert_polynomial(p, wx, wy)
         ok = converged & _unfolded(p, ax, ay)
     ax, ay = np.where(ok, ax, np.nan), np.where(ok, ay, np.nan)
-    return M[0, 0] * ax + M[0, 1] * ay, M[1, 0] * ax + M[1, 1] * ay, ok
+    return Md[0, 0] * ax + Md[0, 1] * ay, Md[1, 0] * ax + Md[1, 1] * ay, ok
 
 
 def distort_parts_derivatives(p, rescaled: bool, x, y, wanted=range(len(COEFFICIENTS))):
@@ -214,9 +214,9 @@ def distort_parts_derivatives(p, rescaled: bool, x, y, wanted=range(len(COEFFICI
     """
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
-    M, M_inv = _frames(p, rescaled)
-    wx = M_inv[0, 0] * x + M_inv[0, 1] * y
-    wy = M_inv[1, 0] * x + M_inv[1, 1] * y
+    M, _, _, Mi_inv = _frames(p, rescaled)  # x_d = M a, a = A^-1(w), w = Mi_inv (x, y)
+    wx = Mi_inv[0, 0] * x + Mi_inv[0, 1] * y
+    wy = Mi_inv[1, 0] * x + Mi_inv[1, 1] * y
     with np.errstate(invalid="ignore", over="ignore", divide="ignore"):
         ax, ay, converged = _invert_polynomial(p, wx, wy)
         ok = converged & _unfolded(p, ax, ay)
@@ -234,9 +234,9 @@ def distort_parts_derivatives(p, rescaled: bool, x, y, wanted=range(len(COEFFICI
 
     xd = M[0, 0] * ax + M[0, 1] * ay
     yd = M[1, 0] * ax + M[1, 1] * ay
-    # d x_d / d (x, y) = M J^-1 M^-1
-    c0 = through(M_inv[0, 0], M_inv[1, 0])
-    c1 = through(M_inv[0, 1], M_inv[1, 1])
+    # d x_d / d (x, y) = M J^-1 Mi^-1
+    c0 = through(Mi_inv[0, 0], Mi_inv[1, 0])
+    c1 = through(Mi_inv[0, 1], Mi_inv[1, 1])
     d_xy = ((c0[0], c1[0]), (c0[1], c1[1]))
     wanted = set(wanted)
     d_coef: list = [None] * len(COEFFICIENTS)
@@ -251,16 +251,16 @@ def distort_parts_derivatives(p, rescaled: bool, x, y, wanted=range(len(COEFFICI
         # R = [[c, s], [-s, c]] with the angle's sign turned: dR/dangle = [[-s, c], [-c, -s]] * d angle.
         k = np.pi / 180.0
         dR = np.array([[-sin, cos], [-cos, -sin]]) * k
-        dM = np.diag([sq, 1.0]) @ dR
-        dM_inv = dR.T @ np.diag([1.0 / sq, 1.0])
+        dM = np.diag([sq, 1.0]) @ dR  # d (P R)
+        dM_inv = np.diag([1.0 / sq, 1.0]) @ dR.T  # d (P^-1 R^T)
         vx = dM_inv[0, 0] * x + dM_inv[0, 1] * y
         vy = dM_inv[1, 0] * x + dM_inv[1, 1] * y
         tx, ty = through(vx, vy)
         d_coef[ROTATION] = (dM[0, 0] * ax + dM[0, 1] * ay + tx, dM[1, 0] * ax + dM[1, 1] * ay + ty)
     if wanted & {SQUEEZE, RESCALE}:
         R = np.array([[cos, sin], [-sin, cos]])
-        dM = np.diag([1.0, 0.0]) @ R  # d M / d s
-        dM_inv = R.T @ np.diag([-1.0 / (sq * sq), 0.0])
+        dM = np.diag([1.0, 0.0]) @ R  # d (P R) / d s
+        dM_inv = np.diag([-1.0 / (sq * sq), 0.0]) @ R.T  # d (P^-1 R^T) / d s
         vx = dM_inv[0, 0] * x + dM_inv[0, 1] * y
         vy = dM_inv[1, 0] * x + dM_inv[1, 1] * y
         tx, ty = through(vx, vy)

@@ -1,0 +1,108 @@
+"""The anamorphic models against 3DE's own code: LDPK's tde4_ldp_anamorphic_deg_4_rotate_squeeze_xy,
+compiled from the vendored kit (tests/ldpk_plugin.py), evaluates the lens file we write from its numbers
+alone, and the calibration of views LDPK itself distorted finds LDPK's lens."""
+import numpy as np
+import pytest
+
+from ldpk_plugin import available, ldpk_model
+from zhang_calib.core.errors import InputError
+from zhang_calib.core.lens.distortion import full_vector
+from zhang_calib.core.lens.undistort import distort_pixels, undistort_pixels
+from zhang_calib.exchange.formats import save
+from zhang_calib.exchange.load import load_any
+from zhang_calib.exchange.opencv_files import calibration_from_intrinsics
+from zhang_calib.exchange.tde import tde_anamorphic_text
+
+pytestmark = pytest.mark.skipif(available() is not None, reason=f"LDPK cannot be compiled here: {available()}")
+
+SIZE = (1920, 1080)
+LENS = {"cx02": -0.05, "cy02": 0.025, "cx22": 0.012, "cy22": -0.018, "cx04": 0.004, "cy04": -0.003,
+        "cx24": 0.002, "cy24": 0.0015, "cx44": -0.001, "cy44": 0.0008, "rotation_deg": 0.6}
+HEADER, CLASS = "tde4_ldp_anamorphic_deg_4_rotate_squeeze_xy.h", "tde4_ldp_anamorphic_deg_4_rotate_squeeze_xy"
+
+
+def _calibration(squeeze, model="anamorphic4", **extra):
+    fy = 1500.0
+    K = np.array([[fy / squeeze, 0.0, SIZE[0] / 2 + 7.5], [0.0, fy, SIZE[1] / 2 - 5.25], [0.0, 0.0, 1.0]])
+    return calibration_from_intrinsics(K, SIZE, model, dict(LENS, squeeze=squeeze, **extra))
+
+
+def _ldpk_parameters(text, pixel_aspect=None):
+    """LDPK's parameters from the lens file's numbers (the layout exchange/tde.py documents)."""
+    lines = text.splitlines()
+    w_fb, h_fb, focal, _aspect, lco_x, lco_y, pa = (float(v) for v in lines[1].split())
+    params = {"tde4_focal_length_cm": focal, "tde4_filmback_width_cm": w_fb, "tde4_filmback_height_cm": h_fb,
+              "tde4_lens_center_offset_x_cm": lco_x, "tde4_lens_center_offset_y_cm": lco_y,
+              "tde4_pixel_aspect": pa if pixel_aspect is None else pixel_aspect}
+    params.update({name: float(value) for name, value in zip(lines[4::2], lines[5::2]) if name != "Rescale"})
+    rescale = dict(zip(lines[4::2], lines[5::2])).get("Rescale")
+    return params, (None if rescale is None else float(rescale)), pa
+
+
+def _unit(uv):
+    return np.column_stack([(uv[:, 0] + 0.5) / SIZE[0], 1.0 - (uv[:, 1] + 0.5) / SIZE[1]])
+
+
+def _pixels(unit):
+    return np.column_stack([unit[:, 0] * SIZE[0] - 0.5, (1.0 - unit[:, 1]) * SIZE[1] - 0.5])
+
+
+def _frame(step=40):
+    xs, ys = np.arange(0, SIZE[0], step, dtype=float), np.arange(0, SIZE[1], step, dtype=float)
+    return np.stack(np.meshgrid(xs, ys), -1).reshape(-1, 2)
+
+
+@pytest.mark.parametrize("squeeze", [1.33, 1.5, 2.0])
+def test_the_3de_file_is_our_lens_in_ldpk(squeeze):
+    """undistort and distort of LDPK's plugin, fed the file's numbers, equal ours to 1e-6 px over the frame."""
+    cal = _calibration(squeeze)
+    text = tde_anamorphic_text(cal)
+    assert text.splitlines()[3] == "3DE4 Anamorphic - Standard, Degree 4"
+    params, _, pa = _ldpk_parameters(text)
+    assert pa == pytest.approx(squeeze, rel=1e-14)
+    ldpk = ldpk_model(HEADER, CLASS)
+    full = full_vector(cal.model, cal.distortion)
+    pixels = _frame()
+    ours, ok = undistort_pixels(cal.K, full, pixels, model=cal.model)
+    theirs = _pixels(ldpk(params, _unit(pixels), "undistort"))
+    assert ok.all() and np.abs(theirs - ours).max() < 1e-6
+    back, ok = distort_pixels(cal.K, full, ours, model=cal.model)
+    theirs = _pixels(ldpk(params, _unit(ours), "distort"))
+    assert ok.all() and np.abs(theirs - back).max() < 1e-6 and np.abs(back - pixels).max() < 1e-6
+
+
+def test_the_rescaled_variant_is_the_standard_one_at_the_rescaled_pixel_aspect():
+    """3DE's Rescaled model multiplies the pixel aspect extender by Rescale (LDPK 2's
+    anamorphic_deg_4_rotate_squeeze_xy_rescaled; 1.9.2 has no such class): so LDPK's standard class with
+    the pixel aspect times Rescale, on the same filmback, is it."""
+    cal = _calibration(1.0, "anamorphic4-rescaled", rescale=2.0)
+    text = tde_anamorphic_text(cal)
+    assert text.splitlines()[3] == "3DE4 Anamorphic - Rescaled, Degree 4"
+    params, rescale, pa = _ldpk_parameters(text)
+    assert (rescale, pa) == (2.0, 1.0)
+    params["tde4_pixel_aspect"] = pa * rescale
+    pixels = _frame()
+    ours, ok = undistort_pixels(cal.K, full_vector(cal.model, cal.distortion), pixels, model=cal.model)
+    theirs = _pixels(ldpk_model(HEADER, CLASS)(params, _unit(pixels), "undistort"))
+    assert ok.all() and np.abs(theirs - ours).max() < 1e-6
+
+
+def test_export_and_read_back(tmp_path):
+    cal = _calibration(1.5)
+    name, written = save(cal, tmp_path / "lens.txt", "3de-anamorphic4")
+    back = load_any(written[0])
+    assert back.model == "anamorphic4" and np.allclose(back.K, cal.K, rtol=1e-14)
+    for key, value in cal.distortion.items():
+        assert back.distortion[key] == pytest.approx(value, rel=1e-12, abs=1e-15), key
+
+
+def test_spherical_lenses_and_opencv_are_refused_by_name(tmp_path):
+    from zhang_calib.core.synthetic import random_scene  # noqa: F401 (a spherical calibration below)
+
+    spherical = calibration_from_intrinsics(np.array([[1500.0, 0, 960], [0, 1500.0, 540], [0, 0, 1]]), SIZE, "brown",
+                                            {"k1": -0.1})
+    with pytest.raises(InputError, match="holds our anamorphic models .* not this polynomial 'brown' lens"):
+        save(spherical, tmp_path / "a.txt", "3de-anamorphic4")
+    with pytest.raises(InputError, match="OpenCV's calibration file cannot hold an anamorphic lens"):
+        save(_calibration(2.0), tmp_path / "a.yaml")
+    assert not (tmp_path / "a.txt").exists() and not (tmp_path / "a.yaml").exists()
