@@ -10,6 +10,8 @@ Nothing of the kit is copied into the repository: the driver includes the vendor
 from __future__ import annotations
 
 import functools
+import hashlib
+import os
 import shutil
 import subprocess
 import tempfile
@@ -69,15 +71,29 @@ def available() -> str | None:
     return None
 
 
+def _compiled(source_text: str) -> Path:
+    """The driver built from `source_text`, compiled once per machine: kept in the temporary folder under
+    a hash of its source and of the kit's headers, renamed into place when whole."""
+    headers = sorted((LDPK / "include" / "ldpk").glob("*.h"))
+    digest = hashlib.sha256(source_text.encode() + b"".join(h.read_bytes() for h in headers)).hexdigest()[:16]
+    program = Path(tempfile.gettempdir()) / f"zhang_calib-ldpk-{digest}"
+    if program.is_file():
+        return program
+    folder = Path(tempfile.mkdtemp(prefix="ldpk-"))
+    source = folder / "driver.cpp"
+    source.write_text(source_text)
+    built = folder / "driver"
+    subprocess.run(["g++", "-std=c++11", "-O1", "-w", "-I", str(LDPK / "include"), str(source), "-o", str(built),
+                    "-lpthread"], check=True, capture_output=True)
+    os.replace(built, program)
+    shutil.rmtree(folder, ignore_errors=True)
+    return program
+
+
 @functools.lru_cache(maxsize=None)
 def ldpk_model(header: str, cls: str):
     """The evaluator of LDPK's plugin class `cls` from `header` (module docstring)."""
-    folder = Path(tempfile.mkdtemp(prefix="ldpk-"))
-    source = folder / "driver.cpp"
-    source.write_text(_DRIVER.replace("HEADER", header).replace("CLASS", cls))
-    program = folder / "driver"
-    subprocess.run(["g++", "-std=c++11", "-O2", "-w", "-I", str(LDPK / "include"), str(source), "-o",
-                    str(program), "-lpthread"], check=True, capture_output=True)
+    program = _compiled(_DRIVER.replace("HEADER", header).replace("CLASS", cls))
 
     def evaluate(parameters: dict[str, float], points: np.ndarray, direction: str) -> np.ndarray:
         mode = {"undistort": "u", "distort": "d"}[direction]

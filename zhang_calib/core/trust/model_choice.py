@@ -12,7 +12,8 @@ and holds the frame's corners), that bends the boards so far that Zhang's closed
 camera (the candidates then start from an equidistant lens), or that no candidate fits at all, is where
 every polynomial model breaks down: WIDE_CANDIDATES (Blender's division models, then the fisheye) are then fitted and scored too,
 after the others, from their own start. Coming last, they are chosen only when no polynomial model is
-within noise of the best.
+within noise of the best. So are ANAMORPHIC_CANDIDATES (3DE's anamorphic model), when a candidate's pixel
+aspect fy / fx shows a squeeze.
 
 The best model has the lowest cross-validated error. A simpler model is as good "within noise" when
 its per-view excess over the best, d_v = log(mse(v) / mse_best(v)), has a mean no larger than
@@ -35,6 +36,11 @@ from ..validation import check_observations
 CANDIDATES = AUTO_CANDIDATES
 #: Tried after CANDIDATES for a wide lens (module docstring), in this order.
 WIDE_CANDIDATES = ("division1", "division2", "fisheye")
+#: Tried after the others when a fitted candidate's pixel aspect fy / fx shows a squeeze (`_squeezed`).
+ANAMORPHIC_CANDIDATES = ("anamorphic4",)
+#: A pixel aspect further than this from 1 (and than 5 of its standard deviations) shows a squeeze: an
+#: anamorphic lens, or pixels that are not square.
+SQUEEZE_SHOWS = 0.01
 #: A diagonal field of view past which the wide candidates are tried, degrees.
 WIDE_FOV_DEG = 100.0
 CV_FOLDS = 5
@@ -121,6 +127,19 @@ def _wide(fits: dict[str, Calibration]) -> bool:
     return any(np.isfinite(d) and d > WIDE_FOV_DEG for d in seen)
 
 
+def _squeezed(fits: dict[str, Calibration], options: CalibrationOptions) -> bool:
+    """True when a fitted candidate's fy / fx is off 1 by more than SQUEEZE_SHOWS and five of its std (an
+    anamorphic lens seen through a spherical model), and the options allow an anamorphic one."""
+    if options.fix_aspect or options.free_skew or "fx" in options.fixed:
+        return False
+    for cal in fits.values():
+        aspect = cal.fy / cal.fx
+        std = np.hypot(cal.std.get("fx", 0.0) / cal.fx, cal.std.get("fy", 0.0) / cal.fy) * aspect
+        if abs(aspect - 1.0) > max(SQUEEZE_SHOWS, 5.0 * std):
+            return True
+    return False
+
+
 def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None) -> Calibration:
     """Calibrate with every candidate model, cross-validate, and return the chosen model's calibration
     with the table in its quality object (`model_selection`) and its options saying `auto`."""
@@ -162,6 +181,11 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
         previous = fit_candidate(model, previous) or previous
     if not fits or _wide(fits):
         for model in WIDE_CANDIDATES:  # another family: its own start, not the polynomial's solution
+            if progress is not None:
+                progress(f"model {model}", 1.0)
+            fit_candidate(model, None)
+    if fits and _squeezed(fits, options):
+        for model in ANAMORPHIC_CANDIDATES:  # another family, from its own closed form
             if progress is not None:
                 progress(f"model {model}", 1.0)
             fit_candidate(model, None)
