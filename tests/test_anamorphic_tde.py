@@ -106,3 +106,30 @@ def test_spherical_lenses_and_opencv_are_refused_by_name(tmp_path):
     with pytest.raises(InputError, match="OpenCV's calibration file cannot hold an anamorphic lens"):
         save(_calibration(2.0), tmp_path / "a.yaml")
     assert not (tmp_path / "a.txt").exists() and not (tmp_path / "a.yaml").exists()
+
+
+def test_the_nuke_script_holds_3de_own_node_with_the_lens_ldpk_evaluates_as_ours(tmp_path):
+    """The script's LD_3DE4_Anamorphic_Standard_Degree_4 node (3DE's Nuke plugin, knobs named by LDPK's
+    nukify rule), read back with the script reader the Nuke tests use and fed to LDPK, is our lens; the
+    exact ST maps are beside it and NukeX's fitted LensDistortion is not written."""
+    from test_exchange_nuke import nodes
+    from zhang_calib.exchange.nuke import write_nuke
+
+    cal = _calibration(2.0)
+    script, undistort_map, redistort_map = write_nuke(cal, tmp_path / "lens.nk", overscan=1.0)
+    text = script.read_text()
+    found = dict(nodes(text))
+    assert "LensDistortion2" not in found and undistort_map.exists() and redistort_map.exists()
+    knobs = found["LD_3DE4_Anamorphic_Standard_Degree_4"]
+    assert knobs["direction"] == "undistort"
+    names = {"Cx02_Degree_2": "Cx02 - Degree 2", "Cy02_Degree_2": "Cy02 - Degree 2", "Cx22_Degree_2": "Cx22 - Degree 2",
+             "Cy22_Degree_2": "Cy22 - Degree 2", "Cx04_Degree_4": "Cx04 - Degree 4", "Cy04_Degree_4": "Cy04 - Degree 4",
+             "Cx24_Degree_4": "Cx24 - Degree 4", "Cy24_Degree_4": "Cy24 - Degree 4", "Cx44_Degree_4": "Cx44 - Degree 4",
+             "Cy44_Degree_4": "Cy44 - Degree 4", "Lens_Rotation": "Lens Rotation", "Squeeze_X": "Squeeze-X",
+             "Squeeze_Y": "Squeeze-Y"}
+    params = {names.get(k, k): float(v) for k, v in knobs.items() if k.startswith("tde4_") or k in names}
+    assert len(params) == 19
+    pixels = _frame(80)
+    ours, _ = undistort_pixels(cal.K, full_vector(cal.model, cal.distortion), pixels, model=cal.model)
+    theirs = _pixels(ldpk_model(HEADER, CLASS)(params, _unit(pixels), "undistort"))
+    assert np.abs(theirs - ours).max() < 1e-6

@@ -13,7 +13,9 @@ The script (`nuke_script`) holds:
   `zhang_calib_plate_in` (connect the plate) and `zhang_calib_cg_in` (connect the overscanned CG render);
 - **LensDistortion2** (NukeX 11 and later), preset "3DEqualizer/3DE4 Radial - Standard, Degree 4", with
   the 3DE fit (exchange/tde.py), set to Undistort; its label says what the fit loses. The ST maps
-  are exact; this node is as good as the fit.
+  are exact; this node is as good as the fit. An anamorphic lens gets 3DE's own Nuke node for its model
+  instead (LD_3DE4_Anamorphic_Standard_Degree_4, from 3DE's Lens Distortion Plugin Kit), with the 3DE
+  lens file's numbers: the same model, exact.
 
 The .chan file (`chan_text`) is Nuke's camera import format: one line per frame,
 `frame tx ty tz rx ry rz`, metres and degrees, rot_order ZXY, Y up.
@@ -39,6 +41,7 @@ from ..core.tools.nuke import (
 from ..core.tools.overscan import overscan_camera
 from ..core.tools.stmap import build_stmap
 from ..core.tools.tde import tde_camera_from_intrinsics
+from .tde import TDE_ANAMORPHIC, tde_anamorphic_parameters
 from ..core.types import Calibration, ViewResult
 from .fidelity import convert
 from .opencv_files import calibration_from_intrinsics
@@ -90,8 +93,35 @@ def nuke_script(cal: Calibration, undistort_map: str, redistort_map: str, render
     ]
     lines += _camera_node(cal, cam)
     lines += _stmap_nodes(undistort_map, redistort_map, cal.image_size, render_size)
-    lines += _lens_distortion_node(cal, region, haperture_mm, fit_over)
+    if cal.model in TDE_ANAMORPHIC:  # 3DE's own node holds our anamorphic lens exactly
+        lines += _tde_anamorphic_node(cal, haperture_mm)
+    else:
+        lines += _lens_distortion_node(cal, region, haperture_mm, fit_over)
     return "\n".join(lines) + "\n"
+
+
+def nukify(name: str) -> str:
+    """A 3DE name as LDPK's Nuke nodes name their knobs (nuke_ld_3de4_base.h: nukify_name): every run of
+    characters other than [a-zA-Z0-9] one underscore, a leading digit prefixed with one."""
+    out = re.sub(r"[^A-Za-z0-9]+", "_", name) or "_"
+    return "_" + out if out[0].isdigit() else out
+
+
+def _tde_anamorphic_node(cal: Calibration, haperture_mm: float) -> list[str]:
+    """3DE's Nuke plugin node for its anamorphic model (LD_3DE4_Anamorphic_Standard_Degree_4, from LDPK),
+    with the 3DE lens file's numbers (exchange/tde.py): the same model, so exact. NukeX's own
+    LensDistortion is not written for an anamorphic lens: the ST maps beside it are exact too."""
+    tde, values = tde_anamorphic_parameters(cal, haperture_mm)
+    builtin = {"tde4_focal_length_cm": tde.focal_cm, "tde4_filmback_width_cm": tde.filmback_cm[0],
+               "tde4_filmback_height_cm": tde.filmback_cm[1],
+               "tde4_lens_center_offset_x_cm": tde.lens_center_offset_cm[0],
+               "tde4_lens_center_offset_y_cm": tde.lens_center_offset_cm[1], "tde4_pixel_aspect": tde.pixel_aspect}
+    out = [f"LD{nukify(TDE_ANAMORPHIC[cal.model])} {{", " inputs 0", " direction undistort"]
+    out += [f" {name} {_n(value)}" for name, value in builtin.items()]
+    out += [f" {nukify(name)} {_n(value)}" for name, value in values.items()]
+    out += [" name zhang_calib_lens_distortion",
+            f" label {_quote('3DE4 anamorphic, exact (3DE LDPK plugin node); the ST maps are exact too')}", "}"]
+    return out
 
 
 def _camera_node(cal: Calibration, cam: NukeCamera) -> list[str]:

@@ -57,7 +57,7 @@ ROTATION, SQUEEZE, RESCALE = 10, 11, 12
 TOLERANCE = 1e-14
 NEWTON_STEPS = 30
 #: Where along the segment from the centre the fold check looks (fractions of the way).
-_FOLD_SAMPLES = (0.25, 0.5, 0.75, 1.0)
+_FOLD_SAMPLES = (0.5, 1.0)
 
 
 def _monomial_weights(p, axis: int):
@@ -98,14 +98,16 @@ def polynomial(p, ax, ay):
 
 
 def polynomial_jacobian(p, ax, ay):
-    """dA/da on arrays: ((dbx/dax, dbx/day), (dby/dax, dby/day))."""
-    x2, y2, xy = ax * ax, ay * ay, ax * ay
+    """dA/da on arrays: ((dbx/dax, dbx/day), (dby/dax, dby/day)). Horner-like, few temporaries: it runs on
+    every pixel of a map, a few times."""
+    x2, y2 = ax * ax, ay * ay
+    xy = ax * ay
     X2, Y2, X4, XY, Y4 = _monomial_weights(p, 0)
-    j00 = 1.0 + 3.0 * X2 * x2 + Y2 * y2 + 5.0 * X4 * x2 * x2 + 3.0 * XY * x2 * y2 + Y4 * y2 * y2
-    j01 = xy * (2.0 * Y2 + 2.0 * XY * x2 + 4.0 * Y4 * y2)
+    j00 = 1.0 + x2 * (3.0 * X2 + x2 * (5.0 * X4) + y2 * (3.0 * XY)) + y2 * (Y2 + y2 * Y4)
+    j01 = xy * (2.0 * Y2 + x2 * (2.0 * XY) + y2 * (4.0 * Y4))
     X2, Y2, X4, XY, Y4 = _monomial_weights(p, 1)
-    j10 = xy * (2.0 * X2 + 4.0 * X4 * x2 + 2.0 * XY * y2)
-    j11 = 1.0 + X2 * x2 + 3.0 * Y2 * y2 + X4 * x2 * x2 + 3.0 * XY * x2 * y2 + 5.0 * Y4 * y2 * y2
+    j10 = xy * (2.0 * X2 + x2 * (4.0 * X4) + y2 * (2.0 * XY))
+    j11 = 1.0 + x2 * (X2 + x2 * X4 + y2 * (3.0 * XY)) + y2 * (3.0 * Y2 + y2 * (5.0 * Y4))
     return (j00, j01), (j10, j11)
 
 
@@ -156,35 +158,52 @@ def undistorted_ok(p, rescaled: bool, xd, yd):
 
 
 def _invert_polynomial(p, wx, wy):
-    """a with A(a) = w, by damped Newton from a = w; (ax, ay, converged)."""
-    ax, ay = np.array(wx, dtype=float, copy=True), np.array(wy, dtype=float, copy=True)
+    """a with A(a) = w, by damped Newton; (ax, ay, converged). Newton runs on the points not yet converged
+    only, from the first-order inverse a = w (w / A(w)), which leaves it two or three steps."""
+    shape = np.shape(wx)
+    wx = np.asarray(wx, dtype=float).reshape(-1)
+    wy = np.asarray(wy, dtype=float).reshape(-1)
+    bx, by = polynomial(p, wx, wy)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ax = np.where(wx != 0.0, wx * wx / bx, 0.0)
+        ay = np.where(wy != 0.0, wy * wy / by, 0.0)
+    bad = ~(np.isfinite(ax) & np.isfinite(ay))
+    ax[bad], ay[bad] = wx[bad], wy[bad]
     bx, by = polynomial(p, ax, ay)
-    rx, ry = bx - wx, by - wy
-    err = np.hypot(rx, ry)
+    err = np.hypot(bx - wx, by - wy)
+    tolerance = TOLERANCE * np.maximum(1.0, np.hypot(wx, wy))
+    active = np.flatnonzero(~(err <= tolerance) & np.isfinite(err))
     for _ in range(NEWTON_STEPS):
-        active = err > TOLERANCE
-        if not np.any(active):
+        if len(active) == 0:
             break
-        (j00, j01), (j10, j11) = polynomial_jacobian(p, ax, ay)
+        px, py, tx, ty = ax[active], ay[active], wx[active], wy[active]
+        rx, ry = bx[active] - tx, by[active] - ty
+        (j00, j01), (j10, j11) = polynomial_jacobian(p, px, py)
         det = j00 * j11 - j01 * j10
         det = np.where(np.abs(det) > 1e-300, det, np.nan)
         sx = (j11 * rx - j01 * ry) / det
         sy = (-j10 * rx + j00 * ry) / det
-        step = np.ones_like(ax)
+        old = err[active]
+        step = np.ones(len(active))
+        new_x, new_y = px - sx, py - sy
+        nbx, nby = polynomial(p, new_x, new_y)
+        new_err = np.hypot(nbx - tx, nby - ty)
         for _halving in range(12):  # halve the step where it does not reduce the error
-            cx, cy = ax - step * sx, ay - step * sy
-            nbx, nby = polynomial(p, cx, cy)
-            new_err = np.hypot(nbx - wx, nby - wy)
-            worse = active & ~(new_err < err)
-            if not np.any(worse):
+            worse = ~(new_err < old) & np.isfinite(sx) & np.isfinite(sy)
+            if not worse.any():
                 break
-            step = np.where(worse, 0.5 * step, step)
-        better = active & (new_err < err)
-        ax, ay = np.where(better, cx, ax), np.where(better, cy, ay)
-        rx, ry = np.where(better, nbx - wx, rx), np.where(better, nby - wy, ry)
-        err = np.where(better, new_err, np.where(active, np.inf, err))  # stuck: stop, unconverged
-    converged = err <= TOLERANCE * np.maximum(1.0, np.hypot(wx, wy))
-    return ax, ay, converged
+            step[worse] *= 0.5
+            new_x[worse], new_y[worse] = px[worse] - step[worse] * sx[worse], py[worse] - step[worse] * sy[worse]
+            nbx[worse], nby[worse] = polynomial(p, new_x[worse], new_y[worse])
+            new_err[worse] = np.hypot(nbx[worse] - tx[worse], nby[worse] - ty[worse])
+        better = new_err < old
+        moved = active[better]
+        ax[moved], ay[moved], bx[moved], by[moved], err[moved] = (new_x[better], new_y[better], nbx[better],
+                                                                  nby[better], new_err[better])
+        # Converged, or stuck (no step reduces the error): both leave the loop.
+        active = moved[~(err[moved] <= tolerance[moved])]
+    converged = err <= tolerance
+    return ax.reshape(shape), ay.reshape(shape), converged.reshape(shape)
 
 
 def distort_parts(p, rescaled: bool, x, y):

@@ -247,6 +247,9 @@ def distort_pixels(K: np.ndarray, full: np.ndarray, uv_ideal: np.ndarray, K_idea
     """
     xy = normalised_from_pixels(K if K_ideal is None else K_ideal, np.asarray(uv_ideal, float))
     full = np.asarray(full, float)
+    if family(model) == ANAMORPHIC:  # its Newton solve says where it holds: one solve, not two
+        xd, yd, ok = anamorphic.distort_parts(*anamorphic_values(model, full), xy[..., 0], xy[..., 1])
+        return pixels_from_normalised(K, np.stack([xd, yd], axis=-1)), ok
     return pixels_from_normalised(K, distort(xy, full, model)), valid_ideal(xy, full, model=model)
 
 
