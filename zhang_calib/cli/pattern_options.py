@@ -24,6 +24,7 @@ _OPTION_NAMES = {
     "marker": "--marker",
     "dictionary": "--dictionary",
     "legacy": "--legacy",
+    "markers": "--markers",
 }
 
 
@@ -49,6 +50,9 @@ def add_pattern_arguments(parser: argparse.ArgumentParser, *, type_positional: b
     group.add_argument("--dictionary", help="charuco: ArUco dictionary, e.g. DICT_5X5_100")
     group.add_argument("--legacy", action="store_true", default=None,
                        help="charuco: OpenCV's pre-4.6 layout (boards with an even number of rows)")
+    group.add_argument("--markers", action="store_true", default=None,
+                       help="chessboard: three marker dots in its middle (OpenCV's radon checkerboard), so that a "
+                       "board larger than the frame is still numbered (a lens grid, docs/lens-grid.md)")
 
 
 def _given(args: argparse.Namespace) -> dict:
@@ -84,6 +88,7 @@ def _check_agrees(spec: BoardSpec, given: dict, where: str, kind: str | None) ->
     file_values = {
         "cols": spec.cols, "rows": spec.rows, "squares_x": spec.cols, "squares_y": spec.rows,
         "square": spec.square, "marker": spec.marker, "dictionary": spec.dictionary, "legacy": spec.legacy,
+        "markers": spec.markers,
     }
     for key, value in given.items():
         if key in ("square", "marker"):

@@ -7,7 +7,9 @@ Pure Python and numpy: no OpenCV here (the dictionary table below only names ArU
 Counting follows OpenCV (docs/detection.md):
 
 - ``chessboard``: ``cols x rows`` **inner corners** (OpenCV's ``patternSize``); ``square`` is the
-  side of one square.
+  side of one square. With ``markers``, three dots mark its middle as OpenCV's ``radon_checkerboard``
+  pattern does (``marker_cells``), so that a view of part of it, larger than the frame, still says which
+  corner is which (``findChessboardCornersSB`` with ``CALIB_CB_LARGER | CALIB_CB_MARKER``).
 - ``circles``: ``cols x rows`` circles; ``square`` is the centre-to-centre spacing; ``marker`` the
   circle diameter.
 - ``acircles``: OpenCV's asymmetric grid, ``cols`` circles per row and ``rows`` rows (4 x 11 in
@@ -46,7 +48,8 @@ ARUCO_DICTIONARIES = {
 }
 DEFAULT_DICTIONARY = "DICT_5X5_100"
 #: Every setting a board can have (board.json's keys, the command line's options without the dashes).
-BOARD_SETTINGS = frozenset({"cols", "rows", "squares_x", "squares_y", "square", "marker", "dictionary", "legacy"})
+BOARD_SETTINGS = frozenset({"cols", "rows", "squares_x", "squares_y", "square", "marker", "dictionary", "legacy",
+                            "markers"})
 
 _UNITS = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.0254}
 _LENGTH = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(mm|cm|m|in)?\s*$")
@@ -99,6 +102,8 @@ class BoardSpec:
         dictionary: ArUco dictionary name (charuco only), e.g. "DICT_5X5_100".
         legacy: OpenCV's legacy ChArUco layout (before 4.6, boards with an even number of rows start
             with a marker, not a black square); charuco only.
+        markers: a chessboard with OpenCV's three marker dots in its middle (module docstring), which
+            detection uses to number the corners of a view that holds only part of the board.
     """
 
     type: str
@@ -108,6 +113,7 @@ class BoardSpec:
     marker: float | None = None
     dictionary: str | None = None
     legacy: bool = False
+    markers: bool = False
 
     def __post_init__(self):
         if self.type not in PATTERN_TYPES:
@@ -136,6 +142,10 @@ class BoardSpec:
                 raise InputError(f"a {self.type} has no ArUco dictionary or legacy layout; only charuco does")
             if self.type == "chessboard" and self.marker is not None:
                 raise InputError("a chessboard has no marker length; only charuco and circle grids do")
+        if self.markers and self.type != "chessboard":
+            raise InputError(f"only a chessboard takes the marker dots (--markers), not a {self.type}")
+        if self.markers and min(self.cols, self.rows) < 4:
+            raise InputError("a chessboard with marker dots needs at least 4 x 4 inner corners")
             if self.marker is not None and self.marker >= self._circle_room():
                 raise InputError(
                     f"circles of {format_length(self.marker)} overlap at a spacing of "
@@ -197,6 +207,16 @@ class BoardSpec:
             return (self.cols - 1) * (self.rows - 1)
         return self.cols * self.rows
 
+    def marker_cells(self) -> dict[str, tuple[float, float]]:
+        """With ``markers``: where OpenCV's three dots sit, as the centres of their squares in inner-corner
+        coordinates (corner (c, r) is object point r * cols + c): "white dot", the black square next to
+        the board's middle, and "black dots" (two), the white squares above it and to its right, an L
+        that tells the board's orientation. OpenCV's ``meta`` calls them 3 and 4."""
+        c, r = (self.cols + 1) // 2, (self.rows + 1) // 2  # a square near the middle (squares count from 0)
+        if (c + r) % 2:  # square (c, r) is black when c + r is even (the corner square is black)
+            c -= 1
+        return {"white dot": (c - 0.5, r - 0.5), "black dots": ((c - 0.5, r - 1.5), (c + 0.5, r - 0.5))}
+
     @property
     def pattern_size(self) -> tuple[int, int]:
         """OpenCV's ``patternSize`` (points per row, rows) for chessboards and circle grids."""
@@ -227,7 +247,8 @@ class BoardSpec:
     def describe(self) -> str:
         """One line for sheets, tables and logs, e.g. ``chessboard 9 x 6 inner corners, square 25 mm``."""
         if self.type == "chessboard":
-            return f"chessboard {self.cols} x {self.rows} inner corners, square {format_length(self.square)}"
+            text = f"chessboard {self.cols} x {self.rows} inner corners, square {format_length(self.square)}"
+            return text + (", marker dots" if self.markers else "")
         if self.type == "charuco":
             text = (
                 f"charuco {self.cols} x {self.rows} squares, square {format_length(self.square)}, "
@@ -253,6 +274,8 @@ class BoardSpec:
             out.update(cols=self.cols, rows=self.rows, square=self.square)
             if self.marker is not None:
                 out["marker"] = self.marker
+            if self.markers:
+                out["markers"] = True
         return out
 
     @classmethod
@@ -280,6 +303,8 @@ class BoardSpec:
         applies = set(counts) | {"square", "marker", "dictionary", "legacy"}
         if kind != "charuco":
             applies -= {"dictionary", "legacy"} | ({"marker"} if kind == "chessboard" else set())
+        if kind == "chessboard":
+            applies |= {"markers"}
         unknown = sorted(set(fields) - BOARD_SETTINGS)
         if unknown:
             raise InputError(f"unknown setting(s) {', '.join(unknown)} for a {kind} board")
@@ -293,7 +318,7 @@ class BoardSpec:
         if missing:
             raise InputError(f"a {kind} pattern needs {', '.join(missing)}")
         return cls(kind, fields[counts[0]], fields[counts[1]], fields["square"], fields.get("marker"),
-                   fields.get("dictionary"), bool(fields.get("legacy", False)))
+                   fields.get("dictionary"), bool(fields.get("legacy", False)), bool(fields.get("markers", False)))
 
     @classmethod
     def from_json(cls, data: Any, where: str = "board") -> "BoardSpec":

@@ -17,6 +17,7 @@ from .cache import cache_key, load_entry, store_entry
 from .charuco import find_charuco
 from .chessboard import find_chessboard
 from .circles import find_circles
+from .marked_chessboard import find_marked_chessboard
 from .debug_draw import draw_detection, write_debug_image
 from .errors import BoardNotFoundError
 from .image_io import UnreadableImageError, decode_image, read_bytes, to_gray8
@@ -32,6 +33,8 @@ def detect_in_gray(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.nd
     """
     if spec.type == "charuco":
         return find_charuco(gray, spec)
+    if spec.markers:  # a board larger than the frame, numbered by its marker dots
+        return find_marked_chessboard(gray, spec)
     points = find_chessboard(gray, spec) if spec.type == "chessboard" else find_circles(gray, spec)
     return points, np.arange(len(points))
 

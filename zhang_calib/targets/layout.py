@@ -46,6 +46,7 @@ class Disc:
     cx: float
     cy: float
     r: float
+    white: bool = False  # a white dot on a black square (a chessboard's marker)
 
 
 @dataclass(frozen=True)
@@ -91,6 +92,10 @@ def paper_size(name: str) -> tuple[float, float]:
     raise InputError(f"unknown paper {name!r}; use one of {', '.join(PAPER_SIZES)} or WIDTHxHEIGHT in mm")
 
 
+#: A chessboard marker dot's diameter, as a share of the square (OpenCV's radon_checkerboard: a half).
+MARKER_SHARE = 0.5
+
+
 def circle_diameter(spec: BoardSpec) -> float:
     """The printed circle diameter, metres: ``spec.marker``, or half the closest centre distance."""
     if spec.marker is not None:
@@ -118,6 +123,11 @@ def _board_rects(spec: BoardSpec, s: float) -> tuple[list[Rect], list[Disc]]:
             for c in range(spec.cols + 1):
                 if (r + c) % 2 == 0:  # the corner square at point 0 is black (detect/ordering.py)
                     rects.append(Rect(c * s, r * s, s, s))
+        if spec.markers:  # a square's centre (a, b) in inner-corner units sits at ((a + 1) s, (b + 1) s)
+            cells = spec.marker_cells()
+            a, b = cells["white dot"]
+            discs.append(Disc((a + 1) * s, (b + 1) * s, MARKER_SHARE * s / 2, white=True))
+            discs += [Disc((a + 1) * s, (b + 1) * s, MARKER_SHARE * s / 2) for a, b in cells["black dots"]]
     elif spec.type == "charuco":
         rects += _charuco_shapes(spec, s)
     else:
@@ -226,4 +236,5 @@ def _cli_options(spec: BoardSpec) -> str:
                 f"--marker {mm(spec.marker)} --dictionary {spec.dictionary}")
         return text + (" --legacy" if spec.legacy else "")
     text = f"--pattern {spec.type} --cols {spec.cols} --rows {spec.rows} --square {mm(spec.square)}"
+    text += " --markers" if spec.markers else ""
     return text + (f" --marker {mm(spec.marker)}" if spec.marker is not None else "")

@@ -29,6 +29,7 @@ def sheet_to_pdf(sheet: Sheet) -> bytes:
     for d in sheet.discs:
         x, y, r, k = d.cx, d.cy, d.r, d.r * _K
         ops += [
+            "1 g" if d.white else "0 g",
             f"{_n(x + r)} {_n(y)} m",
             f"{_n(x + r)} {_n(y + k)} {_n(x + k)} {_n(y + r)} {_n(x)} {_n(y + r)} c",
             f"{_n(x - k)} {_n(y + r)} {_n(x - r)} {_n(y + k)} {_n(x - r)} {_n(y)} c",
@@ -36,6 +37,7 @@ def sheet_to_pdf(sheet: Sheet) -> bytes:
             f"{_n(x + k)} {_n(y - r)} {_n(x + r)} {_n(y - k)} {_n(x + r)} {_n(y)} c",
             "f",
         ]
+    ops.append("0 g")
     for t in sheet.texts:
         ops.append(f"BT /F1 1 Tf {_n(t.size)} 0 0 {_n(-t.size)} {_n(t.x)} {_n(t.y)} Tm {_pdf_string(t.text)} Tj ET")
     content = "\n".join(ops).encode("latin-1")

@@ -44,7 +44,8 @@ def _draw(ink: np.ndarray, rects: list[Rect], discs: list[Disc], scale: float, o
         ys = np.arange(max(int(cy - radius - 2), 0), min(int(cy + radius + 3), height))
         dist = np.hypot(xs[None, :] + 0.5 - cx, ys[:, None] + 0.5 - cy)
         # The coverage of a pixel by the disc's edge, to first order: symmetric, so the centroid is exact.
-        ink[ys[0]:ys[-1] + 1, xs[0]:xs[-1] + 1] += np.clip(radius - dist + 0.5, 0.0, 1.0)
+        cover = np.clip(radius - dist + 0.5, 0.0, 1.0)
+        ink[ys[0]:ys[-1] + 1, xs[0]:xs[-1] + 1] += -cover if d.white else cover
 
 
 def _check_size(width: int, height: int) -> None:

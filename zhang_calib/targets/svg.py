@@ -22,7 +22,8 @@ def sheet_to_svg(sheet: Sheet) -> str:
         f'{_n(sheet.board_origin[1])}">',
     ]
     out += [f'<rect x="{_n(r.x)}" y="{_n(r.y)}" width="{_n(r.w)}" height="{_n(r.h)}"/>' for r in sheet.rects]
-    out += [f'<circle cx="{_n(d.cx)}" cy="{_n(d.cy)}" r="{_n(d.r)}"/>' for d in sheet.discs]
+    out += [f'<circle cx="{_n(d.cx)}" cy="{_n(d.cy)}" r="{_n(d.r)}"' + (' fill="#ffffff"/>' if d.white else "/>")
+            for d in sheet.discs]
     out.append("</g>")
     out.append('<g id="caption" fill="#000000" font-family="Helvetica, Arial, sans-serif">')
     out += [f'<text x="{_n(t.x)}" y="{_n(t.y)}" font-size="{_n(t.size)}">{escape(t.text)}</text>'

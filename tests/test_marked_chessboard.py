@@ -1,0 +1,55 @@
+"""A chessboard with OpenCV's marker dots, larger than the frame (detect/marked_chessboard.py): SB with
+CALIB_CB_LARGER and CALIB_CB_MARKER on rendered partial views, with every corner's id right."""
+import numpy as np
+import pytest
+
+from zhang_calib.core.errors import InputError
+from zhang_calib.core.patterns import BoardSpec
+from zhang_calib.detect.errors import BoardNotFoundError
+from zhang_calib.detect.marked_chessboard import find_marked_chessboard
+from zhang_calib.detect.synthetic import apply_homography, pose_homography, render_view
+from zhang_calib.targets import render_pattern
+
+SPEC = BoardSpec("chessboard", 25, 17, "20mm", markers=True)
+SIZE = (1200, 800)
+
+
+def _view(rvec, tvec, spec=SPEC, f=900.0):
+    board_image, px_per_m, origin = render_pattern(spec, 40)
+    K = np.array([[f, 0.0, (SIZE[0] - 1) / 2], [0.0, f, (SIZE[1] - 1) / 2], [0.0, 0.0, 1.0]])
+    H = pose_homography(K, rvec, tvec)
+    return render_view(board_image, px_per_m, origin, H, SIZE), H
+
+
+@pytest.mark.parametrize("rvec", [[0.05, -0.08, 0.02], [0.25, 0.1, np.pi], [-0.1, 0.3, np.pi / 2]])
+@pytest.mark.parametrize("distance", [0.3, 0.35])
+def test_a_partial_view_is_numbered_by_its_markers(rvec, distance):
+    centre = SPEC.object_points().mean(axis=0)
+    from zhang_calib.core.rotation import rodrigues_to_matrix
+
+    R = rodrigues_to_matrix(np.array(rvec))
+    tvec = np.array([0.01, -0.005, distance]) - R @ np.array([*centre, 0.0])  # near the frame's middle
+    gray, H = _view(rvec, tvec)
+    points, ids = find_marked_chessboard(gray, SPEC)
+    truth = apply_homography(H, SPEC.object_points()[ids])
+    inside = apply_homography(H, SPEC.object_points())
+    inside = (inside[:, 0] > 30) & (inside[:, 0] < SIZE[0] - 30) & (inside[:, 1] > 30) & (inside[:, 1] < SIZE[1] - 30)
+    assert len(ids) < SPEC.point_count  # the board is larger than the frame ...
+    assert len(ids) > 0.8 * inside.sum()  # ... and most of what the frame shows is found
+    assert len(np.unique(ids)) == len(ids)
+    assert np.abs(points - truth).max() < 0.3  # every id is the corner it says
+
+
+def test_without_its_markers_in_view_it_is_not_found():
+    spec = BoardSpec("chessboard", 25, 17, "20mm", markers=True)
+    tvec = np.array([-0.02, -0.02, 0.25])  # the board's top-left corner region: its middle is out of frame
+    gray, _ = _view([0.0, 0.0, 0.0], tvec, spec)
+    with pytest.raises(BoardNotFoundError, match="marker dots"):
+        find_marked_chessboard(gray, spec)
+
+
+def test_marker_settings_are_checked():
+    with pytest.raises(InputError, match="only a chessboard takes the marker dots"):
+        BoardSpec("circles", 5, 5, "20mm", markers=True)
+    spec = BoardSpec.from_json(SPEC.to_json())
+    assert spec.markers and spec.to_json()["markers"] is True and "marker dots" in spec.describe()
