@@ -53,3 +53,42 @@ def test_marker_settings_are_checked():
         BoardSpec("circles", 5, 5, "20mm", markers=True)
     spec = BoardSpec.from_json(SPEC.to_json())
     assert spec.markers and spec.to_json()["markers"] is True and "marker dots" in spec.describe()
+
+
+def test_a_lens_grid_chart_fills_the_frame_and_reaches_past_it():
+    from zhang_calib.targets.lens_grid_chart import lens_grid_chart
+
+    plan = lens_grid_chart(35.0, 36.0, 2.0, (1920, 1080))
+    view_w, view_h = plan.view_m
+    assert view_w == pytest.approx(2.0 * 36 / 35) and view_h == pytest.approx(view_w * 1080 / 1920)
+    assert plan.spec.markers and plan.spec.square == pytest.approx(view_w / 30)
+    # 15% past the view each way, to the next whole square.
+    assert 1.3 * view_w <= plan.chart_m[0] < 1.3 * view_w + plan.spec.square
+    assert 1.3 * view_h <= plan.chart_m[1] < 1.3 * view_h + plan.spec.square
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--focal-mm", "35"], "error: --fill-frame needs --sensor-mm, --distance, --image-size"),
+    (["--focal-mm", "35", "--sensor-mm", "36", "--distance", "2", "--image-size", "1920x1080"],
+     "error: --distance needs a unit"),
+    (["--focal-mm", "35", "--sensor-mm", "36", "--distance", "2m", "--image-size", "1920", "--cols", "9"],
+     "error: --fill-frame computes the chessboard's size; drop --cols"),
+])
+def test_fill_frame_refusals(tmp_path, capsys, flags, message):
+    from zhang_calib.cli import main
+
+    assert main(["pattern", "chessboard", "--fill-frame", *flags, "-o", str(tmp_path / "chart.svg")]) == 2
+    assert message in capsys.readouterr().err and not (tmp_path / "chart.svg").exists()
+
+
+def test_fill_frame_writes_the_chart_and_its_board_json(tmp_path, capsys):
+    from zhang_calib.cli import main
+    from zhang_calib.core.patterns import load_board_json
+
+    assert main(["pattern", "chessboard", "--fill-frame", "--focal-mm", "50", "--sensor-mm", "24", "--distance",
+                 "50cm", "--image-size", "1920x1080", "-o", str(tmp_path / "chart.svg")]) == 0
+    assert "the frame sees 0.240 x 0.135 m there" in capsys.readouterr().out
+    spec = load_board_json(tmp_path / "chart.json")
+    assert spec.markers and (spec.cols, spec.rows) == (38, 21) and spec.square == pytest.approx(0.008)
+    svg = (tmp_path / "chart.svg").read_text()
+    assert svg.count('fill="#ffffff"/>') == 1 + 1  # the sheet's background and the one white dot

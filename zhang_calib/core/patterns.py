@@ -142,15 +142,15 @@ class BoardSpec:
                 raise InputError(f"a {self.type} has no ArUco dictionary or legacy layout; only charuco does")
             if self.type == "chessboard" and self.marker is not None:
                 raise InputError("a chessboard has no marker length; only charuco and circle grids do")
-        if self.markers and self.type != "chessboard":
-            raise InputError(f"only a chessboard takes the marker dots (--markers), not a {self.type}")
-        if self.markers and min(self.cols, self.rows) < 4:
-            raise InputError("a chessboard with marker dots needs at least 4 x 4 inner corners")
             if self.marker is not None and self.marker >= self._circle_room():
                 raise InputError(
                     f"circles of {format_length(self.marker)} overlap at a spacing of "
                     f"{format_length(self.square)}; make them smaller than {format_length(self._circle_room())}"
                 )
+        if self.markers and self.type != "chessboard":
+            raise InputError(f"only a chessboard takes the marker dots (--markers), not a {self.type}")
+        if self.markers and min(self.cols, self.rows) < 4:
+            raise InputError("a chessboard with marker dots needs at least 4 x 4 inner corners")
 
     def _count_name(self, name: str) -> str:
         if self.type == "charuco":

@@ -205,7 +205,7 @@ def layout_sheet(spec: BoardSpec, paper: str = "A4") -> Sheet:
     oy = PRINTER_MARGIN + (h - 2 * PRINTER_MARGIN - CAPTION_HEIGHT - size[1]) / 2
     sheet = Sheet(w, h, spec, (ox, oy))
     sheet.rects = [Rect(r.x + ox, r.y + oy, r.w, r.h) for r in rects]
-    sheet.discs = [Disc(d.cx + ox, d.cy + oy, d.r) for d in discs]
+    sheet.discs = [Disc(d.cx + ox, d.cy + oy, d.r, d.white) for d in discs]
     _caption(sheet)
     return sheet
 
