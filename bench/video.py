@@ -37,7 +37,7 @@ sys.path.insert(0, str(ROOT))
 
 from zhang_calib.core.options import CalibrationOptions
 from zhang_calib.core.solve.calibrate import calibrate  # noqa: E402
-from zhang_calib.core.lens.distortion import FULL_ORDER, full_vector  # noqa: E402
+from zhang_calib.core.lens.distortion import POLYNOMIAL_ORDER, full_vector  # noqa: E402
 from zhang_calib.core.lens.projection import project  # noqa: E402
 from zhang_calib.core.types import Observations, View  # noqa: E402
 from zhang_calib.core.views import NOT_DETECTED  # noqa: E402
@@ -96,7 +96,7 @@ def truth_values(truth: dict) -> dict[str, float]:
 def corner_error_px(cal, truth: dict) -> float:
     """RMS over the frame's four corners of how far the calibration sends the true corner rays, pixels."""
     K = np.array(truth["K"])
-    full = np.array([truth["distortion"][n] for n in FULL_ORDER])
+    full = np.array([truth["distortion"][n] for n in POLYNOMIAL_ORDER])
     corners = frame_corners(cal.image_size)
     y = (corners[:, 1] - K[1, 2]) / K[1, 1]
     x = (corners[:, 0] - K[0, 2]) / K[0, 0]

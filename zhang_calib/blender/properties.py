@@ -39,6 +39,8 @@ MODEL_ITEMS = [
      "builds Cycles' fisheye camera"),
     ("division2", "Division k1 k2", "Blender's DIVISION model, two coefficients"),
     ("division1", "Division k1", "Blender's DIVISION model, one coefficient"),
+    ("anamorphic4", "Anamorphic (3DE4)", "3DE4 Anamorphic - Standard, Degree 4: the squeeze as the pixel aspect; "
+     "exact through the ST-map path"),
 ]
 
 

@@ -150,7 +150,8 @@ def _prior(lin: Linearisation, sigma_px: float) -> np.ndarray:
     width = lin.image_size[0]
     scale = {"fx": width, "fy": width, "skew": width, "cx": width, "cy": width}
     names = ("fx", "fy", "skew", "cx", "cy") + FULL_ORDER
-    std = np.array([PRIOR_STD[n] * scale.get(n, 1.0) for n in names])
+    # A slot no prior names (another family's: the anamorphic one's) is never free here: its column is 0.
+    std = np.array([PRIOR_STD.get(n, 1.0) * scale.get(n, 1.0) for n in names])
     prior_g = np.diag(sigma_px ** 2 / std ** 2)
     columns = lin.param.columns
     return columns.T @ prior_g @ columns

@@ -28,7 +28,7 @@ from typing import Any, Callable
 import cv2
 import numpy as np
 
-from ..core.lens.distortion import FULL_ORDER
+from ..core.lens.distortion import FULL_ORDER, POLYNOMIAL_ORDER
 from ..core.errors import InputError
 from ..core.files import atomic_path, write_json
 from ..core.patterns import BoardSpec
@@ -272,7 +272,7 @@ def write_truth(path: str | os.PathLike, truth: dict[str, Any]) -> None:
 def truth_points(truth: dict[str, Any], frame: int) -> np.ndarray:
     """(54, 2) pixels of the board's points at the middle of frame ``frame``'s exposure."""
     K = np.asarray(truth["K"], float)
-    full = np.array([truth["distortion"][n] for n in FULL_ORDER])
+    full = np.array([truth["distortion"][n] for n in POLYNOMIAL_ORDER])
     entry = truth["frames"][frame]
     spec = BoardSpec.from_json(truth["board"])
     return project(K, full, np.asarray(entry["rvec"]), np.asarray(entry["tvec"]), spec.object_points())
