@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from zhang_calib.core.errors import DegenerateGeometryError, InputError
+from zhang_calib.core.lens.camera_model import global_vector
 from zhang_calib.core.options import CalibrationOptions
 from zhang_calib.core.rig.record import pose_matrix
 from zhang_calib.core.rig.synthetic import fisheye, pinhole, relative_error, rig_scene
@@ -102,7 +103,8 @@ def test_jacobians_match_central_differences(stereo):
         m.offset, m.q = 0, m.p + (6 if k else 0)
     inst = np.array([np.concatenate([i.rvec, i.tvec]) for i in rig.instants])
     m = members[1]
-    g = m.param.globals(m.param.free_values(np.concatenate([[1000.3, 1002.1, 0, 647.0, 476.0], [-0.1, 0.05, 1e-4, 0, 0, 0]])))
+    K = np.array([[1000.3, 0.0, 647.0], [0.0, 1002.1, 476.0], [0.0, 0.0, 1.0]])
+    g = m.param.globals(m.param.free_values(global_vector(K, [-0.1, 0.05, 1e-4, 0, 0, 0])))
     rig_pose = np.concatenate([rig.cameras[1].rvec, rig.cameras[1].tvec])
     r, J_g, J_inst = rig_solve._terms(m, g, rig_pose, inst)
 

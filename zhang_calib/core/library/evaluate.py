@@ -13,7 +13,7 @@ import math
 import numpy as np
 from scipy.interpolate import PchipInterpolator
 
-from ..lens.camera_model import split_global
+from ..lens.camera_model import split_global, tied
 from ..lens.distortion import FULL_ORDER, MODELS, as_dict
 from ..lens.observed_hull import observed_pixels
 from ..options import TRUST_THRESHOLD_PX
@@ -34,8 +34,9 @@ def bump(t: float) -> float:
 
 
 def calibration_from_vector(model: str, g: np.ndarray, like: Calibration) -> Calibration:
-    """A view-less Calibration of parameters g (PARAMETERS order) with `like`'s image size and board."""
-    K, full = split_global(np.asarray(g, float))
+    """A view-less Calibration of parameters g (PARAMETERS order) with `like`'s image size and board; an
+    anamorphic lens's fx is its interpolated fy / squeeze, not the fx slot's own spline."""
+    K, full = split_global(tied(np.asarray(g, float), model))
     return Calibration(tuple(like.image_size), model, K, as_dict(model, full), like.board, float("nan"), {}, [],
                        {"K": K.copy(), "distortion": as_dict(model, full)}, options=dict(like.options))
 
