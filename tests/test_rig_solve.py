@@ -10,13 +10,15 @@ import pytest
 
 from zhang_calib.core.errors import DegenerateGeometryError, InputError
 from zhang_calib.core.lens.camera_model import global_vector
+from zhang_calib.core.lens.distortion import FULL_ORDER
 from zhang_calib.core.options import CalibrationOptions
 from zhang_calib.core.rig.record import pose_matrix
-from zhang_calib.core.rig.synthetic import fisheye, pinhole, relative_error, rig_scene
+from zhang_calib.core.rig.synthetic import TrueCamera, fisheye, pinhole, relative_error, rig_scene
 from zhang_calib.core.rotation import matrix_to_rodrigues
 from zhang_calib.core.solve import rig as rig_solve
 from zhang_calib.core.solve.rig import calibrate_rig
 from zhang_calib.core.types import Board, Observations, View
+from zhang_calib.exchange.stereo import stereo_pair
 
 NOISE = 0.3
 BROWN = CalibrationOptions(model="brown")
@@ -173,6 +175,30 @@ def test_a_fisheye_pair_converges_without_a_guess():
     assert_within_sigma(rig, truth)
     for camera, true in zip(rig.cameras, truth):
         assert abs(camera.calibration.fx - true.K[0, 0]) < 4 * camera.calibration.std["fx"]
+
+
+def anamorphic_camera(name, squeeze=1.5, rvec=(0.0, 0.0, 0.0), tvec=(0.0, 0.0, 0.0)):
+    """A 1920 x 1080 camera with 3DE's anamorphic lens: fx = fy / squeeze, a squeezed barrel."""
+    K = np.array([[1100.0 / squeeze, 0.0, 964.5], [0.0, 1100.0, 536.5], [0.0, 0.0, 1.0]])
+    full = np.zeros(len(FULL_ORDER))
+    for slot, value in (("cx02", -0.05), ("cy02", -0.07), ("cx22", 0.01), ("cy22", 0.02), ("squeeze", squeeze)):
+        full[FULL_ORDER.index(slot)] = value
+    return TrueCamera(name, "anamorphic4", (1920, 1080), K, full, np.array(rvec, float), np.array(tvec, float))
+
+
+def test_an_anamorphic_pair_keeps_fx_at_fy_over_the_squeeze():
+    truth = [anamorphic_camera("left"), anamorphic_camera("right", rvec=(0.0, 0.05, 0.0), tvec=(-0.1, 0.0, 0.0))]
+    cameras, _ = rig_scene(truth, 20, np.random.default_rng(3), noise_px=NOISE)
+    rig = calibrate_rig(cameras, CalibrationOptions(model="anamorphic4"))
+    assert_within_sigma(rig, truth)
+    for camera, true in zip(rig.cameras, truth):
+        cal = camera.calibration
+        assert cal.model == "anamorphic4"
+        assert cal.fy / cal.fx == pytest.approx(cal.distortion["squeeze"], rel=1e-12)
+        assert abs(cal.distortion["squeeze"] - 1.5) < 4 * cal.std["squeeze"]
+        assert abs(cal.fx - true.K[0, 0]) < 4 * cal.std["fx"] and abs(cal.fy - true.K[1, 1]) < 4 * cal.std["fy"]
+    with pytest.raises(InputError, match=r"^camera left's 'anamorphic4' lens has no OpenCV model"):
+        stereo_pair(rig)
 
 
 def test_a_board_labelled_turned_in_one_camera_is_split_off_with_a_warning(stereo):

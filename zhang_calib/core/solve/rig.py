@@ -30,7 +30,7 @@ from typing import Callable
 import numpy as np
 
 from ..errors import CalibrationError, ConvergenceError, DegenerateGeometryError, InputError, NotEnoughDataError
-from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, project_camera_points, split_global
+from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, project_camera_points, split_global, tied
 from ..lens.distortion import as_dict, full_vector
 from ..lens.undistort import rays_from_pixels
 from ..options import CalibrationOptions
@@ -661,10 +661,15 @@ def _member_calibration(m: Member, state: State, k: int, residuals: np.ndarray, 
                         rig_cov, iterations: int, termination: str) -> Calibration:
     """The camera's calibration refined with the rig: its lens, std and quality from the joint solve, and
     one view per instant it saw, T_cam_board = T_cam_ref T_ref_board."""
-    K, full = split_global(m.param.globals(state.c[k]))
+    g = tied(m.param.globals(state.c[k]), m.model)  # an anamorphic lens's fx is fy / squeeze
+    K, full = split_global(g)
     cov_g = m.param.columns @ cov_c @ m.param.columns.T
     touched = m.param.touched_rows
     std = {GLOBAL_NAMES[i]: float(np.sqrt(max(cov_g[i, i], 0.0))) for i in touched}
+    if "fx" not in std and "squeeze" in std:  # fx = fy / squeeze, no parameter of its own: its std through both
+        rows = [GLOBAL_NAMES.index("fy"), GLOBAL_NAMES.index("squeeze")]
+        d = np.array([1.0 / g[rows[1]], -g[rows[0]] / g[rows[1]] ** 2])
+        std["fx"] = float(np.sqrt(max(float(d @ cov_g[np.ix_(rows, rows)] @ d), 0.0)))
     pts = m.pts
     errors2 = np.sum(residuals ** 2, axis=1)
     inlier = m.sqrt_w > 0
