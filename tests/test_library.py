@@ -202,3 +202,30 @@ def test_parameter_keys_over_focal_length(library):
         rays = np.column_stack([(u.ravel() - ours[3]) / ours[0], (v.ravel() - ours[4]) / ours[1], np.ones(u.size)])
         assert np.abs(project_camera_points(g_keys, rays, model="radial3")[0]
                       - project_camera_points(ours, rays, model="radial3")[0]).max() < 0.01
+
+
+def test_an_anamorphic_library_keeps_fx_at_fy_over_the_squeeze():
+    """Every parameter has its own spline, but an anamorphic lens's fx is no parameter: between stations
+    it is the interpolated fy over the interpolated squeeze, as at every station."""
+    from zhang_calib.core.lens.distortion import FULL_ORDER
+    from zhang_calib.core.synthetic import random_scene
+
+    rng = np.random.default_rng(12)
+    inputs = []
+    for f, squeeze in ((18.0, 1.45), (30.0, 1.5), (42.0, 1.6)):
+        fy = f / 24.0 * IMAGE_SIZE[0]
+        K = np.array([[fy / squeeze, 0.0, IMAGE_SIZE[0] / 2 + 3.0], [0.0, fy, IMAGE_SIZE[1] / 2 - 2.0], [0.0, 0.0, 1.0]])
+        full = np.zeros(len(FULL_ORDER))
+        for slot, value in (("cx02", -0.01 * 18.0 / f), ("cy02", -0.02 * 18.0 / f), ("squeeze", squeeze)):
+            full[FULL_ORDER.index(slot)] = value
+        obs, _, _ = random_scene(12, 9, 6, rng, noise_px=0.3, image_size=IMAGE_SIZE, K=K, full=full,
+                                 model="anamorphic4", board_fraction=0.7, spread=0.3)
+        inputs.append(StationInput(f"synthetic/{f:g}mm", LensSettings(f, 2.0), {"focal": "given", "focus": "given"}, obs))
+    library = build_library(inputs, CalibrationOptions(model="anamorphic4"))
+    cal = calibration_at(library, 24.0)
+    assert cal.model == "anamorphic4"
+    assert cal.fy / cal.fx == pytest.approx(cal.distortion["squeeze"], rel=1e-12)
+    assert 1.45 < cal.distortion["squeeze"] < 1.5
+    station = library.stations[1].calibration
+    on_node = calibration_at(library, 30.0)
+    assert np.allclose(on_node.K, station.K, rtol=1e-9) and on_node.distortion == pytest.approx(station.distortion)

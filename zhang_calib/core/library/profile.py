@@ -12,7 +12,8 @@ first order), m the number of radial coefficients that vary between stations, an
 rho_corner^2: q_j = P(rho_j) / rho_corner^2, the k1 that alone would bend the frame as much there.
 Each station so speaks only of its own frame (a long station's polynomial is never read past the
 radius its board reached), the values vary slowly with zoom (a lens whose k1 stayed put would give
-constant q_j), and m values give the m coefficients back exactly (a Vandermonde system in rho^2). fx, fy, skew, cx, cy and the tangential terms pass through as they are.
+constant q_j), and m values give the m coefficients back exactly (a Vandermonde system in rho^2). fx, fy, skew, cx, cy, the tangential terms and an anamorphic lens's coefficients and squeeze pass
+through as they are (its fx then follows fy / squeeze: evaluate.calibration_from_vector).
 """
 from __future__ import annotations
 
