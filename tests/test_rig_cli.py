@@ -142,6 +142,16 @@ def test_calibrate_rig_refuses_bad_inputs_with_one_line(rig_files, tmp_path):
         assert proc.stderr.startswith("error: ") and message in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
 
 
+def test_a_lens_grid_is_calibrate_s_alone(rig_files, tmp_path):
+    """A lens grid is one camera's straight-on shots of a chart: calibrate-rig, blend and library build take
+    no --grid (nor its --focal-mm, which only calibrate turns into pixels)."""
+    _, paths, _, _ = rig_files
+    for args in (["calibrate-rig", *paths, "--grid", "-o", tmp_path / "r.json"],
+                 ["library", "build", f"{paths[0]}@focal=35mm", "--focal-mm", "35", "-o", tmp_path / "l.json"]):
+        proc = cli(*args)
+        assert proc.returncode == 2 and "unrecognized arguments: --" in proc.stderr, proc.stderr
+
+
 @pytest.mark.slow
 def test_calibrate_rig_detects_each_cameras_photos(tmp_path):
     # The sample photos twice, as two "cameras" at one place: the rig finds them at the identity.

@@ -29,7 +29,7 @@ def add_parser(sub) -> None:
     )
     p.add_argument("inputs", nargs="+", metavar="OBS.json | PHOTOS_OR_FOLDERS | CLIP")
     p.add_argument("-o", "--output", required=True, metavar="RESULT.json", help="where to write the result")
-    add_calibration_arguments(p)
+    add_calibration_arguments(p, grid=True)
     add_pattern_arguments(p)
     add_detection_arguments(p)
     p.add_argument("--observations-out", metavar="OBS.json", help="with photos: also save the detections")
@@ -39,8 +39,10 @@ def add_parser(sub) -> None:
     p.set_defaults(run=run)
 
 
-def add_calibration_arguments(p: argparse.ArgumentParser) -> None:
-    """The model options, shared by every command that calibrates (calibrate, blend, Blender batch)."""
+def add_calibration_arguments(p: argparse.ArgumentParser, grid: bool = False) -> None:
+    """The model options, shared by every command that calibrates (calibrate, calibrate-rig, blend, library
+    build); with `grid`, the lens grid's too (calibrate alone: it turns --focal-mm into pixels and reads the
+    photos' EXIF focal length, `calibrate_with_focal`)."""
     g = p.add_argument_group("model")
     g.add_argument("--model", default=DEFAULTS.model, choices=[AUTO, *MODELS],
                    help=f"distortion model (default: {DEFAULTS.model}, the simplest the photos support, by "
@@ -61,6 +63,8 @@ def add_calibration_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--trust-px", type=float, default=DEFAULTS.trust_px, metavar="PX",
                    help=f"a pixel whose lens is known worse than this is not trusted (default {DEFAULTS.trust_px:g} px; "
                    "docs/theory.md)")
+    if not grid:
+        return
     grid = p.add_argument_group("lens grid (docs/lens-grid.md)")
     grid.add_argument("--grid", action="store_true",
                       help="the photos are a lens grid: straight-on shots of a chart filling the frame (and perhaps "
