@@ -159,3 +159,24 @@ def test_build_rig_from_a_file_then_rebuild_it_from_the_blend(addon, rig, tmp_pa
     assert any(t.startswith("pair: 2 cameras") for t in shown.texts)
     assert any(t.startswith("right: brown, 640x480") and " mm, " in t for t in shown.texts)
     assert any(t.startswith("epipolar left-right: ") for t in shown.texts)
+
+
+def test_an_anamorphic_pair_is_told_to_hold_one_squeeze(tmp_path):
+    """An anamorphic lens's pixel aspect is its squeeze: two calibrated apart differ a little, and the
+    hint is one squeeze for both, not --fix-aspect (which the anamorphic model refuses)."""
+    from zhang_calib.core.lens.distortion import FULL_ORDER
+    from zhang_calib.core.rig.synthetic import TrueCamera
+
+    def anamorphic(name, rvec=(0.0, 0.0, 0.0), tvec=(0.0, 0.0, 0.0)):
+        K = np.array([[600.0 / 1.5, 0.0, 480.0], [0.0, 600.0, 270.0], [0.0, 0.0, 1.0]])
+        full = np.zeros(len(FULL_ORDER))
+        full[FULL_ORDER.index("cx02")], full[FULL_ORDER.index("squeeze")] = -0.03, 1.5
+        return TrueCamera(name, "anamorphic4", (960, 540), K, full, np.array(rvec, float), np.array(tvec, float))
+
+    truth = [anamorphic("left"), anamorphic("right", rvec=(0.0, -0.05, 0.0), tvec=(-0.12, 0.0, 0.0))]
+    cameras, _ = rig_scene(truth, 12, np.random.default_rng(5), noise_px=0.3, pitch=0.04, distance_m=(0.6, 1.1))
+    rig = calibrate_rig(cameras, CalibrationOptions(model="anamorphic4"))
+    report = build_rig(bpy.context.scene, "anamorphic", rig, {}, plate_dir=tmp_path)
+    aspect = [w for w in report.warnings if "pixel aspect" in w]
+    assert len(aspect) == 1 and "--fix squeeze=S for one squeeze in every camera" in aspect[0], report.warnings
+    assert "--fix-aspect" not in aspect[0]

@@ -30,7 +30,7 @@ import numpy as np
 from mathutils import Matrix
 
 from ...core.errors import CalibrationError
-from ...core.lens.distortion import FISHEYE, family
+from ...core.lens.distortion import ANAMORPHIC, FISHEYE, family
 from ...core.rig.record import Rig, RigCamera, pose_matrix
 from ...core.rig.rig_file import rig_to_json
 from ...core.tools.blender_camera import matrix_world_from_pose
@@ -149,6 +149,18 @@ def _stereo(scene, rig: Rig, objects: dict) -> tuple:
     return left.name, right.name, baseline
 
 
+def _one_aspect_hint(reference: RigCamera, camera: RigCamera) -> str:
+    """How to give two cameras one pixel aspect: square pixels, one squeeze (an anamorphic lens's pixel
+    aspect is its squeeze, core/lens/anamorphic.py), or a scene per camera for one of each."""
+    anamorphic = [family(c.calibration.model) == ANAMORPHIC for c in (reference, camera)]
+    if all(anamorphic):
+        return "calibrate the rig with --fix squeeze=S for one squeeze in every camera"
+    if any(anamorphic):
+        return (f"an anamorphic lens and a spherical one have no pixel aspect in common: build {camera.name}'s "
+                f"scene alone with --camera {camera.name}")
+    return "calibrate the rig with --fix-aspect for square pixels in every camera"
+
+
 def _pixel_aspect_warnings(rig: Rig, settings: dict) -> list[str]:
     """Blender's pixel aspect is the scene's, the reference camera's: a camera of the same size whose own
     differs is off by what the frame corners show, said when it is over 0.01 px."""
@@ -172,7 +184,7 @@ def _pixel_aspect_warnings(rig: Rig, settings: dict) -> list[str]:
             out.append(f"Blender holds one pixel aspect per scene ({rig.reference.name}'s, fy/fx "
                        f"{rig.reference.calibration.fy / rig.reference.calibration.fx:.5f}); {camera.name}'s is "
                        f"{cal.fy / cal.fx:.5f}, so its frame corners are up to {error:.2f} px off when looking "
-                       "through it; calibrate the rig with --fix-aspect for square pixels in every camera")
+                       f"through it; {_one_aspect_hint(rig.reference, camera)}")
     return out
 
 
