@@ -199,6 +199,11 @@ def test_an_anamorphic_pair_keeps_fx_at_fy_over_the_squeeze():
         assert abs(cal.fx - true.K[0, 0]) < 4 * cal.std["fx"] and abs(cal.fy - true.K[1, 1]) < 4 * cal.std["fy"]
     with pytest.raises(InputError, match=r"^camera left's 'anamorphic4' lens has no OpenCV model"):
         stereo_pair(rig)
+    held = calibrate_rig(cameras, CalibrationOptions(model="anamorphic4", fixed={"squeeze": 1.5}))
+    for camera in held.cameras:
+        cal = camera.calibration
+        assert cal.distortion["squeeze"] == 1.5 and cal.fy / cal.fx == pytest.approx(1.5, rel=1e-12)
+        assert "squeeze" not in cal.std and cal.std["fx"] == pytest.approx(cal.std["fy"] / 1.5, rel=1e-9)
 
 
 def test_a_board_labelled_turned_in_one_camera_is_split_off_with_a_warning(stereo):

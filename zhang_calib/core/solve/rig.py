@@ -31,7 +31,7 @@ import numpy as np
 
 from ..errors import CalibrationError, ConvergenceError, DegenerateGeometryError, InputError, NotEnoughDataError
 from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, project_camera_points, split_global, tied
-from ..lens.distortion import as_dict, full_vector
+from ..lens.distortion import ANAMORPHIC, as_dict, family, full_vector
 from ..lens.undistort import rays_from_pixels
 from ..options import CalibrationOptions
 from ..rig.pairing import DEFAULT_MAX_OFFSET_MS, DEFAULT_RULE, Pairing, pair_views
@@ -666,7 +666,7 @@ def _member_calibration(m: Member, state: State, k: int, residuals: np.ndarray, 
     cov_g = m.param.columns @ cov_c @ m.param.columns.T
     touched = m.param.touched_rows
     std = {GLOBAL_NAMES[i]: float(np.sqrt(max(cov_g[i, i], 0.0))) for i in touched}
-    if "fx" not in std and "squeeze" in std:  # fx = fy / squeeze, no parameter of its own: its std through both
+    if family(m.model) == ANAMORPHIC and "fy" in std:  # fx = fy / squeeze, no parameter: its std through both
         rows = [GLOBAL_NAMES.index("fy"), GLOBAL_NAMES.index("squeeze")]
         d = np.array([1.0 / g[rows[1]], -g[rows[0]] / g[rows[1]] ** 2])
         std["fx"] = float(np.sqrt(max(float(d @ cov_g[np.ix_(rows, rows)] @ d), 0.0)))
