@@ -99,8 +99,13 @@ def test_read_back(tmp_path):
 
 def test_refusals(tmp_path):
     text, _ = tde_lens_text(lens(), "3de-radial4")
-    with pytest.raises(InputError, match="uses 3DE's '3DE4 Anamorphic - Standard, Degree 4' model"):
-        parse_tde_lens(text.replace("3DE4 Radial - Standard, Degree 4", "3DE4 Anamorphic - Standard, Degree 4"))
+    with pytest.raises(InputError, match="uses 3DE's '3DE4 Radial - Beam Splitter' model; we read"):
+        parse_tde_lens(text.replace("3DE4 Radial - Standard, Degree 4", "3DE4 Radial - Beam Splitter"))
+    # An anamorphic lens file is read (docs/anamorphic.md), but only with the anamorphic model's parameters.
+    relabelled = tmp_path / "relabelled.txt"
+    relabelled.write_text(text.replace("3DE4 Radial - Standard, Degree 4", "3DE4 Anamorphic - Standard, Degree 4"))
+    with pytest.raises(InputError, match=r"relabelled.txt lacks the parameter\(s\) Cx02 - Degree 2, "):
+        read_tde_lens(relabelled)
     with pytest.raises(InputError, match="lacks the parameter"):
         parse_tde_lens("\n".join(text.splitlines()[:6]))
     bent = text.replace("B - Cylindric Bending\n0.0", "B - Cylindric Bending\n0.01")
