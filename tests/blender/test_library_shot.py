@@ -126,3 +126,38 @@ def test_the_panel_takes_a_library(library, addon, tmp_path):
         bpy.ops.zhangcalib.library_at()
     with pytest.raises(RuntimeError, match="choose the shot's camera"):
         bpy.ops.zhangcalib.library_shot()
+
+
+def test_an_anamorphic_shot_holds_one_squeeze_and_says_what_it_costs(tmp_path):
+    """An anamorphic lens's pixel aspect is its squeeze, which its distortion reads too: the shot's one
+    aspect becomes every frame's squeeze (fx stays fy / squeeze), its cost is measured across the frame,
+    and the hint is one --fix squeeze, not --fix-aspect (which the anamorphic model refuses)."""
+    from zhang_calib.blender.scene.library_shot import _moved_px, _one_aspect
+    from zhang_calib.core.lens.distortion import FULL_ORDER
+    from zhang_calib.core.library.settings import LensSettings
+    from zhang_calib.core.synthetic import random_scene
+
+    size, rng, inputs = (360, 240), np.random.default_rng(12), []
+    for f, squeeze in ((18.0, 1.45), (30.0, 1.5), (42.0, 1.55)):
+        fy = f / 24.0 * size[0]
+        K = np.array([[fy / squeeze, 0.0, size[0] / 2 + 3.0], [0.0, fy, size[1] / 2 - 2.0], [0.0, 0.0, 1.0]])
+        full = np.zeros(len(FULL_ORDER))
+        for slot, value in (("cx02", -0.01 * 18.0 / f), ("cy02", -0.02 * 18.0 / f), ("squeeze", squeeze)):
+            full[FULL_ORDER.index(slot)] = value
+        obs, _, _ = random_scene(10, 9, 6, rng, noise_px=0.1, image_size=size, K=K, full=full, model="anamorphic4",
+                                 board_fraction=0.7, spread=0.3)
+        inputs.append(StationInput(f"synthetic/{f:g}mm", LensSettings(f, 2.0), {"focal": "given"}, obs))
+    library = build_library(inputs, CalibrationOptions(model="anamorphic4"))
+    frames = {1: calibration_at(library, 20.0), 2: calibration_at(library, 40.0)}
+    held, aspect, worst = _one_aspect(frames, library.image_size)
+    for frame, cal in held.items():
+        assert cal.distortion["squeeze"] == aspect and cal.fy / cal.fx == pytest.approx(aspect, rel=1e-12)
+        assert cal.fx == frames[frame].fx
+    assert worst == max(_moved_px(frames[f], held[f]) for f in frames) > 1.0
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 3
+    shot = build_library_shot(scene, "anamorphic kit", library, zooming_camera(scene, {1: 20.0, 3: 40.0}), SENSOR_MM,
+                              plate_dir=tmp_path)
+    (warning,) = [n for n in shot.notes if n.startswith("warning: the library's pixel aspect")]
+    assert "px off in the frame: build the library with one squeeze, --fix squeeze=" in warning
+    assert "--fix-aspect" not in warning

@@ -8,7 +8,7 @@ the user's camera (Copy Transforms), gets a key per frame on lens and shift; `<n
 gets the overscanned render camera's keys (one overscan factor for the shot: the largest any frame
 needs, so the render size is fixed). Blender keeps the pixel aspect in the scene and cannot key it, so
 the shot takes one (the frames' median fy / fx) and the report says what that costs where the library's
-aspect varies; a library built with --fix-aspect has none to lose. The undistort and redistort ST maps of every frame are written as
+aspect varies; a library built with --fix-aspect (an anamorphic one: one --fix squeeze) has none to lose. The undistort and redistort ST maps of every frame are written as
 EXR sequences (`<name> stmaps/undistort.####.exr`, `redistort.####.exr` beside the saved .blend, or in
 the plate cache for an unsaved one), the frame number in the name, for the exact paths (docs/stmaps.md). A clip's tracking camera can hold one lens
 only: it gets the station nearest the shot's median setting, and the report says which.
@@ -92,10 +92,13 @@ def _key(cam, settings, frame: int) -> None:
 
 def _one_aspect(calibrations: dict, image_size) -> tuple[dict, float, float]:
     """The calibrations with fy = fx * a for one pixel aspect a (their median fy / fx): Blender keeps
-    the pixel aspect in the scene, not the camera, and cannot key it. Returns (them, a, the largest
-    vertical error that makes at the frame's top and bottom edge, pixels)."""
+    the pixel aspect in the scene, not the camera, and cannot key it; an anamorphic lens's squeeze
+    becomes a too. Returns (them, a, the largest error that makes, pixels: vertical at the frame's top
+    and bottom edge, or for an anamorphic lens anywhere in the frame, `_moved_px`)."""
     import numpy as np
     from dataclasses import replace
+
+    from ...core.lens.distortion import ANAMORPHIC, family
 
     aspects = {f: c.fy / c.fx for f, c in calibrations.items()}
     a = float(np.median(list(aspects.values())))
@@ -103,10 +106,33 @@ def _one_aspect(calibrations: dict, image_size) -> tuple[dict, float, float]:
     worst, out = 0.0, {}
     for frame, cal in calibrations.items():
         K = np.array(cal.K, float)
+        if family(cal.model) == ANAMORPHIC:  # its pixel aspect is its squeeze, which its distortion reads too
+            K[1, 1] = K[0, 0] * a
+            held = replace(cal, K=K, distortion=dict(cal.distortion, squeeze=a))
+            worst = max(worst, _moved_px(cal, held))
+            out[frame] = held
+            continue
         worst = max(worst, abs(K[1, 1] - K[0, 0] * a) * half / K[1, 1])
         K[1, 1] = K[0, 0] * a
         out[frame] = replace(cal, K=K)
     return out, a, worst
+
+
+def _moved_px(cal, held) -> float:
+    """The largest distance, pixels, between where `cal` and `held` put what `cal` sees at a 9 x 9 grid of
+    pixels across the frame (its edges included)."""
+    import numpy as np
+
+    from ...core.lens.distortion import full_vector
+    from ...core.lens.undistort import pixels_from_rays, rays_from_pixels
+
+    w, h = cal.image_size
+    uv = np.stack(np.meshgrid(np.linspace(0, w - 1, 9), np.linspace(0, h - 1, 9)), axis=-1).reshape(-1, 2)
+    rays, ok = rays_from_pixels(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion), uv, cal.model)
+    moved, ok_held = pixels_from_rays(np.asarray(held.K, float), full_vector(held.model, held.distortion), rays,
+                                      held.model)
+    keep = ok & ok_held
+    return float(np.abs(moved[keep] - uv[keep]).max()) if keep.any() else 0.0
 
 
 def _constant(idblock, paths=None) -> None:
@@ -118,6 +144,14 @@ def _constant(idblock, paths=None) -> None:
             if paths is None or curve.data_path in paths:
                 for key in curve.keyframe_points:
                     key.interpolation = "CONSTANT"
+
+
+def _one_aspect_hint(model: str, aspect: float) -> str:
+    from ...core.lens.distortion import ANAMORPHIC, family
+
+    if family(model) == ANAMORPHIC:  # the squeeze is the aspect, and its distortion reads it too
+        return f"in the frame: build the library with one squeeze, --fix squeeze={aspect:.4g}"
+    return "at the top and bottom edges: build the library with --fix-aspect (square pixels)"
 
 
 def nearest_station(library: LensLibrary, focal_mm: float, focus_m: float | None):
@@ -199,8 +233,8 @@ def build_library_shot(scene, owner: str, library: LensLibrary, camera_obj, sens
                       f"overscan {factor:.4f} for the whole shot")
     if aspect_error > 0.01:
         shot.notes.append(f"warning: the library's pixel aspect (fy / fx) varies over the shot; Blender holds one per "
-                          f"scene ({aspect:.6f}), which puts frames up to {aspect_error:.2f} px off at the top and bottom "
-                          "edges: build the library with --fix-aspect (square pixels)")
+                          f"scene ({aspect:.6f}), which puts frames up to {aspect_error:.2f} px off "
+                          f"{_one_aspect_hint(library.model, aspect)}")
     if clip is not None:
         median = focals[len(focals) // 2]
         focus = next((f for _, f in settings.values() if f is not None), None)
