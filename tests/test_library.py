@@ -226,6 +226,11 @@ def test_an_anamorphic_library_keeps_fx_at_fy_over_the_squeeze():
     assert cal.model == "anamorphic4"
     assert cal.fy / cal.fx == pytest.approx(cal.distortion["squeeze"], rel=1e-12)
     assert 1.45 < cal.distortion["squeeze"] < 1.5
+    # fx's std, as a calibration of its own states it: through fy's and the squeeze's, to first order.
+    fy, s = cal.fy, cal.distortion["squeeze"]
+    assert cal.std["fx"] ** 2 >= (cal.std["fy"] / s) ** 2 + (fy * cal.std["squeeze"] / s ** 2) ** 2 - \
+        2 * cal.std["fy"] * cal.std["squeeze"] * fy / s ** 3 - 1e-12
+    assert 0 < cal.std["fx"] < cal.std["fy"] / s + fy * cal.std["squeeze"] / s ** 2 + 1e-12
     station = library.stations[1].calibration
     on_node = calibration_at(library, 30.0)
     assert np.allclose(on_node.K, station.K, rtol=1e-9) and on_node.distortion == pytest.approx(station.distortion)

@@ -14,7 +14,7 @@ import numpy as np
 from scipy.interpolate import PchipInterpolator
 
 from ..lens.camera_model import split_global, tied
-from ..lens.distortion import FULL_ORDER, MODELS, as_dict
+from ..lens.distortion import ANAMORPHIC, FULL_ORDER, MODELS, as_dict, family
 from ..lens.observed_hull import observed_pixels
 from ..options import TRUST_THRESHOLD_PX
 from ..trust import quality
@@ -170,6 +170,10 @@ def calibration_at(library: LensLibrary, focal_mm: float, focus_m: float | None 
     cal = calibration_from_vector(library.model, g, reference.calibration)
     free = [i for i in range(len(PARAMETERS)) if cov[i, i] > 0]
     cal.std = {PARAMETERS[i]: float(np.sqrt(cov[i, i])) for i in free}
+    if family(library.model) == ANAMORPHIC and "fy" in cal.std:  # fx = fy / squeeze: its std through both
+        rows = [PARAMETERS.index("fy"), PARAMETERS.index("squeeze")]
+        d = np.array([1.0 / g[rows[1]], -g[rows[0]] / g[rows[1]] ** 2])
+        cal.std["fx"] = float(np.sqrt(max(float(d @ cov[np.ix_(rows, rows)] @ d), 0.0)))
     settings = LensSettings(focal_mm, focus_m if focus_m is not None else near[0].settings.focus_m)
     on_station = not spans
     cal.options = dict(reference.calibration.options)
