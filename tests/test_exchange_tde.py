@@ -279,8 +279,14 @@ def test_read_back(tmp_path):
 
 def test_refusals(tmp_path):
     text, _ = tde_lens_text(lens(), "3de-radial4")
-    with pytest.raises(InputError, match="uses 3DE's '3DE4 Anamorphic - Standard, Degree 4' model"):
-        parse_tde_lens(text.replace("3DE4 Radial - Standard, Degree 4", "3DE4 Anamorphic - Standard, Degree 4"))
+    with pytest.raises(InputError, match="uses 3DE's '3DE4 Radial - Beam Splitter' model; we read"):
+        parse_tde_lens(text.replace("3DE4 Radial - Standard, Degree 4", "3DE4 Radial - Beam Splitter"))
+    # An anamorphic lens file is read (docs/anamorphic.md), but only with the anamorphic model's parameters.
+    relabelled = tmp_path / "relabelled.txt"
+    relabelled.write_text(text.replace("3DE4 Radial - Standard, Degree 4", "3DE4 Anamorphic - Standard, Degree 4"))
+    with pytest.raises(InputError, match=r"relabelled.txt: '3DE4 Anamorphic - Standard, Degree 4' has no parameter "
+                       r"'Distortion - Degree 2'"):
+        read_tde_lens(relabelled)
     with pytest.raises(InputError, match="line 8: a curve key is 'x y t1x t1y t2x t2y MODE'"):
         parse_tde_lens(text.replace("\n0\nU - Degree 2", "\n1\nU - Degree 2", 1))
     with pytest.raises(InputError, match="ends where 3DE's import expects a 2-D lookup table sample"):

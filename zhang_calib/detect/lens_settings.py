@@ -108,3 +108,45 @@ def station_lens(photos: list[str | os.PathLike], where: str) -> PhotoLens:
                              f"{where}: the photos were shot on different cameras ({pa}: {a}, {pb}: {b})")
     first = {k: next(iter(v), None) for k, v in found.items()}
     return PhotoLens(LensSettings(first["focal"], first["focus"], first["iris"]), first["camera"])
+
+
+FOCAL_35MM, FOCAL_PLANE_X_RESOLUTION, FOCAL_PLANE_UNIT, PIXEL_X_DIMENSION = 0xA405, 0xA20E, 0xA210, 0xA002
+#: FocalPlaneResolutionUnit -> millimetres per unit (2: inch, 3: cm, 4: mm, 5: micrometre).
+_FOCAL_PLANE_UNITS_MM = {2: 25.4, 3: 10.0, 4: 1.0, 5: 0.001}
+
+
+def _whole(entry, order: str) -> float | None:
+    """A SHORT or LONG tag's first value, or None."""
+    if entry is None or entry[0] not in (3, 4) or len(entry[2]) < (2 if entry[0] == 3 else 4):
+        return None
+    return float(struct.unpack(order + ("H" if entry[0] == 3 else "I"), entry[2][:2 if entry[0] == 3 else 4])[0])
+
+
+def exif_focal_px(data: bytes, image_size: tuple[int, int]) -> tuple[float, str] | None:
+    """(the focal length in pixels, how it was had) from an encoded photo's EXIF, for a photo of
+    `image_size` as displayed, or None when the EXIF does not hold it (a lens grid's focal length,
+    core/solve/grid.py). The focal plane's resolution (FocalPlaneXResolution, pixels per unit along the
+    width the EXIF records) is used when that width is this photo's long side; else the 35 mm equivalent
+    (FocalLengthIn35mmFilm, which 35 mm film's 43.27 mm diagonal defines)."""
+    tiff = exif_tiff(data)
+    try:
+        if not tiff or tiff[:2] not in (b"II", b"MM"):
+            return None
+        order = "<" if tiff[:2] == b"II" else ">"
+        ifd0 = _entries(tiff, struct.unpack(order + "I", tiff[4:8])[0], order)
+        if EXIF_IFD not in ifd0 or ifd0[EXIF_IFD][0] != 4:
+            return None
+        exif = _entries(tiff, struct.unpack(order + "I", ifd0[EXIF_IFD][2][:4])[0], order)
+    except (struct.error, IndexError):
+        return None
+    width, height = image_size
+    focal = _rational(exif.get(FOCAL_LENGTH), order)
+    resolution = _rational(exif.get(FOCAL_PLANE_X_RESOLUTION), order)
+    unit = _FOCAL_PLANE_UNITS_MM.get(int(_whole(exif.get(FOCAL_PLANE_UNIT), order) or 2))
+    recorded_width = _whole(exif.get(PIXEL_X_DIMENSION), order)
+    if focal and resolution and unit and recorded_width == max(width, height) and math.isfinite(focal):
+        return focal * resolution / unit, f"EXIF: {focal:g} mm at {resolution / unit:.5g} px/mm on the focal plane"
+    focal_35 = _whole(exif.get(FOCAL_35MM), order)
+    if focal_35:
+        return focal_35 * math.hypot(width, height) / math.hypot(36.0, 24.0), f"EXIF: {focal_35:g} mm in 35 mm terms"
+    return None

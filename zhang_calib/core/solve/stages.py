@@ -18,8 +18,9 @@ import numpy as np
 
 from ..trust import advice, outliers, quality, uncertainty
 from . import closed_form, fisheye_init, homography
-from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
-from ..lens.distortion import FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector, model_names
+from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global, tied
+from ..lens.distortion import (ANAMORPHIC, FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector,
+                               linear_coefficients, model_names)
 from .distortion_estimate import estimate_linear
 from ..errors import NoPinholeCameraError, NotEnoughDataError
 from ..options import AUTO, DEFAULT_OUTLIER_SIGMA, INTRINSIC_NAMES, CalibrationOptions
@@ -144,6 +145,8 @@ def prepare(obs: Observations, options: CalibrationOptions, checked: bool = Fals
     if n == 1 and not options.fix_principal_point:
         warnings.append("one view cannot fix the principal point: it was held at the image centre; add photos")
     names = ["fx", "fy", "cx", "cy"]
+    if family(options.model) == ANAMORPHIC:
+        names.remove("fx")  # fx = fy / squeeze (core/lens/anamorphic.py)
     if options.free_skew:
         names.insert(2, "skew")
     if held:
@@ -231,11 +234,25 @@ def _closed_form(problem: Problem):
                 raise
             K0, poses = _fisheye_start(problem)
     coefficient_names = model_names(model)
-    free_coefficients = [n for n in coefficient_names if n not in options.fixed]
+    free_coefficients = [n for n in linear_coefficients(model) if n not in options.fixed]
     full = full_vector(model, {n: options.fixed[n] for n in coefficient_names if n in options.fixed})
+    if family(model) == ANAMORPHIC:
+        K0, full = _anamorphic_start(K0, full, options)
     linear = estimate_linear(K0, poses, pts, free_coefficients, full, model) if free_coefficients else full
     closed = {"K": K0.copy(), "distortion": as_dict(model, linear), "start": start}
     return K0, poses, full, free_coefficients, closed
+
+
+def _anamorphic_start(K0: np.ndarray, full: np.ndarray, options: CalibrationOptions):
+    """K0 and the coefficients with one squeeze: the fixed one (K0's fx made fy / squeeze), or K0's fy / fx."""
+    squeeze = FULL_ORDER.index("squeeze")
+    K0 = K0.copy()
+    if "squeeze" in options.fixed:
+        K0[0, 0] = K0[1, 1] / full[squeeze]
+    else:
+        full = full.copy()
+        full[squeeze] = K0[1, 1] / K0[0, 0]
+    return K0, full
 
 
 def seed(problem: Problem) -> Seed:
@@ -245,10 +262,16 @@ def seed(problem: Problem) -> Seed:
     with it held (eq. (10)), and alternate `options.alternations` times. The fisheye starts from an
     equidistant lens instead of the closed form; the alternation is the same.
     """
+    K0, poses, full, free_coefficients, closed = _closed_form(problem)
+    g, poses = alternate(problem, tied(global_vector(K0, full), problem.options.model), poses, free_coefficients)
+    return Seed(g, poses, closed)
+
+
+def alternate(problem: Problem, g: np.ndarray, poses: np.ndarray, free_coefficients: list[str]):
+    """(g, poses) after `options.alternations` rounds of the linear distortion estimate and a short
+    refinement of the intrinsics and poses with that distortion held, then one more estimate (`seed`)."""
     pts, options = problem.pts, problem.options
     model = options.model
-    K0, poses, full, free_coefficients, closed = _closed_form(problem)
-    g = global_vector(K0, full)
     if free_coefficients:
         non_distortion = [n for n in problem.free_names if n not in FULL_ORDER]
         for _ in range(options.alternations):
@@ -263,7 +286,7 @@ def seed(problem: Problem) -> Seed:
             g, poses = step.g, step.poses
         K, full = split_global(g)
         g = global_vector(K, estimate_linear(K, poses, pts, free_coefficients, full, model))
-    return Seed(g, poses, closed)
+    return g, poses
 
 
 def seed_from(problem: Problem, earlier: Calibration) -> Seed:
@@ -285,8 +308,11 @@ def seed_from(problem: Problem, earlier: Calibration) -> Seed:
     for name, value in options.fixed.items():
         if name in INTRINSIC_NAMES:
             K[K_ENTRY[name]] = value
+    full = full_vector(options.model, shared)
+    if family(options.model) == ANAMORPHIC and "squeeze" not in shared:
+        K, full = _anamorphic_start(K, full, options)
     poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in earlier.views])
-    return Seed(global_vector(K, full_vector(options.model, shared)), poses, closed)
+    return Seed(tied(global_vector(K, full), options.model), poses, closed)
 
 
 def refine(problem: Problem, start: Seed) -> Fit:
@@ -384,6 +410,13 @@ def measure_uncertainty(problem: Problem, fit: Fit) -> uncertainty.Uncertainty:
     inlier = problem.pts.valid & ~fit.rejected
     stats = uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views)
     problem.warnings.extend(stats.warnings)
+    if family(problem.options.model) == ANAMORPHIC and "fx" not in stats.std:
+        # fx = fy / squeeze is no parameter of its own, but the user reads its std as for any lens.
+        g, rows = fit.result.g, [GLOBAL_NAMES.index("fy"), GLOBAL_NAMES.index("squeeze")]
+        d = np.array([1.0 / g[rows[1]], -g[1] / g[rows[1]] ** 2])
+        variance = float(d @ stats.covariance[np.ix_(rows, rows)] @ d)
+        if variance > 0:
+            stats.std["fx"] = float(np.sqrt(variance))
     return stats
 
 
@@ -411,7 +444,7 @@ def _view_results(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty) ->
 def _view_warnings(problem: Problem, views: list[ViewResult]) -> None:
     """Too few views (a view far worse than the others is in the advice: core/trust/advice.py)."""
     n = problem.n_views
-    if n < 3:
+    if n < 3 and not problem.options.grid:  # a lens grid is one or a few shots by design (grid.py)
         problem.warnings.append(f"only {n} view(s): the estimate is weak; 10 to 20 photos at varied angles are better")
 
 

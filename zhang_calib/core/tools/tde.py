@@ -148,6 +148,22 @@ TDE_MODELS: dict[str, TdeModel] = {m.format: m for m in (
 )}
 
 
+_ANAMORPHIC_PARAMETERS = ("Cx02 - Degree 2", "Cy02 - Degree 2", "Cx22 - Degree 2", "Cy22 - Degree 2",
+                          "Cx04 - Degree 4", "Cy04 - Degree 4", "Cx24 - Degree 4", "Cy24 - Degree 4",
+                          "Cx44 - Degree 4", "Cy44 - Degree 4", "Lens Rotation", "Squeeze-X", "Squeeze-Y")
+#: Our anamorphic models (core/lens/anamorphic.py) -> the 3DE model of the same formula. Nothing is fitted:
+#: the file holds our lens exactly (exchange/tde.py: tde_anamorphic_parameters), so these rows are not
+#: conversion targets like TDE_MODELS' and have no lens_models formula.
+TDE_ANAMORPHIC_MODELS: dict[str, TdeModel] = {
+    "anamorphic4": TdeModel("3de-anamorphic4", "3DE4 Anamorphic - Standard, Degree 4", "",
+                            _ANAMORPHIC_PARAMETERS, {"Squeeze-X": 1.0, "Squeeze-Y": 1.0},
+                            "tde4_ldp_anamorphic_deg_4_rotate_squeeze_xy"),
+    "anamorphic4-rescaled": TdeModel("3de-anamorphic4", "3DE4 Anamorphic - Rescaled, Degree 4", "",
+                                     _ANAMORPHIC_PARAMETERS + ("Rescale",), {"Squeeze-X": 1.0, "Squeeze-Y": 1.0},
+                                     "tde4_ldp_anamorphic_deg_4_rotate_squeeze_xy_rescaled"),
+}
+
+
 def tde_model(name: str) -> TdeModel:
     """The row for a format name or a 3DE model label; an InputError naming the ones we know."""
     for model in TDE_MODELS.values():
