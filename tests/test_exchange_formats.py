@@ -35,8 +35,9 @@ def test_format_from_an_unambiguous_suffix(name, fmt):
 
 def test_a_txt_is_a_3de_lens_or_a_summary_so_the_name_alone_is_refused(tmp_path):
     with pytest.raises(InputError, match=r"lens.txt: cannot tell the format from .txt: it is the suffix of "
-                                         r"3de-radial4, 3de-classic, 3de-fisheye8, text; give --format 3de-radial4 or "
-                                         r"--format 3de-classic or --format 3de-fisheye8 or --format text"):
+                                         r"3de-radial4, 3de-classic, 3de-fisheye8, 3de-anamorphic4, text; give --format "
+                                         r"3de-radial4 or --format 3de-classic or --format 3de-fisheye8 or --format "
+                                         r"3de-anamorphic4 or --format text"):
         format_from_name(tmp_path / "lens.txt")
     with pytest.raises(InputError, match=r"cannot tell the format from no suffix; give --format, one of json, "
                                          r"opencv-yaml, .* \(a name ending in / is a COLMAP folder\)"):

@@ -79,7 +79,7 @@ def reachable_radius(full: np.ndarray, fold_r2: float, model: str = "brown") -> 
     """
     if family(model) != POLYNOMIAL or not math.isfinite(fold_r2):
         return math.inf
-    k1, k2, p1, p2, k3, k4 = (float(c) for c in full)
+    k1, k2, p1, p2, k3, k4 = (float(c) for c in full[:6])
     s = fold_r2
     radial = 1 + k1 * s + k2 * s * s + k3 * s ** 3 + k4 * s ** 4
     return math.sqrt(s) * abs(radial) + 3 * (abs(p1) + abs(p2)) * s
