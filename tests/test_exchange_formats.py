@@ -117,8 +117,8 @@ def test_the_export_command_refuses_a_txt_at_once_and_writes_colmap_into_a_new_f
     assert main(["export", str(cal_path), "-o", str(tmp_path / "lens.txt")]) == 2
     assert capsys.readouterr().err.strip() == (
         f"error: {tmp_path / 'lens.txt'}: cannot tell the format from .txt: it is the suffix of 3de-radial4, "
-        "3de-classic, 3de-fisheye8, text; give --format 3de-radial4 or --format 3de-classic or --format "
-        "3de-fisheye8 or --format text")
+        "3de-classic, 3de-fisheye8, 3de-anamorphic4, text; give --format 3de-radial4 or --format 3de-classic or "
+        "--format 3de-fisheye8 or --format 3de-anamorphic4 or --format text")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.json"]
     assert main(["export", str(cal_path), "-o", str(tmp_path / "new" / "cameras") + "/"]) == 0
     assert "(colmap)" in capsys.readouterr().out

@@ -149,7 +149,7 @@ def test_where_every_candidate_folds_the_summary_says_so():
     names, matrix = cal.quality["covariance"]["names"], np.array(cal.quality["covariance"]["matrix"])
     from zhang_calib.core.lens.camera_model import GLOBAL_NAMES
 
-    covariance = np.zeros((11, 11))
+    covariance = np.zeros((len(GLOBAL_NAMES), len(GLOBAL_NAMES)))
     index = [GLOBAL_NAMES.index(n) for n in names]
     covariance[np.ix_(index, index)] = matrix
     cal.quality = {**cal.quality, **quality.assess(cal, covariance, 1.0)}

@@ -327,7 +327,7 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
     if not fits:
         raise failures[0]  # the simplest model's reason: every richer one failed too
     mse = _cross_validate_all(obs, options, fits, views, rows, progress)
-    table = [rows[m] for m in (*CANDIDATES, *WIDE_CANDIDATES) if m in rows]
+    table = [rows[m] for m in (*CANDIDATES, *WIDE_CANDIDATES, *ANAMORPHIC_CANDIDATES) if m in rows]
     folds = {model: folds_in_frame(fit) for model, fit in fits.items()}
     chosen = choose([row for row in table if row["model"] in mse], mse, folds)
     doubt = [row["model"] for row in table if row["model"] in rivals(chosen, mse)]  # simplest first
