@@ -398,3 +398,41 @@ def test_bad_input(case, good, tmp_path, capsys):
         assert after.get(name) == digest, f"{name} changed"
     assert not [p for p in tmp_path.rglob("*") if PARTIAL_MARK in p.name]
     assert _snapshot(PHOTOS, set()) == photos_before
+
+
+# ---- start-up: --help and a refused argument load nothing heavy ------------------------------------
+
+def _imported(*argv: str) -> tuple[int, set[str]]:
+    """(exit code, top-level names of every module imported) of `python -m zhang_calib ARGV`."""
+    import os
+    import subprocess
+    import sys
+
+    done = subprocess.run([sys.executable, "-X", "importtime", "-m", "zhang_calib", *argv], cwd=ROOT,
+                          capture_output=True, text=True, env=dict(os.environ, PYTHONPATH=str(ROOT)))
+    names = {line.rsplit("|", 1)[1].strip().split(".")[0] for line in done.stderr.splitlines()
+             if line.startswith("import time:") and "|" in line}
+    return done.returncode, names
+
+
+def test_the_overview_imports_no_numpy_scipy_or_opencv():
+    code, names = _imported("--help")
+    assert code == 0 and "zhang_calib" in names
+    assert not names & {"numpy", "scipy", "cv2", "bpy"}, sorted(names & {"numpy", "scipy", "cv2", "bpy"})
+
+
+@pytest.mark.parametrize("command", sorted(__import__("zhang_calib.cli", fromlist=["COMMANDS"]).COMMANDS))
+def test_a_commands_help_and_refusal_import_no_scipy_or_opencv(command):
+    """Each command's parser is built from light modules (cli/__init__.py): its --help, and a refusal of
+    an unknown option, load neither scipy, OpenCV nor Blender."""
+    for argv, expected in (([command, "--help"], 0), ([command, "--no-such-option"], 2)):
+        code, names = _imported(*argv)
+        assert code == expected, (argv, code)
+        assert not names & {"scipy", "cv2", "bpy"}, (argv, sorted(names & {"scipy", "cv2", "bpy"}))
+
+
+def test_a_length_without_a_unit_is_refused_before_opencv_loads(tmp_path):
+    code, names = _imported("detect", str(PHOTOS / "left01.jpg"), "--pattern", "chessboard", "--cols", "9",
+                            "--rows", "6", "--square", "25", "-o", str(tmp_path / "o.json"))
+    assert code == 2 and not names & {"scipy", "cv2"}, sorted(names & {"scipy", "cv2"})
+    assert list(tmp_path.iterdir()) == []

@@ -9,7 +9,7 @@ import cv2
 import numpy as np
 import pytest
 
-from zhang_calib.cli import main
+from zhang_calib.cli import COMMANDS, main
 from zhang_calib.core.errors import InputError
 from zhang_calib.core.io import load_calibration, save_calibration
 from zhang_calib.core.tools.stmap import build_stmap
@@ -161,7 +161,7 @@ def test_exr_round_trip_and_refusals(tmp_path):
 def test_cli_stmap_and_export(tmp_path, capsys, monkeypatch):
     # The real main(), with only this commands registered, so another command's import
     # problem does not hide (or cause) a failure here.
-    monkeypatch.setattr("zhang_calib.cli.COMMANDS", {"stmap": "stmap", "export": "export"})
+    monkeypatch.setattr("zhang_calib.cli.COMMANDS", {k: v for k, v in COMMANDS.items() if k in ("stmap", "export")})
     ours = tmp_path / "cal.json"
     save_calibration(full_calibration(), ours)
     assert main(["stmap", str(ours), "--direction", "redistort", "--overscan", "auto",

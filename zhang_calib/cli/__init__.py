@@ -1,25 +1,42 @@
-"""`python -m zhang_calib COMMAND ...`: one module per command, each with add_parser() and run()."""
+"""`python -m zhang_calib COMMAND ...`: one module per command, each with add_parser() and run().
+
+Only the command being run is imported: the overview (`--help`) reads the one-line help in COMMANDS,
+so it loads no command module, and a command's start pays for its own imports only. A command module
+keeps its top-level imports light (what its parser needs, never scipy, OpenCV or bpy) and imports the
+rest inside `run` (docs/architecture.md, "How to add a command"; tests/test_bad_inputs.py checks it).
+"""
 from __future__ import annotations
 
 import argparse
 import importlib
+from typing import Iterable, NamedTuple
 
 from .entry import run_command
 
-#: command name -> module in this package. Each module defines add_parser(subparsers) and run(args).
+
+class Command(NamedTuple):
+    module: str  # the module in this package: it defines add_parser(subparsers) and run(args)
+    help: str  # the one line the overview shows
+
+
 COMMANDS = {
-    "calibrate": "calibrate",
-    "stmap": "stmap",
-    "export": "export",
-    "blend": "blend",
-    "build-scene": "build_scene",
-    "detect": "detect",
-    "pattern": "pattern",
-    "report": "report",
+    "calibrate": Command("calibrate", "calibrate from an observations file or from photos"),
+    "stmap": Command("stmap", "write an undistort or redistort ST map (32-bit float EXR, Nuke/Fusion STMap convention)"),
+    "export": Command("export", "hand the calibration to another tool (Nuke, 3DEqualizer, COLMAP, OpenCV), or show "
+                                "what each lens conversion loses"),
+    "blend": Command("blend", "photos (or a clip) to a .blend with the calibrated cameras"),
+    "build-scene": Command("build_scene", "a calibration JSON to a .blend"),
+    "detect": Command("detect", "find the pattern in photos and write the observations"),
+    "pattern": Command("pattern", "write a printable pattern sheet (SVG, PNG or PDF) and its board.json"),
+    "report": Command("report", "write a report page (DIR/index.html): coverage, uncertainty, model choice, residuals, "
+                                "advice"),
 }
 
 
-def build_parser() -> argparse.ArgumentParser:
+def build_parser(wanted: Iterable[str] | None = None) -> argparse.ArgumentParser:
+    """The parser, with the commands in `wanted` (default: all) built by their modules; every other
+    command is listed by name and help only, and imports nothing."""
+    wanted = set(COMMANDS if wanted is None else wanted)
     parser = argparse.ArgumentParser(
         prog="python -m zhang_calib",
         description="Calibrate a camera from photos of a planar pattern (Zhang 2000) and rebuild it in "
@@ -27,8 +44,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for module_name in COMMANDS.values():
-        importlib.import_module(f".{module_name}", __name__).add_parser(sub)
+    for name, command in COMMANDS.items():
+        if name in wanted:
+            importlib.import_module(f".{command.module}", __name__).add_parser(sub)
+        else:
+            sub.add_parser(name, help=command.help)
     return parser
 
 
@@ -40,8 +60,13 @@ def main(argv: list[str] | None = None, *, inside_blender: bool = False) -> int:
             worker, because Blender's sys.executable may be a Python that cannot see the extension's
             OpenCV, so a process pool must not be started there.
     """
+    import sys
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+
     def work() -> int:
-        args = build_parser().parse_args(argv)
+        # The top-level parser has no options but --help, so a command, if any, is the first word.
+        args = build_parser(argv[:1]).parse_args(argv)
         args.default_workers = 1 if inside_blender else None
         return args.run(args)
 

@@ -50,8 +50,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser("blend", help="photos (or a clip) to a .blend with the calibrated cameras",
-                                   description=__doc__.split("\n\n")[0])
+    parser = subparsers.add_parser("blend", description=__doc__.split("\n\n")[0])
     add_arguments(parser)
     parser.set_defaults(run=run)
 

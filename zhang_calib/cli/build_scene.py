@@ -12,8 +12,7 @@ from .blend import add_scene_arguments, import_bpy
 
 
 def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser("build-scene", help="a calibration JSON to a .blend",
-                                   description=__doc__.split("\n\n")[0])
+    parser = subparsers.add_parser("build-scene", description=__doc__.split("\n\n")[0])
     parser.add_argument("result", metavar="RESULT.json", help="a calibration JSON (calibrate -o ...)")
     parser.add_argument("--photos", metavar="FOLDER",
                         help="the folder holding the photos (by view name), for backgrounds and the clip")

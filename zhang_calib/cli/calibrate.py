@@ -4,11 +4,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ..core.solve.stages import CLOSED_FORM_START
-from ..core.solve.calibrate import calibrate
-from ..core.lens.distortion import FISHEYE, MODELS, family
+# Only what the parser needs: the solver and its scipy load inside run (cli/__init__.py).
+from ..core.lens.distortion import MODELS
 from ..core.errors import InputError
-from ..core.io import OBSERVATIONS_FORMAT, load_observations, save_calibration, save_observations
+from ..core.io import OBSERVATIONS_FORMAT
 from ..core.files import check_output
 from ..core.options import AUTO, DEFAULT_OUTLIER_SIGMA, DEFAULTS, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from .detect import add_detection_arguments, detect_from_args
@@ -18,7 +17,6 @@ from .pattern_options import add_pattern_arguments
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "calibrate",
-        help="calibrate from an observations file or from photos",
         description="Calibrate a camera with Zhang's method. Give one observations JSON "
         f"({OBSERVATIONS_FORMAT}, from `detect`), or photos and folders, or a video or image sequence, with "
         "the pattern options to detect and calibrate in one go.",
@@ -97,14 +95,21 @@ def observations_from_inputs(args: argparse.Namespace, options: CalibrationOptio
         if given:
             verb = "applies" if len(given) == 1 else "apply"
             raise InputError(f"{' '.join(given)} only {verb} to detecting photos; {inputs[0]} holds detections already")
+        from ..core.io import load_observations
+
         return load_observations(inputs[0])
     report = detect_from_args(args, inputs, options)
     if getattr(args, "observations_out", None):
+        from ..core.io import save_observations
+
         save_observations(report.observations, args.observations_out)
     return report.observations
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..core.io import save_calibration
+    from ..core.solve.calibrate import calibrate
+
     options = options_from_args(args)
     # Checked before any work: an output may not be an input, another output, or a file of another kind.
     check_output(args.output, CALIBRATION_KIND, args.inputs, [args.observations_out], "the calibration")
@@ -145,6 +150,8 @@ def print_result(cal) -> None:
     warnings go to stderr, once, where scripts and logs look for them."""
     import sys
 
+    from ..core.lens.distortion import FISHEYE, family
+    from ..core.solve.stages import CLOSED_FORM_START
     from ..exchange.summary import summary_text
 
     print(summary_text(cal, warnings=False), end="")

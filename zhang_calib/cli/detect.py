@@ -15,7 +15,6 @@ from .progress import ProgressBar
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "detect",
-        help="find the pattern in photos and write the observations",
         description=f"Detect the pattern in photos and folders of photos, or in a video or image sequence; "
         f"write the detections as {OBSERVATIONS_FORMAT} JSON. Prints one line per photo: detected (how many "
         "points), not detected, unreadable or wrong size, with the reason; for a clip, the frames chosen and "
@@ -77,9 +76,10 @@ def detect_from_args(args: argparse.Namespace, photos: list, options=None):
     Returns the DetectionReport; raises NoUsablePhotosError (after printing the table) when nothing
     is usable.
     """
+    # The pattern options first: a mistyped one is refused before OpenCV is loaded.
+    spec = spec_from_args(args, default_square=None if args.board else _square_or_unit(args))
     from ..detect import NoUsablePhotosError, default_cache_dir, detect_clip, detect_photos  # OpenCV only here
 
-    spec = spec_from_args(args, default_square=None if args.board else _square_or_unit(args))
     is_clip, clip_options = clip_options_from_args(args, photos)
     if is_clip and args.debug_dir:
         raise InputError("--debug-dir draws photos only, not a clip's frames; leave it out for a clip")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..exchange.fidelity import FIT_OVER
+from ..core.options import FIT_OVER
 from ..exchange.formats import FORMATS
 
 
@@ -20,8 +20,6 @@ def _format_help() -> str:
 def add_parser(sub) -> None:
     parser = sub.add_parser(
         "export",
-        help="hand the calibration to another tool (Nuke, 3DEqualizer, COLMAP, OpenCV), or show what each "
-        "lens conversion loses",
         description="Read a calibration (our .json, OpenCV .yaml/.yml/.json/.xml, our Nuke .nk, a 3DE lens "
         ".txt, a COLMAP folder) and write it in another format. The format follows the output's suffix "
         "where that is unambiguous (.json ours, .yaml/.yml/.xml OpenCV, .nk Nuke, .chan Nuke poses, .txt "

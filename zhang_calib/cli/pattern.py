@@ -13,7 +13,6 @@ from .pattern_options import add_pattern_arguments, spec_from_args
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "pattern",
-        help="write a printable pattern sheet (SVG, PNG or PDF) and its board.json",
         description="Write a pattern sheet at exact physical size, with its settings and a 100 mm scale bar "
         "printed on it, and a board.json beside it for `detect --board`.",
     )

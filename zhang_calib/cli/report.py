@@ -7,7 +7,6 @@ import argparse
 def add_parser(sub) -> None:
     parser = sub.add_parser(
         "report",
-        help="write a report page (DIR/index.html): coverage, uncertainty, model choice, residuals, advice",
         description="Write DIR/index.html with PNG figures: where the board's corners fell and where the lens "
         "is trusted, the projection uncertainty across the frame, the model-choice table, the per-view RMS, "
         "the residual histogram, each view's residual vectors over its photo, and what to shoot next.",

@@ -4,18 +4,15 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..core.lens.distortion import FISHEYE, family
 from ..core.errors import InputError
 from ..core.files import check_output
-from ..core.tools.map_limits import MAX_MAP_MEGAPIXELS, check_map_size
-from ..core.trust.quality import map_trust, untrusted_corners_sentence
-from ..core.tools.stmap import DIRECTIONS, build_stmap
+from ..core.tools.map_limits import MAX_MAP_MEGAPIXELS
+from ..core.tools.stmap import DIRECTIONS
 
 
 def add_parser(sub) -> None:
     parser = sub.add_parser(
         "stmap",
-        help="write an undistort or redistort ST map (32-bit float EXR, Nuke/Fusion STMap convention)",
         description="Write an ST map from a calibration: R = x/W, G = y/H with y from the bottom, at pixel "
         "centres (docs/stmaps.md). 'undistort' straightens the plate; 'redistort' distorts an undistorted "
         "(overscanned) CG render back onto the plate.",
@@ -42,11 +39,14 @@ def add_parser(sub) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    # Imported here so `python -m zhang_calib --help` does not load OpenCV.
+    # Imported here, not at the top, so the parser loads neither OpenCV nor scipy (cli/__init__.py).
+    from ..core.lens.distortion import FISHEYE, family
+    from ..core.tools.map_limits import check_map_size
+    from ..core.tools.overscan import fov_camera, frame_field_of_view
+    from ..core.tools.stmap import build_stmap
+    from ..core.trust.quality import map_trust, untrusted_corners_sentence
     from ..exchange.exr import write_exr
     from ..exchange.load import load_any
-
-    from ..core.tools.overscan import fov_camera, frame_field_of_view
 
     check_output(args.output, "an OpenEXR image", [args.calibration], [], "the ST map")
     if args.fov is not None and args.overscan != "1":

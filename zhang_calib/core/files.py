@@ -144,9 +144,40 @@ def write_bytes(target: str | os.PathLike, data: bytes) -> None:
         raise _write_error(target, error) from None
 
 
+def json_text(data: Any) -> str:
+    """`data` as strict JSON (no NaN or infinity) that people can read and that is quick to write.
+
+    Objects are spread over lines, one key a line, indented one space a level, and so are lists of
+    objects; any other list is one line. A calibration's K is then one line and each view's residuals
+    one line, not a line per number: those lists go through json's C encoder, which an indented dump
+    cannot use (400 views' residuals: 1.85 s indented, a tenth of that so).
+    """
+    parts: list[str] = []
+    _json_parts(data, "", parts)
+    return "".join(parts)
+
+
+def _json_parts(value: Any, indent: str, parts: list[str]) -> None:
+    inner = indent + " "
+    if isinstance(value, dict) and value:
+        for i, (key, item) in enumerate(value.items()):
+            if not isinstance(key, str):
+                raise TypeError(f"JSON keys must be text, not {key!r}")
+            parts.append(("{\n" if i == 0 else ",\n") + inner + json.dumps(key) + ": ")
+            _json_parts(item, inner, parts)
+        parts.append("\n" + indent + "}")
+    elif isinstance(value, (list, tuple)) and any(isinstance(item, dict) for item in value):
+        for i, item in enumerate(value):
+            parts.append(("[\n" if i == 0 else ",\n") + inner)
+            _json_parts(item, inner, parts)
+        parts.append("\n" + indent + "]")
+    else:
+        parts.append(json.dumps(value, allow_nan=False))
+
+
 def write_json(target: str | os.PathLike, data: Any) -> None:
-    """Write `data` as indented, strict JSON (no NaN or infinity) to `target` atomically."""
-    write_text(target, json.dumps(data, indent=1, allow_nan=False) + "\n")
+    """Write `data` as strict, readable JSON (`json_text`) to `target` atomically."""
+    write_text(target, json_text(data) + "\n")
 
 
 def read_text(path: str | os.PathLike, what: str = "") -> str:

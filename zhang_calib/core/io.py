@@ -1,6 +1,7 @@
 """Reading and writing observations and calibration results as JSON (docs/formats.md)."""
 from __future__ import annotations
 
+import itertools
 import math
 import os
 from typing import Any
@@ -18,6 +19,7 @@ CALIBRATION_FORMAT = "zhang_calib.calibration/1"
 #: What a .blend stores (blender/result_store.py): {"format", "calibration": <calibration JSON>,
 #: "photos": {view name: path}}; every reader of a calibration takes it too.
 BLENDER_RESULT_FORMAT = "zhang_calib.blender_result/1"
+_NUMBER_TYPES = {int, float}
 
 
 def _read_json(path: str | os.PathLike, expected_format: str) -> dict[str, Any]:
@@ -45,10 +47,12 @@ def _numbers(value: Any, where: str, field: str, columns: int | None = None) -> 
         f"a list of rows of {columns} numbers" if columns else "a list of numbers")
     if not isinstance(value, list) or (columns and not all(isinstance(row, list) for row in value)):
         raise InputError(f"{where}: {field} must be {shape}, not {type(value).__name__}")
-    flat = [x for row in value for x in row] if columns else value
-    for x in flat:
-        if isinstance(x, bool) or not isinstance(x, (int, float)):
-            raise InputError(f"{where}: {field} must hold numbers only, not {x!r}")
+    flat = list(itertools.chain.from_iterable(value)) if columns else value
+    # The types present are gathered in C first: an isinstance loop over 400 views' points is slow.
+    if not set(map(type, flat)) <= _NUMBER_TYPES:
+        for x in flat:
+            if isinstance(x, bool) or not isinstance(x, (int, float)):
+                raise InputError(f"{where}: {field} must hold numbers only, not {x!r}")
     array = np.asarray(value, dtype=float)
     if columns and len(value) == 0:
         return array.reshape(0, columns)
@@ -63,9 +67,10 @@ def _whole_numbers(value: Any, where: str, field: str) -> np.ndarray:
     """A JSON list of whole numbers (ids) as an int array: 0.9 is not an id."""
     if not isinstance(value, list):
         raise InputError(f"{where}: {field} must be a list of whole numbers, not {type(value).__name__}")
-    for x in value:
-        if isinstance(x, bool) or not isinstance(x, int):
-            raise InputError(f"{where}: {field} must hold whole numbers only, not {x!r}")
+    if not set(map(type, value)) <= {int}:
+        for x in value:
+            if isinstance(x, bool) or not isinstance(x, int):
+                raise InputError(f"{where}: {field} must hold whole numbers only, not {x!r}")
     return np.asarray(value, dtype=int).reshape(-1)
 
 
@@ -218,7 +223,7 @@ def _view_result(raw: dict, i: int, where: str) -> ViewResult:
     residuals = (_numbers(raw["residuals"], where, f"view {name!r} residuals", 2) if "residuals" in raw
                  else np.zeros((len(ids), 2)))
     inlier = raw.get("inlier", [True] * len(ids))
-    if not isinstance(inlier, list) or not all(isinstance(x, bool) for x in inlier):
+    if not isinstance(inlier, list) or not set(map(type, inlier)) <= {bool}:
         raise InputError(f"{where}: view {name!r} inlier must be a list of true/false")
     if len(residuals) != len(ids) or len(inlier) != len(ids):
         raise InputError(f"{where}: view {name!r} needs one residual and one inlier flag per point id")

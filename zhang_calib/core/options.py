@@ -25,6 +25,9 @@ DEFAULT_OUTLIER_SIGMA = 4.0
 DEFAULT_MAX_FRAMES = 60
 #: A pixel whose rotation-aligned projection std exceeds this is not trusted (docs/theory.md says why 1).
 TRUST_THRESHOLD_PX = 1.0
+#: Where a lossy lens conversion is fitted (exchange/fidelity.py): over the region the board covered,
+#: or over the whole frame. Here, not in fidelity.py, so `export`'s parser does not load scipy.
+FIT_OVER = ("trusted", "frame")
 
 
 @dataclass

@@ -37,6 +37,7 @@ from ..core.tools.blender_camera import ClipCameraSettings
 from ..core.tools.blender_clip import CLIP_LENS_MODELS, clip_settings
 from ..core.lens.distortion import DIVISION, FISHEYE, POLYNOMIAL, family, fisheye_k, full_vector
 from ..core.errors import InputError
+from ..core.options import FIT_OVER
 from ..core.tools.lens_models import LensModel, lens_model, nuke_scale
 from ..core.lens.observed_hull import inside_hull, observed_pixels
 from ..core.trust.quality import trusted_mask
@@ -368,9 +369,6 @@ def fit(model: LensModel, start, scale: float, s: Samples, use: np.ndarray | Non
         start = np.zeros(len(model.parameters))
     result = least_squares(residuals, start, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=2000)
     return tuple(float(c) for c in result.x)
-
-
-FIT_OVER = ("trusted", "frame")
 
 
 def convert(cal: Calibration, name: str, region: np.ndarray | None = None, samples: Samples | None = None,

@@ -8,7 +8,6 @@ inside it the calibration was measured, outside it only extrapolated.
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
 from .camera_model import lens
 from .distortion import full_vector
@@ -40,24 +39,61 @@ def observed_pixels(cal: Calibration, inliers_only: bool = True) -> np.ndarray:
     return observed
 
 
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """(h, 2) the corners of the convex hull of (N, 2) points, counter-clockwise; fewer than 3 rows when
+    the points have no area (fewer than three, or all on one line).
+
+    Andrew's monotone chain, on the points outside the octagon of the extreme points only: inside it
+    none can be a corner, and a calibration's corners are tens of thousands. (scipy's Qhull would do,
+    but importing scipy.spatial would cost every calibration a tenth of a second.)
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(points) < 3:
+        return points
+    # The points extreme along x, y and the diagonals, counter-clockwise (x right, y up): left, lower
+    # left, bottom, lower right, right, upper right, top, upper left.
+    x, y = points[:, 0], points[:, 1]
+    extremes = points[[np.argmin(x), np.argmin(x + y), np.argmin(y), np.argmax(x - y),
+                       np.argmax(x), np.argmax(x + y), np.argmax(y), np.argmin(x - y)]]
+    keep = np.zeros(len(points), bool)
+    for a, b in zip(extremes, np.roll(extremes, -1, axis=0)):
+        if np.array_equal(a, b):
+            continue
+        # On or right of the edge a -> b: outside the octagon's interior, so possibly a corner.
+        keep |= (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]) <= 0.0
+    candidates = points[keep]
+    candidates = candidates[np.lexsort((candidates[:, 1], candidates[:, 0]))]  # by x, then y
+
+    def half(ordered) -> list:
+        chain: list = []
+        for p in ordered:
+            while len(chain) >= 2 and ((chain[-1][0] - chain[-2][0]) * (p[1] - chain[-2][1])
+                                       - (chain[-1][1] - chain[-2][1]) * (p[0] - chain[-2][0])) <= 0.0:
+                chain.pop()
+            chain.append(p)
+        return chain
+
+    ordered = candidates.tolist()
+    lower, upper = half(ordered), half(ordered[::-1])
+    return np.array(lower[:-1] + upper[:-1], dtype=float).reshape(-1, 2)
+
+
 def inside_hull(hull_points: np.ndarray, query: np.ndarray) -> np.ndarray:
     """(...) bool: whether each of the (..., 2) query points lies in the convex hull of (N, 2) points.
 
     Fewer than three points, or points on one line, have no area: nothing is inside.
     """
     query = np.asarray(query, dtype=float)
-    hull_points = np.asarray(hull_points, dtype=float).reshape(-1, 2)
-    if len(hull_points) < 3:
+    corners = convex_hull(hull_points)
+    if len(corners) < 3:
         return np.zeros(query.shape[:-1], bool)
-    try:
-        hull = ConvexHull(hull_points)
-    except QhullError:
-        return np.zeros(query.shape[:-1], bool)
-    # Each facet is a line n . p + c = 0 with its normal n pointing out: inside means every n . p + c <= 0.
+    # Each edge a -> b, counter-clockwise, is a line n . p + c = 0 with its unit normal n pointing
+    # out: inside means every n . p + c <= 0 (1e-9 px: a query on an edge is inside).
     flat = query.reshape(-1, 2)
     inside = np.ones(len(flat), bool)
-    for nx, ny, c in hull.equations:
-        inside &= nx * flat[:, 0] + ny * flat[:, 1] + c <= 1e-9
+    for a, b in zip(corners, np.roll(corners, -1, axis=0)):
+        nx, ny = (b[1] - a[1], a[0] - b[0]) / np.hypot(b[0] - a[0], b[1] - a[1])
+        inside &= nx * (flat[:, 0] - a[0]) + ny * (flat[:, 1] - a[1]) <= 1e-9
     return inside.reshape(query.shape[:-1])
 
 

@@ -5,7 +5,8 @@
   shrink as points are dropped (which made rejection feed on itself: 17 % of a clean set at 3 sigma).
 - **Threshold.** A residual (e_u, e_v) of Gaussian noise has |e|^2 / sigma^2 ~ chi-square with 2
   degrees of freedom. "k sigma" means the two-sided tail of k sigma in one dimension, p = erfc(k /
-  sqrt 2), so a point is beyond it when |e|^2 / sigma^2 > chi2.isf(p, 2) (4 sigma: 4.4 sigma in
+  sqrt 2), so a point is beyond it when |e|^2 / sigma^2 > chi2.isf(p, 2) = -2 ln p, the closed form
+  of the chi-square survival function with 2 degrees of freedom, exp(-x / 2) (4 sigma: 4.4 sigma in
   the norm).
 - **Wrong corner or misfit.** A wrong corner is off on its own; a model that is too simple, or a
   bent board, moves neighbouring corners together, smoothly. So each point's residual is also
@@ -20,7 +21,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.stats import chi2
 
 from ..lens.camera_model import StackedPoints
 
@@ -43,8 +43,12 @@ def robust_sigma(residuals: np.ndarray) -> float:
 
 
 def norm_threshold(sigmas: float) -> float:
-    """The chi-square (2 dof) threshold on |e|^2 / sigma^2 that "k sigma" means (module docstring)."""
-    return float(chi2.isf(math.erfc(sigmas / math.sqrt(2.0)), 2))
+    """The chi-square (2 dof) threshold on |e|^2 / sigma^2 that "k sigma" means (module docstring).
+
+    -2 ln p in closed form: scipy.stats would take most of a second to import, in every calibration.
+    """
+    p = math.erfc(sigmas / math.sqrt(2.0))
+    return -2.0 * math.log(p) if p > 0.0 else math.inf
 
 
 def innovations(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, slots: np.ndarray) -> np.ndarray:
