@@ -231,6 +231,8 @@ def _cal_cases() -> list[Case]:
         ("view-rvec-two", lambda c: c["views"][0].__setitem__("rvec", [0.1, 0.2]), r"rvec and tvec must hold 3 numbers each"),
         ("view-tvec-two", lambda c: c["views"][0].__setitem__("tvec", [0.1, 0.2]), r"rvec and tvec must hold 3 numbers each"),
         ("view-huge-rvec", lambda c: c["views"][0].__setitem__("rvec", [1e9, 0, 0]), r"has a rotation of 1e\+09 rad"),
+        ("view-absurd-rvec", lambda c: c["views"][0].__setitem__("rvec", [1e200, 1e200, 0]),
+         r"view 'view0000' has a rotation of 1.41e\+200 rad; a Rodrigues vector's length is an angle, at most pi$"),
         ("view-board-behind", lambda c: c["views"][0].__setitem__("tvec", [0.0, 0.0, -1.0]), r"in view 'view0000' the board is behind the camera"),
         ("view-residuals-count", lambda c: c["views"][0].__setitem__("residuals", [[0, 0]]), r"needs one residual and one inlier flag per point id"),
         ("view-inlier-numbers", lambda c: c["views"][0].__setitem__("inlier", [1] * 54), r"inlier must be a list of true/false"),
@@ -338,7 +340,8 @@ def _cli_cases() -> list[Case]:
              files=_cal(lambda c: {"format": "zhang_calib.blender_result/1", "calibration": c, "photos": {}}, "r.json"),
              check=lambda d: "camera_matrix" in (d / "out.yaml").read_text()),
         Case("pattern-exists", ["pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm", "-o", "{dir}/b.svg"],
-             r"b.svg exist\(s\) already; pass --force to overwrite", files=_bytes("b.svg", b"<svg/>")),
+             r"b.svg holds an SVG image and zhang_calib did not write it; pass --force to replace it, or choose another name$",
+             files=_bytes("b.svg", b"<svg/>")),
         Case("pattern-too-large", ["pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "40mm", "-o", "{dir}/b.svg"],
              r"the largest square that fits is 26.0 mm"),
         Case("pattern-bad-suffix", ["pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm", "-o", "{dir}/b.gif"],
@@ -361,7 +364,143 @@ def _write_cal(folder: Path, base: tuple) -> Path:
     return path
 
 
-CASES = _obs_cases() + _cal_cases() + _cli_cases()
+#: Files of other programs, as found where an output is to go.
+NOTES = b"my notes, not a calibration\n"
+FOREIGN_YAML = b"%YAML:1.0\n---\ncamera_matrix: !!opencv-matrix\n   rows: 3\n   cols: 3\n   dt: d\n   data: [ 1., 0., 0., 0., 1., 0., 0., 0., 1. ]\n"
+FOREIGN_NUKE = b"#! /usr/local/Nuke14.0v5/libnuke-14.0.5.so -nx\nversion 14.0 v5\nRoot {\n inputs 0\n}\n"
+FOREIGN_TDE = b"my 50mm\n5 3.6 2.4 1 0 0\n0\n3DE4 Radial - Standard, Degree 4\nDistortion - Degree 2\n0.01\n"
+FOREIGN_EXR = b"v/1\x01\x02\x00\x00\x00channels\x00chlist\x00" + bytes(64)
+FOREIGN_CHAN = b"1 0 0 5 0 0 0\n2 0.1 0 5 0 1 0\n"
+FOREIGN_COLMAP = b"# Camera list with one line of data per camera:\n#   CAMERA_ID, MODEL, WIDTH, HEIGHT, PARAMS[]\n1 PINHOLE 640 480 500 500 320 240\n"
+FOREIGN_PAGE = b"<!doctype html><html><body>my page</body></html>\n"
+FOREIGN_BLEND = b"BLENDER-v500REND" + bytes(64)
+NOT_OURS = "and zhang_calib did not write it; pass --force to replace it, or choose another name$"
+UNMARKED = "and such files carry no mark of who wrote them; pass --force to replace it, or choose another name$"
+
+
+def _at(name: str, data: bytes, then=None):
+    """A files() that puts `data` at `name` (folders made), after `then`'s files."""
+    def files(folder, base):
+        if then:
+            then(folder, base)
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_bytes(data)
+    return files
+
+
+def _run_first(*argv):
+    """A files() that writes the good calibration and runs a command once (its outputs are then ours)."""
+    def files(folder, base):
+        _good_cal(folder, base)
+        assert main([a.replace("{dir}", str(folder)) for a in argv]) == 0
+    return files
+
+
+def _output_cases() -> list[Case]:
+    """An existing output that is not a file zhang_calib wrote is never replaced without --force, in any
+    command or format; ours is; two outputs that are one file (through a symlink too) are refused."""
+    blend = ["blend", str(PHOTOS), *BOARD]
+    cases = [
+        Case("calibrate-over-notes", ["calibrate", "{dir}/obs.json", "-o", "{dir}/notes.txt"],
+             r"notes.txt exists and is not a file zhang_calib wrote; pass --force to replace it with a "
+             r"zhang_calib.calibration/1 file, or choose another name$", files=_at("notes.txt", NOTES, _good_obs)),
+        Case("calibrate-over-json-without-format", ["calibrate", "{dir}/obs.json", "-o", "{dir}/mine.json"],
+             r"mine.json exists and is not a file zhang_calib wrote; pass --force", files=_at("mine.json", b'{"mine": 1}', _good_obs)),
+        Case("calibrate-over-notes-forced", ["calibrate", "{dir}/obs.json", "-o", "{dir}/notes.txt", "--force", "--model", "radial2"],
+             code=0, outputs=("notes.txt",), files=_at("notes.txt", NOTES, _good_obs),
+             check=lambda d: json.loads((d / "notes.txt").read_text())["format"] == "zhang_calib.calibration/1"),
+        Case("calibrate-over-its-own-result", ["calibrate", "{dir}/obs.json", "-o", "{dir}/cal.json", "--model", "radial2"],
+             code=0, outputs=("cal.json",), files=_both(_good_obs, _good_cal),
+             check=lambda d: json.loads((d / "cal.json").read_text())["model"] == "radial2"),
+        Case("calibrate-force-never-replaces-an-input", ["calibrate", "{dir}/obs.json", "-o", "{dir}/obs.json", "--force"],
+             r"the calibration .*obs.json is also an input; refusing to overwrite it: choose another name$", files=_good_obs),
+        Case("detect-over-notes", ["detect", str(PHOTOS / "left01.jpg"), *BOARD, "-o", "{dir}/notes.txt"],
+             r"notes.txt exists and is not a file zhang_calib wrote; pass --force to replace it with a "
+             r"zhang_calib.observations/1 file, or choose another name$", files=_at("notes.txt", NOTES)),
+        Case("export-over-foreign-opencv", [*EXPORT, "{dir}/camera.yaml"],
+             r"camera.yaml holds an OpenCV calibration file " + NOT_OURS, files=_at("camera.yaml", FOREIGN_YAML, _good_cal)),
+        Case("export-over-foreign-nuke", [*EXPORT, "{dir}/comp.nk"],
+             r"comp.nk holds a Nuke script " + NOT_OURS, files=_at("comp.nk", FOREIGN_NUKE, _good_cal)),
+        Case("export-nuke-over-foreign-map", [*EXPORT, "{dir}/lens.nk"],
+             r"lens_undistort.exr holds an OpenEXR image " + UNMARKED, files=_at("lens_undistort.exr", FOREIGN_EXR, _good_cal)),
+        Case("export-nuke-again", [*EXPORT, "{dir}/lens.nk"], code=0,
+             outputs=("lens.nk", "lens_undistort.exr", "lens_redistort.exr"), files=_run_first(*EXPORT, "{dir}/lens.nk"),
+             check=lambda d: (d / "lens.nk").read_text().startswith("#! nuke script written by zhang_calib")),
+        Case("export-over-chan", [*EXPORT, "{dir}/cam.chan"], r"cam.chan holds a Nuke .chan file " + UNMARKED,
+             files=_at("cam.chan", FOREIGN_CHAN, _good_cal)),
+        Case("export-over-foreign-3de", [*EXPORT, "{dir}/lens.txt", "--format", "3de-radial4"],
+             r"lens.txt holds a 3DEqualizer lens file " + NOT_OURS, files=_at("lens.txt", FOREIGN_TDE, _good_cal)),
+        Case("export-3de-again", [*EXPORT, "{dir}/lens.txt", "--format", "3de-radial4"], code=0, outputs=("lens.txt",),
+             files=_run_first(*EXPORT, "{dir}/lens.txt", "--format", "3de-radial4")),
+        Case("export-summary-over-notes", [*EXPORT, "{dir}/notes.txt"],
+             r"notes.txt exists and is not a file zhang_calib wrote; pass --force to replace it with a calibration summary",
+             files=_at("notes.txt", NOTES, _good_cal)),
+        Case("export-opencv-json-over-ours", [*EXPORT, "{dir}/cv.json", "--format", "opencv-json"], code=0, outputs=("cv.json",),
+             files=_run_first(*EXPORT, "{dir}/cv.json", "--format", "opencv-json")),
+        Case("export-colmap-over-colmaps-own", [*EXPORT, "{dir}/sparse", "--format", "colmap"],
+             r"sparse/cameras.txt holds a COLMAP text model file " + NOT_OURS, files=_at("sparse/cameras.txt", FOREIGN_COLMAP, _good_cal)),
+        Case("export-colmap-again", [*EXPORT, "{dir}/sparse", "--format", "colmap"], code=0,
+             outputs=("cameras.txt", "images.txt", "points3D.txt"), files=_run_first(*EXPORT, "{dir}/sparse", "--format", "colmap")),
+        Case("export-colmap-beside-other-files", [*EXPORT, "{dir}/sparse", "--format", "colmap"], code=0,
+             outputs=("cameras.txt", "images.txt", "points3D.txt"), files=_at("sparse/notes.txt", NOTES, _good_cal)),
+        Case("stmap-over-foreign-exr", STMAP, r"map.exr holds an OpenEXR image " + UNMARKED, files=_at("map.exr", FOREIGN_EXR, _good_cal)),
+        Case("stmap-over-notes", [*STMAP[:-1], "{dir}/notes.exr"], r"notes.exr exists and is not a file zhang_calib wrote; "
+             r"pass --force to replace it with an OpenEXR image, or choose another name$", files=_at("notes.exr", NOTES, _good_cal)),
+        Case("stmap-over-foreign-exr-forced", [*STMAP, "--force"], code=0, outputs=("map.exr",),
+             files=_at("map.exr", FOREIGN_EXR, _good_cal), check=lambda d: (d / "map.exr").stat().st_size > 1000),
+        Case("report-over-foreign-page", ["report", "{dir}/cal.json", "-o", "{dir}/rep"],
+             r"rep/index.html holds a web page " + NOT_OURS, files=_at("rep/index.html", FOREIGN_PAGE, _good_cal)),
+        Case("report-over-foreign-figure", ["report", "{dir}/cal.json", "-o", "{dir}/rep"],
+             r"rep/coverage.png holds a PNG image " + NOT_OURS, files=_at("rep/coverage.png", b"\x89PNG\r\n\x1a\n" + bytes(64), _good_cal)),
+        Case("report-into-a-folder-of-photos", ["report", "{dir}/cal.json", "-o", "{dir}/rep"], code=0,
+             outputs=("index.html",) + REPORT_FIGURES, files=_copy_photo_to("rep/left01.jpg", _good_cal),
+             check=lambda d: (d / "rep" / "left01.jpg").read_bytes() == (PHOTOS / "left01.jpg").read_bytes()),
+        Case("build-scene-over-foreign-blend", ["build-scene", "{dir}/cal.json", "-o", "{dir}/shot.blend"],
+             r"shot.blend holds a .blend file " + NOT_OURS, files=_at("shot.blend", FOREIGN_BLEND, _good_cal)),
+        Case("blend-over-notes", [*blend, "-o", "{dir}/shot.blend"], r"shot.blend exists and is not a file zhang_calib wrote; "
+             r"pass --force to replace it with a .blend file, or choose another name$", files=_at("shot.blend", NOTES)),
+        Case("blend-json-over-notes", [*blend, "-o", "{dir}/shot.blend", "--json", "{dir}/notes.txt"],
+             r"notes.txt exists and is not a file zhang_calib wrote; pass --force to replace it with a "
+             r"zhang_calib.calibration/1 file", files=_at("notes.txt", NOTES)),
+        Case("pattern-over-foreign-board-json", ["pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm", "-o", "{dir}/b.svg"],
+             r"b.json exists and is not a file zhang_calib wrote; pass --force to replace it with a zhang_calib.board/1 file",
+             files=_at("b.json", b'{"mine": true}')),
+        # --overscan auto keeps the whole plate; a lens that folds inside the frame has no such overscan.
+        Case("stmap-auto-on-a-folding-lens", [*STMAP, "--overscan", "auto"],
+             r"--overscan auto: no overscan keeps this plate whole, because the lens \(k1 = -5, k2 = [0-9.e-]+\) folds "
+             r"back 1\d\d px from the principal point, so 100% of the frame's edge has no undistorted place; check the "
+             r"coefficients, or give a factor \(--overscan 1\) for a map of the part inside the fold$",
+             files=_cal(lambda c: c["distortion"].update(k1=-5.0))),
+        Case("stmap-fixed-on-a-folding-lens", [*STMAP, "--overscan", "1"], code=0, outputs=("map.exr",),
+             files=_cal(lambda c: c["distortion"].update(k1=-5.0)), check=lambda d: (d / "map.exr").stat().st_size > 1000),
+        # A parent folder of photo folders: the sub-folders are named.
+        Case("calibrate-parent-of-photo-folders", ["calibrate", "{dir}/shots", *BOARD, "-o", "{dir}/out.json"],
+             r"no photos in .*/shots \(looked for .jpg, .jpeg, .jpe, .png, .tif ...\); folders inside are not searched: "
+             r"give them instead, e.g. .*/shots/day1 .*/shots/day2$",
+             files=lambda folder, base: (_copy_photo_to("shots/day1/left01.jpg")(folder, base),
+                                         (folder / "shots" / "day2").mkdir())),
+        # Two outputs of one command that are one file, however named: refused before any work.
+        Case("blend-json-is-the-blend", [*blend, "-o", "{dir}/s.blend", "--json", "{dir}/s.blend"],
+             r"--json .*/s.blend is also another output of this command \(the .blend .*/s.blend\); give each its own name$"),
+        Case("blend-json-links-to-the-blend", [*blend, "-o", "{dir}/s.blend", "--json", "{dir}/link.json"],
+             r"--json .*/link.json is also another output of this command \(the .blend .*/s.blend\); give each its own name$",
+             files=lambda folder, base: (folder / "link.json").symlink_to(folder / "s.blend")),
+        Case("calibrate-outputs-one-through-a-folder-link", ["calibrate", str(PHOTOS), *BOARD, "-o", "{dir}/a/r.json",
+                                                             "--observations-out", "{dir}/b/r.json"],
+             r"--observations-out .*/b/r.json is also another output of this command \(the calibration .*/a/r.json\)",
+             files=lambda folder, base: ((folder / "a").mkdir(), (folder / "b").symlink_to(folder / "a"))),
+    ]
+    return cases
+
+
+REPORT_FIGURES = ("coverage.png", "uncertainty.png", "rms.png", "residuals.png")
+
+
+def _copy_photo_to(name: str, then=None):
+    return _at(name, (PHOTOS / "left01.jpg").read_bytes(), then)
+
+
+CASES = _obs_cases() + _cal_cases() + _cli_cases() + _output_cases()
 
 
 def test_the_battery_is_large_enough():
@@ -396,6 +535,8 @@ def test_bad_input(case, good, tmp_path, capsys):
     after = _snapshot(tmp_path, set(case.outputs))
     for name, digest in before.items():
         assert after.get(name) == digest, f"{name} changed"
+    if case.code:  # a refusal writes nothing at all
+        assert set(after) == set(before), sorted(set(after) - set(before))
     assert not [p for p in tmp_path.rglob("*") if PARTIAL_MARK in p.name]
     assert _snapshot(PHOTOS, set()) == photos_before
 
@@ -436,3 +577,65 @@ def test_a_length_without_a_unit_is_refused_before_opencv_loads(tmp_path):
                             "--rows", "6", "--square", "25", "-o", str(tmp_path / "o.json"))
     assert code == 2 and not names & {"scipy", "cv2"}, sorted(names & {"scipy", "cv2"})
     assert list(tmp_path.iterdir()) == []
+
+
+# ---- the words: what --help and the docs say is what the program does -----------------------------
+
+def test_lengths_need_a_unit_in_the_help_the_docs_and_the_program(tmp_path, capsys):
+    import re
+
+    from zhang_calib.cli import build_parser
+
+    commands = build_parser()._subparsers._group_actions[0].choices
+    for name in ("detect", "calibrate", "blend", "pattern"):
+        text = " ".join(commands[name].format_help().split())
+        assert "--square LENGTH" in text and "with its unit: 25mm, 2.5cm, 0.025m or 1in" in text, name
+        assert not re.search(r"\b0\.025(?![0-9m])", text), name  # no bare number offered as a length
+    bare = re.compile(r"--(square|marker)[ =]`?\d+(\.\d+)?(?![\d.]*(mm|cm|m|in)\b)|`0\.025` \(metres\)")
+    for doc in [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]:
+        for number, line in enumerate(doc.read_text().splitlines(), 1):
+            if bare.search(line) and not any(word in line for word in ("refused", "without a unit", "no unit")):
+                raise AssertionError(f"{doc.name}:{number} offers a length without a unit: {line}")
+    code = main(["detect", str(PHOTOS / "left01.jpg"), "--pattern", "chessboard", "--cols", "9", "--rows", "6",
+                 "--square", "0.025", "-o", str(tmp_path / "o.json")])
+    assert code == 2 and capsys.readouterr().err.strip() == \
+        "error: the length '0.025' has no unit: say 25mm, 2.5cm, 0.025m or 1in"
+    assert list(tmp_path.iterdir()) == []
+
+
+def _bpy_or_skip():
+    return pytest.importorskip("bpy", reason="builds a .blend with the bpy module: the .venv stage of "
+                                             "scripts/run-tests has it, the Python 3.13 stage does not")
+
+
+def test_build_scene_refuses_photos_of_another_size_by_name(good, tmp_path, capsys):
+    _bpy_or_skip()
+    import cv2
+
+    (tmp_path / "result.json").write_text(json.dumps(good[1]))
+    photos = tmp_path / "big"
+    photos.mkdir()
+    for view in good[1]["views"]:  # the views' photos, at 800 x 600 for a 640 x 480 calibration
+        (photos / view["name"]).write_bytes(cv2.imencode(".png", np.full((600, 800, 3), 128, np.uint8))[1].tobytes())
+    before = _snapshot(tmp_path, set())
+    code = main(["build-scene", str(tmp_path / "result.json"), "--photos", str(photos), "-o", str(tmp_path / "s.blend")])
+    err = capsys.readouterr().err
+    assert code == 2 and err.strip().splitlines()[-1] == (
+        f"error: the photo {photos}/view0000 is 800 x 600 px (and 5 more photos are not 640 x 480), but the "
+        "calibration is 640 x 480 px: give the photos it was calibrated from, as they came from the camera "
+        "(not resized or cropped)"), err
+    assert _snapshot(tmp_path, set()) == before
+
+
+def test_build_scenes_collection_is_named_as_its_help_says(good, tmp_path, capsys):
+    _bpy_or_skip()
+    from zhang_calib.cli import build_parser
+
+    help_text = " ".join(build_parser()._subparsers._group_actions[0].choices["build-scene"].format_help().split())
+    assert "default: the result file's name without .json (result.json: result)" in help_text
+    (tmp_path / "result.json").write_text(json.dumps(good[1]))
+    assert main(["build-scene", str(tmp_path / "result.json"), "-o", str(tmp_path / "s.blend")]) == 0
+    assert "built collection 'result':" in capsys.readouterr().out
+    # The .blend is ours now: the next build replaces it without --force, keeping the old as .blend1.
+    assert main(["build-scene", str(tmp_path / "result.json"), "-o", str(tmp_path / "s.blend")]) == 0
+    assert (tmp_path / "s.blend1").is_file()

@@ -81,8 +81,9 @@ def big(tmp_path_factory):
 @pytest.mark.parametrize("signum, code, said", [(signal.SIGINT, 130, "cancelled"), (signal.SIGTERM, 143, "terminated")])
 def test_an_interrupted_map_write_leaves_the_old_file_and_nothing_else(busy_cores, big, tmp_path, signum, code, said):
     target = tmp_path / "map.exr"
-    target.write_bytes(b"the previous map")
-    proc = start(["stmap", str(big), "--direction", "undistort", "--overscan", "2.2", "-o", str(target)], tmp_path)
+    target.write_bytes(b"the previous map")  # not a file of ours: replaced only with --force
+    proc = start(["stmap", str(big), "--direction", "undistort", "--overscan", "2.2", "-o", str(target), "--force"],
+                 tmp_path)
     wait_for_partial(tmp_path, proc)
     proc.send_signal(signum)
     out, err = proc.communicate(timeout=120)

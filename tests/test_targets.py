@@ -93,16 +93,24 @@ def test_too_large_is_refused_with_the_largest_square(tmp_path):
 
 def test_existing_files_are_not_overwritten(tmp_path):
     write_pattern(BoardSpec("circles", 5, 4, "20mm"), tmp_path / "c.svg")
-    with pytest.raises(InputError, match=r"c.svg exist\(s\) already; pass --force to overwrite"):
-        write_pattern(BoardSpec("circles", 5, 4, "20mm"), tmp_path / "c.svg")
+    # Our own sheet of the same board is replaced (it carries our mark) ...
+    write_pattern(BoardSpec("circles", 5, 4, "20mm"), tmp_path / "c.svg")
+    # ... a file of someone else's is not, without --force.
+    (tmp_path / "d.svg").write_text("<svg>a drawing of the user's</svg>")
+    with pytest.raises(InputError, match=r"d.svg holds an SVG image and zhang_calib did not write it; pass --force "
+                                         r"to replace it, or choose another name"):
+        write_pattern(BoardSpec("circles", 5, 4, "20mm"), tmp_path / "d.svg")
+    assert (tmp_path / "d.svg").read_text() == "<svg>a drawing of the user's</svg>" and not (tmp_path / "d.json").exists()
+    write_pattern(BoardSpec("circles", 5, 4, "20mm"), tmp_path / "d.svg", overwrite=True)
     # The PNG and PDF of the same board share its board.json (c.json): an identical one is no conflict ...
     write_pattern(BoardSpec("circles", 5, 4, "20mm"), tmp_path / "c.png")
     write_pattern(BoardSpec("circles", 5, 4, "20mm"), tmp_path / "c.pdf")
-    # ... but a board.json of another board is.
-    with pytest.raises(InputError, match=r"c.json exist\(s\) already; pass --force to overwrite"):
+    # ... but a board.json of another board is: it may describe a sheet printed already.
+    with pytest.raises(InputError, match=r"c.json describes another board \(circles 5 x 4, spacing 20 mm\), maybe one printed "
+                                         r"already; pass --force to replace it"):
         write_pattern(BoardSpec("circles", 6, 4, "20mm"), tmp_path / "c.png")
     assert json.loads((tmp_path / "c.json").read_text())["cols"] == 5
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.json", "c.pdf", "c.png", "c.svg"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["c.json", "c.pdf", "c.png", "c.svg", "d.json", "d.svg"]
 
 
 def test_pattern_cli(tmp_path, capsys):

@@ -41,20 +41,40 @@ def _registered():
             unregister()
 
 
-def check_output(path: str, inputs=()) -> str:
-    """The absolute .blend path, in a writable folder, neither an input nor a file of another kind
-    (InputError otherwise), checked before any work."""
-    path = os.path.abspath(path)
-    if not path.lower().endswith(".blend"):
-        raise InputError(f"the output must be a .blend file, not {path}")
-    files.check_output(path, "a .blend file", inputs, [], "the .blend")
-    return path
+def check_photo_sizes(cal: Calibration, photos: dict[str, str]) -> None:
+    """Refuse, before any work, photos (on disk) of another size than the calibration's: the camera
+    backgrounds and the clip would not line up with the lens. Names them."""
+    from ..detect.image_io import UnreadableImageError, displayed_size
+
+    size = tuple(int(s) for s in cal.image_size)
+    wrong = {}
+    for path in photos.values():
+        if path and os.path.isfile(path):
+            try:
+                found = displayed_size(path)
+            except UnreadableImageError:
+                continue  # the build says it cannot read it, and builds the camera without it
+            if found != size:
+                wrong[path] = found
+    if wrong:
+        first = sorted(wrong)[0]
+        more = f" (and {len(wrong) - 1} more photos are not {size[0]} x {size[1]})" if len(wrong) > 1 else ""
+        raise InputError(
+            f"the photo {first} is {wrong[first][0]} x {wrong[first][1]} px{more}, but the calibration is "
+            f"{size[0]} x {size[1]} px: give the photos it was calibrated from, as they came from the camera "
+            "(not resized or cropped)")
+
+
+#: The scene property that marks a .blend as written by these commands (core/files.py: BLEND_MARK).
+WRITTEN_BY = files.BLEND_MARK.decode()
 
 
 def save_blend(path: str) -> None:
-    """Save; an existing file is kept as `<name>.blend1` (Blender's save versions), never lost."""
+    """Save; an existing file is kept as `<name>.blend1` (Blender's save versions), never lost. The
+    scene is marked as ours, uncompressed so the mark can be found, and a later run may replace it."""
+    bpy.context.scene[WRITTEN_BY] = "python -m zhang_calib"
     bpy.context.preferences.filepaths.save_version = max(1, bpy.context.preferences.filepaths.save_version)
-    bpy.ops.wm.save_as_mainfile(filepath=path, check_existing=False)
+    bpy.ops.wm.save_as_mainfile(filepath=path, check_existing=False, compress=False)
 
 
 def _fill_settings(scene, name: str, spec: BoardSpec, options: CalibrationOptions, sensor_mm: float, fit: str,
@@ -96,7 +116,7 @@ def blend_from_photos(paths: list[str], spec: BoardSpec, options: CalibrationOpt
                       echo: Callable[[str], None] = print, clip_options: dict | None = None) -> Calibration:
     """Photos (or one clip) to a saved .blend. `clip_options`: for a clip, any of detect_clip's
     every, start, end and max_frames. Raises CalibrationError (with a sentence) on any failure."""
-    out = check_output(out, paths)
+    out = os.path.abspath(out)  # checked by the caller before any work (cli/blend.py: check_scene_outputs)
     name = name or _default_name(paths)
     check_sensor_mm(sensor_mm)
     # An empty scene, but the user's preferences kept: factory settings would also disable the
@@ -134,6 +154,7 @@ def _photos_to_blend(paths, spec, options, out, name, sensor_mm, fit, json_out, 
     result_store.store_observations(name, detection.observations, failures, photos)
     cal = pipeline.run_calibration(detection.observations, options)
     cal.photos = {name: os.path.abspath(path) for name, path in photos.items()}  # for build-scene later
+    check_photo_sizes(cal, photos)
     if json_out:
         from ..core.io import save_calibration
 
@@ -202,15 +223,17 @@ def blend_from_result(result_path: str, out: str, photos_dir: str | None = None,
     """A calibration JSON (core/io.py's format, or a stored Blender result) to a saved .blend.
 
     The photos are looked for in `photos_dir`, else where the result recorded them, else next to the
-    result file (`find_photos`); a build without them says that --photos FOLDER is the fix.
+    result file (`find_photos`); a build without them says that --photos FOLDER is the fix. Photos
+    of another size are refused (`check_photo_sizes`).
     """
-    out = check_output(out, [result_path])
+    out = os.path.abspath(out)  # checked by the caller before any work (cli/blend.py: check_scene_outputs)
     data = read_json(result_path, "the calibration")
     if not isinstance(data, dict):
         raise InputError(f"{result_path} is not a calibration result")
     cal, recorded = result_store.result_from_dict(data, result_path)
     check_buildable(cal, sensor_mm, fit)  # before the file is emptied
     photos = find_photos(cal, recorded, photos_dir, result_path)
+    check_photo_sizes(cal, photos)
     name = name or os.path.splitext(os.path.basename(result_path))[0]
     # An empty scene, but the user's preferences kept: factory settings would also disable the
     # extension, and take its bundled OpenCV and SciPy off sys.path.

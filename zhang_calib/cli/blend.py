@@ -16,17 +16,32 @@ from ..core.errors import InputError
 from ..core.validation import check_sensor_mm
 from .calibrate import add_calibration_arguments, options_from_args
 from .detect import add_clip_arguments, clip_options_from_args
+from .outputs import add_force_argument
 from .pattern_options import add_pattern_arguments, spec_from_args
 
 
 
-def add_scene_arguments(parser: argparse.ArgumentParser) -> None:
+def add_scene_arguments(parser: argparse.ArgumentParser, name_default: str = "the name of the photos' folder") -> None:
     group = parser.add_argument_group("scene")
     group.add_argument("--out", "-o", required=True, metavar="shot.blend", help="the .blend to write")
-    group.add_argument("--name", help="the calibration's name (collection, texts); default: the folder's name")
+    group.add_argument("--name", help=f"the calibration's name (collection, texts); default: {name_default}")
     group.add_argument("--sensor-width", type=float, default=36.0, metavar="MM",
                        help="sensor size along the fitted side, mm (default 36)")
     group.add_argument("--fit", choices=SENSOR_FITS, default="AUTO", help="Blender's sensor fit (default AUTO)")
+    add_force_argument(group)
+
+
+def check_scene_outputs(out: str, inputs, json_out: str | None = None, force: bool = False) -> None:
+    """The .blend (and the --json file beside it), checked before any work: a .blend name, in a
+    writable folder, neither an input nor the other output, and no existing file that is not ours
+    unless --force (core/files.py: check_outputs)."""
+    from ..core.files import check_outputs
+    from ..core.io import CALIBRATION_FORMAT
+
+    if not out.lower().endswith(".blend"):
+        raise InputError(f"the output must be a .blend file, not {out}")
+    check_outputs([(out, "a .blend file", "the .blend"), (json_out, f"a {CALIBRATION_FORMAT} file", "--json")],
+                  inputs, force)
 
 
 def import_bpy():
@@ -59,6 +74,7 @@ def run(args: argparse.Namespace) -> int:
     check_sensor_mm(args.sensor_width, "--sensor-width")
     spec = spec_from_args(args)
     _is_clip, clip_options = clip_options_from_args(args, args.photos)
+    check_scene_outputs(args.out, args.photos, args.json, args.force)
     import_bpy()
     from ..blender.headless import blend_from_photos
 

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 
 from ..core.validation import check_sensor_mm
-from .blend import add_scene_arguments, import_bpy
+from .blend import add_scene_arguments, check_scene_outputs, import_bpy
 
 
 def add_parser(subparsers) -> None:
@@ -16,12 +16,13 @@ def add_parser(subparsers) -> None:
     parser.add_argument("result", metavar="RESULT.json", help="a calibration JSON (calibrate -o ...)")
     parser.add_argument("--photos", metavar="FOLDER",
                         help="the folder holding the photos (by view name), for backgrounds and the clip")
-    add_scene_arguments(parser)
+    add_scene_arguments(parser, name_default="the result file's name without .json (result.json: result)")
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     check_sensor_mm(args.sensor_width, "--sensor-width")
+    check_scene_outputs(args.out, [args.result], force=args.force)
     import_bpy()
     from ..blender.headless import blend_from_result
 

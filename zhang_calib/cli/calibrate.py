@@ -8,9 +8,10 @@ from pathlib import Path
 from ..core.lens.distortion import MODELS
 from ..core.errors import InputError
 from ..core.io import OBSERVATIONS_FORMAT
-from ..core.files import check_output
+from ..core.files import check_outputs
 from ..core.options import AUTO, DEFAULT_OUTLIER_SIGMA, DEFAULTS, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from .detect import add_detection_arguments, detect_from_args
+from .outputs import add_force_argument
 from .pattern_options import add_pattern_arguments
 
 
@@ -27,6 +28,7 @@ def add_parser(sub) -> None:
     add_pattern_arguments(p)
     add_detection_arguments(p)
     p.add_argument("--observations-out", metavar="OBS.json", help="with photos: also save the detections")
+    add_force_argument(p)
     p.set_defaults(run=run)
 
 
@@ -111,10 +113,9 @@ def run(args: argparse.Namespace) -> int:
     from ..core.solve.calibrate import calibrate
 
     options = options_from_args(args)
-    # Checked before any work: an output may not be an input, another output, or a file of another kind.
-    check_output(args.output, CALIBRATION_KIND, args.inputs, [args.observations_out], "the calibration")
-    if args.observations_out:
-        check_output(args.observations_out, OBSERVATIONS_KIND, args.inputs, [], "--observations-out")
+    # Checked before any work: an output may not be an input, another output, or a file not ours.
+    check_outputs([(args.output, CALIBRATION_KIND, "the calibration"),
+                   (args.observations_out, OBSERVATIONS_KIND, "--observations-out")], args.inputs, args.force)
     obs = observations_from_inputs(args, options)
     cal = calibrate(obs, options)
     save_calibration(cal, args.output)

@@ -4,10 +4,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..core.files import check_output
+from ..core.files import check_outputs
 from ..core.errors import InputError
 from ..core.io import OBSERVATIONS_FORMAT, save_observations
 from ..core.options import DEFAULT_MAX_FRAMES
+from .outputs import add_force_argument
 from .pattern_options import add_pattern_arguments, spec_from_args
 from .progress import ProgressBar
 
@@ -24,6 +25,7 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", required=True, metavar="OBS.json", help="where to write the observations")
     add_pattern_arguments(p)
     add_detection_arguments(p)
+    add_force_argument(p)
     p.set_defaults(run=run)
 
 
@@ -104,7 +106,7 @@ def detect_from_args(args: argparse.Namespace, photos: list, options=None):
 
 
 def run(args: argparse.Namespace) -> int:
-    check_output(args.output, f"a {OBSERVATIONS_FORMAT} file", args.inputs, [], "the observations")
+    check_outputs([(args.output, f"a {OBSERVATIONS_FORMAT} file", "the observations")], args.inputs, args.force)
     report = detect_from_args(args, args.inputs)
     save_observations(report.observations, args.output)
     print(f"wrote {args.output}")

@@ -10,6 +10,7 @@ import argparse
 
 from ..core.options import FIT_OVER
 from ..exchange.formats import FORMATS
+from .outputs import add_force_argument
 
 
 def _format_help() -> str:
@@ -36,12 +37,13 @@ def add_parser(sub) -> None:
                         help="sensor / filmback / aperture width for Nuke and 3DE, millimetres (default 36)")
     parser.add_argument("--fit-over", choices=FIT_OVER, default="trusted",
                         help="fit lossy lens models over the region the board covered (default) or the whole frame")
+    add_force_argument(parser)
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from ..core.errors import InputError
-    from ..core.files import check_output, same_file
+    from ..core.files import check_output_folder, check_outputs
     from ..exchange.fidelity import fidelity_table, format_table
     from ..exchange.formats import ExportOptions, export_format, format_from_name, save
     from ..core.validation import check_sensor_mm
@@ -50,15 +52,21 @@ def run(args: argparse.Namespace) -> int:
     check_sensor_mm(args.sensor_mm, "--sensor-mm")
     if not args.output and not args.fidelity:
         raise InputError("give -o OUTPUT to export, or --fidelity to see what each lens conversion loses")
+    if args.output:
+        row = export_format(args.format or format_from_name(args.output))
+        # Every file the export makes, checked before any work; a file of ours vouches for those
+        # written with it (a Nuke script's maps carry no mark of their own).
+        if row.is_folder:
+            check_output_folder(args.output, [(f, k, "the export") for f, k in row.side_files(args.output)],
+                                [args.calibration], f"the {row.name} folder", args.force)
+        else:
+            outputs = [(args.output, row.kind, "the export")]
+            outputs += [(f, k, "the export's map") for f, k in row.side_files(args.output)]
+            check_outputs(outputs, [args.calibration], args.force, written_with_first=True)
     cal = load_any(args.calibration)
     if args.fidelity:
         print(format_table(fidelity_table(cal, fit_over=args.fit_over)), end="")
     if args.output:
-        row = export_format(args.format or format_from_name(args.output))
-        if row.kind is not None:
-            check_output(args.output, row.kind, [args.calibration], [], "the export")
-        elif same_file(args.output, args.calibration):
-            raise InputError(f"the export {args.output} is also the input; write the {row.name} folder elsewhere")
         options = ExportOptions(sensor_mm=args.sensor_mm, fit_over=args.fit_over)
         fmt, written = save(cal, args.output, row.name, options)
         print(f"wrote {', '.join(str(p) for p in written)} ({fmt})")

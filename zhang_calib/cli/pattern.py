@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import argparse
 
+from .outputs import add_force_argument
 from .pattern_options import add_pattern_arguments, spec_from_args
 
 
@@ -20,7 +21,7 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", required=True, metavar="SHEET.svg|.png|.pdf")
     p.add_argument("--paper", default="A4", help="A0-A5, Letter, Legal, Tabloid or WIDTHxHEIGHT in mm (default A4)")
     p.add_argument("--dpi", type=float, default=300.0, help="for PNG: dots per inch (default 300)")
-    p.add_argument("--force", action="store_true", help="overwrite existing files")
+    add_force_argument(p)
     p.set_defaults(run=run)
 
 

@@ -5,7 +5,8 @@
 - or ``--board board.json``, the file ``python -m zhang_calib pattern`` writes beside the printed sheet,
   so the settings detection uses are the ones that were printed.
 
-Lengths are written ``25mm``, ``2.5cm`` or ``0.025`` (metres).
+Lengths carry their unit: ``25mm``, ``2.5cm``, ``0.025m`` or ``1in``; a bare number is refused (millimetres
+or metres?). In a board.json a number is metres.
 """
 from __future__ import annotations
 
@@ -44,8 +45,10 @@ def add_pattern_arguments(parser: argparse.ArgumentParser, *, type_positional: b
     group.add_argument("--rows", type=int, help="chessboard: inner corners down; circle grids: rows of circles")
     group.add_argument("--squares-x", type=int, help="charuco: squares across")
     group.add_argument("--squares-y", type=int, help="charuco: squares down")
-    group.add_argument("--square", help="square side (circle grids: spacing), e.g. 25mm, 2.5cm, 0.025")
-    group.add_argument("--marker", help="charuco: marker side; circle grids: circle diameter (e.g. 18mm)")
+    group.add_argument("--square", metavar="LENGTH",
+                       help="square side (circle grids: spacing), with its unit: 25mm, 2.5cm, 0.025m or 1in")
+    group.add_argument("--marker", metavar="LENGTH",
+                       help="charuco: marker side; circle grids: circle diameter; with its unit (e.g. 18mm)")
     group.add_argument("--dictionary", help="charuco: ArUco dictionary, e.g. DICT_5X5_100")
     group.add_argument("--legacy", action="store_true", default=None,
                        help="charuco: OpenCV's pre-4.6 layout (boards with an even number of rows)")

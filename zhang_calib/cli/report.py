@@ -3,6 +3,8 @@ from __future__ import annotations
 
 import argparse
 
+from .outputs import add_force_argument
+
 
 def add_parser(sub) -> None:
     parser = sub.add_parser(
@@ -17,17 +19,22 @@ def add_parser(sub) -> None:
                         help="the observations the calibration came from: their photo paths help find the photos")
     parser.add_argument("--photos", action="append", default=[], metavar="FOLDER",
                         help="a folder to look for the views' photos in, by name (repeatable)")
+    add_force_argument(parser)
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
+    from ..core.files import check_output_folder
     from ..core.io import load_observations
     from ..exchange.load import load_any
-    from ..exchange.report import write_report
+    from ..exchange.report import report_files, write_report
 
     cal = load_any(args.calibration)
+    inputs = [args.calibration] + ([args.observations] if args.observations else [])
+    check_output_folder(args.output, [(f, k, "the report") for f, k in report_files(cal, args.output)], inputs,
+                        "the report folder", args.force)
     if args.observations:
         obs = load_observations(args.observations)
         cal.photos = {**obs.photos, **cal.photos}

@@ -5,9 +5,10 @@ import argparse
 import sys
 
 from ..core.errors import InputError
-from ..core.files import check_output
+from ..core.files import check_outputs
 from ..core.tools.map_limits import MAX_MAP_MEGAPIXELS
 from ..core.tools.stmap import DIRECTIONS
+from .outputs import add_force_argument
 
 
 def add_parser(sub) -> None:
@@ -35,6 +36,7 @@ def add_parser(sub) -> None:
                         help="judge the trusted region at this std instead of the calibration's own threshold")
     parser.add_argument("--max-megapixels", type=float, default=MAX_MAP_MEGAPIXELS,
                         help=f"refuse a map larger than this (default {MAX_MAP_MEGAPIXELS:g}), before computing it")
+    add_force_argument(parser)
     parser.set_defaults(run=run)
 
 
@@ -42,23 +44,29 @@ def run(args: argparse.Namespace) -> int:
     # Imported here, not at the top, so the parser loads neither OpenCV nor scipy (cli/__init__.py).
     from ..core.lens.distortion import FISHEYE, family
     from ..core.tools.map_limits import check_map_size
-    from ..core.tools.overscan import fov_camera, frame_field_of_view
+    from ..core.tools.overscan import fold_inside_frame, fov_camera, frame_field_of_view
     from ..core.tools.stmap import build_stmap
     from ..core.trust.quality import map_trust, untrusted_corners_sentence
     from ..exchange.exr import write_exr
     from ..exchange.load import load_any
 
-    check_output(args.output, "an OpenEXR image", [args.calibration], [], "the ST map")
+    check_outputs([(args.output, "an OpenEXR image", "the ST map")], [args.calibration], args.force)
+    if args.trust_px is not None and not args.trust_px > 0:
+        raise InputError(f"--trust-px must be a positive number of pixels, not {args.trust_px:g}")
     if args.fov is not None and args.overscan != "1":
         raise InputError("give --fov or --overscan, not both: --fov chooses the overscan for that field of view")
     cal = load_any(args.calibration)
     camera = fov_camera(cal, args.fov) if args.fov is not None else args.overscan
+    fold = fold_inside_frame(cal) if camera == "auto" else None
+    if fold:
+        coefficients = ", ".join(f"{name} = {value:g}" for name, value in cal.distortion.items())
+        raise InputError(f"--overscan auto: no overscan keeps this plate whole, because the lens ({coefficients}) "
+                         f"folds back {fold}; check the coefficients, or give a factor (--overscan 1) for a map "
+                         "of the part inside the fold")
     check_map_size(cal, camera, args.max_megapixels)
     stmap = build_stmap(cal, args.direction, camera)
     write_exr(args.output, stmap.rgba())
     cam = stmap.camera
-    if args.trust_px is not None and not args.trust_px > 0:
-        raise InputError(f"--trust-px must be a positive number of pixels, not {args.trust_px:g}")
     trusted = map_trust(cal, stmap, args.trust_px)
     threshold = args.trust_px if args.trust_px is not None else (cal.quality or {}).get("trusted", {}).get("threshold_px")
     trust = "" if trusted is None else f"; trusted {100 * trusted.mean():.1f}% (the lens known to " \

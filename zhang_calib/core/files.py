@@ -223,6 +223,56 @@ _IMAGE_MAGIC = (
     (b"%PDF", "a PDF"),
 )
 
+#: The mark each of our writers leaves in the first 4 kB of a file of that kind (a JSON file of ours
+#: is known by its "format"). An existing file of the kind being written is replaced without --force
+#: only when it carries the mark: it is a file this program wrote.
+OUR_MARKS = {
+    "an OpenCV calibration file": b"zhang_calib_model",  # exchange/opencv_files.py writes the key
+    "a Nuke script": b"#! nuke script written by zhang_calib",  # exchange/nuke.py
+    "a 3DEqualizer lens file": b"zhang_calib ",  # exchange/tde.py: the lens name starts with it
+    "a COLMAP text model file": b"# zhang_calib",  # exchange/colmap.py: cameras.txt's comment
+    "a calibration summary": b"zhang_calib calibration summary",  # exchange/summary.py
+    "a web page": b'<meta name="generator" content="zhang_calib">',  # exchange/report.py
+    "an SVG image": b"<!-- written by zhang_calib -->",  # targets/svg.py
+    "a PDF": b"% written by zhang_calib",  # targets/pdf.py
+    "a PNG image": b"tEXtSoftware\x00zhang_calib",  # targets/raster.py
+}
+#: Marks of .blend files (python -m zhang_calib blend, build-scene) lie anywhere in the file.
+BLEND_MARK = b"zhang_calib_written_by"
+_HEAD = 4096
+
+
+def _text_kind(head: bytes) -> str | None:
+    """The kinds of text file we write and recognise (other tools' too), from the first 4 kB."""
+    first_line = head.split(b"\n", 1)[0]
+    if head.startswith(b"#!") and b"nuke" in first_line.lower():
+        return "a Nuke script"
+    if head.startswith(b"zhang_calib calibration summary"):
+        return "a calibration summary"
+    if any(head.startswith(tag) for tag in (b"# Camera list with one line", b"# Image list with two lines",
+                                            b"# 3D point list with one line")):
+        return "a COLMAP text model file"
+    lower = head.lstrip()[:200].lower()
+    if lower.startswith(b"<!doctype html") or lower.startswith(b"<html"):
+        return "a web page"
+    if b"<svg" in head:
+        return "an SVG image"
+    if b"\n3DE4 " in head or b"\n3DE Classic LD Model" in head:
+        return "a 3DEqualizer lens file"
+    complete = head.splitlines() if len(head) < _HEAD else head.splitlines()[:-1]  # the last may be cut
+    lines = [line.split() for line in complete if line.strip()]
+    if lines and all(len(line) in (7, 8) and all(_is_number(x) for x in line) for line in lines):
+        return "a Nuke .chan file"  # frame, translation, rotation (and focal length): numbers only
+    return None
+
+
+def _is_number(text: bytes) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
+
 
 def file_kind(path: str | os.PathLike) -> str | None:
     """What an existing file holds, as a phrase ("a JPEG photo", "a zhang_calib.observations/1 file"),
@@ -230,7 +280,7 @@ def file_kind(path: str | os.PathLike) -> str | None:
     path = Path(path)
     try:
         with open(path, "rb") as handle:
-            head = handle.read(4096)
+            head = handle.read(_HEAD)
     except OSError:
         return None
     for magic, kind in _IMAGE_MAGIC:
@@ -248,36 +298,74 @@ def file_kind(path: str | os.PathLike) -> str | None:
         if b"camera_matrix" in head:
             return "an OpenCV calibration file"
     if stripped.startswith(b"%YAML") or stripped.startswith(b"<?xml"):
-        return "an OpenCV calibration file" if b"camera_matrix" in head else None
-    if head.startswith(b"zhang_calib calibration summary"):
-        return "a calibration summary"
-    return None
+        if b"camera_matrix" in head:
+            return "an OpenCV calibration file"
+    return _text_kind(head)
+
+
+def written_by_us(path: str | os.PathLike, kind: str | None = None) -> bool:
+    """Whether the existing file at `path` is one this program wrote, by its format tag or our mark
+    (OUR_MARKS); False for a file that carries no mark (an OpenEXR image, a .chan) or is absent."""
+    kind = kind or file_kind(path)
+    if kind is None:
+        return False
+    if kind.startswith("a zhang_calib."):
+        return True
+    try:
+        with open(path, "rb") as handle:
+            if kind == "a .blend file":
+                return any(BLEND_MARK in chunk for chunk in _overlapping_chunks(handle, len(BLEND_MARK)))
+            head = handle.read(_HEAD)
+    except OSError:
+        return False
+    mark = OUR_MARKS.get(kind)
+    return mark is not None and mark in head
+
+
+def _overlapping_chunks(handle, overlap: int, size: int = 1 << 24) -> Iterator[bytes]:
+    """The file in chunks of `size` bytes, each starting `overlap` bytes before the last one ended."""
+    tail = b""
+    while True:
+        chunk = handle.read(size)
+        if not chunk:
+            return
+        yield tail + chunk
+        tail = chunk[-overlap:]
 
 
 def same_file(a: str | os.PathLike, b: str | os.PathLike) -> bool:
-    """True when two paths name one file (or one would-be file), however they are written."""
+    """True when two paths name one file (or one would-be file), however they are written: through
+    symlinks (to files or to folders, dangling ones too) and hard links."""
     try:
-        return os.path.samefile(a, b)
+        if os.path.samefile(a, b):
+            return True
     except OSError:
-        return os.path.normcase(os.path.abspath(a)) == os.path.normcase(os.path.abspath(b))
+        pass
+    return os.path.normcase(os.path.realpath(a)) == os.path.normcase(os.path.realpath(b))
+
+
+def _force_hint(kind: str) -> str:
+    return f"pass --force to replace it with {kind}, or choose another name"
 
 
 def check_output(output: str | os.PathLike, kind: str, inputs: Iterable[str | os.PathLike] = (),
-                 other_outputs: Iterable[str | os.PathLike] = (), what: str = "the output") -> Path:
+                 other_outputs: Iterable[str | os.PathLike] = (), what: str = "the output",
+                 force: bool = False) -> Path:
     """Refuse an output that would lose data, before any work is done.
 
     Args:
         output: the path to be written.
         kind: what will be written there, as `file_kind` words it (e.g. "a zhang_calib.calibration/1 file").
-        inputs: the files (or folders) the command reads; the output may be none of them, nor inside a
-            folder of photos being read as a file of it.
-        other_outputs: the command's other outputs; no two may be one file.
+        inputs: the files (or folders) the command reads; the output may be none of them.
+        other_outputs: the command's other outputs; no two may be one file (`check_outputs` checks a
+            command's outputs all at once).
         what: the output's role, for messages ("the calibration", "--observations-out").
+        force: replace an existing file that is not ours (never an input).
     Returns:
         The output path.
     Raises:
         InputError: the output is an input, another output, a folder, in a missing or read-only
-            folder, or an existing file of another kind.
+            folder, or an existing file this program did not write (or of another kind) without `force`.
     """
     output = Path(output)
     for path in inputs:
@@ -289,9 +377,61 @@ def check_output(output: str | os.PathLike, kind: str, inputs: Iterable[str | os
     if output.is_dir():
         raise InputError(f"{what} {output} is a folder; give a file name")
     check_folder_writable(output, what)
+    if force or not os.path.lexists(output):
+        return output
     existing = file_kind(output)
-    if existing is not None and existing != kind:
-        raise InputError(
-            f"{output} holds {existing}; refusing to replace it with {kind}: choose another name or delete it first"
-        )
+    if existing is None:
+        raise InputError(f"{output} exists and is not a file zhang_calib wrote; {_force_hint(kind)}")
+    if existing != kind:
+        raise InputError(f"{output} holds {existing}; refusing to replace it with {kind}: pass --force to "
+                         "replace it, or choose another name")
+    if not written_by_us(output, existing):
+        unmarked = existing not in OUR_MARKS and existing != "a .blend file" and not existing.startswith("a zhang_calib.")
+        why = "such files carry no mark of who wrote them" if unmarked else "zhang_calib did not write it"
+        raise InputError(f"{output} holds {existing} and {why}; pass --force to replace it, or choose another name")
     return output
+
+
+def check_outputs(outputs: Iterable[tuple[str | os.PathLike | None, str, str]],
+                  inputs: Iterable[str | os.PathLike] = (), force: bool = False,
+                  written_with_first: bool = False) -> None:
+    """`check_output` for each of a command's outputs, given as (path, kind, what) (a None path is
+    not written), after refusing any two that are one file, however named: all before any work.
+
+    Args:
+        written_with_first: the outputs after the first are written together with it (a Nuke script's
+            ST maps, a report page's figures), so where the first is ours, they are ours too: an
+            OpenEXR image carries no mark of its own.
+    """
+    given = [(Path(path), kind, what) for path, kind, what in outputs if path is not None]
+    inputs = list(inputs)
+    for i, (path, _, what) in enumerate(given):
+        for other, _, other_what in given[:i]:
+            if same_file(path, other):
+                raise InputError(f"{what} {path} is also another output of this command ({other_what} "
+                                 f"{other}); give each its own name")
+    for i, (path, kind, what) in enumerate(given):
+        check_output(path, kind, inputs, (), what, force)
+        if i == 0 and written_with_first and os.path.lexists(path):
+            force = force or written_by_us(path, kind)
+
+
+def check_output_folder(folder: str | os.PathLike, files: Iterable[tuple[str | os.PathLike, str, str]],
+                        inputs: Iterable[str | os.PathLike] = (), what: str = "the output folder",
+                        force: bool = False) -> Path:
+    """Refuse a folder to write into before any work: an input, a file, a missing parent; and, when
+    the folder exists, any of the `files` (path, kind, what) to be written in it that is there already
+    and not ours (`check_outputs`, the first file vouching for the others). Files of others beside
+    ours are left alone, so they are no reason to refuse.
+    """
+    folder = Path(folder)
+    inputs = list(inputs)
+    for path in inputs:
+        if same_file(folder, path):
+            raise InputError(f"{what} {folder} is also an input; refusing to write into it: choose another folder")
+    if folder.exists() and not folder.is_dir():
+        raise InputError(f"{what} {folder} is a file; give a folder")
+    check_folder_writable(folder, what)
+    if folder.is_dir():
+        check_outputs(files, inputs, force, written_with_first=True)
+    return folder

@@ -225,8 +225,9 @@ def check_calibration(cal: Calibration, where: str = "the calibration") -> None:
         pose = np.concatenate([np.asarray(view.rvec, float).reshape(-1), np.asarray(view.tvec, float).reshape(-1)])
         if pose.shape != (6,) or not np.all(np.isfinite(pose)):
             raise InputError(f"{where}: view {view.name!r} needs a finite rvec and tvec of 3 numbers each")
-        if np.linalg.norm(pose[:3]) > 4 * math.pi:
-            raise InputError(f"{where}: view {view.name!r} has a rotation of {np.linalg.norm(pose[:3]):.3g} rad; "
+        angle = math.hypot(*pose[:3])  # no overflow: 1e200 is 1e+200 rad, not inf
+        if angle > 4 * math.pi:
+            raise InputError(f"{where}: view {view.name!r} has a rotation of {angle:.3g} rad; "
                              "a Rodrigues vector's length is an angle, at most pi")
         if len(cal.board.object_points):
             from .rotation import rodrigues_to_matrix

@@ -58,8 +58,19 @@ def list_photos(paths: list[str | os.PathLike]) -> list[Path]:
             seen.add(key)
             unique.append(path)
     if not unique:
-        raise InputError(f"no photos in {', '.join(str(p) for p in paths)} (looked for {', '.join(IMAGE_SUFFIXES[:5])} ...)")
+        raise InputError(f"no photos in {', '.join(str(p) for p in paths)} (looked for {', '.join(IMAGE_SUFFIXES[:5])} "
+                         f"...){_skipped_folders(paths)}")
     return unique
+
+
+def _skipped_folders(paths: list[str | os.PathLike]) -> str:
+    """The sub-folders of the folders given, which are not searched, for the "no photos" message."""
+    folders = sorted(str(p) for raw in paths if Path(raw).is_dir()
+                     for p in Path(raw).iterdir() if p.is_dir() and not p.name.startswith("."))
+    if not folders:
+        return ""
+    listed = " ".join(folders[:5]) + (f" (and {len(folders) - 5} more)" if len(folders) > 5 else "")
+    return f"; folders inside are not searched: give them instead, e.g. {listed}"
 
 
 def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> list[PhotoRecord | None]:

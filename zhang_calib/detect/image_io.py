@@ -154,6 +154,52 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     return decode_image(read_bytes(path), Path(path).name)
 
 
+_JPEG_FRAMES = {0xC0, 0xC1, 0xC2, 0xC3, 0xC5, 0xC6, 0xC7, 0xC9, 0xCA, 0xCB, 0xCD, 0xCE, 0xCF}
+
+
+def _stored_size(data: bytes) -> tuple[int, int] | None:
+    """(width, height) of the stored pixels from a JPEG's frame header or a PNG's IHDR, or None."""
+    if data[:8] == b"\x89PNG\r\n\x1a\n" and data[12:16] == b"IHDR":
+        return struct.unpack(">II", data[16:24])
+    if data[:2] != b"\xff\xd8":
+        return None
+    pos = 2
+    while pos + 4 <= len(data) and data[pos] == 0xFF:
+        kind = data[pos + 1]
+        if kind == 0xFF:  # fill byte
+            pos += 1
+            continue
+        if kind in (0x01, *range(0xD0, 0xD8)):  # markers without a length
+            pos += 2
+            continue
+        if kind == 0xDA:  # the scan starts: no frame header before it
+            return None
+        length = struct.unpack(">H", data[pos + 2:pos + 4])[0]
+        if kind in _JPEG_FRAMES and pos + 9 <= len(data):
+            height, width = struct.unpack(">HH", data[pos + 5:pos + 9])
+            return width, height
+        pos += 2 + length
+    return None
+
+
+def displayed_size(path: str | os.PathLike) -> tuple[int, int]:
+    """(width, height) of a photo as displayed (EXIF orientation applied), from its header where it
+    is a JPEG or PNG (a 24-megapixel photo is not decoded for it), else from its pixels.
+
+    Raises:
+        UnreadableImageError: the file cannot be read or decoded.
+    """
+    data = read_bytes(path)
+    try:
+        size = _stored_size(data)
+    except struct.error:  # a truncated header: the decoder will judge
+        size = None
+    if size is None:
+        picture = decode_image(data, Path(path).name)
+        return picture.shape[1], picture.shape[0]
+    return (size[1], size[0]) if exif_orientation(data) in (5, 6, 7, 8) else size
+
+
 def needs_reorientation(path: str | os.PathLike) -> bool:
     """True when the stored pixels differ from the displayed picture (EXIF orientation other than 1).
 

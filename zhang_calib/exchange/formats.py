@@ -47,6 +47,8 @@ class ExportFormat:
         reader: path -> Calibration, or None.
         kind: what a written file holds, as core/files.file_kind words it, so an existing file of
             another kind is never replaced by it; None for a folder.
+        side_files: path -> [(file, kind)], the other files a write to `path` makes (a Nuke script's
+            ST maps; a folder format's files), so every one is checked before any work.
     """
 
     name: str
@@ -57,6 +59,7 @@ class ExportFormat:
     writer: Callable[[Calibration, Path, ExportOptions], list[Path]]
     reader: Callable[[Path], Calibration] | None
     kind: str | None = None
+    side_files: Callable[[Path], list[tuple[Path, str]]] = lambda path: []
 
     @property
     def is_folder(self) -> bool:
@@ -105,6 +108,15 @@ def _colmap(cal, path, options):
     return write_colmap(cal, path, options.region)
 
 
+def _nuke_maps(path):
+    from .nuke import map_paths
+    return [(p, "an OpenEXR image") for p in map_paths(path)]
+
+
+def _colmap_files(folder):
+    return [(Path(folder) / name, "a COLMAP text model file") for name in ("cameras.txt", "images.txt", "points3D.txt")]
+
+
 def _read_json(path):
     from .load import load_any
     return load_any(path)
@@ -145,7 +157,7 @@ FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
                  _read_opencv, OPENCV_KIND),
     ExportFormat("nuke", (".nk",), "Nuke script (.nk)",
                  "Camera node with the views keyed, ST maps through STMap nodes, a NukeX LensDistortion node",
-                 True, _nuke, _read_nuke, "a Nuke script"),
+                 True, _nuke, _read_nuke, "a Nuke script", _nuke_maps),
     ExportFormat("chan", (".chan",), "Nuke .chan", "the views' camera poses, one per frame (ZXY, degrees, Y up)",
                  True, _chan, None, "a Nuke .chan file"),
     ExportFormat("3de-radial4", (".txt",), "3DE lens: Radial - Standard, Degree 4",
@@ -155,7 +167,8 @@ FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
                  "3DEqualizer lens file, 3DE Classic LD Model, coefficients fitted", False, _tde("3de-classic"), _read_tde,
                  "a 3DEqualizer lens file"),
     ExportFormat("colmap", (), "COLMAP text model (folder)",
-                 "a folder with cameras.txt, images.txt and an empty points3D.txt", False, _colmap, _read_colmap),
+                 "a folder with cameras.txt, images.txt and an empty points3D.txt", False, _colmap, _read_colmap,
+                 None, _colmap_files),
     ExportFormat("text", (".txt",), "Text summary", "a plain text summary for people", True, _text, None,
                  "a calibration summary"),
 )}

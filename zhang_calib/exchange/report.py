@@ -74,6 +74,20 @@ td,th{border:1px solid #ccc;padding:.2em .6em;text-align:left}pre{background:#f6
 .verdict{font-size:1.1em;background:#f0f4ff;padding:.6em 1em}"""
 
 
+def _views_drawn(cal: Calibration) -> list[int]:
+    """The views that get a residual figure: the worst first, at most MAX_VIEW_FIGURES."""
+    return sorted(range(len(cal.views)), key=lambda i: -cal.views[i].rms_px)[:MAX_VIEW_FIGURES]
+
+
+def report_files(cal: Calibration, folder: str | os.PathLike) -> list[tuple[Path, str]]:
+    """(file, kind) of every file `write_report` writes into `folder`, index.html first, so they can
+    be checked before any work (core/files.py: check_output_folder)."""
+    folder = Path(folder)
+    names = ["coverage.png", "uncertainty.png", "rms.png", "residuals.png"]
+    names += [_view_file(cal.views[i].name) for i in _views_drawn(cal)]
+    return [(folder / "index.html", "a web page")] + [(folder / name, "a PNG image") for name in names]
+
+
 def write_report(cal: Calibration, folder: str | os.PathLike, photo_dirs: list[str | os.PathLike] = ()) -> Path:
     """Write the report into `folder` (made if missing; its parent must exist). Returns index.html.
 
@@ -97,7 +111,7 @@ def write_report(cal: Calibration, folder: str | os.PathLike, photo_dirs: list[s
         "rms": _png(folder, "rms.png", figures.rms_bar_chart(cal)),
         "histogram": _png(folder, "residuals.png", figures.residual_histogram(cal)),
     }
-    worst_first = sorted(range(len(cal.views)), key=lambda i: -cal.views[i].rms_px)[:MAX_VIEW_FIGURES]
+    worst_first = _views_drawn(cal)
     views = []
     for i in worst_first:
         view = cal.views[i]
@@ -120,7 +134,9 @@ def write_report(cal: Calibration, folder: str | os.PathLike, photo_dirs: list[s
                     f"{trusted['threshold_px']:g} px); frame corners +/- {corners} px")
     advice = quality.get("advice") or []
     parts = [
-        "<!doctype html><html><head><meta charset='utf-8'><title>Calibration report</title>",
+        # The generator marks the folder as ours, so a later report may write into it (core/files.py).
+        "<!doctype html><html><head><meta charset='utf-8'><meta name=\"generator\" content=\"zhang_calib\">"
+        "<title>Calibration report</title>",
         f"<style>{STYLE}</style></head><body>",
         "<h1>Calibration report</h1>",
         f"<p class='verdict'>{verdict}</p>",

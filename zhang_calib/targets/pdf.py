@@ -48,7 +48,8 @@ def sheet_to_pdf(sheet: Sheet) -> bytes:
         b"<< /Length " + str(len(content)).encode() + b" >>\nstream\n" + content + b"\nendstream",
         b"<< /Type /Font /Subtype /Type1 /BaseFont /Helvetica /Encoding /WinAnsiEncoding >>",
     ]
-    out = bytearray(b"%PDF-1.4\n%\xe2\xe3\xcf\xd3\n")
+    # A comment line marks the file as ours, so a later write knows it may replace it (core/files.py).
+    out = bytearray(b"%PDF-1.4\n%\xe2\xe3\xcf\xd3\n% written by zhang_calib\n")
     offsets = []
     for number, body in enumerate(objects, start=1):
         offsets.append(len(out))

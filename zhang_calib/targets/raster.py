@@ -103,8 +103,10 @@ def png_with_dpi(image: np.ndarray, dpi: float) -> bytes:
     data = encoded.tobytes()
     per_metre = int(round(dpi / 0.0254))
     phys = _chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1))
+    # The Software text marks the file as ours, so a later write knows it may replace it (core/files.py).
+    software = _chunk(b"tEXt", b"Software\x00zhang_calib")
     ihdr_end = 8 + 8 + 13 + 4  # signature, then IHDR's length+type, body and CRC
-    return data[:ihdr_end] + phys + data[ihdr_end:]
+    return data[:ihdr_end] + phys + software + data[ihdr_end:]
 
 
 def png_dpi(data: bytes) -> float | None:

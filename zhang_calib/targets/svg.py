@@ -14,6 +14,7 @@ def sheet_to_svg(sheet: Sheet) -> str:
     """The SVG document; one viewBox unit is one millimetre."""
     out = [
         '<?xml version="1.0" encoding="UTF-8"?>',
+        "<!-- written by zhang_calib -->",  # so a later write knows it may replace this file (core/files.py)
         f'<svg xmlns="http://www.w3.org/2000/svg" width="{_n(sheet.width)}mm" height="{_n(sheet.height)}mm" '
         f'viewBox="0 0 {_n(sheet.width)} {_n(sheet.height)}">',
         f"<title>{escape(sheet.spec.describe())}</title>",

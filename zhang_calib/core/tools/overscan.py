@@ -187,6 +187,26 @@ def undistorted_frame_bounds(cal: Calibration, per_edge: int = 512,
     )
 
 
+def fold_inside_frame(cal: Calibration, per_edge: int = 512) -> str | None:
+    """Where a polynomial or division lens folds back inside the frame, as a phrase for messages ("42
+    px from the principal point, before the frame's edge"); None when the whole frame edge has an
+    undistorted place (a fisheye's own limits are judged by `undistorted_frame_bounds`)."""
+    if family(cal.model) == FISHEYE:
+        return None
+    full = full_vector(cal.model, cal.distortion)
+    K = np.asarray(cal.K, float)
+    _, ok = undistort_pixels(K, full, frame_edge_pixels(cal.image_size, per_edge), model=cal.model)
+    fold_r2 = fold_radius_squared(full, cal.model)
+    if ok.all() or not math.isfinite(fold_r2):
+        return None
+    # The fold's ideal radius through the lens: how far from the principal point the plate is folded.
+    edge = pixels_from_normalised(K, np.array([[math.sqrt(fold_r2) * (1 - 1e-9), 0.0]]))
+    folded, _ = distort_pixels(K, full, edge, model=cal.model)
+    radius = float(np.hypot(*(folded[0] - K[:2, 2])))
+    share = 100.0 * (1.0 - ok.mean())
+    return f"{radius:.0f} px from the principal point, so {share:.0f}% of the frame's edge has no undistorted place"
+
+
 def required_overscan(cal: Calibration, per_edge: int = 512, max_theta: float | None = None) -> float:
     """The overscan factor s >= 1 the calibration needs.
 
