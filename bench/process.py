@@ -9,7 +9,8 @@ figures, writing the result and the summary all count. For each size the observa
 - ours: `python -m zhang_calib calibrate OBS.json --model brown -o RESULT.json`, a fresh process each
   time, best of --repeat wall times (and that run's processor time, user + system);
 - OpenCV: `cv2.calibrateCamera(flags=0)` on the same points in this process, the call alone, one run
-  (it takes seconds to minutes, so one run is plenty), which the ratio divides by.
+  (it takes seconds to minutes, so one run is plenty), which the ratios divide by: of wall times (what
+  users see, on a quiet machine) and of processor times (steadier on a busy one).
 The result file is then read back (core/io.py) and checked to be complete: every view with its
 residuals and inlier flags.
 
@@ -59,13 +60,14 @@ def timed_process(argv: list[str], repeat: int, expect: int = 0) -> tuple[float,
     return best
 
 
-def run_opencv(obs) -> float:
+def run_opencv(obs) -> tuple[float, float]:
+    """(wall time, processor time) of cv2.calibrateCamera on the views' points."""
     board = np.column_stack([obs.board.object_points, np.zeros(len(obs.board.object_points))]).astype(np.float32)
     object_points = [board[v.point_ids] for v in obs.views]
     image_points = [v.image_points.astype(np.float32).reshape(-1, 1, 2) for v in obs.views]
-    start = time.perf_counter()
+    start, start_cpu = time.perf_counter(), time.process_time()
     cv2.calibrateCamera(object_points, image_points, obs.image_size, None, None, flags=0)
-    return time.perf_counter() - start
+    return time.perf_counter() - start, time.process_time() - start_cpu
 
 
 def check_complete(path: str, obs) -> None:
@@ -84,8 +86,9 @@ def main() -> int:
     python = sys.executable
     print(f"numpy {np.__version__}, OpenCV {cv2.__version__}, {os.cpu_count()} cores, load average "
           f"{os.getloadavg()[0]:.1f}")
-    print("| views x corners | ours, whole process (s) | its processor time (s) | OpenCV calibrateCamera (s) | ours / OpenCV |")
-    print("|---|---|---|---|---|")
+    print("| views x corners | ours, whole process (s) | its processor time (s) | OpenCV calibrateCamera (s) | its "
+          "processor time (s) | ours / OpenCV, wall | ours / OpenCV, processor |")
+    print("|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as folder:
         for n_views, (cols, rows), with_opencv in SIZES:
             obs, _, _ = random_scene(n_views, cols, rows, np.random.default_rng(n_views))
@@ -95,10 +98,11 @@ def main() -> int:
                                       args.repeat)
             check_complete(result, obs)
             if with_opencv or args.full:
-                theirs = run_opencv(obs)
-                print(f"| {n_views} x {cols * rows} | {wall:.3f} | {cpu:.3f} | {theirs:.3f} | {wall / theirs:.3f} |")
+                theirs, theirs_cpu = run_opencv(obs)
+                print(f"| {n_views} x {cols * rows} | {wall:.3f} | {cpu:.3f} | {theirs:.3f} | {theirs_cpu:.3f} | "
+                      f"{wall / theirs:.3f} | {cpu / theirs_cpu:.3f} |")
             else:
-                print(f"| {n_views} x {cols * rows} | {wall:.3f} | {cpu:.3f} | not run (--full) | |")
+                print(f"| {n_views} x {cols * rows} | {wall:.3f} | {cpu:.3f} | not run (--full) | | | |")
             sys.stdout.flush()
 
         print()

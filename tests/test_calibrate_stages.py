@@ -36,8 +36,11 @@ def test_seed_is_close_and_refine_is_within_noise(scene):
     obs, K, full = scene
     problem = stages.prepare(obs, CalibrationOptions(model="brown"))
     start = stages.seed(problem)
-    # The closed form ignores the distortion (k1 = -0.12 here), so it starts a few percent off.
-    assert abs(start.g[0] - K[0, 0]) / K[0, 0] < 0.05 and abs(start.g[3] - K[0, 2]) < 40
+    # The closed form ignores the distortion (k1 = -0.12 here), so it starts a few percent off; a
+    # round of Zhang's alternation brings it closer, which the refinement below does not need.
+    assert abs(start.g[0] - K[0, 0]) / K[0, 0] < 0.07 and abs(start.g[3] - K[0, 2]) < 40
+    alternated = stages.seed(stages.prepare(obs, CalibrationOptions(model="brown", alternations=1)))
+    assert abs(alternated.g[0] - K[0, 0]) / K[0, 0] < 0.03
     assert start.closed["K"].shape == (3, 3) and set(start.closed["distortion"]) == {"k1", "k2", "p1", "p2", "k3"}
     fit = stages.refine(problem, start)
     stats = stages.measure_uncertainty(problem, fit)

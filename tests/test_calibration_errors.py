@@ -130,3 +130,20 @@ def test_cli_reports_an_unreadable_observations_file(tmp_path, capsys):
     path.write_text("{not json")
     assert main(["calibrate", str(path), "-o", str(tmp_path / "r.json")]) == 2
     assert "is not valid JSON" in capsys.readouterr().err
+
+
+def test_collinearity_of_many_views_at_once_agrees_with_one_at_a_time():
+    """collinear_each (every view in one pass) against collinear (the scatter's eigenvalues by
+    eigvalsh): spread sets, sets on a line up to a tilt far below and far above the tolerance, one
+    spot, one point and none."""
+    from zhang_calib.core.validation import collinear, collinear_each
+
+    rng = np.random.default_rng(5)
+    line = np.column_stack([np.linspace(0, 300, 20), np.linspace(10, 160, 20)])
+    normal = np.array([-150.0, 300.0]) / np.hypot(150.0, 300.0)
+    sets = [rng.uniform(0, 1000, size=(n, 2)) for n in (4, 9, 54)]
+    sets += [line + offset * normal * rng.standard_normal((20, 1)) for offset in (0.0, 1e-9, 1e-3, 1.0)]
+    sets += [np.full((6, 2), 7.5), np.array([[3.0, 4.0]]), np.empty((0, 2))]
+    expected = [bool(collinear(s)) if len(s) else True for s in sets]
+    assert collinear_each(sets).tolist() == expected
+    assert expected[:3] == [False] * 3 and expected[3:5] == [True, True] and expected[5:7] == [False, False]

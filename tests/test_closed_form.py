@@ -62,3 +62,18 @@ def test_extrinsics_recover_the_pose_in_front_of_the_camera():
     for pose, r in zip(poses, ROTATIONS):
         assert np.abs(pose[:3] - r).max() < 1e-9
         assert np.abs(pose[3:] - T).max() < 1e-9
+
+
+def test_homographies_of_views_of_four_points_are_exact():
+    """Four points (eight equations for nine entries) fix a homography: its null vector must come out
+    even when every view has only four points, where an SVD that forms only as many right singular
+    vectors as there are rows never forms it."""
+    from zhang_calib.core.solve.homography import estimate_batch
+
+    rng = np.random.default_rng(0)
+    H = np.array([[1200.0, 100.0, 30.0], [50.0, 900.0, 20.0], [0.1, 0.2, 1.0]])
+    for m in (4, 5, 54):
+        board = rng.uniform(0, 0.2, size=(3, m, 2))
+        projected = np.concatenate([board, np.ones((3, m, 1))], axis=-1) @ H.T
+        found = estimate_batch(board, projected[..., :2] / projected[..., 2:], np.ones((3, m), bool), ["a", "b", "c"])
+        assert np.allclose(found, H / H[2, 2], rtol=1e-6, atol=1e-5), m

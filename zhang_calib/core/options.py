@@ -48,8 +48,10 @@ class CalibrationOptions:
         outlier_sigma: drop points whose error exceeds this many sigma and refit, until none is dropped;
             None means DEFAULT_OUTLIER_SIGMA with a robust loss and no rejection without one
             (`rejection_sigma`).
-        alternations: rounds of distortion estimate / pose refinement in the closed form (Zhang's
-            technical report, section 3.3).
+        alternations: rounds of distortion estimate / pose refinement after the closed form (Zhang's
+            technical report, section 3.3). 0 by default: the full refinement that follows reaches
+            the same result from the linear estimate, in at most one iteration more
+            (bench/alternation.py), and each round costs four evaluations of every point's Jacobian.
         trust_px: the aligned projection std above which a pixel is not trusted (core/trust/quality.py).
     """
 
@@ -61,7 +63,7 @@ class CalibrationOptions:
     robust: str | None = None
     robust_scale_px: float | None = None
     outlier_sigma: float | None = None
-    alternations: int = 2
+    alternations: int = 0
     trust_px: float = TRUST_THRESHOLD_PX
 
     @property

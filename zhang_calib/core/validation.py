@@ -47,6 +47,26 @@ def collinear(points: np.ndarray, tolerance: float = 1e-6) -> bool:
     return eigenvalues[1] <= 0 or np.sqrt(max(eigenvalues[0], 0.0) / eigenvalues[1]) < tolerance
 
 
+def collinear_each(point_sets: list[np.ndarray], tolerance: float = 1e-6) -> np.ndarray:
+    """`collinear` of each (N_i, 2) array of a list, all at once (400 views: one pass, not 400)."""
+    counts = np.array([len(p) for p in point_sets])
+    flags = np.ones(len(point_sets), bool)  # an empty set is on any line
+    filled = np.flatnonzero(counts > 0)
+    if len(filled) == 0:
+        return flags
+    points = np.concatenate([point_sets[i] for i in filled]).astype(float)
+    starts = np.concatenate([[0], np.cumsum(counts[filled])[:-1]])
+    with np.errstate(all="ignore"):  # absurd points (1e300 px) are refused by name elsewhere
+        centred = points - np.repeat(np.add.reduceat(points, starts) / counts[filled, None], counts[filled], axis=0)
+        a, b, c = (np.add.reduceat(q, starts) for q in (centred[:, 0] ** 2, centred[:, 0] * centred[:, 1],
+                                                         centred[:, 1] ** 2))
+        # The 2 x 2 scatter's eigenvalues, in closed form (as eigvalsh finds them).
+        mean, half_gap = (a + c) / 2, np.hypot((a - c) / 2, b)
+        small, large = mean - half_gap, mean + half_gap
+        flags[filled] = (large <= 0) | (np.sqrt(np.maximum(small, 0.0) / large) < tolerance)
+    return flags
+
+
 def check_sensor_mm(value: float, what: str = "the sensor width") -> float:
     """A finite sensor width in SENSOR_MM_RANGE, mm, or an InputError naming `what` (e.g. a flag)."""
     low, high = SENSOR_MM_RANGE
@@ -114,7 +134,12 @@ def check_observations(obs: Observations) -> None:
     if len(set(names)) != len(names):
         duplicate = next(n for n in names if names.count(n) > 1)
         raise InputError(f"two views are named {duplicate!r}; every view needs its own name")
-    for view in obs.views:
+    ids_ok = all(len(v.point_ids) == len(v.image_points) and (not len(v.point_ids) or (
+        v.point_ids.min() >= 0 and v.point_ids.max() < len(board))) for v in obs.views)
+    # Both collinearity tests of every view at once, when every view's ids can index the board.
+    flat_board = collinear_each([board[v.point_ids] for v in obs.views]) if ids_ok else None
+    flat_image = collinear_each([v.image_points for v in obs.views]) if ids_ok else None
+    for i, view in enumerate(obs.views):
         n = len(view.image_points)
         if len(view.point_ids) != n:
             raise InputError(
@@ -145,12 +170,12 @@ def check_observations(obs: Observations) -> None:
                 f"view {view.name!r} has {n} points; at least {MIN_POINTS_PER_VIEW} are needed "
                 "(drop the view or detect more of the board)"
             )
-        if collinear(board[view.point_ids]):
+        if flat_board[i] if flat_board is not None else collinear(board[view.point_ids]):
             raise NotEnoughDataError(
                 f"view {view.name!r}: its {n} points lie on one line of the board, which fixes no "
                 "homography; drop the view or detect more of the board"
             )
-        if collinear(view.image_points):
+        if flat_image[i] if flat_image is not None else collinear(view.image_points):
             raise InputError(
                 f"view {view.name!r}: its {n} image points lie on one line (or on one spot) although the board's "
                 "do not: the detections are wrong; drop the view or detect again"

@@ -169,40 +169,60 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
         r: (n, 2, m) residuals (u row, then v row), pixels;
         J_global: (n, len(rows), 2, m) d r / d g[rows];
         J_pose: (n, 6, 2, m) d r / d (rvec, tvec) of the view.
+        All three are views of one `jacobian_stack`.
     """
+    stack = jacobian_stack(g, poses, pts, rows, model)
+    p = stack.shape[1] - 7
+    return stack[:, -1], stack[:, :p], stack[:, p:p + 6]
+
+
+def jacobian_stack(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, rows=None, model: str = "brown"):
+    """`residuals_and_jacobians` in one (n, len(rows) + 7, 2, m) array: the derivatives by g[rows], by
+    the view's pose (6), then the residuals, so that the refinement forms every block of its normal
+    equations with one batched product (refine.py)."""
     (Xc, Yc, Zc), X, Y, R, M = _camera_frame(poses, pts)
     n, m = X.shape
     rows = range(N_GLOBAL) if rows is None else rows
     (xd, yd), d_cam, d_coef = lens_derivatives(model, Xc, Yc, Zc, g[5:], [row - 5 for row in rows if row >= 5])
     fx, fy, skew, cx, cy = g[:5]
+    p = len(rows)
+    stack = np.empty((n, p + 7, 2, m))
     observed = pts.image.reshape(n, m, 2)
-    r = np.empty((n, 2, m))
-    r[:, 0] = fx * xd + skew * yd + cx - observed[:, :, 0]
-    r[:, 1] = fy * yd + cy - observed[:, :, 1]
+    r = stack[:, -1]
+    np.subtract(fx * xd + cx, observed[:, :, 0], out=r[:, 0])
+    np.subtract(fy * yd + cy, observed[:, :, 1], out=r[:, 1])
+    if skew != 0.0:
+        r[:, 0] += skew * yd
 
-    J_global = np.zeros((n, len(rows), 2, m))
+    J_global = stack[:, :p]
     for out, row in enumerate(rows):
+        u, v = J_global[:, out, 0], J_global[:, out, 1]
         if row == 0:  # fx
-            J_global[:, out, 0] = xd
+            u[:], v[:] = xd, 0.0
         elif row == 1:  # fy
-            J_global[:, out, 1] = yd
+            u[:], v[:] = 0.0, yd
         elif row == 2:  # skew
-            J_global[:, out, 0] = yd
+            u[:], v[:] = yd, 0.0
         elif row == 3:  # cx
-            J_global[:, out, 0] = 1.0
+            u[:], v[:] = 1.0, 0.0
         elif row == 4:  # cy
-            J_global[:, out, 1] = 1.0
-        elif d_coef[row - 5] is not None:  # a slot the model does not use has no effect: 0
+            u[:], v[:] = 0.0, 1.0
+        elif d_coef[row - 5] is not None:
             dxc, dyc = d_coef[row - 5]
-            J_global[:, out, 0] = fx * dxc + skew * dyc
-            J_global[:, out, 1] = fy * dyc
+            np.multiply(fx, dxc, out=u)
+            if skew != 0.0:
+                u += skew * dyc
+            np.multiply(fy, dyc, out=v)
+        else:  # a slot the model does not use has no effect: 0
+            u[:], v[:] = 0.0, 0.0
 
     # Chain rule: r <- A (xd, yd) <- d_cam Xc <- [dXc/drvec | I], A = [[fx, skew], [0, fy]].
-    ADP = [tuple(fx * a + skew * b for a, b in zip(d_cam[0], d_cam[1])), tuple(fy * b for b in d_cam[1])]
+    ADP = [tuple(fx * a + skew * b for a, b in zip(d_cam[0], d_cam[1])) if skew != 0.0 else
+           tuple(fx * a for a in d_cam[0]), tuple(fy * b for b in d_cam[1])]
     # dXc/drvec = -R [X]x M = X (-R [e_x]x M) + Y (-R [e_y]x M)
     Ax = -(R @ _EX @ M)
     Ay = -(R @ _EY @ M)
-    J_pose = np.empty((n, 6, 2, m))
+    J_pose = stack[:, p:p + 6]
     for k in range(3):
         for i in range(2):
             J_pose[:, 3 + k, i] = ADP[i][k]
@@ -210,7 +230,7 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
         dX = [Ax[:, k, j, None] * X + Ay[:, k, j, None] * Y for k in range(3)]
         for i in range(2):
             J_pose[:, j, i] = ADP[i][0] * dX[0] + ADP[i][1] * dX[1] + ADP[i][2] * dX[2]
-    return r, J_global, J_pose
+    return stack
 
 
 def project_camera_points(g: np.ndarray, points: np.ndarray, model: str = "brown"):

@@ -72,7 +72,12 @@ def estimate_batch(
     A[:, :, 1, 6:8] = -m[..., 1:2] * b
     A[:, :, 1, 8] = -m[..., 1]
     A = (A * mask[..., None]).reshape(n, 2 * slots, 9)
-    _, s, Vt = np.linalg.svd(A, full_matrices=False)
+    # A = QR, and R (at most 9 x 9) has A's singular values and right singular vectors: its SVD costs a
+    # fraction of A's. All nine right vectors, and the values padded with zeros to nine, so that a view
+    # of four points (8 rows) still has its null vector last.
+    R = np.linalg.qr(A, mode="r")
+    _, s, Vt = np.linalg.svd(R, full_matrices=True)
+    s = np.pad(s, ((0, 0), (0, 9 - s.shape[1])))
     degenerate = s[:, -2] < 1e-9 * s[:, 0]
     if degenerate.any():
         name = names[int(np.flatnonzero(degenerate)[0])]

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..lens.camera_model import GLOBAL_NAMES, N_GLOBAL, StackedPoints, project_points, residuals_and_jacobians
+from ..lens.camera_model import GLOBAL_NAMES, N_GLOBAL, StackedPoints, jacobian_stack, project_points
 from ..errors import ConvergenceError
 
 MAX_ITERATIONS = 200
@@ -86,26 +86,23 @@ class RefineResult:
 
 
 def _normal_equations(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w):
-    """The blocks of J^T J and J^T r; per-view sums are batched matrix products, one per view."""
+    """The blocks of J^T J and J^T r. Per view, one batched product of the stacked derivatives and
+    residuals (camera_model.jacobian_stack) with themselves gives them all: U, W_i, V_i, e_c, e_i."""
     rows = param.touched_rows
-    r, Jg, Jp = residuals_and_jacobians(g, poses, pts, rows, model=param.model)
     n, m = pts.n_views, pts.per_view
-    rr = r.reshape(n, 2 * m, 1)
-    G = Jg.reshape(n, len(rows), 2 * m)  # (n, p, 2m)
-    if not param.one_to_one:
-        G = param.columns[rows].T @ G
-    P = Jp.reshape(n, 6, 2 * m)
+    stack = jacobian_stack(g, poses, pts, rows, model=param.model).reshape(n, len(rows) + 7, 2 * m)
+    if not param.one_to_one:  # tied parameters: their columns sum the derivatives of what they move
+        tied = param.columns[rows].T @ stack[:, :len(rows)]
+        stack = np.concatenate([tied, stack[:, len(rows):]], axis=1)
     if not np.all(sqrt_w == 1.0):
-        w_rows = np.tile(sqrt_w.reshape(n, m), (1, 2))  # (n, 2m), the u row then the v row
-        rr = rr * w_rows[:, :, None]
-        G = G * w_rows[:, None, :]
-        P = P * w_rows[:, None, :]
-    Pt = np.transpose(P, (0, 2, 1))
-    U = (G @ np.transpose(G, (0, 2, 1))).sum(axis=0)
-    e_c = (G @ rr).sum(axis=0)[:, 0]
-    W = G @ Pt  # (n, p, 6)
-    V = P @ Pt  # (n, 6, 6)
-    e_v = (P @ rr)[:, :, 0]
+        stack *= np.tile(sqrt_w.reshape(n, m), (1, 2))[:, None, :]  # the u row then the v row
+    p = stack.shape[1] - 7
+    products = stack @ np.transpose(stack, (0, 2, 1))  # (n, p + 7, p + 7)
+    U = products[:, :p, :p].sum(axis=0)
+    e_c = products[:, :p, -1].sum(axis=0)
+    W = np.ascontiguousarray(products[:, :p, p:p + 6])  # (n, p, 6)
+    V = np.ascontiguousarray(products[:, p:p + 6, p:p + 6])  # (n, 6, 6)
+    e_v = np.ascontiguousarray(products[:, p:p + 6, -1])
     return U, e_c, W, V, e_v
 
 
