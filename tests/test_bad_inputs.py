@@ -325,7 +325,7 @@ def _cli_cases() -> list[Case]:
              files=_cal(lambda c: {"format": "zhang_calib.blender_result/1", "calibration": c, "photos": {}}, "r.json"),
              check=lambda d: (d / "m.exr").stat().st_size > 1000),
         Case("export-output-is-input", ["export", "{dir}/cal.json", "--format", "text", "-o", "{dir}/cal.json"], r"the export .*cal.json is also an input", files=_good_cal),
-        Case("export-over-a-photo", ["export", "{dir}/cal.json", "-o", "{dir}/a.txt"], r"a.txt holds a JPEG photo; refusing to replace it with a calibration summary",
+        Case("export-over-a-photo", ["export", "{dir}/cal.json", "--format", "text", "-o", "{dir}/a.txt"], r"a.txt holds a JPEG photo; refusing to replace it with a calibration summary",
              files=_both(_good_cal, _copy_photo("a.txt"))),
         Case("export-unknown-suffix", ["export", "{dir}/cal.json", "-o", "{dir}/out.abc"], r"cannot tell the format from .abc; give --format", files=_good_cal),
         Case("export-sensor-zero", ["export", "{dir}/cal.json", "--sensor-mm", "0", "-o", "{dir}/o.nk"], r"--sensor-mm must lie between 1 and 1000 mm, not 0", files=_good_cal),
@@ -414,6 +414,12 @@ def _output_cases() -> list[Case]:
              check=lambda d: json.loads((d / "cal.json").read_text())["model"] == "radial2"),
         Case("calibrate-force-never-replaces-an-input", ["calibrate", "{dir}/obs.json", "-o", "{dir}/obs.json", "--force"],
              r"the calibration .*obs.json is also an input; refusing to overwrite it: choose another name$", files=_good_obs),
+        Case("calibrate-rig-over-notes", ["calibrate-rig", "{dir}/obs.json", "{dir}/obs.json", "-o", "{dir}/notes.txt"],
+             r"notes.txt exists and is not a file zhang_calib wrote; pass --force to replace it with a "
+             r"zhang_calib.rig/1 file, or choose another name$", files=_at("notes.txt", NOTES, _good_obs)),
+        Case("library-at-over-notes", ["library", "at", "{dir}/lens.json", "--focal", "24mm", "-o", "{dir}/notes.txt"],
+             r"notes.txt exists and is not a file zhang_calib wrote; pass --force to replace it with a "
+             r"zhang_calib.calibration/1 file, or choose another name$", files=_at("notes.txt", NOTES)),
         Case("detect-over-notes", ["detect", str(PHOTOS / "left01.jpg"), *BOARD, "-o", "{dir}/notes.txt"],
              r"notes.txt exists and is not a file zhang_calib wrote; pass --force to replace it with a "
              r"zhang_calib.observations/1 file, or choose another name$", files=_at("notes.txt", NOTES)),
@@ -432,7 +438,7 @@ def _output_cases() -> list[Case]:
              r"lens.txt holds a 3DEqualizer lens file " + NOT_OURS, files=_at("lens.txt", FOREIGN_TDE, _good_cal)),
         Case("export-3de-again", [*EXPORT, "{dir}/lens.txt", "--format", "3de-radial4"], code=0, outputs=("lens.txt",),
              files=_run_first(*EXPORT, "{dir}/lens.txt", "--format", "3de-radial4")),
-        Case("export-summary-over-notes", [*EXPORT, "{dir}/notes.txt"],
+        Case("export-summary-over-notes", [*EXPORT, "{dir}/notes.txt", "--format", "text"],
              r"notes.txt exists and is not a file zhang_calib wrote; pass --force to replace it with a calibration summary",
              files=_at("notes.txt", NOTES, _good_cal)),
         Case("export-opencv-json-over-ours", [*EXPORT, "{dir}/cv.json", "--format", "opencv-json"], code=0, outputs=("cv.json",),
@@ -632,7 +638,7 @@ def test_build_scenes_collection_is_named_as_its_help_says(good, tmp_path, capsy
     from zhang_calib.cli import build_parser
 
     help_text = " ".join(build_parser()._subparsers._group_actions[0].choices["build-scene"].format_help().split())
-    assert "default: the result file's name without .json (result.json: result)" in help_text
+    assert "default: the result file's name without .json (result.json: result; with --camera C: result.C)" in help_text
     (tmp_path / "result.json").write_text(json.dumps(good[1]))
     assert main(["build-scene", str(tmp_path / "result.json"), "-o", str(tmp_path / "s.blend")]) == 0
     assert "built collection 'result':" in capsys.readouterr().out

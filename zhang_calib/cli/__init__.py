@@ -21,6 +21,8 @@ class Command(NamedTuple):
 
 COMMANDS = {
     "calibrate": Command("calibrate", "calibrate from an observations file or from photos"),
+    "calibrate-rig": Command("calibrate_rig", "calibrate cameras fixed to each other (a stereo pair, a multi-camera "
+                                              "rig) together"),
     "stmap": Command("stmap", "write an undistort or redistort ST map (32-bit float EXR, Nuke/Fusion STMap convention)"),
     "export": Command("export", "hand the calibration to another tool (Nuke, 3DEqualizer, COLMAP, OpenCV), or show "
                                 "what each lens conversion loses"),
@@ -30,6 +32,8 @@ COMMANDS = {
     "pattern": Command("pattern", "write a printable pattern sheet (SVG, PNG or PDF) and its board.json"),
     "report": Command("report", "write a report page (DIR/index.html): coverage, uncertainty, model choice, residuals, "
                                 "advice"),
+    "library": Command("library", "a lens that changes: calibrate it at several zoom and focus settings, and use it "
+                                  "anywhere between them"),
 }
 
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 import argparse
 
 from .outputs import add_force_argument
+from .rig_options import add_camera_argument
 
 
 def add_parser(sub) -> None:
@@ -19,6 +20,7 @@ def add_parser(sub) -> None:
                         help="the observations the calibration came from: their photo paths help find the photos")
     parser.add_argument("--photos", action="append", default=[], metavar="FOLDER",
                         help="a folder to look for the views' photos in, by name (repeatable)")
+    add_camera_argument(parser)
     add_force_argument(parser)
     parser.set_defaults(run=run)
 
@@ -31,7 +33,7 @@ def run(args: argparse.Namespace) -> int:
     from ..exchange.load import load_any
     from ..exchange.report import report_files, write_report
 
-    cal = load_any(args.calibration)
+    cal = load_any(args.calibration, camera=args.camera)
     inputs = [args.calibration] + ([args.observations] if args.observations else [])
     check_output_folder(args.output, [(f, k, "the report") for f, k in report_files(cal, args.output)], inputs,
                         "the report folder", args.force)

@@ -231,6 +231,8 @@ OUR_MARKS = {
     "a Nuke script": b"#! nuke script written by zhang_calib",  # exchange/nuke.py
     "a 3DEqualizer lens file": b"zhang_calib ",  # exchange/tde.py: the lens name starts with it
     "a COLMAP text model file": b"# zhang_calib",  # exchange/colmap.py: cameras.txt's comment
+    "an OpenCV stereo calibration file": b"zhang_calib_pair",  # exchange/stereo.py writes the key
+    "an Unreal lens file": b"zhang_calib lens library",  # exchange/ulens.py: the writer in userMetadata
     "a calibration summary": b"zhang_calib calibration summary",  # exchange/summary.py
     "a web page": b'<meta name="generator" content="zhang_calib">',  # exchange/report.py
     "an SVG image": b"<!-- written by zhang_calib -->",  # targets/svg.py
@@ -250,7 +252,8 @@ def _text_kind(head: bytes) -> str | None:
     if head.startswith(b"zhang_calib calibration summary"):
         return "a calibration summary"
     if any(head.startswith(tag) for tag in (b"# Camera list with one line", b"# Image list with two lines",
-                                            b"# 3D point list with one line")):
+                                            b"# 3D point list with one line", b"# Rig calib list with one line",
+                                            b"# Frame list with one line")):
         return "a COLMAP text model file"
     lower = head.lstrip()[:200].lower()
     if lower.startswith(b"<!doctype html") or lower.startswith(b"<html"):
@@ -291,12 +294,18 @@ def file_kind(path: str | os.PathLike) -> str | None:
     if head.startswith(b"\x1a\x45\xdf\xa3"):
         return "a video (Matroska)"
     stripped = head.lstrip()
+    if b"zhang_calib_pair" in head:  # exchange/stereo.py's FileStorage file, in any of its formats
+        return "an OpenCV stereo calibration file"
     if stripped.startswith(b"{"):
         match = re.search(rb'"format"\s*:\s*"([^"]{1,80})"', head)
         if match:
             return f"a {match.group(1).decode('utf-8', 'replace')} file"
         if b"camera_matrix" in head:
             return "an OpenCV calibration file"
+        if b'"LensFile"' in head and b'"metadata"' in head:
+            return "an Unreal lens file"
+        if b'"OpenTrackIO"' in head and b'"protocol"' in head:
+            return "an OpenTrackIO sample"  # no mark of who wrote it: replaced only with --force
     if stripped.startswith(b"%YAML") or stripped.startswith(b"<?xml"):
         if b"camera_matrix" in head:
             return "an OpenCV calibration file"
@@ -419,10 +428,11 @@ def check_outputs(outputs: Iterable[tuple[str | os.PathLike | None, str, str]],
 def check_output_folder(folder: str | os.PathLike, files: Iterable[tuple[str | os.PathLike, str, str]],
                         inputs: Iterable[str | os.PathLike] = (), what: str = "the output folder",
                         force: bool = False) -> Path:
-    """Refuse a folder to write into before any work: an input, a file, a missing parent; and, when
-    the folder exists, any of the `files` (path, kind, what) to be written in it that is there already
-    and not ours (`check_outputs`, the first file vouching for the others). Files of others beside
-    ours are left alone, so they are no reason to refuse.
+    """Refuse a folder to write into before any work: an input, a file, a parent that is a file or not
+    writable (missing parents are made by the writer); and, when the folder exists, any of the `files`
+    (path, kind, what) to be written in it that is there already and not ours (`check_outputs`, the
+    first file vouching for the others). Files of others beside ours are left alone, so they are no
+    reason to refuse.
     """
     folder = Path(folder)
     inputs = list(inputs)
@@ -431,7 +441,10 @@ def check_output_folder(folder: str | os.PathLike, files: Iterable[tuple[str | o
             raise InputError(f"{what} {folder} is also an input; refusing to write into it: choose another folder")
     if folder.exists() and not folder.is_dir():
         raise InputError(f"{what} {folder} is a file; give a folder")
-    check_folder_writable(folder, what)
+    missing = folder  # the outermost folder the writer would make, or the folder itself
+    while not missing.parent.exists() and missing.parent != missing:
+        missing = missing.parent
+    check_folder_writable(missing, what)
     if folder.is_dir():
         check_outputs(files, inputs, force, written_with_first=True)
     return folder

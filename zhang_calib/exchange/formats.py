@@ -22,15 +22,18 @@ class ExportOptions:
 
     Attributes:
         sensor_mm: the sensor (filmback, aperture) width, millimetres, for Nuke and 3DE.
-        region: (H, W) bool trusted mask for fitted lenses, or None (the observed corners' hull).
+        region: (H, W) bool trusted mask for fitted lenses, or None (the calibration's trusted region).
         fit_over: "trusted" or "frame" (exchange/fidelity.convert).
         overscan: the ST maps' overscan for the Nuke script: "auto" or a factor >= 1.
+        fov: degrees: the Nuke script's ST maps hold the plate out to this field of view instead
+            (core/tools/overscan.fov_camera; what a fisheye needs); None for `overscan`.
     """
 
     sensor_mm: float = 36.0
     region: object = None
     fit_over: str = "trusted"
     overscan: object = "auto"
+    fov: float | None = None
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,9 @@ class ExportFormat:
             another kind is never replaced by it; None for a folder.
         side_files: path -> [(file, kind)], the other files a write to `path` makes (a Nuke script's
             ST maps; a folder format's files), so every one is checked before any work.
+        lens: the exchange/fidelity.py target whose fit the file holds (the Nuke script: its
+            LensDistortion node's), so the export can say when it misses the lens; None if the file
+            holds our lens as it is (or none).
     """
 
     name: str
@@ -60,6 +66,7 @@ class ExportFormat:
     reader: Callable[[Path], Calibration] | None
     kind: str | None = None
     side_files: Callable[[Path], list[tuple[Path, str]]] = lambda path: []
+    lens: str | None = None
 
     @property
     def is_folder(self) -> bool:
@@ -86,8 +93,10 @@ def _opencv(cal, path, options):
 
 
 def _nuke(cal, path, options):
+    from ..core.tools.overscan import fov_camera
     from .nuke import write_nuke
-    return write_nuke(cal, path, options.region, options.sensor_mm, options.overscan, options.fit_over)
+    overscan = options.overscan if options.fov is None else fov_camera(cal, options.fov)
+    return write_nuke(cal, path, options.region, options.sensor_mm, overscan, options.fit_over)
 
 
 def _chan(cal, path, options):
@@ -157,19 +166,23 @@ FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
                  _read_opencv, OPENCV_KIND),
     ExportFormat("nuke", (".nk",), "Nuke script (.nk)",
                  "Camera node with the views keyed, ST maps through STMap nodes, a NukeX LensDistortion node",
-                 True, _nuke, _read_nuke, "a Nuke script", _nuke_maps),
+                 True, _nuke, _read_nuke, "a Nuke script", _nuke_maps, "3de-radial4"),
     ExportFormat("chan", (".chan",), "Nuke .chan", "the views' camera poses, one per frame (ZXY, degrees, Y up)",
                  True, _chan, None, "a Nuke .chan file"),
     ExportFormat("3de-radial4", (".txt",), "3DE lens: Radial - Standard, Degree 4",
                  "3DEqualizer lens file, 3DE4 Radial - Standard, Degree 4, coefficients fitted", False, _tde("3de-radial4"),
-                 _read_tde, "a 3DEqualizer lens file"),
+                 _read_tde, "a 3DEqualizer lens file", lens="3de-radial4"),
     ExportFormat("3de-classic", (".txt",), "3DE lens: Classic LD Model",
                  "3DEqualizer lens file, 3DE Classic LD Model, coefficients fitted", False, _tde("3de-classic"), _read_tde,
-                 "a 3DEqualizer lens file"),
+                 "a 3DEqualizer lens file", lens="3de-classic"),
+    ExportFormat("3de-fisheye8", (".txt",), "3DE lens: Radial - Fisheye, Degree 8",
+                 "3DEqualizer lens file, 3DE4 Radial - Fisheye, Degree 8 (for fisheye lenses), coefficients fitted",
+                 False, _tde("3de-fisheye8"), _read_tde,
+                 "a 3DEqualizer lens file", lens="3de-fisheye8"),
     ExportFormat("colmap", (), "COLMAP text model (folder)",
                  "a folder with cameras.txt, images.txt and an empty points3D.txt", False, _colmap, _read_colmap,
-                 None, _colmap_files),
-    ExportFormat("text", (".txt",), "Text summary", "a plain text summary for people", True, _text, None,
+                 None, _colmap_files, "colmap"),
+    ExportFormat("text", (".txt",), "Text summary", "a plain text summary for people", False, _text, None,
                  "a calibration summary"),
 )}
 
@@ -183,18 +196,26 @@ def export_format(name: str) -> ExportFormat:
 
 
 def format_from_name(path: str | os.PathLike) -> str:
-    """The format a file name names by its suffix alone (.json ours, .yaml/.yml, .xml, .nk, .chan, .txt).
+    """The format an output name names by itself: a suffix that one format claims alone (.json ours,
+    .yaml/.yml, .xml, .nk, .chan), or a folder (a name ending in a slash, or an existing folder) for
+    the one folder format.
 
     Raises:
-        InputError: a suffix no format claims alone; the message says which formats take it.
+        InputError: a suffix no format claims alone (.txt is a 3DE lens or a summary); the message lists
+            the formats that take it, or every --format choice.
     """
+    if str(path).endswith(("/", os.sep)) or Path(path).is_dir():
+        return next(f.name for f in FORMATS.values() if f.is_folder)
     suffix = Path(path).suffix.lower()
     for fmt in FORMATS.values():
         if fmt.by_suffix and suffix in fmt.suffixes:
             return fmt.name
     takers = [f.name for f in FORMATS.values() if suffix and suffix in f.suffixes]
-    hint = f" (it may be {' or '.join(takers)})" if takers else ""
-    raise InputError(f"{path}: cannot tell the format from {suffix or 'no suffix'}{hint}; give --format")
+    if takers:
+        raise InputError(f"{path}: cannot tell the format from {suffix}: it is the suffix of {', '.join(takers)}; "
+                         f"give --format {' or --format '.join(takers)}")
+    raise InputError(f"{path}: cannot tell the format from {suffix or 'no suffix'}; give --format, one of "
+                     f"{', '.join(FORMATS)} (a name ending in / is a COLMAP folder)")
 
 
 def check_path(fmt: ExportFormat, path: str | os.PathLike) -> Path:

@@ -85,9 +85,11 @@ class RefineResult:
     history: list[float] = field(default_factory=list)
 
 
-def _normal_equations(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w):
-    """The blocks of J^T J and J^T r. Per view, one batched product of the stacked derivatives and
-    residuals (camera_model.jacobian_stack) with themselves gives them all: U, W_i, V_i, e_c, e_i."""
+def normal_blocks(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w):
+    """Each view's blocks of J^T J and J^T r: (U_i (n, p, p), e_c_i (n, p), W_i (n, p, 6), V_i (n, 6, 6),
+    e_v_i (n, 6)), with sqrt_w (S,) the square roots of the per-slot weights (0 for padding). One batched
+    product of the stacked derivatives and residuals (camera_model.jacobian_stack) with themselves gives
+    them all."""
     rows = param.touched_rows
     n, m = pts.n_views, pts.per_view
     stack = jacobian_stack(g, poses, pts, rows, model=param.model).reshape(n, len(rows) + 7, 2 * m)
@@ -98,12 +100,14 @@ def _normal_equations(g, poses, pts: StackedPoints, param: Parametrisation, sqrt
         stack *= np.tile(sqrt_w.reshape(n, m), (1, 2))[:, None, :]  # the u row then the v row
     p = stack.shape[1] - 7
     products = stack @ np.transpose(stack, (0, 2, 1))  # (n, p + 7, p + 7)
-    U = products[:, :p, :p].sum(axis=0)
-    e_c = products[:, :p, -1].sum(axis=0)
-    W = np.ascontiguousarray(products[:, :p, p:p + 6])  # (n, p, 6)
-    V = np.ascontiguousarray(products[:, p:p + 6, p:p + 6])  # (n, 6, 6)
-    e_v = np.ascontiguousarray(products[:, p:p + 6, -1])
-    return U, e_c, W, V, e_v
+    return (products[:, :p, :p], products[:, :p, -1], np.ascontiguousarray(products[:, :p, p:p + 6]),
+            np.ascontiguousarray(products[:, p:p + 6, p:p + 6]), np.ascontiguousarray(products[:, p:p + 6, -1]))
+
+
+def _normal_equations(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w):
+    """The blocks of J^T J and J^T r; the global blocks summed over the views."""
+    U, e_c, W, V, e_v = normal_blocks(g, poses, pts, param, sqrt_w)
+    return U.sum(axis=0), e_c.sum(axis=0), W, V, e_v
 
 
 def _cost(g, poses, pts, sqrt_w, model) -> float:

@@ -45,7 +45,8 @@ def robust_sigma(residuals: np.ndarray) -> float:
 def norm_threshold(sigmas: float) -> float:
     """The chi-square (2 dof) threshold on |e|^2 / sigma^2 that "k sigma" means (module docstring).
 
-    -2 ln p in closed form: scipy.stats would take most of a second to import, in every calibration.
+    The chi-square law with 2 degrees of freedom is the exponential of mean 2: isf(p) = -2 ln p, in
+    closed form (scipy.stats would take most of a second to import, in every calibration).
     """
     p = math.erfc(sigmas / math.sqrt(2.0))
     return -2.0 * math.log(p) if p > 0.0 else math.inf
