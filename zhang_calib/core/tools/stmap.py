@@ -104,6 +104,35 @@ def pixels_from_st(st: np.ndarray, size: tuple[int, int]) -> np.ndarray:
     return np.stack([st[..., 0] * size[0] - 0.5, (1.0 - st[..., 1]) * size[1] - 0.5], axis=-1)
 
 
+def inside(uv: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(...,) True where pixels (..., 2) lie on an image of `size` (W, H), edges of the edge pixels included."""
+    return (uv[..., 0] >= -0.5) & (uv[..., 0] <= size[0] - 0.5) & (uv[..., 1] >= -0.5) & (uv[..., 1] <= size[1] - 0.5)
+
+
+def map_pixels(lookup, out_size: tuple[int, int], src_size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The (s, t) and validity of every pixel of an output image of `out_size` (W, H), built in blocks of rows.
+
+    Args:
+        lookup: lookup(grid (rows, W, 2) output pixels (u, v)) -> (source pixels (rows, W, 2), ok (rows, W)).
+        src_size: the source image's (W, H), which s and t are fractions of.
+    Returns:
+        (st (H, W, 2) float32 with INVALID_ST where not ok, valid (H, W) bool).
+    """
+    w, h = int(out_size[0]), int(out_size[1])
+    st = np.empty((h, w, 2), np.float32)
+    valid = np.empty((h, w), bool)
+    rows_per_block = max(1, _BLOCK_PIXELS // w)
+    u = np.arange(w, dtype=float)
+    for r0 in range(0, h, rows_per_block):
+        rows = np.arange(r0, min(h, r0 + rows_per_block), dtype=float)
+        src, ok = lookup(np.stack(np.meshgrid(u, rows), axis=-1))
+        block = st_from_pixels(src, src_size)
+        block[~ok] = INVALID_ST
+        st[r0:r0 + len(rows)] = block
+        valid[r0:r0 + len(rows)] = ok
+    return st, valid
+
+
 def _camera(cal: Calibration, overscan) -> OverscanCamera:
     if isinstance(overscan, OverscanCamera):
         if tuple(overscan.plate_size) != tuple(cal.image_size):
@@ -214,7 +243,7 @@ class _MapBlocks:
             src = (src[..., 0], src[..., 1])
         su, sv = src
         if self.clipped:  # the render holds part of the plate: nothing outside the source is valid
-            ok &= (su >= -0.5) & (su <= self.src_size[0] - 0.5) & (sv >= -0.5) & (sv <= self.src_size[1] - 0.5)
+            ok &= inside(np.stack(np.broadcast_arrays(su, sv), axis=-1), self.src_size)
         if self.circle:  # the plate pixel: the source of an undistort map, the output of a redistort map
             plate = np.stack(np.broadcast_arrays(su, sv) if self.direction == "undistort"
                              else np.broadcast_arrays(u, v), axis=-1)
