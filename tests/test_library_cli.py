@@ -144,3 +144,30 @@ def test_a_station_without_a_focal_length_is_refused(stations, tmp_path, capsys)
                  "-o", str(tmp_path / "l.json")]) == 2
     assert capsys.readouterr().err.strip() == (
         f"error: station {stations[18]}: no focal length: its photos' EXIF records none; give it as PATH@focal=35mm")
+
+
+def test_library_outputs_replace_only_their_own_files(built, tmp_path, capsys):
+    """A .ulens of ours is replaced without --force, another's is not; OpenTrackIO samples carry no
+    mark of who wrote them, so existing ones are replaced only with --force, and nothing is written
+    before every name is checked."""
+    ulens = tmp_path / "kitzoom.ulens"
+    for _ in range(2):
+        assert main(["library", "export", str(built), "--format", "ulens", "-o", str(ulens)]) == 0
+    theirs = tmp_path / "theirs.ulens"
+    theirs.write_text('{"metadata": {"type": "LensFile", "name": "from Unreal"}}\n')
+    capsys.readouterr()
+    assert main(["library", "export", str(built), "--format", "ulens", "-o", str(theirs)]) == 2
+    assert capsys.readouterr().err.strip() == (f"error: {theirs} holds an Unreal lens file and zhang_calib did not "
+                                               "write it; pass --force to replace it, or choose another name")
+    assert "from Unreal" in theirs.read_text()
+    samples = tmp_path / "otio"
+    assert main(["library", "export", str(built), "--format", "opentrackio", "-o", str(samples)]) == 0
+    first = (samples / "18mm_2m.json").read_bytes()
+    (samples / "18mm_2m.json").write_bytes(first.replace(b'"sourceNumber": 0', b'"sourceNumber": 7'))
+    capsys.readouterr()
+    assert main(["library", "export", str(built), "--format", "opentrackio", "-o", str(samples)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and "18mm_2m.json holds an OpenTrackIO sample and such files carry no mark" in err
+    assert b'"sourceNumber": 7' in (samples / "18mm_2m.json").read_bytes()
+    assert main(["library", "export", str(built), "--format", "opentrackio", "-o", str(samples), "--force"]) == 0
+    assert (samples / "18mm_2m.json").read_bytes() == first

@@ -200,3 +200,34 @@ def test_two_lenses_in_one_calibration_are_warned_about():
     assert warning is not None and "look like two cameras: calibrated apart, their cx is" in warning
     one = Observations((640, 480), cameras[0][1].board, cameras[0][1].views, photos)
     assert two_cameras.split_warning(one, calibrate(one, options), lambda s: calibrate(s, options)) is None
+
+
+def test_rig_exports_replace_only_their_own_files(rig_files, tmp_path):
+    """Each rig format written twice: the second run replaces our files without --force; a file of
+    another writer where one would go is refused by name, before anything is written, unless --force."""
+    folder, paths, out, _ = rig_files
+    targets = {"json": tmp_path / "copy.json", "opencv-yaml": tmp_path / "stereo.yaml", "nuke": tmp_path / "rig.nk",
+               "colmap": tmp_path / "sparse", "rectify-maps": tmp_path / "maps"}
+    for fmt, target in targets.items():
+        for _ in range(2):
+            proc = cli("export", out, "--format", fmt, "-o", target)
+            assert proc.returncode == 0, (fmt, proc.stderr)
+    foreign = tmp_path / "theirs"
+    foreign.mkdir()
+    (foreign / "stereo.yaml").write_text("%YAML:1.0\n---\nM1: !!opencv-matrix\n")
+    (foreign / "rigs.txt").write_text("# Rig calib list with one line of data per calib:\n1 2 CAMERA 1\n")
+    refusals = [
+        (["--format", "opencv-yaml", "-o", foreign / "stereo.yaml"], "theirs/stereo.yaml exists and is not a file "
+         "zhang_calib wrote; pass --force to replace it with an OpenCV stereo calibration file"),
+        (["--format", "rectify-maps", "-o", foreign], "theirs/stereo.yaml exists and is not a file zhang_calib wrote"),
+        (["--format", "colmap", "-o", foreign], "theirs/rigs.txt holds a COLMAP text model file and zhang_calib did "
+         "not write it"),
+    ]
+    before = {p.name: p.read_bytes() for p in foreign.iterdir()}
+    for args, message in refusals:
+        proc = cli("export", out, *args)
+        assert proc.returncode == 2 and message in proc.stderr, (args, proc.stderr)
+        assert {p.name: p.read_bytes() for p in foreign.iterdir()} == before
+    proc = cli("export", out, "--format", "colmap", "-o", foreign, "--force")
+    assert proc.returncode == 0, proc.stderr
+    assert (foreign / "rigs.txt").read_text() != before["rigs.txt"].decode()
