@@ -6,23 +6,21 @@ import math
 from dataclasses import replace
 from pathlib import Path
 
-from ..core.solve.grid import GRID_START
-from ..core.solve.stages import CLOSED_FORM_START
-from ..core.solve.calibrate import calibrate
-from ..core.lens.distortion import FISHEYE, MODELS, family
+# Only what the parser needs: the solver and its scipy load inside run (cli/__init__.py).
+from ..core.lens.distortion import MODELS
 from ..core.errors import InputError
-from ..core.io import OBSERVATIONS_FORMAT, load_observations, save_calibration, save_observations
-from ..core.files import check_output
+from ..core.io import OBSERVATIONS_FORMAT
+from ..core.files import check_outputs
 from ..core.options import AUTO, DEFAULT_OUTLIER_SIGMA, DEFAULTS, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from ..core.validation import check_sensor_mm
 from .detect import add_detection_arguments, detect_from_args
+from .outputs import add_force_argument
 from .pattern_options import add_pattern_arguments
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "calibrate",
-        help="calibrate from an observations file or from photos",
         description="Calibrate a camera with Zhang's method. Give one observations JSON "
         f"({OBSERVATIONS_FORMAT}, from `detect`), or photos and folders, or a video or image sequence, with "
         "the pattern options to detect and calibrate in one go.",
@@ -36,6 +34,7 @@ def add_parser(sub) -> None:
     p.add_argument("--one-camera", action="store_true",
                    help="the photos are of one camera, whatever their folders' names or sizes say (else photos that "
                    "look like two cameras' are refused: calibrate those with calibrate-rig)")
+    add_force_argument(p)
     p.set_defaults(run=run)
 
 
@@ -142,6 +141,7 @@ def calibrate_with_focal(obs, options: CalibrationOptions, workers: int = 1):
     """calibrate(); for a grid without a focal length given, the photos' EXIF focal length when no tilted
     shot measures it (one photo, or only straight-on ones)."""
     from ..core.errors import NotEnoughDataError
+    from ..core.solve.calibrate import calibrate
     from ..core.solve.grid import MISSING_FOCAL
 
     if not options.grid or options.focal_px is not None:
@@ -185,21 +185,26 @@ def observations_from_inputs(args: argparse.Namespace, options: CalibrationOptio
         if given:
             verb = "applies" if len(given) == 1 else "apply"
             raise InputError(f"{' '.join(given)} only {verb} to detecting photos; {inputs[0]} holds detections already")
+        from ..core.io import load_observations
+
         return load_observations(inputs[0])
     report = detect_from_args(args, inputs, options)
     if getattr(args, "observations_out", None):
+        from ..core.io import save_observations
+
         save_observations(report.observations, args.observations_out)
     return report.observations
 
 
 def run(args: argparse.Namespace) -> int:
+    from ..core.io import save_calibration
+
     options = options_from_args(args)
-    # Checked before any work: an output may not be an input, another output, or a file of another kind.
-    check_output(args.output, CALIBRATION_KIND, args.inputs, [args.observations_out], "the calibration")
-    if args.observations_out:
-        check_output(args.observations_out, OBSERVATIONS_KIND, args.inputs, [], "--observations-out")
+    # Checked before any work: an output may not be an input, another output, or a file not ours.
+    check_outputs([(args.output, CALIBRATION_KIND, "the calibration"),
+                   (args.observations_out, OBSERVATIONS_KIND, "--observations-out")], args.inputs, args.force)
     from ..core.rig import two_cameras
-    from ..core.trust.model_choice import candidate_options
+    from ..core.trust.candidate_fits import candidate_options
 
     if not args.one_camera:
         two_cameras.check_names(args.inputs)
@@ -247,6 +252,9 @@ def print_result(cal) -> None:
     warnings go to stderr, once, where scripts and logs look for them."""
     import sys
 
+    from ..core.lens.distortion import FISHEYE, family
+    from ..core.solve.grid import GRID_START
+    from ..core.solve.stages import CLOSED_FORM_START
     from ..exchange.summary import summary_text
 
     print(summary_text(cal, warnings=False), end="")

@@ -4,10 +4,11 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..core.files import check_output
+from ..core.files import check_outputs
 from ..core.errors import InputError
 from ..core.io import OBSERVATIONS_FORMAT, save_observations
 from ..core.options import DEFAULT_MAX_FRAMES
+from .outputs import add_force_argument
 from .pattern_options import add_pattern_arguments, spec_from_args
 from .progress import ProgressBar
 
@@ -15,7 +16,6 @@ from .progress import ProgressBar
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "detect",
-        help="find the pattern in photos and write the observations",
         description=f"Detect the pattern in photos and folders of photos, or in a video or image sequence; "
         f"write the detections as {OBSERVATIONS_FORMAT} JSON. Prints one line per photo: detected (how many "
         "points), not detected, unreadable or wrong size, with the reason; for a clip, the frames chosen and "
@@ -25,6 +25,7 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", required=True, metavar="OBS.json", help="where to write the observations")
     add_pattern_arguments(p)
     add_detection_arguments(p)
+    add_force_argument(p)
     p.set_defaults(run=run)
 
 
@@ -78,9 +79,10 @@ def detect_from_args(args: argparse.Namespace, photos: list, options=None):
     Returns the DetectionReport; raises NoUsablePhotosError (after printing the table) when nothing
     is usable.
     """
+    # The pattern options first: a mistyped one is refused before OpenCV is loaded.
+    spec = spec_from_args(args, default_square=None if args.board else _square_or_unit(args))
     from ..detect import NoUsablePhotosError, default_cache_dir, detect_clip, detect_photos  # OpenCV only here
 
-    spec = spec_from_args(args, default_square=None if args.board else _square_or_unit(args))
     is_clip, clip_options = clip_options_from_args(args, photos)
     if is_clip and args.debug_dir:
         raise InputError("--debug-dir draws photos only, not a clip's frames; leave it out for a clip")
@@ -109,7 +111,7 @@ def detect_from_args(args: argparse.Namespace, photos: list, options=None):
 
 
 def run(args: argparse.Namespace) -> int:
-    check_output(args.output, f"a {OBSERVATIONS_FORMAT} file", args.inputs, [], "the observations")
+    check_outputs([(args.output, f"a {OBSERVATIONS_FORMAT} file", "the observations")], args.inputs, args.force)
     report = detect_from_args(args, args.inputs)
     save_observations(report.observations, args.output)
     print(f"wrote {args.output}")

@@ -14,6 +14,7 @@ import os
 from pathlib import Path
 
 from ..core.errors import InputError
+from .outputs import add_force_argument
 
 LIBRARY_KIND = "a zhang_calib.lens_library/1 file"
 EXPORT_FORMATS = ("ulens", "opentrackio")
@@ -21,8 +22,7 @@ EXPORT_FORMATS = ("ulens", "opentrackio")
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "library", help="a lens that changes: calibrate it at several zoom and focus settings, and use it anywhere "
-        "between them",
+        "library",
         description="A lens library: calibrations of one lens at known settings (stations), one model for all, a "
         "monotone spline per parameter between them with its uncertainty, and the lens at any setting inside "
         "their range as an ordinary calibration. docs/library.md says how to shoot one.")
@@ -53,6 +53,7 @@ def _add_build(commands) -> None:
     add_calibration_arguments(b)
     add_pattern_arguments(b)
     add_detection_arguments(b)
+    add_force_argument(b)
     b.set_defaults(run=run_build)
 
 
@@ -67,6 +68,7 @@ def _add_at(commands) -> None:
     a.add_argument("--focus", metavar="DISTANCE", help="the focus distance, e.g. 2m, 150cm, 6ft or inf")
     a.add_argument("-o", "--output", required=True, metavar="CAL.json")
     a.add_argument("--trust-px", type=float, metavar="PX", help="the trust threshold (default: the stations')")
+    add_force_argument(a)
     a.set_defaults(run=run_at)
 
 
@@ -83,6 +85,7 @@ def _add_export(commands) -> None:
                    help="the sensor's width (default: what the stations' marked focal lengths imply)")
     e.add_argument("--frames", metavar="SHOT.csv",
                    help="opentrackio: one sample per line FRAME,FOCAL_MM[,FOCUS_M] of this file instead of per station")
+    add_force_argument(e)
     e.set_defaults(run=run_export)
 
 
@@ -134,14 +137,14 @@ def _station(argument: str, args, options):
 
 
 def run_build(args: argparse.Namespace) -> int:
-    from ..core.files import check_output
+    from ..core.files import check_outputs
     from ..core.library.build import build_library
     from ..core.library.record import save_library
     from .calibrate import options_from_args
 
     options = options_from_args(args)
     paths = [a.rpartition("@")[0] or a for a in args.stations]
-    check_output(args.output, LIBRARY_KIND, paths, [], "the library")
+    check_outputs([(args.output, LIBRARY_KIND, "the library")], paths, args.force)
     inputs = [_station(a, args, options) for a in args.stations]
     name = args.name or Path(args.output).stem
     try:
@@ -196,13 +199,13 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def run_at(args: argparse.Namespace) -> int:
-    from ..core.files import check_output
+    from ..core.files import check_outputs
     from ..core.io import save_calibration
     from ..core.library.evaluate import calibration_at
     from ..core.library.record import load_library
     from ..core.library.settings import parse_distance, parse_focal
 
-    check_output(args.output, "a zhang_calib.calibration/1 file", [args.library], [], "the calibration")
+    check_outputs([(args.output, "a zhang_calib.calibration/1 file", "the calibration")], [args.library], args.force)
     if args.trust_px is not None and not args.trust_px > 0:
         raise InputError(f"--trust-px must be a positive number of pixels, not {args.trust_px:g}")
     library = load_library(args.library)
@@ -241,7 +244,7 @@ def _frames(path: str):
 
 
 def run_export(args: argparse.Namespace) -> int:
-    from ..core.files import check_output
+    from ..core.files import check_outputs
     from ..core.library.record import load_library
     from ..core.validation import check_sensor_mm
     from ..exchange.ulens import implied_sensor_mm, write_ulens
@@ -255,7 +258,7 @@ def run_export(args: argparse.Namespace) -> int:
             raise InputError("--frames is for --format opentrackio; a .ulens holds the whole range")
         if Path(args.output).suffix.lower() != ".ulens":
             raise InputError(f"{args.output}: Unreal reads lens files named .ulens")
-        check_output(args.output, "a JSON file", [args.library], [], "the lens file")
+        check_outputs([(args.output, "an Unreal lens file", "the lens file")], [args.library], args.force)
         rows = write_ulens(library, args.output, sensor)
         print(f"wrote {args.output}: {rows} rows over focus and zoom, sensor {sensor:.3f} mm wide{note}")
         return 0
@@ -276,6 +279,6 @@ def run_export(args: argparse.Namespace) -> int:
             samples.append((station.name.replace("@", "_"), lens_sample(
                 cal, sensor, name=station.name, focus_m=station.settings.focus_m,
                 encoders=encoders(library, station.settings.focal_mm, station.settings.focus_m), lens_name=library.name)))
-    written = write_samples(samples, args.output)
+    written = write_samples(samples, args.output, [args.library, *([args.frames] if args.frames else [])], args.force)
     print(f"wrote {len(written)} OpenTrackIO lens samples to {args.output}, sensor {sensor:.3f} mm wide{note}")
     return 0

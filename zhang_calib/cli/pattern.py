@@ -7,13 +7,13 @@ from __future__ import annotations
 
 import argparse
 
+from .outputs import add_force_argument
 from .pattern_options import add_pattern_arguments, spec_from_args
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "pattern",
-        help="write a printable pattern sheet (SVG, PNG or PDF) and its board.json",
         description="Write a pattern sheet at exact physical size, with its settings and a 100 mm scale bar "
         "printed on it, and a board.json beside it for `detect --board`.",
     )
@@ -31,7 +31,7 @@ def add_parser(sub) -> None:
     p.add_argument("-o", "--output", required=True, metavar="SHEET.svg|.png|.pdf")
     p.add_argument("--paper", default="A4", help="A0-A5, Letter, Legal, Tabloid or WIDTHxHEIGHT in mm (default A4)")
     p.add_argument("--dpi", type=float, default=300.0, help="for PNG: dots per inch (default 300)")
-    p.add_argument("--force", action="store_true", help="overwrite existing files")
+    add_force_argument(p)
     p.set_defaults(run=run)
 
 

@@ -17,22 +17,25 @@ def add_camera_argument(parser: argparse.ArgumentParser, pair: bool = False) -> 
 def export_rig(args: argparse.Namespace) -> int:
     """`export RIG.json -o OUT` without --camera: the rig in one of exchange/rig_formats.py's formats."""
     from ..core.errors import InputError
-    from ..core.files import check_output, same_file
+    from ..core.files import check_output_folder, check_outputs
     from ..core.rig.rig_file import load_rig
-    from ..exchange.rig_formats import RigExportOptions, rig_format, rig_format_from_name, save_rig_as
+    from ..exchange.rig_formats import RigExportOptions, output_files, rig_format, rig_format_from_name, save_rig_as
 
     if args.fidelity:
         raise InputError(f"--fidelity measures one lens: {args.calibration} is a rig, so give --camera NAME")
     if not args.output:
         raise InputError("give -o OUTPUT to export the rig")
     row = rig_format(args.format or rig_format_from_name(args.output))
-    if row.kind is not None:
-        check_output(args.output, row.kind, [args.calibration], [], "the export")
-    elif same_file(args.output, args.calibration):
-        raise InputError(f"the export {args.output} is also the input; write the {row.name} folder elsewhere")
     rig = load_rig(args.calibration)
     cameras = [n.strip() for n in args.cameras.split(",")] if getattr(args, "cameras", None) else None
-    fmt, written = save_rig_as(rig, args.output, row.name, RigExportOptions(args.sensor_mm, cameras))
+    options = RigExportOptions(args.sensor_mm, cameras)
+    # Every file the export makes, checked before any is written (core/files.py: check_outputs).
+    files = [(path, kind, "the export") for path, kind in output_files(row, rig, args.output, options)]
+    if row.is_folder:
+        check_output_folder(args.output, files, [args.calibration], f"the {row.name} folder", args.force)
+    else:
+        check_outputs(files, [args.calibration], args.force)
+    fmt, written = save_rig_as(rig, args.output, row.name, options)
     print(f"wrote {', '.join(str(p) for p in written)} ({fmt}, the rig's {len(rig.cameras)} cameras)"
           if fmt in ("json", "nuke", "colmap") else f"wrote {', '.join(str(p) for p in written)} ({fmt})")
     return 0

@@ -25,6 +25,9 @@ DEFAULT_OUTLIER_SIGMA = 4.0
 DEFAULT_MAX_FRAMES = 60
 #: A pixel whose rotation-aligned projection std exceeds this is not trusted (docs/theory.md says why 1).
 TRUST_THRESHOLD_PX = 1.0
+#: Where a lossy lens conversion is fitted (exchange/fidelity.py): over the region the board covered,
+#: or over the whole frame. Here, not in fidelity.py, so `export`'s parser does not load scipy.
+FIT_OVER = ("trusted", "frame")
 
 
 @dataclass
@@ -45,8 +48,10 @@ class CalibrationOptions:
         outlier_sigma: drop points whose error exceeds this many sigma and refit, until none is dropped;
             None means DEFAULT_OUTLIER_SIGMA with a robust loss and no rejection without one
             (`rejection_sigma`).
-        alternations: rounds of distortion estimate / pose refinement in the closed form (Zhang's
-            technical report, section 3.3).
+        alternations: rounds of distortion estimate / pose refinement after the closed form (Zhang's
+            technical report, section 3.3). 0 by default: the full refinement that follows reaches
+            the same result from the linear estimate, in at most one iteration more
+            (bench/alternation.py), and each round costs four evaluations of every point's Jacobian.
         trust_px: the aligned projection std above which a pixel is not trusted (core/trust/quality.py).
         grid: the views are a lens grid, straight-on shots of a chart filling the frame (core/solve/grid.py):
             the focal length is `focal_px`, or measured from a tilted shot among them.
@@ -64,7 +69,7 @@ class CalibrationOptions:
     robust: str | None = None
     robust_scale_px: float | None = None
     outlier_sigma: float | None = None
-    alternations: int = 2
+    alternations: int = 0
     trust_px: float = TRUST_THRESHOLD_PX
     grid: bool = False
     focal_px: float | None = None

@@ -31,7 +31,7 @@ import uuid
 from pathlib import Path
 
 from ..core.errors import InputError
-from ..core.files import check_output, write_json
+from ..core.files import check_output_folder, write_json
 from ..core.library.interpolate import dioptres
 from ..core.library.record import LensLibrary
 from ..core.lens.distortion import POLYNOMIAL, family
@@ -107,15 +107,17 @@ def encoders(library: LensLibrary, focal_mm: float, focus_m: float | None) -> di
     return out
 
 
-def write_samples(samples: list[tuple[str, dict]], folder: str | os.PathLike) -> list[Path]:
-    """Write each (file stem, sample) as `<stem>.json` in `folder` (made if missing)."""
+def write_samples(samples: list[tuple[str, dict]], folder: str | os.PathLike, inputs=(), force: bool = False) -> list[Path]:
+    """Write each (file stem, sample) as `<stem>.json` in `folder` (made if missing). Every name is
+    checked before the first is written (core/files.py: check_output_folder): an existing file is
+    replaced only with `force`, since a sample carries no mark of who wrote it; an input never."""
     folder = Path(folder)
     if folder.exists() and not folder.is_dir():
         raise InputError(f"{folder} is a file; OpenTrackIO samples are written into a folder, one file each")
-    folder.mkdir(parents=True, exist_ok=True)
     paths = [folder / f"{stem}.json" for stem, _ in samples]
-    for path in paths:  # every name checked before the first is written: none of another kind is replaced
-        check_output(path, "an OpenTrackIO sample", [], [], "an OpenTrackIO sample")
+    check_output_folder(folder, [(path, "an OpenTrackIO sample", "an OpenTrackIO sample") for path in paths], inputs,
+                        "the OpenTrackIO folder", force)
+    folder.mkdir(parents=True, exist_ok=True)
     written = []
     for path, (_, sample) in zip(paths, samples):
         write_json(path, sample)
