@@ -1,0 +1,150 @@
+"""A lens library as one 3DEqualizer lens file whose distortion varies with focal length.
+
+3DE's dynamic distortion mode DISTORTION_DYNAMIC_FOCAL_LENGTH keys every distortion parameter on a curve
+over the camera's focal length, in centimetres (exchange/tde.py lays the file out). The keys are the
+settings core/library/keys.py picks (the stations and enough settings between them that a straight line
+between neighbouring keys stays within KEY_TOLERANCE_PX of our spline). At each key the library's lens
+is taken as `library at` gives it (core/library/evaluate.calibration_at, with its trusted region) and
+converted to the 3DE model by the conversion the single-lens 3DE export uses (exchange/fidelity.convert,
+on KEY_SAMPLES samples of the plate); a key's x is that lens's 3DE focal length (fx times the filmback
+width over the image width), its y the converted parameter. Every key is LINEAR: 3DE draws a straight
+line between it and the next.
+
+What the file cannot hold: 3DE's lens has one filmback, one lens centre offset and one pixel aspect for
+the whole range. The file writes the mean of the keys' principal points and pixel aspects, and
+`centre_miss_px` says how far (pixels, at the frame's corners) the pinhole 3DE builds at a key is from
+the key's own: a zoom whose principal point drifts is that far off in 3DE, whatever the distortion.
+"""
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..core.errors import InputError
+from ..core.files import write_text
+from ..core.library.evaluate import calibration_at
+from ..core.library.keys import KEY_TOLERANCE_PX, key_settings
+from ..core.library.record import LensLibrary
+from ..core.tools.tde import TDE_MODELS, TdeCamera, intrinsics_from_tde_camera, tde_camera_from_intrinsics
+from .fidelity import Conversion, convert, plate_samples
+from .tde import FOCAL_LENGTH, TDE_FORMATS, CurveKey, TdeLensFile, lens_file_text
+
+#: Plate samples each key's conversion is fitted and judged on (the single-lens export's 40,000 would
+#: make a library of a few hundred keys take minutes).
+KEY_SAMPLES = 6_000
+
+
+@dataclass(frozen=True)
+class LibraryKey:
+    """One key of the file: the setting, 3DE's focal length there, the conversion it holds."""
+
+    focal_mm: float
+    focal_cm: float
+    conversion: Conversion
+
+
+@dataclass(frozen=True)
+class TdeLibraryLens:
+    """What `library_lens_file` built.
+
+    Attributes:
+        lens: the file's content.
+        keys: every key, widest first.
+        centre_miss_px: the largest distance, over the keys and the frame's corners, between where a ray
+            lands through 3DE's pinhole (the file's one lens centre and pixel aspect) and through the key's
+            own K.
+    """
+
+    lens: TdeLensFile
+    keys: tuple[LibraryKey, ...]
+    centre_miss_px: float
+
+    @property
+    def worst_px(self) -> float:
+        """The largest error of any key's conversion where it is judged (the fidelity table's figure)."""
+        return max(k.conversion.judged.worst for k in self.keys)
+
+
+def _check(library: LensLibrary, fmt: str):
+    model = TDE_MODELS.get(fmt)
+    if model is None:
+        raise InputError(f"unknown 3DE lens format {fmt!r}; choose one of {', '.join(TDE_FORMATS)}")
+    grid = library.grid()
+    if grid.varies_focus:
+        raise InputError("the library varies focus; its 3DE lens file varies with focal length only: build the "
+                         "library at one focus distance, or export --format ulens")
+    if not grid.varies_zoom:
+        raise InputError("the library has one focal length: export its station with `library at` and `export` "
+                         "for a fixed 3DE lens")
+    if any(abs(s.calibration.skew) > 0 for s in library.stations):
+        raise InputError("3DEqualizer's camera has no skew; build the library without --free-skew")
+    return model
+
+
+def _centre_miss(K: np.ndarray, K_tde: np.ndarray, image_size) -> float:
+    """Pixels between the two pinholes' images of the rays through the frame's corners (by K)."""
+    w, h = image_size
+    corners = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
+    x = (corners - K[[0, 1], [2, 2]]) / K[[0, 1], [0, 1]]
+    there = x * K_tde[[0, 1], [0, 1]] + K_tde[[0, 1], [2, 2]]
+    return float(np.hypot(*(there - corners).T).max())
+
+
+def library_lens_file(library: LensLibrary, fmt: str = "3de-radial4", sensor_mm: float = 36.0,
+                      fit_over: str = "trusted", tolerance_px: float = KEY_TOLERANCE_PX) -> TdeLibraryLens:
+    """The library as one 3DE lens file keyed on focal length (module docstring).
+
+    Args:
+        fmt: a TDE_FORMATS name.
+        sensor_mm: the filmback width, millimetres.
+        fit_over: "trusted" or "frame" (exchange/fidelity.convert).
+    Raises:
+        InputError: an unknown format; a library that varies focus, has one focal length or has skew; a
+            lens the model cannot hold over its trusted region (a fisheye past 75 degrees in a pinhole
+            model); a focal length that does not grow with the zoom.
+    """
+    model = _check(library, fmt)
+    zooms, _ = key_settings(library, tolerance_px)
+    cals = [calibration_at(library, z) for z in zooms]
+    size = library.image_size
+    w_fb = sensor_mm / 10.0
+    focal_cm = [float(cal.fx * w_fb / size[0]) for cal in cals]
+    if any(b <= a for a, b in zip(focal_cm, focal_cm[1:])):
+        raise InputError("the library's focal length (fx) does not grow with the zoom setting everywhere; 3DE keys "
+                         "its distortion on focal length, so this lens cannot be written as one 3DE file")
+    keys = []
+    for z, f_cm, cal in zip(zooms, focal_cm, cals):
+        conversion = convert(cal, model.format, samples=plate_samples(cal, None, KEY_SAMPLES), fit_over=fit_over)
+        if conversion.judged_reach < 0.999:
+            raise InputError(f"the library's {library.model} lens at {z:g} mm sees more than 75 degrees from the axis "
+                             f"where it is trusted, which {model.label!r} does not hold; use --format 3de-fisheye8")
+        keys.append(LibraryKey(float(z), f_cm, conversion))
+    # 3DE's one camera: the filmback, the mean lens centre and pixel aspect; the focal length of the widest key.
+    centre = np.mean([[cal.cx, cal.cy] for cal in cals], axis=0)
+    aspect = float(np.mean([cal.fy / cal.fx for cal in cals]))
+    fx0 = cals[0].fx
+    K_ref = np.array([[fx0, 0.0, centre[0]], [0.0, fx0 * aspect, centre[1]], [0.0, 0.0, 1.0]])
+    camera = tde_camera_from_intrinsics(K_ref, size, sensor_mm)
+    miss = 0.0
+    for f_cm, cal in zip(focal_cm, cals):
+        at_key = TdeCamera(f_cm, camera.filmback_cm, camera.lens_center_offset_cm, camera.pixel_aspect, tuple(size))
+        miss = max(miss, _centre_miss(np.asarray(cal.K, float), intrinsics_from_tde_camera(at_key), size))
+    curves = {name: tuple(CurveKey(k.focal_cm, k.conversion.parameters[name], mode="LINEAR") for k in keys)
+              for name in model.fitted}
+    values = dict(keys[0].conversion.parameters, **model.fixed)
+    name = f"zhang_calib {int(size[0])}x{int(size[1])} {fmt} {library.name}".strip()
+    if "\n" in name:
+        name = name.replace("\n", " ")
+    lens = TdeLensFile(" ".join(name.split()), camera, model, values, FOCAL_LENGTH, curves)
+    return TdeLibraryLens(lens, tuple(keys), miss if math.isfinite(miss) else math.inf)
+
+
+def write_library_lens(library: LensLibrary, path: str | os.PathLike, fmt: str = "3de-radial4",
+                       sensor_mm: float = 36.0, fit_over: str = "trusted") -> TdeLibraryLens:
+    """Write the file (arguments as `library_lens_file`); returns what it holds."""
+    built = library_lens_file(library, fmt, sensor_mm, fit_over)
+    write_text(path, lens_file_text(built.lens))
+    return built
