@@ -159,3 +159,178 @@ def test_opentrackio_samples_are_valid_and_describe_our_lens(library):
         assert sample["lens"]["encoders"]["zoom"] == pytest.approx((zoom - 18) / 37)
     broken = dict(sample, lens=dict(sample["lens"], pinholeFocalLength=-1.0))
     assert list(validator.iter_errors(broken)), "the schema must refuse a negative focal length"
+
+
+# ---- 3DEqualizer: one lens file keyed on focal length, read by 3DE's import, evaluated by LDPK ----
+
+@pytest.fixture(scope="module")
+def steady_zoom():
+    """The synthetic zoom with its principal point held still (3DE's lens has one lens centre), its stations
+    shot without noise so that the library's principal point is the same at every setting."""
+    from zhang_calib.core.library.build import StationInput
+    from zhang_calib.core.library.synthetic import zoom_station
+
+    rng = np.random.default_rng(4)
+    inputs = []
+    for f in (18.0, 30.0, 42.0, 55.0):
+        settings, obs = zoom_station(f, rng, n_views=10, noise_px=1e-6, centre_drift=0.0)
+        inputs.append(StationInput(f"synthetic/{f:g}mm", settings, {"focal": "given", "focus": "given"}, obs))
+    return build_library(inputs, CalibrationOptions(model="brown"))
+
+
+@pytest.fixture(scope="module")
+def steady_zoom_file(steady_zoom):
+    from zhang_calib.exchange.tde import lens_file_text
+    from zhang_calib.exchange.tde_library import library_lens_file
+
+    built = library_lens_file(steady_zoom, "3de-radial4", implied_sensor_mm(steady_zoom))
+    return built, lens_file_text(built.lens)
+
+
+def tde_at_focal(imported, focal_cm: float) -> dict:
+    """LDPK's parameters at a focal length from what 3DE's import read: each keyed parameter on the straight
+    line between the keys either side (every key is LINEAR), the others their value."""
+    values = dict(imported.parameters)
+    for name, keys in imported.curves.items():
+        if keys:
+            assert all(k[3] == "LINEAR" for k in keys)
+            xs, ys = np.array([k[0] for k in keys]).T
+            assert (np.diff(xs) > 0).all()
+            values[name] = float(np.interp(focal_cm, xs, ys))
+    return {"tde4_focal_length_cm": focal_cm, "tde4_filmback_width_cm": imported.filmback[0],
+            "tde4_filmback_height_cm": imported.filmback[1], "tde4_lens_center_offset_x_cm": imported.lco[0],
+            "tde4_lens_center_offset_y_cm": imported.lco[1], "tde4_pixel_aspect": imported.pixel_aspect,
+            "tde4_custom_focus_distance_cm": 100.0, **values}
+
+
+def ldpk_against_ours(imported, cal, pixels):
+    """(distort, undistort) errors, pixels, of 3DE's lens (LDPK, at the focal length 3DE's camera has for
+    our lens: fx times the filmback over the image width) against our lens, by OpenCV, at plate pixels.
+    The two pinholes may differ (3DE's lens centre is one for the whole range): both sides are compared
+    as rays, each through its own pinhole."""
+    from zhang_calib.core.tools.tde import TdeCamera, intrinsics_from_tde_camera
+    from tests import ldpk
+    from tests.test_exchange_fidelity import opencv_ideal
+
+    size = cal.image_size
+    focal_cm = cal.fx * imported.filmback[0] / size[0]
+    parameters = tde_at_focal(imported, focal_cm)
+    K3 = intrinsics_from_tde_camera(TdeCamera(focal_cm, imported.filmback, imported.lco, imported.pixel_aspect, size))
+    K = np.asarray(cal.K, float)
+    f, c, f3, c3 = K[[0, 1], [0, 1]], K[[0, 1], [2, 2]], K3[[0, 1], [0, 1]], K3[[0, 1], [2, 2]]
+    ideal = opencv_ideal(cal, pixels)  # our lens: plate pixel -> ideal pixel through K
+    undistorted, ok_u = ldpk.evaluate(imported.model, "undistort", ldpk.unit_from_pixels(pixels, size), parameters)
+    ray = (ldpk.pixels_from_unit(undistorted, size) - c3) / f3
+    undistort_err = np.hypot(*((ray * f + c) - ideal).T)
+    distorted, ok_d = ldpk.evaluate(imported.model, "distort",
+                                    ldpk.unit_from_pixels((ideal - c) / f * f3 + c3, size), parameters)
+    distort_err = np.hypot(*(ldpk.pixels_from_unit(distorted, size) - pixels).T)
+    undistort_err[~ok_u] = np.inf
+    distort_err[~ok_d] = np.inf
+    return distort_err, undistort_err
+
+
+def test_a_zoom_in_one_3de_file_through_3des_import_and_ldpk(steady_zoom, steady_zoom_file):
+    from tests.test_exchange_tde import import_lens
+    from zhang_calib.core.trust.quality import trusted_mask
+    from zhang_calib.exchange.fidelity import convert
+
+    built, text = steady_zoom_file
+    imported = import_lens(text)
+    assert imported.model == "3DE4 Radial - Standard, Degree 4" and imported.dynamic == "DISTORTION_DYNAMIC_FOCAL_LENGTH"
+    fitted = ("Distortion - Degree 2", "U - Degree 2", "V - Degree 2", "Quartic Distortion - Degree 4",
+              "U - Degree 4", "V - Degree 4")
+    assert all(len(imported.curves[n]) == len(built.keys) for n in fitted)
+    assert imported.curves["B - Cylindric Bending"] == [] and imported.parameters["B - Cylindric Bending"] == 0.0
+    # The keys run over the whole range: the stations are among them.
+    assert {18.0, 30.0, 42.0, 55.0} <= {k.focal_mm for k in built.keys}
+    assert built.centre_miss_px < 1e-3  # a lens whose principal point stays put: 3DE's one lens centre holds it
+    # The ends, a station, and settings between keys and between stations.
+    between = 0.5 * (built.keys[7].focal_mm + built.keys[8].focal_mm)
+    for focal in (18.0, 30.0, 55.0, between, 36.5):
+        cal = calibration_at(steady_zoom, focal)
+        w, h = cal.image_size
+        u, v = np.meshgrid(np.arange(0, w, 6.0), np.arange(0, h, 6.0))
+        pixels = np.column_stack([u.ravel(), v.ravel()])
+        mask = trusted_mask(cal)
+        pixels = pixels[mask[pixels[:, 1].astype(int), pixels[:, 0].astype(int)]]
+        distort_err, undistort_err = ldpk_against_ours(imported, cal, pixels)
+        figure = convert(cal, "3de-radial4").judged.worst  # the fidelity table's, at this setting
+        worst = max(distort_err.max(), undistort_err.max())
+        assert worst <= figure + 0.01, (focal, worst, figure)
+
+
+def test_library_export_writes_the_3de_file(steady_zoom, steady_zoom_file, tmp_path, capsys):
+    from zhang_calib.cli import main
+    from zhang_calib.core.library.record import save_library
+
+    saved = tmp_path / "steady.json"
+    save_library(steady_zoom, saved)
+    out = tmp_path / "lens.txt"
+    for _ in range(2):  # the second run replaces the 3DE lens file the first wrote
+        assert main(["library", "export", str(saved), "--format", "3de-radial4", "-o", str(out)]) == 0
+    built, text = steady_zoom_file
+    assert out.read_text() == text
+    printed = capsys.readouterr()
+    assert f"DISTORTION_DYNAMIC_FOCAL_LENGTH, {len(built.keys)} keys per parameter from 18 to 55 mm" in printed.out
+    assert f"misses our lens by up to {built.worst_px:.3g} px over the trusted region" in printed.out
+    assert "lens centre" not in printed.err  # it stays put
+
+
+@pytest.fixture(scope="module")
+def focus_library():
+    """The synthetic zoom at two focal lengths, each at two focus distances."""
+    from zhang_calib.core.library.build import StationInput
+    from zhang_calib.core.library.synthetic import zoom_station
+
+    rng = np.random.default_rng(6)
+    inputs = []
+    for f in (18.0, 55.0):
+        for focus in (1.0, 4.0):
+            settings, obs = zoom_station(f, rng, focus_m=focus, n_views=8)
+            inputs.append(StationInput(f"synthetic/{f:g}mm@{focus:g}m", settings, {"focal": "given", "focus": "given"},
+                                       obs))
+    return build_library(inputs, CalibrationOptions(model="radial2"))
+
+
+def test_library_3de_export_refusals(library, focus_library, tmp_path, capsys):
+    from zhang_calib.cli import main
+    from zhang_calib.core.io import save_calibration
+    from zhang_calib.core.library.record import save_library
+    from zhang_calib.exchange.tde_library import library_lens_file
+
+    saved, focused = tmp_path / "zoom.json", tmp_path / "focus.json"
+    save_library(library, saved)
+    save_library(focus_library, focused)
+    notes = tmp_path / "notes.txt"
+    notes.write_text("shot notes\n")
+    summary = tmp_path / "summary.txt"
+    summary.write_text("zhang_calib calibration summary\n")
+    cal_json = tmp_path / "cal.json"
+    save_calibration(calibration_at(library, 24.0), cal_json)
+    cases = [
+        (["-o", str(tmp_path / "lens.nk")], f"error: {tmp_path / 'lens.nk'}: the 3de-radial4 format needs a file name "
+                                             "ending in .txt"),
+        (["-o", str(notes)], f"error: {notes} exists and is not a 3DEqualizer lens file; refusing to replace it"),
+        (["-o", str(summary)], f"error: {summary} holds a calibration summary; refusing to replace it"),
+        (["-o", str(tmp_path / "l.txt"), "--frames", str(notes)], "error: --frames is for --format opentrackio"),
+        (["-o", str(saved.with_suffix(".txt")), "--sensor-width", "-3"], "error: --sensor-width"),
+    ]
+    for extra, message in cases:
+        assert main(["library", "export", str(saved), "--format", "3de-radial4", *extra]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and err[0].startswith(message), (extra, err)
+    assert main(["library", "export", str(focused), "--format", "3de-classic", "-o", str(tmp_path / "f.txt")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["error: the library varies focus; its 3DE lens file varies with focal length only: build the "
+                   "library at one focus distance, or export --format ulens"]
+    assert notes.read_text() == "shot notes\n" and not (tmp_path / "f.txt").exists()
+    with pytest.raises(InputError, match="unknown 3DE lens format '3de-anamorphic'"):
+        library_lens_file(library, "3de-anamorphic")
+    from dataclasses import replace
+    with pytest.raises(InputError, match="3DEqualizer's camera has no skew"):
+        skewed = replace(library.stations[0].calibration)
+        skewed.K = skewed.K.copy()
+        skewed.K[0, 1] = 0.5
+        library_lens_file(replace(library, stations=[replace(library.stations[0], calibration=skewed),
+                                                     *library.stations[1:]]))

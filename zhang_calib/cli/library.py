@@ -4,6 +4,7 @@
     library at lens.json --focal 24mm [--focus 2m] -o cal24.json      an ordinary calibration
     library export lens.json --format ulens -o lens.ulens             Unreal's lens file
     library export lens.json --format opentrackio -o samples/ [--frames shot.csv]
+    library export lens.json --format 3de-radial4 -o lens.txt          one 3DE lens file for the whole zoom
     library show lens.json
 """
 from __future__ import annotations
@@ -16,7 +17,8 @@ from pathlib import Path
 from ..core.errors import InputError
 
 LIBRARY_KIND = "a zhang_calib.lens_library/1 file"
-EXPORT_FORMATS = ("ulens", "opentrackio")
+TDE_LIBRARY_FORMATS = ("3de-radial4", "3de-classic", "3de-fisheye8")
+EXPORT_FORMATS = ("ulens", "opentrackio", *TDE_LIBRARY_FORMATS)
 
 
 def add_parser(sub) -> None:
@@ -72,15 +74,19 @@ def _add_at(commands) -> None:
 
 def _add_export(commands) -> None:
     e = commands.add_parser(
-        "export", help="the library for Unreal (.ulens) or as OpenTrackIO lens samples",
+        "export", help="the library for Unreal (.ulens), as OpenTrackIO lens samples, or as one 3DE lens file",
         description="ulens: Unreal's lens file exchange JSON (focal length, image centre and distortion tables over "
         "focus and zoom, the spherical model). opentrackio: one OpenTrackIO lens sample per station, or per "
-        "frame with --frames, written into the folder -o names.")
+        "frame with --frames, written into the folder -o names. 3de-radial4, 3de-classic, 3de-fisheye8: one "
+        "3DEqualizer lens file (.txt) whose distortion is keyed on focal length (3DE's dynamic distortion), "
+        "for a library that varies focal length at one focus.")
     e.add_argument("library", metavar="LENS.json")
     e.add_argument("--format", required=True, choices=EXPORT_FORMATS)
     e.add_argument("-o", "--output", required=True, metavar="PATH")
     e.add_argument("--sensor-width", type=float, metavar="MM",
                    help="the sensor's width (default: what the stations' marked focal lengths imply)")
+    e.add_argument("--fit-over", choices=("trusted", "frame"), default="trusted",
+                   help="3DE: fit each key's coefficients over the trusted region (default) or the whole frame")
     e.add_argument("--frames", metavar="SHOT.csv",
                    help="opentrackio: one sample per line FRAME,FOCAL_MM[,FOCUS_M] of this file instead of per station")
     e.set_defaults(run=run_export)
@@ -246,6 +252,8 @@ def run_export(args: argparse.Namespace) -> int:
     from ..core.validation import check_sensor_mm
     from ..exchange.ulens import implied_sensor_mm, write_ulens
 
+    if args.format in TDE_LIBRARY_FORMATS:
+        return _export_tde(args)
     library = load_library(args.library)
     sensor = check_sensor_mm(args.sensor_width, "--sensor-width") if args.sensor_width is not None \
         else implied_sensor_mm(library)
@@ -278,4 +286,47 @@ def run_export(args: argparse.Namespace) -> int:
                 encoders=encoders(library, station.settings.focal_mm, station.settings.focus_m), lens_name=library.name)))
     written = write_samples(samples, args.output)
     print(f"wrote {len(written)} OpenTrackIO lens samples to {args.output}, sensor {sensor:.3f} mm wide{note}")
+    return 0
+
+
+def _sensor(args, library):
+    """(the sensor width in mm, a note on where it came from)."""
+    from ..core.validation import check_sensor_mm
+    from ..exchange.ulens import implied_sensor_mm
+
+    if args.sensor_width is not None:
+        return check_sensor_mm(args.sensor_width, "--sensor-width"), ""
+    return implied_sensor_mm(library), " (what the marked focal lengths imply; --sensor-width sets it)"
+
+
+def _export_tde(args) -> int:
+    """One 3DE lens file keyed on focal length (exchange/tde_library.py)."""
+    from ..core.files import check_output, file_kind
+    from ..core.library.record import load_library
+    from ..exchange.formats import FORMATS, check_path
+    from ..exchange.tde import looks_like_tde_lens
+    from ..exchange.tde_library import write_library_lens
+
+    if args.frames:
+        raise InputError(f"--frames is for --format opentrackio; a {args.format} lens file holds the whole range")
+    row = FORMATS[args.format]
+    check_path(row, args.output)
+    check_output(args.output, row.kind, [args.library], [], "the lens file")
+    if os.path.exists(args.output) and file_kind(args.output) is None and not looks_like_tde_lens(args.output):
+        raise InputError(f"{args.output} exists and is not a 3DEqualizer lens file; refusing to replace it: choose "
+                         "another name or delete it first")
+    library = load_library(args.library)
+    sensor, note = _sensor(args, library)
+    built = write_library_lens(library, args.output, args.format, sensor, args.fit_over)
+    keys = built.keys
+    print(f"wrote {args.output}: {built.lens.model.label}, {built.lens.dynamic}, {len(keys)} keys per parameter "
+          f"from {keys[0].focal_mm:g} to {keys[-1].focal_mm:g} mm, filmback {sensor:.3f} mm wide{note}")
+    worst = max(keys, key=lambda k: k.conversion.judged.worst)
+    region = "the trusted region" if worst.conversion.trusted is not None else "the frame"
+    print(f"  the 3DE model misses our lens by up to {worst.conversion.judged.worst:.3g} px over {region} "
+          f"(at {worst.focal_mm:.4g} mm; export --fidelity on `library at` of a setting gives the whole table)")
+    if built.centre_miss_px > 0.01:
+        _warn([f"3DE's lens has one lens centre and pixel aspect for the whole range; the library's principal point "
+               f"moves, so 3DE's camera is up to {built.centre_miss_px:.3g} px off ours at some focal lengths, on top "
+               "of the fit"])
     return 0
