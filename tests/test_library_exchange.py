@@ -334,3 +334,40 @@ def test_library_3de_export_refusals(library, focus_library, tmp_path, capsys):
         skewed.K[0, 1] = 0.5
         library_lens_file(replace(library, stations=[replace(library.stations[0], calibration=skewed),
                                                      *library.stations[1:]]))
+
+
+def test_a_drifting_principal_point_is_what_3des_one_lens_centre_misses(tmp_path, capsys):
+    from tests.test_exchange_tde import import_lens
+    from zhang_calib.cli import main
+    from zhang_calib.core.library.build import StationInput
+    from zhang_calib.core.library.record import save_library
+    from zhang_calib.core.library.synthetic import zoom_station
+
+    rng = np.random.default_rng(4)
+    inputs = []
+    for f in (18.0, 36.0, 55.0):
+        settings, obs = zoom_station(f, rng, n_views=10, noise_px=1e-6)  # the principal point drifts 10 px, 8 px
+        inputs.append(StationInput(f"synthetic/{f:g}mm", settings, {"focal": "given", "focus": "given"}, obs))
+    saved = tmp_path / "drift.json"
+    library = build_library(inputs, CalibrationOptions(model="radial2"))
+    save_library(library, saved)
+    out = tmp_path / "drift.txt"
+    assert main(["library", "export", str(saved), "--format", "3de-classic", "-o", str(out), "--sensor-width",
+                 "23.5"]) == 0
+    imported = import_lens(out.read_text())
+    assert imported.model == "3DE Classic LD Model" and imported.curves["Anamorphic Squeeze"] == []
+    # The file's one lens centre, in pixels (docs/conventions.md), against the lens's own at every key.
+    w, h = library.image_size
+    (w_fb, h_fb), (lx, ly) = imported.filmback, imported.lco
+    centre = np.array([(lx / w_fb + 0.5) * w - 0.5, (0.5 - ly / h_fb) * h - 0.5])
+    assert all(len(keys) > 3 for name, keys in imported.curves.items() if name != "Anamorphic Squeeze")
+    offsets = []
+    for focal in (18.0, 36.0, 55.0):
+        cal = calibration_at(library, focal)
+        offsets.append(np.hypot(cal.cx - centre[0], cal.cy - centre[1]))
+    warning = capsys.readouterr().err.strip().splitlines()
+    assert len(warning) == 1 and "3DE's lens has one lens centre and pixel aspect for the whole range" in warning[0]
+    said = float(warning[0].split("up to ")[1].split(" px")[0])
+    # The long end's principal point is farthest from the file's mean one (the truth drifts 10 px by 8 px, faster
+    # at the long end), and the pixel aspect hardly changes: the figure is that distance.
+    assert said == pytest.approx(max(offsets), rel=0.01) and max(offsets) == offsets[-1]
