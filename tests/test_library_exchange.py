@@ -187,23 +187,24 @@ def steady_zoom_file(steady_zoom):
     return built, lens_file_text(built.lens)
 
 
-def tde_at_focal(imported, focal_cm: float) -> dict:
-    """LDPK's parameters at a focal length from what 3DE's import read: each keyed parameter on the straight
-    line between the keys either side (every key is LINEAR), the others their value."""
+def tde_at_focal(imported, focal_cm: float, x: float | None = None) -> dict:
+    """LDPK's parameters at a focal length (and at x on the curves: the focal length, or the focus distance
+    in cm) from what 3DE's import read: each keyed parameter on the straight line between the keys either
+    side (every key is LINEAR), the others their value."""
     values = dict(imported.parameters)
     for name, keys in imported.curves.items():
         if keys:
             assert all(k[3] == "LINEAR" for k in keys)
             xs, ys = np.array([k[0] for k in keys]).T
             assert (np.diff(xs) > 0).all()
-            values[name] = float(np.interp(focal_cm, xs, ys))
+            values[name] = float(np.interp(focal_cm if x is None else x, xs, ys))
     return {"tde4_focal_length_cm": focal_cm, "tde4_filmback_width_cm": imported.filmback[0],
             "tde4_filmback_height_cm": imported.filmback[1], "tde4_lens_center_offset_x_cm": imported.lco[0],
             "tde4_lens_center_offset_y_cm": imported.lco[1], "tde4_pixel_aspect": imported.pixel_aspect,
             "tde4_custom_focus_distance_cm": 100.0, **values}
 
 
-def ldpk_against_ours(imported, cal, pixels):
+def ldpk_against_ours(imported, cal, pixels, x=None):
     """(distort, undistort) errors, pixels, of 3DE's lens (LDPK, at the focal length 3DE's camera has for
     our lens: fx times the filmback over the image width) against our lens, by OpenCV, at plate pixels.
     The two pinholes may differ (3DE's lens centre is one for the whole range): both sides are compared
@@ -214,7 +215,7 @@ def ldpk_against_ours(imported, cal, pixels):
 
     size = cal.image_size
     focal_cm = cal.fx * imported.filmback[0] / size[0]
-    parameters = tde_at_focal(imported, focal_cm)
+    parameters = tde_at_focal(imported, focal_cm, x)
     K3 = intrinsics_from_tde_camera(TdeCamera(focal_cm, imported.filmback, imported.lco, imported.pixel_aspect, size))
     K = np.asarray(cal.K, float)
     f, c, f3, c3 = K[[0, 1], [0, 1]], K[[0, 1], [2, 2]], K3[[0, 1], [0, 1]], K3[[0, 1], [2, 2]]
@@ -322,8 +323,8 @@ def test_library_3de_export_refusals(library, focus_library, tmp_path, capsys):
         assert len(err) == 1 and err[0].startswith(message), (extra, err)
     assert main(["library", "export", str(focused), "--format", "3de-classic", "-o", str(tmp_path / "f.txt")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert err == ["error: the library varies focus; its 3DE lens file varies with focal length only: build the "
-                   "library at one focus distance, or export --format ulens"]
+    assert err == ["error: the library varies both focal length and focus; its 3DE lens file varies with one of "
+                   "them: export --format ulens for the whole grid"]
     assert notes.read_text() == "shot notes\n" and not (tmp_path / "f.txt").exists()
     with pytest.raises(InputError, match="unknown 3DE lens format '3de-anamorphic'"):
         library_lens_file(library, "3de-anamorphic")
@@ -371,3 +372,46 @@ def test_a_drifting_principal_point_is_what_3des_one_lens_centre_misses(tmp_path
     # The long end's principal point is farthest from the file's mean one (the truth drifts 10 px by 8 px, faster
     # at the long end), and the pixel aspect hardly changes: the figure is that distance.
     assert said == pytest.approx(max(offsets), rel=0.01) and max(offsets) == offsets[-1]
+
+
+def test_a_focus_pull_in_one_3de_file_keyed_on_focus_distance(tmp_path, capsys):
+    from tests.test_exchange_tde import import_lens
+    from zhang_calib.cli import main
+    from zhang_calib.core.library.build import StationInput
+    from zhang_calib.core.library.record import save_library
+    from zhang_calib.core.library.synthetic import zoom_station
+    from zhang_calib.core.trust.quality import trusted_mask
+    from zhang_calib.exchange.fidelity import convert
+
+    rng = np.random.default_rng(8)
+    inputs = []
+    for focus in (1.0, 2.0, 4.0):  # 35 mm pulled from 1 m to 4 m: it breathes, its distortion changes
+        settings, obs = zoom_station(35.0, rng, focus_m=focus, n_views=10, noise_px=1e-6)
+        inputs.append(StationInput(f"synthetic/35mm@{focus:g}m", settings, {"focal": "given", "focus": "given"}, obs))
+    library = build_library(inputs, CalibrationOptions(model="radial2"))
+    saved, out = tmp_path / "pull.json", tmp_path / "pull.txt"
+    save_library(library, saved)
+    assert main(["library", "export", str(saved), "--format", "3de-radial4", "-o", str(out)]) == 0
+    printed = capsys.readouterr()
+    assert "DISTORTION_DYNAMIC_FOCUS_DISTANCE" in printed.out and "keys per parameter focus 1 to 4 m at 35 mm" in printed.out
+    # At 35 mm the board pins the principal point and pixel aspect less well: the stations' differ by 0.1 px
+    # (cy) and 3DE's one lens centre misses them by what the export says; the test allows that on top.
+    warning = printed.err.strip().splitlines()
+    assert len(warning) == 1 and "3DE's lens has one lens centre" in warning[0]
+    centre_miss = float(warning[0].split("up to ")[1].split(" px")[0])
+    assert 0.01 < centre_miss < 0.2
+    imported = import_lens(out.read_text())
+    assert imported.dynamic == "DISTORTION_DYNAMIC_FOCUS_DISTANCE"
+    xs = [k[0][0] for k in imported.curves["Distortion - Degree 2"]]
+    assert xs[0] == pytest.approx(100.0) and xs[-1] == pytest.approx(400.0) and 200.0 in xs
+    for focus in (1.0, 1.5, 2.0, 3.0, 4.0):  # the ends, a station, between stations
+        cal = calibration_at(library, 35.0, focus)
+        w, h = cal.image_size
+        u, v = np.meshgrid(np.arange(0, w, 8.0), np.arange(0, h, 8.0))
+        pixels = np.column_stack([u.ravel(), v.ravel()])
+        mask = trusted_mask(cal)
+        pixels = pixels[mask[pixels[:, 1].astype(int), pixels[:, 0].astype(int)]]
+        distort_err, undistort_err = ldpk_against_ours(imported, cal, pixels, x=100.0 * focus)
+        figure = convert(cal, "3de-radial4").judged.worst
+        worst = max(distort_err.max(), undistort_err.max())
+        assert worst <= figure + centre_miss + 0.01, (focus, worst, figure)

@@ -79,7 +79,7 @@ def _add_export(commands) -> None:
         "focus and zoom, the spherical model). opentrackio: one OpenTrackIO lens sample per station, or per "
         "frame with --frames, written into the folder -o names. 3de-radial4, 3de-classic, 3de-fisheye8: one "
         "3DEqualizer lens file (.txt) whose distortion is keyed on focal length (3DE's dynamic distortion), "
-        "for a library that varies focal length at one focus.")
+        "or on focus distance for a library that varies focus at one focal length.")
     e.add_argument("library", metavar="LENS.json")
     e.add_argument("--format", required=True, choices=EXPORT_FORMATS)
     e.add_argument("-o", "--output", required=True, metavar="PATH")
@@ -319,12 +319,17 @@ def _export_tde(args) -> int:
     sensor, note = _sensor(args, library)
     built = write_library_lens(library, args.output, args.format, sensor, args.fit_over)
     keys = built.keys
+    if keys[0].focus_m is not None and built.lens.dynamic != "DISTORTION_DYNAMIC_FOCAL_LENGTH":
+        span = f"focus {keys[0].focus_m:g} to {keys[-1].focus_m:g} m at {keys[0].focal_mm:g} mm"
+    else:
+        span = f"from {keys[0].focal_mm:g} to {keys[-1].focal_mm:g} mm"
     print(f"wrote {args.output}: {built.lens.model.label}, {built.lens.dynamic}, {len(keys)} keys per parameter "
-          f"from {keys[0].focal_mm:g} to {keys[-1].focal_mm:g} mm, filmback {sensor:.3f} mm wide{note}")
+          f"{span}, filmback {sensor:.3f} mm wide{note}")
     worst = max(keys, key=lambda k: k.conversion.judged.worst)
     region = "the trusted region" if worst.conversion.trusted is not None else "the frame"
+    at = f"{worst.focal_mm:.4g} mm" + (f", focus {worst.focus_m:.4g} m" if worst.focus_m is not None else "")
     print(f"  the 3DE model misses our lens by up to {worst.conversion.judged.worst:.3g} px over {region} "
-          f"(at {worst.focal_mm:.4g} mm; export --fidelity on `library at` of a setting gives the whole table)")
+          f"(at {at}; export --fidelity on `library at` of a setting gives the whole table)")
     if built.centre_miss_px > 0.01:
         _warn([f"3DE's lens has one lens centre and pixel aspect for the whole range; the library's principal point "
                f"moves, so 3DE's camera is up to {built.centre_miss_px:.3g} px off ours at some focal lengths, on top "
