@@ -4,7 +4,7 @@
     library at lens.json --focal 24mm [--focus 2m] -o cal24.json      an ordinary calibration
     library export lens.json --format ulens -o lens.ulens             Unreal's lens file
     library export lens.json --format opentrackio -o samples/ [--frames shot.csv]
-    library export lens.json --format 3de-radial4 -o lens.txt          one 3DE lens file for the whole zoom
+    library export lens.json --format 3de-radial4 -o lens.txt          one 3DE lens file for the whole range
     library show lens.json
 """
 from __future__ import annotations
