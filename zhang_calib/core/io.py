@@ -119,6 +119,7 @@ def observations_to_json(obs: Observations) -> dict[str, Any]:
                 "name": v.name,
                 "image_points": v.image_points.tolist(),
                 "point_ids": v.point_ids.tolist(),
+                **({"point_std_px": v.point_std_px.tolist()} if v.point_std_px is not None else {}),
             }
             for v in obs.views
         ],
@@ -145,7 +146,12 @@ def observations_from_json(data: dict[str, Any], where: str = "observations") ->
                     f"has {len(board.object_points)}; give point_ids or all the board's points"
                 )
             ids = np.arange(len(points))
-        views.append(View(name, points, ids))
+        std = None
+        if raw.get("point_std_px") is not None:
+            std = _numbers(raw["point_std_px"], where, f"view {name!r} point_std_px")
+            if len(std) != len(points) or not np.all(std > 0):
+                raise InputError(f"{where}: view {name!r} point_std_px must hold one positive number per image point")
+        views.append(View(name, points, ids, std))
     return Observations((width, height), board, views, _photos(data, where))
 
 

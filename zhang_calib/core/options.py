@@ -48,6 +48,8 @@ class CalibrationOptions:
         alternations: rounds of distortion estimate / pose refinement in the closed form (Zhang's
             technical report, section 3.3).
         trust_px: the aligned projection std above which a pixel is not trusted (core/trust/quality.py).
+        weigh_points: weigh each point by the precision detection estimated for it, where every view
+            has one (core/solve/point_weights.py); False weighs every point alike.
     """
 
     model: str = AUTO
@@ -60,6 +62,7 @@ class CalibrationOptions:
     outlier_sigma: float | None = None
     alternations: int = 2
     trust_px: float = TRUST_THRESHOLD_PX
+    weigh_points: bool = True
 
     @property
     def rejection_sigma(self) -> float | None:
@@ -101,6 +104,8 @@ class CalibrationOptions:
         if isinstance(self.trust_px, bool) or not isinstance(self.trust_px, (int, float)) or not self.trust_px > 0 \
                 or not math.isfinite(self.trust_px):
             raise InputError(f"the trust threshold must be a positive number of pixels, not {self.trust_px!r}")
+        if not isinstance(self.weigh_points, bool):
+            raise InputError(f"weigh_points must be true or false, not {self.weigh_points!r}")
         if isinstance(self.alternations, bool) or not isinstance(self.alternations, int) or self.alternations < 0:
             raise InputError(f"alternations must be a whole number, 0 or more, not {self.alternations!r}")
 

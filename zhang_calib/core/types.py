@@ -36,15 +36,21 @@ class View:
         name: the photo's file name, e.g. ``left01.jpg``.
         image_points: (M, 2) float, pixels, OpenCV's integer-centre convention.
         point_ids: (M,) int indices into ``Board.object_points``.
+        point_std_px: (M,) each point's estimated precision, one standard deviation per coordinate,
+            pixels (detect/corner_symmetry.py); None when the detector does not know it. The solve
+            weighs points by it (core/solve/point_weights.py).
     """
 
     name: str
     image_points: np.ndarray
     point_ids: np.ndarray
+    point_std_px: np.ndarray | None = None
 
     def __post_init__(self):
         self.image_points = np.asarray(self.image_points, dtype=float).reshape(-1, 2)
         self.point_ids = np.asarray(self.point_ids, dtype=int).reshape(-1)
+        if self.point_std_px is not None:
+            self.point_std_px = np.asarray(self.point_std_px, dtype=float).reshape(-1)
 
 
 @dataclass

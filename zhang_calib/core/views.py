@@ -67,6 +67,7 @@ class PhotoRecord:
         points: (M, 2) float pixels, OpenCV's integer-centre convention; empty unless detected.
         ids: (M,) int indices into the board's points; empty unless detected.
         cached: the result came from the detection cache.
+        std_px: (M,) each point's estimated precision, px (View.point_std_px), or None.
     """
 
     view_name: str
@@ -77,6 +78,7 @@ class PhotoRecord:
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     cached: bool = False
+    std_px: np.ndarray | None = None
 
     def __post_init__(self):
         if self.status not in STATUS_LABELS:
@@ -85,6 +87,8 @@ class PhotoRecord:
         self.ids = np.asarray(self.ids, dtype=int).reshape(-1)
         if self.image_size is not None:
             self.image_size = (int(self.image_size[0]), int(self.image_size[1]))
+        if self.std_px is not None:
+            self.std_px = np.asarray(self.std_px, dtype=float).reshape(-1)
 
     @property
     def detected(self) -> bool:
@@ -101,16 +105,18 @@ class PhotoRecord:
 
     def view(self) -> View:
         """The observations' view of a detected photo."""
-        return View(self.view_name, self.points, self.ids)
+        return View(self.view_name, self.points, self.ids, self.std_px)
 
     def outcome(self) -> dict:
         """The detection's outcome as a cache entry stores it (no name or path: those are the caller's)."""
         return {"status": self.status, "reason": self.reason,
                 "image_size": None if self.image_size is None else list(self.image_size),
-                "points": self.points.tolist(), "ids": self.ids.tolist()}
+                "points": self.points.tolist(), "ids": self.ids.tolist(),
+                **({"std_px": self.std_px.tolist()} if self.std_px is not None else {})}
 
     @classmethod
     def from_outcome(cls, view_name: str, path: str, outcome: dict, cached: bool = False) -> "PhotoRecord":
         """The record for a photo whose outcome came from `outcome()` (the detection cache)."""
         return cls(view_name, path, outcome["status"], outcome.get("reason", ""), outcome.get("image_size"),
-                   outcome.get("points") or np.zeros((0, 2)), outcome.get("ids") or [], cached)
+                   outcome.get("points") or np.zeros((0, 2)), outcome.get("ids") or [], cached,
+                   outcome.get("std_px"))

@@ -1,10 +1,12 @@
-"""Chessboard corners: findChessboardCornersSB, then the classic detector; cornerSubPix at full size."""
+"""Chessboard corners: findChessboardCornersSB, then the classic detector; cornerSubPix at full size, then
+the point-symmetry fit (corner_symmetry.py) that also says how precise each corner is."""
 from __future__ import annotations
 
 import cv2
 import numpy as np
 
 from ..core.patterns import BoardSpec
+from .corner_symmetry import refine_grid
 from .errors import BoardNotFoundError
 from .ordering import canonical_order
 from .refine import chessboard_half_window, downscale, refine_corners, square_size_px, to_full_resolution
@@ -17,12 +19,21 @@ CLASSIC_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
 
 
 def find_chessboard(gray: np.ndarray, spec: BoardSpec) -> np.ndarray:
-    """The chessboard's inner corners in ``spec.object_points()`` order.
+    """The chessboard's inner corners in ``spec.object_points()`` order: (cols * rows, 2) float64 pixels
+    (`find_chessboard_corners` without the precision)."""
+    return find_chessboard_corners(gray, spec)[0]
 
+
+def find_chessboard_corners(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.ndarray]:
+    """The chessboard's inner corners in ``spec.object_points()`` order, and each one's precision.
+
+    Found by SB (or the classic detector), placed by cornerSubPix, then by the point-symmetry fit
+    where it succeeds (docs/detection.md, "Refinement": measured better on every render group).
     Args:
         gray: (H, W) uint8, the full picture.
     Returns:
-        (cols * rows, 2) float64 pixels.
+        (cols * rows, 2) float64 pixels, and (cols * rows,) one standard deviation per coordinate of
+        each corner, px (NaN where the symmetry fit failed and cornerSubPix's corner is kept).
     Raises:
         BoardNotFoundError: neither detector found the whole board.
     """
@@ -50,7 +61,9 @@ def find_chessboard(gray: np.ndarray, spec: BoardSpec) -> np.ndarray:
         )
     points = canonical_order(points, "chessboard", spec.cols, spec.rows, gray)
     half = chessboard_half_window(square_size_px(spec.object_points(), points, spec.square))
-    return refine_corners(gray, points, half)
+    points = refine_corners(gray, points, half)
+    fit = refine_grid(gray, points, spec.rows, spec.cols)
+    return fit.points, fit.std_px
 
 
 def _patch_means(gray: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:

@@ -15,7 +15,7 @@ from ..core.patterns import BoardSpec
 from ..core.views import DETECTED, NOT_DETECTED, PhotoRecord
 from .cache import cache_key, load_entry, store_entry
 from .charuco import find_charuco
-from .chessboard import find_chessboard
+from .chessboard import find_chessboard_corners
 from .circles import find_circles
 from .debug_draw import draw_detection, write_debug_image
 from .errors import BoardNotFoundError
@@ -30,10 +30,24 @@ def detect_in_gray(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.nd
     Raises:
         BoardNotFoundError: with the reason.
     """
+    points, ids, _ = detect_points(gray, spec)
+    return points, ids
+
+
+def detect_points(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """`detect_in_gray` and each point's estimated precision: (M,) px per coordinate, or None where the
+    detector does not estimate it (ChArUco, circle grids). A chessboard corner the symmetry fit could
+    not place keeps cornerSubPix's position and is given the largest precision of its view (if none
+    was placed, the view has none)."""
     if spec.type == "charuco":
-        return find_charuco(gray, spec)
-    points = find_chessboard(gray, spec) if spec.type == "chessboard" else find_circles(gray, spec)
-    return points, np.arange(len(points))
+        return (*find_charuco(gray, spec), None)
+    if spec.type != "chessboard":
+        points = find_circles(gray, spec)
+        return points, np.arange(len(points)), None
+    points, std = find_chessboard_corners(gray, spec)
+    known = np.isfinite(std)
+    std = np.where(known, std, std[known].max()) if known.any() else None
+    return points, np.arange(len(points)), std
 
 
 def detect_photo(path: str, view_name: str, spec_json: dict[str, Any], cache_dir: str | None = None,
@@ -62,8 +76,9 @@ def detect_photo(path: str, view_name: str, spec_json: dict[str, Any], cache_dir
     else:
         record.image_size = (int(gray.shape[1]), int(gray.shape[0]))
         try:
-            points, ids = detect_in_gray(gray, spec)
+            points, ids, std = detect_points(gray, spec)
             record.status, record.points, record.ids = DETECTED, points, np.asarray(ids, dtype=int)
+            record.std_px = std
             record.reason = f"{len(ids)} of {spec.point_count} points"
         except BoardNotFoundError as error:
             record.status, record.reason = NOT_DETECTED, str(error)

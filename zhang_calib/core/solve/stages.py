@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from ..trust import advice, outliers, quality, uncertainty
-from . import closed_form, fisheye_init, homography
+from . import closed_form, fisheye_init, homography, point_weights
 from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
 from ..lens.distortion import FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector, model_names
 from .distortion_estimate import estimate_linear
@@ -53,6 +53,10 @@ class Problem:
         free_names: the global parameters the refinement moves (GLOBAL_NAMES order).
         principal_point_held: (cx, cy) are held at the image centre (asked, or one view).
         warnings: sentences for the user, gathered by every stage.
+        point_std: (S,) each slot's detected precision, px (point_weights.py), or None (not known for
+            every view, or weighing turned off).
+        point_weights: (S,) the weights `refine` chose from point_std (None without it).
+        unexplained_px: the s_0 those weights allow for (point_weights.py).
     """
 
     obs: Observations
@@ -61,6 +65,9 @@ class Problem:
     free_names: list[str]
     principal_point_held: bool
     warnings: list[str] = field(default_factory=list)
+    point_std: np.ndarray | None = None
+    point_weights: np.ndarray | None = None
+    unexplained_px: float = 0.0
 
     @property
     def n_views(self) -> int:
@@ -148,7 +155,9 @@ def prepare(obs: Observations, options: CalibrationOptions) -> Problem:
         names = [n for n in names if n not in ("cx", "cy")]
     names += list(MODELS[options.model])
     free = [n for n in GLOBAL_NAMES if n in names and n not in options.fixed]
-    return Problem(obs, options, stack(obs), free, held, warnings)
+    pts = stack(obs)
+    std = point_weights.slot_std(obs, pts) if options.weigh_points else None
+    return Problem(obs, options, pts, free, held, warnings, std)
 
 
 def _closed_form_intrinsics(problem: Problem, homographies) -> np.ndarray:
@@ -300,6 +309,12 @@ def refine(problem: Problem, start: Seed) -> Fit:
         )
     result = levenberg_marquardt(start.g, start.poses, problem.pts, param)
     weights = problem.pts.valid.astype(float)
+    if problem.point_std is not None:  # weigh each point by its detected precision (point_weights.py)
+        problem.unexplained_px = point_weights.unexplained_px(result.residuals, problem.point_std,
+                                                              problem.pts.valid, n_params)
+        weights = point_weights.weights(problem.point_std, problem.pts.valid, problem.unexplained_px)
+        problem.point_weights = weights
+        result = levenberg_marquardt(result.g, result.poses, problem.pts, param, weights=weights)
     return Fit(result, param, weights, np.zeros(len(weights), dtype=bool))
 
 
@@ -321,8 +336,9 @@ def robust_pass(problem: Problem, fit: Fit) -> Fit:
         return fit
     result, weights = fit.result, fit.weights
     scale = options.robust_scale_px or 2.0 * outliers.robust_sigma(result.residuals[pts.valid])
+    base = pts.valid if problem.point_weights is None else problem.point_weights
     for _ in range(ROBUST_ROUNDS):
-        new_weights = pts.valid * robust_weights(np.linalg.norm(result.residuals, axis=1), options.robust, scale)
+        new_weights = base * robust_weights(np.linalg.norm(result.residuals, axis=1), options.robust, scale)
         settled = np.max(np.abs(new_weights - weights)) < WEIGHT_TOLERANCE
         weights = new_weights
         if settled:
@@ -455,6 +471,16 @@ def outlier_report(problem: Problem, fit: Fit) -> dict:
             "sigma_px": fit.sigma_px, "threshold_sigma": float(sigmas)}
 
 
+def _corner_noise(problem: Problem, fit: Fit) -> dict:
+    """{"corner_noise": the detected precision against the residuals (point_weights.noise_report)}, or {}."""
+    if problem.point_std is None:
+        return {}
+    n_params = len(fit.param.names) + 6 * problem.n_views
+    report = point_weights.noise_report(fit.result.residuals, problem.point_std, fit.inlier, n_params,
+                                        problem.unexplained_px)
+    return {"corner_noise": {**report, "weighted": problem.point_weights is not None}}
+
+
 def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed) -> Calibration:
     """The Calibration: parameters, per-view results, what was dropped, and every warning."""
     pts, options, result = problem.pts, problem.options, fit.result
@@ -482,7 +508,7 @@ def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed
         warnings=problem.warnings,
         # Record what was solved: a principal point held for want of views is as fixed as one asked for.
         options=replace(options, fix_principal_point=problem.principal_point_held).to_json(),
-        quality={"outliers": outliers_found},
+        quality={"outliers": outliers_found, **_corner_noise(problem, fit)},
         photos={v.name: problem.obs.photos[v.name] for v in problem.obs.views if v.name in problem.obs.photos},
     )
 

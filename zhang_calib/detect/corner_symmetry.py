@@ -1,0 +1,283 @@
+"""Chessboard corners placed by point symmetry, with each corner's precision.
+
+Around a chessboard corner the picture is point-symmetric: seen from the corner, the picture at +d
+is the picture at -d (the two dark squares face each other, and so do the light ones). This holds
+under any local affine view of the board, and it is kept by everything that spreads light
+symmetrically: lens blur and defocus, the bloom of over-exposed paper into the dark squares, the
+camera's pixel filter. A fisheye's compression, which shrinks the squares towards the edge of the
+frame, changes the picture only to second order across the small window used. So each corner is
+the point c that minimises, over a Gaussian-weighted disc of offsets d,
+
+    r(d) = I(c + d) - I(c - d) - (g . d) (I(c + d) + I(c - d)) - 2 h . d
+
+where g and h absorb a light gradient across the corner (a multiplicative and an additive one:
+either alone would break the symmetry and pull c). It is solved by Gauss-Newton on a copy blurred by
+PRE_BLUR_SIGMA (which makes bicubic interpolation between pixels exact enough for 0.01 px), from the
+corner cornerSubPix found.
+
+The fit also says how well it placed the corner: its covariance is the usual least-squares
+sigma_r^2 (J^T W J)^-1 J^T W^2 J (J^T W J)^-1, with sigma_r^2 from the fit's own residuals, scaled
+by the number of pixels one noise sample is spread over by the pre-blur (neighbouring samples of a
+blurred picture are not independent). Blur, low contrast, noise and an imperfect symmetry (a corner
+on a bent or strongly distorted board) all raise it. docs/detection.md shows both measured.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+#: Gaussian blur (px) of the picture the fit reads: bicubic interpolation of a picture this smooth is
+#: accurate to far below the corners' precision, so sharp edges do not lock corners to pixel centres.
+PRE_BLUR_SIGMA = 1.0
+#: The window's radius as a share of the local square side: far enough out to use the four edges,
+#: well inside the neighbouring corners (docs/detection.md, "Refinement", measured 0.3-0.7).
+WINDOW_SHARE = 0.5
+#: Smallest and largest window radius, px.
+MIN_RADIUS, MAX_RADIUS = 3.0, 30.0
+ITERATIONS = 12
+#: A step under this (px) ends the iterations.
+STEP_TOLERANCE = 1e-4
+#: A fit that moves the corner further than this share of the window radius from where cornerSubPix
+#: put it has found something else (a neighbouring corner, a marker): the corner keeps the start.
+MAX_MOVE_SHARE = 0.5
+
+
+@dataclass
+class SymmetryFit:
+    """Attributes:
+        points: (N, 2) corners, px: the symmetric centre where the fit succeeded, else the start.
+        std_px: (N,) one standard deviation of each corner, per coordinate, px (NaN where it failed).
+        fitted: (N,) True where the fit succeeded.
+        rms: (N,) RMS of the fit's residual, grey levels of the pre-blurred picture.
+    """
+
+    points: np.ndarray
+    std_px: np.ndarray
+    fitted: np.ndarray
+    rms: np.ndarray
+
+
+def _offsets(radius: float) -> tuple[np.ndarray, np.ndarray]:
+    """Half of a disc of integer offsets (d and -d give the same equation), and their Gaussian weights."""
+    r = int(np.ceil(radius))
+    dy, dx = np.mgrid[-r:r + 1, -r:r + 1]
+    d = np.column_stack([dx.ravel(), dy.ravel()]).astype(np.float64)
+    half = (d[:, 1] > 0) | ((d[:, 1] == 0) & (d[:, 0] > 0))
+    d = d[half & (np.hypot(d[:, 0], d[:, 1]) <= radius)]
+    weights = np.exp(-0.5 * (np.hypot(d[:, 0], d[:, 1]) / (0.5 * radius)) ** 2)
+    return d, weights
+
+
+def _noise_spread(sigma: float) -> float:
+    """How many pixels one pixel's noise reaches after the pre-blur: 1 / sum(kernel^2) in 2-D."""
+    kernel = cv2.getGaussianKernel(2 * int(np.ceil(4 * sigma)) + 1, sigma).ravel()
+    return float(1.0 / np.sum(kernel ** 2) ** 2)
+
+
+#: Keys' cubic convolution (a = -0.5): the interpolation between pixels, exact for quadratics.
+_KEYS_A = -0.5
+
+
+def _keys_weights(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 4) weights of the pixels at -1, 0, 1, 2 from floor(x) for x = floor(x) + f, and of the
+    interpolant's derivative."""
+    t = f[:, None] - np.arange(-1, 3)[None, :]  # x - k for the four pixels k
+    u = np.abs(t)
+    a = _KEYS_A
+    near = ((a + 2) * u - (a + 3)) * u * u + 1
+    far = ((a * u - 5 * a) * u + 8 * a) * u - 4 * a
+    d_near = (3 * (a + 2) * u - 2 * (a + 3)) * u
+    d_far = (3 * a * u - 10 * a) * u + 8 * a
+    weights = np.where(u <= 1, near, np.where(u < 2, far, 0.0))
+    derivative = np.sign(t) * np.where(u <= 1, d_near, np.where(u < 2, d_far, 0.0))
+    return weights, derivative
+
+
+def _shifted_patches(picture: np.ndarray, c: np.ndarray, r: int):
+    """The picture and its x and y derivatives at c + j for every integer offset |j| <= r, by cubic
+    interpolation: (N, 2r+1, 2r+1) arrays indexed [r + j_y, r + j_x]. Every sample of one corner shares
+    the fraction of c, so each corner needs one set of weights (and c - d sits on the same lattice)."""
+    base = np.floor(c).astype(int)
+    f = c - base
+    span = np.arange(-r - 1, r + 3)
+    rows = base[:, 1, None] + span[None, :]
+    cols = base[:, 0, None] + span[None, :]
+    patch = picture[rows[:, :, None], cols[:, None, :]].astype(np.float64)  # (N, L, L)
+    wx, dwx = _keys_weights(f[:, 0])
+    wy, dwy = _keys_weights(f[:, 1])
+    size = 2 * r + 1
+
+    def along_x(weights):
+        return sum(weights[:, b, None, None] * patch[:, :, b:b + size] for b in range(4))
+
+    def along_y(block, weights):
+        return sum(weights[:, a, None, None] * block[:, a:a + size, :] for a in range(4))
+
+    x_value, x_slope = along_x(wx), along_x(dwx)
+    return along_y(x_value, wy), along_y(x_slope, wy), along_y(x_value, dwy)
+
+
+def _fit_group(picture, start: np.ndarray, radius: float):
+    """Gauss-Newton for corners sharing one window radius: (points, covariance (N, 2, 2), ok, rms)."""
+    d, w = _offsets(radius)
+    r_int = int(np.ceil(radius))
+    n, m = len(start), len(d)
+    c = start.astype(np.float64).copy()
+    photometric = np.zeros((n, 4))  # (g_x, g_y, h_x, h_y)
+    ok = np.ones(n, bool)
+    dx, dy = d[:, 0][None], d[:, 1][None]
+    plus = (r_int + d[:, 1]).astype(int), (r_int + d[:, 0]).astype(int)
+    minus = (r_int - d[:, 1]).astype(int), (r_int - d[:, 0]).astype(int)
+    height, width = picture.shape
+    limit = r_int + 3
+
+    def equations():
+        inside = (c[:, 0] >= limit) & (c[:, 1] >= limit) & (c[:, 0] < width - limit - 1) & (c[:, 1] < height - limit - 1)
+        c[~inside] = start[~inside]
+        ok[~inside] = False
+        value, slope_x, slope_y = _shifted_patches(picture, c, r_int)
+        Ip, Im = value[:, plus[0], plus[1]], value[:, minus[0], minus[1]]
+        gd = photometric[:, :1] * dx + photometric[:, 1:2] * dy
+        hd = photometric[:, 2:3] * dx + photometric[:, 3:4] * dy
+        total = Ip + Im
+        r = Ip - Im - gd * total - 2 * hd
+        J = np.empty((n, m, 6))
+        J[:, :, 0] = slope_x[:, plus[0], plus[1]] * (1 - gd) - slope_x[:, minus[0], minus[1]] * (1 + gd)
+        J[:, :, 1] = slope_y[:, plus[0], plus[1]] * (1 - gd) - slope_y[:, minus[0], minus[1]] * (1 + gd)
+        J[:, :, 2] = -dx * total
+        J[:, :, 3] = -dy * total
+        J[:, :, 4] = -2 * dx
+        J[:, :, 5] = -2 * dy
+        return r, J
+
+    for _ in range(ITERATIONS):
+        r, J = equations()
+        Jw = J * w[None, :, None]
+        A = np.einsum("nmi,nmj->nij", Jw, J)
+        b = np.einsum("nmi,nm->ni", Jw, r)
+        scale = np.sqrt(np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-30))
+        An = A / (scale[:, :, None] * scale[:, None, :]) + 1e-9 * np.eye(6)
+        step = -np.linalg.solve(An, (b / scale)[..., None])[..., 0] / scale
+        step[~ok] = 0.0
+        c += step[:, :2]
+        photometric += step[:, 2:]
+        if np.all(np.hypot(step[:, 0], step[:, 1]) < STEP_TOLERANCE):
+            break
+    r, J = equations()
+    Jw = J * w[None, :, None]
+    A = np.einsum("nmi,nmj->nij", Jw, J)
+    n_eff = w.sum() ** 2 / np.sum(w ** 2)
+    s2 = np.einsum("m,nm->n", w, r * r) / (w.sum() * max(1.0 - 6.0 / n_eff, 0.1))
+    with np.errstate(all="ignore"):
+        A_inv = np.linalg.pinv(A)
+        B = np.einsum("nmi,nmj->nij", Jw * w[None, :, None], J)
+        cov = (A_inv @ B @ A_inv)[:, :2, :2] * (s2 * _noise_spread(PRE_BLUR_SIGMA))[:, None, None]
+    rms = np.sqrt(np.einsum("m,nm->n", w, r * r) / w.sum())
+    moved = np.hypot(*(c - start).T)
+    ok &= np.all(np.isfinite(c), axis=1) & (moved <= MAX_MOVE_SHARE * radius) & np.all(np.isfinite(cov), axis=(1, 2))
+    return c, cov, ok, rms
+
+
+def window_radii(points: np.ndarray, square_px: np.ndarray) -> np.ndarray:
+    """(N,) window radius per corner, px, from its local square side (px)."""
+    return np.clip(WINDOW_SHARE * np.asarray(square_px, float), MIN_RADIUS, MAX_RADIUS)
+
+
+def local_square_px(grid: np.ndarray) -> np.ndarray:
+    """(rows * cols,) each corner's shortest distance to a grid neighbour, px: its local square side,
+    which shrinks towards a fisheye's edge and on the far side of a tilted board. grid: (rows, cols, 2)."""
+    rows, cols = grid.shape[:2]
+    best = np.full((rows, cols), np.inf)
+    for axis in (0, 1):
+        step = np.linalg.norm(np.diff(grid, axis=axis), axis=2)
+        if axis == 0:
+            best[1:] = np.minimum(best[1:], step)
+            best[:-1] = np.minimum(best[:-1], step)
+        else:
+            best[:, 1:] = np.minimum(best[:, 1:], step)
+            best[:, :-1] = np.minimum(best[:, :-1], step)
+    return best.reshape(-1)
+
+
+def refine_symmetric(gray: np.ndarray, points: np.ndarray, radii: np.ndarray) -> SymmetryFit:
+    """Place every corner at its picture's centre of point symmetry.
+
+    Args:
+        gray: (H, W) uint8, the full picture.
+        points: (N, 2) starting corners, px (cornerSubPix's).
+        radii: (N,) window radius per corner, px (`window_radii`).
+    Returns:
+        a SymmetryFit; a corner whose fit fails keeps its start, with std NaN.
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    radii = np.asarray(radii, dtype=float).reshape(-1)
+    height, width = gray.shape[:2]
+    pad = int(np.ceil(radii.max())) + 6
+    x0, y0 = (max(int(np.floor(v)) - pad, 0) for v in pts.min(axis=0))
+    x1 = min(int(np.ceil(pts[:, 0].max())) + pad + 1, width)
+    y1 = min(int(np.ceil(pts[:, 1].max())) + pad + 1, height)
+    picture = cv2.GaussianBlur(gray[y0:y1, x0:x1].astype(np.float32), (0, 0), PRE_BLUR_SIGMA)
+    local = pts - [x0, y0]
+    out = pts.copy()
+    std = np.full(len(pts), np.nan)
+    fitted = np.zeros(len(pts), bool)
+    rms = np.full(len(pts), np.nan)
+    # Corners are grouped by whole-pixel radius, so each group shares one set of offsets.
+    rounded = np.maximum(np.round(radii), MIN_RADIUS)
+    for radius in np.unique(rounded):
+        sel = np.flatnonzero(rounded == radius)
+        c, cov, ok, fit_rms = _fit_group(picture, local[sel], float(radius))
+        good = sel[ok]
+        out[good] = c[ok] + [x0, y0]
+        std[good] = np.sqrt(np.maximum(np.trace(cov[ok], axis1=1, axis2=2), 0.0) / 2)
+        fitted[good] = True
+        rms[sel] = fit_rms
+    return SymmetryFit(out, std, fitted, rms)
+
+
+def predicted_from_neighbours(grid: np.ndarray, good: np.ndarray) -> np.ndarray:
+    """(rows, cols, 2) where each corner should be by its well-placed grid neighbours: the mean of the
+    midpoints of opposite neighbour pairs and of the lines through two neighbours on one side (NaN where
+    no pair is there). grid: (rows, cols, 2) px; good: (rows, cols) bool."""
+    rows, cols = grid.shape[:2]
+    g = np.where(good[..., None], grid, np.nan)
+    padded = np.full((rows + 4, cols + 4, 2), np.nan)
+    padded[2:-2, 2:-2] = g
+
+    def at(di, dj):
+        return padded[2 + di:2 + di + rows, 2 + dj:2 + dj + cols]
+
+    guesses = []
+    for di, dj in ((0, 1), (1, 0)):
+        guesses.append((at(-di, -dj) + at(di, dj)) / 2)
+        guesses.append(2 * at(di, dj) - at(2 * di, 2 * dj))
+        guesses.append(2 * at(-di, -dj) - at(-2 * di, -2 * dj))
+    stack = np.stack(guesses)
+    seen = np.isfinite(stack[..., 0])
+    with np.errstate(all="ignore"):
+        return np.where(seen.any(axis=0)[..., None], np.nansum(np.where(seen[..., None], stack, 0), axis=0)
+                        / seen.sum(axis=0)[..., None], np.nan)
+
+
+def refine_grid(gray: np.ndarray, points: np.ndarray, rows: int, cols: int) -> SymmetryFit:
+    """`refine_symmetric` for a whole chessboard grid (points in row-major order): corners the fit
+    could not place from their start (a detector's corner several pixels off, on a blurred photo) are
+    fitted once more from where their placed neighbours say they are."""
+    points = np.asarray(points, float).reshape(-1, 2)
+    radii = window_radii(points, local_square_px(points.reshape(rows, cols, 2)))
+    fit = refine_symmetric(gray, points, radii)
+    failed = np.flatnonzero(~fit.fitted)
+    if len(failed) and fit.fitted.sum() >= 4:
+        guess = predicted_from_neighbours(fit.points.reshape(rows, cols, 2), fit.fitted.reshape(rows, cols))
+        guess = guess.reshape(-1, 2)[failed]
+        usable = np.all(np.isfinite(guess), axis=1)
+        if usable.any():
+            again = refine_symmetric(gray, guess[usable], radii[failed[usable]])
+            take = failed[usable][again.fitted]
+            fit.points[take] = again.points[again.fitted]
+            fit.std_px[take] = again.std_px[again.fitted]
+            fit.fitted[take] = True
+            fit.rms[take] = again.rms[again.fitted]
+    return fit
