@@ -1,7 +1,7 @@
 """Detection on real photos as users have them (OpenCV's left01..13, 9 x 6 inner corners).
 
-Reference: OpenCV's classic findChessboardCorners + cornerSubPix((5, 5), 30 iterations, eps 0.1), the
-refinement tests/data/opencv-left/SOURCE.md's figures come from. Ours must agree within 0.15 px.
+There is no truth for real photos. The point-symmetry refinement (detect/corner_symmetry.py) moves
+corners away from cornerSubPix's only where that makes them fit the calibration better.
 """
 import re
 import shutil
@@ -22,14 +22,6 @@ LEFT = Path(__file__).parent / "data" / "opencv-left"
 SPEC = BoardSpec("chessboard", 9, 6, "25mm")
 
 
-def classic_corners(path):
-    gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-    found, corners = cv2.findChessboardCorners(gray, (9, 6), flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
-    assert found
-    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.1)
-    return cv2.cornerSubPix(gray, corners, (5, 5), (-1, -1), criteria).reshape(-1, 2)
-
-
 @pytest.fixture(scope="module")
 def left_report():
     return detect_photos([LEFT], SPEC, workers=1)
@@ -45,14 +37,34 @@ def test_every_sample_photo_detected(left_report):
     assert left_report.observations.image_size == (640, 480)
 
 
-def test_corners_agree_with_opencv_classic(left_report):
-    worst = []
-    for view in left_report.observations.views:
-        ref = classic_corners(LEFT / view.name)
-        # OpenCV's own order may start at either end; ours is fixed by the colour rule (tested below).
-        d = min((np.linalg.norm(view.image_points - r, axis=1) for r in (ref, ref[::-1])), key=np.max)
-        worst.append(d.max())
-    assert max(worst) < 0.15, worst
+def test_corners_moved_from_cornersubpix_fit_better(left_report):
+    """Corners the symmetry fit moves by more than 0.1 px from cornerSubPix's (the refinement before it)
+    fit the calibration better: their RMS residual drops, and most of them improve one by one (measured:
+    352 of 648 corners move, up to 0.45 px; 243 improve; the calibration's RMS drops from 0.194 to 0.160 px)."""
+    from zhang_calib.core.options import CalibrationOptions
+    from zhang_calib.core.types import Observations, View
+    from zhang_calib.detect.chessboard import chessboard_half_window
+    from zhang_calib.detect.refine import refine_corners, square_size_px
+
+    obs = left_report.observations
+    before = []
+    for view in obs.views:
+        gray = cv2.imread(str(LEFT / view.name), cv2.IMREAD_GRAYSCALE)
+        half = chessboard_half_window(square_size_px(SPEC.object_points(), view.image_points, SPEC.square))
+        before.append(View(view.name, refine_corners(gray, view.image_points, half), view.point_ids))
+    options = CalibrationOptions(model="brown", weigh_points=False)
+    new = calibrate(obs, options)
+    old = calibrate(Observations(obs.image_size, obs.board, before), options)
+    assert new.rms_px < 0.9 * old.rms_px
+    moved_old, moved_new = [], []
+    for v_old, v_new, r_old, r_new in zip(before, obs.views, old.views, new.views):
+        moved = np.linalg.norm(v_old.image_points - v_new.image_points, axis=1) > 0.1
+        moved_old.append(np.linalg.norm(r_old.residuals[moved], axis=1))
+        moved_new.append(np.linalg.norm(r_new.residuals[moved], axis=1))
+    moved_old, moved_new = np.concatenate(moved_old), np.concatenate(moved_new)
+    assert len(moved_new) > 100
+    assert np.sqrt(np.mean(moved_new ** 2)) < 0.85 * np.sqrt(np.mean(moved_old ** 2))
+    assert np.mean(moved_new < moved_old) > 0.6
 
 
 def test_point_zero_is_at_the_black_corner_square(left_report):

@@ -54,6 +54,9 @@ def add_calibration_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--trust-px", type=float, default=DEFAULTS.trust_px, metavar="PX",
                    help=f"a pixel whose lens is known worse than this is not trusted (default {DEFAULTS.trust_px:g} px; "
                    "docs/theory.md)")
+    g.add_argument("--board-warp", action="store_true",
+                   help="estimate the board's bow along each axis with the lens (reported in mm); without it, "
+                   "a bow that matters is only warned about")
     g.add_argument("--unweighted", action="store_true",
                    help="weigh every point alike, not by the precision detection estimated for each corner")
 
@@ -70,6 +73,7 @@ def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
         outlier_sigma=args.outlier_sigma,
         trust_px=args.trust_px,
         weigh_points=not getattr(args, "unweighted", False),
+        board_warp=getattr(args, "board_warp", False),
     )
     options.check()
     return options

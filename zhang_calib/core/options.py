@@ -16,8 +16,17 @@ from .errors import InputError
 INTRINSIC_NAMES = ("fx", "fy", "skew", "cx", "cy")
 #: The model name that lets the photos choose (core/trust/model_choice.py).
 AUTO = "auto"
+#: A candidate named "<model>+warp" is that model with the board's bow free (`board_warp`).
+WARP_SUFFIX = "+warp"
 #: The models `auto` chooses from, simplest first.
-AUTO_CANDIDATES = ("none", "radial2", "radial3", "brown", "brown4")
+AUTO_CANDIDATES = ("none", "radial2", "radial3", "brown", "brown4", "brown" + WARP_SUFFIX)
+
+
+def candidate_model(candidate: str) -> tuple[str, bool]:
+    """(model name, board warp) of an `auto` candidate: "brown+warp" is ("brown", True)."""
+    if candidate.endswith(WARP_SUFFIX):
+        return candidate[:-len(WARP_SUFFIX)], True
+    return candidate, False
 ROBUST_LOSSES = ("huber", "cauchy")
 #: With a robust loss and no threshold of the user's, points beyond this many sigma are dropped.
 DEFAULT_OUTLIER_SIGMA = 4.0
@@ -48,6 +57,9 @@ class CalibrationOptions:
         alternations: rounds of distortion estimate / pose refinement in the closed form (Zhang's
             technical report, section 3.3).
         trust_px: the aligned projection std above which a pixel is not trusted (core/trust/quality.py).
+        board_warp: estimate the board's bow along each axis with the lens (core/solve/board_warp.py),
+            reported in mm with its uncertainty; otherwise the board is taken to be flat and a bow that
+            matters is only warned about.
         weigh_points: weigh each point by the precision detection estimated for it, where every view
             has one (core/solve/point_weights.py); False weighs every point alike.
     """
@@ -63,6 +75,7 @@ class CalibrationOptions:
     alternations: int = 2
     trust_px: float = TRUST_THRESHOLD_PX
     weigh_points: bool = True
+    board_warp: bool = False
 
     @property
     def rejection_sigma(self) -> float | None:
@@ -74,7 +87,7 @@ class CalibrationOptions:
     def check(self) -> None:
         """Raise an InputError naming the first option that makes no sense, or return None."""
         if self.model == AUTO:  # a coefficient is fixed in each candidate that has it
-            names = tuple(dict.fromkeys(n for model in AUTO_CANDIDATES for n in model_names(model)))
+            names = tuple(dict.fromkeys(n for model in AUTO_CANDIDATES for n in model_names(candidate_model(model)[0])))
         else:
             names = model_names(self.model)
         allowed = set(INTRINSIC_NAMES) | set(names)
@@ -104,6 +117,8 @@ class CalibrationOptions:
         if isinstance(self.trust_px, bool) or not isinstance(self.trust_px, (int, float)) or not self.trust_px > 0 \
                 or not math.isfinite(self.trust_px):
             raise InputError(f"the trust threshold must be a positive number of pixels, not {self.trust_px!r}")
+        if not isinstance(self.board_warp, bool):
+            raise InputError(f"board_warp must be true or false, not {self.board_warp!r}")
         if not isinstance(self.weigh_points, bool):
             raise InputError(f"weigh_points must be true or false, not {self.weigh_points!r}")
         if isinstance(self.alternations, bool) or not isinstance(self.alternations, int) or self.alternations < 0:

@@ -41,7 +41,9 @@ ITERATIONS = 12
 STEP_TOLERANCE = 1e-4
 #: A fit that moves the corner further than this share of the window radius from where cornerSubPix
 #: put it has found something else (a neighbouring corner, a marker): the corner keeps the start.
-MAX_MOVE_SHARE = 0.5
+MAX_MOVE_SHARE = 0.3
+#: Rounds of refitting failed corners from their placed neighbours (`refine_grid`).
+NEIGHBOUR_ROUNDS = 3
 
 
 @dataclass
@@ -268,16 +270,21 @@ def refine_grid(gray: np.ndarray, points: np.ndarray, rows: int, cols: int) -> S
     points = np.asarray(points, float).reshape(-1, 2)
     radii = window_radii(points, local_square_px(points.reshape(rows, cols, 2)))
     fit = refine_symmetric(gray, points, radii)
-    failed = np.flatnonzero(~fit.fitted)
-    if len(failed) and fit.fitted.sum() >= 4:
+    for _ in range(NEIGHBOUR_ROUNDS):  # a corner placed this round can place its neighbour the next
+        failed = np.flatnonzero(~fit.fitted)
+        if not len(failed) or fit.fitted.sum() < 4:
+            break
         guess = predicted_from_neighbours(fit.points.reshape(rows, cols, 2), fit.fitted.reshape(rows, cols))
         guess = guess.reshape(-1, 2)[failed]
         usable = np.all(np.isfinite(guess), axis=1)
-        if usable.any():
-            again = refine_symmetric(gray, guess[usable], radii[failed[usable]])
-            take = failed[usable][again.fitted]
-            fit.points[take] = again.points[again.fitted]
-            fit.std_px[take] = again.std_px[again.fitted]
-            fit.fitted[take] = True
-            fit.rms[take] = again.rms[again.fitted]
+        if not usable.any():
+            break
+        again = refine_symmetric(gray, guess[usable], radii[failed[usable]])
+        take = failed[usable][again.fitted]
+        if not len(take):
+            break
+        fit.points[take] = again.points[again.fitted]
+        fit.std_px[take] = again.std_px[again.fitted]
+        fit.fitted[take] = True
+        fit.rms[take] = again.rms[again.fitted]
     return fit

@@ -5,9 +5,13 @@ cross-validates and keeps the simplest one within noise (core/trust/model_choice
 """
 from __future__ import annotations
 
-from ..trust.model_choice import calibrate_auto
+import numpy as np
+
+from ..errors import CalibrationError
+
+from ..trust.model_choice import calibrate_auto, candidate_options
 from ..options import AUTO, CalibrationOptions
-from .stages import Progress, calibrate_model
+from .stages import Progress, bow_check, calibrate_model
 from ..types import Calibration, Observations
 
 
@@ -34,5 +38,25 @@ def calibrate(
     options = options or CalibrationOptions()
     if options.model == AUTO:
         options.check()
-        return calibrate_auto(obs, options, progress)
-    return calibrate_model(obs, options, progress, start)
+        cal = calibrate_auto(obs, options, progress)
+        used = candidate_options(options, cal.options["chosen_model"])
+        used.board_warp = bool(cal.options.get("board_warp"))
+    else:
+        cal = calibrate_model(obs, options, progress, start)
+        used = options
+    if not used.board_warp:
+        _report_bow(obs, used, cal)
+    return cal
+
+
+def _report_bow(obs: Observations, options: CalibrationOptions, cal: Calibration) -> None:
+    """A flat board's calibration says when the board seems bowed enough to matter (stages.bow_check)."""
+    try:
+        record = bow_check(obs, options, cal)
+    except (CalibrationError, np.linalg.LinAlgError):  # the check only adds a note; never the calibration's end
+        return
+    if record is None:
+        return
+    cal.quality["board_warp"] = record
+    if "warning" in record:
+        cal.warnings.append(record["warning"])

@@ -17,7 +17,7 @@ from typing import Callable
 import numpy as np
 
 from ..trust import advice, outliers, quality, uncertainty
-from . import closed_form, fisheye_init, homography, point_weights
+from . import board_warp, closed_form, fisheye_init, homography, point_weights
 from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
 from ..lens.distortion import FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector, model_names
 from .distortion_estimate import estimate_linear
@@ -110,6 +110,7 @@ class Fit:
     suspects: np.ndarray | None = None
     systematic: np.ndarray | None = None
     sigma_px: float = 0.0
+    warp: board_warp.WarpFit | None = None
 
     @property
     def inlier(self) -> np.ndarray:
@@ -382,6 +383,65 @@ def _check_enough_inliers(problem: Problem, rejected: np.ndarray) -> None:
             )
 
 
+def warp_pass(problem: Problem, fit: Fit) -> Fit:
+    """With `board_warp`: refit with the board's bow free (board_warp.py), the weights kept."""
+    if not problem.options.board_warp:
+        return fit
+    box = board_warp.extent(problem.obs.board.object_points)
+    warped = board_warp.refine_with_warp(fit.result.g, fit.result.poses, np.zeros(board_warp.N_WARP), problem.pts,
+                                         fit.param, box, weights=fit.weights)
+    return replace(fit, result=warped.result, warp=warped)
+
+
+#: A bow is worth saying when it is this many standard deviations from flat ...
+BOW_SIGMAS = 3.0
+#: ... and moves the focal length by this many of the flat fit's standard deviations.
+BOW_FOCAL_SIGMAS = 2.0
+
+
+def bow_record(warp: board_warp.WarpFit, sigma_px: float, modelled: bool) -> dict:
+    """The quality object's `board_warp`: the bow along each board axis and its std, mm."""
+    std = np.sqrt(np.maximum(np.diag(warp.warp_inverse), 0.0)) * sigma_px
+    return {"modelled": modelled, "bow_mm": (1000 * warp.warp).tolist(), "std_mm": (1000 * std).tolist(),
+            "shape": "z = bow_x (1 - u^2) + bow_y (1 - v^2), u and v from -1 to 1 across the board's points"}
+
+
+def bow_check(obs: Observations, options: CalibrationOptions, cal: Calibration) -> dict | None:
+    """The board's bow estimated from a calibration made flat, and a warning when it matters: beyond
+    BOW_SIGMAS from flat and moving fx by more than BOW_FOCAL_SIGMAS of its own std. None when the
+    check cannot run (the calibration has no pose for some view, or fx was not estimated)."""
+    if "fx" not in cal.std or len(cal.views) != len(obs.views) or not cal.std["fx"] > 0:
+        return None
+    problem = prepare(obs, options)
+    g = global_vector(np.asarray(cal.K, float), full_vector(options.model, cal.distortion))
+    poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in cal.views])
+    param = make_parametrisation(g, problem.free_names, tie_aspect=options.fix_aspect, model=options.model)
+    inlier = np.zeros(len(problem.pts.valid))
+    for i, view in enumerate(cal.views):
+        inlier[problem.pts.view_slice(i)] = view.inlier
+    base = problem.point_std
+    weights = inlier if base is None else inlier * point_weights.weights(base, problem.pts.valid, cal.quality.get(
+        "corner_noise", {}).get("unexplained_px", 0.0))
+    box = board_warp.extent(obs.board.object_points)
+    warped = board_warp.refine_with_warp(g, poses, np.zeros(board_warp.N_WARP), problem.pts, param, box,
+                                         weights=weights, max_iterations=30, relative_tolerance=1e-8)
+    residuals = warped.result.residuals
+    dof = max(2 * int(inlier.astype(bool).sum()) - len(param.names) - 6 * len(poses) - board_warp.N_WARP, 1)
+    sigma = float(np.sqrt(np.sum(weights * np.einsum("ni,ni->n", residuals, residuals)) / dof))
+    record = bow_record(warped, sigma, modelled=False)
+    bow, std = np.array(record["bow_mm"]), np.array(record["std_mm"])
+    shift = float(warped.result.g[0] - cal.fx)
+    record["fx_shift_px"] = shift
+    significant = np.any(np.abs(bow) > BOW_SIGMAS * np.maximum(std, 1e-12))
+    if significant and abs(shift) > BOW_FOCAL_SIGMAS * cal.std["fx"]:
+        k = int(np.argmax(np.abs(bow)))
+        record["warning"] = (
+            f"the board seems bowed by about {abs(bow[k]):.2g} mm (along x {bow[0]:+.2g} +- {std[0]:.1g} mm, "
+            f"along y {bow[1]:+.2g} +- {std[1]:.1g} mm), which moves fx by {shift:+.3g} px, "
+            f"{abs(shift) / cal.std['fx']:.0f} times its uncertainty: flatten the board or use --board-warp")
+    return record
+
+
 def check_fit(problem: Problem, fit: Fit) -> None:
     """A solve that converged to a camera that cannot be, or that views of one orientation cannot fix,
     is an error naming the probable cause."""
@@ -508,7 +568,8 @@ def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed
         warnings=problem.warnings,
         # Record what was solved: a principal point held for want of views is as fixed as one asked for.
         options=replace(options, fix_principal_point=problem.principal_point_held).to_json(),
-        quality={"outliers": outliers_found, **_corner_noise(problem, fit)},
+        quality={"outliers": outliers_found, **_corner_noise(problem, fit),
+                 **({"board_warp": bow_record(fit.warp, stats.sigma_px, True)} if fit.warp is not None else {})},
         photos={v.name: problem.obs.photos[v.name] for v in problem.obs.views if v.name in problem.obs.photos},
     )
 
@@ -528,7 +589,7 @@ def calibrate_model(
     _report(progress, "closed form", 0.0)
     initial = seed(problem) if start is None else seed_from(problem, start)
     _report(progress, "refinement", 0.4)
-    fit = outlier_pass(problem, robust_pass(problem, refine(problem, initial)))
+    fit = warp_pass(problem, outlier_pass(problem, robust_pass(problem, refine(problem, initial))))
     check_fit(problem, fit)
     _report(progress, "uncertainty", 0.9)
     stats = measure_uncertainty(problem, fit)

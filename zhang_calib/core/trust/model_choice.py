@@ -28,7 +28,7 @@ from ..solve.stages import EQUIDISTANT_START, CalibrationOptions, Problem, calib
 from ..lens.distortion import MODELS
 from ..errors import CalibrationError
 from ..solve.refine import levenberg_marquardt, make_parametrisation
-from ..options import AUTO, AUTO_CANDIDATES
+from ..options import AUTO, AUTO_CANDIDATES, candidate_model
 from ..types import Calibration, Observations
 from ..validation import check_observations
 
@@ -49,11 +49,13 @@ NOISE_SIGMAS = 2.0
 FOLD_ITERATIONS = 30
 
 
-def candidate_options(options: CalibrationOptions, model: str) -> CalibrationOptions:
-    """`options` for one candidate: its model, and only the fixed coefficients that model has."""
+def candidate_options(options: CalibrationOptions, candidate: str) -> CalibrationOptions:
+    """`options` for one candidate: its model, and only the fixed coefficients that model has; a
+    "+warp" candidate frees the board's bow too (options.candidate_model)."""
+    model, warp = candidate_model(candidate)
     fixed = {k: v for k, v in options.fixed.items() if k in ("fx", "fy", "skew", "cx", "cy") or k in MODELS[model]}
     values = options.to_json()
-    values.update(model=model, fixed=fixed)
+    values.update(model=model, fixed=fixed, board_warp=warp or options.board_warp)
     return CalibrationOptions.from_json(values)
 
 
@@ -74,6 +76,19 @@ def _held_out_mse(problem: Problem, cal: Calibration, train: np.ndarray, test: n
 
     train_pts = subset(train)
     param = make_parametrisation(g, problem.free_names, tie_aspect=problem.options.fix_aspect, model=cal.model)
+    if problem.options.board_warp:  # the bow is a global too: refitted with the lens, held with it
+        from ..solve import board_warp
+
+        box = board_warp.extent(obs.board.object_points)
+        warp0 = np.asarray(cal.quality["board_warp"]["bow_mm"]) / 1000
+        fitted = board_warp.refine_with_warp(g, poses[train], warp0, train_pts, param, box,
+                                             max_iterations=FOLD_ITERATIONS, relative_tolerance=1e-8)
+        test_pts = subset(test)
+        held = make_parametrisation(fitted.result.g, [], tie_aspect=False, model=cal.model)
+        result = board_warp.refine_with_warp(fitted.result.g, poses[test], fitted.warp, test_pts, held, box,
+                                             free_warp=False, max_iterations=FOLD_ITERATIONS).result
+        errors2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
+        return np.array([errors2[test_pts.view_slice(i)].mean() for i in range(len(test))])
     lens = levenberg_marquardt(g, poses[train], train_pts, param, max_iterations=FOLD_ITERATIONS,
                                relative_tolerance=1e-8, raise_on_limit=False).g
     test_pts = subset(test)
@@ -173,5 +188,5 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
     cal = fits[chosen] if everything is obs else calibrate_model(everything, candidate_options(options, chosen))
     cal.quality["model_selection"] = table
     cal.options["model"] = AUTO
-    cal.options["chosen_model"] = chosen
+    cal.options["chosen_model"] = candidate_model(chosen)[0]
     return cal

@@ -1,0 +1,102 @@
+"""The board's bow (core/solve/board_warp.py): recovered from synthetic bowed boards, the focal length
+bias it causes removed, and a flat calibration that warns when the bow matters.
+
+The synthetic views are projected by OpenCV's projectPoints (an independent projection) from board
+points lifted by the bow: z = c_x (1 - u^2) + c_y (1 - v^2) over a 300 x 200 mm board.
+"""
+import cv2
+import numpy as np
+import pytest
+
+from zhang_calib.core.errors import InputError
+from zhang_calib.core.io import observations_from_json, observations_to_json
+from zhang_calib.core.options import CalibrationOptions
+from zhang_calib.core.solve.calibrate import calibrate
+from zhang_calib.core.types import Board, Observations, View
+
+K = np.array([[1400.0, 0, 959.5], [0, 1400.0, 539.5], [0, 0, 1]])
+DIST = np.array([-0.1, 0.05, 0, 0, 0.0])
+
+
+def bowed_scene(bow_mm, seed=0, views=15, noise_px=0.1):
+    rng = np.random.default_rng(seed)
+    xs, ys = np.meshgrid(np.arange(13) * 0.025, np.arange(9) * 0.025)
+    board = np.column_stack([xs.ravel(), ys.ravel()])
+    low, high = board.min(axis=0), board.max(axis=0)
+    uv = 2 * (board - low) / (high - low) - 1
+    z = bow_mm[0] / 1000 * (1 - uv[:, 0] ** 2) + bow_mm[1] / 1000 * (1 - uv[:, 1] ** 2)
+    lifted = np.column_stack([board, z])
+    out = []
+    while len(out) < views:
+        R = cv2.Rodrigues(rng.normal(size=3) * 0.45)[0]
+        t = np.array([rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1), rng.uniform(0.5, 0.9)]) - R @ np.r_[board.mean(axis=0), 0]
+        uv_px = cv2.projectPoints(lifted, cv2.Rodrigues(R)[0], t, K, DIST)[0].reshape(-1, 2)
+        if uv_px.min() < 5 or uv_px[:, 0].max() > 1915 or uv_px[:, 1].max() > 1075:
+            continue
+        out.append(View(f"v{len(out)}", uv_px + rng.normal(0, noise_px, uv_px.shape), np.arange(len(board))))
+    return Observations((1920, 1080), Board(board), out)
+
+
+@pytest.mark.parametrize("bow", [(0.1, 0.0), (0.5, -0.3), (2.0, 1.0)])
+def test_bow_recovered_and_focal_bias_removed(bow):
+    obs = bowed_scene(bow)
+    flat = calibrate(obs, CalibrationOptions(model="brown"))
+    warped = calibrate(obs, CalibrationOptions(model="brown", board_warp=True))
+    record = warped.quality["board_warp"]
+    assert record["modelled"] and np.all(np.abs(np.array(record["bow_mm"]) - bow) < 0.05), record
+    assert np.all(np.array(record["std_mm"]) < 0.02)
+    assert abs(warped.fx - 1400.0) < 3 * warped.std["fx"] < abs(flat.fx - 1400.0)  # the bias is gone
+    # the flat calibration says so, in the user's words
+    warning = flat.quality["board_warp"]["warning"]
+    assert "the board seems bowed by about" in warning and "--board-warp" in warning
+    assert warning in flat.warnings
+
+
+def test_flat_board_no_bow_warning():
+    cal = calibrate(bowed_scene((0.0, 0.0), seed=2), CalibrationOptions(model="brown"))
+    assert "warning" not in cal.quality["board_warp"]
+    assert not any("bowed" in w for w in cal.warnings)
+    assert np.all(np.abs(cal.quality["board_warp"]["bow_mm"]) < 0.05)
+
+
+@pytest.mark.slow
+def test_auto_frees_the_bow_only_for_a_bowed_board():
+    flat = calibrate(bowed_scene((0.0, 0.0), seed=3), CalibrationOptions())
+    bowed = calibrate(bowed_scene((0.5, -0.3), seed=3), CalibrationOptions())
+    assert not flat.options["board_warp"]
+    assert bowed.options["board_warp"] and bowed.options["chosen_model"] == "brown" == bowed.model
+    assert [r["model"] for r in bowed.quality["model_selection"] if r["chosen"]] == ["brown+warp"]
+    assert abs(bowed.fx - 1400.0) < 3 * bowed.std["fx"]
+
+
+def test_weights_from_point_std_used_and_reported():
+    """Per-point precision: a view's points known 4x worse count 16x less, and the report compares
+    the detected precision with the residuals."""
+    obs = bowed_scene((0.0, 0.0), seed=4, noise_px=0.0)
+    rng = np.random.default_rng(1)
+    views = []
+    for i, v in enumerate(obs.views):
+        std = np.full(len(v.point_ids), 0.4 if i % 3 == 0 else 0.1)
+        views.append(View(v.name, v.image_points + rng.normal(size=v.image_points.shape) * std[:, None], v.point_ids, std))
+    noisy = Observations(obs.image_size, obs.board, views)
+    weighted = calibrate(noisy, CalibrationOptions(model="brown"))
+    plain = calibrate(noisy, CalibrationOptions(model="brown", weigh_points=False))
+    noise = weighted.quality["corner_noise"]
+    assert noise["weighted"] and 0.7 < noise["ratio"] < 1.3, noise
+    assert noise["unexplained_px"] < 0.05
+    assert "corner_noise" not in plain.quality
+    assert weighted.std["fx"] < 0.85 * plain.std["fx"]
+
+
+def test_point_std_in_the_observations_file():
+    obs = bowed_scene((0.0, 0.0), views=3)
+    obs.views[0].point_std_px = np.full(len(obs.views[0].point_ids), 0.02)
+    data = observations_to_json(obs)
+    back = observations_from_json(data)
+    assert np.allclose(back.views[0].point_std_px, 0.02) and back.views[1].point_std_px is None
+    data["views"][0]["point_std_px"] = [0.02] * 3
+    with pytest.raises(InputError, match="point_std_px must hold one positive number per image point"):
+        observations_from_json(data)
+    data["views"][0]["point_std_px"] = [-0.02] * len(obs.views[0].point_ids)
+    with pytest.raises(InputError, match="point_std_px must hold one positive number per image point"):
+        observations_from_json(data)

@@ -1,0 +1,180 @@
+"""A board that is not flat: its bow along each axis, estimated with the lens (mrcal's calobject_warp).
+
+A printed sheet on card, or a board held by hand, sags or bows. Zhang's method takes the board to be
+flat; a bow of a few tenths of a millimetre over 300 mm then biases the focal length by a fraction of
+a percent, and the residuals alone cannot say whether the board or the lens is to blame. As mrcal
+does, the board's points are lifted off their plane by
+
+    z(X, Y) = c_x (1 - u^2) + c_y (1 - v^2),   u, v in [-1, 1] across the board's points,
+
+two extra global parameters (metres, along the board's +Z): the bow at the board's centre relative to
+its edges, along each board axis. `refine_with_warp` is the maximum-likelihood refinement with them
+free: the same Levenberg-Marquardt with a Schur complement as core/solve/refine.py, the two bow
+parameters joining the lens's global block. The projection of a lifted point is
+core/lens/camera_model.py's `project_camera_points` with its derivatives; the pose derivative of a
+point (X, Y, z) is the usual -R [P]x M (core/rotation.py).
+
+The result's Schur complement is that of the lens alone with the bow marginalised (the inverse of the
+lens block of the joint inverse), so core/trust/uncertainty.py's standard deviations of the lens
+include what the bow leaves unknown.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..lens.camera_model import StackedPoints, project_camera_points
+from ..rotation import cross_matrices, rodrigues_batch
+from .refine import Parametrisation, RefineResult, schur_complement
+
+N_WARP = 2
+WARP_NAMES = ("bow_x", "bow_y")
+MAX_ITERATIONS = 100
+
+
+@dataclass
+class WarpFit:
+    """Attributes:
+        result: the refinement (residuals with the bow; schur: the lens block, bow marginalised).
+        warp: (2,) c_x, c_y, metres.
+        warp_inverse: (2, 2) the bow block of the inverse normal matrix (times sigma^2: its covariance).
+    """
+
+    result: RefineResult
+    warp: np.ndarray
+    warp_inverse: np.ndarray
+
+
+def extent(board_points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) corners of the board points' bounding box, metres: u, v run -1..1 across it."""
+    b = np.asarray(board_points, float).reshape(-1, 2)
+    return b.min(axis=0), b.max(axis=0)
+
+
+def basis(board: np.ndarray, box) -> np.ndarray:
+    """(S, 2) d z / d (c_x, c_y) at each board point: (1 - u^2, 1 - v^2)."""
+    low, high = box
+    uv = 2 * (board - low) / np.maximum(high - low, 1e-12) - 1
+    return 1 - uv ** 2
+
+
+def _lifted(poses, pts: StackedPoints, warp, box):
+    """Camera-frame points (S, 3) of the bowed board, with R, M per view and the board points (S, 3)."""
+    R, M = rodrigues_batch(poses[:, :3])
+    z = basis(pts.board, box) @ warp
+    P = np.column_stack([pts.board, z])
+    Rs = R[pts.view]
+    cam = np.einsum("sij,sj->si", Rs, P) + poses[pts.view, 3:]
+    return cam, R, M, P
+
+
+def project(g, poses, pts: StackedPoints, warp, box, model: str) -> np.ndarray:
+    """(S, 2) pixels of the bowed board's points."""
+    cam, _, _, _ = _lifted(poses, pts, warp, box)
+    return project_camera_points(g, cam, model)[0]
+
+
+def _normal_equations(g, poses, warp, pts, param: Parametrisation, box, sqrt_w, free_warp: bool):
+    cam, R, M, P = _lifted(poses, pts, warp, box)
+    uv, d_g, d_point = project_camera_points(g, cam, param.model)
+    n, m = pts.n_views, pts.per_view
+    r = (uv - pts.image) * sqrt_w[:, None]  # (S, 2)
+    G_lens = np.einsum("sak,kp->sap", d_g, param.columns)  # (S, 2, p)
+    blocks = [G_lens]
+    if free_warp:
+        normal = R[pts.view][:, :, 2]  # the board's Z axis in the camera frame
+        d_warp = np.einsum("sak,sk->sa", d_point, normal)[:, :, None] * basis(pts.board, box)[:, None, :]
+        blocks.append(d_warp)
+    G = np.concatenate(blocks, axis=2) * sqrt_w[:, None, None]  # (S, 2, q)
+    # d cam / d rvec = -R [P]x M per point; d cam / d t = I.
+    d_rot = -np.einsum("sij,sjk,skl->sil", R[pts.view], cross_matrices(P), M[pts.view])
+    J_pose = np.concatenate([np.einsum("sak,skl->sal", d_point, d_rot), d_point], axis=2) * sqrt_w[:, None, None]
+    q = G.shape[2]
+    Gv = G.reshape(n, m * 2, q)
+    Pv = J_pose.reshape(n, m * 2, 6)
+    rv = r.reshape(n, m * 2)
+    U = np.einsum("nkp,nkq->pq", Gv, Gv)
+    e_c = np.einsum("nkp,nk->p", Gv, rv)
+    W = np.einsum("nkp,nkj->npj", Gv, Pv)
+    V = np.einsum("nki,nkj->nij", Pv, Pv)
+    e_v = np.einsum("nki,nk->ni", Pv, rv)
+    return U, e_c, W, V, e_v
+
+
+def _cost(g, poses, warp, pts, box, sqrt_w, model) -> float:
+    r = (project(g, poses, pts, warp, box, model) - pts.image) * sqrt_w[:, None]
+    cost = float(np.einsum("ni,ni->", r, r))
+    return cost if np.isfinite(cost) else np.inf
+
+
+def refine_with_warp(g0: np.ndarray, poses0: np.ndarray, warp0: np.ndarray, pts: StackedPoints,
+                     param: Parametrisation, box, weights: np.ndarray | None = None, free_warp: bool = True,
+                     max_iterations: int = MAX_ITERATIONS, relative_tolerance: float = 1e-10) -> WarpFit:
+    """Minimise sum_i w_i ||projected_i - observed_i||^2 over the free lens parameters, the poses and
+    (with free_warp) the bow, by Levenberg-Marquardt with a Schur solve (core/solve/refine.py's method).
+
+    Args: as refine.levenberg_marquardt, plus warp0 (2,) metres and box, the board's `extent`.
+    """
+    sqrt_w = np.sqrt(pts.valid * (1.0 if weights is None else weights))
+    c = param.free_values(g0)
+    p = len(c)
+    x = np.concatenate([c, warp0]) if free_warp else c.copy()
+    warp_fixed = np.asarray(warp0, float)
+
+    def unpack(x):
+        return param.globals(x[:p]), (x[p:] if free_warp else warp_fixed)
+
+    poses = poses0.copy()
+    g, warp = unpack(x)
+    cost = _cost(g, poses, warp, pts, box, sqrt_w, param.model)
+    lam, iterations, termination = 1e-4, 0, f"iteration limit ({max_iterations}) reached"
+    U, e_c, W, V, e_v = _normal_equations(g, poses, warp, pts, param, box, sqrt_w, free_warp)
+    idx = np.arange(6)
+    for iterations in range(1, max_iterations + 1):
+        diag_U = np.maximum(np.diag(U), 1e-30)
+        diag_V = np.maximum(np.diagonal(V, axis1=1, axis2=2), 1e-30)
+        accepted, decrease = False, 0.0
+        while lam < 1e16:
+            Vd = V.copy()
+            Vd[:, idx, idx] += lam * diag_V
+            Vd_inv = np.linalg.inv(Vd)
+            Y = W @ Vd_inv
+            S = U + lam * np.diag(diag_U) - np.einsum("npk,nqk->pq", Y, W)
+            try:
+                dx = np.linalg.solve(S, -e_c + np.einsum("npk,nk->p", Y, e_v))
+            except np.linalg.LinAlgError:
+                lam *= 10
+                continue
+            dv = -np.einsum("nij,nj->ni", Vd_inv, e_v + np.einsum("npk,p->nk", W, dx))
+            g_new, warp_new = unpack(x + dx)
+            cost_new = _cost(g_new, poses + dv, warp_new, pts, box, sqrt_w, param.model)
+            if cost_new < cost:
+                decrease = (cost - cost_new) / max(cost, 1e-300)
+                x, poses, cost = x + dx, poses + dv, cost_new
+                lam = max(lam / 10, 1e-12)
+                accepted = True
+                break
+            if cost_new - cost <= relative_tolerance * cost:
+                break
+            lam *= 10
+        if not accepted:
+            termination = "converged: no step reduces the cost further"
+            break
+        g, warp = unpack(x)
+        U, e_c, W, V, e_v = _normal_equations(g, poses, warp, pts, param, box, sqrt_w, free_warp)
+        if decrease < relative_tolerance:
+            termination = f"converged: relative cost decrease below {relative_tolerance:g}"
+            break
+    g, warp = unpack(x)
+    S = schur_complement(U, W, V)
+    if free_warp:
+        S_inv = np.linalg.inv(S)
+        lens_schur = np.linalg.inv(S_inv[:p, :p]) if p else np.zeros((0, 0))
+        warp_inverse = S_inv[p:, p:]
+    else:
+        lens_schur, warp_inverse = S, np.zeros((N_WARP, N_WARP))
+    result = RefineResult(g=g, poses=poses, residuals=project(g, poses, pts, warp, box, param.model) - pts.image,
+                          iterations=iterations, termination=termination, schur=lens_schur,
+                          V=V, W=W[:, :p], history=[cost])
+    return WarpFit(result, np.asarray(warp, float), warp_inverse)
