@@ -21,3 +21,7 @@ def pytest_unconfigure(config):
         sys.stdout.flush()
         sys.stderr.flush()
         os._exit(_exit_status)
+
+
+def pytest_configure(config):
+    config.addinivalue_line("markers", "slow: a test that takes more than about 5 seconds")
