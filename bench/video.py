@@ -76,7 +76,7 @@ def every_frame(clip_path: Path):
     views, points = [], {}
     for frame in clip.frames(clip.frame_numbers()):
         try:
-            p, ids = detect_in_gray(frame.gray, SPEC)
+            p, ids = detect_in_gray(frame.gray, SPEC, symmetry=False)
         except BoardNotFoundError:
             continue
         points[frame.number] = p

@@ -77,3 +77,16 @@ def test_an_explicit_model_is_kept():
     obs, _, _ = random_scene(8, 9, 6, np.random.default_rng(3), noise_px=0.3)
     cal = calibrate(obs, CalibrationOptions(model="brown"))
     assert cal.model == "brown" and "model_selection" not in cal.quality and cal.options["model"] == "brown"
+
+
+def test_two_views_use_the_few_views_model_and_say_so():
+    """Too few views to hold any out: auto uses FEW_VIEWS_MODEL, warns, and records it as chosen, as
+    every other auto calibration does (docs/formats.md), so the bow check after it can run."""
+    from zhang_calib.core.trust.model_choice import FEW_VIEWS_MODEL
+
+    obs, _, _ = random_scene(2, 9, 6, np.random.default_rng(4), noise_px=0.3)
+    cal = calibrate(obs, CalibrationOptions())
+    assert cal.model == FEW_VIEWS_MODEL == "radial2"
+    assert cal.options["model"] == "auto" and cal.options["chosen_model"] == "radial2"
+    assert cal.options["board_warp"] is False
+    assert any("auto cannot cross-validate: it used radial2" in w for w in cal.warnings)

@@ -74,3 +74,19 @@ def test_the_edge_spread_sees_a_smear_in_one_direction():
 def test_circle_grids_have_no_edge_spread():
     spec = BoardSpec("acircles", 4, 11, "20mm")
     assert edge_spread_px(np.zeros((10, 10), np.uint8), np.zeros((44, 2)), np.arange(44), spec) is None
+
+
+def test_a_clips_full_detection_places_corners_as_tracking_does():
+    """A clip's full detection (video._search) stops at cornerSubPix, the refiner tracking uses, so
+    frame choice compares frames placed alike; a photo's detection goes on to the symmetry fit."""
+    from zhang_calib.detect.photo import detect_points
+    from zhang_calib.detect.refine import chessboard_half_window, refine_corners, square_size_px
+    from zhang_calib.detect.video import _search
+
+    gray, truth = view([-0.1, -0.07, 0.45])
+    points, ids, why = _search(gray, SPEC)
+    assert why == "" and np.abs(points - truth).max() < 0.1
+    half = chessboard_half_window(square_size_px(SPEC.object_points(), points, SPEC.square))
+    assert np.abs(refine_corners(gray, points, half) - points).max() < 1e-3  # already cornerSubPix's fixed point
+    photo, _, std = detect_points(gray, SPEC)
+    assert std is not None and np.abs(photo - points).max() > 1e-3

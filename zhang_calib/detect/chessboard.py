@@ -24,13 +24,15 @@ def find_chessboard(gray: np.ndarray, spec: BoardSpec) -> np.ndarray:
     return find_chessboard_corners(gray, spec)[0]
 
 
-def find_chessboard_corners(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.ndarray]:
+def find_chessboard_corners(gray: np.ndarray, spec: BoardSpec, symmetry: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """The chessboard's inner corners in ``spec.object_points()`` order, and each one's precision.
 
     Found by SB (or the classic detector), placed by cornerSubPix, then by the point-symmetry fit
     where it succeeds (docs/detection.md, "Refinement": measured better on every render group).
     Args:
         gray: (H, W) uint8, the full picture.
+        symmetry: False stops at cornerSubPix (a clip's frames, which tracking places by cornerSubPix
+            too: one clip, one refiner), every precision NaN.
     Returns:
         (cols * rows, 2) float64 pixels, and (cols * rows,) one standard deviation per coordinate of
         each corner, px (NaN where the symmetry fit failed and cornerSubPix's corner is kept).
@@ -62,6 +64,8 @@ def find_chessboard_corners(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarr
     points = canonical_order(points, "chessboard", spec.cols, spec.rows, gray)
     half = chessboard_half_window(square_size_px(spec.object_points(), points, spec.square))
     points = refine_corners(gray, points, half)
+    if not symmetry:
+        return points, np.full(len(points), np.nan)
     fit = refine_grid(gray, points, spec.rows, spec.cols)
     return fit.points, fit.std_px
 

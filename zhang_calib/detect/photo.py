@@ -22,29 +22,31 @@ from .errors import BoardNotFoundError
 from .image_io import UnreadableImageError, decode_image, read_bytes, to_gray8
 
 
-def detect_in_gray(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.ndarray]:
-    """The pattern's points in one (H, W) uint8 picture.
+def detect_in_gray(gray: np.ndarray, spec: BoardSpec, symmetry: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The pattern's points in one (H, W) uint8 picture (`symmetry`: as `detect_points`).
 
     Returns:
         points (M, 2) float64 pixels and ids (M,) int indices into ``spec.object_points()``.
     Raises:
         BoardNotFoundError: with the reason.
     """
-    points, ids, _ = detect_points(gray, spec)
+    points, ids, _ = detect_points(gray, spec, symmetry)
     return points, ids
 
 
-def detect_points(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+def detect_points(gray: np.ndarray, spec: BoardSpec, symmetry: bool = True
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """`detect_in_gray` and each point's estimated precision: (M,) px per coordinate, or None where the
-    detector does not estimate it (ChArUco, circle grids). A chessboard corner the symmetry fit could
-    not place keeps cornerSubPix's position and is given the largest precision of its view (if none
-    was placed, the view has none)."""
+    detector does not estimate it (ChArUco, circle grids, chessboards with `symmetry` False: corners
+    left where cornerSubPix put them). A chessboard corner the symmetry fit could not place keeps
+    cornerSubPix's position and is given the largest precision of its view (if none was placed, the
+    view has none)."""
     if spec.type == "charuco":
         return (*find_charuco(gray, spec), None)
     if spec.type != "chessboard":
         points = find_circles(gray, spec)
         return points, np.arange(len(points)), None
-    points, std = find_chessboard_corners(gray, spec)
+    points, std = find_chessboard_corners(gray, spec, symmetry)
     known = np.isfinite(std)
     std = np.where(known, std, std[known].max()) if known.any() else None
     return points, np.arange(len(points)), std

@@ -156,9 +156,12 @@ def _kind(status: PhotoRecord) -> tuple[str, str]:
 
 
 def _search(gray: np.ndarray, spec: BoardSpec):
-    """Full detection: (points, ids, "") or (None, None, why)."""
+    """Full detection: (points, ids, "") or (None, None, why). Its corners are placed by cornerSubPix
+    alone, as tracking places the frames between (tracking.py): the symmetry fit costs about 40 times
+    as much per frame, and frames placed by two refiners would not be alike to frame choice, whose
+    noise estimate comes from each frame's own residuals."""
     try:
-        points, ids = detect_in_gray(gray, spec)
+        points, ids = detect_in_gray(gray, spec, symmetry=False)
         return points, ids, ""
     except BoardNotFoundError as error:
         return None, None, str(error)

@@ -45,6 +45,8 @@ CV_VIEWS = 40
 CHOICE_VIEWS = 150
 #: How many standard errors of the paired difference still count as "within noise".
 NOISE_SIGMAS = 2.0
+#: With fewer than three views nothing can be held out: auto uses this model.
+FEW_VIEWS_MODEL = "radial2"
 #: Refinement iterations of a fold, started from the full solution.
 FOLD_ITERATIONS = 30
 
@@ -142,10 +144,10 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
     check_observations(obs)  # bad input is the input's fault, not a candidate's
     n = len(obs.views)
     if n < 3:  # too few views to hold any out: the simplest model that cannot mislead far
-        cal = calibrate_model(obs, candidate_options(options, "radial2"), progress)
-        cal.warnings.append(f"with {n} view(s), auto cannot cross-validate: it used radial2; give more photos")
-        cal.options["model"] = AUTO
-        return cal
+        cal = calibrate_model(obs, candidate_options(options, FEW_VIEWS_MODEL), progress)
+        cal.warnings.append(f"with {n} view(s), auto cannot cross-validate: it used {FEW_VIEWS_MODEL}; "
+                            "give more photos")
+        return _record_choice(cal, FEW_VIEWS_MODEL)
     rng = np.random.default_rng(0)  # fixed subsamples, so the same photos always choose the same way
     everything = obs
     if n > CHOICE_VIEWS:
@@ -187,6 +189,14 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
         row["chosen"] = row["model"] == chosen
     cal = fits[chosen] if everything is obs else calibrate_model(everything, candidate_options(options, chosen))
     cal.quality["model_selection"] = table
+    return _record_choice(cal, chosen)
+
+
+def _record_choice(cal: Calibration, candidate: str) -> Calibration:
+    """`cal` with its options saying what was asked (`auto`) and what auto used (`chosen_model`, and
+    `board_warp` for a "+warp" candidate), on every path out of calibrate_auto."""
+    model, warp = candidate_model(candidate)
     cal.options["model"] = AUTO
-    cal.options["chosen_model"] = candidate_model(chosen)[0]
+    cal.options["chosen_model"] = model
+    cal.options["board_warp"] = bool(warp or cal.options.get("board_warp"))
     return cal
