@@ -2,7 +2,11 @@
 
 Corners come from OpenCV's classic detector with cornerSubPix((5, 5), 30 iterations, eps 0.1), the
 settings of the reference figures in tests/data/opencv-left/SOURCE.md; the board is 9 x 6 inner
-corners of 1 unit.
+corners of 1 unit. These corners carry no precision, so every point weighs alike, as in OpenCV.
+
+Our own detection's corners carry each one's precision (point_std_px), which calibrateCamera has no
+use for: with weigh_points=False (`--unweighted`) they too give calibrateCamera's answer; the default
+weighs them, and its answer differs from calibrateCamera's by a small part of its own uncertainty.
 """
 from pathlib import Path
 
@@ -73,3 +77,38 @@ def test_per_view_rms_combine_to_the_total(both):
     ours, _ = both
     per_view = np.array([v.rms_px for v in ours.views])
     assert np.sqrt(np.mean(per_view ** 2)) == pytest.approx(ours.rms_px, rel=1e-12)  # same points per view
+
+
+@pytest.fixture(scope="module")
+def detected():
+    """Our detection of the same photos (corners with point_std_px), and calibrateCamera on its corners."""
+    from zhang_calib.core.patterns import BoardSpec
+    from zhang_calib.detect import detect_photos
+
+    obs = detect_photos([PHOTOS[0].parent], BoardSpec("chessboard", 9, 6, "25mm"), workers=1).observations
+    assert all(v.point_std_px is not None for v in obs.views)
+    board = np.column_stack([obs.board.object_points, np.zeros(len(obs.board.object_points))]).astype(np.float32)
+    corners = [v.image_points.astype(np.float32).reshape(-1, 1, 2) for v in obs.views]
+    rms, K, dist, _, _ = cv2.calibrateCamera([board] * len(corners), corners, obs.image_size, None, None, flags=0)
+    return obs, (rms, K, dist.ravel())
+
+
+def test_our_corners_unweighted_equal_opencv_on_them(detected):
+    obs, (rms, K, dist) = detected
+    ours = calibrate(obs, CalibrationOptions("brown", weigh_points=False))
+    assert "corner_noise" in ours.quality and not ours.quality["corner_noise"]["weighted"]
+    assert ours.rms_px == pytest.approx(rms, abs=1e-5)
+    assert (ours.fx, ours.fy, ours.cx, ours.cy) == pytest.approx((K[0, 0], K[1, 1], K[0, 2], K[1, 2]), abs=0.01)
+    assert np.array(list(ours.distortion.values())) == pytest.approx(dist[:5], abs=1e-4)
+
+
+def test_our_corners_weighted_stay_within_their_uncertainty_of_opencv(detected):
+    """The default weighs each corner by its precision: not calibrateCamera's answer, but within a
+    standard deviation of it in every intrinsic (docs/accuracy.md has the figures), and its RMS (every
+    point alike) at most 1% above the least-squares one, which is the least any solution can have."""
+    obs, (rms, K, dist) = detected
+    ours = calibrate(obs, CalibrationOptions("brown"))
+    assert ours.quality["corner_noise"]["weighted"]
+    for name, theirs in zip(("fx", "fy", "cx", "cy"), (K[0, 0], K[1, 1], K[0, 2], K[1, 2])):
+        assert abs(getattr(ours, name) - theirs) < ours.std[name], (name, getattr(ours, name), theirs)
+    assert rms <= ours.rms_px < 1.01 * rms

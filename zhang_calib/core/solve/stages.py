@@ -54,8 +54,9 @@ class Problem:
         principal_point_held: (cx, cy) are held at the image centre (asked, or one view).
         warnings: sentences for the user, gathered by every stage.
         point_std: (S,) each slot's detected precision, px (point_weights.py), or None (not known for
-            every view, or weighing turned off).
-        point_weights: (S,) the weights `refine` chose from point_std (None without it).
+            every view). Reported against the residuals either way (`corner_noise`).
+        point_weights: (S,) the weights `refine` chose from point_std (None without it, or with
+            `weigh_points` off).
         unexplained_px: the s_0 those weights allow for (point_weights.py).
     """
 
@@ -157,7 +158,7 @@ def prepare(obs: Observations, options: CalibrationOptions) -> Problem:
     names += list(MODELS[options.model])
     free = [n for n in GLOBAL_NAMES if n in names and n not in options.fixed]
     pts = stack(obs)
-    std = point_weights.slot_std(obs, pts) if options.weigh_points else None
+    std = point_weights.slot_std(obs, pts)
     return Problem(obs, options, pts, free, held, warnings, std)
 
 
@@ -310,9 +311,10 @@ def refine(problem: Problem, start: Seed) -> Fit:
         )
     result = levenberg_marquardt(start.g, start.poses, problem.pts, param)
     weights = problem.pts.valid.astype(float)
-    if problem.point_std is not None:  # weigh each point by its detected precision (point_weights.py)
+    if problem.point_std is not None:
         problem.unexplained_px = point_weights.unexplained_px(result.residuals, problem.point_std,
                                                               problem.pts.valid, n_params)
+    if problem.point_std is not None and problem.options.weigh_points:  # by each point's precision
         weights = point_weights.weights(problem.point_std, problem.pts.valid, problem.unexplained_px)
         problem.point_weights = weights
         result = levenberg_marquardt(result.g, result.poses, problem.pts, param, weights=weights)
@@ -419,7 +421,7 @@ def bow_check(obs: Observations, options: CalibrationOptions, cal: Calibration) 
     inlier = np.zeros(len(problem.pts.valid))
     for i, view in enumerate(cal.views):
         inlier[problem.pts.view_slice(i)] = view.inlier
-    base = problem.point_std
+    base = problem.point_std if options.weigh_points else None
     weights = inlier if base is None else inlier * point_weights.weights(base, problem.pts.valid, cal.quality.get(
         "corner_noise", {}).get("unexplained_px", 0.0))
     box = board_warp.extent(obs.board.object_points)
