@@ -84,7 +84,8 @@ def test_weights_from_point_std_used_and_reported():
     noise = weighted.quality["corner_noise"]
     assert noise["weighted"] and 0.7 < noise["ratio"] < 1.3, noise
     assert noise["unexplained_px"] < 0.05
-    assert "corner_noise" not in plain.quality
+    assert not plain.quality["corner_noise"]["weighted"]  # reported, not used
+    assert plain.quality["corner_noise"]["estimated_px"] == pytest.approx(noise["estimated_px"])
     assert weighted.std["fx"] < 0.85 * plain.std["fx"]
 
 
