@@ -1,7 +1,8 @@
 """Detection on real photos as users have them (OpenCV's left01..13, 9 x 6 inner corners).
 
-There is no truth for real photos. The point-symmetry refinement (detect/corner_symmetry.py) moves
-corners away from cornerSubPix's only where that makes them fit the calibration better.
+There is no truth for real photos. Before the point-symmetry refinement (detect/corner_symmetry.py) our
+corners agree with OpenCV's classic detector + cornerSubPix; the refinement's moves make the
+calibration fit better.
 """
 import re
 import shutil
@@ -37,34 +38,108 @@ def test_every_sample_photo_detected(left_report):
     assert left_report.observations.image_size == (640, 480)
 
 
-def test_corners_moved_from_cornersubpix_fit_better(left_report):
-    """Corners the symmetry fit moves by more than 0.1 px from cornerSubPix's (the refinement before it)
-    fit the calibration better: their RMS residual drops, and most of them improve one by one (measured:
-    352 of 648 corners move, up to 0.45 px; 243 improve; the calibration's RMS drops from 0.194 to 0.160 px)."""
+def classic_corners(path):
+    gray = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
+    found, corners = cv2.findChessboardCorners(gray, (9, 6), flags=cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE)
+    assert found
+    criteria = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.1)
+    return cv2.cornerSubPix(gray, corners, (5, 5), (-1, -1), criteria).reshape(-1, 2)
+
+
+@pytest.fixture(scope="module")
+def moves(left_report):
+    """Each sample corner before the symmetry fit (cornerSubPix, `symmetry=False`) and after it (the
+    detection's), each set calibrated with brown and every point alike: per corner, the move and the
+    residual norm in each calibration, and the calibrations."""
     from zhang_calib.core.options import CalibrationOptions
     from zhang_calib.core.types import Observations, View
-    from zhang_calib.detect.chessboard import chessboard_half_window
-    from zhang_calib.detect.refine import refine_corners, square_size_px
+    from zhang_calib.detect.photo import detect_points
 
     obs = left_report.observations
     before = []
     for view in obs.views:
-        gray = cv2.imread(str(LEFT / view.name), cv2.IMREAD_GRAYSCALE)
-        half = chessboard_half_window(square_size_px(SPEC.object_points(), view.image_points, SPEC.square))
-        before.append(View(view.name, refine_corners(gray, view.image_points, half), view.point_ids))
+        points, ids, _ = detect_points(cv2.imread(str(LEFT / view.name), cv2.IMREAD_GRAYSCALE), SPEC, symmetry=False)
+        before.append(View(view.name, points, ids))
     options = CalibrationOptions(model="brown", weigh_points=False)
-    new = calibrate(obs, options)
     old = calibrate(Observations(obs.image_size, obs.board, before), options)
-    assert new.rms_px < 0.9 * old.rms_px
-    moved_old, moved_new = [], []
-    for v_old, v_new, r_old, r_new in zip(before, obs.views, old.views, new.views):
-        moved = np.linalg.norm(v_old.image_points - v_new.image_points, axis=1) > 0.1
-        moved_old.append(np.linalg.norm(r_old.residuals[moved], axis=1))
-        moved_new.append(np.linalg.norm(r_new.residuals[moved], axis=1))
-    moved_old, moved_new = np.concatenate(moved_old), np.concatenate(moved_new)
-    assert len(moved_new) > 100
-    assert np.sqrt(np.mean(moved_new ** 2)) < 0.85 * np.sqrt(np.mean(moved_old ** 2))
-    assert np.mean(moved_new < moved_old) > 0.6
+    new = calibrate(obs, options)
+    move = np.concatenate([np.linalg.norm(a.image_points - b.image_points, axis=1) for a, b in zip(before, obs.views)])
+    r_old = np.concatenate([np.linalg.norm(v.residuals, axis=1) for v in old.views])
+    r_new = np.concatenate([np.linalg.norm(v.residuals, axis=1) for v in new.views])
+    return move, r_old, r_new, old, new
+
+
+def test_cornersubpix_stage_agrees_with_opencv_classic(left_report):
+    """Before the symmetry fit, our corners are cornerSubPix's: within 0.15 px of OpenCV's classic
+    detector + cornerSubPix (5, 5) on every photo (the window differs: ours scales with the square)."""
+    from zhang_calib.detect.photo import detect_points
+
+    worst = []
+    for view in left_report.observations.views:
+        ours, _, _ = detect_points(cv2.imread(str(LEFT / view.name), cv2.IMREAD_GRAYSCALE), SPEC, symmetry=False)
+        ref = classic_corners(LEFT / view.name)
+        # OpenCV's own order may start at either end; ours is fixed by the colour rule (tested below).
+        d = min((np.linalg.norm(ours - r, axis=1) for r in (ref, ref[::-1])), key=np.max)
+        worst.append(d.max())
+    assert max(worst) < 0.15, worst
+
+
+def test_corners_moved_from_cornersubpix_fit_better(moves):
+    """The symmetry fit's moves of more than 0.1 px, judged by the calibration. Not every moved
+    corner's own residual can shrink: the residuals here are mostly a smooth misfit shared with the
+    corner's neighbours (a board not quite flat, a lens the model does not quite fit), and a corner
+    moved onto its true place has a larger residual wherever cornerSubPix's error happened to cancel
+    that misfit. An exact refiner has it on 23-24 % of its moved corners (the test below;
+    bench/corner_moves.py); the symmetry fit on 31 % (109 of 352). On the renders, where the truth is
+    the judge, every moved corner lands closer to it (tests/test_corner_symmetry.py)."""
+    move, r_old, r_new, old, new = moves
+    moved = move > 0.1
+    assert moved.sum() > 300  # measured 352 of 648, up to 0.45 px
+    assert new.rms_px < 0.85 * old.rms_px  # measured 0.1597 against 0.1941 px
+    assert np.sqrt(np.mean(r_new[moved] ** 2)) < 0.8 * np.sqrt(np.mean(r_old[moved] ** 2))  # 0.163 against 0.209
+    assert np.mean(r_new[moved] >= r_old[moved]) < 1 / 3  # measured 0.31
+
+
+@pytest.mark.slow
+def test_an_exact_refiner_cannot_shrink_every_moved_residual(left_report, moves):
+    """Why the rule "no corner moves by more than 0.1 px unless its residual shrinks" cannot hold here:
+    corners placed exactly on the truth (the new calibration's projection, plus the smooth misfit it
+    leaves: the residual minus what the corner's neighbours do not share, core/trust/outliers.py), against
+    the same with Gaussian noise the size of cornerSubPix's (so that their RMS is the measured old one):
+    about a quarter of the moved corners' residuals grow (bench/corner_moves.py: 83-86 of 360-363 on
+    seeds 0-2)."""
+    from zhang_calib.core.lens.distortion import full_vector
+    from zhang_calib.core.lens.projection import project
+    from zhang_calib.core.options import CalibrationOptions
+    from zhang_calib.core.solve.stages import stack
+    from zhang_calib.core.trust.outliers import innovations
+    from zhang_calib.core.types import Observations, View
+
+    _, _, _, old, new = moves
+    obs = left_report.observations
+    pts = stack(obs)
+    residuals = np.concatenate([v.residuals for v in new.views])
+    misfit = residuals - innovations(pts, residuals, pts.valid, np.arange(len(residuals)))
+    full = full_vector(new.model, new.distortion)
+    truth = np.concatenate([project(np.asarray(new.K), full, r.rvec, r.tvec, obs.board.object_points[v.point_ids])
+                            for r, v in zip(new.views, obs.views)])
+    exact = truth + misfit
+    sizes = np.cumsum([len(v.point_ids) for v in obs.views])[:-1]
+
+    def calibrated(points):
+        views = [View(v.name, p, v.point_ids) for v, p in zip(obs.views, np.split(points, sizes))]
+        cal = calibrate(Observations(obs.image_size, obs.board, views), CalibrationOptions(model="brown", weigh_points=False))
+        return np.concatenate([np.linalg.norm(r.residuals, axis=1) for r in cal.views]), cal
+
+    r_exact, cal_exact = calibrated(exact)
+    sigma = np.sqrt((old.rms_px ** 2 - cal_exact.rms_px ** 2) / 2)  # measured 0.094 px per coordinate
+    noisy = exact + np.random.default_rng(0).normal(0.0, sigma, exact.shape)
+    r_noisy, cal_noisy = calibrated(noisy)
+    assert abs(cal_noisy.rms_px - old.rms_px) < 0.02  # the noisy corners stand in for cornerSubPix's
+    moved = np.linalg.norm(exact - noisy, axis=1) > 0.1
+    assert moved.sum() > 300  # measured 362
+    grew = np.mean(r_exact[moved] >= r_noisy[moved])
+    assert 0.15 < grew < 1 / 3, grew  # measured 0.23: the exact corners break the rule too
 
 
 def test_point_zero_is_at_the_black_corner_square(left_report):
@@ -224,15 +299,15 @@ def test_a_detector_crash_is_reported_not_raised(monkeypatch):
     """An exception inside the detector on one photo becomes that photo's reason; the rest go on."""
     from zhang_calib.detect import photo as photo_module
 
-    real = photo_module.find_chessboard
+    real = photo_module.find_chessboard_corners
 
-    def flaky(gray, spec):
+    def flaky(gray, spec, symmetry=True):
         if gray.shape == (480, 640) and gray[0, 0] == cv2.imread(str(LEFT / "left02.jpg"), 0)[0, 0] and \
                 np.array_equal(gray, cv2.imread(str(LEFT / "left02.jpg"), 0)):
             raise cv2.error("OpenCV(4.11.0) something.cpp:42: error: (-215:Assertion failed) in function 'x'")
-        return real(gray, spec)
+        return real(gray, spec, symmetry)
 
-    monkeypatch.setattr(photo_module, "find_chessboard", flaky)
+    monkeypatch.setattr(photo_module, "find_chessboard_corners", flaky)
     report = detect_photos([LEFT / "left01.jpg", LEFT / "left02.jpg", LEFT / "left03.jpg"], SPEC, workers=1)
     status = {p.view_name: p for p in report.photos}
     assert status["left02.jpg"].status == NOT_DETECTED
