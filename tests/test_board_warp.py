@@ -64,6 +64,12 @@ def test_auto_frees_the_bow_only_for_a_bowed_board():
     flat = calibrate(bowed_scene((0.0, 0.0), seed=3), CalibrationOptions())
     bowed = calibrate(bowed_scene((0.5, -0.3), seed=3), CalibrationOptions())
     assert not flat.options["board_warp"]
+    skipped = next(r for r in flat.quality["model_selection"] if r["model"] == "brown+warp")
+    assert skipped["cv_rms_px"] is None and skipped["note"].startswith("not tried: a flat board fits as well")
+    from zhang_calib.exchange.summary import summary_text
+
+    line = next(x for x in summary_text(flat).splitlines() if x.strip().startswith("brown+warp"))
+    assert line.split()[1:3] == ["not", "tried:"]  # the summary tells a skip from a failure
     assert bowed.options["board_warp"] and bowed.options["chosen_model"] == "brown" == bowed.model
     assert [r["model"] for r in bowed.quality["model_selection"] if r["chosen"]] == ["brown+warp"]
     assert abs(bowed.fx - 1400.0) < 3 * bowed.std["fx"]

@@ -63,11 +63,15 @@ def test_the_sample_photos_choose_a_model_with_a_table():
                         workers=1).observations
     cal = calibrate(obs)  # the default is auto
     table = cal.quality["model_selection"]
-    best = min(row["cv_rms_px"] for row in table)
+    # The bow check of brown says a flat board fits these photos as well, so brown+warp is not fitted.
+    tried = [row for row in table if row["cv_rms_px"] is not None]
+    assert [row["model"] for row in table if row not in tried] == ["brown+warp"]
+    assert next(row for row in table if row not in tried)["note"].startswith("not tried: a flat board fits as well")
+    best = min(row["cv_rms_px"] for row in tried)
     chosen = next(row for row in table if row["chosen"])
     assert chosen["model"] == cal.model and cal.model != "none"
     # The held-out error is a little above the fit's own RMS, as an honest prediction is.
-    assert all(row["cv_rms_px"] >= 0.99 * row["rms_px"] for row in table)
+    assert all(row["cv_rms_px"] >= 0.99 * row["rms_px"] for row in tried)
     assert chosen["cv_rms_px"] < best * 1.05
     assert cal.quality["trusted"]["fraction"] >= 0.90
     assert NOISE_SIGMAS == 2.0

@@ -60,7 +60,9 @@ def _model_table(cal: Calibration) -> str:
     rows = []
     for row in table:
         if row["cv_rms_px"] is None:
-            rows.append([html.escape(row["model"]), "failed", "", html.escape(row.get("note", ""))])
+            note = row.get("note", "")
+            rows.append([html.escape(row["model"]), "not tried" if note.startswith("not tried") else "failed", "",
+                         html.escape(note)])
             continue
         corner = "folds" if row.get("corner_std_px") is None else f"+/- {row['corner_std_px']:.2g} px"
         rows.append([("<b>" if row["chosen"] else "") + html.escape(row["model"]) + (" (chosen)</b>" if row["chosen"] else ""),

@@ -44,7 +44,8 @@ def quality_lines(cal: Calibration) -> list[str]:
         width = max(8, *(len(row["model"]) for row in table))
         for row in table:
             if row["cv_rms_px"] is None:
-                lines.append(f"  {row['model']:<{width}} failed: {row.get('note', '')}")
+                note = row.get("note", "")
+                lines.append(f"  {row['model']:<{width}} {note if note.startswith('not tried') else 'failed: ' + note}")
                 continue
             corner = "folds" if row.get("corner_std_px") is None else f"+/- {row['corner_std_px']:.2g} px"
             mark = "  <- chosen" if row["chosen"] else ""

@@ -14,6 +14,12 @@ every polynomial model breaks down: WIDE_CANDIDATES (Blender's division models, 
 after the others, from their own start. Coming last, they are chosen only when no polynomial model is
 within noise of the best.
 
+A candidate with the board's bow free (WARP_CANDIDATES, `brown+warp`) is fitted only when the bow
+check of its flat model (solve/stages.py: bow_check, one refinement with the bow free) says the bow
+moves the focal length beyond its uncertainty; otherwise its row says why it was not tried. A bow
+that matters little would rarely win the paired test, and fitting and cross-validating it on every
+calibration made auto 1.3-1.7 times as slow on flat boards (bench/auto_cost.py).
+
 The best model has the lowest cross-validated error. A simpler model is as good "within noise" when
 its per-view excess over the best, d_v = log(mse(v) / mse_best(v)), has a mean no larger than
 NOISE_SIGMAS standard errors of that mean: a paired test over the same held-out views, on the log
@@ -24,15 +30,18 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..solve.stages import EQUIDISTANT_START, CalibrationOptions, Problem, calibrate_model, prepare, stack
+from ..solve.stages import EQUIDISTANT_START, CalibrationOptions, Problem, bow_check, calibrate_model, prepare, stack
 from ..lens.distortion import MODELS
 from ..errors import CalibrationError
 from ..solve.refine import levenberg_marquardt, make_parametrisation
-from ..options import AUTO, AUTO_CANDIDATES, candidate_model
+from ..options import AUTO, AUTO_CANDIDATES, WARP_SUFFIX, candidate_model
 from ..types import Calibration, Observations
 from ..validation import check_observations
 
 CANDIDATES = AUTO_CANDIDATES
+#: Candidates with the board's bow free: fitted only when their flat model's bow check says the bow
+#: matters (`_bow_not_worth_trying`).
+WARP_CANDIDATES = tuple(c for c in CANDIDATES if c.endswith(WARP_SUFFIX))
 #: Tried after CANDIDATES for a wide lens (module docstring), in this order.
 WIDE_CANDIDATES = ("division1", "division2", "fisheye")
 #: A diagonal field of view past which the wide candidates are tried, degrees.
@@ -126,6 +135,29 @@ def choose(table: list[dict], mse: dict[str, np.ndarray]) -> str:
     return best
 
 
+def _bow_not_worth_trying(obs: Observations, options: CalibrationOptions, candidate: str,
+                          flat: Calibration | None) -> str:
+    """Why a "+warp" candidate is skipped ("" to fit it): it is fitted only where its flat model's bow
+    check (solve/stages.py: bow_check) says the bow moves fx beyond its uncertainty. Otherwise the bow
+    changes nothing that matters, and fitting and cross-validating it would only make auto slower."""
+    model = candidate_model(candidate)[0]
+    if options.board_warp:
+        return ""  # the user asked for the bow: every candidate frees it anyway
+    if flat is None:
+        return f"not tried: {model} did not fit, so its bow could not be checked"
+    try:
+        record = bow_check(obs, candidate_options(options, model), flat)
+    except (CalibrationError, np.linalg.LinAlgError):
+        record = None
+    if record is None:
+        return f"not tried: {model}'s bow could not be checked"
+    if "warning" in record:
+        return ""
+    bow = ", ".join(f"{b:+.2g}" for b in record["bow_mm"])
+    return (f"not tried: a flat board fits as well (bow {bow} mm, which moves fx by {record['fx_shift_px']:+.2g} px, "
+            f"within its uncertainty)")
+
+
 def _wide(fits: dict[str, Calibration]) -> bool:
     """True when a fitted candidate started from the equidistant lens, or sees more than WIDE_FOV_DEG
     across the diagonal (one whose frame corner is past its fold says nothing: a poorly determined k3
@@ -175,6 +207,13 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
     for k, model in enumerate(CANDIDATES):
         if progress is not None:
             progress(f"model {model}", k / len(CANDIDATES))
+        if model in WARP_CANDIDATES:
+            flat = fits.get(candidate_model(model)[0])
+            why = _bow_not_worth_trying(obs, options, model, flat)
+            if why:
+                table.append({"model": model, "cv_rms_px": None, "rms_px": None, "chosen": False, "note": why})
+                continue
+            previous = flat or previous
         # Each candidate holds the one before it: starting from its solution skips the closed form.
         previous = fit_candidate(model, previous) or previous
     if not fits or _wide(fits):
