@@ -29,6 +29,8 @@ MODULES = (
     "deliver_properties",
     "clip_ops",
     "exchange_ops",
+    "library_ops",
+    "rig_ops",
 )
 
 

@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import CalibrationError
-
-from ..trust.model_choice import calibrate_auto, candidate_options
+from ..trust.candidate_fits import candidate_options
+from ..trust.model_choice import calibrate_auto
 from ..options import AUTO, CalibrationOptions
 from .stages import Progress, bow_check, calibrate_model
 from ..types import Calibration, Observations
@@ -20,6 +20,7 @@ def calibrate(
     options: CalibrationOptions | None = None,
     progress: Progress | None = None,
     start: Calibration | None = None,
+    workers: int = 1,
 ) -> Calibration:
     """Calibrate a camera from the observations of a planar board (Zhang 2000).
 
@@ -29,6 +30,8 @@ def calibrate(
         progress: called as progress(stage, fraction in 0..1) between stages.
         start: an earlier calibration of the same views to start from (`seed_from`) instead of the
             closed form.
+        workers: processes `auto` may fit its candidates on (core/trust/candidate_fits.py); 1, the
+            default (and Blender's: it may start no process), fits them all here.
     Returns:
         the Calibration, with the closed-form values, standard deviations and per-point residuals.
     Raises:
@@ -38,7 +41,7 @@ def calibrate(
     options = options or CalibrationOptions()
     if options.model == AUTO:
         options.check()
-        cal = calibrate_auto(obs, options, progress)
+        cal = calibrate_auto(obs, options, progress, workers)
         used = candidate_options(options, cal.options["chosen_model"])
         used.board_warp = bool(cal.options.get("board_warp"))
     else:
