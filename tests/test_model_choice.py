@@ -63,11 +63,15 @@ def test_the_sample_photos_choose_a_model_with_a_table():
                         workers=1).observations
     cal = calibrate(obs)  # the default is auto
     table = cal.quality["model_selection"]
-    best = min(row["cv_rms_px"] for row in table)
+    # The bow check of brown says a flat board fits these photos as well, so brown+warp is not fitted.
+    tried = [row for row in table if row["cv_rms_px"] is not None]
+    assert [row["model"] for row in table if row not in tried] == ["brown+warp"]
+    assert next(row for row in table if row not in tried)["note"].startswith("not tried: a flat board fits as well")
+    best = min(row["cv_rms_px"] for row in tried)
     chosen = next(row for row in table if row["chosen"])
     assert chosen["model"] == cal.model and cal.model != "none"
     # The held-out error is a little above the fit's own RMS, as an honest prediction is.
-    assert all(row["cv_rms_px"] >= 0.99 * row["rms_px"] for row in table)
+    assert all(row["cv_rms_px"] >= 0.99 * row["rms_px"] for row in tried)
     assert chosen["cv_rms_px"] < best * 1.05
     # brown and brown4 hold out as well as radial2: their differences at the uncovered corners (tens of
     # pixels) are the model doubt, and two thirds of the frame stay trusted (docs/theory.md).
@@ -81,6 +85,19 @@ def test_an_explicit_model_is_kept():
     obs, _, _ = random_scene(8, 9, 6, np.random.default_rng(3), noise_px=0.3)
     cal = calibrate(obs, CalibrationOptions(model="brown"))
     assert cal.model == "brown" and "model_selection" not in cal.quality and cal.options["model"] == "brown"
+
+
+def test_two_views_use_the_few_views_model_and_say_so():
+    """Too few views to hold any out: auto uses FEW_VIEWS_MODEL, warns, and records it as chosen, as
+    every other auto calibration does (docs/formats.md), so the bow check after it can run."""
+    from zhang_calib.core.trust.model_choice import FEW_VIEWS_MODEL
+
+    obs, _, _ = random_scene(2, 9, 6, np.random.default_rng(4), noise_px=0.3)
+    cal = calibrate(obs, CalibrationOptions())
+    assert cal.model == FEW_VIEWS_MODEL == "radial2"
+    assert cal.options["model"] == "auto" and cal.options["chosen_model"] == "radial2"
+    assert cal.options["board_warp"] is False
+    assert any("auto cannot cross-validate: it used radial2" in w for w in cal.warnings)
 
 
 def _rows(*models):
@@ -179,6 +196,9 @@ def test_two_cores_choose_as_one_does(monkeypatch):
     assert pooled.model == alone.model
     for a, b in zip(alone.quality["model_selection"], pooled.quality["model_selection"]):
         assert a["model"] == b["model"] and a["chosen"] == b["chosen"]
+        if a["cv_rms_px"] is None:  # brown+warp, not tried on a flat board: the same note in both
+            assert b["cv_rms_px"] is None and b["note"] == a["note"]
+            continue
         assert b["cv_rms_px"] == pytest.approx(a["cv_rms_px"], rel=1e-4)
 
 

@@ -62,6 +62,11 @@ def add_calibration_arguments(p: argparse.ArgumentParser, grid: bool = False) ->
     g.add_argument("--trust-px", type=float, default=DEFAULTS.trust_px, metavar="PX",
                    help=f"a pixel whose lens is known worse than this is not trusted (default {DEFAULTS.trust_px:g} px; "
                    "docs/theory.md)")
+    g.add_argument("--board-warp", action="store_true",
+                   help="estimate the board's bow along each axis with the lens (reported in mm); without it, "
+                   "a bow that matters is only warned about")
+    g.add_argument("--unweighted", action="store_true",
+                   help="weigh every point alike, not by the precision detection estimated for each corner")
     if not grid:
         return
     grid = p.add_argument_group("lens grid (docs/lens-grid.md)")
@@ -89,6 +94,8 @@ def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
         grid=getattr(args, "grid", False),
         focal_px=getattr(args, "focal_px", None),
         focal_source=f"--focal-px {args.focal_px:g}" if getattr(args, "focal_px", None) is not None else None,
+        weigh_points=not getattr(args, "unweighted", False),
+        board_warp=getattr(args, "board_warp", False),
     )
     _check_focal_flags(args)
     options.check()

@@ -16,8 +16,17 @@ from .errors import InputError
 INTRINSIC_NAMES = ("fx", "fy", "skew", "cx", "cy")
 #: The model name that lets the photos choose (core/trust/model_choice.py).
 AUTO = "auto"
+#: A candidate named "<model>+warp" is that model with the board's bow free (`board_warp`).
+WARP_SUFFIX = "+warp"
 #: The models `auto` chooses from, simplest first.
-AUTO_CANDIDATES = ("none", "radial2", "radial3", "brown", "brown4")
+AUTO_CANDIDATES = ("none", "radial2", "radial3", "brown", "brown4", "brown" + WARP_SUFFIX)
+
+
+def candidate_model(candidate: str) -> tuple[str, bool]:
+    """(model name, board warp) of an `auto` candidate: "brown+warp" is ("brown", True)."""
+    if candidate.endswith(WARP_SUFFIX):
+        return candidate[:-len(WARP_SUFFIX)], True
+    return candidate, False
 ROBUST_LOSSES = ("huber", "cauchy")
 #: With a robust loss and no threshold of the user's, points beyond this many sigma are dropped.
 DEFAULT_OUTLIER_SIGMA = 4.0
@@ -59,6 +68,11 @@ class CalibrationOptions:
             photos: only with `grid`.
         focal_source: where `focal_px` came from, in words ("--focal-mm 35 with --sensor-mm 36", "EXIF"),
             for the record and the report.
+        board_warp: estimate the board's bow along each axis with the lens (core/solve/board_warp.py),
+            reported in mm with its uncertainty; otherwise the board is taken to be flat and a bow that
+            matters is only warned about.
+        weigh_points: weigh each point by the precision detection estimated for it, where every view
+            has one (core/solve/point_weights.py); False weighs every point alike.
     """
 
     model: str = AUTO
@@ -74,6 +88,8 @@ class CalibrationOptions:
     grid: bool = False
     focal_px: float | None = None
     focal_source: str | None = None
+    weigh_points: bool = True
+    board_warp: bool = False
 
     @property
     def rejection_sigma(self) -> float | None:
@@ -85,7 +101,7 @@ class CalibrationOptions:
     def check(self) -> None:
         """Raise an InputError naming the first option that makes no sense, or return None."""
         if self.model == AUTO:  # a coefficient is fixed in each candidate that has it
-            names = tuple(dict.fromkeys(n for model in AUTO_CANDIDATES for n in model_names(model)))
+            names = tuple(dict.fromkeys(n for model in AUTO_CANDIDATES for n in model_names(candidate_model(model)[0])))
         else:
             names = model_names(self.model)
         allowed = set(INTRINSIC_NAMES) | set(names)
@@ -128,6 +144,10 @@ class CalibrationOptions:
                 raise InputError("give the focal length once: --focal-px (or --focal-mm) or --fix fx/fy, not both")
         if self.grid and self.free_skew:
             raise InputError("a lens grid holds the skew at 0: straight-on shots cannot tell it")
+        if not isinstance(self.board_warp, bool):
+            raise InputError(f"board_warp must be true or false, not {self.board_warp!r}")
+        if not isinstance(self.weigh_points, bool):
+            raise InputError(f"weigh_points must be true or false, not {self.weigh_points!r}")
         if isinstance(self.alternations, bool) or not isinstance(self.alternations, int) or self.alternations < 0:
             raise InputError(f"alternations must be a whole number, 0 or more, not {self.alternations!r}")
 

@@ -68,6 +68,7 @@ class PhotoRecord:
         points: (M, 2) float pixels, OpenCV's integer-centre convention; empty unless detected.
         ids: (M,) int indices into the board's points; empty unless detected.
         cached: the result came from the detection cache.
+        std_px: (M,) each point's estimated precision, px (View.point_std_px), or None.
         thumbnail: (h, w) uint8 grey thumbnail of the photo (core/lens/image_circle.py: how the image
             circle is found), or None where the photo could not be read.
     """
@@ -80,6 +81,7 @@ class PhotoRecord:
     points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     ids: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=int))
     cached: bool = False
+    std_px: np.ndarray | None = None
     thumbnail: np.ndarray | None = None
 
     def __post_init__(self):
@@ -89,6 +91,8 @@ class PhotoRecord:
         self.ids = np.asarray(self.ids, dtype=int).reshape(-1)
         if self.image_size is not None:
             self.image_size = (int(self.image_size[0]), int(self.image_size[1]))
+        if self.std_px is not None:
+            self.std_px = np.asarray(self.std_px, dtype=float).reshape(-1)
 
     @property
     def detected(self) -> bool:
@@ -105,13 +109,15 @@ class PhotoRecord:
 
     def view(self) -> View:
         """The observations' view of a detected photo."""
-        return View(self.view_name, self.points, self.ids)
+        return View(self.view_name, self.points, self.ids, self.std_px)
 
     def outcome(self) -> dict:
         """The detection's outcome as a cache entry stores it (no name or path: those are the caller's)."""
         out = {"status": self.status, "reason": self.reason,
                "image_size": None if self.image_size is None else list(self.image_size),
                "points": self.points.tolist(), "ids": self.ids.tolist()}
+        if self.std_px is not None:
+            out["std_px"] = self.std_px.tolist()
         if self.thumbnail is not None:
             thumbnail = np.ascontiguousarray(self.thumbnail, dtype=np.uint8)
             out["thumbnail"] = {"shape": list(thumbnail.shape), "grey": base64.b64encode(thumbnail.tobytes()).decode()}
@@ -122,7 +128,7 @@ class PhotoRecord:
         """The record for a photo whose outcome came from `outcome()` (the detection cache)."""
         return cls(view_name, path, outcome["status"], outcome.get("reason", ""), outcome.get("image_size"),
                    outcome.get("points") or np.zeros((0, 2)), outcome.get("ids") or [], cached,
-                   _thumbnail(outcome.get("thumbnail")))
+                   outcome.get("std_px"), _thumbnail(outcome.get("thumbnail")))
 
 
 def _thumbnail(stored) -> np.ndarray | None:

@@ -16,7 +16,7 @@ from ..core.patterns import BoardSpec
 from ..core.views import DETECTED, NOT_DETECTED, PhotoRecord
 from .cache import cache_key, load_entry, store_entry
 from .charuco import find_charuco
-from .chessboard import find_chessboard
+from .chessboard import find_chessboard_corners
 from .circles import find_circles
 from .marked_chessboard import find_marked_chessboard
 from .debug_draw import draw_detection, write_debug_image
@@ -24,20 +24,36 @@ from .errors import BoardNotFoundError
 from .image_io import UnreadableImageError, decode_image, read_bytes, to_gray8
 
 
-def detect_in_gray(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.ndarray]:
-    """The pattern's points in one (H, W) uint8 picture.
+def detect_in_gray(gray: np.ndarray, spec: BoardSpec, symmetry: bool = True) -> tuple[np.ndarray, np.ndarray]:
+    """The pattern's points in one (H, W) uint8 picture (`symmetry`: as `detect_points`).
 
     Returns:
         points (M, 2) float64 pixels and ids (M,) int indices into ``spec.object_points()``.
     Raises:
         BoardNotFoundError: with the reason.
     """
+    points, ids, _ = detect_points(gray, spec, symmetry)
+    return points, ids
+
+
+def detect_points(gray: np.ndarray, spec: BoardSpec, symmetry: bool = True
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """`detect_in_gray` and each point's estimated precision: (M,) px per coordinate, or None where the
+    detector does not estimate it (ChArUco, circle grids, chessboards with `symmetry` False: corners
+    left where cornerSubPix put them). A chessboard corner the symmetry fit could not place keeps
+    cornerSubPix's position and is given the largest precision of its view (if none was placed, the
+    view has none)."""
     if spec.type == "charuco":
-        return find_charuco(gray, spec)
+        return (*find_charuco(gray, spec), None)
     if spec.markers:  # a board larger than the frame, numbered by its marker dots
-        return find_marked_chessboard(gray, spec)
-    points = find_chessboard(gray, spec) if spec.type == "chessboard" else find_circles(gray, spec)
-    return points, np.arange(len(points))
+        return (*find_marked_chessboard(gray, spec), None)
+    if spec.type != "chessboard":
+        points = find_circles(gray, spec)
+        return points, np.arange(len(points)), None
+    points, std = find_chessboard_corners(gray, spec, symmetry)
+    known = np.isfinite(std)
+    std = np.where(known, std, std[known].max()) if known.any() else None
+    return points, np.arange(len(points)), std
 
 
 def thumbnail(gray: np.ndarray) -> np.ndarray:
@@ -75,8 +91,9 @@ def detect_photo(path: str, view_name: str, spec_json: dict[str, Any], cache_dir
         record.image_size = (int(gray.shape[1]), int(gray.shape[0]))
         record.thumbnail = thumbnail(gray)
         try:
-            points, ids = detect_in_gray(gray, spec)
+            points, ids, std = detect_points(gray, spec)
             record.status, record.points, record.ids = DETECTED, points, np.asarray(ids, dtype=int)
+            record.std_px = std
             record.reason = f"{len(ids)} of {spec.point_count} points"
         except BoardNotFoundError as error:
             record.status, record.reason = NOT_DETECTED, str(error)

@@ -61,7 +61,9 @@ def _model_table(cal: Calibration) -> str:
     rows = []
     for row in table:
         if row["cv_rms_px"] is None:
-            rows.append([html.escape(row["model"]), "failed", "", html.escape(row.get("note", ""))])
+            note = row.get("note", "")
+            rows.append([html.escape(row["model"]), "not tried" if note.startswith("not tried") else "failed", "",
+                         html.escape(note)])
             continue
         corner = "folds" if row.get("corner_std_px") is None else f"+/- {row['corner_std_px']:.2g} px"
         note = ", ".join(([] if row["chosen"] or not row.get("within_noise") else ["within noise of the chosen"])

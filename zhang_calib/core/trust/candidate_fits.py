@@ -21,7 +21,7 @@ import concurrent.futures.process  # noqa: F401  (futures.process.BrokenProcessP
 import os
 
 from ..errors import CalibrationError
-from ..options import CalibrationOptions
+from ..options import CalibrationOptions, candidate_model
 from ..solve.stages import calibrate_model
 from ..types import Calibration, Observations
 
@@ -30,13 +30,15 @@ from ..types import Calibration, Observations
 POOL_MIN_POINTS = 20000
 
 
-def candidate_options(options: CalibrationOptions, model: str) -> CalibrationOptions:
-    """`options` for one candidate: its model, and only the fixed coefficients that model has."""
+def candidate_options(options: CalibrationOptions, candidate: str) -> CalibrationOptions:
+    """`options` for one candidate: its model, and only the fixed coefficients that model has; a
+    "+warp" candidate frees the board's bow too (options.candidate_model)."""
     from ..lens.distortion import MODELS
 
+    model, warp = candidate_model(candidate)
     fixed = {k: v for k, v in options.fixed.items() if k in ("fx", "fy", "skew", "cx", "cy") or k in MODELS[model]}
     values = options.to_json()
-    values.update(model=model, fixed=fixed)
+    values.update(model=model, fixed=fixed, board_warp=warp or options.board_warp)
     return CalibrationOptions.from_json(values)
 
 

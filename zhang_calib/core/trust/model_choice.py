@@ -15,6 +15,12 @@ after the others, from their own start. Coming last, they are chosen only when n
 within noise of the best. So are ANAMORPHIC_CANDIDATES (3DE's anamorphic model), when a candidate's pixel
 aspect fy / fx shows a squeeze.
 
+A candidate with the board's bow free (WARP_CANDIDATES, `brown+warp`) is fitted only when the bow
+check of its flat model (solve/stages.py: bow_check, one refinement with the bow free) says the bow
+moves the focal length beyond its uncertainty; otherwise its row says why it was not tried. A bow
+that matters little would rarely win the paired test, and fitting and cross-validating it on every
+calibration made auto 1.3-1.7 times as slow on flat boards (bench/auto_cost.py).
+
 The best model has the lowest cross-validated error. A simpler model is as good "within noise" when
 its per-view excess over the best, d_v = log(mse(v) / mse_best(v)), has a mean no larger than
 NOISE_SIGMAS standard errors of that mean: a paired test over the same held-out views, on the log
@@ -33,15 +39,19 @@ from __future__ import annotations
 import numpy as np
 
 from . import advice, model_doubt, trusted_region
-from .candidate_fits import candidate_options, fit_candidates
-from ..solve.stages import EQUIDISTANT_START, CalibrationOptions, Problem, calibrate_model, prepare, stack
+from .candidate_fits import candidate_options, fit_candidates, fit_chain
+from ..errors import CalibrationError
+from ..solve.stages import EQUIDISTANT_START, CalibrationOptions, Problem, bow_check, calibrate_model, prepare, stack
 from ..lens.camera_model import StackedPoints, project_points
 from ..solve.refine import levenberg_marquardt, make_parametrisation, normal_blocks
-from ..options import AUTO, AUTO_CANDIDATES
+from ..options import AUTO, AUTO_CANDIDATES, WARP_SUFFIX, candidate_model
 from ..types import Calibration, Observations, View
 from ..validation import check_observations
 
 CANDIDATES = AUTO_CANDIDATES
+#: Candidates with the board's bow free: fitted only when their flat model's bow check says the bow
+#: matters (`_bow_not_worth_trying`).
+WARP_CANDIDATES = tuple(c for c in CANDIDATES if c.endswith(WARP_SUFFIX))
 #: Tried after CANDIDATES for a wide lens (module docstring), in this order.
 WIDE_CANDIDATES = ("division1", "division2", "fisheye")
 #: Tried after the others when a fitted candidate's pixel aspect fy / fx shows a squeeze (`_squeezed`).
@@ -71,6 +81,10 @@ CLEARLY_WORSE = 1.5
 #: (`_Folds`).
 FOLD_STEPS = 1
 POSE_STEPS = 2
+#: With fewer than three views nothing can be held out: auto uses this model.
+FEW_VIEWS_MODEL = "radial2"
+#: Levenberg-Marquardt iterations of a fold whose board's bow is free (`_WarpFolds`).
+WARP_FOLD_ITERATIONS = 30
 
 
 def _inlier_points(obs: Observations, cal: Calibration, indices) -> StackedPoints:
@@ -159,6 +173,41 @@ class _Folds:
         return best
 
 
+class _WarpFolds:
+    """Leave-a-fold-out refits of a candidate whose board's bow is free (core/solve/board_warp.py): the
+    bow is a global too, refitted with the lens by Levenberg-Marquardt from the full solution and held
+    with it while each left-out view's pose is fitted."""
+
+    def __init__(self, problem: Problem, cal: Calibration):
+        from ..lens.camera_model import global_vector
+        from ..lens.distortion import full_vector
+
+        self.problem, self.cal = problem, cal
+        self.g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
+        self.poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in cal.views])
+        self.param = make_parametrisation(self.g, problem.free_names, tie_aspect=problem.options.fix_aspect,
+                                          model=cal.model)
+
+    def held_out_mse(self, fold: np.ndarray) -> np.ndarray:
+        """(len(fold),) each left-out view's mean squared error, px^2, predicted by the lens and bow
+        refitted without the fold."""
+        from ..solve import board_warp
+
+        obs, cal = self.problem.obs, self.cal
+        train = np.setdiff1d(np.arange(len(obs.views)), fold)
+        box = board_warp.extent(obs.board.object_points)
+        warp0 = np.asarray(cal.quality["board_warp"]["bow_mm"]) / 1000
+        fitted = board_warp.refine_with_warp(self.g, self.poses[train], warp0, _inlier_points(obs, cal, train),
+                                             self.param, box, max_iterations=WARP_FOLD_ITERATIONS,
+                                             relative_tolerance=1e-8)
+        test_pts = _inlier_points(obs, cal, fold)
+        held = make_parametrisation(fitted.result.g, [], tie_aspect=False, model=cal.model)
+        result = board_warp.refine_with_warp(fitted.result.g, self.poses[fold], fitted.warp, test_pts, held, box,
+                                             free_warp=False, max_iterations=WARP_FOLD_ITERATIONS).result
+        errors2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
+        return np.array([errors2[test_pts.view_slice(i)].mean() for i in range(len(fold))])
+
+
 def clearly_worse(mse: np.ndarray, reference: np.ndarray) -> bool:
     """True when held-out errors `mse` exceed `reference`'s (the same views, at least 3) by more than
     CLEARLY_WORSE in RMS even at the low end of the paired test's NOISE_SIGMAS interval."""
@@ -175,9 +224,11 @@ def cross_validate(obs: Observations, options: CalibrationOptions, cal: Calibrat
 
     With `reference` (the best candidate's errors on the same views), the folds stop as soon as this
     model is `clearly_worse`: the errors of the views done so far come back, fewer than len(views).
-    Each fold's refit is one Gauss-Newton step from the full solution (`cal`): see `_Folds`.
+    Each fold's refit is one Gauss-Newton step from the full solution (`cal`): see `_Folds`; with the
+    board's bow free, Levenberg-Marquardt with the bow (`_WarpFolds`).
     """
-    refits = _Folds(prepare(obs, options, checked=True), cal)
+    problem = prepare(obs, options, checked=True)
+    refits = (_WarpFolds if options.board_warp else _Folds)(problem, cal)
     folds = np.array_split(views, min(CV_FOLDS, len(views)))
     mse = np.empty(len(views))
     start = 0
@@ -227,6 +278,29 @@ def folds_in_frame(cal: Calibration) -> bool:
             return True
     lit = inside(circle, frame_corners(cal.image_size))
     return any(std is None and seen for std, seen in zip(quality.get("corner_std_px") or [], lit))
+
+
+def _bow_not_worth_trying(obs: Observations, options: CalibrationOptions, candidate: str,
+                          flat: Calibration | None) -> str:
+    """Why a "+warp" candidate is skipped ("" to fit it): it is fitted only where its flat model's bow
+    check (solve/stages.py: bow_check) says the bow moves fx beyond its uncertainty. Otherwise the bow
+    changes nothing that matters, and fitting and cross-validating it would only make auto slower."""
+    model = candidate_model(candidate)[0]
+    if options.board_warp:
+        return ""  # the user asked for the bow: every candidate frees it anyway
+    if flat is None:
+        return f"not tried: {model} did not fit, so its bow could not be checked"
+    try:
+        record = bow_check(obs, candidate_options(options, model), flat)
+    except (CalibrationError, np.linalg.LinAlgError):
+        record = None
+    if record is None:
+        return f"not tried: {model}'s bow could not be checked"
+    if "warning" in record:
+        return ""
+    bow = ", ".join(f"{b:+.2g}" for b in record["bow_mm"])
+    return (f"not tried: a flat board fits as well (bow {bow} mm, which moves fx by {record['fx_shift_px']:+.2g} px, "
+            f"within its uncertainty)")
 
 
 def _wide(fits: dict[str, Calibration]) -> bool:
@@ -294,10 +368,10 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
     check_observations(obs)  # bad input is the input's fault, not a candidate's
     n = len(obs.views)
     if n < 3:  # too few views to hold any out: the simplest model that cannot mislead far
-        cal = calibrate_model(obs, candidate_options(options, "radial2"), progress)
-        cal.warnings.append(f"with {n} view(s), auto cannot cross-validate: it used radial2; give more photos")
-        cal.options["model"] = AUTO
-        return cal
+        cal = calibrate_model(obs, candidate_options(options, FEW_VIEWS_MODEL), progress)
+        cal.warnings.append(f"with {n} view(s), auto cannot cross-validate: it used {FEW_VIEWS_MODEL}; "
+                            "give more photos")
+        return _record_choice(cal, FEW_VIEWS_MODEL)
     rng = np.random.default_rng(0)  # fixed subsamples, so the same photos always choose the same way
     everything = obs
     if n > CHOICE_VIEWS:
@@ -319,7 +393,17 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
                            "corner_std_px": max(corner) if len(corner) == 4 else None}
 
     # Each polynomial candidate starts from the one before it: that skips the closed form's alternation.
-    record(fit_candidates(obs, options, CANDIDATES, True, workers, progress, (0.0, 0.35)))
+    flat_candidates = tuple(c for c in CANDIDATES if c not in WARP_CANDIDATES)
+    record(fit_candidates(obs, options, flat_candidates, True, workers, progress, (0.0, 0.3)))
+    for model in WARP_CANDIDATES:  # each from its flat model's solution, where its bow check says it matters
+        if progress is not None:
+            progress(f"model {model}", 0.3)
+        flat = fits.get(candidate_model(model)[0])
+        why = _bow_not_worth_trying(obs, options, model, flat)
+        if why:
+            rows[model] = {"model": model, "cv_rms_px": None, "rms_px": None, "chosen": False, "note": why}
+            continue
+        record(fit_chain(obs, options, [model], True, flat))
     if not fits or _wide(fits):  # another family: each from its own start, not the polynomial's solution
         record(fit_candidates(obs, options, WIDE_CANDIDATES, False, workers, progress, (0.35, 0.5)))
     if fits and _squeezed(fits, options):  # another family, from its own closed form
@@ -341,6 +425,14 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
     cal.quality.update(model_doubt.measure(cal, {model: fits[model] for model in doubt}))
     cal.quality["trusted"] = trusted_region.region(cal, cal.quality, options.trust_px)
     cal.quality["advice"] = advice.advise(cal)
+    return _record_choice(cal, chosen)
+
+
+def _record_choice(cal: Calibration, candidate: str) -> Calibration:
+    """`cal` with its options saying what was asked (`auto`) and what auto used (`chosen_model`, and
+    `board_warp` for a "+warp" candidate), on every path out of calibrate_auto."""
+    model, warp = candidate_model(candidate)
     cal.options["model"] = AUTO
-    cal.options["chosen_model"] = chosen
+    cal.options["chosen_model"] = model
+    cal.options["board_warp"] = bool(warp or cal.options.get("board_warp"))
     return cal
