@@ -62,11 +62,13 @@ def sample_observations():
 
 def test_most_of_the_sample_frame_is_trusted_with_radial2(sample_observations):
     """OpenCV's 12 sample photos: their corners' hull covers about 43 % of the frame, yet at the 1 px
-    threshold at least 90 % of the frame is trusted (docs/theory.md says why 1 px)."""
+    threshold at least 85 % of the frame is trusted (docs/theory.md says why 1 px), with the std their
+    views' disagreement gives (2.6 to 3.5 times pixel noise's: core/trust/view_jackknife.py)."""
     cal = calibrate(sample_observations, CalibrationOptions(model="radial2"))
     quality = cal.quality
     assert quality["trusted"]["threshold_px"] == TRUST_THRESHOLD_PX
-    assert quality["trusted"]["fraction"] >= 0.90, quality["trusted"]
+    assert quality["view_agreement"]["reported"] == "views"
+    assert quality["trusted"]["fraction"] >= 0.85, quality["trusted"]
     mask = trusted_mask(cal)
     assert mask.shape == (480, 640) and abs(mask.mean() - quality["trusted"]["fraction"]) < 0.03
     assert 0.5 < quality["coverage"]["covered_fraction"] < 0.7

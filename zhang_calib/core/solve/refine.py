@@ -87,6 +87,13 @@ class RefineResult:
 
 def _normal_equations(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w):
     """The blocks of J^T J and J^T r; per-view sums are batched matrix products, one per view."""
+    U, e_c, W, V, e_v = view_blocks(g, poses, pts, param, sqrt_w)
+    return U.sum(axis=0), e_c.sum(axis=0), W, V, e_v
+
+
+def view_blocks(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w):
+    """Each view's blocks of J^T J and J^T r: U_i (n, p, p), e_c,i (n, p), W_i (n, p, 6), V_i (n, 6, 6),
+    e_v,i (n, 6); `sqrt_w` (S,) the square roots of the per-slot weights."""
     rows = param.touched_rows
     r, Jg, Jp = residuals_and_jacobians(g, poses, pts, rows, model=param.model)
     n, m = pts.n_views, pts.per_view
@@ -101,8 +108,8 @@ def _normal_equations(g, poses, pts: StackedPoints, param: Parametrisation, sqrt
         G = G * w_rows[:, None, :]
         P = P * w_rows[:, None, :]
     Pt = np.transpose(P, (0, 2, 1))
-    U = (G @ np.transpose(G, (0, 2, 1))).sum(axis=0)
-    e_c = (G @ rr).sum(axis=0)[:, 0]
+    U = G @ np.transpose(G, (0, 2, 1))
+    e_c = (G @ rr)[:, :, 0]
     W = G @ Pt  # (n, p, 6)
     V = P @ Pt  # (n, 6, 6)
     e_v = (P @ rr)[:, :, 0]

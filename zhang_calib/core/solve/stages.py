@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..trust import advice, outliers, quality, uncertainty
+from ..trust import advice, outliers, quality, uncertainty, view_jackknife
 from . import closed_form, fisheye_init, homography
 from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
 from ..lens.distortion import FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector, model_names
@@ -377,9 +377,10 @@ def check_fit(problem: Problem, fit: Fit) -> None:
 
 
 def measure_uncertainty(problem: Problem, fit: Fit) -> uncertainty.Uncertainty:
-    """Standard deviations of every free parameter and pose; raises on undetermined parameters."""
+    """Standard deviations of every free parameter and pose, the larger of pixel noise's and the views'
+    (core/trust/view_jackknife.py); raises on undetermined parameters."""
     inlier = problem.pts.valid & ~fit.rejected
-    stats = uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views)
+    stats = uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views, problem.pts)
     problem.warnings.extend(stats.warnings)
     return stats
 
@@ -508,6 +509,7 @@ def calibrate_model(
     stats = measure_uncertainty(problem, fit)
     cal = pack(problem, fit, stats, initial)
     cal.quality = {**quality.assess(cal, stats.covariance, options.trust_px), **cal.quality}
+    cal.quality["view_agreement"] = view_jackknife.agreement(stats.views, stats.noise_std, stats.std)
     cal.quality["advice"] = advice.advise(cal)
     cal.warnings.extend(advice.undetermined_coefficients(cal))
     _report(progress, "done", 1.0)

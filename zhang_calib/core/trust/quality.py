@@ -19,8 +19,10 @@ four frame corners (docs/theory.md, "Where the lens is known"):
 A pixel is **trusted** where its aligned std is at most `TRUST_THRESHOLD_PX` and it lies within the
 radius the board reached from the principal point (plus RADIUS_MARGIN of it): beyond that the model
 only extrapolates, whatever its formula and its covariance say. The threshold: on OpenCV's sample photos (their corners' hull covers 43%
-of the frame) 1 px trusts at least 90% of the frame, while on boards that stay in the frame's middle
-the uncovered corners are not trusted (tests/test_quality.py measures both).
+of the frame) 1 px trusts at least 85% of the frame, while on boards that stay in the frame's middle
+the uncovered corners are not trusted (tests/test_quality.py measures both). The covariance is the
+one the calibration reports: wider than pixel noise's where the views disagree (core/trust/
+view_jackknife.py).
 """
 from __future__ import annotations
 
