@@ -75,16 +75,37 @@ def random_scene(
     Returns:
         observations, K (3, 3) truth, full (6,) distortion truth (FULL_ORDER).
     """
+    K, full = _default_lens(image_size, K, full)
+    board = grid(cols, rows, 0.03)
+    views = []
+    for rvec, t in random_poses(n_views, board, rng, K, full, image_size, board_fraction, spread, model):
+        uv = project(K, full, rvec, t, board, model=model)
+        uv = uv + rng.normal(0.0, noise_px, uv.shape)
+        views.append(View(f"view{len(views):04d}", uv, np.arange(len(board))))
+    return Observations(image_size, Board(board), views), K, full
+
+
+def _default_lens(image_size, K, full):
+    """random_scene's lens unless one is given: fx 1000 px, the centre a little off, mild barrel."""
     W, H = image_size
     if K is None:
         K = np.array([[1000.0, 0.0, W / 2 + 7.3], [0.0, 1002.0, H / 2 - 4.1], [0.0, 0.0, 1.0]])
     if full is None:
         full = np.array([-0.12, 0.08, 4e-4, -3e-4, -0.02, 0.0])
-    board = grid(cols, rows, 0.03)
+    return K, full
+
+
+def random_poses(n_views: int, board: np.ndarray, rng: np.random.Generator, K: np.ndarray, full: np.ndarray,
+                 image_size: tuple[int, int], board_fraction: float = 0.6, spread: float = 0.25,
+                 model: str = "brown"):
+    """Yield `n_views` random poses (rvec, tvec) of `board` (N, 2) that keep every corner 5 px inside the
+    frame (random_scene's Args say what board_fraction and spread mean). A generator: the caller may draw
+    from `rng` between poses (random_scene draws each view's noise), and the draws stay in that order."""
+    W, H = image_size
     centre = board.mean(axis=0)
     size = np.ptp(board, axis=0).max()
-    views = []
-    while len(views) < n_views:
+    made = 0
+    while made < n_views:
         tilt_axis = rng.normal(size=2)
         tilt_axis /= np.linalg.norm(tilt_axis)
         tilt = np.radians(rng.uniform(10, 45))
@@ -99,9 +120,8 @@ def random_scene(
         uv = project(K, full, rvec, t, board, model=model)
         if uv.min() < 5 or uv[:, 0].max() > W - 6 or uv[:, 1].max() > H - 6:
             continue
-        uv = uv + rng.normal(0.0, noise_px, uv.shape)
-        views.append(View(f"view{len(views):04d}", uv, np.arange(len(board))))
-    return Observations(image_size, Board(board), views), K, full
+        made += 1
+        yield rvec, t
 
 
 def zhang_monte_carlo(trials: int, noise_px: float, seed: int):
@@ -145,6 +165,7 @@ def projection_monte_carlo(obs: Observations, K: np.ndarray, full: np.ndarray, m
     from .lens.camera_model import global_vector, project_camera_points
     from .lens.observed_hull import inside_hull
     from .trust.quality import aligned, aligning_operator, frame_corners, projection_std, rays, rotation_jacobian
+    from .trust.repeatability import align_rotation
     from .types import Calibration
 
     rng = np.random.default_rng(seed)
@@ -178,12 +199,7 @@ def projection_monte_carlo(obs: Observations, K: np.ndarray, full: np.ndarray, m
         uv = project_camera_points(g, points)[0]
         moved["fixed"].append(uv)
         target = project_camera_points(g_true, region)[0]
-        w = np.zeros(3)
-        for _ in range(5):  # the rotation that best re-aligns this trial's lens to the truth
-            turned = region @ rodrigues_to_matrix(w).T
-            uv_r, _, d_p = project_camera_points(g, turned)
-            J = rotation_jacobian(d_p, turned).reshape(-1, 3)
-            w = w - np.linalg.lstsq(J, (uv_r - target).reshape(-1), rcond=None)[0]
+        w = align_rotation(g, region, target, "brown")  # the rotation that best re-aligns it to the truth
         moved["aligned"].append(project_camera_points(g, points @ rodrigues_to_matrix(w).T)[0])
     out = {"pixels": pixels, "covered": covered}
     for key in ("fixed", "aligned"):
@@ -273,3 +289,94 @@ def _fisheye_full(k: np.ndarray) -> np.ndarray:
     full = np.zeros(6)
     full[list(FISHEYE_SLOTS)] = k
     return full
+
+
+#: The errors `correlated_scene` adds, each shared by many corners (docs/theory.md, "Errors the views share").
+CORRELATED_ERRORS = ("bowed board", "view bias", "moved board")
+
+
+def correlated_scene(
+    n_views: int,
+    cols: int,
+    rows: int,
+    rng: np.random.Generator,
+    error: str,
+    size: float,
+    noise_px: float = 0.2,
+    image_size: tuple[int, int] = (1280, 960),
+    pitch: float = 0.03,
+):
+    """random_scene's views (its lens, random poses) with an error that many corners share:
+
+    - "bowed board": the board bulges by `size` metres at its centre and not at all at its corners (a
+      paraboloid), the same board in every view; the calibration is told it is flat.
+    - "view bias": the corners of a view are moved by a smooth field over the board, a new one per view
+      (each axis a random quadratic in the board position, at most `size` px): the shape a detector's
+      bias takes when that photo's blur or exposure changes across the board. (One shift for the whole
+      view would be no test: the view's pose absorbs it.)
+    - "moved board": each photo is two exposures: the board's rows past the middle are seen after it
+      moved by `size` metres in a random direction and turned by `size` / (its half width) radians about a
+      random axis (so its edge moved about as far).
+
+    Plus independent noise of `noise_px` per coordinate. Returns observations, K (3, 3), full (6,).
+    """
+    if error not in CORRELATED_ERRORS:
+        raise ValueError(f"error must be one of {CORRELATED_ERRORS}, not {error!r}")
+    K, full = _default_lens(image_size, None, None)
+    board = grid(cols, rows, pitch)
+    centre = board.mean(axis=0)
+    reach = np.linalg.norm(board - centre, axis=1)
+    bow = size * (1.0 - (reach / reach.max()) ** 2) if error == "bowed board" else np.zeros(len(board))
+    points = np.column_stack([board, bow])
+    later = board[:, 1] > centre[1]  # the rows the second exposure sees
+    x, y = ((board - centre) / np.abs(board - centre).max(axis=0)).T
+    shape = np.column_stack([x, y, x * x - np.mean(x * x), x * y, y * y - np.mean(y * y)])
+    views = []
+    for rvec, t in random_poses(n_views, board, rng, K, full, image_size):
+        uv = project(K, full, rvec, t, points)
+        if error == "view bias":
+            # a smooth field over the board: each axis a random quadratic of the board position, peak `size`
+            field = shape @ rng.normal(0.0, 1.0, (shape.shape[1], 2))
+            uv = uv + size * field / np.abs(field).max()
+        elif error == "moved board":
+            axis, step = rng.normal(size=3), rng.normal(size=3)
+            turn = rodrigues_to_matrix(axis / np.linalg.norm(axis) * size / reach.max())
+            R = rodrigues_to_matrix(rvec)
+            middle = R @ np.array([centre[0], centre[1], 0.0]) + t  # turned about the board's centre
+            moved = turn @ (t - middle) + middle + size * step / np.linalg.norm(step)
+            uv[later] = project(K, full, matrix_to_rodrigues(turn @ R), moved, points[later])
+        uv = uv + rng.normal(0.0, noise_px, uv.shape)
+        views.append(View(f"view{len(views):04d}", uv, np.arange(len(board))))
+    return Observations(image_size, Board(board), views), K, full
+
+
+def correlated_monte_carlo(error: str | None, size: float, trials: int, names, seed: int = 11,
+                           n_views: int = 20) -> dict:
+    """The standard deviations stated against the spread, over `trials` fresh scenes (random poses,
+    noise and, unless `error` is None, that correlated error of `size`: correlated_scene), each
+    calibrated with brown (the fit and its uncertainty: the std are all this needs).
+
+    Returns:
+        {"estimates": (trials, p), "truth": (p,), "pixel_noise": (trials, p) the std of independent
+        noise alone, "reported": (trials, p) the std reported}, for the global parameters `names`.
+    """
+    from .lens.camera_model import GLOBAL_NAMES, global_vector
+    from .options import CalibrationOptions
+    from .solve import stages
+
+    rng = np.random.default_rng(seed)
+    index = [GLOBAL_NAMES.index(n) for n in names]
+    estimates, noise, reported = [], [], []
+    for _ in range(trials):
+        if error is None:
+            obs, K, full = random_scene(n_views, 9, 6, rng, noise_px=0.2)
+        else:
+            obs, K, full = correlated_scene(n_views, 9, 6, rng, error, size)
+        problem = stages.prepare(obs, CalibrationOptions(model="brown"))
+        fit = stages.refine(problem, stages.seed(problem))  # no robust loss, no rejection: nothing more to do
+        stats = stages.measure_uncertainty(problem, fit)
+        estimates.append(fit.result.g[index])
+        noise.append([stats.noise_std[n] for n in names])
+        reported.append([stats.std[n] for n in names])
+    return {"estimates": np.array(estimates), "truth": global_vector(K, full)[index], "pixel_noise": np.array(noise),
+            "reported": np.array(reported)}
