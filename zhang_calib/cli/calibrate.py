@@ -54,6 +54,9 @@ def add_calibration_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--trust-px", type=float, default=DEFAULTS.trust_px, metavar="PX",
                    help=f"a pixel whose lens is known worse than this is not trusted (default {DEFAULTS.trust_px:g} px; "
                    "docs/theory.md)")
+    g.add_argument("--no-split-half", dest="split_half", action="store_false",
+                   help="skip the repeatability check (the even and the odd photos calibrated apart and "
+                   "compared with the stated uncertainty; it costs about one more fit)")
 
 
 def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
@@ -67,6 +70,7 @@ def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
         robust=args.robust,
         outlier_sigma=args.outlier_sigma,
         trust_px=args.trust_px,
+        split_half=getattr(args, "split_half", True),
     )
     options.check()
     return options

@@ -48,6 +48,8 @@ class CalibrationOptions:
         alternations: rounds of distortion estimate / pose refinement in the closed form (Zhang's
             technical report, section 3.3).
         trust_px: the aligned projection std above which a pixel is not trusted (core/trust/quality.py).
+        split_half: calibrate the even and the odd views apart and compare them with the stated
+            uncertainty (core/trust/repeatability.py): about one more fit.
     """
 
     model: str = AUTO
@@ -60,6 +62,7 @@ class CalibrationOptions:
     outlier_sigma: float | None = None
     alternations: int = 2
     trust_px: float = TRUST_THRESHOLD_PX
+    split_half: bool = True
 
     @property
     def rejection_sigma(self) -> float | None:

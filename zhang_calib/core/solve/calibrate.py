@@ -1,10 +1,13 @@
 """Zhang's method end to end: the one entry point, `calibrate(observations, options)`.
 
 A named model is fitted by the stages of core/solve/stages.py; `auto` fits every candidate model that way,
-cross-validates and keeps the simplest one within noise (core/trust/model_choice.py).
+cross-validates and keeps the simplest one within noise (core/trust/model_choice.py). Then, unless the
+options say not to, the even and the odd views are calibrated apart and compared with the stated
+uncertainty (core/trust/repeatability.py).
 """
 from __future__ import annotations
 
+from ..trust import repeatability
 from ..trust.model_choice import calibrate_auto
 from ..options import AUTO, CalibrationOptions
 from .stages import Progress, calibrate_model
@@ -34,5 +37,9 @@ def calibrate(
     options = options or CalibrationOptions()
     if options.model == AUTO:
         options.check()
-        return calibrate_auto(obs, options, progress)
-    return calibrate_model(obs, options, progress, start)
+        cal = calibrate_auto(obs, options, progress)
+    else:
+        cal = calibrate_model(obs, options, progress, start)
+    if options.split_half:
+        repeatability.add_to(cal, obs)
+    return cal
