@@ -55,11 +55,11 @@ def test_panels_poll_and_draw(addon):
 
     scene = bpy.context.scene
     panels = [getattr(bpy.types, n) for n in dir(bpy.types) if n.startswith("ZHANGCALIB_PT_")]
-    # The sidebar's main, results (with quality and model choice), photos, pattern, model, clip lens
+    # The sidebar's main, results (with quality, model choice and how sure), photos, pattern, model, clip lens
     # models, clip camera, export/import and lens fidelity; the Movie Clip Editor's clip camera.
-    assert len(panels) == 12
+    assert len(panels) == 13
     result_panels = {"ZHANGCALIB_PT_results", "ZHANGCALIB_PT_quality", "ZHANGCALIB_PT_model_choice",
-                     "ZHANGCALIB_PT_fidelity"}
+                     "ZHANGCALIB_PT_how_sure", "ZHANGCALIB_PT_fidelity"}
     for panel_type in panels:
         # The results and their fidelity table only show once there is a result.
         assert panel_type.poll(bpy.context) == (panel_type.__name__ not in result_panels), panel_type

@@ -21,7 +21,7 @@ import numpy as np
 from ..core.errors import InputError
 from ..core.files import check_folder_writable, write_bytes, write_text
 from ..core.types import Calibration
-from . import figures
+from . import figures, repeatability
 from .summary import summary_text
 
 #: Residual figures for at most this many views (the worst first): a page, not a photo album.
@@ -130,6 +130,7 @@ def write_report(cal: Calibration, folder: str | os.PathLike, photo_dirs: list[s
         "<h2>Coverage</h2>", f"<img id='coverage' src='{files['coverage']}' alt='coverage'>",
         "<h2>Projection uncertainty</h2>", f"<img id='uncertainty' src='{files['uncertainty']}' alt='uncertainty'>",
         "<h2>Model choice</h2>", _model_table(cal),
+        repeatability.report_html(quality),
         "<h2>Per-view RMS</h2>", f"<img id='rms' src='{files['rms']}' alt='per-view RMS'>",
         "<h2>Residuals</h2>", f"<img id='histogram' src='{files['histogram']}' alt='residual histogram'>",
         f"<h2>Residual vectors, worst view first ({len(views)} of {len(cal.views)})</h2>",

@@ -8,6 +8,7 @@ from ..core.lens.distortion import model_names
 from ..core.files import write_text
 from ..core.tools.overscan import required_overscan
 from ..core.types import Calibration
+from . import repeatability
 
 
 def _pm(cal: Calibration, name: str) -> str:
@@ -50,6 +51,7 @@ def quality_lines(cal: Calibration) -> list[str]:
             mark = "  <- chosen" if row["chosen"] else ""
             lines.append(f"  {row['model']:<{width}} held out {row['cv_rms_px']:.4f} px, fit {row['rms_px']:.4f} px, "
                          f"worst corner {corner}{mark}")
+    lines += repeatability.summary_lines(quality)
     advice = quality.get("advice") or []
     if advice:
         lines.append("what to shoot next:")

@@ -6,11 +6,12 @@ there are any), the photos, the setup, the lens models, and the deliverables.
 """
 from __future__ import annotations
 
-from . import clip, deliver, image_editor, lens, main, photos, results, setup
+from . import clip, deliver, image_editor, lens, main, photos, repeatability, results, setup
 
 CLASSES = (
     *main.CLASSES,
     *results.CLASSES,
+    *repeatability.CLASSES,
     *photos.CLASSES,
     *setup.CLASSES,
     *lens.CLASSES,
