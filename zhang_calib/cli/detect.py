@@ -35,7 +35,8 @@ def add_detection_arguments(p: argparse.ArgumentParser) -> None:
                    "with calibrate, each view's reprojection and residual vectors)")
     g.add_argument("--cache-dir", help="cache detections here (default: the user cache folder)")
     g.add_argument("--no-cache", action="store_true", help="detect every photo again")
-    g.add_argument("--workers", type=int, help="processes (default: one per core; 1 = no pool)")
+    g.add_argument("--workers", type=int,
+                   help="processes for detection and for --model auto's candidates (default: one per core; 1 = no pool)")
     add_clip_arguments(p)
 
 
@@ -98,6 +99,10 @@ def detect_from_args(args: argparse.Namespace, photos: list, options=None):
         raise
     print(report.table())
     print(report.summary())
+    if not is_clip and not getattr(args, "one_camera", False):
+        from ..core.rig.two_cameras import check_sizes
+
+        check_sizes(report.photos)
     for warning in report.warnings:
         print(f"warning: {warning}", file=sys.stderr)
     return report

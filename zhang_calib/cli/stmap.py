@@ -10,6 +10,7 @@ from ..core.files import check_output
 from ..core.tools.map_limits import MAX_MAP_MEGAPIXELS, check_map_size
 from ..core.trust.quality import map_trust, untrusted_corners_sentence
 from ..core.tools.stmap import DIRECTIONS, build_stmap
+from .rig_options import add_camera_argument
 
 
 def add_parser(sub) -> None:
@@ -38,6 +39,7 @@ def add_parser(sub) -> None:
                         help="judge the trusted region at this std instead of the calibration's own threshold")
     parser.add_argument("--max-megapixels", type=float, default=MAX_MAP_MEGAPIXELS,
                         help=f"refuse a map larger than this (default {MAX_MAP_MEGAPIXELS:g}), before computing it")
+    add_camera_argument(parser)
     parser.set_defaults(run=run)
 
 
@@ -46,12 +48,13 @@ def run(args: argparse.Namespace) -> int:
     from ..exchange.exr import write_exr
     from ..exchange.load import load_any
 
-    from ..core.tools.overscan import fov_camera, frame_field_of_view
+    from ..core.tools.overscan import fov_camera
+    from ..core.trust.trust_lines import field_of_view_sentences
 
     check_output(args.output, "an OpenEXR image", [args.calibration], [], "the ST map")
     if args.fov is not None and args.overscan != "1":
         raise InputError("give --fov or --overscan, not both: --fov chooses the overscan for that field of view")
-    cal = load_any(args.calibration)
+    cal = load_any(args.calibration, camera=args.camera)
     camera = fov_camera(cal, args.fov) if args.fov is not None else args.overscan
     check_map_size(cal, camera, args.max_megapixels)
     stmap = build_stmap(cal, args.direction, camera)
@@ -62,14 +65,12 @@ def run(args: argparse.Namespace) -> int:
     trusted = map_trust(cal, stmap, args.trust_px)
     threshold = args.trust_px if args.trust_px is not None else (cal.quality or {}).get("trusted", {}).get("threshold_px")
     trust = "" if trusted is None else f"; trusted {100 * trusted.mean():.1f}% (the lens known to " \
-        f"{threshold:g} px, within what the board covered)"
+        f"{threshold:g} px, with data nearby)"
     if cam.fov_deg is not None or family(cal.model) == FISHEYE:
-        seen = frame_field_of_view(cal)
-        held = f"holds {cam.fov_deg:g} degrees of it" if cam.fov_deg is not None else "holds part of it"
-        print(f"the lens sees {seen['horizontal']:.1f} x {seen['vertical']:.1f} degrees ({seen['diagonal']:.1f} "
-              f"across the diagonal); the rectilinear image {held}, so {100 * (1 - stmap.valid_fraction):.1f}% "
-              f"of the {args.direction} map is left out" + ("" if cam.fov_deg is not None else
-                                                             "; choose what it holds with --fov"))
+        held = f"holds {cam.fov_deg:g} degrees of the lens" if cam.fov_deg is not None else "holds part of the lens"
+        print(f"{'; '.join(field_of_view_sentences(cal))}; the rectilinear image {held}, so "
+              f"{100 * (1 - stmap.valid_fraction):.1f}% of the {args.direction} map is left out"
+              + ("" if cam.fov_deg is not None else "; choose what it holds with --fov"))
     print(
         f"wrote {args.output}: {args.direction} map {stmap.output_size[0]}x{stmap.output_size[1]}, "
         f"source {stmap.source_size[0]}x{stmap.source_size[1]}; the model is one-to-one on "

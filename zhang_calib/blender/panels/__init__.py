@@ -6,7 +6,7 @@ there are any), the photos, the setup, the lens models, and the deliverables.
 """
 from __future__ import annotations
 
-from . import clip, deliver, image_editor, lens, main, photos, repeatability, results, setup
+from . import clip, deliver, image_editor, lens, library, main, photos, repeatability, results, rig, setup
 
 CLASSES = (
     *main.CLASSES,
@@ -18,6 +18,8 @@ CLASSES = (
     clip.ZHANGCALIB_PT_clip_camera_3d,
     *deliver.CLASSES,
     *lens.FIDELITY_CLASSES,
+    *library.CLASSES,
+    *rig.CLASSES,
     clip.ZHANGCALIB_PT_clip_camera,  # the Movie Clip Editor's
 )
 

@@ -41,7 +41,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..solve.refine import Parametrisation, RefineResult, view_blocks
+from ..solve.refine import Parametrisation, RefineResult, normal_blocks
 from ..lens.camera_model import StackedPoints
 
 #: Fewer views than this leave too few to tell their disagreement from chance.
@@ -127,7 +127,7 @@ def jackknife(result: RefineResult, param: Parametrisation, pts: StackedPoints, 
     if not names:
         return ViewSpread(names, reason="no free lens parameter")
     sqrt_w = np.sqrt(pts.valid * weights)
-    U, e, W, V, _ = view_blocks(result.g, result.poses, pts, param, sqrt_w)
+    U, e, W, V, _ = normal_blocks(result.g, result.poses, pts, param, sqrt_w)
     # e_i is the gradient of J^T r with r = projected - observed; the sign does not matter below.
     Y = np.transpose(np.linalg.solve(V, np.transpose(W, (0, 2, 1))), (0, 2, 1))  # W_i V_i^-1
     S_i = U - Y @ np.transpose(W, (0, 2, 1))
