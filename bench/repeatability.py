@@ -19,7 +19,9 @@ sure: the views against each other" and the trust threshold's table), measured i
    the RMS error against the truth too (a bias every view shares is in it, not in the spread).
 3. **The cost**: `python -m zhang_calib calibrate OBS.json` as a whole process on 30 synthetic views
    (no detection: the strictest case), this tree against --baseline REV (its files exported with git
-   archive) and with --no-split-half, alternating runs, best of --repeat.
+   archive) and with --no-split-half, alternating runs, best of --repeat; then calibrate() in this
+   process on those views and on the sample photos, with and without the split-half check, and what
+   the views' jackknife and the split-half check take inside it.
 4. **The trust threshold's table** (docs/theory.md): the trusted share of the sample photos with
    radial2, and of a 15-view synthetic set with brown, at 0.5, 1 and 2 px.
 """
@@ -162,6 +164,8 @@ def cost(repeat: int, baseline: str | None) -> None:
                 after = resource.getrusage(resource.RUSAGE_CHILDREN)
                 wall[name] = min(wall[name], time.perf_counter() - start)
                 cpu[name] = min(cpu[name], after.ru_utime + after.ru_stime - before.ru_utime - before.ru_stime)
+        parts(obs, "the same 30 views", repeat)
+    parts(sample_observations(), "the sample photos (12 views, detection not timed)", repeat)
     first = next(iter(runs))
     print(f"\n`calibrate OBS.json` (30 views, 640 x 480, --model auto), whole process, best of {repeat} "
           "alternating runs; processor time (user + system) is what a busy machine disturbs least")
@@ -169,6 +173,45 @@ def cost(repeat: int, baseline: str | None) -> None:
     print("| --- | --- | --- | --- |")
     for name in runs:
         print(f"| {name} | {wall[name]:.2f} | {cpu[name]:.2f} | {100 * (cpu[name] / cpu[first] - 1):+.0f}% |")
+
+
+def parts(obs: Observations, label: str, repeat: int) -> None:
+    """Section 3, in one process: calibrate()'s processor time with and without the split-half check, and
+    what the views' jackknife (every candidate model's) and the split-half check take inside it."""
+    from zhang_calib.core.trust import repeatability, view_jackknife
+
+    spent = {"jackknife": 0.0, "split half": 0.0}
+    originals = {"jackknife": (view_jackknife, "jackknife"), "split half": (repeatability, "add_to")}
+
+    def timed(key, function):
+        def run(*args, **kwargs):
+            start = time.process_time()
+            try:
+                return function(*args, **kwargs)
+            finally:
+                spent[key] += time.process_time() - start
+        return run
+
+    functions = {key: getattr(module, name) for key, (module, name) in originals.items()}
+    for key, (module, name) in originals.items():
+        setattr(module, name, timed(key, functions[key]))
+    try:
+        best = {}
+        for _ in range(repeat):
+            for split in (True, False):
+                spent.update(jackknife=0.0, **{"split half": 0.0})
+                start = time.process_time()
+                calibrate(obs, CalibrationOptions(split_half=split))
+                total = time.process_time() - start
+                if total < best.get(split, (np.inf,))[0]:
+                    best[split] = (total, spent["jackknife"], spent["split half"])
+    finally:
+        for key, (module, name) in originals.items():
+            setattr(module, name, functions[key])
+    (on, jack, split_time), (off, _, _) = best[True], best[False]
+    print(f"\ncalibrate() in one process on {label}, --model auto, processor seconds, best of {repeat}: "
+          f"{on:.3f} with the split-half check, {off:.3f} without; inside the first the views' jackknife "
+          f"(every candidate's) took {jack:.3f} and the split-half check {split_time:.3f}")
 
 
 def thresholds() -> None:
