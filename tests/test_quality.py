@@ -64,12 +64,14 @@ def test_the_sample_frame_is_trusted_where_the_board_was_and_a_little_beyond(sam
     """OpenCV's 12 sample photos with radial2: their corners' hull covers about 43 % of the frame. At
     the 1 px threshold all of it is trusted, and the frame a square and a half beyond it; the rest
     (the left edge and corners, where no corner was seen) is not, whatever the std says: about three
-    quarters of the frame (docs/theory.md)."""
+    quarters of the frame (docs/theory.md). The std are those their views' disagreement gives (2.6 to
+    3.5 times pixel noise's: core/trust/view_jackknife.py)."""
     from zhang_calib.core.lens.observed_hull import observed_hull_mask
 
     cal = calibrate(sample_observations, CalibrationOptions(model="radial2"))
     quality = cal.quality
     assert quality["trusted"]["threshold_px"] == TRUST_THRESHOLD_PX
+    assert quality["view_agreement"]["reported"] == "views"
     assert 0.70 <= quality["trusted"]["fraction"] <= 0.80, quality["trusted"]["untrusted_by"]
     mask = trusted_mask(cal)
     hull = observed_hull_mask(cal)

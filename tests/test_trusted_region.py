@@ -195,7 +195,9 @@ def test_model_doubt_joins_the_trusted_region():
 
 def test_a_dash_cameras_photos_are_trusted_only_where_the_models_agree():
     """Udacity's dash camera (tests/data/udacity-camera-cal/SOURCE.md): four models hold out alike, and
-    differ by pixels even where the board was; the trusted region keeps to where they agree."""
+    differ by pixels even where the board was; the trusted region keeps to where they agree. Its photos
+    also disagree with each other up to 7.6 times more than pixel noise explains, so the std they give
+    narrow it further, to about a tenth of the frame (the model doubt alone leaves 39%)."""
     from pathlib import Path
 
     from zhang_calib.core.io import load_observations
@@ -206,6 +208,8 @@ def test_a_dash_cameras_photos_are_trusted_only_where_the_models_agree():
     assert cal.model == "radial2" and {"brown", "brown4"} <= set(quality["model_doubt"]["models"])
     assert max(quality["model_doubt"]["worst_px"].values()) > 2 * quality["trusted"]["threshold_px"]
     assert min(quality["corner_model_doubt_px"]) > 50
-    assert 0.3 < quality["trusted"]["fraction"] < 0.5
-    assert quality["trusted"]["untrusted_by"]["model_doubt"] > 0.5
+    untrusted = quality["trusted"]["untrusted_by"]
+    assert quality["view_agreement"]["reported"] == "views"
+    assert 0.05 < quality["trusted"]["fraction"] < 0.2 and untrusted["model_doubt"] > 0.5 and untrusted["std"] > 0.8
+    assert quality["trusted"]["fraction"] <= 1 - untrusted["model_doubt"]
     assert any(a.startswith("add photos: radial2 and brown4 differ by up to") for a in quality["advice"])

@@ -67,6 +67,9 @@ def add_calibration_arguments(p: argparse.ArgumentParser, grid: bool = False) ->
                    "a bow that matters is only warned about")
     g.add_argument("--unweighted", action="store_true",
                    help="weigh every point alike, not by the precision detection estimated for each corner")
+    g.add_argument("--no-split-half", dest="split_half", action="store_false",
+                   help="skip the repeatability check (the even and the odd photos calibrated apart and "
+                   "compared with the stated uncertainty; it costs about one more fit)")
     if not grid:
         return
     grid = p.add_argument_group("lens grid (docs/lens-grid.md)")
@@ -96,6 +99,7 @@ def options_from_args(args: argparse.Namespace) -> CalibrationOptions:
         focal_source=f"--focal-px {args.focal_px:g}" if getattr(args, "focal_px", None) is not None else None,
         weigh_points=not getattr(args, "unweighted", False),
         board_warp=getattr(args, "board_warp", False),
+        split_half=getattr(args, "split_half", True),
     )
     _check_focal_flags(args)
     options.check()

@@ -73,6 +73,8 @@ class CalibrationOptions:
             matters is only warned about.
         weigh_points: weigh each point by the precision detection estimated for it, where every view
             has one (core/solve/point_weights.py); False weighs every point alike.
+        split_half: calibrate the even and the odd views apart and compare them with the stated
+            uncertainty (core/trust/repeatability.py): about one more fit.
     """
 
     model: str = AUTO
@@ -90,6 +92,7 @@ class CalibrationOptions:
     focal_source: str | None = None
     weigh_points: bool = True
     board_warp: bool = False
+    split_half: bool = True
 
     @property
     def rejection_sigma(self) -> float | None:

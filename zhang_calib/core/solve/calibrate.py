@@ -2,13 +2,16 @@
 
 A named model is fitted by the stages of core/solve/stages.py; `auto` fits every candidate model that way,
 cross-validates and keeps the simplest one within noise (core/trust/model_choice.py). A lens grid (straight-on
-shots of a chart, `options.grid`) is solved by core/solve/grid.py.
+shots of a chart, `options.grid`) is solved by core/solve/grid.py. Then, unless the options say not to,
+the even and the odd views are calibrated apart and compared with the stated uncertainty
+(core/trust/repeatability.py).
 """
 from __future__ import annotations
 
 import numpy as np
 
 from ..errors import CalibrationError
+from ..trust import repeatability
 from ..trust.candidate_fits import candidate_options
 from ..trust.model_choice import calibrate_auto
 from .grid import calibrate_grid
@@ -53,6 +56,8 @@ def calibrate(
         used = options
     if not used.board_warp:
         _report_bow(obs, used, cal)
+    if options.split_half:
+        repeatability.add_to(cal, obs)
     return cal
 
 

@@ -16,7 +16,7 @@ from typing import Callable
 
 import numpy as np
 
-from ..trust import advice, outliers, quality, uncertainty
+from ..trust import advice, outliers, quality, uncertainty, view_jackknife
 from . import board_warp, closed_form, fisheye_init, homography, point_weights
 from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global, tied
 from ..lens.distortion import (ANAMORPHIC, FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector,
@@ -484,9 +484,10 @@ def check_fit(problem: Problem, fit: Fit) -> None:
 
 
 def measure_uncertainty(problem: Problem, fit: Fit) -> uncertainty.Uncertainty:
-    """Standard deviations of every free parameter and pose; raises on undetermined parameters."""
+    """Standard deviations of every free parameter and pose, the larger of pixel noise's and the views'
+    (core/trust/view_jackknife.py); raises on undetermined parameters."""
     inlier = problem.pts.valid & ~fit.rejected
-    stats = uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views)
+    stats = uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views, problem.pts)
     problem.warnings.extend(stats.warnings)
     if family(problem.options.model) == ANAMORPHIC and "fx" not in stats.std:
         # fx = fy / squeeze is no parameter of its own, but the user reads its std as for any lens.
@@ -638,6 +639,7 @@ def calibrate_model(
     cal = pack(problem, fit, stats, initial)
     cal.quality = {**quality.assess(cal, stats.covariance, options.trust_px, obs.image_circle,
                                     trusted=not candidate), **cal.quality}
+    cal.quality["view_agreement"] = view_jackknife.agreement(stats.views, stats.noise_std, stats.std)
     if not candidate:
         cal.quality["advice"] = advice.advise(cal)
     cal.warnings.extend(advice.undetermined_coefficients(cal))

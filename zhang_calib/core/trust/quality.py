@@ -19,6 +19,8 @@ four frame corners (docs/theory.md, "Where the lens is known"):
 Where the lens is **trusted** is decided from these maps, the model doubt, the data nearby and the
 image circle by core/trust/trusted_region.py, and stored once in the quality object as a grid of
 booleans (`quality["trusted"]["mask"]`); `trusted_mask` reads it per pixel.
+The covariance is the one the calibration reports: wider than pixel noise's where the views disagree
+(core/trust/view_jackknife.py).
 """
 from __future__ import annotations
 
