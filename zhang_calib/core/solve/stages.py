@@ -487,7 +487,10 @@ def measure_uncertainty(problem: Problem, fit: Fit) -> uncertainty.Uncertainty:
     """Standard deviations of every free parameter and pose, the larger of pixel noise's and the views'
     (core/trust/view_jackknife.py); raises on undetermined parameters."""
     inlier = problem.pts.valid & ~fit.rejected
-    stats = uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views, problem.pts)
+    # The views are compared on the flat board's Jacobian (view_jackknife.py); a fit with the board's bow
+    # free has residuals that Jacobian does not describe, so its std are pixel noise's alone.
+    compared = problem.pts if fit.warp is None else None
+    stats = uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views, compared)
     problem.warnings.extend(stats.warnings)
     if family(problem.options.model) == ANAMORPHIC and "fx" not in stats.std:
         # fx = fy / squeeze is no parameter of its own, but the user reads its std as for any lens.
@@ -640,6 +643,9 @@ def calibrate_model(
     cal.quality = {**quality.assess(cal, stats.covariance, options.trust_px, obs.image_circle,
                                     trusted=not candidate), **cal.quality}
     cal.quality["view_agreement"] = view_jackknife.agreement(stats.views, stats.noise_std, stats.std)
+    if fit.warp is not None:
+        cal.quality["view_agreement"]["note"] = ("with the board's bow free the views are not compared: the std are "
+                                                 "pixel noise's")
     if not candidate:
         cal.quality["advice"] = advice.advise(cal)
     cal.warnings.extend(advice.undetermined_coefficients(cal))
