@@ -84,13 +84,19 @@ def test_the_render_size_change_and_a_hiding_object_are_said(addon, opencv_calib
     scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 1920, 1080, 50
     bpy.ops.mesh.primitive_cube_add(size=2.0)  # Blender's default cube, around the 25 cm board
     report = build_scene(scene, "seen", opencv_calibration, sample_photos, plate_dir=tmp_path / "plates")
-    # The sample's fy/fx is 1.00023: Blender's pixel aspect says so.
-    assert ("the scene now renders at 640 x 480 px, pixel aspect 1.00023:1, the photos' size, for every camera "
-            "(it was 1920 x 1080 at 50 %)" in report.notes), report.notes
+    # The sample's fy/fx is 1.00023: Blender's pixel aspect says so. Each change is said with what it was.
+    assert ("the scene now renders at 640 x 480 px (it was 1920 x 1080), at 100 % (it was 50 %), with pixel "
+            "aspect 1.00023:1 (it was 1:1): the photos' size and pixel aspect, for every camera" in report.notes), \
+        report.notes
     assert any(w.startswith("'Cube' (not ours) encloses the board and its cameras") for w in report.warnings)
     assert "Cube" in bpy.data.objects  # never deleted
     again = build_scene(scene, "seen", opencv_calibration, sample_photos, plate_dir=tmp_path / "plates")
-    assert not any("now renders at" in n for n in again.notes)  # nothing changed the second time
+    assert not any("now renders" in n for n in again.notes)  # nothing changed the second time
+    # Only what changed: the size is the photos' already, the percentage is not.
+    scene.render.resolution_percentage = 50
+    third = build_scene(scene, "seen", opencv_calibration, sample_photos, plate_dir=tmp_path / "plates")
+    assert [n for n in third.notes if "now renders" in n] == [
+        "the scene now renders at 100 % (it was 50 %): the photos' size and pixel aspect, for every camera"]
 
 
 def test_the_clip_gets_the_best_allowed_lens_model_and_says_what_it_loses(addon, opencv_calibration, sample_photos,

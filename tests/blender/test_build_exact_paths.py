@@ -17,7 +17,7 @@ import pytest
 
 from projection_helpers import pixels_through_blender
 from zhang_calib.blender.scene.build import build_scene
-from zhang_calib.blender.scene.compositor import find_distortion_nodes
+from zhang_calib.blender.scene.compositor import connect_output, find_distortion_nodes
 from zhang_calib.blender.scene.node_tree import uses_node_groups
 from zhang_calib.core.tools.blender_camera import board_to_world
 from zhang_calib.core.lens.distortion import full_vector
@@ -71,11 +71,14 @@ def test_build_scene_labels_the_exact_paths_next_to_movie_distortion(built, open
     assert f"exact: EXACT undistort plate (ST map), ideal {w}x{h}" in frames, frames
     groups = [n for n in tree.nodes if n.bl_idname == "CompositorNodeGroup"]
     assert len(groups) == 2 and all(n.parent is not None and "EXACT" in n.parent.label for n in groups)
-    # The exact redistort path drives the output by default; Movie Distortion is the approximate one.
+    # Until the overscan frames exist this scene's plain render drives the output (F12 is never empty);
+    # the exact redistort path takes over once they do. Movie Distortion is the approximate one.
     out_kind = "NodeGroupOutput" if uses_node_groups() else "CompositorNodeComposite"
     output = next(n for n in tree.nodes if n.bl_idname == out_kind)
+    assert output.inputs[0].links[0].from_node.name == "ZhangCalib exact plain render"
+    assert report.compositor.output_from == "plain"
+    assert connect_output(scene, "exact", exact=True) == "exact"
     assert output.inputs[0].links[0].from_node.name == "ZhangCalib exact stmap-redistort"
-    assert report.compositor.output_from == "exact"
     source = tree.nodes["ZhangCalib exact stmap-redistort source"]
     assert source.bl_idname == "CompositorNodeImage" and source.image.source == "SEQUENCE"
     assert source.image.filepath == "//exact overscan/0001.exr"
@@ -138,13 +141,15 @@ def test_exact_redistort_of_the_overscanned_render_reproduces_the_model(built, o
     overscan.frame_start = overscan.frame_end = frame
     bpy.ops.render.render(animation=True, scene=overscan.name)
     assert (tmp_path / "exact overscan" / f"{frame:04d}.exr").is_file()
-    # 2. The main scene's compositor: only the redistort path to the output, no layers of its own.
+    # 2. The main scene's compositor: only the redistort path to the output, no layers of its own. Render
+    # Overscan Frames makes the same switch once it has rendered every frame (test_f12_after_build.py).
     tree = report.compositor.tree
+    assert connect_output(scene, "exact", exact=True) == "exact"
     for node in [n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers"]:
         tree.nodes.remove(node)
     out_kind = "NodeGroupOutput" if uses_node_groups() else "CompositorNodeComposite"
     output = next(n for n in tree.nodes if n.bl_idname == out_kind)
-    assert output.inputs[0].links[0].from_socket == report.compositor.redistort  # wired so by Build Scene
+    assert output.inputs[0].links[0].from_socket == report.compositor.redistort
     scene.frame_set(frame)
     scene.render.image_settings.file_format = "OPEN_EXR"
     scene.render.image_settings.color_depth = "32"

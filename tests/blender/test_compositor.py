@@ -63,12 +63,16 @@ def test_build_makes_labelled_undistort_and_distort_nodes(ramp_scene):
     assert nodes["DISTORT"].label == compositor.DISTORT_LABEL
     assert nodes["DISTORT"].mute and not nodes["UNDISTORT"].mute  # the noisy solver stays off by default
     assert nodes["UNDISTORT"].clip == report.clip and nodes["DISTORT"].clip == report.clip
-    # The plate feeds Undistort; the render feeds Distort; the exact path, not Distort, feeds the output.
+    # The plate feeds Undistort; the render feeds Distort; not Distort but this scene's plain render feeds
+    # the output until the overscan frames exist (then the exact path does: test_f12_after_build.py).
     assert nodes["UNDISTORT"].inputs["Image"].links[0].from_node.bl_idname == "CompositorNodeMovieClip"
     assert nodes["DISTORT"].inputs["Image"].links[0].from_node.bl_idname == "CompositorNodeRLayers"
     out_kind = "NodeGroupOutput" if uses_node_groups() else "CompositorNodeComposite"
     assert not any(link.to_node.bl_idname == out_kind for link in nodes["DISTORT"].outputs["Image"].links)
-    assert report.compositor.output_from == "exact"
+    assert report.compositor.output_from == "plain"
+    output = next(n for n in tree.nodes if n.bl_idname == out_kind)
+    plain = output.inputs[0].links[0].from_node
+    assert plain.bl_idname == "CompositorNodeRLayers" and plain.scene == scene and plain.parent is not None
     if uses_node_groups():
         assert scene.compositing_node_group == tree
     else:

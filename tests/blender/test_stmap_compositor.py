@@ -193,7 +193,7 @@ def test_build_scene_compositor_wires_the_exact_path_and_keeps_movie_distortion(
     oc = overscan_camera(CAL, "auto")
     render_scene = bpy.data.scenes.new("shot overscan render")
     image = bpy.data.images.new("frames", *oc.size, float_buffer=True)
-    built = build_compositor(scene, "shot", CAL, clip, oc, render_scene, image, 12)
+    built = build_compositor(scene, "shot", CAL, clip, oc, render_scene, image, 12, frames_ready=True)
     tree = built.tree
     assert set(find_distortion_nodes(tree, "shot")) == {"UNDISTORT", "DISTORT"}
     assert built.render_size == build_stmap(CAL, "redistort", "auto").camera.size
@@ -208,7 +208,9 @@ def test_build_scene_compositor_wires_the_exact_path_and_keeps_movie_distortion(
     assert output.inputs[0].links[0].from_node == built.redistort.node
     assert not any(n.select for n in tree.nodes)
     assert not any(n.select for g in groups for n in g.node_tree.nodes)  # inside the groups neither
-    # Running it again replaces our nodes and keeps the count.
+    # Running it again replaces our nodes and keeps the count; without the overscan frames this scene's
+    # plain render drives the output instead.
     count = len(tree.nodes)
-    build_compositor(scene, "shot", CAL, clip, oc, render_scene, image, 12)
+    again = build_compositor(scene, "shot", CAL, clip, oc, render_scene, image, 12)
     assert len(tree.nodes) == count and len(map_uv_nodes(tree)) == (2 if uses_node_groups() else 8)
+    assert again.output_from == "plain" and output.inputs[0].links[0].from_socket == again.plain

@@ -29,6 +29,7 @@ MODULES = (
     "deliver_properties",
     "clip_ops",
     "exchange_ops",
+    "overscan_op",
 )
 
 

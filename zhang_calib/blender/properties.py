@@ -150,6 +150,8 @@ class ZHANGCALIB_PG_settings(bpy.types.PropertyGroup):
 
     #: what the last Build Scene said, one "WARNING: ..." or "INFO: ..." per line, for the main panel
     build_messages: StringProperty(default="")
+    #: what the last Detect said besides its summary (photos left out ...), one sentence per line
+    detect_messages: StringProperty(default="")
     #: the view whose camera Look Through is looking through ("" when none)
     looking_through: StringProperty(default="")
     #: the user's objects Look Through hid (comma-separated names), shown again by Stop Looking Through
@@ -157,6 +159,8 @@ class ZHANGCALIB_PG_settings(bpy.types.PropertyGroup):
 
     # Long work reports here, so the panel can show it while a modal operator runs.
     busy: BoolProperty(default=False, options={"SKIP_SAVE"})
+    #: the busy work is Blender's render job (Render Overscan Frames), which Esc in its window stops
+    rendering: BoolProperty(default=False, options={"SKIP_SAVE"})
     #: set by the panel's Cancel button; the running detection polls it on its timer, as it does Esc
     cancel_requested: BoolProperty(default=False, options={"SKIP_SAVE"})
     status_text: StringProperty(default="", options={"SKIP_SAVE"})

@@ -13,6 +13,7 @@ Scene can run again from it without the photos. Two texts per calibration name:
 """
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 from dataclasses import replace
@@ -146,3 +147,27 @@ def load_result(name: str) -> tuple[Calibration, dict[str, str]]:
 
 def has_result(name: str) -> bool:
     return result_text_name(name) in bpy.data.texts
+
+
+def fingerprint(calibration_json: dict) -> str:
+    """A short digest of a calibration's JSON (core/io.py's calibration format): equal for the same
+    calibration, different after any change of the lens, the poses or the views."""
+    text = json.dumps(calibration_json, sort_keys=True, allow_nan=False)
+    return hashlib.sha1(text.encode()).hexdigest()[:16]
+
+
+def calibration_fingerprint(cal: Calibration) -> str:
+    """`fingerprint` of `cal` as store_result keeps it (so it equals `stored_fingerprint` after)."""
+    return fingerprint(json.loads(json.dumps(calibration_to_json(cal), allow_nan=False)))
+
+
+def stored_fingerprint(name: str) -> str | None:
+    """`fingerprint` of the result stored for `name`, or None when there is none (or it is unreadable)."""
+    text = bpy.data.texts.get(result_text_name(name))
+    if text is None:
+        return None
+    try:
+        calibration = json.loads(text.as_string()).get("calibration")
+    except (json.JSONDecodeError, AttributeError):
+        return None
+    return fingerprint(calibration) if isinstance(calibration, dict) else None

@@ -38,7 +38,7 @@ from .fisheye_camera import make_fisheye_cameras
 from .limits import check_camera_settings
 from .movie_clip import apply_clip_camera, build_clip, sequence_frames
 from .overscan_render import ROLE as OVERSCAN_ROLE
-from .overscan_render import build_overscan_render, overscan_camera_settings, overscan_render_image
+from .overscan_render import build_overscan_render, frames_ready, overscan_camera_settings, overscan_render_image
 from .plates import clip_first_file, default_plate_dir, displayed_path
 from .undistorted_photos import undistort_map, undistorted_photo_path
 
@@ -191,16 +191,22 @@ def _missing_photos_warning(missing: list[str], photos: dict[str, str]) -> str:
 
 
 def _render_size_note(scene, settings) -> str | None:
+    """What the build changes in the scene's render settings, each change with what it was; None when
+    nothing changes."""
     render = scene.render
-    before = (render.resolution_x, render.resolution_y, render.resolution_percentage,
-              round(render.pixel_aspect_x, 6), round(render.pixel_aspect_y, 6))
-    after = (settings.resolution_x, settings.resolution_y, 100, round(settings.pixel_aspect_x, 6),
-             round(settings.pixel_aspect_y, 6))
-    if before == after:
+    size, was_size = (settings.resolution_x, settings.resolution_y), (render.resolution_x, render.resolution_y)
+    aspect = (round(settings.pixel_aspect_x, 6), round(settings.pixel_aspect_y, 6))
+    was_aspect = (round(render.pixel_aspect_x, 6), round(render.pixel_aspect_y, 6))
+    changes = []
+    if size != was_size:
+        changes.append(f"at {size[0]} x {size[1]} px (it was {was_size[0]} x {was_size[1]})")
+    if render.resolution_percentage != 100:
+        changes.append(f"at 100 % (it was {render.resolution_percentage} %)")
+    if aspect != was_aspect:
+        changes.append(f"with pixel aspect {aspect[0]:g}:{aspect[1]:g} (it was {was_aspect[0]:g}:{was_aspect[1]:g})")
+    if not changes:
         return None
-    aspect = "" if after[3:] == (1.0, 1.0) else f", pixel aspect {after[3]:g}:{after[4]:g}"
-    return (f"the scene now renders at {after[0]} x {after[1]} px{aspect}, the photos' size, for every camera "
-            f"(it was {before[0]} x {before[1]} at {before[2]} %)")
+    return f"the scene now renders {', '.join(changes)}: the photos' size and pixel aspect, for every camera"
 
 
 def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sensor_mm: float = 36.0,
@@ -269,10 +275,12 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
         report.grid = build_board_grid(collection, name, cal_blender.board)
     else:  # e.g. imported from an OpenCV file: the intrinsics without the board they came from
         warnings.append("the calibration has no board points, so no board plane was built")
+    fingerprint = result_store.calibration_fingerprint(cal)
     oc = _overscan_render(report, scene, name, cal_blender, settings, sensor_mm, fit)
     report.compositor = build_compositor(
         scene, name, cal_blender, report.clip, oc, report.overscan_scene,
-        overscan_render_image(name, report.overscan_scene) if oc else None, scene.frame_end)
+        overscan_render_image(name, report.overscan_scene) if oc else None, scene.frame_end,
+        frames_ready=frames_ready(report.overscan_scene, fingerprint))
     _scale_frustums(report, cal_blender)
     if family(cal_blender.model) == FISHEYE:  # Cycles' own fisheye camera holds the lens (fisheye_camera.py)
         warnings += make_fisheye_cameras(scene, cal_blender, [*report.cameras, report.animated], sensor_mm,
@@ -287,6 +295,7 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
     if store:
         result_store.store_result(name, cal, photos)
     collection["zhang_calib_rms_px"] = float(cal.rms_px)
+    collection[ownership.BUILT_FROM_KEY] = fingerprint
     return report
 
 

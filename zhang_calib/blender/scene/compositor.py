@@ -2,9 +2,12 @@
 Distortion nodes beside them as the approximate alternative.
 
 Laid out in the scene's compositor (node_tree.py picks the API), below the user's own nodes:
-- "EXACT distort render": the overscan scene's rendered frames -> our redistort map (one node group)
-  -> the compositor's output. The CG comes out bent like the lens, at the plate's size, exact to
-  0.01 px in every Blender version (docs/stmaps.md).
+- "EXACT distort render": the overscan scene's rendered frames -> our redistort map (one node group).
+  The CG comes out bent like the lens, at the plate's size, exact to 0.01 px in every Blender version
+  (docs/stmaps.md). It drives the compositor's output once the overscan frames exist for this
+  calibration (overscan_render.frames_ready; Render Overscan Frames renders them). Until then this
+  scene's own render, undistorted, drives it (the "plain render" node in the same frame), so F12
+  right after Build Scene gives a picture, never an empty frame; the panel says which one F12 gives.
 - "EXACT undistort plate": the movie clip -> our undistort map (a node group) -> a Viewer.
 - "Movie Distortion (approximate)": Blender's own node, both ways, reading the clip's lens. It is off
   by pixels in 4.4 and later and cannot take an overscanned render, so nothing uses it by default. The
@@ -20,6 +23,7 @@ from dataclasses import dataclass
 from ...core.tools.overscan import OverscanCamera
 from ...core.tools.stmap import build_stmap
 from .node_tree import (
+    compositor_tree,
     connect_result,
     deselect,
     ensure_node,
@@ -31,6 +35,7 @@ from .node_tree import (
 from .stmap_nodes import add_stmap_path
 
 UNDISTORT_LABEL = "Undistort plate (approximate)"
+PLAIN_LABEL = "Undistorted render: F12 shows it until overscan frames exist"
 DISTORT_LABEL = "Distort render (approximate, muted)"
 # Blender cuts labels at 63 bytes: the frames name the path, the nodes in them say the rest.
 MOVIE_DISTORTION_FRAME = "{owner}: Movie Distortion node (approximate)"
@@ -38,6 +43,9 @@ EXACT_REDISTORT_FRAME = "{owner}: EXACT distort render (ST map), {w}x{h} oversca
 EXACT_UNDISTORT_FRAME = "{owner}: EXACT undistort plate (ST map), ideal {w}x{h}"
 #: Vertical room each path's frame takes, node-editor units.
 ROW = 420.0
+#: The plain render node's key, and how far below the redistort path's group it sits.
+PLAIN_KEY = "plain render"
+PLAIN_DROP = 160.0
 
 
 @dataclass
@@ -49,14 +57,17 @@ class Compositor:
         redistort: the exact redistort path's result socket, or None without an overscan camera.
         undistort: the exact undistort path's result socket, or None.
         redistort_source: the Image node reading the overscan scene's frames, or None.
+        plain: this scene's render (a Render Layers node's output), the output until the overscan
+            frames exist; None without an overscan camera.
         render_size: (W_o, H_o) the redistort path expects the CG at, or None.
-        output_from: "exact", "approximate" or "" (the user's own nodes drive the output).
+        output_from: "exact", "plain", "approximate" or "" (the user's own nodes drive the output).
     """
 
     tree: object
     redistort: object = None
     undistort: object = None
     redistort_source: object = None
+    plain: object = None
     render_size: tuple[int, int] | None = None
     output_from: str = ""
 
@@ -107,9 +118,10 @@ def _movie_distortion(tree, owner: str, clip, scene, x: float, y: float):
     return distort.outputs["Image"]
 
 
-def _exact_paths(tree, owner: str, cal, clip, oc: OverscanCamera, render_scene, render_image, last_frame: int,
-                 x: float, y: float, result: Compositor) -> None:
-    """The two ST-map paths, each in its labelled frame; fills `result`."""
+def _exact_paths(tree, owner: str, cal, clip, oc: OverscanCamera, scene, render_scene, render_image,
+                 last_frame: int, x: float, y: float, result: Compositor) -> None:
+    """The two ST-map paths, each in its labelled frame, and this scene's plain render beside the
+    redistort path; fills `result`."""
     w, h = oc.size
     redistort = build_stmap(cal, "redistort", oc)
     frame = _frame(tree, owner, "exact-redistort", EXACT_REDISTORT_FRAME.format(owner=owner, w=w, h=h),
@@ -117,11 +129,15 @@ def _exact_paths(tree, owner: str, cal, clip, oc: OverscanCamera, render_scene, 
     # An Image node on the overscan scene's EXR frames, not a Render Layers node: Blender would resample
     # another scene's render to this scene's size (overscan_render.py).
     source = ensure_node(tree, node_name(owner, "stmap-redistort source"), "CompositorNodeImage",
-                         f"Frames of '{render_scene.name}' (render it first)", (x, y), frame)
+                         f"Frames of '{render_scene.name}' (Render Overscan Frames)", (x, y), frame)
     source.image = render_image
     source.frame_start, source.frame_offset, source.frame_duration = 1, 0, max(1, last_frame)
     result.redistort = add_stmap_path(tree, owner, source.outputs["Image"], redistort, (x + 300, y), frame)
     result.redistort_source, result.render_size = source, (w, h)
+    plain = ensure_node(tree, node_name(owner, PLAIN_KEY), "CompositorNodeRLayers", PLAIN_LABEL,
+                        (x + 300, y - PLAIN_DROP), frame)
+    plain.scene = scene
+    result.plain = plain.outputs["Image"]
     if clip is None:
         return
     undistort = build_stmap(cal, "undistort", oc)
@@ -138,7 +154,7 @@ def _exact_paths(tree, owner: str, cal, clip, oc: OverscanCamera, render_scene, 
 
 
 def build_compositor(scene, owner: str, cal, clip, oc: OverscanCamera | None = None, render_scene=None,
-                     render_image=None, last_frame: int = 1) -> Compositor | None:
+                     render_image=None, last_frame: int = 1, frames_ready: bool = False) -> Compositor | None:
     """Build Scene's compositor set-up for `cal` (skew 0), or None without a clip (no plate to show).
 
     Args:
@@ -147,6 +163,8 @@ def build_compositor(scene, owner: str, cal, clip, oc: OverscanCamera | None = N
             paths, and the output then takes the approximate Distort node.
         render_scene, render_image: the overscan scene and the image of its rendered EXR frames.
         last_frame: the last frame of the views (the image sequence's length).
+        frames_ready: the overscan frames exist for this calibration (overscan_render.frames_ready):
+            the exact redistort path drives the output; else this scene's plain render does.
     """
     if clip is None:
         return None
@@ -154,11 +172,13 @@ def build_compositor(scene, owner: str, cal, clip, oc: OverscanCamera | None = N
     x, y = origin_clear_of_users_nodes(tree, owner, 3 * ROW)
     result = Compositor(tree)
     if oc is not None:
-        _exact_paths(tree, owner, cal, clip, oc, render_scene, render_image, last_frame, x, y, result)
+        _exact_paths(tree, owner, cal, clip, oc, scene, render_scene, render_image, last_frame, x, y, result)
         y -= 2 * ROW
     distorted = _movie_distortion(tree, owner, clip, scene, x, y)
-    best, kind = (result.redistort, "exact") if result.redistort is not None else (distorted, "approximate")
-    if kind == "approximate":  # no exact path (a lens too strong to overscan): the Distort node is the output
+    if result.redistort is not None:
+        best, kind = (result.redistort, "exact") if frames_ready else (result.plain, "plain")
+    else:  # no exact path (a lens too strong to overscan): the Distort node is the output
+        best, kind = distorted, "approximate"
         distorted.node.mute = False
         distorted.node.label = DISTORT_LABEL.replace(", muted", "")
     if is_our_node(output.node, owner):
@@ -167,3 +187,27 @@ def build_compositor(scene, owner: str, cal, clip, oc: OverscanCamera | None = N
         result.output_from = kind
     deselect(tree)
     return result
+
+
+def connect_output(scene, owner: str, exact: bool) -> str:
+    """Drive `scene`'s compositor output from the exact redistort path (`exact`) or from the plain
+    render, unless the user's own nodes drive it; returns what drives it now (Compositor.output_from)."""
+    tree, output = scene_compositor(scene, owner)
+    node = tree.nodes.get(node_name(owner, "stmap-redistort" if exact else PLAIN_KEY))
+    if node is None or not connect_result(tree, node.outputs[0], output, owner):
+        return output_source(scene, owner)
+    return "exact" if exact else "plain"
+
+
+def output_source(scene, owner: str) -> str:
+    """What drives `scene`'s compositor output: "exact" (the redistort path), "plain" (this scene's
+    render, undistorted), "approximate" (Blender's Distort node), or "" (the user's nodes, or nothing)."""
+    tree = compositor_tree(scene)
+    if tree is None:
+        return ""
+    output = next((n for n in tree.nodes if n.bl_idname in ("NodeGroupOutput", "CompositorNodeComposite")), None)
+    if output is None or not output.inputs or not output.inputs[0].is_linked:
+        return ""
+    source = output.inputs[0].links[0].from_node.name
+    return {node_name(owner, "stmap-redistort"): "exact", node_name(owner, PLAIN_KEY): "plain",
+            node_name(owner, "distort"): "approximate"}.get(source, "")

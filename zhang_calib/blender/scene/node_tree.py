@@ -104,6 +104,14 @@ def scene_compositor(scene, owner: str):
     return tree, composite.inputs["Image"]
 
 
+def compositor_tree(scene):
+    """The node tree `scene` composites with (scene.node_tree in 4.x, compositing_node_group in 5.0),
+    without making one; None when there is none."""
+    if uses_node_groups():
+        return scene.compositing_node_group
+    return scene.node_tree if scene.use_nodes else None
+
+
 def connect_result(tree, result, output, owner: str) -> bool:
     """Link `result` to the compositor's `output` unless the user drives the output with their own nodes.
 

@@ -14,6 +14,11 @@ resolution is per scene, so Build Scene makes:
 - the image `<name> overscan render`, that file sequence, which the exact redistort path reads, so the ST
   map's source is exactly the render it was made for.
 
+Which overscan frames exist, and for what: Render Overscan Frames (blender/overscan_op.py) renders the
+scene's animation and records on it (`FRAMES_KEY`) the calibration, the size and the frame range it
+rendered for. `frames_ready` is true only while every frame file exists and that record matches the
+current build, so frames left from an earlier calibration are never read as this one's.
+
 Why files, not a Render Layers node of the other scene: Blender's compositor resamples another scene's
 render to its own scene's resolution. Measured through the redistort path on a position-coded render:
 5.0.1 scales it to fit (0.22 px off at the top and bottom edges of a 640x480 plate, from 746/640 !=
@@ -22,6 +27,7 @@ exact (tests/blender/test_build_exact_paths.py).
 """
 from __future__ import annotations
 
+import os
 import re
 
 import bpy
@@ -35,6 +41,9 @@ from .cameras import ensure_camera_data, fill_camera_data
 ROLE = "overscan"
 SCENE_ROLE = "overscan scene"
 IMAGE_ROLE = "overscan render"
+#: The overscan scene's record of the frames rendered: {"calibration": fingerprint, "size": [W_o, H_o],
+#: "frames": [first, last]}.
+FRAMES_KEY = "zhang_calib_frames"
 
 
 def render_folder(owner: str) -> str:
@@ -113,3 +122,43 @@ def overscan_render_image(owner: str, render_scene) -> bpy.types.Image:
     image.source = "SEQUENCE"
     image.filepath = render_folder(owner) + "0001.exr"
     return image
+
+
+def find_render_scene(owner: str):
+    """The overscan scene Build Scene made for `owner`, or None."""
+    return ownership.find(bpy.data.scenes, owner, SCENE_ROLE)
+
+
+def frame_files(render_scene) -> dict[int, str]:
+    """{frame: the EXR file the overscan scene writes for it} over its frame range."""
+    render = render_scene.render
+    return {f: render.frame_path(frame=f) for f in range(render_scene.frame_start, render_scene.frame_end + 1)}
+
+
+def _what_it_renders(render_scene, fingerprint: str) -> dict:
+    render = render_scene.render
+    return {"calibration": fingerprint, "size": [render.resolution_x, render.resolution_y],
+            "frames": [render_scene.frame_start, render_scene.frame_end]}
+
+
+def mark_rendered(render_scene, fingerprint: str) -> None:
+    """Record that the overscan frames were rendered for the calibration `fingerprint`, at this size and range."""
+    render_scene[FRAMES_KEY] = _what_it_renders(render_scene, fingerprint)
+
+
+def missing_frames(render_scene) -> list[int]:
+    """The frames of the overscan scene's range whose file is not on disk."""
+    return [f for f, path in frame_files(render_scene).items() if not os.path.isfile(path)]
+
+
+def frames_ready(render_scene, fingerprint: str) -> bool:
+    """Every overscan frame is on disk, rendered for the calibration `fingerprint` at this size and range."""
+    if render_scene is None:
+        return False
+    record = render_scene.get(FRAMES_KEY)
+    if record is None or not hasattr(record, "to_dict"):
+        return False
+    wanted = _what_it_renders(render_scene, fingerprint)
+    recorded = {key: (list(value) if hasattr(value, "__len__") and not isinstance(value, str) else value)
+                for key, value in record.to_dict().items()}
+    return recorded == wanted and not missing_frames(render_scene)

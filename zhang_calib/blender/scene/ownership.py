@@ -10,6 +10,9 @@ import bpy
 
 OWNER_KEY = "zhang_calib"
 ROLE_KEY = "zhang_calib_role"
+#: The build's collection keeps the fingerprint of the calibration it was built from
+#: (result_store.calibration_fingerprint), so the panel can tell a build made before the last Calibrate.
+BUILT_FROM_KEY = "zhang_calib_calibration"
 
 
 def tag(idblock, owner: str, role: str) -> None:
