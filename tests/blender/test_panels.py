@@ -123,9 +123,7 @@ def test_the_results_show_units_the_models_name_and_the_quality_box_and_everythi
     assert len(text.FIT_LOG) > 60
 
 
-def test_copy_summary_copies_the_summary_and_the_quality_lines(addon):
-    from dataclasses import replace
-
+def test_copy_summary_copies_the_summary_and_the_quality_lines_once(addon):
     from zhang_calib.blender import result_store
     from zhang_calib.blender.results_ops import summary_for_clipboard
 
@@ -136,11 +134,15 @@ def test_copy_summary_copies_the_summary_and_the_quality_lines(addon):
     # clicks the button); what it copies:
     assert bpy.ops.zhangcalib.copy_summary() == {"FINISHED"}
     cal, _ = result_store.load_result(bpy.context.scene.zhang_calib.name)
-    copied = summary_for_clipboard(replace(cal, **{}) if not hasattr(cal, "quality") else cal)
-    assert copied.startswith("zhang_calib calibration summary") and "left13.jpg" in copied
-    cal.quality = QUALITY  # as the quality core will fill it
-    copied = summary_for_clipboard(cal)
-    assert "Coverage: 43 % of the frame" in copied and "advice: Tilt the board more" in copied
+    for quality in (cal.quality, QUALITY):  # the calibration's own, and a hand-made one with every key
+        cal.quality = quality
+        copied = summary_for_clipboard(cal)
+        assert copied.startswith("zhang_calib calibration summary") and "left13.jpg" in copied
+        lines = [line.strip() for line in copied.splitlines() if line.strip()]
+        assert len(lines) == len(set(lines)), [line for line in lines if lines.count(line) > 1]
+        assert copied.count("coverage") == 1 and copied.count("frame corners") == 1
+        for advice in quality["advice"]:
+            assert copied.count(advice) == 1, advice
 
 
 def test_quality_maps_are_the_reports_figures_as_images(addon):

@@ -8,7 +8,9 @@ from . import result_store
 from .polls import scene_idle
 from .reporting import reports_errors
 from .scene.build import ClipFrames, build_scene
+from .scene.colour import plate_warning
 from .viewport import frame_points, redraw_all, world_points
+from .wording import panel_words
 
 
 def clip_frames(settings, cal) -> ClipFrames | None:
@@ -33,6 +35,7 @@ class ZHANGCALIB_OT_build_scene(Operator):
     def execute(self, context):
         settings = context.scene.zhang_calib
         cal, photos = result_store.load_result(settings.name)
+        colour = plate_warning(context.scene)  # the panel says it live (Standard View makes it go)
         report = build_scene(context.scene, settings.name, cal, photos, settings.sensor_width,
                              settings.sensor_fit, clip_models=settings.clip_models,
                              clip_frames=clip_frames(settings, cal))
@@ -43,11 +46,11 @@ class ZHANGCALIB_OT_build_scene(Operator):
         # main panel keeps them all (build_messages).
         self.report({"INFO"}, f"built {len(report.cameras)} cameras in collection {report.collection.name!r}")
         for note in report.notes:
-            self.report({"INFO"}, note)
+            self.report({"INFO"}, panel_words(note))
         for warning in report.warnings:
-            self.report({"WARNING"}, warning)
+            self.report({"WARNING"}, panel_words(warning))
         settings.build_messages = "\n".join([f"INFO: {n}" for n in report.notes]
-                                             + [f"WARNING: {w}" for w in report.warnings])
+                                             + [f"WARNING: {w}" for w in report.warnings if w != colour])
         redraw_all(context)
         return {"FINISHED"}
 

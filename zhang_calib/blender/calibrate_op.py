@@ -7,9 +7,11 @@ from __future__ import annotations
 from bpy.types import Operator
 
 from . import pipeline, result_store, settings_bridge
+from .panels.common import build_is_stale
 from .polls import scene_idle
 from .reporting import reports_errors
 from .viewport import redraw_all
+from .wording import panel_words
 
 
 def included_observations(settings):
@@ -39,9 +41,10 @@ class ZHANGCALIB_OT_calibrate(Operator):
         result_store.store_result(settings.name, cal, photos)
         settings_bridge.record_calibration(settings, cal)
         for warning in cal.warnings:
-            self.report({"WARNING"}, warning)
+            self.report({"WARNING"}, panel_words(warning))
+        stale = "; the built scene shows the earlier calibration: Rebuild" if build_is_stale(settings.name) else ""
         self.report({"INFO"}, f"RMS {cal.rms_px:.4f} px over {len(cal.views)} photos; "
-                              f"fx {cal.fx:.2f}, fy {cal.fy:.2f} px")
+                              f"fx {cal.fx:.2f}, fy {cal.fy:.2f} px{stale}")
         redraw_all(context)
         return {"FINISHED"}
 

@@ -21,11 +21,22 @@ from . import pipeline, result_store, settings_bridge
 from .polls import scene_idle
 from .reporting import reports_errors
 from .viewport import redraw_all
+from .wording import panel_words
+
+
+def record_notes(settings, report) -> None:
+    """What the detection said besides its summary, for the Photos panel; the pattern's own symmetry
+    warning is left to the Pattern panel, which says it as soon as the counts are set."""
+    from ..detect.ordering import ambiguity
+
+    pattern_note = ambiguity(settings.pattern, settings.cols, settings.rows)
+    settings.detect_messages = "\n".join(w for w in report.warnings if w != pattern_note)
 
 
 def record_detection(settings, photos, report):
     """Write a DetectionReport's records into the photo rows and store the observations; returns the report."""
     settings_bridge.record_photos(photos, report.photos)
+    record_notes(settings, report)
     if report.observations is not None:
         result_store.store_observations(settings.name, report.observations, report.failures(),
                                         report.detected_paths())
@@ -37,6 +48,7 @@ def record_clip_detection(settings, result):
     observations, each view's photo being its still; returns the report."""
     report, stills = result
     settings_bridge.record_clip_frames(settings, report, stills)
+    record_notes(settings, report)
     if report.observations is not None:
         result_store.store_observations(settings.name, report.observations, {}, stills)
     return report
@@ -95,7 +107,9 @@ class ZHANGCALIB_OT_detect(Operator):
 
     bl_idname = "zhangcalib.detect"
     bl_label = "Detect"
-    bl_options = {"REGISTER"}
+    # An undo step of its own: Ctrl-Z after undoing Calibrate keeps the detections, one more takes
+    # them back. Do All's Calibrate and Build Scene run inside it, so Do All is one step too.
+    bl_options = {"REGISTER", "UNDO"}
 
     and_build: BoolProperty(
         name="Then calibrate and build", default=False, options={"SKIP_SAVE"},
@@ -119,9 +133,9 @@ class ZHANGCALIB_OT_detect(Operator):
         settings = context.scene.zhang_calib
         result = job.run(None, None)
         run = job.record(settings, result)
-        summary = run.summary()
+        summary = panel_words(run.summary())
         for warning in run.warnings:
-            self.report({"WARNING"}, warning)
+            self.report({"WARNING"}, panel_words(warning))
         if run.observations is None:
             self.report({"ERROR"}, summary)
             return {"CANCELLED"}
@@ -156,7 +170,7 @@ class ZHANGCALIB_OT_detect(Operator):
             self._queue.put(("error", error, None))
 
     def _progress_text(self, done: int) -> str:
-        return f"Detecting {self._job.unit} {done}/{self._job.total}... (Esc cancels)"
+        return f"Detecting: {done} of {self._job.total} {self._job.unit}s done (Esc cancels)"
 
     def _status(self, context, text):
         context.scene.zhang_calib.status_text = text
@@ -198,9 +212,9 @@ class ZHANGCALIB_OT_detect(Operator):
             self.report({"ERROR"}, str(error))
             return {"CANCELLED"}
         run = self._job.record(settings, result)
-        summary = run.summary()
+        summary = panel_words(run.summary())
         for warning in run.warnings:
-            self.report({"WARNING"}, warning)
+            self.report({"WARNING"}, panel_words(warning))
         self.report({"WARNING" if run.cancelled or run.observations is None else "INFO"}, summary)
         if self.and_build and not run.cancelled and run.observations is not None:
             if "FINISHED" in bpy.ops.zhangcalib.calibrate():

@@ -2,13 +2,15 @@
 
 The core raises CalibrationError subclasses with a sentence for the user; an operator whose
 `execute` or `invoke` is decorated with `reports_errors` turns one into Blender's error report and
-`{'CANCELLED'}`, as glTF-Blender-IO's operators do with their core's errors.
+`{'CANCELLED'}`, as glTF-Blender-IO's operators do with their core's errors; the sentence names the
+panel's controls, not the command line's flags (wording.py).
 """
 from __future__ import annotations
 
 import functools
 
 from ..core.errors import CalibrationError
+from .wording import panel_words
 
 
 def reports_errors(method):
@@ -23,7 +25,7 @@ def reports_errors(method):
         try:
             return method(self, context, *event)
         except CalibrationError as error:
-            self.report({"ERROR"}, str(error))
+            self.report({"ERROR"}, panel_words(str(error)))
             return {"CANCELLED"}
 
     if method.__code__.co_argcount == 2:

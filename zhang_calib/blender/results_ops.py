@@ -11,16 +11,11 @@ from .scene.colour import make_plate_safe, plate_altering
 
 
 def summary_for_clipboard(cal) -> str:
-    """The command line's summary of `cal`, with the quality lines the results box shows."""
+    """The command line's summary of `cal`: the lens, the per-photo RMS, where the lens is known, what
+    to shoot next and the warnings, each once (exchange/summary.py)."""
     from ..exchange.summary import summary_text
-    from .panels.results import quality_lines
 
-    lines = summary_text(cal).rstrip("\n").split("\n")
-    quality = getattr(cal, "quality", None)
-    if quality:
-        lines += [line for _, line in quality_lines(quality)]
-        lines += [f"advice: {a}" for a in quality.get("advice") or []]
-    return "\n".join(lines) + "\n"
+    return summary_text(cal)
 
 
 class ZHANGCALIB_OT_copy_summary(Operator):

@@ -11,7 +11,7 @@ from .. import result_store
 from ..scene import ownership
 from ..scene.clip_lens import CLIP_MODELS
 from . import text
-from .common import SidebarPanel, stored_result
+from .common import SidebarPanel, build_is_stale, stored_result
 
 #: Short names of the export targets for the 291 px sidebar (the fidelity rows' labels are longer).
 SHORT_LABELS = {
@@ -92,7 +92,9 @@ class ZHANGCALIB_PT_clip_lens(SidebarPanel, Panel):
                 continue
             figures_row(layout, context, lambda sub, m=model: sub.prop_enum(settings, "clip_models", m), row)
         used = clip_model_in_use(settings.name)
-        if used:
+        if used and build_is_stale(settings.name):  # the table is this calibration's, the clip an earlier one's
+            text.wrap(layout, context, "The built clip has an earlier calibration's lens: Rebuild", icon="ERROR")
+        elif used:
             text.label(layout, context, f"The built clip uses {used.capitalize()}", icon="CHECKMARK")
 
 

@@ -10,6 +10,7 @@ from bpy.types import Panel
 from ...core.tools.blender_camera import camera_from_intrinsics
 from ...core.errors import CalibrationError
 from ..properties import model_label
+from ..wording import panel_words
 from . import text
 from .common import SidebarPanel, stored_result
 
@@ -84,7 +85,7 @@ def draw_quality(layout, context, quality) -> None:
     for icon, line in quality_lines(quality):
         text.wrap(column, context, line, icon=icon)
     for sentence in quality.get("advice") or []:
-        sentence = str(sentence)
+        sentence = panel_words(str(sentence))
         text.wrap(column, context, sentence[:1].upper() + sentence[1:], icon="LIGHT")
 
 
@@ -142,7 +143,7 @@ class ZHANGCALIB_PT_results(_ResultPanel, Panel):
         except CalibrationError as error:
             text.wrap(box, context, str(error), icon="ERROR", indent_px=indent)
         for warning in cal.warnings:
-            text.wrap(layout, context, warning, icon="ERROR")
+            text.wrap(layout, context, panel_words(warning), icon="ERROR")
         if cal.rejected and not (getattr(cal, "quality", None) or {}).get("outliers"):
             text.label(layout, context, f"{len(cal.rejected)} outlier point(s) dropped", icon="INFO")
         row = layout.row(align=True)

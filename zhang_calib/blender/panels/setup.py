@@ -21,6 +21,11 @@ class ZHANGCALIB_PT_pattern(SidebarPanel, Panel):
         layout.prop(settings, "cols", text="Columns")
         layout.prop(settings, "rows", text="Rows")
         text.label(layout, context, f"Counts are {counts}", icon="INFO")
+        from ...detect.ordering import ambiguity  # OpenCV's package: loaded once, when first drawn
+
+        note = ambiguity(settings.pattern, settings.cols, settings.rows)
+        if note:  # said here as the counts are set, before any photo is detected
+            text.wrap(layout, context, note[:1].upper() + note[1:], icon="ERROR")
         layout.prop(settings, "square", text="Spacing" if "circles" in settings.pattern else "Square")
         if settings.pattern != "chessboard":
             layout.prop(settings, "marker", text="Marker" if charuco else "Diameter")
