@@ -80,15 +80,25 @@ def clip_view_frame(settings, view_name: str) -> int | None:
     return clip_timing(settings.clip).scene_frame(view_number(view_name))
 
 
+def is_photo_clip(clip) -> bool:
+    """True for a clip Build Scene made of the photos (scene/movie_clip.py): calibrating from it would
+    calibrate from the same photos again."""
+    from .scene import movie_clip, ownership
+
+    return clip.get(ownership.ROLE_KEY) == movie_clip.ROLE
+
+
 def active_clip(context):
     """The clip to calibrate: the Movie Clip Editor's (when the panel is in one), else the scene's
-    active clip, else the only clip in the file; None when there is none to choose."""
+    active clip, else the only clip in the file; None when there is none to choose. A clip Build
+    Scene made of the photos is never chosen."""
     import bpy
 
     space = getattr(context, "space_data", None)
     if space is not None and getattr(space, "type", "") == "CLIP_EDITOR" and space.clip is not None:
-        return space.clip
-    if context.scene.active_clip is not None:
+        if not is_photo_clip(space.clip):
+            return space.clip
+    if context.scene.active_clip is not None and not is_photo_clip(context.scene.active_clip):
         return context.scene.active_clip
-    clips = list(bpy.data.movieclips)
+    clips = [c for c in bpy.data.movieclips if not is_photo_clip(c)]
     return clips[0] if len(clips) == 1 else None

@@ -47,21 +47,38 @@ def _check_editors(context):
                     yield window, area
 
 
-def _fit_later(window, area) -> None:
-    """Zoom the image to the area once Blender has laid the new area out (a timer, a moment later)."""
+def live_area(window_pointer: int, area_pointer: int):
+    """(window, area) still open whose as_pointer() are these, or None once either was closed.
 
+    A timer must not keep a window or an area itself: once the user closes it, using the stale
+    reference raises ("Window not found") or worse.
+    """
+    for window in bpy.context.window_manager.windows:
+        if window.as_pointer() == window_pointer and window.screen is not None:
+            for area in window.screen.areas:
+                if area.as_pointer() == area_pointer:
+                    return window, area
+    return None
+
+
+def _fit_later(window, area) -> None:
+    """Zoom the image to the area once Blender has laid the new area out (a timer, a moment later);
+    nothing happens if the window was closed meanwhile."""
+
+    pointers = (window.as_pointer(), area.as_pointer())
     tries = {"left": 5}
 
     def fit():
-        try:
-            region = next(r for r in area.regions if r.type == "WINDOW")
-            if region.width <= 1:  # not laid out yet
-                raise RuntimeError("not laid out")
-            with bpy.context.temp_override(window=window, screen=window.screen, area=area, region=region):
-                bpy.ops.image.view_all(fit_view=True)
-        except (ReferenceError, RuntimeError, StopIteration):
+        found = live_area(*pointers)
+        if found is None:
+            return None  # closed before the timer fired
+        window, area = found
+        region = next((r for r in area.regions if r.type == "WINDOW"), None)
+        if area.type != "IMAGE_EDITOR" or region is None or region.width <= 1:  # not laid out yet
             tries["left"] -= 1
-            return 0.3 if tries["left"] > 0 else None  # closed meanwhile, or still not laid out
+            return 0.3 if tries["left"] > 0 else None
+        with bpy.context.temp_override(window=window, screen=window.screen, area=area, region=region):
+            bpy.ops.image.view_all(fit_view=True)
         return None
 
     bpy.app.timers.register(fit, first_interval=0.3)

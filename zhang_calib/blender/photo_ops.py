@@ -4,7 +4,7 @@ from __future__ import annotations
 import os
 
 import bpy
-from bpy.props import BoolProperty, CollectionProperty, StringProperty
+from bpy.props import BoolProperty, CollectionProperty, IntProperty, StringProperty
 from bpy.types import Operator, OperatorFileListElement
 
 from ..core.trust.advice import VIEW_RMS_FACTOR, flagged_views
@@ -14,6 +14,7 @@ from . import result_store, settings_bridge
 from .polls import has_active_photo
 from .reporting import reports_errors
 from .source_ops import use_photos
+from .wording import panel_words
 
 
 class ZHANGCALIB_OT_add_photos(Operator):
@@ -48,7 +49,7 @@ class ZHANGCALIB_OT_add_photos(Operator):
                 raise InputError("choose a folder of photos, or some photos in it")
             paths = settings_bridge.photos_in_folder(directory)
         else:
-            paths = [os.path.join(directory, n) for n in chosen]
+            paths = [os.path.join(directory, n) for n in sorted(chosen, key=settings_bridge.natural_key)]
             missing = [p for p in paths if not os.path.isfile(p)]
             if missing:
                 raise InputError(f"{missing[0]} is not a file")
@@ -56,6 +57,33 @@ class ZHANGCALIB_OT_add_photos(Operator):
         added = settings_bridge.add_photos(settings, paths)
         note = f" (not photos, skipped: {', '.join(skipped)})" if skipped and not self.whole_folder else ""
         self.report({"INFO"}, f"added {added} photo(s); {len(settings.photos)} in the list{note}")
+        return {"FINISHED"}
+
+
+class ZHANGCALIB_OT_photo_row(Operator):
+    """A photo's name in the list: a click makes its row the active one"""
+
+    bl_idname = "zhangcalib.photo_row"
+    bl_label = "Photo"
+    bl_options = {"REGISTER", "UNDO", "INTERNAL"}
+
+    index: IntProperty(name="Row", default=-1, options={"SKIP_SAVE"})
+
+    @classmethod
+    def description(cls, context, properties):
+        """The row's tooltip: the photo's whole path, and why it was not used when it was not."""
+        photos = context.scene.zhang_calib.photos
+        if not 0 <= properties.index < len(photos):
+            return cls.__doc__
+        photo = photos[properties.index]
+        reason = f"\n{panel_words(photo.message)}" if photo.message and photo.rms_px < 0 else ""
+        return settings_bridge.photo_path(photo) + reason
+
+    def execute(self, context):
+        settings = context.scene.zhang_calib
+        if not 0 <= self.index < len(settings.photos):
+            return {"CANCELLED"}
+        settings.photos_index = self.index
         return {"FINISHED"}
 
 
@@ -101,16 +129,10 @@ class ZHANGCALIB_OT_sort_photos(Operator):
     def execute(self, context):
         photos = context.scene.zhang_calib.photos
         if self.by_name:
-            keys = [os.path.basename(p.filepath) for p in photos]
+            keys = [settings_bridge.natural_key(os.path.basename(p.filepath)) for p in photos]
         else:
             keys = [-p.rms_px if p.rms_px >= 0 else float("inf") for p in photos]
-        order = sorted(range(len(photos)), key=lambda i: keys[i])
-        # CollectionProperty has only move(): place each photo in turn at its sorted position.
-        current = list(range(len(photos)))
-        for target, original in enumerate(order):
-            source = current.index(original)
-            photos.move(source, target)
-            current.insert(target, current.pop(source))
+        settings_bridge.reorder(photos, keys)
         return {"FINISHED"}
 
 
@@ -166,6 +188,7 @@ class ZHANGCALIB_OT_load_board(Operator):
 
 CLASSES = (
     ZHANGCALIB_OT_add_photos,
+    ZHANGCALIB_OT_photo_row,
     ZHANGCALIB_OT_remove_photo,
     ZHANGCALIB_OT_clear_photos,
     ZHANGCALIB_OT_sort_photos,

@@ -6,6 +6,7 @@ calibration.
 from __future__ import annotations
 
 import os
+import re
 
 from ..core.options import CalibrationOptions, parse_fixed
 from ..core.errors import InputError
@@ -101,11 +102,17 @@ def is_photo_name(name: str) -> bool:
     return name.lower().endswith(PHOTO_EXTENSIONS)
 
 
+def natural_key(name: str) -> tuple:
+    """Sort key that orders the numbers in names by value, as a file browser does: left2 before left10."""
+    parts = re.split(r"(\d+)", name.lower())
+    return tuple(int(p) if i % 2 else p for i, p in enumerate(parts)), name
+
+
 def photos_in_folder(folder: str) -> list[str]:
-    """The image files directly in `folder`, sorted by name."""
+    """The image files directly in `folder`, in natural order (left2 before left10)."""
     if not os.path.isdir(folder):
         raise InputError(f"{folder} is not a folder")
-    names = sorted(n for n in os.listdir(folder) if is_photo_name(n))
+    names = sorted((n for n in os.listdir(folder) if is_photo_name(n)), key=natural_key)
     if not names:
         raise InputError(f"{folder} holds no photos ({', '.join(PHOTO_EXTENSIONS)})")
     return [os.path.join(folder, n) for n in names]
@@ -155,8 +162,25 @@ def included_view_names(settings) -> set[str]:
     return {p.view_name for p in settings.photos if p.include and p.view_name}
 
 
+def reorder(rows, keys) -> None:
+    """Sort a CollectionProperty's rows by `keys` (one per row, in the rows' order), stably."""
+    order = sorted(range(len(rows)), key=lambda i: keys[i])
+    # CollectionProperty has only move(): place each row in turn at its sorted position.
+    current = list(range(len(rows)))
+    for target, original in enumerate(order):
+        source = current.index(original)
+        rows.move(source, target)
+        current.insert(target, current.pop(source))
+
+
+def _name_keys(rows) -> list:
+    return [natural_key(os.path.basename(r.filepath)) for r in rows]
+
+
 def add_photos(settings, paths) -> int:
-    """Append photos not already in the list; returns how many were added."""
+    """Add the photos not already in the list; returns how many were added. A list in name order
+    stays in name order (left2 before left10); one the user sorted otherwise gets them at its end."""
+    in_name_order = _name_keys(settings.photos) == sorted(_name_keys(settings.photos))
     known = {os.path.normpath(p.filepath) for p in settings.photos}
     added = 0
     for path in paths:
@@ -167,4 +191,9 @@ def add_photos(settings, paths) -> int:
         photo.filepath = path
         known.add(path)
         added += 1
+    if added and in_name_order:
+        active = settings.photos[settings.photos_index].filepath if 0 <= settings.photos_index < len(settings.photos) else None
+        reorder(settings.photos, _name_keys(settings.photos))
+        if active is not None:
+            settings.photos_index = next(i for i, p in enumerate(settings.photos) if p.filepath == active)
     return added

@@ -21,6 +21,15 @@ def use_photos(settings) -> None:
         settings.clip_summary = ""
 
 
+def replace_message(settings, clip) -> str:
+    """What Use Active Clip's confirmation says: the photo list is replaced by the clip's frames."""
+    count = len(settings.photos)
+    calibrated = " (and what was detected in them)" if any(p.view_name for p in settings.photos) else ""
+    name = f"{clip.name!r}" if clip is not None else "the clip"
+    return (f"The {count} photo{'s' if count != 1 else ''} in the list{calibrated} will be replaced by the frames "
+            f"Detect chooses from {name}; the files stay on disk")
+
+
 class ZHANGCALIB_OT_use_active_clip(Operator):
     """Calibrate from the active movie clip: Detect reads its frames over the scene's frame range and chooses
     the frames to calibrate on (they replace the photo list)"""
@@ -41,7 +50,9 @@ class ZHANGCALIB_OT_use_active_clip(Operator):
     def invoke(self, context, event):
         settings = context.scene.zhang_calib
         if settings.source == "PHOTOS" and len(settings.photos):
-            return context.window_manager.invoke_confirm(self, event)
+            return context.window_manager.invoke_confirm(
+                self, event, title="Use Active Clip", message=replace_message(settings, active_clip(context)),
+                confirm_text="Replace the Photos", icon="WARNING")
         return self.execute(context)
 
     @reports_errors

@@ -2,6 +2,8 @@
 the active photo in full, Look Through and Show Detection."""
 from __future__ import annotations
 
+import os
+
 import bpy
 from bpy.types import Panel, UIList
 
@@ -9,6 +11,7 @@ from ...core.views import DETECTED, STATUS_LABELS
 from ...core.trust.advice import flagged_views
 from ..active_clip import clip_timing, clip_view_frame
 from ..properties import NOT_YET
+from ..wording import panel_words
 from . import text
 from .common import SidebarPanel, built_collection, stored_result
 
@@ -53,9 +56,34 @@ def view_cameras(name: str) -> dict[str, object]:
     return {o["zhang_calib_view"]: o for o in collection.objects if o.get("zhang_calib_view")}
 
 
+def shared_prefix(names) -> int:
+    """How many leading characters all `names` share, never ending inside a number nor on the separator
+    before it (take_1.jpg and take_10.jpg share "take", so the rows keep "_1.jpg" and "_10.jpg")."""
+    names = [n for n in names if n]
+    if len(names) < 2:
+        return 0
+    prefix = os.path.commonprefix(names)
+    while prefix and prefix[-1].isdigit():
+        prefix = prefix[:-1]
+    if prefix and not prefix[-1].isalnum():
+        prefix = prefix[:-1]
+    return len(prefix)
+
+
+_prefix_cache: dict = {"names": None, "length": 0}
+
+
+def _shared_prefix_of_rows(settings) -> int:
+    names = tuple(row_name(settings, p) for p in settings.photos)
+    if _prefix_cache["names"] != names:
+        _prefix_cache.update(names=names, length=shared_prefix(names))
+    return _prefix_cache["length"]
+
+
 class ZHANGCALIB_UL_photos(UIList):
-    """Photo rows: include checkbox, the whole name, the status (points, why not, or the RMS), and an
-    eye that looks through the photo's camera once the scene is built."""
+    """Photo rows: include checkbox, the name (its middle elided when the row is short, so the part that
+    tells the photos apart stays; the whole path in its tooltip), the status (points, why not, or the
+    RMS), and an eye that looks through the photo's camera once the scene is built."""
 
     def draw_item(self, context, layout, data, item, icon, active_data, active_propname, index):
         row = layout.row(align=True)
@@ -70,9 +98,15 @@ class ZHANGCALIB_UL_photos(UIList):
         # The name gets what the status and the eye leave: a row shares its width out evenly otherwise.
         share = min(0.9, max(0.45, 1 - right_px / row_px))
         icon_px = text.ICON_PX * scale if status_icon != "NONE" else 0
-        text.FIT_LOG.append((name, text.text_px(context, name), share * row_px - icon_px - pad))
+        room = share * row_px - icon_px - pad
+        shown = text.elide(context, name, room, _shared_prefix_of_rows(data))
+        text.FIT_LOG.append((shown, text.text_px(context, shown), room))
         split = row.split(factor=share, align=True)
-        split.label(text=name, icon=status_icon)
+        left = split.row(align=True)
+        left.alignment = "LEFT"
+        # A button, not a label, for its tooltip (the whole path); a click makes the row active.
+        op = left.operator("zhangcalib.photo_row", text=shown, icon=status_icon, emboss=False)
+        op.index = index
         right = split.row(align=True)
         right.alignment = "RIGHT"
         right.label(text=status)
@@ -125,7 +159,7 @@ class ZHANGCALIB_PT_photos(SidebarPanel, Panel):
         if 0 <= settings.photos_index < len(settings.photos):
             photo = settings.photos[settings.photos_index]
             status_icon, status = photo_status(photo, flagged_names(settings))
-            detail = photo.message if photo.message and photo.rms_px < 0 else status
+            detail = panel_words(photo.message) if photo.message and photo.rms_px < 0 else status
             name = photo.view_name or bpy.path.basename(photo.filepath)
             text.wrap(layout, context, f"{name}: {detail}" if detail else name,
                       icon=status_icon if status_icon != "NONE" else "IMAGE_DATA")
@@ -137,6 +171,8 @@ class ZHANGCALIB_PT_photos(SidebarPanel, Panel):
         included = sum(p.include for p in settings.photos)
         unit = "frames" if clip_mode else "photos"
         text.label(layout, context, f"{included} of {len(settings.photos)} {unit} included")
+        for note in filter(None, settings.detect_messages.split("\n")):
+            text.wrap(layout, context, panel_words(note[:1].upper() + note[1:]), icon="INFO")
 
 
 CLASSES = (ZHANGCALIB_UL_photos, ZHANGCALIB_PT_photos)

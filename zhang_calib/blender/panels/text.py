@@ -59,6 +59,27 @@ def room_px(context, fraction: float = 1.0, icon: bool = False, indent_px: float
     return fraction * (content_px(context) - indent_px * scale) - 2 * LABEL_PAD_PX * scale - (ICON_PX * scale if icon else 0)
 
 
+ELLIPSIS = "\u2026"
+
+
+def elide(context, text: str, room: float, keep_from: int = 0) -> str:
+    """`text` as it fits `room` px: whole, or with its middle replaced by an ellipsis. The part from
+    `keep_from` on (what tells it apart from its neighbours, e.g. after a prefix they share) is kept
+    whole while it fits, then as much of the start as fits before the ellipsis; a tail too long for
+    the room keeps its end ("\u2026_17.jpg")."""
+    if text_px(context, text) <= room:
+        return text
+    tail = text[keep_from:] if 0 < keep_from < len(text) else text[-1:]
+    while len(tail) > 1 and text_px(context, ELLIPSIS + tail) > room:
+        tail = tail[1:]
+    head = ""
+    for ch in text[:len(text) - len(tail)]:
+        if text_px(context, head + ch + ELLIPSIS + tail) > room:
+            break
+        head += ch
+    return head + ELLIPSIS + tail
+
+
 def begin_redraw() -> None:
     """Start a new FIT_LOG (the first panel of the tab calls it)."""
     FIT_LOG.clear()

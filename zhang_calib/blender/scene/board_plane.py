@@ -7,9 +7,10 @@ itself has an identity transform.
 
 The plane is cut along the pattern's grid lines (through its points, one pitch beyond them, and the
 paper's edges); the texture mapping is affine, so the cuts change nothing in the picture. The same
-lines make `<owner> board grid`, a mesh of loose edges only (Blender's wire display leaves out the edges
-between flat faces, loose edges it always draws): Look Through shows it over the photo instead of the
-opaque board, and each of its lines must sit on the photographed one. It never renders.
+lines, over the pattern alone (not the paper around it), make `<owner> board grid`, a mesh of loose
+edges only (Blender's wire display leaves out the edges between flat faces, loose edges it always
+draws): Look Through shows it over the photo instead of the opaque board, and each of its lines must
+sit on the photographed one. It never renders.
 """
 from __future__ import annotations
 
@@ -20,7 +21,7 @@ from ...core.tools.blender_camera import board_to_world
 from ...core.patterns import BoardSpec
 from ...core.types import Board
 from . import ownership
-from .board_texture import board_picture
+from .board_texture import board_picture, pattern_extent
 
 ROLE = "board"
 GRID_ROLE = "board grid"
@@ -132,9 +133,14 @@ def build_board(collection, owner: str, board: Board, pixels_per_square: int = 9
 
 
 def build_board_grid(collection, owner: str, board: Board) -> bpy.types.Object:
-    """`<owner> board grid`: the board's grid lines as loose edges, hidden until Look Through shows it."""
+    """`<owner> board grid`: the board's grid lines as loose edges, hidden until Look Through shows it.
+
+    Only over the pattern's own extent (board_texture.pattern_extent): the paper around it may be
+    narrower on the real board than on ours, and lines along our paper's edge would float off the
+    photographed board and read as a misalignment.
+    """
     spec = board_spec_of(board)
-    _, (x0, y0, x1, y1) = board_picture(spec, board.object_points, 1)
+    x0, y0, x1, y1 = pattern_extent(spec, board.object_points)
     xs = grid_lines(board.object_points[:, 0], x0, x1)
     ys = grid_lines(board.object_points[:, 1], y0, y1)
     X, Y = np.meshgrid(xs, ys)

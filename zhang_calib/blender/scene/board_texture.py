@@ -25,6 +25,20 @@ def board_picture(spec: BoardSpec | None, object_points: np.ndarray, pixels_per_
     return _dots_picture(object_points, pixels_per_square)
 
 
+def pattern_extent(spec: BoardSpec | None, object_points: np.ndarray) -> tuple[float, float, float, float]:
+    """(x_min, y_min, x_max, y_max), board metres: the pattern itself, without the paper around it.
+
+    What a real board shows for sure: its margin of white paper may be narrower than the picture's
+    (MARGIN_SQUARES), or trimmed. Bare point lists: the points' own extent.
+    """
+    if spec is None:
+        low, high = object_points.min(axis=0), object_points.max(axis=0)
+        return float(low[0]), float(low[1]), float(high[0]), float(high[1])
+    _, (x0, y0, x1, y1) = board_picture(spec, object_points)
+    margin = MARGIN_SQUARES * spec.square
+    return x0 + margin, y0 + margin, x1 - margin, y1 - margin
+
+
 def _dots_picture(points: np.ndarray, pixels_per_step: int):
     """Bare point lists (no spec, e.g. Zhang's data): a small dot at each point on white."""
     step = _spacing(points)
