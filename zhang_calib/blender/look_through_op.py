@@ -1,7 +1,7 @@
 """Look Through: judge the line-up of one photo in one click.
 
-It makes the photo's camera the scene camera, turns every 3D Viewport to it and frames the camera
-view, and shows what has to line up: the photo undistorted with the lens (the camera's background,
+It makes the photo's camera the scene camera, turns every 3D Viewport to it with the whole camera
+frame in the part of the view the sidebar leaves visible (viewport.fit_camera_view), and shows what has to line up: the photo undistorted with the lens (the camera's background,
 scene/undistorted_photos.py) behind the board's grid lines (scene/board_plane.py's board grid, in
 place of the opaque board), selected so they are drawn bright. The other view cameras are hidden, so their frustums do not
 clutter the view, and so is a user's object that encloses them (Blender's default cube would fill the
@@ -20,7 +20,7 @@ from .scene import ownership
 from .scene.board_plane import GRID_ROLE
 from .scene.board_plane import ROLE as BOARD_ROLE
 from .scene.cameras import view_stem
-from .viewport import enclosing_objects, redraw_all, view3d_areas, world_points
+from .viewport import enclosing_objects, fit_camera_view, redraw_all, view3d_areas, world_points
 
 
 def _built(context):
@@ -40,32 +40,13 @@ def _board(collection, owner: str, role: str = BOARD_ROLE):
 
 
 def look_through_camera(context, camera) -> int:
-    """Every 3D Viewport of the screen looks through `camera` (the scene camera), its frame fitted to
-    the viewport once Blender has drawn the camera view; returns how many viewports."""
+    """Every 3D Viewport of the screen looks through `camera` (the scene camera), the whole camera frame
+    inside the part of the view the sidebar and the toolbar leave visible; returns how many viewports."""
     context.scene.camera = camera
-    turned = []
-    for area in view3d_areas(context):
-        r3d = area.spaces.active.region_3d
-        r3d.view_perspective = "CAMERA"
-        r3d.view_camera_offset = (0.0, 0.0)
-        r3d.view_camera_zoom = 0.0
-        area.tag_redraw()
-        turned.append(area)
-    window, screen = context.window, context.screen
-
-    def fit():
-        for area in turned:
-            region = next((r for r in area.regions if r.type == "WINDOW"), None)
-            try:
-                with bpy.context.temp_override(window=window, screen=screen, area=area, region=region):
-                    bpy.ops.view3d.view_center_camera()
-            except (ReferenceError, RuntimeError):
-                pass  # the area is gone, or is no longer looking through the camera
-        return None
-
-    if turned:
-        bpy.app.timers.register(fit, first_interval=0.2)
-    return len(turned)
+    areas = view3d_areas(context)
+    for area in areas:
+        fit_camera_view(area, context.scene, camera)
+    return len(areas)
 
 
 class ZHANGCALIB_OT_look_through(Operator):
