@@ -6,6 +6,7 @@ or OpenCV: whatever the add-on imports must come from the wheels inside the zip.
 from __future__ import annotations
 
 import json
+import os
 import shutil
 import time
 from pathlib import Path
@@ -21,6 +22,9 @@ UI_DRIVER = Path(__file__).with_name("ui_driver.py")
 BOARD_ARGS = ["--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm"]
 DOCS_IMG = REPO / "docs/img"
 CLIP = REPO / "tests" / "data" / "video" / "board-6s.mp4"
+#: How long one UI session may take before it counts as hung (ZHANG_CALIB_UI_TIMEOUT overrides it on a
+#: machine shared with other work).
+UI_TIMEOUT_S = float(os.environ.get("ZHANG_CALIB_UI_TIMEOUT", "300"))
 
 
 # Never --factory-startup where the add-on is needed: it ignores the user preferences that enable it.
@@ -154,20 +158,26 @@ def ui_session(blender, tmp_path_factory) -> tuple[dict, Path, str]:
                 f"import bpy; bpy.ops.wm.save_as_mainfile(filepath={str(session)!r})")
     out, report_path = tmp_path_factory.mktemp("ui-shots"), shoot.parent / "ui-report.json"
     started = time.time()
-    proc = blender.run(str(session), "--python", str(UI_DRIVER), "--", "--out-dir", str(out), "--report",
-                       str(report_path), check=False, prefix=(xvfb_run(blender), "-a", "-s", "-screen 0 1600x1200x24"),
-                       timeout=300)
-    assert report_path.exists(), f"exit {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
-    report = json.loads(report_path.read_text())
+    report, console = _run_ui(blender, session, out, report_path)
     report["wall_seconds"] = round(time.time() - started, 1)
-    assert "error" not in report, report["error"]
-    return report, out, proc.stdout + proc.stderr
+    return report, out, console
 
 
 #: The clip session's screenshots: the sidebar as it chose and detected, then the window through a
 #: frame's camera and through the views camera.
 CLIP_SHOTS = {"12-clip-chosen": "sidebar", "13-clip-detected": "sidebar", "14-clip-look-through": "window",
               "15-clip-views-camera": "window"}
+
+
+def _run_ui(blender, session: Path, out: Path, report_path: Path, *extra: str) -> tuple[dict, str]:
+    """The UI driver in a real Blender under Xvfb on `session`; (its report, Blender's console output)."""
+    proc = blender.run(str(session), "--python", str(UI_DRIVER), "--", "--out-dir", str(out), "--report",
+                       str(report_path), *extra, check=False,
+                       prefix=(xvfb_run(blender), "-a", "-s", "-screen 0 1600x1200x24"), timeout=UI_TIMEOUT_S)
+    assert report_path.exists(), f"exit {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+    report = json.loads(report_path.read_text())
+    assert "error" not in report, report["error"]
+    return report, proc.stdout + proc.stderr
 
 
 @pytest.fixture(scope="session")
@@ -181,19 +191,54 @@ def ui_clip_session(blender, tmp_path_factory) -> tuple[dict, Path]:
              f"bpy.ops.wm.save_as_mainfile(filepath={str(session)!r})")
     blender.run("-b", "--factory-startup", "--python-expr", setup)
     out, report_path = tmp_path_factory.mktemp("ui-clip-shots"), shoot / "ui-report.json"
-    proc = blender.run(str(session), "--python", str(UI_DRIVER), "--", "--out-dir", str(out), "--report",
-                       str(report_path), "--session", "clip", check=False,
-                       prefix=(xvfb_run(blender), "-a", "-s", "-screen 0 1600x1200x24"), timeout=300)
-    assert report_path.exists(), f"exit {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
-    report = json.loads(report_path.read_text())
-    assert "error" not in report, report["error"]
-    return report, out
+    report, console = _run_ui(blender, session, out, report_path, "--session", "clip")
+    return report, out, console
+
+
+#: The names session's screenshots: the photo list of 17 long names, the stale build, the rebuild.
+NAMES_SHOTS = {"16-long-names": "sidebar", "17-stale-build": "sidebar", "18-rebuilt": "sidebar"}
+#: 17 of the test clip's frames, as photos whose names share a long prefix and end in their number.
+NAMES_PREFIX = "hillside_survey_camera_B_board_take_"
+
+
+@pytest.fixture(scope="session")
+def ui_names_session(blender, tmp_path_factory) -> tuple[dict, Path, str]:
+    """17 photos named hillside_survey_camera_B_board_take_1.jpg ... _17.jpg (the test clip's sharpest
+    frames, spread over it), calibrated, built, recalibrated with another model and rebuilt in the UI."""
+    import cv2
+
+    from zhang_calib.detect.synthetic_clip import truth_points
+
+    shoot = tmp_path_factory.mktemp("names-shoot")
+    truth = json.loads(CLIP.with_suffix(".truth.json").read_text())
+    capture = cv2.VideoCapture(str(CLIP))
+    frames = []
+    while True:
+        ok, frame = capture.read()
+        if not ok:
+            break
+        frames.append(frame)
+    inside = [n for n in range(len(frames)) if _board_inside(truth_points(truth, n), frames[n].shape)]
+    chosen = [inside[round(i * (len(inside) - 1) / 16)] for i in range(17)]  # spread over the shot
+    for take, n in enumerate(chosen, 1):
+        cv2.imwrite(str(shoot / f"{NAMES_PREFIX}{take}.jpg"), frames[n], [cv2.IMWRITE_JPEG_QUALITY, 95])
+    session = shoot / "session.blend"
+    blender.run("-b", "--factory-startup", "--python-expr",
+                f"import bpy; bpy.ops.wm.save_as_mainfile(filepath={str(session)!r})")
+    out, report_path = tmp_path_factory.mktemp("ui-names-shots"), shoot / "ui-report.json"
+    report, console = _run_ui(blender, session, out, report_path, "--session", "names")
+    return report, out, console
+
+
+def _board_inside(points, shape, margin: float = 20.0) -> bool:
+    h, w = shape[:2]
+    return bool(np.all(points >= margin) and np.all(points[:, 0] <= w - margin) and np.all(points[:, 1] <= h - margin))
 
 
 def test_ui_use_active_clip_calibrates_the_clip_and_lines_it_up(ui_clip_session):
     import cv2
 
-    report, out = ui_clip_session
+    report, out, _ = ui_clip_session
     print("clip session, seconds per step:", report["timings"])
     assert report["exit"] == 0 and report["too_wide"] == [], report["too_wide"]
     assert _step(report, "use active clip")["clip"] == "board-6s.mp4"
@@ -284,3 +329,84 @@ def test_ui_session_screenshots_go_in_the_docs(ui_session):
         assert sidebar.mean(axis=2).std() > 10, name  # a drawn panel, not a blank region
         kept = sidebar if kind == "sidebar" else image
         assert cv2.imwrite(str(DOCS_IMG / f"ui-{name}.png"), kept, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+
+
+def _frame_inside_the_visible_view(image: np.ndarray, looked: dict) -> None:
+    """The whole camera frame inside the part of the viewport the sidebar and the toolbar leave, by
+    Blender's own projection of its corners; and in the screenshot the photo ends at the frame's right
+    edge, with plain viewport between it and the sidebar."""
+    left, top, right, bottom = looked["frame"]
+    v_left, v_top, v_right, v_bottom = looked["visible"]
+    assert v_left <= left and right <= v_right and v_top <= top and bottom <= v_bottom, looked
+    assert right - left > 0.5 * (v_right - v_left) or bottom - top > 0.5 * (v_bottom - v_top), looked  # not a thumbnail
+    rows = slice(int(top + 0.2 * (bottom - top)), int(bottom - 0.2 * (bottom - top)))
+    inside = image[rows, int(right) - 40:int(right) - 4].astype(float)
+    outside = image[rows, int(right) + 4:int(v_right) - 4].astype(float)
+    assert outside.shape[1] > 0, looked
+    print(f"camera frame {looked['frame']} in the visible view {looked['visible']}: grey std inside its right "
+          f"edge {inside.std():.1f}, between it and the sidebar {outside.std():.1f}")
+    assert inside.std() > 4 * max(outside.std(), 1.0), (inside.std(), outside.std())
+
+
+def test_ui_look_through_frames_the_whole_camera_with_the_sidebar_open(ui_session):
+    import cv2
+
+    report, out, _ = ui_session
+    assert report["sidebar_width"] > 200  # the sidebar is open, Calibrate tab up
+    _frame_inside_the_visible_view(cv2.imread(str(out / "06-look-through.png")), report["camera_frame"])
+
+
+def test_ui_ctrl_z_after_undoing_the_build_takes_the_calibration_and_keeps_the_detections(ui_session):
+    report, _, _ = ui_session
+    kept = report["after_calibration_undone"]
+    assert kept["observations"] and kept["statuses"] == ["DETECTED"], kept
+
+
+def test_ui_long_names_keep_what_tells_them_apart(ui_names_session):
+    report, out, _ = ui_names_session
+    photos = _step(report, "long names")["photos"]
+    assert photos == [f"{NAMES_PREFIX}{n}.jpg" for n in range(1, 18)]  # natural order: 2 before 10
+    assert set(_step(report, "long names")["statuses"]) == {"DETECTED"}
+    rows = report["rows_drawn"]
+    assert len(rows) >= 5 and len(set(rows)) == len(rows), rows
+    for shown in rows:  # each row ends in its own take number, the middle elided where the row is short
+        take = shown.rsplit("_", 1)[-1]
+        assert take[:-4].isdigit() and shown.endswith(".jpg"), shown
+    assert any("\u2026" in shown for shown in rows), rows  # the long names did need eliding
+    assert report["too_wide"] == [], report["too_wide"]
+
+
+def test_ui_names_session_look_through_and_show_detection_closed_at_once(ui_names_session):
+    import cv2
+
+    report, out, console = ui_names_session
+    _frame_inside_the_visible_view(cv2.imread(str(out / "_names-look-through.png")), report["names_camera_frame"])
+    assert report["detection_closed_after"] is not None and report["detection_closed_after"] < 0.3, report
+    assert "Window not found" not in console
+
+
+def test_ui_recalibrating_after_a_build_says_the_scene_is_stale_and_rebuild_clears_it(ui_names_session):
+    report, _, _ = ui_names_session
+    stale = " ".join(report["stale_texts"])
+    assert "The scene was built from an earlier calibration: Rebuild" in stale
+    assert "Build Scene said:" not in stale and "holds this lens" not in stale  # nothing of the old lens
+    rebuilt = " ".join(report["rebuilt_texts"])
+    assert "earlier calibration" not in rebuilt and "Build Scene said:" in rebuilt
+    assert "BROWN holds this lens exactly" in rebuilt and _step(report, "rebuilt")["clip_model"] == "BROWN"
+
+
+def test_ui_names_session_screenshots_go_in_the_docs(ui_names_session):
+    import cv2
+
+    report, out, _ = ui_names_session
+    for name, kind in NAMES_SHOTS.items():
+        image = cv2.imread(str(out / f"{name}.png"))
+        assert image is not None and image.shape[:2] == (1200, 1600), name
+        kept = sidebar_crop(image, report) if kind == "sidebar" else image
+        assert cv2.imwrite(str(DOCS_IMG / f"ui-{name}.png"), kept, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+
+
+@pytest.mark.parametrize("session", ["ui_session", "ui_clip_session", "ui_names_session"])
+def test_ui_console_has_no_traceback(request, session):
+    _, _, console = request.getfixturevalue(session)
+    assert "Traceback" not in console and "Error: Python" not in console, console[-3000:]

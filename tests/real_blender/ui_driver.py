@@ -14,7 +14,10 @@ browser; Detect; Calibrate; Build Scene; a photo's row and Look Through; Show De
 Compositing workspace; the Movie Clip Editor; Ctrl-Z twice; Do All, then a screenshot four seconds
 later against one after a forced redraw. With ``--session clip`` the .blend holds a movie clip of the
 board instead, and the steps are Use Active Clip, Detect, Calibrate, Build Scene, Look Through on a
-frame's row, and the views camera (Ctrl Numpad 0) at that frame. The report (JSON) holds what the test asserts: the scene's
+frame's row, and the views camera (Ctrl Numpad 0) at that frame. With ``--session names`` the folder
+holds 17 photos whose names share a long prefix: Add Photos, Detect, Calibrate, Build Scene, the photo
+list as drawn, Look Through, Show Detection closed the moment it opens, then another lens model and
+Calibrate again (the panel says the scene is stale) and Rebuild. The report (JSON) holds what the test asserts: the scene's
 state after each step, the sidebar's place, the labels' fit (panels/text.py's FIT_LOG), the Show
 Detection window's size, the compositor's selected nodes, and the time each step took.
 """
@@ -263,6 +266,31 @@ def redraw() -> None:
     bpy.ops.wm.redraw_timer(type="DRAW_WIN_SWAP", iterations=1)
 
 
+def camera_frame_on_screen() -> dict:
+    """Where the 3D Viewport draws the scene camera's frame, by Blender's own projection of the frame's
+    corners (view3d_utils), and the part of the viewport no sidebar or toolbar covers; screen px, y down."""
+    from bpy_extras.view3d_utils import location_3d_to_region_2d
+
+    window = main_window()
+    area = area_of(window, "VIEW_3D")
+    region, r3d = region_of(area, "WINDOW"), area.spaces.active.region_3d
+    camera, scene = bpy.context.scene.camera, bpy.context.scene
+    corners = [location_3d_to_region_2d(region, r3d, camera.matrix_world @ v) for v in camera.data.view_frame(scene=scene)]
+    xs = [region.x + c.x for c in corners]
+    ys = [window.height - (region.y + c.y) for c in corners]
+    left, top, right, bottom = rect(window, region)
+    for other in area.regions:  # the regions drawn over the view (Region Overlap): the sidebar, the toolbar
+        if other.type in ("UI", "TOOLS") and other.width > 1:
+            o_left, _, o_right, _ = rect(window, other)
+            if o_left >= (left + right) / 2:
+                right = min(right, o_left)
+            else:
+                left = max(left, o_right)
+    return {"frame": [round(min(xs), 1), round(min(ys), 1), round(max(xs), 1), round(max(ys), 1)],
+            "visible": [left, top, right, bottom], "zoom": round(r3d.view_camera_zoom, 3),
+            "offset": [round(v, 5) for v in r3d.view_camera_offset]}
+
+
 def step_done(name: str, **facts) -> None:
     now = time.time()
     report["timings"][name] = round(now - state["started"], 2)
@@ -490,6 +518,7 @@ def s_looked():
     redraw()
     record_fit("looking through")
     grab("06-look-through")
+    report["camera_frame"] = camera_frame_on_screen()
     step_done("look through", scene_camera=scene.camera.name if scene.camera else None,
               perspective=r3d.view_perspective, hidden=sorted(n for n, c in cameras.items() if c.hide_get()),
               board_hidden=next(o.hide_get() for o in collection().objects if o.get("zhang_calib_role") == "board"),
@@ -628,6 +657,10 @@ def s_undo():
     if collection() is None or len(collection().objects) == 0:
         state.setdefault("undos to unbuild", state.get("undos", 0))
         if f"{settings().name}.calibration.json" not in bpy.data.texts:
+            # Calibrate undone; Detect is a step of its own, so its detections stay.
+            report["after_calibration_undone"] = {
+                "observations": f"{settings().name}.observations.json" in bpy.data.texts,
+                "statuses": sorted({p.status for p in settings().photos})}
             return 0.5
     last = state.get("undo at")
     if last is not None and time.time() - last < 1.5:
@@ -804,8 +837,105 @@ def s_views_camera_shot():
 CLIP_STEPS = [s_open, s_sidebar_open, s_default_scene, s_tab_chosen, s_use_clip, s_clip_used, s_detect,
               s_clip_detected, s_calibrate, s_clip_calibrated, s_build, s_clip_built, s_pick_row, s_clip_look,
               s_clip_looked, s_views_camera, s_views_camera_shot]
+# -- the names session: 17 photos whose names share a long prefix; recalibrating after a build -----------
+
+def s_names_built():
+    if not wait(lambda: collection() is not None and len(collection().objects) > 10, "the build"):
+        return None
+    return 0.5
+
+
+def s_names_rows():
+    """The photo list in view (s_pick_row scrolled to it): the rows as drawn, in the list's order."""
+    redraw()
+    record_fit("long names")
+    grab("16-long-names")
+    log = list(sys.modules[TEXT_MODULE].FIT_LOG)
+    names = [os.path.basename(p.filepath) for p in settings().photos]
+    report["rows_drawn"] = [t for t, _, _ in log if t.endswith(".jpg") or "\u2026" in t]
+    step_done("long names", photos=names, statuses=[p.status for p in settings().photos])
+    click(*centre(state["photo_buttons"]["look_through"]))
+    return 1.5
+
+
+def s_names_looked():
+    if not wait(lambda: bool(settings().looking_through), "Look Through", 20):
+        return None
+    redraw()
+    record_fit("long names looking through")
+    grab("_names-look-through")
+    report["names_camera_frame"] = camera_frame_on_screen()
+    step_done("names look through", view=settings().looking_through)
+    click(*centre(state["photo_buttons"]["show_detection"]))
+    state["detection clicked"] = time.time()
+    bpy.app.timers.register(_close_detection_at_once, first_interval=0.02)
+    return 1.5
+
+
+def _close_detection_at_once():
+    """Close Show Detection's window the moment it opens, before its fit timer (0.3 s) fires."""
+    windows = bpy.context.window_manager.windows
+    if len(windows) < 2:
+        if time.time() - state["detection clicked"] > 10:
+            report["detection_closed_after"] = None
+            return None
+        return 0.02
+    with bpy.context.temp_override(window=windows[-1]):
+        bpy.ops.wm.window_close()
+    report["detection_closed_after"] = round(time.time() - state["detection clicked"], 3)
+    return None
+
+
+def s_names_recalibrate():
+    """Another lens model, as chosen in the Model box's Distortion menu, then Calibrate (clicked) again."""
+    if not wait(lambda: "detection_closed_after" in report and len(bpy.context.window_manager.windows) == 1,
+                "Show Detection's window to close", 20):
+        return None
+    settings().model = "brown"
+    return 0.5
+
+
+def _stale() -> bool:
+    return sys.modules[ADDON + ".zhang_calib.blender.panels.common"].build_is_stale(settings().name)
+
+
+def s_names_stale():
+    if not wait(_stale, "the recalibration"):
+        return None
+    redraw()
+    record_fit("stale build")
+    grab("17-stale-build")
+    report["stale_texts"] = [t for t, _, _ in sys.modules[TEXT_MODULE].FIT_LOG]
+    step_done("recalibrated", model=settings().model)
+    image = grab("_find")
+    below = main_buttons(image)["do_all"]
+    wide = [b for b in buttons(image, sidebar_rect()) if b[1] > below[1] + below[3] and b[2] > 100]
+    if not wide:
+        raise RuntimeError("no Rebuild button under the main panel's buttons")
+    click(*centre(wide[0]))
+    return 1.0
+
+
+def s_names_rebuilt():
+    if not wait(lambda: not _stale(), "Rebuild"):
+        return None
+    redraw()
+    record_fit("rebuilt")
+    grab("18-rebuilt")
+    report["rebuilt_texts"] = [t for t, _, _ in sys.modules[TEXT_MODULE].FIT_LOG]
+    step_done("rebuilt", clip_model=next(c for c in bpy.data.movieclips).tracking.camera.distortion_model)
+    finish(0)
+
+
+NAMES_STEPS = [s_open, s_sidebar_open, s_default_scene, s_tab_chosen, s_add_photos, s_browser_return,
+               s_photos_added, s_detect, s_detected, s_calibrate, s_calibrated, s_build, s_names_built,
+               s_pick_row, s_names_rows, s_names_looked, s_names_recalibrate, s_scroll_up, s_calibrate,
+               s_names_stale, s_names_rebuilt]
+
 if OPTS.get("--session") == "clip":
     STEPS = CLIP_STEPS
+elif OPTS.get("--session") == "names":
+    STEPS = NAMES_STEPS
 
 
 def tick():
