@@ -13,7 +13,7 @@ import bpy
 import pytest
 
 from conftest import REPO, SAMPLES
-from test_panels import Recorder, draw
+from test_panels import draw
 
 
 def _texts(panel: str) -> str:
