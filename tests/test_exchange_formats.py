@@ -19,16 +19,40 @@ def test_the_table_holds_every_format_once():
     assert FORMATS["colmap"].is_folder
     export = next(a for a in build_parser()._subparsers._group_actions[0].choices["export"]._actions
                   if a.dest == "format")
-    assert export.choices == list(FORMATS)  # the CLI reads the table
+    from zhang_calib.exchange.rig_formats import RIG_FORMATS
+
+    assert export.choices == list(dict.fromkeys([*FORMATS, *RIG_FORMATS]))  # the CLI reads the tables
     for name in FORMATS:
         assert name in export.help
 
 
 @pytest.mark.parametrize("name,fmt", [("a.nk", "nuke"), ("a.chan", "chan"), ("a.yaml", "opencv-yaml"),
                                       ("a.yml", "opencv-yaml"), ("a.xml", "opencv-xml"), ("a.json", "json"),
-                                      ("a.txt", "text")])
+                                      ("cameras/", "colmap")])
 def test_format_from_an_unambiguous_suffix(name, fmt):
     assert format_from_name(name) == fmt
+
+
+def test_a_txt_is_a_3de_lens_or_a_summary_so_the_name_alone_is_refused(tmp_path):
+    with pytest.raises(InputError, match=r"lens.txt: cannot tell the format from .txt: it is the suffix of "
+                                         r"3de-radial4, 3de-classic, 3de-fisheye8, text; give --format 3de-radial4 or "
+                                         r"--format 3de-classic or --format 3de-fisheye8 or --format text"):
+        format_from_name(tmp_path / "lens.txt")
+    with pytest.raises(InputError, match=r"cannot tell the format from no suffix; give --format, one of json, "
+                                         r"opencv-yaml, .* \(a name ending in / is a COLMAP folder\)"):
+        format_from_name(tmp_path / "lens")
+    (tmp_path / "existing").mkdir()
+    assert format_from_name(tmp_path / "existing") == "colmap"
+
+
+def test_colmap_makes_its_folder_and_its_missing_parents(tmp_path):
+    cal = with_views(lens())
+    fmt, written = save(cal, str(tmp_path / "new" / "cameras") + "/")
+    assert fmt == "colmap" and sorted(p.name for p in written) == ["cameras.txt", "images.txt", "points3D.txt"]
+    assert all(p.parent == tmp_path / "new" / "cameras" for p in written)
+    (tmp_path / "plain").write_text("x")
+    with pytest.raises(InputError, match=r"cannot write the COLMAP folder .*plain/sub: .*plain is not a folder"):
+        save(cal, tmp_path / "plain" / "sub" / "cameras", "colmap")
 
 
 def test_every_format_writes(tmp_path):
@@ -84,3 +108,19 @@ def test_cli_export_and_fidelity(tmp_path, capsys):
     assert "give -o OUTPUT to export, or --fidelity" in capsys.readouterr().err
     assert main(["export", str(tmp_path / "r.json"), "-o", str(tmp_path / "x.foo")]) == 2
     assert "cannot tell the format from .foo" in capsys.readouterr().err
+
+
+def test_the_export_command_refuses_a_txt_at_once_and_writes_colmap_into_a_new_folder(tmp_path, capsys):
+    cal_path = tmp_path / "cal.json"
+    save_calibration(with_views(lens()), cal_path)
+    assert main(["export", str(cal_path), "-o", str(tmp_path / "lens.txt")]) == 2
+    assert capsys.readouterr().err.strip() == (
+        f"error: {tmp_path / 'lens.txt'}: cannot tell the format from .txt: it is the suffix of 3de-radial4, "
+        "3de-classic, 3de-fisheye8, text; give --format 3de-radial4 or --format 3de-classic or --format "
+        "3de-fisheye8 or --format text")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["cal.json"]
+    assert main(["export", str(cal_path), "-o", str(tmp_path / "new" / "cameras") + "/"]) == 0
+    assert "(colmap)" in capsys.readouterr().out
+    assert sorted(p.name for p in (tmp_path / "new" / "cameras").iterdir()) == ["cameras.txt", "images.txt", "points3D.txt"]
+    assert main(["export", str(cal_path), "-o", str(tmp_path / "lens.txt"), "--format", "3de-radial4"]) == 0
+    assert (tmp_path / "lens.txt").read_text().endswith("<end_of_file>\n")

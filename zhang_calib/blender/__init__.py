@@ -30,6 +30,8 @@ MODULES = (
     "clip_ops",
     "exchange_ops",
     "overscan_op",
+    "library_ops",
+    "rig_ops",
 )
 
 

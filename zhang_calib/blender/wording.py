@@ -41,6 +41,7 @@ PHRASES = (
     (r"give --format", "choose the Format"),
     (r"\(export --format colmap\)", "(the COLMAP format)"),
     (r"give --overscan explicitly", "untick Auto overscan and give the Overscan"),
+    (r"choose one with --camera NAME, e\.g\. --camera \S+", "build it with Build Rig from File (Rigs)"),
 )
 _COMPILED = tuple((re.compile(pattern), words) for pattern, words in PHRASES)
 #: A command-line flag left in a sentence (the test of the panel's texts).
