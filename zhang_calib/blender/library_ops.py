@@ -8,6 +8,7 @@ from bpy.props import FloatProperty, PointerProperty, StringProperty
 from bpy.types import Operator
 
 from .reporting import reports_errors
+from .wording import panel_words
 
 
 def _is_camera(self, obj) -> bool:
@@ -54,9 +55,9 @@ class ZHANGCALIB_OT_library_at(Operator):
         library = load(context)
         cal = calibration_at(library, props.focal_mm, props.focus_m or None, source=bpy.path.abspath(props.path))
         result_store.store_result(context.scene.zhang_calib.name, cal, {})
-        self.report({"INFO"}, cal.warnings[0])
+        self.report({"INFO"}, panel_words(cal.warnings[0]))
         for warning in cal.warnings[1:]:
-            self.report({"WARNING"}, warning)
+            self.report({"WARNING"}, panel_words(warning))
         return {"FINISHED"}
 
 
@@ -80,7 +81,7 @@ class ZHANGCALIB_OT_library_shot(Operator):
                                   settings.sensor_fit, clip=props.clip, library_path=bpy.path.abspath(props.path))
         for note in shot.notes:
             level = "WARNING" if note.startswith("warning: ") else "INFO"
-            self.report({level}, note.removeprefix("warning: "))
+            self.report({level}, panel_words(note.removeprefix("warning: ")))
         return {"FINISHED"}
 
 

@@ -17,6 +17,7 @@ from .polls import scene_idle
 from .reporting import reports_errors
 from .scene.rig import build_rig, rig_text_name
 from .viewport import frame_points, redraw_all, world_points
+from .wording import panel_words
 
 RIG_SUFFIX = ".rig.json"
 
@@ -82,9 +83,9 @@ class ZHANGCALIB_OT_build_rig(Operator):
         frame_points(context, world_points([*objects, report.board]))
         self.report({"INFO"}, f"built the rig {name!r}: {len(report.instants)} instants, {len(rig.cameras)} cameras")
         for note in report.notes:
-            self.report({"INFO"}, note)
+            self.report({"INFO"}, panel_words(note))
         for warning in report.warnings:
-            self.report({"WARNING"}, warning)
+            self.report({"WARNING"}, panel_words(warning))
         redraw_all(context)
         return {"FINISHED"}
 

@@ -6,6 +6,7 @@ import numpy as np
 from bpy.types import Panel
 
 from ...core.errors import CalibrationError
+from ..wording import panel_words
 from . import text
 from .common import SidebarPanel
 
@@ -27,7 +28,7 @@ class ZHANGCALIB_PT_rig(SidebarPanel, Panel):
             try:
                 rig, _ = load_stored_rig(name)
             except CalibrationError as error:
-                text.wrap(box, context, f"{name}: {error}", icon="ERROR", indent_px=text.BOX_INDENT_PX)
+                text.wrap(box, context, f"{name}: {panel_words(str(error))}", icon="ERROR", indent_px=text.BOX_INDENT_PX)
                 continue
             text.label(box, context, f"{name}: {len(rig.cameras)} cameras, {len(rig.instants)} instants, "
                        f"RMS {rig.rms_px:.3f} px", icon="CAMERA_STEREO" if len(rig.cameras) == 2 else "CAMERA_DATA",
