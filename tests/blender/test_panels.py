@@ -107,7 +107,9 @@ def test_the_results_show_units_the_models_name_and_the_quality_box_and_everythi
     assert "The built clip uses Polynomial" in lens  # radial2 is exactly POLYNOMIAL, the first allowed
     fidelity = drawn["ZHANGCALIB_PT_fidelity"].texts
     assert fidelity.count("exact") == sum(r["badge"] == "exact" for r in rows.values())
-    assert len(rows) == 8
+    from zhang_calib.exchange.fidelity import TARGETS
+
+    assert set(rows) == set(TARGETS)  # every export target, one row each
     # A quality box drawn from a hand-made quality dict (the result file's `quality` object).
     box = Recorder()
     results.draw_quality(box, bpy.context, QUALITY)
@@ -140,7 +142,9 @@ def test_copy_summary_copies_the_summary_and_the_quality_lines_once(addon):
         assert copied.startswith("zhang_calib calibration summary") and "left13.jpg" in copied
         lines = [line.strip() for line in copied.splitlines() if line.strip()]
         assert len(lines) == len(set(lines)), [line for line in lines if lines.count(line) > 1]
-        assert copied.count("coverage") == 1 and copied.count("frame corners") == 1
+        # The quality block's own lines once each (the trust lines may name the frame corners too).
+        assert sum(line.startswith("coverage") for line in lines) == 1
+        assert sum(line.startswith("frame corners") for line in lines) == 1
         for advice in quality["advice"]:
             assert copied.count(advice) == 1, advice
 

@@ -17,7 +17,7 @@ from .common import SidebarPanel, build_is_stale, stored_result
 SHORT_LABELS = {
     "blender-polynomial": "Clip Polynomial", "blender-division": "Clip Division", "blender-nuke": "Clip Nuke",
     "blender-brown": "Clip Brown", "opencv": "OpenCV", "colmap": "COLMAP", "3de-radial4": "3DE Radial 4",
-    "3de-classic": "3DE Classic",
+    "3de-classic": "3DE Classic", "3de-fisheye8": "3DE Fisheye 8",
 }
 BADGES = {EXACT: "exact", LOSSLESS: "\u2264 0.01", "lossy": "lossy"}
 
