@@ -8,6 +8,7 @@ import math
 from ...core.trust import field_of_view
 from ...core.trust.advice import notes
 from ...core.trust.trust_lines import NOTABLE_SHARE, fold_distance_px
+from ..wording import panel_words
 from . import text
 
 #: How the reasons for distrust read in the panel (core/trust/trusted_region.py: REASONS).
@@ -66,7 +67,7 @@ def trust_panel_lines(cal) -> list[tuple[str, str]]:
         extrapolated = ", extrapolated" if seen["frame"]["extrapolated"] else ""
         out.append(("BLANK1", f"Whole frame: {_deg(seen['frame']['horizontal'])} x {_deg(seen['frame']['vertical'])}"
                               f"{extrapolated}"))
-    out += [("INFO", sentence.replace("--fix-aspect", "Fix aspect")) for sentence in notes(cal)]
+    out += [("INFO", panel_words(sentence)) for sentence in notes(cal)]  # the panel's controls, not flags
     return out
 
 
