@@ -113,6 +113,8 @@ def test_core_sentences_name_the_panels_controls():
         "no 9 x 6 chessboard found; --cols/--rows count inner corners (squares minus one)":
             "Columns/Rows count inner corners",
         "a charuco board needs a marker length (--marker), smaller than the square": "(Marker)",
+        "the plate needs the squeeze it was desqueezed by: give it with --fix rescale=2":
+            "give it with Fix rescale=2",
         "rig.json is a rig of 2 cameras (left, right); choose one with --camera NAME, e.g. --camera left":
             "rig.json is a rig of 2 cameras (left, right); build it with Build Rig from File (Rigs)",
         "12 photo(s) not found (looked in /shots): left01.jpg ...; their cameras have no background. Give the "
@@ -128,7 +130,9 @@ def test_core_sentences_name_the_panels_controls():
 #: The second line: calibrate-rig, library build and export's own flags (their refusals come from those
 #: commands; the panel builds rigs from their file and reads a library, never solves one).
 CLI_ONLY = {"--every", "--start", "--end", "--fov", "--max-megapixels", "--debug-dir", "--photos",
-            "--pair", "--camera", "--cameras", "--names", "--pattern", "--one-camera", "--focus", "--model", "--format"}
+            "--pair", "--camera", "--cameras", "--names", "--pattern", "--one-camera", "--focus", "--model", "--format",
+            # and options of calibrate's the panel has no control for (a lens grid, a bent board, replacing files)
+            "--grid", "--focal-mm", "--focal-px", "--sensor-mm", "--board-warp", "--force", "--fix"}
 
 
 def _string_parts(path: Path):

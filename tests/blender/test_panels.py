@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 
 import bpy
+import pytest
 
 from conftest import SAMPLES
 
@@ -88,7 +89,10 @@ def test_the_results_show_units_the_models_name_and_the_quality_box_and_everythi
     shown = drawn["ZHANGCALIB_PT_results"].texts
     assert "Lens model: Radial k1 k2 (auto)" in shown  # the name, not the id; the default chose it
     assert sum(t.endswith(" px") and t[0].isdigit() for t in shown) >= 4  # fx fy cx cy, each in px
-    assert re.search(r"Focal length 29\.9\d mm \(36 mm sensor\)", " ".join(shown))
+    # The focal length in mm is fx over the image width times the 36 mm sensor (the sample photos: 640 px).
+    focal = re.search(r"Focal length (\d+\.\d\d) mm \(36 mm sensor\)", " ".join(shown))
+    fx = float(re.search(r"fx (\d+\.\d+) px", " ".join(shown)).group(1))
+    assert focal and float(focal.group(1)) == pytest.approx(fx * 36 / 640, abs=0.006), focal
     assert {"zhangcalib.copy_summary", "zhangcalib.show_quality"} <= set(drawn["ZHANGCALIB_PT_results"].operators)
     # The real quality figures of the calibration, and its model choice (auto chose radial2).
     assert any(t.startswith("Coverage: ") for t in drawn["ZHANGCALIB_PT_quality"].texts)

@@ -41,6 +41,7 @@ PHRASES = (
     (r"give --format", "choose the Format"),
     (r"\(export --format colmap\)", "(the COLMAP format)"),
     (r"give --overscan explicitly", "untick Auto overscan and give the Overscan"),
+    (r"--fix (?=\w+=)", "Fix "),  # the Model box's Fix field takes the same name=value
     (r"choose one with --camera NAME, e\.g\. --camera \S+", "build it with Build Rig from File (Rigs)"),
 )
 _COMPILED = tuple((re.compile(pattern), words) for pattern, words in PHRASES)

@@ -8,24 +8,24 @@ from __future__ import annotations
 import argparse
 
 from ..core.validation import check_sensor_mm
-from .blend import add_scene_arguments, import_bpy
+from .blend import add_scene_arguments, check_scene_outputs, import_bpy
 from .rig_options import add_camera_argument
 
 
 def add_parser(subparsers) -> None:
-    parser = subparsers.add_parser("build-scene", help="a calibration JSON to a .blend",
-                                   description=__doc__.split("\n\n")[0])
+    parser = subparsers.add_parser("build-scene", description=__doc__.split("\n\n")[0])
     parser.add_argument("result", metavar="RESULT.json",
                         help="a calibration JSON (calibrate -o ...), or a rig (calibrate-rig -o ...): the whole rig")
     parser.add_argument("--photos", metavar="FOLDER",
                         help="the folder holding the photos (by view name), for backgrounds and the clip")
-    add_scene_arguments(parser)
+    add_scene_arguments(parser, name_default="the result file's name without .json (result.json: result; with --camera C: result.C)")
     add_camera_argument(parser)
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
     check_sensor_mm(args.sensor_width, "--sensor-width")
+    check_scene_outputs(args.out, [args.result], force=args.force)
     import_bpy()
     from ..blender.headless import blend_from_result
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from .calibrate import add_calibration_arguments
 from .detect import add_detection_arguments
+from .outputs import add_force_argument
 from .pattern_options import add_pattern_arguments
 
 #: The pairing rules (core/rig/pairing.py), repeated here so --help loads no solver.
@@ -16,7 +17,6 @@ PAIR_RULES = ("number", "stem", "timestamp")
 def add_parser(sub) -> None:
     p = sub.add_parser(
         "calibrate-rig",
-        help="calibrate cameras fixed to each other (a stereo pair, a multi-camera rig) together",
         description="Calibrate a rig: one folder of photos, one video or image sequence, or one observations "
         "JSON per camera, the reference camera first. Each camera is calibrated alone, then all together: every "
         "camera's lens and its pose relative to the reference, with standard deviations, the per-camera RMS and "
@@ -40,6 +40,7 @@ def add_parser(sub) -> None:
     add_calibration_arguments(p)
     add_pattern_arguments(p)
     add_detection_arguments(p)
+    add_force_argument(p)
     p.set_defaults(run=run)
 
 
@@ -120,14 +121,14 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from ..core.errors import InputError
-    from ..core.files import check_output
+    from ..core.files import check_outputs
     from ..core.rig.rig_file import RIG_KIND, save_rig
     from ..core.solve.rig import calibrate_rig
     from ..exchange.rig_summary import rig_summary_text
     from .calibrate import DETECTION_OPTIONS, options_from_args
 
     options = options_from_args(args)
-    check_output(args.output, RIG_KIND, args.inputs, [], "the rig")
+    check_outputs([(args.output, RIG_KIND, "the rig")], args.inputs, args.force)
     names = camera_names(args)
     per_camera = camera_options(args, names, options)
     if len(args.inputs) < 2:

@@ -8,9 +8,10 @@ from __future__ import annotations
 
 import argparse
 
-from ..exchange.fidelity import FIT_OVER
+from ..core.options import FIT_OVER
 from ..exchange.formats import FORMATS
 from ..exchange.rig_formats import RIG_FORMATS
+from .outputs import add_force_argument
 from .rig_options import add_camera_argument
 
 
@@ -22,8 +23,6 @@ def _format_help() -> str:
 def add_parser(sub) -> None:
     parser = sub.add_parser(
         "export",
-        help="hand the calibration to another tool (Nuke, 3DEqualizer, COLMAP, OpenCV), or show what each "
-        "lens conversion loses",
         description="Read a calibration (our .json, OpenCV .yaml/.yml/.json/.xml, our Nuke .nk, a 3DE lens "
         ".txt, a COLMAP folder) and write it in another format. The format follows the output's name "
         "where that is unambiguous (.json ours, .yaml/.yml/.xml OpenCV, .nk Nuke, .chan Nuke poses, a name "
@@ -46,6 +45,7 @@ def add_parser(sub) -> None:
         "--fov", type=float, metavar="DEGREES",
         help="for the Nuke script (as stmap --fov): its ST maps hold the plate out to this field of view, "
         "what a fisheye needs (no rectilinear image holds 180 degrees); plate pixels beyond it are left out")
+    add_force_argument(parser)
     parser.set_defaults(run=run)
 
 
@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from ..core.errors import InputError
-    from ..core.files import check_output, same_file
+    from ..core.files import check_output_folder, check_outputs
     from ..core.validation import check_sensor_mm
     from ..exchange.fidelity import convert, fidelity_table, format_table
     from ..exchange.formats import ExportOptions, export_format, format_from_name, save
@@ -89,10 +89,15 @@ def run(args: argparse.Namespace) -> int:
         row = export_format(args.format or format_from_name(args.output))
         if args.fov is not None and row.name != "nuke":
             raise InputError(f"--fov sets the Nuke script's ST maps; the {row.name} format has none")
-        if row.kind is not None:
-            check_output(args.output, row.kind, [args.calibration], [], "the export")
-        elif same_file(args.output, args.calibration):
-            raise InputError(f"the export {args.output} is also the input; write the {row.name} folder elsewhere")
+        # Every file the export makes, checked before any work; a file of ours vouches for those
+        # written with it (a Nuke script's maps carry no mark of their own).
+        if row.is_folder:
+            check_output_folder(args.output, [(f, k, "the export") for f, k in row.side_files(args.output)],
+                                [args.calibration], f"the {row.name} folder", args.force)
+        else:
+            outputs = [(args.output, row.kind, "the export")]
+            outputs += [(f, k, "the export's map") for f, k in row.side_files(args.output)]
+            check_outputs(outputs, [args.calibration], args.force, written_with_first=True)
     cal = load_any(args.calibration, camera=args.camera)
     if args.fidelity:
         print(format_table(fidelity_table(cal, fit_over=args.fit_over)), end="")

@@ -4,6 +4,7 @@
     library at lens.json --focal 24mm [--focus 2m] -o cal24.json      an ordinary calibration
     library export lens.json --format ulens -o lens.ulens             Unreal's lens file
     library export lens.json --format opentrackio -o samples/ [--frames shot.csv]
+    library export lens.json --format 3de-radial4 -o lens.txt          one 3DE lens file for the whole range
     library show lens.json
 """
 from __future__ import annotations
@@ -14,15 +15,16 @@ import os
 from pathlib import Path
 
 from ..core.errors import InputError
+from .outputs import add_force_argument
 
 LIBRARY_KIND = "a zhang_calib.lens_library/1 file"
-EXPORT_FORMATS = ("ulens", "opentrackio")
+TDE_LIBRARY_FORMATS = ("3de-radial4", "3de-classic", "3de-fisheye8")
+EXPORT_FORMATS = ("ulens", "opentrackio", *TDE_LIBRARY_FORMATS)
 
 
 def add_parser(sub) -> None:
     p = sub.add_parser(
-        "library", help="a lens that changes: calibrate it at several zoom and focus settings, and use it anywhere "
-        "between them",
+        "library",
         description="A lens library: calibrations of one lens at known settings (stations), one model for all, a "
         "monotone spline per parameter between them with its uncertainty, and the lens at any setting inside "
         "their range as an ordinary calibration. docs/library.md says how to shoot one.")
@@ -53,6 +55,7 @@ def _add_build(commands) -> None:
     add_calibration_arguments(b)
     add_pattern_arguments(b)
     add_detection_arguments(b)
+    add_force_argument(b)
     b.set_defaults(run=run_build)
 
 
@@ -67,22 +70,28 @@ def _add_at(commands) -> None:
     a.add_argument("--focus", metavar="DISTANCE", help="the focus distance, e.g. 2m, 150cm, 6ft or inf")
     a.add_argument("-o", "--output", required=True, metavar="CAL.json")
     a.add_argument("--trust-px", type=float, metavar="PX", help="the trust threshold (default: the stations')")
+    add_force_argument(a)
     a.set_defaults(run=run_at)
 
 
 def _add_export(commands) -> None:
     e = commands.add_parser(
-        "export", help="the library for Unreal (.ulens) or as OpenTrackIO lens samples",
+        "export", help="the library for Unreal (.ulens), as OpenTrackIO lens samples, or as one 3DE lens file",
         description="ulens: Unreal's lens file exchange JSON (focal length, image centre and distortion tables over "
         "focus and zoom, the spherical model). opentrackio: one OpenTrackIO lens sample per station, or per "
-        "frame with --frames, written into the folder -o names.")
+        "frame with --frames, written into the folder -o names. 3de-radial4, 3de-classic, 3de-fisheye8: one "
+        "3DEqualizer lens file (.txt) whose distortion is keyed on focal length (3DE's dynamic distortion), "
+        "or on focus distance for a library that varies focus at one focal length.")
     e.add_argument("library", metavar="LENS.json")
     e.add_argument("--format", required=True, choices=EXPORT_FORMATS)
     e.add_argument("-o", "--output", required=True, metavar="PATH")
     e.add_argument("--sensor-width", type=float, metavar="MM",
                    help="the sensor's width (default: what the stations' marked focal lengths imply)")
+    e.add_argument("--fit-over", choices=("trusted", "frame"), default="trusted",
+                   help="3DE: fit each key's coefficients over the trusted region (default) or the whole frame")
     e.add_argument("--frames", metavar="SHOT.csv",
                    help="opentrackio: one sample per line FRAME,FOCAL_MM[,FOCUS_M] of this file instead of per station")
+    add_force_argument(e)
     e.set_defaults(run=run_export)
 
 
@@ -134,14 +143,14 @@ def _station(argument: str, args, options):
 
 
 def run_build(args: argparse.Namespace) -> int:
-    from ..core.files import check_output
+    from ..core.files import check_outputs
     from ..core.library.build import build_library
     from ..core.library.record import save_library
     from .calibrate import options_from_args
 
     options = options_from_args(args)
     paths = [a.rpartition("@")[0] or a for a in args.stations]
-    check_output(args.output, LIBRARY_KIND, paths, [], "the library")
+    check_outputs([(args.output, LIBRARY_KIND, "the library")], paths, args.force)
     inputs = [_station(a, args, options) for a in args.stations]
     name = args.name or Path(args.output).stem
     try:
@@ -196,13 +205,13 @@ def run_show(args: argparse.Namespace) -> int:
 
 
 def run_at(args: argparse.Namespace) -> int:
-    from ..core.files import check_output
+    from ..core.files import check_outputs
     from ..core.io import save_calibration
     from ..core.library.evaluate import calibration_at
     from ..core.library.record import load_library
     from ..core.library.settings import parse_distance, parse_focal
 
-    check_output(args.output, "a zhang_calib.calibration/1 file", [args.library], [], "the calibration")
+    check_outputs([(args.output, "a zhang_calib.calibration/1 file", "the calibration")], [args.library], args.force)
     if args.trust_px is not None and not args.trust_px > 0:
         raise InputError(f"--trust-px must be a positive number of pixels, not {args.trust_px:g}")
     library = load_library(args.library)
@@ -241,11 +250,13 @@ def _frames(path: str):
 
 
 def run_export(args: argparse.Namespace) -> int:
-    from ..core.files import check_output
+    from ..core.files import check_outputs
     from ..core.library.record import load_library
     from ..core.validation import check_sensor_mm
     from ..exchange.ulens import implied_sensor_mm, write_ulens
 
+    if args.format in TDE_LIBRARY_FORMATS:
+        return _export_tde(args)
     library = load_library(args.library)
     sensor = check_sensor_mm(args.sensor_width, "--sensor-width") if args.sensor_width is not None \
         else implied_sensor_mm(library)
@@ -255,7 +266,7 @@ def run_export(args: argparse.Namespace) -> int:
             raise InputError("--frames is for --format opentrackio; a .ulens holds the whole range")
         if Path(args.output).suffix.lower() != ".ulens":
             raise InputError(f"{args.output}: Unreal reads lens files named .ulens")
-        check_output(args.output, "a JSON file", [args.library], [], "the lens file")
+        check_outputs([(args.output, "an Unreal lens file", "the lens file")], [args.library], args.force)
         rows = write_ulens(library, args.output, sensor)
         print(f"wrote {args.output}: {rows} rows over focus and zoom, sensor {sensor:.3f} mm wide{note}")
         return 0
@@ -276,6 +287,50 @@ def run_export(args: argparse.Namespace) -> int:
             samples.append((station.name.replace("@", "_"), lens_sample(
                 cal, sensor, name=station.name, focus_m=station.settings.focus_m,
                 encoders=encoders(library, station.settings.focal_mm, station.settings.focus_m), lens_name=library.name)))
-    written = write_samples(samples, args.output)
+    written = write_samples(samples, args.output, [args.library, *([args.frames] if args.frames else [])], args.force)
     print(f"wrote {len(written)} OpenTrackIO lens samples to {args.output}, sensor {sensor:.3f} mm wide{note}")
+    return 0
+
+
+def _sensor(args, library):
+    """(the sensor width in mm, a note on where it came from)."""
+    from ..core.validation import check_sensor_mm
+    from ..exchange.ulens import implied_sensor_mm
+
+    if args.sensor_width is not None:
+        return check_sensor_mm(args.sensor_width, "--sensor-width"), ""
+    return implied_sensor_mm(library), " (what the marked focal lengths imply; --sensor-width sets it)"
+
+
+def _export_tde(args) -> int:
+    """One 3DE lens file keyed on focal length (exchange/tde_library.py)."""
+    from ..core.files import check_outputs
+    from ..core.library.record import load_library
+    from ..exchange.formats import FORMATS, check_path
+    from ..exchange.tde_library import write_library_lens
+
+    if args.frames:
+        raise InputError(f"--frames is for --format opentrackio; a {args.format} lens file holds the whole range")
+    row = FORMATS[args.format]
+    check_path(row, args.output)
+    check_outputs([(args.output, row.kind, "the lens file")], [args.library], args.force)
+    library = load_library(args.library)
+    sensor, note = _sensor(args, library)
+    built = write_library_lens(library, args.output, args.format, sensor, args.fit_over)
+    keys = built.keys
+    if keys[0].focus_m is not None and built.lens.dynamic != "DISTORTION_DYNAMIC_FOCAL_LENGTH":
+        span = f"focus {keys[0].focus_m:g} to {keys[-1].focus_m:g} m at {keys[0].focal_mm:g} mm"
+    else:
+        span = f"from {keys[0].focal_mm:g} to {keys[-1].focal_mm:g} mm"
+    print(f"wrote {args.output}: {built.lens.model.label}, {built.lens.dynamic}, {len(keys)} keys per parameter "
+          f"{span}, filmback {sensor:.3f} mm wide{note}")
+    worst = max(keys, key=lambda k: k.conversion.judged.worst)
+    region = "the trusted region" if worst.conversion.trusted is not None else "the frame"
+    at = f"{worst.focal_mm:.4g} mm" + (f", focus {worst.focus_m:.4g} m" if worst.focus_m is not None else "")
+    print(f"  the 3DE model misses our lens by up to {worst.conversion.judged.worst:.3g} px over {region} "
+          f"(at {at}; export --fidelity on `library at` of a setting gives the whole table)")
+    if built.centre_miss_px > 0.01:
+        _warn([f"3DE's lens has one lens centre and pixel aspect for the whole range; the library's principal point "
+               f"moves, so 3DE's camera is up to {built.centre_miss_px:.3g} px off ours at some focal lengths, on top "
+               "of the fit"])
     return 0

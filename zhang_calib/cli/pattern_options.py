@@ -5,7 +5,8 @@
 - or ``--board board.json``, the file ``python -m zhang_calib pattern`` writes beside the printed sheet,
   so the settings detection uses are the ones that were printed.
 
-Lengths are written ``25mm``, ``2.5cm`` or ``0.025`` (metres).
+Lengths carry their unit: ``25mm``, ``2.5cm``, ``0.025m`` or ``1in``; a bare number is refused (millimetres
+or metres?). In a board.json a number is metres.
 """
 from __future__ import annotations
 
@@ -24,6 +25,7 @@ _OPTION_NAMES = {
     "marker": "--marker",
     "dictionary": "--dictionary",
     "legacy": "--legacy",
+    "markers": "--markers",
 }
 
 
@@ -44,11 +46,16 @@ def add_pattern_arguments(parser: argparse.ArgumentParser, *, type_positional: b
     group.add_argument("--rows", type=int, help="chessboard: inner corners down; circle grids: rows of circles")
     group.add_argument("--squares-x", type=int, help="charuco: squares across")
     group.add_argument("--squares-y", type=int, help="charuco: squares down")
-    group.add_argument("--square", help="square side (circle grids: spacing), e.g. 25mm, 2.5cm, 0.025")
-    group.add_argument("--marker", help="charuco: marker side; circle grids: circle diameter (e.g. 18mm)")
+    group.add_argument("--square", metavar="LENGTH",
+                       help="square side (circle grids: spacing), with its unit: 25mm, 2.5cm, 0.025m or 1in")
+    group.add_argument("--marker", metavar="LENGTH",
+                       help="charuco: marker side; circle grids: circle diameter; with its unit (e.g. 18mm)")
     group.add_argument("--dictionary", help="charuco: ArUco dictionary, e.g. DICT_5X5_100")
     group.add_argument("--legacy", action="store_true", default=None,
                        help="charuco: OpenCV's pre-4.6 layout (boards with an even number of rows)")
+    group.add_argument("--markers", action="store_true", default=None,
+                       help="chessboard: three marker dots in its middle (OpenCV's radon checkerboard), so that a "
+                       "board larger than the frame is still numbered (a lens grid, docs/lens-grid.md)")
 
 
 def _given(args: argparse.Namespace) -> dict:
@@ -84,6 +91,7 @@ def _check_agrees(spec: BoardSpec, given: dict, where: str, kind: str | None) ->
     file_values = {
         "cols": spec.cols, "rows": spec.rows, "squares_x": spec.cols, "squares_y": spec.rows,
         "square": spec.square, "marker": spec.marker, "dictionary": spec.dictionary, "legacy": spec.legacy,
+        "markers": spec.markers,
     }
     for key, value in given.items():
         if key in ("square", "marker"):

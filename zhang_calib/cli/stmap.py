@@ -4,19 +4,17 @@ from __future__ import annotations
 import argparse
 import sys
 
-from ..core.lens.distortion import FISHEYE, family
 from ..core.errors import InputError
-from ..core.files import check_output
-from ..core.tools.map_limits import MAX_MAP_MEGAPIXELS, check_map_size
-from ..core.trust.quality import map_trust, untrusted_corners_sentence
-from ..core.tools.stmap import DIRECTIONS, build_stmap
+from ..core.files import check_outputs
+from ..core.tools.map_limits import MAX_MAP_MEGAPIXELS
+from ..core.tools.stmap import DIRECTIONS
+from .outputs import add_force_argument
 from .rig_options import add_camera_argument
 
 
 def add_parser(sub) -> None:
     parser = sub.add_parser(
         "stmap",
-        help="write an undistort or redistort ST map (32-bit float EXR, Nuke/Fusion STMap convention)",
         description="Write an ST map from a calibration: R = x/W, G = y/H with y from the bottom, at pixel "
         "centres (docs/stmaps.md). 'undistort' straightens the plate; 'redistort' distorts an undistorted "
         "(overscanned) CG render back onto the plate.",
@@ -40,28 +38,38 @@ def add_parser(sub) -> None:
     parser.add_argument("--max-megapixels", type=float, default=MAX_MAP_MEGAPIXELS,
                         help=f"refuse a map larger than this (default {MAX_MAP_MEGAPIXELS:g}), before computing it")
     add_camera_argument(parser)
+    add_force_argument(parser)
     parser.set_defaults(run=run)
 
 
 def run(args: argparse.Namespace) -> int:
-    # Imported here so `python -m zhang_calib --help` does not load OpenCV.
+    # Imported here, not at the top, so the parser loads neither OpenCV nor scipy (cli/__init__.py).
+    from ..core.lens.distortion import FISHEYE, family
+    from ..core.tools.map_limits import check_map_size
+    from ..core.tools.overscan import fold_inside_frame, fov_camera
+    from ..core.tools.stmap import build_stmap
+    from ..core.trust.quality import map_trust, untrusted_corners_sentence
+    from ..core.trust.trust_lines import field_of_view_sentences
     from ..exchange.exr import write_exr
     from ..exchange.load import load_any
 
-    from ..core.tools.overscan import fov_camera
-    from ..core.trust.trust_lines import field_of_view_sentences
-
-    check_output(args.output, "an OpenEXR image", [args.calibration], [], "the ST map")
+    check_outputs([(args.output, "an OpenEXR image", "the ST map")], [args.calibration], args.force)
+    if args.trust_px is not None and not args.trust_px > 0:
+        raise InputError(f"--trust-px must be a positive number of pixels, not {args.trust_px:g}")
     if args.fov is not None and args.overscan != "1":
         raise InputError("give --fov or --overscan, not both: --fov chooses the overscan for that field of view")
     cal = load_any(args.calibration, camera=args.camera)
     camera = fov_camera(cal, args.fov) if args.fov is not None else args.overscan
+    fold = fold_inside_frame(cal) if camera == "auto" else None
+    if fold:
+        coefficients = ", ".join(f"{name} = {value:g}" for name, value in cal.distortion.items())
+        raise InputError(f"--overscan auto: no overscan keeps this plate whole, because the lens ({coefficients}) "
+                         f"folds back {fold}; check the coefficients, or give a factor (--overscan 1) for a map "
+                         "of the part inside the fold")
     check_map_size(cal, camera, args.max_megapixels)
     stmap = build_stmap(cal, args.direction, camera)
     write_exr(args.output, stmap.rgba())
     cam = stmap.camera
-    if args.trust_px is not None and not args.trust_px > 0:
-        raise InputError(f"--trust-px must be a positive number of pixels, not {args.trust_px:g}")
     trusted = map_trust(cal, stmap, args.trust_px)
     threshold = args.trust_px if args.trust_px is not None else (cal.quality or {}).get("trusted", {}).get("threshold_px")
     trust = "" if trusted is None else f"; trusted {100 * trusted.mean():.1f}% (the lens known to " \

@@ -10,14 +10,23 @@ import math
 from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
-from .lens.distortion import model_names
+from .lens.distortion import ANAMORPHIC, family, model_names
 from .errors import InputError
 
 INTRINSIC_NAMES = ("fx", "fy", "skew", "cx", "cy")
 #: The model name that lets the photos choose (core/trust/model_choice.py).
 AUTO = "auto"
+#: A candidate named "<model>+warp" is that model with the board's bow free (`board_warp`).
+WARP_SUFFIX = "+warp"
 #: The models `auto` chooses from, simplest first.
-AUTO_CANDIDATES = ("none", "radial2", "radial3", "brown", "brown4")
+AUTO_CANDIDATES = ("none", "radial2", "radial3", "brown", "brown4", "brown" + WARP_SUFFIX)
+
+
+def candidate_model(candidate: str) -> tuple[str, bool]:
+    """(model name, board warp) of an `auto` candidate: "brown+warp" is ("brown", True)."""
+    if candidate.endswith(WARP_SUFFIX):
+        return candidate[:-len(WARP_SUFFIX)], True
+    return candidate, False
 ROBUST_LOSSES = ("huber", "cauchy")
 #: With a robust loss and no threshold of the user's, points beyond this many sigma are dropped.
 DEFAULT_OUTLIER_SIGMA = 4.0
@@ -25,6 +34,9 @@ DEFAULT_OUTLIER_SIGMA = 4.0
 DEFAULT_MAX_FRAMES = 60
 #: A pixel whose rotation-aligned projection std exceeds this is not trusted (docs/theory.md says why 1).
 TRUST_THRESHOLD_PX = 1.0
+#: Where a lossy lens conversion is fitted (exchange/fidelity.py): over the region the board covered,
+#: or over the whole frame. Here, not in fidelity.py, so `export`'s parser does not load scipy.
+FIT_OVER = ("trusted", "frame")
 
 
 @dataclass
@@ -45,9 +57,22 @@ class CalibrationOptions:
         outlier_sigma: drop points whose error exceeds this many sigma and refit, until none is dropped;
             None means DEFAULT_OUTLIER_SIGMA with a robust loss and no rejection without one
             (`rejection_sigma`).
-        alternations: rounds of distortion estimate / pose refinement in the closed form (Zhang's
-            technical report, section 3.3).
+        alternations: rounds of distortion estimate / pose refinement after the closed form (Zhang's
+            technical report, section 3.3). 0 by default: the full refinement that follows reaches
+            the same result from the linear estimate, in at most one iteration more
+            (bench/alternation.py), and each round costs four evaluations of every point's Jacobian.
         trust_px: the aligned projection std above which a pixel is not trusted (core/trust/quality.py).
+        grid: the views are a lens grid, straight-on shots of a chart filling the frame (core/solve/grid.py):
+            the focal length is `focal_px`, or measured from a tilted shot among them.
+        focal_px: the focal length fy in pixels (fx too, for a spherical lens) where known from outside the
+            photos: only with `grid`.
+        focal_source: where `focal_px` came from, in words ("--focal-mm 35 with --sensor-mm 36", "EXIF"),
+            for the record and the report.
+        board_warp: estimate the board's bow along each axis with the lens (core/solve/board_warp.py),
+            reported in mm with its uncertainty; otherwise the board is taken to be flat and a bow that
+            matters is only warned about.
+        weigh_points: weigh each point by the precision detection estimated for it, where every view
+            has one (core/solve/point_weights.py); False weighs every point alike.
     """
 
     model: str = AUTO
@@ -58,8 +83,13 @@ class CalibrationOptions:
     robust: str | None = None
     robust_scale_px: float | None = None
     outlier_sigma: float | None = None
-    alternations: int = 2
+    alternations: int = 0
     trust_px: float = TRUST_THRESHOLD_PX
+    grid: bool = False
+    focal_px: float | None = None
+    focal_source: str | None = None
+    weigh_points: bool = True
+    board_warp: bool = False
 
     @property
     def rejection_sigma(self) -> float | None:
@@ -71,7 +101,7 @@ class CalibrationOptions:
     def check(self) -> None:
         """Raise an InputError naming the first option that makes no sense, or return None."""
         if self.model == AUTO:  # a coefficient is fixed in each candidate that has it
-            names = tuple(dict.fromkeys(n for model in AUTO_CANDIDATES for n in model_names(model)))
+            names = tuple(dict.fromkeys(n for model in AUTO_CANDIDATES for n in model_names(candidate_model(model)[0])))
         else:
             names = model_names(self.model)
         allowed = set(INTRINSIC_NAMES) | set(names)
@@ -92,6 +122,8 @@ class CalibrationOptions:
             raise InputError("with a fixed aspect (fx = fy), fix neither fx nor fy on its own")
         if self.fix_principal_point and ({"cx", "cy"} & set(self.fixed)):
             raise InputError("--fix-principal-point holds cx, cy at the image centre; do not also fix them")
+        if self.model != AUTO and family(self.model) == ANAMORPHIC:
+            self._check_anamorphic()
         if self.robust is not None and self.robust not in ROBUST_LOSSES:
             raise InputError(f"unknown robust loss {self.robust!r}; choose {' or '.join(ROBUST_LOSSES)}")
         if self.robust_scale_px is not None and not self.robust_scale_px > 0:
@@ -101,8 +133,40 @@ class CalibrationOptions:
         if isinstance(self.trust_px, bool) or not isinstance(self.trust_px, (int, float)) or not self.trust_px > 0 \
                 or not math.isfinite(self.trust_px):
             raise InputError(f"the trust threshold must be a positive number of pixels, not {self.trust_px!r}")
+        if self.focal_px is not None:
+            if not self.grid:
+                raise InputError("a focal length from outside the photos goes with --grid; for boards, hold it with "
+                                 "--fix fx=F --fix fy=F")
+            if isinstance(self.focal_px, bool) or not isinstance(self.focal_px, (int, float)) \
+                    or not math.isfinite(self.focal_px) or not self.focal_px > 0:
+                raise InputError(f"the focal length must be a positive number of pixels, not {self.focal_px!r}")
+            if {"fx", "fy"} & set(self.fixed):
+                raise InputError("give the focal length once: --focal-px (or --focal-mm) or --fix fx/fy, not both")
+        if self.grid and self.free_skew:
+            raise InputError("a lens grid holds the skew at 0: straight-on shots cannot tell it")
+        if not isinstance(self.board_warp, bool):
+            raise InputError(f"board_warp must be true or false, not {self.board_warp!r}")
+        if not isinstance(self.weigh_points, bool):
+            raise InputError(f"weigh_points must be true or false, not {self.weigh_points!r}")
         if isinstance(self.alternations, bool) or not isinstance(self.alternations, int) or self.alternations < 0:
             raise InputError(f"alternations must be a whole number, 0 or more, not {self.alternations!r}")
+
+    def _check_anamorphic(self) -> None:
+        """An anamorphic lens's fx is fy / squeeze (core/lens/anamorphic.py): fix those, not fx."""
+        if "fx" in self.fixed:
+            raise InputError(f"model {self.model!r} has fx = fy / squeeze: fix fy and squeeze, not fx")
+        if self.fix_aspect:
+            raise InputError(f"model {self.model!r} holds the squeeze as the pixel aspect fy / fx: fix squeeze=1 "
+                             "for a spherical lens rather than --fix-aspect (or use a spherical model)")
+        if self.free_skew:
+            raise InputError(f"model {self.model!r} has no skew (3DE's anamorphic lenses have none)")
+        for name in ("squeeze", "rescale"):
+            if name in self.fixed and not self.fixed[name] > 0:
+                raise InputError(f"the {name} is a positive number: cannot fix {name}={self.fixed[name]:g}")
+        if "rescale" in model_names(self.model) and "rescale" not in self.fixed:
+            raise InputError(f"model {self.model!r} needs the squeeze the plate was desqueezed by: give it with "
+                             "--fix rescale=2 (the lens's own squeeze); a board shows it only through the lens "
+                             "rotation, barely")
 
     def to_json(self) -> dict[str, Any]:
         """The options as a calibration file records them."""

@@ -50,6 +50,8 @@ class ExportFormat:
         reader: path -> Calibration, or None.
         kind: what a written file holds, as core/files.file_kind words it, so an existing file of
             another kind is never replaced by it; None for a folder.
+        side_files: path -> [(file, kind)], the other files a write to `path` makes (a Nuke script's
+            ST maps; a folder format's files), so every one is checked before any work.
         lens: the exchange/fidelity.py target whose fit the file holds (the Nuke script: its
             LensDistortion node's), so the export can say when it misses the lens; None if the file
             holds our lens as it is (or none).
@@ -63,6 +65,7 @@ class ExportFormat:
     writer: Callable[[Calibration, Path, ExportOptions], list[Path]]
     reader: Callable[[Path], Calibration] | None
     kind: str | None = None
+    side_files: Callable[[Path], list[tuple[Path, str]]] = lambda path: []
     lens: str | None = None
 
     @property
@@ -109,9 +112,24 @@ def _tde(fmt):
     return writer
 
 
+def _tde_anamorphic(cal, path, options):
+    from .tde import write_tde_anamorphic
+    write_tde_anamorphic(cal, path, options.sensor_mm)
+    return [path]
+
+
 def _colmap(cal, path, options):
     from .colmap import write_colmap
     return write_colmap(cal, path, options.region)
+
+
+def _nuke_maps(path):
+    from .nuke import map_paths
+    return [(p, "an OpenEXR image") for p in map_paths(path)]
+
+
+def _colmap_files(folder):
+    return [(Path(folder) / name, "a COLMAP text model file") for name in ("cameras.txt", "images.txt", "points3D.txt")]
 
 
 def _read_json(path):
@@ -154,22 +172,25 @@ FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
                  _read_opencv, OPENCV_KIND),
     ExportFormat("nuke", (".nk",), "Nuke script (.nk)",
                  "Camera node with the views keyed, ST maps through STMap nodes, a NukeX LensDistortion node",
-                 True, _nuke, _read_nuke, "a Nuke script", "3de-radial4"),
+                 True, _nuke, _read_nuke, "a Nuke script", _nuke_maps, "3de-radial4"),
     ExportFormat("chan", (".chan",), "Nuke .chan", "the views' camera poses, one per frame (ZXY, degrees, Y up)",
                  True, _chan, None, "a Nuke .chan file"),
     ExportFormat("3de-radial4", (".txt",), "3DE lens: Radial - Standard, Degree 4",
                  "3DEqualizer lens file, 3DE4 Radial - Standard, Degree 4, coefficients fitted", False, _tde("3de-radial4"),
-                 _read_tde, "a 3DEqualizer lens file", "3de-radial4"),
+                 _read_tde, "a 3DEqualizer lens file", lens="3de-radial4"),
     ExportFormat("3de-classic", (".txt",), "3DE lens: Classic LD Model",
                  "3DEqualizer lens file, 3DE Classic LD Model, coefficients fitted", False, _tde("3de-classic"), _read_tde,
-                 "a 3DEqualizer lens file", "3de-classic"),
+                 "a 3DEqualizer lens file", lens="3de-classic"),
     ExportFormat("3de-fisheye8", (".txt",), "3DE lens: Radial - Fisheye, Degree 8",
                  "3DEqualizer lens file, 3DE4 Radial - Fisheye, Degree 8 (for fisheye lenses), coefficients fitted",
                  False, _tde("3de-fisheye8"), _read_tde,
-                 "a 3DEqualizer lens file", "3de-fisheye8"),
+                 "a 3DEqualizer lens file", lens="3de-fisheye8"),
+    ExportFormat("3de-anamorphic4", (".txt",), "3DE lens: Anamorphic - Standard, Degree 4",
+                 "3DEqualizer lens file, 3DE4 Anamorphic - Standard (or Rescaled), Degree 4: our anamorphic lens, exact",
+                 False, _tde_anamorphic, _read_tde, "a 3DEqualizer lens file"),
     ExportFormat("colmap", (), "COLMAP text model (folder)",
                  "a folder with cameras.txt, images.txt and an empty points3D.txt", False, _colmap, _read_colmap,
-                 None, "colmap"),
+                 None, _colmap_files, "colmap"),
     ExportFormat("text", (".txt",), "Text summary", "a plain text summary for people", False, _text, None,
                  "a calibration summary"),
 )}

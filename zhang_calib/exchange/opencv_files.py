@@ -22,7 +22,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from ..core.lens.distortion import FAMILIES, FULL_ORDER, MODELS, POLYNOMIAL, as_dict, full_vector
+from ..core.lens.distortion import ANAMORPHIC, FAMILIES, FULL_ORDER, MODELS, POLYNOMIAL, as_dict, full_vector
 from ..core.errors import InputError
 from ..core.files import atomic_path
 from ..core.types import Board, Calibration
@@ -75,6 +75,11 @@ def calibration_from_intrinsics(
 
 def opencv_vector(cal: Calibration) -> np.ndarray:
     """(5, 1) k1 k2 p1 p2 k3 in OpenCV's order, or an InputError for a lens OpenCV's pinhole model cannot hold."""
+    if FAMILIES[cal.model] == ANAMORPHIC:
+        raise InputError(
+            f"OpenCV's calibration file cannot hold an anamorphic lens ({cal.model!r}): its distortion has one "
+            "centre-symmetric radial term for both axes; export it exactly as 3de-anamorphic4, as ST maps "
+            "(stmap), or to Nuke (nuke)")
     if FAMILIES[cal.model] != POLYNOMIAL:
         raise InputError(
             f"OpenCV's calibration file holds the pinhole model, not this {cal.model!r} lens; export a fisheye "

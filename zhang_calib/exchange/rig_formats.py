@@ -73,6 +73,25 @@ def _colmap(rig, path, options):
 
 STEREO_KIND = "an OpenCV stereo calibration file"
 
+
+def output_files(row: RigFormat, rig: Rig, path: str | os.PathLike,
+                 options: RigExportOptions | None = None) -> list[tuple[Path, str]]:
+    """Every file a write of `row` to `path` makes, as (file, kind), the one whose mark vouches for the
+    others first (an OpenEXR map carries none), so that all are checked before any is written."""
+    path = Path(path)
+    if row.name == "colmap":
+        from .colmap_rig import FILES
+
+        return [(path / name, "a COLMAP rig configuration" if name.endswith(".json") else "a COLMAP text model file")
+                for name in FILES]
+    if row.name == "rectify-maps":
+        from .stereo import choose_pair
+
+        first, second = choose_pair(rig, (options or RigExportOptions()).cameras)
+        return [(path / "stereo.yaml", STEREO_KIND)] + [(path / f"{c.name}.rectify.exr", "an OpenEXR image")
+                                                         for c in (first, second)]
+    return [(path, row.kind)]
+
 RIG_FORMATS: dict[str, RigFormat] = {f.name: f for f in (
     RigFormat("json", (".json",), "zhang_calib rig JSON", "our zhang_calib.rig/1 file", True, _json,
               "a zhang_calib.rig/1 file"),

@@ -58,7 +58,8 @@ def quality_lines(cal: Calibration) -> list[str]:
         width = max(8, *(len(row["model"]) for row in table))
         for row in table:
             if row["cv_rms_px"] is None:
-                lines.append(f"  {row['model']:<{width}} failed: {row.get('note', '')}")
+                note = row.get("note", "")
+                lines.append(f"  {row['model']:<{width}} {note if note.startswith('not tried') else 'failed: ' + note}")
                 continue
             corner = "folds" if row.get("corner_std_px") is None else f"+/- {row['corner_std_px']:.2g} px"
             mark = "  <- chosen" if row["chosen"] else ("  (within noise)" if row.get("within_noise") else
@@ -66,6 +67,7 @@ def quality_lines(cal: Calibration) -> list[str]:
             folds = "; folds inside the frame" if row.get("folds") and row.get("corner_std_px") is not None else ""
             lines.append(f"  {row['model']:<{width}} held out {row['cv_rms_px']:.4f} px, fit {row['rms_px']:.4f} px, "
                          f"worst corner {corner}{folds}{mark}")
+    lines += grid_lines(cal)
     advice = quality.get("advice") or []
     if advice:
         lines.append("what to shoot next:")
@@ -74,6 +76,29 @@ def quality_lines(cal: Calibration) -> list[str]:
     if said:
         lines.append("notes:")
         lines += [f"  {text}" for text in said]
+    return lines
+
+
+def grid_lines(cal: Calibration) -> list[str]:
+    """A lens grid's record (core/solve/grid.py): where the focal length came from, the shots, and what they
+    did not determine. Empty for any other calibration."""
+    grid = (cal.quality or {}).get("grid")
+    if not grid:
+        return []
+    how = "measured" if grid["focal_measured"] else "given"
+    std = f" +/- {grid['focal_std_px']:.3g}" if grid.get("focal_std_px") else ""
+    tilts = ", ".join(f"{t:.1f}" for t in grid["tilt_deg"])
+    pp = grid["principal_point_std_px"]
+    lines = [
+        "lens grid:",
+        f"  focal length    {grid['focal_px']:.4f} px{std}, {how}: {grid['focal_source']}",
+        f"  shots           {len(grid['straight_on_views'])} straight-on, {len(grid['tilted_views'])} tilted "
+        f"(tilts {tilts} deg)",
+        "  principal point " + ("held at the frame's centre" if pp is None else
+                                f"+/- {pp[0]:.2g}, {pp[1]:.2g} px (free)"),
+    ]
+    if grid["held"]:
+        lines.append(f"  not measured    {', '.join(grid['held'])} (given or held)")
     return lines
 
 

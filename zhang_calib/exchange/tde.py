@@ -23,7 +23,9 @@ older layout this program once wrote (names and values only, no key counts, no e
 Filmback, focal length and lens centre offset are 3DE's (core/tools/tde.py); the coefficients are
 fitted to our lens (exchange/fidelity.py) and act in 3DE's diagonally normalised coordinates, in 3DE's
 direction (undistorting). Parameters our lenses do not have (cylindric bending, anamorphic squeeze) are
-written with their neutral value (core/tools/tde.py: TDE_MODELS).
+written with their neutral value (core/tools/tde.py: TDE_MODELS). Our anamorphic lenses go to 3DE's
+anamorphic models of the same formula, "3DE4 Anamorphic - Standard, Degree 4" and "- Rescaled, Degree 4"
+(TDE_ANAMORPHIC_MODELS), in the same layout, exactly: nothing is fitted.
 """
 from __future__ import annotations
 
@@ -38,7 +40,8 @@ import numpy as np
 from ..core.errors import InputError
 from ..core.files import read_text, write_text
 from ..core.tools.lens_models import lens_model
-from ..core.tools.tde import TDE_MODELS, TdeCamera, TdeModel, intrinsics_from_tde_camera, tde_camera_from_intrinsics
+from ..core.tools.tde import (TDE_ANAMORPHIC_MODELS, TDE_MODELS, TdeCamera, TdeModel, intrinsics_from_tde_camera,
+                              tde_camera_from_intrinsics)
 from ..core.types import Calibration
 from .fidelity import Conversion, convert, lens_from_foreign
 from .opencv_files import calibration_from_intrinsics
@@ -52,6 +55,8 @@ END = "<end_of_file>"
 LUT_BEGIN, LUT_END = "<begin_2dlut_samples>", "<end_2dlut_samples>"
 #: 3DE's curve key modes.
 KEY_MODES = ("SMOOTH", "LINEAR", "CONSTANT", "USER")
+#: Every model a lens file we read may name: the fitted ones and the anamorphic ones (exact).
+_READ_MODELS = (*TDE_MODELS.values(), *TDE_ANAMORPHIC_MODELS.values())
 
 
 @dataclass(frozen=True)
@@ -219,11 +224,11 @@ class _Lines:
 
 
 def _known_model(label: str, where: str) -> TdeModel:
-    for model in TDE_MODELS.values():
+    for model in _READ_MODELS:
         if label == model.label:
             return model
     raise InputError(f"{where} uses 3DE's {label!r} model; we read "
-                     f"{' and '.join(repr(m.label) for m in TDE_MODELS.values())}")
+                     f"{', '.join(repr(m.label) for m in _READ_MODELS)}")
 
 
 def parse_lens_file(text: str, where: str = "the 3DE lens file") -> tuple[TdeLensFile, list[str]]:
@@ -296,20 +301,95 @@ def parse_tde_lens(text: str, where: str = "the 3DE lens file", image_size=None)
             missing image size.
     """
     lens, _ = parse_lens_file(text, where)
+    if lens.model in TDE_ANAMORPHIC_MODELS.values():
+        raise InputError(f"{where} holds 3DE's {lens.model.label!r} model: read it with read_tde_lens")
     for name, fixed in lens.model.fixed.items():
         if lens.values[name] != fixed or name in lens.keys or name in lens.lut:
             raise InputError(f"{where}: {name} = {lens.values[name]:g}; our lens has no "
                              f"{name.split(' - ')[0].lower()} (it must be {fixed:g})")
+    c = lens.camera
+    cam = TdeCamera(c.focal_cm, c.filmback_cm, c.lens_center_offset_cm, c.pixel_aspect, _image_size(lens, where, image_size))
+    return cam, lens.model.lens_model, {n: lens.values[n] for n in lens.model.fitted}
+
+
+def _image_size(lens: TdeLensFile, where: str, image_size=None) -> tuple[int, int]:
+    """(W, H): `image_size` if given, else the one a name like ours carries ("... 640x480 ...")."""
     if image_size is None:
         match = re.search(r"(\d+)x(\d+)", lens.name)
         if not match:
             raise InputError(f"{where} does not say the image size (3DE keeps it with the camera, not the lens); "
                              "give it")
-        image_size = (int(match.group(1)), int(match.group(2)))
+        image_size = (match.group(1), match.group(2))
+    return int(image_size[0]), int(image_size[1])
+
+#: Our anamorphic models -> 3DE's model of the same formula (core/lens/anamorphic.py), written exactly.
+TDE_ANAMORPHIC = {ours: row.label for ours, row in TDE_ANAMORPHIC_MODELS.items()}
+#: 3DE's coefficients of those models and ours of the same meaning (TdeModel.parameters gives the file's order).
+_ANAMORPHIC_ORDER = (("Cx02 - Degree 2", "cx02"), ("Cy02 - Degree 2", "cy02"), ("Cx22 - Degree 2", "cx22"),
+                     ("Cy22 - Degree 2", "cy22"), ("Cx04 - Degree 4", "cx04"), ("Cy04 - Degree 4", "cy04"),
+                     ("Cx24 - Degree 4", "cx24"), ("Cy24 - Degree 4", "cy24"), ("Cx44 - Degree 4", "cx44"),
+                     ("Cy44 - Degree 4", "cy44"), ("Lens Rotation", "rotation_deg"))
+_SQUEEZES = ("Squeeze-X", "Squeeze-Y")
+_RESCALE = "Rescale"
+
+
+def tde_anamorphic_parameters(cal: Calibration, sensor_mm: float = 36.0) -> tuple[TdeCamera, dict[str, float]]:
+    """3DE's camera and its anamorphic model's parameters for an anamorphic calibration: the same formula,
+    so nothing is fitted. The polynomial's coefficients go to 3DE's diagonally normalised coordinates
+    (ours / scale^degree, scale = focal / r_fb); the lens rotation is 3DE's angle as it is; the squeeze is
+    3DE's pixel aspect fy / fx, and Squeeze-X and Squeeze-Y are 1 (core/lens/anamorphic.py)."""
+    from ..core.lens import anamorphic
+    from ..core.lens.distortion import FAMILIES, anamorphic_values, full_vector
+
+    if cal.model not in TDE_ANAMORPHIC:
+        kind = FAMILIES.get(cal.model, "unknown")
+        raise InputError(f"3DE's anamorphic lens file holds our anamorphic models (anamorphic4, anamorphic4-rescaled), "
+                         f"not this {kind} {cal.model!r} lens; export 3de-radial4 or 3de-classic for it")
+    cam = tde_camera_from_intrinsics(cal.K, cal.image_size, sensor_mm)
+    p, rescaled = anamorphic_values(cal.model, full_vector(cal.model, cal.distortion))
+    dn = anamorphic.to_dn(p, cam.scale)
+    values = {theirs: float(dn[anamorphic.COEFFICIENTS.index(ours)]) for theirs, ours in _ANAMORPHIC_ORDER}
+    values.update({name: 1.0 for name in _SQUEEZES})
+    if rescaled:
+        values[_RESCALE] = float(p[anamorphic.RESCALE])
+    return cam, values
+
+
+def tde_anamorphic_text(cal: Calibration, sensor_mm: float = 36.0) -> str:
+    """The lens file of an anamorphic calibration, in 3DE's layout (module docstring), every key count 0."""
+    cam, values = tde_anamorphic_parameters(cal, sensor_mm)
+    w, h = cal.image_size
+    row = TDE_ANAMORPHIC_MODELS[cal.model]
+    return lens_file_text(TdeLensFile(f"zhang_calib {int(w)}x{int(h)} {row.format}", cam, row, values))
+
+
+def write_tde_anamorphic(cal: Calibration, path: str | os.PathLike, sensor_mm: float = 36.0) -> None:
+    """Write `tde_anamorphic_text(cal)` to `path` atomically."""
+    write_text(path, tde_anamorphic_text(cal, sensor_mm))
+
+
+def _read_anamorphic(lens: TdeLensFile, image_size, where: str) -> Calibration:
+    """Our anamorphic calibration of a 3DE anamorphic lens file: the same model, exact."""
+    from ..core.lens import anamorphic
+
+    model = next(ours for ours, row in TDE_ANAMORPHIC_MODELS.items() if row.label == lens.model.label)
+    params = lens.values
+    for name in _SQUEEZES:
+        if params[name] != 1.0:
+            raise InputError(f"{where}: {name} = {params[name]:g}; our anamorphic lens holds the squeeze as the pixel "
+                             "aspect, with Squeeze-X and Squeeze-Y 1 (reset them in 3DE and solve the pixel aspect)")
     c = lens.camera
-    cam = TdeCamera(c.focal_cm, c.filmback_cm, c.lens_center_offset_cm, c.pixel_aspect,
-                    (int(image_size[0]), int(image_size[1])))
-    return cam, lens.model.lens_model, {n: lens.values[n] for n in lens.model.fitted}
+    cam = TdeCamera(c.focal_cm, c.filmback_cm, c.lens_center_offset_cm, c.pixel_aspect, image_size)
+    K = intrinsics_from_tde_camera(cam)
+    dn = np.zeros(len(anamorphic.COEFFICIENTS))
+    for theirs, ours in _ANAMORPHIC_ORDER:
+        dn[anamorphic.COEFFICIENTS.index(ours)] = params[theirs]
+    p = anamorphic.from_dn(dn, cam.scale)
+    distortion = {ours: float(p[anamorphic.COEFFICIENTS.index(ours)]) for _, ours in _ANAMORPHIC_ORDER}
+    distortion["squeeze"] = float(K[1, 1] / K[0, 0])
+    if model.endswith("rescaled"):
+        distortion["rescale"] = params[_RESCALE]
+    return calibration_from_intrinsics(K, cam.image_size, model, distortion)
 
 
 def looks_like_tde_lens(path: str | os.PathLike) -> bool:
@@ -318,7 +398,7 @@ def looks_like_tde_lens(path: str | os.PathLike) -> bool:
         lines = Path(path).read_text(encoding="utf-8").splitlines()
     except (OSError, UnicodeDecodeError):
         return False
-    return len(lines) >= 4 and lines[3].strip() in {m.label for m in TDE_MODELS.values()}
+    return len(lines) >= 4 and lines[3].strip() in {m.label for m in _READ_MODELS}
 
 
 def read_tde_lens(path: str | os.PathLike, image_size=None) -> Calibration:
@@ -332,8 +412,10 @@ def read_tde_lens(path: str | os.PathLike, image_size=None) -> Calibration:
     """
     path = Path(path)
     text = read_text(path)
-    cam, model_name, params = parse_tde_lens(text, str(path), image_size)
     lens, _ = parse_lens_file(text, str(path))
+    if lens.model in TDE_ANAMORPHIC_MODELS.values():
+        return _read_anamorphic(lens, _image_size(lens, str(path), image_size), str(path))
+    cam, model_name, params = parse_tde_lens(text, str(path), image_size)
     K = intrinsics_from_tde_camera(cam)
     model = lens_model(model_name)
     values = [params[n] for n in model.parameters]

@@ -85,7 +85,7 @@ def ulens_json(library: LensLibrary, sensor_mm: float) -> dict:
     for d in focus:
         for z in zooms:
             g = spline.parameters(z, d)
-            k1, k2, p1, p2, k3, _ = g[5:]
+            k1, k2, p1, p2, k3 = g[5:10]
             key = (_focus_cm(d, grid.has_focus), z)
             focal_rows.append(_row([*key, g[0] / w, g[1] / h]))
             centre_rows.append(_row([*key, (g[3] + 0.5) / w, (g[4] + 0.5) / h]))

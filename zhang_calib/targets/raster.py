@@ -44,7 +44,8 @@ def _draw(ink: np.ndarray, rects: list[Rect], discs: list[Disc], scale: float, o
         ys = np.arange(max(int(cy - radius - 2), 0), min(int(cy + radius + 3), height))
         dist = np.hypot(xs[None, :] + 0.5 - cx, ys[:, None] + 0.5 - cy)
         # The coverage of a pixel by the disc's edge, to first order: symmetric, so the centroid is exact.
-        ink[ys[0]:ys[-1] + 1, xs[0]:xs[-1] + 1] += np.clip(radius - dist + 0.5, 0.0, 1.0)
+        cover = np.clip(radius - dist + 0.5, 0.0, 1.0)
+        ink[ys[0]:ys[-1] + 1, xs[0]:xs[-1] + 1] += -cover if d.white else cover
 
 
 def _check_size(width: int, height: int) -> None:
@@ -103,8 +104,10 @@ def png_with_dpi(image: np.ndarray, dpi: float) -> bytes:
     data = encoded.tobytes()
     per_metre = int(round(dpi / 0.0254))
     phys = _chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1))
+    # The Software text marks the file as ours, so a later write knows it may replace it (core/files.py).
+    software = _chunk(b"tEXt", b"Software\x00zhang_calib")
     ihdr_end = 8 + 8 + 13 + 4  # signature, then IHDR's length+type, body and CRC
-    return data[:ihdr_end] + phys + data[ihdr_end:]
+    return data[:ihdr_end] + phys + software + data[ihdr_end:]
 
 
 def png_dpi(data: bytes) -> float | None:

@@ -14,6 +14,7 @@ def sheet_to_svg(sheet: Sheet) -> str:
     """The SVG document; one viewBox unit is one millimetre."""
     out = [
         '<?xml version="1.0" encoding="UTF-8"?>',
+        "<!-- written by zhang_calib -->",  # so a later write knows it may replace this file (core/files.py)
         f'<svg xmlns="http://www.w3.org/2000/svg" width="{_n(sheet.width)}mm" height="{_n(sheet.height)}mm" '
         f'viewBox="0 0 {_n(sheet.width)} {_n(sheet.height)}">',
         f"<title>{escape(sheet.spec.describe())}</title>",
@@ -22,7 +23,8 @@ def sheet_to_svg(sheet: Sheet) -> str:
         f'{_n(sheet.board_origin[1])}">',
     ]
     out += [f'<rect x="{_n(r.x)}" y="{_n(r.y)}" width="{_n(r.w)}" height="{_n(r.h)}"/>' for r in sheet.rects]
-    out += [f'<circle cx="{_n(d.cx)}" cy="{_n(d.cy)}" r="{_n(d.r)}"/>' for d in sheet.discs]
+    out += [f'<circle cx="{_n(d.cx)}" cy="{_n(d.cy)}" r="{_n(d.r)}"' + (' fill="#ffffff"/>' if d.white else "/>")
+            for d in sheet.discs]
     out.append("</g>")
     out.append('<g id="caption" fill="#000000" font-family="Helvetica, Arial, sans-serif">')
     out += [f'<text x="{_n(t.x)}" y="{_n(t.y)}" font-size="{_n(t.size)}">{escape(t.text)}</text>'

@@ -17,9 +17,10 @@ from typing import Callable
 import numpy as np
 
 from ..trust import advice, outliers, quality, uncertainty
-from . import closed_form, fisheye_init, homography
-from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global
-from ..lens.distortion import FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector, model_names
+from . import board_warp, closed_form, fisheye_init, homography, point_weights
+from ..lens.camera_model import GLOBAL_NAMES, StackedPoints, global_vector, split_global, tied
+from ..lens.distortion import (ANAMORPHIC, FISHEYE, FULL_ORDER, MODELS, as_dict, family, full_vector,
+                               linear_coefficients, model_names)
 from .distortion_estimate import estimate_linear
 from ..errors import NoPinholeCameraError, NotEnoughDataError
 from ..options import AUTO, DEFAULT_OUTLIER_SIGMA, INTRINSIC_NAMES, CalibrationOptions
@@ -53,6 +54,11 @@ class Problem:
         free_names: the global parameters the refinement moves (GLOBAL_NAMES order).
         principal_point_held: (cx, cy) are held at the image centre (asked, or one view).
         warnings: sentences for the user, gathered by every stage.
+        point_std: (S,) each slot's detected precision, px (point_weights.py), or None (not known for
+            every view). Reported against the residuals either way (`corner_noise`).
+        point_weights: (S,) the weights `refine` chose from point_std (None without it, or with
+            `weigh_points` off).
+        unexplained_px: the s_0 those weights allow for (point_weights.py).
     """
 
     obs: Observations
@@ -61,6 +67,9 @@ class Problem:
     free_names: list[str]
     principal_point_held: bool
     warnings: list[str] = field(default_factory=list)
+    point_std: np.ndarray | None = None
+    point_weights: np.ndarray | None = None
+    unexplained_px: float = 0.0
 
     @property
     def n_views(self) -> int:
@@ -103,6 +112,7 @@ class Fit:
     suspects: np.ndarray | None = None
     systematic: np.ndarray | None = None
     sigma_px: float = 0.0
+    warp: board_warp.WarpFit | None = None
 
     @property
     def inlier(self) -> np.ndarray:
@@ -144,13 +154,17 @@ def prepare(obs: Observations, options: CalibrationOptions, checked: bool = Fals
     if n == 1 and not options.fix_principal_point:
         warnings.append("one view cannot fix the principal point: it was held at the image centre; add photos")
     names = ["fx", "fy", "cx", "cy"]
+    if family(options.model) == ANAMORPHIC:
+        names.remove("fx")  # fx = fy / squeeze (core/lens/anamorphic.py)
     if options.free_skew:
         names.insert(2, "skew")
     if held:
         names = [n for n in names if n not in ("cx", "cy")]
     names += list(MODELS[options.model])
     free = [n for n in GLOBAL_NAMES if n in names and n not in options.fixed]
-    return Problem(obs, options, stack(obs), free, held, warnings)
+    pts = stack(obs)
+    std = point_weights.slot_std(obs, pts)
+    return Problem(obs, options, pts, free, held, warnings, std)
 
 
 def _closed_form_intrinsics(problem: Problem, homographies) -> np.ndarray:
@@ -231,11 +245,25 @@ def _closed_form(problem: Problem):
                 raise
             K0, poses = _fisheye_start(problem)
     coefficient_names = model_names(model)
-    free_coefficients = [n for n in coefficient_names if n not in options.fixed]
+    free_coefficients = [n for n in linear_coefficients(model) if n not in options.fixed]
     full = full_vector(model, {n: options.fixed[n] for n in coefficient_names if n in options.fixed})
+    if family(model) == ANAMORPHIC:
+        K0, full = _anamorphic_start(K0, full, options)
     linear = estimate_linear(K0, poses, pts, free_coefficients, full, model) if free_coefficients else full
     closed = {"K": K0.copy(), "distortion": as_dict(model, linear), "start": start}
     return K0, poses, full, free_coefficients, closed
+
+
+def _anamorphic_start(K0: np.ndarray, full: np.ndarray, options: CalibrationOptions):
+    """K0 and the coefficients with one squeeze: the fixed one (K0's fx made fy / squeeze), or K0's fy / fx."""
+    squeeze = FULL_ORDER.index("squeeze")
+    K0 = K0.copy()
+    if "squeeze" in options.fixed:
+        K0[0, 0] = K0[1, 1] / full[squeeze]
+    else:
+        full = full.copy()
+        full[squeeze] = K0[1, 1] / K0[0, 0]
+    return K0, full
 
 
 def seed(problem: Problem) -> Seed:
@@ -245,10 +273,16 @@ def seed(problem: Problem) -> Seed:
     with it held (eq. (10)), and alternate `options.alternations` times. The fisheye starts from an
     equidistant lens instead of the closed form; the alternation is the same.
     """
+    K0, poses, full, free_coefficients, closed = _closed_form(problem)
+    g, poses = alternate(problem, tied(global_vector(K0, full), problem.options.model), poses, free_coefficients)
+    return Seed(g, poses, closed)
+
+
+def alternate(problem: Problem, g: np.ndarray, poses: np.ndarray, free_coefficients: list[str]):
+    """(g, poses) after `options.alternations` rounds of the linear distortion estimate and a short
+    refinement of the intrinsics and poses with that distortion held, then one more estimate (`seed`)."""
     pts, options = problem.pts, problem.options
     model = options.model
-    K0, poses, full, free_coefficients, closed = _closed_form(problem)
-    g = global_vector(K0, full)
     if free_coefficients:
         non_distortion = [n for n in problem.free_names if n not in FULL_ORDER]
         for _ in range(options.alternations):
@@ -263,7 +297,7 @@ def seed(problem: Problem) -> Seed:
             g, poses = step.g, step.poses
         K, full = split_global(g)
         g = global_vector(K, estimate_linear(K, poses, pts, free_coefficients, full, model))
-    return Seed(g, poses, closed)
+    return g, poses
 
 
 def seed_from(problem: Problem, earlier: Calibration) -> Seed:
@@ -285,8 +319,11 @@ def seed_from(problem: Problem, earlier: Calibration) -> Seed:
     for name, value in options.fixed.items():
         if name in INTRINSIC_NAMES:
             K[K_ENTRY[name]] = value
+    full = full_vector(options.model, shared)
+    if family(options.model) == ANAMORPHIC and "squeeze" not in shared:
+        K, full = _anamorphic_start(K, full, options)
     poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in earlier.views])
-    return Seed(global_vector(K, full_vector(options.model, shared)), poses, closed)
+    return Seed(tied(global_vector(K, full), options.model), poses, closed)
 
 
 def refine(problem: Problem, start: Seed) -> Fit:
@@ -302,6 +339,13 @@ def refine(problem: Problem, start: Seed) -> Fit:
         )
     result = levenberg_marquardt(start.g, start.poses, problem.pts, param)
     weights = problem.pts.valid.astype(float)
+    if problem.point_std is not None:
+        problem.unexplained_px = point_weights.unexplained_px(result.residuals, problem.point_std,
+                                                              problem.pts.valid, n_params)
+    if problem.point_std is not None and problem.options.weigh_points:  # by each point's precision
+        weights = point_weights.weights(problem.point_std, problem.pts.valid, problem.unexplained_px)
+        problem.point_weights = weights
+        result = levenberg_marquardt(result.g, result.poses, problem.pts, param, weights=weights)
     return Fit(result, param, weights, np.zeros(len(weights), dtype=bool))
 
 
@@ -323,8 +367,9 @@ def robust_pass(problem: Problem, fit: Fit) -> Fit:
         return fit
     result, weights = fit.result, fit.weights
     scale = options.robust_scale_px or 2.0 * outliers.robust_sigma(result.residuals[pts.valid])
+    base = pts.valid if problem.point_weights is None else problem.point_weights
     for _ in range(ROBUST_ROUNDS):
-        new_weights = pts.valid * robust_weights(np.linalg.norm(result.residuals, axis=1), options.robust, scale)
+        new_weights = base * robust_weights(np.linalg.norm(result.residuals, axis=1), options.robust, scale)
         settled = np.max(np.abs(new_weights - weights)) < WEIGHT_TOLERANCE
         weights = new_weights
         if settled:
@@ -369,6 +414,65 @@ def check_enough_inliers(pts: StackedPoints, usable: np.ndarray, views, what: st
             )
 
 
+def warp_pass(problem: Problem, fit: Fit) -> Fit:
+    """With `board_warp`: refit with the board's bow free (board_warp.py), the weights kept."""
+    if not problem.options.board_warp:
+        return fit
+    box = board_warp.extent(problem.obs.board.object_points)
+    warped = board_warp.refine_with_warp(fit.result.g, fit.result.poses, np.zeros(board_warp.N_WARP), problem.pts,
+                                         fit.param, box, weights=fit.weights)
+    return replace(fit, result=warped.result, warp=warped)
+
+
+#: A bow is worth saying when it is this many standard deviations from flat ...
+BOW_SIGMAS = 3.0
+#: ... and moves the focal length by this many of the flat fit's standard deviations.
+BOW_FOCAL_SIGMAS = 2.0
+
+
+def bow_record(warp: board_warp.WarpFit, sigma_px: float, modelled: bool) -> dict:
+    """The quality object's `board_warp`: the bow along each board axis and its std, mm."""
+    std = np.sqrt(np.maximum(np.diag(warp.warp_inverse), 0.0)) * sigma_px
+    return {"modelled": modelled, "bow_mm": (1000 * warp.warp).tolist(), "std_mm": (1000 * std).tolist(),
+            "shape": "z = bow_x (1 - u^2) + bow_y (1 - v^2), u and v from -1 to 1 across the board's points"}
+
+
+def bow_check(obs: Observations, options: CalibrationOptions, cal: Calibration) -> dict | None:
+    """The board's bow estimated from a calibration made flat, and a warning when it matters: beyond
+    BOW_SIGMAS from flat and moving fx by more than BOW_FOCAL_SIGMAS of its own std. None when the
+    check cannot run (the calibration has no pose for some view, or fx was not estimated)."""
+    if "fx" not in cal.std or len(cal.views) != len(obs.views) or not cal.std["fx"] > 0:
+        return None
+    problem = prepare(obs, options)
+    g = global_vector(np.asarray(cal.K, float), full_vector(options.model, cal.distortion))
+    poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in cal.views])
+    param = make_parametrisation(g, problem.free_names, tie_aspect=options.fix_aspect, model=options.model)
+    inlier = np.zeros(len(problem.pts.valid))
+    for i, view in enumerate(cal.views):
+        inlier[problem.pts.view_slice(i)] = view.inlier
+    base = problem.point_std if options.weigh_points else None
+    weights = inlier if base is None else inlier * point_weights.weights(base, problem.pts.valid, cal.quality.get(
+        "corner_noise", {}).get("unexplained_px", 0.0))
+    box = board_warp.extent(obs.board.object_points)
+    warped = board_warp.refine_with_warp(g, poses, np.zeros(board_warp.N_WARP), problem.pts, param, box,
+                                         weights=weights, max_iterations=30, relative_tolerance=1e-8)
+    residuals = warped.result.residuals
+    dof = max(2 * int(inlier.astype(bool).sum()) - len(param.names) - 6 * len(poses) - board_warp.N_WARP, 1)
+    sigma = float(np.sqrt(np.sum(weights * np.einsum("ni,ni->n", residuals, residuals)) / dof))
+    record = bow_record(warped, sigma, modelled=False)
+    bow, std = np.array(record["bow_mm"]), np.array(record["std_mm"])
+    shift = float(warped.result.g[0] - cal.fx)
+    record["fx_shift_px"] = shift
+    significant = np.any(np.abs(bow) > BOW_SIGMAS * np.maximum(std, 1e-12))
+    if significant and abs(shift) > BOW_FOCAL_SIGMAS * cal.std["fx"]:
+        k = int(np.argmax(np.abs(bow)))
+        record["warning"] = (
+            f"the board seems bowed by about {abs(bow[k]):.2g} mm (along x {bow[0]:+.2g} +- {std[0]:.1g} mm, "
+            f"along y {bow[1]:+.2g} +- {std[1]:.1g} mm), which moves fx by {shift:+.3g} px, "
+            f"{abs(shift) / cal.std['fx']:.0f} times its uncertainty: flatten the board or use --board-warp")
+    return record
+
+
 def check_fit(problem: Problem, fit: Fit) -> None:
     """A solve that converged to a camera that cannot be, or that views of one orientation cannot fix,
     is an error naming the probable cause."""
@@ -384,6 +488,13 @@ def measure_uncertainty(problem: Problem, fit: Fit) -> uncertainty.Uncertainty:
     inlier = problem.pts.valid & ~fit.rejected
     stats = uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views)
     problem.warnings.extend(stats.warnings)
+    if family(problem.options.model) == ANAMORPHIC and "fx" not in stats.std:
+        # fx = fy / squeeze is no parameter of its own, but the user reads its std as for any lens.
+        g, rows = fit.result.g, [GLOBAL_NAMES.index("fy"), GLOBAL_NAMES.index("squeeze")]
+        d = np.array([1.0 / g[rows[1]], -g[1] / g[rows[1]] ** 2])
+        variance = float(d @ stats.covariance[np.ix_(rows, rows)] @ d)
+        if variance > 0:
+            stats.std["fx"] = float(np.sqrt(variance))
     return stats
 
 
@@ -411,7 +522,7 @@ def _view_results(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty) ->
 def _view_warnings(problem: Problem, views: list[ViewResult]) -> None:
     """Too few views (a view far worse than the others is in the advice: core/trust/advice.py)."""
     n = problem.n_views
-    if n < 3:
+    if n < 3 and not problem.options.grid:  # a lens grid is one or a few shots by design (grid.py)
         problem.warnings.append(f"only {n} view(s): the estimate is weak; 10 to 20 photos at varied angles are better")
 
 
@@ -459,6 +570,16 @@ def outlier_report(problem: Problem, fit: Fit) -> dict:
             "sigma_px": fit.sigma_px, "threshold_sigma": float(sigmas)}
 
 
+def _corner_noise(problem: Problem, fit: Fit) -> dict:
+    """{"corner_noise": the detected precision against the residuals (point_weights.noise_report)}, or {}."""
+    if problem.point_std is None:
+        return {}
+    n_params = len(fit.param.names) + 6 * problem.n_views
+    report = point_weights.noise_report(fit.result.residuals, problem.point_std, fit.inlier, n_params,
+                                        problem.unexplained_px)
+    return {"corner_noise": {**report, "weighted": problem.point_weights is not None}}
+
+
 def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed) -> Calibration:
     """The Calibration: parameters, per-view results, what was dropped, and every warning."""
     pts, options, result = problem.pts, problem.options, fit.result
@@ -486,7 +607,8 @@ def pack(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty, start: Seed
         warnings=problem.warnings,
         # Record what was solved: a principal point held for want of views is as fixed as one asked for.
         options=replace(options, fix_principal_point=problem.principal_point_held).to_json(),
-        quality={"outliers": outliers_found},
+        quality={"outliers": outliers_found, **_corner_noise(problem, fit),
+                 **({"board_warp": bow_record(fit.warp, stats.sigma_px, True)} if fit.warp is not None else {})},
         photos={v.name: problem.obs.photos[v.name] for v in problem.obs.views if v.name in problem.obs.photos},
     )
 
@@ -509,7 +631,7 @@ def calibrate_model(
     _report(progress, "closed form", 0.0)
     initial = seed(problem) if start is None else seed_from(problem, start)
     _report(progress, "refinement", 0.4)
-    fit = outlier_pass(problem, robust_pass(problem, refine(problem, initial)))
+    fit = warp_pass(problem, outlier_pass(problem, robust_pass(problem, refine(problem, initial))))
     check_fit(problem, fit)
     _report(progress, "uncertainty", 0.9)
     stats = measure_uncertainty(problem, fit)
