@@ -10,6 +10,7 @@ from __future__ import annotations
 import re
 
 import bpy
+import pytest
 
 from conftest import SAMPLES
 
@@ -88,7 +89,10 @@ def test_the_results_show_units_the_models_name_and_the_quality_box_and_everythi
     shown = drawn["ZHANGCALIB_PT_results"].texts
     assert "Lens model: Radial k1 k2 (auto)" in shown  # the name, not the id; the default chose it
     assert sum(t.endswith(" px") and t[0].isdigit() for t in shown) >= 4  # fx fy cx cy, each in px
-    assert re.search(r"Focal length 29\.9\d mm \(36 mm sensor\)", " ".join(shown))
+    # The focal length in mm is fx over the image width times the 36 mm sensor (the sample photos: 640 px).
+    focal = re.search(r"Focal length (\d+\.\d\d) mm \(36 mm sensor\)", " ".join(shown))
+    fx = float(re.search(r"fx (\d+\.\d+) px", " ".join(shown)).group(1))
+    assert focal and float(focal.group(1)) == pytest.approx(fx * 36 / 640, abs=0.006), focal
     assert {"zhangcalib.copy_summary", "zhangcalib.show_quality"} <= set(drawn["ZHANGCALIB_PT_results"].operators)
     # The real quality figures of the calibration, and its model choice (auto chose radial2).
     assert any(t.startswith("Coverage: ") for t in drawn["ZHANGCALIB_PT_quality"].texts)
@@ -107,7 +111,9 @@ def test_the_results_show_units_the_models_name_and_the_quality_box_and_everythi
     assert "The built clip uses Polynomial" in lens  # radial2 is exactly POLYNOMIAL, the first allowed
     fidelity = drawn["ZHANGCALIB_PT_fidelity"].texts
     assert fidelity.count("exact") == sum(r["badge"] == "exact" for r in rows.values())
-    assert len(rows) == 8
+    from zhang_calib.exchange.fidelity import TARGETS
+
+    assert set(rows) == set(TARGETS)  # every export target, one row each
     # A quality box drawn from a hand-made quality dict (the result file's `quality` object).
     box = Recorder()
     results.draw_quality(box, bpy.context, QUALITY)
@@ -123,9 +129,7 @@ def test_the_results_show_units_the_models_name_and_the_quality_box_and_everythi
     assert len(text.FIT_LOG) > 60
 
 
-def test_copy_summary_copies_the_summary_and_the_quality_lines(addon):
-    from dataclasses import replace
-
+def test_copy_summary_copies_the_summary_and_the_quality_lines_once(addon):
     from zhang_calib.blender import result_store
     from zhang_calib.blender.results_ops import summary_for_clipboard
 
@@ -136,11 +140,17 @@ def test_copy_summary_copies_the_summary_and_the_quality_lines(addon):
     # clicks the button); what it copies:
     assert bpy.ops.zhangcalib.copy_summary() == {"FINISHED"}
     cal, _ = result_store.load_result(bpy.context.scene.zhang_calib.name)
-    copied = summary_for_clipboard(replace(cal, **{}) if not hasattr(cal, "quality") else cal)
-    assert copied.startswith("zhang_calib calibration summary") and "left13.jpg" in copied
-    cal.quality = QUALITY  # as the quality core will fill it
-    copied = summary_for_clipboard(cal)
-    assert "Coverage: 43 % of the frame" in copied and "advice: Tilt the board more" in copied
+    for quality in (cal.quality, QUALITY):  # the calibration's own, and a hand-made one with every key
+        cal.quality = quality
+        copied = summary_for_clipboard(cal)
+        assert copied.startswith("zhang_calib calibration summary") and "left13.jpg" in copied
+        lines = [line.strip() for line in copied.splitlines() if line.strip()]
+        assert len(lines) == len(set(lines)), [line for line in lines if lines.count(line) > 1]
+        # The quality block's own lines once each (the trust lines may name the frame corners too).
+        assert sum(line.startswith("coverage") for line in lines) == 1
+        assert sum(line.startswith("frame corners") for line in lines) == 1
+        for advice in quality["advice"]:
+            assert copied.count(advice) == 1, advice
 
 
 def test_quality_maps_are_the_reports_figures_as_images(addon):

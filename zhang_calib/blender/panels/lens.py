@@ -11,13 +11,13 @@ from .. import result_store
 from ..scene import ownership
 from ..scene.clip_lens import CLIP_MODELS
 from . import text
-from .common import SidebarPanel, stored_result
+from .common import SidebarPanel, build_is_stale, stored_result
 
 #: Short names of the export targets for the 291 px sidebar (the fidelity rows' labels are longer).
 SHORT_LABELS = {
     "blender-polynomial": "Clip Polynomial", "blender-division": "Clip Division", "blender-nuke": "Clip Nuke",
     "blender-brown": "Clip Brown", "opencv": "OpenCV", "colmap": "COLMAP", "3de-radial4": "3DE Radial 4",
-    "3de-classic": "3DE Classic",
+    "3de-classic": "3DE Classic", "3de-fisheye8": "3DE Fisheye 8",
 }
 BADGES = {EXACT: "exact", LOSSLESS: "\u2264 0.01", "lossy": "lossy"}
 
@@ -92,7 +92,9 @@ class ZHANGCALIB_PT_clip_lens(SidebarPanel, Panel):
                 continue
             figures_row(layout, context, lambda sub, m=model: sub.prop_enum(settings, "clip_models", m), row)
         used = clip_model_in_use(settings.name)
-        if used:
+        if used and build_is_stale(settings.name):  # the table is this calibration's, the clip an earlier one's
+            text.wrap(layout, context, "The built clip has an earlier calibration's lens: Rebuild", icon="ERROR")
+        elif used:
             text.label(layout, context, f"The built clip uses {used.capitalize()}", icon="CHECKMARK")
 
 
