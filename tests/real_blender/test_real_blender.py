@@ -22,9 +22,9 @@ UI_DRIVER = Path(__file__).with_name("ui_driver.py")
 BOARD_ARGS = ["--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm"]
 DOCS_IMG = REPO / "docs/img"
 CLIP = REPO / "tests" / "data" / "video" / "board-6s.mp4"
-#: How long one UI session may take before it counts as hung (ZHANG_CALIB_UI_TIMEOUT overrides it on a
-#: machine shared with other work).
-UI_TIMEOUT_S = float(os.environ.get("ZHANG_CALIB_UI_TIMEOUT", "300"))
+#: How long one UI session may take before it counts as hung: a bound, never a wait (a session takes one to
+#: three minutes; a CI machine busy with other work has taken over five). ZHANG_CALIB_UI_TIMEOUT overrides it.
+UI_TIMEOUT_S = float(os.environ.get("ZHANG_CALIB_UI_TIMEOUT", "1200"))
 
 
 # Never --factory-startup where the add-on is needed: it ignores the user preferences that enable it.
