@@ -118,14 +118,15 @@ def test_stmap_command_with_a_field_of_view(tmp_path, capsys):
     assert "the trusted region: unknown" in text  # an imported lens: nothing says where it is known
     rgba = read_exr(out)
     assert rgba.shape == (H, W, 4) and 0.2 < rgba[..., 3].mean() < 0.9
-    # Without --fov the plate-sized render holds only the middle of the plate, and it says so.
-    assert main(["stmap", str(tmp_path / "fisheye.json"), "--direction", "redistort", "-o", str(out)]) == 0
+    # Without --fov the plate-sized render holds only the middle of the plate, and it says so (an OpenEXR
+    # carries no mark of who wrote it, so replacing the map takes --force).
+    assert main(["stmap", str(tmp_path / "fisheye.json"), "--direction", "redistort", "-o", str(out), "--force"]) == 0
     assert "holds part of the lens" in capsys.readouterr().out and read_exr(out)[..., 3].mean() < 0.5
     assert main(["stmap", str(tmp_path / "fisheye.json"), "--direction", "redistort", "--overscan", "auto",
-                 "-o", str(out)]) != 0
+                 "-o", str(out), "--force"]) != 0
     assert "(--fov, e.g. 120, with stmap or a Nuke export)" in capsys.readouterr().err
     assert main(["stmap", str(tmp_path / "fisheye.json"), "--direction", "redistort", "--fov", "120",
-                 "--overscan", "auto", "-o", str(out)]) != 0
+                 "--overscan", "auto", "-o", str(out), "--force"]) != 0
     assert "give --fov or --overscan, not both" in capsys.readouterr().err
 
 
