@@ -16,7 +16,7 @@ VENV313 := .venv-py313
 PINS_313 := "numpy>=2,<3" "scipy>=1.15,<1.16" opencv-python-headless==4.11.0.86 pytest pycolmap==4.2.1 nkparser==0.3.0 jsonschema==4.26.0
 DEMO_OUT ?= out/demo.blend
 
-.PHONY: venv demo test test-core test-bpy50 test-bpy42 clean build
+.PHONY: venv demo test test-fast build
 
 # The main environment: Python 3.11, the pins, and Blender 5.0.1 as a module.
 $(VENV)/.installed: Makefile
@@ -52,6 +52,11 @@ demo: $(VENV)/.installed
 # The whole suite: core and detection, then the Blender tests in 5.0.1 and in 4.2 LTS.
 test: venv
 	scripts/run-tests
+
+# While working: every test not marked slow (no renders, Monte Carlos, real Blender or signals under load),
+# bpy 5.0.1 only. docs/architecture.md says what the marks mean.
+test-fast: $(VENV)/.installed
+	$(VENV)/bin/python -m pytest tests --ignore=tests/install --ignore=tests/real_blender -m "not slow" -q
 
 # The installable extension zips, one per platform, in dist/ (wheels cached in wheels/).
 build: $(VENV)/.installed

@@ -29,6 +29,8 @@ from zhang_calib.detect.circle_centres import refine_circle_centres
 from zhang_calib.detect.circles import find_circles, find_grid
 from zhang_calib.detect.ordering import canonical_order
 
+pytestmark = pytest.mark.slow  # renders detected one by one
+
 DATA = Path(__file__).parent / "data" / "circle-renders"
 TRUTH = json.loads((DATA / "truth.json").read_text(encoding="utf-8"))["photos"]
 SMALL = sorted(name for name, entry in TRUTH.items() if entry["image_size"] == [640, 512])

@@ -106,6 +106,7 @@ def test_converges_where_opencv_fails():
     assert opencv_cond < trials and opencv_plain < trials
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("fov", [120.0, 180.0, 200.0])
 def test_monte_carlo_parameters_within_3_sigma(fov):
     """15-40 views, 0.3 px noise: every parameter within 3 reported sigma of the truth in at least 95%

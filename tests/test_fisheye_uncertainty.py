@@ -10,6 +10,7 @@ Tolerances: with 60 trials a standard deviation is estimated to about 9%; the me
 within 15% of 1 and 90% of the rays within 35%.
 """
 import numpy as np
+import pytest
 
 from zhang_calib.core.options import CalibrationOptions
 from zhang_calib.core.solve.stages import measure_uncertainty, prepare, refine, seed
@@ -27,6 +28,7 @@ def worst_direction_std(cov: np.ndarray) -> np.ndarray:
     return np.sqrt(np.linalg.eigvalsh(cov)[:, -1])
 
 
+@pytest.mark.slow
 def test_predicted_projection_std_of_a_200_degree_fisheye_matches_monte_carlo():
     rng = np.random.default_rng(77)
     clean, K, k = fisheye_scene(20, 9, 6, rng, fov_deg=200.0, noise_px=0.0)

@@ -231,6 +231,7 @@ def ldpk_against_ours(imported, cal, pixels, x=None):
     return distort_err, undistort_err
 
 
+@pytest.mark.slow
 def test_a_zoom_in_one_3de_file_through_3des_import_and_ldpk(steady_zoom, steady_zoom_file):
     from tests.test_exchange_tde import import_lens
     from zhang_calib.core.trust.quality import trusted_mask
@@ -261,6 +262,7 @@ def test_a_zoom_in_one_3de_file_through_3des_import_and_ldpk(steady_zoom, steady
         assert worst <= figure + 0.01, (focal, worst, figure)
 
 
+@pytest.mark.slow
 def test_library_export_writes_the_3de_file(steady_zoom, steady_zoom_file, tmp_path, capsys):
     from zhang_calib.cli import main
     from zhang_calib.core.library.record import save_library
@@ -337,6 +339,7 @@ def test_library_3de_export_refusals(library, focus_library, tmp_path, capsys):
                                                      *library.stations[1:]]))
 
 
+@pytest.mark.slow
 def test_a_drifting_principal_point_is_what_3des_one_lens_centre_misses(tmp_path, capsys):
     from tests.test_exchange_tde import import_lens
     from zhang_calib.cli import main
@@ -374,6 +377,7 @@ def test_a_drifting_principal_point_is_what_3des_one_lens_centre_misses(tmp_path
     assert said == pytest.approx(max(offsets), rel=0.01) and max(offsets) == offsets[-1]
 
 
+@pytest.mark.slow
 def test_a_focus_pull_in_one_3de_file_keyed_on_focus_distance(tmp_path, capsys):
     from tests.test_exchange_tde import import_lens
     from zhang_calib.cli import main

@@ -12,6 +12,8 @@ from zhang_calib.core.options import CalibrationOptions
 from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.synthetic import zhang_monte_carlo, zhang_simulation
 
+pytestmark = pytest.mark.slow  # Monte Carlos of hundreds of calibrations
+
 TRIALS = 300
 NAMES = ("fx", "fy", "skew", "cx", "cy")
 

@@ -79,6 +79,7 @@ def big(tmp_path_factory):
     return big_calibration(tmp_path_factory.mktemp("big"))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("signum, code, said", [(signal.SIGINT, 130, "cancelled"), (signal.SIGTERM, 143, "terminated")])
 def test_an_interrupted_map_write_leaves_the_old_file_and_nothing_else(busy_cores, big, tmp_path, signum, code, said):
     target = tmp_path / "map.exr"
@@ -98,6 +99,7 @@ def test_an_interrupted_map_write_leaves_the_old_file_and_nothing_else(busy_core
     assert stopped_after < 1.0, f"the write took {stopped_after:.2f} s to stop"
 
 
+@pytest.mark.slow
 def test_a_killed_write_leaves_no_target_and_the_next_write_sweeps_the_partial(busy_cores, big, tmp_path):
     target = tmp_path / "map.exr"
     proc = start(["stmap", str(big), "--direction", "undistort", "--overscan", "2.2", "-o", str(target)], tmp_path)
@@ -156,6 +158,7 @@ def wait_for_pool(proc: subprocess.Popen, *, workers: int, timeout: float = 120.
     raise AssertionError(f"the pool did not start (exit {proc.poll()}): {proc.communicate()[1] if proc.poll() is not None else ''}")
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads the process tree from Linux's /proc")
 @pytest.mark.parametrize("workers_up, attempt", [(0, k) for k in range(10)] + [(2, k) for k in range(3)])
 def test_ctrl_c_during_pooled_detection_is_one_line(busy_cores, many_photos, tmp_path, workers_up, attempt):

@@ -51,6 +51,8 @@ from zhang_calib.core.lens.undistort import pixels_from_rays, rays_from_pixels
 from zhang_calib.detect import detect_photos
 from zhang_calib.detect.chessboard import find_chessboard
 
+pytestmark = pytest.mark.slow  # Cycles renders
+
 SET = Path(__file__).resolve().parents[1] / "data" / "fisheye"
 TRUTH = json.loads((SET / "truth.json").read_text())
 SPEC = BoardSpec.from_json(TRUTH["board"])

@@ -20,6 +20,8 @@ from zhang_calib.blender.scene.board_plane import build_board
 from zhang_calib.blender.scene.build import build_scene
 from zhang_calib.core.patterns import BoardSpec
 
+pytestmark = pytest.mark.slow  # Cycles renders
+
 W, H = 640, 480
 LENS, SHIFT_X, SHIFT_Y = 30.0, 0.035, -0.025  # millimetres, frame units: clearly off centre
 SPEC = BoardSpec("chessboard", 9, 6, 0.025)    # odd cols + rows: no half-turn ambiguity

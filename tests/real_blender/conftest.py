@@ -70,3 +70,11 @@ def blender(tmp_path_factory) -> Blender:
     proc = app.run("--command", "extension", "install-file", "--repo", "user_default", "--enable", str(zip_path))
     assert "zhang_calib" in (proc.stdout + proc.stderr), proc.stdout
     return app
+
+
+def pytest_collection_modifyitems(items):
+    """Every test here drives a real Blender binary (minutes, not seconds): `-m "not slow"` leaves them out."""
+    here = Path(__file__).parent
+    for item in items:
+        if here in Path(item.path).parents:
+            item.add_marker(pytest.mark.slow)
