@@ -107,7 +107,22 @@ def _gauss_newton_step(U, e_c, W, V, e_v):
     return dc, dv
 
 
-class _Folds:
+class _FullFit:
+    """A candidate's full solution, where its leave-a-fold-out refits start: the lens g, the poses and
+    the free parameters."""
+
+    def __init__(self, problem: Problem, cal: Calibration):
+        from ..lens.camera_model import global_vector
+        from ..lens.distortion import full_vector
+
+        self.problem, self.cal = problem, cal
+        self.g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
+        self.poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in cal.views])
+        self.param = make_parametrisation(self.g, problem.free_names, tie_aspect=problem.options.fix_aspect,
+                                          model=cal.model)
+
+
+class _Folds(_FullFit):
     """Leave-a-fold-out refits of one candidate, each one Gauss-Newton step from the full solution.
 
     At the full solution every view's pose gradient is zero and the lens gradients of all views sum to
@@ -119,14 +134,7 @@ class _Folds:
     """
 
     def __init__(self, problem: Problem, cal: Calibration):
-        from ..lens.camera_model import global_vector
-        from ..lens.distortion import full_vector
-
-        self.problem, self.cal = problem, cal
-        self.g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
-        self.poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in cal.views])
-        self.param = make_parametrisation(self.g, problem.free_names, tie_aspect=problem.options.fix_aspect,
-                                          model=cal.model)
+        super().__init__(problem, cal)
         everything = _inlier_points(problem.obs, cal, range(len(cal.views)))
         self.blocks = normal_blocks(self.g, self.poses, everything, self.param, np.sqrt(everything.valid * 1.0))
 
@@ -173,20 +181,10 @@ class _Folds:
         return best
 
 
-class _WarpFolds:
+class _WarpFolds(_FullFit):
     """Leave-a-fold-out refits of a candidate whose board's bow is free (core/solve/board_warp.py): the
     bow is a global too, refitted with the lens by Levenberg-Marquardt from the full solution and held
     with it while each left-out view's pose is fitted."""
-
-    def __init__(self, problem: Problem, cal: Calibration):
-        from ..lens.camera_model import global_vector
-        from ..lens.distortion import full_vector
-
-        self.problem, self.cal = problem, cal
-        self.g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
-        self.poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in cal.views])
-        self.param = make_parametrisation(self.g, problem.free_names, tie_aspect=problem.options.fix_aspect,
-                                          model=cal.model)
 
     def held_out_mse(self, fold: np.ndarray) -> np.ndarray:
         """(len(fold),) each left-out view's mean squared error, px^2, predicted by the lens and bow
