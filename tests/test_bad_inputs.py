@@ -269,6 +269,7 @@ def _cli_cases() -> list[Case]:
         Case("calibrate-outlier-sigma-low", [*CALIBRATE, "--outlier-sigma", "0.5"], r"outlier rejection needs a threshold above 1 sigma", files=_good_obs),
         Case("calibrate-model-unknown", [*CALIBRATE, "--model", "fisheye9"], r"argument --model: invalid choice: 'fisheye9'", files=_good_obs),
         Case("calibrate-robust-unknown", [*CALIBRATE, "--robust", "tukey"], r"argument --robust: invalid choice: 'tukey'", files=_good_obs),
+        Case("calibrate-option-ambiguous", ["calibrate", "{dir}/obs.json", "--out", "{dir}/out.json"], r"ambiguous option: --out could match --output, --outlier-sigma \(`python -m zhang_calib calibrate --help` lists the options\)", files=_good_obs),
         Case("calibrate-square-with-obs", [*CALIBRATE, "--square", "50mm"], r"--square only applies to detecting photos; .*obs.json holds detections already", files=_good_obs),
         Case("calibrate-pattern-with-obs", [*CALIBRATE, "--pattern", "chessboard"], r"--pattern only applies to detecting photos", files=_good_obs),
         Case("calibrate-two-obs", ["calibrate", "{dir}/obs.json", "{dir}/obs2.json", "-o", "{dir}/out.json"], r"give one observations file alone \(or photos\): got 2 inputs",
@@ -645,3 +646,11 @@ def test_build_scenes_collection_is_named_as_its_help_says(good, tmp_path, capsy
     # The .blend is ours now: the next build replaces it without --force, keeping the old as .blend1.
     assert main(["build-scene", str(tmp_path / "result.json"), "-o", str(tmp_path / "s.blend")]) == 0
     assert (tmp_path / "s.blend1").is_file()
+
+
+def test_an_argument_argparse_refuses_is_one_line_not_the_usage(capsys):
+    """argparse prints its whole usage text before the error; ours is the one line naming the problem."""
+    assert main(["calibrate", "photos/", "--out", "x.json"]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "python -m zhang_calib calibrate: error: ambiguous option: --out could match --output, --outlier-sigma "
+        "(`python -m zhang_calib calibrate --help` lists the options)"]

@@ -37,11 +37,19 @@ COMMANDS = {
 }
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse, but a refused argument is one line naming the problem and where the options are listed,
+    not the whole usage text before it. Its subcommands' parsers are of this class too."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (`{self.prog} --help` lists the options)\n")
+
+
 def build_parser(wanted: Iterable[str] | None = None) -> argparse.ArgumentParser:
     """The parser, with the commands in `wanted` (default: all) built by their modules; every other
     command is listed by name and help only, and imports nothing."""
     wanted = set(COMMANDS if wanted is None else wanted)
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="python -m zhang_calib",
         description="Calibrate a camera from photos of a planar pattern (Zhang 2000) and rebuild it in "
         "Blender.",
