@@ -134,3 +134,28 @@ def test_the_nuke_script_holds_3de_own_node_with_the_lens_ldpk_evaluates_as_ours
     ours, _ = undistort_pixels(cal.K, full_vector(cal.model, cal.distortion), pixels, model=cal.model)
     theirs = _pixels(ldpk_model(HEADER, CLASS)(params, _unit(pixels), "undistort"))
     assert np.abs(theirs - ours).max() < 1e-6
+
+
+@pytest.mark.parametrize("model", ["brown", "fisheye", "anamorphic4"])
+def test_a_formats_refusal_is_what_its_writer_says_without_writing(tmp_path, model):
+    """ExportFormat.refusal (what the Blender panel's menu leaves out) against the writer itself."""
+    from zhang_calib.exchange.formats import FORMATS
+
+    if model == "anamorphic4":
+        cal = _calibration(2.0)
+    else:
+        cal = calibration_from_intrinsics(np.array([[1500.0, 0, 960], [0, 1500.0, 540], [0, 0, 1]]), SIZE, model,
+                                          {"k1": -0.1} if model == "brown" else {})
+    for fmt in FORMATS.values():
+        if fmt.check is None:  # the formats that hold any lens (fitted, or as it is)
+            assert fmt.refusal(cal) is None, fmt.name
+            continue
+        path = tmp_path / f"{model}-{fmt.name}{fmt.suffixes[0]}"
+        try:
+            save(cal, path, fmt.name)
+        except InputError as error:
+            assert fmt.refusal(cal) == str(error), fmt.name
+            assert not path.exists()
+        else:
+            assert fmt.refusal(cal) is None, fmt.name
+    assert (FORMATS["3de-anamorphic4"].refusal(cal) is None) == (model == "anamorphic4")

@@ -90,24 +90,43 @@ def test_export_calibration_and_stmap_from_blender(imported, tmp_path):
 
 
 def test_the_panel_exports_every_format_of_the_command_line_and_reads_them_back(addon, tmp_path):
-    """The panel's format menu is the command line's table, and each format is written by the panel's
-    operator (a file picker, or a folder picker for COLMAP) and read back where it has a reader."""
+    """The panel's format menu is the command line's table less the formats that can only refuse the
+    lens (the command line's own refusal says which), and each format it offers is written by the
+    panel's operator (a file picker, or a folder picker for COLMAP) and read back where it has a reader."""
     from conftest import SAMPLES
 
     from zhang_calib.blender import result_store
-    from zhang_calib.blender.deliver_properties import EXPORT_ITEMS
-    from zhang_calib.exchange.formats import FORMATS
+    from zhang_calib.blender.deliver_properties import EXPORT_ITEMS, chosen_format_refusal, offered_formats
+    from zhang_calib.core.errors import InputError
+    from zhang_calib.exchange.formats import FORMATS, save
     from zhang_calib.exchange.load import load_any
 
     assert [item[0] for item in EXPORT_ITEMS] == list(FORMATS)
+    deliver = bpy.context.scene.zhang_calib_deliver
+    assert offered_formats(bpy.context) == list(FORMATS)  # no calibration yet: all of them
     settings = bpy.context.scene.zhang_calib
     settings.pattern, settings.cols, settings.rows, settings.square = "chessboard", 9, 6, 0.025
     assert bpy.ops.zhangcalib.add_photos(directory=str(SAMPLES), whole_folder=True) == {"FINISHED"}
     assert bpy.ops.zhangcalib.detect() == {"FINISHED"} and bpy.ops.zhangcalib.calibrate() == {"FINISHED"}
     cal, _ = result_store.load_result(settings.name)
-    deliver = bpy.context.scene.zhang_calib_deliver
+    assert cal.model == "radial2"
+    refused = {}
     for fmt in FORMATS.values():
+        if fmt.is_folder:
+            continue
+        try:
+            save(cal, tmp_path / f"cli-{fmt.name}{fmt.suffixes[0]}", fmt.name)
+        except InputError as error:
+            refused[fmt.name] = str(error)
+    assert set(refused) == {"3de-anamorphic4"}, refused
+    offered = [name for name in FORMATS if name not in refused]
+    assert offered_formats(bpy.context) == offered
+    with pytest.raises(TypeError, match="3de-anamorphic4"):  # Blender's own check against the menu's items
+        deliver.export_format = "3de-anamorphic4"
+    for name in offered:
+        fmt = FORMATS[name]
         deliver.export_format = fmt.name
+        assert deliver.export_format == fmt.name
         if fmt.is_folder:
             assert not bpy.ops.zhangcalib.export_calibration.poll()
             folder = tmp_path / fmt.name
@@ -124,6 +143,13 @@ def test_the_panel_exports_every_format_of_the_command_line_and_reads_them_back(
         if fmt.reader is not None and fmt.name != "opencv-json":  # load_any reads a .json as ours
             back = load_any(written)
             np.testing.assert_allclose(back.K, cal.K, atol=1e-4, err_msg=fmt.name)
+    # A format chosen for an earlier lens that this one does not fit: the panel's one line is the
+    # command line's refusal, and the export refuses with it too.
+    deliver.export_format_name = "3de-anamorphic4"
+    assert chosen_format_refusal(bpy.context) == refused["3de-anamorphic4"]
+    with pytest.raises(RuntimeError, match="3DE's anamorphic lens file holds our anamorphic models"):
+        bpy.ops.zhangcalib.export_calibration(filepath=str(tmp_path / "stale.txt"))
+    assert not (tmp_path / "stale.txt").exists()
 
 
 def test_the_stored_result_carries_the_fidelity_of_every_target(imported):

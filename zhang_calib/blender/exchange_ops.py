@@ -18,6 +18,7 @@ from ..core.errors import CalibrationError, InputError
 from ..core.tools.stmap import build_stmap
 from ..exchange.formats import FORMATS
 from . import result_store
+from .deliver_properties import chosen_format
 from .polls import has_result
 from .scene.clip_lens import trusted_region
 from .scene.colour import plate_warning
@@ -38,7 +39,7 @@ def export_calibration(context, path: str) -> list:
     """Write the stored calibration in the panel's export format to `path`; returns the files written."""
     from ..exchange.formats import ExportOptions, save
 
-    fmt = FORMATS[context.scene.zhang_calib_deliver.export_format]
+    fmt = chosen_format(context)
     cal, _ = _stored(context)
     options = ExportOptions(sensor_mm=context.scene.zhang_calib.sensor_width, region=trusted_region(cal))
     return save(cal, path, fmt.name, options)[1]
@@ -84,17 +85,17 @@ class ZHANGCALIB_OT_export_calibration(Operator, ExportHelper):
 
     @classmethod
     def poll(cls, context):
-        return has_result(context) and not FORMATS[context.scene.zhang_calib_deliver.export_format].is_folder
+        return has_result(context) and not chosen_format(context).is_folder
 
     def invoke(self, context, event):
-        fmt = FORMATS[context.scene.zhang_calib_deliver.export_format]
+        fmt = chosen_format(context)
         self.filename_ext = fmt.suffixes[0]
         self.filter_glob = ";".join(f"*{s}" for s in fmt.suffixes)
         return ExportHelper.invoke(self, context, event)
 
     @reports_errors
     def execute(self, context):
-        fmt = FORMATS[context.scene.zhang_calib_deliver.export_format]
+        fmt = chosen_format(context)
         path = self.filepath
         if os.path.splitext(path)[1].lower() not in fmt.suffixes:
             path = os.path.splitext(path)[0] + fmt.suffixes[0]
@@ -114,7 +115,7 @@ class ZHANGCALIB_OT_export_calibration_folder(Operator):
 
     @classmethod
     def poll(cls, context):
-        return has_result(context) and FORMATS[context.scene.zhang_calib_deliver.export_format].is_folder
+        return has_result(context) and chosen_format(context).is_folder
 
     def invoke(self, context, event):
         context.window_manager.fileselect_add(self)
@@ -125,7 +126,7 @@ class ZHANGCALIB_OT_export_calibration_folder(Operator):
         if not self.directory:
             raise InputError("choose the folder to write the model into")
         written = export_calibration(context, bpy.path.abspath(self.directory).rstrip("/\\") or "/")
-        fmt = FORMATS[context.scene.zhang_calib_deliver.export_format]
+        fmt = chosen_format(context)
         self.report({"INFO"}, f"wrote {', '.join(os.path.basename(str(p)) for p in written)} into "
                               f"{self.directory} ({fmt.label})")
         return {"FINISHED"}

@@ -55,6 +55,9 @@ class ExportFormat:
         lens: the exchange/fidelity.py target whose fit the file holds (the Nuke script: its
             LensDistortion node's), so the export can say when it misses the lens; None if the file
             holds our lens as it is (or none).
+        check: cal -> None, raising the writer's InputError when the format cannot hold the
+            calibration's lens at all (OpenCV's pinhole file and an anamorphic lens, 3DE's anamorphic
+            file and a round one); None when every lens fits. `refusal` asks it without writing.
     """
 
     name: str
@@ -67,10 +70,21 @@ class ExportFormat:
     kind: str | None = None
     side_files: Callable[[Path], list[tuple[Path, str]]] = lambda path: []
     lens: str | None = None
+    check: Callable[[Calibration], None] | None = None
 
     @property
     def is_folder(self) -> bool:
         return not self.suffixes
+
+    def refusal(self, cal: Calibration) -> str | None:
+        """The one line the writer refuses `cal`'s lens with, or None when this format can hold it."""
+        if self.check is None:
+            return None
+        try:
+            self.check(cal)
+        except InputError as error:
+            return str(error)
+        return None
 
 
 def _json(cal, path, options):
@@ -116,6 +130,16 @@ def _tde_anamorphic(cal, path, options):
     from .tde import write_tde_anamorphic
     write_tde_anamorphic(cal, path, options.sensor_mm)
     return [path]
+
+
+def _check_opencv(cal):
+    from .opencv_files import opencv_vector
+    opencv_vector(cal)
+
+
+def _check_tde_anamorphic(cal):
+    from .tde import check_tde_anamorphic
+    check_tde_anamorphic(cal)
 
 
 def _colmap(cal, path, options):
@@ -165,11 +189,11 @@ FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
                  "a zhang_calib.calibration/1 file"),
     ExportFormat("opencv-yaml", (".yaml", ".yml"), "OpenCV YAML",
                  "cv2.FileStorage YAML: camera_matrix, distortion_coefficients, image size", True, _opencv, _read_opencv,
-                 OPENCV_KIND),
+                 OPENCV_KIND, check=_check_opencv),
     ExportFormat("opencv-json", (".json",), "OpenCV JSON", "cv2.FileStorage JSON, the same keys", False, _opencv,
-                 _read_opencv, OPENCV_KIND),
+                 _read_opencv, OPENCV_KIND, check=_check_opencv),
     ExportFormat("opencv-xml", (".xml",), "OpenCV XML", "cv2.FileStorage XML, the same keys", True, _opencv,
-                 _read_opencv, OPENCV_KIND),
+                 _read_opencv, OPENCV_KIND, check=_check_opencv),
     ExportFormat("nuke", (".nk",), "Nuke script (.nk)",
                  "Camera node with the views keyed, ST maps through STMap nodes, a NukeX LensDistortion node",
                  True, _nuke, _read_nuke, "a Nuke script", _nuke_maps, "3de-radial4"),
@@ -187,7 +211,7 @@ FORMATS: dict[str, ExportFormat] = {f.name: f for f in (
                  "a 3DEqualizer lens file", lens="3de-fisheye8"),
     ExportFormat("3de-anamorphic4", (".txt",), "3DE lens: Anamorphic - Standard, Degree 4",
                  "3DEqualizer lens file, 3DE4 Anamorphic - Standard (or Rescaled), Degree 4: our anamorphic lens, exact",
-                 False, _tde_anamorphic, _read_tde, "a 3DEqualizer lens file"),
+                 False, _tde_anamorphic, _read_tde, "a 3DEqualizer lens file", check=_check_tde_anamorphic),
     ExportFormat("colmap", (), "COLMAP text model (folder)",
                  "a folder with cameras.txt, images.txt and an empty points3D.txt", False, _colmap, _read_colmap,
                  None, _colmap_files, "colmap"),

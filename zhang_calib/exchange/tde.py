@@ -333,18 +333,25 @@ _SQUEEZES = ("Squeeze-X", "Squeeze-Y")
 _RESCALE = "Rescale"
 
 
+def check_tde_anamorphic(cal: Calibration) -> None:
+    """An InputError unless `cal`'s lens is one of our anamorphic models, which 3DE's anamorphic file holds."""
+    from ..core.lens.distortion import FAMILIES
+
+    if cal.model not in TDE_ANAMORPHIC:
+        kind = FAMILIES.get(cal.model, "unknown")
+        raise InputError(f"3DE's anamorphic lens file holds our anamorphic models (anamorphic4, anamorphic4-rescaled), "
+                         f"not this {kind} {cal.model!r} lens; export 3de-radial4 or 3de-classic for it")
+
+
 def tde_anamorphic_parameters(cal: Calibration, sensor_mm: float = 36.0) -> tuple[TdeCamera, dict[str, float]]:
     """3DE's camera and its anamorphic model's parameters for an anamorphic calibration: the same formula,
     so nothing is fitted. The polynomial's coefficients go to 3DE's diagonally normalised coordinates
     (ours / scale^degree, scale = focal / r_fb); the lens rotation is 3DE's angle as it is; the squeeze is
     3DE's pixel aspect fy / fx, and Squeeze-X and Squeeze-Y are 1 (core/lens/anamorphic.py)."""
     from ..core.lens import anamorphic
-    from ..core.lens.distortion import FAMILIES, anamorphic_values, full_vector
+    from ..core.lens.distortion import anamorphic_values, full_vector
 
-    if cal.model not in TDE_ANAMORPHIC:
-        kind = FAMILIES.get(cal.model, "unknown")
-        raise InputError(f"3DE's anamorphic lens file holds our anamorphic models (anamorphic4, anamorphic4-rescaled), "
-                         f"not this {kind} {cal.model!r} lens; export 3de-radial4 or 3de-classic for it")
+    check_tde_anamorphic(cal)
     cam = tde_camera_from_intrinsics(cal.K, cal.image_size, sensor_mm)
     p, rescaled = anamorphic_values(cal.model, full_vector(cal.model, cal.distortion))
     dn = anamorphic.to_dn(p, cam.scale)

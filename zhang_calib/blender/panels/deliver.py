@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from bpy.types import Panel
 
-from ...exchange.formats import FORMATS
+from ..deliver_properties import chosen_format, chosen_format_refusal
 from ..scene.colour import plate_altering
 from . import text
 
@@ -44,7 +44,11 @@ class ZHANGCALIB_PT_deliver(Panel):
         box = layout.box()
         text.label(box, context, "Calibration file", icon="FILE_TEXT", indent_px=text.BOX_INDENT_PX)
         box.prop(deliver, "export_format", text="")
-        fmt = FORMATS[deliver.export_format]
+        fmt = chosen_format(context)
+        refusal = chosen_format_refusal(context)
+        if refusal is not None:  # chosen for an earlier lens: the menu no longer offers it
+            text.wrap(box, context, refusal, icon="ERROR", indent_px=text.BOX_INDENT_PX)
+            return
         text.wrap(box, context, fmt.description, indent_px=text.BOX_INDENT_PX)
         if fmt.is_folder:
             box.operator("zhangcalib.export_calibration_folder", icon="FILE_FOLDER")
