@@ -1,6 +1,8 @@
 """The headless commands with the bpy module: `blend` (photos to .blend) and `build-scene` (a saved
 calibration to .blend). Each .blend is opened again and checked: one collection, a camera per photo,
 the stored result; failures exit non-zero with one sentence."""
+import re
+
 import bpy
 import pytest
 
@@ -19,7 +21,13 @@ def test_blend_writes_a_scene_that_reopens(addon, tmp_path, capsys):
     out, result = tmp_path / "shot.blend", tmp_path / "cal.json"
     assert main(["blend", str(SAMPLES), *BOARD, "--model", "brown", "--out", str(out), "--json", str(result)]) == 0
     printed = capsys.readouterr().out
-    assert "RMS reprojection 0.1" in printed and "saved" in printed and "lens 29.9" in printed
+    assert "RMS reprojection 0.1" in printed and "saved" in printed
+    # Blender's focal length of the calibration: fx * sensor / width (a 36 mm sensor; a landscape frame fits it across).
+    from zhang_calib.exchange.load import load_any
+
+    cal = load_any(result)
+    (lens,) = re.findall(r"lens (\d+\.\d+) mm at a 36 mm sensor ", printed)
+    assert float(lens) == pytest.approx(cal.fx * 36 / cal.image_size[0], abs=6e-4)
     assert any(line.startswith("fx ") and " px +/- " in line for line in printed.splitlines())  # with its std
     (collection,) = _open(out)
     assert collection.name == "opencv-left"
