@@ -92,16 +92,27 @@ def test_a_rotated_photo_is_shown_upright_everywhere(addon, phone_folder, tmp_pa
     for u, v in view.image_points[:5]:  # the detected cross's arm, 5 px right of the corner: green
         r, g, b = rgb[int(round(v)), int(round(u)) + 5]
         assert g > 0.6 and r < 0.5 and b < 0.5, (u, v, rgb[int(round(v)), int(round(u)) + 5])
+    from zhang_calib.blender.detection_overlay import UNTRUSTED
     from zhang_calib.blender.scene.clip_lens import trusted_region
 
-    # Away from every mark and arrow, below the legend, and inside the trusted region (the rest is shaded).
-    far = cv2.erode(trusted_region(cal).astype(np.uint8), np.ones((7, 7), np.uint8)).astype(bool)
+    # Away from every mark and arrow, below the legend, and off the trusted region's drawn border, the
+    # rest is the upright photo: as it is where the lens is trusted, shaded with the tint where it is not
+    # (four photos trust only a small part of the frame).
+    far = np.ones((480, 640), bool)
     rows, cols = np.mgrid[0:480, 0:640]
     for u, v in view.image_points:
         far &= (rows - v) ** 2 + (cols - u) ** 2 > 40 ** 2
     far[:120, :] = False
-    assert far.sum() > 50_000
-    assert np.abs(rgb[far] - upright[far]).max() < 1e-6  # the rest is the upright photo
+    far[-3:, :] = far[:, :3] = far[:, -3:] = False  # the border is drawn round the frame's edge too
+    trusted = trusted_region(cal)
+    kernel = np.ones((7, 7), np.uint8)
+    inside = far & cv2.erode(trusted.astype(np.uint8), kernel).astype(bool)
+    outside = far & cv2.erode((~trusted).astype(np.uint8), kernel).astype(bool)
+    assert inside.sum() + outside.sum() > 50_000
+    assert np.abs(rgb[inside] - upright[inside]).max(initial=0) < 1e-6
+    tint = np.array(UNTRUSTED, np.float64)[::-1]  # BGR to RGB
+    shaded = (0.55 * np.round(upright * 255) + 0.45 * tint).astype(np.uint8) / 255.0
+    assert np.abs(rgb[outside] - shaded[outside]).max() < 1e-6
 
     # The movie clip shows it upright at its frame (4), the others at theirs.
     clip = bpy.data.movieclips["phone photos"]
