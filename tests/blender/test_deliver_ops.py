@@ -151,6 +151,24 @@ def test_the_panel_exports_every_format_of_the_command_line_and_reads_them_back(
         bpy.ops.zhangcalib.export_calibration(filepath=str(tmp_path / "stale.txt"))
     assert not (tmp_path / "stale.txt").exists()
 
+    class Recorder:  # a stand-in layout that records the labels and operators drawn
+        def __init__(self):
+            self.texts, self.operators = [], []
+
+        def __getattr__(self, name):
+            def call(*args, **kwargs):
+                if "text" in kwargs:
+                    self.texts.append(kwargs["text"])
+                if name == "operator":
+                    self.operators.append(args[0])
+                return self
+            return call
+
+    layout = Recorder()
+    bpy.types.ZHANGCALIB_PT_deliver.draw(type("P", (), {"layout": layout})(), bpy.context)
+    assert " ".join(layout.texts).count("3DE's anamorphic lens file holds our anamorphic models") == 1
+    assert "zhangcalib.export_calibration" not in layout.operators
+
 
 def test_the_stored_result_carries_the_fidelity_of_every_target(imported):
     from zhang_calib.blender import result_store
