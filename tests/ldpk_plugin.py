@@ -97,8 +97,9 @@ def ldpk_model(header: str, cls: str):
 
     def evaluate(parameters: dict[str, float], points: np.ndarray, direction: str) -> np.ndarray:
         mode = {"undistort": "u", "distort": "d"}[direction]
-        lines = [f"param\t{name}\t{value!r}" for name, value in parameters.items()]
-        lines += [f"{mode} {x!r} {y!r}" for x, y in np.asarray(points, float).reshape(-1, 2)]
+        # repr of a Python float: numpy 2 writes its own scalars as "np.float64(...)", which C++ cannot read.
+        lines = [f"param\t{name}\t{float(value)!r}" for name, value in parameters.items()]
+        lines += [f"{mode} {x!r} {y!r}" for x, y in np.asarray(points, float).reshape(-1, 2).tolist()]
         done = subprocess.run([str(program)], input="\n".join(lines) + "\n", capture_output=True, text=True,
                               check=True)
         return np.array([[float(v) for v in row.split()] for row in done.stdout.splitlines()]).reshape(-1, 2)
