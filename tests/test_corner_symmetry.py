@@ -79,3 +79,50 @@ def test_a_corner_found_pixels_off_is_fitted_from_its_neighbours():
     start[20] += (4.0, -3.0)
     fit = refine_grid(gray, start, SPEC.rows, SPEC.cols)
     assert np.hypot(*(fit.points[20] - truth[20])) < 0.05
+
+
+def _checker(width, height, x0, y0, sx, sy):
+    """A chessboard picture with corners at (x0 + i sx, y0 + j sy) (pixel centres at integers): each
+    pixel the exact mean of the board over its area, blurred by half a pixel; and its corners,
+    (rows * cols, 2) row-major, rows and cols."""
+    def mean_over_pixels(size, origin, side):
+        # the integral of sign(sin(pi (x - origin) / side)) is side times a triangle wave of period 2
+        u = (np.arange(size + 1) - 0.5 - origin) / side
+        integral = side * (1 - np.abs(np.mod(u, 2) - 1))
+        return np.diff(integral)
+
+    board = mean_over_pixels(height, y0, sy)[:, None] * mean_over_pixels(width, x0, sx)[None, :]
+    picture = cv2.GaussianBlur(120 + 80 * board, (0, 0), 0.5)
+    cols = int((width - 1 - x0) // sx) + 1
+    rows = int((height - 1 - y0) // sy) + 1
+    gx, gy = np.meshgrid(x0 + sx * np.arange(cols), y0 + sy * np.arange(rows))
+    return np.round(picture).astype(np.uint8), np.column_stack([gx.ravel(), gy.ravel()]), rows, cols
+
+
+@pytest.mark.parametrize("x0, y0, sx, sy", [(2.6, 2.3, 19.3, 20.6), (11.2, 10.7, 17.7, 18.5)])
+def test_corners_at_the_picture_s_edges(x0, y0, sx, sy):
+    """Corners 2-3.5 px from each edge (their window cannot fit: kept where they started, no std), and
+    9-11 px from each edge (a window of the usual radius would not fit: fitted in a smaller one, as
+    exactly as the corners inside)."""
+    from zhang_calib.detect.corner_symmetry import MIN_RADIUS, WINDOW_SHARE
+
+    gray, truth, rows, cols = _checker(200, 150, x0, y0, sx, sy)
+    height, width = gray.shape
+    edge = np.minimum(truth.min(axis=1), np.min([width - 1 - truth[:, 0], height - 1 - truth[:, 1]], axis=0))
+    refused = edge < MIN_RADIUS + 4
+    # the picture has the case meant: corners too close for any window, or for the usual one
+    assert refused.any() if x0 < 5 else (not refused.any() and edge.min() < WINDOW_SHARE * sx + 4)
+    start = truth + np.random.default_rng(3).uniform(-0.3, 0.3, truth.shape)
+    fit = refine_grid(gray, start, rows, cols)
+    assert not fit.fitted[refused].any()
+    assert np.array_equal(fit.points[refused], start[refused]) and np.isnan(fit.std_px[refused]).all()
+    placed = ~refused
+    assert fit.fitted[placed].all()
+    error = np.hypot(*(fit.points - truth).T)
+    # measured: at most 0.034 px inside, 0.039 px in the smaller windows (this sharp render locks a
+    # little to the pixels); the smaller window's std says it is less sure (0.021 against 0.010 px)
+    assert error[placed].max() < 0.05, error[placed].max()
+    assert np.all(np.isfinite(fit.std_px[placed]))
+    near = placed & (edge < 12)
+    if near.any():
+        assert np.median(fit.std_px[near]) > np.median(fit.std_px[edge >= 12])

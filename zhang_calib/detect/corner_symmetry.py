@@ -133,11 +133,18 @@ def _fit_group(picture, start: np.ndarray, radius: float):
     plus = (r_int + d[:, 1]).astype(int), (r_int + d[:, 0]).astype(int)
     minus = (r_int - d[:, 1]).astype(int), (r_int - d[:, 0]).astype(int)
     height, width = picture.shape
+    # The samples of a corner at c reach floor(c) - r - 1 .. floor(c) + r + 2 (the window and cubic
+    # interpolation's support), so c must lie in [limit, size - limit - 1) on both axes.
     limit = r_int + 3
+    if min(width, height) < 2 * limit + 2:  # no position in this picture holds the window
+        return c, np.full((n, 2, 2), np.nan), np.zeros(n, bool), np.full(n, np.nan)
+    # A corner that is, or steps, out of there is refused (the caller keeps its start); until the end
+    # it is evaluated at the nearest position that holds the window, and never moved.
+    parked = np.clip(np.nan_to_num(start, nan=limit), limit, [width - limit - 2, height - limit - 2])
 
     def equations():
         inside = (c[:, 0] >= limit) & (c[:, 1] >= limit) & (c[:, 0] < width - limit - 1) & (c[:, 1] < height - limit - 1)
-        c[~inside] = start[~inside]
+        c[~inside] = parked[~inside]
         ok[~inside] = False
         value, slope_x, slope_y = _shifted_patches(picture, c, r_int)
         Ip, Im = value[:, plus[0], plus[1]], value[:, minus[0], minus[1]]
@@ -214,9 +221,13 @@ def refine_symmetric(gray: np.ndarray, points: np.ndarray, radii: np.ndarray) ->
         a SymmetryFit; a corner whose fit fails keeps its start, with std NaN.
     """
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    radii = np.asarray(radii, dtype=float).reshape(-1)
     height, width = gray.shape[:2]
-    pad = int(np.ceil(radii.max())) + 6
+    # A corner near the picture's edge gets the largest window the picture holds around it (the
+    # window and interpolation reach r + 3 px from the corner, _fit_group); one closer than
+    # MIN_RADIUS + 4 px is refused by _fit_group and keeps its start.
+    edge = np.minimum(pts.min(axis=1), np.min([width - 1 - pts[:, 0], height - 1 - pts[:, 1]], axis=0))
+    radii = np.minimum(np.asarray(radii, dtype=float).reshape(-1), np.floor(np.nan_to_num(edge, nan=0.0)) - 4)
+    pad = int(np.ceil(max(radii.max(), MIN_RADIUS))) + 6
     x0, y0 = (max(int(np.floor(v)) - pad, 0) for v in pts.min(axis=0))
     x1 = min(int(np.ceil(pts[:, 0].max())) + pad + 1, width)
     y1 = min(int(np.ceil(pts[:, 1].max())) + pad + 1, height)
