@@ -18,6 +18,7 @@ from zhang_calib.detect import (ClipDetectionReport, DetectionCancelledError, No
                                 detect_in_gray, detect_photos)
 from zhang_calib.core.views import BLURRED, NEAR_DUPLICATE, NOT_CHOSEN, NOT_DETECTED
 from zhang_calib.detect.frame_choice import CHOSEN
+from zhang_calib.detect.photo import place_chessboard
 from zhang_calib.detect.synthetic_clip import truth_points
 from zhang_calib.detect.video import DETECTED_BY_SEARCH, TRACKED
 
@@ -53,16 +54,30 @@ def test_every_frame_read_has_a_status_and_a_unique_stable_name(report):
     assert report.stats.searches < 30 and report.stats.tracked > 140  # tracked, not searched, frame after frame
 
 
-def test_detected_frames_equal_the_extracted_stills(first_two_seconds, frames, tmp_path_factory):
+def test_chosen_frames_equal_the_extracted_stills(first_two_seconds, frames, tmp_path_factory):
+    """A chosen frame's view has the corners and precisions that frame gives as a still: both placed
+    by the point-symmetry fit, the clip's from the scan's cornerSubPix corners (tracked or found by
+    full detection), the still's from its own."""
     folder = tmp_path_factory.mktemp("stills")
     for k in range(60):
         cv2.imwrite(str(folder / f"f_{k:04d}.png"), frames[k])
     stills = detect_photos([folder], SPEC, workers=1)
-    still_points = {int(v.name[2:6]): v.image_points for v in stills.observations.views}
-    detected = [r for r in first_two_seconds.frames if r.how == DETECTED_BY_SEARCH]
-    assert len(detected) >= 10
-    for r in detected:
-        assert np.abs(r.points - still_points[r.number]).max() <= 0.02, r.name
+    still = {int(v.name[2:6]): v for v in stills.observations.views}
+    how = {r.name: r.how for r in first_two_seconds.frames}
+    views = first_two_seconds.observations.views
+    assert len(views) >= 4 and {how[v.name] for v in views} == {DETECTED_BY_SEARCH, TRACKED}
+    for view in views:
+        expected = still[int(view.name.rsplit("#", 1)[1])]
+        assert np.abs(view.image_points - expected.image_points).max() <= 0.02, view.name
+        assert view.point_std_px is not None
+        assert np.allclose(view.point_std_px, expected.point_std_px, rtol=0.05), view.name
+    # and so would every other sharp frame, had it been chosen
+    status = {p.view_name: p.status for p in first_two_seconds.photos}
+    sharp = [r for r in first_two_seconds.frames if r.points is not None and status[r.name] != BLURRED]
+    assert len(sharp) >= 30
+    for r in sharp:
+        placed, _ = place_chessboard(frames[r.number], r.points, SPEC)
+        assert np.abs(placed - still[r.number].image_points).max() <= 0.02, r.name
 
 
 def test_a_sequence_gives_the_video_s_views(first_two_seconds, frames, tmp_path_factory):
@@ -80,7 +95,9 @@ def test_a_sequence_gives_the_video_s_views(first_two_seconds, frames, tmp_path_
 
 
 def test_tracked_frames_agree_with_full_detection(report, frames):
-    """Every sharp tracked frame (the ones frame choice may use) against full detection on that frame.
+    """Every sharp tracked frame (the ones frame choice may use) against full detection on that frame,
+    both stopping at cornerSubPix as the scan does (the chosen frames are placed by the symmetry fit
+    afterwards: test_chosen_frames_equal_the_extracted_stills).
 
     Blurred frames are left out of the assertion: on a smeared corner cornerSubPix has a flat optimum,
     so its answer depends on where it starts (docs/video.md has the figures).
@@ -90,20 +107,20 @@ def test_tracked_frames_agree_with_full_detection(report, frames):
     assert len(sharp) > 90
     worst = []
     for r in sharp[::3]:
-        points, ids = detect_in_gray(frames[r.number], SPEC)
+        points, ids = detect_in_gray(frames[r.number], SPEC, symmetry=False)
         assert np.array_equal(ids, r.ids)
         worst.append(np.abs(points - r.points).max())
     assert max(worst) <= 0.1, max(worst)
 
 
 def test_chosen_frames_are_close_to_the_truth(report):
-    """Stills of this renderer come within 0.1 px of the truth; compression and a smear under the blur
-    limit add a little (measured: median 0.06 px, worst 0.18 px)."""
+    """The chosen frames, placed by the point-symmetry fit, against the truth (measured: median
+    0.014 px, worst 0.049 px; at the scan's cornerSubPix corners median 0.050 px, worst 0.21 px)."""
     t = truth()
     errors = [np.linalg.norm(v.image_points - truth_points(t, int(v.name.rsplit("#", 1)[1])), axis=1)
               for v in report.observations.views]
-    assert np.median(np.concatenate(errors)) < 0.1
-    assert max(e.max() for e in errors) < 0.3
+    assert np.median(np.concatenate(errors)) < 0.03
+    assert max(e.max() for e in errors) < 0.1
 
 
 def test_the_calibration_of_the_chosen_frames_finds_the_camera(report):

@@ -17,6 +17,7 @@ from ..core.views import DETECTED, NOT_DETECTED, PhotoRecord
 from .cache import cache_key, load_entry, store_entry
 from .charuco import find_charuco
 from .chessboard import find_chessboard_corners
+from .corner_symmetry import refine_grid
 from .circles import find_circles
 from .marked_chessboard import find_marked_chessboard
 from .debug_draw import draw_detection, write_debug_image
@@ -51,9 +52,21 @@ def detect_points(gray: np.ndarray, spec: BoardSpec, symmetry: bool = True
         points = find_circles(gray, spec)
         return points, np.arange(len(points)), None
     points, std = find_chessboard_corners(gray, spec, symmetry)
+    return points, np.arange(len(points)), _view_std(std)
+
+
+def _view_std(std: np.ndarray) -> np.ndarray | None:
+    """A view's precisions: a corner without one (NaN) gets the view's largest; None if none has one."""
     known = np.isfinite(std)
-    std = np.where(known, std, std[known].max()) if known.any() else None
-    return points, np.arange(len(points)), std
+    return np.where(known, std, std[known].max()) if known.any() else None
+
+
+def place_chessboard(gray: np.ndarray, points: np.ndarray, spec: BoardSpec) -> tuple[np.ndarray, np.ndarray | None]:
+    """A whole chessboard's corners as cornerSubPix placed them (``spec.object_points()`` order),
+    placed again by the point-symmetry fit as `detect_points` places a photo's, with their precision
+    by its rule: a clip's chosen frames then have a still's corners (detect/video.py)."""
+    fit = refine_grid(gray, np.asarray(points, float), spec.rows, spec.cols)
+    return fit.points, _view_std(fit.std_px)
 
 
 def thumbnail(gray: np.ndarray) -> np.ndarray:

@@ -16,6 +16,9 @@ How (docs/video.md):
    pictures are dropped as soon as they are measured.
 4. Frame choice (frame_choice.py) picks the frames to calibrate on and says why the others were
    left out.
+5. Chessboards: the chosen frames are read once more and their corners placed by the point-symmetry
+   fit, each with its precision, as a photo's are (chessboard.py): a chosen frame gives the corners
+   that frame gives as a still, and the solve weighs them alike.
 """
 from __future__ import annotations
 
@@ -37,7 +40,7 @@ from .clip_source import Clip, ClipInfo, frame_view_name, open_clip
 from .errors import BoardNotFoundError, DetectionCancelledError, NoUsablePhotosError
 from .frame_choice import CHOSEN, DEFAULT_MAX_FRAMES, Candidate, FrameChoice, choose_frames
 from .ordering import ambiguity
-from .photo import detect_in_gray, thumbnail
+from .photo import detect_in_gray, place_chessboard, thumbnail
 from .progress import Progress, is_cancelled
 from .refine import downscale
 from .report import DetectionReport
@@ -58,7 +61,9 @@ DETECTED_BY_SEARCH, TRACKED = "found by full detection", "tracked"
 @dataclass
 class FrameRecord:
     """What one frame gave: points (M, 2) pixels and ids (M,), or None with the reason; its edge
-    spread and cornerSubPix half window, pixels.
+    spread and cornerSubPix half window, pixels. ``points`` are where the scan placed them
+    (cornerSubPix); ``placed`` and ``std`` (M,) are a chosen chessboard frame's corners placed by
+    the point-symmetry fit and their precision (px), the ones its view gets, else None.
 
     ``how`` is DETECTED_BY_SEARCH or TRACKED for frames with points; ``status`` is set for frames
     that could not be used at all (not detected, unreadable, wrong size).
@@ -73,6 +78,14 @@ class FrameRecord:
     window: int | None = None
     status: str = ""
     reason: str = ""
+    placed: np.ndarray | None = None
+    std: np.ndarray | None = None
+
+    def view(self) -> View:
+        """The frame's view: the placed corners where there are, else the scan's."""
+        if self.placed is not None:
+            return View(self.name, self.placed, self.ids, self.std)
+        return View(self.name, self.points, self.ids)
 
 
 @dataclass
@@ -103,12 +116,13 @@ class ClipDetectionReport(DetectionReport):
     board: Board | None = None
 
     def observations_of(self, names: list[str]) -> Observations:
-        """The observations of any frames with points, by view name (e.g. to compare other choices)."""
+        """The observations of any frames with points, by view name (e.g. to compare other choices);
+        chosen chessboard frames have their placed corners (`FrameRecord.view`), the others the scan's."""
         by_name = {r.name: r for r in self.frames if r.points is not None}
         missing = [n for n in names if n not in by_name]
         if missing:
             raise InputError(f"no points for {', '.join(missing[:3])}" + (" ..." if len(missing) > 3 else ""))
-        views = [View(n, by_name[n].points, by_name[n].ids) for n in names]
+        views = [by_name[n].view() for n in names]
         return Observations(self.clip.image_size, self.board, views)
 
     def summary(self) -> str:
@@ -160,9 +174,10 @@ def _kind(status: PhotoRecord) -> tuple[str, str]:
 
 def _search(gray: np.ndarray, spec: BoardSpec):
     """Full detection: (points, ids, "") or (None, None, why). Its corners are placed by cornerSubPix
-    alone, as tracking places the frames between (tracking.py): the symmetry fit costs about 40 times
-    as much per frame, and frames placed by two refiners would not be alike to frame choice, whose
-    noise estimate comes from each frame's own residuals."""
+    alone, as tracking places the frames between (tracking.py): frames placed by two refiners would
+    not be alike to frame choice, whose noise estimate comes from each frame's own residuals (mixed
+    refiners halved the frames chosen on the test clip), and the symmetry fit costs about three times
+    the scan's time per frame. Only the chosen frames are placed by it (`place_chosen`)."""
     try:
         points, ids = detect_in_gray(gray, spec, symmetry=False)
         return points, ids, ""
@@ -339,11 +354,42 @@ def detect_clip(path: str | os.PathLike, spec: BoardSpec, *, every: int = 1, sta
                                   f"{len(records)} frames read); check the pattern options (or --board)", report)
     candidates = [Candidate(r.name, r.points, r.ids, r.spread, r.window) for r in usable]
     choice = choose_frames(candidates, spec.board(), clip.info.image_size, options, int(max_frames))
+    place_chosen(clip, records, choice, spec, cancel)
     report = _report(clip, records, choice, spec, stats)
     if report.observations is None:
         raise NoUsablePhotosError(f"every frame of {clip.info.name} that shows the board is too blurred to use "
                                   f"(edges spread over more than {choice.blur_limit_px:.2f} px)", report)
     return report
+
+
+def place_chosen(clip: Clip, records: list[FrameRecord], choice: FrameChoice, spec: BoardSpec, cancel=None) -> None:
+    """Read the chosen frames of a chessboard once more (in one pass, in order) and place their corners
+    by the point-symmetry fit, as `detect_points` places a photo's: sets each one's ``placed`` and
+    ``std``. The fit starts from the scan's cornerSubPix corners; from a still's, it ends on the same
+    corners (tests/test_video_detect.py). Other patterns keep the scan's points (their detectors have
+    no other refiner), and so does a frame that cannot be read again.
+
+    Raises:
+        DetectionCancelledError: ``cancel`` was set (its ``report`` has every frame as detected).
+    """
+    if spec.type != "chessboard" or spec.markers:
+        return
+    usable = [r for r in records if r.points is not None]
+    chosen = {r.number: r for r, (status, _) in zip(usable, choice.verdicts)
+              if status == CHOSEN and len(r.ids) == spec.point_count}
+    if not chosen:
+        return
+    frames = clip.frames(sorted(chosen))
+    try:
+        for frame in frames:
+            if is_cancelled(cancel):
+                raise DetectionCancelledError(f"detection cancelled while placing the {len(chosen)} chosen frames' "
+                                              f"corners", _report(clip, records, None, spec))
+            record = chosen[frame.number]
+            if frame.gray is not None:
+                record.placed, record.std = place_chessboard(frame.gray, record.points, spec)
+    finally:
+        frames.close()
 
 
 def _report(clip: Clip, records: list[FrameRecord], choice: FrameChoice | None, spec: BoardSpec,
@@ -366,10 +412,12 @@ def _report(clip: Clip, records: list[FrameRecord], choice: FrameChoice | None, 
         status, reason = next(verdicts) if verdicts is not None else (CHOSEN, "")
         used = status == CHOSEN
         # The points stay in `frames`; a record carries them only for a view it gives.
+        view = r.view()
         statuses.append(PhotoRecord(r.name, path, status, f"{found}; {reason}" if reason else found, info.image_size,
-                                    r.points if used else np.zeros((0, 2)), r.ids if used else ()))
+                                    view.image_points if used else np.zeros((0, 2)), r.ids if used else (),
+                                    std_px=view.point_std_px if used else None))
         if used:
-            chosen.append(View(r.name, r.points, r.ids))
+            chosen.append(view)
     circle = None
     if chosen and stats is not None and stats.brightest is not None:
         circle = image_circle.estimate([stats.brightest], info.image_size)
