@@ -29,11 +29,16 @@ def scene():
 @pytest.mark.parametrize("options", [CalibrationOptions(), CalibrationOptions(model="radial3", fix_aspect=True),
                                      CalibrationOptions(free_skew=True, fixed={"k3": 0.0})])
 def test_the_covariance_gives_the_core_s_standard_deviations(scene, options):
+    """Against the core's pixel-noise std: frame choice predicts a set's std from information that adds
+    up over frames (detect/frame_choice.py), which the views' own disagreement, measured only once a
+    set is fitted, does not (core/trust/view_jackknife.py; the core reports the larger of the two)."""
     cal = calibrate(scene, options)
     lin, covariance = calibration_covariance(cal, scene)
     cov_g = lin.param.columns @ covariance @ lin.param.columns.T
+    noise_std = cal.quality["view_agreement"]["std_pixel_noise"]
     for i in lin.param.touched_rows:
-        assert np.sqrt(cov_g[i, i]) == pytest.approx(cal.std[GLOBAL_NAMES[i]], rel=1e-8)
+        assert np.sqrt(cov_g[i, i]) == pytest.approx(noise_std[GLOBAL_NAMES[i]], rel=1e-8)
+        assert cal.std[GLOBAL_NAMES[i]] >= noise_std[GLOBAL_NAMES[i]] * (1 - 1e-12)
 
 
 def test_the_corner_jacobian_is_the_derivative_of_the_fixed_ray_s_projection(scene):
