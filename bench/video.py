@@ -129,10 +129,12 @@ def compare(ours, references: dict, truth) -> None:
 
 
 def choice_against_even(report, truth) -> None:
-    chosen = report.observations
-    count = len(chosen.views)
-    cal = calibrate(chosen)
-    rows = [("chosen", cal, chosen)]
+    placed = report.observations
+    count = len(placed.views)
+    # every set at the scan's corners (observations_of), as frame choice compared them; and the chosen
+    # set as calibrated, its corners placed by the symmetry fit
+    chosen = report.observations_of([v.name for v in placed.views])
+    rows = [("chosen", calibrate(chosen), chosen), ("chosen, corners placed by the symmetry fit", calibrate(placed), placed)]
     pools = {"evenly spaced, frames with the board": [p.view_name for p in report.photos if p.status != NOT_DETECTED],
              "evenly spaced, sharp frames": [p.view_name for p in report.photos
                                              if p.status in (CHOSEN, DUPLICATE, NOT_CHOSEN)]}

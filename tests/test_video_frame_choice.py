@@ -117,8 +117,11 @@ def _even_calibration(report, names):
 
 
 def test_chosen_frames_beat_evenly_spaced_ones_at_the_same_count(report):
-    chosen = report.observations
-    chosen_std = rms(calibration_corner_std(calibrate(chosen), chosen))
+    """Every set at the scan's corners (observations_of), as frame choice compared and predicted them;
+    the chosen frames as calibrated, placed by the symmetry fit, do better still."""
+    names = [v.name for v in report.observations.views]
+    chosen = report.observations_of(names)
+    chosen_std = _even_calibration(report, names)
     count = len(chosen.views)
     assert 8 <= count <= 60
     # The naive ways: every k-th frame that shows the board, or every k-th of those that are not blurred.
@@ -129,6 +132,8 @@ def test_chosen_frames_beat_evenly_spaced_ones_at_the_same_count(report):
         assert chosen_std < 0.9 * even, (chosen_std, even)
     # The choice predicted its own std from the first estimate; the calibration agrees.
     assert report.choice.corner_std_px == pytest.approx(chosen_std, rel=0.3)
+    placed = report.observations
+    assert rms(calibration_corner_std(calibrate(placed), placed)) < 0.5 * chosen_std
 
 
 def test_fewer_chosen_frames_still_beat_as_many_evenly_spaced(report):

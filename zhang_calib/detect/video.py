@@ -116,13 +116,14 @@ class ClipDetectionReport(DetectionReport):
     board: Board | None = None
 
     def observations_of(self, names: list[str]) -> Observations:
-        """The observations of any frames with points, by view name (e.g. to compare other choices);
-        chosen chessboard frames have their placed corners (`FrameRecord.view`), the others the scan's."""
+        """The observations of any frames with points, by view name (e.g. to compare other choices),
+        at the scan's corners: every frame placed alike, as frame choice compared them (the chosen
+        frames' placed corners are in ``observations``)."""
         by_name = {r.name: r for r in self.frames if r.points is not None}
         missing = [n for n in names if n not in by_name]
         if missing:
             raise InputError(f"no points for {', '.join(missing[:3])}" + (" ..." if len(missing) > 3 else ""))
-        views = [by_name[n].view() for n in names]
+        views = [View(n, by_name[n].points, by_name[n].ids) for n in names]
         return Observations(self.clip.image_size, self.board, views)
 
     def summary(self) -> str:
