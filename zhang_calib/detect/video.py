@@ -82,7 +82,7 @@ class FrameRecord:
     std: np.ndarray | None = None
 
     def view(self) -> View:
-        """The frame's view: the placed corners where there are, else the scan's."""
+        """The frame's view: its placed corners and their precision when it has them, else the scan's."""
         if self.placed is not None:
             return View(self.name, self.placed, self.ids, self.std)
         return View(self.name, self.points, self.ids)
