@@ -29,11 +29,16 @@ def scene():
 @pytest.mark.parametrize("options", [CalibrationOptions(), CalibrationOptions(model="radial3", fix_aspect=True),
                                      CalibrationOptions(free_skew=True, fixed={"k3": 0.0})])
 def test_the_covariance_gives_the_core_s_standard_deviations(scene, options):
+    """Against the core's pixel-noise std: frame choice predicts a set's std from information that adds
+    up over frames (detect/frame_choice.py), which the views' own disagreement, measured only once a
+    set is fitted, does not (core/trust/view_jackknife.py; the core reports the larger of the two)."""
     cal = calibrate(scene, options)
     lin, covariance = calibration_covariance(cal, scene)
     cov_g = lin.param.columns @ covariance @ lin.param.columns.T
+    noise_std = cal.quality["view_agreement"]["std_pixel_noise"]
     for i in lin.param.touched_rows:
-        assert np.sqrt(cov_g[i, i]) == pytest.approx(cal.std[GLOBAL_NAMES[i]], rel=1e-8)
+        assert np.sqrt(cov_g[i, i]) == pytest.approx(noise_std[GLOBAL_NAMES[i]], rel=1e-8)
+        assert cal.std[GLOBAL_NAMES[i]] >= noise_std[GLOBAL_NAMES[i]] * (1 - 1e-12)
 
 
 def test_the_corner_jacobian_is_the_derivative_of_the_fixed_ray_s_projection(scene):
@@ -112,8 +117,11 @@ def _even_calibration(report, names):
 
 
 def test_chosen_frames_beat_evenly_spaced_ones_at_the_same_count(report):
-    chosen = report.observations
-    chosen_std = rms(calibration_corner_std(calibrate(chosen), chosen))
+    """Every set at the scan's corners (observations_of), as frame choice compared and predicted them;
+    the chosen frames as calibrated, placed by the symmetry fit, do better still."""
+    names = [v.name for v in report.observations.views]
+    chosen = report.observations_of(names)
+    chosen_std = _even_calibration(report, names)
     count = len(chosen.views)
     assert 8 <= count <= 60
     # The naive ways: every k-th frame that shows the board, or every k-th of those that are not blurred.
@@ -124,6 +132,8 @@ def test_chosen_frames_beat_evenly_spaced_ones_at_the_same_count(report):
         assert chosen_std < 0.9 * even, (chosen_std, even)
     # The choice predicted its own std from the first estimate; the calibration agrees.
     assert report.choice.corner_std_px == pytest.approx(chosen_std, rel=0.3)
+    placed = report.observations
+    assert rms(calibration_corner_std(calibrate(placed), placed)) < 0.5 * chosen_std
 
 
 def test_fewer_chosen_frames_still_beat_as_many_evenly_spaced(report):
