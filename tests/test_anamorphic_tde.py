@@ -159,3 +159,20 @@ def test_a_formats_refusal_is_what_its_writer_says_without_writing(tmp_path, mod
         else:
             assert fmt.refusal(cal) is None, fmt.name
     assert (FORMATS["3de-anamorphic4"].refusal(cal) is None) == (model == "anamorphic4")
+
+
+def test_a_spherical_3de_model_of_an_anamorphic_lens_is_refused_or_warned_with_the_format_that_holds_it(tmp_path, capsys):
+    """3DE's fisheye model cannot even be evaluated at a 2x lens's pixels: one line, nothing written; the radial
+    model is written with the loud warning, which names the anamorphic format; the fidelity table says fails."""
+    from zhang_calib.cli import main
+    from zhang_calib.core.io import save_calibration
+
+    save_calibration(_calibration(2.0), tmp_path / "lens.json")
+    assert main(["export", str(tmp_path / "lens.json"), "--format", "3de-fisheye8", "-o", str(tmp_path / "f.txt")]) == 2
+    assert capsys.readouterr().err.strip() == ("error: 3DE4 Radial - Fisheye, Degree 8 cannot be fitted to this lens: "
+                                               "its formula has no value at some of the pixels the lens is known at")
+    assert not (tmp_path / "f.txt").exists()
+    assert main(["export", str(tmp_path / "lens.json"), "--format", "3de-radial4", "-o", str(tmp_path / "r.txt")]) == 0
+    assert capsys.readouterr().err.strip().endswith("; --format 3de-anamorphic4 holds it")
+    assert main(["export", str(tmp_path / "lens.json"), "--fidelity"]) == 0
+    assert "3DE4 Radial - Fisheye, Degree 8          n/a (no views)        fails / fails  lossy" in capsys.readouterr().out

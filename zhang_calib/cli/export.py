@@ -66,6 +66,17 @@ def lens_warning(cal, conversion, fmt: str) -> str | None:
     return said
 
 
+def _holds(cal, name: str, region, fit_over: str) -> bool:
+    """Whether the `name` target holds the lens within its trust threshold (False where it cannot be fitted)."""
+    from ..core.errors import CalibrationError
+    from ..exchange.fidelity import convert
+
+    try:
+        return lens_warning(cal, convert(cal, name, region, fit_over=fit_over), name) is None
+    except CalibrationError:
+        return False
+
+
 def run(args: argparse.Namespace) -> int:
     import sys
 
@@ -110,8 +121,11 @@ def run(args: argparse.Namespace) -> int:
             if warning and fmt == "nuke":
                 warning += "; its LensDistortion node is written disabled: the ST maps are exact"
             elif warning and fmt.startswith("3de-"):
-                better = [n for n in ("3de-fisheye8", "3de-radial4", "3de-classic") if n != fmt and
-                          lens_warning(cal, convert(cal, n, options.region, fit_over=args.fit_over), n) is None]
+                from ..exchange.tde import TDE_ANAMORPHIC
+
+                better = ["3de-anamorphic4"] if cal.model in TDE_ANAMORPHIC else [
+                    n for n in ("3de-fisheye8", "3de-radial4", "3de-classic")
+                    if n != fmt and _holds(cal, n, options.region, args.fit_over)]
                 warning += (f"; --format {better[0]} holds it" if better else
                             "; no 3DE model here holds it: use the ST maps (stmap, or export to Nuke)")
             if warning:

@@ -36,7 +36,7 @@ from scipy.optimize import least_squares
 from ..core.tools.blender_camera import ClipCameraSettings
 from ..core.tools.blender_clip import CLIP_LENS_MODELS, clip_settings
 from ..core.lens.distortion import DIVISION, FISHEYE, POLYNOMIAL, family, fisheye_k, full_vector
-from ..core.errors import InputError
+from ..core.errors import CalibrationError, InputError
 from ..core.options import FIT_OVER, TRUST_THRESHOLD_PX
 from ..core.tools.lens_models import LensModel, lens_model, nuke_scale
 from ..core.lens.observed_hull import inside_hull, observed_pixels
@@ -401,6 +401,8 @@ def fit(model: LensModel, start, scale: float, s: Samples, use: np.ndarray | Non
         use: (N,) bool, the samples to fit over (default `fit_mask`).
     """
     use = fit_mask(s, len(model.parameters)) if use is None else use
+    # A sample without a ray (past our lens's reach) or without a pixel has nothing to fit to.
+    use = use & np.all(np.isfinite(s.ideal), axis=-1) & np.all(np.isfinite(s.distorted), axis=-1)
     if model.direction == "distort":
         source, wanted = s.ideal[use], s.distorted[use]
     else:
@@ -412,6 +414,9 @@ def fit(model: LensModel, start, scale: float, s: Samples, use: np.ndarray | Non
     start = np.asarray(start, dtype=float)
     if len(start) != len(model.parameters):
         start = np.zeros(len(model.parameters))
+    if not use.any() or not np.all(np.isfinite(residuals(start))):
+        raise CalibrationError(f"{model.label} cannot be fitted to this lens: its formula has no value at some of "
+                               "the pixels the lens is known at")
     result = least_squares(residuals, start, method="lm", xtol=1e-12, ftol=1e-12, gtol=1e-12, max_nfev=2000)
     return tuple(float(c) for c in result.x)
 
@@ -462,7 +467,22 @@ def fidelity_table(cal: Calibration, region: np.ndarray | None = None, names=Non
                    ) -> list[Conversion]:
     """Every target (or `names`) converted and measured, in TARGETS order (arguments as `convert`)."""
     s = plate_samples(cal, region)
-    return [convert(cal, n, samples=s, fit_over=fit_over) for n in (names or TARGETS)]
+    rows = []
+    for n in (names or TARGETS):
+        try:
+            rows.append(convert(cal, n, samples=s, fit_over=fit_over))
+        except CalibrationError:  # a target whose formula cannot be fitted to this lens: its figures fail
+            rows.append(_unfitted(cal, n, s))
+    return rows
+
+
+def _unfitted(cal: Calibration, name: str, s: Samples) -> Conversion:
+    """The row of a target `fit` could not fit to the lens: every figure NaN ("fails"), lossy."""
+    spec = target(name)
+    model = spec.model_for(cal)
+    nothing = ErrorStats(*(4 * [float("nan")]), 0)
+    return Conversion(name, spec.label if name != "colmap" else model.label, model, {}, float(spec.scale(cal)),
+                      False, None if s.trusted is None else nothing, nothing, LOSSY, s.reach, s.trusted_reach)
 
 
 def _px(x: float) -> str:
