@@ -117,6 +117,20 @@ def test_elide_keeps_the_end_and_as_much_of_the_start_as_fits(addon):
     assert text.elide(context, "left01.jpg", 1000) == "left01.jpg"
 
 
+def test_a_message_naming_a_long_photo_keeps_the_name_s_end_on_its_line(addon):
+    """A wrapped message (a warning naming photos) cannot break a name: its middle is elided instead,
+    so the line fits and ends in the part that tells the photos apart."""
+    from zhang_calib.blender.panels import text
+
+    context = bpy.context
+    message = f"3 point(s) beyond 4 sigma were kept: {LONG}10.jpg (1), {LONG}17.jpg (2)"
+    room = text.room_px(context)
+    wrapped = text.lines(context, message)
+    assert all(text.text_px(context, line) <= room for line in wrapped), wrapped
+    names = [word for line in wrapped for word in line.split() if word.startswith("hills")]
+    assert len(names) == 2 and names[0].endswith("_10.jpg") and names[1].endswith("_17.jpg"), names
+
+
 def test_use_active_clip_never_offers_the_clip_made_of_the_photos(addon, tmp_path):
     from zhang_calib.blender.active_clip import active_clip
     from zhang_calib.blender.source_ops import replace_message

@@ -345,7 +345,10 @@ def _frame_inside_the_visible_view(image: np.ndarray, looked: dict) -> None:
     assert outside.shape[1] > 0, looked
     print(f"camera frame {looked['frame']} in the visible view {looked['visible']}: grey std inside its right "
           f"edge {inside.std():.1f}, between it and the sidebar {outside.std():.1f}")
-    assert inside.std() > 4 * max(outside.std(), 1.0), (inside.std(), outside.std())
+    # The photo differs from the plain viewport beside it: by its texture, or (a plain wall at the photo's
+    # edge) by its brightness.
+    assert inside.std() > 4 * max(outside.std(), 1.0) or abs(inside.mean() - outside.mean()) > 20, \
+        (inside.std(), outside.std(), inside.mean(), outside.mean())
 
 
 def test_ui_look_through_frames_the_whole_camera_with_the_sidebar_open(ui_session):

@@ -189,6 +189,8 @@ def main_buttons(image) -> dict:
     found = buttons(image, sidebar_rect())
     for i, (a, b) in enumerate(zip(found, found[1:])):
         if abs(a[1] - b[1]) <= 2 and abs(a[2] - b[2]) <= 4 and a[2] > 60:
+            if i + 3 >= len(found):  # a pair at the foot of the visible sidebar: the block may be below it
+                continue
             build, do_all = found[i + 2], found[i + 3]
             if build[2] >= a[2] + b[2] - 4 and do_all[2] >= a[2] + b[2] - 4:
                 return {"detect": a, "calibrate": b, "build": build, "do_all": do_all}
@@ -852,7 +854,8 @@ def s_names_rows():
     grab("16-long-names")
     log = list(sys.modules[TEXT_MODULE].FIT_LOG)
     names = [os.path.basename(p.filepath) for p in settings().photos]
-    report["rows_drawn"] = [t for t, _, _ in log if t.endswith(".jpg") or "\u2026" in t]
+    # The list's rows are the elided names: the quality box's sentences may name a photo whole too.
+    report["rows_drawn"] = [t for t, _, _ in log if t.endswith(".jpg") and "\u2026" in t]
     step_done("long names", photos=names, statuses=[p.status for p in settings().photos])
     click(*centre(state["photo_buttons"]["look_through"]))
     return 1.5

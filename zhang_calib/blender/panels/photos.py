@@ -98,7 +98,9 @@ class ZHANGCALIB_UL_photos(UIList):
         # The name gets what the status and the eye leave: a row shares its width out evenly otherwise.
         share = min(0.9, max(0.45, 1 - right_px / row_px))
         icon_px = text.ICON_PX * scale if status_icon != "NONE" else 0
-        room = share * row_px - icon_px - pad
+        # An unembossed button pads its text more than a label does: twice a label's pad keeps Blender from
+        # cutting the end off a name that was already elided to fit.
+        room = share * row_px - icon_px - 2 * pad
         shown = text.elide(context, name, room, _shared_prefix_of_rows(data))
         text.FIT_LOG.append((shown, text.text_px(context, shown), room))
         split = row.split(factor=share, align=True)
@@ -161,6 +163,9 @@ class ZHANGCALIB_PT_photos(SidebarPanel, Panel):
             status_icon, status = photo_status(photo, flagged_names(settings))
             detail = panel_words(photo.message) if photo.message and photo.rms_px < 0 else status
             name = photo.view_name or bpy.path.basename(photo.filepath)
+            # A name longer than the line is elided in its middle, as in the rows: wrapping cannot break it.
+            name = text.elide(context, name, text.room_px(context, icon=True) - text.text_px(context, ":"),
+                              _shared_prefix_of_rows(settings))
             text.wrap(layout, context, f"{name}: {detail}" if detail else name,
                       icon=status_icon if status_icon != "NONE" else "IMAGE_DATA")
         row = layout.row(align=True)

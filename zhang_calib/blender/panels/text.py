@@ -92,10 +92,13 @@ def label(layout, context, text: str, icon: str = "NONE", fraction: float = 1.0,
 
 
 def lines(context, text: str, fraction: float = 1.0, icon: bool = False, indent_px: float = 0.0) -> list[str]:
-    """`text` broken at spaces into lines that each fit (a single word too long for a line is kept)."""
+    """`text` broken at spaces into lines that each fit. A single word too long for a line (a long photo
+    name) has its middle elided: Blender would cut its end, where photos' names differ."""
     room = room_px(context, fraction, icon, indent_px)
     out, current = [], ""
     for word in text.split():
+        if text_px(context, word) > room:
+            word = elide(context, word, room, len(word) // 2)
         candidate = f"{current} {word}" if current else word
         if current and text_px(context, candidate) > room:
             out.append(current)
