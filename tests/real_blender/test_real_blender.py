@@ -384,7 +384,9 @@ def test_ui_names_session_look_through_and_show_detection_closed_at_once(ui_name
 
     report, out, console = ui_names_session
     _frame_inside_the_visible_view(cv2.imread(str(out / "_names-look-through.png")), report["names_camera_frame"])
-    assert report["detection_closed_after"] is not None and report["detection_closed_after"] < 0.3, report
+    # Closed, and no error from its fit timer: closing it before the timer fires (0.3 s) is the race, which
+    # a busy machine may not reach in time; tests/blender/test_photo_list.py runs that order for certain.
+    assert report["detection_closed_after"] is not None, report
     assert "Window not found" not in console
 
 

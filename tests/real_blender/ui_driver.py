@@ -852,10 +852,8 @@ def s_names_rows():
     redraw()
     record_fit("long names")
     grab("16-long-names")
-    log = list(sys.modules[TEXT_MODULE].FIT_LOG)
     names = [os.path.basename(p.filepath) for p in settings().photos]
-    # The list's rows are the elided names: the quality box's sentences may name a photo whole too.
-    report["rows_drawn"] = [t for t, _, _ in log if t.endswith(".jpg") and "\u2026" in t]
+    report["rows_drawn"] = list(sys.modules[TEXT_MODULE].ROW_LOG)
     step_done("long names", photos=names, statuses=[p.status for p in settings().photos])
     click(*centre(state["photo_buttons"]["look_through"]))
     return 1.5

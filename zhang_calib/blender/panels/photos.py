@@ -103,6 +103,7 @@ class ZHANGCALIB_UL_photos(UIList):
         room = share * row_px - icon_px - 2 * pad
         shown = text.elide(context, name, room, _shared_prefix_of_rows(data))
         text.FIT_LOG.append((shown, text.text_px(context, shown), room))
+        text.ROW_LOG.append(shown)
         split = row.split(factor=share, align=True)
         left = split.row(align=True)
         left.alignment = "LEFT"

@@ -27,6 +27,8 @@ DEFAULT_REGION_PX = 291
 
 #: [(text, needed px, available px)] of the labels drawn since `begin_redraw`.
 FIT_LOG: list[tuple[str, float, float]] = []
+#: The photo list's rows as the latest redraw drew them (their fits are in FIT_LOG too), in list order.
+ROW_LOG: list[str] = []
 
 
 def ui_scale(context) -> float:
@@ -81,8 +83,9 @@ def elide(context, text: str, room: float, keep_from: int = 0) -> str:
 
 
 def begin_redraw() -> None:
-    """Start a new FIT_LOG (the first panel of the tab calls it)."""
+    """Start a new FIT_LOG and ROW_LOG (the first panel of the tab calls it)."""
     FIT_LOG.clear()
+    ROW_LOG.clear()
 
 
 def label(layout, context, text: str, icon: str = "NONE", fraction: float = 1.0, indent_px: float = 0.0):
