@@ -9,6 +9,8 @@ from zhang_calib.core.lens.camera_model import (N_GLOBAL, SQUEEZE_ROW, StackedPo
 from zhang_calib.core.lens.distortion import FULL_ORDER, distort, full_vector
 from zhang_calib.core.lens.undistort import undistort_normalised
 
+from test_jacobians import numeric  # central finite differences, one column per parameter
+
 RNG = np.random.default_rng(11)
 
 #: A 2x lens in our normalised coordinates, with a lens rotation (degrees) and every coefficient set.
@@ -18,15 +20,6 @@ LENS = {"cx02": -0.06, "cy02": 0.03, "cx22": 0.012, "cy22": -0.02, "cx04": 0.006
 
 def _full(model="anamorphic4", **extra):
     return full_vector(model, dict(LENS, **extra))
-
-
-def _numeric(f, x, h):
-    cols = []
-    for i in range(len(x)):
-        e = np.zeros_like(x)
-        e[i] = h
-        cols.append((f(x + e) - f(x - e)) / (2 * h))
-    return np.stack(cols, axis=-1)
 
 
 def _p(full):
@@ -77,7 +70,7 @@ def test_distort_derivatives_match_finite_differences(model):
         x, y, _ = anamorphic.distort_parts(p, rescaled, v[0], v[1])
         return np.array([x, y])
     for i in range(len(xy)):
-        num = _numeric(f_point, xy[i].copy(), 1e-6)
+        num = numeric(f_point, xy[i].copy(), 1e-6)
         analytic = np.array([[d_xy[0][0][i], d_xy[0][1][i]], [d_xy[1][0][i], d_xy[1][1][i]]])
         assert np.abs(analytic - num).max() < 1e-8
     for k, name in enumerate(anamorphic.COEFFICIENTS):
@@ -91,7 +84,7 @@ def test_distort_derivatives_match_finite_differences(model):
             q[k] = c[0]
             x, y, _ = anamorphic.distort_parts(q, rescaled, xy[:, 0], xy[:, 1])
             return np.column_stack([x, y])
-        num = _numeric(f_coef, np.array([p[k]]), step)[..., 0]
+        num = numeric(f_coef, np.array([p[k]]), step)[..., 0]
         analytic = np.column_stack(d_coef[k])
         assert np.abs(analytic - num).max() < 1e-7 * max(1.0, np.abs(num).max()), name
 
@@ -114,7 +107,7 @@ def test_global_jacobian_matches_finite_differences(model):
     n, m = pts.n_views, pts.per_view
     analytic = np.transpose(Jg, (0, 3, 2, 1)).reshape(n * m, 2, N_GLOBAL)
     scale = np.maximum(np.abs(g), 1e-2)
-    num = _numeric(lambda x: project_points(x * scale, poses, pts, model), g / scale, 1e-6) / scale
+    num = numeric(lambda x: project_points(x * scale, poses, pts, model), g / scale, 1e-6) / scale
     assert np.abs(analytic - num).max() < 1e-5 * np.abs(num).max()
     # fx is fy / squeeze: its own slot moves nothing, and the squeeze moves u through fx too.
     assert np.all(analytic[:, :, 0] == 0.0) and np.abs(analytic[:, 0, SQUEEZE_ROW]).max() > 0
@@ -130,7 +123,7 @@ def test_pose_jacobian_matches_finite_differences(model):
             q = poses.copy()
             q[i] = pose
             return project_points(g, q, pts, model)[i * m:(i + 1) * m]
-        num = _numeric(f, poses[i].copy(), 1e-7)
+        num = numeric(f, poses[i].copy(), 1e-7)
         assert np.abs(np.transpose(Jp[i], (2, 1, 0)) - num).max() < 1e-5 * np.abs(num).max()
 
 
@@ -139,9 +132,9 @@ def test_camera_point_derivatives_match_finite_differences():
     points = np.column_stack([RNG.uniform(-0.3, 0.3, (25, 2)), np.ones(25)])
     uv, d_g, d_point = project_camera_points(g, points, "anamorphic4")
     scale = np.maximum(np.abs(g), 1e-2)
-    num = _numeric(lambda x: project_camera_points(x * scale, points, "anamorphic4")[0], g / scale, 1e-6) / scale
+    num = numeric(lambda x: project_camera_points(x * scale, points, "anamorphic4")[0], g / scale, 1e-6) / scale
     assert np.abs(d_g - num).max() < 1e-5 * np.abs(num).max()
-    num_p = np.stack([_numeric(lambda q: project_camera_points(g, q[None], "anamorphic4")[0][0], points[i], 1e-7)
+    num_p = np.stack([numeric(lambda q: project_camera_points(g, q[None], "anamorphic4")[0][0], points[i], 1e-7)
                       for i in range(len(points))])
     assert np.abs(d_point - num_p).max() < 1e-5 * np.abs(num_p).max()
 
