@@ -252,15 +252,12 @@ def _frames(path: str):
 def run_export(args: argparse.Namespace) -> int:
     from ..core.files import check_outputs
     from ..core.library.record import load_library
-    from ..core.validation import check_sensor_mm
-    from ..exchange.ulens import implied_sensor_mm, write_ulens
+    from ..exchange.ulens import write_ulens
 
     if args.format in TDE_LIBRARY_FORMATS:
         return _export_tde(args)
     library = load_library(args.library)
-    sensor = check_sensor_mm(args.sensor_width, "--sensor-width") if args.sensor_width is not None \
-        else implied_sensor_mm(library)
-    note = "" if args.sensor_width is not None else " (what the marked focal lengths imply; --sensor-width sets it)"
+    sensor, note = _sensor(args, library)
     if args.format == "ulens":
         if args.frames:
             raise InputError("--frames is for --format opentrackio; a .ulens holds the whole range")
