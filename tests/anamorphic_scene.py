@@ -1,5 +1,5 @@
 """Synthetic anamorphic lenses made by 3DE's own code: views of a board through LDPK's
-tde4_ldp_anamorphic_deg_4_rotate_squeeze_xy (tests/ldpk_plugin.py), and that lens's ST map, for the tests
+tde4_ldp_anamorphic_deg_4_rotate_squeeze_xy (tests/ldpk.py), and that lens's ST map, for the tests
 and bench/anamorphic.py.
 
 The camera is 3DE's: a pinhole with the pixel aspect `squeeze` (fx = fy / squeeze, core/tools/tde.py maps
@@ -11,12 +11,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from ldpk_plugin import ldpk_model
+import ldpk
 from zhang_calib.core.synthetic import random_scene
 from zhang_calib.core.tools.tde import tde_camera_from_intrinsics
 from zhang_calib.core.types import Observations, View
 
-HEADER, CLASS = "tde4_ldp_anamorphic_deg_4_rotate_squeeze_xy.h", "tde4_ldp_anamorphic_deg_4_rotate_squeeze_xy"
+MODEL = "3DE4 Anamorphic - Standard, Degree 4"
 #: The lens, in LDPK's parameters (diagonally normalised coordinates): a barrel stronger across than down,
 #: the mumps of anamorphic lenses (the Cx22, Cy22 terms), and a lens rotation of a fifth of a degree.
 LDPK_LENS = {"Cx02 - Degree 2": -0.055, "Cy02 - Degree 2": -0.025, "Cx22 - Degree 2": 0.012,
@@ -42,18 +42,10 @@ def ldpk_parameters(K: np.ndarray) -> dict[str, float]:
             **LDPK_LENS}
 
 
-def _unit(uv):
-    return np.column_stack([(uv[:, 0] + 0.5) / SIZE[0], 1.0 - (uv[:, 1] + 0.5) / SIZE[1]])
-
-
-def _pixels(unit):
-    return np.column_stack([unit[:, 0] * SIZE[0] - 0.5, (1.0 - unit[:, 1]) * SIZE[1] - 0.5])
-
-
 def ldpk_distort(K: np.ndarray, ideal_px: np.ndarray) -> np.ndarray:
     """Ideal pinhole pixels (camera K) to the plate's pixels through LDPK's lens."""
-    evaluate = ldpk_model(HEADER, CLASS)
-    return _pixels(evaluate(ldpk_parameters(K), _unit(ideal_px), "distort"))
+    distorted, _ = ldpk.evaluate(MODEL, "distort", ldpk.unit_from_pixels(ideal_px, SIZE), ldpk_parameters(K))
+    return ldpk.pixels_from_unit(distorted, SIZE)
 
 
 def ldpk_scene(squeeze: float, n_views: int, rng: np.random.Generator, noise_px: float = 0.3, cols: int = 11,

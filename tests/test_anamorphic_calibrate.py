@@ -4,12 +4,8 @@ import numpy as np
 import pytest
 
 from anamorphic_scene import ldpk_scene, map_error
-from ldpk_plugin import available
 from zhang_calib.core.options import CalibrationOptions
 from zhang_calib.core.solve.calibrate import calibrate
-
-pytestmark = pytest.mark.skipif(available() is not None, reason=f"LDPK cannot be compiled here: {available()}")
-
 
 def _stated(cal, key="projection_std_px"):
     return np.array([x for row in cal.quality[key]["values"] for x in row if x is not None])

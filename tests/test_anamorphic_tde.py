@@ -1,10 +1,10 @@
 """The anamorphic models against 3DE's own code: LDPK's tde4_ldp_anamorphic_deg_4_rotate_squeeze_xy,
-compiled from the vendored kit (tests/ldpk_plugin.py), evaluates the lens file we write from its numbers
+compiled from the kit's headers (tests/ldpk.py), evaluates the lens file we write from its numbers
 alone, and the calibration of views LDPK itself distorted finds LDPK's lens."""
 import numpy as np
 import pytest
 
-from ldpk_plugin import available, ldpk_model
+import ldpk
 from test_exchange_tde import import_lens, ldpk_parameters
 from zhang_calib.core.errors import InputError
 from zhang_calib.core.lens.distortion import full_vector
@@ -14,12 +14,10 @@ from zhang_calib.exchange.load import load_any
 from zhang_calib.exchange.opencv_files import calibration_from_intrinsics
 from zhang_calib.exchange.tde import tde_anamorphic_text
 
-pytestmark = pytest.mark.skipif(available() is not None, reason=f"LDPK cannot be compiled here: {available()}")
-
 SIZE = (1920, 1080)
 LENS = {"cx02": -0.05, "cy02": 0.025, "cx22": 0.012, "cy22": -0.018, "cx04": 0.004, "cy04": -0.003,
         "cx24": 0.002, "cy24": 0.0015, "cx44": -0.001, "cy44": 0.0008, "rotation_deg": 0.6}
-HEADER, CLASS = "tde4_ldp_anamorphic_deg_4_rotate_squeeze_xy.h", "tde4_ldp_anamorphic_deg_4_rotate_squeeze_xy"
+MODEL = "3DE4 Anamorphic - Standard, Degree 4"
 
 
 def _calibration(squeeze, model="anamorphic4", **extra):
@@ -40,12 +38,11 @@ def _ldpk_parameters(text, pixel_aspect=None):
     return params, rescale, imported.pixel_aspect
 
 
-def _unit(uv):
-    return np.column_stack([(uv[:, 0] + 0.5) / SIZE[0], 1.0 - (uv[:, 1] + 0.5) / SIZE[1]])
-
-
-def _pixels(unit):
-    return np.column_stack([unit[:, 0] * SIZE[0] - 0.5, (1.0 - unit[:, 1]) * SIZE[1] - 0.5])
+def _ldpk(params, pixels, direction):
+    """LDPK's `direction` ("undistort" or "distort") of (N, 2) pixels of our frame, in pixels."""
+    mapped, ok = ldpk.evaluate(MODEL, direction, ldpk.unit_from_pixels(pixels, SIZE), params)
+    assert ok.all()
+    return ldpk.pixels_from_unit(mapped, SIZE)
 
 
 def _frame(step=40):
@@ -61,14 +58,13 @@ def test_the_3de_file_is_our_lens_in_ldpk(squeeze):
     assert text.splitlines()[3] == "3DE4 Anamorphic - Standard, Degree 4"
     params, _, pa = _ldpk_parameters(text)
     assert pa == pytest.approx(squeeze, rel=1e-14)
-    ldpk = ldpk_model(HEADER, CLASS)
     full = full_vector(cal.model, cal.distortion)
     pixels = _frame()
     ours, ok = undistort_pixels(cal.K, full, pixels, model=cal.model)
-    theirs = _pixels(ldpk(params, _unit(pixels), "undistort"))
+    theirs = _ldpk(params, pixels, "undistort")
     assert ok.all() and np.abs(theirs - ours).max() < 1e-6
     back, ok = distort_pixels(cal.K, full, ours, model=cal.model)
-    theirs = _pixels(ldpk(params, _unit(ours), "distort"))
+    theirs = _ldpk(params, ours, "distort")
     assert ok.all() and np.abs(theirs - back).max() < 1e-6 and np.abs(back - pixels).max() < 1e-6
 
 
@@ -84,7 +80,7 @@ def test_the_rescaled_variant_is_the_standard_one_at_the_rescaled_pixel_aspect()
     params["tde4_pixel_aspect"] = pa * rescale
     pixels = _frame()
     ours, ok = undistort_pixels(cal.K, full_vector(cal.model, cal.distortion), pixels, model=cal.model)
-    theirs = _pixels(ldpk_model(HEADER, CLASS)(params, _unit(pixels), "undistort"))
+    theirs = _ldpk(params, pixels, "undistort")
     assert ok.all() and np.abs(theirs - ours).max() < 1e-6
 
 
@@ -132,7 +128,7 @@ def test_the_nuke_script_holds_3de_own_node_with_the_lens_ldpk_evaluates_as_ours
     assert len(params) == 19
     pixels = _frame(80)
     ours, _ = undistort_pixels(cal.K, full_vector(cal.model, cal.distortion), pixels, model=cal.model)
-    theirs = _pixels(ldpk_model(HEADER, CLASS)(params, _unit(pixels), "undistort"))
+    theirs = _ldpk(params, pixels, "undistort")
     assert np.abs(theirs - ours).max() < 1e-6
 
 

@@ -13,7 +13,8 @@ import numpy as np
 
 def _direction_material() -> bpy.types.Material:
     material = bpy.data.materials.new("ray direction")
-    material.use_nodes = True
+    if not material.node_tree:  # 5.0 gives new materials a node tree (and deprecates use_nodes)
+        material.use_nodes = True
     nodes, links = material.node_tree.nodes, material.node_tree.links
     nodes.clear()
     geometry = nodes.new("ShaderNodeNewGeometry")
