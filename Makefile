@@ -5,16 +5,19 @@ PYTHON ?= python3.11
 VENV := .venv
 VENV42 := .venv-bpy42
 # The pins Blender 4.2-5.0 can load (opencv 4.12+ needs numpy 2, which Blender 4.x lacks).
-# pycolmap, nkparser and jsonschema are for the tests only (COLMAP reads our export itself; a public .nk
-# parser reads our Nuke scripts; OpenTrackIO's schema checks our samples); scripts/build-extension never ships them.
-PINS := numpy==1.26.4 scipy==1.15.3 opencv-python-headless==4.11.0.86 pytest pycolmap==4.2.1 nkparser==0.3.0 jsonschema==4.26.0
+# pytest-xdist, pycolmap, nkparser and jsonschema are for the tests only (xdist spreads the suite over the
+# cores: scripts/run-tests; COLMAP reads our export itself; a public .nk parser reads our Nuke scripts;
+# OpenTrackIO's schema checks our samples); scripts/build-extension never ships them.
+PINS := numpy==1.26.4 scipy==1.15.3 opencv-python-headless==4.11.0.86 pytest pytest-xdist==3.9.0 pycolmap==4.2.1 nkparser==0.3.0 jsonschema==4.26.0
 BPY_50 := bpy==5.0.1
 BPY_42 := bpy==4.2.23
 # Python 3.13 with numpy 2 (Blender 5.1+, distro builds): the code must run there too. Empty if absent.
 PYTHON313 ?= $(shell scripts/find-python 3.13)
 VENV313 := .venv-py313
-PINS_313 := "numpy>=2,<3" "scipy>=1.15,<1.16" opencv-python-headless==4.11.0.86 pytest pycolmap==4.2.1 nkparser==0.3.0 jsonschema==4.26.0
+PINS_313 := "numpy>=2,<3" "scipy>=1.15,<1.16" opencv-python-headless==4.11.0.86 pytest pytest-xdist==3.9.0 pycolmap==4.2.1 nkparser==0.3.0 jsonschema==4.26.0
 DEMO_OUT ?= out/demo.blend
+# Test workers (pytest-xdist): the machine's cores, at most 4; scripts/run-tests reads the same variable.
+ZHANG_CALIB_TEST_WORKERS ?= $(shell n=$$(nproc); [ $$n -gt 4 ] && n=4; echo $$n)
 
 .PHONY: venv demo test test-fast build
 
@@ -51,12 +54,13 @@ demo: $(VENV)/.installed
 
 # The whole suite: core and detection, then the Blender tests in 5.0.1 and in 4.2 LTS.
 test: venv
-	scripts/run-tests
+	ZHANG_CALIB_TEST_WORKERS=$(ZHANG_CALIB_TEST_WORKERS) scripts/run-tests
 
 # While working: every test not marked slow (no renders, Monte Carlos, real Blender or signals under load),
 # bpy 5.0.1 only. docs/architecture.md says what the marks mean.
 test-fast: $(VENV)/.installed
-	$(VENV)/bin/python -m pytest tests --ignore=tests/install --ignore=tests/real_blender -m "not slow" -q
+	$(VENV)/bin/python -m pytest tests --ignore=tests/install --ignore=tests/real_blender -m "not slow" -q \
+		-n $(ZHANG_CALIB_TEST_WORKERS) --dist loadfile
 
 # The installable extension zips, one per platform, in dist/ (wheels cached in wheels/).
 build: $(VENV)/.installed
