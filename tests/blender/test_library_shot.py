@@ -93,6 +93,15 @@ def test_the_clip_takes_the_nearest_station(library, tmp_path):
     station = next(s for s in library.stations if s.name == "42mm@2m")
     assert clip.tracking.camera.focal_length_pixels == pytest.approx(station.calibration.fx, rel=1e-6)
     assert any("station 42mm@2m, the nearest to the shot's median 44 mm" in n for n in shot.notes)
+    # With a plate, the undistort path reads its per-frame maps too, and the clip is its source.
+    tree = shot.compositor.tree
+    assert tree.nodes["ZhangCalib kit stmap-undistort source"].clip == clip
+    group = tree.nodes["ZhangCalib kit stmap-undistort"].node_tree
+    assert group.name == "kit: exact undistort (ST map per frame)"
+    maps = [n.image for n in group.nodes if n.bl_idname == "CompositorNodeImage"]
+    assert maps and all(m.source == "SEQUENCE" and "undistort" in m.filepath and ".0001.exr" in m.filepath
+                        for m in maps)
+    assert any("the compositor's exact distort render and undistort plate paths read them" in n for n in shot.notes)
 
 
 def test_a_frame_outside_the_range_is_refused_by_frame(library, tmp_path):
@@ -161,3 +170,84 @@ def test_an_anamorphic_shot_holds_one_squeeze_and_says_what_it_costs(tmp_path):
     (warning,) = [n for n in shot.notes if n.startswith("warning: the library's pixel aspect")]
     assert "px off in the frame: build the library with one squeeze, --fix squeeze=" in warning
     assert "--fix-aspect" not in warning
+
+
+def _ramp(path, size):
+    """An EXR whose pixel (u, v) holds (u, v): through a Map UV path each output pixel then holds the
+    source position it was sampled from (bilinear interpolation reproduces a ramp exactly)."""
+    from zhang_calib.exchange.exr import write_exr
+
+    w, h = size
+    rows, cols = np.mgrid[0:h, 0:w].astype(np.float32)
+    write_exr(path, np.dstack([cols, rows, np.zeros_like(cols), np.ones_like(cols)]))
+    return str(path)
+
+
+def _composite(scene, frame, path):
+    """The scene's compositor at `frame`, read back from a 32-bit EXR."""
+    from zhang_calib.exchange.exr import read_exr
+
+    scene.frame_set(frame)
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.render.filepath = str(path)
+    scene.view_settings.view_transform = "Standard"
+    bpy.ops.render.render(write_still=True)
+    return read_exr(path)
+
+
+def test_the_compositor_bends_each_frame_with_that_frames_lens(library, tmp_path):
+    """Build Shot's exact paths read the per-frame maps as image sequences: rendered at the first and last
+    frames (1001 and 1003, a shot's usual numbering) of a 20 -> 48 mm zoom, the distort path samples the overscanned render where that frame's lens (the
+    library's, evaluated independently here) says, to 0.05 px, and the two frames differ by pixels."""
+    from zhang_calib.blender.scene.compositor import connect_output
+    from zhang_calib.blender.scene.stmap_images import load_stmap_image
+    from zhang_calib.blender.scene.stmap_nodes import map_uv_is_bilinear
+    from zhang_calib.core.lens.distortion import full_vector
+    from zhang_calib.core.lens.undistort import undistort_pixels
+
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1001, 1003
+    user = zooming_camera(scene, {1001: 20.0, 1003: 48.0})
+    shot = build_library_shot(scene, "kit", library, user, SENSOR_MM, plate_dir=tmp_path)
+    assert any("the compositor's exact distort render path reads them frame by frame" in n for n in shot.notes)
+    tree = shot.compositor.tree
+    group = next(n for n in tree.nodes if n.bl_idname == "CompositorNodeGroup").node_tree
+    assert group.name == "kit: exact redistort (ST map per frame)"
+    images = [n for n in group.nodes if n.bl_idname == "CompositorNodeImage"]
+    assert len(images) == (1 if map_uv_is_bilinear() else 4)
+    folder = tmp_path / "kit stmaps"
+    for node in images:
+        assert node.image.source == "SEQUENCE"
+        assert (node.frame_start, node.frame_offset, node.frame_duration) == (1001, 1000, 3)
+        expected_first = folder / ("redistort.1001.exr" if len(images) == 1 else f"taps/redistort-tap{node.name[-1]}.1001.exr")
+        assert bpy.path.abspath(node.image.filepath) == str(expected_first)
+        for frame in (1001, 1002, 1003):  # every file of the sequence is on disk
+            assert (expected_first.parent / expected_first.name.replace("1001", str(frame))).is_file()
+    # The distort path's source: a ramp of the overscanned size in place of the overscan render's frames.
+    source = tree.nodes["ZhangCalib kit stmap-redistort source"]
+    w_o, h_o = shot.overscan["zhang_calib_render_size"]
+    source.image = load_stmap_image(_ramp(tmp_path / "ramp.exr", (w_o, h_o)))
+    assert connect_output(scene, "kit", exact=True) == "exact"
+    for node in [n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers"]:
+        tree.nodes.remove(node)  # nothing to render: the compositor alone
+    factor = shot.overscan["zhang_calib_overscan"]
+    W, H = library.image_size
+    grid = np.stack(np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float)), axis=-1)
+    expected = {}
+    for frame in (1001, 1003):
+        cal = calibration_at(library, shot.settings[frame][0])
+        oc = overscan_camera(cal, factor)
+        assert tuple(oc.size) == (w_o, h_o)
+        expected[frame], ok = undistort_pixels(np.asarray(cal.K), full_vector(cal.model, cal.distortion), grid,
+                                               K_ideal=oc.K)
+        out = _composite(scene, frame, tmp_path / f"out{frame}.exr")
+        assert out.shape[:2] == (H, W)
+        inner = ok & (expected[frame][..., 0] > 1.5) & (expected[frame][..., 0] < w_o - 2.5)
+        inner &= (expected[frame][..., 1] > 1.5) & (expected[frame][..., 1] < h_o - 2.5)
+        error = np.hypot(*(out[..., :2] - expected[frame]).transpose(2, 0, 1))[inner]
+        print(f"Blender {bpy.app.version_string} frame {frame}: median {np.median(error):.2e} px, "
+              f"max {error.max():.2e} px over {inner.sum()} pixels")
+        assert inner.sum() > 0.95 * W * H and error.max() < 0.05, frame
+    # The lenses of the two frames are far apart: a still map would be pixels off at one of them.
+    assert np.hypot(*(expected[1003] - expected[1001]).transpose(2, 0, 1)).max() > 10

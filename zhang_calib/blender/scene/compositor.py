@@ -14,6 +14,9 @@ Laid out in the scene's compositor (node_tree.py picks the API), below the user'
   Distort node is muted (M unmutes it): active, it runs libmv's inverse solve on every pixel, which
   fails at a strong lens's frame corners and prints about a hundred "levenberg_marquardt.h:144 Failed
   to solve" lines whenever the compositor is shown (measured in Blender 4.3.2).
+Build Shot (library_shot.py) builds the same exact paths for a lens that changes over the shot: their maps
+are the shot's per-frame EXR sequences (stmap_nodes.MapSequence), so each frame is bent by its own lens; the
+undistort path and the Movie Distortion nodes come only with a clip (its tracking camera holds one lens).
 Nodes are named ZhangCalib <owner> ..., so rebuilding replaces only ours; nothing is left selected.
 """
 from __future__ import annotations
@@ -41,11 +44,16 @@ DISTORT_LABEL = "Distort render (approximate, muted)"
 MOVIE_DISTORTION_FRAME = "{owner}: Movie Distortion node (approximate)"
 EXACT_REDISTORT_FRAME = "{owner}: EXACT distort render (ST map), {w}x{h} overscan"
 EXACT_UNDISTORT_FRAME = "{owner}: EXACT undistort plate (ST map), ideal {w}x{h}"
+PER_FRAME_REDISTORT_FRAME = "{owner}: EXACT distort render (ST map per frame), {w}x{h}"
+PER_FRAME_UNDISTORT_FRAME = "{owner}: EXACT undistort plate (ST map per frame), {w}x{h}"
 #: Vertical room each path's frame takes, node-editor units.
 ROW = 420.0
 #: The plain render node's key, and how far below the redistort path's group it sits.
 PLAIN_KEY = "plain render"
 PLAIN_DROP = 160.0
+#: Our nodes that read the clip: a shot without one removes them (an earlier build's, with an older lens).
+PLATE_KEYS = ("stmap-undistort source", "stmap-undistort", "viewer", "exact-undistort",
+              "plate", "undistort", "render", "distort", "frame")
 
 
 @dataclass
@@ -119,13 +127,13 @@ def _movie_distortion(tree, owner: str, clip, scene, x: float, y: float):
 
 
 def _exact_paths(tree, owner: str, cal, clip, oc: OverscanCamera, scene, render_scene, render_image,
-                 last_frame: int, x: float, y: float, result: Compositor) -> None:
+                 last_frame: int, x: float, y: float, result: Compositor, maps=None) -> None:
     """The two ST-map paths, each in its labelled frame, and this scene's plain render beside the
-    redistort path; fills `result`."""
+    redistort path; fills `result`. `maps` {direction: MapSequence} replaces `cal`'s one map per path."""
     w, h = oc.size
-    redistort = build_stmap(cal, "redistort", oc)
-    frame = _frame(tree, owner, "exact-redistort", EXACT_REDISTORT_FRAME.format(owner=owner, w=w, h=h),
-                   (x - 40, y + 100))
+    redistort = maps["redistort"] if maps else build_stmap(cal, "redistort", oc)
+    label = PER_FRAME_REDISTORT_FRAME if maps else EXACT_REDISTORT_FRAME
+    frame = _frame(tree, owner, "exact-redistort", label.format(owner=owner, w=w, h=h), (x - 40, y + 100))
     # An Image node on the overscan scene's EXR frames, not a Render Layers node: Blender would resample
     # another scene's render to this scene's size (overscan_render.py).
     source = ensure_node(tree, node_name(owner, "stmap-redistort source"), "CompositorNodeImage",
@@ -140,10 +148,10 @@ def _exact_paths(tree, owner: str, cal, clip, oc: OverscanCamera, scene, render_
     result.plain = plain.outputs["Image"]
     if clip is None:
         return
-    undistort = build_stmap(cal, "undistort", oc)
+    undistort = maps["undistort"] if maps else build_stmap(cal, "undistort", oc)
     y -= ROW
-    frame = _frame(tree, owner, "exact-undistort", EXACT_UNDISTORT_FRAME.format(owner=owner, w=w, h=h),
-                   (x - 40, y + 100))
+    label = PER_FRAME_UNDISTORT_FRAME if maps else EXACT_UNDISTORT_FRAME
+    frame = _frame(tree, owner, "exact-undistort", label.format(owner=owner, w=w, h=h), (x - 40, y + 100))
     plate = ensure_node(tree, node_name(owner, "stmap-undistort source"), "CompositorNodeMovieClip", "Plate",
                         (x, y), frame)
     plate.clip = clip
@@ -154,7 +162,8 @@ def _exact_paths(tree, owner: str, cal, clip, oc: OverscanCamera, scene, render_
 
 
 def build_compositor(scene, owner: str, cal, clip, oc: OverscanCamera | None = None, render_scene=None,
-                     render_image=None, last_frame: int = 1, frames_ready: bool = False) -> Compositor | None:
+                     render_image=None, last_frame: int = 1, frames_ready: bool = False,
+                     maps=None) -> Compositor | None:
     """Build Scene's compositor set-up for `cal` (skew 0), or None without a clip (no plate to show).
 
     Args:
@@ -165,16 +174,24 @@ def build_compositor(scene, owner: str, cal, clip, oc: OverscanCamera | None = N
         last_frame: the last frame of the views (the image sequence's length).
         frames_ready: the overscan frames exist for this calibration (overscan_render.frames_ready):
             the exact redistort path drives the output; else this scene's plain render does.
+        maps: Build Shot's {"redistort": MapSequence, "undistort": MapSequence}, a map per frame, in place
+            of `cal`'s (which may then be None); with them the redistort path is built without a clip too.
     """
-    if clip is None:
+    if clip is None and not (maps and oc is not None):
         return None
     tree, output = scene_compositor(scene, owner)
     x, y = origin_clear_of_users_nodes(tree, owner, 3 * ROW)
     result = Compositor(tree)
     if oc is not None:
-        _exact_paths(tree, owner, cal, clip, oc, scene, render_scene, render_image, last_frame, x, y, result)
+        _exact_paths(tree, owner, cal, clip, oc, scene, render_scene, render_image, last_frame, x, y, result, maps)
         y -= 2 * ROW
-    distorted = _movie_distortion(tree, owner, clip, scene, x, y)
+    if clip is None:  # a shot without a plate: no undistort path, no Movie Distortion nodes (they read a clip)
+        for name in [node_name(owner, k) for k in PLATE_KEYS]:
+            if name in tree.nodes:
+                tree.nodes.remove(tree.nodes[name])
+        distorted = None
+    else:
+        distorted = _movie_distortion(tree, owner, clip, scene, x, y)
     if result.redistort is not None:
         best, kind = (result.redistort, "exact") if frames_ready else (result.plain, "plain")
     else:  # no exact path (a lens too strong to overscan): the Distort node is the output

@@ -10,8 +10,12 @@ needs, so the render size is fixed). Blender keeps the pixel aspect in the scene
 the shot takes one (the frames' median fy / fx) and the report says what that costs where the library's
 aspect varies; a library built with --fix-aspect (an anamorphic one: one --fix squeeze) has none to lose. The undistort and redistort ST maps of every frame are written as
 EXR sequences (`<name> stmaps/undistort.####.exr`, `redistort.####.exr` beside the saved .blend, or in
-the plate cache for an unsaved one), the frame number in the name, for the exact paths (docs/stmaps.md). A clip's tracking camera can hold one lens
-only: it gets the station nearest the shot's median setting, and the report says which.
+the plate cache for an unsaved one), the frame number in the name, for the exact paths (docs/stmaps.md).
+The compositor's exact paths (compositor.py) read those sequences, so at frame N they apply frame N's lens:
+the redistort path on the overscan render's frames, and with a clip the undistort path on the plate. Where
+Blender's Map UV node has no bilinear filter (4.2-4.5) the four taps of each map are sequences too
+(`<name> stmaps/taps/`, stmap_nodes.py). A clip's tracking camera can hold one lens only: it gets the
+station nearest the shot's median setting, and the report says which.
 """
 from __future__ import annotations
 
@@ -25,13 +29,15 @@ from ...core.library.evaluate import calibration_at
 from ...core.library.interpolate import dioptres
 from ...core.library.record import LensLibrary
 from ...core.tools.overscan import overscan_camera
-from ...core.tools.stmap import build_stmap
+from ...core.tools.stmap import bilinear_taps, build_stmap
 from . import ownership
 from .cameras import apply_render_settings, camera_settings, ensure_camera_data, fill_camera_data
 from .clip_lens import CLIP_MODELS, choose_clip_lens
+from .compositor import build_compositor
 from .movie_clip import apply_clip_camera
-from .overscan_render import build_overscan_render, overscan_camera_settings
+from .overscan_render import build_overscan_render, overscan_camera_settings, overscan_render_image
 from .stmap_images import save_exr
+from .stmap_nodes import TAPS_FOLDER, MapSequence, map_uv_is_bilinear
 
 ROLE = "library lens"
 KEYED = ("lens", "shift_x", "shift_y")
@@ -47,6 +53,7 @@ class LibraryShot:
         settings: {frame: (focal_mm, focus_m)} read from the user's camera.
         stmap_folder: where the per-frame maps are.
         station: the station the clip's tracking camera holds, or None without a clip.
+        compositor: the compositor's exact paths on the per-frame maps (compositor.Compositor).
         notes: sentences for the user.
     """
 
@@ -55,6 +62,7 @@ class LibraryShot:
     settings: dict
     stmap_folder: str
     station: str | None = None
+    compositor: object = None
     notes: list = field(default_factory=list)
 
 
@@ -205,32 +213,47 @@ def build_library_shot(scene, owner: str, library: LensLibrary, camera_obj, sens
     factor = max(overscan_camera(c, "auto").factor for c in cache.values())
     overscans = {frame: overscan_camera(c, factor) for frame, c in calibrations.items()}
     first_oc = overscans[frames[0]]
-    oc_obj, _ = build_overscan_render(collection, owner, scene, first_oc,
+    oc_obj, render_scene = build_overscan_render(collection, owner, scene, first_oc,
                                       overscan_camera_settings(first_oc, plate, sensor_mm, fit), obj)
     oc_obj.data.animation_data_clear()
     # Beside the saved .blend (the shot's own files, as the overscan render's frames are), else the cache.
     base = plate_dir or (os.path.dirname(bpy.data.filepath) if bpy.data.filepath else default_plate_dir())
     folder = os.path.join(str(base), _folder_name(owner))
     os.makedirs(folder, exist_ok=True)
+    sequences = {d: MapSequence(folder, d, frames[0], frames[-1]) for d in ("undistort", "redistort")}
+    taps = not map_uv_is_bilinear()  # 4.2-4.5: the compositor reads the four taps of each map
+    if taps:
+        os.makedirs(os.path.join(folder, TAPS_FOLDER), exist_ok=True)
     maps: dict = {}  # a setting held over several frames is mapped once
     for frame, cal in calibrations.items():
         settings_f = camera_settings(cal, sensor_mm, fit)
         _key(cam, settings_f, frame)
         _key(oc_obj.data, overscan_camera_settings(overscans[frame], settings_f, sensor_mm, fit), frame)
-        for direction in ("undistort", "redistort"):
+        for direction, sequence in sequences.items():
             key = (id(cal), direction)
             if key not in maps:
-                maps[key] = build_stmap(cal, direction, overscans[frame]).rgba()
-            save_exr(os.path.join(folder, f"{direction}.{frame:04d}.exr"), maps[key])
+                stmap = build_stmap(cal, direction, overscans[frame])
+                maps[key] = (stmap.rgba(), bilinear_taps(stmap) if taps else [])
+            rgba, tap_arrays = maps[key]
+            save_exr(sequence.path(frame), rgba)
+            for k, tap in enumerate(tap_arrays):
+                save_exr(sequence.tap_path(k, frame), tap)
     _constant(cam)
     _constant(oc_obj.data)
 
     obj["zhang_calib_library"] = library_path or library.name
     shot = LibraryShot(obj, oc_obj, settings, folder)
+    # The exact paths on the per-frame maps; until the overscan frames are rendered (Render Overscan
+    # Frames), this scene's plain render drives the output, as after Build Scene.
+    shot.compositor = build_compositor(scene, owner, None, clip, first_oc, render_scene,
+                                       overscan_render_image(owner, render_scene), scene.frame_end, maps=sequences)
     focals = sorted(f for f, _ in settings.values())
     shot.notes.append(f"{obj.name!r} follows {camera_obj.name!r} with the library's lens at each of its "
                       f"{len(settings)} frames ({focals[0]:g}-{focals[-1]:g} mm); per-frame ST maps in {folder}, "
                       f"overscan {factor:.4f} for the whole shot")
+    paths = "distort render and undistort plate paths read" if clip is not None else "distort render path reads"
+    shot.notes.append(f"the compositor's exact {paths} them frame by frame; Render Overscan Frames renders "
+                      f"the frames the distort path bends")
     if aspect_error > 0.01:
         shot.notes.append(f"warning: the library's pixel aspect (fy / fx) varies over the shot; Blender holds one per "
                           f"scene ({aspect:.6f}), which puts frames up to {aspect_error:.2f} px off "

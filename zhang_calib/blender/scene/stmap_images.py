@@ -15,7 +15,7 @@ from ...core.errors import InputError
 from ...core.files import atomic_path
 
 
-def _as_data_image(image: bpy.types.Image) -> bpy.types.Image:
+def as_data_image(image: bpy.types.Image) -> bpy.types.Image:
     image.colorspace_settings.name = "Non-Color"
     image.alpha_mode = "CHANNEL_PACKED"
     return image
@@ -29,8 +29,8 @@ def load_stmap_image(path: str) -> bpy.types.Image:
     for image in bpy.data.images:
         if image.filepath and os.path.abspath(bpy.path.abspath(image.filepath)) == path:
             image.reload()
-            return _as_data_image(image)
-    return _as_data_image(bpy.data.images.load(path))
+            return as_data_image(image)
+    return as_data_image(bpy.data.images.load(path))
 
 
 def image_from_array(name: str, rgba: np.ndarray) -> bpy.types.Image:
@@ -45,7 +45,7 @@ def image_from_array(name: str, rgba: np.ndarray) -> bpy.types.Image:
         image = None
     if image is None:
         image = bpy.data.images.new(name, w, h, alpha=True, float_buffer=True)
-    _as_data_image(image)
+    as_data_image(image)
     # Blender stores rows bottom-up.
     image.pixels.foreach_set(np.ascontiguousarray(rgba[::-1], dtype=np.float32).ravel())
     image.update()
@@ -63,7 +63,7 @@ def save_exr(path: str, rgba: np.ndarray) -> None:
     h, w = rgba.shape[:2]
     image = bpy.data.images.new("zhang_calib EXR writer", w, h, alpha=True, float_buffer=True)
     try:
-        _as_data_image(image)
+        as_data_image(image)
         image.pixels.foreach_set(np.ascontiguousarray(rgba[::-1], dtype=np.float32).ravel())
         with atomic_path(path) as tmp:
             image.filepath_raw = str(tmp)

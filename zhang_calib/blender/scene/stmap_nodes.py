@@ -12,6 +12,11 @@ applied with `CompositorNodeMapUV` is exact in every version:
   (core/tools/stmap.py `bilinear_taps`). The colours are summed with Mix (Add) and the weights' sum
   becomes the alpha.
 
+A map that changes from frame to frame (a zoom shot, scene/library_shot.py) is a `MapSequence`: EXR files
+numbered by frame, read by the same nodes as an image sequence whose frame N is the file numbered N
+(`set_sequence_frames`), so the compositor applies each frame's own lens. In 4.2-4.5 each of the four taps
+is a sequence of its own (`MapSequence.tap_path`).
+
 Each path is one node group, "<owner>: exact undistort (ST map)" or "... redistort ...", with one Image
 input and one Image output, so the compositor shows one readable node instead of two dozen. The map
 images are loaded Non-Color and channel-packed, so no colour transform or alpha premultiplication
@@ -19,14 +24,75 @@ touches the coordinates.
 """
 from __future__ import annotations
 
+import os
+from dataclasses import dataclass
+
 import bpy
 
 from ...core.errors import InputError
 from ...core.tools.stmap import StMap, bilinear_taps
 from .node_tree import connect_result, ensure_group, ensure_node, node_name, scene_compositor
-from .stmap_images import image_from_array
+from .stmap_images import as_data_image, image_from_array
 
 GROUP_NAME = "{owner}: exact {direction} (ST map)"
+SEQUENCE_GROUP_NAME = "{owner}: exact {direction} (ST map per frame)"
+#: The folder, inside a MapSequence's folder, of the four taps' sequences (4.2-4.5 only).
+TAPS_FOLDER = "taps"
+
+
+@dataclass(frozen=True)
+class MapSequence:
+    """One ST map per frame on disk: `<folder>/<direction>.####.exr` for frames first..last (#### = the
+    frame number), and where Map UV has no bilinear filter its four taps,
+    `<folder>/taps/<direction>-tap<k>.####.exr`."""
+
+    folder: str
+    direction: str
+    first: int
+    last: int
+
+    def path(self, frame: int) -> str:
+        return os.path.join(self.folder, f"{self.direction}.{frame:04d}.exr")
+
+    def tap_path(self, k: int, frame: int) -> str:
+        return os.path.join(self.folder, TAPS_FOLDER, f"{self.direction}-tap{k}.{frame:04d}.exr")
+
+
+def map_uv_is_bilinear() -> bool:
+    """True when this Blender's Map UV node interpolates bilinearly (5.0), so one map image is enough;
+    False when the four taps are needed (4.2-4.5). Asked of a Map UV node in a scratch group."""
+    scratch = bpy.data.node_groups.new("zhang_calib Map UV probe", "CompositorNodeTree")
+    try:
+        return has_bilinear_mapuv(scratch.nodes.new("CompositorNodeMapUV"))
+    finally:
+        bpy.data.node_groups.remove(scratch)
+
+
+def sequence_image(name: str, first_file: str) -> bpy.types.Image:
+    """The image `name` reading the numbered EXR files of which `first_file` is one, as an image sequence
+    (Non-Color, channel-packed, like every map image). An image of that name is re-pointed and reloaded."""
+    image = bpy.data.images.get(name)
+    if image is not None and (image.packed_file is not None or image.source not in ("FILE", "SEQUENCE")):
+        bpy.data.images.remove(image)  # a still map of the same name, packed into the .blend
+        image = None
+    if image is None:
+        image = bpy.data.images.load(first_file)
+        image.name = name
+    image.source = "SEQUENCE"
+    image.filepath = first_file
+    as_data_image(image)
+    image.reload()
+    return image
+
+
+def set_sequence_frames(node, first: int, last: int) -> None:
+    """Make an Image node read its sequence's file numbered N at scene frame N, for frames first..last
+    (before and after them it holds the first and the last)."""
+    node.frame_start = first
+    node.frame_offset = first - 1
+    node.frame_duration = last - first + 1
+    node.use_cyclic = False
+    node.use_auto_refresh = True
 
 
 def has_bilinear_mapuv(node) -> bool:
@@ -39,10 +105,29 @@ def _set_menu(node, socket: str, value: str) -> None:
         node.inputs[socket].default_value = value
 
 
-def _fill(group, owner: str, stmap: StMap) -> None:
-    """The group's nodes: Group Input -> the map lookups -> Group Output (the group is emptied first)."""
+def _sequence_image(base: str, sequence: MapSequence, k=None):
+    """The image of a MapSequence's map (k None) or of its k-th tap."""
+    first = sequence.path(sequence.first) if k is None else sequence.tap_path(k, sequence.first)
+    return sequence_image(f"{base} {'map' if k is None else f'tap{k}'} sequence", first)
+
+
+def _fill(group, owner: str, stmap) -> None:
+    """The group's nodes: Group Input -> the map lookups -> Group Output (the group is emptied first).
+    `stmap` is a StMap (one map, packed) or a MapSequence (a map per frame)."""
     group.nodes.clear()
     base = f"{owner} stmap-{stmap.direction}"
+    sequence = stmap if isinstance(stmap, MapSequence) else None
+
+    def image_node(key: str, label: str, location, still, k=None):
+        """An Image node of the map (k None) or its k-th tap: `still` (name, array) packed, or the sequence."""
+        node = ensure_node(group, key, "CompositorNodeImage", label, location)
+        if sequence is None:
+            node.image = image_from_array(*still)
+        else:
+            node.image = _sequence_image(base, sequence, k)
+            set_sequence_frames(node, sequence.first, sequence.last)
+        return node
+
     group_input = group.nodes.new("NodeGroupInput")
     group_input.location = (-300, 0)
     source = group_input.outputs[0]
@@ -51,8 +136,8 @@ def _fill(group, owner: str, stmap: StMap) -> None:
     group_input.select = output.select = False  # new nodes arrive selected
     probe = ensure_node(group, "map", "CompositorNodeMapUV", f"ST map ({stmap.direction})", (200, 0))
     if has_bilinear_mapuv(probe):
-        uv = ensure_node(group, "uv", "CompositorNodeImage", "ST map", (0, -200))
-        uv.image = image_from_array(f"{base} map", stmap.rgba())
+        uv = image_node("uv", "ST map per frame" if sequence else "ST map", (0, -200),
+                        None if sequence else (f"{base} map", stmap.rgba()))
         _set_menu(probe, "Interpolation", "Bilinear")
         _set_menu(probe, "Extension X", "Clip")
         _set_menu(probe, "Extension Y", "Clip")
@@ -62,10 +147,11 @@ def _fill(group, owner: str, stmap: StMap) -> None:
         return
     group.nodes.remove(probe)  # 4.2-4.5: four weighted Nearest lookups, summed
     colour_sum = alpha_sum = None
-    for k, tap in enumerate(bilinear_taps(stmap)):
+    taps = None if sequence else bilinear_taps(stmap)
+    for k in range(4):
         y = -260 * k
-        uv = ensure_node(group, f"uv{k}", "CompositorNodeImage", f"ST map tap {k}", (0, y))
-        uv.image = image_from_array(f"{base} tap{k}", tap)
+        uv = image_node(f"uv{k}", f"ST map tap {k}" + (" per frame" if sequence else ""), (0, y),
+                        None if sequence else (f"{base} tap{k}", taps[k]), k)
         mapuv = ensure_node(group, f"map{k}", "CompositorNodeMapUV", f"ST map tap {k}", (200, y))
         mapuv.filter_type = "NEAREST"
         if hasattr(mapuv, "alpha"):
@@ -99,16 +185,19 @@ def _fill(group, owner: str, stmap: StMap) -> None:
     group.links.new(set_alpha.outputs["Image"], output.inputs[0])
 
 
-def stmap_group(owner: str, stmap: StMap):
-    """The node group that applies `stmap` to its Image input: made, or refilled with this map."""
-    name = GROUP_NAME.format(owner=owner, direction=stmap.direction)
+def stmap_group(owner: str, stmap: StMap | MapSequence):
+    """The node group that applies `stmap` (one map, or a MapSequence) to its Image input: made, or
+    refilled with this map."""
+    template = SEQUENCE_GROUP_NAME if isinstance(stmap, MapSequence) else GROUP_NAME
+    name = template.format(owner=owner, direction=stmap.direction)
     group = ensure_group(owner, f"stmap-{stmap.direction}", name, inputs=("Image",), outputs=("Image",))
     _fill(group, owner, stmap)
     return group
 
 
-def add_stmap_path(tree, owner: str, source_socket, stmap: StMap, location=(0.0, 0.0), parent=None):
-    """A group node in `tree` applying `stmap` to whatever `source_socket` carries; returns its output.
+def add_stmap_path(tree, owner: str, source_socket, stmap: StMap | MapSequence, location=(0.0, 0.0), parent=None):
+    """A group node in `tree` applying `stmap` (one map, or a MapSequence) to whatever `source_socket`
+    carries; returns its output.
 
     Args:
         tree: the compositor node tree (scene.node_tree in 4.x, a CompositorNodeTree group in 5.0).
