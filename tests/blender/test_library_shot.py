@@ -251,3 +251,34 @@ def test_the_compositor_bends_each_frame_with_that_frames_lens(library, tmp_path
         assert inner.sum() > 0.95 * W * H and error.max() < 0.05, frame
     # The lenses of the two frames are far apart: a still map would be pixels off at one of them.
     assert np.hypot(*(expected[1003] - expected[1001]).transpose(2, 0, 1)).max() > 10
+
+
+def test_render_overscan_frames_switches_a_shot_to_its_exact_path(library, addon, tmp_path):
+    """Render Overscan Frames after Build Shot, with no calibration stored: it records the frames as the
+    shot's, and the distort path drives the output; a rebuild of the same shot keeps it, another zoom
+    goes back to the plain render until its frames are rendered."""
+    from zhang_calib.blender import result_store
+    from zhang_calib.blender.scene.compositor import output_source
+    from zhang_calib.blender.scene.overscan_render import find_render_scene
+
+    scene = bpy.context.scene
+    scene.zhang_calib.name = "kit"
+    scene.frame_start, scene.frame_end = 1, 2
+    user = zooming_camera(scene, {1: 24.0, 2: 40.0})
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "shot.blend"))  # the frames go next to it
+    scene = bpy.context.scene
+    user = bpy.data.objects["shot cam"]
+    build_library_shot(scene, "kit", library, user, SENSOR_MM)
+    assert not result_store.has_result("kit") and output_source(scene, "kit") == "plain"
+    render_scene = find_render_scene("kit")
+    render_scene.render.engine = "CYCLES"
+    render_scene.cycles.samples = 1
+    assert bpy.ops.zhangcalib.render_overscan() == {"FINISHED"}
+    assert all((tmp_path / "kit overscan" / f"{f:04d}.exr").is_file() for f in (1, 2))
+    assert output_source(scene, "kit") == "exact"
+    build_library_shot(scene, "kit", library, user, SENSOR_MM)
+    assert output_source(scene, "kit") == "exact"  # the same shot: its frames still hold
+    user.data.lens = 44.0
+    user.data.keyframe_insert("lens", frame=2)
+    build_library_shot(scene, "kit", library, user, SENSOR_MM)
+    assert output_source(scene, "kit") == "plain"  # another lens at frame 2: those frames are not its

@@ -22,7 +22,7 @@ from . import result_store
 from .polls import scene_idle
 from .reporting import reports_errors
 from .scene.compositor import connect_output
-from .scene.overscan_render import find_render_scene, frame_files, mark_rendered, render_folder
+from .scene.overscan_render import built_for, find_render_scene, frame_files, mark_rendered, render_folder
 from .viewport import redraw_all
 
 
@@ -52,7 +52,11 @@ def finish_render(context, render_scene, done: list[int]) -> tuple[str, str]:
     if len(done) < total:
         return "WARNING", (f"{len(done)} of {total} overscan frames rendered: F12 still gives the CG "
                            "undistorted; render them all for the CG bent like the lens")
-    mark_rendered(render_scene, result_store.calibration_fingerprint(result_store.load_result(settings.name)[0]))
+    # What the scene was built for: a calibration (Build Scene) or a shot's lenses (Build Shot, which may
+    # have no calibration stored); a scene from an older build has no record, and its calibration stands in.
+    fingerprint = built_for(render_scene) or result_store.calibration_fingerprint(
+        result_store.load_result(settings.name)[0])
+    mark_rendered(render_scene, fingerprint)
     kind = connect_output(context.scene, settings.name, exact=True)
     if kind != "exact":
         return "WARNING", (f"the {total} overscan frames are rendered, but your own nodes drive the "

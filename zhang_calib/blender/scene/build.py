@@ -38,7 +38,13 @@ from .fisheye_camera import make_fisheye_cameras
 from .limits import check_camera_settings
 from .movie_clip import apply_clip_camera, build_clip, sequence_frames
 from .overscan_render import ROLE as OVERSCAN_ROLE
-from .overscan_render import build_overscan_render, frames_ready, overscan_camera_settings, overscan_render_image
+from .overscan_render import (
+    BUILT_FOR_KEY,
+    build_overscan_render,
+    frames_ready,
+    overscan_camera_settings,
+    overscan_render_image,
+)
 from .plates import clip_first_file, default_plate_dir, displayed_path
 from .undistorted_photos import undistort_map, undistorted_photo_path
 
@@ -277,6 +283,8 @@ def build_scene(scene, name: str, cal: Calibration, photos: dict[str, str], sens
         warnings.append("the calibration has no board points, so no board plane was built")
     fingerprint = result_store.calibration_fingerprint(cal)
     oc = _overscan_render(report, scene, name, cal_blender, settings, sensor_mm, fit)
+    if report.overscan_scene is not None:
+        report.overscan_scene[BUILT_FOR_KEY] = fingerprint
     report.compositor = build_compositor(
         scene, name, cal_blender, report.clip, oc, report.overscan_scene,
         overscan_render_image(name, report.overscan_scene) if oc else None, scene.frame_end,

@@ -35,7 +35,13 @@ from .cameras import apply_render_settings, camera_settings, ensure_camera_data,
 from .clip_lens import CLIP_MODELS, choose_clip_lens
 from .compositor import build_compositor
 from .movie_clip import apply_clip_camera
-from .overscan_render import build_overscan_render, overscan_camera_settings, overscan_render_image
+from .overscan_render import (
+    BUILT_FOR_KEY,
+    build_overscan_render,
+    frames_ready,
+    overscan_camera_settings,
+    overscan_render_image,
+)
 from .stmap_images import save_exr
 from .stmap_nodes import TAPS_FOLDER, MapSequence, map_uv_is_bilinear
 
@@ -175,6 +181,19 @@ def nearest_station(library: LensLibrary, focal_mm: float, focus_m: float | None
     return min(library.stations, key=distance)
 
 
+def shot_fingerprint(overscans: dict, sensor_mm: float, fit: str) -> str:
+    """A short digest of what the shot's overscan render camera sees at every frame (its K per frame, the
+    size, the sensor): equal for a rebuild of the same shot, so overscan frames rendered for it still
+    count (overscan_render.frames_ready), different for any other lens, range or setting."""
+    import hashlib
+    import json
+
+    record = {"frames": {str(f): [list(map(float, row)) for row in oc.K] for f, oc in sorted(overscans.items())},
+              "size": [int(v) for v in next(iter(overscans.values())).size], "sensor_mm": float(sensor_mm),
+              "fit": fit}
+    return "shot " + hashlib.sha1(json.dumps(record, sort_keys=True).encode()).hexdigest()[:16]
+
+
 def build_library_shot(scene, owner: str, library: LensLibrary, camera_obj, sensor_mm: float = 36.0,
                        fit: str = "AUTO", plate_dir=None, clip=None, library_path: str = "",
                        clip_models=CLIP_MODELS) -> LibraryShot:
@@ -245,8 +264,11 @@ def build_library_shot(scene, owner: str, library: LensLibrary, camera_obj, sens
     shot = LibraryShot(obj, oc_obj, settings, folder)
     # The exact paths on the per-frame maps; until the overscan frames are rendered (Render Overscan
     # Frames), this scene's plain render drives the output, as after Build Scene.
+    fingerprint = shot_fingerprint(overscans, sensor_mm, fit)
+    render_scene[BUILT_FOR_KEY] = fingerprint
     shot.compositor = build_compositor(scene, owner, None, clip, first_oc, render_scene,
-                                       overscan_render_image(owner, render_scene), scene.frame_end, maps=sequences)
+                                       overscan_render_image(owner, render_scene), scene.frame_end,
+                                       frames_ready=frames_ready(render_scene, fingerprint), maps=sequences)
     focals = sorted(f for f, _ in settings.values())
     shot.notes.append(f"{obj.name!r} follows {camera_obj.name!r} with the library's lens at each of its "
                       f"{len(settings)} frames ({focals[0]:g}-{focals[-1]:g} mm); per-frame ST maps in {folder}, "

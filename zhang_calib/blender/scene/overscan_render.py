@@ -17,7 +17,9 @@ resolution is per scene, so Build Scene makes:
 Which overscan frames exist, and for what: Render Overscan Frames (blender/overscan_op.py) renders the
 scene's animation and records on it (`FRAMES_KEY`) the calibration, the size and the frame range it
 rendered for. `frames_ready` is true only while every frame file exists and that record matches the
-current build, so frames left from an earlier calibration are never read as this one's.
+current build, so frames left from an earlier calibration are never read as this one's. What the scene was
+last built for (`BUILT_FOR_KEY`: the calibration's fingerprint after Build Scene, the shot's after Build
+Shot) is what a render records.
 
 Why files, not a Render Layers node of the other scene: Blender's compositor resamples another scene's
 render to its own scene's resolution. Measured through the redistort path on a position-coded render:
@@ -44,6 +46,8 @@ IMAGE_ROLE = "overscan render"
 #: The overscan scene's record of the frames rendered: {"calibration": fingerprint, "size": [W_o, H_o],
 #: "frames": [first, last]}.
 FRAMES_KEY = "zhang_calib_frames"
+#: The fingerprint of what the overscan scene was last built for (a calibration, or a shot's lenses).
+BUILT_FOR_KEY = "zhang_calib_built_for"
 
 
 def render_folder(owner: str) -> str:
@@ -139,6 +143,12 @@ def _what_it_renders(render_scene, fingerprint: str) -> dict:
     render = render_scene.render
     return {"calibration": fingerprint, "size": [render.resolution_x, render.resolution_y],
             "frames": [render_scene.frame_start, render_scene.frame_end]}
+
+
+def built_for(render_scene) -> str | None:
+    """The fingerprint the overscan scene was last built for (BUILT_FOR_KEY), or None from an older build."""
+    value = render_scene.get(BUILT_FOR_KEY)
+    return value if isinstance(value, str) and value else None
 
 
 def mark_rendered(render_scene, fingerprint: str) -> None:
