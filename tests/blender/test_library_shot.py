@@ -282,3 +282,92 @@ def test_render_overscan_frames_switches_a_shot_to_its_exact_path(library, addon
     user.data.keyframe_insert("lens", frame=2)
     build_library_shot(scene, "kit", library, user, SENSOR_MM)
     assert output_source(scene, "kit") == "plain"  # another lens at frame 2: those frames are not its
+
+
+class _WindowManager:
+    """Stands in for the window manager a modal operator gets (background mode has no event loop)."""
+
+    def __init__(self):
+        self.calls = []
+
+    def __getattr__(self, name):
+        def call(*args):
+            self.calls.append((name, args))
+        return call
+
+
+def _modal_shot(library, tmp_path):
+    """The Build Shot operator's state as `invoke` leaves it, for a 3-frame zoom, and a context for it."""
+    from types import SimpleNamespace
+
+    from zhang_calib.blender.library_ops import ZHANGCALIB_OT_library_shot as BuildShot
+    from zhang_calib.core.library.record import save_library
+
+    save_library(library, tmp_path / "kit.json")
+    scene = bpy.context.scene
+    scene.zhang_calib.name = "kit"
+    scene.frame_start, scene.frame_end = 1, 3
+    props = scene.zhang_calib_library
+    props.path, props.camera = str(tmp_path / "kit.json"), zooming_camera(scene, {1: 20.0, 3: 48.0})
+    op = SimpleNamespace(_timer="timer", _done=0, _total=6, reports=[])
+    op.report = lambda kind, text: op.reports.append((set(kind).pop(), text))
+    for name in ("_start", "_report_shot", "_status", "_stop", "modal"):
+        setattr(op, name, getattr(BuildShot, name).__get__(op))
+    context = SimpleNamespace(window_manager=_WindowManager(), scene=scene, workspace=None)
+    op._steps = op._start(context)
+    scene.zhang_calib.busy = True
+    return op, context
+
+
+def _event(kind):
+    from types import SimpleNamespace
+
+    return SimpleNamespace(type=kind, value="PRESS" if kind == "ESC" else "NOTHING")
+
+
+def test_build_shot_shows_its_progress_a_step_at_a_time(library, addon, tmp_path):
+    """The button's Build Shot runs a step per timer tick: each frame's lens, then each frame's maps,
+    with the progress bar and the busy line, and builds the shot at the end."""
+    op, context = _modal_shot(library, tmp_path)
+    statuses, result = [], {"PASS_THROUGH"}
+    for _ in range(20):
+        result = op.modal(context, _event("TIMER"))
+        if result != {"PASS_THROUGH"}:
+            break
+        statuses.append(context.scene.zhang_calib.status_text)
+    assert result == {"FINISHED"}
+    updates = [args[0] for name, args in context.window_manager.calls if name == "progress_update"]
+    assert updates == [1, 2, 3, 4, 5, 6]
+    assert statuses[0] == "Building the shot: the lens at frame 1, 1 of 6 steps (Esc cancels)"
+    assert statuses[-1] == "Building the shot: the ST maps of frame 3, 6 of 6 steps (Esc cancels)"
+    assert ("progress_end", ()) in context.window_manager.calls
+    settings = context.scene.zhang_calib
+    assert not settings.busy and settings.status_text == ""
+    assert "kit lens" in bpy.data.objects
+    assert any("follows 'shot cam' with the library's lens at each of its 3 frames" in text for _, text in op.reports)
+
+
+@pytest.mark.parametrize("how", ["Esc", "the Cancel button"])
+def test_build_shot_cancelled_leaves_the_scene_as_it_was(library, addon, tmp_path, how):
+    """Esc, or the busy line's Cancel, stops Build Shot between steps; until its last step it has only
+    evaluated lenses and written map files, so the scene has no camera, overscan scene or nodes of it."""
+    from zhang_calib.blender.scene.node_tree import compositor_tree, is_our_node
+    from zhang_calib.blender.scene.overscan_render import find_render_scene
+
+    op, context = _modal_shot(library, tmp_path)
+    for _ in range(4):  # the three lenses and the first frame's maps
+        assert op.modal(context, _event("TIMER")) == {"PASS_THROUGH"}
+    if how == "Esc":
+        result = op.modal(context, _event("ESC"))
+    else:
+        assert bpy.ops.zhangcalib.cancel_detection() == {"FINISHED"}
+        result = op.modal(context, _event("TIMER"))
+    assert result == {"CANCELLED"}
+    assert op.reports == [("WARNING", "Build Shot cancelled after 4 of 6 steps: the scene is as it was (ST map "
+                                      "files written so far stay)")]
+    settings = context.scene.zhang_calib
+    assert not settings.busy and not settings.cancel_requested and settings.status_text == ""
+    assert "kit lens" not in bpy.data.objects and "kit" not in bpy.data.collections
+    tree = compositor_tree(context.scene)
+    assert tree is None or not any(is_our_node(n, "kit") for n in tree.nodes)
+    assert find_render_scene("kit") is None and context.scene.render.resolution_x == 1920  # Blender's default

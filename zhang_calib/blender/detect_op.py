@@ -236,7 +236,7 @@ class ZHANGCALIB_OT_detect(Operator):
 
 
 class ZHANGCALIB_OT_cancel_detection(Operator):
-    """Stop the running detection after the current photo (as Esc does)"""
+    """Stop the running detection after the current photo, or Build Shot after its current frame (as Esc does)"""
 
     bl_idname = "zhangcalib.cancel_detection"
     bl_label = "Cancel"

@@ -202,14 +202,35 @@ def build_library_shot(scene, owner: str, library: LensLibrary, camera_obj, sens
     Raises:
         InputError: a frame whose focal length (or focus) lies outside the library's range, by frame.
     """
+    steps = library_shot_steps(scene, owner, library, camera_obj, sensor_mm, fit, plate_dir, clip, library_path,
+                               clip_models)
+    while True:
+        try:
+            next(steps)
+        except StopIteration as done:
+            return done.value
+
+
+def library_shot_steps(scene, owner: str, library: LensLibrary, camera_obj, sensor_mm: float = 36.0,
+                       fit: str = "AUTO", plate_dir=None, clip=None, library_path: str = "",
+                       clip_models=CLIP_MODELS):
+    """`build_library_shot` a step at a time, for a caller that shows progress and may stop between steps
+    (the Build Shot button): a generator that yields (steps done, steps in all, what it does now) after
+    each frame's lens and after each frame's maps, and returns the LibraryShot (StopIteration.value).
+
+    Until its last step it only evaluates lenses and writes the map files: the scene itself (our
+    cameras, their keys, the compositor, the clip) changes in the last step alone, so stopping between
+    steps leaves the scene as it was.
+    """
     from ...core.errors import InputError
     from .plates import default_plate_dir
 
     grid = library.grid()
     frames = range(scene.frame_start, scene.frame_end + 1)
     settings = shot_settings(camera_obj, frames, grid.varies_focus)
+    total = 2 * len(frames)
     keys, cache = {}, {}  # one calibration per distinct setting, shared by its frames
-    for frame, (focal, focus) in settings.items():
+    for done, (frame, (focal, focus)) in enumerate(settings.items(), 1):
         key = (round(focal, 6), None if focus is None else round(focus, 6))
         if key not in cache:
             try:
@@ -217,24 +238,11 @@ def build_library_shot(scene, owner: str, library: LensLibrary, camera_obj, sens
             except InputError as error:
                 raise InputError(f"frame {frame} of {camera_obj.name!r}: {error}") from None
         keys[frame] = key
-    collection = ownership.ensure_collection(scene, owner)
-    cam = ensure_camera_data(owner, ROLE, f"{owner} lens")
-    cam.animation_data_clear()
-    obj = ownership.ensure_object(collection, owner, ROLE, f"{owner} lens", cam)
-    constraint = obj.constraints.get("zhang_calib follow") or obj.constraints.new("COPY_TRANSFORMS")
-    constraint.name = "zhang_calib follow"
-    constraint.target = camera_obj
+        yield done, total, f"the lens at frame {frame}"
     cache, aspect, aspect_error = _one_aspect(cache, library.image_size)
     calibrations = {frame: cache[key] for frame, key in keys.items()}
-    first = calibrations[frames[0]]
-    plate = camera_settings(first, sensor_mm, fit)
-    apply_render_settings(scene, plate)
     factor = max(overscan_camera(c, "auto").factor for c in cache.values())
     overscans = {frame: overscan_camera(c, factor) for frame, c in calibrations.items()}
-    first_oc = overscans[frames[0]]
-    oc_obj, render_scene = build_overscan_render(collection, owner, scene, first_oc,
-                                      overscan_camera_settings(first_oc, plate, sensor_mm, fit), obj)
-    oc_obj.data.animation_data_clear()
     # Beside the saved .blend (the shot's own files, as the overscan render's frames are), else the cache.
     base = plate_dir or (os.path.dirname(bpy.data.filepath) if bpy.data.filepath else default_plate_dir())
     folder = os.path.join(str(base), _folder_name(owner))
@@ -244,10 +252,7 @@ def build_library_shot(scene, owner: str, library: LensLibrary, camera_obj, sens
     if taps:
         os.makedirs(os.path.join(folder, TAPS_FOLDER), exist_ok=True)
     maps: dict = {}  # a setting held over several frames is mapped once
-    for frame, cal in calibrations.items():
-        settings_f = camera_settings(cal, sensor_mm, fit)
-        _key(cam, settings_f, frame)
-        _key(oc_obj.data, overscan_camera_settings(overscans[frame], settings_f, sensor_mm, fit), frame)
+    for done, (frame, cal) in enumerate(calibrations.items(), len(frames) + 1):
         for direction, sequence in sequences.items():
             key = (id(cal), direction)
             if key not in maps:
@@ -257,6 +262,25 @@ def build_library_shot(scene, owner: str, library: LensLibrary, camera_obj, sens
             save_exr(sequence.path(frame), rgba)
             for k, tap in enumerate(tap_arrays):
                 save_exr(sequence.tap_path(k, frame), tap)
+        yield done, total, f"the ST maps of frame {frame}"
+
+    collection = ownership.ensure_collection(scene, owner)
+    cam = ensure_camera_data(owner, ROLE, f"{owner} lens")
+    cam.animation_data_clear()
+    obj = ownership.ensure_object(collection, owner, ROLE, f"{owner} lens", cam)
+    constraint = obj.constraints.get("zhang_calib follow") or obj.constraints.new("COPY_TRANSFORMS")
+    constraint.name = "zhang_calib follow"
+    constraint.target = camera_obj
+    plate = camera_settings(calibrations[frames[0]], sensor_mm, fit)
+    apply_render_settings(scene, plate)
+    first_oc = overscans[frames[0]]
+    oc_obj, render_scene = build_overscan_render(collection, owner, scene, first_oc,
+                                                 overscan_camera_settings(first_oc, plate, sensor_mm, fit), obj)
+    oc_obj.data.animation_data_clear()
+    for frame, cal in calibrations.items():
+        settings_f = camera_settings(cal, sensor_mm, fit)
+        _key(cam, settings_f, frame)
+        _key(oc_obj.data, overscan_camera_settings(overscans[frame], settings_f, sensor_mm, fit), frame)
     _constant(cam)
     _constant(oc_obj.data)
 
