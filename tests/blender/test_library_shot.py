@@ -371,3 +371,55 @@ def test_build_shot_cancelled_leaves_the_scene_as_it_was(library, addon, tmp_pat
     tree = compositor_tree(context.scene)
     assert tree is None or not any(is_our_node(n, "kit") for n in tree.nodes)
     assert find_render_scene("kit") is None and context.scene.render.resolution_x == 1920  # Blender's default
+
+
+def test_a_rendered_zoom_lands_where_each_frames_lens_puts_it(library, tmp_path):
+    """End to end, as a user would: Build Shot, render the overscan scene's frames (Cycles, one sample at
+    each pixel centre, a plane whose emission is its own world position), then the main scene's compositor
+    at each frame. Every plate pixel holds the world point it sees: projected through the library's lens
+    at that frame (distortion included) from the shot's camera, it must land back on that pixel."""
+    from mathutils import Vector
+
+    from test_build_exact_paths import _point_sampling_cycles, _position_plane
+    from zhang_calib.blender.scene.compositor import connect_output
+    from zhang_calib.core.lens.distortion import full_vector
+    from zhang_calib.core.lens.projection import project
+
+    scene = bpy.context.scene
+    scene.frame_start, scene.frame_end = 1, 2
+    user = zooming_camera(scene, {1: 20.0, 2: 48.0})
+    user.matrix_world = Matrix.Translation((0.2, -0.1, 3.0)) @ Matrix.Rotation(0.1, 4, "Z")  # looking down
+    _position_plane(scene.collection)
+    bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "zoom.blend"))
+    scene, user = bpy.context.scene, bpy.data.objects["shot cam"]
+    shot = build_library_shot(scene, "kit", library, user, SENSOR_MM)
+    render_scene = next(s for s in bpy.data.scenes if s.camera == shot.overscan)
+    _point_sampling_cycles(render_scene)
+    render_scene.render.image_settings.color_depth = "32"  # positions, not colours: full float
+    bpy.ops.render.render(animation=True, scene=render_scene.name)
+    assert connect_output(scene, "kit", exact=True) == "exact"
+    tree = shot.compositor.tree
+    for node in [n for n in tree.nodes if n.bl_idname == "CompositorNodeRLayers"]:
+        tree.nodes.remove(node)
+    W, H = library.image_size
+    grid = np.stack(np.meshgrid(np.arange(W, dtype=float), np.arange(H, dtype=float)), axis=-1).reshape(-1, 2)
+    to_camera = user.matrix_world.inverted()
+    lenses = {frame: calibration_at(library, shot.settings[frame][0]) for frame in (1, 2)}
+
+    def seen_through(cal, points):
+        return project(np.asarray(cal.K), full_vector(cal.model, cal.distortion), np.zeros(3), np.zeros(3), points,
+                       cal.model)
+
+    for frame in (1, 2):
+        out = _composite(scene, frame, tmp_path / f"plate{frame}.exr")
+        assert out.shape[:2] == (H, W) and np.abs(out[..., 3] - 1).max() < 1e-4  # every pixel filled
+        blender = np.array([to_camera @ Vector((x, y, 0.0)) for x, y in out[..., :2].reshape(-1, 2)])
+        opencv = blender * np.array([1.0, -1.0, -1.0])  # Blender's camera axes (x, -y, -z)
+        error = np.hypot(*(seen_through(lenses[frame], opencv) - grid).T)
+        print(f"Blender {bpy.app.version_string} rendered zoom, frame {frame} ({shot.settings[frame][0]:g} mm): "
+              f"median {np.median(error):.2e} px, max {error.max():.2e} px over {W}x{H} plate pixels")
+        assert error.max() < 0.05, (frame, np.median(error), error.max())
+    # Frame 2's world points seen through frame 1's lens are far off: the frames were told apart.
+    wrong = np.hypot(*(seen_through(lenses[1], opencv) - grid).T)
+    print(f"frame 2's render seen through frame 1's lens: up to {wrong.max():.1f} px off")
+    assert wrong.max() > 50
