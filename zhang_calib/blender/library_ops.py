@@ -1,6 +1,8 @@
 """The panel's lens library: its settings on the scene (`scene.zhang_calib_library`), the lens at one
 setting as the current result, and Build Shot for a camera whose focal length is animated
-(scene/library_shot.py). The panel is panels/library.py."""
+(scene/library_shot.py). From the button Build Shot is modal, as Detect is: a timer runs one of its steps
+(a frame's lens, a frame's ST maps) per tick, with the progress bar and the panel's busy line, and Esc or
+the busy line's Cancel stops it between steps, with the scene as it was. The panel is panels/library.py."""
 from __future__ import annotations
 
 import bpy
