@@ -94,7 +94,6 @@ def test_export_and_read_back(tmp_path):
 
 
 def test_spherical_lenses_and_opencv_are_refused_by_name(tmp_path):
-    from zhang_calib.core.synthetic import random_scene  # noqa: F401 (a spherical calibration below)
 
     spherical = calibration_from_intrinsics(np.array([[1500.0, 0, 960], [0, 1500.0, 540], [0, 0, 1]]), SIZE, "brown",
                                             {"k1": -0.1})

@@ -130,7 +130,7 @@ def test_a_fisheye_exports_to_3des_fisheye_model_and_the_pinhole_one_says_it_mis
 
 
 def test_the_fidelity_tables_columns_for_a_fisheye(fisheye_json):
-    from zhang_calib.exchange.fidelity import fidelity_table, format_table
+    from zhang_calib.exchange.fidelity import fidelity_table
     from zhang_calib.exchange.load import load_any
 
     rows = {r.target: r for r in fidelity_table(load_any(fisheye_json))}

@@ -13,7 +13,6 @@ import pytest
 
 from zhang_calib.core.lens import division, fisheye
 from zhang_calib.core.lens.camera_model import (
-    N_GLOBAL,
     StackedPoints,
     project_camera_points,
     project_points,

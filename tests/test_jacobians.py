@@ -2,7 +2,7 @@
 import numpy as np
 import pytest
 
-from zhang_calib.core.lens.camera_model import N_GLOBAL, StackedPoints, project_points, residuals_and_jacobians
+from zhang_calib.core.lens.camera_model import StackedPoints, project_points, residuals_and_jacobians
 from zhang_calib.core.lens.distortion import distort
 from zhang_calib.core.rotation import cross_matrices, matrix_to_rodrigues, rodrigues_batch, rodrigues_to_matrix
 

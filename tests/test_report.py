@@ -13,7 +13,6 @@ import subprocess
 from pathlib import Path
 
 import cv2
-import numpy as np
 import pytest
 
 from zhang_calib.cli import main

@@ -18,7 +18,7 @@ from zhang_calib.core.rig import two_cameras
 from zhang_calib.core.rig.pairing import pair_views
 from zhang_calib.core.rig.synthetic import pinhole, rig_scene
 from zhang_calib.core.solve.calibrate import calibrate
-from zhang_calib.core.types import Observations, View
+from zhang_calib.core.types import Observations
 from zhang_calib.core.views import PhotoRecord
 
 REPO = Path(__file__).resolve().parents[1]

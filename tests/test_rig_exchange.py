@@ -13,7 +13,7 @@ import pytest
 
 from test_exchange_nuke import nuke_projection
 from zhang_calib.core.errors import InputError
-from zhang_calib.core.lens.distortion import fisheye_k, full_vector
+from zhang_calib.core.lens.distortion import full_vector
 from zhang_calib.core.lens.projection import project
 from zhang_calib.core.options import CalibrationOptions
 from zhang_calib.core.rig.record import pose_matrix
