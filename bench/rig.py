@@ -4,11 +4,13 @@ side in one run.
 
     .venv/bin/python bench/rig.py               # every table (about 5 minutes on a quiet machine)
     .venv/bin/python bench/rig.py --trials 10   # a shorter Monte Carlo
+    .venv/bin/python bench/rig.py --accuracy    # the accuracy table alone (about a minute)
 
 The rigs (core/rig/synthetic.py, seeded, 0.3 px noise, a 9 x 6 board of 80 mm squares 1 to 2.5 m away,
 so the rig is 1 m scale): a toed-in stereo pair 0.5 m apart; the same pair with one camera 1920 x 1080;
 three cameras in a fan, the outer two sharing no view (chained through the middle one); four cameras, one
-a 170-degree fisheye; a pair of 190-degree fisheyes. Errors are of each camera's pose relative to the
+a 170-degree fisheye; a pair of 190-degree fisheyes; and the stereo pair shot with a finer board
+(FINE_BOARD: 17 x 11 corners of 40 mm across the whole frame, 0.8 to 1.8 m, 100 instants), four draws. Errors are of each camera's pose relative to the
 reference: rotation (degrees) and translation (mm), the worst camera's.
 
 OpenCV: cv2.calibrateCamera on each camera, then cv2.stereoCalibrate (CALIB_USE_INTRINSIC_GUESS, the
@@ -61,12 +63,20 @@ def rigs():
             ("fisheye pair, 190 degrees", eyes, FISH, 30)]
 
 
-def accuracy_table():
+#: The stereo pair shot as docs/rigs.md asks for a baseline to a tenth of a millimetre: a finer board
+#: (17 x 11 corners of 40 mm, the same size of paper), across the whole frame, nearer, and many instants.
+FINE_BOARD = {"cols": 17, "rows": 11, "pitch": 0.04, "distance_m": (0.8, 1.8), "spread": 0.8}
+
+
+def accuracy_table(seeds: int = 4):
     print("accuracy: relative pose of each camera against the truth (goal: 0.05 deg, 0.5 mm)")
     print(f"  {'rig':<36} {'instants':>8} {'rot err deg':>12} {'(sigma)':>8} {'t err mm':>9} {'(sigma)':>8} "
           f"{'RMS px':>7} {'time s':>7}")
-    for label, truth, options, n in rigs():
-        cameras, _ = rig_scene(truth, n, np.random.default_rng(2027), noise_px=NOISE, **BOARD)
+    label, pair, options, _ = rigs()[0]
+    scenes = [(label, truth, options, n, BOARD, 2027) for label, truth, options, n in rigs()]
+    scenes += [(f"{label}, fine board, seed {seed}", pair, options, 100, FINE_BOARD, seed) for seed in range(1, seeds + 1)]
+    for label, truth, options, n, board, seed in scenes:
+        cameras, _ = rig_scene(truth, n, np.random.default_rng(seed), noise_px=NOISE, **board)
         start = time.perf_counter()
         rig = calibrate_rig(cameras, options)
         elapsed = time.perf_counter() - start
@@ -200,9 +210,12 @@ def against_opencv():
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=40, help="Monte Carlo draws (default 40)")
+    parser.add_argument("--accuracy", action="store_true", help="the accuracy table only")
     args = parser.parse_args()
     print(f"OpenCV {cv2.__version__}, numpy {np.__version__}")
     accuracy_table()
+    if args.accuracy:
+        return
     monte_carlo(args.trials)
     against_opencv()
 
