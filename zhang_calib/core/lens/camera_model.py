@@ -119,18 +119,24 @@ class StackedPoints:
         return slice(start, start + int(self.counts[i]))
 
 
-# [e_x]x and [e_y]x: the board points have Z = 0, so [X]x = X [e_x]x + Y [e_y]x.
+# [e_x]x, [e_y]x and [e_z]x: [X]x = X [e_x]x + Y [e_y]x (+ Z [e_z]x for a board lifted off Z = 0).
 _EX = cross_matrices(np.array([[1.0, 0.0, 0.0]]))[0]
 _EY = cross_matrices(np.array([[0.0, 1.0, 0.0]]))[0]
+_EZ = cross_matrices(np.array([[0.0, 0.0, 1.0]]))[0]
 
 
-def _camera_frame(poses: np.ndarray, pts: StackedPoints):
-    """Board points in each view's camera frame as (n, m) arrays Xc, Yc, Zc, with R and M per view."""
+def _camera_frame(poses: np.ndarray, pts: StackedPoints, lift: np.ndarray | None = None):
+    """Board points in each view's camera frame as (n, m) arrays Xc, Yc, Zc, with R and M per view;
+    lift: (S,) the points' board Z (a bowed board, core/solve/board_warp.py), None for 0."""
     R, M = rodrigues_batch(poses[:, :3])
     n, m = pts.n_views, pts.per_view
     X = pts.board[:, 0].reshape(n, m)
     Y = pts.board[:, 1].reshape(n, m)
     cam = [R[:, k, 0, None] * X + R[:, k, 1, None] * Y + poses[:, 3 + k, None] for k in range(3)]
+    if lift is not None:
+        Z = np.asarray(lift, float).reshape(n, m)
+        for k in range(3):
+            cam[k] += R[:, k, 2, None] * Z
     return cam, X, Y, R, M
 
 
@@ -175,9 +181,10 @@ def lens_derivatives(model: str, Xc: np.ndarray, Yc: np.ndarray, Zc: np.ndarray,
     return (xd, yd), d_point, d_coef
 
 
-def project_points(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, model: str = "brown") -> np.ndarray:
-    """(S, 2) projected pixels of every slot, through `model` (module docstring)."""
-    (Xc, Yc, Zc), _, _, _, _ = _camera_frame(poses, pts)
+def project_points(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, model: str = "brown",
+                   lift: np.ndarray | None = None) -> np.ndarray:
+    """(S, 2) projected pixels of every slot, through `model` (module docstring); lift as `jacobian_stack`."""
+    (Xc, Yc, Zc), _, _, _, _ = _camera_frame(poses, pts, lift)
     xd, yd = lens(model, Xc, Yc, Zc, g[5:])
     fx, fy, skew, cx, cy = g[:5]
     fx = focal_x(g, model)
@@ -205,11 +212,16 @@ def residuals_and_jacobians(g: np.ndarray, poses: np.ndarray, pts: StackedPoints
     return stack[:, -1], stack[:, :p], stack[:, p:p + 6]
 
 
-def jacobian_stack(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, rows=None, model: str = "brown"):
-    """`residuals_and_jacobians` in one (n, len(rows) + 7, 2, m) array: the derivatives by g[rows], by
-    the view's pose (6), then the residuals, so that the refinement forms every block of its normal
-    equations with one batched product (refine.py)."""
-    (Xc, Yc, Zc), X, Y, R, M = _camera_frame(poses, pts)
+def jacobian_stack(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, rows=None, model: str = "brown",
+                   lift: np.ndarray | None = None, lift_basis: np.ndarray | None = None):
+    """`residuals_and_jacobians` in one (n, len(rows) + w + 7, 2, m) array: the derivatives by g[rows],
+    by the w lift parameters, by the view's pose (6), then the residuals, so that the refinement forms
+    every block of its normal equations with one batched product (refine.py).
+
+    lift: (S,) each point's board Z (a bowed board, core/solve/board_warp.py), None for a flat board;
+    lift_basis: (S, w) d lift / d (its w parameters), None for w = 0.
+    """
+    (Xc, Yc, Zc), X, Y, R, M = _camera_frame(poses, pts, lift)
     n, m = X.shape
     rows = range(len(g)) if rows is None else rows  # a polynomial model's g may stop at its six slots
     anamorphic = family(model) == ANAMORPHIC
@@ -218,7 +230,8 @@ def jacobian_stack(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, rows=No
     fx, fy, skew, cx, cy = g[:5]
     fx = focal_x(g, model)
     p = len(rows)
-    stack = np.empty((n, p + 7, 2, m))
+    w = 0 if lift_basis is None else lift_basis.shape[1]
+    stack = np.empty((n, p + w + 7, 2, m))
     observed = pts.image.reshape(n, m, 2)
     r = stack[:, -1]
     np.subtract(fx * xd + cx, observed[:, :, 0], out=r[:, 0])
@@ -253,17 +266,29 @@ def jacobian_stack(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, rows=No
     # Chain rule: r <- A (xd, yd) <- d_cam Xc <- [dXc/drvec | I], A = [[fx, skew], [0, fy]].
     ADP = [tuple(fx * a + skew * b for a, b in zip(d_cam[0], d_cam[1])) if skew != 0.0 else
            tuple(fx * a for a in d_cam[0]), tuple(fy * b for b in d_cam[1])]
-    # dXc/drvec = -R [X]x M = X (-R [e_x]x M) + Y (-R [e_y]x M)
+    # dXc/drvec = -R [X]x M = X (-R [e_x]x M) + Y (-R [e_y]x M) (+ Z (-R [e_z]x M))
     Ax = -(R @ _EX @ M)
     Ay = -(R @ _EY @ M)
-    J_pose = stack[:, p:p + 6]
+    J_pose = stack[:, p + w:p + w + 6]
     for k in range(3):
         for i in range(2):
             J_pose[:, 3 + k, i] = ADP[i][k]
+    Z = None if lift is None else np.asarray(lift, float).reshape(n, m)
+    Az = None if Z is None else -(R @ _EZ @ M)
     for j in range(3):
         dX = [Ax[:, k, j, None] * X + Ay[:, k, j, None] * Y for k in range(3)]
+        if Z is not None:
+            for k in range(3):
+                dX[k] += Az[:, k, j, None] * Z
         for i in range(2):
             J_pose[:, j, i] = ADP[i][0] * dX[0] + ADP[i][1] * dX[1] + ADP[i][2] * dX[2]
+    if w:
+        # d Xc / d lift = R e_z, the board's normal in the camera frame; times d lift / d parameter.
+        basis = lift_basis.reshape(n, m, w)
+        for i in range(2):
+            along = ADP[i][0] * R[:, 0, 2, None] + ADP[i][1] * R[:, 1, 2, None] + ADP[i][2] * R[:, 2, 2, None]
+            for j in range(w):
+                np.multiply(along, basis[:, :, j], out=stack[:, p + j, i])
     return stack
 
 

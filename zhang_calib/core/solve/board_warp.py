@@ -10,9 +10,10 @@ does, the board's points are lifted off their plane by
 two extra global parameters (metres, along the board's +Z): the bow at the board's centre relative to
 its edges, along each board axis. `refine_with_warp` is the maximum-likelihood refinement with them
 free: the same Levenberg-Marquardt with a Schur complement as core/solve/refine.py, the two bow
-parameters joining the lens's global block. The projection of a lifted point is
-core/lens/camera_model.py's `project_camera_points` with its derivatives; the pose derivative of a
-point (X, Y, z) is the usual -R [P]x M (core/rotation.py).
+parameters joining the lens's global block. Its normal equations are refine.py's `normal_blocks` of the
+lifted board (core/lens/camera_model.py's `jacobian_stack` with a lift): the pose derivative of a
+point (X, Y, z) is the usual -R [P]x M (core/rotation.py), and a bow parameter's is the pixel's
+derivative along the board's normal times the basis.
 
 The result's Schur complement is that of the lens alone with the bow marginalised (the inverse of the
 lens block of the joint inverse), so core/trust/uncertainty.py's standard deviations of the lens
@@ -24,9 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..lens.camera_model import StackedPoints, project_camera_points
-from ..rotation import cross_matrices, rodrigues_batch
-from .refine import Parametrisation, RefineResult, schur_complement
+from ..lens.camera_model import StackedPoints, project_points
+from .refine import Parametrisation, RefineResult, normal_blocks, schur_complement
 
 N_WARP = 2
 WARP_NAMES = ("bow_x", "bow_y")
@@ -59,47 +59,22 @@ def basis(board: np.ndarray, box) -> np.ndarray:
     return 1 - uv ** 2
 
 
-def _lifted(poses, pts: StackedPoints, warp, box):
-    """Camera-frame points (S, 3) of the bowed board, with R, M per view and the board points (S, 3)."""
-    R, M = rodrigues_batch(poses[:, :3])
-    z = basis(pts.board, box) @ warp
-    P = np.column_stack([pts.board, z])
-    Rs = R[pts.view]
-    cam = np.einsum("sij,sj->si", Rs, P) + poses[pts.view, 3:]
-    return cam, R, M, P
+def lift(pts: StackedPoints, warp, box) -> np.ndarray:
+    """(S,) each point's height above the board's plane, metres: z(X, Y) of the module docstring."""
+    return basis(pts.board, box) @ np.asarray(warp, float)
 
 
 def project(g, poses, pts: StackedPoints, warp, box, model: str) -> np.ndarray:
     """(S, 2) pixels of the bowed board's points."""
-    cam, _, _, _ = _lifted(poses, pts, warp, box)
-    return project_camera_points(g, cam, model)[0]
+    return project_points(g, poses, pts, model, lift=lift(pts, warp, box))
 
 
 def _normal_equations(g, poses, warp, pts, param: Parametrisation, box, sqrt_w, free_warp: bool):
-    cam, R, M, P = _lifted(poses, pts, warp, box)
-    uv, d_g, d_point = project_camera_points(g, cam, param.model)
-    n, m = pts.n_views, pts.per_view
-    r = (uv - pts.image) * sqrt_w[:, None]  # (S, 2)
-    G_lens = np.einsum("sak,kp->sap", d_g, param.columns)  # (S, 2, p)
-    blocks = [G_lens]
-    if free_warp:
-        normal = R[pts.view][:, :, 2]  # the board's Z axis in the camera frame
-        d_warp = np.einsum("sak,sk->sa", d_point, normal)[:, :, None] * basis(pts.board, box)[:, None, :]
-        blocks.append(d_warp)
-    G = np.concatenate(blocks, axis=2) * sqrt_w[:, None, None]  # (S, 2, q)
-    # d cam / d rvec = -R [P]x M per point; d cam / d t = I.
-    d_rot = -np.einsum("sij,sjk,skl->sil", R[pts.view], cross_matrices(P), M[pts.view])
-    J_pose = np.concatenate([np.einsum("sak,skl->sal", d_point, d_rot), d_point], axis=2) * sqrt_w[:, None, None]
-    q = G.shape[2]
-    Gv = G.reshape(n, m * 2, q)
-    Pv = J_pose.reshape(n, m * 2, 6)
-    rv = r.reshape(n, m * 2)
-    U = np.einsum("nkp,nkq->pq", Gv, Gv)
-    e_c = np.einsum("nkp,nk->p", Gv, rv)
-    W = np.einsum("nkp,nkj->npj", Gv, Pv)
-    V = np.einsum("nki,nkj->nij", Pv, Pv)
-    e_v = np.einsum("nki,nk->ni", Pv, rv)
-    return U, e_c, W, V, e_v
+    """refine.py's normal equations of the lifted board (camera_model.jacobian_stack with its lift), the
+    bow's two columns (d pixel / d point . the board's normal, times the basis) after the lens's."""
+    U, e_c, W, V, e_v = normal_blocks(g, poses, pts, param, sqrt_w, lift=lift(pts, warp, box),
+                                      lift_basis=basis(pts.board, box) if free_warp else None)
+    return U.sum(axis=0), e_c.sum(axis=0), W, V, e_v
 
 
 def _cost(g, poses, warp, pts, box, sqrt_w, model) -> float:

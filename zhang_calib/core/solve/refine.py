@@ -85,14 +85,16 @@ class RefineResult:
     history: list[float] = field(default_factory=list)
 
 
-def normal_blocks(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w):
+def normal_blocks(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w, lift=None, lift_basis=None):
     """Each view's blocks of J^T J and J^T r: (U_i (n, p, p), e_c_i (n, p), W_i (n, p, 6), V_i (n, 6, 6),
     e_v_i (n, 6)), with sqrt_w (S,) the square roots of the per-slot weights (0 for padding). One batched
     product of the stacked derivatives and residuals (camera_model.jacobian_stack) with themselves gives
-    them all."""
+    them all. With a lifted board (lift, lift_basis as jacobian_stack) its w parameters follow the free
+    lens parameters in the global block (p counts them)."""
     rows = param.touched_rows
     n, m = pts.n_views, pts.per_view
-    stack = jacobian_stack(g, poses, pts, rows, model=param.model).reshape(n, len(rows) + 7, 2 * m)
+    stack = jacobian_stack(g, poses, pts, rows, model=param.model, lift=lift, lift_basis=lift_basis)
+    stack = stack.reshape(n, stack.shape[1], 2 * m)
     if not param.one_to_one:  # tied parameters: their columns sum the derivatives of what they move
         tied = param.columns[rows].T @ stack[:, :len(rows)]
         stack = np.concatenate([tied, stack[:, len(rows):]], axis=1)
