@@ -132,6 +132,21 @@ def test_a_corner_vouches_for_one_and_a_half_squares_of_the_image_around_it():
     assert trusted_region.near_data(probe, corners, reach).tolist() == [True, False, True, False]
 
 
+def test_near_data_is_every_corner_compared_with_every_point():
+    """The cell bounds decide only what the corners themselves would: against the pairwise distances, on
+    clustered corners, equal and unequal reaches, points on corners and far outside."""
+    rng = np.random.default_rng(5)
+    for trial in range(60):
+        corners = rng.uniform(0, 100, (int(rng.integers(1, 300)), 2))
+        if trial % 3 == 0:
+            corners = np.round(corners / 5) * 5 + rng.normal(0, 0.3, corners.shape)
+        reach = rng.uniform(0, 20, len(corners)) if trial % 4 else np.full(len(corners), 7.0)
+        points = rng.uniform(-20, 120, (int(rng.integers(1, 3000)), 2))
+        points[: min(len(corners), len(points))] = corners[: len(points)]
+        pairwise = np.sum((points[:, None] - corners[None]) ** 2, axis=-1) <= reach ** 2
+        assert np.array_equal(trusted_region.near_data(points, corners, reach), pairwise.any(axis=1)), trial
+
+
 def test_the_mask_is_stored_on_the_std_grid_and_every_reader_gets_the_same_answer():
     obs, _, _ = random_scene(12, 9, 6, np.random.default_rng(8), noise_px=0.3, board_fraction=0.5, spread=0.3)
     cal = calibrate(obs, CalibrationOptions(model="brown"))

@@ -34,6 +34,14 @@ from ..types import Calibration
 DATA_REACH_SQUARES = 1.5
 #: The per-pixel mask is judged on at most about this many pixels when only its share is wanted.
 SHARE_PIXELS = 1 << 20
+#: A corner's image pitch is the median over this many of its nearest board neighbours in its view.
+NEIGHBOURS = 4
+#: `near_data`'s cells are this fraction of the longest reach across ...
+CELL_FRACTION = 4
+#: ... and at most about this many over the corners' extent.
+MAX_CELLS = 1 << 22
+#: `near_data` judges this many points at a time (bounding its memory).
+_ROWS = 1024
 #: Why a grid point is not trusted, in the order the summary names the reasons.
 REASONS = ("outside_circle", "fold", "no_data", "std", "model_doubt")
 
@@ -58,57 +66,113 @@ def bool_layout(mask: np.ndarray, like: dict) -> dict:
     return {"step_px": like["step_px"], "origin": list(like["origin"]), "values": mask.astype(bool).tolist()}
 
 
+def _pitch_ratio(pixels: np.ndarray, board: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """(..., P) image distance per board distance at each of P corners: the median over its neighbours
+    `others` (P, k) of the distances between their (..., P, 2) pixels over those on the (P, 2) board."""
+    image = np.linalg.norm(pixels[..., others, :] - pixels[..., :, None, :], axis=-1)
+    on_board = np.linalg.norm(board[others] - board[:, None, :], axis=-1)
+    return np.median(image / np.maximum(on_board, 1e-300), axis=-1)
+
+
 def corner_reach(cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
     """(N, 2) every observed inlier corner and (N,) how far it vouches for the lens, pixels:
     DATA_REACH_SQUARES times the board's pitch as the image shows it there (the median, over the
-    corner's nearest board neighbours seen in the same view, of image distance per board distance)."""
-    from scipy.spatial import cKDTree  # here: a third of a second to import, and only calibrations need it
+    corner's NEIGHBOURS nearest board neighbours seen in the same view, of image distance per board
+    distance). Views of the whole board share one neighbour table and are measured all at once."""
+    from scipy.spatial import cKDTree  # here: a fifth of a second to import, and only calibrations need it
 
     views = [v for v in cal.views if len(v.point_ids)]
     if not views:
         return np.zeros((0, 2)), np.zeros(0)
-    board = np.asarray(cal.board.object_points, float)
+    board = np.asarray(cal.board.object_points, float).reshape(-1, 2)
     observed = observed_pixels(cal, inliers_only=False)
     everything = cKDTree(board)
     pitch = float(np.median(everything.query(board, k=2)[0][:, 1])) if len(board) > 1 else 0.0
-    k = min(5, len(board))
-    full_neighbours = everything.query(board, k=k)[1] if k > 1 else None
-    reach, start = [], 0
-    for view in views:
-        ids = np.asarray(view.point_ids, int)
-        pixels = observed[start:start + len(ids)]
-        start += len(ids)
-        if len(ids) < 2 or pitch <= 0:
-            reach.append(np.zeros(len(ids)))
-            continue
-        if len(ids) == len(board) and np.array_equal(np.sort(ids), np.arange(len(board))):
-            position = np.empty(len(board), int)
-            position[ids] = np.arange(len(ids))
-            neighbours = position[full_neighbours[ids]]  # the whole board: one neighbour table for all
-        else:
-            kk = min(k, len(ids))
-            neighbours = cKDTree(board[ids]).query(board[ids], k=kk)[1]
-        others = neighbours[:, 1:]
-        image = np.linalg.norm(pixels[others] - pixels[:, None, :], axis=-1)
-        on_board = np.linalg.norm(board[ids][others] - board[ids][:, None, :], axis=-1)
-        ratio = np.median(image / np.maximum(on_board, 1e-300), axis=1)
-        reach.append(DATA_REACH_SQUARES * pitch * ratio)
-    reach = np.concatenate(reach)
+    ids = [np.asarray(v.point_ids, int) for v in views]
+    starts = np.cumsum([0] + [len(i) for i in ids])
+    reach = np.zeros(len(observed))
+    if len(board) > 1 and pitch > 0:
+        whole = np.arange(len(board))
+        full = [i for i, view_ids in enumerate(ids) if len(view_ids) == len(board)
+                and np.array_equal(np.sort(view_ids), whole)]
+        if full:
+            others = everything.query(board, k=min(NEIGHBOURS + 1, len(board)))[1][:, 1:]
+            in_order = np.empty((len(full), len(board), 2))  # each view's pixels in board order
+            for row, i in enumerate(full):
+                in_order[row, ids[i]] = observed[starts[i]:starts[i + 1]]
+            ratio = _pitch_ratio(in_order, board, others)
+            for row, i in enumerate(full):
+                reach[starts[i]:starts[i + 1]] = ratio[row, ids[i]]
+        for i in sorted(set(range(len(views))) - set(full)):
+            if len(ids[i]) < 2:
+                continue
+            seen = board[ids[i]]
+            others = cKDTree(seen).query(seen, k=min(NEIGHBOURS + 1, len(seen)))[1][:, 1:]
+            reach[starts[i]:starts[i + 1]] = _pitch_ratio(observed[starts[i]:starts[i + 1]], seen, others)
+        reach *= DATA_REACH_SQUARES * pitch
     inlier = np.concatenate([np.asarray(v.inlier, bool) for v in views])
     return observed[inlier], reach[inlier]
 
 
-def near_data(points: np.ndarray, corners: np.ndarray, reach: np.ndarray) -> np.ndarray:
-    """(...) bool: whether each (..., 2) point lies within `reach` (N,) of one of the (N, 2) corners."""
-    from scipy.spatial import cKDTree
+def _spans(starts: np.ndarray, counts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Every position starts[i] .. starts[i] + counts[i] - 1, all i in turn, and the i of each."""
+    owner = np.repeat(np.arange(len(counts)), counts)
+    offsets = np.arange(int(counts.sum())) - np.repeat(np.cumsum(counts) - counts, counts)
+    return np.repeat(starts, counts) + offsets, owner
 
+
+def near_data(points: np.ndarray, corners: np.ndarray, reach: np.ndarray) -> np.ndarray:
+    """(...) bool: whether each (..., 2) point lies within `reach` (N,) of one of the (N, 2) corners.
+
+    A calibration has tens of thousands of corners, most of them vouching for pixels others vouch for
+    too, so they are judged by cells first: the corners go into square cells of a quarter of the longest
+    reach, and each cell keeps the most any corner of it reaches past its centre (reach minus distance
+    to the centre) and the most it could (reach plus distance). A point within the first of some cell's
+    centre is near data; a point past the second of every cell is not; only the few points in between
+    are compared with the corners of the cells that leave them in doubt.
+    """
     flat = np.asarray(points, float).reshape(-1, 2)
+    corners = np.asarray(corners, float).reshape(-1, 2)
+    reach = np.asarray(reach, float).reshape(-1)
     out = np.zeros(len(flat), bool)
-    if len(corners) and len(flat):
-        hits = cKDTree(flat).query_ball_point(corners, r=reach)
-        found = [h for h in hits if h]
-        if found:
-            out[np.concatenate(found).astype(int)] = True
+    if not (len(corners) and len(flat)):
+        return out.reshape(np.shape(points)[:-1])
+    longest = float(reach.max())
+    low = corners.min(axis=0)
+    extent = corners.max(axis=0) - low
+    size = max(longest / CELL_FRACTION, float(np.sqrt(extent[0] * extent[1] / MAX_CELLS)),
+               float(extent.max()) / MAX_CELLS, 1e-9)
+    index = np.floor((corners - low) / size).astype(np.int64)
+    nx, ny = index.max(axis=0) + 1
+    cell = index[:, 0] * ny + index[:, 1]
+    off_centre = np.linalg.norm(corners - (low + (index + 0.5) * size), axis=1)
+    sure, could = np.full(nx * ny, -np.inf), np.full(nx * ny, -np.inf)
+    np.maximum.at(sure, cell, reach - off_centre)
+    np.maximum.at(could, cell, reach + off_centre)
+    margin = 1e-9 * max(longest, 1.0)  # rounding in the bounds never decides: the corners do
+    half = int(np.floor(longest / size)) + 1  # a corner reaches at most this many cells away
+    steps = np.arange(-half, half + 1)
+    dx, dy = [a.reshape(-1) for a in np.meshgrid(steps, steps, indexing="ij")]
+    by_cell = np.argsort(cell, kind="stable")
+    counts = np.bincount(cell, minlength=nx * ny)
+    firsts = np.cumsum(counts) - counts
+    reach2 = reach * reach
+    for begin in range(0, len(flat), _ROWS):
+        p = flat[begin:begin + _ROWS]
+        at = np.floor((p - low) / size).astype(np.int64)
+        cx, cy = at[:, 0, None] + dx, at[:, 1, None] + dy  # (P, cells around)
+        real = (cx >= 0) & (cx < nx) & (cy >= 0) & (cy < ny)
+        c = np.where(real, cx * ny + cy, 0)
+        to_centre = np.hypot(p[:, 0, None] - (low[0] + (cx + 0.5) * size), p[:, 1, None] - (low[1] + (cy + 0.5) * size))
+        near = (real & (to_centre <= sure[c] - margin)).any(axis=1)
+        row, column = np.nonzero(real & (to_centre <= could[c] + margin) & ~near[:, None])
+        if len(row):
+            cells = c[row, column]
+            positions, owner = _spans(firsts[cells], counts[cells])
+            k, which = by_cell[positions], row[owner]
+            d = p[which] - corners[k]
+            near[which[np.einsum("ij,ij->i", d, d) <= reach2[k]]] = True
+        out[begin:begin + _ROWS] = near
     return out.reshape(np.shape(points)[:-1])
 
 
