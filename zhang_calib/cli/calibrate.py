@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -220,9 +221,13 @@ def run(args: argparse.Namespace) -> int:
     if not args.one_camera:
         two_cameras.check_names(args.inputs)
     obs = observations_from_inputs(args, options)
-    from ..detect.batch import check_workers
+    workers = getattr(args, "workers", None)
+    if workers is None:
+        workers = os.cpu_count() or 1  # detect.batch.check_workers(None), without importing detection
+    else:
+        from ..detect.batch import check_workers
 
-    workers = check_workers(getattr(args, "workers", None))
+        workers = check_workers(workers)
     options = focal_for_grid(options, args, obs)
     cal = calibrate_with_focal(obs, options, workers)
     if not args.one_camera:

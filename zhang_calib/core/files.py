@@ -157,6 +157,10 @@ def json_text(data: Any) -> str:
     return "".join(parts)
 
 
+#: json.dumps(allow_nan=False)'s encoder, made once (json.dumps makes one a call when given an option).
+_STRICT = json.JSONEncoder(allow_nan=False)
+
+
 def _json_parts(value: Any, indent: str, parts: list[str]) -> None:
     inner = indent + " "
     if isinstance(value, dict) and value:
@@ -166,13 +170,14 @@ def _json_parts(value: Any, indent: str, parts: list[str]) -> None:
             parts.append(("{\n" if i == 0 else ",\n") + inner + json.dumps(key) + ": ")
             _json_parts(item, inner, parts)
         parts.append("\n" + indent + "}")
-    elif isinstance(value, (list, tuple)) and any(isinstance(item, dict) for item in value):
+    elif isinstance(value, (list, tuple)) and any(issubclass(kind, dict) for kind in set(map(type, value))):
+        # (the item types gathered first: a view's residuals are hundreds of items, none of them an object)
         for i, item in enumerate(value):
             parts.append(("[\n" if i == 0 else ",\n") + inner)
             _json_parts(item, inner, parts)
         parts.append("\n" + indent + "]")
     else:
-        parts.append(json.dumps(value, allow_nan=False))
+        parts.append(_STRICT.encode(value))
 
 
 def write_json(target: str | os.PathLike, data: Any) -> None:
