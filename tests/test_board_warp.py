@@ -59,6 +59,26 @@ def test_flat_board_no_bow_warning():
     assert np.all(np.abs(cal.quality["board_warp"]["bow_mm"]) < 0.05)
 
 
+@pytest.mark.parametrize("bow", [(0.0, 0.0), (0.01, -0.005)])
+def test_the_checks_one_step_reports_what_the_refit_would(bow, monkeypatch):
+    """A bow within noise is estimated by one Gauss-Newton step from the flat fit: the refit to convergence
+    (forced by BOW_STEP_SHARE = 0) finds the same bow, std and fx shift to a hundredth of their std."""
+    from zhang_calib.core.solve import stages
+
+    obs = bowed_scene(bow, seed=2)
+    options = CalibrationOptions(model="brown", split_half=False)
+    flat = calibrate(obs, options)
+    step = stages.bow_check(obs, options, flat)
+    monkeypatch.setattr(stages, "BOW_STEP_SHARE", 0.0)
+    refit = stages.bow_check(obs, options, flat)
+    std = np.array(refit["std_mm"])
+    assert np.all(np.abs(np.array(refit["bow_mm"])) < 1.5 * std)  # the case the step stands for
+    assert np.all(np.abs(np.subtract(step["bow_mm"], refit["bow_mm"])) < 0.01 * std)
+    assert np.allclose(step["std_mm"], std, rtol=0.01)
+    assert abs(step["fx_shift_px"] - refit["fx_shift_px"]) < 0.01 * flat.std["fx"]
+    assert "warning" not in step and "warning" not in refit
+
+
 @pytest.mark.slow
 def test_auto_frees_the_bow_only_for_a_bowed_board():
     flat = calibrate(bowed_scene((0.0, 0.0), seed=3), CalibrationOptions())

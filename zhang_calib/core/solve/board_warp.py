@@ -153,3 +153,29 @@ def refine_with_warp(g0: np.ndarray, poses0: np.ndarray, warp0: np.ndarray, pts:
                           iterations=iterations, termination=termination, schur=lens_schur,
                           V=V, W=W[:, :p], history=[cost])
     return WarpFit(result, np.asarray(warp, float), warp_inverse)
+
+
+def gauss_newton_step(g0: np.ndarray, poses0: np.ndarray, warp0: np.ndarray, pts: StackedPoints,
+                      param: Parametrisation, box, weights: np.ndarray | None = None) -> WarpFit:
+    """One undamped Gauss-Newton step of `refine_with_warp`'s problem (the bow free) from (g0, poses0,
+    warp0): from a converged flat fit, the bow that the linearised problem wants, and the lens and poses
+    with it. The Schur complement and the bow's block of the inverse are those at the start; the
+    residuals are those at the step's end."""
+    sqrt_w = np.sqrt(pts.valid * (1.0 if weights is None else weights))
+    c = param.free_values(g0)
+    p = len(c)
+    U, e_c, W, V, e_v = _normal_equations(g0, poses0, warp0, pts, param, box, sqrt_w, True)
+    V_inv = np.linalg.inv(V)
+    Y = W @ V_inv
+    S = U - np.einsum("npk,nqk->pq", Y, W)
+    dx = np.linalg.solve(S, -e_c + np.einsum("npk,nk->p", Y, e_v))
+    dv = -np.einsum("nij,nj->ni", V_inv, e_v + np.einsum("npk,p->nk", W, dx))
+    x = np.concatenate([c, warp0]) + dx
+    g, warp, poses = param.globals(x[:p]), x[p:], poses0 + dv
+    S_inv = np.linalg.inv(S)
+    residuals = project(g, poses, pts, warp, box, param.model) - pts.image
+    weighted = residuals * sqrt_w[:, None]
+    result = RefineResult(g=g, poses=poses, residuals=residuals, iterations=1, termination="one Gauss-Newton step",
+                          schur=np.linalg.inv(S_inv[:p, :p]) if p else np.zeros((0, 0)), V=V, W=W[:, :p],
+                          history=[float(np.einsum("ni,ni->", weighted, weighted))])
+    return WarpFit(result, np.asarray(warp, float), S_inv[p:, p:])

@@ -428,6 +428,10 @@ def warp_pass(problem: Problem, fit: Fit) -> Fit:
 BOW_SIGMAS = 3.0
 #: ... and moves the focal length by this many of the flat fit's standard deviations.
 BOW_FOCAL_SIGMAS = 2.0
+#: The check's one Gauss-Newton step stands for the full refit when it finds the bow within this share
+#: of BOW_SIGMAS of flat: there the problem is linear in the bow (the step and the refit agree to a
+#: thousandth of the bow's std, and of fx's in the shift), and no refit could make it significant.
+BOW_STEP_SHARE = 0.5
 
 
 def bow_record(warp: board_warp.WarpFit, sigma_px: float, modelled: bool) -> dict:
@@ -440,10 +444,14 @@ def bow_record(warp: board_warp.WarpFit, sigma_px: float, modelled: bool) -> dic
 def bow_check(obs: Observations, options: CalibrationOptions, cal: Calibration) -> dict | None:
     """The board's bow estimated from a calibration made flat, and a warning when it matters: beyond
     BOW_SIGMAS from flat and moving fx by more than BOW_FOCAL_SIGMAS of its own std. None when the
-    check cannot run (the calibration has no pose for some view, or fx was not estimated)."""
+    check cannot run (the calibration has no pose for some view, or fx was not estimated).
+
+    The estimate is one Gauss-Newton step from the flat solution with the bow free; where that finds
+    a bow beyond BOW_STEP_SHARE of BOW_SIGMAS, the bow is refitted with the lens and poses to
+    convergence (board_warp.refine_with_warp) and the refit is what is reported."""
     if "fx" not in cal.std or len(cal.views) != len(obs.views) or not cal.std["fx"] > 0:
         return None
-    problem = prepare(obs, options)
+    problem = prepare(obs, options, checked=True)  # the observations were checked when `cal` was made
     g = global_vector(np.asarray(cal.K, float), full_vector(options.model, cal.distortion))
     poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in cal.views])
     param = make_parametrisation(g, problem.free_names, tie_aspect=options.fix_aspect, model=options.model)
@@ -454,12 +462,20 @@ def bow_check(obs: Observations, options: CalibrationOptions, cal: Calibration) 
     weights = inlier if base is None else inlier * point_weights.weights(base, problem.pts.valid, cal.quality.get(
         "corner_noise", {}).get("unexplained_px", 0.0))
     box = board_warp.extent(obs.board.object_points)
-    warped = board_warp.refine_with_warp(g, poses, np.zeros(board_warp.N_WARP), problem.pts, param, box,
-                                         weights=weights, max_iterations=30, relative_tolerance=1e-8)
-    residuals = warped.result.residuals
     dof = max(2 * int(inlier.astype(bool).sum()) - len(param.names) - 6 * len(poses) - board_warp.N_WARP, 1)
-    sigma = float(np.sqrt(np.sum(weights * np.einsum("ni,ni->n", residuals, residuals)) / dof))
-    record = bow_record(warped, sigma, modelled=False)
+
+    def figures(warped: board_warp.WarpFit) -> dict:
+        residuals = warped.result.residuals
+        sigma = float(np.sqrt(np.sum(weights * np.einsum("ni,ni->n", residuals, residuals)) / dof))
+        return bow_record(warped, sigma, modelled=False)
+
+    warped = board_warp.gauss_newton_step(g, poses, np.zeros(board_warp.N_WARP), problem.pts, param, box,
+                                          weights=weights)
+    record = figures(warped)
+    if np.any(np.abs(record["bow_mm"]) > BOW_STEP_SHARE * BOW_SIGMAS * np.maximum(record["std_mm"], 1e-12)):
+        warped = board_warp.refine_with_warp(g, poses, np.zeros(board_warp.N_WARP), problem.pts, param, box,
+                                             weights=weights, max_iterations=30, relative_tolerance=1e-8)
+        record = figures(warped)
     bow, std = np.array(record["bow_mm"]), np.array(record["std_mm"])
     shift = float(warped.result.g[0] - cal.fx)
     record["fx_shift_px"] = shift

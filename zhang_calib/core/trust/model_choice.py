@@ -16,7 +16,7 @@ within noise of the best. So are ANAMORPHIC_CANDIDATES (3DE's anamorphic model),
 aspect fy / fx shows a squeeze.
 
 A candidate with the board's bow free (WARP_CANDIDATES, `brown+warp`) is fitted only when the bow
-check of its flat model (solve/stages.py: bow_check, one refinement with the bow free) says the bow
+check of its flat model (solve/stages.py: bow_check, the bow freed from the flat fit) says the bow
 moves the focal length beyond its uncertainty; otherwise its row says why it was not tried. A bow
 that matters little would rarely win the paired test, and fitting and cross-validating it on every
 calibration made auto 1.3-1.7 times as slow on flat boards (bench/auto_cost.py).
