@@ -46,7 +46,8 @@ def _numbers(value: Any, where: str, field: str, columns: int | None = None) -> 
     """
     shape = "a list of [x, y] pairs" if columns == 2 else (
         f"a list of rows of {columns} numbers" if columns else "a list of numbers")
-    if not isinstance(value, list) or (columns and not all(isinstance(row, list) for row in value)):
+    if not isinstance(value, list) or (columns and not set(map(type, value)) <= {list}
+                                       and not all(isinstance(row, list) for row in value)):
         raise InputError(f"{where}: {field} must be {shape}, not {type(value).__name__}")
     flat = list(itertools.chain.from_iterable(value)) if columns else value
     # The types present are gathered in C first: an isinstance loop over 400 views' points is slow.
