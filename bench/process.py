@@ -14,6 +14,11 @@ figures, writing the result and the summary all count. For each size the observa
 The result file is then read back (core/io.py) and checked to be complete: every view with its
 residuals and inlier flags.
 
+Python's compiled bytecode is cached, as after any first run: each process may write it (into the
+temporary folder, PYTHONPYCACHEPREFIX), and one untimed run goes first. An environment that forbids
+writing it (PYTHONDONTWRITEBYTECODE) would have every run compile the package's modules again, which
+is no cost of ours users pay; --no-bytecode-cache measures that way.
+
 Start-up, the same way (best of --repeat, fresh processes): `--help`, a command's `--help`, and a
 refusal of a bad argument, beside `python -c pass`, the interpreter alone.
 The views are `zhang_calib.core.synthetic.random_scene` (seeded, 5 Brown coefficients, 0.2 px noise,
@@ -45,8 +50,9 @@ ENV = dict(os.environ, PYTHONPATH=ROOT)
 
 
 def timed_process(argv: list[str], repeat: int, expect: int = 0) -> tuple[float, float]:
-    """(best wall time, that run's processor time) of a fresh process running `argv`."""
+    """(best wall time, that run's processor time) of a fresh process running `argv`, after one untimed run."""
     best = (np.inf, np.inf)
+    subprocess.run(argv, env=ENV, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     for _ in range(repeat):
         before = resource.getrusage(resource.RUSAGE_CHILDREN)
         start = time.perf_counter()
@@ -82,14 +88,20 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--full", action="store_true", help="also run OpenCV at 400 x 192 (about 3 minutes)")
     parser.add_argument("--repeat", type=int, default=3, help="runs of each of our processes (best is kept)")
+    parser.add_argument("--no-bytecode-cache", action="store_true",
+                        help="leave PYTHONDONTWRITEBYTECODE as it is (if set, every run compiles the modules)")
     args = parser.parse_args()
     python = sys.executable
+    cached = args.no_bytecode_cache is False or "PYTHONDONTWRITEBYTECODE" not in os.environ
     print(f"numpy {np.__version__}, OpenCV {cv2.__version__}, {os.cpu_count()} cores, load average "
-          f"{os.getloadavg()[0]:.1f}")
+          f"{os.getloadavg()[0]:.1f}, bytecode {'cached' if cached else 'compiled in every run'}")
     print("| views x corners | ours, whole process (s) | its processor time (s) | OpenCV calibrateCamera (s) | its "
           "processor time (s) | ours / OpenCV, wall | ours / OpenCV, processor |")
     print("|---|---|---|---|---|---|---|")
     with tempfile.TemporaryDirectory() as folder:
+        if not args.no_bytecode_cache:
+            ENV.pop("PYTHONDONTWRITEBYTECODE", None)
+            ENV["PYTHONPYCACHEPREFIX"] = os.path.join(folder, "bytecode")
         for n_views, (cols, rows), with_opencv in SIZES:
             obs, _, _ = random_scene(n_views, cols, rows, np.random.default_rng(n_views))
             source, result = os.path.join(folder, f"obs{n_views}.json"), os.path.join(folder, f"cal{n_views}.json")
