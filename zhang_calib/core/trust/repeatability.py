@@ -71,7 +71,7 @@ def split_halves(n: int) -> tuple[np.ndarray, np.ndarray]:
 def _fit_half(obs: Observations, cal: Calibration, options: CalibrationOptions, indices: np.ndarray):
     """(g (11,), pixel-noise Uncertainty) of the views `indices`, refined from the full solution."""
     half = Observations(obs.image_size, obs.board, [obs.views[i] for i in indices])
-    problem = stages.prepare(half, options)
+    problem = stages.prepare(half, options, checked=True)  # views of `obs`, checked when `cal` was made
     g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
     poses = np.array([np.concatenate([cal.views[i].rvec, cal.views[i].tvec]) for i in indices])
     fit = stages.robust_pass(problem, refine_from(problem, g, poses))
