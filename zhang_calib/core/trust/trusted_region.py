@@ -36,10 +36,10 @@ DATA_REACH_SQUARES = 1.5
 SHARE_PIXELS = 1 << 20
 #: A corner's image pitch is the median over this many of its nearest board neighbours in its view.
 NEIGHBOURS = 4
-#: `near_data`'s cells are this fraction of the longest reach across ...
+#: `near_data`'s cells are the longest reach over this across ...
 CELL_FRACTION = 4
-#: ... and at most about this many over the corners' extent.
-MAX_CELLS = 1 << 22
+#: ... and at most about this many over the corners' extent (bounding its memory).
+MAX_CELLS = 1 << 20
 #: `near_data` judges this many points at a time (bounding its memory).
 _ROWS = 1024
 #: Why a grid point is not trusted, in the order the summary names the reasons.
