@@ -241,3 +241,70 @@ def test_rig_exports_replace_only_their_own_files(rig_files, tmp_path):
     proc = cli("export", out, "--format", "colmap", "-o", foreign, "--force")
     assert proc.returncode == 0, proc.stderr
     assert (foreign / "rigs.txt").read_text() != before["rigs.txt"].decode()
+
+
+# ---- a rig's clips ---------------------------------------------------------------------------------
+
+def _rig_clips(folder: Path, frames: int = 36):
+    """Two cameras 150 mm apart filming one board: folders of numbered PNG frames (frame N of both is
+    one instant). The board drifts left to right, so the left camera alone sees it in the first frames
+    and the right camera alone in the last; returns the folders and the true baseline (m)."""
+    import cv2
+
+    from zhang_calib.core.patterns import BoardSpec
+    from zhang_calib.detect.synthetic import add_noise, pose_homography, render_view
+    from zhang_calib.targets import render_pattern
+
+    spec = BoardSpec("chessboard", 9, 6, "25mm")
+    K = np.array([[620.0, 0, 319.5], [0, 620.0, 239.5], [0, 0, 1]])
+    baseline = 0.15
+    image, ppm, origin = render_pattern(spec, 40)
+    centre = spec.object_points().mean(axis=0)
+    rng = np.random.default_rng(11)
+    left, right = folder / "left", folder / "right"
+    left.mkdir()
+    right.mkdir()
+    for n in range(frames):
+        R, _ = cv2.Rodrigues(np.array([rng.uniform(-0.5, 0.5), rng.uniform(-0.5, 0.5), rng.uniform(-0.3, 0.3)]))
+        where = np.array([-0.35 + 0.85 * n / (frames - 1), rng.uniform(-0.08, 0.08), rng.uniform(0.55, 0.8)])
+        t = where - R @ np.array([centre[0], centre[1], 0.0])
+        rvec = cv2.Rodrigues(R)[0].ravel()
+        for camera, shift in ((left, 0.0), (right, -baseline)):
+            H = pose_homography(K, rvec, t + np.array([shift, 0.0, 0.0]))
+            photo = add_noise(render_view(image, ppm, origin, H, (640, 480)), 1.5, seed=n)
+            cv2.imwrite(str(camera / f"{n:04d}.png"), photo)
+    return left, right, baseline
+
+
+@pytest.mark.slow
+def test_a_rigs_clips_choose_their_frames_together(tmp_path):
+    """Each camera's frames are chosen from the instants the other camera saw too (and a frame one camera
+    chose is used by the other where it sees the board): every chosen frame ties the rig, and the baseline
+    is the truth's. Chosen camera by camera, the left camera would take frames the right one never saw."""
+    left, right, baseline = _rig_clips(tmp_path)
+    out = tmp_path / "rig.json"
+    ran = cli("calibrate-rig", f"{left}/####.png", f"{right}/####.png", *BOARD, "--max-frames", "8",
+              "--model", "radial2", "-o", out)
+    assert ran.returncode == 0, ran.stderr
+    assert "not chosen: no other camera saw the board at this frame" in ran.stdout
+    rig = json.loads(out.read_text())
+    views = {c["name"]: {Path(v["name"]).name.split("#")[-1] for v in c["views"]} for c in rig["cameras"]}
+    assert views["left"] == views["right"] and len(views["left"]) >= 5, views
+    right_camera = rig["cameras"][1]
+    assert right_camera["baseline_mm"] == pytest.approx(1000 * baseline, abs=3 * right_camera["baseline_std_mm"] + 0.5)
+
+
+def test_frames_one_camera_chose_are_used_by_the_others_that_saw_the_board(monkeypatch):
+    """The union rule of detect/rig_clips.py on its own: camera a chose frames 1 and 2, camera b frame 3;
+    b saw 1 (sharply) and 2 (blurred), a saw 3. Both use 1 and 3; b not its blurred 2."""
+    from zhang_calib.detect import rig_clips
+    from zhang_calib.detect.frame_choice import CHOSEN
+    from zhang_calib.core.views import BLURRED, NOT_CHOSEN
+
+    own = [{1: (CHOSEN, "a's"), 2: (CHOSEN, "a's"), 3: (NOT_CHOSEN, "a did not")},
+           {1: (NOT_CHOSEN, "b did not"), 2: (BLURRED, "blurred"), 3: (CHOSEN, "b's")}]
+    joint = rig_clips.joint_verdicts(own, [[1, 2, 3], [1, 2, 3]], ["a", "b"])
+    assert [status for status, _ in joint[0]] == [CHOSEN, CHOSEN, CHOSEN]
+    assert joint[0][2] == (CHOSEN, "chosen with camera b: an instant both saw")
+    assert [status for status, _ in joint[1]] == [CHOSEN, BLURRED, CHOSEN]
+    assert joint[1][0] == (CHOSEN, "chosen with camera a: an instant both saw")

@@ -117,6 +117,37 @@ def observations_of(args: argparse.Namespace, name: str, path: str, options):
     return detect_from_args(args, [path], options).observations
 
 
+def clips_together(args: argparse.Namespace, names: list[str], per_camera) -> dict | None:
+    """{camera name: Observations} of the cameras given as clips, detected together so that their chosen
+    frames are instants the other cameras saw too (detect/rig_clips.py); None unless two or more cameras
+    are clips."""
+    from .detect import clip_options_from_args, print_report, spec_from_args
+
+    clips = [k for k, path in enumerate(args.inputs) if _needs_detection(path) and clip_options_from_args(args, [path])[0]]
+    if len(clips) < 2:
+        return None
+    from ..detect import NoUsablePhotosError
+    from ..detect.rig_clips import detect_rig_clips
+    from .progress import ProgressBar
+
+    _, clip_options = clip_options_from_args(args, [args.inputs[clips[0]]])
+    spec = spec_from_args(args, default_square=None)
+    for k in clips:
+        print(f"camera {names[k]}: {args.inputs[k]}")
+    try:
+        reports = detect_rig_clips([args.inputs[k] for k in clips], spec, options=[per_camera[k] for k in clips],
+                                   names=[names[k] for k in clips], progress=ProgressBar("reading frames"),
+                                   **clip_options)
+    except NoUsablePhotosError as error:
+        if error.report is not None:
+            print(error.report.table())
+        raise
+    for k, report in zip(clips, reports):
+        print(f"camera {names[k]}:")
+        print_report(report)
+    return {names[k]: report.observations for k, report in zip(clips, reports)}
+
+
 def run(args: argparse.Namespace) -> int:
     import sys
 
@@ -142,7 +173,8 @@ def run(args: argparse.Namespace) -> int:
     elif args.square is None and not args.board and args.pattern != "charuco":
         raise InputError("a rig's baselines are measured in the board's units: give the square's size, e.g. "
                          "--square 25mm (or --board board.json)")
-    cameras = [(name, observations_of(args, name, path, opts))
+    observations = clips_together(args, names, per_camera) or {}
+    cameras = [(name, observations.get(name) or observations_of(args, name, path, opts))
                for name, path, opts in zip(names, args.inputs, per_camera)]
     rig = calibrate_rig(cameras, per_camera, rule=args.pair, max_offset_ms=args.max_offset_ms)
     save_rig(rig, args.output)

@@ -99,15 +99,21 @@ def detect_from_args(args: argparse.Namespace, photos: list, options=None):
         if error.report is not None:
             print(error.report.table())
         raise
+    print_report(report, one_camera_photos=not is_clip and not getattr(args, "one_camera", False))
+    return report
+
+
+def print_report(report, one_camera_photos: bool = False) -> None:
+    """A detection's table, its summary and its warnings, as every command prints them. With
+    `one_camera_photos`, photos that look like two cameras' (two sizes) are refused after the table."""
     print(report.table())
     print(report.summary())
-    if not is_clip and not getattr(args, "one_camera", False):
+    if one_camera_photos:
         from ..core.rig.two_cameras import check_sizes
 
         check_sizes(report.photos)
     for warning in report.warnings:
         print(f"warning: {warning}", file=sys.stderr)
-    return report
 
 
 def run(args: argparse.Namespace) -> int:
