@@ -106,23 +106,39 @@ def corner_error_px(cal, truth: dict) -> float:
 
 
 def compare(ours, references: dict, truth) -> None:
-    """Each parameter of ours against each reference calibration, in units of our std."""
+    """Each parameter of ours against each reference calibration, in units of our std.
+
+    The calibrations choose their own models (`--model auto`), so a parameter one of them lacks (no p1
+    or p2 in radial3, no k3 in radial2) or holds fixed (no std) is shown as "-" there and left out of
+    the largest difference; the truth's model is brown."""
     exact = truth_values(truth)
     mine = values(ours)
     labels = list(references)
+    others = {label: values(references[label]) for label in labels}
+    names = [n for n in PARAMETERS if n in mine or any(n in o for o in others.values())]
+    print(f"\nmodels: ours {ours.model}, " + ", ".join(f"{label} {references[label].model}" for label in labels))
     print("\n| parameter | truth | ours (chosen frames) | std (ours) | "
           + " | ".join(f"{label} | ours - it, in std" for label in labels) + " | ours - truth, in std |")
     print("|---" * (5 + 2 * len(labels)) + "|")
-    for name in PARAMETERS:
-        cells = [f"{exact[name]:.6g}", f"{mine[name]:.6g}", f"{ours.std[name]:.3g}"]
+
+    def in_std(a, b, name):
+        std = ours.std.get(name)
+        return "-" if a is None or b is None or not std else f"{(a - b) / std:+.2f}"
+
+    def shown(value, digits="6g"):
+        return "-" if value is None else f"{value:.{digits}}"
+
+    for name in names:
+        cells = [shown(exact.get(name)), shown(mine.get(name)), shown(ours.std.get(name), "3g")]
         for label in labels:
-            other = values(references[label])[name]
-            cells += [f"{other:.6g}", f"{(mine[name] - other) / ours.std[name]:+.2f}"]
-        cells.append(f"{(mine[name] - exact[name]) / ours.std[name]:+.2f}")
+            other = others[label].get(name)
+            cells += [shown(other), in_std(mine.get(name), other, name)]
+        cells.append(in_std(mine.get(name), exact.get(name), name))
         print(f"| {name} | " + " | ".join(cells) + " |")
     for label in labels:
-        worst = max(abs(values(ours)[n] - values(references[label])[n]) / ours.std[n] for n in PARAMETERS)
-        print(f"largest difference from {label}: {worst:.2f} sigma (goal: within 1)")
+        common = [n for n in names if n in mine and n in others[label] and ours.std.get(n)]
+        worst = max(abs(mine[n] - others[label][n]) / ours.std[n] for n in common)
+        print(f"largest difference from {label}: {worst:.2f} sigma over {', '.join(common)} (goal: within 1)")
     print("corner error against the truth, RMS of the 4 corners: "
           + ", ".join(f"{label} {corner_error_px(c, truth):.3f} px" for label, c in
                       [("ours", ours)] + list(references.items())))
