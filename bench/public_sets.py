@@ -1,6 +1,9 @@
 """Corners on public real photo sets, judged by the calibrations they give (docs/detection.md, "Real photos").
 
-    .venv/bin/python bench/public_sets.py [--folds 5]
+    .venv/bin/python bench/public_sets.py [--folds 5] [--sets NAME ...] [--share F] [--max-radius PX] [--pre-blur S]
+
+``--share``, ``--max-radius`` and ``--pre-blur`` set the point-symmetry fit's window radius (a share of
+the local square), its largest radius and its pre-blur (detect/corner_symmetry.py) for this run.
 
 Real photos have no truth, so each detector's corners are judged by how well one lens model fits
 them (calibration RMS) and by how well a lens fitted without a view predicts it (held-out RMS: the
@@ -31,9 +34,13 @@ Solvers, each fed every detector's corners: ours (``core.solve.calibrate``, the 
 point weighed alike, no outlier rejection), and OpenCV's (``cv2.calibrateCamera`` flags 0, or
 ``cv2.fisheye.calibrate`` with CALIB_RECOMPUTE_EXTRINSIC | CALIB_FIX_SKEW). For ours, the CLI's own
 calibration (points weighed by their detected precision) of our corners is printed too. Per view, the
-held-out RMS of each detector with our solver shows where one detector's corners are worse.
+held-out RMS of each detector with our solver shows where one detector's corners are worse; where
+ours trails the best OpenCV detector by more than SWAP_PX, those views' corners are swapped for that
+detector's in our set and predicted again: a view's held-out error depends on the lens the other views
+give as much as on its own corners.
 
-About 2 minutes on 2 cores.
+About 2 minutes on 2 cores. tests/test_detect_fisheye_photos.py checks the fisheye set's detection and
+that our corners' calibration RMS stays below OpenCV's best detectors'.
 """
 from __future__ import annotations
 
@@ -55,7 +62,7 @@ from zhang_calib.core.options import CalibrationOptions  # noqa: E402
 from zhang_calib.core.patterns import BoardSpec  # noqa: E402
 from zhang_calib.core.solve.calibrate import calibrate  # noqa: E402
 from zhang_calib.core.types import Observations, View  # noqa: E402
-from zhang_calib.detect import detect_photos  # noqa: E402
+from zhang_calib.detect import corner_symmetry, detect_photos  # noqa: E402
 from zhang_calib.detect.ordering import canonical_order  # noqa: E402
 
 DATA = ROOT / "tests" / "data"
@@ -65,6 +72,9 @@ SETS = {  # name: (folder, board, our model, fisheye for OpenCV)
 }
 DETECTORS = ("ours", "classic + cornerSubPix (11, 11)", "classic + cornerSubPix (5, 5)", "SB (CALIB_CB_ACCURACY)")
 SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001)
+#: A view whose held-out RMS with our corners exceeds the best OpenCV detector's by more than this (px)
+#: is predicted again with that detector's corners in our set (`run_set`).
+SWAP_PX = 0.005
 FISHEYE_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 100, 1e-10)
 
 
@@ -205,16 +215,40 @@ def run_set(name: str, folds: int) -> None:
     print("\nheld-out RMS per view, our solver (px); last column: ours minus the best OpenCV detector")
     print("| view | " + " | ".join(DETECTORS) + " | ours - best OpenCV |")
     print("| --- |" + " --- |" * (len(DETECTORS) + 1))
+    trailing = []
     for i, n in enumerate(names):
         row = [per_view[d][i] for d in DETECTORS]
         print(f"| {n} | " + " | ".join(f"{r:.4f}" for r in row) + f" | {row[0] - min(row[1:]):+.4f} |")
+        if row[0] - min(row[1:]) > SWAP_PX:
+            trailing.append((i, DETECTORS[1 + int(np.argmin(row[1:]))]))
+    if trailing:
+        # A view's held-out error depends on the lens the other views' corners give as much as on its own
+        # corners: put the better detector's corners of those views into our set, and predict them again.
+        swapped = list(points["ours"])
+        for i, detector in trailing:
+            swapped[i] = points[detector][i]
+        views = [View(n, p, ids) for n, p in zip(names, swapped)]
+        solver = solvers[0]
+        _, poses, _ = solver.calibrate(size, board, views)
+        h = held_out(solver, size, board, views, poses, folds)
+        print(f"\nviews where ours trails by more than {SWAP_PX} px, their corners swapped for that detector's "
+              "in our set (held-out RMS, our solver):")
+        for i, detector in trailing:
+            print(f"- {names[i]}: ours {per_view['ours'][i]:.4f} px; with {detector}'s corners {h[i]:.4f} px")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--folds", type=int, default=5)
     parser.add_argument("--sets", nargs="*", default=list(SETS), choices=list(SETS))
+    parser.add_argument("--share", type=float, default=corner_symmetry.WINDOW_SHARE)
+    parser.add_argument("--max-radius", type=float, default=corner_symmetry.MAX_RADIUS)
+    parser.add_argument("--pre-blur", type=float, default=corner_symmetry.PRE_BLUR_SIGMA)
     args = parser.parse_args()
+    # detect_photos(workers=1) runs in this process, so the fit reads these
+    corner_symmetry.WINDOW_SHARE, corner_symmetry.MAX_RADIUS = args.share, args.max_radius
+    corner_symmetry.PRE_BLUR_SIGMA = args.pre_blur
+    print(f"symmetry fit: window {args.share:g} of the square, at most {args.max_radius:g} px; pre-blur {args.pre_blur:g} px")
     for name in args.sets:
         run_set(name, args.folds)
 
