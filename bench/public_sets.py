@@ -39,7 +39,7 @@ ours trails the best OpenCV detector by more than SWAP_PX, those views' corners 
 detector's in our set and predicted again: a view's held-out error depends on the lens the other views
 give as much as on its own corners.
 
-About 2 minutes on 2 cores. tests/test_detect_fisheye_photos.py checks the fisheye set's detection and
+About 2 minutes on 2 idle cores, 4 on busy ones. tests/test_detect_fisheye_photos.py checks the fisheye set's detection and
 that our corners' calibration RMS stays below OpenCV's best detectors'.
 """
 from __future__ import annotations
