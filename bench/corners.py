@@ -3,8 +3,8 @@
     .venv/bin/python bench/corners.py [--pre-blur S] [--share F]
 
 On every Cycles render group of tests/data/corner-renders (blur 0, 1 and 2 px, bloom, defocus; a
-pinhole lens) and of tests/data/fisheye (two fisheye lenses, 0.7 px blur), the same found board (SB
-on the detection copy, as zhang_calib.detect finds it) is refined by each method, and its corners are
+pinhole lens) and of tests/data/fisheye (two fisheye lenses, 0.7 px blur), the same found board (on the
+detection copy, as zhang_calib.detect finds it: chessboard.find_whole_board) is refined by each method, and its corners are
 compared with the true pixels:
 
 - ``SB own``: findChessboardCornersSB with CALIB_CB_ACCURACY at full resolution, its own corners;
@@ -34,9 +34,10 @@ import cv2  # noqa: E402
 
 from zhang_calib.core.patterns import BoardSpec  # noqa: E402
 from zhang_calib.detect import corner_symmetry  # noqa: E402
-from zhang_calib.detect.chessboard import CLASSIC_FLAGS, SB_FLAGS, chessboard_half_window  # noqa: E402
+from zhang_calib.detect.chessboard import SB_FLAGS, chessboard_half_window, find_whole_board  # noqa: E402
+from zhang_calib.detect.errors import BoardNotFoundError  # noqa: E402
 from zhang_calib.detect.ordering import canonical_order  # noqa: E402
-from zhang_calib.detect.refine import downscale, refine_corners, square_size_px, to_full_resolution  # noqa: E402
+from zhang_calib.detect.refine import refine_corners, square_size_px  # noqa: E402
 
 CLASSIC_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001)
 METHODS = ("SB own", "classic + cornerSubPix", "cornerSubPix (ours before)", "symmetry (ours)")
@@ -74,12 +75,12 @@ def corners_by_method(gray: np.ndarray, spec: BoardSpec) -> dict[str, np.ndarray
     if found:
         classic = cv2.cornerSubPix(gray, classic.astype(np.float32), (5, 5), (-1, -1), CLASSIC_CRITERIA)
         out["classic + cornerSubPix"] = ordered(gray, spec, classic)
-    small, factors = downscale(gray)
-    found, corners = cv2.findChessboardCornersSB(small, spec.pattern_size, flags=SB_FLAGS)
-    if not found:  # as detection does: the classic detector where SB finds nothing
-        found, corners = cv2.findChessboardCorners(small, spec.pattern_size, flags=CLASSIC_FLAGS)
-    if found:
-        points = ordered(gray, spec, to_full_resolution(corners.reshape(-1, 2), factors))
+    try:
+        found = find_whole_board(gray, spec)
+    except BoardNotFoundError:
+        found = None
+    if found is not None:
+        points = ordered(gray, spec, found)
         half = chessboard_half_window(square_size_px(spec.object_points(), points, spec.square))
         points = refine_corners(gray, points, half)
         out["cornerSubPix (ours before)"] = points

@@ -1,5 +1,6 @@
-"""Chessboard corners: findChessboardCornersSB, then the classic detector; cornerSubPix at full size, then
-the point-symmetry fit (corner_symmetry.py) that also says how precise each corner is."""
+"""Chessboard corners: the classic detector with its fast check, then findChessboardCornersSB, then the
+classic detector in full; cornerSubPix at full size, then the point-symmetry fit (corner_symmetry.py)
+that also says how precise each corner is."""
 from __future__ import annotations
 
 import cv2
@@ -16,6 +17,11 @@ from .refine import chessboard_half_window, downscale, refine_corners, square_si
 # histogram first, which helps dim and low-contrast photos.
 SB_FLAGS = cv2.CALIB_CB_NORMALIZE_IMAGE
 CLASSIC_FLAGS = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+#: The classic detector is tried first, with its fast check (which gives up at once on a picture with
+#: no board in it): on a clear board it takes 1-2 ms where SB takes 65-100 ms at 640 x 480, and the
+#: corners it finds are placed again by cornerSubPix and the symmetry fit like SB's, which end within
+#: 0.001 px of where they end from SB's (docs/detection.md, "Corner refinement").
+FAST_FLAGS = CLASSIC_FLAGS | cv2.CALIB_CB_FAST_CHECK
 
 
 def find_chessboard(gray: np.ndarray, spec: BoardSpec) -> np.ndarray:
@@ -27,7 +33,7 @@ def find_chessboard(gray: np.ndarray, spec: BoardSpec) -> np.ndarray:
 def find_chessboard_corners(gray: np.ndarray, spec: BoardSpec, symmetry: bool = True) -> tuple[np.ndarray, np.ndarray]:
     """The chessboard's inner corners in ``spec.object_points()`` order, and each one's precision.
 
-    Found by SB (or the classic detector), placed by cornerSubPix, then by the point-symmetry fit
+    Found by `find_whole_board`, placed by cornerSubPix, then by the point-symmetry fit
     where it succeeds (docs/detection.md, "Refinement": measured better on every render group).
     Args:
         gray: (H, W) uint8, the full picture.
@@ -39,18 +45,52 @@ def find_chessboard_corners(gray: np.ndarray, spec: BoardSpec, symmetry: bool = 
     Raises:
         BoardNotFoundError: neither detector found the whole board.
     """
+    points = find_whole_board(gray, spec)
+    points = canonical_order(points, "chessboard", spec.cols, spec.rows, gray)
+    half = chessboard_half_window(square_size_px(spec.object_points(), points, spec.square))
+    points = refine_corners(gray, points, half)
+    if not symmetry:
+        return points, np.full(len(points), np.nan)
+    fit = refine_grid(gray, points, spec.rows, spec.cols)
+    return fit.points, fit.std_px
+
+
+#: The detectors in the order they are tried: (name, flags). The classic one with its fast check, SB,
+#: then the classic one in full (its fast check can refuse a board that SB misses too).
+DETECTORS = (("classic, fast check", FAST_FLAGS), ("SB", SB_FLAGS), ("classic", CLASSIC_FLAGS))
+
+
+def _detect(small: np.ndarray, size: tuple[int, int], name: str, flags: int):
+    if name == "SB":
+        return cv2.findChessboardCornersSB(small, size, flags=flags)
+    return cv2.findChessboardCorners(small, size, flags=flags)
+
+
+def find_whole_board(gray: np.ndarray, spec: BoardSpec, detectors=DETECTORS) -> np.ndarray:
+    """The first whole board any of ``detectors`` finds (searched on `downscale`'s copy): (N, 2) pixels
+    on the full picture, in the detector's order.
+
+    A detector's grid that is not the whole board (`board_continues`) is passed over for the next
+    detector's. When none is whole, the reason given is SB's if SB found a grid, else the classic
+    detector's (what it was when SB was tried first).
+    Raises:
+        BoardNotFoundError: no detector found the whole board.
+    """
     small, factors = downscale(gray)
     size = spec.pattern_size
-    found, corners = cv2.findChessboardCornersSB(small, size, flags=SB_FLAGS)
-    if not found:
-        found, corners = cv2.findChessboardCorners(small, size, flags=CLASSIC_FLAGS)
-    if not found or corners is None or len(corners) != spec.point_count:
-        raise BoardNotFoundError(
-            f"no {spec.cols} x {spec.rows} chessboard found; the whole board must be in the photo, and "
-            "--cols/--rows count inner corners (squares minus one)"
-        )
-    points = to_full_resolution(corners.reshape(-1, 2), factors)
-    problem = board_continues(gray, points, spec.cols, spec.rows)
+    problems: dict[str, str] = {}
+    for name, flags in detectors:
+        if name == "classic" and "classic, fast check" in problems:
+            continue  # the fast check passed and the grid was not the board: the full search finds it again
+        found, corners = _detect(small, size, name, flags)
+        if not found or corners is None or len(corners) != spec.point_count:
+            continue
+        points = to_full_resolution(corners.reshape(-1, 2), factors)
+        problem = board_continues(gray, points, spec.cols, spec.rows)
+        if not problem:
+            return points
+        problems[name] = problem
+    problem = problems.get("SB") or next(iter(problems.values()), None)
     if problem is NOT_ALTERNATING:
         raise BoardNotFoundError(
             f"the corners found do not form a {spec.cols} x {spec.rows} chessboard (its squares are not "
@@ -61,13 +101,10 @@ def find_chessboard_corners(gray: np.ndarray, spec: BoardSpec, symmetry: bool = 
             f"only a {spec.cols} x {spec.rows} part of a larger chessboard was found (its squares go on past "
             f"the {problem}); --cols/--rows must count all the inner corners of the board"
         )
-    points = canonical_order(points, "chessboard", spec.cols, spec.rows, gray)
-    half = chessboard_half_window(square_size_px(spec.object_points(), points, spec.square))
-    points = refine_corners(gray, points, half)
-    if not symmetry:
-        return points, np.full(len(points), np.nan)
-    fit = refine_grid(gray, points, spec.rows, spec.cols)
-    return fit.points, fit.std_px
+    raise BoardNotFoundError(
+        f"no {spec.cols} x {spec.rows} chessboard found; the whole board must be in the photo, and "
+        "--cols/--rows count inner corners (squares minus one)"
+    )
 
 
 def _patch_means(gray: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
