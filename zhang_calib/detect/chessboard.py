@@ -108,14 +108,26 @@ def find_whole_board(gray: np.ndarray, spec: BoardSpec, detectors=DETECTORS) -> 
 
 
 def _patch_means(gray: np.ndarray, centres: np.ndarray, radius: float) -> np.ndarray:
-    """Mean grey in a small box around each (N, 2) pixel position; NaN where the box leaves the image."""
+    """Mean grey in a small box around each (N, 2) pixel position; NaN where the box leaves the image
+    (or the position is not finite). Box sums from the picture's integral image, exact."""
     height, width = gray.shape
     r = max(1, int(radius))
+    centres = np.asarray(centres, float).reshape(-1, 2)
     out = np.full(len(centres), np.nan)
-    for k, (x, y) in enumerate(centres):
-        x, y = int(round(x)), int(round(y))
-        if r <= x < width - r and r <= y < height - r:
-            out[k] = gray[y - r:y + r + 1, x - r:x + r + 1].mean()
+    finite = np.all(np.isfinite(centres), axis=1)
+    x = np.zeros(len(centres), int)
+    y = np.zeros(len(centres), int)
+    x[finite], y[finite] = (np.round(centres[finite]).astype(int)).T
+    keep = finite & (x >= r) & (x < width - r) & (y >= r) & (y < height - r)
+    if keep.any():
+        x, y = x[keep], y[keep]
+        # The integral image of only the rectangle the boxes cover (a 24 MP photo's would be 200 MB).
+        x0, y0 = x.min() - r, y.min() - r
+        table = cv2.integral(np.ascontiguousarray(gray[y0:y.max() + r + 1, x0:x.max() + r + 1]), sdepth=cv2.CV_64F)
+        x, y = x - x0, y - y0
+        total = (table[y + r + 1, x + r + 1] - table[y - r, x + r + 1] - table[y + r + 1, x - r]
+                 + table[y - r, x - r])
+        out[keep] = total / (2 * r + 1) ** 2
     return out
 
 

@@ -72,6 +72,14 @@ def _offsets(radius: float) -> tuple[np.ndarray, np.ndarray]:
     return d, weights
 
 
+def _window_weights(d: np.ndarray, radii: np.ndarray) -> np.ndarray:
+    """(N, M) each corner's Gaussian weight of every offset of `_offsets(radii.max())`: `_offsets`'s
+    weight within the corner's own radius, zero past it (so one set of offsets serves every radius)."""
+    distance = np.hypot(d[:, 0], d[:, 1])[None, :]
+    radii = np.asarray(radii, float)[:, None]
+    return np.where(distance <= radii, np.exp(-0.5 * (distance / (0.5 * radii)) ** 2), 0.0)
+
+
 def _noise_spread(sigma: float) -> float:
     """How many pixels one pixel's noise reaches after the pre-blur: 1 / sum(kernel^2) in 2-D."""
     kernel = cv2.getGaussianKernel(2 * int(np.ceil(4 * sigma)) + 1, sigma).ravel()
@@ -83,17 +91,17 @@ _KEYS_A = -0.5
 
 
 def _keys_weights(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(N, 4) weights of the pixels at -1, 0, 1, 2 from floor(x) for x = floor(x) + f, and of the
-    interpolant's derivative."""
-    t = f[:, None] - np.arange(-1, 3)[None, :]  # x - k for the four pixels k
-    u = np.abs(t)
+    """(N, 4) weights of the pixels at -1, 0, 1, 2 from floor(x) for x = floor(x) + f (0 <= f < 1), and
+    of the interpolant's derivative. The pixels are 1 + f, f, 1 - f and 2 - f away: the outer two on
+    the kernel's outer piece, the inner two on its inner piece."""
     a = _KEYS_A
+    u = np.stack([1 + f, f, 1 - f, 2 - f], axis=1)
     near = ((a + 2) * u - (a + 3)) * u * u + 1
     far = ((a * u - 5 * a) * u + 8 * a) * u - 4 * a
     d_near = (3 * (a + 2) * u - 2 * (a + 3)) * u
     d_far = (3 * a * u - 10 * a) * u + 8 * a
-    weights = np.where(u <= 1, near, np.where(u < 2, far, 0.0))
-    derivative = np.sign(t) * np.where(u <= 1, d_near, np.where(u < 2, d_far, 0.0))
+    weights = np.where([True, False, False, True], far, near)
+    derivative = np.where([True, False, False, True], d_far, d_near) * np.array([1.0, 1.0, -1.0, -1.0])
     return weights, derivative
 
 
@@ -106,9 +114,9 @@ def _shifted_patches(picture: np.ndarray, c: np.ndarray, r: int):
     span = np.arange(-r - 1, r + 3)
     rows = base[:, 1, None] + span[None, :]
     cols = base[:, 0, None] + span[None, :]
-    patch = picture[rows[:, :, None], cols[:, None, :]].astype(np.float64)  # (N, L, L)
-    wx, dwx = _keys_weights(f[:, 0])
-    wy, dwy = _keys_weights(f[:, 1])
+    patch = picture[rows[:, :, None], cols[:, None, :]]  # (N, L, L) float32
+    wx, dwx = (v.astype(np.float32) for v in _keys_weights(f[:, 0]))
+    wy, dwy = (v.astype(np.float32) for v in _keys_weights(f[:, 1]))
     size = 2 * r + 1
 
     def along_x(weights):
@@ -121,10 +129,14 @@ def _shifted_patches(picture: np.ndarray, c: np.ndarray, r: int):
     return along_y(x_value, wy), along_y(x_slope, wy), along_y(x_value, dwy)
 
 
-def _fit_group(picture, start: np.ndarray, radius: float):
-    """Gauss-Newton for corners sharing one window radius: (points, covariance (N, 2, 2), ok, rms)."""
-    d, w = _offsets(radius)
-    r_int = int(np.ceil(radius))
+def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
+    """Gauss-Newton for corners with whole-pixel window radii ``radii`` (N,), all in one set of arrays
+    (offsets past a corner's radius weigh nothing): (points, covariance (N, 2, 2), ok, rms). The
+    corners of one radius iterate until all their steps are small, as if fitted on their own."""
+    radii = np.asarray(radii, float)
+    r_int = int(np.ceil(radii.max()))
+    d, _ = _offsets(r_int)
+    w = _window_weights(d, radii)  # (N, M)
     n, m = len(start), len(d)
     c = start.astype(np.float64).copy()
     photometric = np.zeros((n, 4))  # (g_x, g_y, h_x, h_y)
@@ -133,59 +145,86 @@ def _fit_group(picture, start: np.ndarray, radius: float):
     plus = (r_int + d[:, 1]).astype(int), (r_int + d[:, 0]).astype(int)
     minus = (r_int - d[:, 1]).astype(int), (r_int - d[:, 0]).astype(int)
     height, width = picture.shape
-    # The samples of a corner at c reach floor(c) - r - 1 .. floor(c) + r + 2 (the window and cubic
-    # interpolation's support), so c must lie in [limit, size - limit - 1) on both axes.
-    limit = r_int + 3
-    if min(width, height) < 2 * limit + 2:  # no position in this picture holds the window
-        return c, np.full((n, 2, 2), np.nan), np.zeros(n, bool), np.full(n, np.nan)
+    # The samples of a corner at c reach floor(c) - r - 1 .. floor(c) + r + 2 (its window and cubic
+    # interpolation's support), so c must lie in [limit, size - limit - 1) on both axes. The picture
+    # is padded so the largest window can be read around every corner; what lies past a corner's own
+    # window (the padding among it) weighs nothing.
+    limit = np.ceil(radii) + 3
+    pad = r_int + 3
+    padded = cv2.copyMakeBorder(picture, pad, pad, pad, pad, cv2.BORDER_REPLICATE)
+    holds = np.minimum(width, height) >= 2 * limit + 2  # some position in this picture holds the window
     # A corner that is, or steps, out of there is refused (the caller keeps its start); until the end
     # it is evaluated at the nearest position that holds the window, and never moved.
-    parked = np.clip(np.nan_to_num(start, nan=limit), limit, [width - limit - 2, height - limit - 2])
+    low = np.minimum(limit, np.floor((min(width, height) - 2) / 2))[:, None]
+    parked = np.clip(np.nan_to_num(start, nan=0.0), low,
+                     np.maximum(np.stack([width - limit - 2, height - limit - 2], axis=1), low))
+    ok &= holds
+    groups = np.unique(radii, return_inverse=True)[1]
+    active = np.ones(n, bool)  # corners whose radius's group still iterates
 
-    def equations():
-        inside = (c[:, 0] >= limit) & (c[:, 1] >= limit) & (c[:, 0] < width - limit - 1) & (c[:, 1] < height - limit - 1)
-        c[~inside] = parked[~inside]
-        ok[~inside] = False
-        value, slope_x, slope_y = _shifted_patches(picture, c, r_int)
+    def equations(idx):
+        """Residuals (len(idx), m) and Jacobian (len(idx), 6, m) of the corners idx, laid out so that
+        each parameter's derivatives over the window are contiguous."""
+        ci, lim = c[idx], limit[idx, None]
+        inside = np.all((ci >= lim) & (ci < [width, height] - lim - 1), axis=1)
+        ci[~inside] = parked[idx][~inside]
+        c[idx] = ci
+        ok[idx[~inside]] = False
+        value, slope_x, slope_y = _shifted_patches(padded, ci + pad, r_int)
         Ip, Im = value[:, plus[0], plus[1]], value[:, minus[0], minus[1]]
-        gd = photometric[:, :1] * dx + photometric[:, 1:2] * dy
-        hd = photometric[:, 2:3] * dx + photometric[:, 3:4] * dy
+        p = photometric[idx]
+        gd = p[:, :1] * dx + p[:, 1:2] * dy
+        hd = p[:, 2:3] * dx + p[:, 3:4] * dy
         total = Ip + Im
         r = Ip - Im - gd * total - 2 * hd
-        J = np.empty((n, m, 6))
-        J[:, :, 0] = slope_x[:, plus[0], plus[1]] * (1 - gd) - slope_x[:, minus[0], minus[1]] * (1 + gd)
-        J[:, :, 1] = slope_y[:, plus[0], plus[1]] * (1 - gd) - slope_y[:, minus[0], minus[1]] * (1 + gd)
-        J[:, :, 2] = -dx * total
-        J[:, :, 3] = -dy * total
-        J[:, :, 4] = -2 * dx
-        J[:, :, 5] = -2 * dy
+        J = np.empty((len(idx), 6, m))
+        J[:, 0] = slope_x[:, plus[0], plus[1]] * (1 - gd) - slope_x[:, minus[0], minus[1]] * (1 + gd)
+        J[:, 1] = slope_y[:, plus[0], plus[1]] * (1 - gd) - slope_y[:, minus[0], minus[1]] * (1 + gd)
+        J[:, 2] = -dx * total
+        J[:, 3] = -dy * total
+        J[:, 4] = -2 * dx
+        J[:, 5] = -2 * dy
         return r, J
 
+    every = np.arange(n)
+    # Each corner's residuals and Jacobian where it was last evaluated: its covariance is taken there,
+    # less than STEP_TOLERANCE from where it ends once it has converged.
+    r_last, J_last = np.empty((n, m)), np.empty((n, 6, m))
     for _ in range(ITERATIONS):
-        r, J = equations()
-        Jw = J * w[None, :, None]
-        A = np.einsum("nmi,nmj->nij", Jw, J)
-        b = np.einsum("nmi,nm->ni", Jw, r)
+        # Only the corners whose radius's group still iterates are evaluated and moved.
+        idx = every[active]
+        r, J = equations(idx)
+        r_last[idx], J_last[idx] = r, J
+        Jw = J * w[idx, None, :]
+        A = Jw @ J.transpose(0, 2, 1)
+        b = (Jw @ r[..., None])[..., 0]
         scale = np.sqrt(np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-30))
         An = A / (scale[:, :, None] * scale[:, None, :]) + 1e-9 * np.eye(6)
         step = -np.linalg.solve(An, (b / scale)[..., None])[..., 0] / scale
-        step[~ok] = 0.0
-        c += step[:, :2]
-        photometric += step[:, 2:]
-        if np.all(np.hypot(step[:, 0], step[:, 1]) < STEP_TOLERANCE):
+        step[~ok[idx]] = 0.0
+        c[idx] += step[:, :2]
+        photometric[idx] += step[:, 2:]
+        small = np.ones(n, bool)
+        small[idx] = np.hypot(step[:, 0], step[:, 1]) < STEP_TOLERANCE
+        unfinished = np.bincount(groups, weights=~small) > 0
+        active &= unfinished[groups]
+        if not active.any():
             break
-    r, J = equations()
-    Jw = J * w[None, :, None]
-    A = np.einsum("nmi,nmj->nij", Jw, J)
-    n_eff = w.sum() ** 2 / np.sum(w ** 2)
-    s2 = np.einsum("m,nm->n", w, r * r) / (w.sum() * max(1.0 - 6.0 / n_eff, 0.1))
+    inside = np.all((c >= limit[:, None]) & (c < [width, height] - limit[:, None] - 1), axis=1)
+    ok &= inside  # a last step out of the picture
+    r, J = r_last, J_last
+    Jw = J * w[:, None, :]
+    A = Jw @ J.transpose(0, 2, 1)
+    w_sum = w.sum(axis=1)
+    n_eff = w_sum ** 2 / np.sum(w ** 2, axis=1)
+    s2 = np.sum(w * r * r, axis=1) / (w_sum * np.maximum(1.0 - 6.0 / n_eff, 0.1))
     with np.errstate(all="ignore"):
         A_inv = np.linalg.pinv(A)
-        B = np.einsum("nmi,nmj->nij", Jw * w[None, :, None], J)
+        B = (Jw * w[:, None, :]) @ J.transpose(0, 2, 1)
         cov = (A_inv @ B @ A_inv)[:, :2, :2] * (s2 * _noise_spread(PRE_BLUR_SIGMA))[:, None, None]
-    rms = np.sqrt(np.einsum("m,nm->n", w, r * r) / w.sum())
+    rms = np.where(holds, np.sqrt(np.sum(w * r * r, axis=1) / w_sum), np.nan)
     moved = np.hypot(*(c - start).T)
-    ok &= np.all(np.isfinite(c), axis=1) & (moved <= MAX_MOVE_SHARE * radius) & np.all(np.isfinite(cov), axis=(1, 2))
+    ok &= np.all(np.isfinite(c), axis=1) & (moved <= MAX_MOVE_SHARE * radii) & np.all(np.isfinite(cov), axis=(1, 2))
     return c, cov, ok, rms
 
 
@@ -236,17 +275,12 @@ def refine_symmetric(gray: np.ndarray, points: np.ndarray, radii: np.ndarray) ->
     out = pts.copy()
     std = np.full(len(pts), np.nan)
     fitted = np.zeros(len(pts), bool)
-    rms = np.full(len(pts), np.nan)
-    # Corners are grouped by whole-pixel radius, so each group shares one set of offsets.
+    # Each corner's window has a whole-pixel radius; all are fitted in one set of arrays.
     rounded = np.maximum(np.round(radii), MIN_RADIUS)
-    for radius in np.unique(rounded):
-        sel = np.flatnonzero(rounded == radius)
-        c, cov, ok, fit_rms = _fit_group(picture, local[sel], float(radius))
-        good = sel[ok]
-        out[good] = c[ok] + [x0, y0]
-        std[good] = np.sqrt(np.maximum(np.trace(cov[ok], axis1=1, axis2=2), 0.0) / 2)
-        fitted[good] = True
-        rms[sel] = fit_rms
+    c, cov, ok, rms = _fit_group(picture, local, rounded)
+    out[ok] = c[ok] + [x0, y0]
+    std[ok] = np.sqrt(np.maximum(np.trace(cov[ok], axis1=1, axis2=2), 0.0) / 2)
+    fitted[ok] = True
     return SymmetryFit(out, std, fitted, rms)
 
 
