@@ -6,6 +6,7 @@ the panel asks for one worker, and so does `blender --command zhang_calib` (blen
 """
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from zhang_calib.core.patterns import BoardSpec
@@ -56,3 +57,35 @@ def test_blenders_detect_uses_the_user_detection_cache(tmp_path, monkeypatch):
     run = pipeline.run_detection([str(p) for p in PHOTOS], SPEC)
     assert len(list((tmp_path / "zhang_calib" / "detections").glob("*.json"))) == 3
     assert run.observations is not None and len(run.observations.views) == 3
+
+
+def test_by_default_cheap_photos_are_detected_in_this_process(no_pool):
+    # Three 640 x 480 photos take a few tens of milliseconds each: far less than a pool's start.
+    report = detect_photos(PHOTOS, SPEC)
+    assert [p.status for p in report.photos] == ["DETECTED"] * 3
+
+
+def test_by_default_a_pool_takes_the_photos_left_once_they_look_costly(monkeypatch):
+    # With no cost too small for a pool, the first photo is detected here and the pool gets the rest
+    # (a thread pool stands in for the processes: what is asked of it is what counts).
+    import concurrent.futures
+
+    asked = []
+
+    class Pool(concurrent.futures.ThreadPoolExecutor):
+        def __init__(self, max_workers, initializer, mp_context):
+            super().__init__(max_workers)
+
+        def submit(self, fn, *args):
+            asked.append(args[1])
+            return super().submit(fn, *args)
+
+    monkeypatch.setattr(batch, "POOL_MIN_SECONDS", 0.0)
+    monkeypatch.setattr(batch.futures, "ProcessPoolExecutor", Pool)
+    calls = []
+    report = detect_photos(PHOTOS, SPEC, progress=lambda d, t, n: calls.append(d))
+    alone = detect_photos(PHOTOS, SPEC, workers=1)
+    assert asked == [p.view_name for p in alone.photos[1:]]
+    assert calls == [1, 2, 3]
+    for a, b in zip(report.observations.views, alone.observations.views):
+        assert a.name == b.name and np.array_equal(a.image_points, b.image_points)

@@ -5,6 +5,7 @@ import collections
 import concurrent.futures as futures
 import concurrent.futures.process  # noqa: F401  (futures.process.BrokenProcessPool)
 import os
+import time
 from pathlib import Path
 
 from ..core.errors import InputError
@@ -74,7 +75,18 @@ def _skipped_folders(paths: list[str | os.PathLike]) -> str:
     return f"; folders inside are not searched: give them instead, e.g. {listed}"
 
 
-def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> list[PhotoRecord | None]:
+#: With the worker count left to us, photos are detected in this process while the ones left would
+#: take less than this much processor time here (estimated from the photos detected so far, cache
+#: hits aside): a pool's start (a forkserver importing OpenCV, numpy and this package) costs about a
+#: second, and on 2 cores it saves at most half of what is left. 30 photos of 640 x 480 (25 ms each)
+#: stay here; 12 of 6 MP (0.25 s each) go to the pool (docs/detection.md, "Parallel").
+POOL_MIN_SECONDS = 2.0
+
+
+def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel,
+         adaptive: bool = False) -> list[PhotoRecord | None]:
+    """Every job's record, in order (None where cancelled first). ``adaptive``: ``workers`` is only the
+    most to use, and a pool starts only for what POOL_MIN_SECONDS says is worth one."""
     results: list[PhotoRecord | None] = [None] * len(jobs)
     done = 0
 
@@ -85,12 +97,23 @@ def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> 
         if progress is not None:
             progress(done, len(jobs), result.view_name)
 
-    if workers <= 1 or len(jobs) <= 1:
+    first = 0  # the first job left for the pool
+    if workers <= 1 or len(jobs) <= 1 or adaptive:
+        seconds, detected = 0.0, 0
         for index, job in enumerate(jobs):
             if is_cancelled(cancel):
                 return results
-            finished(index, detect_photo(*job))
-        return results
+            started = time.process_time()
+            result = detect_photo(*job)
+            if not result.cached:
+                seconds, detected = seconds + time.process_time() - started, detected + 1
+            finished(index, result)
+            first = index + 1
+            left = len(jobs) - first
+            if workers > 1 and left > 1 and detected and seconds / detected * left > POOL_MIN_SECONDS:
+                break
+        if first == len(jobs):
+            return results
     executor, complete = None, False
     try:
         # The pool starts with Ctrl-C held (core/process_pool.py): its processes never see it, and a
@@ -98,7 +121,7 @@ def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel) -> 
         with sigint_held():
             executor = futures.ProcessPoolExecutor(max_workers=workers, initializer=worker_init,
                                                    mp_context=pool_context([detect_photo.__module__]))
-            pending = {executor.submit(detect_photo, *job): index for index, job in enumerate(jobs)}
+            pending = {executor.submit(detect_photo, *jobs[index]): index for index in range(first, len(jobs))}
         while pending:
             # Short waits, so a cancel is seen within 0.1 s even while a 24 MP photo is being searched.
             ready, _ = futures.wait(pending, timeout=0.1, return_when=futures.FIRST_COMPLETED)
@@ -133,7 +156,8 @@ def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: 
         spec: the pattern.
         progress: called as progress(done, total, name) after each photo.
         cancel: a threading.Event (or any callable returning True) that stops the run.
-        workers: processes; None = one per core, 1 = in this process (what Blender must use: its
+        workers: processes; None = up to one per core, in this process while the photos left look
+            cheap (POOL_MIN_SECONDS), 1 = in this process (what Blender must use: its
             sys.executable may be a Python that cannot see the extension's OpenCV).
         cache_dir: where to cache detections (see cache.py); None = no cache.
         debug_dir: write each photo with its points drawn and numbered there.
@@ -152,11 +176,12 @@ def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: 
         raise InputError(f"{videos[0]} is a video: give it alone, not with photos or other clips")
     photos = list_photos(paths)
     names = view_names(photos)
+    adaptive = workers is None
     workers = check_workers(workers)
     spec_json = spec.to_json()
     jobs = [(str(p), n, spec_json, None if cache_dir is None else str(cache_dir),
              None if debug_dir is None else str(debug_dir)) for p, n in zip(photos, names)]
-    results = _run(jobs, workers, progress, cancel)
+    results = _run(jobs, workers, progress, cancel, adaptive)
     report = _build_report(results, spec)
     if report.cancelled:
         done = len(report.photos)
