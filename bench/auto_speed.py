@@ -7,8 +7,11 @@ OpenCV's sample camera's distortion (k1 = -0.28, k2 = 0.09: a webcam's barrel), 
 area-averaged (detect/synthetic.py), then distorted through the lens, blurred by 0.8 px and given 2
 grey levels of noise. Or --folder: any folder of 9 x 6 chessboard photos (25 mm squares).
 
-Each run is a fresh process, timed from its start to its exit, the runs interleaved so that load on
-the machine falls on all of them alike; the best of --repeat is kept:
+Each run is a fresh process, timed from its start to its exit (wall) and by the processor time it
+and the processes it waited for used (user + system: what load on the machine does not inflate much;
+a pool's workers, forked by a forkserver, are not counted), the runs interleaved so that load on
+the machine falls on all of them alike; the best of --repeat is kept. Every run must calibrate from
+as many photos as OpenCV found (the same photos, the same 54 corners each):
 
 - OpenCV: `cv2.findChessboardCorners` (adaptive threshold, normalised) + `cornerSubPix` (11 x 11)
   on every photo in turn, then `cv2.calibrateCamera` (5 coefficients), in `python -c`;
@@ -18,13 +21,15 @@ the machine falls on all of them alike; the best of --repeat is kept:
 - `--model auto` on 150 synthetic views of a 14 x 10 board (`core.synthetic.random_scene`, 21,000
   corners: past core/trust/candidate_fits.py's POOL_MIN_POINTS) with `--workers 1` and with both cores.
 
-It prints the seconds and the ratios the docs quote (docs/theory.md, "How fast `auto` is"), and the
+It prints the seconds, processor seconds and the ratios the docs quote (docs/theory.md, "How fast `auto` is"), and the
 load average while measuring (the machine may be shared: the ratios are what counts).
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import resource
 import subprocess
 import sys
 import tempfile
@@ -86,13 +91,17 @@ def distorted_photo(seed: int) -> np.ndarray:
     return add_noise(warped, 2.0, seed, blur_sigma=0.8)
 
 
-def timed(command: list[str]) -> float:
+def timed(command: list[str]) -> tuple[float, float, str]:
+    """(wall seconds, processor seconds of the process and its waited-for children, its stdout)."""
+    before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
     done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
     seconds = time.perf_counter() - start
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
         raise SystemExit(f"{' '.join(command[:4])} ... failed:\n{done.stderr[-2000:]}")
-    return seconds
+    cpu = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
+    return seconds, cpu, done.stdout
 
 
 def main() -> int:
@@ -134,22 +143,41 @@ def main() -> int:
                                                           "-o", str(work / "m2.json")],
         }
         best = {label: float("inf") for label in runs}
+        best_cpu = {label: float("inf") for label in runs}
         loads = []
+        found = {}
         for _ in range(args.repeat):
             for label, command in runs.items():
-                best[label] = min(best[label], timed(command))
+                seconds, cpu, out = timed(command)
+                best[label] = min(best[label], seconds)
+                best_cpu[label] = min(best_cpu[label], cpu)
                 loads.append(os.getloadavg()[0])
+                if command[1] == "-c":
+                    found[label] = int(out.split()[0])
+                elif "photos" in label:
+                    found[label] = len(json.loads(Path(command[command.index("-o") + 1]).read_text())["views"])
+        counts = set(found.values())
+        if len(counts) != 1:
+            raise SystemExit(f"the runs calibrated from different numbers of photos: {found}")
     opencv = best[next(iter(runs))]
+    opencv_cpu = best_cpu[next(iter(runs))]
     print(f"## {args.photos if not args.folder else 'the'} photos, {os.cpu_count()} cores, OpenCV {cv2.__version__}, "
-          f"best of {args.repeat} whole-process runs")
-    print("| run | seconds | / OpenCV |")
-    print("|---|---|---|")
+          f"best of {args.repeat} whole-process runs; every run calibrated from {counts.pop()} photos")
+    print("| run | seconds | / OpenCV | processor seconds | / OpenCV |")
+    print("|---|---|---|---|---|")
     for label, seconds in best.items():
-        print(f"| {label} | {seconds:.2f} | {seconds / opencv:.2f}x |")
-    print(f"auto / brown: {best['ours, photos, --model auto'] / best['ours, photos, --model brown']:.2f}x with detection, "
-          f"{best['ours, observations, --model auto'] / best['ours, observations, --model brown']:.2f}x from the "
-          "observations")
-    print(f"150 views, both cores / one: {best['ours, 150 views, --model auto (both cores)'] / best['ours, 150 views, --model auto --workers 1']:.2f}x")
+        print(f"| {label} | {seconds:.2f} | {seconds / opencv:.2f}x | {best_cpu[label]:.2f} | "
+              f"{best_cpu[label] / opencv_cpu:.2f}x |")
+
+    def ratio(table, a, b):
+        return table[a] / table[b]
+
+    pa, pb = "ours, photos, --model auto", "ours, photos, --model brown"
+    oa, ob = "ours, observations, --model auto", "ours, observations, --model brown"
+    print(f"auto / brown: {ratio(best, pa, pb):.2f}x with detection, {ratio(best, oa, ob):.2f}x from the "
+          f"observations (processor time: {ratio(best_cpu, pa, pb):.2f}x, {ratio(best_cpu, oa, ob):.2f}x)")
+    m2, m1 = "ours, 150 views, --model auto (both cores)", "ours, 150 views, --model auto --workers 1"
+    print(f"150 views, both cores / one: {ratio(best, m2, m1):.2f}x")
     print(f"load average while measuring: {min(loads):.1f} to {max(loads):.1f} (other work shares the cores)")
     return 0
 

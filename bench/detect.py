@@ -4,7 +4,9 @@
 
 1. Many photos: ``detect_photos`` over N synthetic photos (JPEG, 9 x 6 chessboard), sequentially
    (workers=1, OpenCV's own threads as they are) and in the process pool (workers = cores). The pool
-   is timed twice: cold (its forkserver starts and imports OpenCV) and warm.
+   is timed twice: cold (its forkserver starts and imports OpenCV) and warm; and with the worker
+   count left to detection (the command line's default: in this process while the photos left look
+   cheap, then in the pool, warm by then).
 2. One 24 MP photo (6000 x 4000): our downscaled detection + full-resolution cornerSubPix against
    plain full-resolution ``findChessboardCornersSB``: time, and how far apart the two sets of corners
    are (the brief asks for 0.1 px), and each against the exact truth.
@@ -66,6 +68,7 @@ def many_photos(count: int, megapixels: float) -> None:
         runs = (("sequential, OpenCV threads on (workers=1)", 1, default_threads),
                 ("sequential, OpenCV on one thread", 1, 1),
                 ("pool, cold start", cores, default_threads), ("pool, warm", cores, default_threads),
+                ("workers left to it (here while cheap, then the warm pool)", None, default_threads),
                 ("sequential again, OpenCV threads on", 1, default_threads))
         for label, workers, threads in runs:
             cv2.setNumThreads(threads)  # only matters in this process, that is for workers=1
