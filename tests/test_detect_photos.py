@@ -313,3 +313,17 @@ def test_a_detector_crash_is_reported_not_raised(monkeypatch):
     assert status["left02.jpg"].status == NOT_DETECTED
     assert status["left02.jpg"].reason.startswith("detection failed: OpenCV(4.11.0) something.cpp:42")
     assert [v.name for v in report.observations.views] == ["left01.jpg", "left03.jpg"]
+
+
+def test_the_classic_detector_first_places_the_corners_where_sb_first_did(monkeypatch, left_report):
+    """The classic detector is tried before SB because it is far faster; SB's start and the classic one
+    must end at the same corners once cornerSubPix and the symmetry fit have placed them."""
+    from zhang_calib.detect import chessboard
+
+    sb_first = (("SB", chessboard.SB_FLAGS), ("classic", chessboard.CLASSIC_FLAGS))
+    plain = chessboard.find_whole_board
+    monkeypatch.setattr(chessboard, "find_whole_board", lambda gray, spec: plain(gray, spec, sb_first))
+    for view in left_report.observations.views:
+        gray = cv2.imread(left_report.observations.photos[view.name], cv2.IMREAD_GRAYSCALE)
+        points, _ = chessboard.find_chessboard_corners(gray, SPEC)
+        assert np.abs(points - view.image_points).max() < 1e-3, view.name
