@@ -5,6 +5,8 @@ The covariance is checked against the core's own standard deviations, the corner
 finite differences, and the choice against evenly spaced frames of the same clip at the same count,
 each set calibrated and its corner projection std taken from its own covariance.
 """
+import re
+
 import numpy as np
 import pytest
 
@@ -106,7 +108,9 @@ def test_every_frame_left_out_says_why(report):
             apart = np.sqrt(np.mean(np.sum((points[p.view_name] - points[other]) ** 2, axis=1)))
             assert apart < duplicate_px
         elif p.status == NOT_CHOSEN:
-            assert "not chosen: it would lower the corner projection std by only" in p.reason
+            said = re.search(r"not chosen: it would (lower|raise) the corner projection std by (only )?(-?[\d.]+) %",
+                             p.reason)
+            assert said and float(said.group(3)) >= 0 and (said.group(1) == "lower") == bool(said.group(2)), p.reason
     assert all(counts.values()), counts
     assert report.choice.stopped
 

@@ -288,10 +288,17 @@ def _greedy(choice: FrameChoice, candidates: list[Candidate], pool: _Pool, Q: np
     if len(rest):
         with_each = pool.corner_variance(S, Q, r2, dof, rest)
         for row, v in zip(rest, with_each):
-            verdicts[pool.index[row]] = (NOT_CHOSEN, "not chosen: it would lower the corner projection std by only "
-                                                     f"{100 * (1.0 - np.sqrt(v / variance)):.2f} %")
+            verdicts[pool.index[row]] = (NOT_CHOSEN, _not_chosen(100 * (1.0 - np.sqrt(v / variance))))
     for row in np.flatnonzero(~np.isfinite(pool.r2)):
         verdicts[pool.index[row]] = (NOT_CHOSEN, "not chosen: its pose could not be fitted at the first estimate")
+
+
+def _not_chosen(gain_percent: float) -> str:
+    """Why a frame left over was not chosen. The predicted std also scales with the residuals, so a frame
+    whose corners fit worse than the chosen ones' can raise it."""
+    if gain_percent >= 0:
+        return f"not chosen: it would lower the corner projection std by only {gain_percent:.2f} %"
+    return f"not chosen: it would raise the corner projection std by {-gain_percent:.2f} %"
 
 
 def _evenly_spaced_choice(choice: FrameChoice, candidates, sharp, max_frames, warning) -> FrameChoice:
