@@ -1,20 +1,23 @@
 """A clip to a calibration: tracking and frame choice against full detection on every frame, side by side.
 
     .venv/bin/python bench/video.py [--seconds 60] [--size 1920x1080] [--clip DIR]
+    .venv/bin/python bench/video.py --clip DIR --full-detection   # one full detection's cost, alone
 
 1. **The clip.** A synthetic 1080p30 clip of a 9 x 6 chessboard along a smooth camera path with
    motion blur, noise and MPEG-4 compression (zhang_calib/detect/synthetic_clip.py), made here, at run
    time, and never committed. ``--clip DIR`` keeps it (and its truth) there and reuses it next time.
 2. **Ours.** ``detect_clip`` (tracking, full detection on key frames and where tracking fails, frame
    choice) and ``calibrate`` on the chosen frames, timed from the file to the calibration.
-3. **Every frame.** The same sequential decoding, ``detect_in_gray`` (findChessboardCornersSB on a
-   1600 px copy, cornerSubPix at full resolution) on every frame, and ``calibrate`` on every frame
-   that showed the board; timed the same way.
+3. **Every frame.** The same sequential decoding, ``detect_in_gray`` (detect/chessboard.py: the
+   classic detector, then findChessboardCornersSB on a 1600 px copy, cornerSubPix at full resolution)
+   on every frame, and ``calibrate`` on every frame that showed the board; timed the same way.
 4. **Figures.** The time ratio (the goal is at most 1/8); each parameter of ours against the
    every-frame calibration in units of our standard deviation (the goal is within 1), against the
    same with a robust loss and outlier rejection, and against the calibration of every frame that
    frame choice did not find blurred; all against the truth; tracking against full detection on the frames both found; the chosen frames' corner
    projection std against evenly spaced frames at the same count; our peak memory.
+5. **One full detection** (``--full-detection``): ``detect_in_gray`` on one frame a second, timed
+   alone; the medians of its processor and wall time where it found the board and where it did not.
 How calibration itself scales with many views is bench/quality.py --full's.
 
 About 10 minutes on 2 cores for the 1-minute clip (generating it: 3-7 more the first time).
@@ -178,17 +181,49 @@ def tracking_against_detection(report, points: dict) -> None:
             print(f"| {label} | {len(d)} | {np.median(d):.4f} | {np.percentile(d, 99):.3f} | {max(d):.3f} |")
 
 
+def full_detection_cost(clip: Path) -> None:
+    """Median processor and wall time of one full detection, one frame a second (module docstring, 5)."""
+    import cv2
+
+    capture = cv2.VideoCapture(str(clip), cv2.CAP_FFMPEG)
+    fps = max(1, round(capture.get(cv2.CAP_PROP_FPS)))
+    found, missed, number = [], [], 0
+    while True:
+        ok, image = capture.read()
+        if not ok:
+            break
+        number += 1
+        if number % fps:
+            continue
+        gray = cv2.cvtColor(image, cv2.COLOR_BGR2GRAY)
+        cpu, wall = time.process_time(), time.perf_counter()
+        try:
+            detect_in_gray(gray, SPEC, symmetry=False)
+            found.append((time.process_time() - cpu, time.perf_counter() - wall))
+        except BoardNotFoundError:
+            missed.append((time.process_time() - cpu, time.perf_counter() - wall))
+    capture.release()
+    for label, times in (("found the board", found), ("did not", missed)):
+        if times:
+            cpu_s, wall_s = np.median(np.array(times), axis=0)
+            print(f"full detection, {label}: {len(times)} frames, median {cpu_s:.3f} s processor, {wall_s:.3f} s wall")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--size", default="1920x1080")
     parser.add_argument("--clip", type=Path, help="make (or reuse) the clip in this folder")
+    parser.add_argument("--full-detection", action="store_true", help="time one full detection alone (module docstring, 5)")
     args = parser.parse_args()
     size = tuple(int(v) for v in args.size.lower().split("x"))
     with tempfile.TemporaryDirectory() as temporary:
         folder = args.clip or Path(temporary)
         folder.mkdir(parents=True, exist_ok=True)
         clip, truth = make_clip(folder, args.seconds, size)
+        if args.full_detection:
+            full_detection_cost(clip)
+            return
         print(f"cores: {os.cpu_count()}, load average before: {os.getloadavg()[0]:.2f}")
 
         started, cpu = time.perf_counter(), os.times()

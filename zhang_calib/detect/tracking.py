@@ -1,7 +1,7 @@
 """Follow a detected board from one frame to the next instead of searching for it again.
 
-Full detection (``findChessboardCornersSB`` on a 1600 px copy) costs 50-300 ms a frame; tracking
-costs a few. Each point is carried to the next frame by pyramidal Lucas-Kanade and placed again by
+Full detection (detect/chessboard.py) costs about 30 ms of processor time on a 1080p frame that shows
+a clear board and 600 ms on one that does not (docs/video.md); tracking costs a few. Each point is carried to the next frame by pyramidal Lucas-Kanade and placed again by
 ``cornerSubPix`` with the window full detection uses, so a tracked point is where full detection
 would put it. A tracked board is kept only when it passes every check below; otherwise the caller
 runs full detection:
