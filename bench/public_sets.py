@@ -12,12 +12,14 @@ fitted through it, starting from its pose in the full fit, by least squares on i
 held-out error is the one that counts: a detector whose errors a model can bend to has a lower
 calibration RMS but not a lower held-out one.
 
-Sets (both in the repository, SOURCE.md in each folder):
+Sets (all in the repository, SOURCE.md in each folder):
 
 - ``opencv-left``: OpenCV's 12 sample photos (tests/data/opencv-left), 640 x 480, 9 x 6 corners; a
   mildly distorted pinhole lens, fitted with ``brown`` (OpenCV's k1, k2, p1, p2, k3);
 - ``gopro-fisheye``: 24 photos from a GoPro Hero3+ Black's fisheye lens (tests/data/gopro-fisheye),
-  1000 x 750, 15 x 9 corners; fitted with ``fisheye`` (OpenCV's fisheye model, k1..k4).
+  1000 x 750, 15 x 9 corners; fitted with ``fisheye`` (OpenCV's fisheye model, k1..k4);
+- ``udacity-camera-cal``: 18 photos from a car's dash camera (tests/data/udacity-camera-cal/photos),
+  1280 x 720, 9 x 6 corners, a strong barrel; fitted with ``brown``.
 
 Detectors, each on the views every detector finds (so the same views are compared):
 
@@ -69,6 +71,8 @@ DATA = ROOT / "tests" / "data"
 SETS = {  # name: (folder, board, our model, fisheye for OpenCV)
     "opencv-left": (DATA / "opencv-left", BoardSpec("chessboard", 9, 6, "25mm"), "brown", False),
     "gopro-fisheye": (DATA / "gopro-fisheye", BoardSpec("chessboard", 15, 9, "26mm"), "fisheye", True),
+    "udacity-camera-cal": (DATA / "udacity-camera-cal" / "photos", BoardSpec("chessboard", 9, 6, "25mm"), "brown",
+                           False),
 }
 DETECTORS = ("ours", "classic + cornerSubPix (11, 11)", "classic + cornerSubPix (5, 5)", "SB (CALIB_CB_ACCURACY)")
 SUBPIX_CRITERIA = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 0.001)
