@@ -15,6 +15,12 @@ Laid out in the scene's compositor (node_tree.py picks the API), below the user'
   fails at a strong lens's frame corners and prints about a hundred "levenberg_marquardt.h:144 Failed
   to solve" lines whenever the compositor is shown (measured in Blender 4.3.2).
 Nodes are named ZhangCalib <owner> ..., so rebuilding replaces only ours; nothing is left selected.
+
+The layout is compact, so Home in the compositor shows every node at a readable size: each path is one
+row of nodes NODE_WIDTH wide, GAP apart, in its labelled frame; the frames are stacked FRAME_GAP apart
+(redistort, undistort, Movie Distortion) with the output right of the redistort row; outputs we never
+link (a Movie Clip node's offsets, a render's passes) are hidden. The frames are spaced by the heights
+the nodes are drawn at (NODE_HEIGHTS, measured in Blender 4.3's UI at this width).
 """
 from __future__ import annotations
 
@@ -27,6 +33,7 @@ from .node_tree import (
     connect_result,
     deselect,
     ensure_node,
+    hide_unused_outputs,
     is_our_node,
     node_name,
     origin_clear_of_users_nodes,
@@ -41,11 +48,46 @@ DISTORT_LABEL = "Distort render (approximate, muted)"
 MOVIE_DISTORTION_FRAME = "{owner}: Movie Distortion node (approximate)"
 EXACT_REDISTORT_FRAME = "{owner}: EXACT distort render (ST map), {w}x{h} overscan"
 EXACT_UNDISTORT_FRAME = "{owner}: EXACT undistort plate (ST map), ideal {w}x{h}"
-#: Vertical room each path's frame takes, node-editor units.
-ROW = 420.0
-#: The plain render node's key, and how far below the redistort path's group it sits.
+#: The plain render node's key (it sits under the redistort path's group).
 PLAIN_KEY = "plain render"
-PLAIN_DROP = 160.0
+#: The layout, node-editor units: every node's width, the room between two nodes of a frame, between two
+#: frames, and above a frame's nodes for its label (drawn at FRAME_LABEL_SIZE).
+NODE_WIDTH = 170.0
+GAP = 50.0
+FRAME_GAP = 60.0
+LABEL_ROOM = 40.0
+FRAME_LABEL_SIZE = 16
+#: How tall each kind of node is drawn as Build Scene sets it up, at NODE_WIDTH: the frames are spaced by
+#: these (a node has no size until an editor draws it). Blender 4.3.2's UI drew them 81 (Movie Clip, no
+#: preview), 97 (group), 128 (Render Layers), 124 (Movie Distortion), 96 (Viewer), 97 (Composite) tall.
+NODE_HEIGHTS = {
+    "CompositorNodeImage": 90.0,  # its image settings folded away
+    "CompositorNodeMovieClip": 90.0,
+    "CompositorNodeRLayers": 140.0,
+    "CompositorNodeGroup": 110.0,
+    "CompositorNodeMovieDistortion": 135.0,
+    "CompositorNodeViewer": 110.0,
+    "CompositorNodeComposite": 110.0,
+    "NodeGroupOutput": 90.0,
+}
+
+
+def node_height(bl_idname: str) -> float:
+    return NODE_HEIGHTS.get(bl_idname, 200.0)
+
+
+def column(x: float, k: int) -> float:
+    """The left edge of a frame's k-th column of nodes, the frame's nodes starting at `x`."""
+    return x + k * (NODE_WIDTH + GAP)
+
+
+def _place(tree, owner: str, key: str, bl_idname: str, label: str, location, frame):
+    """Our node `key`, NODE_WIDTH wide, its top-left at `location`, in `frame`; no preview image (a Movie
+    Clip node's is drawn above the node, over the frame's label)."""
+    node = ensure_node(tree, node_name(owner, key), bl_idname, label, location, frame)
+    node.width = NODE_WIDTH
+    node.show_preview = False
+    return node
 
 
 @dataclass
@@ -93,64 +135,86 @@ def find_distortion_nodes(tree, owner: str) -> dict[str, object]:
 
 
 def _frame(tree, owner: str, key: str, label: str, location):
-    return ensure_node(tree, node_name(owner, key), "NodeFrame", label, location)
+    frame = ensure_node(tree, node_name(owner, key), "NodeFrame", label, location)
+    frame.label_size = FRAME_LABEL_SIZE
+    return frame
+
+
+def row_height(*kinds: str) -> float:
+    """How tall a frame is whose one row holds nodes of `kinds`: its label and its tallest node."""
+    return LABEL_ROOM + max(node_height(k) for k in kinds)
 
 
 def _movie_distortion(tree, owner: str, clip, scene, x: float, y: float):
-    """Blender's Movie Distortion nodes, both ways; returns the Distort node's output."""
-    frame = _frame(tree, owner, "frame", MOVIE_DISTORTION_FRAME.format(owner=owner), (x - 40, y + 100))
-    plate = ensure_node(tree, node_name(owner, "plate"), "CompositorNodeMovieClip", "Plate (photos)", (x, y), frame)
+    """Blender's Movie Distortion nodes, both ways, in one row of a frame whose top-left is (x, y):
+    plate -> Undistort, render -> Distort; returns the Distort node's output."""
+    frame = _frame(tree, owner, "frame", MOVIE_DISTORTION_FRAME.format(owner=owner), (x, y))
+    top = y - LABEL_ROOM
+    plate = _place(tree, owner, "plate", "CompositorNodeMovieClip", "Plate (photos)", (x, top), frame)
     plate.clip = clip
-    undistort = ensure_node(tree, node_name(owner, "undistort"), "CompositorNodeMovieDistortion", UNDISTORT_LABEL,
-                            (x + 260, y), frame)
+    undistort = _place(tree, owner, "undistort", "CompositorNodeMovieDistortion", UNDISTORT_LABEL,
+                       (column(x, 1), top), frame)
     undistort.clip = clip
     set_distortion_type(undistort, "UNDISTORT")
-    render = ensure_node(tree, node_name(owner, "render"), "CompositorNodeRLayers", "CG render (plate size)",
-                         (x, y - 200), frame)
+    render = _place(tree, owner, "render", "CompositorNodeRLayers", "CG render (plate size)",
+                    (column(x, 2), top), frame)
     render.scene = scene
-    distort = ensure_node(tree, node_name(owner, "distort"), "CompositorNodeMovieDistortion", DISTORT_LABEL,
-                          (x + 260, y - 200), frame)
+    distort = _place(tree, owner, "distort", "CompositorNodeMovieDistortion", DISTORT_LABEL,
+                     (column(x, 3), top), frame)
     distort.clip = clip
     set_distortion_type(distort, "DISTORT")
     distort.mute = True
     tree.links.new(plate.outputs["Image"], undistort.inputs["Image"])
     tree.links.new(render.outputs["Image"], distort.inputs["Image"])
+    hide_unused_outputs(plate)
+    hide_unused_outputs(render)
     return distort.outputs["Image"]
 
 
+MOVIE_DISTORTION_KINDS = ("CompositorNodeMovieClip", "CompositorNodeMovieDistortion", "CompositorNodeRLayers")
+
+
 def _exact_paths(tree, owner: str, cal, clip, oc: OverscanCamera, scene, render_scene, render_image,
-                 last_frame: int, x: float, y: float, result: Compositor) -> None:
-    """The two ST-map paths, each in its labelled frame, and this scene's plain render beside the
-    redistort path; fills `result`."""
+                 last_frame: int, x: float, y: float, result: Compositor) -> float:
+    """The two ST-map paths, each in one row of its labelled frame, stacked from (x, y) down: the
+    overscan frames -> redistort group, this scene's plain render beside them; the plate -> undistort
+    group -> Viewer. Fills `result`; returns the bottom of the lower frame."""
     w, h = oc.size
     redistort = build_stmap(cal, "redistort", oc)
-    frame = _frame(tree, owner, "exact-redistort", EXACT_REDISTORT_FRAME.format(owner=owner, w=w, h=h),
-                   (x - 40, y + 100))
+    frame = _frame(tree, owner, "exact-redistort", EXACT_REDISTORT_FRAME.format(owner=owner, w=w, h=h), (x, y))
+    top = y - LABEL_ROOM
     # An Image node on the overscan scene's EXR frames, not a Render Layers node: Blender would resample
-    # another scene's render to this scene's size (overscan_render.py).
-    source = ensure_node(tree, node_name(owner, "stmap-redistort source"), "CompositorNodeImage",
-                         f"Frames of '{render_scene.name}' (Render Overscan Frames)", (x, y), frame)
+    # another scene's render to this scene's size (overscan_render.py). Its image settings (the sequence's
+    # frames) are folded away, as its label says what it reads; the sidebar's Node tab shows them.
+    source = _place(tree, owner, "stmap-redistort source", "CompositorNodeImage",
+                    f"Frames of '{render_scene.name}' (Render Overscan Frames)", (x, top), frame)
     source.image = render_image
     source.frame_start, source.frame_offset, source.frame_duration = 1, 0, max(1, last_frame)
-    result.redistort = add_stmap_path(tree, owner, source.outputs["Image"], redistort, (x + 300, y), frame)
+    source.show_options = False
+    result.redistort = add_stmap_path(tree, owner, source.outputs["Image"], redistort, (column(x, 1), top), frame)
+    result.redistort.node.width = NODE_WIDTH
     result.redistort_source, result.render_size = source, (w, h)
-    plain = ensure_node(tree, node_name(owner, PLAIN_KEY), "CompositorNodeRLayers", PLAIN_LABEL,
-                        (x + 300, y - PLAIN_DROP), frame)
+    plain = _place(tree, owner, PLAIN_KEY, "CompositorNodeRLayers", PLAIN_LABEL, (column(x, 2), top), frame)
     plain.scene = scene
     result.plain = plain.outputs["Image"]
+    hide_unused_outputs(source)
+    hide_unused_outputs(plain)
+    bottom = y - row_height("CompositorNodeImage", "CompositorNodeGroup", "CompositorNodeRLayers")
     if clip is None:
-        return
+        return bottom
     undistort = build_stmap(cal, "undistort", oc)
-    y -= ROW
-    frame = _frame(tree, owner, "exact-undistort", EXACT_UNDISTORT_FRAME.format(owner=owner, w=w, h=h),
-                   (x - 40, y + 100))
-    plate = ensure_node(tree, node_name(owner, "stmap-undistort source"), "CompositorNodeMovieClip", "Plate",
-                        (x, y), frame)
+    y = bottom - FRAME_GAP
+    frame = _frame(tree, owner, "exact-undistort", EXACT_UNDISTORT_FRAME.format(owner=owner, w=w, h=h), (x, y))
+    top = y - LABEL_ROOM
+    plate = _place(tree, owner, "stmap-undistort source", "CompositorNodeMovieClip", "Plate", (x, top), frame)
     plate.clip = clip
-    result.undistort = add_stmap_path(tree, owner, plate.outputs["Image"], undistort, (x + 300, y), frame)
-    viewer = ensure_node(tree, node_name(owner, "viewer"), "CompositorNodeViewer", "Undistorted plate (exact)",
-                         (x + 600, y), frame)
+    result.undistort = add_stmap_path(tree, owner, plate.outputs["Image"], undistort, (column(x, 1), top), frame)
+    result.undistort.node.width = NODE_WIDTH
+    viewer = _place(tree, owner, "viewer", "CompositorNodeViewer", "Undistorted plate (exact)",
+                    (column(x, 2), top), frame)
     tree.links.new(result.undistort, viewer.inputs["Image"])
+    hide_unused_outputs(plate)
+    return y - row_height("CompositorNodeMovieClip", "CompositorNodeGroup", "CompositorNodeViewer")
 
 
 def build_compositor(scene, owner: str, cal, clip, oc: OverscanCamera | None = None, render_scene=None,
@@ -169,20 +233,22 @@ def build_compositor(scene, owner: str, cal, clip, oc: OverscanCamera | None = N
     if clip is None:
         return None
     tree, output = scene_compositor(scene, owner)
-    x, y = origin_clear_of_users_nodes(tree, owner, 3 * ROW)
+    x, y = origin_clear_of_users_nodes(tree, owner)
     result = Compositor(tree)
+    below = y
     if oc is not None:
-        _exact_paths(tree, owner, cal, clip, oc, scene, render_scene, render_image, last_frame, x, y, result)
-        y -= 2 * ROW
-    distorted = _movie_distortion(tree, owner, clip, scene, x, y)
+        below = _exact_paths(tree, owner, cal, clip, oc, scene, render_scene, render_image, last_frame, x, y,
+                             result) - FRAME_GAP
+    distorted = _movie_distortion(tree, owner, clip, scene, x, below)
     if result.redistort is not None:
         best, kind = (result.redistort, "exact") if frames_ready else (result.plain, "plain")
     else:  # no exact path (a lens too strong to overscan): the Distort node is the output
         best, kind = distorted, "approximate"
         distorted.node.mute = False
         distorted.node.label = DISTORT_LABEL.replace(", muted", "")
-    if is_our_node(output.node, owner):
-        output.node.location = (x + 900, y + 2 * ROW if oc is not None else y)
+    if is_our_node(output.node, owner):  # right of the redistort path's frame (or of the Distort node's)
+        output.node.location = (column(x, 3 if oc is not None else 4) + FRAME_GAP - GAP, y - LABEL_ROOM)
+        output.node.width = NODE_WIDTH
     if connect_result(tree, best, output, owner):
         result.output_from = kind
     deselect(tree)

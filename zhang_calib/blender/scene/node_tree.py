@@ -16,9 +16,9 @@ from . import ownership
 
 PREFIX = "ZhangCalib"
 #: Room kept between the user's nodes and ours, and the height assumed for a node not drawn yet,
-#: in node-editor units.
-MARGIN = 200.0
-NODE_HEIGHT = 300.0
+#: in node-editor units (Blender 4.3.2 draws its default Render Layers node 130 tall).
+MARGIN = 60.0
+NODE_HEIGHT = 180.0
 
 
 def uses_node_groups() -> bool:
@@ -36,7 +36,12 @@ def is_our_node(node, owner: str) -> bool:
 
 
 def ensure_node(tree, name: str, bl_idname: str, label: str, location=(0.0, 0.0), parent=None):
-    """The node `name` of type `bl_idname` in `tree`, made (or remade, if its type changed) and placed."""
+    """The node `name` of type `bl_idname` in `tree`, made (or remade, if its type changed) and placed.
+
+    `location` is where the node's top-left corner goes in the editor. Blender keeps a framed node's
+    `location` relative to its frame's (in every version; 4.4 adds `location_absolute`), so for a node
+    in `parent` (a frame at the top level) the frame's own location is taken off.
+    """
     node = tree.nodes.get(name)
     if node is not None and node.bl_idname != bl_idname:
         tree.nodes.remove(node)
@@ -46,9 +51,29 @@ def ensure_node(tree, name: str, bl_idname: str, label: str, location=(0.0, 0.0)
         node.name = name
     node.label = label
     node.parent = parent
-    node.location = location
+    x, y = location
+    if parent is not None:
+        x, y = x - parent.location.x, y - parent.location.y
+    node.location = (x, y)
     node.select = False
     return node
+
+
+def editor_location(node) -> tuple[float, float]:
+    """Where `node`'s top-left corner is in the editor, whatever frames hold it."""
+    x, y = node.location
+    parent = node.parent
+    while parent is not None:
+        x, y = x + parent.location.x, y + parent.location.y
+        parent = parent.parent
+    return float(x), float(y)
+
+
+def hide_unused_outputs(node, keep=("Image",)) -> None:
+    """Hide the output sockets of `node` other than `keep` (Ctrl-H in the editor shows them again):
+    a Movie Clip node's offset, scale and angle, a Render Layers node's passes."""
+    for socket in node.outputs:
+        socket.hide = socket.name not in keep and not socket.is_linked
 
 
 def remove_nodes(tree, prefix: str) -> None:
@@ -126,13 +151,14 @@ def connect_result(tree, result, output, owner: str) -> bool:
     return True
 
 
-def origin_clear_of_users_nodes(tree, owner: str, height: float) -> tuple[float, float]:
-    """Where our block of nodes (about `height` tall) starts: below every node that is not ours, so
-    our frames never cover the user's nodes (nor the scene's own Render Layers)."""
+def origin_clear_of_users_nodes(tree, owner: str) -> tuple[float, float]:
+    """Where our block of nodes starts (its top-left corner): MARGIN below every node that is not ours,
+    so our frames never cover the user's nodes (nor the scene's own Render Layers)."""
     theirs = [n for n in tree.nodes if not is_our_node(n, owner) and n.bl_idname != "NodeFrame"]
     if not theirs:
         return 0.0, 0.0
-    left = min(n.location.x for n in theirs)
+    corners = [editor_location(n) for n in theirs]
+    left = min(x for x, _ in corners)
     # A node's drawn size is 0 until an editor draws it (background mode): assume a tall one.
-    bottom = min(n.location.y - max(n.dimensions.y, NODE_HEIGHT) for n in theirs)
+    bottom = min(y - max(n.dimensions.y, NODE_HEIGHT) for n, (_, y) in zip(theirs, corners))
     return left, bottom - MARGIN
