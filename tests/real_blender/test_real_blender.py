@@ -132,6 +132,14 @@ def xvfb_run(blender) -> str:
     return found
 
 
+def assert_top_bar_drawn(image: np.ndarray, report: dict, name: str) -> None:
+    """The top bar (File, Edit ... and the workspace tabs) is drawn in a screenshot: its strip is not
+    one flat colour (left undrawn it is Blender's plain background, grey spread under 2)."""
+    top, bottom = report["topbar"]
+    spread = float(image[top:bottom].mean(axis=2).std())
+    assert spread > 10, f"{name}: the top bar is blank (grey spread {spread:.1f})"
+
+
 def sidebar_crop(image: np.ndarray, report: dict) -> np.ndarray:
     """The sidebar region of a screenshot (the report gives it in screen pixels, y down)."""
     box = report["sidebar"]
@@ -331,6 +339,33 @@ def test_ui_session_screenshots_go_in_the_docs(ui_session):
         assert cv2.imwrite(str(DOCS_IMG / f"ui-{name}.png"), kept, [cv2.IMWRITE_PNG_COMPRESSION, 9])
 
 
+def test_ui_compositor_after_home_shows_every_node_readable(ui_session):
+    """Home over the compositor (the Compositing workspace) after Build Scene: the nodes as Blender drew
+    them (their drawn sizes) overlap nowhere, the tree is compact, and Home shows each node of ours at
+    least 70 px wide (measured: 77 px, 0.435 px per view unit). Blender 4.3.2's Home widens the view by
+    the tree's height times the editor's aspect on top of the tree's width (and pads it by 10 %), so
+    this 840 x 870 unit tree (Blender's default Render Layers and Composite on top) is drawn at 0.44,
+    where 0.79 would fit it."""
+    report, _, _ = ui_session
+    composited = _step(report, "compositing")
+    boxes = {name: box for name, box in composited["boxes"].items() if box[0] != "NodeFrame"}
+    scale = next(b[3] / b[5] for b in boxes.values() if b[5] > 0)  # view units per location unit (UI scale)
+    rects = {name: (x, y - h / scale, x + w / scale, y) for name, (_, x, y, w, h, _) in boxes.items()}
+    left, bottom = min(r[0] for r in rects.values()), min(r[1] for r in rects.values())
+    right, top = max(r[2] for r in rects.values()), max(r[3] for r in rects.values())
+    print(f"compositor: {len(rects)} nodes in {right - left:.0f} x {top - bottom:.0f} units; after Home "
+          f"{composited['px_per_unit']:.3f} px per view unit, editor {composited['editor']}")
+    assert right - left <= 1600 and top - bottom <= 900, (right - left, top - bottom)
+    names = sorted(rects)
+    overlapping = [(a, b) for i, a in enumerate(names) for b in names[i + 1:]
+                   if rects[a][0] < rects[b][2] and rects[b][0] < rects[a][2]
+                   and rects[a][1] < rects[b][3] and rects[b][1] < rects[a][3]]
+    assert overlapping == []
+    ours = [b for name, b in boxes.items() if name.startswith("ZhangCalib ")]
+    narrowest = min(b[3] for b in ours) * composited["px_per_unit"]  # drawn width (view units) in px
+    assert narrowest >= 70, narrowest
+
+
 def _frame_inside_the_visible_view(image: np.ndarray, looked: dict) -> None:
     """The whole camera frame inside the part of the viewport the sidebar and the toolbar leave, by
     Blender's own projection of its corners; and in the screenshot the photo ends at the frame's right
@@ -409,6 +444,28 @@ def test_ui_names_session_screenshots_go_in_the_docs(ui_names_session):
         assert image is not None and image.shape[:2] == (1200, 1600), name
         kept = sidebar_crop(image, report) if kind == "sidebar" else image
         assert cv2.imwrite(str(DOCS_IMG / f"ui-{name}.png"), kept, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+
+
+#: Blender 4.3.2 under Xvfb (software GL) leaves its top bar undrawn, File/Edit and the workspace tabs
+#: gone, from Build Scene on in a session that has opened Blender's file browser (Add Photos) before,
+#: until a workspace switch redraws it. Neither our redraws nor our reports bring it about (with
+#: frame_points, redraw_all and every report taken out it still happens); the compositor's build
+#: does (the build without it leaves the bar drawn), and the clip session, which opens no file browser,
+#: keeps it. Strict: the day it is drawn, the test says so.
+TOP_BAR_BLANK = pytest.mark.xfail(strict=True, reason="Blender 4.3.2 under Xvfb: top bar undrawn after "
+                                  "Build Scene in a session that opened the file browser")
+
+
+@pytest.mark.parametrize("session, shots", [
+    pytest.param("ui_session", SHOTS, marks=TOP_BAR_BLANK),
+    ("ui_clip_session", CLIP_SHOTS),
+    pytest.param("ui_names_session", NAMES_SHOTS, marks=TOP_BAR_BLANK)])
+def test_ui_top_bar_is_drawn_in_every_screenshot(request, session, shots):
+    import cv2
+
+    report, out, _ = request.getfixturevalue(session)
+    for name in shots:
+        assert_top_bar_drawn(cv2.imread(str(out / f"{name}.png")), report, name)
 
 
 @pytest.mark.parametrize("session", ["ui_session", "ui_clip_session", "ui_names_session"])

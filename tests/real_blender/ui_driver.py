@@ -11,7 +11,7 @@ in the theme's tool colour, aligned buttons one pixel apart (`buttons`).
 
 The steps: the default scene with the Calibrate tab; Add Photos with nothing selected in the file
 browser; Detect; Calibrate; Build Scene; a photo's row and Look Through; Show Detection; the
-Compositing workspace; the Movie Clip Editor; Ctrl-Z twice; Do All, then a screenshot four seconds
+Compositing workspace and Home over its compositor; the Movie Clip Editor; Ctrl-Z twice; Do All, then a screenshot four seconds
 later against one after a forced redraw. With ``--session clip`` the .blend holds a movie clip of the
 board instead, and the steps are Use Active Clip, Detect, Calibrate, Build Scene, Look Through on a
 frame's row, and the views camera (Ctrl Numpad 0) at that frame. With ``--session names`` the folder
@@ -72,6 +72,13 @@ def rect(window, region) -> tuple[int, int, int, int]:
     """(left, top, right, bottom) of a region in screen pixels, y down (Blender counts y up)."""
     top = window.height - (region.y + region.height)
     return region.x, top, region.x + region.width, top + region.height
+
+
+def topbar_rows() -> list[int]:
+    """[top, bottom] screen rows (y down) of the top bar: the strip above the screen's highest area
+    (the top bar is a global area, not among screen.areas)."""
+    window = main_window()
+    return [0, window.height - max(a.y + a.height for a in window.screen.areas)]
 
 
 def sidebar_rect():
@@ -327,6 +334,7 @@ def s_open():
     report["window"] = {"width": window.width, "height": window.height}
     report["ui_scale"] = bpy.context.preferences.system.ui_scale
     report["addon_enabled"] = ADDON in bpy.context.preferences.addons
+    report["topbar"] = topbar_rows()
     rest_mouse()
     time.sleep(0.3)  # Blender must see the pointer over the viewport before the key
     keys("n")  # the sidebar, as a user opens it
@@ -578,13 +586,38 @@ def s_compositing():
     return 2.5  # time to draw the compositor (and for libmv to print, if anything triggers it)
 
 
+def s_compositor_home():
+    """Home over the compositor, as a user frames the whole node tree."""
+    window = main_window()
+    area = area_of(window, "NODE_EDITOR")
+    xdo("mousemove", area.x + area.width // 2, window.height - (area.y + area.height // 2))
+    time.sleep(0.2)
+    keys("Home")
+    return 1.5  # Home animates the view (smooth view)
+
+
+def node_box(node) -> list[float]:
+    """[left, top, width, height] of a node as the editor draws it (y up; a framed node's location is
+    relative to its frame's)."""
+    x, y, parent = node.location.x, node.location.y, node.parent
+    while parent is not None:
+        x, y, parent = x + parent.location.x, y + parent.location.y, parent.parent
+    return [round(x, 1), round(y, 1), round(node.dimensions.x, 1), round(node.dimensions.y, 1)]
+
+
 def s_composited():
     tree = bpy.context.scene.node_tree or getattr(bpy.context.scene, "compositing_node_group", None)
     selected = [n.name for n in tree.nodes if n.select]
     inside = [f"{g.name}/{n.name}" for g in bpy.data.node_groups for n in g.nodes if n.select]
     grab("08-compositing")
+    window = main_window()
+    area = area_of(window, "NODE_EDITOR")
+    region = region_of(area, "WINDOW")
+    # Screen px per view unit after Home: a node's drawn size (dimensions) is in view units.
+    (x0, _), (x1, _) = (region.view2d.view_to_region(v, 0.0, clip=False) for v in (0.0, 1000.0))
     step_done("compositing", selected=selected, selected_in_groups=inside, nodes=len(tree.nodes),
-              presses=state["presses"])
+              presses=state["presses"], boxes={n.name: [n.bl_idname, *node_box(n), n.width] for n in tree.nodes},
+              editor=list(rect(window, region)), px_per_unit=round((x1 - x0) / 1000.0, 4))
     return 0.2
 
 
@@ -731,7 +764,7 @@ def s_stale_check():
 STEPS = [s_open, s_sidebar_open, s_default_scene, s_tab_chosen, s_shot_default, s_add_photos,
          s_browser_return, s_photos_added, s_detect, s_detected, s_calibrate, s_calibrated, s_build, s_built,
          s_pick_row, s_click_row, s_look_through, s_looked, s_show_detection, s_detection_shown,
-         s_compositing, s_composited, s_back_to_layout, s_clip_editor, s_clip_shown, s_clip_track_tab,
+         s_compositing, s_compositor_home, s_composited, s_back_to_layout, s_clip_editor, s_clip_shown, s_clip_track_tab,
          s_clip_shot, s_undo, s_undone, s_scroll_up, s_do_all, s_do_all_done, s_stale_check]
 
 
