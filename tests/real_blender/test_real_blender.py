@@ -19,6 +19,7 @@ from opencv_reference import assert_close_to_opencv
 
 CHECK_SCRIPT = REPO / "tests/install/in_blender_check.py"
 UI_DRIVER = Path(__file__).with_name("ui_driver.py")
+TOP_BAR_PROBE = Path(__file__).with_name("top_bar_probe.py")
 BOARD_ARGS = ["--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm"]
 DOCS_IMG = REPO / "docs/img"
 CLIP = REPO / "tests" / "data" / "video" / "board-6s.mp4"
@@ -448,10 +449,9 @@ def test_ui_names_session_screenshots_go_in_the_docs(ui_names_session):
 
 #: Blender 4.3.2 under Xvfb (software GL) leaves its top bar undrawn, File/Edit and the workspace tabs
 #: gone, from Build Scene on in a session that has opened Blender's file browser (Add Photos) before,
-#: until a workspace switch redraws it. Neither our redraws nor our reports bring it about (with
-#: frame_points, redraw_all and every report taken out it still happens); the compositor's build
-#: does (the build without it leaves the bar drawn), and the clip session, which opens no file browser,
-#: keeps it. Strict: the day it is drawn, the test says so.
+#: until a workspace switch redraws it. Blender alone does the same (the test below): its own file
+#: browser, then a compositor like ours made in plain bpy calls. Strict: the day it is drawn, the test
+#: says so.
 TOP_BAR_BLANK = pytest.mark.xfail(strict=True, reason="Blender 4.3.2 under Xvfb: top bar undrawn after "
                                   "Build Scene in a session that opened the file browser")
 
@@ -466,6 +466,31 @@ def test_ui_top_bar_is_drawn_in_every_screenshot(request, session, shots):
     report, out, _ = request.getfixturevalue(session)
     for name in shots:
         assert_top_bar_drawn(cv2.imread(str(out / f"{name}.png")), report, name)
+
+
+def test_blender_alone_leaves_its_top_bar_undrawn_after_a_compositor_once_its_file_browser_was_open(blender,
+                                                                                                    tmp_path):
+    """Factory settings, no add-on (top_bar_probe.py): Blender's own file browser opened and cancelled,
+    then a compositor of the kind Build Scene makes, in plain bpy calls, and the top bar is undrawn (its
+    strip's grey spread 1.7 in 4.3.2, against 35 drawn); without the file browser the same compositor
+    leaves it drawn. A Blender that draws it fails here, and TOP_BAR_BLANK can go."""
+    photo = sorted(SAMPLE_PHOTOS.glob("*.jpg"))[0]
+    spread = {}
+    for name, steps in (("browser", ["start", "browser", "escape", "compositor"]), ("no browser", ["start", "compositor"])):
+        out = tmp_path / name.replace(" ", "-")
+        out.mkdir()
+        report = out / "report.json"
+        proc = blender.run("--factory-startup", "--python", str(TOP_BAR_PROBE), "--", "--out-dir", str(out),
+                           "--report", str(report), "--photo", str(photo), *steps, check=False,
+                           prefix=(xvfb_run(blender), "-a", "-s", "-screen 0 1600x1200x24"), timeout=UI_TIMEOUT_S)
+        assert report.exists(), f"exit {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+        spread[name] = {s["step"]: (s["windows"], s["spread"]) for s in json.loads(report.read_text())}
+    print("top bar grey spread by step:", spread)
+    browser = spread["browser"]
+    assert browser["01-browser"][0] == 2 and browser["02-escape"][0] == 1, browser  # it opened, and closed
+    assert browser["00-start"][1] > 10 and browser["02-escape"][1] > 10, browser  # drawn until then
+    assert browser["03-compositor"][1] < 3, browser  # undrawn
+    assert spread["no browser"]["01-compositor"][1] > 10, spread
 
 
 @pytest.mark.parametrize("session", ["ui_session", "ui_clip_session", "ui_names_session"])
