@@ -31,12 +31,14 @@ def pytest_report_header(config):
 
 
 def pytest_collection_modifyitems(config, items):
-    if BLENDER:
-        return
+    """Every test here drives a real Blender binary (minutes, not seconds): each is marked slow, so
+    `-m "not slow"` leaves them out; without a Blender each is skipped, saying why."""
     here = Path(__file__).parent
     for item in items:
-        if here in Path(item.fspath).parents:
-            item.add_marker(pytest.mark.skip(reason=SKIP_REASON))
+        if here in Path(item.path).parents:
+            item.add_marker(pytest.mark.slow)
+            if not BLENDER:
+                item.add_marker(pytest.mark.skip(reason=SKIP_REASON))
 
 
 class Blender:
@@ -71,10 +73,3 @@ def blender(tmp_path_factory) -> Blender:
     assert "zhang_calib" in (proc.stdout + proc.stderr), proc.stdout
     return app
 
-
-def pytest_collection_modifyitems(items):
-    """Every test here drives a real Blender binary (minutes, not seconds): `-m "not slow"` leaves them out."""
-    here = Path(__file__).parent
-    for item in items:
-        if here in Path(item.path).parents:
-            item.add_marker(pytest.mark.slow)

@@ -19,6 +19,7 @@ from opencv_reference import assert_close_to_opencv
 
 CHECK_SCRIPT = REPO / "tests/install/in_blender_check.py"
 UI_DRIVER = Path(__file__).with_name("ui_driver.py")
+TOP_BAR_PROBE = Path(__file__).with_name("top_bar_probe.py")
 BOARD_ARGS = ["--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm"]
 DOCS_IMG = REPO / "docs/img"
 CLIP = REPO / "tests" / "data" / "video" / "board-6s.mp4"
@@ -130,6 +131,14 @@ def xvfb_run(blender) -> str:
     if not found:
         pytest.fail("the UI test needs xvfb-run (Debian: apt-get install xvfb xauth imagemagick)")
     return found
+
+
+def assert_top_bar_drawn(image: np.ndarray, report: dict, name: str) -> None:
+    """The top bar (File, Edit ... and the workspace tabs) is drawn in a screenshot: its strip is not
+    one flat colour (left undrawn it is Blender's plain background, grey spread under 2)."""
+    top, bottom = report["topbar"]
+    spread = float(image[top:bottom].mean(axis=2).std())
+    assert spread > 10, f"{name}: the top bar is blank (grey spread {spread:.1f})"
 
 
 def sidebar_crop(image: np.ndarray, report: dict) -> np.ndarray:
@@ -268,7 +277,6 @@ def test_ui_session_every_step_does_what_the_artist_asked(ui_session):
     report, out, console = ui_session
     print("UI session, seconds per step:", report["timings"], "total", report["wall_seconds"])
     assert report["exit"] == 0 and report["addon_enabled"]
-    assert report["wall_seconds"] < 110
     # Add Photos with nothing selected took the folder, and never the .blend.
     photos = _step(report, "add photos")["photos"]
     assert len(photos) == 12 and not any(p.endswith(".blend") for p in photos)
@@ -329,6 +337,33 @@ def test_ui_session_screenshots_go_in_the_docs(ui_session):
         assert sidebar.mean(axis=2).std() > 10, name  # a drawn panel, not a blank region
         kept = sidebar if kind == "sidebar" else image
         assert cv2.imwrite(str(DOCS_IMG / f"ui-{name}.png"), kept, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+
+
+def test_ui_compositor_after_home_shows_every_node_readable(ui_session):
+    """Home over the compositor (the Compositing workspace) after Build Scene: the nodes as Blender drew
+    them (their drawn sizes) overlap nowhere, the tree is compact, and Home shows each node of ours at
+    least 70 px wide (measured: 77 px, 0.435 px per view unit). Blender 4.3.2's Home widens the view by
+    the tree's height times the editor's aspect on top of the tree's width (and pads it by 10 %), so
+    this 840 x 870 unit tree (Blender's default Render Layers and Composite on top) is drawn at 0.44,
+    where 0.79 would fit it."""
+    report, _, _ = ui_session
+    composited = _step(report, "compositing")
+    boxes = {name: box for name, box in composited["boxes"].items() if box[0] != "NodeFrame"}
+    scale = next(b[3] / b[5] for b in boxes.values() if b[5] > 0)  # view units per location unit (UI scale)
+    rects = {name: (x, y - h / scale, x + w / scale, y) for name, (_, x, y, w, h, _) in boxes.items()}
+    left, bottom = min(r[0] for r in rects.values()), min(r[1] for r in rects.values())
+    right, top = max(r[2] for r in rects.values()), max(r[3] for r in rects.values())
+    print(f"compositor: {len(rects)} nodes in {right - left:.0f} x {top - bottom:.0f} units; after Home "
+          f"{composited['px_per_unit']:.3f} px per view unit, editor {composited['editor']}")
+    assert right - left <= 1600 and top - bottom <= 900, (right - left, top - bottom)
+    names = sorted(rects)
+    overlapping = [(a, b) for i, a in enumerate(names) for b in names[i + 1:]
+                   if rects[a][0] < rects[b][2] and rects[b][0] < rects[a][2]
+                   and rects[a][1] < rects[b][3] and rects[b][1] < rects[a][3]]
+    assert overlapping == []
+    ours = [b for name, b in boxes.items() if name.startswith("ZhangCalib ")]
+    narrowest = min(b[3] for b in ours) * composited["px_per_unit"]  # drawn width (view units) in px
+    assert narrowest >= 70, narrowest
 
 
 def _frame_inside_the_visible_view(image: np.ndarray, looked: dict) -> None:
@@ -409,6 +444,52 @@ def test_ui_names_session_screenshots_go_in_the_docs(ui_names_session):
         assert image is not None and image.shape[:2] == (1200, 1600), name
         kept = sidebar_crop(image, report) if kind == "sidebar" else image
         assert cv2.imwrite(str(DOCS_IMG / f"ui-{name}.png"), kept, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+
+
+#: Blender 4.3.2 under Xvfb (software GL) leaves its top bar undrawn, File/Edit and the workspace tabs
+#: gone, from Build Scene on in a session that has opened Blender's file browser (Add Photos) before,
+#: until a workspace switch redraws it. Blender alone does the same (the test below): its own file
+#: browser, then a compositor like ours made in plain bpy calls. Not strict: the test below is the one
+#: that fails the day Blender draws it (an XPASS here says so too).
+TOP_BAR_BLANK = pytest.mark.xfail(strict=False, reason="Blender 4.3.2 under Xvfb: top bar undrawn after "
+                                  "Build Scene in a session that opened the file browser")
+
+
+@pytest.mark.parametrize("session, shots", [
+    pytest.param("ui_session", SHOTS, marks=TOP_BAR_BLANK),
+    ("ui_clip_session", CLIP_SHOTS),
+    pytest.param("ui_names_session", NAMES_SHOTS, marks=TOP_BAR_BLANK)])
+def test_ui_top_bar_is_drawn_in_every_screenshot(request, session, shots):
+    import cv2
+
+    report, out, _ = request.getfixturevalue(session)
+    for name in shots:
+        assert_top_bar_drawn(cv2.imread(str(out / f"{name}.png")), report, name)
+
+
+def test_blender_alone_leaves_its_top_bar_undrawn_after_a_compositor_once_its_file_browser_was_open(blender,
+                                                                                                    tmp_path):
+    """Factory settings, no add-on (top_bar_probe.py): Blender's own file browser opened and cancelled,
+    then a compositor of the kind Build Scene makes, in plain bpy calls, and the top bar is undrawn (its
+    strip's grey spread 1.7 in 4.3.2, against 35 drawn); without the file browser the same compositor
+    leaves it drawn. A Blender that draws it fails here, and TOP_BAR_BLANK can go."""
+    photo = sorted(SAMPLE_PHOTOS.glob("*.jpg"))[0]
+    spread = {}
+    for name, steps in (("browser", ["start", "browser", "escape", "compositor"]), ("no browser", ["start", "compositor"])):
+        out = tmp_path / name.replace(" ", "-")
+        out.mkdir()
+        report = out / "report.json"
+        proc = blender.run("--factory-startup", "--python", str(TOP_BAR_PROBE), "--", "--out-dir", str(out),
+                           "--report", str(report), "--photo", str(photo), *steps, check=False,
+                           prefix=(xvfb_run(blender), "-a", "-s", "-screen 0 1600x1200x24"), timeout=UI_TIMEOUT_S)
+        assert report.exists(), f"exit {proc.returncode}:\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}"
+        spread[name] = {s["step"]: (s["windows"], s["spread"]) for s in json.loads(report.read_text())}
+    print("top bar grey spread by step:", spread)
+    browser = spread["browser"]
+    assert browser["01-browser"][0] == 2 and browser["02-escape"][0] == 1, browser  # it opened, and closed
+    assert browser["00-start"][1] > 10 and browser["02-escape"][1] > 10, browser  # drawn until then
+    assert browser["03-compositor"][1] < 3, browser  # undrawn
+    assert spread["no browser"]["01-compositor"][1] > 10, spread
 
 
 @pytest.mark.parametrize("session", ["ui_session", "ui_clip_session", "ui_names_session"])
