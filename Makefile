@@ -59,8 +59,8 @@ test: venv
 # While working: every test not marked slow (no renders, Monte Carlos, real Blender or signals under load),
 # bpy 5.0.1 only. docs/architecture.md says what the marks mean.
 test-fast: $(VENV)/.installed
-	$(VENV)/bin/python -m pytest tests --ignore=tests/install --ignore=tests/real_blender -m "not slow" -q \
-		-n $(ZHANG_CALIB_TEST_WORKERS) --dist loadfile
+	OPENBLAS_NUM_THREADS=$${OPENBLAS_NUM_THREADS:-1} $(VENV)/bin/python -m pytest tests --ignore=tests/install \
+		--ignore=tests/real_blender -m "not slow" -q -n $(ZHANG_CALIB_TEST_WORKERS) --dist loadfile
 
 # The installable extension zips, one per platform, in dist/ (wheels cached in wheels/).
 build: $(VENV)/.installed
