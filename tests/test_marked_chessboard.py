@@ -92,3 +92,24 @@ def test_fill_frame_writes_the_chart_and_its_board_json(tmp_path, capsys):
     assert spec.markers and (spec.cols, spec.rows) == (38, 21) and spec.square == pytest.approx(0.008)
     svg = (tmp_path / "chart.svg").read_text()
     assert svg.count('fill="#ffffff"/>') == 1 + 1  # the sheet's background and the one white dot
+
+
+def test_a_chart_filling_the_frame_is_found_whole():
+    # The default lens-grid chart (30 squares across the frame) straight-on: SB finds no 4 x 4 grid in a
+    # picture that is all grid, and the detector must ask for a larger one.
+    from zhang_calib.core.rotation import rodrigues_to_matrix
+    from zhang_calib.targets.lens_grid_chart import lens_grid_chart
+
+    spec = lens_grid_chart(30.0, 36.0, 2.0, (1280, 960)).spec
+    board_image, px_per_m, origin = render_pattern(spec, 40)
+    f = 30.0 / 36.0 * 1280
+    K = np.array([[f, 0.0, 639.5], [0.0, f, 479.5], [0.0, 0.0, 1.0]])
+    rvec = np.array([0.01, 0.01, 0.02])
+    tvec = np.array([0.0, 0.0, 2.0]) - rodrigues_to_matrix(rvec) @ np.array([*spec.object_points().mean(axis=0), 0.0])
+    H = pose_homography(K, rvec, tvec)
+    gray = render_view(board_image, px_per_m, origin, H, (1280, 960))
+    points, ids = find_marked_chessboard(gray, spec)
+    inside = apply_homography(H, spec.object_points())
+    inside = (inside[:, 0] > 30) & (inside[:, 0] < 1250) & (inside[:, 1] > 30) & (inside[:, 1] < 930)
+    assert len(ids) > 0.95 * inside.sum()
+    assert np.abs(points - apply_homography(H, spec.object_points()[ids])).max() < 0.3

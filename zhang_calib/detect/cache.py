@@ -19,7 +19,7 @@ from ..core.files import write_text
 from ..core.patterns import BoardSpec
 
 #: part of every key: change it when a detector change would make old entries wrong.
-DETECTOR_VERSION = "3"
+DETECTOR_VERSION = "4"
 
 
 def default_cache_dir() -> Path:

@@ -21,6 +21,8 @@ from .refine import chessboard_half_window, downscale, refine_corners, square_si
 FLAGS = cv2.CALIB_CB_LARGER | cv2.CALIB_CB_MARKER | cv2.CALIB_CB_NORMALIZE_IMAGE
 #: The least grid SB must find around the markers (inner corners each way).
 LEAST_GRID = 4
+#: The grid sizes SB is asked for in turn, until one is found (find_marked_chessboard says why).
+ASKED_GRIDS = (LEAST_GRID, 10, 16)
 _WHITE_DOT, _BLACK_DOT = 3, 4
 #: The eight ways a found grid's (row, column) can run over the board's (column, row), as 2 x 2 matrices.
 _ORIENTATIONS = [np.array(m) for m in ([[1, 0], [0, 1]], [[0, 1], [1, 0]], [[-1, 0], [0, 1]], [[0, -1], [1, 0]],
@@ -37,12 +39,16 @@ def find_marked_chessboard(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarra
     Raises:
         BoardNotFoundError: no grid holding the three markers, or markers that fit no part of the board.
     """
-    size = (min(spec.cols, LEAST_GRID), min(spec.rows, LEAST_GRID))
     best = None
     # SB sometimes stops growing the grid at the size asked for: the other scale is tried then, and the
-    # larger grid kept.
+    # larger grid kept. On a picture that is all grid (a chart filling the frame, 30 squares across) SB
+    # finds no grid of the least size at all, but does find the whole one when asked for a larger grid:
+    # the larger sizes are asked for when the least finds nothing.
     for picture, factors in _scales(gray):
-        found, corners, meta = cv2.findChessboardCornersSBWithMeta(picture, size, flags=FLAGS)
+        for size in _sizes(spec):
+            found, corners, meta = cv2.findChessboardCornersSBWithMeta(picture, size, flags=FLAGS)
+            if found and corners is not None and meta is not None:
+                break
         if found and corners is not None and meta is not None and (best is None or meta.size > best[1].size):
             best = (to_full_resolution(corners.reshape(-1, 2), factors), meta)
         if best is not None and best[1].size > 4 * LEAST_GRID * LEAST_GRID:
@@ -63,7 +69,12 @@ def find_marked_chessboard(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarra
     order = np.argsort(ids)
     ids, points = ids[order], points[order]
     half = chessboard_half_window(square_size_px(spec.object_points()[ids], points, spec.square))
-    return refine_corners(gray, points, half), ids
+    # A chart past the frame puts corners at its very edge: one whose refinement window does not fit in
+    # the picture is left out (cornerSubPix refuses it, and half its window would be no picture).
+    h, w = gray.shape
+    fits = ((points[:, 0] >= half + 1) & (points[:, 0] <= w - half - 2) & (points[:, 1] >= half + 1)
+            & (points[:, 1] <= h - half - 2))
+    return refine_corners(gray, points[fits], half), ids[fits]
 
 
 #: A marker dot must differ from its square by this share of the picture's contrast over the grid.
@@ -96,6 +107,16 @@ def _check_dots(gray: np.ndarray, grid: np.ndarray, meta: np.ndarray) -> None:
         if (dot - square if white else square - dot) < DOT_CONTRAST * span:
             raise BoardNotFoundError("the chessboard's marker dots were not all seen (what was taken for one is not "
                                      "there); the dots in the board's middle must be in the picture")
+
+
+def _sizes(spec: BoardSpec):
+    """The grid sizes (inner corners each way) SB is asked for, least first (ASKED_GRIDS), each within the board."""
+    sizes = []
+    for n in ASKED_GRIDS:
+        size = (min(spec.cols, n), min(spec.rows, n))
+        if size not in sizes:
+            sizes.append(size)
+    return sizes
 
 
 def _scales(gray: np.ndarray):
