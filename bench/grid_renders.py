@@ -6,7 +6,10 @@ lens, against a 20-view board calibration of renders through the same lens (docs
 Needs Blender as a Python module (bpy 5.0.1). What it does:
 
 1. The chart: `pattern chessboard --fill-frame --focal-mm 30 --sensor-mm 36 --distance 2m
-   --image-size 1280x960` (38 x 29 inner corners of 80 mm, marker dots), written to DIR/chart.json.
+   --image-size 1280x960` (38 x 29 inner corners of 80 mm, marker dots), written to DIR/<lens>/chart.json;
+   for the anamorphic lens `--focal-mm 22.56`, the focal length whose view across is the lens's (its
+   squeeze widens it: 38 x 29 corners of 106.4 mm). The board: `pattern chessboard --cols 11 --rows 8
+   --square 20mm`, DIR/board.json.
 2. Pinhole renders (Cycles, CPU, 16 samples, 16-bit grey PNG, an emission plane over a grey world: the
    Blender layer's board plane, blender/scene/board_plane.py): the chart straight-on at 2 m (tilted
    1 degree, rolled 1.5), the chart tilted 30 degrees at 1.8 m, and 20 views of an ordinary board (an
@@ -23,10 +26,11 @@ Needs Blender as a Python module (bpy 5.0.1). What it does:
    The lenses (LENSES): `brown` k1 -0.15, k2 0.04, p1 3e-4, p2 -2e-4, the principal point (6.3, -4.2) px
    off centre, f 1066.67 px (30 mm on 36 mm across 1280 px); `anamorphic`: 3DE's Anamorphic Standard,
    Degree 4, with a 1.33 squeeze (fx = fy / 1.33) and unequal x and y distortion.
-4. The calibrations, run as a user would, by the CLI (`python -m zhang_calib calibrate`): the straight-on
-   shot with `--grid --focal-mm 30 --sensor-mm 36` (the anamorphic: `--focal-px`, fy), the straight-on
-   and the tilted shot with `--grid` (the focal length measured), and the 20 board views; each with the
-   true lens's model.
+4. The calibrations, run as a user would, by the CLI (`python -m zhang_calib calibrate`), each with the
+   true lens's model and again with `--model auto` where said: the straight-on shot with `--grid
+   --focal-mm 30 --sensor-mm 36` (the anamorphic: `--focal-px`, fy), and with a focal length 1% long (a
+   lens's marking is its nominal focal length); the straight-on and the tilted shot with the focal length
+   given and with it measured (`--grid` alone); the 20 board views.
 5. Each against the truth: how far the lens puts a ray from where the true lens puts it, over a 16 px grid
    on the whole frame, after the camera rotation that best re-aligns the two (core/synthetic.py:
    aligned_error, as bench/grid.py), its RMS, 95th percentile and maximum; the focal length's error
