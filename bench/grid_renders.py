@@ -308,7 +308,8 @@ def measure(out: Path, name: str, truth: dict) -> list[dict]:
         seconds = time.perf_counter() - t
         cal = load_calibration(result)
         error = aligned_error(cal.K, full_vector(cal.model, cal.distortion), cal.model, K, full, model, (W, H))
-        rows.append({"label": label, "model": cal.model, **_stats(error), "fy": cal.K[1, 1] - K[1, 1], "fx": cal.K[0, 0] - K[0, 0],
+        rows.append({"label": label, "model": cal.model, **_stats(error), "fy": cal.K[1, 1] - K[1, 1],
+                     "fy_std": cal.std.get("fy"), "fx": cal.K[0, 0] - K[0, 0],
                      "pp": (cal.K[:2, 2] - K[:2, 2]).tolist(), "pp_std": [cal.std.get("cx"), cal.std.get("cy")],
                      "rms_px": cal.rms_px, "detected": detection_rms(obs, truth), "seconds": seconds,
                      "corners": sum(len(v.point_ids) for v in load_observations(obs).views)})
@@ -335,13 +336,15 @@ def main() -> None:
         rows = measure(out, name, truth)
         model, K, full = truth_of(name)
         print(f"\n{name} lens ({model}), {W} x {H}, f {K[1, 1]:.2f} px; the error over the frame, aligned, px")
-        print("| calibration | model | corners | detected vs true, RMS | RMS | p95 | max | fy error | "
+        print("| calibration | model | corners | detected vs true, RMS | RMS | p95 | max | fy error (its std) | "
               + ("fx error | " if model != "brown" else "") + "principal point error (its std) |")
         print("|---|---|---|---|---|---|---|---|" + ("---|" if model != "brown" else "") + "---|")
         for r in rows:
             std = "/".join("-" if s is None else f"{s:.2f}" for s in r["pp_std"])
-            print(f"| {r['label']} | {r['model']} | {r['corners']} | {r['detected']:.3f} | {r['rms']:.3f} | {r['p95']:.3f} | "
-                  f"{r['max']:.3f} | {r['fy']:+.2f} | " + (f"{r['fx']:+.2f} | " if model != "brown" else "")
+            fy_std = "given" if r["fy_std"] is None else f"{r['fy_std']:.2f}"
+            print(f"| {r['label']} | {r['model']} | {r['corners']} | {r['detected']:.3f} | {r['rms']:.3f} | "
+                  f"{r['p95']:.3f} | {r['max']:.3f} | {r['fy']:+.2f} ({fy_std}) | "
+                  + (f"{r['fx']:+.2f} | " if model != "brown" else "")
                   + f"{r['pp'][0]:+.2f}, {r['pp'][1]:+.2f} ({std}) |")
         print("calibrate times (s, shared machine): " + ", ".join(f"{r['seconds']:.1f}" for r in rows))
 
