@@ -37,7 +37,9 @@ Needs Blender as a Python module (bpy 5.0.1). What it does:
    (fy, and fx for the anamorphic); the principal point's. A check of the renders themselves: the
    detected corners of each photo against the true lens's projection of the board (their RMS).
 
-Renders already in DIR are reused (the random numbers are drawn in the same order either way).
+Renders already in DIR are reused (the random numbers are drawn in the same order either way). With
+`--draws N` the same renders are given N - 1 more draws of the noise (DIR/<lens>/draw1 ...), and a summary
+over them follows each lens's table.
 """
 from __future__ import annotations
 
@@ -228,17 +230,24 @@ def through_lens(pinhole_png: Path, name: str, rng) -> np.ndarray:
     return np.clip(np.rint(noisy), 0, 255).astype(np.uint8)
 
 
-def make_set(out: Path, name: str) -> dict:
-    """Render (or reuse) lens `name`'s photos in out/name; return their truth (also written as truth.json)."""
-    folder = out / name
+def draw_folder(out: Path, name: str, draw: int) -> Path:
+    return out / name if draw == 0 else out / name / f"draw{draw}"
+
+
+def make_set(out: Path, name: str, draw: int = 0) -> dict:
+    """Render (or reuse) lens `name`'s photos in draw_folder(); return their truth (also written as
+    truth.json). Every draw has the same poses and renders; a draw past the first its own noise."""
+    folder = draw_folder(out, name, draw)
     (folder / "board").mkdir(parents=True, exist_ok=True)
     (out / "pinhole").mkdir(parents=True, exist_ok=True)
-    chart = load_board_json(folder / "chart.json")
+    chart = load_board_json(out / name / "chart.json")
     size = pinhole_frame([name])
     rng = np.random.default_rng([SEED, list(LENSES).index(name)])
     chart_shots = {"grid": facing_pose(chart, 1.0, 35.0, 1.5, DISTANCE_M),
                    "tilted": facing_pose(chart, 30.0, 20.0, 0.0, 0.9 * DISTANCE_M)}
     board = board_poses(rng, name, BOARD_VIEWS)
+    if draw:
+        rng = np.random.default_rng([SEED, list(LENSES).index(name), draw])
     shots = [(chart, f"{k}.jpg", pose, 64) for k, pose in chart_shots.items()]
     shots += [(BOARD, f"board/view{i:02d}.jpg", pose, 96) for i, pose in enumerate(board, start=1)]
     truth = {"lens": name, "model": LENSES[name][0], "K": LENSES[name][1].tolist(), "distortion": LENSES[name][2],
@@ -280,15 +289,15 @@ def detection_rms(obs_path: Path, truth: dict) -> float:
     return float(np.sqrt(np.mean(np.sum(r ** 2, axis=1))))
 
 
-def measure(out: Path, name: str, truth: dict) -> list[dict]:
+def measure(out: Path, name: str, truth: dict, draw: int = 0) -> list[dict]:
     model, K, full = truth_of(name)
-    folder = out / name
+    folder = draw_folder(out, name, draw)
     if model == "brown":
         focal = ["--focal-mm", f"{FOCAL_MM:g}", "--sensor-mm", f"{SENSOR_MM:g}"]
         long = ["--focal-mm", f"{1.01 * FOCAL_MM:g}", "--sensor-mm", f"{SENSOR_MM:g}"]
     else:
         focal, long = ["--focal-px", f"{K[1, 1]:.4f}"], ["--focal-px", f"{1.01 * K[1, 1]:.4f}"]
-    chart = str(folder / "chart.json")
+    chart = str(out / name / "chart.json")
     grid = ["--board", chart, "--grid"]
     board = ["board", "--board", str(out / "board.json")]
     runs = [("grid, 1 shot, focal length given", ["grid.jpg", *grid, *focal], model),
@@ -321,6 +330,8 @@ def main() -> None:
     parser.add_argument("--out", default="/tmp/zhang-calib-grid-renders", help="where the renders and the "
                         "results go (default /tmp/zhang-calib-grid-renders); renders there are reused")
     parser.add_argument("--lens", choices=[*LENSES, "all"], default="all")
+    parser.add_argument("--draws", type=int, default=1, help="draws of the noise on the same renders (default 1); "
+                        "past the first, a summary over them")
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -335,6 +346,7 @@ def main() -> None:
         truth = make_set(out, name)
         rows = measure(out, name, truth)
         model, K, full = truth_of(name)
+        draws = [rows] + [measure(out, name, make_set(out, name, d), d) for d in range(1, args.draws)]
         print(f"\n{name} lens ({model}), {W} x {H}, f {K[1, 1]:.2f} px; the error over the frame, aligned, px")
         print("| calibration | model | corners | detected vs true, RMS | RMS | p95 | max | fy error (its std) | "
               + ("fx error | " if model != "brown" else "") + "principal point error (its std) |")
@@ -347,6 +359,22 @@ def main() -> None:
                   + (f"{r['fx']:+.2f} | " if model != "brown" else "")
                   + f"{r['pp'][0]:+.2f}, {r['pp'][1]:+.2f} ({std}) |")
         print("calibrate times (s, shared machine): " + ", ".join(f"{r['seconds']:.1f}" for r in rows))
+        if args.draws > 1:
+            summary(name, draws)
+
+
+def summary(name: str, draws: list[list[dict]]) -> None:
+    """Each calibration's figures over the draws of the noise: median and worst."""
+    print(f"\n{name} lens over {len(draws)} draws of the noise: median (worst), px")
+    print("| calibration | RMS | p95 | max | fy error, size | principal point error, size |")
+    print("|---|---|---|---|---|---|")
+    for i, first in enumerate(draws[0]):
+        def figure(value):
+            v = np.array([value(rows[i]) for rows in draws])
+            return f"{np.median(v):.3f} ({v.max():.3f})"
+        print(f"| {first['label']} | {figure(lambda r: r['rms'])} | {figure(lambda r: r['p95'])} | "
+              f"{figure(lambda r: r['max'])} | {figure(lambda r: abs(r['fy']))} | "
+              f"{figure(lambda r: float(np.hypot(*r['pp'])))} |")
 
 
 if __name__ == "__main__":

@@ -21,7 +21,8 @@ from .refine import chessboard_half_window, downscale, refine_corners, square_si
 FLAGS = cv2.CALIB_CB_LARGER | cv2.CALIB_CB_MARKER | cv2.CALIB_CB_NORMALIZE_IMAGE
 #: The least grid SB must find around the markers (inner corners each way).
 LEAST_GRID = 4
-#: The grid sizes SB is asked for in turn, until one is found (find_marked_chessboard says why).
+#: The grid sizes SB is asked for in turn, until it finds a grid of more than 4 LEAST_GRID^2 corners
+#: (find_marked_chessboard says why).
 ASKED_GRIDS = (LEAST_GRID, 10, 16)
 _WHITE_DOT, _BLACK_DOT = 3, 4
 #: The eight ways a found grid's (row, column) can run over the board's (column, row), as 2 x 2 matrices.
@@ -40,17 +41,17 @@ def find_marked_chessboard(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarra
         BoardNotFoundError: no grid holding the three markers, or markers that fit no part of the board.
     """
     best = None
-    # SB sometimes stops growing the grid at the size asked for: the other scale is tried then, and the
-    # larger grid kept. On a picture that is all grid (a chart filling the frame, 30 squares across) SB
-    # finds no grid of the least size at all, but does find the whole one when asked for a larger grid:
-    # the larger sizes are asked for when the least finds nothing.
+    # SB sometimes stops growing the grid at the size asked for: the other sizes and the other scale are
+    # tried then, and the larger grid kept. On a picture that is all grid (a chart filling the frame, 30
+    # squares across) SB finds no grid of the least size, or a stray 4 x 4 whose dots are not there, but
+    # does find the whole grid when asked for a larger one.
     for picture, factors in _scales(gray):
         for size in _sizes(spec):
             found, corners, meta = cv2.findChessboardCornersSBWithMeta(picture, size, flags=FLAGS)
-            if found and corners is not None and meta is not None:
+            if found and corners is not None and meta is not None and (best is None or meta.size > best[1].size):
+                best = (to_full_resolution(corners.reshape(-1, 2), factors), meta)
+            if best is not None and best[1].size > 4 * LEAST_GRID * LEAST_GRID:
                 break
-        if found and corners is not None and meta is not None and (best is None or meta.size > best[1].size):
-            best = (to_full_resolution(corners.reshape(-1, 2), factors), meta)
         if best is not None and best[1].size > 4 * LEAST_GRID * LEAST_GRID:
             break
     if best is None:
@@ -74,6 +75,8 @@ def find_marked_chessboard(gray: np.ndarray, spec: BoardSpec) -> tuple[np.ndarra
     h, w = gray.shape
     fits = ((points[:, 0] >= half + 1) & (points[:, 0] <= w - half - 2) & (points[:, 1] >= half + 1)
             & (points[:, 1] <= h - half - 2))
+    if not fits.any():
+        raise BoardNotFoundError("every corner of the chessboard found lies at the frame's edge")
     return refine_corners(gray, points[fits], half), ids[fits]
 
 
