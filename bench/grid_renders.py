@@ -184,7 +184,8 @@ def render(spec: BoardSpec, rvec, tvec, size: tuple[int, int], path: Path, pixel
     scene.collection.children.link(collection)
     build_board(collection, "truth", spec.board(), pixels_per_square=pixels_per_square)
     world = bpy.data.worlds.new("grey room")
-    world.use_nodes = True
+    if not world.node_tree:  # 5.0 gives new worlds a node tree (and deprecates use_nodes)
+        world.use_nodes = True
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (WORLD_GREY, WORLD_GREY, WORLD_GREY, 1.0)
     scene.world = world
     r = scene.render

@@ -188,7 +188,8 @@ def _render(scene, camera, box, path) -> np.ndarray:
     world (as the photos were); black outside the box."""
     W, H = scene.render.resolution_x, scene.render.resolution_y
     world = bpy.data.worlds.new("grey room")
-    world.use_nodes = True
+    if not world.node_tree:  # 5.0 gives new worlds a node tree (and deprecates use_nodes)
+        world.use_nodes = True
     grey = TRUTH["world_grey"]
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (grey, grey, grey, 1.0)
     scene.world = world

@@ -128,7 +128,8 @@ def set_up_scene():
     scene.collection.children.link(collection)
     build_board(collection, "truth", SPEC.board(), pixels_per_square=64)
     world = bpy.data.worlds.new("grey room")  # the fisheye's whole frame shows something, as a photo does
-    world.use_nodes = True
+    if not world.node_tree:  # 5.0 gives new worlds a node tree (and deprecates use_nodes)
+        world.use_nodes = True
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (WORLD_GREY, WORLD_GREY, WORLD_GREY, 1.0)
     scene.world = world
     render = scene.render
