@@ -19,6 +19,19 @@ def test_help_works_as_a_module():
     assert out.returncode == 0 and "calibrate" in out.stdout
 
 
+@pytest.mark.parametrize("given, used", [(None, "1"), ("3", "3")])
+def test_the_command_runs_openblas_on_one_thread_unless_told(given, used):
+    """Set before numpy loads (docs/accuracy.md, "Speed of the whole process"); a user's own setting wins."""
+    import os
+
+    env = {k: v for k, v in os.environ.items() if k != "OPENBLAS_NUM_THREADS"}
+    if given is not None:
+        env["OPENBLAS_NUM_THREADS"] = given
+    probe = "import zhang_calib.cli, os, sys; print(os.environ['OPENBLAS_NUM_THREADS'], 'numpy' in sys.modules)"
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, env=env, check=True)
+    assert done.stdout.split() == [used, "False"], done.stdout + done.stderr
+
+
 def test_calibrate_observations_file(tmp_path, capsys):
     obs, K, _ = random_scene(6, 9, 6, np.random.default_rng(8))
     save_observations(obs, tmp_path / "obs.json")

@@ -9,6 +9,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
+
+# One OpenBLAS thread, unless the user chose: the solver's linear algebra is many small blocks (the
+# normal equations' Schur complement), where OpenBLAS's threads only add synchronisation, and on a busy
+# machine they spin-wait for a core (bench/process.py: 400 views in 1.39 s against 1.56 s). Set before
+# numpy is first loaded, so it reaches the detection workers too; inside Blender numpy is loaded already
+# and nothing changes.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 from typing import Iterable, NamedTuple
 
 from .entry import run_command
