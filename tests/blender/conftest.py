@@ -83,3 +83,28 @@ def opencv_calibration():
 @pytest.fixture
 def sample_photos(opencv_calibration):
     return {v.name: str(SAMPLES / v.name) for v in opencv_calibration.views}
+
+
+class WindowManager:
+    """Stands in for the window manager a modal operator gets (background mode has no event loop):
+    records every call made on it."""
+
+    def __init__(self):
+        self.calls = []
+
+    def __getattr__(self, name):
+        def call(*args):
+            self.calls.append((name, args))
+        return call
+
+
+def compositor_result(scene, path):
+    """Run `scene`'s render and compositor and read the result back from a 32-bit EXR at `path`."""
+    from zhang_calib.exchange.exr import read_exr
+
+    scene.render.image_settings.file_format = "OPEN_EXR"
+    scene.render.image_settings.color_depth = "32"
+    scene.render.filepath = str(path)
+    scene.view_settings.view_transform = "Standard"
+    bpy.ops.render.render(write_still=True)
+    return read_exr(path)

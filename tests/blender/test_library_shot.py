@@ -9,6 +9,7 @@ import pytest
 import bpy
 from mathutils import Matrix
 
+from conftest import WindowManager, compositor_result
 from projection_helpers import pixels_through_blender
 from zhang_calib.blender.scene.library_shot import build_library_shot
 from zhang_calib.core.library.build import build_library
@@ -185,15 +186,8 @@ def _ramp(path, size):
 
 def _composite(scene, frame, path):
     """The scene's compositor at `frame`, read back from a 32-bit EXR."""
-    from zhang_calib.exchange.exr import read_exr
-
     scene.frame_set(frame)
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_depth = "32"
-    scene.render.filepath = str(path)
-    scene.view_settings.view_transform = "Standard"
-    bpy.ops.render.render(write_still=True)
-    return read_exr(path)
+    return compositor_result(scene, path)
 
 
 def test_the_compositor_bends_each_frame_with_that_frames_lens(library, tmp_path):
@@ -284,18 +278,6 @@ def test_render_overscan_frames_switches_a_shot_to_its_exact_path(library, addon
     assert output_source(scene, "kit") == "plain"  # another lens at frame 2: those frames are not its
 
 
-class _WindowManager:
-    """Stands in for the window manager a modal operator gets (background mode has no event loop)."""
-
-    def __init__(self):
-        self.calls = []
-
-    def __getattr__(self, name):
-        def call(*args):
-            self.calls.append((name, args))
-        return call
-
-
 def _modal_shot(library, tmp_path):
     """The Build Shot operator's state as `invoke` leaves it, for a 3-frame zoom, and a context for it."""
     from types import SimpleNamespace
@@ -313,7 +295,7 @@ def _modal_shot(library, tmp_path):
     op.report = lambda kind, text: op.reports.append((set(kind).pop(), text))
     for name in ("_start", "_report_shot", "_status", "_stop", "modal"):
         setattr(op, name, getattr(BuildShot, name).__get__(op))
-    context = SimpleNamespace(window_manager=_WindowManager(), scene=scene, workspace=None)
+    context = SimpleNamespace(window_manager=WindowManager(), scene=scene, workspace=None)
     op._steps = op._start(context)
     scene.zhang_calib.busy = True
     return op, context

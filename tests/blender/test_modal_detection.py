@@ -12,20 +12,10 @@ from types import SimpleNamespace
 import bpy
 import pytest
 
-from conftest import SAMPLES
+from conftest import SAMPLES, WindowManager
 from zhang_calib.blender import pipeline
 from zhang_calib.blender.detect_op import ZHANGCALIB_OT_detect as Detect
 from zhang_calib.core.patterns import BoardSpec
-
-
-class WindowManager:
-    def __init__(self):
-        self.calls = []
-
-    def __getattr__(self, name):
-        def call(*args):
-            self.calls.append((name, args))
-        return call
 
 
 def _operator():

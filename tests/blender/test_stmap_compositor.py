@@ -19,6 +19,7 @@ import bpy
 import numpy as np
 import pytest
 
+from conftest import compositor_result
 from zhang_calib.blender.scene.movie_clip import apply_clip_camera
 from zhang_calib.blender.scene.node_tree import uses_node_groups
 from zhang_calib.blender.scene.stmap_images import load_stmap_image
@@ -27,7 +28,7 @@ from zhang_calib.core.tools.blender_camera import clip_camera_from_calibration
 from zhang_calib.core.lens.distortion import full_vector
 from zhang_calib.core.tools.stmap import build_stmap
 from zhang_calib.core.lens.undistort import distort_pixels, undistort_pixels
-from zhang_calib.exchange.exr import read_exr, write_exr
+from zhang_calib.exchange.exr import write_exr
 from zhang_calib.exchange.opencv_files import calibration_from_intrinsics
 
 REPO = Path(__file__).resolve().parents[2]
@@ -61,12 +62,7 @@ def render(scene, size, path):
     """Run the compositor (no Render Layers node, so nothing is rendered) and read the result."""
     scene.render.resolution_x, scene.render.resolution_y = size
     scene.render.resolution_percentage = 100
-    scene.render.image_settings.file_format = "OPEN_EXR"
-    scene.render.image_settings.color_depth = "32"
-    scene.render.filepath = str(path)
-    scene.view_settings.view_transform = "Standard"
-    bpy.ops.render.render(write_still=True)
-    return read_exr(path)
+    return compositor_result(scene, path)
 
 
 def displacement(out, expected, source_size, ok):

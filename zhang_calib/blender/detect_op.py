@@ -20,7 +20,7 @@ from ..core.errors import InputError
 from . import pipeline, result_store, settings_bridge
 from .polls import scene_idle
 from .reporting import reports_errors
-from .viewport import redraw_all
+from .viewport import redraw_all, show_status
 from .wording import panel_words
 
 
@@ -172,11 +172,8 @@ class ZHANGCALIB_OT_detect(Operator):
     def _progress_text(self, done: int) -> str:
         return f"Detecting: {done} of {self._job.total} {self._job.unit}s done (Esc cancels)"
 
-    def _status(self, context, text):
-        context.scene.zhang_calib.status_text = text
-        if context.workspace is not None:
-            context.workspace.status_text_set(text or None)
-        redraw_all(context)
+    def _status(self, context, text: str) -> None:
+        show_status(context, text)
 
     def modal(self, context, event):
         settings = context.scene.zhang_calib

@@ -11,7 +11,7 @@ from bpy.types import Operator
 
 from .polls import scene_idle
 from .reporting import reports_errors
-from .viewport import redraw_all
+from .viewport import show_status
 from .wording import panel_words
 
 
@@ -124,10 +124,7 @@ class ZHANGCALIB_OT_library_shot(Operator):
         return {"RUNNING_MODAL"}
 
     def _status(self, context, text: str) -> None:
-        context.scene.zhang_calib.status_text = text
-        if context.workspace is not None:
-            context.workspace.status_text_set(text or None)
-        redraw_all(context)
+        show_status(context, text)
 
     def modal(self, context, event):
         from ..core.errors import CalibrationError

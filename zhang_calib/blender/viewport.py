@@ -30,6 +30,15 @@ def redraw_all(context=None) -> None:
                 region.tag_redraw()
 
 
+def show_status(context, text: str) -> None:
+    """A long job's busy line: in the panel (the scene's status_text), in Blender's status bar (cleared
+    by an empty `text`), and redrawn at once."""
+    context.scene.zhang_calib.status_text = text
+    if context.workspace is not None:
+        context.workspace.status_text_set(text or None)
+    redraw_all(context)
+
+
 #: Blender's camera-view zoom range (RegionView3D.view_camera_zoom, RV3D_CAMZOOM_MIN/MAX).
 CAMERA_ZOOM_RANGE = (-30.0, 600.0)
 #: The regions Blender may draw over a 3D Viewport's view (the redo panel, HUD, is left out: it is
