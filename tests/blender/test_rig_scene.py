@@ -80,7 +80,9 @@ def test_every_camera_at_every_instant_projects_the_board_like_the_rig(rig, tmp_
 
 def test_a_pair_gets_blenders_stereo_3d(rig, tmp_path):
     scene = bpy.context.scene
+    scene.frame_current = 113  # a frame outside the rig's instants: the build goes to the first
     report = build_rig(scene, "stereo", rig, {}, plate_dir=tmp_path)
+    assert scene.frame_current == 1
     render = scene.render
     assert render.use_multiview and render.views_format == "MULTIVIEW"
     assert render.views["left"].camera_suffix == "_L" and render.views["right"].camera_suffix == "_R"
@@ -156,9 +158,10 @@ def test_build_rig_from_a_file_then_rebuild_it_from_the_blend(addon, rig, tmp_pa
     assert "pair 01_R" in bpy.data.objects
     shown = draw("ZHANGCALIB_PT_rig")
     assert "zhangcalib.build_rig" in shown.operators
-    assert any(t.startswith("pair: 2 cameras") for t in shown.texts)
-    assert any(t.startswith("right: brown, 640x480") and " mm, " in t for t in shown.texts)
-    assert any(t.startswith("epipolar left-right: ") for t in shown.texts)
+    shown_text = " ".join(shown.texts)  # long lines wrap at spaces
+    assert "pair: 2 cameras" in shown_text and "left: brown, 640x480" in shown_text and "the reference" in shown_text
+    assert "right: brown, 640x480" in shown_text and " mm from left, turned " in shown_text
+    assert "epipolar left-right: " in shown_text
 
 
 def test_an_anamorphic_pair_is_told_to_hold_one_squeeze(tmp_path):

@@ -8,6 +8,8 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import subprocess
+import sys
 import time
 from pathlib import Path
 
@@ -175,7 +177,7 @@ def ui_session(blender, tmp_path_factory) -> tuple[dict, Path, str]:
 #: The clip session's screenshots: the sidebar as it chose and detected, then the window through a
 #: frame's camera and through the views camera.
 CLIP_SHOTS = {"12-clip-chosen": "sidebar", "13-clip-detected": "sidebar", "14-clip-look-through": "window",
-              "15-clip-views-camera": "window"}
+              "15-clip-views-camera": "window", "19-rig-built": "sidebar", "20-rig-right-camera": "window"}
 
 
 def _run_ui(blender, session: Path, out: Path, report_path: Path, *extra: str) -> tuple[dict, str]:
@@ -189,6 +191,26 @@ def _run_ui(blender, session: Path, out: Path, report_path: Path, *extra: str) -
     return report, proc.stdout + proc.stderr
 
 
+def write_rig_file(folder: Path, out: Path) -> None:
+    """`python -m zhang_calib calibrate-rig left.json right.json -o out` on a synthetic stereo pair's
+    observations (core/rig/synthetic.py): 640 x 480, 12 cm apart, the right camera turned 3 degrees in,
+    a 9 x 6 board of 25 mm squares (the test clip's) 0.6 to 1.2 m away."""
+    from zhang_calib.core.io import save_observations
+    from zhang_calib.core.rig.synthetic import pinhole, rig_scene
+
+    truth = [pinhole("left", image_size=(640, 480), f=500.0),
+             pinhole("right", image_size=(640, 480), f=500.0, rvec=(0.0, -0.05, 0.0), tvec=(-0.12, 0.0, 0.0))]
+    cameras, _ = rig_scene(truth, 12, np.random.default_rng(2), noise_px=0.3, pitch=0.025, distance_m=(0.6, 1.2))
+    paths = []
+    for name, obs in cameras:
+        paths.append(folder / f"{name}.json")
+        save_observations(obs, paths[-1])
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
+    proc = subprocess.run([sys.executable, "-m", "zhang_calib", "calibrate-rig", *map(str, paths), "--model", "brown",
+                           "-o", str(out)], capture_output=True, text=True, env=env, cwd=REPO, timeout=600)
+    assert proc.returncode == 0 and out.is_file(), proc.stderr
+
+
 @pytest.fixture(scope="session")
 def ui_clip_session(blender, tmp_path_factory) -> tuple[dict, Path]:
     """Use Active Clip in the real Blender's UI (ui_driver.py --session clip): a .blend whose scene
@@ -199,8 +221,10 @@ def ui_clip_session(blender, tmp_path_factory) -> tuple[dict, Path]:
              "scene = bpy.context.scene; scene.active_clip = clip; scene.frame_start, scene.frame_end = 111, 190; "
              f"bpy.ops.wm.save_as_mainfile(filepath={str(session)!r})")
     blender.run("-b", "--factory-startup", "--python-expr", setup)
+    write_rig_file(tmp_path_factory.mktemp("rig-observations"), shoot / "stereo.json")
     out, report_path = tmp_path_factory.mktemp("ui-clip-shots"), shoot / "ui-report.json"
     report, console = _run_ui(blender, session, out, report_path, "--session", "clip")
+    report["rig_file"] = str(shoot / "stereo.json")
     return report, out, console
 
 
@@ -267,6 +291,76 @@ def test_ui_use_active_clip_calibrates_the_clip_and_lines_it_up(ui_clip_session)
         assert image is not None and image.shape[:2] == (1200, 1600), name
         kept = sidebar_crop(image, report) if kind == "sidebar" else image
         assert cv2.imwrite(str(DOCS_IMG / f"ui-{name}.png"), kept, [cv2.IMWRITE_PNG_COMPRESSION, 9])
+
+
+def rig_file_pixels(rig: dict, camera: dict, instant: dict) -> np.ndarray:
+    """The board's corners where the rig file puts them in `camera` at `instant`: its pinhole K [R | t]
+    (Blender's cameras hold no distortion), T_cam_board = T_cam_ref T_ref_board, composed here with
+    OpenCV's Rodrigues."""
+    import cv2
+
+    board = np.asarray(rig["cameras"][0]["board"]["object_points"], float)
+    board = np.column_stack([board, np.zeros(len(board))]) if board.shape[1] == 2 else board
+    R_ref, R_cam = (cv2.Rodrigues(np.asarray(v, float))[0] for v in (instant["rvec"], camera["rvec"]))
+    R, t = R_cam @ R_ref, R_cam @ np.asarray(instant["tvec"], float) + np.asarray(camera["tvec"], float)
+    xc = board @ R.T + t
+    return (xc / xc[:, 2:]) @ np.asarray(camera["K"], float).T[:, :2]
+
+
+def test_ui_build_rig_from_a_file_makes_the_stereo_pair(ui_clip_session):
+    """The Rigs panel opened, Build Rig from File and the rig file picked in its file browser: each
+    instant's empty holds both cameras at the file's relative pose (the board through each Blender camera
+    where the file's own pinhole puts it, to 0.01 px), Blender's stereo views are set, the panel's box says
+    what the rig is, and Ctrl Numpad 0 on the right camera shows the board where the right camera saw it."""
+    report, _, _ = ui_clip_session
+    rig = json.loads(Path(report["rig_file"]).read_text())
+    cameras = {c["name"]: c for c in rig["cameras"]}
+    assert report["rig_browser"]["directory"].rstrip("/") == str(Path(report["rig_file"]).parent)
+    worst = 0.0
+    for instant in rig["instants"]:
+        for name, camera in cameras.items():
+            drawn = np.asarray(report["rig_pixels"][instant["name"]][name])
+            worst = max(worst, float(np.abs(drawn - rig_file_pixels(rig, camera, instant)).max()))
+    print(f"rig: {len(rig['instants'])} instants x {len(cameras)} cameras, board through Blender's cameras "
+          f"{worst:.5f} px from the rig file's at worst")
+    assert worst < 0.01
+    parents = report["rig_parents"]
+    for instant in rig["instants"]:
+        for suffix in ("_L", "_R"):
+            assert parents[f"stereo {instant['name']}{suffix}"] == f"stereo {instant['name']}"
+    assert parents["stereo_L"] == parents["stereo_R"] == "stereo rig"
+    # Stereo 3D: each eye renders through its own calibrated camera (Multi-View, by the names' suffixes).
+    stereo = report["stereo"]
+    assert stereo["use_multiview"] and stereo["views_format"] == "MULTIVIEW", stereo
+    assert stereo["views"]["left"] == [True, "_L"] and stereo["views"]["right"] == [True, "_R"], stereo
+    baseline = float(np.linalg.norm(cameras["right"]["tvec"]))  # the reference camera is at the origin
+    assert all(abs(d - baseline) < 1e-6 for d in stereo["interocular"].values()), (baseline, stereo)
+    built = _step(report, "build rig")
+    assert built["scene_camera"] == "stereo_L" and built["range"] == [1, 12] and built["render"] == [640, 480]
+    # The panel's box: the rig, each camera (the right one's baseline), the pair's epipolar error; all fit.
+    texts = " ".join(report["rig_texts"])  # long lines wrap at spaces
+    assert f"stereo: 2 cameras, 12 instants, RMS {rig['rms_px']:.3f} px" in texts, texts
+    assert "left: brown, 640x480, RMS " in texts and " px; the reference" in texts, texts
+    assert f"px; {1000 * baseline:.1f} \u00b1 " in texts and " mm from left, turned " in texts, texts
+    assert f"epipolar left-right: {rig['epipolar'][0]['rms_px']:.3f} px" in texts, texts
+    assert report["too_wide"] == [], report["too_wide"]
+    # Through the right camera: the viewport draws the board where the right camera (at this frame's
+    # instant) puts it, in the camera frame Blender draws.
+    right = _step(report, "rig right camera")
+    assert right["scene_camera"] == "stereo_R" and right["perspective"] == "CAMERA", right
+    instant = rig["instants"][min(max(right["frame"], 1), len(rig["instants"])) - 1]
+    pixels = np.asarray(report["rig_right_pixels"])
+    assert np.abs(pixels - rig_file_pixels(rig, cameras["right"], instant)).max() < 0.01
+    left, top, frame_right, bottom = report["rig_camera_frame"]["frame"]
+    on_screen = np.column_stack([left + (pixels[:, 0] + 0.5) / 640 * (frame_right - left),
+                                 top + (pixels[:, 1] + 0.5) / 480 * (bottom - top)])
+    off = float(np.abs(np.asarray(report["rig_viewport_board"]) - on_screen).max())
+    print(f"through the right camera, frame {right['frame']}: the board drawn {off:.2f} screen px from the right "
+          f"camera's own pixels; camera frame {report['rig_camera_frame']}")
+    assert off < 0.5
+    frame = report["rig_camera_frame"]
+    v_left, v_top, v_right, v_bottom = frame["visible"]
+    assert v_left <= left and frame_right <= v_right and v_top <= top and bottom <= v_bottom, frame
 
 
 def _step(report: dict, name: str) -> dict:

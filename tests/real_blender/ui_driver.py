@@ -866,12 +866,206 @@ def s_views_camera_shot():
               clips=[c.name for c in bpy.data.movieclips],
               model=settings().clip.tracking.camera.distortion_model,
               background=[b.source for b in animated.data.background_images])
+    return 0.2
+
+
+# -- then a stereo rig in the same scene: the Rigs panel's Build Rig from File, and the right camera ----------
+
+RIG_NAME = "stereo"  # the rig file is stereo.json, beside the .blend
+
+
+def at_foot() -> bool:
+    """Scroll the sidebar down until a scroll (given time to be handled: Blender scrolls smoothly) moves
+    it no more; True then, False while it still moves."""
+    left, top, right, bottom = sidebar_rect()
+    image = grab("_find")[top:bottom, left:right]
+    before, state["foot"] = state.get("foot"), image
+    if before is not None and before.shape == image.shape and int(np.abs(before.astype(int) - image).max()) <= 8:
+        state.pop("foot")
+        state["foot scrolls"] = 0
+        return True
+    state["foot scrolls"] = state.get("foot scrolls", 0) + 1
+    if state["foot scrolls"] > 12:
+        raise RuntimeError("scrolled the sidebar down 12 times and it never came to rest")
+    scroll_sidebar(15)
+    state["settle_until"] = time.time() + 0.8
+    return False
+
+
+def s_rig_scroll_down():
+    """Down to the foot of the sidebar, where the last sub-panel, Rigs, sits (closed)."""
+    return 0.1 if at_foot() else None
+
+
+def lowest_header(image) -> tuple[int, int]:
+    """(top, bottom) screen rows of the lowest sub-panel header in the sidebar: the foot of the lowest run
+    of rows whose strip left of the headers' arrows is one grey, other than the main panel's margin beside
+    it (closed headers one under another make one run), one header tall."""
+    left, top, right, bottom = sidebar_rect()
+    strip = image[top:bottom, left + 12:left + 20].astype(int)
+    margin = image[top:bottom, left + 3].astype(int)
+    grey = (np.ptp(strip, axis=1).max(axis=1) <= 2) & (np.ptp(strip[:, 0], axis=1) <= 2)
+    header = grey & (np.abs(strip[:, 0, 0] - margin[:, 0]) >= 4)
+    rows = np.flatnonzero(header)
+    runs = np.split(rows, np.flatnonzero(np.diff(rows) > 1) + 1) if len(rows) else []
+    runs = [r for r in runs if len(r) >= 16]
+    if not runs:
+        raise RuntimeError("no sub-panel header at the foot of the sidebar")
+    height = round(20 * bpy.context.preferences.system.ui_scale) + 1  # a header: one widget unit
+    return top + int(runs[-1][-1]) - height, top + int(runs[-1][-1])
+
+
+def s_rig_open_panel():
+    left, _, _, _ = sidebar_rect()
+    head_top, head_bottom = lowest_header(grab("_rig-header"))
+    report["rig_header"] = [head_top, head_bottom]
+    click(left + 60, (head_top + head_bottom) // 2)
+    return 0.8
+
+
+def s_rig_build_button():
+    """The panel opened below the fold: down to the foot again, then its Build Rig from File (the lowest
+    wide button: the panel holds no other before a rig is built)."""
+    if not at_foot():
+        return None
+    image = grab("_rig-panel")
+    left, top, right, bottom = sidebar_rect()
+    wide = [b for b in buttons(image, sidebar_rect()) if b[2] > 0.6 * (right - left)]
+    if not wide:
+        raise RuntimeError("no Build Rig from File button under the Rigs header")
+    report["rig_button"] = list(wide[-1])
+    record_fit("rigs panel")
+    click(*centre(wide[-1]))
+    return 1.5
+
+
+def s_rig_browser():
+    """The file browser: click the rig file's row (the list's first: the folder holds only it and the
+    .blend, which the browser's *.json filter hides), then Return."""
+    if not wait(lambda: len(bpy.context.window_manager.windows) > 1, "Build Rig's file browser"):
+        return None
+    browser = bpy.context.window_manager.windows[-1]
+    area = next(a for a in browser.screen.areas if a.type == "FILE_BROWSER")
+    space = area.spaces.active
+    if space.active_operator is None or space.active_operator.bl_idname != "ZHANGCALIB_OT_build_rig":
+        raise RuntimeError(f"the file browser is {getattr(space.active_operator, 'bl_idname', None)}'s, not Build Rig's")
+    if space.params.filename == f"{RIG_NAME}.json":
+        report["rig_browser"] = {"directory": space.params.directory.decode() if isinstance(
+            space.params.directory, bytes) else space.params.directory, "row_clicks": state.get("row tries", 0),
+            "display": space.params.display_type}
+        xdo("mousemove", *state["rig row"])
+        time.sleep(0.2)
+        keys("Return")
+        return 1.0
+    tries = state["row tries"] = state.get("row tries", 0) + 1
+    if tries > 10:
+        raise RuntimeError(f"ten clicks down the file list never chose {RIG_NAME}.json "
+                           f"(it has {space.params.filename!r}, in {space.params.directory!r})")
+    region = region_of(area, "WINDOW")
+    screen_top = main_window().height - (browser.y + region.y + region.height)  # the list's top, y down
+    state["rig row"] = (browser.x + region.x + region.width // 4, screen_top + 8 + 9 * tries)
+    click(*state["rig row"], rest=False)
+    return None
+
+
+def rig_objects() -> dict:
+    return {o["zhang_calib_role"]: o for o in bpy.data.objects if o.get("zhang_calib_role")
+            and o.users_collection and any(c.name == RIG_NAME for c in o.users_collection)}
+
+
+def pixels_through(camera, points) -> list:
+    """Board points (world) through a Blender camera object: pixels, centres at integers, y down."""
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+
+    render = bpy.context.scene.render
+    width, height = render.resolution_x, render.resolution_y
+    out = []
+    for p in points:
+        f = world_to_camera_view(bpy.context.scene, camera, Vector(p))
+        out.append([f.x * width - 0.5, (1.0 - f.y) * height - 0.5])
+    return out
+
+
+def s_rig_built():
+    if not wait(lambda: len(bpy.context.window_manager.windows) == 1
+                and f"{RIG_NAME}.rig.json" in bpy.data.texts and not settings().busy, "Build Rig"):
+        return None
+    if not at_foot():  # the rig's box grew the panel below the fold
+        return None
+    redraw()
+    record_fit("rig built")
+    report["rig_texts"] = [t for t, _, _ in sys.modules[TEXT_MODULE].FIT_LOG]
+    grab("19-rig-built")
+    scene, render = bpy.context.scene, bpy.context.scene.render
+    bpy.context.view_layer.update()
+    data = json.loads(bpy.data.texts[f"{RIG_NAME}.rig.json"].as_string())["rig"]
+    board = sys.modules[ADDON + ".zhang_calib.core.tools.blender_camera"].board_to_world(
+        np.asarray(data["cameras"][0]["board"]["object_points"], float)).tolist()
+    objects = rig_objects()
+    names = [c["name"] for c in data["cameras"]]
+    report["rig_pixels"] = {i["name"]: {c: pixels_through(objects[f"camera:{c}@{i['name']}"], board) for c in names}
+                            for i in data["instants"]}
+    report["rig_objects"] = sorted(o.name for o in objects.values())
+    report["rig_parents"] = {o.name: o.parent.name if o.parent else None for o in objects.values() if o.type == "CAMERA"}
+    report["stereo"] = {"use_multiview": render.use_multiview, "views_format": render.views_format,
+                        "views": {v.name: [v.use, v.camera_suffix] for v in render.views},
+                        "interocular": {o.name: o.data.stereo.interocular_distance
+                                        for o in objects.values() if o.type == "CAMERA"}}
+    step_done("build rig", scene_camera=scene.camera.name if scene.camera else None,
+              range=[scene.frame_start, scene.frame_end], frame=scene.frame_current,
+              render=[render.resolution_x, render.resolution_y])
+    return 0.2
+
+
+def s_rig_right_camera():
+    """The rig's right camera made the scene camera as a user does: it active, Ctrl Numpad 0 over the viewport."""
+    right = next(o for o in rig_objects().values() if o.name == f"{RIG_NAME}_R")
+    for obj in bpy.context.view_layer.objects.selected:
+        obj.select_set(False)
+    right.select_set(True)
+    bpy.context.view_layer.objects.active = right
+    xdo("mousemove", *viewport_spot())
+    xdo("keydown", "Control_L")
+    xdo("key", "KP_0")
+    xdo("keyup", "Control_L")
+    state["right"] = right.name
+    return 1.5
+
+
+def s_rig_right_shot():
+    from bpy_extras.view3d_utils import location_3d_to_region_2d
+
+    scene = bpy.context.scene
+    if not wait(lambda: scene.camera is not None and scene.camera.name == state["right"], "Ctrl Numpad 0", 20):
+        return None
+    right = scene.camera
+    right.select_set(False)
+    rest_mouse()
+    redraw()
+    record_fit("rig right camera")
+    grab("20-rig-right-camera")
+    report["rig_camera_frame"] = camera_frame_on_screen()
+    window = main_window()
+    area = area_of(window, "VIEW_3D")
+    region, r3d = region_of(area, "WINDOW"), area.spaces.active.region_3d
+    data = json.loads(bpy.data.texts[f"{RIG_NAME}.rig.json"].as_string())["rig"]
+    board = sys.modules[ADDON + ".zhang_calib.core.tools.blender_camera"].board_to_world(
+        np.asarray(data["cameras"][0]["board"]["object_points"], float)).tolist()
+    from mathutils import Vector
+
+    drawn = [location_3d_to_region_2d(region, r3d, Vector(p)) for p in board]
+    report["rig_viewport_board"] = [[region.x + d.x, window.height - (region.y + d.y)] for d in drawn]
+    report["rig_right_pixels"] = pixels_through(right, board)
+    step_done("rig right camera", scene_camera=right.name, frame=scene.frame_current,
+              perspective=r3d.view_perspective, stereo_camera=area.spaces.active.stereo_3d_camera)
     finish(0)
 
 
 CLIP_STEPS = [s_open, s_sidebar_open, s_default_scene, s_tab_chosen, s_use_clip, s_clip_used, s_detect,
               s_clip_detected, s_calibrate, s_clip_calibrated, s_build, s_clip_built, s_pick_row, s_clip_look,
-              s_clip_looked, s_views_camera, s_views_camera_shot]
+              s_clip_looked, s_views_camera, s_views_camera_shot, s_rig_scroll_down, s_rig_open_panel,
+              s_rig_build_button, s_rig_browser, s_rig_built, s_rig_right_camera, s_rig_right_shot]
 # -- the names session: 17 photos whose names share a long prefix; recalibrating after a build -----------
 
 def s_names_built():

@@ -30,22 +30,23 @@ class ZHANGCALIB_PT_rig(SidebarPanel, Panel):
             except CalibrationError as error:
                 text.wrap(box, context, f"{name}: {panel_words(str(error))}", icon="ERROR", indent_px=text.BOX_INDENT_PX)
                 continue
-            text.label(box, context, f"{name}: {len(rig.cameras)} cameras, {len(rig.instants)} instants, "
-                       f"RMS {rig.rms_px:.3f} px", icon="CAMERA_STEREO" if len(rig.cameras) == 2 else "CAMERA_DATA",
-                       indent_px=text.BOX_INDENT_PX)
+            # Wrapped, not elided: each line's figures are what the box is for.
+            text.wrap(box, context, f"{name}: {len(rig.cameras)} cameras, {len(rig.instants)} instants, "
+                      f"RMS {rig.rms_px:.3f} px", icon="CAMERA_STEREO" if len(rig.cameras) == 2 else "CAMERA_DATA",
+                      indent_px=text.BOX_INDENT_PX)
             for camera in rig.cameras:
                 cal = camera.calibration
                 if camera is rig.reference:
-                    where = "reference"
+                    where = "the reference"
                 else:
                     std = camera.baseline_std_m
                     where = f"{1000 * camera.baseline_m:.1f}" + ("" if std is None else f" \u00b1 {1000 * std:.2f}") + \
-                        f" mm, {np.degrees(np.linalg.norm(camera.rvec)):.2f}\u00b0"
-                text.label(box, context, f"{camera.name}: {cal.model}, {cal.image_size[0]}x{cal.image_size[1]}, "
-                           f"RMS {cal.rms_px:.3f}; {where}", indent_px=text.BOX_INDENT_PX)
+                        f" mm from {rig.reference.name}, turned {np.degrees(np.linalg.norm(camera.rvec)):.2f}\u00b0"
+                text.wrap(box, context, f"{camera.name}: {cal.model}, {cal.image_size[0]}x{cal.image_size[1]}, "
+                          f"RMS {cal.rms_px:.3f} px; {where}", indent_px=text.BOX_INDENT_PX)
             for row in rig.epipolar:
-                text.label(box, context, f"epipolar {row['cameras'][0]}-{row['cameras'][1]}: {row['rms_px']:.3f} px",
-                           indent_px=text.BOX_INDENT_PX)
+                text.wrap(box, context, f"epipolar {row['cameras'][0]}-{row['cameras'][1]}: {row['rms_px']:.3f} px",
+                          indent_px=text.BOX_INDENT_PX)
             op = box.operator("zhangcalib.build_rig", text="Rebuild", icon="FILE_REFRESH")
             op.name = name
 

@@ -9,7 +9,8 @@ for playing through the instants, the board, and Blender's stereo 3D for a pair.
   background. Every camera is there at every instant: a camera that did not see the board still stood
   where the rig puts it.
 - **The animated rig** (`<rig> rig`): an empty keyed at frame k with instant k's pose (constant
-  interpolation), and one camera per rig camera under it. The scene camera is its first (or left) one.
+  interpolation), and one camera per rig camera under it. The scene camera is its first (or left) one;
+  the scene's frames are the instants', and a current frame outside them goes to frame 1.
 - **Stereo 3D** for a rig of two: the scene's views on, format MULTIVIEW, so that each eye renders through
   its own calibrated camera (its own rotation and lens, not Blender's idealised offset), the left and
   right views' suffixes `_L` and `_R` on the two cameras' names, and each camera's interocular distance
@@ -266,6 +267,8 @@ def build_rig(scene, name: str, rig: Rig, photos: dict[str, dict[str, str]], sen
     first = stereo_order(rig)[0].name if len(rig.cameras) == 2 else rig.reference.name
     scene.camera = report.animated_cameras[first]
     scene.frame_start, scene.frame_end = 1, max(1, len(rig.instants))
+    if not scene.frame_start <= scene.frame_current <= scene.frame_end:
+        scene.frame_set(1)  # outside the instants the rig would stand still at its last
     size = max(0.01, 0.5 * float(np.ptp(board.object_points, axis=0).max())) if len(board.object_points) > 1 else 0.1
     for obj in [*(o for row in report.cameras.values() for o in row.values()), *report.animated_cameras.values()]:
         obj.data.display_size = size
