@@ -194,7 +194,9 @@ def _run_ui(blender, session: Path, out: Path, report_path: Path, *extra: str) -
 def write_rig_file(folder: Path, out: Path) -> None:
     """`python -m zhang_calib calibrate-rig left.json right.json -o out` on a synthetic stereo pair's
     observations (core/rig/synthetic.py): 640 x 480, 12 cm apart, the right camera turned 3 degrees in,
-    a 9 x 6 board of 25 mm squares (the test clip's) 0.6 to 1.2 m away."""
+    a 9 x 6 board of 25 mm squares (the test clip's) 0.6 to 1.2 m away. Square pixels (--fix-aspect):
+    Blender holds one pixel aspect per scene, the reference camera's, and two cameras' fy/fx fitted apart
+    differ a little (without it the board through the right camera was 0.07 px off here; the build warns)."""
     from zhang_calib.core.io import save_observations
     from zhang_calib.core.rig.synthetic import pinhole, rig_scene
 
@@ -207,7 +209,7 @@ def write_rig_file(folder: Path, out: Path) -> None:
         save_observations(obs, paths[-1])
     env = dict(os.environ, PYTHONPATH=os.pathsep.join([str(REPO), os.environ.get("PYTHONPATH", "")]))
     proc = subprocess.run([sys.executable, "-m", "zhang_calib", "calibrate-rig", *map(str, paths), "--model", "brown",
-                           "-o", str(out)], capture_output=True, text=True, env=env, cwd=REPO, timeout=600)
+                           "--fix-aspect", "-o", str(out)], capture_output=True, text=True, env=env, cwd=REPO, timeout=600)
     assert proc.returncode == 0 and out.is_file(), proc.stderr
 
 

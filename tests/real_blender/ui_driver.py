@@ -14,7 +14,9 @@ browser; Detect; Calibrate; Build Scene; a photo's row and Look Through; Show De
 Compositing workspace and Home over its compositor; the Movie Clip Editor; Ctrl-Z twice; Do All, then a screenshot four seconds
 later against one after a forced redraw. With ``--session clip`` the .blend holds a movie clip of the
 board instead, and the steps are Use Active Clip, Detect, Calibrate, Build Scene, Look Through on a
-frame's row, and the views camera (Ctrl Numpad 0) at that frame. With ``--session names`` the folder
+frame's row, and the views camera (Ctrl Numpad 0) at that frame; then, with a rig file (stereo.json,
+calibrate-rig's) beside the .blend, the Rigs panel opened (the sidebar's last), Build Rig from File with
+the file clicked in its file browser, and the rig's right camera (Ctrl Numpad 0), the clip's build hidden. With ``--session names`` the folder
 holds 17 photos whose names share a long prefix: Add Photos, Detect, Calibrate, Build Scene, the photo
 list as drawn, Look Through, Show Detection closed the moment it opens, then another lens model and
 Calibrate again (the panel says the scene is stale) and Rebuild. The report (JSON) holds what the test asserts: the scene's
@@ -1021,6 +1023,9 @@ def s_rig_built():
 def s_rig_right_camera():
     """The rig's right camera made the scene camera as a user does: it active, Ctrl Numpad 0 over the viewport."""
     right = next(o for o in rig_objects().values() if o.name == f"{RIG_NAME}_R")
+    # The clip's build out of sight (its collection's eye in the Outliner), so that the rig's board is the one seen.
+    clip_build = next(c for c in bpy.data.collections if c.get("zhang_calib_role") == "collection" and c.name != RIG_NAME)
+    bpy.context.view_layer.layer_collection.children[clip_build.name].hide_viewport = True
     for obj in bpy.context.view_layer.objects.selected:
         obj.select_set(False)
     right.select_set(True)
@@ -1037,7 +1042,10 @@ def s_rig_right_shot():
     from bpy_extras.view3d_utils import location_3d_to_region_2d
 
     scene = bpy.context.scene
-    if not wait(lambda: scene.camera is not None and scene.camera.name == state["right"], "Ctrl Numpad 0", 20):
+    r3d = area_of(main_window(), "VIEW_3D").spaces.active.region_3d
+    # The view flies from one camera to the other (smooth view): in between it is a perspective view.
+    if not wait(lambda: scene.camera is not None and scene.camera.name == state["right"]
+                and r3d.view_perspective == "CAMERA", "Ctrl Numpad 0", 20):
         return None
     right = scene.camera
     right.select_set(False)
