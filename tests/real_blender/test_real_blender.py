@@ -313,8 +313,11 @@ def test_ui_build_rig_from_a_file_makes_the_stereo_pair(ui_clip_session):
     """The Rigs panel opened, Build Rig from File and the rig file picked in its file browser: each
     instant's empty holds both cameras at the file's relative pose (the board through each Blender camera
     where the file's own pinhole puts it, to 0.01 px), Blender's stereo views are set, the panel's box says
-    what the rig is, and Ctrl Numpad 0 on the right camera shows the board where the right camera saw it."""
-    report, _, _ = ui_clip_session
+    what the rig is, and Ctrl Numpad 0 on the right camera shows the board where the right camera saw it
+    (and, in Blender's stereo display, where the left one did)."""
+    import cv2
+
+    report, out, _ = ui_clip_session
     rig = json.loads(Path(report["rig_file"]).read_text())
     cameras = {c["name"]: c for c in rig["cameras"]}
     assert report["rig_browser"]["directory"].rstrip("/") == str(Path(report["rig_file"]).parent)
@@ -363,6 +366,24 @@ def test_ui_build_rig_from_a_file_makes_the_stereo_pair(ui_clip_session):
     frame = report["rig_camera_frame"]
     v_left, v_top, v_right, v_bottom = frame["visible"]
     assert v_left <= left and frame_right <= v_right and v_top <= top and bottom <= v_bottom, frame
+    # With the stereo views on, the viewport draws both eyes (an anaglyph): in the screenshot the board is red
+    # where the left camera alone sees it and cyan where the right alone does, each eye through its own
+    # calibrated camera (measured: (110, 63, 63) and (63, 104, 105) RGB).
+    image = cv2.imread(str(out / "20-rig-right-camera.png")).astype(float)
+
+    def on_screen_of(name):
+        p = rig_file_pixels(rig, cameras[name], instant)
+        return np.column_stack([left + (p[:, 0] + 0.5) / 640 * (frame_right - left),
+                                top + (p[:, 1] + 0.5) / 480 * (bottom - top)])
+
+    eyes = {"left": on_screen_of("left"), "right": on_screen_of("right")}
+    for name, point in (("left", eyes["left"][eyes["left"][:, 0].argmax()]),
+                        ("right", eyes["right"][eyes["right"][:, 0].argmin()])):
+        x, y = (int(round(v)) for v in point)
+        b, g, r = image[y - 2:y + 3, x - 2:x + 3].reshape(-1, 3).mean(axis=0)
+        red = r > g + 25 and r > b + 25
+        cyan = g > r + 25 and b > r + 25
+        assert (red if name == "left" else cyan), (name, x, y, (r, g, b))
 
 
 def _step(report: dict, name: str) -> dict:

@@ -965,7 +965,7 @@ def s_rig_browser():
                            f"(it has {space.params.filename!r}, in {space.params.directory!r})")
     region = region_of(area, "WINDOW")
     screen_top = main_window().height - (browser.y + region.y + region.height)  # the list's top, y down
-    state["rig row"] = (browser.x + region.x + region.width // 4, screen_top + 8 + 9 * tries)
+    state["rig row"] = (browser.x + region.x + region.width // 4, screen_top + 17 + 9 * tries)  # below the column titles
     click(*state["rig row"], rest=False)
     return None
 
