@@ -175,7 +175,8 @@ def ui_session(blender, tmp_path_factory) -> tuple[dict, Path, str]:
 
 
 #: The clip session's screenshots: the sidebar as it chose and detected, then the window through a
-#: frame's camera and through the views camera.
+#: frame's camera and through the views camera; the Rigs panel after Build Rig, and the window through
+#: the rig's right camera.
 CLIP_SHOTS = {"12-clip-chosen": "sidebar", "13-clip-detected": "sidebar", "14-clip-look-through": "window",
               "15-clip-views-camera": "window", "19-rig-built": "sidebar", "20-rig-right-camera": "window"}
 
@@ -216,7 +217,8 @@ def write_rig_file(folder: Path, out: Path) -> None:
 @pytest.fixture(scope="session")
 def ui_clip_session(blender, tmp_path_factory) -> tuple[dict, Path]:
     """Use Active Clip in the real Blender's UI (ui_driver.py --session clip): a .blend whose scene
-    holds the test clip from scene frame 101, its range over the clip's frames 10 to 89."""
+    holds the test clip from scene frame 101, its range over the clip's frames 10 to 89; then Build Rig
+    from File on stereo.json beside it (write_rig_file)."""
     shoot = tmp_path_factory.mktemp("clip-shoot")
     session = shoot / "session.blend"
     setup = (f"import bpy; clip = bpy.data.movieclips.load({str(CLIP)!r}); clip.frame_start = 101; "
