@@ -40,6 +40,27 @@ def _calibration(spec_board):
     return Calibration((W, H), "brown", K, DIST, spec_board, 0.1, {}, views, {"K": K, "distortion": DIST})
 
 
+def refuse_overscan(monkeypatch) -> None:
+    """Every lens is too strong to overscan: Build Scene then makes no exact paths."""
+    from zhang_calib.core.errors import InputError
+    from zhang_calib.core.tools import overscan
+
+    def refuse(*args, **kwargs):
+        raise InputError("this lens needs more overscan than 4")
+
+    monkeypatch.setattr(overscan, "overscan_camera", refuse)
+
+
+def build_on_a_white_plate(tmp_path, owner: str):
+    """Build Scene's report for the test lens on one white plate."""
+    from zhang_calib.exchange.exr import write_exr
+
+    path = tmp_path / "plate01.exr"
+    write_exr(path, np.ones((H, W, 4), np.float32))
+    return build_scene(bpy.context.scene, owner, _calibration(BoardSpec("chessboard", 9, 6, 0.025).board()),
+                       {"plate01.exr": str(path)})
+
+
 @pytest.fixture
 def ramp_scene(tmp_path):
     from zhang_calib.exchange.exr import write_exr
@@ -81,18 +102,8 @@ def test_build_makes_labelled_undistort_and_distort_nodes(ramp_scene):
 
 def test_without_an_exact_path_the_distort_node_drives_the_output_unmuted(addon, tmp_path, monkeypatch):
     """A lens too strong to overscan has no exact paths: Blender's Distort node is then the output."""
-    from zhang_calib.core.tools import overscan
-    from zhang_calib.core.errors import InputError
-    from zhang_calib.exchange.exr import write_exr
-
-    def refuse(*args, **kwargs):
-        raise InputError("this lens needs more overscan than 4")
-
-    monkeypatch.setattr(overscan, "overscan_camera", refuse)
-    path = tmp_path / "plate01.exr"
-    write_exr(path, np.ones((H, W, 4), np.float32))
-    report = build_scene(bpy.context.scene, "strong", _calibration(BoardSpec("chessboard", 9, 6, 0.025).board()),
-                         {"plate01.exr": str(path)})
+    refuse_overscan(monkeypatch)
+    report = build_on_a_white_plate(tmp_path, "strong")
     assert any("no exact (ST map) distortion paths" in w for w in report.warnings)
     distort = compositor.find_distortion_nodes(report.compositor.tree, "strong")["DISTORT"]
     assert not distort.mute and report.compositor.output_from == "approximate"

@@ -6,14 +6,10 @@ drawn size without an editor: the real-Blender UI test measures the drawn sizes,
 """
 from __future__ import annotations
 
-import bpy
-import numpy as np
 import pytest
 
-from test_compositor import H, W, _calibration
+from test_compositor import build_on_a_white_plate, refuse_overscan
 from zhang_calib.blender.scene import compositor
-from zhang_calib.blender.scene.build import build_scene
-from zhang_calib.core.patterns import BoardSpec
 
 #: The whole tree (ours and Blender's default Render Layers and Composite) fits in this, editor units:
 #: a Compositing workspace's node editor (about 1300 x 800 px) shows it at 0.8x or more after Home.
@@ -53,20 +49,9 @@ def _overlaps(boxes) -> list[tuple[str, str]]:
 @pytest.fixture(params=["exact", "approximate"])
 def built_tree(request, tmp_path, monkeypatch):
     """Build Scene's compositor with the exact paths, and without them (a lens too strong to overscan)."""
-    from zhang_calib.core.errors import InputError
-    from zhang_calib.core.tools import overscan
-    from zhang_calib.exchange.exr import write_exr
-
     if request.param == "approximate":
-        def refuse(*args, **kwargs):
-            raise InputError("this lens needs more overscan than 4")
-
-        monkeypatch.setattr(overscan, "overscan_camera", refuse)
-    path = tmp_path / "plate01.exr"
-    write_exr(path, np.ones((H, W, 4), np.float32))
-    report = build_scene(bpy.context.scene, "shot", _calibration(BoardSpec("chessboard", 9, 6, 0.025).board()),
-                         {"plate01.exr": str(path)})
-    return request.param, report.compositor.tree
+        refuse_overscan(monkeypatch)
+    return request.param, build_on_a_white_plate(tmp_path, "shot").compositor.tree
 
 
 def test_the_compositor_fits_a_home_view_and_no_two_nodes_overlap(built_tree):
@@ -104,6 +89,5 @@ def test_nodes_in_a_frame_sit_where_the_layout_put_them_in_the_editor(built_tree
 def test_rebuilding_leaves_the_layout_as_it_was(built_tree, tmp_path):
     _, tree = built_tree
     before = _boxes(tree)
-    build_scene(bpy.context.scene, "shot", _calibration(BoardSpec("chessboard", 9, 6, 0.025).board()),
-                {"plate01.exr": str(tmp_path / "plate01.exr")})
+    build_on_a_white_plate(tmp_path, "shot")
     assert _boxes(tree) == before
