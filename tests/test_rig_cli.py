@@ -16,7 +16,7 @@ from zhang_calib.core.io import save_observations
 from zhang_calib.core.options import CalibrationOptions
 from zhang_calib.core.rig import two_cameras
 from zhang_calib.core.rig.pairing import pair_views
-from zhang_calib.core.rig.synthetic import pinhole, rig_scene
+from zhang_calib.core.rig.synthetic import pinhole, rig_scene, webcam_pair
 from zhang_calib.core.solve.calibrate import calibrate
 from zhang_calib.core.types import Observations
 from zhang_calib.core.views import PhotoRecord
@@ -79,9 +79,7 @@ def test_pairing_refuses_what_it_cannot_key():
 @pytest.fixture(scope="module")
 def rig_files(tmp_path_factory):
     folder = tmp_path_factory.mktemp("rig")
-    truth = [pinhole("left", image_size=(640, 480), f=500.0),
-             pinhole("right", image_size=(640, 480), f=500.0, rvec=(0.0, -0.05, 0.0), tvec=(-0.12, 0.0, 0.0))]
-    cameras, _ = rig_scene(truth, 12, np.random.default_rng(2), noise_px=0.3, pitch=0.04, distance_m=(0.6, 1.2))
+    cameras, _ = rig_scene(webcam_pair(), 12, np.random.default_rng(2), noise_px=0.3, pitch=0.04, distance_m=(0.6, 1.2))
     paths = []
     for name, obs in cameras:
         paths.append(folder / f"{name}.json")

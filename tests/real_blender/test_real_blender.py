@@ -199,11 +199,9 @@ def write_rig_file(folder: Path, out: Path) -> None:
     Blender holds one pixel aspect per scene, the reference camera's, and two cameras' fy/fx fitted apart
     differ a little (without it the board through the right camera was 0.07 px off here; the build warns)."""
     from zhang_calib.core.io import save_observations
-    from zhang_calib.core.rig.synthetic import pinhole, rig_scene
+    from zhang_calib.core.rig.synthetic import rig_scene, webcam_pair
 
-    truth = [pinhole("left", image_size=(640, 480), f=500.0),
-             pinhole("right", image_size=(640, 480), f=500.0, rvec=(0.0, -0.05, 0.0), tvec=(-0.12, 0.0, 0.0))]
-    cameras, _ = rig_scene(truth, 12, np.random.default_rng(2), noise_px=0.3, pitch=0.025, distance_m=(0.6, 1.2))
+    cameras, _ = rig_scene(webcam_pair(), 12, np.random.default_rng(2), noise_px=0.3, pitch=0.025, distance_m=(0.6, 1.2))
     paths = []
     for name, obs in cameras:
         paths.append(folder / f"{name}.json")

@@ -57,6 +57,12 @@ def fisheye(name: str, image_size=(1280, 960), fov_deg: float = 180.0, rvec=(0.0
     return TrueCamera(name, "fisheye", tuple(image_size), K, full, np.array(rvec, float), np.array(tvec, float))
 
 
+def webcam_pair() -> list[TrueCamera]:
+    """A stereo pair of 640 x 480 webcams (f = 500 px) 12 cm apart, the right one turned 3 degrees in."""
+    return [pinhole("left", image_size=(640, 480), f=500.0),
+            pinhole("right", image_size=(640, 480), f=500.0, rvec=(0.0, -0.05, 0.0), tvec=(-0.12, 0.0, 0.0))]
+
+
 def _visible(camera: TrueCamera, T_cam_board: np.ndarray, board: np.ndarray, margin: float = 5.0):
     rvec, tvec = pose_vectors(T_cam_board)
     points = board @ T_cam_board[:3, :2].T + T_cam_board[:3, 3]
