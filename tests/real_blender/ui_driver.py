@@ -837,18 +837,23 @@ def s_clip_looked():
     return 0.2
 
 
-def s_views_camera():
-    """The views camera made the scene camera as a user does: it active, then Ctrl Numpad 0 over the viewport."""
-    animated = next(o for o in collection().objects if o.name.endswith(" views"))
-    for obj in bpy.context.view_layer.objects.selected:
-        obj.select_set(False)
-    animated.select_set(True)
-    bpy.context.view_layer.objects.active = animated
-    x, y = viewport_spot()
-    xdo("mousemove", x, y)
+def press_ctrl_numpad_0_on(obj) -> None:
+    """`obj` selected alone and active, then Ctrl Numpad 0 over the viewport: the user's way of making
+    it the scene camera and looking through it."""
+    for other in bpy.context.view_layer.objects.selected:
+        other.select_set(False)
+    obj.select_set(True)
+    bpy.context.view_layer.objects.active = obj
+    xdo("mousemove", *viewport_spot())
     xdo("keydown", "Control_L")
     xdo("key", "KP_0")
     xdo("keyup", "Control_L")
+
+
+def s_views_camera():
+    """The views camera made the scene camera as a user does: it active, then Ctrl Numpad 0 over the viewport."""
+    animated = next(o for o in collection().objects if o.name.endswith(" views"))
+    press_ctrl_numpad_0_on(animated)
     state["animated"] = animated.name
     return 1.5
 
@@ -1026,14 +1031,7 @@ def s_rig_right_camera():
     # The clip's build out of sight (its collection's eye in the Outliner), so that the rig's board is the one seen.
     clip_build = next(c for c in bpy.data.collections if c.get("zhang_calib_role") == "collection" and c.name != RIG_NAME)
     bpy.context.view_layer.layer_collection.children[clip_build.name].hide_viewport = True
-    for obj in bpy.context.view_layer.objects.selected:
-        obj.select_set(False)
-    right.select_set(True)
-    bpy.context.view_layer.objects.active = right
-    xdo("mousemove", *viewport_spot())
-    xdo("keydown", "Control_L")
-    xdo("key", "KP_0")
-    xdo("keyup", "Control_L")
+    press_ctrl_numpad_0_on(right)
     state["right"] = right.name
     return 1.5
 
