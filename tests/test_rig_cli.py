@@ -306,3 +306,20 @@ def test_frames_one_camera_chose_are_used_by_the_others_that_saw_the_board(monke
     assert joint[0][2] == (CHOSEN, "chosen with camera b: an instant both saw")
     assert [status for status, _ in joint[1]] == [CHOSEN, BLURRED, CHOSEN]
     assert joint[1][0] == (CHOSEN, "chosen with camera a: an instant both saw")
+
+
+def test_a_rig_clip_without_the_board_is_refused_by_name(tmp_path):
+    import cv2
+
+    from video_clips import noise_frames
+
+    for camera in ("left", "right"):
+        (tmp_path / camera).mkdir()
+        for n, frame in enumerate(noise_frames(4, seed=len(camera))):
+            cv2.imwrite(str(tmp_path / camera / f"{n:04d}.png"), frame)
+    out = tmp_path / "rig.json"
+    ran = cli("calibrate-rig", f"{tmp_path}/left/####.png", f"{tmp_path}/right/####.png", *BOARD, "-o", out)
+    assert ran.returncode == 2 and not out.exists()
+    assert ran.stderr.strip().splitlines()[-1] == (
+        "error: the chessboard 9 x 6 inner corners, square 25 mm was not found in left/####.png (0 full detections "
+        "and 3 quick looks in the 4 frames read); check the pattern options (or --board)")

@@ -21,9 +21,9 @@ from ..core.patterns import BoardSpec
 from ..core.views import BLURRED, NEAR_DUPLICATE, NOT_CHOSEN
 from .clip_source import open_clip
 from .errors import NoUsablePhotosError
-from .frame_choice import CHOSEN, DEFAULT_MAX_FRAMES, Candidate, FrameChoice, choose_frames
+from .frame_choice import CHOSEN, DEFAULT_MAX_FRAMES, FrameChoice, choose_frames
 from .progress import Progress
-from .video import KEY_EVERY, ClipDetectionReport, _report, place_chosen, scan_clip
+from .video import KEY_EVERY, ClipDetectionReport, _report, board_not_found, place_chosen, scan_clip
 
 #: Fewer shared frames than this, and a camera chooses from all of its own (its lens needs views).
 MIN_SHARED = 3
@@ -52,21 +52,20 @@ def detect_rig_clips(paths: list[str | os.PathLike], spec: BoardSpec, *, every: 
     clips = [open_clip(path) for path in paths]
     scans = [scan_clip(clip, clip.frame_numbers(start, end, every), spec, progress, cancel, KEY_EVERY)
              for clip in clips]
-    found = [{r.number for r in records if r.points is not None} for records, _ in scans]
+    in_order = [[r.number for r in records if r.points is not None] for records, _ in scans]
+    found = [set(numbers) for numbers in in_order]
     for clip, (records, stats), numbers in zip(clips, scans, found):
         if not numbers:
-            raise NoUsablePhotosError(f"the {spec.describe()} was not found in {clip.info.name} (in the "
-                                      f"{len(records)} frames read)", _report(clip, records, None, spec, stats))
+            raise board_not_found(clip, records, spec, stats)
     own_choices, choices = [], []
     for k, (clip, (records, _)) in enumerate(zip(clips, scans)):
         shared = set().union(*(found[j] for j in range(len(clips)) if j != k)) & found[k]
         pool = shared if len(shared) >= MIN_SHARED else found[k]
         usable = [r for r in records if r.number in pool]
-        candidates = [Candidate(r.name, r.points, r.ids, r.spread, r.window) for r in usable]
+        candidates = [r.candidate() for r in usable]
         choice = choose_frames(candidates, spec.board(), clip.info.image_size, options[k], int(max_frames))
         own_choices.append({r.number: verdict for r, verdict in zip(usable, choice.verdicts)})
         choices.append(choice)
-    in_order = [[r.number for r in records if r.points is not None] for records, _ in scans]
     reports = []
     for clip, (records, stats), verdicts, base in zip(clips, scans, joint_verdicts(own_choices, in_order, names),
                                                       choices):

@@ -87,6 +87,10 @@ class FrameRecord:
             return View(self.name, self.placed, self.ids, self.std)
         return View(self.name, self.points, self.ids)
 
+    def candidate(self) -> Candidate:
+        """The frame as frame choice weighs it (a frame with points)."""
+        return Candidate(self.name, self.points, self.ids, self.spread, self.window)
+
 
 @dataclass
 class ScanStats:
@@ -349,11 +353,8 @@ def detect_clip(path: str | os.PathLike, spec: BoardSpec, *, every: int = 1, sta
     records, stats = scan_clip(clip, numbers, spec, progress, cancel, key_every)
     usable = [r for r in records if r.points is not None]
     if not usable:
-        report = _report(clip, records, None, spec, stats)
-        looks = f"{_count(stats.searches, 'full detection')} and {_count(stats.quick_looks, 'quick look')}"
-        raise NoUsablePhotosError(f"the {spec.describe()} was not found in {clip.info.name} ({looks} in the "
-                                  f"{len(records)} frames read); check the pattern options (or --board)", report)
-    candidates = [Candidate(r.name, r.points, r.ids, r.spread, r.window) for r in usable]
+        raise board_not_found(clip, records, spec, stats)
+    candidates = [r.candidate() for r in usable]
     choice = choose_frames(candidates, spec.board(), clip.info.image_size, options, int(max_frames))
     place_chosen(clip, records, choice, spec, cancel)
     report = _report(clip, records, choice, spec, stats)
@@ -361,6 +362,14 @@ def detect_clip(path: str | os.PathLike, spec: BoardSpec, *, every: int = 1, sta
         raise NoUsablePhotosError(f"every frame of {clip.info.name} that shows the board is too blurred to use "
                                   f"(edges spread over more than {choice.blur_limit_px:.2f} px)", report)
     return report
+
+
+def board_not_found(clip: Clip, records: list[FrameRecord], spec: BoardSpec, stats: ScanStats) -> NoUsablePhotosError:
+    """The error for a clip in none of whose frames read the board was found, with its report."""
+    looks = f"{_count(stats.searches, 'full detection')} and {_count(stats.quick_looks, 'quick look')}"
+    return NoUsablePhotosError(f"the {spec.describe()} was not found in {clip.info.name} ({looks} in the "
+                               f"{len(records)} frames read); check the pattern options (or --board)",
+                               _report(clip, records, None, spec, stats))
 
 
 def place_chosen(clip: Clip, records: list[FrameRecord], choice: FrameChoice, spec: BoardSpec, cancel=None) -> None:
