@@ -22,8 +22,8 @@ from zhang_calib.core.trust.quality import trusted_mask
 from zhang_calib.core.lens.projection import normalised_from_pixels
 from zhang_calib.exchange.fidelity import PINHOLE_REACH_DEG, Samples, convert, measure_errors
 from zhang_calib.exchange.load import load_any
-from zhang_calib.exchange.tde import (FOCAL_LENGTH, CurveKey, TdeLensFile, lens_file_text, parse_lens_file,
-                                      parse_tde_lens, read_tde_lens, tde_lens_text, write_tde_lens)
+from zhang_calib.exchange.tde import (FOCAL_LENGTH, CurveKey, TdeLensFile, chord_keys, lens_file_text,
+                                      parse_lens_file, parse_tde_lens, read_tde_lens, tde_lens_text, write_tde_lens)
 
 
 class ImportedLens:
@@ -70,6 +70,66 @@ def import_lens(text: str) -> ImportedLens:
                 samples = [tuple(float(v) for v in readline().split()[:3]) for _ in range(int(readline().strip()))]
                 lens.lut[name] = samples
     return lens
+
+
+#: How a curve editor could read 3DE's keys between them (`curve_value`).
+READINGS = ("linear", "bezier", "hermite", "catmull-rom", "pchip")
+
+
+def curve_value(keys, x: float, reading: str = "linear") -> float:
+    """The curve through keys as import_lens reads them (((x, y), tangent1, tangent2, mode), x increasing)
+    at x, read one of the ways a curve editor could (3DE's own evaluation is inside its binary):
+
+    - "linear": the straight line between the keys either side (our reading of LINEAR);
+    - "bezier": the cubic Bezier segment from a key to the next, its handles the key + its tangent2 and
+      the next key + its tangent1, solved for the t where its x is x;
+    - "hermite": the cubic in x from a key to the next whose slopes are the key's tangent2's t_y / t_x and
+      the next key's tangent1's (0 where t_x is 0: (0, 0) tangents read as flat);
+    - "catmull-rom": the tangents ignored, a cubic in x whose slope at a key is the chord between its
+      neighbours' ((y_next - y_prev) / (x_next - x_prev)), at the ends their one chord's;
+    - "pchip": the tangents ignored, the monotone cubic through the keys (Fritsch and Carlson; scipy's).
+
+    Beyond the keys, the end keys' values."""
+    xs = np.array([k[0][0] for k in keys])
+    ys = np.array([k[0][1] for k in keys])
+    assert (np.diff(xs) > 0).all()
+    if len(keys) == 1 or x <= xs[0] or x >= xs[-1]:
+        return float(np.interp(x, xs, ys))
+    if reading == "linear":
+        return float(np.interp(x, xs, ys))
+    if reading == "pchip":
+        from scipy.interpolate import PchipInterpolator
+
+        return float(PchipInterpolator(xs, ys)(x))
+    i = int(np.searchsorted(xs, x, side="right")) - 1
+    (x0, y0), (x1, y1) = keys[i][0], keys[i + 1][0]
+    if reading == "bezier":
+        p = np.array([(x0, y0), (x0 + keys[i][2][0], y0 + keys[i][2][1]),
+                      (x1 + keys[i + 1][1][0], y1 + keys[i + 1][1][1]), (x1, y1)])
+
+        def at(t):
+            return ((1 - t) ** 3 * p[0] + 3 * (1 - t) ** 2 * t * p[1] + 3 * (1 - t) * t ** 2 * p[2]
+                    + t ** 3 * p[3])
+        lo, hi = 0.0, 1.0  # x(t) rises from x0 to x1 (handles between them in x)
+        for _ in range(100):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if at(mid)[0] < x else (lo, mid)
+        return float(at(0.5 * (lo + hi))[1])
+    h = x1 - x0
+    if reading == "hermite":
+        def slope(t):
+            return t[1] / t[0] if t[0] != 0 else 0.0
+        m0, m1 = slope(keys[i][2]), slope(keys[i + 1][1])
+    elif reading == "catmull-rom":
+        def slope(j):
+            a, b = max(j - 1, 0), min(j + 1, len(xs) - 1)
+            return (ys[b] - ys[a]) / (xs[b] - xs[a])
+        m0, m1 = slope(i), slope(i + 1)
+    else:
+        raise ValueError(reading)
+    s = (x - x0) / h
+    return float((2 * s ** 3 - 3 * s ** 2 + 1) * y0 + (s ** 3 - 2 * s ** 2 + s) * h * m0
+                 + (-2 * s ** 3 + 3 * s ** 2) * y1 + (s ** 3 - s ** 2) * h * m1)
 
 
 def ldpk_parameters(imported: ImportedLens) -> dict:
@@ -237,6 +297,61 @@ def test_a_keyed_file_is_read_at_its_own_focal_length_and_says_so(tmp_path):
     (tmp_path / "zoom.txt").write_text(lens_file_text(keyed_lens()))
     cal = read_tde_lens(tmp_path / "zoom.txt")
     assert "the 3DE lens varies (DISTORTION_DYNAMIC_FOCAL_LENGTH)" in cal.warnings[-1]
+
+
+def chord_keyed_lens(flat: bool = False) -> TdeLensFile:
+    """A zoom lens keyed at uneven focal lengths on curved values, its keys `chord_keys`'s (flat: the same
+    keys with (0, 0) tangents, as files were written before)."""
+    cam = tde_camera_from_intrinsics(K, SIZE)
+    model = TDE_MODELS["3de-radial4"]
+    xs = np.array([2.4, 2.55, 2.9, 3.7, 5.0, 5.3])
+    curves = {"Distortion - Degree 2": -0.08 + 0.03 * np.sqrt(xs - 2.0), "Quartic Distortion - Degree 4": 0.01 / xs ** 2}
+    keys = {n: chord_keys(xs, ys) for n, ys in curves.items()}
+    if flat:
+        keys = {n: tuple(CurveKey(k.x, k.y, mode=k.mode) for k in ks) for n, ks in keys.items()}
+    values = dict.fromkeys(model.parameters, 0.0) | {n: float(ys[0]) for n, ys in curves.items()}
+    return TdeLensFile("zhang_calib 320x240 zoom", cam, model, values, FOCAL_LENGTH, keys)
+
+
+def test_the_keys_tangents_make_a_bezier_or_hermite_reading_the_straight_line(tmp_path):
+    lens_file = chord_keyed_lens()
+    text = lens_file_text(lens_file)
+    imported = import_lens(text)  # 3DE's import loop reads it
+    for name, keys in imported.curves.items():
+        if not keys:
+            continue
+        assert all(mode == "LINEAR" for *_, mode in keys)
+        points = np.array([k[0] for k in keys])
+        chords = np.diff(points, axis=0)
+        # Tangents from the key along the chords: tangent1 back to the previous key, tangent2 on to the next,
+        # a third of the way; the ends continue their one chord.
+        assert np.allclose([k[1] for k in keys], -np.vstack([chords[:1], chords]) / 3, rtol=0, atol=1e-15)
+        assert np.allclose([k[2] for k in keys], np.vstack([chords, chords[-1:]]) / 3, rtol=0, atol=1e-15)
+        for (x0, y0), (x1, y1) in zip(points, points[1:]):
+            for s in (0.25, 0.5, 0.75):
+                x = x0 + s * (x1 - x0)
+                line = y0 + s * (y1 - y0)
+                assert abs(curve_value(keys, x, "linear") - line) < 1e-12
+                assert abs(curve_value(keys, x, "bezier") - line) < 1e-9, (name, x)
+                assert abs(curve_value(keys, x, "hermite") - line) < 1e-9, (name, x)
+    # Our reader reads the tangents back as written, and the older files' (0, 0) ones as before.
+    back, _ = parse_lens_file(text)
+    assert back.keys == lens_file.keys
+    flat = chord_keyed_lens(flat=True)
+    back_flat, _ = parse_lens_file(lens_file_text(flat))
+    assert back_flat.keys == flat.keys and all(k.tangent1 == k.tangent2 == (0.0, 0.0)
+                                               for ks in back_flat.keys.values() for k in ks)
+    for i, written in enumerate((lens_file, flat)):
+        (tmp_path / f"zoom{i}.txt").write_text(lens_file_text(written))
+        assert "varies (DISTORTION_DYNAMIC_FOCAL_LENGTH)" in read_tde_lens(tmp_path / f"zoom{i}.txt").warnings[-1]
+    # What (0, 0) tangents leave open: a Hermite reading of them is flat at every key, an S between keys
+    # (its Bezier stays on the chord: all four points are on it).
+    keys = import_lens(lens_file_text(flat)).curves["Distortion - Degree 2"]
+    (x0, y0), (x1, y1) = keys[3][0], keys[4][0]
+    x = x0 + 0.25 * (x1 - x0)
+    line = y0 + 0.25 * (y1 - y0)
+    assert abs(curve_value(keys, x, "bezier") - line) < 1e-9
+    assert curve_value(keys, x, "hermite") - line == pytest.approx((0.15625 - 0.25) * (y1 - y0), rel=1e-9)
 
 
 def test_the_older_layout_still_reads():

@@ -187,35 +187,36 @@ def steady_zoom_file(steady_zoom):
     return built, lens_file_text(built.lens)
 
 
-def tde_at_focal(imported, focal_cm: float, x: float | None = None) -> dict:
+def tde_at_focal(imported, focal_cm: float, x: float | None = None, reading: str = "linear") -> dict:
     """LDPK's parameters at a focal length (and at x on the curves: the focal length, or the focus distance
-    in cm) from what 3DE's import read: each keyed parameter on the straight line between the keys either
-    side (every key is LINEAR), the others their value."""
+    in cm) from what 3DE's import read: each keyed parameter its curve's value there, read as `reading`
+    (test_exchange_tde.curve_value; "linear": the straight line between the keys either side, as every key
+    is LINEAR), the others their value."""
+    from tests.test_exchange_tde import curve_value
+
     values = dict(imported.parameters)
     for name, keys in imported.curves.items():
         if keys:
             assert all(k[3] == "LINEAR" for k in keys)
-            xs, ys = np.array([k[0] for k in keys]).T
-            assert (np.diff(xs) > 0).all()
-            values[name] = float(np.interp(focal_cm if x is None else x, xs, ys))
+            values[name] = curve_value(keys, focal_cm if x is None else x, reading)
     return {"tde4_focal_length_cm": focal_cm, "tde4_filmback_width_cm": imported.filmback[0],
             "tde4_filmback_height_cm": imported.filmback[1], "tde4_lens_center_offset_x_cm": imported.lco[0],
             "tde4_lens_center_offset_y_cm": imported.lco[1], "tde4_pixel_aspect": imported.pixel_aspect,
             "tde4_custom_focus_distance_cm": 100.0, **values}
 
 
-def ldpk_against_ours(imported, cal, pixels, x=None):
+def ldpk_against_ours(imported, cal, pixels, x=None, reading="linear"):
     """(distort, undistort) errors, pixels, of 3DE's lens (LDPK, at the focal length 3DE's camera has for
-    our lens: fx times the filmback over the image width) against our lens, by OpenCV, at plate pixels.
-    The two pinholes may differ (3DE's lens centre is one for the whole range): both sides are compared
-    as rays, each through its own pinhole."""
+    our lens: fx times the filmback over the image width; its curves read as `reading`, tde_at_focal)
+    against our lens, by OpenCV, at plate pixels. The two pinholes may differ (3DE's lens centre is one
+    for the whole range): both sides are compared as rays, each through its own pinhole."""
     from zhang_calib.core.tools.tde import TdeCamera, intrinsics_from_tde_camera
     from tests import ldpk
     from tests.test_exchange_fidelity import opencv_ideal
 
     size = cal.image_size
     focal_cm = cal.fx * imported.filmback[0] / size[0]
-    parameters = tde_at_focal(imported, focal_cm, x)
+    parameters = tde_at_focal(imported, focal_cm, x, reading)
     K3 = intrinsics_from_tde_camera(TdeCamera(focal_cm, imported.filmback, imported.lco, imported.pixel_aspect, size))
     K = np.asarray(cal.K, float)
     f, c, f3, c3 = K[[0, 1], [0, 1]], K[[0, 1], [2, 2]], K3[[0, 1], [0, 1]], K3[[0, 1], [2, 2]]
@@ -247,6 +248,14 @@ def test_a_zoom_in_one_3de_file_through_3des_import_and_ldpk(steady_zoom, steady
     # The keys run over the whole range: the stations are among them.
     assert {18.0, 30.0, 42.0, 55.0} <= {k.focal_mm for k in built.keys}
     assert built.centre_miss_px < 1e-3  # a lens whose principal point stays put: 3DE's one lens centre holds it
+    # Every curve's tangents make a Bezier or Hermite reading of it the straight line between keys.
+    from tests.test_exchange_tde import curve_value
+    for name in fitted:
+        keys = imported.curves[name]
+        for (x0, y0), (x1, y1) in zip((k[0] for k in keys), (k[0] for k in keys[1:])):
+            line = 0.5 * (y0 + y1)
+            for reading in ("bezier", "hermite"):
+                assert abs(curve_value(keys, 0.5 * (x0 + x1), reading) - line) < 1e-9, (name, x0, reading)
     # The ends, a station, and settings between keys and between stations.
     between = 0.5 * (built.keys[7].focal_mm + built.keys[8].focal_mm)
     for focal in (18.0, 30.0, 55.0, between, 36.5):

@@ -65,8 +65,8 @@ class CurveKey:
 
     Attributes:
         x, y: the key's position.
-        tangent1, tangent2: (x, y) of its incoming and outgoing tangents (3DE computes them for
-            SMOOTH and LINEAR keys).
+        tangent1, tangent2: its incoming and outgoing tangents, (x, y) vectors from the key (tangent1
+            pointing back, negative x; tangent2 forward). See `chord_keys`.
         mode: one of KEY_MODES.
     """
 
@@ -75,6 +75,37 @@ class CurveKey:
     tangent1: tuple[float, float] = (0.0, 0.0)
     tangent2: tuple[float, float] = (0.0, 0.0)
     mode: str = "SMOOTH"
+
+
+def chord_keys(xs, ys, mode: str = "LINEAR") -> tuple[CurveKey, ...]:
+    """Keys at (xs, ys) (xs increasing) whose curve between neighbours is the straight line (the chord)
+    under every reading a curve editor gives a key's mode and tangents.
+
+    3DE's evaluation between keys is inside its binary. What public 3DE4 scripts show: 3DE's own
+    "Extract Focal Length from OpenEXR Metadata" (v1.3) keys the camera's zoom curve with
+    createCurveKey + setCurveKeyMode(..., "LINEAR") and no tangents, "a key for a piecewise linear
+    curve"; the "Import Lens" scripts read the file's t1 and t2 into setCurveKeyTangent1 and
+    setCurveKeyTangent2 as they stand; the "Camera/Object offset Curve Editor" (v1.2) gives a SMOOTH or
+    BROKEN key tangent1 = (previous key - next key) / 50 and tangent2 = -tangent1 (and leaves a LINEAR
+    key's alone): tangents are (x, y) vectors from the key, tangent1 pointing back (negative x),
+    tangent2 forward, their slope the curve's there. So each key here has tangent1 one third of the
+    way back along the chord to the previous key and tangent2 one third of the way along the chord to
+    the next (the first key's tangent1 and the last's tangent2 continue their one chord):
+    - LINEAR read as straight lines: the chords;
+    - a cubic Bezier segment with handles key + tangent2 and next key + tangent1: handles one third
+      along the chord make x(t) linear and the segment the chord itself;
+    - a Hermite segment with each tangent's slope t_y / t_x as the curve's slope: both ends' slopes
+      are the chord's, so the cubic is the chord;
+    - any reading that puts the handles along the tangents (of whatever length) stays on the chord.
+    One key alone gets tangents (0, 0).
+    """
+    xs, ys = [float(x) for x in xs], [float(y) for y in ys]
+    chords = [((x1 - x0) / 3.0, (y1 - y0) / 3.0) for x0, x1, y0, y1 in zip(xs, xs[1:], ys, ys[1:])]
+    if not chords:
+        return tuple(CurveKey(x, y, mode=mode) for x, y in zip(xs, ys))
+    incoming = [chords[0], *chords]   # the chord each key's tangent1 runs back along
+    outgoing = [*chords, chords[-1]]  # and its tangent2 forward along
+    return tuple(CurveKey(x, y, (-a[0], -a[1]), b, mode) for x, y, a, b in zip(xs, ys, incoming, outgoing))
 
 
 @dataclass(frozen=True)

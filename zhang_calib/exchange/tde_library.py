@@ -10,7 +10,9 @@ each key the library's lens is taken as `library at` gives it (core/library/eval
 with its trusted region) and converted to the 3DE model by the conversion the single-lens 3DE export
 uses (exchange/fidelity.convert, on KEY_SAMPLES samples of the plate); a key's x is that lens's 3DE
 focal length (fx times the filmback width over the image width) or its focus distance, its y the
-converted parameter. Every key is LINEAR: a straight line between it and the next.
+converted parameter. Every key is LINEAR, a straight line between it and the next, and its tangents run
+along the chords to its neighbours, so that a Bezier or Hermite reading of the curve is the same
+straight line (exchange/tde.py: chord_keys).
 
 What the file cannot hold: 3DE's lens has one filmback, one lens centre offset and one pixel aspect for
 the whole range. The file writes the mean of the keys' principal points and pixel aspects, and
@@ -33,7 +35,7 @@ from ..core.library.record import LensLibrary
 from ..core.tools.tde import TDE_MODELS, TdeCamera, intrinsics_from_tde_camera, tde_camera_from_intrinsics
 from .fidelity import Conversion, convert, plate_samples
 from .ulens import _focus_cm_of
-from .tde import FOCAL_LENGTH, FOCUS_DISTANCE, TDE_FORMATS, CurveKey, TdeLensFile, lens_file_text
+from .tde import FOCAL_LENGTH, FOCUS_DISTANCE, TDE_FORMATS, TdeLensFile, chord_keys, lens_file_text
 
 #: Plate samples each key's conversion is fitted and judged on (the single-lens export's 40,000 would
 #: make a library of a few hundred keys take minutes).
@@ -149,7 +151,7 @@ def library_lens_file(library: LensLibrary, fmt: str = "3de-radial4", sensor_mm:
     for f_cm, cal in zip(focal_cm, cals):
         at_key = TdeCamera(f_cm, camera.filmback_cm, camera.lens_center_offset_cm, camera.pixel_aspect, tuple(size))
         miss = max(miss, _centre_miss(np.asarray(cal.K, float), intrinsics_from_tde_camera(at_key), size))
-    curves = {name: tuple(CurveKey(k.x, k.conversion.parameters[name], mode="LINEAR") for k in keys)
+    curves = {name: chord_keys([k.x for k in keys], [k.conversion.parameters[name] for k in keys])
               for name in model.fitted}
     values = dict(keys[0].conversion.parameters, **model.fixed)
     name = f"zhang_calib {int(size[0])}x{int(size[1])} {fmt} {library.name}".strip()
