@@ -205,11 +205,12 @@ def tde_at_focal(imported, focal_cm: float, x: float | None = None, reading: str
             "tde4_custom_focus_distance_cm": 100.0, **values}
 
 
-def ldpk_against_ours(imported, cal, pixels, x=None, reading="linear"):
-    """(distort, undistort) errors, pixels, of 3DE's lens (LDPK, at the focal length 3DE's camera has for
-    our lens: fx times the filmback over the image width; its curves read as `reading`, tde_at_focal)
-    against our lens, by OpenCV, at plate pixels. The two pinholes may differ (3DE's lens centre is one
-    for the whole range): both sides are compared as rays, each through its own pinhole."""
+def ldpk_maps(imported, cal, pixels, x=None, reading="linear"):
+    """3DE's lens (LDPK, at the focal length 3DE's camera has for our lens: fx times the filmback over the
+    image width; its curves read as `reading`, tde_at_focal) beside our lens (OpenCV) at plate pixels:
+    (where 3DE distorts our lens's ideal pixels to, where 3DE undistorts the plate pixels to (through our
+    K), our ideal pixels), (N, 2) each, a point LDPK refuses NaN. The two pinholes may differ (3DE's lens
+    centre is one for the whole range): each side's ray goes through its own pinhole."""
     from zhang_calib.core.tools.tde import TdeCamera, intrinsics_from_tde_camera
     from tests import ldpk
     from tests.test_exchange_fidelity import opencv_ideal
@@ -222,14 +223,21 @@ def ldpk_against_ours(imported, cal, pixels, x=None, reading="linear"):
     f, c, f3, c3 = K[[0, 1], [0, 1]], K[[0, 1], [2, 2]], K3[[0, 1], [0, 1]], K3[[0, 1], [2, 2]]
     ideal = opencv_ideal(cal, pixels)  # our lens: plate pixel -> ideal pixel through K
     undistorted, ok_u = ldpk.evaluate(imported.model, "undistort", ldpk.unit_from_pixels(pixels, size), parameters)
-    ray = (ldpk.pixels_from_unit(undistorted, size) - c3) / f3
-    undistort_err = np.hypot(*((ray * f + c) - ideal).T)
+    undistorted = (ldpk.pixels_from_unit(undistorted, size) - c3) / f3 * f + c
     distorted, ok_d = ldpk.evaluate(imported.model, "distort",
                                     ldpk.unit_from_pixels((ideal - c) / f * f3 + c3, size), parameters)
-    distort_err = np.hypot(*(ldpk.pixels_from_unit(distorted, size) - pixels).T)
-    undistort_err[~ok_u] = np.inf
-    distort_err[~ok_d] = np.inf
-    return distort_err, undistort_err
+    distorted = ldpk.pixels_from_unit(distorted, size)
+    undistorted[~ok_u] = np.nan
+    distorted[~ok_d] = np.nan
+    return distorted, undistorted, ideal
+
+
+def ldpk_against_ours(imported, cal, pixels, x=None, reading="linear"):
+    """(distort, undistort) errors, pixels, of 3DE's lens against ours at plate pixels (ldpk_maps); inf
+    where LDPK refuses a point."""
+    distorted, undistorted, ideal = ldpk_maps(imported, cal, pixels, x, reading)
+    return (np.nan_to_num(np.hypot(*(distorted - pixels).T), nan=np.inf),
+            np.nan_to_num(np.hypot(*(undistorted - ideal).T), nan=np.inf))
 
 
 @pytest.mark.slow
