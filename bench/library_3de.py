@@ -84,7 +84,8 @@ def main() -> int:
     print(f"between keys: {len(settings)} settings from {settings[0]:.2f} to {settings[-1]:.2f} mm")
     print("reading                     vs our spline px (at mm)   vs the straight lines px (at mm)")
     for label, *_ in readings:
-        print(f"{label:26s}  {worst[label]:16.4f} ({worst_at[label]:5.2f})   {added[label]:24.2g} ({where[label]:5.2f})")
+        apart = f"{added[label]:24.2g} ({where[label]:5.2f})" if label != "linear" else f"{'(the reference)':>32s}"
+        print(f"{label:26s}  {worst[label]:16.4f} ({worst_at[label]:5.2f})   {apart}")
     return 0
 
 
