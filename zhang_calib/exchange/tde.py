@@ -81,8 +81,8 @@ def chord_keys(xs, ys, mode: str = "LINEAR") -> tuple[CurveKey, ...]:
     """Keys at (xs, ys) (xs increasing) whose curve between neighbours is the straight line (the chord)
     under every reading a curve editor gives a key's mode and tangents.
 
-    3DE's evaluation between keys is inside its binary. What public 3DE4 scripts show: 3DE's own
-    "Extract Focal Length from OpenEXR Metadata" (v1.3) keys the camera's zoom curve with
+    3DE's evaluation between keys is inside its binary. What public 3DE4 scripts show: "Extract Focal
+    Length from OpenEXR Metadata" (v1.3) keys the camera's zoom curve with
     createCurveKey + setCurveKeyMode(..., "LINEAR") and no tangents, "a key for a piecewise linear
     curve"; the "Import Lens" scripts read the file's t1 and t2 into setCurveKeyTangent1 and
     setCurveKeyTangent2 as they stand; the "Camera/Object offset Curve Editor" (v1.2) gives a SMOOTH or
