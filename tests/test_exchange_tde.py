@@ -354,6 +354,22 @@ def test_the_keys_tangents_make_a_bezier_or_hermite_reading_the_straight_line(tm
     assert curve_value(keys, x, "hermite") - line == pytest.approx((0.15625 - 0.25) * (y1 - y0), rel=1e-9)
 
 
+def test_a_file_with_broken_keys_reads_and_we_never_write_one(tmp_path):
+    # Public 3DE4 curve-editor scripts set a key's mode to BROKEN (its two tangents differ): a lens file
+    # 3DE writes after such an edit holds it, and our reader takes it as it takes the other modes.
+    text = lens_file_text(chord_keyed_lens())
+    broken = text.replace(" LINEAR\n", " BROKEN\n", 1)
+    assert broken != text
+    back, _ = parse_lens_file(broken)
+    assert "BROKEN" in {k.mode for ks in back.keys.values() for k in ks}
+    (tmp_path / "broken.txt").write_text(broken)
+    assert "varies (DISTORTION_DYNAMIC_FOCAL_LENGTH)" in read_tde_lens(tmp_path / "broken.txt").warnings[-1]
+    with pytest.raises(InputError, match="mode is one of SMOOTH, LINEAR, CONSTANT, USER, not 'BROKEN'"):
+        lens_file_text(back)
+    with pytest.raises(InputError, match="a curve key is 'x y t1x t1y t2x t2y MODE'"):
+        parse_lens_file(text.replace(" LINEAR\n", " WOBBLY\n", 1))
+
+
 def test_the_older_layout_still_reads():
     text = ("zhang_calib 320x240 3de-classic\n3.6 2.7 3.0 1.3333 0.0 0.0 1.0\n0\n3DE Classic LD Model\n"
             "Distortion\n-0.1\nAnamorphic Squeeze\n1.0\nCurvature X\n0.0\nCurvature Y\n0.0\nQuartic Distortion\n0.01\n")

@@ -55,6 +55,9 @@ END = "<end_of_file>"
 LUT_BEGIN, LUT_END = "<begin_2dlut_samples>", "<end_2dlut_samples>"
 #: 3DE's curve key modes.
 KEY_MODES = ("SMOOTH", "LINEAR", "CONSTANT", "USER")
+#: Modes a lens file we read may hold: also BROKEN, which public 3DE4 curve-editor scripts set
+#: (setCurveKeyMode) on keys whose two tangents differ. We never write it.
+READ_KEY_MODES = (*KEY_MODES, "BROKEN")
 #: Every model a lens file we read may name: the fitted ones and the anamorphic ones (exact).
 _READ_MODELS = (*TDE_MODELS.values(), *TDE_ANAMORPHIC_MODELS.values())
 
@@ -301,7 +304,7 @@ def parse_lens_file(text: str, where: str = "the 3DE lens file") -> tuple[TdeLen
                     x, y, t1x, t1y, t2x, t2y = (float(v) for v in fields[:6])
                 except ValueError:
                     fields = []
-                if len(fields) != 7 or fields[6] not in KEY_MODES:
+                if len(fields) != 7 or fields[6] not in READ_KEY_MODES:
                     raise InputError(f"{where} line {lines.at}: a curve key is 'x y t1x t1y t2x t2y MODE'")
                 parameter_keys.append(CurveKey(x, y, (t1x, t1y), (t2x, t2y), fields[6]))
             if parameter_keys:
