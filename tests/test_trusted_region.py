@@ -147,6 +147,27 @@ def test_near_data_is_every_corner_compared_with_every_point():
         assert np.array_equal(trusted_region.near_data(points, corners, reach), pairwise.any(axis=1)), trial
 
 
+def test_a_corners_neighbours_are_the_nearest_and_ties_go_to_the_lower_board_index():
+    """Against every pair sorted by (distance, board index): regular grids (ties at every edge), grids
+    with holes, and scattered points, above and below the size where the search goes by cells; and the
+    pitch, the median distance to the nearest other point."""
+    rng = np.random.default_rng(3)
+    grid = np.stack(np.meshgrid(np.arange(80.0), np.arange(50.0)), axis=-1).reshape(-1, 2) * 12.5
+    cases = [grid, grid[:54], grid[rng.random(len(grid)) < 0.6], grid[rng.random(len(grid)) < 0.02],
+             rng.uniform(0, 900, (2500, 2)), np.r_[grid[:30], grid[:30] + 1e5], grid[:3]]
+    for trial, points in enumerate(cases):
+        ids = rng.permutation(len(points) * 2)[: len(points)]
+        d = np.linalg.norm(points[:, None] - points[None], axis=-1)
+        np.fill_diagonal(d, np.inf)
+        pitch = float(np.median(d.min(axis=1)))
+        assert trusted_region._pitch(points) == pytest.approx(pitch, rel=1e-15), trial
+        k = min(trusted_region.NEIGHBOURS, len(points) - 1)
+        same = np.round(d / (trusted_region.TIE_UNIT * pitch))
+        expected = [sorted(range(len(points)), key=lambda j: (same[i, j], ids[j]))[:k] for i in range(0, len(points), 7)]
+        got = trusted_region._nearest(points, ids, k, trusted_region.TIE_UNIT * pitch)[::7]
+        assert [sorted(row) for row in got.tolist()] == [sorted(row) for row in expected], trial
+
+
 def test_the_mask_is_stored_on_the_std_grid_and_every_reader_gets_the_same_answer():
     obs, _, _ = random_scene(12, 9, 6, np.random.default_rng(8), noise_px=0.3, board_fraction=0.5, spread=0.3)
     cal = calibrate(obs, CalibrationOptions(model="brown"))

@@ -74,29 +74,136 @@ def _pitch_ratio(pixels: np.ndarray, board: np.ndarray, others: np.ndarray) -> n
     return np.median(image / np.maximum(on_board, 1e-300), axis=-1)
 
 
+#: Distances to a corner's neighbours are compared in units of this share of the board's pitch.
+TIE_UNIT = 1e-9
+#: The neighbour search compares about this many (point, candidate) pairs at a time (bounding its memory).
+_PAIRS = 1 << 20
+
+
+def _candidates(points: np.ndarray):
+    """Yields (rows, others, distance) for every point of the (P, 2) `points`, some rows at a time:
+    `others` (R, M) positions in `points` of candidate neighbours of points[rows] (padded with 0) and
+    `distance` (R, M) the distance to each (inf for padding and for the point itself). Every point
+    nearer than the row's `reach` is among its candidates, where a fourth value (R,) says how far that
+    is (inf: every point is a candidate).
+
+    The points go into square cells about their typical spacing across; a point's candidates are those
+    of the 5 x 5 cells around its own, so every point within two cells' side of it is one."""
+    n = len(points)
+    low = points.min(axis=0)
+    extent = points.max(axis=0) - low
+    size = max(float(np.sqrt(extent[0] * extent[1] / n)), float(extent.max()) / n, 1e-300)
+    index = np.floor((points - low) / size).astype(np.int64)
+    nx, ny = index.max(axis=0) + 1
+    if n * n <= _PAIRS or nx * ny > 16 * n:  # small, or too sparse for cells to pay: every pair
+        rows = max(1, _PAIRS // n)
+        for begin in range(0, n, rows):
+            r = np.arange(begin, min(n, begin + rows))
+            d = np.hypot(points[r, None, 0] - points[None, :, 0], points[r, None, 1] - points[None, :, 1])
+            d[np.arange(len(r)), r] = np.inf
+            yield r, np.broadcast_to(np.arange(n), d.shape), d, np.full(len(r), np.inf)
+        return
+    cell = index[:, 0] * ny + index[:, 1]
+    by_cell = np.argsort(cell, kind="stable")
+    counts = np.bincount(cell, minlength=nx * ny)
+    firsts = np.cumsum(counts) - counts
+    steps = np.arange(-2, 3)
+    dx, dy = [a.reshape(-1) for a in np.meshgrid(steps, steps, indexing="ij")]
+    cx, cy = index[:, 0, None] + dx, index[:, 1, None] + dy  # (P, 25)
+    real = (cx >= 0) & (cx < nx) & (cy >= 0) & (cy < ny)
+    around = np.where(real, cx * ny + cy, 0)
+    found = np.where(real, counts[around], 0)  # (P, 25) points in each cell around
+    width = int(found.sum(axis=1).max())
+    rows = max(1, _PAIRS // max(width, 1))
+    for begin in range(0, n, rows):
+        r = np.arange(begin, min(n, begin + rows))
+        c, f = around[r].reshape(-1), found[r].reshape(-1)
+        positions, owner = _spans(firsts[c], f)
+        row = np.repeat(np.repeat(np.arange(len(r)), 25), f)
+        per_row = np.bincount(row, minlength=len(r))
+        column = np.arange(len(row)) - np.repeat(np.cumsum(per_row) - per_row, per_row)
+        others = np.zeros((len(r), width), np.int64)
+        others[row, column] = by_cell[positions]
+        d = np.full((len(r), width), np.inf)
+        k = others[row, column]
+        d[row, column] = np.hypot(points[r[row], 0] - points[k, 0], points[r[row], 1] - points[k, 1])
+        d[row[k == r[row]], column[k == r[row]]] = np.inf
+        yield r, others, d, np.full(len(r), 2.0 * size)
+
+
+def _nearest(points: np.ndarray, ids: np.ndarray, k: int, unit: float) -> np.ndarray:
+    """(P, k) positions in `points` (P, 2) of each point's k nearest others, itself left out.
+
+    Deterministic on regular grids, where many neighbours are equally near: distances are compared
+    rounded to whole multiples of `unit` (TIE_UNIT of the pitch), so equal ones, within that, go to the
+    lower board index `ids` (P,)."""
+    n = len(points)
+    if k <= 0 or n < 2:
+        return np.zeros((n, 0), int)
+    rank = np.empty(n, np.int64)  # of each point's board index among the points'
+    rank[np.argsort(ids, kind="stable")] = np.arange(n)
+    limit = float((1 << 62) // n)  # every key distinct, (rounded distance) * n + rank, below 2 ** 63
+    out = np.empty((n, k), int)
+    missed = []
+    for rows, others, d, reach in _candidates(points):
+        if others.shape[1] < k:
+            missed.append(rows)
+            continue
+        key = np.minimum(np.rint(d / unit), limit).astype(np.int64) * n + rank[others]
+        pick = np.argpartition(key, k - 1, axis=1)[:, :k]
+        kth = np.take_along_axis(d, pick, axis=1).max(axis=1)
+        out[rows] = np.take_along_axis(others, pick, axis=1)
+        missed.append(rows[~(kth <= reach - 2 * unit)])  # a farther point outside the cells might tie
+    missed = np.concatenate(missed)
+    for begin in range(0, len(missed), max(1, _PAIRS // n)):  # those: against every point
+        r = missed[begin:begin + max(1, _PAIRS // n)]
+        d = np.hypot(points[r, None, 0] - points[None, :, 0], points[r, None, 1] - points[None, :, 1])
+        d[np.arange(len(r)), r] = np.inf
+        key = np.minimum(np.rint(d / unit), limit).astype(np.int64) * n + rank
+        out[r] = np.argpartition(key, k - 1, axis=1)[:, :k]
+    return out
+
+
+def _pitch(board: np.ndarray) -> float:
+    """The median over the (P, 2) board's points of the distance to the nearest other one (0 for one point)."""
+    n = len(board)
+    if n < 2:
+        return 0.0
+    nearest = np.empty(n)
+    missed = []
+    for rows, _, d, reach in _candidates(board):
+        nearest[rows] = d.min(axis=1)
+        missed.append(rows[~(nearest[rows] <= reach)])
+    for r in np.concatenate(missed):
+        nearest[r] = np.partition(np.hypot(*(board - board[r]).T), 1)[1]
+    return float(np.median(nearest))
+
+
 def corner_reach(cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
     """(N, 2) every observed inlier corner and (N,) how far it vouches for the lens, pixels:
     DATA_REACH_SQUARES times the board's pitch as the image shows it there (the median, over the
     corner's NEIGHBOURS nearest board neighbours seen in the same view, of image distance per board
-    distance). Views of the whole board share one neighbour table and are measured all at once."""
-    from scipy.spatial import cKDTree  # here: a fifth of a second to import, and only calibrations need it
+    distance). Views of the whole board share one neighbour table and are measured all at once.
 
+    The pitch is the median over the board's points of the distance to the nearest other one. Where
+    neighbours are equally near (a regular grid's edges and corners have ties for the fourth), the
+    nearest come first and equal distances, within TIE_UNIT of the pitch, go to the lower board index."""
     views = [v for v in cal.views if len(v.point_ids)]
     if not views:
         return np.zeros((0, 2)), np.zeros(0)
     board = np.asarray(cal.board.object_points, float).reshape(-1, 2)
     observed = observed_pixels(cal, inliers_only=False)
-    everything = cKDTree(board)
-    pitch = float(np.median(everything.query(board, k=2)[0][:, 1])) if len(board) > 1 else 0.0
     ids = [np.asarray(v.point_ids, int) for v in views]
     starts = np.cumsum([0] + [len(i) for i in ids])
     reach = np.zeros(len(observed))
+    pitch = _pitch(board)
     if len(board) > 1 and pitch > 0:
+        unit = TIE_UNIT * pitch
         whole = np.arange(len(board))
         full = [i for i, view_ids in enumerate(ids) if len(view_ids) == len(board)
                 and np.array_equal(np.sort(view_ids), whole)]
         if full:
-            others = everything.query(board, k=min(NEIGHBOURS + 1, len(board)))[1][:, 1:]
+            others = _nearest(board, whole, min(NEIGHBOURS, len(board) - 1), unit)
             in_order = np.empty((len(full), len(board), 2))  # each view's pixels in board order
             for row, i in enumerate(full):
                 in_order[row, ids[i]] = observed[starts[i]:starts[i + 1]]
@@ -107,7 +214,7 @@ def corner_reach(cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
             if len(ids[i]) < 2:
                 continue
             seen = board[ids[i]]
-            others = cKDTree(seen).query(seen, k=min(NEIGHBOURS + 1, len(seen)))[1][:, 1:]
+            others = _nearest(seen, ids[i], min(NEIGHBOURS, len(seen) - 1), unit)
             reach[starts[i]:starts[i + 1]] = _pitch_ratio(observed[starts[i]:starts[i + 1]], seen, others)
         reach *= DATA_REACH_SQUARES * pitch
     inlier = np.concatenate([np.asarray(v.inlier, bool) for v in views])
