@@ -65,13 +65,19 @@ def innovations(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, s
     k = min(NEIGHBOURS, m - 1)
     if k < 6 or len(slots) == 0:
         return out
+    board_x = pts.board[:, 0].reshape(-1, m)  # (views, m)
+    board_y = pts.board[:, 1].reshape(-1, m)
+    by_view = usable.reshape(-1, m)
     for start in range(0, len(slots), BLOCK_SLOTS):
         chosen = slots[start:start + BLOCK_SLOTS]
-        first = (chosen // m) * m  # the first slot of each chosen point's view
-        view_slots = first[:, None] + np.arange(m)  # (c, m)
-        board = pts.board[view_slots]  # (c, m, 2)
-        d = np.linalg.norm(board - pts.board[chosen][:, None, :], axis=-1)
-        d[~usable[view_slots] | (view_slots == chosen[:, None])] = np.inf  # itself, and unusable points
+        view, own = np.divmod(chosen, m)
+        view_slots = (view * m)[:, None] + np.arange(m)  # (c, m)
+        at = pts.board[chosen]
+        dx = board_x[view] - at[:, 0, None]
+        dy = board_y[view] - at[:, 1, None]
+        d = np.sqrt(dx * dx + dy * dy)  # (c, m), as np.linalg.norm over the pair
+        d[~by_view[view]] = np.inf  # unusable points
+        d[np.arange(len(chosen)), own] = np.inf  # and itself
         nearest = np.argpartition(d, k - 1, axis=1)[:, :k]  # (c, k)
         found = (np.take_along_axis(d, nearest, axis=1) < np.inf).astype(float)
         neighbour = np.take_along_axis(view_slots, nearest, axis=1)
