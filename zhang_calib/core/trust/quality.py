@@ -210,7 +210,9 @@ def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST
     _, d_g, d_point = project_camera_points(g, all_rays[ok], model=cal.model)
     d_rotation = rotation_jacobian(d_point, all_rays[ok])
     data = cal if data is None else data
-    observed = observed_pixels(data)
+    every = observed_pixels(data, inliers_only=False)  # the trusted region's reach needs the outliers too
+    observed = every[np.concatenate([np.asarray(v.inlier, bool) for v in data.views if len(v.point_ids)])] \
+        if len(every) else every
     region = inside_hull(observed, pixels[ok]) & (np.flatnonzero(ok) < n_grid)
     align = aligning_operator(d_g[region], d_rotation[region])
     fixed = np.full(len(pixels), np.nan)
@@ -236,7 +238,7 @@ def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST
     if circle:
         out["image_circle"] = dict(circle)
     if trusted:
-        out["trusted"] = trusted_region.region(cal, out, threshold_px, data)
+        out["trusted"] = trusted_region.region(cal, out, threshold_px, data, every)
     return out
 
 

@@ -179,7 +179,7 @@ def _pitch(board: np.ndarray) -> float:
     return float(np.median(nearest))
 
 
-def corner_reach(cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
+def corner_reach(cal: Calibration, observed: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(N, 2) every observed inlier corner and (N,) how far it vouches for the lens, pixels:
     DATA_REACH_SQUARES times the board's pitch as the image shows it there (the median, over the
     corner's NEIGHBOURS nearest board neighbours seen in the same view, of image distance per board
@@ -187,12 +187,14 @@ def corner_reach(cal: Calibration) -> tuple[np.ndarray, np.ndarray]:
 
     The pitch is the median over the board's points of the distance to the nearest other one. Where
     neighbours are equally near (a regular grid's edges and corners have ties for the fourth), the
-    nearest come first and equal distances, within TIE_UNIT of the pitch, go to the lower board index."""
+    nearest come first and equal distances, within TIE_UNIT of the pitch, go to the lower board index.
+
+    `observed`: `observed_pixels(cal, inliers_only=False)` if the caller has it already."""
     views = [v for v in cal.views if len(v.point_ids)]
     if not views:
         return np.zeros((0, 2)), np.zeros(0)
     board = np.asarray(cal.board.object_points, float).reshape(-1, 2)
-    observed = observed_pixels(cal, inliers_only=False)
+    observed = observed_pixels(cal, inliers_only=False) if observed is None else observed
     ids = [np.asarray(v.point_ids, int) for v in views]
     starts = np.cumsum([0] + [len(i) for i in ids])
     reach = np.zeros(len(observed))
@@ -283,11 +285,13 @@ def near_data(points: np.ndarray, corners: np.ndarray, reach: np.ndarray) -> np.
     return out.reshape(np.shape(points)[:-1])
 
 
-def region(cal: Calibration, quality: dict, threshold_px: float, data: Calibration | None = None) -> dict:
+def region(cal: Calibration, quality: dict, threshold_px: float, data: Calibration | None = None,
+           observed: np.ndarray | None = None) -> dict:
     """The quality object's "trusted" block for `cal`, from the maps already in `quality` (its aligned
     std map, its model doubt map if any, its image circle if any): the rules of the module docstring.
     `data` is the calibration whose views saw the board (default `cal`; a lens interpolated between
-    stations has no views of its own).
+    stations has no views of its own); `observed`: `observed_pixels(data, inliers_only=False)` if the
+    caller has it already.
 
     Returns:
         {"threshold_px", "fraction" (of the frame's pixels), "radius_px" (the farthest trusted pixel from
@@ -300,7 +304,7 @@ def region(cal: Calibration, quality: dict, threshold_px: float, data: Calibrati
     aligned = grid_values(layout)
     fixed = grid_values(quality["projection_std_px"]) if "projection_std_px" in quality else aligned
     circle = quality.get("image_circle")
-    corners, reach = corner_reach(cal if data is None else data)
+    corners, reach = corner_reach(cal if data is None else data, observed)
     inside = image_circle.inside(circle, points)
     supported = near_data(points, corners, reach) & inside
     doubt = grid_values(quality["model_doubt_px"]) if "model_doubt_px" in quality else None
@@ -411,10 +415,15 @@ def _share_and_radius(cal: Calibration, block: dict, circle) -> tuple[float, flo
     if grid.size == 0:
         return 0.0, 0.0
     mask = _interpolated(grid, layout, xs, ys) >= 0.5
-    X, Y = np.meshgrid(xs, ys)
     if circle:
+        X, Y = np.meshgrid(xs, ys)
         mask &= image_circle.inside(circle, np.stack([X, Y], axis=-1))
-    if not mask.any():
+    rows = np.flatnonzero(mask.any(axis=1))
+    if not len(rows):
         return 0.0, 0.0
-    radius = float(np.hypot(X[mask] - cal.cx, Y[mask] - cal.cy).max())
-    return float(mask.mean()), radius
+    # A row's farthest trusted pixel from the principal point is its first or its last one.
+    first = np.argmax(mask[rows], axis=1)
+    last = mask.shape[1] - 1 - np.argmax(mask[rows, ::-1], axis=1)
+    dy = ys[rows] - cal.cy
+    radius = float(max(np.hypot(xs[first] - cal.cx, dy).max(), np.hypot(xs[last] - cal.cx, dy).max()))
+    return np.count_nonzero(mask) / mask.size, radius
