@@ -87,6 +87,46 @@ def frame_edge_pixels(size: tuple[int, int], per_edge: int = 512) -> np.ndarray:
     )
 
 
+def ray_angles(cal: Calibration, groups: list[np.ndarray]) -> list[tuple[np.ndarray, np.ndarray]]:
+    """For each (N, 2) group of pixels, (theta (N,), ok (N,)): its rays' angles from the axis, degrees,
+    and whether the lens has a ray there (rays_from_pixels).
+
+    A polynomial, division or anamorphic lens inverts every pixel on its own (a Newton solve each, or a
+    formula), so the groups go through it in one call, the same angles as one call each; a fisheye's
+    inverse iterates its whole call together, so each group keeps its own."""
+    K, full = np.asarray(cal.K, float), full_vector(cal.model, cal.distortion)
+    together = family(cal.model) != FISHEYE and len(groups) > 1
+    calls = [np.concatenate(groups)] if together else groups
+    out = []
+    for pixels in calls:
+        rays, ok = rays_from_pixels(K, full, np.asarray(pixels, float).reshape(-1, 2), cal.model)
+        out.append((np.degrees(np.arccos(np.clip(rays[:, 2], -1.0, 1.0))), ok))
+    if not together:
+        return out
+    theta, ok = out[0]
+    bounds = np.cumsum([0] + [len(g) for g in groups])
+    return [(theta[i:j], ok[i:j]) for i, j in zip(bounds[:-1], bounds[1:])]
+
+
+def frame_pixels(cal: Calibration, per_edge: int = 512) -> list[np.ndarray]:
+    """The pixels `frame_field_of_view` measures, in three groups: the left, right, top and bottom edge
+    through the principal point; the top-left and bottom-right corners; `frame_edge_pixels`."""
+    w, h = (int(x) for x in cal.image_size)
+    cx, cy = float(cal.K[0][2]), float(cal.K[1][2])
+    return [np.array([[0, cy], [w - 1, cy], [cx, 0], [cx, h - 1]], float), np.array([[0, 0], [w - 1, h - 1]], float),
+            frame_edge_pixels((w, h), per_edge)]
+
+
+def frame_figures(angles: list[tuple[np.ndarray, np.ndarray]]) -> dict[str, float]:
+    """`frame_field_of_view` from `ray_angles` of `frame_pixels`."""
+    (axis, axis_ok), (corners, corners_ok), (edge, edge_ok) = angles
+    left, right, top, bottom = np.where(axis_ok, axis, np.nan)
+    corners, edge = np.where(corners_ok, corners, np.nan), np.where(edge_ok, edge, np.nan)
+    return {"horizontal": float(left + right), "vertical": float(top + bottom),
+            "diagonal": float(corners.sum()), "max_from_axis": float(np.nanmax(edge)) if np.isfinite(edge).any()
+            else float("nan")}
+
+
 def frame_field_of_view(cal: Calibration, per_edge: int = 512) -> dict[str, float]:
     """What the lens sees across the plate, degrees (through its model's rays).
 
@@ -96,22 +136,7 @@ def frame_field_of_view(cal: Calibration, per_edge: int = 512) -> dict[str, floa
         bottom-right corner; "max_from_axis": the largest angle from the axis of any edge pixel}.
         An edge pixel without a ray (past the model's valid region) makes its figure NaN.
     """
-    w, h = (int(x) for x in cal.image_size)
-    K = np.asarray(cal.K, float)
-    full = full_vector(cal.model, cal.distortion)
-
-    def angles(pixels):
-        rays, ok = rays_from_pixels(K, full, np.asarray(pixels, float), cal.model)
-        theta = np.degrees(np.arccos(np.clip(rays[..., 2], -1.0, 1.0)))
-        return np.where(ok, theta, np.nan)
-
-    cx, cy = K[0, 2], K[1, 2]
-    left, right, top, bottom = angles([[0, cy], [w - 1, cy], [cx, 0], [cx, h - 1]])
-    corners = angles([[0, 0], [w - 1, h - 1]])
-    edge = angles(frame_edge_pixels((w, h), per_edge))
-    return {"horizontal": float(left + right), "vertical": float(top + bottom),
-            "diagonal": float(corners.sum()), "max_from_axis": float(np.nanmax(edge)) if np.isfinite(edge).any()
-            else float("nan")}
+    return frame_figures(ray_angles(cal, frame_pixels(cal, per_edge)))
 
 
 def _circle_of_rays(cal: Calibration, theta: float, count: int) -> np.ndarray:

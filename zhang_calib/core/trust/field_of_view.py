@@ -26,7 +26,7 @@ from . import trusted_region
 from ..lens import image_circle
 from ..lens.distortion import full_vector
 from ..lens.undistort import rays_from_pixels
-from ..tools.overscan import frame_edge_pixels, frame_field_of_view
+from ..tools.overscan import frame_figures, frame_pixels, ray_angles
 from ..types import Calibration
 
 #: A figure reaching past the trusted region by more than this is extrapolated, degrees.
@@ -49,21 +49,20 @@ def _finite(value) -> float | None:
     return float(value) if value is not None and math.isfinite(value) else None
 
 
-def _span(cal: Calibration, pixels: np.ndarray, along: int, centre: float) -> float | None:
-    """The angle from one end of `pixels` (a row or a column) to the other through the axis: the
-    farthest pixel on each side of `centre` (coordinate `along`); None unless both sides have one."""
+def _ends(pixels: np.ndarray, along: int, centre: float) -> np.ndarray | None:
+    """(2, 2) the ends of `pixels` (a row or a column) on either side of `centre` (coordinate `along`):
+    the farthest pixel on each side; None unless both sides have one."""
     if not len(pixels):
         return None
     low, high = pixels[pixels[:, along] <= centre], pixels[pixels[:, along] >= centre]
     if not len(low) or not len(high):
         return None
-    ends = np.array([low[np.argmin(low[:, along])], high[np.argmax(high[:, along])]])
-    return _finite(np.sum(angles_deg(cal, ends)))
+    return np.array([low[np.argmin(low[:, along])], high[np.argmax(high[:, along])]])
 
 
-def trusted_field_of_view(cal: Calibration) -> dict | None:
-    """{"horizontal", "vertical", "max_from_axis"} of the trusted region, degrees (None where the region
-    does not reach both sides); None without a quality object or with nothing trusted."""
+def _trusted_pixels(cal: Calibration) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None] | None:
+    """(the trusted region's outline pixels, the ends of its principal row, of its principal column),
+    or None without a quality object or with nothing trusted."""
     w, h = cal.image_size
     stride = max(1, int(math.ceil(math.sqrt(w * h / SAMPLE_PIXELS))))
     mask = trusted_region.pixel_mask(cal, stride=stride)
@@ -79,9 +78,35 @@ def trusted_field_of_view(cal: Calibration) -> dict | None:
     inner = mask.copy()
     inner[1:-1, 1:-1] = mask[1:-1, 1:-1] & mask[:-2, 1:-1] & mask[2:, 1:-1] & mask[1:-1, :-2] & mask[1:-1, 2:]
     rim_y, rim_x = np.nonzero(mask & ~inner)
-    theta = angles_deg(cal, np.column_stack([xs[rim_x], ys[rim_y]]))
-    return {"horizontal": _span(cal, along_row, 0, cal.cx), "vertical": _span(cal, along_column, 1, cal.cy),
-            "max_from_axis": _finite(np.nanmax(theta)) if np.isfinite(theta).any() else None}
+    return np.column_stack([xs[rim_x], ys[rim_y]]), _ends(along_row, 0, cal.cx), _ends(along_column, 1, cal.cy)
+
+
+def _trusted_figures(pixels, theta: np.ndarray) -> dict | None:
+    """trusted_field_of_view from `_trusted_pixels` and the angles of those pixels, in that order."""
+    if pixels is None:
+        return None
+    rim, row, column = pixels
+    rim_theta, rest = theta[:len(rim)], theta[len(rim):]
+    spans = []
+    for ends in (row, column):
+        if ends is None:
+            spans.append(None)
+        else:
+            spans.append(_finite(np.sum(rest[:2])))
+            rest = rest[2:]
+    return {"horizontal": spans[0], "vertical": spans[1],
+            "max_from_axis": _finite(np.nanmax(rim_theta)) if np.isfinite(rim_theta).any() else None}
+
+
+def _listed(pixels) -> list[np.ndarray]:
+    return [] if pixels is None else [p for p in pixels if p is not None]
+
+
+def trusted_field_of_view(cal: Calibration) -> dict | None:
+    """{"horizontal", "vertical", "max_from_axis"} of the trusted region, degrees (None where the region
+    does not reach both sides); None without a quality object or with nothing trusted."""
+    pixels = _trusted_pixels(cal)
+    return _trusted_figures(pixels, angles_deg(cal, np.concatenate(_listed(pixels) or [np.zeros((0, 2))])))
 
 
 def circle_field_of_view(cal: Calibration, circle: dict) -> dict:
@@ -102,7 +127,14 @@ def circle_field_of_view(cal: Calibration, circle: dict) -> dict:
 def fields_of_view(cal: Calibration) -> dict:
     """{"trusted": trusted_field_of_view or None, "image_circle": {...} or None, "frame": {"horizontal",
     "vertical", "diagonal", "max_from_axis", "extrapolated": bool, "folds": bool}} (module docstring)."""
-    trusted = trusted_field_of_view(cal)
+    inside = _trusted_pixels(cal)
+    own = _listed(inside)
+    frame_px = frame_pixels(cal, per_edge=128)
+    angles = ray_angles(cal, own + frame_px)  # one call through the lens, where it inverts pixel by pixel
+    theta = np.concatenate([t for t, _ in angles[:len(own)]] or [np.zeros(0)])
+    ok = np.concatenate([k for _, k in angles[:len(own)]] or [np.zeros(0, bool)])
+    trusted = _trusted_figures(inside, np.where(ok & np.isfinite(theta), theta, np.nan))
+    frame_angles = angles[len(own):]
     reach = (trusted or {}).get("max_from_axis")
     circle = (cal.quality or {}).get("image_circle")
 
@@ -113,10 +145,10 @@ def fields_of_view(cal: Calibration) -> dict:
     if circle:
         seen = circle_field_of_view(cal, circle)
         out["image_circle"] = {**seen, "extrapolated": beyond(seen["max_from_axis"])}
-    frame = frame_field_of_view(cal, per_edge=128)
-    edge = frame_edge_pixels(cal.image_size, 128)
-    lit = image_circle.inside(circle, edge)
-    edge_angles = angles_deg(cal, edge[lit])
+    frame = frame_figures(frame_angles)
+    edge_theta, edge_ok = frame_angles[2]
+    lit = image_circle.inside(circle, frame_px[2])
+    edge_angles = np.where(edge_ok & np.isfinite(edge_theta), edge_theta, np.nan)[lit]
     folds = bool(len(edge_angles) and not np.isfinite(edge_angles).all())
     out["frame"] = {name: _finite(frame[name]) for name in ("horizontal", "vertical", "diagonal", "max_from_axis")}
     out["frame"].update(extrapolated=beyond(out["frame"]["max_from_axis"]), folds=folds)
