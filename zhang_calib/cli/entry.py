@@ -20,7 +20,6 @@ import contextlib
 import os
 import signal
 import sys
-import traceback
 from typing import Callable, Iterator
 
 from ..core.errors import CalibrationError
@@ -97,6 +96,8 @@ def run_command(work: Callable[[], int | None]) -> int:
         return EXIT_UNEXPECTED
     except Exception as error:  # noqa: BLE001  (the last line of defence: never a traceback)
         if os.environ.get("ZHANG_CALIB_DEBUG"):
+            import traceback  # here: only a failure needs it
+
             traceback.print_exc()
         _say(f"error: unexpected failure ({type(error).__name__}: {error}); this is a bug in zhang_calib: "
              "please report it with the command you ran (ZHANG_CALIB_DEBUG=1 shows the traceback)")

@@ -19,7 +19,6 @@ import json
 import os
 import re
 import secrets
-import shutil
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
@@ -70,6 +69,8 @@ def remove_stale_partials(folder: str | os.PathLike) -> int:
             continue
         with contextlib.suppress(OSError):
             if entry.is_dir(follow_symlinks=False):
+                import shutil  # here: only clearing a folder of ours needs it
+
                 shutil.rmtree(entry.path)
             else:
                 os.unlink(entry.path)

@@ -55,11 +55,12 @@ def _numbers(value: Any, where: str, field: str, columns: int | None = None) -> 
         for x in flat:
             if isinstance(x, bool) or not isinstance(x, (int, float)):
                 raise InputError(f"{where}: {field} must hold numbers only, not {x!r}")
-    array = np.asarray(value, dtype=float)
-    if columns and len(value) == 0:
-        return array.reshape(0, columns)
-    if columns and (array.ndim != 2 or array.shape[1] != columns):
-        raise InputError(f"{where}: {field} must be {shape}")
+    if columns:
+        if value and set(map(len, value)) != {columns}:
+            raise InputError(f"{where}: {field} must be {shape}")
+        array = np.array(flat, dtype=float).reshape(-1, columns)  # a flat list converts faster than nested ones
+    else:
+        array = np.asarray(value, dtype=float)
     if not np.all(np.isfinite(array)):
         raise InputError(f"{where}: {field} must hold finite numbers (no NaN or infinity)")
     return array

@@ -139,7 +139,9 @@ def check_observations(obs: Observations) -> None:
     # Both collinearity tests of every view at once, when every view's ids can index the board.
     flat_board = collinear_each([board[v.point_ids] for v in obs.views]) if ids_ok else None
     flat_image = collinear_each([v.image_points for v in obs.views]) if ids_ok else None
-    for i, view in enumerate(obs.views):
+    if ids_ok and _every_view_fine(obs, width, height, flat_board, flat_image):
+        return
+    for i, view in enumerate(obs.views):  # the first view with a problem, and its first problem, named
         n = len(view.image_points)
         if len(view.point_ids) != n:
             raise InputError(
@@ -180,6 +182,24 @@ def check_observations(obs: Observations) -> None:
                 f"view {view.name!r}: its {n} image points lie on one line (or on one spot) although the board's "
                 "do not: the detections are wrong; drop the view or detect again"
             )
+
+
+def _every_view_fine(obs: Observations, width: int, height: int, flat_board, flat_image) -> bool:
+    """check_observations' per-view tests on all the views at once (ids known to index the board): True
+    when none fails; False sends the views through them one by one, for the first failure's words."""
+    counts = np.array([len(v.image_points) for v in obs.views])
+    if counts.min() < MIN_POINTS_PER_VIEW or np.any(flat_board) or np.any(flat_image):
+        return False
+    points = np.concatenate([v.image_points for v in obs.views])
+    x, y = points[:, 0], points[:, 1]
+    inside = (np.isfinite(points).all(axis=1) & (x >= -0.5 - IMAGE_MARGIN_PX) & (x <= width - 0.5 + IMAGE_MARGIN_PX)
+              & (y >= -0.5 - IMAGE_MARGIN_PX) & (y <= height - 0.5 + IMAGE_MARGIN_PX))
+    if not inside.all():
+        return False
+    # (view, id) pairs, each once: no view lists a point twice
+    key = np.sort(np.repeat(np.arange(len(counts)), counts) * len(obs.board.object_points)
+                  + np.concatenate([v.point_ids for v in obs.views]))
+    return not np.any(key[1:] == key[:-1])
 
 
 def check_solution(K: np.ndarray, image_size: tuple[int, int], rms_px: float) -> None:

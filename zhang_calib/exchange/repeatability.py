@@ -3,7 +3,6 @@ photos' disagreement: core/trust/view_jackknife.py) and the split-half check (co
 repeatability.py), for the text summary, the report page and the Blender panel alike."""
 from __future__ import annotations
 
-import html
 import math
 
 from ..core.trust.repeatability import comparison
@@ -66,6 +65,8 @@ def summary_lines(quality: dict | None) -> list[str]:
 
 def report_html(quality: dict | None) -> str:
     """The report page's section: the two lines and, when the halves were compared, their table."""
+    import html  # here: the summary, which every calibration prints, needs no HTML
+
     found = lines(quality)
     if not found:
         return ""
