@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import importlib
 import os
+import sys
 
 # One OpenBLAS thread, unless the user chose: the solver's linear algebra is many small blocks (the
 # normal equations' Schur complement), where OpenBLAS's threads only add synchronisation, and on a busy
@@ -72,6 +73,32 @@ def build_parser(wanted: Iterable[str] | None = None) -> argparse.ArgumentParser
     return parser
 
 
+#: glibc's allocator: blocks below this come from the heap, not a fresh mapping each ...
+HEAP_BELOW_BYTES = 32 << 20
+#: ... and up to this much freed heap is kept for the next arrays instead of returned to the system.
+KEEP_FREED_BYTES = 128 << 20
+
+
+def keep_memory_for_reuse() -> None:
+    """Let the solver's arrays reuse freed memory (glibc only; nothing elsewhere).
+
+    Every iteration of the refinement makes and frees arrays of a few hundred kilobytes to a few
+    megabytes. By default glibc maps each such block afresh and unmaps it when freed, so every new page
+    is a page fault the kernel zeroes: 34,000 of them at 150 views x 140, against 14,000 with the
+    blocks on a heap that keeps its freed memory (bench/process.py; peak memory within 2%)."""
+    if not sys.platform.startswith("linux"):
+        return
+    try:
+        import ctypes
+
+        mallopt = ctypes.CDLL(None).mallopt
+    except (OSError, AttributeError, ImportError):  # not glibc (musl has no mallopt)
+        return
+    M_TRIM_THRESHOLD, M_MMAP_THRESHOLD = -1, -3
+    mallopt(M_MMAP_THRESHOLD, HEAP_BELOW_BYTES)
+    mallopt(M_TRIM_THRESHOLD, KEEP_FREED_BYTES)
+
+
 def main(argv: list[str] | None = None, *, inside_blender: bool = False) -> int:
     """Parse `argv` (default: sys.argv[1:]) and run the command; returns the exit code (cli/entry.py).
 
@@ -80,14 +107,14 @@ def main(argv: list[str] | None = None, *, inside_blender: bool = False) -> int:
             worker, because Blender's sys.executable may be a Python that cannot see the extension's
             OpenCV, so a process pool must not be started there.
     """
-    import sys
-
     argv = sys.argv[1:] if argv is None else list(argv)
 
     def work() -> int:
         # The top-level parser has no options but --help, so a command, if any, is the first word.
         args = build_parser(argv[:1]).parse_args(argv)
         args.default_workers = 1 if inside_blender else None
+        if not inside_blender:  # (Blender's memory is Blender's own)
+            keep_memory_for_reuse()
         return args.run(args)
 
     return run_command(work)
