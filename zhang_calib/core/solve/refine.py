@@ -72,6 +72,7 @@ class RefineResult:
         iterations, termination: how it ended.
         schur: (p, p) undamped Schur complement at the solution (weighted), for the covariance.
         pose_blocks: (n, 6, 6) V_i and (n, p, 6) W_i at the solution, for the pose covariance.
+        (schur, V and W are None from a refinement asked for no covariance.)
     """
 
     g: np.ndarray
@@ -113,9 +114,15 @@ def _normal_equations(g, poses, pts: StackedPoints, param: Parametrisation, sqrt
 
 
 def _cost(g, poses, pts, sqrt_w, model) -> float:
-    r = (project_points(g, poses, pts, model) - pts.image) * sqrt_w[:, None]
+    return _cost_and_residuals(g, poses, pts, sqrt_w, model)[0]
+
+
+def _cost_and_residuals(g, poses, pts, sqrt_w, model) -> tuple[float, np.ndarray]:
+    """The weighted cost, and the (S, 2) unweighted residuals, projected minus observed."""
+    residuals = project_points(g, poses, pts, model) - pts.image
+    r = residuals * sqrt_w[:, None]
     cost = float(np.einsum("ni,ni->", r, r))
-    return cost if np.isfinite(cost) else np.inf
+    return (cost if np.isfinite(cost) else np.inf), residuals
 
 
 def schur_complement(U, W, V) -> np.ndarray:
@@ -180,6 +187,7 @@ def levenberg_marquardt(
     max_iterations: int = MAX_ITERATIONS,
     relative_tolerance: float = 1e-10,
     raise_on_limit: bool = True,
+    covariance: bool = True,
 ) -> RefineResult:
     """Minimise sum_i w_i ||projected_i - observed_i||^2 by Levenberg-Marquardt with a Schur solve.
 
@@ -190,6 +198,8 @@ def levenberg_marquardt(
         param: which global parameters are free.
         weights: (S,) per-slot weights (robust loss, outliers at 0), or None for all ones; padding
             slots always weigh 0.
+        covariance: False when only the point found is wanted (a start for another refinement): the
+            normal equations are then not formed again at it, and the result's schur, V and W are None.
     Returns:
         a RefineResult.
     Raises:
@@ -200,7 +210,7 @@ def levenberg_marquardt(
     c = param.free_values(g0)
     g = param.globals(c)
     poses = poses0.copy()
-    cost = _cost(g, poses, pts, sqrt_w, param.model)
+    cost, residuals = _cost_and_residuals(g, poses, pts, sqrt_w, param.model)
     if not np.isfinite(cost):
         raise ConvergenceError(
             "the starting estimate puts the board behind the camera or at infinity; check the "
@@ -214,27 +224,33 @@ def levenberg_marquardt(
     U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
 
     def evaluate(dc, dv):
-        return (c + dc, poses + dv), _cost(param.globals(c + dc), poses + dv, pts, sqrt_w, param.model)
+        cost, residuals = _cost_and_residuals(param.globals(c + dc), poses + dv, pts, sqrt_w, param.model)
+        return (c + dc, poses + dv, residuals), cost
 
     for iterations in range(1, max_iterations + 1):
         step = damped_step(U, e_c, W, V, e_v, lam, cost, evaluate, relative_tolerance)
         lam, accepted = step.lam, step.point is not None
         if accepted:
             last_decrease = (cost - step.cost) / max(cost, 1e-300)
-            (c, poses), cost = step.point, step.cost
+            (c, poses, residuals), cost = step.point, step.cost
             g = param.globals(c)
         history.append(cost)
         if not accepted:
             termination = "converged: no step reduces the cost further"
             break
-        U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
         moved = np.concatenate([step.dc, step.dv.reshape(-1)])
         scale = np.concatenate([c, poses.reshape(-1)])
+        done = None
         if last_decrease < relative_tolerance:
-            termination = f"converged: relative cost decrease below {relative_tolerance:g}"
-            break
-        if np.linalg.norm(moved) <= 1e-14 * (np.linalg.norm(scale) + 1e-14):
-            termination = "converged: step below 1e-14 of the parameters"
+            done = f"converged: relative cost decrease below {relative_tolerance:g}"
+        elif np.linalg.norm(moved) <= 1e-14 * (np.linalg.norm(scale) + 1e-14):
+            done = "converged: step below 1e-14 of the parameters"
+        if covariance or not (done or iterations == max_iterations):  # the normal equations at the point
+            U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
+        else:
+            U = W = V = None
+        if done:
+            termination = done
             break
     else:
         if raise_on_limit and last_decrease > 1e-6:
@@ -245,14 +261,16 @@ def levenberg_marquardt(
             )
     if iterations == 1 and not history[-1] < history[0] and not np.isfinite(history[0]):
         raise ConvergenceError("the refinement could not reduce the reprojection error at all")
+    projected = g
     g = tied(g, param.model)  # an anamorphic model's fx slot follows fy / squeeze
     return RefineResult(
         g=g,
         poses=poses,
-        residuals=project_points(g, poses, pts, param.model) - pts.image,
+        # the last point's, as its cost was measured (again only where tying moved g)
+        residuals=residuals if g is projected else project_points(g, poses, pts, param.model) - pts.image,
         iterations=iterations,
         termination=termination,
-        schur=schur_complement(U, W, V),
+        schur=schur_complement(U, W, V) if U is not None else None,
         V=V,
         W=W,
         history=history,

@@ -293,7 +293,7 @@ def alternate(problem: Problem, g: np.ndarray, poses: np.ndarray, free_coefficie
             held = make_parametrisation(g, non_distortion, options.fix_aspect, model)
             # Only a better start for the full refinement: a loose tolerance is enough.
             step = levenberg_marquardt(g, poses, pts, held, max_iterations=3, relative_tolerance=1e-6,
-                                       raise_on_limit=False)
+                                       raise_on_limit=False, covariance=False)
             g, poses = step.g, step.poses
         K, full = split_global(g)
         g = global_vector(K, estimate_linear(K, poses, pts, free_coefficients, full, model))
