@@ -68,25 +68,20 @@ def innovations(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, s
     board_x = pts.board[:, 0].reshape(-1, m)  # (views, m)
     board_y = pts.board[:, 1].reshape(-1, m)
     by_view = usable.reshape(-1, m)
+    # Views of one layout (the same board points in the same slots, the same ones usable) give a point
+    # the same neighbours and the same surface design: each (layout, slot) is worked out once, on the
+    # first view of that layout, and only the residuals differ from view to view.
+    layouts = np.concatenate([board_x, board_y, by_view], axis=1)
+    _, first_view, layout = np.unique(layouts, axis=0, return_index=True, return_inverse=True)
+    layout = layout.reshape(-1)
     for start in range(0, len(slots), BLOCK_SLOTS):
         chosen = slots[start:start + BLOCK_SLOTS]
         view, own = np.divmod(chosen, m)
-        view_slots = (view * m)[:, None] + np.arange(m)  # (c, m)
-        at = pts.board[chosen]
-        dx = board_x[view] - at[:, 0, None]
-        dy = board_y[view] - at[:, 1, None]
-        d = np.sqrt(dx * dx + dy * dy)  # (c, m), as np.linalg.norm over the pair
-        d[~by_view[view]] = np.inf  # unusable points
-        d[np.arange(len(chosen)), own] = np.inf  # and itself
-        nearest = np.argpartition(d, k - 1, axis=1)[:, :k]  # (c, k)
-        found = (np.take_along_axis(d, nearest, axis=1) < np.inf).astype(float)
-        neighbour = np.take_along_axis(view_slots, nearest, axis=1)
-        offsets = pts.board[neighbour] - pts.board[chosen][:, None, :]  # (c, k, 2)
-        # In units of the neighbourhood's size, so the quadratic terms are of the linear ones' size.
-        spread = np.sqrt(np.sum(found[..., None] * offsets**2, axis=(1, 2)) / np.maximum(found.sum(axis=1), 1))
-        u = offsets / np.maximum(spread, 1e-30)[:, None, None]
-        x, y = u[..., 0], u[..., 1]
-        design = np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], axis=-1) * found[..., None]
+        kinds, kind = np.unique(layout[view] * m + own, return_inverse=True)
+        typical = first_view[kinds // m] * m + kinds % m  # a slot of each kind
+        nearest, found, design = _surface_design(pts, board_x, board_y, by_view, typical, k)
+        nearest, found, design = nearest[kind], found[kind], design[kind]
+        neighbour = (view * m)[:, None] + nearest
         normal = np.swapaxes(design, -1, -2) @ design  # (c, 6, 6)
         rhs = np.swapaxes(design, -1, -2) @ (residuals[neighbour] * found[..., None])  # (c, 6, 2)
         # A little ridge on the curvature only: neighbours on one line still give a plane (or a line).
@@ -96,6 +91,29 @@ def innovations(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, s
         enough = found.sum(axis=1) >= 6
         out[start:start + BLOCK_SLOTS] = np.where(enough[:, None], residuals[chosen] - surface[:, 0, :], 0.0)
     return out
+
+
+def _surface_design(pts: StackedPoints, board_x, board_y, by_view, chosen: np.ndarray, k: int):
+    """For each slot in `chosen`: its k nearest usable board points in its view (slots within the view,
+    (c, k)), which of them are real (1.0, or 0.0 past the usable ones), and the quadratic surface's
+    design at them ((c, k, 6), offsets in units of the neighbourhood's size)."""
+    m = pts.per_view
+    view, own = np.divmod(chosen, m)
+    at = pts.board[chosen]
+    dx = board_x[view] - at[:, 0, None]
+    dy = board_y[view] - at[:, 1, None]
+    d = np.sqrt(dx * dx + dy * dy)  # (c, m), as np.linalg.norm over the pair
+    d[~by_view[view]] = np.inf  # unusable points
+    d[np.arange(len(chosen)), own] = np.inf  # and itself
+    nearest = np.argpartition(d, k - 1, axis=1)[:, :k]  # (c, k)
+    found = (np.take_along_axis(d, nearest, axis=1) < np.inf).astype(float)
+    offsets = pts.board[(view * m)[:, None] + nearest] - at[:, None, :]  # (c, k, 2)
+    # In units of the neighbourhood's size, so the quadratic terms are of the linear ones' size.
+    spread = np.sqrt(np.sum(found[..., None] * offsets**2, axis=(1, 2)) / np.maximum(found.sum(axis=1), 1))
+    u = offsets / np.maximum(spread, 1e-30)[:, None, None]
+    x, y = u[..., 0], u[..., 1]
+    design = np.stack([np.ones_like(x), x, y, x * x, x * y, y * y], axis=-1) * found[..., None]
+    return nearest, found, design
 
 
 def classify(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, sigmas: float):
