@@ -71,9 +71,13 @@ def innovations(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, s
     # Views of one layout (the same board points in the same slots, the same ones usable) give a point
     # the same neighbours and the same surface design: each (layout, slot) is worked out once, on the
     # first view of that layout, and only the residuals differ from view to view.
-    layouts = np.concatenate([board_x, board_y, by_view], axis=1)
-    _, first_view, layout = np.unique(layouts, axis=0, return_index=True, return_inverse=True)
-    layout = layout.reshape(-1)
+    seen: dict[bytes, int] = {}
+    first_view, layout = [], np.empty(len(by_view), np.int64)
+    for i, key in enumerate(map(bytes, np.concatenate([board_x, board_y, by_view], axis=1))):
+        layout[i] = seen.setdefault(key, len(seen))
+        if layout[i] == len(first_view):
+            first_view.append(i)
+    first_view = np.array(first_view)
     for start in range(0, len(slots), BLOCK_SLOTS):
         chosen = slots[start:start + BLOCK_SLOTS]
         view, own = np.divmod(chosen, m)
