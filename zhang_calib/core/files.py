@@ -162,13 +162,22 @@ def json_text(data: Any) -> str:
 _STRICT = json.JSONEncoder(allow_nan=False)
 
 
+#: Each key's JSON text, made once: a calibration repeats a view's keys hundreds of times.
+_KEYS: dict[str, str] = {}
+
+
 def _json_parts(value: Any, indent: str, parts: list[str]) -> None:
     inner = indent + " "
     if isinstance(value, dict) and value:
-        for i, (key, item) in enumerate(value.items()):
+        first = True
+        for key, item in value.items():
             if not isinstance(key, str):
                 raise TypeError(f"JSON keys must be text, not {key!r}")
-            parts.append(("{\n" if i == 0 else ",\n") + inner + json.dumps(key) + ": ")
+            text = _KEYS.get(key)
+            if text is None:
+                text = _KEYS[key] = json.dumps(key)
+            parts.append(("{\n" if first else ",\n") + inner + text + ": ")
+            first = False
             _json_parts(item, inner, parts)
         parts.append("\n" + indent + "}")
     elif isinstance(value, (list, tuple)) and any(issubclass(kind, dict) for kind in set(map(type, value))):
