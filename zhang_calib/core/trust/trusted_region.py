@@ -202,16 +202,17 @@ def corner_reach(cal: Calibration, observed: np.ndarray | None = None) -> tuple[
     if len(board) > 1 and pitch > 0:
         unit = TIE_UNIT * pitch
         whole = np.arange(len(board))
-        full = [i for i, view_ids in enumerate(ids) if len(view_ids) == len(board)
-                and np.array_equal(np.sort(view_ids), whole)]
+        sized = np.flatnonzero(np.diff(starts) == len(board))
+        stacked = np.stack([ids[i] for i in sized]) if len(sized) else np.zeros((0, len(board)), int)
+        every = (np.sort(stacked, axis=1) == whole).all(axis=1)  # each a view of the whole board
+        full, stacked = sized[every].tolist(), stacked[every]
         if full:
             others = _nearest(board, whole, min(NEIGHBOURS, len(board) - 1), unit)
+            rows = np.arange(len(full))[:, None]
+            slots = starts[full][:, None] + whole  # (F, P) each view's slots in the stacked corners
             in_order = np.empty((len(full), len(board), 2))  # each view's pixels in board order
-            for row, i in enumerate(full):
-                in_order[row, ids[i]] = observed[starts[i]:starts[i + 1]]
-            ratio = _pitch_ratio(in_order, board, others)
-            for row, i in enumerate(full):
-                reach[starts[i]:starts[i + 1]] = ratio[row, ids[i]]
+            in_order[rows, stacked] = observed[slots]
+            reach[slots] = _pitch_ratio(in_order, board, others)[rows, stacked]
         for i in sorted(set(range(len(views))) - set(full)):
             if len(ids[i]) < 2:
                 continue
