@@ -32,6 +32,29 @@ def test_the_command_runs_openblas_on_one_thread_unless_told(given, used):
     assert done.stdout.split() == [used, "False"], done.stdout + done.stderr
 
 
+def test_a_calibration_leaves_the_cycle_collector_as_it_found_it(tmp_path, capsys):
+    """The command pauses Python's cycle collector while it solves and writes (cli/calibrate.py), and only a
+    process of its own freezes the imports (cli/__init__.py: own_process): called in-process, as here, the
+    collector is on again after, and the result is the one a separate `python -m zhang_calib` writes."""
+    import gc
+
+    obs, _, _ = random_scene(8, 9, 6, np.random.default_rng(3))
+    save_observations(obs, tmp_path / "obs.json")
+    frozen = gc.get_freeze_count()
+    for state in (True, False):
+        (gc.enable if state else gc.disable)()
+        try:
+            assert main(["calibrate", str(tmp_path / "obs.json"), "--model", "radial2", "-o", str(tmp_path / "in.json"),
+                         "--force"]) == 0
+            assert gc.isenabled() is state and gc.get_freeze_count() == frozen
+        finally:
+            gc.enable()
+    capsys.readouterr()
+    subprocess.run([sys.executable, "-m", "zhang_calib", "calibrate", str(tmp_path / "obs.json"), "--model", "radial2",
+                    "-o", str(tmp_path / "own.json")], cwd=ROOT, check=True, capture_output=True)
+    assert (tmp_path / "in.json").read_text() == (tmp_path / "own.json").read_text()
+
+
 def test_calibrate_observations_file(tmp_path, capsys):
     obs, K, _ = random_scene(6, 9, 6, np.random.default_rng(8))
     save_observations(obs, tmp_path / "obs.json")

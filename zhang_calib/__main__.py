@@ -7,7 +7,7 @@ except KeyboardInterrupt:  # Ctrl-C while the program is still loading: the same
     print("cancelled", file=sys.stderr)
     sys.exit(130)
 
-code = main()
+code = main(own_process=True)
 if code in (130, 143) and "multiprocessing" not in sys.modules:
     # Cancelled or terminated: the partial files are already removed (core/files.py) and "cancelled"
     # said, so leave at once instead of unloading NumPy, SciPy and OpenCV, which takes up to a second

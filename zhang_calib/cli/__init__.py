@@ -8,6 +8,8 @@ rest inside `run` (docs/architecture.md, "How to add a command"; tests/test_bad_
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import importlib
 import os
 import sys
@@ -85,7 +87,8 @@ def keep_memory_for_reuse() -> None:
     Every iteration of the refinement makes and frees arrays of a few hundred kilobytes to a few
     megabytes. By default glibc maps each such block afresh and unmaps it when freed, so every new page
     is a page fault the kernel zeroes: 34,000 of them at 150 views x 140, against 14,000 with the
-    blocks on a heap that keeps its freed memory (bench/process.py; peak memory within 2%)."""
+    blocks on a heap that keeps its freed memory (`/usr/bin/time` on bench/process.py's observations;
+    the peak memory within 2%, there and at 400 x 192 and 2,000 x 54)."""
     if not sys.platform.startswith("linux"):
         return
     try:
@@ -99,21 +102,41 @@ def keep_memory_for_reuse() -> None:
     mallopt(M_TRIM_THRESHOLD, KEEP_FREED_BYTES)
 
 
-def main(argv: list[str] | None = None, *, inside_blender: bool = False) -> int:
+@contextlib.contextmanager
+def imports_frozen():
+    """The command's modules imported (building its parser imports them) with Python's cycle collector
+    off, and everything they made then moved out of its reach (gc.freeze): modules, functions and
+    classes live as long as the program, yet the collector would walk all of them again and again
+    (about 45 passes, 10 ms, at the start of a calibration). Only in a process of its own: elsewhere
+    (Blender, a test) the objects are others' too."""
+    was = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        if was:
+            gc.enable()
+
+
+def main(argv: list[str] | None = None, *, inside_blender: bool = False, own_process: bool = False) -> int:
     """Parse `argv` (default: sys.argv[1:]) and run the command; returns the exit code (cli/entry.py).
 
     Args:
         inside_blender: run by `blender --command zhang_calib`: detection then defaults to one
             worker, because Blender's sys.executable may be a Python that cannot see the extension's
             OpenCV, so a process pool must not be started there.
+        own_process: the process is this command's alone (`python -m zhang_calib`): its memory and
+            its cycle collector may be set for it (`keep_memory_for_reuse`, `imports_frozen`).
     """
     argv = sys.argv[1:] if argv is None else list(argv)
 
     def work() -> int:
         # The top-level parser has no options but --help, so a command, if any, is the first word.
-        args = build_parser(argv[:1]).parse_args(argv)
+        with imports_frozen() if own_process else contextlib.nullcontext():
+            args = build_parser(argv[:1]).parse_args(argv)
         args.default_workers = 1 if inside_blender else None
-        if not inside_blender:  # (Blender's memory is Blender's own)
+        if own_process:
             keep_memory_for_reuse()
         return args.run(args)
 

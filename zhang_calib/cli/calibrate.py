@@ -2,6 +2,8 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import gc
 import math
 import os
 from dataclasses import replace
@@ -208,19 +210,45 @@ def observations_from_inputs(args: argparse.Namespace, options: CalibrationOptio
     return report.observations
 
 
-def run(args: argparse.Namespace) -> int:
-    from ..core.io import save_calibration
+@contextlib.contextmanager
+def cycle_collector_paused(paused: bool = True):
+    """Python's cycle collector off for the block (as it was after).
 
+    Reading the observations, the solve, the result's JSON and the summary make tens of thousands of
+    lists and arrays and no reference cycles; the collector would walk them about a hundred times (18 ms
+    of a 150 x 140 calibration) to find nothing. Whatever cycle the block does leave is collected once
+    the collector runs again."""
+    was = gc.isenabled()
+    if paused:
+        gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+def run(args: argparse.Namespace) -> int:
     options = options_from_args(args)
     # Checked before any work: an output may not be an input, another output, or a file not ours.
     check_outputs([(args.output, CALIBRATION_KIND, "the calibration"),
                    (args.observations_out, OBSERVATIONS_KIND, "--observations-out")], args.inputs, args.force)
     from ..core.rig import two_cameras
-    from ..core.trust.candidate_fits import candidate_options
 
     if not args.one_camera:
         two_cameras.check_names(args.inputs)
-    obs = observations_from_inputs(args, options)
+    given = all(Path(i).suffix.lower() == ".json" for i in args.inputs)  # no detection to run first
+    with cycle_collector_paused(given):
+        obs = observations_from_inputs(args, options)
+    with cycle_collector_paused():
+        return _calibrate_and_write(args, options, obs)
+
+
+def _calibrate_and_write(args: argparse.Namespace, options: CalibrationOptions, obs) -> int:
+    from ..core.io import save_calibration
+    from ..core.rig import two_cameras
+    from ..core.trust.candidate_fits import candidate_options
+
     workers = getattr(args, "workers", None)
     if workers is None:
         workers = os.cpu_count() or 1  # detect.batch.check_workers(None), without importing detection
