@@ -92,27 +92,34 @@ def estimate_batch(
 
 
 def _refine(Hn: np.ndarray, b: np.ndarray, m: np.ndarray, valid: np.ndarray, iterations: int) -> np.ndarray:
-    """Levenberg-Marquardt on the 8 parameters of each normalised homography (h33 = 1), per view λ."""
+    """Levenberg-Marquardt on the 8 parameters of each normalised homography (h33 = 1), per view λ.
+
+    Each iteration works on the views still improving only (after two iterations, a tenth of them);
+    every view's arithmetic is its own, so that changes no view's answer."""
     n = len(Hn)
+    Hn = np.array(Hn, dtype=float)
     mask = valid.astype(float)
 
-    def residuals(H):
+    def residuals(H, b, m, mask):
         u, v, _ = _project(H, b)
         return np.stack([(u - m[..., 0]) * mask, (v - m[..., 1]) * mask], axis=1)  # (n, 2, m)
 
     def cost(r):
         return np.einsum("nij,nij->n", r, r)
 
-    r = residuals(Hn)
+    r = residuals(Hn, b, m, mask)
     c = cost(r)
     lam = np.full(n, 1e-3)
     active = np.ones(n, dtype=bool)
-    X = b[..., 0]
-    Y = b[..., 1]
     for _ in range(iterations):
-        u, v, w = _project(Hn, b)
-        iw = mask / w
-        J = np.zeros((n, 2, b.shape[1], 8))
+        idx = np.flatnonzero(active)
+        H, bi, mi, maski, ri, ci, lami = Hn[idx], b[idx], m[idx], mask[idx], r[idx], c[idx], lam[idx]
+        k = len(idx)
+        X = bi[..., 0]
+        Y = bi[..., 1]
+        u, v, w = _project(H, bi)
+        iw = maski / w
+        J = np.zeros((k, 2, b.shape[1], 8))
         J[:, 0, :, 0] = X * iw
         J[:, 0, :, 1] = Y * iw
         J[:, 0, :, 2] = iw
@@ -123,24 +130,24 @@ def _refine(Hn: np.ndarray, b: np.ndarray, m: np.ndarray, valid: np.ndarray, ite
         J[:, 0, :, 7] = -u * Y * iw
         J[:, 1, :, 6] = -v * X * iw
         J[:, 1, :, 7] = -v * Y * iw
-        J = J.reshape(n, -1, 8)
+        J = J.reshape(k, -1, 8)
         JtJ = np.transpose(J, (0, 2, 1)) @ J
-        g = (np.transpose(J, (0, 2, 1)) @ r.reshape(n, -1, 1))[:, :, 0]
+        g = (np.transpose(J, (0, 2, 1)) @ ri.reshape(k, -1, 1))[:, :, 0]
         diag = np.diagonal(JtJ, axis1=1, axis2=2)
-        step = -np.linalg.solve(JtJ + (lam[:, None] * diag + 1e-12)[:, :, None] * np.eye(8), g[:, :, None])[:, :, 0]
-        candidate = Hn.reshape(n, 9).copy()
-        candidate[:, :8] += np.where(active[:, None], step, 0.0)
-        candidate = candidate.reshape(n, 3, 3)
-        r_new = residuals(candidate)
+        step = -np.linalg.solve(JtJ + (lami[:, None] * diag + 1e-12)[:, :, None] * np.eye(8), g[:, :, None])[:, :, 0]
+        candidate = H.reshape(k, 9).copy()
+        candidate[:, :8] += step
+        candidate = candidate.reshape(k, 3, 3)
+        r_new = residuals(candidate, bi, mi, maski)
         c_new = cost(r_new)
-        better = active & (c_new < c)
-        gain = np.where(better, (c - c_new) / np.maximum(c, 1e-300), 0.0)
-        Hn = np.where(better[:, None, None], candidate, Hn)
-        r = np.where(better[:, None, None], r_new, r)
-        c = np.where(better, c_new, c)
-        lam = np.where(better, np.maximum(lam / 10, 1e-12), lam * 10)
+        better = c_new < ci
+        gain = np.where(better, (ci - c_new) / np.maximum(ci, 1e-300), 0.0)
+        Hn[idx] = np.where(better[:, None, None], candidate, H)
+        r[idx] = np.where(better[:, None, None], r_new, ri)
+        c[idx] = np.where(better, c_new, ci)
+        lam[idx] = np.where(better, np.maximum(lami / 10, 1e-12), lami * 10)
         # An ML homography only seeds the closed form: a relative gain of 1e-10 is converged enough.
-        active &= ~(better & (gain < 1e-10)) & (lam < 1e12)
+        active[idx] = ~(better & (gain < 1e-10)) & (lam[idx] < 1e12)
         if not active.any():
             break
     return Hn
