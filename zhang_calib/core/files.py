@@ -162,6 +162,28 @@ def json_text(data: Any) -> str:
 _STRICT = json.JSONEncoder(allow_nan=False)
 
 
+def _strict_encode():
+    """_STRICT.encode, or the same C encoder made once and called straight: encode() makes a new one for
+    every value, and a calibration's JSON is some 1,200 values (each view's residuals, ids, flags, pose).
+    It checks for no circular reference: our data have none."""
+    from json import encoder
+
+    if encoder.c_make_encoder is None:  # a Python without json's C speedups
+        return _STRICT.encode
+    make = encoder.c_make_encoder(None, _STRICT.default, encoder.encode_basestring_ascii, None, ": ", ", ",
+                                  False, False, False)
+
+    def encode(value: Any) -> str:
+        if isinstance(value, str):
+            return encoder.encode_basestring_ascii(value)
+        return "".join(make(value, 0))
+
+    return encode
+
+
+_encode = _strict_encode()
+
+
 #: Each key's JSON text, made once: a calibration repeats a view's keys hundreds of times.
 _KEYS: dict[str, str] = {}
 
@@ -187,7 +209,7 @@ def _json_parts(value: Any, indent: str, parts: list[str]) -> None:
             _json_parts(item, inner, parts)
         parts.append("\n" + indent + "]")
     else:
-        parts.append(_STRICT.encode(value))
+        parts.append(_encode(value))
 
 
 def write_json(target: str | os.PathLike, data: Any) -> None:
