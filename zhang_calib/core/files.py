@@ -19,7 +19,6 @@ import json
 import os
 import re
 import secrets
-import shutil
 from pathlib import Path
 from typing import Any, Iterable, Iterator
 
@@ -70,6 +69,8 @@ def remove_stale_partials(folder: str | os.PathLike) -> int:
             continue
         with contextlib.suppress(OSError):
             if entry.is_dir(follow_symlinks=False):
+                import shutil  # here: only clearing a folder of ours needs it
+
                 shutil.rmtree(entry.path)
             else:
                 os.unlink(entry.path)
@@ -161,13 +162,44 @@ def json_text(data: Any) -> str:
 _STRICT = json.JSONEncoder(allow_nan=False)
 
 
+def _strict_encode():
+    """_STRICT.encode, or the same C encoder made once and called straight: encode() makes a new one for
+    every value, and a calibration's JSON is some 1,200 values (each view's residuals, ids, flags, pose).
+    It checks for no circular reference: our data have none."""
+    from json import encoder
+
+    if encoder.c_make_encoder is None:  # a Python without json's C speedups
+        return _STRICT.encode
+    make = encoder.c_make_encoder(None, _STRICT.default, encoder.encode_basestring_ascii, None, ": ", ", ",
+                                  False, False, False)
+
+    def encode(value: Any) -> str:
+        if isinstance(value, str):
+            return encoder.encode_basestring_ascii(value)
+        return "".join(make(value, 0))
+
+    return encode
+
+
+_encode = _strict_encode()
+
+
+#: Each key's JSON text, made once: a calibration repeats a view's keys hundreds of times.
+_KEYS: dict[str, str] = {}
+
+
 def _json_parts(value: Any, indent: str, parts: list[str]) -> None:
     inner = indent + " "
     if isinstance(value, dict) and value:
-        for i, (key, item) in enumerate(value.items()):
+        first = True
+        for key, item in value.items():
             if not isinstance(key, str):
                 raise TypeError(f"JSON keys must be text, not {key!r}")
-            parts.append(("{\n" if i == 0 else ",\n") + inner + json.dumps(key) + ": ")
+            text = _KEYS.get(key)
+            if text is None:
+                text = _KEYS[key] = json.dumps(key)
+            parts.append(("{\n" if first else ",\n") + inner + text + ": ")
+            first = False
             _json_parts(item, inner, parts)
         parts.append("\n" + indent + "}")
     elif isinstance(value, (list, tuple)) and any(issubclass(kind, dict) for kind in set(map(type, value))):
@@ -177,7 +209,7 @@ def _json_parts(value: Any, indent: str, parts: list[str]) -> None:
             _json_parts(item, inner, parts)
         parts.append("\n" + indent + "]")
     else:
-        parts.append(_STRICT.encode(value))
+        parts.append(_encode(value))
 
 
 def write_json(target: str | os.PathLike, data: Any) -> None:
