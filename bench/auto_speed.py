@@ -7,6 +7,10 @@ OpenCV's sample camera's distortion (k1 = -0.28, k2 = 0.09: a webcam's barrel), 
 area-averaged (detect/synthetic.py), then distorted through the lens, blurred by 0.8 px and given 2
 grey levels of noise. Or --folder: any folder of 9 x 6 chessboard photos (25 mm squares).
 
+Python's compiled bytecode is cached, as after a user's first run (bench/process.py does the same):
+every process may write it, into the temporary folder (PYTHONPYCACHEPREFIX; PYTHONDONTWRITEBYTECODE is
+removed from the environment), and each command runs once untimed before the timed runs.
+
 Each run is a fresh process, timed from its start to its exit (wall) and by the processor time it
 and the processes it waited for used (user + system: what load on the machine does not inflate much;
 a pool's workers, forked by a forkserver, are not counted), the runs interleaved so that load on
@@ -91,11 +95,15 @@ def distorted_photo(seed: int) -> np.ndarray:
     return add_noise(warped, 2.0, seed, blur_sigma=0.8)
 
 
+ENV = dict(os.environ)
+ENV.pop("PYTHONDONTWRITEBYTECODE", None)
+
+
 def timed(command: list[str]) -> tuple[float, float, str]:
     """(wall seconds, processor seconds of the process and its waited-for children, its stdout)."""
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     start = time.perf_counter()
-    done = subprocess.run(command, cwd=ROOT, capture_output=True, text=True)
+    done = subprocess.run(command, cwd=ROOT, env=ENV, capture_output=True, text=True)
     seconds = time.perf_counter() - start
     after = resource.getrusage(resource.RUSAGE_CHILDREN)
     if done.returncode != 0:
@@ -113,6 +121,7 @@ def main() -> int:
     python = sys.executable
     with tempfile.TemporaryDirectory() as work:
         work = Path(work)
+        ENV["PYTHONPYCACHEPREFIX"] = str(work / "bytecode")
         folder = Path(args.folder) if args.folder else work / "photos"
         if not args.folder:
             folder.mkdir()
@@ -121,7 +130,7 @@ def main() -> int:
         board = ["--pattern", "chessboard", "--cols", "9", "--rows", "6", "--square", "25mm"]
         obs = work / "obs.json"
         subprocess.run([python, "-m", "zhang_calib", "detect", str(folder), *board, "--no-cache", "-o", str(obs)],
-                       cwd=ROOT, check=True, capture_output=True)
+                       cwd=ROOT, env=ENV, check=True, capture_output=True)
         many = work / "many.json"
         from zhang_calib.core.io import save_observations
         from zhang_calib.core.synthetic import random_scene
@@ -146,6 +155,8 @@ def main() -> int:
         best_cpu = {label: float("inf") for label in runs}
         loads = []
         found = {}
+        for command in runs.values():  # untimed: each command's bytecode written, the files in the page cache
+            timed(command)
         for _ in range(args.repeat):
             for label, command in runs.items():
                 seconds, cpu, out = timed(command)

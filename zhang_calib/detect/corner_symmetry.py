@@ -76,8 +76,9 @@ def _window_weights(d: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """(N, M) each corner's Gaussian weight of every offset of `_offsets(radii.max())`: `_offsets`'s
     weight within the corner's own radius, zero past it (so one set of offsets serves every radius)."""
     distance = np.hypot(d[:, 0], d[:, 1])[None, :]
-    radii = np.asarray(radii, float)[:, None]
-    return np.where(distance <= radii, np.exp(-0.5 * (distance / (0.5 * radii)) ** 2), 0.0)
+    each, which = np.unique(np.asarray(radii, float), return_inverse=True)  # a few radii among many corners
+    each = each[:, None]
+    return np.where(distance <= each, np.exp(-0.5 * (distance / (0.5 * each)) ** 2), 0.0)[which.ravel()]
 
 
 def _noise_spread(sigma: float) -> float:
@@ -105,28 +106,50 @@ def _keys_weights(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return weights, derivative
 
 
-def _shifted_patches(picture: np.ndarray, c: np.ndarray, r: int):
-    """The picture and its x and y derivatives at c + j for every integer offset |j| <= r, by cubic
-    interpolation: (N, 2r+1, 2r+1) arrays indexed [r + j_y, r + j_x]. Every sample of one corner shares
-    the fraction of c, so each corner needs one set of weights (and c - d sits on the same lattice)."""
+def _band(weights: np.ndarray, size: int) -> np.ndarray:
+    """(N, size + 3, size) float32 matrices that apply each row's 4 tap weights along a line of size + 3
+    samples: (line @ band)[k] = sum_b weights[b] line[k + b]."""
+    band = np.zeros((len(weights), size + 3, size), np.float32)
+    k = np.arange(size)
+    band[:, k[None, :] + np.arange(4)[:, None], k[None, :]] = weights[:, :, None]
+    return band
+
+
+def _interpolated(picture: np.ndarray, c: np.ndarray, r: int) -> np.ndarray:
+    """(N, 2S, 2S) float32, S = 2r + 1: the picture's cubic interpolation at c + j for every integer
+    offset |j| <= r, in blocks: [:S, :S] the values, [:S, S:] the x slopes, [S:, :S] the y slopes (and
+    [S:, S:] the cross slopes, unused), each indexed [r + j_y, r + j_x]. Every sample of one corner
+    shares the fraction of c, so each corner needs one set of weights (and c - d sits on the same
+    lattice). The separable interpolation is two matrix products per corner with banded matrices of
+    the weights: along x the values and x slopes at once, then along y all of them at once."""
     base = np.floor(c).astype(int)
     f = c - base
-    span = np.arange(-r - 1, r + 3)
-    rows = base[:, 1, None] + span[None, :]
-    cols = base[:, 0, None] + span[None, :]
-    patch = picture[rows[:, :, None], cols[:, None, :]]  # (N, L, L) float32
+    size, line = 2 * r + 1, 2 * r + 4
+    windows = np.lib.stride_tricks.sliding_window_view(picture, (line, line))
+    patch = windows[base[:, 1] - r - 1, base[:, 0] - r - 1]  # (N, L, L) float32
     wx, dwx = (v.astype(np.float32) for v in _keys_weights(f[:, 0]))
     wy, dwy = (v.astype(np.float32) for v in _keys_weights(f[:, 1]))
+    along_x = patch @ np.concatenate([_band(wx, size), _band(dwx, size)], axis=2)  # (N, L, 2S)
+    return np.concatenate([_band(wy, size), _band(dwy, size)], axis=2).transpose(0, 2, 1) @ along_x
+
+
+def _shifted_patches(picture: np.ndarray, c: np.ndarray, r: int):
+    """The picture and its x and y derivatives at c + j for every integer offset |j| <= r, by cubic
+    interpolation (`_interpolated`): (N, 2r+1, 2r+1) arrays indexed [r + j_y, r + j_x]."""
     size = 2 * r + 1
+    both = _interpolated(picture, c, r)
+    return both[:, :size, :size], both[:, :size, size:], both[:, size:, :size]
 
-    def along_x(weights):
-        return sum(weights[:, b, None, None] * patch[:, :, b:b + size] for b in range(4))
 
-    def along_y(block, weights):
-        return sum(weights[:, a, None, None] * block[:, a:a + size, :] for a in range(4))
-
-    x_value, x_slope = along_x(wx), along_x(dwx)
-    return along_y(x_value, wy), along_y(x_slope, wy), along_y(x_value, dwy)
+def _sample_index(d: np.ndarray, r: int) -> np.ndarray:
+    """(6, M) flat indices into `_interpolated`'s (N, 2S, 2S) product (S = 2r + 1) for the offsets d
+    (M, 2): the value at c + d, at c - d, the x slope at c + d, at c - d, the y slope at c + d, at c - d."""
+    size = 2 * r + 1
+    plus_row, plus_col = (r + d[:, 1]).astype(int), (r + d[:, 0]).astype(int)
+    minus_row, minus_col = (r - d[:, 1]).astype(int), (r - d[:, 0]).astype(int)
+    return np.array([plus_row * 2 * size + plus_col, minus_row * 2 * size + minus_col,
+                     plus_row * 2 * size + size + plus_col, minus_row * 2 * size + size + minus_col,
+                     (size + plus_row) * 2 * size + plus_col, (size + minus_row) * 2 * size + minus_col])
 
 
 def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
@@ -142,8 +165,7 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
     photometric = np.zeros((n, 4))  # (g_x, g_y, h_x, h_y)
     ok = np.ones(n, bool)
     dx, dy = d[:, 0][None], d[:, 1][None]
-    plus = (r_int + d[:, 1]).astype(int), (r_int + d[:, 0]).astype(int)
-    minus = (r_int - d[:, 1]).astype(int), (r_int - d[:, 0]).astype(int)
+    index = _sample_index(d, r_int)
     height, width = picture.shape
     # The samples of a corner at c reach floor(c) - r - 1 .. floor(c) + r + 2 (its window and cubic
     # interpolation's support), so c must lie in [limit, size - limit - 1) on both axes. The picture
@@ -163,41 +185,43 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
     active = np.ones(n, bool)  # corners whose radius's group still iterates
 
     def equations(idx):
-        """Residuals (len(idx), m) and Jacobian (len(idx), 6, m) of the corners idx, laid out so that
-        each parameter's derivatives over the window are contiguous."""
+        """(len(idx), 7, m): the Jacobian's 6 rows, then the residuals, of the corners idx, each row
+        over the window contiguous (so one product gives J^T W J, J^T W r and r^T W r)."""
         ci, lim = c[idx], limit[idx, None]
         inside = np.all((ci >= lim) & (ci < [width, height] - lim - 1), axis=1)
         ci[~inside] = parked[idx][~inside]
         c[idx] = ci
         ok[idx[~inside]] = False
-        value, slope_x, slope_y = _shifted_patches(padded, ci + pad, r_int)
-        Ip, Im = value[:, plus[0], plus[1]], value[:, minus[0], minus[1]]
+        samples = np.take(_interpolated(padded, ci + pad, r_int).reshape(len(idx), -1), index, axis=1)
+        Ip, Im, sxp, sxm, syp, sym = (samples[:, k] for k in range(6))
         p = photometric[idx]
         gd = p[:, :1] * dx + p[:, 1:2] * dy
         hd = p[:, 2:3] * dx + p[:, 3:4] * dy
         total = Ip + Im
-        r = Ip - Im - gd * total - 2 * hd
-        J = np.empty((len(idx), 6, m))
-        J[:, 0] = slope_x[:, plus[0], plus[1]] * (1 - gd) - slope_x[:, minus[0], minus[1]] * (1 + gd)
-        J[:, 1] = slope_y[:, plus[0], plus[1]] * (1 - gd) - slope_y[:, minus[0], minus[1]] * (1 + gd)
+        J = np.empty((len(idx), 7, m))
+        J[:, 0] = sxp * (1 - gd) - sxm * (1 + gd)
+        J[:, 1] = syp * (1 - gd) - sym * (1 + gd)
         J[:, 2] = -dx * total
         J[:, 3] = -dy * total
         J[:, 4] = -2 * dx
         J[:, 5] = -2 * dy
-        return r, J
+        J[:, 6] = Ip - Im - gd * total - 2 * hd  # the residuals
+        return J
 
     every = np.arange(n)
-    # Each corner's residuals and Jacobian where it was last evaluated: its covariance is taken there,
-    # less than STEP_TOLERANCE from where it ends once it has converged.
-    r_last, J_last = np.empty((n, m)), np.empty((n, 6, m))
+    # Each corner's normal equations where it was last evaluated: its covariance is taken there, less
+    # than STEP_TOLERANCE from where it ends once it has converged. (J^T W J | J^T W r | r^T W r) and
+    # J^T W^2 J, in one product each.
+    normal_last, spread_last = np.empty((n, 7, 7)), np.empty((n, 6, 6))
     for _ in range(ITERATIONS):
         # Only the corners whose radius's group still iterates are evaluated and moved.
         idx = every[active]
-        r, J = equations(idx)
-        r_last[idx], J_last[idx] = r, J
+        J = equations(idx)
         Jw = J * w[idx, None, :]
-        A = Jw @ J.transpose(0, 2, 1)
-        b = (Jw @ r[..., None])[..., 0]
+        normal = Jw @ J.transpose(0, 2, 1)
+        normal_last[idx] = normal
+        spread_last[idx] = (Jw[:, :6] * w[idx, None, :]) @ J[:, :6].transpose(0, 2, 1)
+        A, b = normal[:, :6, :6], normal[:, :6, 6]
         scale = np.sqrt(np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-30))
         An = A / (scale[:, :, None] * scale[:, None, :]) + 1e-9 * np.eye(6)
         step = -np.linalg.solve(An, (b / scale)[..., None])[..., 0] / scale
@@ -212,17 +236,14 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
             break
     inside = np.all((c >= limit[:, None]) & (c < [width, height] - limit[:, None] - 1), axis=1)
     ok &= inside  # a last step out of the picture
-    r, J = r_last, J_last
-    Jw = J * w[:, None, :]
-    A = Jw @ J.transpose(0, 2, 1)
+    A, B, wrr = normal_last[:, :6, :6], spread_last, normal_last[:, 6, 6]
     w_sum = w.sum(axis=1)
     n_eff = w_sum ** 2 / np.sum(w ** 2, axis=1)
-    s2 = np.sum(w * r * r, axis=1) / (w_sum * np.maximum(1.0 - 6.0 / n_eff, 0.1))
+    s2 = wrr / (w_sum * np.maximum(1.0 - 6.0 / n_eff, 0.1))
     with np.errstate(all="ignore"):
         A_inv = np.linalg.pinv(A)
-        B = (Jw * w[:, None, :]) @ J.transpose(0, 2, 1)
         cov = (A_inv @ B @ A_inv)[:, :2, :2] * (s2 * _noise_spread(PRE_BLUR_SIGMA))[:, None, None]
-    rms = np.where(holds, np.sqrt(np.sum(w * r * r, axis=1) / w_sum), np.nan)
+    rms = np.where(holds, np.sqrt(np.maximum(wrr, 0.0) / w_sum), np.nan)
     moved = np.hypot(*(c - start).T)
     ok &= np.all(np.isfinite(c), axis=1) & (moved <= MAX_MOVE_SHARE * radii) & np.all(np.isfinite(cov), axis=(1, 2))
     return c, cov, ok, rms
