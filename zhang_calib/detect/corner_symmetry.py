@@ -106,50 +106,44 @@ def _keys_weights(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return weights, derivative
 
 
-def _band(weights: np.ndarray, size: int) -> np.ndarray:
-    """(N, size + 3, size) float32 matrices that apply each row's 4 tap weights along a line of size + 3
-    samples: (line @ band)[k] = sum_b weights[b] line[k + b]."""
-    band = np.zeros((len(weights), size + 3, size), np.float32)
-    k = np.arange(size)
-    band[:, k[None, :] + np.arange(4)[:, None], k[None, :]] = weights[:, :, None]
-    return band
-
-
 def _interpolated(picture: np.ndarray, c: np.ndarray, r: int) -> np.ndarray:
-    """(N, 2S, 2S) float32, S = 2r + 1: the picture's cubic interpolation at c + j for every integer
-    offset |j| <= r, in blocks: [:S, :S] the values, [:S, S:] the x slopes, [S:, :S] the y slopes (and
-    [S:, S:] the cross slopes, unused), each indexed [r + j_y, r + j_x]. Every sample of one corner
-    shares the fraction of c, so each corner needs one set of weights (and c - d sits on the same
-    lattice). The separable interpolation is two matrix products per corner with banded matrices of
-    the weights: along x the values and x slopes at once, then along y all of them at once."""
+    """(N, 3, S, S) float32, S = 2r + 1: the picture, its x and its y derivative by cubic interpolation
+    at c + j for every integer offset |j| <= r, each indexed [r + j_y, r + j_x]. Every sample of one
+    corner shares the fraction of c, so each corner needs one set of weights (and c - d sits on the
+    same lattice): the 4 taps along x, then along y, each a multiply-add over whole arrays in place
+    (no BLAS: its sums would depend on its thread count, and a pool's worker must place a corner
+    exactly as this process does)."""
     base = np.floor(c).astype(int)
     f = c - base
-    size, line = 2 * r + 1, 2 * r + 4
+    n, size, line = len(c), 2 * r + 1, 2 * r + 4
     windows = np.lib.stride_tricks.sliding_window_view(picture, (line, line))
     patch = windows[base[:, 1] - r - 1, base[:, 0] - r - 1]  # (N, L, L) float32
-    wx, dwx = (v.astype(np.float32) for v in _keys_weights(f[:, 0]))
-    wy, dwy = (v.astype(np.float32) for v in _keys_weights(f[:, 1]))
-    along_x = patch @ np.concatenate([_band(wx, size), _band(dwx, size)], axis=2)  # (N, L, 2S)
-    return np.concatenate([_band(wy, size), _band(dwy, size)], axis=2).transpose(0, 2, 1) @ along_x
-
-
-def _shifted_patches(picture: np.ndarray, c: np.ndarray, r: int):
-    """The picture and its x and y derivatives at c + j for every integer offset |j| <= r, by cubic
-    interpolation (`_interpolated`): (N, 2r+1, 2r+1) arrays indexed [r + j_y, r + j_x]."""
-    size = 2 * r + 1
-    both = _interpolated(picture, c, r)
-    return both[:, :size, :size], both[:, :size, size:], both[:, size:, :size]
+    wx, dwx = (v.astype(np.float32)[:, :, None, None] for v in _keys_weights(f[:, 0]))
+    wy, dwy = (v.astype(np.float32)[:, :, None, None] for v in _keys_weights(f[:, 1]))
+    x_value, x_slope, term = (np.empty((n, line, size), np.float32) for _ in range(3))
+    np.multiply(patch[:, :, :size], wx[:, 0], out=x_value)
+    np.multiply(patch[:, :, :size], dwx[:, 0], out=x_slope)
+    for b in range(1, 4):
+        x_value += np.multiply(patch[:, :, b:b + size], wx[:, b], out=term)
+        x_slope += np.multiply(patch[:, :, b:b + size], dwx[:, b], out=term)
+    out = np.empty((n, 3, size, size), np.float32)
+    term = term[:, :size]
+    for k, (block, weights) in enumerate(((x_value, wy), (x_slope, wy), (x_value, dwy))):
+        np.multiply(block[:, :size], weights[:, 0], out=out[:, k])
+        for a in range(1, 4):
+            out[:, k] += np.multiply(block[:, a:a + size], weights[:, a], out=term)
+    return out
 
 
 def _sample_index(d: np.ndarray, r: int) -> np.ndarray:
-    """(6, M) flat indices into `_interpolated`'s (N, 2S, 2S) product (S = 2r + 1) for the offsets d
-    (M, 2): the value at c + d, at c - d, the x slope at c + d, at c - d, the y slope at c + d, at c - d."""
+    """(6, M) flat indices into one corner's (3, S, S) samples of `_interpolated` (S = 2r + 1) for the
+    offsets d (M, 2): the value at c + d, at c - d, the x slope at c + d, at c - d, the y slope at
+    c + d, at c - d."""
     size = 2 * r + 1
-    plus_row, plus_col = (r + d[:, 1]).astype(int), (r + d[:, 0]).astype(int)
-    minus_row, minus_col = (r - d[:, 1]).astype(int), (r - d[:, 0]).astype(int)
-    return np.array([plus_row * 2 * size + plus_col, minus_row * 2 * size + minus_col,
-                     plus_row * 2 * size + size + plus_col, minus_row * 2 * size + size + minus_col,
-                     (size + plus_row) * 2 * size + plus_col, (size + minus_row) * 2 * size + minus_col])
+    plus = (r + d[:, 1]).astype(int) * size + (r + d[:, 0]).astype(int)
+    minus = (r - d[:, 1]).astype(int) * size + (r - d[:, 0]).astype(int)
+    return np.array([plus, minus, size * size + plus, size * size + minus,
+                     2 * size * size + plus, 2 * size * size + minus])
 
 
 def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
