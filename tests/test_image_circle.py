@@ -77,6 +77,43 @@ def test_no_circle_where_the_frame_is_lit_edge_to_edge_or_only_shaded():
     assert image_circle.estimate([np.zeros((3, 3), np.uint8)], size) is None  # another size: not used
 
 
+def scipy_lit_region(brightest, level):
+    """The lit part as scipy.ndimage finds it: holes filled, the largest 4-connected part."""
+    from scipy import ndimage
+
+    lit = ndimage.binary_fill_holes(brightest > level)
+    labels, count = ndimage.label(lit)
+    if count > 1:
+        lit = labels == 1 + int(np.argmax(np.bincount(labels.ravel())[1:]))
+    return lit
+
+
+def test_the_lit_region_is_scipys_fill_and_largest_part():
+    # core/ fills holes and labels in numpy (scipy.ndimage costs every calibration its import):
+    # the same masks on random ones of every density and shape, and on the thumbnails of the tests.
+    from scipy import ndimage
+
+    rng = np.random.default_rng(7)
+    for k in range(600):
+        h, w = (int(v) for v in rng.integers(1, 48, 2))
+        mask = rng.random((h, w)) < rng.uniform(0.05, 0.95)
+        if k % 2:
+            mask = ndimage.binary_closing(mask, iterations=int(rng.integers(1, 3)))
+        assert np.array_equal(image_circle._fill_holes(mask), ndimage.binary_fill_holes(mask)), (h, w)
+        rows, starts, ends, part, count = image_circle._components(mask)
+        labels = np.zeros((h, w), int)
+        for row, start, end, p in zip(rows, starts, ends, part):
+            labels[row, start:end] = p + 1
+        assert count == ndimage.label(mask)[1] and np.array_equal(labels, ndimage.label(mask)[0]), (h, w)
+        brightest = rng.random((h, w))
+        assert np.array_equal(image_circle._lit_region(brightest, 0.5), scipy_lit_region(brightest, 0.5))
+    for size, centre, radius in [((1000, 800), (506.0, 396.0), 390.0), ((848, 800), (420.0, 405.0), 470.0),
+                                 ((640, 480), (330.0, 250.0), 300.0)]:
+        brightest = np.max(np.asarray(disc_thumbnails(size, centre, radius), float), axis=0)
+        for level in (20.0, 40.0, 60.0, 100.0):
+            assert np.array_equal(image_circle._lit_region(brightest, level), scipy_lit_region(brightest, level))
+
+
 @pytest.mark.slow
 def test_the_rendered_circular_fisheye_has_its_circle_found_and_stored(tmp_path):
     from zhang_calib.core.patterns import BoardSpec

@@ -65,14 +65,75 @@ def _fit_circle(points: np.ndarray) -> tuple[float, float, float] | None:
     return float(cx), float(cy), float(np.sqrt(r2))
 
 
-def _lit_region(brightest: np.ndarray, level: float) -> np.ndarray:
-    from scipy import ndimage  # here: only photos with a dark border get this far
+def _runs(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(rows, starts, ends) of every horizontal run of True pixels of a 2-D mask, in raster order
+    (a run covers columns start .. end - 1)."""
+    h, w = mask.shape
+    padded = np.zeros((h, w + 2), np.int8)
+    padded[:, 1:-1] = mask
+    change = np.diff(padded, axis=1)
+    rows, starts = np.nonzero(change == 1)
+    return rows, starts, np.nonzero(change == -1)[1]
 
-    lit = ndimage.binary_fill_holes(brightest > level)
-    labels, count = ndimage.label(lit)
+
+def _components(mask: np.ndarray):
+    """The 4-connected parts of a 2-D mask as runs (`_runs`), with each run's part: (rows, starts,
+    ends, part of each run, how many parts), the parts numbered in the raster order of their first
+    pixels (as scipy.ndimage.label numbers them). Union-find over the runs of neighbouring rows: a
+    thumbnail has a few hundred runs."""
+    rows, starts, ends = _runs(mask)
+    parent = list(range(len(rows)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    bounds = np.searchsorted(rows, np.arange(mask.shape[0] + 1)).tolist()
+    s, e = starts.tolist(), ends.tolist()
+    for y in range(1, mask.shape[0]):
+        i, i_end, j, j_end = bounds[y - 1], bounds[y], bounds[y], bounds[y + 1]
+        while i < i_end and j < j_end:
+            if s[i] < e[j] and s[j] < e[i]:  # the runs share a column: one part
+                a, b = root(i), root(j)
+                if a != b:
+                    parent[max(a, b)] = min(a, b)  # a part's root is its first run
+            if e[i] < e[j]:
+                i += 1
+            else:
+                j += 1
+    roots = np.array([root(i) for i in range(len(rows))], int)
+    first, part = np.unique(roots, return_inverse=True)
+    return rows, starts, ends, part.reshape(-1), len(first)
+
+
+def _paint(shape: tuple[int, int], rows: np.ndarray, starts: np.ndarray, ends: np.ndarray) -> np.ndarray:
+    """A mask of the given runs."""
+    marks = np.zeros((shape[0], shape[1] + 1), np.int32)
+    np.add.at(marks, (rows, starts), 1)
+    np.add.at(marks, (rows, ends), -1)
+    return np.cumsum(marks, axis=1)[:, :-1] > 0
+
+
+def _fill_holes(mask: np.ndarray) -> np.ndarray:
+    """The mask with every unlit part that does not reach the border filled (4-connected, as
+    scipy.ndimage.binary_fill_holes fills)."""
+    h, w = mask.shape
+    rows, starts, ends, part, count = _components(~mask)
+    border = np.zeros(count, bool)
+    border[part[(rows == 0) | (rows == h - 1) | (starts == 0) | (ends == w)]] = True
+    hole = ~border[part]
+    return mask | _paint(mask.shape, rows[hole], starts[hole], ends[hole])
+
+
+def _lit_region(brightest: np.ndarray, level: float) -> np.ndarray:
+    """The lit part: above level, holes filled, the largest 4-connected part (the first of equals)."""
+    lit = _fill_holes(brightest > level)
+    rows, starts, ends, part, count = _components(lit)
     if count > 1:
-        sizes = np.bincount(labels.ravel())[1:]
-        lit = labels == 1 + int(np.argmax(sizes))
+        keep = part == int(np.argmax(np.bincount(part, weights=ends - starts, minlength=count)))
+        lit = _paint(lit.shape, rows[keep], starts[keep], ends[keep])
     return lit
 
 
