@@ -17,7 +17,6 @@ from .errors import BoardNotFoundError, DetectionCancelledError, NoUsablePhotosE
 from .image_io import UnreadableImageError, displayed_photo_path, exif_orientation, needs_reorientation, read_image
 from .photo import detect_in_gray, detect_photo
 from .report import DetectionReport
-from .video import ClipDetectionReport, detect_clip
 
 __all__ = [
     "detect_photos", "list_photos", "default_cache_dir", "BoardNotFoundError", "DetectionCancelledError",
@@ -26,3 +25,13 @@ __all__ = [
     "ClipInfo", "frame_view_name", "is_clip_input", "open_clip", "sequence_pattern_of", "ClipDetectionReport",
     "detect_clip",
 ]
+
+
+def __getattr__(name: str):
+    """The clip readers' names, imported when first asked for: a calibration from photos never needs
+    detect/video.py (frame choice, tracking)."""
+    if name in ("ClipDetectionReport", "detect_clip"):
+        from . import video
+
+        return getattr(video, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import collections
 import concurrent.futures as futures
-import concurrent.futures.process  # noqa: F401  (futures.process.BrokenProcessPool)
 import os
 import time
 from pathlib import Path
@@ -11,7 +10,6 @@ from pathlib import Path
 from ..core.errors import InputError
 from ..core.lens import image_circle
 from ..core.patterns import BoardSpec
-from ..core.process_pool import pool_context, sigint_held, stop_pool
 from ..core.types import Observations
 from ..core.views import UNREADABLE, WRONG_SIZE, PhotoRecord, view_names
 from .clip_source import is_clip_input, is_video_path
@@ -20,7 +18,6 @@ from .ordering import ambiguity
 from .photo import detect_photo, worker_init
 from .progress import Progress, is_cancelled
 from .report import DetectionReport
-from .video import detect_clip
 
 #: What a folder's files must end in to be tried as photos; anything else in a folder (a README, a
 #: SOURCE.md, a .blend) is passed over without a word.
@@ -114,6 +111,11 @@ def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel,
                 break
         if first == len(jobs):
             return results
+    # Imported here: multiprocessing is no cost of the photos detected in this process.
+    import concurrent.futures.process  # noqa: F401  (futures.process.BrokenProcessPool)
+
+    from ..core.process_pool import pool_context, sigint_held, stop_pool
+
     executor, complete = None, False
     try:
         # The pool starts with Ctrl-C held (core/process_pool.py): its processes never see it, and a
@@ -170,6 +172,8 @@ def detect_photos(paths: list[str | os.PathLike], spec: BoardSpec, *, progress: 
         DetectionCancelledError: ``cancel`` was set (``error.report`` has what was done).
     """
     if is_clip_input(paths):
+        from .video import detect_clip  # here: photos never need frame choice or tracking
+
         return detect_clip(paths[0], spec, progress=progress, cancel=cancel)
     videos = [str(p) for p in paths if is_video_path(p)]
     if videos:

@@ -16,8 +16,6 @@ sys.executable may not be a Python that can import the extension): `workers=1`, 
 """
 from __future__ import annotations
 
-import concurrent.futures as futures
-import concurrent.futures.process  # noqa: F401  (futures.process.BrokenProcessPool)
 import os
 
 from ..errors import CalibrationError
@@ -94,6 +92,10 @@ def fit_candidates(obs: Observations, options: CalibrationOptions, models: tuple
 
 def _in_two(obs, options, here, there, chained, report):
     """`here` fitted in this process while one worker fits `there`; Ctrl-C and errors end the worker."""
+    # Imported here: multiprocessing is no cost of the calibrations that fit in this process alone.
+    import concurrent.futures as futures
+    import concurrent.futures.process  # noqa: F401  (futures.process.BrokenProcessPool)
+
     from ..process_pool import pool_context, sigint_held, stop_pool
 
     executor, finished = None, False
