@@ -23,6 +23,7 @@ on a bent or strongly distorted board) all raise it. docs/detection.md shows bot
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -61,14 +62,18 @@ class SymmetryFit:
     rms: np.ndarray
 
 
+@functools.lru_cache(maxsize=64)
 def _offsets(radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Half of a disc of integer offsets (d and -d give the same equation), and their Gaussian weights."""
+    """Half of a disc of integer offsets (d and -d give the same equation), and their Gaussian weights
+    (cached: every photo asks for the same few radii; the arrays are read, never written)."""
     r = int(np.ceil(radius))
     dy, dx = np.mgrid[-r:r + 1, -r:r + 1]
     d = np.column_stack([dx.ravel(), dy.ravel()]).astype(np.float64)
     half = (d[:, 1] > 0) | ((d[:, 1] == 0) & (d[:, 0] > 0))
     d = d[half & (np.hypot(d[:, 0], d[:, 1]) <= radius)]
     weights = np.exp(-0.5 * (np.hypot(d[:, 0], d[:, 1]) / (0.5 * radius)) ** 2)
+    d.setflags(write=False)
+    weights.setflags(write=False)
     return d, weights
 
 
@@ -135,15 +140,19 @@ def _interpolated(picture: np.ndarray, c: np.ndarray, r: int) -> np.ndarray:
     return out
 
 
-def _sample_index(d: np.ndarray, r: int) -> np.ndarray:
+@functools.lru_cache(maxsize=64)
+def _sample_index(r: int) -> np.ndarray:
     """(6, M) flat indices into one corner's (3, S, S) samples of `_interpolated` (S = 2r + 1) for the
-    offsets d (M, 2): the value at c + d, at c - d, the x slope at c + d, at c - d, the y slope at
-    c + d, at c - d."""
+    offsets d of `_offsets(r)`: the value at c + d, at c - d, the x slope at c + d, at c - d, the y
+    slope at c + d, at c - d (cached, read only)."""
+    d, _ = _offsets(r)
     size = 2 * r + 1
     plus = (r + d[:, 1]).astype(int) * size + (r + d[:, 0]).astype(int)
     minus = (r - d[:, 1]).astype(int) * size + (r - d[:, 0]).astype(int)
-    return np.array([plus, minus, size * size + plus, size * size + minus,
-                     2 * size * size + plus, 2 * size * size + minus])
+    index = np.array([plus, minus, size * size + plus, size * size + minus,
+                      2 * size * size + plus, 2 * size * size + minus])
+    index.setflags(write=False)
+    return index
 
 
 def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
@@ -159,7 +168,7 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
     photometric = np.zeros((n, 4))  # (g_x, g_y, h_x, h_y)
     ok = np.ones(n, bool)
     dx, dy = d[:, 0][None], d[:, 1][None]
-    index = _sample_index(d, r_int)
+    index = _sample_index(r_int)
     height, width = picture.shape
     # The samples of a corner at c reach floor(c) - r - 1 .. floor(c) + r + 2 (its window and cubic
     # interpolation's support), so c must lie in [limit, size - limit - 1) on both axes. The picture
@@ -204,17 +213,16 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
 
     every = np.arange(n)
     # Each corner's normal equations where it was last evaluated: its covariance is taken there, less
-    # than STEP_TOLERANCE from where it ends once it has converged. (J^T W J | J^T W r | r^T W r) and
-    # J^T W^2 J, in one product each.
+    # than STEP_TOLERANCE from where it ends once it has converged. (J^T W J | J^T W r | r^T W r) in
+    # one product; J^T W^2 J once a corner's evaluations are over.
     normal_last, spread_last = np.empty((n, 7, 7)), np.empty((n, 6, 6))
-    for _ in range(ITERATIONS):
+    for iteration in range(ITERATIONS):
         # Only the corners whose radius's group still iterates are evaluated and moved.
         idx = every[active]
         J = equations(idx)
         Jw = J * w[idx, None, :]
         normal = Jw @ J.transpose(0, 2, 1)
         normal_last[idx] = normal
-        spread_last[idx] = (Jw[:, :6] * w[idx, None, :]) @ J[:, :6].transpose(0, 2, 1)
         A, b = normal[:, :6, :6], normal[:, :6, 6]
         scale = np.sqrt(np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-30))
         An = A / (scale[:, :, None] * scale[:, None, :]) + 1e-9 * np.eye(6)
@@ -226,6 +234,8 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
         small[idx] = np.hypot(step[:, 0], step[:, 1]) < STEP_TOLERANCE
         unfinished = np.bincount(groups, weights=~small) > 0
         active &= unfinished[groups]
+        last = ~active[idx] if iteration < ITERATIONS - 1 else np.ones(len(idx), bool)
+        spread_last[idx[last]] = (Jw[last, :6] * w[idx[last], None, :]) @ J[last, :6].transpose(0, 2, 1)
         if not active.any():
             break
     inside = np.all((c >= limit[:, None]) & (c < [width, height] - limit[:, None] - 1), axis=1)
