@@ -155,20 +155,53 @@ def _sample_index(r: int) -> np.ndarray:
     return index
 
 
+#: A set of arrays costs about as much as this many more samples per corner (numpy's calls):
+#: `_window_sizes` joins radii into one set where that is cheaper.
+ARRAYS_COST = 5000
+
+
+def _window_sizes(radii: np.ndarray) -> np.ndarray:
+    """(N,) the radius each corner's samples are computed over: its own or a larger one shared with
+    other radii, so that corners of a small radius do not pay for the largest one's window, nor every
+    radius for a set of arrays of its own (fewest samples plus ARRAYS_COST a set, by dynamic
+    programming over the sorted radii)."""
+    each, which, count = np.unique(radii, return_inverse=True, return_counts=True)
+    best = [0.0] + [np.inf] * len(each)  # best[j]: the cost of the radii below each[j]
+    cut = [0] * (len(each) + 1)
+    for j in range(1, len(each) + 1):
+        for i in range(j):  # each[i:j] computed over each[j - 1]
+            cost = best[i] + count[i:j].sum() * (2 * each[j - 1] + 4) ** 2 + ARRAYS_COST
+            if cost < best[j]:
+                best[j], cut[j] = cost, i
+    size = np.empty(len(each))
+    j = len(each)
+    while j:
+        size[cut[j]:j] = each[j - 1]
+        j = cut[j]
+    return size[which.ravel()]
+
+
 def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
-    """Gauss-Newton for corners with whole-pixel window radii ``radii`` (N,), all in one set of arrays
-    (offsets past a corner's radius weigh nothing): (points, covariance (N, 2, 2), ok, rms). The
-    corners of one radius iterate until all their steps are small, as if fitted on their own."""
+    """Gauss-Newton for corners with whole-pixel window radii ``radii`` (N,), a few sets of arrays for
+    them all (`_window_sizes`; offsets past a corner's radius weigh nothing): (points, covariance
+    (N, 2, 2), ok, rms). The corners of one radius iterate until all their steps are small, as if
+    fitted on their own."""
     radii = np.asarray(radii, float)
     r_int = int(np.ceil(radii.max()))
-    d, _ = _offsets(r_int)
-    w = _window_weights(d, radii)  # (N, M)
-    n, m = len(start), len(d)
+    n = len(start)
     c = start.astype(np.float64).copy()
     photometric = np.zeros((n, 4))  # (g_x, g_y, h_x, h_y)
     ok = np.ones(n, bool)
-    dx, dy = d[:, 0][None], d[:, 1][None]
-    index = _sample_index(r_int)
+    # The sets of arrays: the corners computed over one window radius, its offsets and their weights.
+    sizes = _window_sizes(radii)
+    sets = []
+    for size in np.unique(sizes):
+        members = np.flatnonzero(sizes == size)
+        d, _ = _offsets(int(size))
+        sets.append((int(size), members, d, _window_weights(d, radii[members]), _sample_index(int(size))))
+    which_set, row = np.empty(n, int), np.empty(n, int)
+    for k, (_, members, _, _, _) in enumerate(sets):
+        which_set[members], row[members] = k, np.arange(len(members))
     height, width = picture.shape
     # The samples of a corner at c reach floor(c) - r - 1 .. floor(c) + r + 2 (its window and cubic
     # interpolation's support), so c must lie in [limit, size - limit - 1) on both axes. The picture
@@ -187,21 +220,23 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
     groups = np.unique(radii, return_inverse=True)[1]
     active = np.ones(n, bool)  # corners whose radius's group still iterates
 
-    def equations(idx):
-        """(len(idx), 7, m): the Jacobian's 6 rows, then the residuals, of the corners idx, each row
-        over the window contiguous (so one product gives J^T W J, J^T W r and r^T W r)."""
+    def equations(idx, r, d, index):
+        """(len(idx), 7, m): the Jacobian's 6 rows, then the residuals, of the corners idx over the
+        offsets d of window radius r, each row over the window contiguous (so one product gives
+        J^T W J, J^T W r and r^T W r)."""
         ci, lim = c[idx], limit[idx, None]
         inside = np.all((ci >= lim) & (ci < [width, height] - lim - 1), axis=1)
         ci[~inside] = parked[idx][~inside]
         c[idx] = ci
         ok[idx[~inside]] = False
-        samples = np.take(_interpolated(padded, ci + pad, r_int).reshape(len(idx), -1), index, axis=1)
+        samples = np.take(_interpolated(padded, ci + pad, r).reshape(len(idx), -1), index, axis=1)
         Ip, Im, sxp, sxm, syp, sym = (samples[:, k] for k in range(6))
+        dx, dy = d[:, 0][None], d[:, 1][None]
         p = photometric[idx]
         gd = p[:, :1] * dx + p[:, 1:2] * dy
         hd = p[:, 2:3] * dx + p[:, 3:4] * dy
         total = Ip + Im
-        J = np.empty((len(idx), 7, m))
+        J = np.empty((len(idx), 7, len(d)))
         J[:, 0] = sxp * (1 - gd) - sxm * (1 + gd)
         J[:, 1] = syp * (1 - gd) - sym * (1 + gd)
         J[:, 2] = -dx * total
@@ -211,18 +246,22 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
         J[:, 6] = Ip - Im - gd * total - 2 * hd  # the residuals
         return J
 
-    every = np.arange(n)
     # Each corner's normal equations where it was last evaluated: its covariance is taken there, less
     # than STEP_TOLERANCE from where it ends once it has converged. (J^T W J | J^T W r | r^T W r) in
     # one product; J^T W^2 J once a corner's evaluations are over.
     normal_last, spread_last = np.empty((n, 7, 7)), np.empty((n, 6, 6))
     for iteration in range(ITERATIONS):
         # Only the corners whose radius's group still iterates are evaluated and moved.
-        idx = every[active]
-        J = equations(idx)
-        Jw = J * w[idx, None, :]
-        normal = Jw @ J.transpose(0, 2, 1)
-        normal_last[idx] = normal
+        evaluated = []
+        for r, members, d, w, index in sets:
+            idx = members[active[members]]
+            if len(idx):
+                J = equations(idx, r, d, index)
+                Jw = J * w[row[idx], None, :]
+                normal_last[idx] = Jw @ J.transpose(0, 2, 1)
+                evaluated.append((idx, J, Jw, w))
+        idx = np.concatenate([e[0] for e in evaluated])
+        normal = normal_last[idx]
         A, b = normal[:, :6, :6], normal[:, :6, 6]
         scale = np.sqrt(np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-30))
         An = A / (scale[:, :, None] * scale[:, None, :]) + 1e-9 * np.eye(6)
@@ -234,15 +273,18 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
         small[idx] = np.hypot(step[:, 0], step[:, 1]) < STEP_TOLERANCE
         unfinished = np.bincount(groups, weights=~small) > 0
         active &= unfinished[groups]
-        last = ~active[idx] if iteration < ITERATIONS - 1 else np.ones(len(idx), bool)
-        spread_last[idx[last]] = (Jw[last, :6] * w[idx[last], None, :]) @ J[last, :6].transpose(0, 2, 1)
+        for idx, J, Jw, w in evaluated:
+            last = ~active[idx] if iteration < ITERATIONS - 1 else np.ones(len(idx), bool)
+            spread_last[idx[last]] = (Jw[last, :6] * w[row[idx[last]], None, :]) @ J[last, :6].transpose(0, 2, 1)
         if not active.any():
             break
     inside = np.all((c >= limit[:, None]) & (c < [width, height] - limit[:, None] - 1), axis=1)
     ok &= inside  # a last step out of the picture
     A, B, wrr = normal_last[:, :6, :6], spread_last, normal_last[:, 6, 6]
-    w_sum = w.sum(axis=1)
-    n_eff = w_sum ** 2 / np.sum(w ** 2, axis=1)
+    w_sum, w2_sum = np.empty(n), np.empty(n)
+    for _, members, _, w, _ in sets:
+        w_sum[members], w2_sum[members] = w.sum(axis=1), np.sum(w ** 2, axis=1)
+    n_eff = w_sum ** 2 / w2_sum
     s2 = wrr / (w_sum * np.maximum(1.0 - 6.0 / n_eff, 0.1))
     with np.errstate(all="ignore"):
         A_inv = np.linalg.pinv(A)
