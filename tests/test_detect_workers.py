@@ -89,3 +89,40 @@ def test_by_default_a_pool_takes_the_photos_left_once_they_look_costly(monkeypat
     assert calls == [1, 2, 3]
     for a, b in zip(report.observations.views, alone.observations.views):
         assert a.name == b.name and np.array_equal(a.image_points, b.image_points)
+
+
+def test_by_default_cheap_photos_are_detected_on_threads_in_photo_order(no_pool, monkeypatch):
+    # After the first photo (which measures the cost), the rest go to up to one thread per core:
+    # the same corners as one worker's, progress in photo order, and a cancel stops it promptly.
+    import concurrent.futures
+    import threading
+
+    from zhang_calib.detect.errors import DetectionCancelledError
+
+    started = []
+
+    class Threads(concurrent.futures.ThreadPoolExecutor):
+        def __init__(self, max_workers):
+            started.append(max_workers)
+            super().__init__(max_workers)
+
+    monkeypatch.setattr(batch.futures, "ThreadPoolExecutor", Threads)
+    monkeypatch.setattr(batch.os, "cpu_count", lambda: 2)
+    left = PHOTOS[0].parent
+    calls = []
+    threaded = detect_photos([left], SPEC, progress=lambda d, t, n: calls.append((d, t, n)))
+    alone = detect_photos([left], SPEC, workers=1)
+    assert started == [2]
+    assert calls == [(k + 1, 12, p.view_name) for k, p in enumerate(alone.photos)]
+    for a, b in zip(threaded.observations.views, alone.observations.views, strict=True):
+        assert a.name == b.name and np.array_equal(a.image_points, b.image_points)
+        assert np.array_equal(a.point_std_px, b.point_std_px)
+    stop = threading.Event()
+
+    def progress(done, total, name):
+        if done == 3:
+            stop.set()
+
+    with pytest.raises(DetectionCancelledError, match=r"detection cancelled after 3 of 12 photos") as caught:
+        detect_photos([left], SPEC, progress=progress, cancel=stop)
+    assert [p.view_name for p in caught.value.report.photos] == [p.view_name for p in alone.photos[:3]]

@@ -80,10 +80,71 @@ def _skipped_folders(paths: list[str | os.PathLike]) -> str:
 POOL_MIN_SECONDS = 2.0
 
 
+def _timed_detect(job: tuple) -> tuple[PhotoRecord, float]:
+    """`detect_photo` on one job, and the processor time this thread spent on it."""
+    started = time.thread_time()
+    result = detect_photo(*job)
+    return result, time.thread_time() - started
+
+
+def _in_this_process(jobs: list[tuple], workers: int, threads: int, finished, cancel) -> int:
+    """Detect jobs here, in order, until the ones left look worth a pool of ``workers`` processes
+    (POOL_MIN_SECONDS) or a cancel: the index of the first job not detected. The first photo is
+    detected alone, which measures its cost; then up to ``threads`` photos at once on threads (OpenCV
+    and numpy's large operations release the interpreter's lock), each finished in photo order."""
+    seconds, detected = 0.0, 0
+
+    def count(result: PhotoRecord, spent: float) -> None:
+        nonlocal seconds, detected
+        if not result.cached:
+            seconds, detected = seconds + spent, detected + 1
+
+    def costly(left: int) -> bool:
+        return workers > 1 and left > 1 and detected > 0 and seconds / detected * left > POOL_MIN_SECONDS
+
+    index = 0
+    while index < len(jobs) and (index == 0 or threads <= 1):
+        if is_cancelled(cancel):
+            return index
+        started = time.process_time()
+        result = detect_photo(*jobs[index])
+        count(result, time.process_time() - started)
+        finished(index, result)
+        index += 1
+        if costly(len(jobs) - index):
+            return index
+    if index == len(jobs) or threads <= 1:
+        return index
+    submitted = index  # the next job to hand to a thread
+    with futures.ThreadPoolExecutor(max_workers=threads) as executor:
+        try:
+            running: dict[int, futures.Future] = {}
+            while index < len(jobs):
+                if is_cancelled(cancel):
+                    return index
+                while submitted < len(jobs) and len(running) < threads and not costly(len(jobs) - submitted):
+                    running[submitted] = executor.submit(_timed_detect, jobs[submitted])
+                    submitted += 1
+                if index not in running:  # the photos left go to the pool
+                    return index
+                # Short waits, so a cancel is seen within 0.1 s.
+                futures.wait([running[index]], timeout=0.1)
+                while index in running and running[index].done() and not is_cancelled(cancel):
+                    result, spent = running.pop(index).result()
+                    count(result, spent)
+                    finished(index, result)
+                    index += 1
+            return index
+        finally:
+            # Cancelled, interrupted or handing over: no new photo starts; those on a thread finish.
+            executor.shutdown(wait=True, cancel_futures=True)
+
+
 def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel,
          adaptive: bool = False) -> list[PhotoRecord | None]:
     """Every job's record, in order (None where cancelled first). ``adaptive``: ``workers`` is only the
-    most to use, and a pool starts only for what POOL_MIN_SECONDS says is worth one."""
+    most to use, and a pool starts only for what POOL_MIN_SECONDS says is worth one; until then the
+    photos are detected here, on up to ``workers`` threads."""
     results: list[PhotoRecord | None] = [None] * len(jobs)
     done = 0
 
@@ -96,20 +157,8 @@ def _run(jobs: list[tuple], workers: int, progress: Progress | None, cancel,
 
     first = 0  # the first job left for the pool
     if workers <= 1 or len(jobs) <= 1 or adaptive:
-        seconds, detected = 0.0, 0
-        for index, job in enumerate(jobs):
-            if is_cancelled(cancel):
-                return results
-            started = time.process_time()
-            result = detect_photo(*job)
-            if not result.cached:
-                seconds, detected = seconds + time.process_time() - started, detected + 1
-            finished(index, result)
-            first = index + 1
-            left = len(jobs) - first
-            if workers > 1 and left > 1 and detected and seconds / detected * left > POOL_MIN_SECONDS:
-                break
-        if first == len(jobs):
+        first = _in_this_process(jobs, workers, workers if adaptive else 1, finished, cancel)
+        if first == len(jobs) or is_cancelled(cancel):
             return results
     # Imported here: multiprocessing is no cost of the photos detected in this process.
     import concurrent.futures.process  # noqa: F401  (futures.process.BrokenProcessPool)
