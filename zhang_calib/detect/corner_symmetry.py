@@ -101,13 +101,14 @@ def _keys_weights(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     of the interpolant's derivative. The pixels are 1 + f, f, 1 - f and 2 - f away: the outer two on
     the kernel's outer piece, the inner two on its inner piece."""
     a = _KEYS_A
-    u = np.stack([1 + f, f, 1 - f, 2 - f], axis=1)
-    near = ((a + 2) * u - (a + 3)) * u * u + 1
-    far = ((a * u - 5 * a) * u + 8 * a) * u - 4 * a
-    d_near = (3 * (a + 2) * u - 2 * (a + 3)) * u
-    d_far = (3 * a * u - 10 * a) * u + 8 * a
-    weights = np.where([True, False, False, True], far, near)
-    derivative = np.where([True, False, False, True], d_far, d_near) * np.array([1.0, 1.0, -1.0, -1.0])
+    outer = np.stack([1 + f, 2 - f], axis=1)
+    inner = np.stack([f, 1 - f], axis=1)
+    far = ((a * outer - 5 * a) * outer + 8 * a) * outer - 4 * a
+    near = ((a + 2) * inner - (a + 3)) * inner * inner + 1
+    d_far = (3 * a * outer - 10 * a) * outer + 8 * a
+    d_near = (3 * (a + 2) * inner - 2 * (a + 3)) * inner
+    weights = np.stack([far[:, 0], near[:, 0], near[:, 1], far[:, 1]], axis=1)
+    derivative = np.stack([d_far[:, 0], d_near[:, 0], -d_near[:, 1], -d_far[:, 1]], axis=1)
     return weights, derivative
 
 
@@ -123,8 +124,8 @@ def _interpolated(picture: np.ndarray, c: np.ndarray, r: int) -> np.ndarray:
     n, size, line = len(c), 2 * r + 1, 2 * r + 4
     windows = np.lib.stride_tricks.sliding_window_view(picture, (line, line))
     patch = windows[base[:, 1] - r - 1, base[:, 0] - r - 1]  # (N, L, L) float32
-    wx, dwx = (v.astype(np.float32)[:, :, None, None] for v in _keys_weights(f[:, 0]))
-    wy, dwy = (v.astype(np.float32)[:, :, None, None] for v in _keys_weights(f[:, 1]))
+    weights, derivative = (v.astype(np.float32)[:, :, None, None] for v in _keys_weights(f.T.ravel()))
+    (wx, wy), (dwx, dwy) = np.split(weights, 2), np.split(derivative, 2)
     x_value, x_slope, term = (np.empty((n, line, size), np.float32) for _ in range(3))
     np.multiply(patch[:, :, :size], wx[:, 0], out=x_value)
     np.multiply(patch[:, :, :size], dwx[:, 0], out=x_slope)

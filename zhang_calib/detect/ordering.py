@@ -39,11 +39,18 @@ def _mean_in_quad(gray: np.ndarray, quad: np.ndarray) -> float:
     """Mean grey inside the middle half of a quadrilateral (4, 2): away from edges and blur."""
     centre = quad.mean(axis=0)
     inner = centre + 0.5 * (quad - centre)
-    mask = np.zeros(gray.shape[:2], np.uint8)
-    cv2.fillConvexPoly(mask, np.round(inner * 16).astype(np.int32), 255, cv2.LINE_8, 4)
+    vertices = np.round(inner * 16).astype(np.int32)  # 1/16 px (fillConvexPoly's shift of 4)
+    # Drawn on the part of the picture around the quad only: the same pixels, shifted by whole pixels.
+    height, width = gray.shape[:2]
+    x0, y0 = (max(int(v) // 16 - 2, 0) for v in vertices.min(axis=0))
+    x1, y1 = (max(int(v) // 16 + 3, 0) for v in vertices.max(axis=0))
+    x1, y1 = min(x1, width), min(y1, height)
+    mask = np.zeros((max(y1 - y0, 0), max(x1 - x0, 0)), np.uint8)
+    if mask.size:
+        cv2.fillConvexPoly(mask, vertices - np.int32([16 * x0, 16 * y0]), 255, cv2.LINE_8, 4)
     if not mask.any():
         return float(gray[int(round(centre[1])), int(round(centre[0]))])
-    return float(cv2.mean(gray, mask)[0])
+    return float(cv2.mean(np.ascontiguousarray(gray[y0:y1, x0:x1]), mask)[0])
 
 
 def _first_square_is_dark(gray: np.ndarray, grid: np.ndarray) -> bool:
