@@ -23,6 +23,7 @@ on a bent or strongly distorted board) all raise it. docs/detection.md shows bot
 """
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import cv2
@@ -61,14 +62,18 @@ class SymmetryFit:
     rms: np.ndarray
 
 
+@functools.lru_cache(maxsize=64)
 def _offsets(radius: float) -> tuple[np.ndarray, np.ndarray]:
-    """Half of a disc of integer offsets (d and -d give the same equation), and their Gaussian weights."""
+    """Half of a disc of integer offsets (d and -d give the same equation), and their Gaussian weights
+    (cached: every photo asks for the same few radii; the arrays are read, never written)."""
     r = int(np.ceil(radius))
     dy, dx = np.mgrid[-r:r + 1, -r:r + 1]
     d = np.column_stack([dx.ravel(), dy.ravel()]).astype(np.float64)
     half = (d[:, 1] > 0) | ((d[:, 1] == 0) & (d[:, 0] > 0))
     d = d[half & (np.hypot(d[:, 0], d[:, 1]) <= radius)]
     weights = np.exp(-0.5 * (np.hypot(d[:, 0], d[:, 1]) / (0.5 * radius)) ** 2)
+    d.setflags(write=False)
+    weights.setflags(write=False)
     return d, weights
 
 
@@ -76,8 +81,9 @@ def _window_weights(d: np.ndarray, radii: np.ndarray) -> np.ndarray:
     """(N, M) each corner's Gaussian weight of every offset of `_offsets(radii.max())`: `_offsets`'s
     weight within the corner's own radius, zero past it (so one set of offsets serves every radius)."""
     distance = np.hypot(d[:, 0], d[:, 1])[None, :]
-    radii = np.asarray(radii, float)[:, None]
-    return np.where(distance <= radii, np.exp(-0.5 * (distance / (0.5 * radii)) ** 2), 0.0)
+    each, which = np.unique(np.asarray(radii, float), return_inverse=True)  # a few radii among many corners
+    each = each[:, None]
+    return np.where(distance <= each, np.exp(-0.5 * (distance / (0.5 * each)) ** 2), 0.0)[which.ravel()]
 
 
 def _noise_spread(sigma: float) -> float:
@@ -95,55 +101,108 @@ def _keys_weights(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     of the interpolant's derivative. The pixels are 1 + f, f, 1 - f and 2 - f away: the outer two on
     the kernel's outer piece, the inner two on its inner piece."""
     a = _KEYS_A
-    u = np.stack([1 + f, f, 1 - f, 2 - f], axis=1)
-    near = ((a + 2) * u - (a + 3)) * u * u + 1
-    far = ((a * u - 5 * a) * u + 8 * a) * u - 4 * a
-    d_near = (3 * (a + 2) * u - 2 * (a + 3)) * u
-    d_far = (3 * a * u - 10 * a) * u + 8 * a
-    weights = np.where([True, False, False, True], far, near)
-    derivative = np.where([True, False, False, True], d_far, d_near) * np.array([1.0, 1.0, -1.0, -1.0])
+    outer = np.stack([1 + f, 2 - f], axis=1)
+    inner = np.stack([f, 1 - f], axis=1)
+    far = ((a * outer - 5 * a) * outer + 8 * a) * outer - 4 * a
+    near = ((a + 2) * inner - (a + 3)) * inner * inner + 1
+    d_far = (3 * a * outer - 10 * a) * outer + 8 * a
+    d_near = (3 * (a + 2) * inner - 2 * (a + 3)) * inner
+    weights = np.stack([far[:, 0], near[:, 0], near[:, 1], far[:, 1]], axis=1)
+    derivative = np.stack([d_far[:, 0], d_near[:, 0], -d_near[:, 1], -d_far[:, 1]], axis=1)
     return weights, derivative
 
 
-def _shifted_patches(picture: np.ndarray, c: np.ndarray, r: int):
-    """The picture and its x and y derivatives at c + j for every integer offset |j| <= r, by cubic
-    interpolation: (N, 2r+1, 2r+1) arrays indexed [r + j_y, r + j_x]. Every sample of one corner shares
-    the fraction of c, so each corner needs one set of weights (and c - d sits on the same lattice)."""
+def _interpolated(picture: np.ndarray, c: np.ndarray, r: int) -> np.ndarray:
+    """(N, 3, S, S) float32, S = 2r + 1: the picture, its x and its y derivative by cubic interpolation
+    at c + j for every integer offset |j| <= r, each indexed [r + j_y, r + j_x]. Every sample of one
+    corner shares the fraction of c, so each corner needs one set of weights (and c - d sits on the
+    same lattice): the 4 taps along x, then along y, each a multiply-add over whole arrays in place
+    (no BLAS: its sums would depend on its thread count, and a pool's worker must place a corner
+    exactly as this process does)."""
     base = np.floor(c).astype(int)
     f = c - base
-    span = np.arange(-r - 1, r + 3)
-    rows = base[:, 1, None] + span[None, :]
-    cols = base[:, 0, None] + span[None, :]
-    patch = picture[rows[:, :, None], cols[:, None, :]]  # (N, L, L) float32
-    wx, dwx = (v.astype(np.float32) for v in _keys_weights(f[:, 0]))
-    wy, dwy = (v.astype(np.float32) for v in _keys_weights(f[:, 1]))
+    n, size, line = len(c), 2 * r + 1, 2 * r + 4
+    windows = np.lib.stride_tricks.sliding_window_view(picture, (line, line))
+    patch = windows[base[:, 1] - r - 1, base[:, 0] - r - 1]  # (N, L, L) float32
+    weights, derivative = (v.astype(np.float32)[:, :, None, None] for v in _keys_weights(f.T.ravel()))
+    (wx, wy), (dwx, dwy) = np.split(weights, 2), np.split(derivative, 2)
+    x_value, x_slope, term = (np.empty((n, line, size), np.float32) for _ in range(3))
+    np.multiply(patch[:, :, :size], wx[:, 0], out=x_value)
+    np.multiply(patch[:, :, :size], dwx[:, 0], out=x_slope)
+    for b in range(1, 4):
+        x_value += np.multiply(patch[:, :, b:b + size], wx[:, b], out=term)
+        x_slope += np.multiply(patch[:, :, b:b + size], dwx[:, b], out=term)
+    out = np.empty((n, 3, size, size), np.float32)
+    term = term[:, :size]
+    for k, (block, weights) in enumerate(((x_value, wy), (x_slope, wy), (x_value, dwy))):
+        np.multiply(block[:, :size], weights[:, 0], out=out[:, k])
+        for a in range(1, 4):
+            out[:, k] += np.multiply(block[:, a:a + size], weights[:, a], out=term)
+    return out
+
+
+@functools.lru_cache(maxsize=64)
+def _sample_index(r: int) -> np.ndarray:
+    """(6, M) flat indices into one corner's (3, S, S) samples of `_interpolated` (S = 2r + 1) for the
+    offsets d of `_offsets(r)`: the value at c + d, at c - d, the x slope at c + d, at c - d, the y
+    slope at c + d, at c - d (cached, read only)."""
+    d, _ = _offsets(r)
     size = 2 * r + 1
+    plus = (r + d[:, 1]).astype(int) * size + (r + d[:, 0]).astype(int)
+    minus = (r - d[:, 1]).astype(int) * size + (r - d[:, 0]).astype(int)
+    index = np.array([plus, minus, size * size + plus, size * size + minus,
+                      2 * size * size + plus, 2 * size * size + minus])
+    index.setflags(write=False)
+    return index
 
-    def along_x(weights):
-        return sum(weights[:, b, None, None] * patch[:, :, b:b + size] for b in range(4))
 
-    def along_y(block, weights):
-        return sum(weights[:, a, None, None] * block[:, a:a + size, :] for a in range(4))
+#: A set of arrays costs about as much as this many more samples per corner (numpy's calls):
+#: `_window_sizes` joins radii into one set where that is cheaper.
+ARRAYS_COST = 5000
 
-    x_value, x_slope = along_x(wx), along_x(dwx)
-    return along_y(x_value, wy), along_y(x_slope, wy), along_y(x_value, dwy)
+
+def _window_sizes(radii: np.ndarray) -> np.ndarray:
+    """(N,) the radius each corner's samples are computed over: its own or a larger one shared with
+    other radii, so that corners of a small radius do not pay for the largest one's window, nor every
+    radius for a set of arrays of its own (fewest samples plus ARRAYS_COST a set, by dynamic
+    programming over the sorted radii)."""
+    each, which, count = np.unique(radii, return_inverse=True, return_counts=True)
+    best = [0.0] + [np.inf] * len(each)  # best[j]: the cost of the radii below each[j]
+    cut = [0] * (len(each) + 1)
+    for j in range(1, len(each) + 1):
+        for i in range(j):  # each[i:j] computed over each[j - 1]
+            cost = best[i] + count[i:j].sum() * (2 * each[j - 1] + 4) ** 2 + ARRAYS_COST
+            if cost < best[j]:
+                best[j], cut[j] = cost, i
+    size = np.empty(len(each))
+    j = len(each)
+    while j:
+        size[cut[j]:j] = each[j - 1]
+        j = cut[j]
+    return size[which.ravel()]
 
 
 def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
-    """Gauss-Newton for corners with whole-pixel window radii ``radii`` (N,), all in one set of arrays
-    (offsets past a corner's radius weigh nothing): (points, covariance (N, 2, 2), ok, rms). The
-    corners of one radius iterate until all their steps are small, as if fitted on their own."""
+    """Gauss-Newton for corners with whole-pixel window radii ``radii`` (N,), a few sets of arrays for
+    them all (`_window_sizes`; offsets past a corner's radius weigh nothing): (points, covariance
+    (N, 2, 2), ok, rms). The corners of one radius iterate until all their steps are small, as if
+    fitted on their own."""
     radii = np.asarray(radii, float)
     r_int = int(np.ceil(radii.max()))
-    d, _ = _offsets(r_int)
-    w = _window_weights(d, radii)  # (N, M)
-    n, m = len(start), len(d)
+    n = len(start)
     c = start.astype(np.float64).copy()
     photometric = np.zeros((n, 4))  # (g_x, g_y, h_x, h_y)
     ok = np.ones(n, bool)
-    dx, dy = d[:, 0][None], d[:, 1][None]
-    plus = (r_int + d[:, 1]).astype(int), (r_int + d[:, 0]).astype(int)
-    minus = (r_int - d[:, 1]).astype(int), (r_int - d[:, 0]).astype(int)
+    # The sets of arrays: the corners computed over one window radius, its offsets and their weights.
+    sizes = _window_sizes(radii)
+    sets = []
+    for size in np.unique(sizes):
+        members = np.flatnonzero(sizes == size)
+        d, _ = _offsets(int(size))
+        sets.append((int(size), members, d, _window_weights(d, radii[members]), _sample_index(int(size))))
+    which_set, row = np.empty(n, int), np.empty(n, int)
+    for k, (_, members, _, _, _) in enumerate(sets):
+        which_set[members], row[members] = k, np.arange(len(members))
     height, width = picture.shape
     # The samples of a corner at c reach floor(c) - r - 1 .. floor(c) + r + 2 (its window and cubic
     # interpolation's support), so c must lie in [limit, size - limit - 1) on both axes. The picture
@@ -162,42 +221,49 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
     groups = np.unique(radii, return_inverse=True)[1]
     active = np.ones(n, bool)  # corners whose radius's group still iterates
 
-    def equations(idx):
-        """Residuals (len(idx), m) and Jacobian (len(idx), 6, m) of the corners idx, laid out so that
-        each parameter's derivatives over the window are contiguous."""
+    def equations(idx, r, d, index):
+        """(len(idx), 7, m): the Jacobian's 6 rows, then the residuals, of the corners idx over the
+        offsets d of window radius r, each row over the window contiguous (so one product gives
+        J^T W J, J^T W r and r^T W r)."""
         ci, lim = c[idx], limit[idx, None]
         inside = np.all((ci >= lim) & (ci < [width, height] - lim - 1), axis=1)
         ci[~inside] = parked[idx][~inside]
         c[idx] = ci
         ok[idx[~inside]] = False
-        value, slope_x, slope_y = _shifted_patches(padded, ci + pad, r_int)
-        Ip, Im = value[:, plus[0], plus[1]], value[:, minus[0], minus[1]]
+        samples = np.take(_interpolated(padded, ci + pad, r).reshape(len(idx), -1), index, axis=1)
+        Ip, Im, sxp, sxm, syp, sym = (samples[:, k] for k in range(6))
+        dx, dy = d[:, 0][None], d[:, 1][None]
         p = photometric[idx]
         gd = p[:, :1] * dx + p[:, 1:2] * dy
         hd = p[:, 2:3] * dx + p[:, 3:4] * dy
         total = Ip + Im
-        r = Ip - Im - gd * total - 2 * hd
-        J = np.empty((len(idx), 6, m))
-        J[:, 0] = slope_x[:, plus[0], plus[1]] * (1 - gd) - slope_x[:, minus[0], minus[1]] * (1 + gd)
-        J[:, 1] = slope_y[:, plus[0], plus[1]] * (1 - gd) - slope_y[:, minus[0], minus[1]] * (1 + gd)
+        J = np.empty((len(idx), 7, len(d)))
+        J[:, 0] = sxp * (1 - gd) - sxm * (1 + gd)
+        J[:, 1] = syp * (1 - gd) - sym * (1 + gd)
         J[:, 2] = -dx * total
         J[:, 3] = -dy * total
         J[:, 4] = -2 * dx
         J[:, 5] = -2 * dy
-        return r, J
+        J[:, 6] = Ip - Im - gd * total - 2 * hd  # the residuals
+        return J
 
-    every = np.arange(n)
-    # Each corner's residuals and Jacobian where it was last evaluated: its covariance is taken there,
-    # less than STEP_TOLERANCE from where it ends once it has converged.
-    r_last, J_last = np.empty((n, m)), np.empty((n, 6, m))
-    for _ in range(ITERATIONS):
+    # Each corner's normal equations where it was last evaluated: its covariance is taken there, less
+    # than STEP_TOLERANCE from where it ends once it has converged. (J^T W J | J^T W r | r^T W r) in
+    # one product; J^T W^2 J once a corner's evaluations are over.
+    normal_last, spread_last = np.empty((n, 7, 7)), np.empty((n, 6, 6))
+    for iteration in range(ITERATIONS):
         # Only the corners whose radius's group still iterates are evaluated and moved.
-        idx = every[active]
-        r, J = equations(idx)
-        r_last[idx], J_last[idx] = r, J
-        Jw = J * w[idx, None, :]
-        A = Jw @ J.transpose(0, 2, 1)
-        b = (Jw @ r[..., None])[..., 0]
+        evaluated = []
+        for r, members, d, w, index in sets:
+            idx = members[active[members]]
+            if len(idx):
+                J = equations(idx, r, d, index)
+                Jw = J * w[row[idx], None, :]
+                normal_last[idx] = Jw @ J.transpose(0, 2, 1)
+                evaluated.append((idx, J, Jw, w))
+        idx = np.concatenate([e[0] for e in evaluated])
+        normal = normal_last[idx]
+        A, b = normal[:, :6, :6], normal[:, :6, 6]
         scale = np.sqrt(np.maximum(np.diagonal(A, axis1=1, axis2=2), 1e-30))
         An = A / (scale[:, :, None] * scale[:, None, :]) + 1e-9 * np.eye(6)
         step = -np.linalg.solve(An, (b / scale)[..., None])[..., 0] / scale
@@ -208,21 +274,23 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
         small[idx] = np.hypot(step[:, 0], step[:, 1]) < STEP_TOLERANCE
         unfinished = np.bincount(groups, weights=~small) > 0
         active &= unfinished[groups]
+        for idx, J, Jw, w in evaluated:
+            last = ~active[idx] if iteration < ITERATIONS - 1 else np.ones(len(idx), bool)
+            spread_last[idx[last]] = (Jw[last, :6] * w[row[idx[last]], None, :]) @ J[last, :6].transpose(0, 2, 1)
         if not active.any():
             break
     inside = np.all((c >= limit[:, None]) & (c < [width, height] - limit[:, None] - 1), axis=1)
     ok &= inside  # a last step out of the picture
-    r, J = r_last, J_last
-    Jw = J * w[:, None, :]
-    A = Jw @ J.transpose(0, 2, 1)
-    w_sum = w.sum(axis=1)
-    n_eff = w_sum ** 2 / np.sum(w ** 2, axis=1)
-    s2 = np.sum(w * r * r, axis=1) / (w_sum * np.maximum(1.0 - 6.0 / n_eff, 0.1))
+    A, B, wrr = normal_last[:, :6, :6], spread_last, normal_last[:, 6, 6]
+    w_sum, w2_sum = np.empty(n), np.empty(n)
+    for _, members, _, w, _ in sets:
+        w_sum[members], w2_sum[members] = w.sum(axis=1), np.sum(w ** 2, axis=1)
+    n_eff = w_sum ** 2 / w2_sum
+    s2 = wrr / (w_sum * np.maximum(1.0 - 6.0 / n_eff, 0.1))
     with np.errstate(all="ignore"):
         A_inv = np.linalg.pinv(A)
-        B = (Jw * w[:, None, :]) @ J.transpose(0, 2, 1)
         cov = (A_inv @ B @ A_inv)[:, :2, :2] * (s2 * _noise_spread(PRE_BLUR_SIGMA))[:, None, None]
-    rms = np.where(holds, np.sqrt(np.sum(w * r * r, axis=1) / w_sum), np.nan)
+    rms = np.where(holds, np.sqrt(np.maximum(wrr, 0.0) / w_sum), np.nan)
     moved = np.hypot(*(c - start).T)
     ok &= np.all(np.isfinite(c), axis=1) & (moved <= MAX_MOVE_SHARE * radii) & np.all(np.isfinite(cov), axis=(1, 2))
     return c, cov, ok, rms
