@@ -37,7 +37,9 @@ def add_detection_arguments(p: argparse.ArgumentParser) -> None:
     g.add_argument("--cache-dir", help="cache detections here (default: the user cache folder)")
     g.add_argument("--no-cache", action="store_true", help="detect every photo again")
     g.add_argument("--workers", type=int,
-                   help="processes for detection and for --model auto's candidates (default: one per core; 1 = no pool)")
+                   help="how many at once for detection and for --model auto's candidates (default: one per "
+                        "core: quick photos on threads of this process, slow photos and large candidate "
+                        "fits in processes; 1 = one at a time in this process)")
     add_clip_arguments(p)
 
 
@@ -81,7 +83,7 @@ def detect_from_args(args: argparse.Namespace, photos: list, options=None):
     """
     # The pattern options first: a mistyped one is refused before OpenCV is loaded.
     spec = spec_from_args(args, default_square=None if args.board else _square_or_unit(args))
-    from ..detect import NoUsablePhotosError, default_cache_dir, detect_clip, detect_photos  # OpenCV only here
+    from ..detect import NoUsablePhotosError, default_cache_dir, detect_photos  # OpenCV only here
 
     is_clip, clip_options = clip_options_from_args(args, photos)
     if is_clip and args.debug_dir:
@@ -90,6 +92,8 @@ def detect_from_args(args: argparse.Namespace, photos: list, options=None):
     try:
         workers = args.workers if args.workers is not None else getattr(args, "default_workers", None)
         if is_clip:
+            from ..detect.video import detect_clip  # frame choice and tracking: clips only
+
             report = detect_clip(photos[0], spec, options=options, progress=ProgressBar("reading frames"),
                                  **clip_options)
         else:
