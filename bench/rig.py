@@ -34,7 +34,8 @@ from zhang_calib.core.lens.distortion import as_dict, full_vector  # noqa: E402
 from zhang_calib.core.lens.projection import project  # noqa: E402
 from zhang_calib.core.options import CalibrationOptions  # noqa: E402
 from zhang_calib.core.rig.record import Rig, RigCamera  # noqa: E402
-from zhang_calib.core.rig.synthetic import fisheye, pinhole, relative_error, rig_scene  # noqa: E402
+from zhang_calib.core.rig.synthetic import (RICH_INSTANTS, RICH_SHOOT, fisheye, pinhole, relative_error,  # noqa: E402
+                                            rig_scene)
 from zhang_calib.core.rotation import matrix_to_rodrigues  # noqa: E402
 from zhang_calib.core.solve.rig import calibrate_rig, epipolar_errors  # noqa: E402
 from zhang_calib.core.types import Calibration, Observations, View, ViewResult  # noqa: E402
@@ -63,30 +64,45 @@ def rigs():
             ("fisheye pair, 190 degrees", eyes, FISH, 30)]
 
 
-#: The stereo pair shot as docs/rigs.md asks for a baseline to a tenth of a millimetre: a finer board
-#: (17 x 11 corners of 40 mm, the same size of paper), across the whole frame, nearer, and many instants.
-FINE_BOARD = {"cols": 17, "rows": 11, "pitch": 0.04, "distance_m": (0.8, 1.8), "spread": 0.8}
+GOAL_DEG, GOAL_MM = 0.05, 0.5
 
 
-def accuracy_table(seeds: int = 4):
-    print("accuracy: relative pose of each camera against the truth (goal: 0.05 deg, 0.5 mm)")
-    print(f"  {'rig':<36} {'instants':>8} {'rot err deg':>12} {'(sigma)':>8} {'t err mm':>9} {'(sigma)':>8} "
-          f"{'RMS px':>7} {'time s':>7}")
-    label, pair, options, _ = rigs()[0]
-    scenes = [(label, truth, options, n, BOARD, 2027) for label, truth, options, n in rigs()]
-    scenes += [(f"{label}, fine board, seed {seed}", pair, options, 100, FINE_BOARD, seed) for seed in range(1, seeds + 1)]
-    for label, truth, options, n, board, seed in scenes:
-        cameras, _ = rig_scene(truth, n, np.random.default_rng(seed), noise_px=NOISE, **board)
-        start = time.perf_counter()
-        rig = calibrate_rig(cameras, options)
-        elapsed = time.perf_counter() - start
-        errors = [relative_error(c.rvec, c.tvec, t) for c, t in zip(rig.cameras[1:], truth[1:])]
-        worst = max(range(len(errors)), key=lambda k: errors[k][0])
-        sigma_rot = np.degrees(np.linalg.norm(rig.cameras[1 + worst].pose_std[:3]))
-        worst_t = max(range(len(errors)), key=lambda k: errors[k][1])
-        sigma_t = 1000 * np.linalg.norm(rig.cameras[1 + worst_t].pose_std[3:])
-        print(f"  {label:<36} {len(rig.instants):>8} {errors[worst][0]:>12.4f} {sigma_rot:>8.4f} "
-              f"{1000 * errors[worst_t][1]:>9.3f} {sigma_t:>8.3f} {rig.rms_px:>7.3f} {elapsed:>7.1f}")
+def accuracy_table(seeds: int = 3):
+    """Every rig shot twice over `seeds` draws: the lean shoot (BOARD, 30 to 60 instants) and the rich one
+    (core/rig/synthetic.RICH_SHOOT). Per rig and shoot: the worst camera's error in the worst draw, the
+    largest stated sigma (the norm of pose_std's rotation or translation part), the RMS over draws,
+    cameras and the six components of error / its own std (near 1 when the std is honest), and whether
+    every draw is within the goal."""
+    print(f"accuracy: relative pose of each camera against the truth, {seeds} draws per row (goal: every draw "
+          f"within {GOAL_DEG} deg and {GOAL_MM} mm)")
+    print(f"  {'rig':<36} {'shoot':<5} {'instants':>8} {'worst deg':>10} {'(sigma)':>8} {'worst mm':>9} "
+          f"{'(sigma)':>8} {'err/std':>7} {'goal':>5} {'time s':>7}")
+    shoots = [("lean", lambda n: n, BOARD), ("rich", lambda n: RICH_INSTANTS, RICH_SHOOT)]
+    for label, truth, options, lean_n in rigs():
+        for shoot, instants, board in shoots:
+            n = instants(lean_n)
+            worst_rot = worst_t = sigma_rot = sigma_t = elapsed = 0.0
+            ratios = []
+            for seed in range(2027, 2027 + seeds):
+                cameras, _ = rig_scene(truth, n, np.random.default_rng(seed), noise_px=NOISE, **board)
+                start = time.perf_counter()
+                rig = calibrate_rig(cameras, options)
+                elapsed += time.perf_counter() - start
+                for camera, true in zip(rig.cameras[1:], truth[1:]):
+                    rotation, translation = relative_error(camera.rvec, camera.tvec, true)
+                    worst_rot, worst_t = max(worst_rot, rotation), max(worst_t, 1000 * translation)
+                    sigma_rot = max(sigma_rot, np.degrees(np.linalg.norm(camera.pose_std[:3])))
+                    sigma_t = max(sigma_t, 1000 * np.linalg.norm(camera.pose_std[3:]))
+                    ratios.append(_pose_error(camera, true) / camera.pose_std)
+            met = "yes" if worst_rot <= GOAL_DEG and worst_t <= GOAL_MM else "no"
+            honesty = float(np.sqrt(np.mean(np.square(ratios))))
+            print(f"  {label:<36} {shoot:<5} {n:>8} {worst_rot:>10.4f} {sigma_rot:>8.4f} {worst_t:>9.3f} "
+                  f"{sigma_t:>8.3f} {honesty:>7.2f} {met:>5} {elapsed:>7.1f}", flush=True)
+
+
+def _pose_error(camera, true) -> np.ndarray:
+    """(6,) the estimated T_cam_ref minus the truth, in pose_std's parameters (rotation vector, translation)."""
+    return np.concatenate([camera.rvec - true.rvec, camera.tvec - true.tvec])
 
 
 def monte_carlo(trials: int):
@@ -211,9 +227,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=40, help="Monte Carlo draws (default 40)")
     parser.add_argument("--accuracy", action="store_true", help="the accuracy table only")
+    parser.add_argument("--seeds", type=int, default=3, help="draws per rig and shoot in the accuracy table (default 3)")
     args = parser.parse_args()
     print(f"OpenCV {cv2.__version__}, numpy {np.__version__}")
-    accuracy_table()
+    accuracy_table(args.seeds)
     if args.accuracy:
         return
     monte_carlo(args.trials)

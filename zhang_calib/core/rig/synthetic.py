@@ -1,10 +1,11 @@
 """Seeded synthetic rigs, for tests and benchmarks: cameras fixed to each other, a board moved in front
 of them, each camera's view of it where the whole board is in its frame.
 
-Each instant places the board in front of one camera (the cameras take turns), tilted 10 to 45
-degrees, at a random distance within `distance_m`; the others see it when every corner lands in their
-frame (and, for a fisheye, within its field of view), so cameras that look different ways share only
-some instants and a ring of cameras is tied together through its neighbours.
+Each instant places the board in front of one camera (the cameras take turns), tilted within
+`tilt_deg` (10 to 45 degrees unless told), at a random distance within `distance_m`; the others see it
+when every corner lands in their frame (and, for a fisheye, within its field of view), so cameras that
+look different ways share only some instants and a ring of cameras is tied together through its
+neighbours.
 """
 from __future__ import annotations
 
@@ -18,6 +19,16 @@ from ..rotation import matrix_to_rodrigues, rodrigues_to_matrix
 from ..synthetic import grid
 from ..types import Board, Observations, View
 from .record import pose_matrix, pose_vectors
+
+
+#: A shoot that holds a rig's relative poses to 0.05 degrees and 0.5 mm (bench/rig.py --accuracy): a board of
+#: 27 x 19 corners of 30 mm squares (0.78 x 0.54 m, printed on A1), 0.8 to 1.8 m from the camera it faces,
+#: tilted 10 to 60 degrees, its centre anywhere within 80% of that camera's frame, every other instant
+#: midway between two neighbouring cameras, RICH_INSTANTS instants (a minute or two of video at a few
+#: frames a second). Keyword arguments of rig_scene.
+RICH_SHOOT = {"cols": 27, "rows": 19, "pitch": 0.03, "distance_m": (0.8, 1.8), "spread": 0.8, "tilt_deg": (10.0, 60.0),
+              "overlap": 0.5}
+RICH_INSTANTS = 300
 
 
 @dataclass
@@ -82,13 +93,17 @@ def _visible(camera: TrueCamera, T_cam_board: np.ndarray, board: np.ndarray, mar
 
 def rig_scene(cameras: list[TrueCamera], n_instants: int, rng: np.random.Generator, noise_px: float = 0.3,
               cols: int = 9, rows: int = 6, pitch: float = 0.03, distance_m=(0.5, 1.0), spread: float = 0.2,
-              max_tries: int = 200_000):
+              tilt_deg=(10.0, 45.0), overlap: float = 0.0, max_tries: int = 200_000):
     """Views of one board by a rig of `cameras` at `n_instants` instants (module docstring).
 
     Args:
         cameras: the rig, the reference camera first (its pose is the identity).
         distance_m: the board's distance from the camera it is placed in front of, metres (low, high).
         spread: how far from that camera's axis the board's centre may go, as a share of the frame.
+        tilt_deg: the board's tilt away from facing that camera, degrees (low, high), uniform.
+        overlap: the share of instants placed midway between two neighbouring cameras of the list (in
+            turn) instead of in front of one, kept only where both see the board: how one shoots the
+            views that tie the cameras together.
     Returns:
         ([(name, Observations)], {"instants": [T_ref_board (4, 4)], "names": [instant names]}): every
         camera's views named `<camera>_<NN>.png` by instant number.
@@ -98,15 +113,23 @@ def rig_scene(cameras: list[TrueCamera], n_instants: int, rng: np.random.Generat
     views = {c.name: [] for c in cameras}
     truths, names = [], []
     tries = 0
+    middles = [_midway(a, b) for a, b in zip(cameras, cameras[1:])]
     while len(truths) < n_instants:
         tries += 1
         if tries > max_tries:
             raise RuntimeError("could not place the board where a camera sees it; widen distance_m or spread")
-        target = cameras[len(truths) % len(cameras)]
+        i = len(truths)
+        between = bool(middles) and int((i + 1) * overlap) > int(i * overlap)
+        if between:
+            k = int(i * overlap) % len(middles)
+            target, needed = middles[k], [cameras[k].name, cameras[k + 1].name]
+        else:
+            target = cameras[(i - int(i * overlap)) % len(cameras)]
+            needed = [target.name]
         W, H = target.image_size
         tilt_axis = rng.normal(size=2)
         tilt_axis /= np.linalg.norm(tilt_axis)
-        R = (rodrigues_to_matrix(np.array([tilt_axis[0], tilt_axis[1], 0.0]) * np.radians(rng.uniform(10, 45)))
+        R = (rodrigues_to_matrix(np.array([tilt_axis[0], tilt_axis[1], 0.0]) * np.radians(rng.uniform(*tilt_deg)))
              @ rodrigues_to_matrix(np.array([0.0, 0.0, rng.uniform(-np.pi, np.pi)])))
         distance = rng.uniform(*distance_m)
         reach = distance * min(1.0, 0.5 * W / target.K[0, 0])
@@ -120,7 +143,7 @@ def rig_scene(cameras: list[TrueCamera], n_instants: int, rng: np.random.Generat
             uv = _visible(camera, pose_matrix(camera.rvec, camera.tvec) @ T_ref_board, board)
             if uv is not None:
                 seen[camera.name] = uv
-        if target.name not in seen:
+        if any(name not in seen for name in needed):
             continue
         number = len(truths) + 1
         for name, uv in seen.items():
@@ -130,6 +153,14 @@ def rig_scene(cameras: list[TrueCamera], n_instants: int, rng: np.random.Generat
         names.append(f"{number:02d}")
     out = [(c.name, Observations(c.image_size, Board(board), views[c.name])) for c in cameras]
     return out, {"instants": truths, "names": names}
+
+
+def _midway(a: TrueCamera, b: TrueCamera) -> TrueCamera:
+    """A camera like `a` halfway between a and b: its centre midway, its rotation half of the turn from a to b."""
+    Ra, Rb = rodrigues_to_matrix(a.rvec), rodrigues_to_matrix(b.rvec)
+    R = rodrigues_to_matrix(0.5 * matrix_to_rodrigues(Rb @ Ra.T)) @ Ra
+    centre = -0.5 * (Ra.T @ a.tvec + Rb.T @ b.tvec)
+    return TrueCamera(f"{a.name}|{b.name}", a.model, a.image_size, a.K, a.full, matrix_to_rodrigues(R), -R @ centre)
 
 
 def relative_error(estimated_rvec, estimated_tvec, camera: TrueCamera) -> tuple[float, float]:
