@@ -2,16 +2,20 @@
 standard deviations against a Monte Carlo, and OpenCV's stereoCalibrate on the same detections, side by
 side in one run.
 
-    .venv/bin/python bench/rig.py               # every table (about 5 minutes on a quiet machine)
+    .venv/bin/python bench/rig.py               # every table
     .venv/bin/python bench/rig.py --trials 10   # a shorter Monte Carlo
-    .venv/bin/python bench/rig.py --accuracy    # the accuracy table alone (about a minute)
+    .venv/bin/python bench/rig.py --accuracy    # the accuracy table alone (2 draws: about 5 minutes)
+    .venv/bin/python bench/rig.py --accuracy --seeds 8   # 8 draws per rig and shoot
+    .venv/bin/python bench/rig.py --limits      # what each part of the rich shoot buys (about 2 minutes)
 
-The rigs (core/rig/synthetic.py, seeded, 0.3 px noise, a 9 x 6 board of 80 mm squares 1 to 2.5 m away,
-so the rig is 1 m scale): a toed-in stereo pair 0.5 m apart; the same pair with one camera 1920 x 1080;
-three cameras in a fan, the outer two sharing no view (chained through the middle one); four cameras, one
-a 170-degree fisheye; a pair of 190-degree fisheyes; and the stereo pair shot with a finer board
-(FINE_BOARD: 17 x 11 corners of 40 mm across the whole frame, 0.8 to 1.8 m, 100 instants), four draws. Errors are of each camera's pose relative to the
-reference: rotation (degrees) and translation (mm), the worst camera's.
+The rigs (core/rig/synthetic.py, seeded, 0.3 px noise, 1 m scale): a toed-in stereo pair 0.5 m apart; the
+same pair with one camera 1920 x 1080; three cameras in a fan, the outer two sharing no view (chained
+through the middle one); four cameras, one a 170-degree fisheye; a pair of 190-degree fisheyes. Each is
+shot two ways. The lean shoot: a 9 x 6 board of 80 mm squares 1 to 2.5 m away, tilted 10 to 45 degrees,
+its centre within 35% of the frame, 30 to 60 instants. The rich shoot (synthetic.RICH_SHOOT): 27 x 19
+corners of 30 mm (A1 paper) 0.8 to 1.8 m away, tilted 10 to 60 degrees, anywhere in the frame, every other
+instant midway between two neighbouring cameras, 300 instants. Errors are of each camera's pose relative
+to the reference: rotation (degrees) and translation (mm), the worst camera's in the worst draw.
 
 OpenCV: cv2.calibrateCamera on each camera, then cv2.stereoCalibrate (CALIB_USE_INTRINSIC_GUESS, the
 intrinsics refined with the pose); its fisheye twin cv2.fisheye.stereoCalibrate from cv2.fisheye.calibrate
@@ -67,7 +71,7 @@ def rigs():
 GOAL_DEG, GOAL_MM = 0.05, 0.5
 
 
-def accuracy_table(seeds: int = 3):
+def accuracy_table(seeds: int = 2):
     """Every rig shot twice over `seeds` draws: the lean shoot (BOARD, 30 to 60 instants) and the rich one
     (core/rig/synthetic.RICH_SHOOT). Per rig and shoot: the worst camera's error in the worst draw, the
     largest stated sigma (the norm of pose_std's rotation or translation part), the RMS over draws,
@@ -98,6 +102,30 @@ def accuracy_table(seeds: int = 3):
             honesty = float(np.sqrt(np.mean(np.square(ratios))))
             print(f"  {label:<36} {shoot:<5} {n:>8} {worst_rot:>10.4f} {sigma_rot:>8.4f} {worst_t:>9.3f} "
                   f"{sigma_t:>8.3f} {honesty:>7.2f} {met:>5} {elapsed:>7.1f}", flush=True)
+
+
+def limits_table(seed: int = 2027):
+    """The stereo pair shot richly, then with one thing of the shoot taken back at a time: what each buys.
+    One draw each; the stated sigma is the figure (its noise is small; the draw's error is not)."""
+    print("what the rich shoot's parts buy: the stereo pair, one draw, one change at a time")
+    print(f"  {'shoot':<44} {'sigma deg':>9} {'sigma mm':>9} {'cx std px':>9} {'fx std px':>9}")
+    label, truth, options, _ = rigs()[0]
+    lean = {"cols": 9, "rows": 6, "pitch": BOARD["pitch"]}
+    variants = [("rich", {}, RICH_INSTANTS),
+                ("tilts 10 to 45 degrees", {"tilt_deg": (10.0, 45.0)}, RICH_INSTANTS),
+                ("no instants midway between the cameras", {"overlap": 0.0}, RICH_INSTANTS),
+                ("centre within 35% of the frame", {"spread": 0.35}, RICH_INSTANTS),
+                ("1 to 2.5 m away", {"distance_m": BOARD["distance_m"]}, RICH_INSTANTS),
+                ("the 9 x 6 board of 80 mm", lean, RICH_INSTANTS),
+                (f"{RICH_INSTANTS // 3} instants", {}, RICH_INSTANTS // 3)]
+    for name, change, n in variants:
+        cameras, _ = rig_scene(truth, n, np.random.default_rng(seed), noise_px=NOISE, **{**RICH_SHOOT, **change})
+        rig = calibrate_rig(cameras, options)
+        right = rig.cameras[1]
+        cx = max(c.calibration.std["cx"] for c in rig.cameras)
+        fx = max(c.calibration.std["fx"] for c in rig.cameras)
+        print(f"  {name:<44} {np.degrees(np.linalg.norm(right.pose_std[:3])):>9.4f} "
+              f"{1000 * np.linalg.norm(right.pose_std[3:]):>9.3f} {cx:>9.2f} {fx:>9.2f}", flush=True)
 
 
 def _pose_error(camera, true) -> np.ndarray:
@@ -227,9 +255,13 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=40, help="Monte Carlo draws (default 40)")
     parser.add_argument("--accuracy", action="store_true", help="the accuracy table only")
-    parser.add_argument("--seeds", type=int, default=3, help="draws per rig and shoot in the accuracy table (default 3)")
+    parser.add_argument("--limits", action="store_true", help="what each part of the rich shoot buys, on the pair")
+    parser.add_argument("--seeds", type=int, default=2, help="draws per rig and shoot in the accuracy table (default 2)")
     args = parser.parse_args()
     print(f"OpenCV {cv2.__version__}, numpy {np.__version__}")
+    if args.limits:
+        limits_table()
+        return
     accuracy_table(args.seeds)
     if args.accuracy:
         return
