@@ -4,17 +4,18 @@ side in one run.
 
     .venv/bin/python bench/rig.py               # every table
     .venv/bin/python bench/rig.py --trials 10   # a shorter Monte Carlo
-    .venv/bin/python bench/rig.py --accuracy    # the accuracy table alone (2 draws: about 5 minutes)
+    .venv/bin/python bench/rig.py --accuracy    # the accuracy table alone (2 draws: about 4 minutes)
     .venv/bin/python bench/rig.py --accuracy --seeds 8   # 8 draws per rig and shoot
-    .venv/bin/python bench/rig.py --limits      # what each part of the rich shoot buys (about 2 minutes)
+    .venv/bin/python bench/rig.py --limits      # what each part of the rich shoot buys (about a minute)
+    .venv/bin/python bench/rig.py --rich-honesty --trials 20   # the Monte Carlo on the rich shoot (5 minutes)
 
 The rigs (core/rig/synthetic.py, seeded, 0.3 px noise, 1 m scale): a toed-in stereo pair 0.5 m apart; the
 same pair with one camera 1920 x 1080; three cameras in a fan, the outer two sharing no view (chained
 through the middle one); four cameras, one a 170-degree fisheye; a pair of 190-degree fisheyes. Each is
 shot two ways. The lean shoot: a 9 x 6 board of 80 mm squares 1 to 2.5 m away, tilted 10 to 45 degrees,
 its centre within 35% of the frame, 30 to 60 instants. The rich shoot (synthetic.RICH_SHOOT): 27 x 19
-corners of 30 mm (A1 paper) 0.8 to 1.8 m away, tilted 10 to 60 degrees, anywhere in the frame, every other
-instant midway between two neighbouring cameras, 300 instants. Errors are of each camera's pose relative
+corners of 28 mm (A1 paper) 0.8 to 1.8 m away, tilted 10 to 60 degrees, its centre within 80% of the frame,
+every other instant midway between two neighbouring cameras, 300 instants. Errors are of each camera's pose relative
 to the reference: rotation (degrees) and translation (mm), the worst camera's in the worst draw.
 
 OpenCV: cv2.calibrateCamera on each camera, then cv2.stereoCalibrate (CALIB_USE_INTRINSIC_GUESS, the
@@ -133,10 +134,12 @@ def _pose_error(camera, true) -> np.ndarray:
     return np.concatenate([camera.rvec - true.rvec, camera.tvec - true.tvec])
 
 
-def monte_carlo(trials: int):
-    """The pair's reported std against the spread of `trials` noisy draws of the same scene."""
+def monte_carlo(trials: int, rich: bool = False):
+    """The pair's reported std against the spread of `trials` noisy draws of the same scene, shot lean or
+    rich."""
     label, truth, options, n = rigs()[0]
-    clean, _ = rig_scene(truth, n, np.random.default_rng(7), noise_px=0.0, **BOARD)
+    board, n = (RICH_SHOOT, RICH_INSTANTS) if rich else (BOARD, n)
+    clean, _ = rig_scene(truth, n, np.random.default_rng(7), noise_px=0.0, **board)
     rng = np.random.default_rng(8)
     first = calibrate_rig(clean, options)
     singles = [c.calibration for c in first.cameras]  # the seeds: the joint optimum does not depend on them
@@ -152,7 +155,7 @@ def monte_carlo(trials: int):
     spread = np.std(estimates, axis=0, ddof=1)
     mean_reported = np.mean(reported, axis=0)
     names = ["rot x", "rot y", "rot z", "t x", "t y", "t z", "fx", "cx"]
-    print(f"honesty: the pair's reported std / the spread of {trials} draws (goal: within 25%; the spread of "
+    print(f"honesty: the pair's reported std / the spread of {trials} draws, {'rich' if rich else 'lean'} shoot (goal: within 25%; the spread of "
           f"{trials} draws is itself uncertain by {100 / np.sqrt(2 * trials):.0f}%)")
     print("  " + "  ".join(f"{n}: {r / s:.2f}" for n, r, s in zip(names, mean_reported, spread)))
 
@@ -256,11 +259,16 @@ def main() -> None:
     parser.add_argument("--trials", type=int, default=40, help="Monte Carlo draws (default 40)")
     parser.add_argument("--accuracy", action="store_true", help="the accuracy table only")
     parser.add_argument("--limits", action="store_true", help="what each part of the rich shoot buys, on the pair")
+    parser.add_argument("--rich-honesty", action="store_true",
+                        help="the Monte Carlo alone, on the pair's rich shoot (--trials draws)")
     parser.add_argument("--seeds", type=int, default=2, help="draws per rig and shoot in the accuracy table (default 2)")
     args = parser.parse_args()
     print(f"OpenCV {cv2.__version__}, numpy {np.__version__}")
     if args.limits:
         limits_table()
+        return
+    if args.rich_honesty:
+        monte_carlo(args.trials, rich=True)
         return
     accuracy_table(args.seeds)
     if args.accuracy:

@@ -1,4 +1,4 @@
-"""A stereo pair 0.5 m apart shot richly (core/rig/synthetic.RICH_SHOOT: 27 x 19 corners of 30 mm, tilted
+"""A stereo pair 0.5 m apart shot richly (core/rig/synthetic.RICH_SHOOT: 27 x 19 corners of 28 mm, tilted
 up to 60 degrees, anywhere in the frame, every other instant midway between the cameras, 300 instants) is
 found within 0.05 degrees and 0.5 mm of its true relative pose, and says so: its stated standard
 deviations are at most 0.02 degrees and 0.2 mm, so such a draw misses the goal only past 2.5 sigma.

@@ -21,12 +21,12 @@ from ..types import Board, Observations, View
 from .record import pose_matrix, pose_vectors
 
 
-#: A shoot that holds a rig's relative poses to 0.05 degrees and 0.5 mm (bench/rig.py --accuracy): a board of
-#: 27 x 19 corners of 30 mm squares (0.78 x 0.54 m, printed on A1), 0.8 to 1.8 m from the camera it faces,
-#: tilted 10 to 60 degrees, its centre anywhere within 80% of that camera's frame, every other instant
-#: midway between two neighbouring cameras, RICH_INSTANTS instants (a minute or two of video at a few
-#: frames a second). Keyword arguments of rig_scene.
-RICH_SHOOT = {"cols": 27, "rows": 19, "pitch": 0.03, "distance_m": (0.8, 1.8), "spread": 0.8, "tilt_deg": (10.0, 60.0),
+#: A shoot that holds a rig's relative poses to 0.05 degrees and 0.5 mm (bench/rig.py --accuracy): a
+#: chessboard of 27 x 19 inner corners, 28 mm squares (28 x 20 squares, 0.784 x 0.56 m: it fits on A1),
+#: 0.8 to 1.8 m from the camera it faces, tilted 10 to 60 degrees, its centre anywhere within 80% of that
+#: camera's frame, every other instant midway between two neighbouring cameras, RICH_INSTANTS instants
+#: (a minute or two of video at a few frames a second). Keyword arguments of rig_scene.
+RICH_SHOOT = {"cols": 27, "rows": 19, "pitch": 0.028, "distance_m": (0.8, 1.8), "spread": 0.8, "tilt_deg": (10.0, 60.0),
               "overlap": 0.5}
 RICH_INSTANTS = 300
 
