@@ -6,7 +6,7 @@ side in one run.
     .venv/bin/python bench/rig.py --trials 10   # a shorter Monte Carlo
     .venv/bin/python bench/rig.py --accuracy    # the accuracy table alone (2 draws: about 4 minutes)
     .venv/bin/python bench/rig.py --accuracy --seeds 8   # 8 draws per rig and shoot
-    .venv/bin/python bench/rig.py --limits      # what each part of the rich shoot buys (about a minute)
+    .venv/bin/python bench/rig.py --limits --seeds 3   # what each part of the rich shoot buys (about 4 minutes)
     .venv/bin/python bench/rig.py --rich-honesty --trials 20   # the Monte Carlo on the rich shoot (5 minutes)
 
 The rigs (core/rig/synthetic.py, seeded, 0.3 px noise, 1 m scale): a toed-in stereo pair 0.5 m apart; the
@@ -105,10 +105,10 @@ def accuracy_table(seeds: int = 2):
                   f"{sigma_t:>8.3f} {honesty:>7.2f} {met:>5} {elapsed:>7.1f}", flush=True)
 
 
-def limits_table(seed: int = 2027):
+def limits_table(seeds: int = 2):
     """The stereo pair shot richly, then with one thing of the shoot taken back at a time: what each buys.
-    One draw each; the stated sigma is the figure (its noise is small; the draw's error is not)."""
-    print("what the rich shoot's parts buy: the stereo pair, one draw, one change at a time")
+    Each figure is the mean over `seeds` draws (one draw's stated sigma moves by some 10% with the shoot)."""
+    print(f"what the rich shoot's parts buy: the stereo pair, one change at a time, the mean of {seeds} draws")
     print(f"  {'shoot':<44} {'sigma deg':>9} {'sigma mm':>9} {'cx std px':>9} {'fx std px':>9}")
     label, truth, options, _ = rigs()[0]
     lean = {"cols": 9, "rows": 6, "pitch": BOARD["pitch"]}
@@ -120,13 +120,16 @@ def limits_table(seed: int = 2027):
                 ("the 9 x 6 board of 80 mm", lean, RICH_INSTANTS),
                 (f"{RICH_INSTANTS // 3} instants", {}, RICH_INSTANTS // 3)]
     for name, change, n in variants:
-        cameras, _ = rig_scene(truth, n, np.random.default_rng(seed), noise_px=NOISE, **{**RICH_SHOOT, **change})
-        rig = calibrate_rig(cameras, options)
-        right = rig.cameras[1]
-        cx = max(c.calibration.std["cx"] for c in rig.cameras)
-        fx = max(c.calibration.std["fx"] for c in rig.cameras)
-        print(f"  {name:<44} {np.degrees(np.linalg.norm(right.pose_std[:3])):>9.4f} "
-              f"{1000 * np.linalg.norm(right.pose_std[3:]):>9.3f} {cx:>9.2f} {fx:>9.2f}", flush=True)
+        figures = []
+        for seed in range(2027, 2027 + seeds):
+            cameras, _ = rig_scene(truth, n, np.random.default_rng(seed), noise_px=NOISE, **{**RICH_SHOOT, **change})
+            rig = calibrate_rig(cameras, options)
+            right = rig.cameras[1]
+            figures.append([np.degrees(np.linalg.norm(right.pose_std[:3])), 1000 * np.linalg.norm(right.pose_std[3:]),
+                            max(c.calibration.std["cx"] for c in rig.cameras),
+                            max(c.calibration.std["fx"] for c in rig.cameras)])
+        rot, t, cx, fx = np.mean(figures, axis=0)
+        print(f"  {name:<44} {rot:>9.4f} {t:>9.3f} {cx:>9.2f} {fx:>9.2f}", flush=True)
 
 
 def _pose_error(camera, true) -> np.ndarray:
@@ -261,11 +264,11 @@ def main() -> None:
     parser.add_argument("--limits", action="store_true", help="what each part of the rich shoot buys, on the pair")
     parser.add_argument("--rich-honesty", action="store_true",
                         help="the Monte Carlo alone, on the pair's rich shoot (--trials draws)")
-    parser.add_argument("--seeds", type=int, default=2, help="draws per rig and shoot in the accuracy table (default 2)")
+    parser.add_argument("--seeds", type=int, default=2, help="draws per rig and shoot in the accuracy table, per row of --limits (default 2)")
     args = parser.parse_args()
     print(f"OpenCV {cv2.__version__}, numpy {np.__version__}")
     if args.limits:
-        limits_table()
+        limits_table(args.seeds)
         return
     if args.rich_honesty:
         monte_carlo(args.trials, rich=True)
