@@ -2,16 +2,21 @@
 standard deviations against a Monte Carlo, and OpenCV's stereoCalibrate on the same detections, side by
 side in one run.
 
-    .venv/bin/python bench/rig.py               # every table (about 5 minutes on a quiet machine)
+    .venv/bin/python bench/rig.py               # every table
     .venv/bin/python bench/rig.py --trials 10   # a shorter Monte Carlo
-    .venv/bin/python bench/rig.py --accuracy    # the accuracy table alone (about a minute)
+    .venv/bin/python bench/rig.py --accuracy    # the accuracy table alone (2 draws: about 4 minutes)
+    .venv/bin/python bench/rig.py --accuracy --seeds 8   # 8 draws per rig and shoot
+    .venv/bin/python bench/rig.py --limits --seeds 3   # what each part of the rich shoot buys (about 4 minutes)
+    .venv/bin/python bench/rig.py --rich-honesty --trials 20   # the Monte Carlo on the rich shoot (5 minutes)
 
-The rigs (core/rig/synthetic.py, seeded, 0.3 px noise, a 9 x 6 board of 80 mm squares 1 to 2.5 m away,
-so the rig is 1 m scale): a toed-in stereo pair 0.5 m apart; the same pair with one camera 1920 x 1080;
-three cameras in a fan, the outer two sharing no view (chained through the middle one); four cameras, one
-a 170-degree fisheye; a pair of 190-degree fisheyes; and the stereo pair shot with a finer board
-(FINE_BOARD: 17 x 11 corners of 40 mm across the whole frame, 0.8 to 1.8 m, 100 instants), four draws. Errors are of each camera's pose relative to the
-reference: rotation (degrees) and translation (mm), the worst camera's.
+The rigs (core/rig/synthetic.py, seeded, 0.3 px noise, 1 m scale): a toed-in stereo pair 0.5 m apart; the
+same pair with one camera 1920 x 1080; three cameras in a fan, the outer two sharing no view (chained
+through the middle one); four cameras, one a 170-degree fisheye; a pair of 190-degree fisheyes. Each is
+shot two ways. The lean shoot: a 9 x 6 board of 80 mm squares 1 to 2.5 m away, tilted 10 to 45 degrees,
+its centre within 35% of the frame, 30 to 60 instants. The rich shoot (synthetic.RICH_SHOOT): 27 x 19
+corners of 28 mm (A1 paper) 0.8 to 1.8 m away, tilted 10 to 60 degrees, its centre within 80% of the frame,
+every other instant midway between two neighbouring cameras, 300 instants. Errors are of each camera's pose relative
+to the reference: rotation (degrees) and translation (mm), the worst camera's in the worst draw.
 
 OpenCV: cv2.calibrateCamera on each camera, then cv2.stereoCalibrate (CALIB_USE_INTRINSIC_GUESS, the
 intrinsics refined with the pose); its fisheye twin cv2.fisheye.stereoCalibrate from cv2.fisheye.calibrate
@@ -34,7 +39,8 @@ from zhang_calib.core.lens.distortion import as_dict, full_vector  # noqa: E402
 from zhang_calib.core.lens.projection import project  # noqa: E402
 from zhang_calib.core.options import CalibrationOptions  # noqa: E402
 from zhang_calib.core.rig.record import Rig, RigCamera  # noqa: E402
-from zhang_calib.core.rig.synthetic import fisheye, pinhole, relative_error, rig_scene  # noqa: E402
+from zhang_calib.core.rig.synthetic import (RICH_INSTANTS, RICH_SHOOT, fisheye, pinhole, relative_error,  # noqa: E402
+                                            rig_scene)
 from zhang_calib.core.rotation import matrix_to_rodrigues  # noqa: E402
 from zhang_calib.core.solve.rig import calibrate_rig, epipolar_errors  # noqa: E402
 from zhang_calib.core.types import Calibration, Observations, View, ViewResult  # noqa: E402
@@ -63,36 +69,80 @@ def rigs():
             ("fisheye pair, 190 degrees", eyes, FISH, 30)]
 
 
-#: The stereo pair shot as docs/rigs.md asks for a baseline to a tenth of a millimetre: a finer board
-#: (17 x 11 corners of 40 mm, the same size of paper), across the whole frame, nearer, and many instants.
-FINE_BOARD = {"cols": 17, "rows": 11, "pitch": 0.04, "distance_m": (0.8, 1.8), "spread": 0.8}
+GOAL_DEG, GOAL_MM = 0.05, 0.5
 
 
-def accuracy_table(seeds: int = 4):
-    print("accuracy: relative pose of each camera against the truth (goal: 0.05 deg, 0.5 mm)")
-    print(f"  {'rig':<36} {'instants':>8} {'rot err deg':>12} {'(sigma)':>8} {'t err mm':>9} {'(sigma)':>8} "
-          f"{'RMS px':>7} {'time s':>7}")
-    label, pair, options, _ = rigs()[0]
-    scenes = [(label, truth, options, n, BOARD, 2027) for label, truth, options, n in rigs()]
-    scenes += [(f"{label}, fine board, seed {seed}", pair, options, 100, FINE_BOARD, seed) for seed in range(1, seeds + 1)]
-    for label, truth, options, n, board, seed in scenes:
-        cameras, _ = rig_scene(truth, n, np.random.default_rng(seed), noise_px=NOISE, **board)
-        start = time.perf_counter()
-        rig = calibrate_rig(cameras, options)
-        elapsed = time.perf_counter() - start
-        errors = [relative_error(c.rvec, c.tvec, t) for c, t in zip(rig.cameras[1:], truth[1:])]
-        worst = max(range(len(errors)), key=lambda k: errors[k][0])
-        sigma_rot = np.degrees(np.linalg.norm(rig.cameras[1 + worst].pose_std[:3]))
-        worst_t = max(range(len(errors)), key=lambda k: errors[k][1])
-        sigma_t = 1000 * np.linalg.norm(rig.cameras[1 + worst_t].pose_std[3:])
-        print(f"  {label:<36} {len(rig.instants):>8} {errors[worst][0]:>12.4f} {sigma_rot:>8.4f} "
-              f"{1000 * errors[worst_t][1]:>9.3f} {sigma_t:>8.3f} {rig.rms_px:>7.3f} {elapsed:>7.1f}")
+def accuracy_table(seeds: int = 2):
+    """Every rig shot twice over `seeds` draws: the lean shoot (BOARD, 30 to 60 instants) and the rich one
+    (core/rig/synthetic.RICH_SHOOT). Per rig and shoot: the worst camera's error in the worst draw, the
+    largest stated sigma (the norm of pose_std's rotation or translation part), the RMS over draws,
+    cameras and the six components of error / its own std (near 1 when the std is honest), and whether
+    every draw is within the goal."""
+    print(f"accuracy: relative pose of each camera against the truth, {seeds} draws per row (goal: every draw "
+          f"within {GOAL_DEG} deg and {GOAL_MM} mm)")
+    print(f"  {'rig':<36} {'shoot':<5} {'instants':>8} {'worst deg':>10} {'(sigma)':>8} {'worst mm':>9} "
+          f"{'(sigma)':>8} {'err/std':>7} {'goal':>5} {'time s':>7}")
+    shoots = [("lean", lambda n: n, BOARD), ("rich", lambda n: RICH_INSTANTS, RICH_SHOOT)]
+    for label, truth, options, lean_n in rigs():
+        for shoot, instants, board in shoots:
+            n = instants(lean_n)
+            worst_rot = worst_t = sigma_rot = sigma_t = elapsed = 0.0
+            ratios = []
+            for seed in range(2027, 2027 + seeds):
+                cameras, _ = rig_scene(truth, n, np.random.default_rng(seed), noise_px=NOISE, **board)
+                start = time.perf_counter()
+                rig = calibrate_rig(cameras, options)
+                elapsed += time.perf_counter() - start
+                for camera, true in zip(rig.cameras[1:], truth[1:]):
+                    rotation, translation = relative_error(camera.rvec, camera.tvec, true)
+                    worst_rot, worst_t = max(worst_rot, rotation), max(worst_t, 1000 * translation)
+                    sigma_rot = max(sigma_rot, np.degrees(np.linalg.norm(camera.pose_std[:3])))
+                    sigma_t = max(sigma_t, 1000 * np.linalg.norm(camera.pose_std[3:]))
+                    ratios.append(_pose_error(camera, true) / camera.pose_std)
+            met = "yes" if worst_rot <= GOAL_DEG and worst_t <= GOAL_MM else "no"
+            honesty = float(np.sqrt(np.mean(np.square(ratios))))
+            print(f"  {label:<36} {shoot:<5} {n:>8} {worst_rot:>10.4f} {sigma_rot:>8.4f} {worst_t:>9.3f} "
+                  f"{sigma_t:>8.3f} {honesty:>7.2f} {met:>5} {elapsed:>7.1f}", flush=True)
 
 
-def monte_carlo(trials: int):
-    """The pair's reported std against the spread of `trials` noisy draws of the same scene."""
+def limits_table(seeds: int = 2):
+    """The stereo pair shot richly, then with one thing of the shoot taken back at a time: what each buys.
+    Each figure is the mean over `seeds` draws (one draw's stated sigma moves by some 10% with the shoot)."""
+    print(f"what the rich shoot's parts buy: the stereo pair, one change at a time, the mean of {seeds} draws")
+    print(f"  {'shoot':<44} {'sigma deg':>9} {'sigma mm':>9} {'cx std px':>9} {'fx std px':>9}")
+    label, truth, options, _ = rigs()[0]
+    lean = {"cols": 9, "rows": 6, "pitch": BOARD["pitch"]}
+    variants = [("rich", {}, RICH_INSTANTS),
+                ("tilts 10 to 45 degrees", {"tilt_deg": (10.0, 45.0)}, RICH_INSTANTS),
+                ("no instants midway between the cameras", {"overlap": 0.0}, RICH_INSTANTS),
+                ("centre within 35% of the frame", {"spread": 0.35}, RICH_INSTANTS),
+                ("1 to 2.5 m away", {"distance_m": BOARD["distance_m"]}, RICH_INSTANTS),
+                ("the 9 x 6 board of 80 mm", lean, RICH_INSTANTS),
+                (f"{RICH_INSTANTS // 3} instants", {}, RICH_INSTANTS // 3)]
+    for name, change, n in variants:
+        figures = []
+        for seed in range(2027, 2027 + seeds):
+            cameras, _ = rig_scene(truth, n, np.random.default_rng(seed), noise_px=NOISE, **{**RICH_SHOOT, **change})
+            rig = calibrate_rig(cameras, options)
+            right = rig.cameras[1]
+            figures.append([np.degrees(np.linalg.norm(right.pose_std[:3])), 1000 * np.linalg.norm(right.pose_std[3:]),
+                            max(c.calibration.std["cx"] for c in rig.cameras),
+                            max(c.calibration.std["fx"] for c in rig.cameras)])
+        rot, t, cx, fx = np.mean(figures, axis=0)
+        print(f"  {name:<44} {rot:>9.4f} {t:>9.3f} {cx:>9.2f} {fx:>9.2f}", flush=True)
+
+
+def _pose_error(camera, true) -> np.ndarray:
+    """(6,) the estimated T_cam_ref minus the truth, in pose_std's parameters (rotation vector, translation)."""
+    return np.concatenate([camera.rvec - true.rvec, camera.tvec - true.tvec])
+
+
+def monte_carlo(trials: int, rich: bool = False):
+    """The pair's reported std against the spread of `trials` noisy draws of the same scene, shot lean or
+    rich."""
     label, truth, options, n = rigs()[0]
-    clean, _ = rig_scene(truth, n, np.random.default_rng(7), noise_px=0.0, **BOARD)
+    board, n = (RICH_SHOOT, RICH_INSTANTS) if rich else (BOARD, n)
+    clean, _ = rig_scene(truth, n, np.random.default_rng(7), noise_px=0.0, **board)
     rng = np.random.default_rng(8)
     first = calibrate_rig(clean, options)
     singles = [c.calibration for c in first.cameras]  # the seeds: the joint optimum does not depend on them
@@ -108,7 +158,7 @@ def monte_carlo(trials: int):
     spread = np.std(estimates, axis=0, ddof=1)
     mean_reported = np.mean(reported, axis=0)
     names = ["rot x", "rot y", "rot z", "t x", "t y", "t z", "fx", "cx"]
-    print(f"honesty: the pair's reported std / the spread of {trials} draws (goal: within 25%; the spread of "
+    print(f"honesty: the pair's reported std / the spread of {trials} draws, {'rich' if rich else 'lean'} shoot (goal: within 25%; the spread of "
           f"{trials} draws is itself uncertain by {100 / np.sqrt(2 * trials):.0f}%)")
     print("  " + "  ".join(f"{n}: {r / s:.2f}" for n, r, s in zip(names, mean_reported, spread)))
 
@@ -211,9 +261,19 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--trials", type=int, default=40, help="Monte Carlo draws (default 40)")
     parser.add_argument("--accuracy", action="store_true", help="the accuracy table only")
+    parser.add_argument("--limits", action="store_true", help="what each part of the rich shoot buys, on the pair")
+    parser.add_argument("--rich-honesty", action="store_true",
+                        help="the Monte Carlo alone, on the pair's rich shoot (--trials draws)")
+    parser.add_argument("--seeds", type=int, default=2, help="draws per rig and shoot in the accuracy table, per row of --limits (default 2)")
     args = parser.parse_args()
     print(f"OpenCV {cv2.__version__}, numpy {np.__version__}")
-    accuracy_table()
+    if args.limits:
+        limits_table(args.seeds)
+        return
+    if args.rich_honesty:
+        monte_carlo(args.trials, rich=True)
+        return
+    accuracy_table(args.seeds)
     if args.accuracy:
         return
     monte_carlo(args.trials)
