@@ -38,6 +38,7 @@ def test_observations_round_trip(tmp_path, scene):
 
 
 def test_calibration_round_trip_keeps_every_number(tmp_path, scene):
+    """Every number as it was, but the residuals: to 6 decimals of a pixel (RESIDUAL_DECIMALS)."""
     _, cal = scene
     save_calibration(cal, tmp_path / "r.json")
     data = json.loads((tmp_path / "r.json").read_text())
@@ -49,7 +50,8 @@ def test_calibration_round_trip_keeps_every_number(tmp_path, scene):
     assert back.rms_px == cal.rms_px and back.theta_deg == cal.theta_deg
     for a, b in zip(back.views, cal.views):
         assert np.array_equal(a.rvec, b.rvec) and np.array_equal(a.tvec, b.tvec) and a.rms_px == b.rms_px
-        assert np.array_equal(a.residuals, b.residuals) and np.array_equal(a.pose_std, b.pose_std)
+        assert np.array_equal(a.pose_std, b.pose_std) and a.residuals.shape == b.residuals.shape
+        assert np.all(np.abs(a.residuals - b.residuals) <= 5e-7 + 1e-12) and np.any(a.residuals != 0)
     assert np.array_equal(back.closed_form["K"], cal.closed_form["K"])
 
 

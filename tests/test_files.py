@@ -126,3 +126,29 @@ def test_a_partial_folder_of_a_killed_process_is_removed_too(tmp_path):
     mine.mkdir()
     assert files.remove_stale_partials(tmp_path) == 1
     assert not stale.exists() and mine.is_dir()
+
+
+def test_fixed_point_texts_are_the_nearest_decimals_as_json():
+    """Against Python's own fixed-point formatting of each number (Decimal, exact): the same digits, read
+    back within half the last decimal; blocks keep their rows; an empty block is []."""
+    from decimal import ROUND_HALF_EVEN, Decimal
+
+    import numpy as np
+
+    rng = np.random.default_rng(3)
+    blocks = [rng.normal(0, 0.3, (7, 2)), np.zeros((0, 2)), rng.normal(0, 40, (5, 2)) * rng.random((5, 1)) ** 3,
+              np.array([[0.0, -0.0], [-4e-7, 4e-7], [-5.0000004, 1234.5678904], [99.9999996, -1e-6]])]
+    for decimals in (6, 2, 0):
+        texts = files.fixed_point_texts(blocks, decimals)
+        assert texts[1] == "[]" and all(isinstance(t, files.JSONText) for t in texts)
+        for block, text in zip(blocks, texts):
+            quantum = Decimal(1).scaleb(-decimals)
+            rows = [", ".join(str(abs(q) if q == 0 else q) for q in
+                              (Decimal(float(x)).quantize(quantum, ROUND_HALF_EVEN) for x in row)) for row in block]
+            assert text == "[" + ", ".join(f"[{row}]" for row in rows) + "]"
+            back = np.array(json.loads(text), dtype=float).reshape(block.shape)
+            assert np.all(np.abs(back - block) <= 0.5 * 10.0 ** -decimals + 1e-12)
+    assert json.loads(files.json_text({"r": files.fixed_point_texts([blocks[0]], 6)[0]}))["r"][0] == [
+        round(float(x), 6) for x in blocks[0][0]]
+    with pytest.raises(ValueError, match="not JSON compliant"):
+        files.fixed_point_texts([np.array([[1.0, float("nan")]])], 6)

@@ -184,6 +184,92 @@ def _strict_encode():
 _encode = _strict_encode()
 
 
+class JSONText(str):
+    """Text that is JSON already (`fixed_point_texts`): `json_text` writes it as it is."""
+
+
+#: The three digits of every number below 1000, as the bytes of a little-endian uint32 (a fourth, 0).
+_TRIPLES = None
+
+
+def _digit_triples(values):
+    """(N, 3) uint8: the three decimal digits (ASCII) of each of `values` (int64, 0 to 999)."""
+    import numpy as np
+
+    global _TRIPLES
+    if _TRIPLES is None:
+        i = np.arange(1000)
+        _TRIPLES = ((48 + i // 100) | ((48 + i // 10 % 10) << 8) | ((48 + i % 10) << 16)).astype("<u4")
+    return _TRIPLES[values].view(np.uint8).reshape(-1, 4)[:, :3]
+
+
+def fixed_point_texts(blocks, decimals: int) -> list[JSONText]:
+    """Each block, (n_i, k) numbers, as the JSON text of a list of n_i lists of k numbers, each written
+    with `decimals` digits after the point: the nearest such decimal, so within half the last digit of
+    the number (``[[0.012300, -1.250000], [...], ...]``; a number that rounds to zero is 0, unsigned).
+
+    For derived figures written in bulk (a calibration's residuals, some 40,000 numbers at 150 views):
+    json writes a float as the shortest text that reads back to the same double, a microsecond a number
+    in Python; these are formatted as integers, all blocks' numbers at once, with numpy.
+
+    Raises:
+        ValueError: a NaN or an infinity, as json's strict encoder does.
+    """
+    import numpy as np
+
+    blocks = [np.asarray(b, dtype=float) for b in blocks]
+    filled = [b for b in blocks if b.size]
+    if not filled:
+        return [JSONText("[]") for _ in blocks]
+    k = filled[0].shape[1] if filled[0].ndim == 2 else 0
+    if k < 1 or any(b.ndim != 2 or b.shape[1] != k for b in filled):
+        raise ValueError("fixed_point_texts takes blocks of rows of one length")
+    blocks = [b if b.size else b.reshape(0, k) for b in blocks]
+    rows = np.concatenate(blocks)
+    n, unit = len(rows), 10 ** int(decimals)
+    if not np.isfinite(rows).all():
+        raise ValueError("Out of range float values are not JSON compliant")
+    scaled = np.rint(rows * float(unit))
+    if np.abs(scaled).max() >= 2.0 ** 53:  # beyond exact integers: json's own text of the rounded numbers
+        return [JSONText(_encode(np.round(b, decimals).tolist())) for b in blocks]
+    whole = np.abs(scaled).astype(np.int64)
+    integer, fraction = np.divmod(whole, unit)
+    digits = len(str(int(integer.max())))  # of the widest integer part
+    fraction_groups = -(-int(decimals) // 3)
+    # Each number in a fixed-width run of bytes: its opening bracket (a row's first number), sign,
+    # integer digits, point, fraction digits (in groups of three), then ", " (between numbers), "], "
+    # (at a row's end) or "]" and a line break (at a block's end). The bytes a number does not use (a
+    # positive sign, leading zeros) are 0 and taken out of the text at once: few, as most numbers are
+    # as wide as the widest.
+    number = 2 + digits + 1 + 3 * fraction_groups + 3
+    chars = np.empty((n, k, number), dtype=np.uint8)
+    chars[:, 0, 0] = ord("[")
+    chars[:, 1:, 0] = 0
+    chars[:, :, 1] = np.where(scaled < 0, ord("-"), 0)  # a number rounded to 0 is not negative
+    rest = integer
+    for j in range(digits - 1, -1, -1):  # the least significant digit first
+        rest, digit = np.divmod(rest, 10) if j else (rest, rest)
+        chars[:, :, 2 + j] = digit
+        chars[:, :, 2 + j] += ord("0")
+    for j in range(digits - 1):  # a leading zero is no digit
+        chars[:, :, 2 + j] *= integer >= 10 ** (digits - 1 - j)
+    point = 2 + digits
+    chars[:, :, point] = ord(".") if decimals > 0 else 0
+    rest = fraction * 10 ** (3 * fraction_groups - int(decimals))
+    for g in range(fraction_groups - 1, -1, -1):
+        rest, three = np.divmod(rest, 1000) if g else (rest, rest)
+        chars[:, :, point + 1 + 3 * g:point + 4 + 3 * g] = _digit_triples(three.reshape(-1)).reshape(n, k, 3)
+    chars[:, :, point + 1 + int(decimals):point + 1 + 3 * fraction_groups] = 0
+    tail = point + 1 + 3 * fraction_groups
+    chars[:, :, tail:tail + 3] = np.frombuffer(b", \0", dtype=np.uint8)
+    chars[:, -1, tail:tail + 3] = np.frombuffer(b"], ", dtype=np.uint8)
+    sizes = [len(b) for b in blocks]
+    ends = np.cumsum(sizes)[np.array(sizes) > 0] - 1
+    chars[ends, -1, tail + 1:tail + 3] = np.frombuffer(b"\n\0", dtype=np.uint8)
+    pieces = iter(chars.tobytes().replace(b"\0", b"").decode("ascii").split("\n"))
+    return [JSONText("[" + next(pieces) + "]" if size else "[]") for size in sizes]
+
+
 #: Each key's JSON text, made once: a calibration repeats a view's keys hundreds of times.
 _KEYS: dict[str, str] = {}
 
@@ -208,6 +294,8 @@ def _json_parts(value: Any, indent: str, parts: list[str]) -> None:
             parts.append(("[\n" if i == 0 else ",\n") + inner)
             _json_parts(item, inner, parts)
         parts.append("\n" + indent + "]")
+    elif isinstance(value, JSONText):
+        parts.append(value)
     else:
         parts.append(_encode(value))
 

@@ -11,7 +11,7 @@ import numpy as np
 from .lens import image_circle
 from .lens.distortion import MODELS
 from .errors import InputError
-from .files import read_json, write_json
+from .files import fixed_point_texts, read_json, write_json
 from .types import Board, Calibration, Observations, View, ViewResult
 from .validation import check_calibration, check_image_size
 
@@ -183,7 +183,17 @@ def _finite(x: float) -> float | None:
     return float(x) if math.isfinite(x) else None
 
 
-def calibration_to_json(cal: Calibration) -> dict[str, Any]:
+#: A result file's residuals are written to this many decimals of a pixel (docs/formats.md): they are
+#: derived figures, and corners are found to a hundredth of a pixel at best.
+RESIDUAL_DECIMALS = 6
+
+
+def calibration_to_json(cal: Calibration, residual_decimals: int | None = None) -> dict[str, Any]:
+    """The calibration as JSON data (docs/formats.md). With `residual_decimals`, each view's residuals
+    are the JSON text of them rounded to that many decimals (files.fixed_point_texts), for `write_json`;
+    else lists of the numbers themselves."""
+    residuals = (fixed_point_texts([v.residuals for v in cal.views], residual_decimals)
+                 if residual_decimals is not None and cal.views else None)
     out: dict[str, Any] = {
         "format": CALIBRATION_FORMAT,
         "image_size": [int(cal.image_size[0]), int(cal.image_size[1])],
@@ -200,11 +210,11 @@ def calibration_to_json(cal: Calibration) -> dict[str, Any]:
                 "tvec": np.asarray(v.tvec).tolist(),
                 "rms_px": float(v.rms_px),
                 "point_ids": np.asarray(v.point_ids).tolist(),
-                "residuals": np.asarray(v.residuals).tolist(),
+                "residuals": np.asarray(v.residuals).tolist() if residuals is None else residuals[i],
                 "inlier": np.asarray(v.inlier).tolist(),
                 **({"pose_std": np.asarray(v.pose_std).tolist()} if v.pose_std is not None else {}),
             }
-            for v in cal.views
+            for i, v in enumerate(cal.views)
         ],
         "closed_form": {
             "K": np.asarray(cal.closed_form["K"]).tolist(),
@@ -307,7 +317,8 @@ def calibration_from_json(data: dict[str, Any], where: str = "calibration") -> C
 
 
 def save_calibration(cal: Calibration, path: str | os.PathLike) -> None:
-    write_json(path, calibration_to_json(cal))
+    """Write the result file: every number as it is, but the residuals to RESIDUAL_DECIMALS decimals."""
+    write_json(path, calibration_to_json(cal, RESIDUAL_DECIMALS))
 
 
 def load_calibration(path: str | os.PathLike) -> Calibration:
