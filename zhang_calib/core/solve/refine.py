@@ -92,37 +92,46 @@ def normal_blocks(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w, 
     product of the stacked derivatives and residuals (camera_model.jacobian_stack) with themselves gives
     them all. With a lifted board (lift, lift_basis as jacobian_stack) its w parameters follow the free
     lens parameters in the global block (p counts them)."""
+    return _blocks(_weighted_stack(g, poses, pts, param, sqrt_w, lift, lift_basis)[0])
+
+
+def _weighted_stack(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w, lift=None, lift_basis=None):
+    """(the stack of `normal_blocks`, (n, p + 7, 2 m), weighted; the (S, 2) unweighted residuals)."""
     rows = param.touched_rows
     n, m = pts.n_views, pts.per_view
     stack = jacobian_stack(g, poses, pts, rows, model=param.model, lift=lift, lift_basis=lift_basis)
     stack = stack.reshape(n, stack.shape[1], 2 * m)
+    residuals = stack[:, -1].reshape(n, 2, m).transpose(0, 2, 1).reshape(-1, 2)  # a copy: (S, 2)
     if not param.one_to_one:  # tied parameters: their columns sum the derivatives of what they move
         tied = param.columns[rows].T @ stack[:, :len(rows)]
         stack = np.concatenate([tied, stack[:, len(rows):]], axis=1)
     if not np.all(sqrt_w == 1.0):
         stack *= np.tile(sqrt_w.reshape(n, m), (1, 2))[:, None, :]  # the u row then the v row
+    return stack, residuals
+
+
+def _blocks(stack):
+    """normal_blocks' blocks from its stack."""
     p = stack.shape[1] - 7
     products = stack @ np.transpose(stack, (0, 2, 1))  # (n, p + 7, p + 7)
     return (products[:, :p, :p], products[:, :p, -1], np.ascontiguousarray(products[:, :p, p:p + 6]),
             np.ascontiguousarray(products[:, p:p + 6, p:p + 6]), np.ascontiguousarray(products[:, p:p + 6, -1]))
 
 
-def _normal_equations(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w):
-    """The blocks of J^T J and J^T r; the global blocks summed over the views."""
-    U, e_c, W, V, e_v = normal_blocks(g, poses, pts, param, sqrt_w)
+def _summed(blocks):
+    """normal_blocks' blocks with the global ones summed over the views: (U, e_c, W, V, e_v)."""
+    U, e_c, W, V, e_v = blocks
     return U.sum(axis=0), e_c.sum(axis=0), W, V, e_v
 
 
-def _cost(g, poses, pts, sqrt_w, model) -> float:
-    return _cost_and_residuals(g, poses, pts, sqrt_w, model)[0]
-
-
-def _cost_and_residuals(g, poses, pts, sqrt_w, model) -> tuple[float, np.ndarray]:
-    """The weighted cost, and the (S, 2) unweighted residuals, projected minus observed."""
-    residuals = project_points(g, poses, pts, model) - pts.image
-    r = residuals * sqrt_w[:, None]
-    cost = float(np.einsum("ni,ni->", r, r))
-    return (cost if np.isfinite(cost) else np.inf), residuals
+def _linearised(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w):
+    """(the weighted cost, the (S, 2) unweighted residuals, the weighted stack the normal equations are
+    formed from) at (g, poses): one jacobian_stack gives the residuals with their derivatives. The stack
+    is None where the cost is not finite (a point behind the camera)."""
+    stack, residuals = _weighted_stack(g, poses, pts, param, sqrt_w)
+    weighted = stack[:, -1]
+    cost = float(np.einsum("ij,ij->", weighted, weighted))
+    return (cost, residuals, stack) if np.isfinite(cost) else (np.inf, residuals, None)
 
 
 def schur_complement(U, W, V) -> np.ndarray:
@@ -210,7 +219,9 @@ def levenberg_marquardt(
     c = param.free_values(g0)
     g = param.globals(c)
     poses = poses0.copy()
-    cost, residuals = _cost_and_residuals(g, poses, pts, sqrt_w, param.model)
+    # Each point is measured with its derivatives (`_linearised`): the candidate of a step is mostly
+    # accepted, and its normal equations are then formed from what measured its cost.
+    cost, residuals, stack = _linearised(g, poses, pts, param, sqrt_w)
     if not np.isfinite(cost):
         raise ConvergenceError(
             "the starting estimate puts the board behind the camera or at infinity; check the "
@@ -221,18 +232,18 @@ def levenberg_marquardt(
     termination = f"iteration limit ({max_iterations}) reached"
     iterations = 0
     last_decrease = np.inf
-    U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
+    U, e_c, W, V, e_v = _summed(_blocks(stack))
 
     def evaluate(dc, dv):
-        cost, residuals = _cost_and_residuals(param.globals(c + dc), poses + dv, pts, sqrt_w, param.model)
-        return (c + dc, poses + dv, residuals), cost
+        cost, residuals, stack = _linearised(param.globals(c + dc), poses + dv, pts, param, sqrt_w)
+        return (c + dc, poses + dv, residuals, stack), cost
 
     for iterations in range(1, max_iterations + 1):
         step = damped_step(U, e_c, W, V, e_v, lam, cost, evaluate, relative_tolerance)
         lam, accepted = step.lam, step.point is not None
         if accepted:
             last_decrease = (cost - step.cost) / max(cost, 1e-300)
-            (c, poses, residuals), cost = step.point, step.cost
+            (c, poses, residuals, stack), cost = step.point, step.cost
             g = param.globals(c)
         history.append(cost)
         if not accepted:
@@ -246,7 +257,7 @@ def levenberg_marquardt(
         elif np.linalg.norm(moved) <= 1e-14 * (np.linalg.norm(scale) + 1e-14):
             done = "converged: step below 1e-14 of the parameters"
         if covariance or not (done or iterations == max_iterations):  # the normal equations at the point
-            U, e_c, W, V, e_v = _normal_equations(g, poses, pts, param, sqrt_w)
+            U, e_c, W, V, e_v = _summed(_blocks(stack))
         else:
             U = W = V = None
         if done:
