@@ -197,6 +197,7 @@ def levenberg_marquardt(
     relative_tolerance: float = 1e-10,
     raise_on_limit: bool = True,
     covariance: bool = True,
+    damping: float = 1e-4,
 ) -> RefineResult:
     """Minimise sum_i w_i ||projected_i - observed_i||^2 by Levenberg-Marquardt with a Schur solve.
 
@@ -209,6 +210,9 @@ def levenberg_marquardt(
             slots always weigh 0.
         covariance: False when only the point found is wanted (a start for another refinement): the
             normal equations are then not formed again at it, and the result's schur, V and W are None.
+        damping: the first iteration's damping, a share of the normal equations' diagonal (divided by
+            10 after each accepted step, multiplied by 10 after each refused one); a start known to be
+            close may take a small one, for nearly Gauss-Newton steps.
     Returns:
         a RefineResult.
     Raises:
@@ -227,7 +231,7 @@ def levenberg_marquardt(
             "the starting estimate puts the board behind the camera or at infinity; check the "
             "point order of the board and the image points"
         )
-    lam = 1e-4
+    lam = damping
     history = [cost]
     termination = f"iteration limit ({max_iterations}) reached"
     iterations = 0

@@ -46,8 +46,16 @@ from .view_jackknife import LIKELY_CAUSES, chi2_ratio_quantile
 MIN_HALF_VIEWS = 4
 #: Many-view sets (a clip) are compared on this many views at most, evenly spread (a fixed choice).
 MAX_VIEWS = 120
-#: Refinement iterations of a half, started from the full solution.
+#: Refinement iterations of a half, started from the full solution ...
 HALF_ITERATIONS = 30
+#: ... with this Levenberg-Marquardt damping at first (a share of the normal equations' diagonal): the
+#: full solution is close, so the first steps are almost Gauss-Newton's, where the refinement's usual
+#: start (1e-4) holds back the lens's ill-determined directions for the first few iterations ...
+HALF_DAMPING = 1e-8
+#: ... until the cost falls by less than this share an iteration: the check's figures then stand within
+#: about 1e-4 of their own values of where a refinement to the last bit puts them (the sample photos,
+#: bench/process.py's 150 views).
+HALF_TOLERANCE = 1e-10
 #: The projection difference is compared on the quality grid thinned by this factor each way: a mean
 #: over the region needs fewer points than a map.
 GRID_THINNING = 2
@@ -83,12 +91,12 @@ def _fit_half(obs: Observations, cal: Calibration, options: CalibrationOptions, 
 
 
 def refine_from(problem: stages.Problem, g: np.ndarray, poses: np.ndarray) -> stages.Fit:
-    """The half's refinement from the full solution: a few iterations, to a tolerance (as the
-    cross-validation's folds use) far below the halves' own uncertainty."""
+    """The half's refinement from the full solution: nearly Gauss-Newton's steps from it (HALF_DAMPING),
+    to a tolerance far below the halves' own uncertainty (HALF_TOLERANCE)."""
     param = make_parametrisation(g, problem.free_names, tie_aspect=problem.options.fix_aspect,
                                  model=problem.options.model)
     result = levenberg_marquardt(g, poses, problem.pts, param, max_iterations=HALF_ITERATIONS,
-                                 relative_tolerance=1e-8, raise_on_limit=False)
+                                 relative_tolerance=HALF_TOLERANCE, raise_on_limit=False, damping=HALF_DAMPING)
     return stages.Fit(result, param, problem.pts.valid.astype(float), np.zeros(len(problem.pts.valid), bool))
 
 
