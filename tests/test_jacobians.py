@@ -4,7 +4,8 @@ import pytest
 
 from zhang_calib.core.lens.camera_model import StackedPoints, project_points, residuals_and_jacobians
 from zhang_calib.core.lens.distortion import distort
-from zhang_calib.core.rotation import cross_matrices, matrix_to_rodrigues, rodrigues_batch, rodrigues_to_matrix
+from zhang_calib.core.rotation import (cross_matrices, matrices_to_rodrigues, matrix_to_rodrigues, rodrigues_batch,
+                                      rodrigues_to_matrix)
 
 RNG = np.random.default_rng(7)
 
@@ -75,6 +76,16 @@ def test_rodrigues_round_trip(angle):
     axis = np.array([0.36, -0.48, 0.8])
     R = rodrigues_to_matrix(axis * angle)
     assert np.abs(rodrigues_to_matrix(matrix_to_rodrigues(R)) - R).max() < 1e-9
+
+
+def test_matrices_to_rodrigues_is_each_matrix_to_rodrigues():
+    """The batch against one at a time, to the bit: every angle, the ones near 0 and pi among them."""
+    rng = np.random.default_rng(4)
+    axes = rng.normal(size=(400, 3))
+    axes /= np.linalg.norm(axes, axis=1)[:, None]
+    angles = np.concatenate([[0.0, 1e-9, 1e-8, np.pi - 1e-6, np.pi - 1e-4, np.pi], rng.random(394) * np.pi])
+    R = np.array([rodrigues_to_matrix(a * t) for a, t in zip(axes, angles)])
+    assert np.array_equal(matrices_to_rodrigues(R), np.array([matrix_to_rodrigues(r) for r in R]))
 
 
 @pytest.mark.parametrize(

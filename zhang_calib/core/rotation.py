@@ -39,6 +39,20 @@ def matrix_to_rodrigues(R: np.ndarray) -> np.ndarray:
     return axis * theta
 
 
+def matrices_to_rodrigues(R: np.ndarray) -> np.ndarray:
+    """(n, 3) Rodrigues vectors of (n, 3, 3) rotation matrices: `matrix_to_rodrigues` of each, the same
+    arithmetic on all of them at once (the rotations near 0 and pi one by one, as there)."""
+    R = np.asarray(R, dtype=float)
+    cos_theta = np.clip((R[:, 0, 0] + R[:, 1, 1] + R[:, 2, 2] - 1.0) / 2.0, -1.0, 1.0)
+    theta = np.arccos(cos_theta)
+    axis_sin = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1) / 2.0
+    common = (theta >= 1e-8) & (np.pi - theta > 1e-4)
+    out = axis_sin * np.where(common, theta / np.where(common, np.sin(theta), 1.0), 1.0)[:, None]
+    for i in np.flatnonzero(~common):
+        out[i] = matrix_to_rodrigues(R[i])
+    return out
+
+
 def cross_matrices(v: np.ndarray) -> np.ndarray:
     """The (n, 3, 3) cross-product matrices [v]x of (n, 3) vectors."""
     out = np.zeros((len(v), 3, 3))

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import PARALLEL_BOARDS, DegenerateGeometryError, NoPinholeCameraError, NotEnoughDataError
-from ..rotation import matrix_to_rodrigues
+from ..rotation import matrices_to_rodrigues
 
 #: Below this ratio of V's second-smallest to largest singular value the views do not fix b.
 DEGENERATE_V = 1e-7
@@ -20,8 +20,9 @@ _B_NAMES = ("B11", "B12", "B22", "B13", "B23", "B33")
 
 
 def _v(H: np.ndarray, i: int, j: int) -> np.ndarray:
-    hi, hj = H[:, i], H[:, j]
-    return np.array(
+    """(n, 6) Zhang's v_ij of each of the (n, 3, 3) homographies."""
+    hi, hj = H[:, :, i].T, H[:, :, j].T
+    return np.stack(
         [
             hi[0] * hj[0],
             hi[0] * hj[1] + hi[1] * hj[0],
@@ -29,7 +30,8 @@ def _v(H: np.ndarray, i: int, j: int) -> np.ndarray:
             hi[2] * hj[0] + hi[0] * hj[2],
             hi[2] * hj[1] + hi[1] * hj[2],
             hi[2] * hj[2],
-        ]
+        ],
+        axis=1,
     )
 
 
@@ -76,13 +78,11 @@ def intrinsics(
             f"{needs} views, or fix the skew and the principal point"
         )
     N = _pixel_normaliser(image_size, principal_point)
-    rows = []
-    for H in homographies:
-        Hn = N @ H
-        Hn = Hn / np.linalg.norm(Hn)
-        rows.append(_v(Hn, 0, 1))
-        rows.append(_v(Hn, 0, 0) - _v(Hn, 1, 1))
-    V = np.array(rows)[:, free]
+    Hn = N @ np.asarray(homographies, dtype=float).reshape(n, 3, 3)
+    flat = Hn.reshape(n, 9)
+    Hn = Hn / np.sqrt([h @ h for h in flat])[:, None, None]  # each one's Frobenius norm, as np.linalg.norm
+    # Two rows a view, v12^T then (v11 - v22)^T.
+    V = np.stack([_v(Hn, 0, 1), _v(Hn, 0, 0) - _v(Hn, 1, 1)], axis=1).reshape(2 * n, 6)[:, free]
     # Vt is all we need. A V with fewer rows than columns (2n = unknowns) needs full_matrices to get
     # its null vector as Vt's last row; a tall one must not, or U is 2n x 2n (13 GB for 20,000 views).
     _, s, Vt = np.linalg.svd(V, full_matrices=V.shape[0] < V.shape[1])
@@ -141,5 +141,5 @@ def extrinsics(K: np.ndarray, homographies: np.ndarray) -> np.ndarray:
     flip = np.linalg.det(U @ Vt) < 0
     U[flip, :, 2] *= -1.0
     R = U @ Vt
-    rvecs = np.array([matrix_to_rodrigues(r) for r in R])
+    rvecs = matrices_to_rodrigues(R)
     return np.concatenate([rvecs, t], axis=1)
