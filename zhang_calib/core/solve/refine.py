@@ -73,6 +73,9 @@ class RefineResult:
         schur: (p, p) undamped Schur complement at the solution (weighted), for the covariance.
         pose_blocks: (n, 6, 6) V_i and (n, p, 6) W_i at the solution, for the pose covariance.
         (schur, V and W are None from a refinement asked for no covariance.)
+        linearised: (pts, param, sqrt_w, each view's blocks of normal_blocks) at the solution, what
+            they were formed of and with, for whoever needs those blocks of the same points, parameters
+            and weights again (core/trust/view_jackknife.py); None when not at hand.
     """
 
     g: np.ndarray
@@ -84,6 +87,7 @@ class RefineResult:
     V: np.ndarray
     W: np.ndarray
     history: list[float] = field(default_factory=list)
+    linearised: tuple | None = None
 
 
 def normal_blocks(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w, lift=None, lift_basis=None):
@@ -236,7 +240,8 @@ def levenberg_marquardt(
     termination = f"iteration limit ({max_iterations}) reached"
     iterations = 0
     last_decrease = np.inf
-    U, e_c, W, V, e_v = _summed(_blocks(stack))
+    blocks = _blocks(stack)
+    U, e_c, W, V, e_v = _summed(blocks)
 
     def evaluate(dc, dv):
         cost, residuals, stack = _linearised(param.globals(c + dc), poses + dv, pts, param, sqrt_w)
@@ -261,9 +266,10 @@ def levenberg_marquardt(
         elif np.linalg.norm(moved) <= 1e-14 * (np.linalg.norm(scale) + 1e-14):
             done = "converged: step below 1e-14 of the parameters"
         if covariance or not (done or iterations == max_iterations):  # the normal equations at the point
-            U, e_c, W, V, e_v = _summed(_blocks(stack))
+            blocks = _blocks(stack)
+            U, e_c, W, V, e_v = _summed(blocks)
         else:
-            U = W = V = None
+            U = W = V = blocks = None
         if done:
             termination = done
             break
@@ -289,6 +295,8 @@ def levenberg_marquardt(
         V=V,
         W=W,
         history=history,
+        # the blocks at the solution (U is None where they were not formed there), unless tying moved g
+        linearised=(pts, param, sqrt_w, blocks) if U is not None and g is projected else None,
     )
 
 

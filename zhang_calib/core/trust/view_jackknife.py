@@ -127,7 +127,11 @@ def jackknife(result: RefineResult, param: Parametrisation, pts: StackedPoints, 
     if not names:
         return ViewSpread(names, reason="no free lens parameter")
     sqrt_w = np.sqrt(pts.valid * weights)
-    U, e, W, V, _ = normal_blocks(result.g, result.poses, pts, param, sqrt_w)
+    known = result.linearised  # the refinement's own blocks at its solution, if of these points and weights
+    if known is not None and known[0] is pts and known[1] is param and np.array_equal(known[2], sqrt_w):
+        U, e, W, V, _ = known[3]
+    else:
+        U, e, W, V, _ = normal_blocks(result.g, result.poses, pts, param, sqrt_w)
     # e_i is the gradient of J^T r with r = projected - observed; the sign does not matter below.
     Y = np.transpose(np.linalg.solve(V, np.transpose(W, (0, 2, 1))), (0, 2, 1))  # W_i V_i^-1
     S_i = U - Y @ np.transpose(W, (0, 2, 1))
