@@ -152,3 +152,13 @@ def test_fixed_point_texts_are_the_nearest_decimals_as_json():
         round(float(x), 6) for x in blocks[0][0]]
     with pytest.raises(ValueError, match="not JSON compliant"):
         files.fixed_point_texts([np.array([[1.0, float("nan")]])], 6)
+
+
+def test_repeated_texts_are_each_lists_json():
+    """Against json.dumps of each list: shared arrays, different ones, booleans, ids, an empty one."""
+    import numpy as np
+
+    arrays = [np.arange(5), np.arange(5), np.arange(4), np.array([True, False]), np.array([True, False]),
+              np.array([1, 0]), np.zeros(0, int)]
+    texts = files.repeated_texts(arrays)
+    assert texts == [json.dumps(a.tolist()) for a in arrays] and all(isinstance(t, files.JSONText) for t in texts)

@@ -270,6 +270,23 @@ def fixed_point_texts(blocks, decimals: int) -> list[JSONText]:
     return [JSONText("[" + next(pieces) + "]" if size else "[]") for size in sizes]
 
 
+def repeated_texts(arrays) -> list[JSONText]:
+    """Each array's JSON text (a list, as `json_text` writes it), made once for arrays that repeat: a
+    calibration's views mostly share their point ids and their inlier flags."""
+    import numpy as np
+
+    made: dict = {}
+    out = []
+    for array in arrays:
+        array = np.asarray(array)
+        key = (array.dtype.str, array.shape, array.tobytes())
+        text = made.get(key)
+        if text is None:
+            text = made[key] = JSONText(_encode(array.tolist()))
+        out.append(text)
+    return out
+
+
 #: Each key's JSON text, made once: a calibration repeats a view's keys hundreds of times.
 _KEYS: dict[str, str] = {}
 

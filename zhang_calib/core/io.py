@@ -11,7 +11,7 @@ import numpy as np
 from .lens import image_circle
 from .lens.distortion import MODELS
 from .errors import InputError
-from .files import fixed_point_texts, read_json, write_json
+from .files import fixed_point_texts, read_json, repeated_texts, write_json
 from .types import Board, Calibration, Observations, View, ViewResult
 from .validation import check_calibration, check_image_size
 
@@ -190,10 +190,13 @@ RESIDUAL_DECIMALS = 6
 
 def calibration_to_json(cal: Calibration, residual_decimals: int | None = None) -> dict[str, Any]:
     """The calibration as JSON data (docs/formats.md). With `residual_decimals`, each view's residuals
-    are the JSON text of them rounded to that many decimals (files.fixed_point_texts), for `write_json`;
+    are the JSON text of them rounded to that many decimals (files.fixed_point_texts), and their point ids
+    and inlier flags their JSON text too (made once for the views that share them), for `write_json`;
     else lists of the numbers themselves."""
-    residuals = (fixed_point_texts([v.residuals for v in cal.views], residual_decimals)
-                 if residual_decimals is not None and cal.views else None)
+    texts = residual_decimals is not None and bool(cal.views)
+    residuals = fixed_point_texts([v.residuals for v in cal.views], residual_decimals) if texts else None
+    ids = repeated_texts([v.point_ids for v in cal.views]) if texts else None
+    inliers = repeated_texts([v.inlier for v in cal.views]) if texts else None
     out: dict[str, Any] = {
         "format": CALIBRATION_FORMAT,
         "image_size": [int(cal.image_size[0]), int(cal.image_size[1])],
@@ -209,9 +212,9 @@ def calibration_to_json(cal: Calibration, residual_decimals: int | None = None) 
                 "rvec": np.asarray(v.rvec).tolist(),
                 "tvec": np.asarray(v.tvec).tolist(),
                 "rms_px": float(v.rms_px),
-                "point_ids": np.asarray(v.point_ids).tolist(),
+                "point_ids": np.asarray(v.point_ids).tolist() if ids is None else ids[i],
                 "residuals": np.asarray(v.residuals).tolist() if residuals is None else residuals[i],
-                "inlier": np.asarray(v.inlier).tolist(),
+                "inlier": np.asarray(v.inlier).tolist() if inliers is None else inliers[i],
                 **({"pose_std": np.asarray(v.pose_std).tolist()} if v.pose_std is not None else {}),
             }
             for i, v in enumerate(cal.views)
