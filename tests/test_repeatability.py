@@ -46,6 +46,46 @@ def test_clean_views_repeat_as_stated():
     assert {row["name"] for row in check["parameters"]} == {"fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3"}
 
 
+def test_the_halves_stop_where_a_refinement_to_the_last_bit_would_leave_them(monkeypatch):
+    # The halves stop when the next Gauss-Newton step would gain less than HALF_PREDICTED of the cost;
+    # run on without that rule (to a measured decrease of 1e-15) the figures move by far less than
+    # 1e-3 of a sigma.
+    obs, _, _ = random_scene(40, 9, 6, np.random.default_rng(11), noise_px=0.2)
+    options = CalibrationOptions(model="brown")
+    options.split_half = False
+    cal = calibrate(obs, options)
+    stopped = repeatability.split_half(obs, cal)
+    monkeypatch.setattr(repeatability, "HALF_PREDICTED", None)
+    monkeypatch.setattr(repeatability, "HALF_TOLERANCE", 1e-15)
+    full = repeatability.split_half(obs, cal)
+    for a, b in zip(stopped["parameters"], full["parameters"]):
+        assert abs(a["sigmas"] - b["sigmas"]) < 1e-4 and abs(a["difference"] - b["difference"]) < 1e-4 * a["sigma"]
+    assert stopped["ratio"] == pytest.approx(full["ratio"], rel=1e-4)
+
+
+def test_the_predicted_decrease_is_what_a_gauss_newton_step_gains_near_the_solution():
+    from zhang_calib.core.lens.camera_model import global_vector
+    from zhang_calib.core.lens.distortion import full_vector
+    from zhang_calib.core.solve import refine, stages
+
+    obs, _, _ = random_scene(12, 9, 6, np.random.default_rng(3), noise_px=0.2)
+    options = CalibrationOptions(model="brown")
+    options.split_half = False
+    cal = calibrate(obs, options)
+    problem = stages.prepare(obs, options)
+    g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
+    g[0] *= 1.0005  # a little off the solution
+    poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in cal.views])
+    param = refine.make_parametrisation(g, problem.free_names, tie_aspect=False)
+    sqrt_w = np.sqrt(problem.pts.valid.astype(float))
+    cost, _, stack = refine._linearised(g, poses, problem.pts, param, sqrt_w)
+    U, e_c, W, V, e_v = refine._summed(refine._blocks(stack))
+    predicted = refine.predicted_decrease(U, e_c, W, V, e_v)
+    step = refine.damped_step(U, e_c, W, V, e_v, 1e-16, cost, lambda dc, dv: (None, refine._linearised(
+        param.globals(param.free_values(g) + dc), poses + dv, problem.pts, param, sqrt_w)[0]), 0.0)
+    assert 0 < predicted and cost - step.cost == pytest.approx(predicted, rel=0.05)
+
+
 @pytest.mark.slow
 def test_the_views_own_disagreement_is_what_makes_a_moved_board_repeat_as_stated():
     # A board that moved during each photo, 10 shoots of 20 photos. One shoot's ratio is about one

@@ -144,6 +144,19 @@ def schur_complement(U, W, V) -> np.ndarray:
     return U - np.einsum("npk,nqk->pq", Y, W)
 
 
+def predicted_decrease(U, e_c, W, V, e_v) -> float:
+    """How much the undamped (Gauss-Newton) step lowers the cost by the normal equations' linear model,
+    -e^T H^-1 e (the model's cost at the step is cost + e^T dx, with H dx = -e); inf when H is singular."""
+    try:
+        V_inv = np.linalg.inv(V)
+        Y = W @ V_inv
+        dc = np.linalg.solve(U - np.einsum("npk,nqk->pq", Y, W), -e_c + np.einsum("npk,nk->p", Y, e_v))
+    except np.linalg.LinAlgError:
+        return np.inf
+    dv = -np.einsum("nij,nj->ni", V_inv, e_v + np.einsum("npk,p->nk", W, dc))
+    return float(-(e_c @ dc + np.einsum("ni,ni->", e_v, dv)))
+
+
 @dataclass
 class Step:
     """A damped step's answer: the accepted point (None when no damping reduced the cost), its cost, the
@@ -202,6 +215,7 @@ def levenberg_marquardt(
     raise_on_limit: bool = True,
     covariance: bool = True,
     damping: float = 1e-4,
+    predicted_tolerance: float | None = None,
 ) -> RefineResult:
     """Minimise sum_i w_i ||projected_i - observed_i||^2 by Levenberg-Marquardt with a Schur solve.
 
@@ -217,6 +231,10 @@ def levenberg_marquardt(
         damping: the first iteration's damping, a share of the normal equations' diagonal (divided by
             10 after each accepted step, multiplied by 10 after each refused one); a start known to be
             close may take a small one, for nearly Gauss-Newton steps.
+        predicted_tolerance: also stop, at an accepted point, when the Gauss-Newton step from it would
+            lower the cost by less than this share by the normal equations' own model (-e^T H^-1 e,
+            `predicted_decrease`): the point is then final without measuring one more candidate. None:
+            stop on the measured decrease alone.
     Returns:
         a RefineResult.
     Raises:
@@ -268,6 +286,9 @@ def levenberg_marquardt(
         if covariance or not (done or iterations == max_iterations):  # the normal equations at the point
             blocks = _blocks(stack)
             U, e_c, W, V, e_v = _summed(blocks)
+            if (predicted_tolerance is not None and not done
+                    and predicted_decrease(U, e_c, W, V, e_v) < predicted_tolerance * cost):
+                done = f"converged: the next step would lower the cost by less than {predicted_tolerance:g}"
         else:
             U = W = V = blocks = None
         if done:

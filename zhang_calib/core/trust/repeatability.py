@@ -56,6 +56,14 @@ HALF_DAMPING = 1e-8
 #: about 1e-4 of their own values of where a refinement to the last bit puts them (the sample photos,
 #: bench/process.py's 150 views).
 HALF_TOLERANCE = 1e-10
+#: ... or, at an accepted point, when the Gauss-Newton step from it would lower the cost by less than
+#: this share by the normal equations' own model (refine.predicted_decrease, which matches the step's
+#: measured decrease to a few per cent so close to the solution): the point is final without one more
+#: projection of the half. What is left then moves a parameter by at most sqrt(share x degrees of
+#: freedom) of its sigma: 1e-3 sigma for 100,000 residuals. At bench/process.py's 150 views each half
+#: stops after two iterations instead of three (1e-13 of its cost left), the figures within 5e-5 of
+#: their sigma of before.
+HALF_PREDICTED = 1e-11
 #: The projection difference is compared on the quality grid thinned by this factor each way: a mean
 #: over the region needs fewer points than a map.
 GRID_THINNING = 2
@@ -92,11 +100,12 @@ def _fit_half(obs: Observations, cal: Calibration, options: CalibrationOptions, 
 
 def refine_from(problem: stages.Problem, g: np.ndarray, poses: np.ndarray) -> stages.Fit:
     """The half's refinement from the full solution: nearly Gauss-Newton's steps from it (HALF_DAMPING),
-    to a tolerance far below the halves' own uncertainty (HALF_TOLERANCE)."""
+    to a tolerance far below the halves' own uncertainty (HALF_TOLERANCE, HALF_PREDICTED)."""
     param = make_parametrisation(g, problem.free_names, tie_aspect=problem.options.fix_aspect,
                                  model=problem.options.model)
     result = levenberg_marquardt(g, poses, problem.pts, param, max_iterations=HALF_ITERATIONS,
-                                 relative_tolerance=HALF_TOLERANCE, raise_on_limit=False, damping=HALF_DAMPING)
+                                 relative_tolerance=HALF_TOLERANCE, raise_on_limit=False, damping=HALF_DAMPING,
+                                 predicted_tolerance=HALF_PREDICTED)
     return stages.Fit(result, param, problem.pts.valid.astype(float), np.zeros(len(problem.pts.valid), bool))
 
 
