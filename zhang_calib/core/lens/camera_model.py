@@ -263,25 +263,30 @@ def jacobian_stack(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, rows=No
         if anamorphic and row == SQUEEZE_ROW:  # fx = fy / squeeze
             u -= fx / g[SQUEEZE_ROW] * xd
 
-    # Chain rule: r <- A (xd, yd) <- d_cam Xc <- [dXc/drvec | I], A = [[fx, skew], [0, fy]].
-    ADP = [tuple(fx * a + skew * b for a, b in zip(d_cam[0], d_cam[1])) if skew != 0.0 else
-           tuple(fx * a for a in d_cam[0]), tuple(fy * b for b in d_cam[1])]
-    # dXc/drvec = -R [X]x M = X (-R [e_x]x M) + Y (-R [e_y]x M) (+ Z (-R [e_z]x M))
-    Ax = -(R @ _EX @ M)
-    Ay = -(R @ _EY @ M)
+    # Chain rule: r <- A (xd, yd) <- d_cam Xc <- [dXc/drvec | I], A = [[fx, skew], [0, fy]]. The
+    # translation's derivatives are the rows of A d_cam themselves: formed in their place in the stack.
     J_pose = stack[:, p + w:p + w + 6]
     for k in range(3):
-        for i in range(2):
-            J_pose[:, 3 + k, i] = ADP[i][k]
-    Z = None if lift is None else np.asarray(lift, float).reshape(n, m)
-    Az = None if Z is None else -(R @ _EZ @ M)
-    for j in range(3):
-        dX = [Ax[:, k, j, None] * X + Ay[:, k, j, None] * Y for k in range(3)]
-        if Z is not None:
-            for k in range(3):
-                dX[k] += Az[:, k, j, None] * Z
-        for i in range(2):
-            J_pose[:, j, i] = ADP[i][0] * dX[0] + ADP[i][1] * dX[1] + ADP[i][2] * dX[2]
+        np.multiply(fx, d_cam[0][k], out=J_pose[:, 3 + k, 0])
+        if skew != 0.0:
+            J_pose[:, 3 + k, 0] += skew * d_cam[1][k]
+        np.multiply(fy, d_cam[1][k], out=J_pose[:, 3 + k, 1])
+    ADP = [[J_pose[:, 3 + k, i] for k in range(3)] for i in range(2)]
+    # dXc/drvec = -R [P]x M = -[R P]x (R M), P the board point: so row i of A d_cam times column j of
+    # it is N_j . (Q x ADP_i), with Q = R P = Xc - t and N = R M (a lifted board's P has its Z: Q
+    # holds it). The cross products are formed per point, then each view's N^T maps them (one
+    # batched product) onto the rotation's three derivatives.
+    Q = [Xc - poses[:, 3, None], Yc - poses[:, 4, None], Zc - poses[:, 5, None]]
+    crossed = np.empty((n, 3, 2, m))
+    for i in range(2):
+        a = ADP[i]
+        for k in range(3):
+            k1, k2 = (k + 1) % 3, (k + 2) % 3
+            out = crossed[:, k, i]
+            np.multiply(Q[k1], a[k2], out=out)
+            out -= Q[k2] * a[k1]
+    np.matmul(np.transpose(R @ M, (0, 2, 1)), crossed.reshape(n, 3, 2 * m),
+              out=stack[:, p + w:p + w + 3].reshape(n, 3, 2 * m))
     if w:
         # d Xc / d lift = R e_z, the board's normal in the camera frame; times d lift / d parameter.
         basis = lift_basis.reshape(n, m, w)

@@ -61,7 +61,7 @@ HALF_TOLERANCE = 1e-10
 #: measured decrease to a few per cent so close to the solution): the point is final without one more
 #: projection of the half. What is left then moves a parameter by at most sqrt(share x degrees of
 #: freedom) of its sigma: 1e-3 sigma for 100,000 residuals. At bench/process.py's 150 views each half
-#: stops after two iterations instead of three (1e-13 of its cost left), the figures within 5e-5 of
+#: stops after two iterations instead of three (1e-13 of its cost left), the figures within 1e-4 of
 #: their sigma of before.
 HALF_PREDICTED = 1e-11
 #: The projection difference is compared on the quality grid thinned by this factor each way: a mean
