@@ -63,6 +63,22 @@ def test_the_halves_stop_where_a_refinement_to_the_last_bit_would_leave_them(mon
     assert stopped["ratio"] == pytest.approx(full["ratio"], rel=1e-4)
 
 
+def test_the_halves_start_from_the_full_fits_linearisation_with_the_same_figures(monkeypatch):
+    # calibrate() hands the check its final refinement; the halves take their start from its blocks
+    # where they are of the same points, parameters and weights, and find what they find without it.
+    obs, _, _ = random_scene(24, 9, 6, np.random.default_rng(12), noise_px=0.2)
+    starts = []
+    original = repeatability._start_from
+    monkeypatch.setattr(repeatability, "_start_from", lambda *a: starts.append(original(*a)) or starts[-1])
+    cal = calibrate(obs, CalibrationOptions(model="brown"))
+    assert len(starts) == 2 and all(start is not None for start in starts)
+    again = repeatability.split_half(obs, cal)  # no refinement at hand: measured afresh
+    assert starts[2:] == [None, None]
+    for a, b in zip(cal.quality["repeatability"]["parameters"], again["parameters"]):
+        assert a["halves"] == pytest.approx(b["halves"], rel=1e-12) and a["sigma"] == pytest.approx(b["sigma"], rel=1e-12)
+    assert cal.quality["repeatability"]["ratio"] == pytest.approx(again["ratio"], rel=1e-12)
+
+
 def test_the_predicted_decrease_is_what_a_gauss_newton_step_gains_near_the_solution():
     from zhang_calib.core.lens.camera_model import global_vector
     from zhang_calib.core.lens.distortion import full_vector

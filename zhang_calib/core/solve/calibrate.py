@@ -51,13 +51,15 @@ def calibrate(
         cal = calibrate_auto(obs, options, progress, workers)
         used = candidate_options(options, cal.options["chosen_model"])
         used.board_warp = bool(cal.options.get("board_warp"))
+        full = None
     else:
-        cal = calibrate_model(obs, options, progress, start)
-        used = options
+        solved: list = []
+        cal = calibrate_model(obs, options, progress, start, solved=solved)
+        used, full = options, solved[0]
     if not used.board_warp:
         _report_bow(obs, used, cal)
     if options.split_half:
-        repeatability.add_to(cal, obs)
+        repeatability.add_to(cal, obs, full)
     return cal
 
 

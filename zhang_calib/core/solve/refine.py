@@ -216,6 +216,7 @@ def levenberg_marquardt(
     covariance: bool = True,
     damping: float = 1e-4,
     predicted_tolerance: float | None = None,
+    start: tuple | None = None,
 ) -> RefineResult:
     """Minimise sum_i w_i ||projected_i - observed_i||^2 by Levenberg-Marquardt with a Schur solve.
 
@@ -235,6 +236,9 @@ def levenberg_marquardt(
             lower the cost by less than this share by the normal equations' own model (-e^T H^-1 e,
             `predicted_decrease`): the point is then final without measuring one more candidate. None:
             stop on the measured decrease alone.
+        start: (the weighted cost, the (S, 2) unweighted residuals, each view's blocks of
+            normal_blocks) at (g0, poses0), of these points, parameters and weights, known already (a
+            refinement's `linearised` of the same views): used instead of measuring them again.
     Returns:
         a RefineResult.
     Raises:
@@ -247,7 +251,11 @@ def levenberg_marquardt(
     poses = poses0.copy()
     # Each point is measured with its derivatives (`_linearised`): the candidate of a step is mostly
     # accepted, and its normal equations are then formed from what measured its cost.
-    cost, residuals, stack = _linearised(g, poses, pts, param, sqrt_w)
+    if start is None:
+        cost, residuals, stack = _linearised(g, poses, pts, param, sqrt_w)
+        blocks = _blocks(stack) if np.isfinite(cost) else None
+    else:
+        cost, residuals, blocks = start
     if not np.isfinite(cost):
         raise ConvergenceError(
             "the starting estimate puts the board behind the camera or at infinity; check the "
@@ -258,7 +266,6 @@ def levenberg_marquardt(
     termination = f"iteration limit ({max_iterations}) reached"
     iterations = 0
     last_decrease = np.inf
-    blocks = _blocks(stack)
     U, e_c, W, V, e_v = _summed(blocks)
 
     def evaluate(dc, dv):

@@ -639,13 +639,16 @@ def calibrate_model(
     progress: Progress | None = None,
     start: Calibration | None = None,
     candidate: bool = False,
+    solved: list | None = None,
 ) -> Calibration:
     """Calibrate with the one model `options.model` names (not `auto`: calibrate() chooses for that).
 
     Args and Returns: as calibrate(); `start` is an earlier calibration of the same views to start
     from (`seed_from`) instead of the closed form. `candidate`: one of auto's candidates, whose
     observations auto has checked: its quality maps are made, but not its trusted region or advice
-    (auto judges those once, for the model it chooses, with the model doubt).
+    (auto judges those once, for the model it chooses, with the model doubt). `solved`: a list the final
+    refinement's RefineResult is appended to, for checks that reuse its linearisation (core/trust/
+    repeatability.py).
     """
     problem = prepare(obs, options, checked=candidate)
     _report(progress, "closed form", 0.0)
@@ -656,6 +659,8 @@ def calibrate_model(
     _report(progress, "uncertainty", 0.9)
     stats = measure_uncertainty(problem, fit)
     cal = pack(problem, fit, stats, initial)
+    if solved is not None:
+        solved.append(fit.result)
     cal.quality = {**quality.assess(cal, stats.covariance, options.trust_px, obs.image_circle,
                                     trusted=not candidate), **cal.quality}
     cal.quality["view_agreement"] = view_jackknife.agreement(stats.views, stats.noise_std, stats.std)

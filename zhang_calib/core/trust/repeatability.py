@@ -38,7 +38,7 @@ from ..solve import stages
 from ..types import Calibration, Observations
 from . import uncertainty
 from .model_choice import candidate_options
-from ..solve.refine import levenberg_marquardt, make_parametrisation
+from ..solve.refine import RefineResult, levenberg_marquardt, make_parametrisation
 from .quality import aligned, aligning_operator, grid, grid_step, rays, rotation_jacobian
 from .view_jackknife import LIKELY_CAUSES, chi2_ratio_quantile
 
@@ -84,13 +84,16 @@ def split_halves(n: int) -> tuple[np.ndarray, np.ndarray]:
     return chosen[0::2], chosen[1::2]
 
 
-def _fit_half(obs: Observations, cal: Calibration, options: CalibrationOptions, indices: np.ndarray):
-    """(g (11,), pixel-noise Uncertainty) of the views `indices`, refined from the full solution."""
+def _fit_half(obs: Observations, cal: Calibration, options: CalibrationOptions, indices: np.ndarray,
+              full: RefineResult | None = None):
+    """(g (11,), pixel-noise Uncertainty) of the views `indices`, refined from the full solution;
+    `full`: the full calibration's final refinement, whose linearisation at that solution is the
+    half's start where it is of the same points, parameters and weights (`_start_from`)."""
     half = Observations(obs.image_size, obs.board, [obs.views[i] for i in indices])
     problem = stages.prepare(half, options, checked=True)  # views of `obs`, checked when `cal` was made
     g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
     poses = np.array([np.concatenate([cal.views[i].rvec, cal.views[i].tvec]) for i in indices])
-    fit = stages.robust_pass(problem, refine_from(problem, g, poses))
+    fit = stages.robust_pass(problem, refine_from(problem, g, poses, _start_from(full, problem, g, poses, indices)))
     if options.rejection_sigma:  # without rejection the outlier pass only names suspects: not needed here
         fit = stages.outlier_pass(problem, fit)
     stages.check_fit(problem, fit)
@@ -98,14 +101,41 @@ def _fit_half(obs: Observations, cal: Calibration, options: CalibrationOptions, 
     return fit.result.g, uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views)
 
 
-def refine_from(problem: stages.Problem, g: np.ndarray, poses: np.ndarray) -> stages.Fit:
+def _start_from(full: RefineResult | None, problem: stages.Problem, g: np.ndarray, poses: np.ndarray,
+                indices: np.ndarray) -> tuple | None:
+    """The half's (cost, residuals, blocks) at the full solution (g, poses) taken from the full
+    refinement's linearisation there (RefineResult.linearised), or None where that is not of the same
+    thing: another solution, other free parameters, another padding, or other weights than the half's
+    (every real point 1: a robust loss, rejected points or point weights make them differ)."""
+    if full is None or full.linearised is None:
+        return None
+    pts, param, sqrt_w, blocks = full.linearised
+    half = problem.pts
+    n, m = pts.n_views, pts.per_view
+    mine = make_parametrisation(g, problem.free_names, tie_aspect=problem.options.fix_aspect,
+                                model=problem.options.model)
+    if not (m == half.per_view and np.array_equal(full.g, g) and np.array_equal(full.poses[indices], poses)
+            and mine.names == param.names and param.model == mine.model
+            and np.array_equal(mine.columns, param.columns) and np.array_equal(mine.g_fixed, param.g_fixed)):
+        return None
+    slots = (indices[:, None] * m + np.arange(m)).reshape(-1)
+    if not (np.array_equal(pts.board[slots], half.board) and np.array_equal(pts.image[slots], half.image)
+            and np.array_equal(pts.valid[slots], half.valid) and np.all(sqrt_w[slots] == half.valid)):
+        return None
+    residuals = full.residuals[slots]
+    weighted = residuals * sqrt_w[slots, None]
+    return float(np.einsum("ij,ij->", weighted, weighted)), residuals, tuple(b[indices] for b in blocks)
+
+
+def refine_from(problem: stages.Problem, g: np.ndarray, poses: np.ndarray, start: tuple | None = None) -> stages.Fit:
     """The half's refinement from the full solution: nearly Gauss-Newton's steps from it (HALF_DAMPING),
-    to a tolerance far below the halves' own uncertainty (HALF_TOLERANCE, HALF_PREDICTED)."""
+    to a tolerance far below the halves' own uncertainty (HALF_TOLERANCE, HALF_PREDICTED); `start`: its
+    (cost, residuals, blocks) there, if known (`_start_from`)."""
     param = make_parametrisation(g, problem.free_names, tie_aspect=problem.options.fix_aspect,
                                  model=problem.options.model)
     result = levenberg_marquardt(g, poses, problem.pts, param, max_iterations=HALF_ITERATIONS,
                                  relative_tolerance=HALF_TOLERANCE, raise_on_limit=False, damping=HALF_DAMPING,
-                                 predicted_tolerance=HALF_PREDICTED)
+                                 predicted_tolerance=HALF_PREDICTED, start=start)
     return stages.Fit(result, param, problem.pts.valid.astype(float), np.zeros(len(problem.pts.valid), bool))
 
 
@@ -202,8 +232,9 @@ def _deviations(covariance: np.ndarray) -> dict[str, float]:
     return {name: float(np.sqrt(max(covariance[k, k], 0.0))) for k, name in enumerate(GLOBAL_NAMES)}
 
 
-def split_half(obs: Observations, cal: Calibration) -> dict:
-    """The quality object's `repeatability` (docs/formats.md), for the calibration `cal` of `obs`.
+def split_half(obs: Observations, cal: Calibration, full: RefineResult | None = None) -> dict:
+    """The quality object's `repeatability` (docs/formats.md), for the calibration `cal` of `obs`;
+    `full`: its final refinement, if at hand (`_fit_half`).
 
     Returns:
         {"split": how the views were halved, "views": [[names], [names]], "parameters": [rows],
@@ -218,7 +249,7 @@ def split_half(obs: Observations, cal: Calibration) -> dict:
                                 f"(at least {2 * MIN_HALF_VIEWS})"}
     options = candidate_options(CalibrationOptions.from_json(cal.options), cal.model)  # the chosen model
     try:
-        fits = [_fit_half(obs, cal, options, h) for h in (first, second)]
+        fits = [_fit_half(obs, cal, options, h, full) for h in (first, second)]
     except CalibrationError as error:
         return {**base, "note": f"a half of the photos could not be calibrated on its own: {error}"}
     lenses = [g for g, _ in fits]
@@ -253,12 +284,13 @@ def comparison(check: dict) -> str:
     return "; ".join(parts) or "the even and the odd photos were calibrated apart"
 
 
-def add_to(cal: Calibration, obs: Observations) -> None:
+def add_to(cal: Calibration, obs: Observations, full: RefineResult | None = None) -> None:
     """Run the check on `cal` and record it: the quality object's `repeatability`, and, when the lens
-    does not repeat, a warning with its likely causes and the advice to reshoot."""
+    does not repeat, a warning with its likely causes and the advice to reshoot. `full`: the final
+    refinement that made `cal`, if at hand: the halves start from its linearisation (`_fit_half`)."""
     if cal.quality is None:
         cal.quality = {}
-    check = split_half(obs, cal)
+    check = split_half(obs, cal, full)
     cal.quality["repeatability"] = check
     if check["warning"]:
         cal.warnings.append(f"{comparison(check)}: the lens is less certain than stated. Likely causes: {LIKELY_CAUSES}")
