@@ -127,3 +127,48 @@ def test_point_std_in_the_observations_file():
     data["views"][0]["point_std_px"] = [-0.02] * len(obs.views[0].point_ids)
     with pytest.raises(InputError, match="point_std_px must hold one positive number per image point"):
         observations_from_json(data)
+
+
+@pytest.mark.parametrize("tie_aspect", [False, True])
+def test_the_bow_rows_grown_from_a_flat_stack_are_the_lifted_boards(tie_aspect):
+    # board_warp.lifted_stack adds the bow's rows to a flat refinement's weighted stack; the reference is
+    # the lifted board's own stack (camera_model.jacobian_stack with the bow at 0 and its basis).
+    from zhang_calib.core.lens.camera_model import global_vector
+    from zhang_calib.core.lens.distortion import full_vector
+    from zhang_calib.core.solve import board_warp, refine, stages
+    from zhang_calib.core.synthetic import random_scene
+
+    obs, _, _ = random_scene(10, 9, 6, np.random.default_rng(4), noise_px=0.2)
+    options = CalibrationOptions(model="brown")
+    options.split_half = False
+    cal = calibrate(obs, options)
+    problem = stages.prepare(obs, options)
+    g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
+    poses = np.array([np.concatenate([v.rvec, v.tvec]) for v in cal.views])
+    param = refine.make_parametrisation(g, problem.free_names, tie_aspect=tie_aspect)
+    sqrt_w = np.sqrt(problem.pts.valid * np.random.default_rng(5).uniform(0.5, 2.0, len(problem.pts.valid)))
+    box = board_warp.extent(obs.board.object_points)
+    flat, _ = refine._weighted_stack(g, poses, problem.pts, param, sqrt_w)
+    grown = board_warp.lifted_stack(flat, poses, problem.pts, box, len(param.names))
+    lifted, _ = refine._weighted_stack(g, poses, problem.pts, param, sqrt_w, lift=np.zeros(len(sqrt_w)),
+                                       lift_basis=board_warp.basis(problem.pts.board, box))
+    scale = np.abs(lifted).max(axis=(0, 2))
+    assert grown.shape == lifted.shape
+    assert np.all(np.abs(grown - lifted).max(axis=(0, 2)) <= 1e-13 * scale)
+
+
+def test_the_bow_check_from_the_refinements_stack_is_the_bow_check_measured_afresh():
+    from zhang_calib.core.solve import stages
+    from zhang_calib.core.synthetic import random_scene
+
+    obs, _, _ = random_scene(16, 9, 6, np.random.default_rng(6), noise_px=0.2)
+    options = CalibrationOptions(model="brown")
+    options.split_half = False
+    solved = []
+    cal = stages.calibrate_model(obs, options, solved=solved)
+    assert stages._flat_stack(solved[0], stages.prepare(obs, options).pts, solved[0].linearised[1], solved[0].g,
+                              solved[0].poses, solved[0].linearised[2] ** 2) is not None
+    reused, afresh = stages.bow_check(obs, options, cal, solved[0]), stages.bow_check(obs, options, cal)
+    assert reused["bow_mm"] == pytest.approx(afresh["bow_mm"], rel=1e-9, abs=1e-12)
+    assert reused["std_mm"] == pytest.approx(afresh["std_mm"], rel=1e-9)
+    assert reused["fx_shift_px"] == pytest.approx(afresh["fx_shift_px"], rel=1e-9, abs=1e-12)

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..lens.camera_model import StackedPoints, project_points
-from .refine import Parametrisation, RefineResult, normal_blocks, schur_complement
+from ..rotation import rodrigues_batch
+from .refine import Parametrisation, RefineResult, _blocks, normal_blocks, schur_complement
 
 N_WARP = 2
 WARP_NAMES = ("bow_x", "bow_y")
@@ -75,6 +76,28 @@ def _normal_equations(g, poses, warp, pts, param: Parametrisation, box, sqrt_w, 
     U, e_c, W, V, e_v = normal_blocks(g, poses, pts, param, sqrt_w, lift=lift(pts, warp, box),
                                       lift_basis=basis(pts.board, box) if free_warp else None)
     return U.sum(axis=0), e_c.sum(axis=0), W, V, e_v
+
+
+def lifted_stack(flat: np.ndarray, poses: np.ndarray, pts: StackedPoints, box, p: int) -> np.ndarray:
+    """`_normal_equations`' weighted stack at a flat board (no bow yet), from the flat refinement's own
+    weighted stack (n, p + 7, 2 m) at the same point (RefineResult.stack): with the bow at 0 the lens,
+    pose and residual rows are the flat board's, and the bow's two rows (camera_model.jacobian_stack's
+    lift rows: d pixel / d point . the board's normal R e_z, times the basis) follow from the
+    translation's rows, which are d pixel / d point themselves (weighted as the rest)."""
+    n, m = pts.n_views, pts.per_view
+    R, _ = rodrigues_batch(poses[:, :3])
+    out = np.empty((n, p + N_WARP + 7, 2 * m))
+    out[:, :p] = flat[:, :p]
+    out[:, p + N_WARP:] = flat[:, p:]
+    along = np.empty((n, 2, m))
+    translation = flat[:, p + 3:p + 6].reshape(n, 3, 2, m)
+    for i in range(2):
+        along[:, i] = (translation[:, 0, i] * R[:, 0, 2, None] + translation[:, 1, i] * R[:, 1, 2, None]
+                       + translation[:, 2, i] * R[:, 2, 2, None])
+    basis_ = basis(pts.board, box).reshape(n, 1, m, N_WARP)
+    for j in range(N_WARP):
+        out[:, p + j] = (along * basis_[..., j]).reshape(n, 2 * m)
+    return out
 
 
 def _cost(g, poses, warp, pts, box, sqrt_w, model) -> float:
@@ -156,15 +179,22 @@ def refine_with_warp(g0: np.ndarray, poses0: np.ndarray, warp0: np.ndarray, pts:
 
 
 def gauss_newton_step(g0: np.ndarray, poses0: np.ndarray, warp0: np.ndarray, pts: StackedPoints,
-                      param: Parametrisation, box, weights: np.ndarray | None = None) -> WarpFit:
+                      param: Parametrisation, box, weights: np.ndarray | None = None,
+                      stack: np.ndarray | None = None) -> WarpFit:
     """One undamped Gauss-Newton step of `refine_with_warp`'s problem (the bow free) from (g0, poses0,
     warp0): from a converged flat fit, the bow that the linearised problem wants, and the lens and poses
     with it. The Schur complement and the bow's block of the inverse are those at the start; the
-    residuals are those at the step's end."""
+    residuals are those at the step's end. `stack`: a flat board's refinement's weighted stack at
+    (g0, poses0) with these points, parameters and weights (RefineResult.stack; warp0 then 0), whose
+    rows the bow's are added to (`lifted_stack`) instead of differentiating every point again."""
     sqrt_w = np.sqrt(pts.valid * (1.0 if weights is None else weights))
     c = param.free_values(g0)
     p = len(c)
-    U, e_c, W, V, e_v = _normal_equations(g0, poses0, warp0, pts, param, box, sqrt_w, True)
+    if stack is None:
+        U, e_c, W, V, e_v = _normal_equations(g0, poses0, warp0, pts, param, box, sqrt_w, True)
+    else:
+        U, e_c, W, V, e_v = _blocks(lifted_stack(stack, poses0, pts, box, p))
+        U, e_c = U.sum(axis=0), e_c.sum(axis=0)
     V_inv = np.linalg.inv(V)
     Y = W @ V_inv
     S = U - np.einsum("npk,nqk->pq", Y, W)

@@ -57,16 +57,16 @@ def calibrate(
         cal = calibrate_model(obs, options, progress, start, solved=solved)
         used, full = options, solved[0]
     if not used.board_warp:
-        _report_bow(obs, used, cal)
+        _report_bow(obs, used, cal, full)
     if options.split_half:
         repeatability.add_to(cal, obs, full)
     return cal
 
 
-def _report_bow(obs: Observations, options: CalibrationOptions, cal: Calibration) -> None:
+def _report_bow(obs: Observations, options: CalibrationOptions, cal: Calibration, full=None) -> None:
     """A flat board's calibration says when the board seems bowed enough to matter (stages.bow_check)."""
     try:
-        record = bow_check(obs, options, cal)
+        record = bow_check(obs, options, cal, full)
     except (CalibrationError, np.linalg.LinAlgError):  # the check only adds a note; never the calibration's end
         return
     if record is None:

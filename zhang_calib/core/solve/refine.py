@@ -76,6 +76,8 @@ class RefineResult:
         linearised: (pts, param, sqrt_w, each view's blocks of normal_blocks) at the solution, what
             they were formed of and with, for whoever needs those blocks of the same points, parameters
             and weights again (core/trust/view_jackknife.py); None when not at hand.
+        stack: the weighted stack (n, p + 7, 2 m) those blocks were formed from (`_weighted_stack`),
+            for the board's bow check (core/solve/board_warp.py lifted_stack); None with linearised.
     """
 
     g: np.ndarray
@@ -88,6 +90,7 @@ class RefineResult:
     W: np.ndarray
     history: list[float] = field(default_factory=list)
     linearised: tuple | None = None
+    stack: np.ndarray | None = None
 
 
 def normal_blocks(g, poses, pts: StackedPoints, param: Parametrisation, sqrt_w, lift=None, lift_basis=None):
@@ -255,7 +258,7 @@ def levenberg_marquardt(
         cost, residuals, stack = _linearised(g, poses, pts, param, sqrt_w)
         blocks = _blocks(stack) if np.isfinite(cost) else None
     else:
-        cost, residuals, blocks = start
+        (cost, residuals, blocks), stack = start, None
     if not np.isfinite(cost):
         raise ConvergenceError(
             "the starting estimate puts the board behind the camera or at infinity; check the "
@@ -325,6 +328,7 @@ def levenberg_marquardt(
         history=history,
         # the blocks at the solution (U is None where they were not formed there), unless tying moved g
         linearised=(pts, param, sqrt_w, blocks) if U is not None and g is projected else None,
+        stack=stack if U is not None and g is projected and stack is not None else None,
     )
 
 

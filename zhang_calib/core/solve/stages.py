@@ -441,14 +441,17 @@ def bow_record(warp: board_warp.WarpFit, sigma_px: float, modelled: bool) -> dic
             "shape": "z = bow_x (1 - u^2) + bow_y (1 - v^2), u and v from -1 to 1 across the board's points"}
 
 
-def bow_check(obs: Observations, options: CalibrationOptions, cal: Calibration) -> dict | None:
+def bow_check(obs: Observations, options: CalibrationOptions, cal: Calibration,
+              full: RefineResult | None = None) -> dict | None:
     """The board's bow estimated from a calibration made flat, and a warning when it matters: beyond
     BOW_SIGMAS from flat and moving fx by more than BOW_FOCAL_SIGMAS of its own std. None when the
     check cannot run (the calibration has no pose for some view, or fx was not estimated).
 
     The estimate is one Gauss-Newton step from the flat solution with the bow free; where that finds
     a bow beyond BOW_STEP_SHARE of BOW_SIGMAS, the bow is refitted with the lens and poses to
-    convergence (board_warp.refine_with_warp) and the refit is what is reported."""
+    convergence (board_warp.refine_with_warp) and the refit is what is reported. `full`: the refinement
+    that made `cal`, if at hand: the step's normal equations then grow from its stack at that solution
+    where it is of the same points, parameters and weights (`_flat_stack`)."""
     if "fx" not in cal.std or len(cal.views) != len(obs.views) or not cal.std["fx"] > 0:
         return None
     problem = prepare(obs, options, checked=True)  # the observations were checked when `cal` was made
@@ -470,7 +473,8 @@ def bow_check(obs: Observations, options: CalibrationOptions, cal: Calibration) 
         return bow_record(warped, sigma, modelled=False)
 
     warped = board_warp.gauss_newton_step(g, poses, np.zeros(board_warp.N_WARP), problem.pts, param, box,
-                                          weights=weights)
+                                          weights=weights, stack=_flat_stack(full, problem.pts, param, g, poses,
+                                                                             weights))
     record = figures(warped)
     if np.any(np.abs(record["bow_mm"]) > BOW_STEP_SHARE * BOW_SIGMAS * np.maximum(record["std_mm"], 1e-12)):
         warped = board_warp.refine_with_warp(g, poses, np.zeros(board_warp.N_WARP), problem.pts, param, box,
@@ -487,6 +491,23 @@ def bow_check(obs: Observations, options: CalibrationOptions, cal: Calibration) 
             f"along y {bow[1]:+.2g} +- {std[1]:.1g} mm), which moves fx by {shift:+.3g} px, "
             f"{abs(shift) / cal.std['fx']:.0f} times its uncertainty: flatten the board or use --board-warp")
     return record
+
+
+def _flat_stack(full: RefineResult | None, pts: StackedPoints, param: Parametrisation, g: np.ndarray,
+                poses: np.ndarray, weights: np.ndarray) -> np.ndarray | None:
+    """The refinement `full`'s weighted stack at its solution (RefineResult.stack) if it is of these
+    points, parameters and weights at (g, poses), else None."""
+    if full is None or full.stack is None or full.linearised is None:
+        return None
+    known, known_param, sqrt_w, _ = full.linearised
+    same = (np.array_equal(full.g, g) and np.array_equal(full.poses, poses) and known.per_view == pts.per_view
+            and known_param.names == param.names and known_param.model == param.model
+            and np.array_equal(known_param.columns, param.columns)
+            and np.array_equal(known_param.g_fixed, param.g_fixed)
+            and np.array_equal(known.board, pts.board) and np.array_equal(known.image, pts.image)
+            and np.array_equal(known.valid, pts.valid)
+            and np.array_equal(sqrt_w, np.sqrt(pts.valid * weights)))
+    return full.stack if same else None
 
 
 def check_fit(problem: Problem, fit: Fit) -> None:
