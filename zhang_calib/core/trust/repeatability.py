@@ -187,7 +187,8 @@ def projection_difference(cal: Calibration, corners: list[np.ndarray], lenses: l
                            axis=1)
 
     def spread(slot: int) -> np.ndarray:  # (N, 2, 2) the predicted covariance of d at each point
-        return sum(np.einsum("nik,kl,njl->nij", M, lens[slot], M) for M, lens in zip(aligned_jacobians, lenses))
+        # M C M^T point by point, as two batched products (one three-operand einsum loops over all five)
+        return sum((M @ lens[slot]) @ np.transpose(M, (0, 2, 1)) for M, lens in zip(aligned_jacobians, lenses))
 
     stated, noise = spread(2), spread(3)
     expected = np.sqrt(np.maximum(np.trace(stated, axis1=1, axis2=2), 0.0))  # the RMS length of d
