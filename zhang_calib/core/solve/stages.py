@@ -543,6 +543,10 @@ def _view_results(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty) ->
     pts, result = problem.pts, fit.result
     inlier = pts.valid & ~fit.rejected
     errors2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
+    # Each view's RMS over its inliers, for all views at once (NaN for a view without one, as a mean of none).
+    kept = inlier.reshape(pts.n_views, pts.per_view)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rms = np.sqrt(np.where(kept, errors2.reshape(kept.shape), 0.0).sum(axis=1) / kept.sum(axis=1))
     views = []
     for i, view in enumerate(problem.obs.views):
         sl = pts.view_slice(i)
@@ -551,7 +555,7 @@ def _view_results(problem: Problem, fit: Fit, stats: uncertainty.Uncertainty) ->
             name=view.name,
             rvec=result.poses[i, :3].copy(),
             tvec=result.poses[i, 3:].copy(),
-            rms_px=float(np.sqrt(errors2[sl][keep].mean())),
+            rms_px=float(rms[i]),
             point_ids=view.point_ids.copy(),
             residuals=-result.residuals[sl],
             inlier=keep.copy(),
