@@ -93,13 +93,18 @@ class StackedPoints:
         counts = np.array([len(b) for b in board_points])
         m = int(counts.max())
         n = len(counts)
-        board = np.empty((n, m, 2))
-        image = np.empty((n, m, 2))
-        valid = np.zeros((n, m), dtype=bool)
-        for i, (b, u) in enumerate(zip(board_points, image_points)):
-            k = len(b)
-            board[i, :k], image[i, :k], valid[i, :k] = b, u, True
-            board[i, k:], image[i, k:] = b[0], u[0]
+        if np.all(counts == m):  # no padding (every view shows as many points): stacked at once
+            board = np.array(board_points, dtype=float).reshape(n, m, 2)
+            image = np.array(image_points, dtype=float).reshape(n, m, 2)
+            valid = np.ones((n, m), dtype=bool)
+        else:
+            board = np.empty((n, m, 2))
+            image = np.empty((n, m, 2))
+            valid = np.zeros((n, m), dtype=bool)
+            for i, (b, u) in enumerate(zip(board_points, image_points)):
+                k = len(b)
+                board[i, :k], image[i, :k], valid[i, :k] = b, u, True
+                board[i, k:], image[i, k:] = b[0], u[0]
         return cls(
             board=board.reshape(-1, 2),
             image=image.reshape(-1, 2),
