@@ -111,7 +111,7 @@ def _start_from(full: RefineResult | None, problem: stages.Problem, g: np.ndarra
         return None
     pts, param, sqrt_w, blocks = full.linearised
     half = problem.pts
-    n, m = pts.n_views, pts.per_view
+    m = pts.per_view
     mine = make_parametrisation(g, problem.free_names, tie_aspect=problem.options.fix_aspect,
                                 model=problem.options.model)
     if not (m == half.per_view and np.array_equal(full.g, g) and np.array_equal(full.poses[indices], poses)
