@@ -84,16 +84,18 @@ def innovations(pts: StackedPoints, residuals: np.ndarray, usable: np.ndarray, s
         kinds, kind = np.unique(layout[view] * m + own, return_inverse=True)
         typical = first_view[kinds // m] * m + kinds % m  # a slot of each kind
         nearest, found, design = _surface_design(pts, board_x, board_y, by_view, typical, k)
-        nearest, found, design = nearest[kind], found[kind], design[kind]
-        neighbour = (view * m)[:, None] + nearest
-        normal = np.swapaxes(design, -1, -2) @ design  # (c, 6, 6)
-        rhs = np.swapaxes(design, -1, -2) @ (residuals[neighbour] * found[..., None])  # (c, 6, 2)
+        normal = np.swapaxes(design, -1, -2) @ design  # (kinds, 6, 6)
         # A little ridge on the curvature only: neighbours on one line still give a plane (or a line).
         normal = normal + 1e-3 * np.diag([0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
         normal[:, 0, 0] += 1e-9
-        surface = np.linalg.solve(normal, rhs)  # (c, 6, 2); row 0 is the fit at the point
-        enough = found.sum(axis=1) >= 6
-        out[start:start + BLOCK_SLOTS] = np.where(enough[:, None], residuals[chosen] - surface[:, 0, :], 0.0)
+        # The surface's value at the point (its row 0) is linear in the neighbours' residuals, with
+        # weights that depend on the kind alone: row 0 of normal^-1 design^T (design is 0 at the
+        # neighbours not found), formed once a kind and applied to every slot's residuals.
+        at_point = np.linalg.solve(normal, np.swapaxes(design, -1, -2))[:, 0, :]  # (kinds, k)
+        neighbour = (view * m)[:, None] + nearest[kind]
+        surface = np.einsum("ck,ckd->cd", at_point[kind], residuals[neighbour])  # (c, 2)
+        enough = found.sum(axis=1)[kind] >= 6
+        out[start:start + BLOCK_SLOTS] = np.where(enough[:, None], residuals[chosen] - surface, 0.0)
     return out
 
 
