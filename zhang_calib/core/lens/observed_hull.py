@@ -29,8 +29,12 @@ def observed_pixels(cal: Calibration, inliers_only: bool = True) -> np.ndarray:
     # Every view's corners into its camera frame, then through the lens at once.
     rotations, _ = rodrigues_batch(np.array([np.asarray(v.rvec, float).reshape(3) for v in views]))
     board = board_to_3d(cal.board.object_points)
-    camera = np.concatenate([board[np.asarray(v.point_ids, int)] @ R.T + np.asarray(v.tvec, float).reshape(3)
-                             for v, R in zip(views, rotations)])
+    ids = [np.asarray(v.point_ids, int) for v in views]
+    translations = np.array([np.asarray(v.tvec, float).reshape(3) for v in views])
+    if len({len(i) for i in ids}) == 1:  # views of as many points each: every view's product at once
+        camera = (board[np.stack(ids)] @ np.transpose(rotations, (0, 2, 1)) + translations[:, None, :]).reshape(-1, 3)
+    else:
+        camera = np.concatenate([board[i] @ R.T + t for i, R, t in zip(ids, rotations, translations)])
     xd, yd = lens(cal.model, camera[:, 0], camera[:, 1], camera[:, 2], full_vector(cal.model, cal.distortion))
     observed = pixels_from_normalised(np.asarray(cal.K, float), np.stack([xd, yd], axis=-1))
     observed += np.concatenate([np.asarray(v.residuals, float).reshape(-1, 2) for v in views])
