@@ -172,3 +172,31 @@ def test_ctrl_c_during_pooled_detection_is_one_line(busy_cores, many_photos, tmp
     assert proc.returncode == 130, (proc.returncode, err)
     assert "Traceback" not in err and err.strip().splitlines()[-1] == "cancelled", err
     assert not (tmp_path / "obs.json").exists() and partials(tmp_path) == []
+
+
+def _sleep_a_while(seconds: float) -> float:
+    time.sleep(seconds)  # the work of a worker the test ends early; nothing waits on this time
+    return seconds
+
+
+def test_an_ended_pool_leaves_no_open_wake_up_pipe_for_pythons_exit():
+    """Python's exit handler for process pools writes to each pool manager's wake-up pipe after checking
+    that it is open, without a lock; a manager closing it at that moment made Ctrl-C print "Exception
+    ignored ... Bad file descriptor" after "cancelled" (seen on a busy machine). `stop_pool` of an
+    unfinished pool therefore returns only once the manager has finished: its pipe closed, nothing left
+    for the exit handler to race with."""
+    import concurrent.futures
+
+    from zhang_calib.core.process_pool import pool_context, sigint_held, stop_pool
+
+    with sigint_held():
+        executor = concurrent.futures.ProcessPoolExecutor(max_workers=2, mp_context=pool_context([]))
+        running = [executor.submit(_sleep_a_while, 30.0) for _ in range(2)]
+    manager, wake_up = executor._executor_manager_thread, executor._executor_manager_thread_wakeup
+    assert manager is not None and manager.is_alive() and not wake_up._closed
+    started = time.monotonic()
+    stop_pool(executor, finished=False)
+    assert time.monotonic() - started < 10.0  # the workers were ended, not waited for
+    assert not manager.is_alive()
+    assert wake_up._closed
+    assert all(f.done() for f in running)

@@ -68,10 +68,21 @@ def sigint_held() -> Iterator[None]:
             signal.raise_signal(signal.SIGINT)
 
 
+#: At most this long for an ended pool's manager thread to finish (`stop_pool`).
+MANAGER_JOIN_SECONDS = 2.0
+
+
 def stop_pool(executor: concurrent.futures.ProcessPoolExecutor, *, finished: bool) -> None:
     """End a pool. When its work did not finish (Ctrl-C, a cancel, an error), its workers are ended at
     once: what they hold is dropped anyway, and a worker left to start after the main process has gone
     fails on the pool's vanished semaphores with a traceback of its own."""
+    # The pool's manager thread reaps the workers and then closes its wake-up pipe. Python's exit
+    # handler (3.11 to 3.13) writes to that pipe after checking it is open, without a lock: if the
+    # program ends while the thread is closing it, the write fails on the closed pipe and Python prints
+    # "Exception ignored ... Bad file descriptor" with a traceback after our "cancelled". So an ended
+    # pool's manager is waited for (milliseconds once its workers have ended; bounded), and the pipe is
+    # closed before the program can end. shutdown() forgets the thread: it is taken first.
+    manager = getattr(executor, "_executor_manager_thread", None)
     if not finished:
         terminate = getattr(executor, "terminate_workers", None)  # Python 3.14+
         if terminate is not None:
@@ -81,3 +92,5 @@ def stop_pool(executor: concurrent.futures.ProcessPoolExecutor, *, finished: boo
                 with contextlib.suppress(Exception):  # it may have ended already
                     process.terminate()
     executor.shutdown(wait=finished, cancel_futures=True)
+    if not finished and manager is not None and manager is not threading.current_thread():
+        manager.join(timeout=MANAGER_JOIN_SECONDS)
