@@ -16,7 +16,8 @@ def _normalisers(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
     w = valid[..., None].astype(float)
     count = w.sum(axis=1)  # (n, 1)
     centre = (points * w).sum(axis=1) / count  # (n, 2)
-    distance = np.linalg.norm(points - centre[:, None, :], axis=2)
+    d = points - centre[:, None, :]
+    distance = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])  # np.linalg.norm's sum, in its order
     mean_distance = (distance * valid).sum(axis=1) / count[:, 0]
     scale = np.sqrt(2.0) / mean_distance
     T = np.zeros((len(points), 3, 3))
@@ -27,8 +28,9 @@ def _normalisers(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 
 def _apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Apply (n, 3, 3) affine T to (n, m, 2) points."""
-    return points @ np.transpose(T[:, :2, :2], (0, 2, 1)) + T[:, None, :2, 2]
+    """Apply (n, 3, 3) similarity T of `_normalisers` (T[0, 0] = T[1, 1], no rotation) to (n, m, 2)
+    points: a scale and a shift, the same numbers as the 2 x 2 product (its off-diagonal terms are 0)."""
+    return points * T[:, None, 0, 0, None] + T[:, None, :2, 2]
 
 
 def _project(H: np.ndarray, board: np.ndarray):
