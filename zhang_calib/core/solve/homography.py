@@ -168,20 +168,29 @@ def _refine(Hn: np.ndarray, b: np.ndarray, m: np.ndarray, valid: np.ndarray, ite
         Y = bi[..., 1]
         u, v, w = _project(H, bi)
         iw = maski / w
-        J = np.zeros((k, 2, b.shape[1], 8))
-        J[:, 0, :, 0] = X * iw
-        J[:, 0, :, 1] = Y * iw
-        J[:, 0, :, 2] = iw
-        J[:, 1, :, 3] = X * iw
-        J[:, 1, :, 4] = Y * iw
-        J[:, 1, :, 5] = iw
-        J[:, 0, :, 6] = -u * X * iw
-        J[:, 0, :, 7] = -u * Y * iw
-        J[:, 1, :, 6] = -v * X * iw
-        J[:, 1, :, 7] = -v * Y * iw
-        J = J.reshape(k, -1, 8)
-        JtJ = np.transpose(J, (0, 2, 1)) @ J
-        g = (np.transpose(J, (0, 2, 1)) @ ri.reshape(k, -1, 1))[:, :, 0]
+        # The Jacobian's u rows are [Q, 0, -uQ'] and its v rows [0, Q, -vQ'], Q = [X, Y, 1] / w a point
+        # and Q' its first two entries: J^T J and J^T r come from one (9, 9) and one (9, 2) product of
+        # L = [Q, uQ, vQ], with no zero half of J formed.
+        L = np.empty((k, b.shape[1], 9))
+        L[..., 0] = X * iw
+        L[..., 1] = Y * iw
+        L[..., 2] = iw
+        L[..., 3:6] = L[..., 0:3] * u[..., None]
+        L[..., 6:9] = L[..., 0:3] * v[..., None]
+        Lt = np.transpose(L, (0, 2, 1))
+        G = Lt @ L
+        Gr = Lt @ np.transpose(ri, (0, 2, 1))  # (k, 9, 2): columns L^T r_u, L^T r_v
+        JtJ = np.zeros((k, 8, 8))
+        JtJ[:, 0:3, 0:3] = JtJ[:, 3:6, 3:6] = G[:, 0:3, 0:3]
+        JtJ[:, 0:3, 6:8] = -G[:, 0:3, 3:5]
+        JtJ[:, 3:6, 6:8] = -G[:, 0:3, 6:8]
+        JtJ[:, 6:8, 0:3] = -G[:, 3:5, 0:3]
+        JtJ[:, 6:8, 3:6] = -G[:, 6:8, 0:3]
+        JtJ[:, 6:8, 6:8] = G[:, 3:5, 3:5] + G[:, 6:8, 6:8]
+        g = np.empty((k, 8))
+        g[:, 0:3] = Gr[:, 0:3, 0]
+        g[:, 3:6] = Gr[:, 0:3, 1]
+        g[:, 6:8] = -(Gr[:, 3:5, 0] + Gr[:, 6:8, 1])
         diag = np.diagonal(JtJ, axis1=1, axis2=2)
         step = -np.linalg.solve(JtJ + (lami[:, None] * diag + 1e-12)[:, :, None] * np.eye(8), g[:, :, None])[:, :, 0]
         candidate = H.reshape(k, 9).copy()
