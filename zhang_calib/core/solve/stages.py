@@ -225,8 +225,8 @@ CLOSED_FORM_START, EQUIDISTANT_START = "closed form", "equidistant lens"
 
 def _closed_form(problem: Problem):
     """Steps 1-3 once: (K0, the poses from it, the fixed coefficients (6,), the free coefficient
-    names, and the `closed` record: K0, the linear distortion with K0 and those poses, and which start
-    gave them). The fisheye model has no pinhole closed form: its K0 and poses are the equidistant start
+    names, the `closed` record: K0, the linear distortion with K0 and those poses, and which start
+    gave them; and that linear distortion's coefficients). The fisheye model has no pinhole closed form: its K0 and poses are the equidistant start
     (`_fisheye_start`); so are those of a polynomial or division model whose closed form finds no camera."""
     pts, options = problem.pts, problem.options
     model = options.model
@@ -251,7 +251,7 @@ def _closed_form(problem: Problem):
         K0, full = _anamorphic_start(K0, full, options)
     linear = estimate_linear(K0, poses, pts, free_coefficients, full, model) if free_coefficients else full
     closed = {"K": K0.copy(), "distortion": as_dict(model, linear), "start": start}
-    return K0, poses, full, free_coefficients, closed
+    return K0, poses, full, free_coefficients, closed, linear
 
 
 def _anamorphic_start(K0: np.ndarray, full: np.ndarray, options: CalibrationOptions):
@@ -273,8 +273,15 @@ def seed(problem: Problem) -> Seed:
     with it held (eq. (10)), and alternate `options.alternations` times. The fisheye starts from an
     equidistant lens instead of the closed form; the alternation is the same.
     """
-    K0, poses, full, free_coefficients, closed = _closed_form(problem)
-    g, poses = alternate(problem, tied(global_vector(K0, full), problem.options.model), poses, free_coefficients)
+    K0, poses, full, free_coefficients, closed, linear = _closed_form(problem)
+    g = tied(global_vector(K0, full), problem.options.model)
+    K, unpacked = split_global(g)
+    if (free_coefficients and problem.options.alternations == 0 and np.array_equal(K, K0)
+            and np.array_equal(unpacked, full)):
+        # No alternation: `alternate` would estimate the distortion once, from these very K0, poses and
+        # coefficients, which is the closed form's own estimate: the same numbers, solved once.
+        return Seed(global_vector(K, linear), poses, closed)
+    g, poses = alternate(problem, g, poses, free_coefficients)
     return Seed(g, poses, closed)
 
 
@@ -309,7 +316,7 @@ def seed_from(problem: Problem, earlier: Calibration) -> Seed:
     for the result's record of it.
     """
     options = problem.options
-    closed = _closed_form(problem)[-1]
+    closed = _closed_form(problem)[4]
     names = model_names(options.model)
     # Coefficients of one name mean one thing only within a family (a fisheye's k1 is not Brown's).
     same_family = family(earlier.model) == family(options.model)
