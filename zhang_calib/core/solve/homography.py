@@ -58,9 +58,15 @@ def estimate_batch(
     Raises:
         DegenerateGeometryError: a view's points fit more than one homography.
     """
-    Tb = _normalisers(board, valid)
+    if valid.all() and (board == board[:1]).all():
+        # Every view shows the same board points (whole boards): one view's normaliser and normalised
+        # points are every view's, to the bit (each view's sums are its own).
+        Tb = np.repeat(_normalisers(board[:1], valid[:1]), len(board), axis=0)
+        b = np.repeat(_apply(Tb[:1], board[:1]), len(board), axis=0)
+    else:
+        Tb = _normalisers(board, valid)
+        b = _apply(Tb, board)
     Ti = _normalisers(image, valid)
-    b = _apply(Tb, board)
     m = _apply(Ti, image)
     Hn = _null_vectors(b, m, valid, names).reshape(-1, 3, 3)
     Hn = Hn / Hn[:, 2:3, 2:3]  # h33 ~ centroid to centroid: far from 0 in the normalised frames
