@@ -16,7 +16,8 @@ def _normalisers(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
     w = valid[..., None].astype(float)
     count = w.sum(axis=1)  # (n, 1)
     centre = (points * w).sum(axis=1) / count  # (n, 2)
-    distance = np.linalg.norm(points - centre[:, None, :], axis=2)
+    d = points - centre[:, None, :]
+    distance = np.sqrt(d[..., 0] * d[..., 0] + d[..., 1] * d[..., 1])  # np.linalg.norm's sum, in its order
     mean_distance = (distance * valid).sum(axis=1) / count[:, 0]
     scale = np.sqrt(2.0) / mean_distance
     T = np.zeros((len(points), 3, 3))
@@ -27,8 +28,9 @@ def _normalisers(points: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 
 def _apply(T: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """Apply (n, 3, 3) affine T to (n, m, 2) points."""
-    return points @ np.transpose(T[:, :2, :2], (0, 2, 1)) + T[:, None, :2, 2]
+    """Apply (n, 3, 3) similarity T of `_normalisers` (T[0, 0] = T[1, 1], no rotation) to (n, m, 2)
+    points: a scale and a shift, the same numbers as the 2 x 2 product (its off-diagonal terms are 0)."""
+    return points * T[:, None, 0, 0, None] + T[:, None, :2, 2]
 
 
 def _project(H: np.ndarray, board: np.ndarray):
@@ -56,10 +58,67 @@ def estimate_batch(
     Raises:
         DegenerateGeometryError: a view's points fit more than one homography.
     """
-    Tb = _normalisers(board, valid)
+    if valid.all() and (board == board[:1]).all():
+        # Every view shows the same board points (whole boards): one view's normaliser and normalised
+        # points are every view's, to the bit (each view's sums are its own).
+        Tb = np.repeat(_normalisers(board[:1], valid[:1]), len(board), axis=0)
+        b = np.repeat(_apply(Tb[:1], board[:1]), len(board), axis=0)
+    else:
+        Tb = _normalisers(board, valid)
+        b = _apply(Tb, board)
     Ti = _normalisers(image, valid)
-    b = _apply(Tb, board)
     m = _apply(Ti, image)
+    Hn = _null_vectors(b, m, valid, names).reshape(-1, 3, 3)
+    Hn = Hn / Hn[:, 2:3, 2:3]  # h33 ~ centroid to centroid: far from 0 in the normalised frames
+    Hn = _refine(Hn, b, m, valid, iterations)
+    H = np.linalg.solve(Ti, Hn @ Tb)
+    return H / H[:, 2:3, 2:3]
+
+
+#: A view whose DLT normal matrix A^T A has its second-smallest eigenvalue below this fraction of its
+#: largest (singular values 1e-6 apart) is solved again from A itself: below that, A^T A's rounding
+#: (1e-16 of its largest eigenvalue) no longer tells a homography from a line of them.
+NORMAL_EQUATIONS_BELOW = 1e-12
+
+
+def _null_vectors(b: np.ndarray, m: np.ndarray, valid: np.ndarray, names: list[str]) -> np.ndarray:
+    """(n, 9) unit null vectors of each view's DLT matrix A (rows [X, Y, 1, 0, 0, 0, -uX, -uY, -u] and
+    [0, 0, 0, X, Y, 1, -vX, -vY, -v] of its normalised points), from A^T A's smallest eigenvector.
+
+    A^T A comes from one (9, 9) product of [P, uP, vP], P = [X, Y, 1] a point: its blocks are P^T P,
+    -P^T (uP), -P^T (vP) and (uP)^T (uP) + (vP)^T (vP), with no zero half of A formed. On normalised
+    points (Hartley) A's singular values are a few apart, so the eigenvector is as good as A's singular
+    vector (within 1e-15 on 150 views of 140 points), and it only seeds the ML refinement, which moves
+    it by far more. A view with a near-zero second eigenvalue falls back on A's SVD, which also decides
+    whether its points are degenerate, as before."""
+    n, slots = valid.shape
+    w = valid.astype(float)
+    P = np.empty((n, slots, 9))
+    P[..., 0:2] = b * w[..., None]
+    P[..., 2] = w
+    P[..., 3:6] = P[..., 0:3] * m[..., 0:1]
+    P[..., 6:9] = P[..., 0:3] * m[..., 1:2]
+    G = np.transpose(P, (0, 2, 1)) @ P
+    N = np.zeros((n, 9, 9))
+    N[:, 0:3, 0:3] = N[:, 3:6, 3:6] = G[:, 0:3, 0:3]
+    N[:, 0:3, 6:9] = -G[:, 0:3, 3:6]
+    N[:, 3:6, 6:9] = -G[:, 0:3, 6:9]
+    N[:, 6:9, 0:3] = -G[:, 3:6, 0:3]
+    N[:, 6:9, 3:6] = -G[:, 6:9, 0:3]
+    N[:, 6:9, 6:9] = G[:, 3:6, 3:6] + G[:, 6:9, 6:9]
+    values, vectors = np.linalg.eigh(N)  # ascending
+    h = vectors[:, :, 0]
+    doubtful = np.flatnonzero(values[:, 1] < NORMAL_EQUATIONS_BELOW * values[:, 8])
+    if len(doubtful):
+        h[doubtful] = _svd_null_vectors(b[doubtful], m[doubtful], valid[doubtful], [names[i] for i in doubtful])
+    return h
+
+
+def _svd_null_vectors(b: np.ndarray, m: np.ndarray, valid: np.ndarray, names: list[str]) -> np.ndarray:
+    """(n, 9) null vectors of the views' DLT matrices from their SVD.
+
+    Raises:
+        DegenerateGeometryError: a view's points fit more than one homography."""
     n, slots = valid.shape
     mask = valid[..., None].astype(float)
     A = np.zeros((n, slots, 2, 9))
@@ -84,11 +143,7 @@ def estimate_batch(
         raise DegenerateGeometryError(
             f"view {name!r}: its points fit more than one homography (are they collinear?)"
         )
-    Hn = Vt[:, -1].reshape(n, 3, 3)
-    Hn = Hn / Hn[:, 2:3, 2:3]  # h33 ~ centroid to centroid: far from 0 in the normalised frames
-    Hn = _refine(Hn, b, m, valid, iterations)
-    H = np.linalg.solve(Ti, Hn @ Tb)
-    return H / H[:, 2:3, 2:3]
+    return Vt[:, -1]
 
 
 def _refine(Hn: np.ndarray, b: np.ndarray, m: np.ndarray, valid: np.ndarray, iterations: int) -> np.ndarray:
@@ -119,20 +174,29 @@ def _refine(Hn: np.ndarray, b: np.ndarray, m: np.ndarray, valid: np.ndarray, ite
         Y = bi[..., 1]
         u, v, w = _project(H, bi)
         iw = maski / w
-        J = np.zeros((k, 2, b.shape[1], 8))
-        J[:, 0, :, 0] = X * iw
-        J[:, 0, :, 1] = Y * iw
-        J[:, 0, :, 2] = iw
-        J[:, 1, :, 3] = X * iw
-        J[:, 1, :, 4] = Y * iw
-        J[:, 1, :, 5] = iw
-        J[:, 0, :, 6] = -u * X * iw
-        J[:, 0, :, 7] = -u * Y * iw
-        J[:, 1, :, 6] = -v * X * iw
-        J[:, 1, :, 7] = -v * Y * iw
-        J = J.reshape(k, -1, 8)
-        JtJ = np.transpose(J, (0, 2, 1)) @ J
-        g = (np.transpose(J, (0, 2, 1)) @ ri.reshape(k, -1, 1))[:, :, 0]
+        # The Jacobian's u rows are [Q, 0, -uQ'] and its v rows [0, Q, -vQ'], Q = [X, Y, 1] / w a point
+        # and Q' its first two entries: J^T J and J^T r come from one (9, 9) and one (9, 2) product of
+        # L = [Q, uQ, vQ], with no zero half of J formed.
+        L = np.empty((k, b.shape[1], 9))
+        L[..., 0] = X * iw
+        L[..., 1] = Y * iw
+        L[..., 2] = iw
+        L[..., 3:6] = L[..., 0:3] * u[..., None]
+        L[..., 6:9] = L[..., 0:3] * v[..., None]
+        Lt = np.transpose(L, (0, 2, 1))
+        G = Lt @ L
+        Gr = Lt @ np.transpose(ri, (0, 2, 1))  # (k, 9, 2): columns L^T r_u, L^T r_v
+        JtJ = np.zeros((k, 8, 8))
+        JtJ[:, 0:3, 0:3] = JtJ[:, 3:6, 3:6] = G[:, 0:3, 0:3]
+        JtJ[:, 0:3, 6:8] = -G[:, 0:3, 3:5]
+        JtJ[:, 3:6, 6:8] = -G[:, 0:3, 6:8]
+        JtJ[:, 6:8, 0:3] = -G[:, 3:5, 0:3]
+        JtJ[:, 6:8, 3:6] = -G[:, 6:8, 0:3]
+        JtJ[:, 6:8, 6:8] = G[:, 3:5, 3:5] + G[:, 6:8, 6:8]
+        g = np.empty((k, 8))
+        g[:, 0:3] = Gr[:, 0:3, 0]
+        g[:, 3:6] = Gr[:, 0:3, 1]
+        g[:, 6:8] = -(Gr[:, 3:5, 0] + Gr[:, 6:8, 1])
         diag = np.diagonal(JtJ, axis1=1, axis2=2)
         step = -np.linalg.solve(JtJ + (lami[:, None] * diag + 1e-12)[:, :, None] * np.eye(8), g[:, :, None])[:, :, 0]
         candidate = H.reshape(k, 9).copy()
