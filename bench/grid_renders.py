@@ -175,32 +175,13 @@ def render(spec: BoardSpec, rvec, tvec, size: tuple[int, int], path: Path, pixel
     import bpy
     from mathutils import Matrix
 
-    from zhang_calib.blender.scene.board_plane import build_board
     from zhang_calib.core.tools.blender_camera import matrix_world_from_pose
 
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    collection = bpy.data.collections.new("board")
-    scene.collection.children.link(collection)
-    build_board(collection, "truth", spec.board(), pixels_per_square=pixels_per_square)
-    world = bpy.data.worlds.new("grey room")
-    if not world.node_tree:  # 5.0 gives new worlds a node tree (and deprecates use_nodes)
-        world.use_nodes = True
-    world.node_tree.nodes["Background"].inputs["Color"].default_value = (WORLD_GREY, WORLD_GREY, WORLD_GREY, 1.0)
-    scene.world = world
+    from tests.cycles_board import board_in_grey_room
+
+    scene = board_in_grey_room(spec.board(), pixels_per_square=pixels_per_square, samples=SAMPLES, grey=WORLD_GREY)
     r = scene.render
-    r.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = SAMPLES
-    scene.cycles.use_adaptive_sampling = False
-    scene.cycles.use_denoising = False
-    scene.cycles.max_bounces = 0
-    r.threads_mode, r.threads = "FIXED", 2
     r.resolution_x, r.resolution_y, r.resolution_percentage = size[0], size[1], 100
-    r.image_settings.file_format = "PNG"
-    r.image_settings.color_mode = "BW"
-    r.image_settings.color_depth = "16"
-    scene.view_settings.view_transform = "Standard"
     cam = bpy.data.cameras.new("pinhole")
     cam.sensor_fit, cam.sensor_width = "HORIZONTAL", SENSOR_MM
     cam.lens = F_PX * SENSOR_MM / size[0]

@@ -33,12 +33,12 @@ import cv2  # noqa: E402
 import numpy as np  # noqa: E402
 from mathutils import Matrix  # noqa: E402
 
-from zhang_calib.blender.scene.board_plane import build_board  # noqa: E402
 from zhang_calib.core.tools.blender_camera import matrix_world_from_pose  # noqa: E402
 from zhang_calib.core.tools.cycles_fisheye import CyclesFisheyeSettings, equidistant_intrinsics, pixels_of_rays  # noqa: E402
 from zhang_calib.core.patterns import BoardSpec  # noqa: E402
 from zhang_calib.core.rotation import matrix_to_rodrigues, rodrigues_to_matrix  # noqa: E402
 from zhang_calib.core.lens.undistort import pixels_from_rays  # noqa: E402
+from tests.cycles_board import board_in_grey_room  # noqa: E402
 
 SPEC = BoardSpec("chessboard", 9, 6, 0.03)
 VIEWS = 14
@@ -122,29 +122,7 @@ def poses(rng, to_pixels, size, max_deg, count):
 
 
 def set_up_scene():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    collection = bpy.data.collections.new("board")
-    scene.collection.children.link(collection)
-    build_board(collection, "truth", SPEC.board(), pixels_per_square=64)
-    world = bpy.data.worlds.new("grey room")  # the fisheye's whole frame shows something, as a photo does
-    if not world.node_tree:  # 5.0 gives new worlds a node tree (and deprecates use_nodes)
-        world.use_nodes = True
-    world.node_tree.nodes["Background"].inputs["Color"].default_value = (WORLD_GREY, WORLD_GREY, WORLD_GREY, 1.0)
-    scene.world = world
-    render = scene.render
-    render.engine = "CYCLES"
-    scene.cycles.device = "CPU"
-    scene.cycles.samples = SAMPLES
-    scene.cycles.use_adaptive_sampling = False
-    scene.cycles.use_denoising = False
-    scene.cycles.max_bounces = 0
-    render.threads_mode, render.threads = "FIXED", 2
-    render.image_settings.file_format = "PNG"
-    render.image_settings.color_mode = "BW"
-    render.image_settings.color_depth = "16"
-    scene.view_settings.view_transform = "Standard"
-    return scene
+    return board_in_grey_room(SPEC.board(), pixels_per_square=64, samples=SAMPLES, grey=WORLD_GREY)
 
 
 def fisheye_camera(scene, panorama_type: str, s: CyclesFisheyeSettings):
