@@ -85,8 +85,7 @@ def _null_vectors(b: np.ndarray, m: np.ndarray, valid: np.ndarray, names: list[s
     """(n, 9) unit null vectors of each view's DLT matrix A (rows [X, Y, 1, 0, 0, 0, -uX, -uY, -u] and
     [0, 0, 0, X, Y, 1, -vX, -vY, -v] of its normalised points), from A^T A's smallest eigenvector.
 
-    A^T A comes from one (9, 9) product of [P, uP, vP], P = [X, Y, 1] a point: its blocks are P^T P,
-    -P^T (uP), -P^T (vP) and (uP)^T (uP) + (vP)^T (vP), with no zero half of A formed. On normalised
+    A^T A comes from one (9, 9) product of [P, uP, vP], P = [X, Y, 1] a point (`_dlt_normal_matrix`). On normalised
     points (Hartley) A's singular values are a few apart, so the eigenvector is as good as A's singular
     vector (within 1e-15 on 150 views of 140 points), and it only seeds the ML refinement, which moves
     it by far more. A view with a near-zero second eigenvalue falls back on A's SVD, which also decides
@@ -98,20 +97,27 @@ def _null_vectors(b: np.ndarray, m: np.ndarray, valid: np.ndarray, names: list[s
     P[..., 2] = w
     P[..., 3:6] = P[..., 0:3] * m[..., 0:1]
     P[..., 6:9] = P[..., 0:3] * m[..., 1:2]
-    G = np.transpose(P, (0, 2, 1)) @ P
-    N = np.zeros((n, 9, 9))
-    N[:, 0:3, 0:3] = N[:, 3:6, 3:6] = G[:, 0:3, 0:3]
-    N[:, 0:3, 6:9] = -G[:, 0:3, 3:6]
-    N[:, 3:6, 6:9] = -G[:, 0:3, 6:9]
-    N[:, 6:9, 0:3] = -G[:, 3:6, 0:3]
-    N[:, 6:9, 3:6] = -G[:, 6:9, 0:3]
-    N[:, 6:9, 6:9] = G[:, 3:6, 3:6] + G[:, 6:9, 6:9]
+    N = _dlt_normal_matrix(np.transpose(P, (0, 2, 1)) @ P)
     values, vectors = np.linalg.eigh(N)  # ascending
     h = vectors[:, :, 0]
     doubtful = np.flatnonzero(values[:, 1] < NORMAL_EQUATIONS_BELOW * values[:, 8])
     if len(doubtful):
         h[doubtful] = _svd_null_vectors(b[doubtful], m[doubtful], valid[doubtful], [names[i] for i in doubtful])
     return h
+
+
+def _dlt_normal_matrix(G: np.ndarray) -> np.ndarray:
+    """(n, 9, 9) A^T A of DLT-shaped rows [P, 0, -uP] and [0, P, -vP] (P = [X, Y, 1] a point, or its
+    derivative-weighted form) from G = L^T L, L = [P, uP, vP] stacked over the points: A^T A's blocks are
+    P^T P, -P^T (uP), -P^T (vP) and (uP)^T (uP) + (vP)^T (vP), with no zero half of A formed."""
+    N = np.zeros((len(G), 9, 9))
+    N[:, 0:3, 0:3] = N[:, 3:6, 3:6] = G[:, 0:3, 0:3]
+    N[:, 0:3, 6:9] = -G[:, 0:3, 3:6]
+    N[:, 3:6, 6:9] = -G[:, 0:3, 6:9]
+    N[:, 6:9, 0:3] = -G[:, 3:6, 0:3]
+    N[:, 6:9, 3:6] = -G[:, 6:9, 0:3]
+    N[:, 6:9, 6:9] = G[:, 3:6, 3:6] + G[:, 6:9, 6:9]
+    return N
 
 
 def _svd_null_vectors(b: np.ndarray, m: np.ndarray, valid: np.ndarray, names: list[str]) -> np.ndarray:
@@ -186,13 +192,7 @@ def _refine(Hn: np.ndarray, b: np.ndarray, m: np.ndarray, valid: np.ndarray, ite
         Lt = np.transpose(L, (0, 2, 1))
         G = Lt @ L
         Gr = Lt @ np.transpose(ri, (0, 2, 1))  # (k, 9, 2): columns L^T r_u, L^T r_v
-        JtJ = np.zeros((k, 8, 8))
-        JtJ[:, 0:3, 0:3] = JtJ[:, 3:6, 3:6] = G[:, 0:3, 0:3]
-        JtJ[:, 0:3, 6:8] = -G[:, 0:3, 3:5]
-        JtJ[:, 3:6, 6:8] = -G[:, 0:3, 6:8]
-        JtJ[:, 6:8, 0:3] = -G[:, 3:5, 0:3]
-        JtJ[:, 6:8, 3:6] = -G[:, 6:8, 0:3]
-        JtJ[:, 6:8, 6:8] = G[:, 3:5, 3:5] + G[:, 6:8, 6:8]
+        JtJ = _dlt_normal_matrix(G)[:, :8, :8]  # h33 held at 1: its row and column left out
         g = np.empty((k, 8))
         g[:, 0:3] = Gr[:, 0:3, 0]
         g[:, 3:6] = Gr[:, 0:3, 1]
