@@ -22,6 +22,8 @@ per-pixel mask, so the words say where the trusted pixels end.
 """
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..lens import image_circle
@@ -80,6 +82,30 @@ TIE_UNIT = 1e-9
 _PAIRS = 1 << 20
 
 
+class _Cells(NamedTuple):
+    """Points binned into square cells: each point's (x, y) cell `index`, the grid's `nx` x `ny` cells,
+    each point's flat `cell`, the points' positions sorted by cell (`by_cell`), and each cell's `counts`
+    and `firsts` (where its points start in `by_cell`)."""
+
+    index: np.ndarray
+    nx: int
+    ny: int
+    cell: np.ndarray
+    by_cell: np.ndarray
+    counts: np.ndarray
+    firsts: np.ndarray
+
+
+def _cells(points: np.ndarray, low: np.ndarray, size: float) -> _Cells:
+    """The (N, 2) `points` in cells of side `size` from the corner `low`."""
+    index = np.floor((points - low) / size).astype(np.int64)
+    nx, ny = (int(v) for v in index.max(axis=0) + 1)
+    cell = index[:, 0] * ny + index[:, 1]
+    by_cell = np.argsort(cell, kind="stable")
+    counts = np.bincount(cell, minlength=nx * ny)
+    return _Cells(index, nx, ny, cell, by_cell, counts, np.cumsum(counts) - counts)
+
+
 def _candidates(points: np.ndarray):
     """Yields (rows, others, distance) for every point of the (P, 2) `points`, some rows at a time:
     `others` (R, M) positions in `points` of candidate neighbours of points[rows] (padded with 0) and
@@ -93,8 +119,9 @@ def _candidates(points: np.ndarray):
     low = points.min(axis=0)
     extent = points.max(axis=0) - low
     size = max(float(np.sqrt(extent[0] * extent[1] / n)), float(extent.max()) / n, 1e-300)
-    index = np.floor((points - low) / size).astype(np.int64)
-    nx, ny = index.max(axis=0) + 1
+    cells = _cells(points, low, size)
+    index, nx, ny = cells.index, cells.nx, cells.ny
+    by_cell, counts, firsts = cells.by_cell, cells.counts, cells.firsts
     if n * n <= _PAIRS or nx * ny > 16 * n:  # small, or too sparse for cells to pay: every pair
         rows = max(1, _PAIRS // n)
         for begin in range(0, n, rows):
@@ -103,10 +130,6 @@ def _candidates(points: np.ndarray):
             d[np.arange(len(r)), r] = np.inf
             yield r, np.broadcast_to(np.arange(n), d.shape), d, np.full(len(r), np.inf)
         return
-    cell = index[:, 0] * ny + index[:, 1]
-    by_cell = np.argsort(cell, kind="stable")
-    counts = np.bincount(cell, minlength=nx * ny)
-    firsts = np.cumsum(counts) - counts
     steps = np.arange(-2, 3)
     dx, dy = [a.reshape(-1) for a in np.meshgrid(steps, steps, indexing="ij")]
     cx, cy = index[:, 0, None] + dx, index[:, 1, None] + dy  # (P, 25)
@@ -252,9 +275,9 @@ def near_data(points: np.ndarray, corners: np.ndarray, reach: np.ndarray) -> np.
     extent = corners.max(axis=0) - low
     size = max(longest / CELL_FRACTION, float(np.sqrt(extent[0] * extent[1] / MAX_CELLS)),
                float(extent.max()) / MAX_CELLS, 1e-9)
-    index = np.floor((corners - low) / size).astype(np.int64)
-    nx, ny = index.max(axis=0) + 1
-    cell = index[:, 0] * ny + index[:, 1]
+    cells = _cells(corners, low, size)
+    index, nx, ny, cell = cells.index, cells.nx, cells.ny, cells.cell
+    by_cell, counts, firsts = cells.by_cell, cells.counts, cells.firsts
     off_centre = np.linalg.norm(corners - (low + (index + 0.5) * size), axis=1)
     sure, could = np.full(nx * ny, -np.inf), np.full(nx * ny, -np.inf)
     np.maximum.at(sure, cell, reach - off_centre)
@@ -263,9 +286,6 @@ def near_data(points: np.ndarray, corners: np.ndarray, reach: np.ndarray) -> np.
     half = int(np.floor(longest / size)) + 1  # a corner reaches at most this many cells away
     steps = np.arange(-half, half + 1)
     dx, dy = [a.reshape(-1) for a in np.meshgrid(steps, steps, indexing="ij")]
-    by_cell = np.argsort(cell, kind="stable")
-    counts = np.bincount(cell, minlength=nx * ny)
-    firsts = np.cumsum(counts) - counts
     reach2 = reach * reach
     for begin in range(0, len(flat), _ROWS):
         p = flat[begin:begin + _ROWS]
