@@ -33,9 +33,10 @@ def test_the_command_runs_openblas_on_one_thread_unless_told(given, used):
 
 
 def test_a_calibration_leaves_the_cycle_collector_as_it_found_it(tmp_path, capsys):
-    """The command pauses Python's cycle collector while it solves and writes (cli/calibrate.py), and only a
-    process of its own freezes the imports (cli/__init__.py: own_process): called in-process, as here, the
-    collector is on again after, and the result is the one a separate `python -m zhang_calib` writes."""
+    """The command pauses Python's cycle collector while it solves and writes (cli/calibrate.py, through
+    cli/__init__.py: cycle_collector_paused), and only a process of its own freezes the imports
+    (cli/__init__.py: own_process): called in-process, as here, the collector is on again after, and the
+    result is the one a separate `python -m zhang_calib` writes."""
     import gc
 
     obs, _, _ = random_scene(8, 9, 6, np.random.default_rng(3))

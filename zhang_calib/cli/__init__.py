@@ -103,20 +103,35 @@ def keep_memory_for_reuse() -> None:
 
 
 @contextlib.contextmanager
+def cycle_collector_paused(paused: bool = True):
+    """Python's cycle collector off for the block (as it was after).
+
+    Reading the observations, the solve, the result's JSON and the summary make tens of thousands of
+    lists and arrays and no reference cycles; the collector would walk them about a hundred times (18 ms
+    of a 150 x 140 calibration) to find nothing. Whatever cycle the block does leave is collected once
+    the collector runs again."""
+    was = gc.isenabled()
+    if paused:
+        gc.disable()
+    try:
+        yield
+    finally:
+        if was:
+            gc.enable()
+
+
+@contextlib.contextmanager
 def imports_frozen():
     """The command's modules imported (building its parser imports them) with Python's cycle collector
     off, and everything they made then moved out of its reach (gc.freeze): modules, functions and
     classes live as long as the program, yet the collector would walk all of them again and again
     (about 45 passes, 10 ms, at the start of a calibration). Only in a process of its own: elsewhere
     (Blender, a test) the objects are others' too."""
-    was = gc.isenabled()
-    gc.disable()
-    try:
-        yield
-    finally:
-        gc.freeze()
-        if was:
-            gc.enable()
+    with cycle_collector_paused():
+        try:
+            yield
+        finally:
+            gc.freeze()
 
 
 def main(argv: list[str] | None = None, *, inside_blender: bool = False, own_process: bool = False) -> int:

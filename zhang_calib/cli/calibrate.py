@@ -2,8 +2,6 @@
 from __future__ import annotations
 
 import argparse
-import contextlib
-import gc
 import math
 import os
 from dataclasses import replace
@@ -16,6 +14,7 @@ from ..core.io import OBSERVATIONS_FORMAT
 from ..core.files import check_outputs
 from ..core.options import AUTO, DEFAULT_OUTLIER_SIGMA, DEFAULTS, ROBUST_LOSSES, CalibrationOptions, parse_fixed
 from ..core.validation import check_sensor_mm
+from . import cycle_collector_paused
 from .detect import add_detection_arguments, detect_from_args
 from .outputs import add_force_argument
 from .pattern_options import add_pattern_arguments
@@ -208,24 +207,6 @@ def observations_from_inputs(args: argparse.Namespace, options: CalibrationOptio
 
         save_observations(report.observations, args.observations_out)
     return report.observations
-
-
-@contextlib.contextmanager
-def cycle_collector_paused(paused: bool = True):
-    """Python's cycle collector off for the block (as it was after).
-
-    Reading the observations, the solve, the result's JSON and the summary make tens of thousands of
-    lists and arrays and no reference cycles; the collector would walk them about a hundred times (18 ms
-    of a 150 x 140 calibration) to find nothing. Whatever cycle the block does leave is collected once
-    the collector runs again."""
-    was = gc.isenabled()
-    if paused:
-        gc.disable()
-    try:
-        yield
-    finally:
-        if was:
-            gc.enable()
 
 
 def run(args: argparse.Namespace) -> int:
