@@ -10,13 +10,6 @@ from ..core.tools.overscan import required_overscan
 from ..core.types import Calibration
 from . import repeatability
 
-#: The summary's overscan samples each frame edge at this many points, half of what an export's overscan
-#: camera does (core/tools/overscan.py, 512): its points are every other one of those, the frame's
-#: corners among them, and the overscan they need is the same to the bit on the sample photos, the
-#: public sets in tests/data and bench/process.py's 150 views (their extremes lie at points both
-#: sample), in half the undistortions (some 2.5 ms at 1280 x 960).
-SUMMARY_EDGE_SAMPLES = 256
-
 
 def _pm(cal: Calibration, name: str) -> str:
     std = cal.std.get(name)
@@ -137,7 +130,7 @@ def summary_text(cal: Calibration, warnings: bool = True) -> str:
         f"horizontal FOV  {math.degrees(2 * math.atan2(w / 2, cal.fx)):.3f} deg (pinhole, no distortion)"
     )
     try:
-        lines.append(f"overscan needed {required_overscan(cal, SUMMARY_EDGE_SAMPLES):.4f} (to undistort the whole frame)")
+        lines.append(f"overscan needed {required_overscan(cal):.4f} (to undistort the whole frame)")
     except Exception as error:  # a summary must never fail on a pathological model
         lines.append(f"overscan needed unknown ({error})")
     if math.isfinite(cal.rms_px):
