@@ -27,7 +27,7 @@ import numpy as np
 
 from ..lens.camera_model import StackedPoints, project_points
 from ..rotation import rodrigues_batch
-from .refine import Parametrisation, RefineResult, _blocks, normal_blocks, schur_complement
+from .refine import Parametrisation, RefineResult, _blocks, damped_step, normal_blocks, schur_complement
 
 N_WARP = 2
 WARP_NAMES = ("bow_x", "bow_y")
@@ -128,37 +128,18 @@ def refine_with_warp(g0: np.ndarray, poses0: np.ndarray, warp0: np.ndarray, pts:
     cost = _cost(g, poses, warp, pts, box, sqrt_w, param.model)
     lam, iterations, termination = 1e-4, 0, f"iteration limit ({max_iterations}) reached"
     U, e_c, W, V, e_v = _normal_equations(g, poses, warp, pts, param, box, sqrt_w, free_warp)
-    idx = np.arange(6)
+
+    def evaluate(dx, dv):
+        g_new, warp_new = unpack(x + dx)
+        return (x + dx, poses + dv), _cost(g_new, poses + dv, warp_new, pts, box, sqrt_w, param.model)
+
     for iterations in range(1, max_iterations + 1):
-        diag_U = np.maximum(np.diag(U), 1e-30)
-        diag_V = np.maximum(np.diagonal(V, axis1=1, axis2=2), 1e-30)
-        accepted, decrease = False, 0.0
-        while lam < 1e16:
-            Vd = V.copy()
-            Vd[:, idx, idx] += lam * diag_V
-            Vd_inv = np.linalg.inv(Vd)
-            Y = W @ Vd_inv
-            S = U + lam * np.diag(diag_U) - np.einsum("npk,nqk->pq", Y, W)
-            try:
-                dx = np.linalg.solve(S, -e_c + np.einsum("npk,nk->p", Y, e_v))
-            except np.linalg.LinAlgError:
-                lam *= 10
-                continue
-            dv = -np.einsum("nij,nj->ni", Vd_inv, e_v + np.einsum("npk,p->nk", W, dx))
-            g_new, warp_new = unpack(x + dx)
-            cost_new = _cost(g_new, poses + dv, warp_new, pts, box, sqrt_w, param.model)
-            if cost_new < cost:
-                decrease = (cost - cost_new) / max(cost, 1e-300)
-                x, poses, cost = x + dx, poses + dv, cost_new
-                lam = max(lam / 10, 1e-12)
-                accepted = True
-                break
-            if cost_new - cost <= relative_tolerance * cost:
-                break
-            lam *= 10
-        if not accepted:
+        step = damped_step(U, e_c, W, V, e_v, lam, cost, evaluate, relative_tolerance)
+        if step.point is None:
             termination = "converged: no step reduces the cost further"
             break
+        decrease = (cost - step.cost) / max(cost, 1e-300)
+        (x, poses), cost, lam = step.point, step.cost, step.lam
         g, warp = unpack(x)
         U, e_c, W, V, e_v = _normal_equations(g, poses, warp, pts, param, box, sqrt_w, free_warp)
         if decrease < relative_tolerance:

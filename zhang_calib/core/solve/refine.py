@@ -147,16 +147,26 @@ def schur_complement(U, W, V) -> np.ndarray:
     return U - np.einsum("npk,nqk->pq", Y, W)
 
 
+def _schur_solve(S_part, e_c, W, V_inv, e_v) -> tuple[np.ndarray, np.ndarray]:
+    """(dc, dv) solving the block-arrow normal equations [[U, W^T], [W, V]] (dc, dv) = -(e_c, e_v) through
+    the Schur complement, from S_part (U, damped or not) and each pose block's inverse V_inv.
+
+    Raises:
+        np.linalg.LinAlgError: a singular Schur complement."""
+    Y = W @ V_inv  # (n, p, 6)
+    S = S_part - np.einsum("npk,nqk->pq", Y, W)
+    dc = np.linalg.solve(S, -e_c + np.einsum("npk,nk->p", Y, e_v))
+    dv = -np.einsum("nij,nj->ni", V_inv, e_v + np.einsum("npk,p->nk", W, dc))
+    return dc, dv
+
+
 def predicted_decrease(U, e_c, W, V, e_v) -> float:
     """How much the undamped (Gauss-Newton) step lowers the cost by the normal equations' linear model,
     -e^T H^-1 e (the model's cost at the step is cost + e^T dx, with H dx = -e); inf when H is singular."""
     try:
-        V_inv = np.linalg.inv(V)
-        Y = W @ V_inv
-        dc = np.linalg.solve(U - np.einsum("npk,nqk->pq", Y, W), -e_c + np.einsum("npk,nk->p", Y, e_v))
+        dc, dv = _schur_solve(U, e_c, W, np.linalg.inv(V), e_v)
     except np.linalg.LinAlgError:
         return np.inf
-    dv = -np.einsum("nij,nj->ni", V_inv, e_v + np.einsum("npk,p->nk", W, dc))
     return float(-(e_c @ dc + np.einsum("ni,ni->", e_v, dv)))
 
 
@@ -189,15 +199,11 @@ def damped_step(U, e_c, W, V, e_v, lam: float, cost: float, evaluate, relative_t
         Vd = V.copy()
         Vd[:, idx, idx] += lam * diag_V
         Vd_inv = np.linalg.inv(Vd)
-        Y = W @ Vd_inv  # (n, p, 6)
-        S = U + lam * np.diag(diag_U) - np.einsum("npk,nqk->pq", Y, W)
-        rhs = -e_c + np.einsum("npk,nk->p", Y, e_v)
         try:
-            dc = np.linalg.solve(S, rhs)
+            dc, dv = _schur_solve(U + lam * np.diag(diag_U), e_c, W, Vd_inv, e_v)
         except np.linalg.LinAlgError:
             lam *= 10
             continue
-        dv = -np.einsum("nij,nj->ni", Vd_inv, e_v + np.einsum("npk,p->nk", W, dc))
         point, new_cost = evaluate(dc, dv)
         if new_cost < cost:
             return Step(point, new_cost, max(lam / 10, 1e-12), dc, dv)
