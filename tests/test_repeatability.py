@@ -79,6 +79,30 @@ def test_the_halves_start_from_the_full_fits_linearisation_with_the_same_figures
     assert cal.quality["repeatability"]["ratio"] == pytest.approx(again["ratio"], rel=1e-12)
 
 
+def test_the_halves_weigh_each_point_as_the_full_calibration_does():
+    # A fifth of the corners blurred: detected to 3 px, and that far off. The full calibration weighs
+    # them down (point_weights.py); each half must too, or it compares a lens those corners pull many
+    # sigmas away with the stated one. Reference: the half's photos calibrated on their own.
+    rng = np.random.default_rng(7)
+    obs, _, _ = random_scene(16, 9, 6, rng, noise_px=0.1)
+    views = []
+    for v in obs.views:
+        blurred = rng.random(len(v.point_ids)) < 0.2
+        points = v.image_points + blurred[:, None] * rng.normal(0.0, 3.0, v.image_points.shape)
+        views.append(View(v.name, points, v.point_ids, np.where(blurred, 3.0, 0.1)))
+    obs = Observations(obs.image_size, obs.board, views)
+    cal = calibrate(obs, CalibrationOptions(model="brown"))
+    assert cal.quality["corner_noise"]["weighted"]
+    rows = cal.quality["repeatability"]["parameters"]
+    for k, half in enumerate(repeatability.split_halves(len(views))):
+        alone = calibrate(Observations(obs.image_size, obs.board, [views[i] for i in half]),
+                          CalibrationOptions(model="brown", split_half=False))
+        for row in rows:
+            name = row["name"]
+            value = alone.distortion[name] if name in alone.distortion else getattr(alone, name)
+            assert abs(row["halves"][k] - value) < 1e-3 * alone.std[name], name
+
+
 def test_the_predicted_decrease_is_what_a_gauss_newton_step_gains_near_the_solution():
     from zhang_calib.core.lens.camera_model import global_vector
     from zhang_calib.core.lens.distortion import full_vector

@@ -3,7 +3,9 @@
 A standard deviation is a promise about repeatability: shoot the board again, and the lens moves by
 about that much. The split-half check keeps it honestly, with the user's own photos: the even and the
 odd photos (in their order, so each half spans the whole shoot) are calibrated apart with the same
-model and options, each starting from the full solution, and their two lenses are compared with what
+model and options, each starting from the full solution and with each point weighed as the full
+calibration weighed it (by its detected precision and the same s_0, core/solve/point_weights.py), and
+their two lenses are compared with what
 the result states. For a half, that is its pixel-noise covariance with each parameter widened as the
 full calibration widened it (core/trust/view_jackknife.py; the full set's views, twice as many, are
 the better judge of how far they disagree):
@@ -34,7 +36,7 @@ from ..lens.distortion import full_vector
 from ..lens.observed_hull import inside_hull
 from ..options import CalibrationOptions
 from ..rotation import rodrigues_to_matrix
-from ..solve import stages
+from ..solve import point_weights, stages
 from ..types import Calibration, Observations
 from . import uncertainty
 from .model_choice import candidate_options
@@ -93,12 +95,24 @@ def _fit_half(obs: Observations, cal: Calibration, options: CalibrationOptions, 
     problem = stages.prepare(half, options, checked=True)  # views of `obs`, checked when `cal` was made
     g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
     poses = np.array([np.concatenate([cal.views[i].rvec, cal.views[i].tvec]) for i in indices])
-    fit = stages.robust_pass(problem, refine_from(problem, g, poses, _start_from(full, problem, g, poses, indices)))
+    problem.point_weights = full_fit_weights(problem, cal)
+    start = _start_from(full, problem, g, poses, indices) if problem.point_weights is None else None
+    fit = stages.robust_pass(problem, refine_from(problem, g, poses, start))
     if options.rejection_sigma:  # without rejection the outlier pass only names suspects: not needed here
         fit = stages.outlier_pass(problem, fit)
     stages.check_fit(problem, fit)
     inlier = problem.pts.valid & ~fit.rejected
     return fit.result.g, uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views)
+
+
+def full_fit_weights(problem: stages.Problem, cal: Calibration) -> np.ndarray | None:
+    """(S,) the weights the full calibration gave the half's points, or None where it weighed none:
+    each point by its detected precision with the full fit's s_0 (stages.refine), scaled to a median of
+    1 over the half (a common factor, which moves neither the fit nor its covariance)."""
+    noise = (cal.quality or {}).get("corner_noise") or {}
+    if problem.point_std is None or not problem.options.weigh_points or not noise.get("weighted"):
+        return None
+    return point_weights.weights(problem.point_std, problem.pts.valid, float(noise.get("unexplained_px", 0.0)))
 
 
 def _start_from(full: RefineResult | None, problem: stages.Problem, g: np.ndarray, poses: np.ndarray,
@@ -129,14 +143,17 @@ def _start_from(full: RefineResult | None, problem: stages.Problem, g: np.ndarra
 
 def refine_from(problem: stages.Problem, g: np.ndarray, poses: np.ndarray, start: tuple | None = None) -> stages.Fit:
     """The half's refinement from the full solution: nearly Gauss-Newton's steps from it (HALF_DAMPING),
-    to a tolerance far below the halves' own uncertainty (HALF_TOLERANCE, HALF_PREDICTED); `start`: its
-    (cost, residuals, blocks) there, if known (`_start_from`)."""
+    to a tolerance far below the halves' own uncertainty (HALF_TOLERANCE, HALF_PREDICTED), each point
+    weighed by `problem.point_weights` (None: all alike); `start`: its (cost, residuals, blocks)
+    there, if known (`_start_from`)."""
+    weights = problem.pts.valid.astype(float) if problem.point_weights is None else problem.point_weights
     param = make_parametrisation(g, problem.free_names, tie_aspect=problem.options.fix_aspect,
                                  model=problem.options.model)
     result = levenberg_marquardt(g, poses, problem.pts, param, max_iterations=HALF_ITERATIONS,
                                  relative_tolerance=HALF_TOLERANCE, raise_on_limit=False, damping=HALF_DAMPING,
-                                 predicted_tolerance=HALF_PREDICTED, start=start)
-    return stages.Fit(result, param, problem.pts.valid.astype(float), np.zeros(len(problem.pts.valid), bool))
+                                 predicted_tolerance=HALF_PREDICTED, start=start,
+                                 weights=problem.point_weights)
+    return stages.Fit(result, param, weights, np.zeros(len(problem.pts.valid), bool))
 
 
 def stated_factors(cal: Calibration) -> np.ndarray:
