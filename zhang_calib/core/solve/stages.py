@@ -40,6 +40,10 @@ ROBUST_ROUNDS = 20
 OUTLIER_ROUNDS = 10
 #: Where the reweighting has settled: no weight moves by more than this.
 WEIGHT_TOLERANCE = 1e-6
+#: The refinement also stops, at an accepted point, when the Gauss-Newton step from it would lower the
+#: cost by less than this share (refine.predicted_decrease): what is left moves a parameter by at most
+#: sqrt(share x degrees of freedom) of its sigma, 2e-3 sigma for 40,000 residuals.
+PREDICTED_TOLERANCE = 1e-10
 
 Progress = Callable[[str, float], None]
 
@@ -344,7 +348,7 @@ def refine(problem: Problem, start: Seed) -> Fit:
             f"{n_points} points give {2 * n_points} equations for {n_params} unknowns; "
             "add views or points, or fix parameters"
         )
-    result = levenberg_marquardt(start.g, start.poses, problem.pts, param)
+    result = levenberg_marquardt(start.g, start.poses, problem.pts, param, predicted_tolerance=PREDICTED_TOLERANCE)
     weights = problem.pts.valid.astype(float)
     if problem.point_std is not None:
         problem.unexplained_px = point_weights.unexplained_px(result.residuals, problem.point_std,
@@ -352,7 +356,8 @@ def refine(problem: Problem, start: Seed) -> Fit:
     if problem.point_std is not None and problem.options.weigh_points:  # by each point's precision
         weights = point_weights.weights(problem.point_std, problem.pts.valid, problem.unexplained_px)
         problem.point_weights = weights
-        result = levenberg_marquardt(result.g, result.poses, problem.pts, param, weights=weights)
+        result = levenberg_marquardt(result.g, result.poses, problem.pts, param, weights=weights,
+                                     predicted_tolerance=PREDICTED_TOLERANCE)
     return Fit(result, param, weights, np.zeros(len(weights), dtype=bool))
 
 
