@@ -82,3 +82,29 @@ def test_saving_never_leaves_half_a_file(tmp_path, scene):
     with pytest.raises(ValueError):
         save_calibration(cal, target)
     assert target.read_text() == "previous result"
+
+
+def test_every_view_read_at_once_is_each_view_read_alone_and_the_first_problem_is_named(scene):
+    from zhang_calib.core import io
+    from zhang_calib.core.io import observations_to_json
+
+    obs, _ = scene
+    data = json.loads(json.dumps(observations_to_json(obs)))
+    data["views"][1]["image_points"][2] = [3, 4.5]  # whole numbers read as numbers too
+    del data["views"][2]["point_ids"]
+    read = observations_from_json(data)
+    for raw, view in zip(data["views"], read.views):
+        alone = io._numbers(raw["image_points"], "o", "p", 2)
+        assert view.image_points.dtype == alone.dtype and np.array_equal(view.image_points, alone)
+        ids = io._whole_numbers(raw["point_ids"], "o", "i") if "point_ids" in raw else np.arange(len(alone))
+        assert view.point_ids.dtype == ids.dtype and np.array_equal(view.point_ids, ids)
+    # A later view's bad points do not hide an earlier view's bad ids: views are judged in order.
+    data["views"][0]["point_ids"][0] = 0.5
+    data["views"][1]["image_points"][0][0] = "x"
+    with pytest.raises(InputError, match=r"view 'view0000' point_ids must hold whole numbers only, not 0.5"):
+        observations_from_json(data)
+    data["views"][0]["point_ids"][0] = 0
+    with pytest.raises(InputError, match=r"view 'view0001' image_points must hold numbers only, not 'x'"):
+        observations_from_json(data)
+    data["views"][1]["image_points"][0][0] = 2 ** 70  # beyond numpy's integers: still read as a number
+    assert observations_from_json(data).views[1].image_points[0, 0] == 2.0 ** 70

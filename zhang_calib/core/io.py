@@ -143,18 +143,51 @@ def observations_to_json(obs: Observations) -> dict[str, Any]:
     }
 
 
+def _every_view_arrays(raws: list[dict]) -> tuple[list, list] | None:
+    """(each view's image points (n_i, 2), each view's point ids or None where it gives none), checked
+    and converted for all views at once: the types gathered in C over every view's numbers, one
+    conversion. None when some view's would be refused (or are not plainly lists): each view is then
+    read on its own, in order, for the message naming the first problem (`_numbers`, `_whole_numbers`)."""
+    if not all(type(raw.get("image_points")) is list for raw in raws):
+        return None
+    rows = list(itertools.chain.from_iterable(raw["image_points"] for raw in raws))
+    if not set(map(type, rows)) <= {list} or (rows and set(map(len, rows)) != {2}):
+        return None
+    flat = list(itertools.chain.from_iterable(rows))
+    given = [raw.get("point_ids") for raw in raws]
+    lists = [ids for ids in given if ids is not None]
+    if not all(type(ids) is list for ids in lists):
+        return None
+    every = list(itertools.chain.from_iterable(lists))
+    if not (set(map(type, flat)) <= _NUMBER_TYPES and set(map(type, every)) <= {int}):
+        return None
+    try:
+        points, ids = np.array(flat, dtype=float).reshape(-1, 2), np.array(every, dtype=int)
+    except (OverflowError, ValueError):  # an integer beyond what numpy holds: each view's own message
+        return None
+    if not np.all(np.isfinite(points)):
+        return None
+    points = np.split(points, np.cumsum([len(raw["image_points"]) for raw in raws])[:-1]) if raws else []
+    by_view = iter(np.split(ids, np.cumsum([len(i) for i in lists])[:-1]) if lists else [])
+    return points, [None if i is None else next(by_view) for i in given]
+
+
 def observations_from_json(data: dict[str, Any], where: str = "observations") -> Observations:
     """Observations from their JSON, every field checked for its type (InputError naming the field)."""
     width, height = _image_size(data, where)
     board = _board_from_json(data.get("board"), where)
     views = []
-    for i, raw in enumerate(_views(data, where)):
+    raws = _views(data, where)
+    known = _every_view_arrays(raws)
+    for i, raw in enumerate(raws):
         name = _view_name(raw, i, where)
         if "image_points" not in raw:
             raise InputError(f"{where}: view {name!r} has no list of [u, v] image_points")
-        points = _numbers(raw["image_points"], where, f"view {name!r} image_points", 2)
+        points = _numbers(raw["image_points"], where, f"view {name!r} image_points", 2) if known is None \
+            else known[0][i]
         if raw.get("point_ids") is not None:
-            ids = _whole_numbers(raw["point_ids"], where, f"view {name!r} point_ids")
+            ids = _whole_numbers(raw["point_ids"], where, f"view {name!r} point_ids") if known is None \
+                else known[1][i]
         else:
             if len(points) != len(board.object_points):
                 raise InputError(
