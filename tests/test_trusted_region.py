@@ -249,3 +249,18 @@ def test_a_dash_cameras_photos_are_trusted_only_where_the_models_agree():
     assert 0.05 < quality["trusted"]["fraction"] < 0.2 and untrusted["model_doubt"] > 0.5 and untrusted["std"] > 0.8
     assert quality["trusted"]["fraction"] <= 1 - untrusted["model_doubt"]
     assert any(a.startswith("add photos: radial2 and brown4 differ by up to") for a in quality["advice"])
+
+
+def test_the_pitch_ratios_median_and_lengths_are_numpys_to_the_bit():
+    from zhang_calib.core.trust import trusted_region
+
+    rng = np.random.default_rng(3)
+    for k in range(1, 7):
+        values = rng.normal(size=(5, 7, k)) * 10.0 ** rng.integers(-3, 4, size=(5, 7, 1))
+        values[0, 0, 0] = np.inf
+        assert np.array_equal(trusted_region._median_last(values), np.median(values, axis=-1))
+    steps = rng.normal(size=(9, 11, 2)) * 1e3
+    assert np.array_equal(trusted_region._lengths(steps[..., 0], steps[..., 1]), np.linalg.norm(steps, axis=-1))
+    points = rng.normal(size=(40, 2))
+    low, extent = trusted_region._bounds(points)
+    assert np.array_equal(low, points.min(axis=0)) and np.array_equal(extent, points.max(axis=0) - points.min(axis=0))

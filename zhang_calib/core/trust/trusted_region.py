@@ -71,9 +71,25 @@ def bool_layout(mask: np.ndarray, like: dict) -> dict:
 def _pitch_ratio(pixels: np.ndarray, board: np.ndarray, others: np.ndarray) -> np.ndarray:
     """(..., P) image distance per board distance at each of P corners: the median over its neighbours
     `others` (P, k) of the distances between their (..., P, 2) pixels over those on the (P, 2) board."""
-    image = np.linalg.norm(pixels[..., others, :] - pixels[..., :, None, :], axis=-1)
-    on_board = np.linalg.norm(board[others] - board[:, None, :], axis=-1)
-    return np.median(image / np.maximum(on_board, 1e-300), axis=-1)
+    image = _lengths(*(pixels[..., k][..., others] - pixels[..., k, None] for k in (0, 1)))
+    on_board = _lengths(*(board[others, k] - board[:, k, None] for k in (0, 1)))
+    return _median_last(image / np.maximum(on_board, 1e-300))
+
+
+def _lengths(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+    """sqrt(dx^2 + dy^2): np.linalg.norm's figures over the last axis of (..., 2) steps (the same sum in
+    the same order), from the coordinates apart, without gathering (..., 2) pairs."""
+    return np.sqrt(dx * dx + dy * dy)
+
+
+def _median_last(values: np.ndarray) -> np.ndarray:
+    """np.median over the last axis, from one sort (of a few values: faster than its partition), for
+    finite or infinite values (no NaN): the middle one, or the mean of the middle two."""
+    k = values.shape[-1]
+    ordered = np.sort(values, axis=-1)
+    if k % 2:
+        return ordered[..., k // 2]
+    return (ordered[..., k // 2 - 1] + ordered[..., k // 2]) / 2
 
 
 #: Distances to a corner's neighbours are compared in units of this share of the board's pitch.
@@ -96,10 +112,17 @@ class _Cells(NamedTuple):
     firsts: np.ndarray
 
 
+def _bounds(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(the lowest x and y, the extent from it) of (N, 2) points, one column at a time (the same minima
+    and maxima as a reduction over axis 0, which strides across the rows)."""
+    low = np.array([points[:, 0].min(), points[:, 1].min()])
+    return low, np.array([points[:, 0].max(), points[:, 1].max()]) - low
+
+
 def _cells(points: np.ndarray, low: np.ndarray, size: float) -> _Cells:
     """The (N, 2) `points` in cells of side `size` from the corner `low`."""
     index = np.floor((points - low) / size).astype(np.int64)
-    nx, ny = (int(v) for v in index.max(axis=0) + 1)
+    nx, ny = int(index[:, 0].max()) + 1, int(index[:, 1].max()) + 1
     cell = index[:, 0] * ny + index[:, 1]
     by_cell = np.argsort(cell, kind="stable")
     counts = np.bincount(cell, minlength=nx * ny)
@@ -116,8 +139,7 @@ def _candidates(points: np.ndarray):
     The points go into square cells about their typical spacing across; a point's candidates are those
     of the 5 x 5 cells around its own, so every point within two cells' side of it is one."""
     n = len(points)
-    low = points.min(axis=0)
-    extent = points.max(axis=0) - low
+    low, extent = _bounds(points)
     size = max(float(np.sqrt(extent[0] * extent[1] / n)), float(extent.max()) / n, 1e-300)
     cells = _cells(points, low, size)
     index, nx, ny = cells.index, cells.nx, cells.ny
@@ -271,14 +293,14 @@ def near_data(points: np.ndarray, corners: np.ndarray, reach: np.ndarray) -> np.
     if not (len(corners) and len(flat)):
         return out.reshape(np.shape(points)[:-1])
     longest = float(reach.max())
-    low = corners.min(axis=0)
-    extent = corners.max(axis=0) - low
+    low, extent = _bounds(corners)
     size = max(longest / CELL_FRACTION, float(np.sqrt(extent[0] * extent[1] / MAX_CELLS)),
                float(extent.max()) / MAX_CELLS, 1e-9)
     cells = _cells(corners, low, size)
     index, nx, ny, cell = cells.index, cells.nx, cells.ny, cells.cell
     by_cell, counts, firsts = cells.by_cell, cells.counts, cells.firsts
-    off_centre = np.linalg.norm(corners - (low + (index + 0.5) * size), axis=1)
+    away = corners - (low + (index + 0.5) * size)
+    off_centre = _lengths(away[:, 0], away[:, 1])
     sure, could = np.full(nx * ny, -np.inf), np.full(nx * ny, -np.inf)
     np.maximum.at(sure, cell, reach - off_centre)
     np.maximum.at(could, cell, reach + off_centre)
