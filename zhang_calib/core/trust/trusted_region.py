@@ -307,15 +307,19 @@ def near_data(points: np.ndarray, corners: np.ndarray, reach: np.ndarray) -> np.
     margin = 1e-9 * max(longest, 1.0)  # rounding in the bounds never decides: the corners do
     half = int(np.floor(longest / size)) + 1  # a corner reaches at most this many cells away
     steps = np.arange(-half, half + 1)
-    dx, dy = [a.reshape(-1) for a in np.meshgrid(steps, steps, indexing="ij")]
     reach2 = reach * reach
     for begin in range(0, len(flat), _ROWS):
         p = flat[begin:begin + _ROWS]
         at = np.floor((p - low) / size).astype(np.int64)
-        cx, cy = at[:, 0, None] + dx, at[:, 1, None] + dy  # (P, cells around)
-        real = (cx >= 0) & (cx < nx) & (cy >= 0) & (cy < ny)
-        c = np.where(real, cx * ny + cy, 0)
-        to_centre = np.hypot(p[:, 0, None] - (low[0] + (cx + 0.5) * size), p[:, 1, None] - (low[1] + (cy + 0.5) * size))
+        # The cells around a point are every column of `steps` with every row of them (the column
+        # slowest): each column's and each row's figures are formed once, (P, S), and spread over the
+        # (P, S * S) cells around by broadcasting.
+        cx, cy = at[:, 0, None] + steps, at[:, 1, None] + steps
+        real = (((cx >= 0) & (cx < nx))[:, :, None] & ((cy >= 0) & (cy < ny))[:, None, :]).reshape(len(p), -1)
+        c = np.where(real, ((cx * ny)[:, :, None] + cy[:, None, :]).reshape(len(p), -1), 0)
+        # (sqrt of the squares, not hypot: a last-bit difference in a bound decides nothing, `margin`)
+        ex, ey = p[:, 0, None] - (low[0] + (cx + 0.5) * size), p[:, 1, None] - (low[1] + (cy + 0.5) * size)
+        to_centre = np.sqrt((ex * ex)[:, :, None] + (ey * ey)[:, None, :]).reshape(len(p), -1)
         near = (real & (to_centre <= sure[c] - margin)).any(axis=1)
         row, column = np.nonzero(real & (to_centre <= could[c] + margin) & ~near[:, None])
         if len(row):
