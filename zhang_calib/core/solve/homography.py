@@ -95,8 +95,9 @@ def _null_vectors(b: np.ndarray, m: np.ndarray, valid: np.ndarray, names: list[s
     P = np.empty((n, slots, 9))
     P[..., 0:2] = b * w[..., None]
     P[..., 2] = w
-    P[..., 3:6] = P[..., 0:3] * m[..., 0:1]
-    P[..., 6:9] = P[..., 0:3] * m[..., 1:2]
+    for j in range(3):  # column by column into place: a broadcast product into strided columns is slower
+        np.multiply(P[..., j], m[..., 0], out=P[..., 3 + j])
+        np.multiply(P[..., j], m[..., 1], out=P[..., 6 + j])
     N = _dlt_normal_matrix(np.transpose(P, (0, 2, 1)) @ P)
     values, vectors = np.linalg.eigh(N)  # ascending
     h = vectors[:, :, 0]
@@ -162,13 +163,14 @@ def _refine(Hn: np.ndarray, b: np.ndarray, m: np.ndarray, valid: np.ndarray, ite
     mask = valid.astype(float)
 
     def residuals(H, b, m, mask):
-        u, v, _ = _project(H, b)
-        return np.stack([(u - m[..., 0]) * mask, (v - m[..., 1]) * mask], axis=1)  # (n, 2, m)
+        """(the (n, 2, m) residuals, the projection (u, v, w) they come from)."""
+        u, v, w = _project(H, b)
+        return np.stack([(u - m[..., 0]) * mask, (v - m[..., 1]) * mask], axis=1), (u, v, w)
 
     def cost(r):
         return np.einsum("nij,nij->n", r, r)
 
-    r = residuals(Hn, b, m, mask)
+    r, uvw = residuals(Hn, b, m, mask)  # uvw: each view's projection (u, v, w) at its current H, as r
     c = cost(r)
     lam = np.full(n, 1e-3)
     active = np.ones(n, dtype=bool)
@@ -178,17 +180,19 @@ def _refine(Hn: np.ndarray, b: np.ndarray, m: np.ndarray, valid: np.ndarray, ite
         k = len(idx)
         X = bi[..., 0]
         Y = bi[..., 1]
-        u, v, w = _project(H, bi)
+        u, v, w = (a[idx] for a in uvw)
         iw = maski / w
         # The Jacobian's u rows are [Q, 0, -uQ'] and its v rows [0, Q, -vQ'], Q = [X, Y, 1] / w a point
         # and Q' its first two entries: J^T J and J^T r come from one (9, 9) and one (9, 2) product of
-        # L = [Q, uQ, vQ], with no zero half of J formed.
+        # L = [Q, uQ, vQ], with no zero half of J formed (column by column into place: a broadcast
+        # product into strided columns is slower).
         L = np.empty((k, b.shape[1], 9))
-        L[..., 0] = X * iw
-        L[..., 1] = Y * iw
+        np.multiply(X, iw, out=L[..., 0])
+        np.multiply(Y, iw, out=L[..., 1])
         L[..., 2] = iw
-        L[..., 3:6] = L[..., 0:3] * u[..., None]
-        L[..., 6:9] = L[..., 0:3] * v[..., None]
+        for j in range(3):
+            np.multiply(L[..., j], u, out=L[..., 3 + j])
+            np.multiply(L[..., j], v, out=L[..., 6 + j])
         Lt = np.transpose(L, (0, 2, 1))
         G = Lt @ L
         Gr = Lt @ np.transpose(ri, (0, 2, 1))  # (k, 9, 2): columns L^T r_u, L^T r_v
@@ -202,12 +206,14 @@ def _refine(Hn: np.ndarray, b: np.ndarray, m: np.ndarray, valid: np.ndarray, ite
         candidate = H.reshape(k, 9).copy()
         candidate[:, :8] += step
         candidate = candidate.reshape(k, 3, 3)
-        r_new = residuals(candidate, bi, mi, maski)
+        r_new, uvw_new = residuals(candidate, bi, mi, maski)
         c_new = cost(r_new)
         better = c_new < ci
         gain = np.where(better, (ci - c_new) / np.maximum(ci, 1e-300), 0.0)
         Hn[idx] = np.where(better[:, None, None], candidate, H)
         r[idx] = np.where(better[:, None, None], r_new, ri)
+        for kept, new in zip(uvw, uvw_new):
+            kept[idx[better]] = new[better]
         c[idx] = np.where(better, c_new, ci)
         lam[idx] = np.where(better, np.maximum(lami / 10, 1e-12), lami * 10)
         # An ML homography only seeds the closed form: a relative gain of 1e-10 is converged enough.
