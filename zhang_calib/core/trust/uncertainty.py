@@ -98,7 +98,8 @@ def estimate(result: RefineResult, param: Parametrisation, weights, inlier, n_vi
     V_inv = np.linalg.inv(result.V)
     Y = np.einsum("nij,npj->nip", V_inv, result.W)  # V^-1 W^T, (n, 6, p)
     cov_pose = V_inv + (Y @ S_inv) @ np.transpose(Y, (0, 2, 1))  # Y S^-1 Y^T, view by view
-    pose_std = [np.sqrt(np.maximum(np.diagonal(c), 0.0) * sigma2) for c in cov_pose]
+    # each view's row of std, from all views' diagonals at once
+    pose_std = list(np.sqrt(np.maximum(np.diagonal(cov_pose, axis1=1, axis2=2), 0.0) * sigma2))
     return Uncertainty(std=std, covariance=cov_g, pose_std=pose_std, sigma_px=float(np.sqrt(sigma2)),
                        warnings=warnings, noise_std=noise_std, noise_covariance=noise_cov_g,
                        views=views)
