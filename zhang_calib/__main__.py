@@ -9,11 +9,19 @@ except KeyboardInterrupt:  # Ctrl-C while the program is still loading: the same
 
 
 def _nothing_left_to_run() -> bool:
-    """Whether leaving now skips nothing but unloading: no callback registered to run at exit (atexit,
+    """Whether leaving now skips nothing but unloading: this module is the program (`python -m
+    zhang_calib` itself, not run by a profiler, a debugger or another program's runpy, which have
+    work of their own after it), with no callback registered to run at exit (atexit,
     weakref.finalize), no thread but this one, no worker process. Every file of ours is whole and
     closed by then (core/files.py writes each atomically)."""
     import atexit
 
+    callers, frame = [], sys._getframe(2)  # what runs this module (the frame above is the module's own)
+    while frame is not None:
+        callers.append(frame.f_code.co_name)
+        frame = frame.f_back
+    if callers != ["_run_code", "_run_module_as_main"] or sys.gettrace() or sys.getprofile():
+        return False
     count = getattr(atexit, "_ncallbacks", None)
     if count is None or count():
         return False
