@@ -291,6 +291,10 @@ def repeated_texts(arrays) -> list[JSONText]:
 _KEYS: dict[str, str] = {}
 
 
+#: Values written on one line as they are: no object inside, so no call of `_json_parts` of their own.
+_LEAVES = (str, int, float, bool, type(None))
+
+
 def _json_parts(value: Any, indent: str, parts: list[str]) -> None:
     inner = indent + " "
     if isinstance(value, dict) and value:
@@ -303,7 +307,13 @@ def _json_parts(value: Any, indent: str, parts: list[str]) -> None:
                 text = _KEYS[key] = json.dumps(key)
             parts.append(("{\n" if first else ",\n") + inner + text + ": ")
             first = False
-            _json_parts(item, inner, parts)
+            kind = type(item)
+            if kind is JSONText:  # what the branches below would write, without the call (a result's
+                parts.append(item)  # views are some 1,200 such values)
+            elif kind in _LEAVES or (kind is list and not any(issubclass(k, dict) for k in set(map(type, item)))):
+                parts.append(_encode(item))
+            else:
+                _json_parts(item, inner, parts)
         parts.append("\n" + indent + "}")
     elif isinstance(value, (list, tuple)) and any(issubclass(kind, dict) for kind in set(map(type, value))):
         # (the item types gathered first: a view's residuals are hundreds of items, none of them an object)
