@@ -126,6 +126,15 @@ class Fit:
 def stack(obs: Observations) -> StackedPoints:
     """All views' points in one (padded) StackedPoints, view by view."""
     board = obs.board.object_points
+    counts = [len(v.point_ids) for v in obs.views]
+    if counts and min(counts) == max(counts) > 0 and all(len(v.image_points) == len(v.point_ids) for v in obs.views):
+        # As many points in every view (no padding): the board's points for all views in one gather,
+        # the same arrays as from_views makes.
+        n, m = len(counts), counts[0]
+        return StackedPoints(board=np.asarray(board, dtype=float)[np.concatenate([v.point_ids for v in obs.views])],
+                             image=np.concatenate([v.image_points for v in obs.views]).astype(float, copy=False),
+                             view=np.repeat(np.arange(n), m), valid=np.ones(n * m, dtype=bool),
+                             counts=np.array(counts), per_view=m)
     return StackedPoints.from_views([board[v.point_ids] for v in obs.views], [v.image_points for v in obs.views])
 
 
