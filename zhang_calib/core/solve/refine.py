@@ -243,9 +243,9 @@ def levenberg_marquardt(
             close may take a small one, for nearly Gauss-Newton steps.
         predicted_tolerance: also stop, at an accepted point, when the Gauss-Newton step from it would
             lower the cost by less than this share by the normal equations' own model (-e^T H^-1 e,
-            `predicted_decrease`, formed once the measured decrease is below the square root of this
-            share): the point is then final without measuring one more candidate. None: stop on the
-            measured decrease alone.
+            `predicted_decrease`, formed once the measured decrease is below 10 times the square root
+            of this share): the point is then final without measuring one more candidate. None: stop
+            on the measured decrease alone.
         start: (the weighted cost, the (S, 2) unweighted residuals, each view's blocks of
             normal_blocks) at (g0, poses0), of these points, parameters and weights, known already (a
             refinement's `linearised` of the same views): used instead of measuring them again.
@@ -303,9 +303,11 @@ def levenberg_marquardt(
         if covariance or not (done or iterations == max_iterations):  # the normal equations at the point
             blocks = _blocks(stack)
             U, e_c, W, V, e_v = _summed(blocks)
-            # Checked only once the measured decrease is below sqrt(tolerance): before that, even
-            # Gauss-Newton's quadratic convergence does not take the next gain below the tolerance.
-            if (predicted_tolerance is not None and not done and last_decrease < np.sqrt(predicted_tolerance)
+            # Checked only once the measured decrease is below 10 sqrt(tolerance): near the solution
+            # the next gain is about the square of the last one times a few hundredths (150 x 140:
+            # 2.7e-5, then 2.2e-11; a split-half's 4.6e-4, then 9e-9), so before that it is not
+            # below the tolerance.
+            if (predicted_tolerance is not None and not done and last_decrease < 10 * np.sqrt(predicted_tolerance)
                     and predicted_decrease(U, e_c, W, V, e_v) < predicted_tolerance * cost):
                 done = f"converged: the next step would lower the cost by less than {predicted_tolerance:g}"
         else:

@@ -44,6 +44,10 @@ WEIGHT_TOLERANCE = 1e-6
 #: cost by less than this share (refine.predicted_decrease): what is left moves a parameter by at most
 #: sqrt(share x degrees of freedom) of its sigma, 2e-3 sigma for 40,000 residuals.
 PREDICTED_TOLERANCE = 1e-10
+#: The refinement's first damping, a share of the normal equations' diagonal: the closed form's start is
+#: close enough for nearly Gauss-Newton steps (random_scene's sets of 8 to 160 views: 61 iterations in
+#: all where 1e-4 took 66; 150 x 140: 3 instead of 4).
+FIRST_DAMPING = 1e-5
 
 Progress = Callable[[str, float], None]
 
@@ -357,7 +361,8 @@ def refine(problem: Problem, start: Seed) -> Fit:
             f"{n_points} points give {2 * n_points} equations for {n_params} unknowns; "
             "add views or points, or fix parameters"
         )
-    result = levenberg_marquardt(start.g, start.poses, problem.pts, param, predicted_tolerance=PREDICTED_TOLERANCE)
+    result = levenberg_marquardt(start.g, start.poses, problem.pts, param, predicted_tolerance=PREDICTED_TOLERANCE,
+                                 damping=FIRST_DAMPING)
     weights = problem.pts.valid.astype(float)
     if problem.point_std is not None:
         problem.unexplained_px = point_weights.unexplained_px(result.residuals, problem.point_std,
@@ -366,7 +371,7 @@ def refine(problem: Problem, start: Seed) -> Fit:
         weights = point_weights.weights(problem.point_std, problem.pts.valid, problem.unexplained_px)
         problem.point_weights = weights
         result = levenberg_marquardt(result.g, result.poses, problem.pts, param, weights=weights,
-                                     predicted_tolerance=PREDICTED_TOLERANCE)
+                                     predicted_tolerance=PREDICTED_TOLERANCE, damping=FIRST_DAMPING)
     return Fit(result, param, weights, np.zeros(len(weights), dtype=bool))
 
 
