@@ -102,7 +102,7 @@ def _fit_half(obs: Observations, cal: Calibration, options: CalibrationOptions, 
         fit = stages.outlier_pass(problem, fit)
     stages.check_fit(problem, fit)
     inlier = problem.pts.valid & ~fit.rejected
-    return fit.result.g, uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views)
+    return fit.result.g, uncertainty.estimate(fit.result, fit.param, fit.weights, inlier, problem.n_views, poses=False)
 
 
 def full_fit_weights(problem: stages.Problem, cal: Calibration) -> np.ndarray | None:

@@ -51,11 +51,12 @@ class Uncertainty:
 
 
 def estimate(result: RefineResult, param: Parametrisation, weights, inlier, n_views: int,
-             pts: StackedPoints | None = None) -> Uncertainty:
+             pts: StackedPoints | None = None, poses: bool = True) -> Uncertainty:
     """Standard deviations at the optimum; DegenerateGeometryError if the normal matrix is singular.
 
     With `pts` (the stacked points the fit used) the views are compared (module docstring) and the
-    covariance and std are the larger of the two where they differ; without, pixel noise alone."""
+    covariance and std are the larger of the two where they differ; without, pixel noise alone.
+    `poses`: also each view's pose std (else its pose_std is empty: for a lens wanted alone)."""
     r2 = np.einsum("ni,ni->n", result.residuals, result.residuals)
     n_obs = 2 * int(inlier.sum())
     n_params = len(param.names) + 6 * n_views
@@ -95,11 +96,13 @@ def estimate(result: RefineResult, param: Parametrisation, weights, inlier, n_vi
         warnings.extend(view_jackknife.warnings(views))
     cov_g, std = deviations(cov_c)
 
-    V_inv = np.linalg.inv(result.V)
-    Y = np.einsum("nij,npj->nip", V_inv, result.W)  # V^-1 W^T, (n, 6, p)
-    cov_pose = V_inv + (Y @ S_inv) @ np.transpose(Y, (0, 2, 1))  # Y S^-1 Y^T, view by view
-    # each view's row of std, from all views' diagonals at once
-    pose_std = list(np.sqrt(np.maximum(np.diagonal(cov_pose, axis1=1, axis2=2), 0.0) * sigma2))
+    pose_std = []
+    if poses:
+        V_inv = np.linalg.inv(result.V)
+        Y = np.einsum("nij,npj->nip", V_inv, result.W)  # V^-1 W^T, (n, 6, p)
+        cov_pose = V_inv + (Y @ S_inv) @ np.transpose(Y, (0, 2, 1))  # Y S^-1 Y^T, view by view
+        # each view's row of std, from all views' diagonals at once
+        pose_std = list(np.sqrt(np.maximum(np.diagonal(cov_pose, axis1=1, axis2=2), 0.0) * sigma2))
     return Uncertainty(std=std, covariance=cov_g, pose_std=pose_std, sigma_px=float(np.sqrt(sigma2)),
                        warnings=warnings, noise_std=noise_std, noise_covariance=noise_cov_g,
                        views=views)
