@@ -302,7 +302,7 @@ def jacobian_stack(g: np.ndarray, poses: np.ndarray, pts: StackedPoints, rows=No
     return stack
 
 
-def project_camera_points(g: np.ndarray, points: np.ndarray, model: str = "brown"):
+def project_camera_points(g: np.ndarray, points: np.ndarray, model: str = "brown", by_g: bool = True):
     """Pixels of points in the camera frame, with the derivatives the uncertainty needs.
 
     Args:
@@ -310,33 +310,36 @@ def project_camera_points(g: np.ndarray, points: np.ndarray, model: str = "brown
         points: (N, 3) points (or ray directions) in the camera frame: z > 0 for the polynomial and
             division models; any direction but straight backwards for the fisheye.
         model: the lens model (module docstring).
+        by_g: also d uv / d g (False: d_g is None, for a caller that moves the points alone).
     Returns:
         uv: (N, 2) pixels;
         d_g: (N, 2, N_GLOBAL) d uv / d g (zero in the coefficient slots the model does not use);
         d_point: (N, 2, 3) d uv / d point.
     """
     points = np.asarray(points, dtype=float).reshape(-1, 3)
-    (xd, yd), d_cam, d_coef = lens_derivatives(model, points[:, 0], points[:, 1], points[:, 2], g[5:])
+    (xd, yd), d_cam, d_coef = lens_derivatives(model, points[:, 0], points[:, 1], points[:, 2], g[5:],
+                                               range(len(FULL_ORDER)) if by_g else ())
     fx, fy, skew, cx, cy = g[:5]
     fx = focal_x(g, model)
     anamorphic = family(model) == ANAMORPHIC
     n = len(points)
     uv = np.stack([fx * xd + skew * yd + cx, fy * yd + cy], axis=-1)
-    d_g = np.zeros((n, 2, len(g)))
-    if anamorphic:  # fx = fy / squeeze
-        d_g[:, 0, 1] = xd / g[SQUEEZE_ROW]
-        d_g[:, 0, SQUEEZE_ROW] = -fx / g[SQUEEZE_ROW] * xd
-    else:
-        d_g[:, 0, 0] = xd
-    d_g[:, 1, 1] = yd
-    d_g[:, 0, 2] = yd
-    d_g[:, 0, 3] = 1.0
-    d_g[:, 1, 4] = 1.0
-    for k, pair in enumerate(d_coef):
-        if pair is not None:
-            dxc, dyc = pair
-            d_g[:, 0, 5 + k] += fx * dxc + skew * dyc
-            d_g[:, 1, 5 + k] = fy * dyc
+    d_g = np.zeros((n, 2, len(g))) if by_g else None
+    if by_g:
+        if anamorphic:  # fx = fy / squeeze
+            d_g[:, 0, 1] = xd / g[SQUEEZE_ROW]
+            d_g[:, 0, SQUEEZE_ROW] = -fx / g[SQUEEZE_ROW] * xd
+        else:
+            d_g[:, 0, 0] = xd
+        d_g[:, 1, 1] = yd
+        d_g[:, 0, 2] = yd
+        d_g[:, 0, 3] = 1.0
+        d_g[:, 1, 4] = 1.0
+        for k, pair in enumerate(d_coef):
+            if pair is not None:
+                dxc, dyc = pair
+                d_g[:, 0, 5 + k] += fx * dxc + skew * dyc
+                d_g[:, 1, 5 + k] = fy * dyc
     # uv <- A (xd, yd) <- d_cam point, A = [[fx, skew], [0, fy]]; filled column by column (no (N, 2, 3)
     # temporaries: the quality maps call this on every pixel of a grid).
     d_point = np.empty((n, 2, 3))

@@ -169,7 +169,7 @@ def align_rotation(g: np.ndarray, points: np.ndarray, target: np.ndarray, model:
     w = np.zeros(3)
     for _ in range(rounds):
         turned = points @ rodrigues_to_matrix(w).T
-        uv, _, d_point = project_camera_points(g, turned, model=model)
+        uv, _, d_point = project_camera_points(g, turned, model=model, by_g=False)
         J = rotation_jacobian(d_point, turned).reshape(-1, 3)
         w = w - np.linalg.lstsq(J, (uv - target).reshape(-1), rcond=None)[0]
     return w
@@ -198,10 +198,10 @@ def projection_difference(cal: Calibration, corners: list[np.ndarray], lenses: l
         d_rotation = rotation_jacobian(d_point, region)
         aligned_jacobians.append(aligned(d_g, d_rotation, aligning_operator(d_g, d_rotation)))
     (g_a, model_a, _, _), (g_b, model_b, _, _) = lenses
-    uv_a = project_camera_points(g_a, region, model=model_a)[0]
+    uv_a = project_camera_points(g_a, region, model=model_a, by_g=False)[0]
     w = align_rotation(g_b, region, uv_a, model_b)
-    apart = np.linalg.norm(uv_a - project_camera_points(g_b, region @ rodrigues_to_matrix(w).T, model=model_b)[0],
-                           axis=1)
+    uv_b = project_camera_points(g_b, region @ rodrigues_to_matrix(w).T, model=model_b, by_g=False)[0]
+    apart = np.linalg.norm(uv_a - uv_b, axis=1)
 
     def spread(slot: int) -> np.ndarray:  # (N, 2, 2) the predicted covariance of d at each point
         # M C M^T point by point, as two batched products (one three-operand einsum loops over all five)
