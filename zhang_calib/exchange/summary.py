@@ -4,6 +4,8 @@ from __future__ import annotations
 import math
 import os
 
+import numpy as np
+
 from ..core.lens.distortion import model_names
 from ..core.files import write_text
 from ..core.tools.overscan import required_overscan
@@ -141,7 +143,7 @@ def summary_text(cal: Calibration, warnings: bool = True) -> str:
     flagged = {v.name for v in flagged_views(cal)}
     for view in cal.views:
         mark = "  <- over twice the median" if view.name in flagged else ""
-        lines.append(f"  {view.name:<24} {view.rms_px:.4f} px  ({int(view.inlier.sum())} points){mark}")
+        lines.append(f"  {view.name:<24} {view.rms_px:.4f} px  ({np.count_nonzero(view.inlier)} points){mark}")
     lines += quality_lines(cal)
     if warnings:
         lines += [f"warning: {warning}" for warning in cal.warnings]
