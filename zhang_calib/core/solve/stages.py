@@ -46,7 +46,8 @@ WEIGHT_TOLERANCE = 1e-6
 PREDICTED_TOLERANCE = 1e-10
 #: The refinement's first damping, a share of the normal equations' diagonal: the closed form's start is
 #: close enough for nearly Gauss-Newton steps (random_scene's sets of 8 to 160 views: 61 iterations in
-#: all where 1e-4 took 66; 150 x 140: 3 instead of 4).
+#: all where 1e-4 took 66; 150 x 140: 3 instead of 4; the eight models on 60 random views and on the
+#: sample photos: 265 projections with derivatives where 1e-4 took 274, one model's four more).
 FIRST_DAMPING = 1e-5
 
 Progress = Callable[[str, float], None]
