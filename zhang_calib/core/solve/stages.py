@@ -40,6 +40,15 @@ ROBUST_ROUNDS = 20
 OUTLIER_ROUNDS = 10
 #: Where the reweighting has settled: no weight moves by more than this.
 WEIGHT_TOLERANCE = 1e-6
+#: The refinement also stops, at an accepted point, when the Gauss-Newton step from it would lower the
+#: cost by less than this share (refine.predicted_decrease): what is left moves a parameter by at most
+#: sqrt(share x degrees of freedom) of its sigma, 2e-3 sigma for 40,000 residuals.
+PREDICTED_TOLERANCE = 1e-10
+#: The refinement's first damping, a share of the normal equations' diagonal: the closed form's start is
+#: close enough for nearly Gauss-Newton steps (random_scene's sets of 8 to 160 views: 61 iterations in
+#: all where 1e-4 took 66; 150 x 140: 3 instead of 4; the eight models on 60 random views and on the
+#: sample photos: 265 projections with derivatives where 1e-4 took 274, one model's four more).
+FIRST_DAMPING = 1e-5
 
 Progress = Callable[[str, float], None]
 
@@ -122,6 +131,15 @@ class Fit:
 def stack(obs: Observations) -> StackedPoints:
     """All views' points in one (padded) StackedPoints, view by view."""
     board = obs.board.object_points
+    counts = [len(v.point_ids) for v in obs.views]
+    if counts and min(counts) == max(counts) > 0 and all(len(v.image_points) == len(v.point_ids) for v in obs.views):
+        # As many points in every view (no padding): the board's points for all views in one gather,
+        # the same arrays as from_views makes.
+        n, m = len(counts), counts[0]
+        return StackedPoints(board=np.asarray(board, dtype=float)[np.concatenate([v.point_ids for v in obs.views])],
+                             image=np.concatenate([v.image_points for v in obs.views]).astype(float, copy=False),
+                             view=np.repeat(np.arange(n), m), valid=np.ones(n * m, dtype=bool),
+                             counts=np.array(counts), per_view=m)
     return StackedPoints.from_views([board[v.point_ids] for v in obs.views], [v.image_points for v in obs.views])
 
 
@@ -344,7 +362,8 @@ def refine(problem: Problem, start: Seed) -> Fit:
             f"{n_points} points give {2 * n_points} equations for {n_params} unknowns; "
             "add views or points, or fix parameters"
         )
-    result = levenberg_marquardt(start.g, start.poses, problem.pts, param)
+    result = levenberg_marquardt(start.g, start.poses, problem.pts, param, predicted_tolerance=PREDICTED_TOLERANCE,
+                                 damping=FIRST_DAMPING)
     weights = problem.pts.valid.astype(float)
     if problem.point_std is not None:
         problem.unexplained_px = point_weights.unexplained_px(result.residuals, problem.point_std,
@@ -352,7 +371,8 @@ def refine(problem: Problem, start: Seed) -> Fit:
     if problem.point_std is not None and problem.options.weigh_points:  # by each point's precision
         weights = point_weights.weights(problem.point_std, problem.pts.valid, problem.unexplained_px)
         problem.point_weights = weights
-        result = levenberg_marquardt(result.g, result.poses, problem.pts, param, weights=weights)
+        result = levenberg_marquardt(result.g, result.poses, problem.pts, param, weights=weights,
+                                     predicted_tolerance=PREDICTED_TOLERANCE, damping=FIRST_DAMPING)
     return Fit(result, param, weights, np.zeros(len(weights), dtype=bool))
 
 
