@@ -2,7 +2,7 @@
 
 `distortion.distort` maps ideal normalised points to distorted ones (docs/conventions.md). Going back
 has no closed form, so this module solves distort(xy) = xd per point with Newton's method on the
-analytic Jacobian (`distortion.distort_jacobians`), with a backtracking line search, and reports for
+analytic Jacobian (`distortion.distort_xy_derivatives`), with a backtracking line search, and reports for
 every point whether it converged.
 
 A polynomial model is only a lens inside the radius where it stops being monotonic: past that radius
@@ -27,7 +27,7 @@ import numpy as np
 
 from . import anamorphic, division, fisheye
 from .camera_model import lens
-from .distortion import (ANAMORPHIC, DIVISION, FISHEYE, POLYNOMIAL, anamorphic_values, distort, distort_jacobians,
+from .distortion import (ANAMORPHIC, DIVISION, FISHEYE, POLYNOMIAL, anamorphic_values, distort, distort_xy_derivatives,
                          family, fisheye_k)
 from .projection import normalised_from_pixels, pixels_from_normalised
 
@@ -106,9 +106,16 @@ def valid_ideal(xy: np.ndarray, full: np.ndarray, fold_r2: float | None = None, 
     flat = np.asarray(xy, dtype=float).reshape(-1, 2)
     r2 = np.einsum("ij,ij->i", flat, flat)
     ok = np.isfinite(r2) & (r2 < fold_r2)
-    _, d_xy, _ = distort_jacobians(np.where(ok[:, None], flat, 0.0), full, model)
-    det = d_xy[:, 0, 0] * d_xy[:, 1, 1] - d_xy[:, 0, 1] * d_xy[:, 1, 0]
+    (a, b), (c, d) = _point_jacobian(np.where(ok[:, None], flat, 0.0), full, model)
+    det = a * d - b * c
     return (ok & (det > 0)).reshape(np.shape(xy)[:-1])
+
+
+def _point_jacobian(xy: np.ndarray, full: np.ndarray, model: str):
+    """((dxd/dx, dxd/dy), (dyd/dx, dyd/dy)) at (N, 2) ideal points, each (N,): `distort_jacobians`'
+    d_xy without the coefficients' derivatives, which neither the solve nor the fold test needs."""
+    _, d_xy, _ = distort_xy_derivatives(model, xy[:, 0], xy[:, 1], full, ())
+    return d_xy
 
 
 def _solve_chunk(xd, full, fold_r2, tol, max_iter, model):
@@ -128,14 +135,14 @@ def _solve_chunk(xd, full, fold_r2, tol, max_iter, model):
         if len(idx) == 0:
             break
         p = xy[idx]
-        _, J, _ = distort_jacobians(p, full, model)
-        det = J[:, 0, 0] * J[:, 1, 1] - J[:, 0, 1] * J[:, 1, 0]
+        (j00, j01), (j10, j11) = _point_jacobian(p, full, model)
+        det = j00 * j11 - j01 * j10
         singular = ~(np.abs(det) > 1e-300)
         det = np.where(singular, 1.0, det)
         r = residual[idx]
         step = np.empty_like(p)
-        step[:, 0] = (J[:, 1, 1] * r[:, 0] - J[:, 0, 1] * r[:, 1]) / det
-        step[:, 1] = (-J[:, 1, 0] * r[:, 0] + J[:, 0, 0] * r[:, 1]) / det
+        step[:, 0] = (j11 * r[:, 0] - j01 * r[:, 1]) / det
+        step[:, 1] = (-j10 * r[:, 0] + j00 * r[:, 1]) / det
         # Backtrack: halve the step until the residual shrinks and the point stays unfolded.
         scale = np.ones(len(idx))
         accepted = np.zeros(len(idx), bool)
