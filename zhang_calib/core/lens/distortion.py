@@ -282,8 +282,17 @@ def distort_jacobians(xy: np.ndarray, full: np.ndarray, model: str = "brown"):
     """
     (xd, yd), d_xy, d_coef = distort_xy_derivatives(model, xy[:, 0], xy[:, 1], full)
     d_coef = d_coef[:len(full)]  # a polynomial model's vector may stop at its six slots
-    jac_xy = np.stack([np.stack(row, axis=-1) for row in d_xy], axis=-2)
-    zero = np.zeros_like(xd)
-    jac_coef = np.stack([np.stack(pair if pair is not None else (zero, zero), axis=-1) for pair in d_coef],
-                        axis=-1)
-    return np.stack([xd, yd], axis=-1), jac_xy, jac_coef
+    # Filled in place: the same values as stacking them, without two dozen stacks on every call.
+    n = len(xy)
+    jac_xy = np.empty((n, 2, 2), np.result_type(*d_xy[0], *d_xy[1]))
+    for i, row in enumerate(d_xy):
+        for j, value in enumerate(row):
+            jac_xy[:, i, j] = value
+    pairs = [pair for pair in d_coef if pair is not None]
+    jac_coef = np.zeros((n, 2, len(d_coef)), np.result_type(xd, *(v for pair in pairs for v in pair)))
+    for k, pair in enumerate(d_coef):
+        if pair is not None:
+            jac_coef[:, 0, k], jac_coef[:, 1, k] = pair
+    out = np.empty((n, 2), np.result_type(xd, yd))
+    out[:, 0], out[:, 1] = xd, yd
+    return out, jac_xy, jac_coef
