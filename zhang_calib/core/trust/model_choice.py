@@ -143,11 +143,13 @@ class _Folds(_FullFit):
         U, e_c, W, V, e_v = self.blocks
         train = np.setdiff1d(np.arange(len(V)), fold)
         c, poses = self.param.free_values(self.g), self.poses[train]
-        pts = _inlier_points(self.problem.obs, self.cal, train)
+        pts = None  # the training views' points: stacked only if a step needs them (the blocks hold the first)
         blocks = (U[train], e_c[train], W[train], V[train], e_v[train])
         try:
             for step_number in range(FOLD_STEPS):
                 if step_number:
+                    if pts is None:
+                        pts = _inlier_points(self.problem.obs, self.cal, train)
                     blocks = normal_blocks(self.param.globals(c), poses, pts, self.param, np.sqrt(pts.valid * 1.0))
                 dc, dv = _gauss_newton_step(*blocks)
                 c, poses = c + dc, poses + dv
@@ -155,6 +157,8 @@ class _Folds(_FullFit):
                 return self.param.globals(c)
         except np.linalg.LinAlgError:
             pass
+        if pts is None:
+            pts = _inlier_points(self.problem.obs, self.cal, train)
         return levenberg_marquardt(self.g, self.poses[train], pts, self.param, max_iterations=FOLD_ITERATIONS,
                                    relative_tolerance=FOLD_TOLERANCE, raise_on_limit=False).g
 
