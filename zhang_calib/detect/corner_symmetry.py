@@ -241,13 +241,18 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
         hd = p[:, 2:3] * dx + p[:, 3:4] * dy
         total = Ip + Im
         J = np.empty((len(idx), 7, len(d)))
-        J[:, 0] = sxp * (1 - gd) - sxm * (1 + gd)
-        J[:, 1] = syp * (1 - gd) - sym * (1 + gd)
-        J[:, 2] = -dx * total
-        J[:, 3] = -dy * total
+        # Each row formed in its place (the same arithmetic as writing out the formulas, without their
+        # temporaries): J0 = sxp (1 - gd) - sxm (1 + gd), J2 = -dx total, J6 = Ip - Im - gd total - 2 hd.
+        below, above = 1 - gd, 1 + gd
+        for k, (plus, minus) in enumerate(((sxp, sxm), (syp, sym))):
+            np.multiply(plus, below, out=J[:, k])
+            J[:, k] -= minus * above
+        np.multiply(-dx, total, out=J[:, 2])
+        np.multiply(-dy, total, out=J[:, 3])
         J[:, 4] = -2 * dx
         J[:, 5] = -2 * dy
-        J[:, 6] = Ip - Im - gd * total - 2 * hd  # the residuals
+        np.subtract(Ip - Im, gd * total, out=J[:, 6])  # the residuals
+        J[:, 6] -= 2 * hd
         return J
 
     # Each corner's normal equations where it was last evaluated: its covariance is taken there, less
@@ -279,7 +284,10 @@ def _fit_group(picture, start: np.ndarray, radii: np.ndarray):
         active &= unfinished[groups]
         for idx, J, Jw, w in evaluated:
             last = ~active[idx] if iteration < ITERATIONS - 1 else np.ones(len(idx), bool)
-            spread_last[idx[last]] = (Jw[last, :6] * w[row[idx[last]], None, :]) @ J[last, :6].transpose(0, 2, 1)
+            if last.all():  # as a rule every corner of the set: no copies of its arrays
+                spread_last[idx] = (Jw[:, :6] * w[row[idx], None, :]) @ J[:, :6].transpose(0, 2, 1)
+            elif last.any():
+                spread_last[idx[last]] = (Jw[last, :6] * w[row[idx[last]], None, :]) @ J[last, :6].transpose(0, 2, 1)
         if not active.any():
             break
     inside = np.all((c >= limit[:, None]) & (c < [width, height] - limit[:, None] - 1), axis=1)
