@@ -148,16 +148,22 @@ def _outer_cells(grid: np.ndarray) -> np.ndarray:
     return (out[:-1] + out[1:]) / 2
 
 
-def _square_tones(gray: np.ndarray, grid: np.ndarray, radius: float):
+def _square_centres(grid: np.ndarray) -> np.ndarray:
+    """(rows-1, cols-1, 2) the centre of every inner square of a (rows, cols, 2) grid of corners."""
+    return (grid[:-1, :-1] + grid[1:, 1:] + grid[:-1, 1:] + grid[1:, :-1]) / 4
+
+
+def _square_tones(gray: np.ndarray, grid: np.ndarray, radius: float, values: np.ndarray | None = None):
     """The grey of every inner square and the board's dark/light middle and contrast.
 
-    Returns (values (rows-1, cols-1), middle, contrast), or None when the squares are not alternately
-    dark and light (then the corners found are not this chessboard: SB can return a grid of every
-    other corner for wrong counts).
+    values: the squares' grey, (rows-1, cols-1), if measured already (`_patch_means` at
+    `_square_centres`). Returns (values, middle, contrast), or None when the squares are not
+    alternately dark and light (then the corners found are not this chessboard: SB can return a grid
+    of every other corner for wrong counts).
     """
     rows, cols = grid.shape[:2]
-    centres = (grid[:-1, :-1] + grid[1:, 1:] + grid[:-1, 1:] + grid[1:, :-1]) / 4
-    values = _patch_means(gray, centres.reshape(-1, 2), radius).reshape(rows - 1, cols - 1)
+    if values is None:
+        values = _patch_means(gray, _square_centres(grid).reshape(-1, 2), radius).reshape(rows - 1, cols - 1)
     parity = np.add.outer(np.arange(rows - 1), np.arange(cols - 1)) % 2
     with np.errstate(all="ignore"):
         a, b = np.nanmedian(values[parity == 0]), np.nanmedian(values[parity == 1])
@@ -192,18 +198,19 @@ def board_continues(gray: np.ndarray, points: np.ndarray, cols: int, rows: int) 
         return None
     step = float(np.median(np.linalg.norm(np.diff(grid, axis=1), axis=2)))
     radius = 0.1 * step
-    tones = _square_tones(gray, grid, radius)
+    grids = {"first column": grid, "last column": grid[:, ::-1], "first row": grid.transpose(1, 0, 2),
+             "last row": grid[::-1].transpose(1, 0, 2)}
+    # Every box (the squares', then each side's cells past it) measured at once, on one integral image:
+    # its sums are exact, so each mean is what measuring it alone gives.
+    centres = [_square_centres(grid).reshape(-1, 2)] + [_outer_cells(g) for g in grids.values()]
+    means = np.split(_patch_means(gray, np.concatenate(centres), radius), np.cumsum([len(c) for c in centres])[:-1])
+    tones = _square_tones(gray, grid, radius, means[0].reshape(rows - 1, cols - 1))
     if tones is None:
         return NOT_ALTERNATING
     values, middle, contrast = tones
-    sides = {
-        "first column": (grid, values[:, 0]),
-        "last column": (grid[:, ::-1], values[:, -1]),
-        "first row": (grid.transpose(1, 0, 2), values[0, :]),
-        "last row": (grid[::-1].transpose(1, 0, 2), values[-1, :]),
-    }
-    for side, (g, first_cells) in sides.items():
-        ring = _patch_means(gray, _outer_cells(g), radius)
+    first = {"first column": values[:, 0], "last column": values[:, -1], "first row": values[0, :],
+             "last row": values[-1, :]}
+    for (side, first_cells), ring in zip(first.items(), means[1:]):
         seen = np.isfinite(ring) & np.isfinite(first_cells)
         if seen.sum() < 3:
             continue
