@@ -38,10 +38,11 @@ WINDOW_SHARE = 0.5
 #: Smallest and largest window radius, px.
 MIN_RADIUS, MAX_RADIUS = 3.0, 30.0
 ITERATIONS = 12
-#: A step under this (px) ends the iterations. Gauss-Newton converges quadratically here (steps of
-#: about 0.05, 5e-4, then 2e-6 px from cornerSubPix's corner), so the step that would follow one under
-#: 1e-3 px is of a few 1e-6 px: ending there saves an evaluation in three, and moved corners by at
-#: most 6e-6 px (bench/auto_speed.py's photos) and 4e-5 px (the sample photos) from a 1e-4 px stop.
+#: A step under this (px) ends the iterations. Gauss-Newton converges fast here, each step under a
+#: hundredth of the one before (about 0.05, 5e-4, then 2e-6 px from cornerSubPix's corner), so the
+#: step that would follow one under 1e-3 px is of a few 1e-6 px: ending there saves an evaluation in
+#: three, and moved corners by at most 6e-6 px (bench/auto_speed.py's photos) and 4e-5 px (the sample
+#: photos) from a 1e-4 px stop.
 STEP_TOLERANCE = 1e-3
 #: A fit that moves the corner further than this share of the window radius from where cornerSubPix
 #: put it has found something else (a neighbouring corner, a marker): the corner keeps the start.
