@@ -80,6 +80,11 @@ def _skipped_folders(paths: list[str | os.PathLike]) -> str:
 POOL_MIN_SECONDS = 2.0
 
 
+#: Photos handed to the threads at once, per thread (`_in_this_process`): results are taken in photo
+#: order, and with only one a thread, a thread done first sat idle until the photo before its own was.
+IN_FLIGHT = 2
+
+
 def _timed_detect(job: tuple) -> tuple[PhotoRecord, float]:
     """`detect_photo` on one job, and the processor time this thread spent on it."""
     started = time.thread_time()
@@ -122,7 +127,10 @@ def _in_this_process(jobs: list[tuple], workers: int, threads: int, finished, ca
             while index < len(jobs):
                 if is_cancelled(cancel):
                     return index
-                while submitted < len(jobs) and len(running) < threads and not costly(len(jobs) - submitted):
+                # Two photos a thread handed over: one running, one queued, so a thread whose photo
+                # ends before an earlier one's starts the next at once instead of waiting for it.
+                while (submitted < len(jobs) and len(running) < IN_FLIGHT * threads
+                       and not costly(len(jobs) - submitted)):
                     running[submitted] = executor.submit(_timed_detect, jobs[submitted])
                     submitted += 1
                 if index not in running:  # the photos left go to the pool
