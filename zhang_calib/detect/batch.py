@@ -127,8 +127,8 @@ def _in_this_process(jobs: list[tuple], workers: int, threads: int, finished, ca
             while index < len(jobs):
                 if is_cancelled(cancel):
                     return index
-                # Two photos a thread handed over: one running, one queued, so a thread whose photo
-                # ends before an earlier one's starts the next at once instead of waiting for it.
+                # IN_FLIGHT photos handed over a thread (one running, the next queued): a thread whose
+                # photo ends before an earlier one's starts the next at once instead of waiting.
                 while (submitted < len(jobs) and len(running) < IN_FLIGHT * threads
                        and not costly(len(jobs) - submitted)):
                     running[submitted] = executor.submit(_timed_detect, jobs[submitted])
