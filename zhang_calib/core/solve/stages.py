@@ -42,8 +42,9 @@ OUTLIER_ROUNDS = 10
 WEIGHT_TOLERANCE = 1e-6
 #: The refinement also stops, at an accepted point, when the Gauss-Newton step from it would lower the
 #: cost by less than this share (refine.predicted_decrease): what is left moves a parameter by at most
-#: sqrt(share x degrees of freedom) of its sigma, 2e-3 sigma for 40,000 residuals.
-PREDICTED_TOLERANCE = 1e-10
+#: sqrt(share x degrees of freedom) of its sigma: 2e-4 sigma for 40,000 residuals, 4e-5 for the sample
+#: photos' 1,400 (1e-10 left their k3 1.1e-5 from OpenCV's calibrateCamera; this leaves 6e-8).
+PREDICTED_TOLERANCE = 1e-12
 #: The refinement's first damping, a share of the normal equations' diagonal: the closed form's start is
 #: close enough for nearly Gauss-Newton steps (random_scene's sets of 8 to 160 views: 61 iterations in
 #: all where 1e-4 took 66; 150 x 140: 3 instead of 4; the eight models on 60 random views and on the
