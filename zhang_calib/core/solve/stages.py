@@ -216,7 +216,16 @@ def _fixed_intrinsics(problem: Problem, K: np.ndarray) -> np.ndarray:
 
 
 def _pinhole_start(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
-    """Steps 1-2: per-view homographies, K from V b = 0, each view's pose (Zhang section 3.1)."""
+    """Steps 1-2: per-view homographies, K from V b = 0, each view's pose (Zhang section 3.1).
+
+    They depend on the points and the intrinsics' options alone, not on the distortion model: auto's
+    chained candidates (one set of views, five models) find the last answer in `_last_pinhole_start`
+    instead of solving it again (about 3 ms a model on 30 views)."""
+    global _last_pinhole_start
+    key = _pinhole_key(problem)
+    known = _last_pinhole_start
+    if known is not None and known[0] == key:
+        return known[1].copy(), known[2].copy()
     pts = problem.pts
     shape = (pts.n_views, pts.per_view)
     homographies = homography.estimate_batch(
@@ -224,7 +233,29 @@ def _pinhole_start(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
         [v.name for v in problem.obs.views],
     )
     K0 = _closed_form_intrinsics(problem, homographies)
-    return K0, closed_form.extrinsics(K0, homographies)
+    poses = closed_form.extrinsics(K0, homographies)
+    _last_pinhole_start = (key, K0.copy(), poses.copy())
+    return K0, poses
+
+
+#: (key, K0, poses) of the last `_pinhole_start` solved (its key: `_pinhole_key`), or None.
+_last_pinhole_start: tuple | None = None
+
+
+def _pinhole_key(problem: Problem) -> tuple:
+    """What `_pinhole_start` depends on: the stacked points (a digest of their bytes), the views' names
+    (its messages name them), the frame and the options that shape K."""
+    import hashlib
+
+    pts, options = problem.pts, problem.options
+    digest = hashlib.blake2b(digest_size=32)
+    for array in (pts.board, pts.image, pts.valid):
+        digest.update(str((array.dtype, array.shape)).encode())
+        digest.update(np.ascontiguousarray(array).tobytes())
+    intrinsics = tuple(sorted((k, float(v)) for k, v in options.fixed.items() if k in INTRINSIC_NAMES))
+    return (digest.digest(), pts.per_view, tuple(v.name for v in problem.obs.views),
+            tuple(int(x) for x in problem.obs.image_size), problem.principal_point_held, bool(options.free_skew),
+            bool(options.fix_aspect), intrinsics)
 
 
 def _fisheye_start(problem: Problem) -> tuple[np.ndarray, np.ndarray]:
@@ -332,7 +363,7 @@ def seed_from(problem: Problem, earlier: Calibration) -> Seed:
 
     `auto` fits a chain of models, each holding the previous one: starting each from the one before
     skips the alternation and most of the iterations. The closed form itself (cheap) is still solved,
-    for the result's record of it.
+    for the result's record of it (its homographies and K shared by the chain: `_pinhole_start`).
     """
     options = problem.options
     closed = _closed_form(problem)[4]
