@@ -48,27 +48,33 @@ def calibrate(
         return calibrate_grid(obs, options, progress)
     if options.model == AUTO:
         options.check()
-        cal = calibrate_auto(obs, options, progress, workers)
+        checked: dict = {}  # the chosen model's bow check, where auto ran it on this calibration already
+        cal = calibrate_auto(obs, options, progress, workers, checked)
         used = candidate_options(options, cal.options["chosen_model"])
         used.board_warp = bool(cal.options.get("board_warp"))
         full = None
     else:
         solved: list = []
         cal = calibrate_model(obs, options, progress, start, solved=solved)
-        used, full = options, solved[0]
+        used, full, checked = options, solved[0], {}
     if not used.board_warp:
-        _report_bow(obs, used, cal, full)
+        _report_bow(obs, used, cal, full, checked)
     if options.split_half:
         repeatability.add_to(cal, obs, full)
     return cal
 
 
-def _report_bow(obs: Observations, options: CalibrationOptions, cal: Calibration, full=None) -> None:
-    """A flat board's calibration says when the board seems bowed enough to matter (stages.bow_check)."""
-    try:
-        record = bow_check(obs, options, cal, full)
-    except (CalibrationError, np.linalg.LinAlgError):  # the check only adds a note; never the calibration's end
-        return
+def _report_bow(obs: Observations, options: CalibrationOptions, cal: Calibration, full=None,
+                checked: dict | None = None) -> None:
+    """A flat board's calibration says when the board seems bowed enough to matter (stages.bow_check).
+    `checked`: {"record": the check's record} where it ran on `cal` with `options` already (auto's)."""
+    if checked and "record" in checked:
+        record = checked["record"]
+    else:
+        try:
+            record = bow_check(obs, options, cal, full)
+        except (CalibrationError, np.linalg.LinAlgError):  # the check only adds a note; never the calibration's end
+            return
     if record is None:
         return
     cal.quality["board_warp"] = record

@@ -283,10 +283,11 @@ def folds_in_frame(cal: Calibration) -> bool:
 
 
 def _bow_not_worth_trying(obs: Observations, options: CalibrationOptions, candidate: str,
-                          flat: Calibration | None) -> str:
+                          flat: Calibration | None, checked: dict | None = None) -> str:
     """Why a "+warp" candidate is skipped ("" to fit it): it is fitted only where its flat model's bow
     check (solve/stages.py: bow_check) says the bow moves fx beyond its uncertainty. Otherwise the bow
-    changes nothing that matters, and fitting and cross-validating it would only make auto slower."""
+    changes nothing that matters, and fitting and cross-validating it would only make auto slower.
+    `checked`: {flat model: the check's record, None where it could not run}, filled in."""
     model = candidate_model(candidate)[0]
     if options.board_warp:
         return ""  # the user asked for the bow: every candidate frees it anyway
@@ -296,6 +297,8 @@ def _bow_not_worth_trying(obs: Observations, options: CalibrationOptions, candid
         record = bow_check(obs, candidate_options(options, model), flat)
     except (CalibrationError, np.linalg.LinAlgError):
         record = None
+    if checked is not None:
+        checked[model] = record
     if record is None:
         return f"not tried: {model}'s bow could not be checked"
     if "warning" in record:
@@ -362,11 +365,15 @@ def _squeezed(fits: dict[str, Calibration], options: CalibrationOptions) -> bool
     return False
 
 
-def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None, workers: int = 1) -> Calibration:
+def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None, workers: int = 1,
+                   bow: dict | None = None) -> Calibration:
     """Calibrate with every candidate model, cross-validate, and return the chosen model's calibration
     with the table in its quality object (`model_selection`) and its options saying `auto`.
 
-    `workers`: processes for the candidates' fits (core/trust/candidate_fits.py); 1 never starts one."""
+    `workers`: processes for the candidates' fits (core/trust/candidate_fits.py); 1 never starts one.
+    `bow`: a dict given is filled with {"record": the chosen model's bow check (stages.bow_check: the
+    record, None where it could not run)} where the choice ran that very check on the returned
+    calibration, so that it need not run again."""
     check_observations(obs)  # bad input is the input's fault, not a candidate's
     n = len(obs.views)
     if n < 3:  # too few views to hold any out: the simplest model that cannot mislead far
@@ -381,7 +388,7 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
         obs = Observations(obs.image_size, obs.board, [obs.views[i] for i in keep])
         n = CHOICE_VIEWS
     views = np.sort(rng.choice(n, CV_VIEWS, replace=False)) if n > CV_VIEWS else np.arange(n)
-    fits, failures, rows = {}, [], {}
+    fits, failures, rows, bows = {}, [], {}, {}
 
     def record(fitted) -> None:
         for model, cal, error in fitted:
@@ -401,7 +408,7 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
         if progress is not None:
             progress(f"model {model}", 0.3)
         flat = fits.get(candidate_model(model)[0])
-        why = _bow_not_worth_trying(obs, options, model, flat)
+        why = _bow_not_worth_trying(obs, options, model, flat, bows)
         if why:
             rows[model] = {"model": model, "cv_rms_px": None, "rms_px": None, "chosen": False, "note": why}
             continue
@@ -423,6 +430,8 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
             row["folds"] = folds[row["model"]]
             row["within_noise"] = row["model"] == chosen or row["model"] in doubt
     cal = fits[chosen] if everything is obs else calibrate_model(everything, candidate_options(options, chosen))
+    if bow is not None and everything is obs and chosen in bows:
+        bow["record"] = bows[chosen]
     cal.quality["model_selection"] = table
     cal.quality.update(model_doubt.measure(cal, {model: fits[model] for model in doubt}))
     cal.quality["trusted"] = trusted_region.region(cal, cal.quality, options.trust_px)
