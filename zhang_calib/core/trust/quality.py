@@ -25,6 +25,7 @@ The covariance is the one the calibration reports: wider than pixel noise's wher
 from __future__ import annotations
 
 import math
+import threading
 
 import numpy as np
 
@@ -70,12 +71,37 @@ def frame_corners(size: tuple[int, int]) -> np.ndarray:
 
 def rays(cal: Calibration, pixels: np.ndarray):
     """(N, 3) camera-frame rays the lens maps to (N, 2) `pixels`, and (N,) whether each exists: z = 1
-    for the pinhole models; unit rays for a fisheye, whose rays reach 90 degrees from the axis and past."""
+    for the pinhole models; unit rays for a fisheye, whose rays reach 90 degrees from the axis and past.
+
+    The last few answers are kept (`_known_rays`): auto's chosen lens is turned into rays of the same
+    grid by its quality maps and again by the model doubt (an undistortion of every grid point)."""
+    K = np.asarray(cal.K, float)
     full = full_vector(cal.model, cal.distortion)
+    pixels = np.asarray(pixels, float)
+    key = (cal.model, K.tobytes(), full.tobytes(), pixels.shape, pixels.tobytes()) \
+        if pixels.size <= 2 * KNOWN_RAYS_POINTS else None
+    with _known_rays_lock:
+        known = _known_rays.get(key) if key is not None else None
+    if known is not None:
+        return known[0].copy(), known[1].copy()
     if family(cal.model) == FISHEYE:
-        return rays_from_pixels(np.asarray(cal.K, float), full, pixels, cal.model)
-    xy, ok = undistort_normalised(normalised_from_pixels(np.asarray(cal.K, float), pixels), full, model=cal.model)
-    return np.column_stack([xy, np.ones(len(xy))]), ok
+        out = rays_from_pixels(K, full, pixels, cal.model)
+    else:
+        xy, ok = undistort_normalised(normalised_from_pixels(K, pixels), full, model=cal.model)
+        out = np.column_stack([xy, np.ones(len(xy))]), ok
+    if key is not None:
+        with _known_rays_lock:
+            while len(_known_rays) >= KNOWN_RAYS:
+                _known_rays.pop(next(iter(_known_rays)))
+            _known_rays[key] = (out[0].copy(), out[1].copy())
+    return out
+
+
+#: How many answers of `rays` are kept, the oldest dropped first (auto's candidates: 5 to 10), for at
+#: most this many pixels each (a quality grid holds about 1,200 of a VGA frame, 2,000 of a 4K one).
+KNOWN_RAYS, KNOWN_RAYS_POINTS = 12, 10000
+_known_rays: dict = {}
+_known_rays_lock = threading.Lock()
 
 
 def _worst_std(cov: np.ndarray) -> np.ndarray:
