@@ -312,16 +312,34 @@ def _wide(fits: dict[str, Calibration]) -> bool:
     """True when a fitted candidate started from the equidistant lens, or sees more than WIDE_FOV_DEG
     from corner to corner across the diagonal (one whose frame corner is past its fold says nothing: a
     poorly determined k3 or k4 folds on ordinary lenses too)."""
-    from .field_of_view import angles_deg
-    from .quality import frame_corners
-
     if any(cal.closed_form.get("start") == EQUIDISTANT_START for cal in fits.values()):
         return True  # the boards are too bent for a pinhole's homographies: a strong distortion
     for cal in fits.values():
-        diagonal = angles_deg(cal, frame_corners(cal.image_size)[[0, 3]]).sum()
+        diagonal = _corner_angles_deg(cal).sum()
         if np.isfinite(diagonal) and diagonal > WIDE_FOV_DEG:
             return True
     return False
+
+
+def _corner_angles_deg(cal: Calibration) -> np.ndarray:
+    """(2,) field_of_view.angles_deg of the top-left and the bottom-right frame corners: from the rays
+    the candidate's quality maps found for them (quality.known_rays) where those are at hand, the same
+    numbers (the inversion is point by point; the rays made unit as rays_from_pixels makes them)."""
+    from ..lens.distortion import FISHEYE, family
+    from .field_of_view import angles_deg
+    from .quality import frame_corners, grid_and_corners, known_rays
+
+    _, _, X, pixels = grid_and_corners(cal.image_size)
+    known = known_rays(cal, pixels)
+    if known is None:
+        return angles_deg(cal, frame_corners(cal.image_size)[[0, 3]])
+    rows = X.size + np.array([0, 3])
+    rays, ok = known[0][rows], known[1][rows]
+    if family(cal.model) != FISHEYE:  # quality.rays gives the pinhole models' rays at z = 1
+        with np.errstate(invalid="ignore"):
+            rays = rays / np.linalg.norm(rays, axis=-1, keepdims=True)
+    theta = np.degrees(np.arccos(np.clip(rays[:, 2], -1.0, 1.0)))
+    return np.where(ok & np.isfinite(theta), theta, np.nan)
 
 
 def _cross_validate_all(obs: Observations, options: CalibrationOptions, fits: dict[str, Calibration],

@@ -63,6 +63,14 @@ def grid(size: tuple[int, int], step: int | None = None):
     return (x0, y0), step, xs, ys
 
 
+def grid_and_corners(size: tuple[int, int]):
+    """(origin, step, X (ny, nx): the grid's x, pixels (nx * ny + 4, 2): the grid's points row by row,
+    then the four frame corners (`frame_corners`)): what `assess` turns into rays at once."""
+    origin, step, xs, ys = grid(size)
+    X, Y = np.meshgrid(xs, ys)
+    return origin, step, X, np.concatenate([np.column_stack([X.ravel(), Y.ravel()]), frame_corners(size)])
+
+
 def frame_corners(size: tuple[int, int]) -> np.ndarray:
     """(4, 2) the centres of the frame's corner pixels: top-left, top-right, bottom-left, bottom-right."""
     w, h = size
@@ -95,6 +103,16 @@ def rays(cal: Calibration, pixels: np.ndarray):
                 _known_rays.pop(next(iter(_known_rays)))
             _known_rays[key] = (out[0].copy(), out[1].copy())
     return out
+
+
+def known_rays(cal: Calibration, pixels: np.ndarray):
+    """`rays(cal, pixels)` if it is among the answers kept, else None (nothing is solved)."""
+    K = np.asarray(cal.K, float)
+    pixels = np.asarray(pixels, float)
+    key = (cal.model, K.tobytes(), full_vector(cal.model, cal.distortion).tobytes(), pixels.shape, pixels.tobytes())
+    with _known_rays_lock:
+        known = _known_rays.get(key)
+    return None if known is None else (known[0].copy(), known[1].copy())
 
 
 #: How many answers of `rays` are kept, the oldest dropped first (auto's candidates: 5 to 10), for at
@@ -229,11 +247,8 @@ def assess(cal: Calibration, covariance: np.ndarray, threshold_px: float = TRUST
         cannot reach (past a fold) holds None.
     """
     g = global_vector(np.asarray(cal.K, float), full_vector(cal.model, cal.distortion))
-    origin, step, xs, ys = grid(cal.image_size)
-    X, Y = np.meshgrid(xs, ys)
+    origin, step, X, pixels = grid_and_corners(cal.image_size)
     n_grid = X.size
-    # The grid's points and the four frame corners, through the lens at once.
-    pixels = np.concatenate([np.column_stack([X.ravel(), Y.ravel()]), frame_corners(cal.image_size)])
     all_rays, ok = rays(cal, pixels)
     _, d_g, d_point = project_camera_points(g, all_rays[ok], model=cal.model)
     d_rotation = rotation_jacobian(d_point, all_rays[ok])
