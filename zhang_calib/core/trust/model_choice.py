@@ -283,10 +283,11 @@ def folds_in_frame(cal: Calibration) -> bool:
 
 
 def _bow_not_worth_trying(obs: Observations, options: CalibrationOptions, candidate: str,
-                          flat: Calibration | None) -> str:
+                          flat: Calibration | None, checked: dict | None = None) -> str:
     """Why a "+warp" candidate is skipped ("" to fit it): it is fitted only where its flat model's bow
     check (solve/stages.py: bow_check) says the bow moves fx beyond its uncertainty. Otherwise the bow
-    changes nothing that matters, and fitting and cross-validating it would only make auto slower."""
+    changes nothing that matters, and fitting and cross-validating it would only make auto slower.
+    `checked`: {flat model: the check's record, None where it could not run}, filled in."""
     model = candidate_model(candidate)[0]
     if options.board_warp:
         return ""  # the user asked for the bow: every candidate frees it anyway
@@ -296,6 +297,8 @@ def _bow_not_worth_trying(obs: Observations, options: CalibrationOptions, candid
         record = bow_check(obs, candidate_options(options, model), flat)
     except (CalibrationError, np.linalg.LinAlgError):
         record = None
+    if checked is not None:
+        checked[model] = record
     if record is None:
         return f"not tried: {model}'s bow could not be checked"
     if "warning" in record:
@@ -309,16 +312,34 @@ def _wide(fits: dict[str, Calibration]) -> bool:
     """True when a fitted candidate started from the equidistant lens, or sees more than WIDE_FOV_DEG
     from corner to corner across the diagonal (one whose frame corner is past its fold says nothing: a
     poorly determined k3 or k4 folds on ordinary lenses too)."""
-    from .field_of_view import angles_deg
-    from .quality import frame_corners
-
     if any(cal.closed_form.get("start") == EQUIDISTANT_START for cal in fits.values()):
         return True  # the boards are too bent for a pinhole's homographies: a strong distortion
     for cal in fits.values():
-        diagonal = angles_deg(cal, frame_corners(cal.image_size)[[0, 3]]).sum()
+        diagonal = _corner_angles_deg(cal).sum()
         if np.isfinite(diagonal) and diagonal > WIDE_FOV_DEG:
             return True
     return False
+
+
+def _corner_angles_deg(cal: Calibration) -> np.ndarray:
+    """(2,) field_of_view.angles_deg of the top-left and the bottom-right frame corners: from the rays
+    the candidate's quality maps found for them (quality.known_rays) where those are at hand, the same
+    numbers (the inversion is point by point; the rays made unit as rays_from_pixels makes them)."""
+    from ..lens.distortion import FISHEYE, family
+    from .field_of_view import angles_deg
+    from .quality import frame_corners, grid_and_corners, known_rays
+
+    _, _, X, pixels = grid_and_corners(cal.image_size)
+    known = known_rays(cal, pixels)
+    if known is None:
+        return angles_deg(cal, frame_corners(cal.image_size)[[0, 3]])
+    rows = X.size + np.array([0, 3])
+    rays, ok = known[0][rows], known[1][rows]
+    if family(cal.model) != FISHEYE:  # quality.rays gives the pinhole models' rays at z = 1
+        with np.errstate(invalid="ignore"):
+            rays = rays / np.linalg.norm(rays, axis=-1, keepdims=True)
+    theta = np.degrees(np.arccos(np.clip(rays[:, 2], -1.0, 1.0)))
+    return np.where(ok & np.isfinite(theta), theta, np.nan)
 
 
 def _cross_validate_all(obs: Observations, options: CalibrationOptions, fits: dict[str, Calibration],
@@ -362,11 +383,15 @@ def _squeezed(fits: dict[str, Calibration], options: CalibrationOptions) -> bool
     return False
 
 
-def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None, workers: int = 1) -> Calibration:
+def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None, workers: int = 1,
+                   bow: dict | None = None) -> Calibration:
     """Calibrate with every candidate model, cross-validate, and return the chosen model's calibration
     with the table in its quality object (`model_selection`) and its options saying `auto`.
 
-    `workers`: processes for the candidates' fits (core/trust/candidate_fits.py); 1 never starts one."""
+    `workers`: processes for the candidates' fits (core/trust/candidate_fits.py); 1 never starts one.
+    `bow`: a dict given is filled with {"record": the chosen model's bow check (stages.bow_check: the
+    record, None where it could not run)} where the choice ran that very check on the returned
+    calibration, so that it need not run again."""
     check_observations(obs)  # bad input is the input's fault, not a candidate's
     n = len(obs.views)
     if n < 3:  # too few views to hold any out: the simplest model that cannot mislead far
@@ -381,7 +406,7 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
         obs = Observations(obs.image_size, obs.board, [obs.views[i] for i in keep])
         n = CHOICE_VIEWS
     views = np.sort(rng.choice(n, CV_VIEWS, replace=False)) if n > CV_VIEWS else np.arange(n)
-    fits, failures, rows = {}, [], {}
+    fits, failures, rows, bows = {}, [], {}, {}
 
     def record(fitted) -> None:
         for model, cal, error in fitted:
@@ -401,7 +426,7 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
         if progress is not None:
             progress(f"model {model}", 0.3)
         flat = fits.get(candidate_model(model)[0])
-        why = _bow_not_worth_trying(obs, options, model, flat)
+        why = _bow_not_worth_trying(obs, options, model, flat, bows)
         if why:
             rows[model] = {"model": model, "cv_rms_px": None, "rms_px": None, "chosen": False, "note": why}
             continue
@@ -423,6 +448,8 @@ def calibrate_auto(obs: Observations, options: CalibrationOptions, progress=None
             row["folds"] = folds[row["model"]]
             row["within_noise"] = row["model"] == chosen or row["model"] in doubt
     cal = fits[chosen] if everything is obs else calibrate_model(everything, candidate_options(options, chosen))
+    if bow is not None and everything is obs and chosen in bows:
+        bow["record"] = bows[chosen]
     cal.quality["model_selection"] = table
     cal.quality.update(model_doubt.measure(cal, {model: fits[model] for model in doubt}))
     cal.quality["trusted"] = trusted_region.region(cal, cal.quality, options.trust_px)
