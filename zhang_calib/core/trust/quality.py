@@ -86,8 +86,7 @@ def rays(cal: Calibration, pixels: np.ndarray):
     K = np.asarray(cal.K, float)
     full = full_vector(cal.model, cal.distortion)
     pixels = np.asarray(pixels, float)
-    key = (cal.model, K.tobytes(), full.tobytes(), pixels.shape, pixels.tobytes()) \
-        if pixels.size <= 2 * KNOWN_RAYS_POINTS else None
+    key = _rays_key(cal.model, K, full, pixels) if pixels.size <= 2 * KNOWN_RAYS_POINTS else None
     with _known_rays_lock:
         known = _known_rays.get(key) if key is not None else None
     if known is not None:
@@ -107,12 +106,16 @@ def rays(cal: Calibration, pixels: np.ndarray):
 
 def known_rays(cal: Calibration, pixels: np.ndarray):
     """`rays(cal, pixels)` if it is among the answers kept, else None (nothing is solved)."""
-    K = np.asarray(cal.K, float)
-    pixels = np.asarray(pixels, float)
-    key = (cal.model, K.tobytes(), full_vector(cal.model, cal.distortion).tobytes(), pixels.shape, pixels.tobytes())
+    key = _rays_key(cal.model, np.asarray(cal.K, float), full_vector(cal.model, cal.distortion),
+                    np.asarray(pixels, float))
     with _known_rays_lock:
         known = _known_rays.get(key)
     return None if known is None else (known[0].copy(), known[1].copy())
+
+
+def _rays_key(model: str, K: np.ndarray, full: np.ndarray, pixels: np.ndarray) -> tuple:
+    """What an answer of `rays` depends on, exactly: the model, K, its coefficients and the pixels."""
+    return model, K.tobytes(), full.tobytes(), pixels.shape, pixels.tobytes()
 
 
 #: How many answers of `rays` are kept, the oldest dropped first (auto's candidates: 5 to 10), for at
