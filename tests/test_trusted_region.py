@@ -260,7 +260,7 @@ def test_the_pitch_ratios_median_and_lengths_are_numpys_to_the_bit():
         values[0, 0, 0] = np.inf
         assert np.array_equal(trusted_region._median_last(values), np.median(values, axis=-1))
     steps = rng.normal(size=(9, 11, 2)) * 1e3
-    assert np.array_equal(trusted_region._lengths(steps[..., 0], steps[..., 1]), np.linalg.norm(steps, axis=-1))
+    assert np.array_equal(trusted_region.lengths(steps[..., 0], steps[..., 1]), np.linalg.norm(steps, axis=-1))
     points = rng.normal(size=(40, 2))
     low, extent = trusted_region._bounds(points)
     assert np.array_equal(low, points.min(axis=0)) and np.array_equal(extent, points.max(axis=0) - points.min(axis=0))

@@ -206,8 +206,7 @@ def coverage(cal: Calibration, observed: np.ndarray, circle: dict | None = None)
     inside = image_circle.inside(circle, coverage_cell_centres(cal.image_size))
     centre = np.array([cal.cx, cal.cy])
     farthest = _farthest_seen(cal, circle)
-    # (each distance as np.linalg.norm's sum over the pair, from the coordinates apart: quicker on many)
-    reached = float(np.max(np.sqrt((observed[:, 0] - centre[0]) ** 2 + (observed[:, 1] - centre[1]) ** 2))) \
+    reached = float(np.max(trusted_region.lengths(observed[:, 0] - centre[0], observed[:, 1] - centre[1]))) \
         if len(observed) else 0.0
     # A board's tilt is the angle between its normal (R's third column) and the optical axis: acos |R33|.
     rotations = rodrigues_batch(np.array([np.asarray(v.rvec, float).reshape(3) for v in cal.views]).reshape(-1, 3))[0]

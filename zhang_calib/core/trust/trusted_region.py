@@ -71,12 +71,12 @@ def bool_layout(mask: np.ndarray, like: dict) -> dict:
 def _pitch_ratio(pixels: np.ndarray, board: np.ndarray, others: np.ndarray) -> np.ndarray:
     """(..., P) image distance per board distance at each of P corners: the median over its neighbours
     `others` (P, k) of the distances between their (..., P, 2) pixels over those on the (P, 2) board."""
-    image = _lengths(*(pixels[..., k][..., others] - pixels[..., k, None] for k in (0, 1)))
-    on_board = _lengths(*(board[others, k] - board[:, k, None] for k in (0, 1)))
+    image = lengths(*(pixels[..., k][..., others] - pixels[..., k, None] for k in (0, 1)))
+    on_board = lengths(*(board[others, k] - board[:, k, None] for k in (0, 1)))
     return _median_last(image / np.maximum(on_board, 1e-300))
 
 
-def _lengths(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
+def lengths(dx: np.ndarray, dy: np.ndarray) -> np.ndarray:
     """sqrt(dx^2 + dy^2): np.linalg.norm's figures over the last axis of (..., 2) steps (the same sum in
     the same order), from the coordinates apart, without gathering (..., 2) pairs."""
     return np.sqrt(dx * dx + dy * dy)
@@ -300,7 +300,7 @@ def near_data(points: np.ndarray, corners: np.ndarray, reach: np.ndarray) -> np.
     index, nx, ny, cell = cells.index, cells.nx, cells.ny, cells.cell
     by_cell, counts, firsts = cells.by_cell, cells.counts, cells.firsts
     away = corners - (low + (index + 0.5) * size)
-    off_centre = _lengths(away[:, 0], away[:, 1])
+    off_centre = lengths(away[:, 0], away[:, 1])
     sure, could = np.full(nx * ny, -np.inf), np.full(nx * ny, -np.inf)
     np.maximum.at(sure, cell, reach - off_centre)
     np.maximum.at(could, cell, reach + off_centre)
